@@ -1,0 +1,1 @@
+# benchmarks: print figures, never part of the test run

@@ -1,0 +1,105 @@
+// modalab-acquire: the acquisition client. Streams a file (UFF 58/58b time histories or
+// CSV) or a simulated rig into DDS and returns once the ingest service has stored every
+// block (CONTRACT.md "modalab-acquire").
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "clients/acquire/streamer.h"
+#include "core/sim/rig.h"
+#include "services/common/cli.h"
+#include "services/common/dds.h"
+#include "services/common/process.h"
+#include "services/common/status.h"
+
+using namespace modalab;
+using namespace modalab::services;
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "modalab-acquire: streams a component test into the lab over DDS.\n"
+      "Keeps every block until modalab-ingestd acknowledges it as stored, re-sends after a\n"
+      "restart of either side, and exits 0 once everything is stored (5 after --timeout s\n"
+      "without any acknowledgement, 3 on bad input).\n\n"
+      "Examples:\n"
+      "  modalab-acquire replay hammer.uff --run r17\n"
+      "  modalab-acquire simulate lumped3 --run r18 --seconds 60 --fs 2048 --noise 5\n"
+      "  modalab-acquire simulate traction-drive --run j1 --seconds 10 --realtime"};
+  app.require_subcommand(1);
+  CommonFlags flags;
+  add_dds_flags(app, flags);
+  clients::StreamerOptions so;
+  so.source_id = host_name();
+  bool json_out = false, quiet = false;
+  auto common = [&](CLI::App* c) {
+    c->add_option("--run", so.run_id, "run id to record under (letters, digits, . _ -)")->required();
+    c->add_flag("--realtime", so.realtime, "pace the blocks at the sample rate");
+    c->add_option("--block-ms", so.block_ms, "milliseconds of samples per block (10..100)")
+        ->capture_default_str();
+    c->add_option("--timeout", so.timeout_s, "seconds without acknowledgement before exit 5")
+        ->capture_default_str();
+    c->add_option("--source", so.source_id,
+                  "this client's id; keep it across restarts to resume a run (default: host name)")
+        ->capture_default_str();
+    c->add_flag("--json", json_out, "print a JSON summary on stdout");
+    c->add_flag("--quiet", quiet, "no progress lines");
+  };
+  std::string file;
+  auto* replay = app.add_subcommand("replay", "stream a UFF 58/58b or CSV time-history file");
+  replay->add_option("FILE", file, "UFF (.uff/.unv) or CSV (.csv) time histories")->required();
+  common(replay);
+  std::string rig;
+  double seconds = 10, fs = 2048, noise = 0;
+  uint64_t seed = 1;
+  std::string rig_help = "built-in rig name or JSON rig file (docs/rigs.md):";
+  for (auto& r : core::sim::builtin_rigs()) rig_help += "\n  " + r;
+  auto* sim = app.add_subcommand("simulate", "stream a simulated test rig (exact ZOH simulation)");
+  sim->add_option("RIG", rig, rig_help)->required();
+  sim->add_option("--seconds", seconds, "test length, s")->capture_default_str();
+  sim->add_option("--fs", fs, "sample rate, Hz")->capture_default_str();
+  sim->add_option("--noise", noise, "sensor noise, % of each channel's RMS")->capture_default_str();
+  sim->add_option("--seed", seed, "random seed (same seed, same samples)")->capture_default_str();
+  common(sim);
+  app.set_version_flag("--version", version());
+  CLI11_PARSE(app, argc, argv);
+  setup_logging("acquire", quiet ? "warn" : flags.log_level);
+  install_stop_handlers();
+  so.progress = !quiet;
+
+  std::unique_ptr<clients::BlockSource> source;
+  try {
+    source = replay->parsed() ? clients::open_file_source(file, so.run_id)
+                              : clients::open_rig_source(rig, seconds, fs, noise, seed);
+    so.validate();
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return kExitBadInput;
+  }
+  try {
+    Participant participant({flags.domain, flags.partition, ""});
+    StatusPublisher status(participant, "modalab-acquire", "client");
+    status.set_state("busy");
+    clients::StreamSummary s = clients::stream_run(participant, *source, so);
+    if (json_out) {
+      nlohmann::json j{{"run_id", so.run_id},       {"source", so.source_id},
+                       {"exit_code", s.exit_code},  {"message", s.message},
+                       {"blocks_sent", s.blocks},   {"samples", s.samples},
+                       {"resent", s.resent},        {"skipped_on_resume", s.skipped_on_resume},
+                       {"duplicates_at_ingest", s.duplicates_at_ingest},
+                       {"stored_through", s.stored_through},
+                       {"seconds", s.seconds},      {"megabytes", s.megabytes}};
+      std::cout << j.dump() << std::endl;
+    }
+    if (s.exit_code == 0) spdlog::info("{}", s.message);
+    else spdlog::error("{}", s.message);
+    return s.exit_code;
+  } catch (const std::invalid_argument& e) {
+    spdlog::error("{}", e.what());
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return kExitAnalysisFailed;
+  }
+}

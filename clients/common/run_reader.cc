@@ -1,0 +1,128 @@
+#include "clients/common/run_reader.h"
+
+#include <chrono>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "core/io/uff.h"
+#include "services/common/convert.h"
+#include "services/common/process.h"
+#include "services/common/rpc.h"
+#include "storage/sqlite_store.h"
+
+namespace modalab::clients {
+using nlohmann::json;
+namespace {
+
+std::chrono::milliseconds ms(double s) { return std::chrono::milliseconds(int64_t(s * 1000)); }
+
+services::RequestClient& ingest_client(services::Participant& p, double timeout_s) {
+  static std::unique_ptr<services::RequestClient> client;
+  if (!client) {
+    client = std::make_unique<services::RequestClient>(p, "ingest",
+                                                       services::instance_id("modalab"));
+  }
+  if (!client->wait_for_service(ms(timeout_s)))
+    throw services::TimeoutError("no ingest service answered within " +
+                                 std::to_string(int(timeout_s)) + " s");
+  return *client;
+}
+
+void place(core::io::TimeHistory& th, const core::data::SampleBlock& b, uint64_t first,
+           uint64_t count) {
+  for (uint32_t c = 0; c < b.channel_count; ++c)
+    for (uint32_t i = 0; i < b.sample_count; ++i) {
+      const uint64_t k = b.first_sample + i;
+      if (k < first || k >= first + count) continue;
+      th.samples[c][k - first] = b.at(c, i);
+    }
+}
+
+}  // namespace
+
+std::vector<RunListing> list_runs_dds(services::Participant& p, double timeout_s) {
+  auto& client = ingest_client(p, timeout_s);
+  msg::Reply r = client.call("list_runs", "{}", ms(timeout_s));
+  if (r.status() != msg::REPLY_OK) throw std::runtime_error("ingest: " + r.message());
+  std::vector<RunListing> out;
+  for (const auto& j : json::parse(r.result_json()).at("runs"))
+    out.push_back({services::run_from_json(j), j.value("samples", uint64_t(0)),
+                   j.value("blocks", uint64_t(0))});
+  return out;
+}
+
+core::io::TimeHistory read_run_dds(services::Participant& p, const std::string& run_id,
+                                   double timeout_s, const ProgressFn& progress) {
+  auto& client = ingest_client(p, timeout_s);
+  // The run's size first, so the samples can be placed as they stream in.
+  std::optional<RunListing> listing;
+  for (auto& l : list_runs_dds(p, timeout_s))
+    if (l.spec.run_id == run_id) listing = l;
+  if (!listing) throw std::invalid_argument("no run '" + run_id + "' in the ingest service's store");
+  core::io::TimeHistory th;
+  th.spec = listing->spec;
+  th.samples.assign(th.spec.channels.size(), std::vector<float>(listing->samples));
+  uint64_t received = 0;
+  services::RequestClient::Callbacks cb;
+  cb.on_data = [&](const msg::DataChunk& c) {
+    core::data::SampleBlock b = services::from_msg(c.block());
+    if (b.channel_count != th.samples.size())
+      throw std::runtime_error("run " + run_id + ": block with " + std::to_string(b.channel_count) +
+                               " channels, the run has " + std::to_string(th.samples.size()));
+    place(th, b, 0, listing->samples);
+    received += b.sample_count;
+    if (progress) progress(double(received) / double(std::max<uint64_t>(1, listing->samples)));
+  };
+  msg::Reply r = client.call("read_run", json{{"run_id", run_id}}.dump(), ms(timeout_s), cb);
+  if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
+  if (r.status() != msg::REPLY_OK) throw std::runtime_error("ingest: " + r.message());
+  if (received < listing->samples)
+    throw std::runtime_error("run " + run_id + ": received " + std::to_string(received) +
+                             " of " + std::to_string(listing->samples) + " samples");
+  return th;
+}
+
+std::vector<RunListing> list_runs_store(const std::string& store) {
+  storage::SqliteStoreOptions o;
+  o.read_only = true;
+  o.create = false;
+  auto s = storage::open_sqlite_store(store, o);
+  std::vector<RunListing> out;
+  for (auto& r : s->list_runs()) out.push_back({r.spec, r.samples, r.blocks});
+  return out;
+}
+
+core::io::TimeHistory read_run_store(const std::string& store, const std::string& run_id,
+                                     const ProgressFn& progress) {
+  storage::SqliteStoreOptions o;
+  o.read_only = true;
+  o.create = false;
+  auto s = storage::open_sqlite_store(store, o);
+  auto run = s->find_run(run_id);
+  if (!run) throw std::invalid_argument("no run '" + run_id + "' in " + store);
+  core::io::TimeHistory th;
+  th.spec = run->spec;
+  th.samples.assign(th.spec.channels.size(), std::vector<float>(run->samples));
+  const uint64_t step = 1 << 16;
+  for (uint64_t pos = 0; pos < run->samples; pos += step) {
+    const uint64_t n = std::min(step, run->samples - pos);
+    for (const auto& b : s->read_blocks(run_id, pos, n)) place(th, b, 0, run->samples);
+    if (progress) progress(double(pos + n) / double(run->samples));
+  }
+  return th;
+}
+
+void write_time_history(const core::io::TimeHistory& th, const std::string& format,
+                        const std::string& file) {
+  if (format == "csv") {
+    core::io::write_csv_time_history(file, th);
+  } else if (format == "uff58" || format == "uff58b") {
+    core::io::UffWriteOptions o;
+    o.binary58 = format == "uff58b";
+    core::io::write_uff(file, core::io::uff_from_time_history(th), o);
+  } else {
+    throw std::invalid_argument("format '" + format + "' is not uff58, uff58b or csv");
+  }
+}
+
+}  // namespace modalab::clients

@@ -1,0 +1,40 @@
+// Reading a stored run back: from the ingest service over DDS (any host) or straight
+// from a store file. Shared by `modalab export`, `modalab runs` and the demo.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/io/time_history.h"
+#include "services/common/run_json.h"
+
+namespace modalab::services {
+class Participant;
+}
+
+namespace modalab::clients {
+
+struct RunListing {
+  core::data::RunSpec spec;
+  uint64_t samples = 0, blocks = 0;
+};
+
+// Progress callback: fraction 0..1.
+using ProgressFn = std::function<void(double)>;
+
+// Throws services::TimeoutError when the ingest service does not answer within
+// timeout_s, std::invalid_argument when the run does not exist.
+std::vector<RunListing> list_runs_dds(services::Participant& p, double timeout_s);
+core::io::TimeHistory read_run_dds(services::Participant& p, const std::string& run_id,
+                                   double timeout_s, const ProgressFn& progress = {});
+std::vector<RunListing> list_runs_store(const std::string& store);
+core::io::TimeHistory read_run_store(const std::string& store, const std::string& run_id,
+                                     const ProgressFn& progress = {});
+
+// Writes `th` as "uff58" (ASCII), "uff58b" (binary) or "csv". Throws
+// std::invalid_argument for another format.
+void write_time_history(const core::io::TimeHistory& th, const std::string& format,
+                        const std::string& file);
+
+}  // namespace modalab::clients

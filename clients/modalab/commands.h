@@ -1,0 +1,39 @@
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "services/common/cli.h"
+
+namespace modalab::clients {
+
+// Registers every subcommand on `app`; run() executes the one parsed and returns the
+// process exit code (services::ExitCode).
+class Commands {
+ public:
+  Commands(CLI::App& app, services::CommonFlags& flags);
+  int run();
+
+ private:
+  struct Entry {
+    CLI::App* sub;
+    std::function<int()> fn;
+  };
+  std::vector<Entry> entries_;
+  services::CommonFlags& flags_;
+};
+
+// Runs a command body, turning exceptions into exit codes: TimeoutError 5,
+// std::invalid_argument and StoreError 3, anything else 4; the message goes to the log.
+int guarded(const std::function<int()>& body);
+
+// Each subcommand adds itself (commands_*.cc).
+void add_runs_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+void add_export_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+void add_echo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+void add_status_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+void add_up_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+void add_demo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+
+}  // namespace modalab::clients

@@ -1,0 +1,163 @@
+// modalab up, modalab demo: the lab's services on this machine, and the whole data path
+// on simulated component tests without any set-up.
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "clients/common/run_reader.h"
+#include "clients/modalab/commands.h"
+#include "services/common/child_process.h"
+#include "services/common/dds.h"
+#include "services/common/process.h"
+
+namespace modalab::clients {
+namespace fs = std::filesystem;
+using namespace services;
+
+namespace {
+
+// The services `modalab up` starts, as binaries beside this one.
+const std::vector<std::string> kServices = {"modalab-ingestd"};
+
+std::string sibling(const std::string& name) {
+  fs::path p = fs::path(executable_dir()) / name;
+  if (!fs::exists(p)) throw std::runtime_error(name + " not found beside " + executable_dir());
+  return p.string();
+}
+
+std::vector<std::string> dds_args(const CommonFlags& f, const std::string& partition) {
+  std::vector<std::string> a = {"--domain", std::to_string(f.domain)};
+  if (!partition.empty()) {
+    a.push_back("--partition");
+    a.push_back(partition);
+  }
+  return a;
+}
+
+}  // namespace
+
+void add_up_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
+  sub = app.add_subcommand("up", "start every modalab service on this machine; Ctrl-C stops them");
+  auto store = std::make_shared<std::string>();
+  {
+    const char* s = std::getenv("MODALAB_STORE");
+    *store = s && *s ? s : "./modalab.db";
+  }
+  auto log_dir = std::make_shared<std::string>();
+  sub->add_option("--store", *store, "the store file (env MODALAB_STORE)")->capture_default_str();
+  sub->add_option("--log-dir", *log_dir, "write each service's log to DIR/<service>.log");
+  fn = [&f, store, log_dir] {
+    return guarded([&] {
+      std::vector<std::pair<std::string, ChildProcess>> children;
+      for (const auto& name : kServices) {
+        auto args = dds_args(f, f.partition);
+        args.insert(args.end(), {"--store", *store, "--log-level", f.log_level});
+        std::string log = log_dir->empty() ? "" : (fs::path(*log_dir) / (name + ".log")).string();
+        children.emplace_back(name, ChildProcess(sibling(name), args, log));
+        spdlog::info("started {} (pid {})", name, children.back().second.pid());
+      }
+      spdlog::info("lab up on domain {} partition '{}', store {}; Ctrl-C stops it", f.domain,
+                   f.partition, *store);
+      int rc = kExitOk;
+      while (!stop_requested()) {
+        for (auto& [name, c] : children)
+          if (auto st = c.wait(std::chrono::milliseconds(0))) {
+            spdlog::error("{} exited with status {}; stopping the lab", name, *st);
+            rc = kExitAnalysisFailed;
+            request_stop();
+          }
+        wait_for_stop(std::chrono::milliseconds(200));
+      }
+      for (auto& [name, c] : children) {
+        int st = c.terminate();
+        spdlog::info("{} stopped (status {})", name, st);
+      }
+      return rc;
+    });
+  };
+}
+
+void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
+  sub = app.add_subcommand(
+      "demo",
+      "the whole lab on this machine: simulated component tests streamed over DDS, stored,\n"
+      "and exported; tables on stdout, files in --out");
+  auto out = std::make_shared<std::string>("./modalab-demo");
+  auto seconds = std::make_shared<double>(20);
+  sub->add_option("--out", *out, "output folder")->capture_default_str();
+  sub->add_option("--seconds", *seconds, "length of each simulated test, s")->capture_default_str();
+  fn = [&f, out, seconds] {
+    return guarded([&] {
+      fs::create_directories(*out);
+      const fs::path dir = fs::canonical(*out);
+      const fs::path store = dir / "demo.db";
+      for (auto ext : {"", "-wal", "-shm"}) fs::remove(store.string() + ext);
+      // A partition of its own, so the demo neither sees nor disturbs a running lab.
+      const std::string partition =
+          f.partition.empty() ? "modalab-demo-" + std::to_string(getpid()) : f.partition;
+      std::printf("modalab demo: store %s, domain %d, partition %s\n\n", store.c_str(), f.domain,
+                  partition.c_str());
+      auto args = dds_args(f, partition);
+      auto ingest_args = args;
+      ingest_args.insert(ingest_args.end(), {"--store", store.string()});
+      ChildProcess ingest(sibling("modalab-ingestd"), ingest_args, (dir / "ingestd.log").string());
+
+      struct Test {
+        std::string run, rig;
+        double seconds, fs, noise;
+        std::string what;
+      };
+      const std::vector<Test> tests = {
+          {"demo-lumped3-random", "lumped3", *seconds, 2048, 2, "3-mass structure, shaker random"},
+          {"demo-impact3-hammer", "impact3", *seconds, 2048, 1, "3-mass structure, impact hammer"},
+          {"demo-traction-drive", "traction-drive", std::min(*seconds, 10.0), 5000, 0,
+           "traction-drive joint, random motor torques"},
+      };
+      std::printf("1. streaming %zu simulated tests through modalab-acquire -> modalab-ingestd\n",
+                  tests.size());
+      for (const auto& t : tests) {
+        auto a = args;
+        a.insert(a.end(), {"simulate", t.rig, "--run", t.run, "--seconds", std::to_string(t.seconds),
+                           "--fs", std::to_string(t.fs), "--noise", std::to_string(t.noise)});
+        const auto t0 = std::chrono::steady_clock::now();
+        ChildProcess acq(sibling("modalab-acquire"), a, (dir / ("acquire-" + t.run + ".log")).string());
+        auto st = acq.wait(std::chrono::minutes(5));
+        const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (!st || *st != 0) {
+          std::printf("   %-22s FAILED (status %d), see %s\n", t.run.c_str(), st.value_or(-1),
+                      (dir / ("acquire-" + t.run + ".log")).c_str());
+          return int(kExitAnalysisFailed);
+        }
+        std::printf("   %-22s %-44s stored in %.1f s\n", t.run.c_str(), t.what.c_str(), el);
+      }
+      std::printf("\n2. stored runs (modalab runs)\n");
+      Participant p({f.domain, partition, ""});
+      auto runs = list_runs_dds(p, 30);
+      std::printf("   %-22s %-15s %4s %8s %8s %7s\n", "RUN", "RIG", "CH", "RATE Hz", "SECONDS", "BLOCKS");
+      for (const auto& r : runs)
+        std::printf("   %-22s %-15s %4zu %8.0f %8.2f %7llu\n", r.spec.run_id.c_str(), r.spec.rig.c_str(),
+                    r.spec.channels.size(), r.spec.sample_rate_hz(),
+                    double(r.samples) / r.spec.sample_rate_hz(), (unsigned long long)r.blocks);
+      std::printf("\n3. exported over DDS (modalab export)\n");
+      for (const auto& t : tests) {
+        auto th = read_run_dds(p, t.run, 30);
+        for (auto [fmt, ext] : {std::pair{"uff58b", ".uff"}, std::pair{"csv", ".csv"}}) {
+          const fs::path file = dir / (t.run + ext);
+          write_time_history(th, fmt, file.string());
+          std::printf("   %-22s %-7s %s (%.1f MB)\n", t.run.c_str(), fmt, file.c_str(),
+                      double(fs::file_size(file)) / 1e6);
+        }
+      }
+      const int st = ingest.terminate();
+      std::printf("\nmodalab-ingestd stopped (status %d). Logs and files in %s\n", st, dir.c_str());
+      return st == 0 ? int(kExitOk) : int(kExitAnalysisFailed);
+    });
+  };
+}
+
+}  // namespace modalab::clients

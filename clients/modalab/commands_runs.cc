@@ -1,0 +1,117 @@
+// modalab runs, modalab export: stored runs, from the ingest service or a store file.
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "clients/common/run_reader.h"
+#include "clients/modalab/commands.h"
+#include "services/common/dds.h"
+#include "services/common/rpc.h"
+
+namespace modalab::clients {
+using nlohmann::json;
+using namespace services;
+
+namespace {
+void print_runs_table(const std::vector<RunListing>& runs) {
+  std::printf("%-24s %-16s %-14s %-10s %5s %10s %9s %8s\n", "RUN", "RIG", "COMPONENT", "TEST",
+              "CH", "RATE Hz", "SECONDS", "BLOCKS");
+  for (const auto& r : runs) {
+    const double fs = r.spec.sample_rate_hz();
+    std::printf("%-24s %-16s %-14s %-10s %5zu %10.1f %9.2f %8llu\n", r.spec.run_id.c_str(),
+                r.spec.rig.substr(0, 16).c_str(), r.spec.component.substr(0, 14).c_str(),
+                r.spec.test_kind.substr(0, 10).c_str(), r.spec.channels.size(), fs,
+                fs > 0 ? double(r.samples) / fs : 0.0, (unsigned long long)r.blocks);
+  }
+  if (runs.empty()) std::printf("(no runs stored)\n");
+}
+}  // namespace
+
+void add_runs_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
+  sub = app.add_subcommand("runs", "list stored runs (from the ingest service, or --store FILE)");
+  auto json_out = std::make_shared<bool>(false);
+  auto store = std::make_shared<std::string>();
+  auto timeout = std::make_shared<double>(10);
+  sub->add_flag("--json", *json_out, "one JSON document on stdout");
+  sub->add_option("--store", *store, "read this store file instead of asking the ingest service");
+  sub->add_option("--timeout", *timeout, "seconds to wait for the ingest service")->capture_default_str();
+  fn = [&f, json_out, store, timeout] {
+    return guarded([&] {
+      std::vector<RunListing> runs;
+      if (!store->empty()) {
+        runs = list_runs_store(*store);
+      } else {
+        Participant p({f.domain, f.partition, ""});
+        runs = list_runs_dds(p, *timeout);
+      }
+      if (*json_out) {
+        json a = json::array();
+        for (auto& r : runs) {
+          json j = run_to_json(r.spec);
+          j["samples"] = r.samples;
+          j["blocks"] = r.blocks;
+          a.push_back(j);
+        }
+        std::cout << json{{"runs", a}}.dump(2) << std::endl;
+      } else {
+        print_runs_table(runs);
+      }
+      return int(kExitOk);
+    });
+  };
+}
+
+void add_export_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
+  sub = app.add_subcommand("export", "write a stored run to a UFF 58/58b or CSV file");
+  struct Args {
+    std::string run, format = "uff58", out, store;
+    double timeout = 30;
+    bool json = false;
+  };
+  auto a = std::make_shared<Args>();
+  sub->add_option("RUN", a->run, "run id")->required();
+  sub->add_option("--format", a->format, "uff58 (ASCII), uff58b (binary) or csv")
+      ->check(CLI::IsMember({"uff58", "uff58b", "csv"}))
+      ->capture_default_str();
+  sub->add_option("-o,--output", a->out, "output file")->required();
+  sub->add_option("--store", a->store, "read this store file instead of asking the ingest service");
+  sub->add_option("--timeout", a->timeout, "seconds of silence from the service before exit 5")
+      ->capture_default_str();
+  sub->add_flag("--json", a->json, "print a JSON summary on stdout");
+  fn = [&f, a] {
+    return guarded([&] {
+      const bool tty = isatty(2);
+      double last = -1;
+      ProgressFn progress = [&](double x) {
+        if (x - last < 0.05 && x < 1) return;
+        last = x;
+        if (tty) std::fprintf(stderr, "\rexport %s: %5.1f %%", a->run.c_str(), 100 * x);
+        else spdlog::info("export {}: {:.1f} %", a->run, 100 * x);
+      };
+      core::io::TimeHistory th;
+      if (!a->store.empty()) {
+        th = read_run_store(a->store, a->run, progress);
+      } else {
+        Participant p({f.domain, f.partition, ""});
+        th = read_run_dds(p, a->run, a->timeout, progress);
+      }
+      if (tty) std::fprintf(stderr, "\n");
+      write_time_history(th, a->format, a->out);
+      const size_t n = th.samples.empty() ? 0 : th.samples[0].size();
+      if (a->json)
+        std::cout << json{{"run_id", a->run}, {"file", a->out}, {"format", a->format},
+                          {"channels", th.samples.size()}, {"samples", n}}
+                         .dump()
+                  << std::endl;
+      else
+        std::printf("%s: %zu channels x %zu samples -> %s (%s)\n", a->run.c_str(),
+                    th.samples.size(), n, a->out.c_str(), a->format.c_str());
+      return int(kExitOk);
+    });
+  };
+}
+
+}  // namespace modalab::clients

@@ -1,0 +1,80 @@
+#include "core/data/block_codec.h"
+
+#include <array>
+#include <bit>
+#include <cstring>
+
+#include "core/data/run.h"
+
+namespace modalab::core::data {
+namespace {
+
+static_assert(std::endian::native == std::endian::little,
+              "block codec assumes a little-endian host (x86-64, aarch64)");
+
+constexpr std::array<uint32_t, 256> make_crc_table() {
+  std::array<uint32_t, 256> t{};
+  for (uint32_t i = 0; i < 256; ++i) {
+    uint32_t c = i;
+    for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+    t[i] = c;
+  }
+  return t;
+}
+constexpr auto kCrcTable = make_crc_table();
+constexpr char kMagic[4] = {'M', 'L', 'B', '1'};
+constexpr size_t kHeader = 16;
+
+void put_u32(uint8_t* p, uint32_t v) { std::memcpy(p, &v, 4); }
+uint32_t get_u32(const uint8_t* p) {
+  uint32_t v;
+  std::memcpy(&v, p, 4);
+  return v;
+}
+
+}  // namespace
+
+uint32_t crc32(std::span<const uint8_t> bytes, uint32_t crc) {
+  crc = ~crc;
+  for (uint8_t b : bytes) crc = kCrcTable[(crc ^ b) & 0xFF] ^ (crc >> 8);
+  return ~crc;
+}
+
+std::vector<uint8_t> encode_block_samples(uint32_t channel_count, uint32_t sample_count,
+                                          std::span<const float> samples) {
+  if (samples.size() != size_t(channel_count) * sample_count)
+    throw BlockCodecError("encode: " + std::to_string(samples.size()) + " samples given for " +
+                          std::to_string(channel_count) + " x " + std::to_string(sample_count));
+  std::vector<uint8_t> out(kHeader + samples.size_bytes());
+  std::memcpy(out.data(), kMagic, 4);
+  put_u32(out.data() + 4, channel_count);
+  put_u32(out.data() + 8, sample_count);
+  std::memcpy(out.data() + kHeader, samples.data(), samples.size_bytes());
+  put_u32(out.data() + 12, crc32({out.data() + kHeader, samples.size_bytes()}));
+  return out;
+}
+
+void decode_block_samples(std::span<const uint8_t> blob, SampleBlock& block,
+                          const std::string& what) {
+  if (blob.size() < kHeader)
+    throw BlockCodecError(what + ": blob of " + std::to_string(blob.size()) +
+                          " bytes is shorter than its 16-byte header");
+  if (std::memcmp(blob.data(), kMagic, 4) != 0)
+    throw BlockCodecError(what + ": blob does not start with MLB1");
+  const uint32_t channels = get_u32(blob.data() + 4);
+  const uint32_t samples = get_u32(blob.data() + 8);
+  const size_t n = size_t(channels) * samples;
+  if (blob.size() != kHeader + 4 * n)
+    throw BlockCodecError(what + ": blob holds " + std::to_string(blob.size() - kHeader) +
+                          " payload bytes, header says " + std::to_string(channels) + " x " +
+                          std::to_string(samples) + " float32");
+  const auto payload = blob.subspan(kHeader);
+  if (crc32(payload) != get_u32(blob.data() + 12))
+    throw BlockCodecError(what + ": CRC mismatch (corrupt block)");
+  block.channel_count = channels;
+  block.sample_count = samples;
+  block.samples.resize(n);
+  std::memcpy(block.samples.data(), payload.data(), payload.size());
+}
+
+}  // namespace modalab::core::data

@@ -1,0 +1,40 @@
+#include "services/common/cli.h"
+
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <cstdlib>
+
+#include "services/common/dds.h"
+
+namespace modalab::services {
+
+void add_dds_flags(CLI::App& app, CommonFlags& f) {
+  f.domain = default_domain();
+  f.partition = default_partition();
+  app.add_option("--domain", f.domain, "DDS domain id (env MODALAB_DOMAIN, default 0)")
+      ->check(CLI::Range(0, 232))
+      ->capture_default_str();
+  app.add_option("--partition", f.partition,
+                 "DDS partition, to keep labs or tests apart (env MODALAB_PARTITION)");
+  app.add_option("--log-level", f.log_level, "trace, debug, info, warn, error")
+      ->capture_default_str();
+}
+
+void add_store_flag(CLI::App& app, CommonFlags& f, bool with_default) {
+  if (with_default) {
+    const char* s = std::getenv("MODALAB_STORE");
+    f.store = s && *s ? s : "./modalab.db";
+  }
+  app.add_option("--store", f.store, "SQLite store file (env MODALAB_STORE, default ./modalab.db)")
+      ->capture_default_str();
+}
+
+void setup_logging(const std::string& name, const std::string& level) {
+  auto logger = spdlog::stderr_color_mt(name);
+  logger->set_pattern("[%Y-%m-%d %H:%M:%S.%e] [%n] [%l] %v");
+  logger->set_level(spdlog::level::from_str(level));
+  spdlog::set_default_logger(logger);
+}
+
+}  // namespace modalab::services

@@ -1,0 +1,86 @@
+// One DDS participant per process, created from the XML profiles in deploy/qos, with the
+// domain and partition of the command line or the environment (CONTRACT.md "Binaries").
+// Includes Fast DDS headers: include it from .cc files of services and clients only.
+#pragma once
+
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+namespace modalab::services {
+
+// Topic names (docs/dds.md).
+inline constexpr const char* kRunsTopic = "modalab/runs";
+inline constexpr const char* kChannelsTopic = "modalab/channels";
+inline constexpr const char* kSamplesTopic = "modalab/samples";
+inline constexpr const char* kAcksTopic = "modalab/acks";
+inline constexpr const char* kStatusTopic = "modalab/status";
+std::string request_topic(const std::string& service);   // "modalab/<service>/request"
+std::string progress_topic(const std::string& service);
+std::string reply_topic(const std::string& service);
+std::string data_topic(const std::string& service);
+
+struct DdsOptions {
+  int domain = 0;
+  std::string partition;  // empty: the default partition
+  std::string qos_file;   // empty: find_qos_file()
+};
+
+// --domain / --partition defaults: MODALAB_DOMAIN (else 0), MODALAB_PARTITION (else none).
+int default_domain();
+std::string default_partition();
+// MODALAB_QOS, else FASTRTPS_DEFAULT_PROFILES_FILE, else ../share/modalab/qos/modalab.xml
+// beside the executable, else the source tree's deploy/qos/modalab.xml. Throws
+// std::runtime_error naming the places looked in when none exists.
+std::string find_qos_file();
+
+// The process's participant, its one publisher and one subscriber (both in the
+// partition), and the topics created so far. Throws std::runtime_error when Fast DDS
+// refuses (bad profile file, domain id out of range).
+class Participant {
+ public:
+  explicit Participant(const DdsOptions& options);
+  ~Participant();
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
+
+  // Registers PubSubType T once and creates (or returns) the topic `name`.
+  template <class T>
+  eprosima::fastdds::dds::Topic* topic(const std::string& name) {
+    return topic_impl(name, [] { return eprosima::fastdds::dds::TypeSupport(new T()); });
+  }
+  // Writer/reader with the named QoS profile of deploy/qos/modalab.xml.
+  eprosima::fastdds::dds::DataWriter* writer(eprosima::fastdds::dds::Topic* topic,
+                                             const std::string& profile,
+                                             eprosima::fastdds::dds::DataWriterListener* l = nullptr);
+  eprosima::fastdds::dds::DataReader* reader(eprosima::fastdds::dds::Topic* topic,
+                                             const std::string& profile,
+                                             eprosima::fastdds::dds::DataReaderListener* l = nullptr);
+  void remove(eprosima::fastdds::dds::DataWriter* w);
+  void remove(eprosima::fastdds::dds::DataReader* r);
+
+  eprosima::fastdds::dds::DomainParticipant* get() { return participant_; }
+  const DdsOptions& options() const { return options_; }
+
+ private:
+  eprosima::fastdds::dds::Topic* topic_impl(
+      const std::string& name, const std::function<eprosima::fastdds::dds::TypeSupport()>& make);
+
+  DdsOptions options_;
+  eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
+  eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
+  eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
+  std::mutex mutex_;
+  std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
+};
+
+}  // namespace modalab::services

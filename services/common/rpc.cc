@@ -1,0 +1,213 @@
+#include "services/common/rpc.h"
+
+#include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
+#include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+
+#include "idl/modalabPubSubTypes.h"
+#include "services/common/convert.h"
+#include "services/common/process.h"
+
+namespace modalab::services {
+namespace dds = eprosima::fastdds::dds;
+using namespace std::chrono_literals;
+
+const char* to_string(msg::ReplyStatus s) {
+  switch (s) {
+    case msg::REPLY_OK: return "ok";
+    case msg::REPLY_BAD_REQUEST: return "bad request";
+    case msg::REPLY_FAILED: return "failed";
+    case msg::REPLY_CANCELLED: return "cancelled";
+    case msg::REPLY_BUSY: return "busy";
+  }
+  return "unknown";
+}
+
+class RequestServer::Context : public RequestContext {
+ public:
+  Context(RequestServer& s, const msg::Request& r) : s_(s), r_(r) {}
+  const msg::Request& request() const override { return r_; }
+  void progress(float fraction, const std::string& stage, const std::string& message) override {
+    msg::Progress p;
+    p.request_id(r_.request_id());
+    p.client_id(r_.client_id());
+    p.service(s_.service_);
+    p.fraction(fraction);
+    p.stage(stage);
+    p.message(message);
+    s_.progress_->write(&p);
+  }
+  void data(const core::data::SampleBlock& block) override {
+    chunk_.request_id(r_.request_id());
+    chunk_.client_id(r_.client_id());
+    chunk_.chunk(next_++);
+    to_msg(block, chunk_.block());
+    // KEEP_ALL with resource limits: write blocks (max_blocking_time) while the reader
+    // is behind; retry until it takes them or the service stops.
+    while (s_.data_->write(&chunk_) != ReturnCode_t::RETCODE_OK) {
+      if (stopping()) throw RequestError(msg::REPLY_CANCELLED, "service stopping");
+    }
+  }
+  bool stopping() const override { return s_.stop_ || stop_requested(); }
+  uint64_t chunks() const { return next_; }
+
+ private:
+  RequestServer& s_;
+  const msg::Request& r_;
+  msg::DataChunk chunk_;
+  uint64_t next_ = 0;
+};
+
+RequestServer::RequestServer(Participant& p, const std::string& service, RequestHandler handler)
+    : participant_(p), service_(service), handler_(std::move(handler)) {
+  progress_ = p.writer(p.topic<msg::ProgressPubSubType>(progress_topic(service)), "request_writer");
+  replies_ = p.writer(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "request_writer");
+  data_ = p.writer(p.topic<msg::DataChunkPubSubType>(data_topic(service)), "bulk_writer");
+  worker_ = std::thread([this] { work(); });
+  requests_ = p.reader(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_reader", this);
+}
+
+RequestServer::~RequestServer() {
+  participant_.remove(requests_);  // no more callbacks after this
+  stop_ = true;
+  cv_.notify_all();
+  if (worker_.joinable()) worker_.join();
+  participant_.remove(progress_);
+  participant_.remove(replies_);
+  participant_.remove(data_);
+}
+
+void RequestServer::on_data_available(dds::DataReader* reader) {
+  msg::Request r;
+  dds::SampleInfo info;
+  while (reader->take_next_sample(&r, &info) == ReturnCode_t::RETCODE_OK) {
+    if (!info.valid_data) continue;
+    std::lock_guard lock(mutex_);
+    if (!seen_.insert(r.request_id()).second) continue;
+    queue_.push_back(r);
+    cv_.notify_one();
+  }
+}
+
+void RequestServer::work() {
+  for (;;) {
+    msg::Request r;
+    {
+      std::unique_lock lock(mutex_);
+      cv_.wait(lock, [&] { return stop_ || !queue_.empty(); });
+      if (stop_) return;
+      r = std::move(queue_.front());
+      queue_.pop_front();
+    }
+    msg::Reply reply;
+    reply.request_id(r.request_id());
+    reply.client_id(r.client_id());
+    reply.service(service_);
+    try {
+      Context ctx(*this, r);
+      HandlerResult result = handler_(ctx);
+      reply.data_chunks(ctx.chunks());
+      reply.status(msg::REPLY_OK);
+      reply.message(result.message);
+      reply.result_json(result.result_json);
+      ++served_;
+    } catch (const RequestError& e) {
+      reply.status(e.status());
+      reply.message(e.what());
+      ++failed_;
+    } catch (const std::invalid_argument& e) {
+      reply.status(msg::REPLY_BAD_REQUEST);
+      reply.message(e.what());
+      ++failed_;
+    } catch (const std::exception& e) {
+      reply.status(msg::REPLY_FAILED);
+      reply.message(e.what());
+      ++failed_;
+    }
+    if (reply.result_json().empty()) reply.result_json("{}");
+    replies_->write(&reply);
+  }
+}
+
+RequestClient::RequestClient(Participant& p, const std::string& service, const std::string& client_id)
+    : participant_(p), service_(service), client_id_(client_id) {
+  progress_ = p.reader(p.topic<msg::ProgressPubSubType>(progress_topic(service)), "request_reader");
+  replies_ = p.reader(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "request_reader");
+  data_ = p.reader(p.topic<msg::DataChunkPubSubType>(data_topic(service)), "bulk_reader");
+  requests_ = p.writer(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_writer");
+}
+
+RequestClient::~RequestClient() {
+  participant_.remove(requests_);
+  participant_.remove(progress_);
+  participant_.remove(replies_);
+  participant_.remove(data_);
+}
+
+bool RequestClient::wait_for_service(std::chrono::milliseconds timeout) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    dds::PublicationMatchedStatus pub;
+    dds::SubscriptionMatchedStatus sub, dat;
+    requests_->get_publication_matched_status(pub);
+    replies_->get_subscription_matched_status(sub);
+    data_->get_subscription_matched_status(dat);
+    if (pub.current_count > 0 && sub.current_count > 0 && dat.current_count > 0) return true;
+    if (stop_requested()) return false;
+    std::this_thread::sleep_for(20ms);
+  }
+  return false;
+}
+
+msg::Reply RequestClient::call(const std::string& kind, const std::string& body_json,
+                               std::chrono::milliseconds timeout, const Callbacks& cb) {
+  msg::Request r;
+  r.request_id(client_id_ + "#" + std::to_string(++counter_) + "@" + std::to_string(now_ns()));
+  r.client_id(client_id_);
+  r.kind(kind);
+  r.body_json(body_json);
+  if (requests_->write(&r) != ReturnCode_t::RETCODE_OK)
+    throw std::runtime_error("could not publish the request to " + service_);
+  auto deadline = std::chrono::steady_clock::now() + timeout;
+  msg::Progress p;
+  msg::Reply reply, got;
+  msg::DataChunk chunk;
+  dds::SampleInfo info;
+  bool replied = false;
+  uint64_t chunks = 0;
+  for (;;) {
+    bool any = false;
+    while (data_->take_next_sample(&chunk, &info) == ReturnCode_t::RETCODE_OK) {
+      if (!info.valid_data || chunk.request_id() != r.request_id()) continue;
+      any = true;
+      ++chunks;
+      if (cb.on_data) cb.on_data(chunk);
+    }
+    while (progress_->take_next_sample(&p, &info) == ReturnCode_t::RETCODE_OK) {
+      if (!info.valid_data || p.request_id() != r.request_id()) continue;
+      any = true;
+      if (cb.on_progress) cb.on_progress(p);
+    }
+    while (!replied && replies_->take_next_sample(&got, &info) == ReturnCode_t::RETCODE_OK) {
+      if (!info.valid_data || got.request_id() != r.request_id()) continue;
+      reply = got;
+      replied = true;
+      any = true;
+    }
+    // Data is written before the reply but travels on its own topic: the reply says how
+    // many chunks to expect.
+    if (replied && chunks >= reply.data_chunks()) return reply;
+    if (any) deadline = std::chrono::steady_clock::now() + timeout;
+    if (std::chrono::steady_clock::now() > deadline) {
+      if (replied)
+        throw TimeoutError(service_ + " replied after " + std::to_string(reply.data_chunks()) +
+                           " data chunks but only " + std::to_string(chunks) + " arrived");
+      throw TimeoutError("no answer from " + service_ + " within " +
+                         std::to_string(timeout.count() / 1000.0) + " s");
+    }
+    if (stop_requested()) throw RequestError(msg::REPLY_CANCELLED, "interrupted");
+    if (!any) data_->wait_for_unread_message({0, 5000000});
+  }
+}
+
+}  // namespace modalab::services

@@ -1,0 +1,60 @@
+#include "services/common/run_json.h"
+
+#include <stdexcept>
+
+namespace modalab::services {
+using nlohmann::json;
+
+json channel_to_json(const core::data::ChannelSpec& c) {
+  return {{"index", c.index},
+          {"name", c.name},
+          {"kind", core::data::to_string(c.kind)},
+          {"node", c.node},
+          {"direction", core::data::direction_to_string(c.direction)},
+          {"unit", c.unit},
+          {"sensitivity", c.sensitivity},
+          {"sample_rate_hz", c.sample_rate_hz},
+          {"counts_per_rev", c.counts_per_rev}};
+}
+
+json run_to_json(const core::data::RunSpec& r) {
+  json ch = json::array();
+  for (const auto& c : r.channels) ch.push_back(channel_to_json(c));
+  return {{"run_id", r.run_id},       {"rig", r.rig},
+          {"component", r.component}, {"test_kind", r.test_kind},
+          {"source", r.source},       {"description", r.description},
+          {"start_time_ns", r.start_time_ns},
+          {"sample_rate_hz", r.sample_rate_hz()},
+          {"channels", ch}};
+}
+
+core::data::RunSpec run_from_json(const json& j) {
+  try {
+    core::data::RunSpec r;
+    r.run_id = j.at("run_id").get<std::string>();
+    r.rig = j.value("rig", "");
+    r.component = j.value("component", "");
+    r.test_kind = j.value("test_kind", "");
+    r.source = j.value("source", "");
+    r.description = j.value("description", "");
+    r.start_time_ns = j.value("start_time_ns", int64_t(0));
+    for (const auto& c : j.at("channels")) {
+      core::data::ChannelSpec ch;
+      ch.index = c.at("index").get<uint32_t>();
+      ch.name = c.value("name", "");
+      ch.kind = core::data::channel_kind_from_string(c.at("kind").get<std::string>());
+      ch.node = c.value("node", 0);
+      ch.direction = core::data::direction_from_string(c.value("direction", "scalar"));
+      ch.unit = c.value("unit", "");
+      ch.sensitivity = c.value("sensitivity", 1.0);
+      ch.sample_rate_hz = c.at("sample_rate_hz").get<double>();
+      ch.counts_per_rev = c.value("counts_per_rev", 0u);
+      r.channels.push_back(ch);
+    }
+    return r;
+  } catch (const json::exception& e) {
+    throw std::invalid_argument(std::string("run JSON: ") + e.what());
+  }
+}
+
+}  // namespace modalab::services

@@ -1,0 +1,261 @@
+#include "services/ingestd/ingest_service.h"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <nlohmann/json.hpp>
+
+#include "idl/modalabPubSubTypes.h"
+#include "services/common/convert.h"
+#include "services/common/process.h"
+#include "services/common/rpc.h"
+#include "services/common/run_json.h"
+#include "storage/sqlite_store.h"
+
+namespace modalab::services {
+namespace dds = eprosima::fastdds::dds;
+using json = nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+struct IngestService::PendingDescriptions {
+  std::map<std::string, msg::RunSpec> runs;
+  std::map<std::string, std::map<uint32_t, msg::ChannelSpec>> channels;
+  std::set<std::string> failed;  // runs refused, with the reason already published
+};
+
+void IngestOptions::validate() const {
+  if (store.empty()) throw std::invalid_argument("ingest: --store is empty");
+  if (batch_max_blocks == 0 || batch_max_blocks > 4096)
+    throw std::invalid_argument("ingest: batch_max_blocks must be 1..4096");
+  if (batch_max_delay_ms < 0 || batch_max_delay_ms > 10000)
+    throw std::invalid_argument("ingest: batch_max_delay_ms must be 0..10000");
+}
+
+IngestService::IngestService(Participant& p, const IngestOptions& o)
+    : participant_(p), options_(o), id_(instance_id("modalab-ingestd")),
+      pending_(std::make_unique<PendingDescriptions>()) {
+  options_.validate();
+  storage::SqliteStoreOptions so;
+  so.fsync_every_commit = o.fsync_every_commit;
+  store_ = storage::open_sqlite_store(o.store, so);
+  serve_store_ = storage::open_sqlite_store(o.store, so);
+  for (const auto& r : store_->list_runs()) runs_known_[r.spec.run_id] = r.spec;
+  acks_ = p.writer(p.topic<msg::IngestAckPubSubType>(kAcksTopic), "state_writer");
+  runs_ = p.reader(p.topic<msg::RunSpecPubSubType>(kRunsTopic), "state_reader");
+  channels_ = p.reader(p.topic<msg::ChannelSpecPubSubType>(kChannelsTopic), "state_reader");
+  samples_ = p.reader(p.topic<msg::SampleBlockPubSubType>(kSamplesTopic), "samples_reader");
+  server_ = std::make_unique<RequestServer>(p, "ingest",
+                                            [this](RequestContext& c) { return serve(c); });
+  spdlog::info("ingest {} storing into {} ({} runs already there)", id_, o.store.string(),
+               runs_known_.size());
+}
+
+IngestService::~IngestService() {
+  server_.reset();
+  participant_.remove(samples_);
+  participant_.remove(channels_);
+  participant_.remove(runs_);
+  participant_.remove(acks_);
+}
+
+std::string IngestService::detail_json() const {
+  json j{{"store", options_.store.string()},
+         {"blocks_stored", counters_.blocks_stored.load()},
+         {"duplicates", counters_.duplicates.load()},
+         {"rejected", counters_.rejected.load()},
+         {"unknown_run", counters_.unknown_run.load()},
+         {"store_errors", counters_.store_errors.load()},
+         {"batches", counters_.batches.load()},
+         {"bytes", counters_.bytes.load()},
+         {"requests_served", server_ ? server_->served() : 0}};
+  return j.dump();
+}
+
+void IngestService::publish_ack(const Key& key, int status, const std::string& message,
+                                int64_t rejected) {
+  msg::IngestAck a;
+  a.run_id(key.run);
+  a.source(key.source);
+  a.ingest_id(id_);
+  int64_t through = -1;
+  try {
+    through = store_->stored_through(key.run, key.source);
+  } catch (const std::exception& e) {
+    status = msg::ACK_STORE_ERROR;
+    a.message(e.what());
+  }
+  a.stored_through(through);
+  auto& st = sources_[key];
+  if (status == msg::ACK_REJECTED) {
+    st.rejected_sequence = rejected;
+    st.rejection = message;
+  }
+  if (st.rejected_sequence >= 0 && status == msg::ACK_OK) {
+    status = msg::ACK_REJECTED;  // sticky until the block is re-sent valid
+  }
+  a.status(static_cast<msg::AckStatus>(status));
+  a.rejected_sequence(st.rejected_sequence);
+  if (a.message().empty()) a.message(status == msg::ACK_REJECTED && message.empty() ? st.rejection : message);
+  a.blocks_stored(counters_.blocks_stored);
+  a.duplicates(counters_.duplicates);
+  acks_->write(&a);
+}
+
+void IngestService::poll_descriptions() {
+  msg::RunSpec r;
+  msg::ChannelSpec c;
+  dds::SampleInfo info;
+  std::set<std::string> touched;
+  while (runs_->take_next_sample(&r, &info) == ReturnCode_t::RETCODE_OK)
+    if (info.valid_data) {
+      pending_->runs[r.run_id()] = r;
+      pending_->failed.erase(r.run_id());
+      touched.insert(r.run_id());
+    }
+  while (channels_->take_next_sample(&c, &info) == ReturnCode_t::RETCODE_OK)
+    if (info.valid_data) {
+      pending_->channels[c.run_id()][c.index()] = c;
+      touched.insert(c.run_id());
+    }
+  for (const auto& id : touched) {
+    auto rit = pending_->runs.find(id);
+    if (rit == pending_->runs.end()) continue;
+    const msg::RunSpec& rm = rit->second;
+    auto& chans = pending_->channels[id];
+    if (chans.size() < rm.channel_count()) continue;  // the rest is on its way
+    std::vector<msg::ChannelSpec> list;
+    for (auto& [i, ch] : chans) list.push_back(ch);
+    const Key key{id, rm.source()};
+    try {
+      core::data::RunSpec spec = from_msg(rm, list);
+      store_->put_run(spec);
+      const bool is_new = !runs_known_.count(id);
+      runs_known_[id] = spec;
+      if (is_new)
+        spdlog::info("run {} from {}: {} channels at {} Hz ({}, {})", id, rm.source(),
+                     spec.channels.size(), spec.sample_rate_hz(), spec.component, spec.test_kind);
+      publish_ack(key, msg::ACK_OK, "run registered");
+    } catch (const std::exception& e) {
+      if (pending_->failed.insert(id).second) spdlog::warn("run {} refused: {}", id, e.what());
+      publish_ack(key, msg::ACK_REJECTED, std::string("run refused: ") + e.what(), -1);
+    }
+  }
+}
+
+void IngestService::ingest_batch() {
+  std::vector<core::data::SampleBlock> batch;
+  std::map<Key, int> keys;
+  msg::SampleBlock m;
+  dds::SampleInfo info;
+  const auto until = Clock::now() + std::chrono::milliseconds(options_.batch_max_delay_ms);
+  while (batch.size() < options_.batch_max_blocks) {
+    if (samples_->take_next_sample(&m, &info) != ReturnCode_t::RETCODE_OK) {
+      if (Clock::now() >= until || stop_requested()) break;
+      samples_->wait_for_unread_message({0, 5000000});
+      continue;
+    }
+    if (!info.valid_data) continue;
+    core::data::SampleBlock b = from_msg(m);
+    const Key key{b.run_id, b.source};
+    auto run = runs_known_.find(b.run_id);
+    if (run == runs_known_.end()) {
+      poll_descriptions();  // its description may have just arrived
+      run = runs_known_.find(b.run_id);
+    }
+    if (run == runs_known_.end()) {
+      ++counters_.unknown_run;
+      publish_ack(key, msg::ACK_UNKNOWN_RUN,
+                  "block " + std::to_string(b.sequence) + " of unknown run " + b.run_id +
+                      ": its RunSpec and ChannelSpecs have not arrived");
+      continue;
+    }
+    std::string why = core::data::check_block(run->second, b);
+    if (!why.empty()) {
+      ++counters_.rejected;
+      spdlog::warn("rejected {}", why);
+      publish_ack(key, msg::ACK_REJECTED, why, int64_t(b.sequence));
+      continue;
+    }
+    auto& st = sources_[key];
+    if (st.rejected_sequence == int64_t(b.sequence)) st = {};  // re-sent valid
+    keys[key]++;
+    batch.push_back(std::move(b));
+  }
+  if (batch.empty()) return;
+  try {
+    storage::PutResult r = store_->put_blocks(batch);
+    counters_.blocks_stored += r.stored;
+    counters_.duplicates += r.duplicates;
+    ++counters_.batches;
+    for (const auto& b : batch) counters_.bytes += b.samples.size() * sizeof(float);
+    for (const auto& [key, n] : keys) publish_ack(key, msg::ACK_OK, "");
+  } catch (const std::exception& e) {
+    ++counters_.store_errors;
+    spdlog::error("store: {}", e.what());
+    for (const auto& [key, n] : keys) publish_ack(key, msg::ACK_STORE_ERROR, e.what());
+  }
+}
+
+void IngestService::run() {
+  auto last_desc = Clock::now() - std::chrono::seconds(1);
+  while (!stop_requested()) {
+    if (Clock::now() - last_desc > std::chrono::milliseconds(100)) {
+      poll_descriptions();
+      last_desc = Clock::now();
+    }
+    ingest_batch();
+  }
+  // Store whatever DDS already delivered before closing: it may be acknowledged by DDS
+  // to the writer, and the acquisition client waits for our ack anyway.
+  ingest_batch();
+  spdlog::info("ingest stopping: {} blocks stored, {} duplicates, {} rejected",
+               counters_.blocks_stored.load(), counters_.duplicates.load(),
+               counters_.rejected.load());
+}
+
+namespace {
+json run_json(const storage::StoredRun& r) {
+  json j = run_to_json(r.spec);
+  j["samples"] = r.samples;
+  j["blocks"] = r.blocks;
+  return j;
+}
+}  // namespace
+
+HandlerResult IngestService::serve(RequestContext& ctx) {
+  const msg::Request& req = ctx.request();
+  json body = req.body_json().empty() ? json::object() : json::parse(req.body_json(), nullptr, false);
+  if (body.is_discarded()) throw std::invalid_argument("request body is not JSON");
+  if (req.kind() == "list_runs") {
+    json runs = json::array();
+    for (const auto& r : serve_store_->list_runs()) runs.push_back(run_json(r));
+    return {json{{"runs", runs}}.dump(), "ok"};
+  }
+  if (req.kind() == "read_run") {
+    const std::string id = body.value("run_id", "");
+    auto run = serve_store_->find_run(id);
+    if (!run) throw RequestError(msg::REPLY_BAD_REQUEST, "no run '" + id + "' in this store");
+    const uint64_t first = body.value("first_sample", uint64_t(0));
+    const uint64_t count = body.value("sample_count", run->samples - std::min(first, run->samples));
+    // Stream in pieces of about 64 blocks so memory stays flat for long runs.
+    uint64_t pos = first, end = first + count;
+    const uint64_t step = std::max<uint64_t>(1, run->samples / std::max<uint64_t>(1, run->blocks)) * 64;
+    while (pos < end) {
+      if (ctx.stopping()) throw RequestError(msg::REPLY_CANCELLED, "service stopping");
+      auto blocks = serve_store_->read_blocks(id, pos, std::min(step, end - pos));
+      if (blocks.empty()) break;
+      for (const auto& b : blocks) {
+        if (b.first_sample + b.sample_count <= pos) continue;
+        ctx.data(b);
+        pos = b.first_sample + b.sample_count;
+      }
+      ctx.progress(float(pos - first) / float(std::max<uint64_t>(1, count)), "reading");
+    }
+    return {json{{"run", run_json(*run)}}.dump(), "ok"};
+  }
+  throw std::invalid_argument("ingest: unknown request kind '" + req.kind() +
+                              "' (list_runs, read_run)");
+}
+
+}  // namespace modalab::services

@@ -1,0 +1,932 @@
+// SQLite implementation of Store. Schema, pragmas and durability rules: docs/storage.md.
+//
+// Write paths run in one BEGIN IMMEDIATE transaction each (all or nothing); every SQLite
+// error is mapped to a StoreError naming the file and what was being done. Reads run on
+// cached prepared statements that are reset right after use, so no read snapshot stays
+// open between calls (a held snapshot would stop WAL checkpoints and hide new blocks).
+#include "storage/sqlite_store.h"
+
+#include <sqlite3.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <limits>
+#include <map>
+#include <set>
+#include <tuple>
+#include <sstream>
+#include <unordered_map>
+#include <utility>
+
+#include "core/data/block_codec.h"
+
+namespace modalab::storage {
+
+std::string_view to_string(StoreError::Kind kind) {
+  switch (kind) {
+    case StoreError::Kind::kCorrupt: return "corrupt";
+    case StoreError::Kind::kReadOnly: return "read_only";
+    case StoreError::Kind::kDiskFull: return "disk_full";
+    case StoreError::Kind::kBusy: return "busy";
+    case StoreError::Kind::kConflict: return "conflict";
+    case StoreError::Kind::kNotFound: return "not_found";
+    case StoreError::Kind::kInvalid: return "invalid";
+    case StoreError::Kind::kIo: return "io";
+  }
+  return "unknown";
+}
+
+namespace {
+
+using core::data::ChannelKind;
+using core::data::ChannelSpec;
+using core::data::RunSpec;
+using core::data::SampleBlock;
+using Kind = StoreError::Kind;
+
+constexpr uint64_t kMaxInt64 = uint64_t(std::numeric_limits<int64_t>::max());
+
+// Schema version 1. Changing it means a new version number and a migration in open.
+constexpr const char* kSchema = R"sql(
+CREATE TABLE runs(
+  run_id TEXT PRIMARY KEY NOT NULL,
+  rig TEXT NOT NULL,
+  component TEXT NOT NULL,
+  test_kind TEXT NOT NULL,
+  source TEXT NOT NULL,
+  description TEXT NOT NULL,
+  start_time_ns INTEGER NOT NULL,
+  created_ns INTEGER NOT NULL,
+  complete INTEGER NOT NULL DEFAULT 0,
+  block_count INTEGER NOT NULL DEFAULT 0,
+  contiguous_samples INTEGER NOT NULL DEFAULT 0,
+  max_block_samples INTEGER NOT NULL DEFAULT 0
+);
+CREATE TABLE channels(
+  run_id TEXT NOT NULL REFERENCES runs(run_id),
+  channel_index INTEGER NOT NULL,
+  name TEXT NOT NULL,
+  kind INTEGER NOT NULL,
+  node INTEGER NOT NULL,
+  direction INTEGER NOT NULL,
+  unit TEXT NOT NULL,
+  sensitivity REAL NOT NULL,
+  sample_rate_hz REAL NOT NULL,
+  counts_per_rev INTEGER NOT NULL,
+  PRIMARY KEY(run_id, channel_index)
+) WITHOUT ROWID;
+CREATE TABLE streams(
+  run_id TEXT NOT NULL REFERENCES runs(run_id),
+  source TEXT NOT NULL,
+  stored_through INTEGER NOT NULL,
+  PRIMARY KEY(run_id, source)
+) WITHOUT ROWID;
+CREATE TABLE blocks(
+  run_id TEXT NOT NULL REFERENCES runs(run_id),
+  source TEXT NOT NULL,
+  sequence INTEGER NOT NULL,
+  first_sample INTEGER NOT NULL,
+  sample_count INTEGER NOT NULL,
+  blob BLOB NOT NULL,
+  PRIMARY KEY(run_id, source, sequence)
+);
+CREATE INDEX blocks_by_time ON blocks(run_id, first_sample, sample_count);
+)sql";
+
+int64_t now_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+Kind kind_of(int rc) {
+  switch (rc & 0xff) {
+    case SQLITE_FULL: return Kind::kDiskFull;
+    case SQLITE_READONLY: return Kind::kReadOnly;
+    case SQLITE_CORRUPT:
+    case SQLITE_NOTADB: return Kind::kCorrupt;
+    case SQLITE_BUSY:
+    case SQLITE_LOCKED: return Kind::kBusy;
+    case SQLITE_CONSTRAINT: return Kind::kConflict;
+    case SQLITE_TOOBIG:
+    case SQLITE_RANGE:
+    case SQLITE_MISMATCH: return Kind::kInvalid;
+    default: return Kind::kIo;
+  }
+}
+
+std::string block_name(const std::string& run, const std::string& source, uint64_t sequence) {
+  return "run " + run + " block " + std::to_string(sequence) + " from " + source;
+}
+
+std::string quoted(const std::string& s) { return "'" + s + "'"; }
+
+template <class T>
+std::string num(T v) {
+  std::ostringstream o;
+  o.precision(17);
+  o << v;
+  return o.str();
+}
+
+// The first field in which `b` differs from `a`, as "rig is 'x' in the store, 'y' in this
+// spec"; empty when they are the same.
+std::string first_difference(const RunSpec& a, const RunSpec& b) {
+  auto diff = [](const std::string& field, const std::string& x, const std::string& y) {
+    return field + " is " + x + " in the store, " + y + " in this spec";
+  };
+  if (a.rig != b.rig) return diff("rig", quoted(a.rig), quoted(b.rig));
+  if (a.component != b.component)
+    return diff("component", quoted(a.component), quoted(b.component));
+  if (a.test_kind != b.test_kind)
+    return diff("test_kind", quoted(a.test_kind), quoted(b.test_kind));
+  if (a.source != b.source) return diff("source", quoted(a.source), quoted(b.source));
+  if (a.description != b.description)
+    return diff("description", quoted(a.description), quoted(b.description));
+  if (a.start_time_ns != b.start_time_ns)
+    return diff("start_time_ns", num(a.start_time_ns), num(b.start_time_ns));
+  if (a.channels.size() != b.channels.size())
+    return diff("the channel count", num(a.channels.size()), num(b.channels.size()));
+  for (size_t i = 0; i < a.channels.size(); ++i) {
+    const ChannelSpec& x = a.channels[i];
+    const ChannelSpec& y = b.channels[i];
+    const std::string c = "channel " + std::to_string(i) + " ";
+    if (x.name != y.name) return diff(c + "name", quoted(x.name), quoted(y.name));
+    if (x.kind != y.kind)
+      return diff(c + "kind", std::string(to_string(x.kind)), std::string(to_string(y.kind)));
+    if (x.node != y.node) return diff(c + "node", num(x.node), num(y.node));
+    if (x.direction != y.direction)
+      return diff(c + "direction", core::data::direction_to_string(x.direction),
+                  core::data::direction_to_string(y.direction));
+    if (x.unit != y.unit) return diff(c + "unit", quoted(x.unit), quoted(y.unit));
+    if (x.sensitivity != y.sensitivity)
+      return diff(c + "sensitivity", num(x.sensitivity), num(y.sensitivity));
+    if (x.sample_rate_hz != y.sample_rate_hz)
+      return diff(c + "sample_rate_hz", num(x.sample_rate_hz), num(y.sample_rate_hz));
+    if (x.counts_per_rev != y.counts_per_rev)
+      return diff(c + "counts_per_rev", num(x.counts_per_rev), num(y.counts_per_rev));
+  }
+  return {};
+}
+
+std::string column_text(sqlite3_stmt* s, int i) {
+  const auto* p = reinterpret_cast<const char*>(sqlite3_column_text(s, i));
+  return p ? std::string(p, size_t(sqlite3_column_bytes(s, i))) : std::string();
+}
+
+void bind_text(sqlite3_stmt* s, int i, const std::string& v) {
+  sqlite3_bind_text(s, i, v.data(), int(v.size()), SQLITE_STATIC);
+}
+
+// Resets a cached statement when the scope that uses it ends.
+class Use {
+ public:
+  explicit Use(sqlite3_stmt* s) : s_(s) {}
+  ~Use() {
+    sqlite3_reset(s_);
+    sqlite3_clear_bindings(s_);
+  }
+  Use(const Use&) = delete;
+  Use& operator=(const Use&) = delete;
+  sqlite3_stmt* get() const { return s_; }
+  operator sqlite3_stmt*() const { return s_; }
+
+ private:
+  sqlite3_stmt* s_;
+};
+
+class SqliteStore final : public Store {
+ public:
+  SqliteStore(const std::filesystem::path& file, const SqliteStoreOptions& options);
+  ~SqliteStore() override { close(); }
+
+  void put_run(const RunSpec& run) override;
+  std::optional<StoredRun> find_run(const std::string& run_id) override;
+  std::vector<StoredRun> list_runs() override;
+  void mark_complete(const std::string& run_id) override;
+  PutResult put_blocks(std::span<const SampleBlock> blocks) override;
+  int64_t stored_through(const std::string& run_id, const std::string& source) override;
+  std::vector<Gap> gaps(const std::string& run_id, const std::string& source) override;
+  std::vector<std::string> sources(const std::string& run_id) override;
+  std::vector<SampleBlock> read_blocks(const std::string& run_id, uint64_t first_sample,
+                                       uint64_t count) override;
+  std::vector<float> read_channel(const std::string& run_id, uint32_t channel, uint64_t first,
+                                  uint64_t count) override;
+
+ private:
+  // What the current public call is doing, for error messages ("storing 12 blocks of run
+  // r1") and what a failure means for it ("; nothing of this batch was stored").
+  class Doing {
+   public:
+    Doing(SqliteStore* s, std::string what, std::string consequence = {}) : s_(s) {
+      s_->doing_ = std::move(what);
+      s_->consequence_ = std::move(consequence);
+    }
+    ~Doing() {
+      s_->doing_.clear();
+      s_->consequence_.clear();
+    }
+
+   private:
+    SqliteStore* s_;
+  };
+
+  void close();
+  void check_or_create_schema();
+  void apply_pragmas();
+  [[noreturn]] void fail(int rc) const;
+  [[noreturn]] void fail(Kind kind, const std::string& message) const {
+    throw StoreError(kind, message);
+  }
+  void exec(const char* sql);
+  sqlite3_stmt* stmt(const char* sql);
+  int step(sqlite3_stmt* s);  // SQLITE_ROW or SQLITE_DONE; throws otherwise
+  int64_t query_int(const char* sql);
+  void require_writable(const std::string& what) const;
+
+  // Runs `body` in a BEGIN IMMEDIATE transaction; rolls back on any exception.
+  template <class F>
+  auto write_transaction(F&& body) -> decltype(body());
+  // Runs `body` in a read transaction (one snapshot for several statements).
+  template <class F>
+  auto read_transaction(F&& body) -> decltype(body());
+
+  std::optional<RunSpec> load_run(const std::string& run_id);  // from the file
+  const RunSpec* run_spec(const std::string& run_id);           // cached; null if unknown
+  const RunSpec& require_run(const std::string& run_id);       // kNotFound if unknown
+  std::optional<StoredRun> stored_run(const std::string& run_id);
+  int64_t through_of(const std::string& run_id, const std::string& source);
+  // Calls f(block) for every block overlapping [first, first + count), in first_sample
+  // order; each blob's CRC verified.
+  template <class F>
+  void for_each_block(const RunSpec& run, uint64_t first, uint64_t count, F&& f);
+
+  std::string file_;
+  SqliteStoreOptions options_;
+  sqlite3* db_ = nullptr;
+  std::unordered_map<const char*, sqlite3_stmt*> stmts_;
+  std::map<std::string, RunSpec> runs_;  // run specs are immutable once stored
+  std::string doing_;
+  std::string consequence_;
+};
+
+SqliteStore::SqliteStore(const std::filesystem::path& file, const SqliteStoreOptions& options)
+    : file_(file.string()), options_(options) {
+  if (!options.vfs_name.empty() && sqlite3_vfs_find(options.vfs_name.c_str()) == nullptr)
+    fail(Kind::kInvalid, file_ + ": SQLite VFS '" + options.vfs_name + "' is not registered");
+  std::error_code ec;
+  const bool exists = std::filesystem::exists(file, ec);
+  if (!exists && (options.read_only || !options.create))
+    fail(Kind::kNotFound, file_ + ": no such store (the file does not exist)");
+
+  int flags = SQLITE_OPEN_NOMUTEX;
+  flags |= options.read_only ? SQLITE_OPEN_READONLY
+                             : SQLITE_OPEN_READWRITE | (options.create ? SQLITE_OPEN_CREATE : 0);
+  const int rc = sqlite3_open_v2(file_.c_str(), &db_, flags,
+                                 options.vfs_name.empty() ? nullptr : options.vfs_name.c_str());
+  if (rc != SQLITE_OK) {
+    const std::string msg = db_ ? sqlite3_errmsg(db_) : sqlite3_errstr(rc);
+    close();
+    Kind kind = kind_of(rc);
+    if ((rc & 0xff) == SQLITE_CANTOPEN) kind = exists ? Kind::kIo : Kind::kNotFound;
+    fail(kind, file_ + ": cannot open the store: " + msg);
+  }
+  try {
+    sqlite3_extended_result_codes(db_, 1);
+    sqlite3_busy_timeout(db_, options.busy_timeout_ms);
+    if (!options.read_only && sqlite3_db_readonly(db_, "main") == 1)
+      fail(Kind::kReadOnly, file_ +
+                                ": the file is not writable; open the store with read_only=true "
+                                "to read it");
+    Doing doing(this, "opening the store");
+    check_or_create_schema();
+    apply_pragmas();
+  } catch (...) {
+    close();
+    throw;
+  }
+}
+
+void SqliteStore::close() {
+  for (auto& [sql, s] : stmts_) sqlite3_finalize(s);
+  stmts_.clear();
+  if (db_) sqlite3_close_v2(db_);
+  db_ = nullptr;
+}
+
+void SqliteStore::fail(int rc) const {
+  const std::string sqlite_msg = sqlite3_errmsg(db_);
+  const Kind kind = kind_of(rc);
+  const std::string doing = doing_.empty() ? std::string("using the store") : doing_;
+  std::string msg = file_ + ": ";
+  switch (kind) {
+    case Kind::kDiskFull: msg += "disk full while " + doing; break;
+    case Kind::kReadOnly:
+      msg += "cannot write (" + sqlite_msg + ") while " + doing;
+      break;
+    case Kind::kBusy:
+      msg += "the store is locked by another connection (waited " +
+             std::to_string(options_.busy_timeout_ms) + " ms) while " + doing;
+      break;
+    case Kind::kCorrupt:
+      msg += "the database is damaged (" + sqlite_msg + ") while " + doing;
+      break;
+    case Kind::kIo: {
+      std::string detail;
+      switch (rc) {
+        case SQLITE_IOERR_WRITE: detail = "write failed"; break;
+        case SQLITE_IOERR_FSYNC:
+        case SQLITE_IOERR_DIR_FSYNC: detail = "fsync failed"; break;
+        case SQLITE_IOERR_READ: detail = "read failed"; break;
+        case SQLITE_IOERR_SHORT_READ: detail = "short read"; break;
+        case SQLITE_IOERR_TRUNCATE: detail = "truncate failed"; break;
+        default: detail = "SQLite code " + std::to_string(rc); break;
+      }
+      msg += sqlite_msg + " (" + detail + ") while " + doing;
+      break;
+    }
+    default: msg += sqlite_msg + " while " + doing; break;
+  }
+  throw StoreError(kind, msg + consequence_);
+}
+
+void SqliteStore::exec(const char* sql) {
+  char* err = nullptr;
+  const int rc = sqlite3_exec(db_, sql, nullptr, nullptr, &err);
+  sqlite3_free(err);
+  if (rc != SQLITE_OK) fail(rc);
+}
+
+sqlite3_stmt* SqliteStore::stmt(const char* sql) {
+  auto it = stmts_.find(sql);
+  if (it != stmts_.end()) return it->second;
+  sqlite3_stmt* s = nullptr;
+  const int rc = sqlite3_prepare_v3(db_, sql, -1, SQLITE_PREPARE_PERSISTENT, &s, nullptr);
+  if (rc != SQLITE_OK) fail(rc);
+  stmts_.emplace(sql, s);
+  return s;
+}
+
+int SqliteStore::step(sqlite3_stmt* s) {
+  const int rc = sqlite3_step(s);
+  if (rc != SQLITE_ROW && rc != SQLITE_DONE) fail(rc);
+  return rc;
+}
+
+int64_t SqliteStore::query_int(const char* sql) {
+  Use s(stmt(sql));
+  return step(s) == SQLITE_ROW ? sqlite3_column_int64(s, 0) : 0;
+}
+
+void SqliteStore::require_writable(const std::string& what) const {
+  if (options_.read_only)
+    fail(Kind::kReadOnly, file_ + ": the store is opened read-only; cannot " + what);
+}
+
+template <class F>
+auto SqliteStore::write_transaction(F&& body) -> decltype(body()) {
+  step(Use(stmt("BEGIN IMMEDIATE")));
+  try {
+    if constexpr (std::is_void_v<decltype(body())>) {
+      body();
+      step(Use(stmt("COMMIT")));
+    } else {
+      auto result = body();
+      step(Use(stmt("COMMIT")));
+      return result;
+    }
+  } catch (...) {
+    // After SQLITE_FULL/IOERR SQLite may already have rolled back; roll back otherwise.
+    if (!sqlite3_get_autocommit(db_)) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    throw;
+  }
+}
+
+template <class F>
+auto SqliteStore::read_transaction(F&& body) -> decltype(body()) {
+  step(Use(stmt("BEGIN")));
+  try {
+    if constexpr (std::is_void_v<decltype(body())>) {
+      body();
+      step(Use(stmt("COMMIT")));
+    } else {
+      auto result = body();
+      step(Use(stmt("COMMIT")));
+      return result;
+    }
+  } catch (...) {
+    if (!sqlite3_get_autocommit(db_)) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    throw;
+  }
+}
+
+void SqliteStore::check_or_create_schema() {
+  const std::string not_ours = file_ + " is not a modalab store: ";
+  int64_t app_id = 0, version = 0;
+  try {
+    app_id = query_int("PRAGMA application_id");
+    version = query_int("PRAGMA user_version");
+  } catch (const StoreError& e) {
+    if (e.kind() == Kind::kCorrupt) fail(Kind::kCorrupt, not_ours + sqlite3_errmsg(db_));
+    throw;
+  }
+  auto describe_tables = [&] {
+    std::string names;
+    Use s(stmt("SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name"));
+    int n = 0;
+    while (step(s) == SQLITE_ROW) {
+      if (n < 5) names += (n ? ", " : "") + column_text(s, 0);
+      ++n;
+    }
+    if (n > 5) names += ", ...";
+    return std::pair(n, names);
+  };
+  if (app_id == kSqliteApplicationId) {
+    if (version == kSqliteSchemaVersion) return;
+    if (version > kSqliteSchemaVersion)
+      fail(Kind::kCorrupt, not_ours + "schema version " + std::to_string(version) +
+                               " is newer than this build's " +
+                               std::to_string(kSqliteSchemaVersion) + " (use a newer modalab)");
+    fail(Kind::kCorrupt, not_ours + "schema version " + std::to_string(version) + ", expected " +
+                             std::to_string(kSqliteSchemaVersion));
+  }
+  auto [tables, names] = describe_tables();
+  if (app_id != 0 || version != 0 || tables != 0) {
+    std::ostringstream msg;
+    msg << not_ours << "application_id 0x" << std::hex << app_id << std::dec
+        << " (expected 0x" << std::hex << kSqliteApplicationId << std::dec << " 'MLAB'), "
+        << "user_version " << version << ", " << tables << " tables of another schema";
+    if (tables) msg << " (" << names << ")";
+    fail(Kind::kCorrupt, msg.str());
+  }
+  // An empty database: ours to create.
+  if (options_.read_only) fail(Kind::kCorrupt, not_ours + "it is an empty database");
+  // 64 KiB pages: a 655 KiB blob (64 channels x 2560 samples) spans 11 pages instead of
+  // 161, which makes storing it about 1.5x faster (docs/storage.md). Only takes effect
+  // before the first write.
+  exec("PRAGMA page_size = 65536");
+  exec("PRAGMA journal_mode = WAL");
+  write_transaction([&] {
+    // Another process may have created it meanwhile.
+    if (query_int("PRAGMA application_id") == kSqliteApplicationId) return;
+    exec(kSchema);
+    exec(("PRAGMA application_id = " + std::to_string(kSqliteApplicationId)).c_str());
+    exec(("PRAGMA user_version = " + std::to_string(kSqliteSchemaVersion)).c_str());
+  });
+}
+
+void SqliteStore::apply_pragmas() {
+  exec("PRAGMA foreign_keys = ON");
+  if (!options_.read_only) {
+    // Persistent in the file; a no-op when it is WAL already.
+    Use s(stmt("PRAGMA journal_mode = WAL"));
+    if (step(s) == SQLITE_ROW && column_text(s, 0) != "wal")
+      fail(Kind::kIo, file_ + ": cannot switch the store to WAL mode (journal_mode is " +
+                          column_text(s, 0) + ")");
+  }
+  exec(options_.fsync_every_commit ? "PRAGMA synchronous = FULL" : "PRAGMA synchronous = NORMAL");
+  // A batch of 20 blocks of 64 x 2560 samples is 13 MB: keep it in the page cache until
+  // COMMIT instead of spilling it into the WAL halfway.
+  exec("PRAGMA cache_size = -32768");
+  // Truncate the WAL back to 64 MiB after checkpoints so it does not keep its peak size.
+  exec("PRAGMA journal_size_limit = 67108864");
+}
+
+std::optional<RunSpec> SqliteStore::load_run(const std::string& run_id) {
+  RunSpec run;
+  {
+    Use s(stmt("SELECT rig, component, test_kind, source, description, start_time_ns "
+               "FROM runs WHERE run_id = ?1"));
+    bind_text(s, 1, run_id);
+    if (step(s) != SQLITE_ROW) return std::nullopt;
+    run.run_id = run_id;
+    run.rig = column_text(s, 0);
+    run.component = column_text(s, 1);
+    run.test_kind = column_text(s, 2);
+    run.source = column_text(s, 3);
+    run.description = column_text(s, 4);
+    run.start_time_ns = sqlite3_column_int64(s, 5);
+  }
+  Use s(stmt("SELECT channel_index, name, kind, node, direction, unit, sensitivity, "
+             "sample_rate_hz, counts_per_rev FROM channels WHERE run_id = ?1 "
+             "ORDER BY channel_index"));
+  bind_text(s, 1, run_id);
+  while (step(s) == SQLITE_ROW) {
+    ChannelSpec ch;
+    ch.index = uint32_t(sqlite3_column_int64(s, 0));
+    ch.name = column_text(s, 1);
+    ch.kind = static_cast<ChannelKind>(sqlite3_column_int(s, 2));
+    ch.node = sqlite3_column_int(s, 3);
+    ch.direction = sqlite3_column_int(s, 4);
+    ch.unit = column_text(s, 5);
+    ch.sensitivity = sqlite3_column_double(s, 6);
+    ch.sample_rate_hz = sqlite3_column_double(s, 7);
+    ch.counts_per_rev = uint32_t(sqlite3_column_int64(s, 8));
+    run.channels.push_back(std::move(ch));
+  }
+  return run;
+}
+
+const RunSpec* SqliteStore::run_spec(const std::string& run_id) {
+  auto it = runs_.find(run_id);
+  if (it != runs_.end()) return &it->second;
+  auto run = load_run(run_id);
+  if (!run) return nullptr;
+  return &runs_.emplace(run_id, std::move(*run)).first->second;
+}
+
+const RunSpec& SqliteStore::require_run(const std::string& run_id) {
+  const RunSpec* run = run_spec(run_id);
+  if (!run) fail(Kind::kNotFound, file_ + ": unknown run " + run_id);
+  return *run;
+}
+
+void SqliteStore::put_run(const RunSpec& run) {
+  Doing doing(this, "storing run " + run.run_id, "; the run was not stored");
+  try {
+    core::data::validate_run(run);
+  } catch (const std::invalid_argument& e) {
+    fail(Kind::kInvalid, e.what());
+  }
+  require_writable("store run " + run.run_id);
+  write_transaction([&] {
+    if (auto existing = load_run(run.run_id)) {
+      const std::string diff = first_difference(*existing, run);
+      if (!diff.empty())
+        fail(Kind::kConflict, file_ + ": run " + run.run_id +
+                                  " is already stored with a different spec: " + diff);
+      return;
+    }
+    {
+      Use s(stmt("INSERT INTO runs(run_id, rig, component, test_kind, source, description, "
+                 "start_time_ns, created_ns) VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"));
+      bind_text(s, 1, run.run_id);
+      bind_text(s, 2, run.rig);
+      bind_text(s, 3, run.component);
+      bind_text(s, 4, run.test_kind);
+      bind_text(s, 5, run.source);
+      bind_text(s, 6, run.description);
+      sqlite3_bind_int64(s, 7, run.start_time_ns);
+      sqlite3_bind_int64(s, 8, now_ns());
+      step(s);
+    }
+    Use s(stmt("INSERT INTO channels(run_id, channel_index, name, kind, node, direction, unit, "
+               "sensitivity, sample_rate_hz, counts_per_rev) "
+               "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)"));
+    for (const ChannelSpec& ch : run.channels) {
+      sqlite3_reset(s);
+      bind_text(s, 1, run.run_id);
+      sqlite3_bind_int64(s, 2, ch.index);
+      bind_text(s, 3, ch.name);
+      sqlite3_bind_int(s, 4, static_cast<int>(ch.kind));
+      sqlite3_bind_int(s, 5, ch.node);
+      sqlite3_bind_int(s, 6, ch.direction);
+      bind_text(s, 7, ch.unit);
+      sqlite3_bind_double(s, 8, ch.sensitivity);
+      sqlite3_bind_double(s, 9, ch.sample_rate_hz);
+      sqlite3_bind_int64(s, 10, ch.counts_per_rev);
+      step(s);
+    }
+  });
+  runs_.erase(run.run_id);
+}
+
+std::optional<StoredRun> SqliteStore::stored_run(const std::string& run_id) {
+  const RunSpec* spec = run_spec(run_id);
+  if (!spec) return std::nullopt;
+  Use s(stmt("SELECT block_count, contiguous_samples, complete, created_ns FROM runs "
+             "WHERE run_id = ?1"));
+  bind_text(s, 1, run_id);
+  if (step(s) != SQLITE_ROW) return std::nullopt;
+  StoredRun r;
+  r.spec = *spec;
+  r.blocks = uint64_t(sqlite3_column_int64(s, 0));
+  r.samples = uint64_t(sqlite3_column_int64(s, 1));
+  r.complete = sqlite3_column_int(s, 2) != 0;
+  r.created_ns = sqlite3_column_int64(s, 3);
+  return r;
+}
+
+std::optional<StoredRun> SqliteStore::find_run(const std::string& run_id) {
+  Doing doing(this, "reading run " + run_id);
+  return read_transaction([&] { return stored_run(run_id); });
+}
+
+std::vector<StoredRun> SqliteStore::list_runs() {
+  Doing doing(this, "listing runs");
+  return read_transaction([&] {
+    std::vector<std::string> ids;
+    {
+      Use s(stmt("SELECT run_id FROM runs ORDER BY run_id"));
+      while (step(s) == SQLITE_ROW) ids.push_back(column_text(s, 0));
+    }
+    std::vector<StoredRun> out;
+    for (const auto& id : ids)
+      if (auto r = stored_run(id)) out.push_back(std::move(*r));
+    return out;
+  });
+}
+
+void SqliteStore::mark_complete(const std::string& run_id) {
+  Doing doing(this, "marking run " + run_id + " complete");
+  require_writable("mark run " + run_id + " complete");
+  write_transaction([&] {
+    Use s(stmt("UPDATE runs SET complete = 1 WHERE run_id = ?1"));
+    bind_text(s, 1, run_id);
+    step(s);
+    if (sqlite3_changes(db_) == 0) fail(Kind::kNotFound, file_ + ": unknown run " + run_id);
+  });
+}
+
+PutResult SqliteStore::put_blocks(std::span<const SampleBlock> blocks) {
+  if (blocks.empty()) return {};
+  std::set<std::string> run_ids;
+  for (const SampleBlock& b : blocks) run_ids.insert(b.run_id);
+  std::string of_runs = "run " + *run_ids.begin();
+  if (run_ids.size() > 1) of_runs = std::to_string(run_ids.size()) + " runs (" + of_runs + ", ...)";
+  const std::string what = "storing " + std::to_string(blocks.size()) + " block" +
+                           (blocks.size() == 1 ? "" : "s") + " of " + of_runs;
+  const std::string nothing = "; nothing of this batch was stored";
+  Doing doing(this, what, nothing);
+  require_writable("store " + std::to_string(blocks.size()) + " blocks of " + of_runs);
+
+  // Check everything before taking the write lock.
+  std::vector<std::vector<uint8_t>> blobs;
+  blobs.reserve(blocks.size());
+  std::map<std::string, uint32_t> max_samples;  // per run
+  for (const SampleBlock& b : blocks) {
+    const RunSpec* run = run_spec(b.run_id);
+    if (!run)
+      fail(Kind::kNotFound, file_ + ": " + block_name(b.run_id, b.source, b.sequence) +
+                                ": unknown run " + b.run_id + " (store the run first)" + nothing);
+    std::string why = core::data::check_block(*run, b);
+    if (why.empty() && b.sequence > kMaxInt64)
+      why = block_name(b.run_id, b.source, b.sequence) + ": sequence exceeds 2^63-1";
+    if (why.empty() && b.first_sample > kMaxInt64 - b.sample_count)
+      why = block_name(b.run_id, b.source, b.sequence) + ": first_sample " +
+            std::to_string(b.first_sample) + " exceeds 2^63-1";
+    if (!why.empty()) fail(Kind::kInvalid, file_ + ": " + why + nothing);
+    blobs.push_back(core::data::encode_block_samples(b.channel_count, b.sample_count, b.samples));
+    uint32_t& m = max_samples[b.run_id];
+    m = std::max(m, b.sample_count);
+  }
+
+  return write_transaction([&] {
+    PutResult result;
+    std::set<std::pair<std::string, std::string>> streams;
+    std::map<std::string, uint64_t> stored_per_run;
+    sqlite3_stmt* find = stmt(
+        "SELECT first_sample, sample_count, blob FROM blocks "
+        "WHERE run_id = ?1 AND source = ?2 AND sequence = ?3");
+    sqlite3_stmt* insert = stmt(
+        "INSERT INTO blocks(run_id, source, sequence, first_sample, sample_count, blob) "
+        "VALUES(?1, ?2, ?3, ?4, ?5, ?6)");
+    for (size_t i = 0; i < blocks.size(); ++i) {
+      const SampleBlock& b = blocks[i];
+      const std::vector<uint8_t>& blob = blobs[i];
+      {
+        Use s(find);
+        bind_text(s, 1, b.run_id);
+        bind_text(s, 2, b.source);
+        sqlite3_bind_int64(s, 3, int64_t(b.sequence));
+        if (step(s) == SQLITE_ROW) {
+          const uint64_t first = uint64_t(sqlite3_column_int64(s, 0));
+          const uint64_t count = uint64_t(sqlite3_column_int64(s, 1));
+          const auto* data = static_cast<const uint8_t*>(sqlite3_column_blob(s, 2));
+          const size_t size = size_t(sqlite3_column_bytes(s, 2));
+          if (first == b.first_sample && count == b.sample_count && size == blob.size() &&
+              std::memcmp(data, blob.data(), size) == 0) {
+            ++result.duplicates;
+            continue;
+          }
+          std::string how = "different samples";
+          if (first != b.first_sample || count != b.sample_count)
+            how = "samples " + std::to_string(first) + "+" + std::to_string(count) +
+                  " stored, this block has " + std::to_string(b.first_sample) + "+" +
+                  std::to_string(b.sample_count);
+          fail(Kind::kConflict, file_ + ": " + block_name(b.run_id, b.source, b.sequence) +
+                                    " is already stored with different content (" + how + ")" +
+                                    nothing);
+        }
+      }
+      Use s(insert);
+      bind_text(s, 1, b.run_id);
+      bind_text(s, 2, b.source);
+      sqlite3_bind_int64(s, 3, int64_t(b.sequence));
+      sqlite3_bind_int64(s, 4, int64_t(b.first_sample));
+      sqlite3_bind_int64(s, 5, b.sample_count);
+      sqlite3_bind_blob(s, 6, blob.data(), int(blob.size()), SQLITE_STATIC);
+      step(s);
+      ++result.stored;
+      ++stored_per_run[b.run_id];
+      streams.emplace(b.run_id, b.source);
+    }
+
+    // Advance stored_through of every (run, source) this batch touched.
+    for (const auto& [run_id, source] : streams) {
+      int64_t through = through_of(run_id, source);
+      Use has(stmt("SELECT 1 FROM blocks WHERE run_id = ?1 AND source = ?2 AND sequence = ?3"));
+      for (;;) {
+        sqlite3_reset(has);
+        bind_text(has, 1, run_id);
+        bind_text(has, 2, source);
+        sqlite3_bind_int64(has, 3, through + 1);
+        if (step(has) != SQLITE_ROW) break;
+        ++through;
+      }
+      Use up(stmt("INSERT INTO streams(run_id, source, stored_through) VALUES(?1, ?2, ?3) "
+                  "ON CONFLICT(run_id, source) DO UPDATE SET stored_through = excluded.stored_through"));
+      bind_text(up, 1, run_id);
+      bind_text(up, 2, source);
+      sqlite3_bind_int64(up, 3, through);
+      step(up);
+    }
+
+    // Per run: block count, longest block, samples stored contiguously from 0.
+    for (const auto& [run_id, stored] : stored_per_run) {
+      int64_t contiguous = 0, longest = 0;
+      {
+        Use s(stmt("UPDATE runs SET block_count = block_count + ?2, "
+                   "max_block_samples = max(max_block_samples, ?3) WHERE run_id = ?1 "
+                   "RETURNING contiguous_samples, max_block_samples"));
+        bind_text(s, 1, run_id);
+        sqlite3_bind_int64(s, 2, int64_t(stored));
+        sqlite3_bind_int64(s, 3, max_samples[run_id]);
+        if (step(s) == SQLITE_ROW) {
+          contiguous = sqlite3_column_int64(s, 0);
+          longest = sqlite3_column_int64(s, 1);
+        }
+      }
+      // A block starting at or before `contiguous` extends it; blocks start at most
+      // `longest` samples before the end they reach, which bounds the index range.
+      Use reach(stmt("SELECT max(first_sample + sample_count) FROM blocks "
+                     "WHERE run_id = ?1 AND first_sample >= ?2 AND first_sample <= ?3"));
+      for (;;) {
+        sqlite3_reset(reach);
+        bind_text(reach, 1, run_id);
+        sqlite3_bind_int64(reach, 2, std::max<int64_t>(0, contiguous - longest));
+        sqlite3_bind_int64(reach, 3, contiguous);
+        if (step(reach) != SQLITE_ROW || sqlite3_column_type(reach, 0) == SQLITE_NULL) break;
+        const int64_t end = sqlite3_column_int64(reach, 0);
+        if (end <= contiguous) break;
+        contiguous = end;
+      }
+      Use s(stmt("UPDATE runs SET contiguous_samples = ?2 WHERE run_id = ?1"));
+      bind_text(s, 1, run_id);
+      sqlite3_bind_int64(s, 2, contiguous);
+      step(s);
+    }
+    return result;
+  });
+}
+
+int64_t SqliteStore::through_of(const std::string& run_id, const std::string& source) {
+  Use s(stmt("SELECT stored_through FROM streams WHERE run_id = ?1 AND source = ?2"));
+  bind_text(s, 1, run_id);
+  bind_text(s, 2, source);
+  return step(s) == SQLITE_ROW ? sqlite3_column_int64(s, 0) : -1;
+}
+
+int64_t SqliteStore::stored_through(const std::string& run_id, const std::string& source) {
+  Doing doing(this, "reading stored_through of run " + run_id + " from " + source);
+  require_run(run_id);
+  return through_of(run_id, source);
+}
+
+std::vector<Gap> SqliteStore::gaps(const std::string& run_id, const std::string& source) {
+  Doing doing(this, "reading the gaps of run " + run_id + " from " + source);
+  require_run(run_id);
+  return read_transaction([&] {
+    std::vector<Gap> out;
+    int64_t expected = through_of(run_id, source) + 1;
+    Use s(stmt("SELECT sequence FROM blocks WHERE run_id = ?1 AND source = ?2 AND sequence > ?3 "
+               "ORDER BY sequence"));
+    bind_text(s, 1, run_id);
+    bind_text(s, 2, source);
+    sqlite3_bind_int64(s, 3, expected - 1);
+    while (step(s) == SQLITE_ROW) {
+      const int64_t seq = sqlite3_column_int64(s, 0);
+      if (seq > expected) out.push_back({uint64_t(expected), uint64_t(seq - 1)});
+      expected = seq + 1;
+    }
+    return out;
+  });
+}
+
+std::vector<std::string> SqliteStore::sources(const std::string& run_id) {
+  Doing doing(this, "reading the sources of run " + run_id);
+  require_run(run_id);
+  std::vector<std::string> out;
+  Use s(stmt("SELECT source FROM streams WHERE run_id = ?1 ORDER BY source"));
+  bind_text(s, 1, run_id);
+  while (step(s) == SQLITE_ROW) out.push_back(column_text(s, 0));
+  return out;
+}
+
+template <class F>
+void SqliteStore::for_each_block(const RunSpec& run, uint64_t first, uint64_t count, F&& f) {
+  if (count == 0) return;
+  const uint64_t end = first > kMaxInt64 || count > kMaxInt64 - first ? kMaxInt64 : first + count;
+  if (first >= end) return;
+  const int64_t longest = [&] {
+    Use s(stmt("SELECT max_block_samples FROM runs WHERE run_id = ?1"));
+    bind_text(s, 1, run.run_id);
+    return step(s) == SQLITE_ROW ? sqlite3_column_int64(s, 0) : 0;
+  }();
+  // Rows come in first_sample order from the (run_id, first_sample, sample_count) index;
+  // only blocks starting at most `longest` samples before `first` can overlap the range.
+  Use s(stmt("SELECT source, sequence, first_sample, sample_count, blob FROM blocks "
+             "WHERE run_id = ?1 AND first_sample >= ?2 AND first_sample < ?3 "
+             "AND first_sample + sample_count > ?4 ORDER BY first_sample"));
+  bind_text(s, 1, run.run_id);
+  sqlite3_bind_int64(s, 2, std::max<int64_t>(0, int64_t(first) - longest));
+  sqlite3_bind_int64(s, 3, int64_t(end));
+  sqlite3_bind_int64(s, 4, int64_t(first));
+  SampleBlock b;
+  while (step(s) == SQLITE_ROW) {
+    b.run_id = run.run_id;
+    b.source = column_text(s, 0);
+    b.sequence = uint64_t(sqlite3_column_int64(s, 1));
+    b.first_sample = uint64_t(sqlite3_column_int64(s, 2));
+    const uint64_t sample_count = uint64_t(sqlite3_column_int64(s, 3));
+    b.sample_rate_hz = run.sample_rate_hz();
+    const auto* data = static_cast<const uint8_t*>(sqlite3_column_blob(s, 4));
+    const size_t size = size_t(sqlite3_column_bytes(s, 4));
+    const std::string name = block_name(run.run_id, b.source, b.sequence);
+    try {
+      core::data::decode_block_samples({data, size}, b, name);
+    } catch (const core::data::BlockCodecError& e) {
+      fail(Kind::kCorrupt, file_ + ": " + e.what());
+    }
+    if (b.channel_count != run.channels.size() || b.sample_count != sample_count)
+      fail(Kind::kCorrupt, file_ + ": " + name + ": blob holds " +
+                               std::to_string(b.channel_count) + " channels x " +
+                               std::to_string(b.sample_count) + " samples, the row says " +
+                               std::to_string(run.channels.size()) + " x " +
+                               std::to_string(sample_count));
+    f(b);
+  }
+}
+
+std::vector<SampleBlock> SqliteStore::read_blocks(const std::string& run_id,
+                                                  uint64_t first_sample, uint64_t count) {
+  Doing doing(this, "reading samples " + std::to_string(first_sample) + "+" +
+                        std::to_string(count) + " of run " + run_id);
+  const RunSpec& run = require_run(run_id);
+  std::vector<SampleBlock> out;
+  read_transaction([&] {
+    for_each_block(run, first_sample, count, [&](SampleBlock& b) { out.push_back(std::move(b)); });
+  });
+  std::stable_sort(out.begin(), out.end(), [](const SampleBlock& a, const SampleBlock& b) {
+    return std::tie(a.first_sample, a.source, a.sequence) <
+           std::tie(b.first_sample, b.source, b.sequence);
+  });
+  return out;
+}
+
+std::vector<float> SqliteStore::read_channel(const std::string& run_id, uint32_t channel,
+                                             uint64_t first, uint64_t count) {
+  Doing doing(this, "reading channel " + std::to_string(channel) + " samples " +
+                        std::to_string(first) + "+" + std::to_string(count) + " of run " + run_id);
+  const RunSpec& run = require_run(run_id);
+  if (channel >= run.channels.size())
+    fail(Kind::kInvalid, file_ + ": run " + run_id + " has " +
+                             std::to_string(run.channels.size()) + " channels; there is no channel " +
+                             std::to_string(channel));
+  if (count > kMaxInt64 || first > kMaxInt64 - count)
+    fail(Kind::kInvalid, file_ + ": sample range " + std::to_string(first) + "+" +
+                             std::to_string(count) + " of run " + run_id + " exceeds 2^63-1");
+  const uint64_t end = first + count;
+  std::vector<float> out;
+  out.reserve(size_t(count));
+  uint64_t next = first;  // the next sample to fill
+  auto missing = [&](uint64_t upto) {
+    fail(Kind::kNotFound, file_ + ": run " + run_id + " channel " + std::to_string(channel) +
+                              ": samples " + std::to_string(next) + ".." + std::to_string(upto - 1) +
+                              " are not stored (asked for " + std::to_string(first) + ".." +
+                              std::to_string(end - 1) + ")");
+  };
+  read_transaction([&] {
+    for_each_block(run, first, count, [&](const SampleBlock& b) {
+      const uint64_t b_end = b.first_sample + b.sample_count;
+      if (b_end <= next) return;  // covered already (an overlapping block)
+      if (b.first_sample > next) missing(b.first_sample);
+      const uint64_t stop = std::min(b_end, end);
+      const float* src = b.samples.data() + size_t(channel) * b.sample_count;
+      out.insert(out.end(), src + (next - b.first_sample), src + (stop - b.first_sample));
+      next = stop;
+    });
+  });
+  if (next < end) missing(end);
+  return out;
+}
+
+}  // namespace
+
+std::unique_ptr<Store> open_sqlite_store(const std::filesystem::path& file,
+                                         const SqliteStoreOptions& options) {
+  return std::make_unique<SqliteStore>(file, options);
+}
+
+}  // namespace modalab::storage

@@ -1,0 +1,1 @@
+# multi-process tests on loopback

@@ -1,0 +1,1 @@
+modalab_unit_test(core_data_test SOURCES data_run_test.cc data_block_codec_test.cc LIBS modalab_core)

@@ -1,0 +1,45 @@
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "core/data/block_codec.h"
+#include "core/data/run.h"
+
+using namespace modalab::core::data;
+
+TEST(Crc32, MatchesTheStandardCheckValue) {
+  const char* s = "123456789";  // CRC-32/ISO-HDLC check value 0xCBF43926
+  EXPECT_EQ(crc32({reinterpret_cast<const uint8_t*>(s), 9}), 0xCBF43926u);
+}
+
+TEST(BlockCodec, RoundTripsBitExact) {
+  std::vector<float> v = {1.f, -0.f, 3.4028235e38f, 1.17549435e-38f, 1e-45f, 0.1f};
+  auto blob = encode_block_samples(2, 3, v);
+  EXPECT_EQ(blob.size(), 16 + 4 * v.size());
+  SampleBlock b;
+  decode_block_samples(blob, b, "test");
+  EXPECT_EQ(b.channel_count, 2u);
+  EXPECT_EQ(b.sample_count, 3u);
+  ASSERT_EQ(b.samples.size(), v.size());
+  EXPECT_EQ(std::memcmp(b.samples.data(), v.data(), v.size() * 4), 0);
+}
+
+TEST(BlockCodec, DetectsCorruptionAndNamesTheBlock) {
+  std::vector<float> v(64, 1.5f);
+  auto blob = encode_block_samples(4, 16, v);
+  SampleBlock b;
+  auto flipped = blob;
+  flipped[40] ^= 0x01;
+  try {
+    decode_block_samples(flipped, b, "run r9 block 3");
+    FAIL();
+  } catch (const BlockCodecError& e) {
+    EXPECT_NE(std::string(e.what()).find("run r9 block 3"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("CRC"), std::string::npos);
+  }
+  auto torn = blob;
+  torn.resize(blob.size() - 4);
+  EXPECT_THROW(decode_block_samples(torn, b, "x"), BlockCodecError);
+  EXPECT_THROW(decode_block_samples(std::vector<uint8_t>(8), b, "x"), BlockCodecError);
+  EXPECT_THROW(encode_block_samples(2, 2, v), BlockCodecError);
+}

@@ -1,0 +1,543 @@
+// SqliteStore: round trips, duplicates and conflicts, gaps, stitched reads, bad input,
+// read-only and corrupt files.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+
+#include "core/data/block_codec.h"
+#include "storage/sqlite_store.h"
+#include "storage_test_util.h"
+
+namespace modalab::storage::test {
+namespace {
+
+using core::data::RunSpec;
+using core::data::SampleBlock;
+using Kind = StoreError::Kind;
+using ::testing::HasSubstr;
+
+class SqliteStoreTest : public TempDirTest {
+ protected:
+  std::unique_ptr<Store> open(SqliteStoreOptions o = {}) { return open_sqlite_store(path(), o); }
+
+  // Runs SQL on the store file directly (outside the Store), to damage or inspect it.
+  void raw_sql(const std::string& sql) {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(path().c_str(), &db), SQLITE_OK);
+    char* err = nullptr;
+    const int rc = sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err);
+    EXPECT_EQ(rc, SQLITE_OK) << (err ? err : "");
+    sqlite3_free(err);
+    sqlite3_close(db);
+  }
+};
+
+void expect_same_run(const RunSpec& a, const RunSpec& b) {
+  EXPECT_EQ(a.run_id, b.run_id);
+  EXPECT_EQ(a.rig, b.rig);
+  EXPECT_EQ(a.component, b.component);
+  EXPECT_EQ(a.test_kind, b.test_kind);
+  EXPECT_EQ(a.source, b.source);
+  EXPECT_EQ(a.description, b.description);
+  EXPECT_EQ(a.start_time_ns, b.start_time_ns);
+  ASSERT_EQ(a.channels.size(), b.channels.size());
+  for (size_t i = 0; i < a.channels.size(); ++i) {
+    const auto& x = a.channels[i];
+    const auto& y = b.channels[i];
+    EXPECT_EQ(x.index, y.index);
+    EXPECT_EQ(x.name, y.name);
+    EXPECT_EQ(x.kind, y.kind);
+    EXPECT_EQ(x.node, y.node);
+    EXPECT_EQ(x.direction, y.direction);
+    EXPECT_EQ(x.unit, y.unit);
+    EXPECT_EQ(x.sensitivity, y.sensitivity);
+    EXPECT_EQ(x.sample_rate_hz, y.sample_rate_hz);
+    EXPECT_EQ(x.counts_per_rev, y.counts_per_rev);
+  }
+}
+
+void expect_same_block(const SampleBlock& a, const SampleBlock& b) {
+  EXPECT_EQ(a.run_id, b.run_id);
+  EXPECT_EQ(a.source, b.source);
+  EXPECT_EQ(a.sequence, b.sequence);
+  EXPECT_EQ(a.first_sample, b.first_sample);
+  EXPECT_EQ(a.channel_count, b.channel_count);
+  EXPECT_EQ(a.sample_count, b.sample_count);
+  EXPECT_EQ(a.sample_rate_hz, b.sample_rate_hz);
+  EXPECT_EQ(a.samples, b.samples);
+}
+
+TEST_F(SqliteStoreTest, RoundTripsRunChannelsAndBlocksEveryField) {
+  RunSpec run = make_run("r1", 4, 5120);
+  run.channels[2].kind = core::data::ChannelKind::kEncoderAngle;
+  run.channels[2].counts_per_rev = 4096;
+  run.channels[2].unit = "rad";
+  run.channels[3].direction = -6;
+  run.description = std::string("with \"quotes\", 'apostrophes' and\nnewlines");
+  const auto blocks = make_blocks(run, 0, 3, 512);
+  {
+    auto store = open();
+    store->put_run(run);
+    EXPECT_EQ(store->put_blocks(blocks).stored, 3u);
+  }
+  auto store = open();  // everything comes back from the file, not a cache
+  auto stored = store->find_run("r1");
+  ASSERT_TRUE(stored.has_value());
+  expect_same_run(stored->spec, run);
+  EXPECT_EQ(stored->blocks, 3u);
+  EXPECT_EQ(stored->samples, 3u * 512);
+  EXPECT_FALSE(stored->complete);
+  EXPECT_GT(stored->created_ns, 1'600'000'000'000'000'000);
+
+  auto back = store->read_blocks("r1", 0, 3 * 512);
+  ASSERT_EQ(back.size(), 3u);
+  for (size_t k = 0; k < 3; ++k) expect_same_block(back[k], blocks[k]);
+
+  store->mark_complete("r1");
+  store->mark_complete("r1");  // idempotent
+  EXPECT_TRUE(store->find_run("r1")->complete);
+  EXPECT_FALSE(store->find_run("nope").has_value());
+  EXPECT_EQ(store->sources("r1"), std::vector<std::string>{"acq-1"});
+}
+
+TEST_F(SqliteStoreTest, ListsRunsInIdOrder) {
+  auto store = open();
+  store->put_run(make_run("b"));
+  store->put_run(make_run("a", 2));
+  store->put_blocks(make_blocks(make_run("a", 2), 0, 2));
+  auto runs = store->list_runs();
+  ASSERT_EQ(runs.size(), 2u);
+  EXPECT_EQ(runs[0].spec.run_id, "a");
+  EXPECT_EQ(runs[0].blocks, 2u);
+  EXPECT_EQ(runs[0].samples, 512u);
+  EXPECT_EQ(runs[1].spec.run_id, "b");
+  EXPECT_EQ(runs[1].blocks, 0u);
+}
+
+TEST_F(SqliteStoreTest, PutRunValidatesAndDetectsConflicts) {
+  auto store = open();
+  RunSpec run = make_run("r1");
+  store->put_run(run);
+  store->put_run(run);  // same spec again: no-op
+  EXPECT_EQ(store->list_runs().size(), 1u);
+
+  RunSpec other = run;
+  other.channels[1].unit = "g";
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { store->put_run(other); }, &msg), Kind::kConflict);
+  EXPECT_THAT(msg, HasSubstr("channel 1 unit is 'm/s^2' in the store, 'g' in this spec"));
+
+  other = run;
+  other.rig = "another rig";
+  EXPECT_EQ(error_kind([&] { store->put_run(other); }, &msg), Kind::kConflict);
+  EXPECT_THAT(msg, HasSubstr("rig is"));
+
+  other = run;
+  other.channels.pop_back();
+  EXPECT_EQ(error_kind([&] { store->put_run(other); }, &msg), Kind::kConflict);
+  EXPECT_THAT(msg, HasSubstr("channel count"));
+
+  RunSpec bad = make_run("bad id with spaces");
+  EXPECT_EQ(error_kind([&] { store->put_run(bad); }), Kind::kInvalid);
+  bad = make_run("r2");
+  bad.channels[1].sample_rate_hz = 1000;
+  EXPECT_EQ(error_kind([&] { store->put_run(bad); }, &msg), Kind::kInvalid);
+  EXPECT_THAT(msg, HasSubstr("sample_rate_hz"));
+  EXPECT_FALSE(store->find_run("r2").has_value());
+  expect_same_run(store->find_run("r1")->spec, run);  // the first spec is untouched
+}
+
+TEST_F(SqliteStoreTest, DuplicatesAreSkippedAndConflictsRejected) {
+  auto store = open();
+  RunSpec run = make_run("r1");
+  store->put_run(run);
+  auto first = make_blocks(run, 0, 4);
+  EXPECT_EQ(store->put_blocks(first).stored, 4u);
+
+  // Re-sent after a restart: blocks 2, 3 again plus new 4, 5.
+  auto resend = make_blocks(run, 2, 4);
+  PutResult r = store->put_blocks(resend);
+  EXPECT_EQ(r.stored, 2u);
+  EXPECT_EQ(r.duplicates, 2u);
+  // A duplicate inside one batch.
+  std::vector<SampleBlock> twice = {make_block(run, 6), make_block(run, 6)};
+  r = store->put_blocks(twice);
+  EXPECT_EQ(r.stored, 1u);
+  EXPECT_EQ(r.duplicates, 1u);
+  EXPECT_EQ(store->find_run("r1")->blocks, 7u);
+
+  // Same (run, source, sequence), different samples: conflict, and nothing of the batch
+  // (which also carries the new block 7) is stored.
+  std::vector<SampleBlock> conflicting = {make_block(run, 7), make_block(run, 3, 256, "", 0.5f)};
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { store->put_blocks(conflicting); }, &msg), Kind::kConflict);
+  EXPECT_THAT(msg, HasSubstr("run r1 block 3 from acq-1 is already stored with different content"));
+  EXPECT_THAT(msg, HasSubstr("nothing of this batch was stored"));
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), 6);
+  EXPECT_EQ(store->find_run("r1")->blocks, 7u);
+
+  // Different placement is a conflict too.
+  SampleBlock moved = make_block(run, 2);
+  moved.first_sample += 1;
+  EXPECT_EQ(error_kind([&] { store->put_blocks({&moved, 1}); }, &msg), Kind::kConflict);
+  EXPECT_THAT(msg, HasSubstr("samples 512+256 stored, this block has 513+256"));
+
+  // The same sequence number from another source is a different block.
+  SampleBlock other_source = make_block(run, 3, 256, "acq-2");
+  EXPECT_EQ(store->put_blocks({&other_source, 1}).stored, 1u);
+  EXPECT_EQ(store->sources("r1"), (std::vector<std::string>{"acq-1", "acq-2"}));
+}
+
+TEST_F(SqliteStoreTest, GapsAndStoredThroughWithOutOfOrderArrival) {
+  auto store = open();
+  RunSpec run = make_run("r1");
+  store->put_run(run);
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), -1);
+  EXPECT_TRUE(store->gaps("r1", "acq-1").empty());
+
+  auto put = [&](std::initializer_list<uint64_t> seqs) {
+    std::vector<SampleBlock> batch;
+    for (uint64_t s : seqs) batch.push_back(make_block(run, s));
+    store->put_blocks(batch);
+  };
+  put({1, 2});
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), -1);
+  EXPECT_EQ(store->gaps("r1", "acq-1"), (std::vector<Gap>{{0, 0}}));
+  EXPECT_EQ(store->find_run("r1")->samples, 0u);
+
+  put({7, 5});
+  EXPECT_EQ(store->gaps("r1", "acq-1"), (std::vector<Gap>{{0, 0}, {3, 4}, {6, 6}}));
+  put({0});
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), 2);
+  EXPECT_EQ(store->gaps("r1", "acq-1"), (std::vector<Gap>{{3, 4}, {6, 6}}));
+  EXPECT_EQ(store->find_run("r1")->samples, 3u * 256);
+  put({4, 3});
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), 5);
+  EXPECT_EQ(store->gaps("r1", "acq-1"), (std::vector<Gap>{{6, 6}}));
+  put({6});
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), 7);
+  EXPECT_TRUE(store->gaps("r1", "acq-1").empty());
+  EXPECT_EQ(store->find_run("r1")->samples, 8u * 256);
+  EXPECT_EQ(store->find_run("r1")->blocks, 8u);
+
+  // Per source, and an unknown source has nothing.
+  EXPECT_EQ(store->stored_through("r1", "acq-2"), -1);
+  // Survives reopening (kept in the file, not in memory).
+  store.reset();
+  store = open();
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), 7);
+}
+
+TEST_F(SqliteStoreTest, ReadChannelStitchesAcrossBlocksAndPartialRanges) {
+  auto store = open();
+  RunSpec run = make_run("r1", 3);
+  store->put_run(run);
+  // Blocks of different lengths: 100, 37, 250, 1 samples.
+  std::vector<SampleBlock> blocks;
+  uint64_t first = 0;
+  uint64_t seq = 0;
+  for (uint32_t n : {100u, 37u, 250u, 1u}) {
+    SampleBlock b = make_block(run, seq++, n);
+    b.first_sample = first;
+    for (uint32_t c = 0; c < 3; ++c)
+      for (uint32_t i = 0; i < n; ++i) b.samples[size_t(c) * n + i] = sample_value(c, first + i);
+    first += n;
+    blocks.push_back(b);
+  }
+  store->put_blocks(blocks);
+  const uint64_t total = first;  // 388
+  EXPECT_EQ(store->find_run("r1")->samples, total);
+
+  auto expect_range = [&](uint32_t c, uint64_t from, uint64_t count) {
+    SCOPED_TRACE("channel " + std::to_string(c) + " samples " + std::to_string(from) + "+" +
+                 std::to_string(count));
+    std::vector<float> got = store->read_channel("r1", c, from, count);
+    ASSERT_EQ(got.size(), count);
+    for (uint64_t i = 0; i < count; ++i) ASSERT_EQ(got[i], sample_value(c, from + i)) << i;
+  };
+  expect_range(0, 0, total);
+  expect_range(2, 0, total);
+  expect_range(1, 99, 2);     // across the first boundary
+  expect_range(1, 90, 290);   // across three boundaries
+  expect_range(2, 120, 10);   // inside one block
+  expect_range(0, 387, 1);    // the last one-sample block
+  expect_range(1, 137, 250);  // exactly one block
+  EXPECT_TRUE(store->read_channel("r1", 0, 10, 0).empty());
+
+  auto overlapping = store->read_blocks("r1", 99, 40);  // blocks 0, 1, 2
+  ASSERT_EQ(overlapping.size(), 3u);
+  EXPECT_EQ(overlapping[0].sequence, 0u);
+  EXPECT_EQ(overlapping[2].sequence, 2u);
+  EXPECT_EQ(store->read_blocks("r1", 100, 37).size(), 1u);
+  EXPECT_TRUE(store->read_blocks("r1", total, 100).empty());
+
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { store->read_channel("r1", 0, 380, 20); }, &msg), Kind::kNotFound);
+  EXPECT_THAT(msg, HasSubstr("samples 388..399 are not stored"));
+  EXPECT_EQ(error_kind([&] { store->read_channel("r1", 3, 0, 10); }, &msg), Kind::kInvalid);
+  EXPECT_THAT(msg, HasSubstr("has 3 channels"));
+  EXPECT_EQ(error_kind([&] {
+              store->read_channel("r1", 0, std::numeric_limits<uint64_t>::max() - 1, 5);
+            }),
+            Kind::kInvalid);
+}
+
+TEST_F(SqliteStoreTest, ReadChannelReportsAHoleInTheMiddle) {
+  auto store = open();
+  RunSpec run = make_run("r1");
+  store->put_run(run);
+  std::vector<SampleBlock> batch = {make_block(run, 0), make_block(run, 2)};
+  store->put_blocks(batch);
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { store->read_channel("r1", 1, 100, 600); }, &msg), Kind::kNotFound);
+  EXPECT_THAT(msg, HasSubstr("samples 256..511 are not stored"));
+  EXPECT_EQ(store->read_channel("r1", 1, 512, 256).size(), 256u);
+  EXPECT_EQ(store->find_run("r1")->samples, 256u);
+}
+
+TEST_F(SqliteStoreTest, UnknownRun) {
+  auto store = open();
+  RunSpec run = make_run("ghost");
+  SampleBlock b = make_block(run, 0);
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { store->put_blocks({&b, 1}); }, &msg), Kind::kNotFound);
+  EXPECT_THAT(msg, HasSubstr("unknown run ghost"));
+  EXPECT_EQ(error_kind([&] { store->read_channel("ghost", 0, 0, 1); }), Kind::kNotFound);
+  EXPECT_EQ(error_kind([&] { store->read_blocks("ghost", 0, 1); }), Kind::kNotFound);
+  EXPECT_EQ(error_kind([&] { store->stored_through("ghost", "acq-1"); }), Kind::kNotFound);
+  EXPECT_EQ(error_kind([&] { store->gaps("ghost", "acq-1"); }), Kind::kNotFound);
+  EXPECT_EQ(error_kind([&] { store->sources("ghost"); }), Kind::kNotFound);
+  EXPECT_EQ(error_kind([&] { store->mark_complete("ghost"); }), Kind::kNotFound);
+  EXPECT_TRUE(store->list_runs().empty());
+}
+
+TEST_F(SqliteStoreTest, BadBlocksAreRejectedWithNothingOfTheBatchStored) {
+  auto store = open();
+  RunSpec run = make_run("r1", 3);
+  store->put_run(run);
+  store->put_blocks(make_blocks(run, 0, 2));
+
+  auto batch = make_blocks(run, 2, 5);
+  batch[3].samples[256 + 17] = std::nanf("");  // channel 1, sample 17 of block 5
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { store->put_blocks(batch); }, &msg), Kind::kInvalid);
+  EXPECT_THAT(msg, HasSubstr("block 5 of run r1"));
+  EXPECT_THAT(msg, HasSubstr("channel 1"));
+  EXPECT_THAT(msg, HasSubstr("nothing of this batch was stored"));
+
+  batch = make_blocks(run, 2, 5);
+  batch[4].channel_count = 2;
+  batch[4].samples.resize(2 * 256);
+  EXPECT_EQ(error_kind([&] { store->put_blocks(batch); }, &msg), Kind::kInvalid);
+  EXPECT_THAT(msg, HasSubstr("has 2 channels, the run has 3"));
+
+  batch = make_blocks(run, 2, 5);
+  batch[1].samples.pop_back();
+  EXPECT_EQ(error_kind([&] { store->put_blocks(batch); }), Kind::kInvalid);
+
+  batch = make_blocks(run, 2, 5);
+  batch[2].sample_rate_hz = 1000;
+  EXPECT_EQ(error_kind([&] { store->put_blocks(batch); }), Kind::kInvalid);
+
+  batch = make_blocks(run, 2, 5);
+  batch[2].sequence = uint64_t(1) << 63;
+  EXPECT_EQ(error_kind([&] { store->put_blocks(batch); }), Kind::kInvalid);
+
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), 1);
+  EXPECT_EQ(store->find_run("r1")->blocks, 2u);
+  EXPECT_TRUE(store->gaps("r1", "acq-1").empty());
+  // And the good part goes in once fixed.
+  EXPECT_EQ(store->put_blocks(make_blocks(run, 2, 5)).stored, 5u);
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), 6);
+}
+
+TEST_F(SqliteStoreTest, ReadOnlyOption) {
+  RunSpec run = make_run("r1");
+  {
+    auto store = open();
+    store->put_run(run);
+    store->put_blocks(make_blocks(run, 0, 2));
+  }
+  SqliteStoreOptions ro;
+  ro.read_only = true;
+  auto store = open(ro);
+  EXPECT_EQ(store->find_run("r1")->blocks, 2u);
+  EXPECT_EQ(store->read_channel("r1", 2, 0, 512).size(), 512u);
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { store->put_blocks(make_blocks(run, 2, 1)); }, &msg),
+            Kind::kReadOnly);
+  EXPECT_THAT(msg, HasSubstr("read-only"));
+  EXPECT_EQ(error_kind([&] { store->put_run(make_run("r2")); }), Kind::kReadOnly);
+  EXPECT_EQ(error_kind([&] { store->mark_complete("r1"); }), Kind::kReadOnly);
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), 1);
+
+  // A read-only store is never created.
+  ro.read_only = true;
+  EXPECT_EQ(error_kind([&] { open_sqlite_store(path("missing.db"), ro); }), Kind::kNotFound);
+  EXPECT_FALSE(std::filesystem::exists(path("missing.db")));
+  SqliteStoreOptions no_create;
+  no_create.create = false;
+  EXPECT_EQ(error_kind([&] { open_sqlite_store(path("missing.db"), no_create); }),
+            Kind::kNotFound);
+}
+
+TEST_F(SqliteStoreTest, ReadOnlyFile) {
+  RunSpec run = make_run("r1");
+  {
+    auto store = open();
+    store->put_run(run);
+    store->put_blocks(make_blocks(run, 0, 3));
+  }
+  ASSERT_EQ(chmod(path().c_str(), 0444), 0);
+  SqliteStoreOptions ro;
+  ro.read_only = true;
+  {
+    auto store = open(ro);
+    EXPECT_EQ(store->stored_through("r1", "acq-1"), 2);
+    EXPECT_EQ(store->read_channel("r1", 0, 0, 768).size(), 768u);
+    EXPECT_EQ(error_kind([&] { store->put_blocks(make_blocks(run, 3, 1)); }), Kind::kReadOnly);
+  }
+  if (geteuid() != 0) {
+    // Opening a write-protected file for writing.
+    std::string msg;
+    EXPECT_EQ(error_kind([&] { open(); }, &msg), Kind::kReadOnly);
+    EXPECT_THAT(msg, HasSubstr("not writable"));
+  } else {
+    // root writes through file permissions: the read_only option is what protects a
+    // store then (tested above and in ReadOnlyOption).
+    auto store = open();
+    EXPECT_EQ(store->put_blocks(make_blocks(run, 3, 1)).stored, 1u);
+  }
+}
+
+TEST_F(SqliteStoreTest, GarbageFileIsNotAStore) {
+  {
+    std::ofstream f(path(), std::ios::binary);
+    for (int i = 0; i < 4096; ++i) f.put(char((i * 7919) & 0xff));
+  }
+  for (bool read_only : {false, true}) {
+    SqliteStoreOptions o;
+    o.read_only = read_only;
+    std::string msg;
+    EXPECT_EQ(error_kind([&] { open(o); }, &msg), Kind::kCorrupt);
+    EXPECT_THAT(msg, HasSubstr(path().string() + " is not a modalab store: "));
+  }
+  // Untouched: no WAL switch, no schema written into someone else's file.
+  EXPECT_EQ(std::filesystem::file_size(path()), 4096u);
+}
+
+TEST_F(SqliteStoreTest, SqliteFileOfAnotherSchemaIsNotAStore) {
+  raw_sql("CREATE TABLE invoices(id INTEGER PRIMARY KEY, amount REAL);"
+          "INSERT INTO invoices(amount) VALUES (12.5);");
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { open(); }, &msg), Kind::kCorrupt);
+  EXPECT_THAT(msg, HasSubstr(path().string() + " is not a modalab store: "));
+  EXPECT_THAT(msg, HasSubstr("invoices"));
+
+  // Ours by application_id but from a newer schema.
+  std::filesystem::remove(path());
+  open();
+  raw_sql("PRAGMA user_version = 7");
+  EXPECT_EQ(error_kind([&] { open(); }, &msg), Kind::kCorrupt);
+  EXPECT_THAT(msg, HasSubstr("schema version 7 is newer"));
+}
+
+TEST_F(SqliteStoreTest, FlippedByteInABlobIsCorruptOnRead) {
+  RunSpec run = make_run("r1");
+  {
+    auto store = open();
+    store->put_run(run);
+    store->put_blocks(make_blocks(run, 0, 3));
+  }
+  // Flip one payload byte of block 1 (offset 100 of its blob), keeping the blob's length.
+  {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(path().c_str(), &db), SQLITE_OK);
+    sqlite3_stmt* s = nullptr;
+    ASSERT_EQ(sqlite3_prepare_v2(db, "SELECT blob FROM blocks WHERE sequence = 1", -1, &s, nullptr),
+              SQLITE_OK);
+    ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
+    const auto* p = static_cast<const uint8_t*>(sqlite3_column_blob(s, 0));
+    std::vector<uint8_t> blob(p, p + sqlite3_column_bytes(s, 0));
+    sqlite3_finalize(s);
+    auto good = core::data::encode_block_samples(3, 256, make_block(run, 1).samples);
+    ASSERT_EQ(blob, good);  // stored exactly as the codec encodes it
+    blob[100] ^= 0x10;
+    ASSERT_EQ(sqlite3_prepare_v2(db, "UPDATE blocks SET blob = ?1 WHERE sequence = 1", -1, &s,
+                                 nullptr),
+              SQLITE_OK);
+    sqlite3_bind_blob(s, 1, blob.data(), int(blob.size()), SQLITE_TRANSIENT);
+    ASSERT_EQ(sqlite3_step(s), SQLITE_DONE);
+    sqlite3_finalize(s);
+    sqlite3_close(db);
+  }
+  auto store = open();
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { store->read_blocks("r1", 0, 768); }, &msg), Kind::kCorrupt);
+  EXPECT_THAT(msg, HasSubstr("run r1 block 1 from acq-1"));
+  EXPECT_THAT(msg, HasSubstr("CRC"));
+  EXPECT_EQ(error_kind([&] { store->read_channel("r1", 0, 300, 10); }), Kind::kCorrupt);
+  // The good blocks around it still read.
+  EXPECT_EQ(store->read_channel("r1", 0, 0, 256).size(), 256u);
+  EXPECT_EQ(store->read_channel("r1", 0, 512, 256).size(), 256u);
+  // Re-sending the good block 1 is a conflict (the stored one differs), not silently
+  // "duplicate": the damage is visible.
+  EXPECT_EQ(error_kind([&] { store->put_blocks(make_blocks(run, 1, 1)); }), Kind::kConflict);
+}
+
+TEST_F(SqliteStoreTest, WriterLockedOutIsBusyAndRecovers) {
+  RunSpec run = make_run("r1");
+  SqliteStoreOptions o;
+  o.busy_timeout_ms = 100;
+  auto store = open(o);
+  store->put_run(run);
+  store->put_blocks(make_blocks(run, 0, 2));
+  sqlite3* other = nullptr;
+  ASSERT_EQ(sqlite3_open(path().c_str(), &other), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(other, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr), SQLITE_OK);
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { store->put_blocks(make_blocks(run, 2, 2)); }, &msg), Kind::kBusy);
+  EXPECT_THAT(msg, HasSubstr("locked by another connection"));
+  // Readers are not blocked by a writer in WAL mode.
+  EXPECT_EQ(store->read_channel("r1", 0, 0, 512).size(), 512u);
+  ASSERT_EQ(sqlite3_exec(other, "ROLLBACK", nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_close(other);
+  EXPECT_EQ(store->put_blocks(make_blocks(run, 2, 2)).stored, 2u);
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), 3);
+}
+
+TEST_F(SqliteStoreTest, FileIsWalWithOurIdAndVersion) {
+  open();
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path().c_str(), &db), SQLITE_OK);
+  auto pragma = [&](const char* sql) {
+    sqlite3_stmt* s = nullptr;
+    EXPECT_EQ(sqlite3_prepare_v2(db, sql, -1, &s, nullptr), SQLITE_OK);
+    EXPECT_EQ(sqlite3_step(s), SQLITE_ROW);
+    std::string v = reinterpret_cast<const char*>(sqlite3_column_text(s, 0));
+    sqlite3_finalize(s);
+    return v;
+  };
+  EXPECT_EQ(pragma("PRAGMA journal_mode"), "wal");
+  EXPECT_EQ(pragma("PRAGMA user_version"), std::to_string(kSqliteSchemaVersion));
+  EXPECT_EQ(pragma("PRAGMA application_id"), std::to_string(kSqliteApplicationId));
+  EXPECT_EQ(pragma("SELECT count(*) FROM sqlite_master WHERE name = 'blocks_by_time'"), "1");
+  sqlite3_close(db);
+}
+
+TEST(StoreErrorTest, KindNames) {
+  EXPECT_EQ(to_string(StoreError::Kind::kDiskFull), "disk_full");
+  EXPECT_EQ(to_string(StoreError::Kind::kReadOnly), "read_only");
+  StoreError e(StoreError::Kind::kBusy, "x");
+  EXPECT_EQ(e.kind(), StoreError::Kind::kBusy);
+  EXPECT_STREQ(e.what(), "x");
+}
+
+}  // namespace
+}  // namespace modalab::storage::test
