@@ -121,10 +121,25 @@ int x_unfetch(sqlite3_file* f, sqlite3_int64 offset, void* p) {
 }
 
 const sqlite3_io_methods kMethods = {
-    3,          x_close,     x_read,       x_write,          x_truncate,
-    x_sync,     x_file_size, x_lock,       x_unlock,         x_check_reserved_lock,
-    x_file_control, x_sector_size, x_device_characteristics, x_shm_map, x_shm_lock,
-    x_shm_barrier, x_shm_unmap, x_fetch,   x_unfetch,
+    3,
+    x_close,
+    x_read,
+    x_write,
+    x_truncate,
+    x_sync,
+    x_file_size,
+    x_lock,
+    x_unlock,
+    x_check_reserved_lock,
+    x_file_control,
+    x_sector_size,
+    x_device_characteristics,
+    x_shm_map,
+    x_shm_lock,
+    x_shm_barrier,
+    x_shm_unmap,
+    x_fetch,
+    x_unfetch,
 };
 
 int v_open(sqlite3_vfs* vfs, const char* name, sqlite3_file* file, int flags, int* out_flags) {
@@ -156,7 +171,9 @@ void v_dl_error(sqlite3_vfs* vfs, int n, char* out) {
 void (*v_dl_sym(sqlite3_vfs* vfs, void* handle, const char* sym))(void) {
   return reg(vfs)->real->xDlSym(reg(vfs)->real, handle, sym);
 }
-void v_dl_close(sqlite3_vfs* vfs, void* handle) { reg(vfs)->real->xDlClose(reg(vfs)->real, handle); }
+void v_dl_close(sqlite3_vfs* vfs, void* handle) {
+  reg(vfs)->real->xDlClose(reg(vfs)->real, handle);
+}
 int v_randomness(sqlite3_vfs* vfs, int n, char* out) {
   return reg(vfs)->real->xRandomness(reg(vfs)->real, n, out);
 }

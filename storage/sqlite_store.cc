@@ -14,8 +14,8 @@
 #include <limits>
 #include <map>
 #include <set>
-#include <tuple>
 #include <sstream>
+#include <tuple>
 #include <unordered_map>
 #include <utility>
 
@@ -25,14 +25,22 @@ namespace modalab::storage {
 
 std::string_view to_string(StoreError::Kind kind) {
   switch (kind) {
-    case StoreError::Kind::kCorrupt: return "corrupt";
-    case StoreError::Kind::kReadOnly: return "read_only";
-    case StoreError::Kind::kDiskFull: return "disk_full";
-    case StoreError::Kind::kBusy: return "busy";
-    case StoreError::Kind::kConflict: return "conflict";
-    case StoreError::Kind::kNotFound: return "not_found";
-    case StoreError::Kind::kInvalid: return "invalid";
-    case StoreError::Kind::kIo: return "io";
+    case StoreError::Kind::kCorrupt:
+      return "corrupt";
+    case StoreError::Kind::kReadOnly:
+      return "read_only";
+    case StoreError::Kind::kDiskFull:
+      return "disk_full";
+    case StoreError::Kind::kBusy:
+      return "busy";
+    case StoreError::Kind::kConflict:
+      return "conflict";
+    case StoreError::Kind::kNotFound:
+      return "not_found";
+    case StoreError::Kind::kInvalid:
+      return "invalid";
+    case StoreError::Kind::kIo:
+      return "io";
   }
   return "unknown";
 }
@@ -102,17 +110,24 @@ int64_t now_ns() {
 
 Kind kind_of(int rc) {
   switch (rc & 0xff) {
-    case SQLITE_FULL: return Kind::kDiskFull;
-    case SQLITE_READONLY: return Kind::kReadOnly;
+    case SQLITE_FULL:
+      return Kind::kDiskFull;
+    case SQLITE_READONLY:
+      return Kind::kReadOnly;
     case SQLITE_CORRUPT:
-    case SQLITE_NOTADB: return Kind::kCorrupt;
+    case SQLITE_NOTADB:
+      return Kind::kCorrupt;
     case SQLITE_BUSY:
-    case SQLITE_LOCKED: return Kind::kBusy;
-    case SQLITE_CONSTRAINT: return Kind::kConflict;
+    case SQLITE_LOCKED:
+      return Kind::kBusy;
+    case SQLITE_CONSTRAINT:
+      return Kind::kConflict;
     case SQLITE_TOOBIG:
     case SQLITE_RANGE:
-    case SQLITE_MISMATCH: return Kind::kInvalid;
-    default: return Kind::kIo;
+    case SQLITE_MISMATCH:
+      return Kind::kInvalid;
+    default:
+      return Kind::kIo;
   }
 }
 
@@ -253,7 +268,7 @@ class SqliteStore final : public Store {
   auto read_transaction(F&& body) -> decltype(body());
 
   std::optional<RunSpec> load_run(const std::string& run_id);  // from the file
-  const RunSpec* run_spec(const std::string& run_id);           // cached; null if unknown
+  const RunSpec* run_spec(const std::string& run_id);          // cached; null if unknown
   const RunSpec& require_run(const std::string& run_id);       // kNotFound if unknown
   std::optional<StoredRun> stored_run(const std::string& run_id);
   int64_t through_of(const std::string& run_id, const std::string& source);
@@ -321,7 +336,9 @@ void SqliteStore::fail(int rc) const {
   const std::string doing = doing_.empty() ? std::string("using the store") : doing_;
   std::string msg = file_ + ": ";
   switch (kind) {
-    case Kind::kDiskFull: msg += "disk full while " + doing; break;
+    case Kind::kDiskFull:
+      msg += "disk full while " + doing;
+      break;
     case Kind::kReadOnly:
       msg += "cannot write (" + sqlite_msg + ") while " + doing;
       break;
@@ -335,18 +352,32 @@ void SqliteStore::fail(int rc) const {
     case Kind::kIo: {
       std::string detail;
       switch (rc) {
-        case SQLITE_IOERR_WRITE: detail = "write failed"; break;
+        case SQLITE_IOERR_WRITE:
+          detail = "write failed";
+          break;
         case SQLITE_IOERR_FSYNC:
-        case SQLITE_IOERR_DIR_FSYNC: detail = "fsync failed"; break;
-        case SQLITE_IOERR_READ: detail = "read failed"; break;
-        case SQLITE_IOERR_SHORT_READ: detail = "short read"; break;
-        case SQLITE_IOERR_TRUNCATE: detail = "truncate failed"; break;
-        default: detail = "SQLite code " + std::to_string(rc); break;
+        case SQLITE_IOERR_DIR_FSYNC:
+          detail = "fsync failed";
+          break;
+        case SQLITE_IOERR_READ:
+          detail = "read failed";
+          break;
+        case SQLITE_IOERR_SHORT_READ:
+          detail = "short read";
+          break;
+        case SQLITE_IOERR_TRUNCATE:
+          detail = "truncate failed";
+          break;
+        default:
+          detail = "SQLite code " + std::to_string(rc);
+          break;
       }
       msg += sqlite_msg + " (" + detail + ") while " + doing;
       break;
     }
-    default: msg += sqlite_msg + " while " + doing; break;
+    default:
+      msg += sqlite_msg + " while " + doing;
+      break;
   }
   throw StoreError(kind, msg + consequence_);
 }
@@ -454,8 +485,8 @@ void SqliteStore::check_or_create_schema() {
   auto [tables, names] = describe_tables();
   if (app_id != 0 || version != 0 || tables != 0) {
     std::ostringstream msg;
-    msg << not_ours << "application_id 0x" << std::hex << app_id << std::dec
-        << " (expected 0x" << std::hex << kSqliteApplicationId << std::dec << " 'MLAB'), "
+    msg << not_ours << "application_id 0x" << std::hex << app_id << std::dec << " (expected 0x"
+        << std::hex << kSqliteApplicationId << std::dec << " 'MLAB'), "
         << "user_version " << version << ", " << tables << " tables of another schema";
     if (tables) msg << " (" << names << ")";
     fail(Kind::kCorrupt, msg.str());
@@ -496,8 +527,9 @@ void SqliteStore::apply_pragmas() {
 std::optional<RunSpec> SqliteStore::load_run(const std::string& run_id) {
   RunSpec run;
   {
-    Use s(stmt("SELECT rig, component, test_kind, source, description, start_time_ns "
-               "FROM runs WHERE run_id = ?1"));
+    Use s(
+        stmt("SELECT rig, component, test_kind, source, description, start_time_ns "
+             "FROM runs WHERE run_id = ?1"));
     bind_text(s, 1, run_id);
     if (step(s) != SQLITE_ROW) return std::nullopt;
     run.run_id = run_id;
@@ -508,9 +540,10 @@ std::optional<RunSpec> SqliteStore::load_run(const std::string& run_id) {
     run.description = column_text(s, 4);
     run.start_time_ns = sqlite3_column_int64(s, 5);
   }
-  Use s(stmt("SELECT channel_index, name, kind, node, direction, unit, sensitivity, "
-             "sample_rate_hz, counts_per_rev FROM channels WHERE run_id = ?1 "
-             "ORDER BY channel_index"));
+  Use s(
+      stmt("SELECT channel_index, name, kind, node, direction, unit, sensitivity, "
+           "sample_rate_hz, counts_per_rev FROM channels WHERE run_id = ?1 "
+           "ORDER BY channel_index"));
   bind_text(s, 1, run_id);
   while (step(s) == SQLITE_ROW) {
     ChannelSpec ch;
@@ -554,13 +587,14 @@ void SqliteStore::put_run(const RunSpec& run) {
     if (auto existing = load_run(run.run_id)) {
       const std::string diff = first_difference(*existing, run);
       if (!diff.empty())
-        fail(Kind::kConflict, file_ + ": run " + run.run_id +
-                                  " is already stored with a different spec: " + diff);
+        fail(Kind::kConflict,
+             file_ + ": run " + run.run_id + " is already stored with a different spec: " + diff);
       return;
     }
     {
-      Use s(stmt("INSERT INTO runs(run_id, rig, component, test_kind, source, description, "
-                 "start_time_ns, created_ns) VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"));
+      Use s(
+          stmt("INSERT INTO runs(run_id, rig, component, test_kind, source, description, "
+               "start_time_ns, created_ns) VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"));
       bind_text(s, 1, run.run_id);
       bind_text(s, 2, run.rig);
       bind_text(s, 3, run.component);
@@ -571,9 +605,10 @@ void SqliteStore::put_run(const RunSpec& run) {
       sqlite3_bind_int64(s, 8, now_ns());
       step(s);
     }
-    Use s(stmt("INSERT INTO channels(run_id, channel_index, name, kind, node, direction, unit, "
-               "sensitivity, sample_rate_hz, counts_per_rev) "
-               "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)"));
+    Use s(
+        stmt("INSERT INTO channels(run_id, channel_index, name, kind, node, direction, unit, "
+             "sensitivity, sample_rate_hz, counts_per_rev) "
+             "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)"));
     for (const ChannelSpec& ch : run.channels) {
       sqlite3_reset(s);
       bind_text(s, 1, run.run_id);
@@ -595,8 +630,9 @@ void SqliteStore::put_run(const RunSpec& run) {
 std::optional<StoredRun> SqliteStore::stored_run(const std::string& run_id) {
   const RunSpec* spec = run_spec(run_id);
   if (!spec) return std::nullopt;
-  Use s(stmt("SELECT block_count, contiguous_samples, complete, created_ns FROM runs "
-             "WHERE run_id = ?1"));
+  Use s(
+      stmt("SELECT block_count, contiguous_samples, complete, created_ns FROM runs "
+           "WHERE run_id = ?1"));
   bind_text(s, 1, run_id);
   if (step(s) != SQLITE_ROW) return std::nullopt;
   StoredRun r;
@@ -735,8 +771,9 @@ PutResult SqliteStore::put_blocks(std::span<const SampleBlock> blocks) {
         if (step(has) != SQLITE_ROW) break;
         ++through;
       }
-      Use up(stmt("INSERT INTO streams(run_id, source, stored_through) VALUES(?1, ?2, ?3) "
-                  "ON CONFLICT(run_id, source) DO UPDATE SET stored_through = excluded.stored_through"));
+      Use up(stmt(
+          "INSERT INTO streams(run_id, source, stored_through) VALUES(?1, ?2, ?3) "
+          "ON CONFLICT(run_id, source) DO UPDATE SET stored_through = excluded.stored_through"));
       bind_text(up, 1, run_id);
       bind_text(up, 2, source);
       sqlite3_bind_int64(up, 3, through);
@@ -747,9 +784,10 @@ PutResult SqliteStore::put_blocks(std::span<const SampleBlock> blocks) {
     for (const auto& [run_id, stored] : stored_per_run) {
       int64_t contiguous = 0, longest = 0;
       {
-        Use s(stmt("UPDATE runs SET block_count = block_count + ?2, "
-                   "max_block_samples = max(max_block_samples, ?3) WHERE run_id = ?1 "
-                   "RETURNING contiguous_samples, max_block_samples"));
+        Use s(
+            stmt("UPDATE runs SET block_count = block_count + ?2, "
+                 "max_block_samples = max(max_block_samples, ?3) WHERE run_id = ?1 "
+                 "RETURNING contiguous_samples, max_block_samples"));
         bind_text(s, 1, run_id);
         sqlite3_bind_int64(s, 2, int64_t(stored));
         sqlite3_bind_int64(s, 3, max_samples[run_id]);
@@ -760,8 +798,9 @@ PutResult SqliteStore::put_blocks(std::span<const SampleBlock> blocks) {
       }
       // A block starting at or before `contiguous` extends it; blocks start at most
       // `longest` samples before the end they reach, which bounds the index range.
-      Use reach(stmt("SELECT max(first_sample + sample_count) FROM blocks "
-                     "WHERE run_id = ?1 AND first_sample >= ?2 AND first_sample <= ?3"));
+      Use reach(
+          stmt("SELECT max(first_sample + sample_count) FROM blocks "
+               "WHERE run_id = ?1 AND first_sample >= ?2 AND first_sample <= ?3"));
       for (;;) {
         sqlite3_reset(reach);
         bind_text(reach, 1, run_id);
@@ -800,8 +839,9 @@ std::vector<Gap> SqliteStore::gaps(const std::string& run_id, const std::string&
   return read_transaction([&] {
     std::vector<Gap> out;
     int64_t expected = through_of(run_id, source) + 1;
-    Use s(stmt("SELECT sequence FROM blocks WHERE run_id = ?1 AND source = ?2 AND sequence > ?3 "
-               "ORDER BY sequence"));
+    Use s(
+        stmt("SELECT sequence FROM blocks WHERE run_id = ?1 AND source = ?2 AND sequence > ?3 "
+             "ORDER BY sequence"));
     bind_text(s, 1, run_id);
     bind_text(s, 2, source);
     sqlite3_bind_int64(s, 3, expected - 1);
@@ -836,9 +876,10 @@ void SqliteStore::for_each_block(const RunSpec& run, uint64_t first, uint64_t co
   }();
   // Rows come in first_sample order from the (run_id, first_sample, sample_count) index;
   // only blocks starting at most `longest` samples before `first` can overlap the range.
-  Use s(stmt("SELECT source, sequence, first_sample, sample_count, blob FROM blocks "
-             "WHERE run_id = ?1 AND first_sample >= ?2 AND first_sample < ?3 "
-             "AND first_sample + sample_count > ?4 ORDER BY first_sample"));
+  Use s(
+      stmt("SELECT source, sequence, first_sample, sample_count, blob FROM blocks "
+           "WHERE run_id = ?1 AND first_sample >= ?2 AND first_sample < ?3 "
+           "AND first_sample + sample_count > ?4 ORDER BY first_sample"));
   bind_text(s, 1, run.run_id);
   sqlite3_bind_int64(s, 2, std::max<int64_t>(0, int64_t(first) - longest));
   sqlite3_bind_int64(s, 3, int64_t(end));
@@ -860,17 +901,16 @@ void SqliteStore::for_each_block(const RunSpec& run, uint64_t first, uint64_t co
       fail(Kind::kCorrupt, file_ + ": " + e.what());
     }
     if (b.channel_count != run.channels.size() || b.sample_count != sample_count)
-      fail(Kind::kCorrupt, file_ + ": " + name + ": blob holds " +
-                               std::to_string(b.channel_count) + " channels x " +
-                               std::to_string(b.sample_count) + " samples, the row says " +
-                               std::to_string(run.channels.size()) + " x " +
-                               std::to_string(sample_count));
+      fail(Kind::kCorrupt, file_ + ": " + name + ": blob holds " + std::to_string(b.channel_count) +
+                               " channels x " + std::to_string(b.sample_count) +
+                               " samples, the row says " + std::to_string(run.channels.size()) +
+                               " x " + std::to_string(sample_count));
     f(b);
   }
 }
 
-std::vector<SampleBlock> SqliteStore::read_blocks(const std::string& run_id,
-                                                  uint64_t first_sample, uint64_t count) {
+std::vector<SampleBlock> SqliteStore::read_blocks(const std::string& run_id, uint64_t first_sample,
+                                                  uint64_t count) {
   Doing doing(this, "reading samples " + std::to_string(first_sample) + "+" +
                         std::to_string(count) + " of run " + run_id);
   const RunSpec& run = require_run(run_id);
@@ -891,9 +931,8 @@ std::vector<float> SqliteStore::read_channel(const std::string& run_id, uint32_t
                         std::to_string(first) + "+" + std::to_string(count) + " of run " + run_id);
   const RunSpec& run = require_run(run_id);
   if (channel >= run.channels.size())
-    fail(Kind::kInvalid, file_ + ": run " + run_id + " has " +
-                             std::to_string(run.channels.size()) + " channels; there is no channel " +
-                             std::to_string(channel));
+    fail(Kind::kInvalid, file_ + ": run " + run_id + " has " + std::to_string(run.channels.size()) +
+                             " channels; there is no channel " + std::to_string(channel));
   if (count > kMaxInt64 || first > kMaxInt64 - count)
     fail(Kind::kInvalid, file_ + ": sample range " + std::to_string(first) + "+" +
                              std::to_string(count) + " of run " + run_id + " exceeds 2^63-1");
@@ -903,9 +942,9 @@ std::vector<float> SqliteStore::read_channel(const std::string& run_id, uint32_t
   uint64_t next = first;  // the next sample to fill
   auto missing = [&](uint64_t upto) {
     fail(Kind::kNotFound, file_ + ": run " + run_id + " channel " + std::to_string(channel) +
-                              ": samples " + std::to_string(next) + ".." + std::to_string(upto - 1) +
-                              " are not stored (asked for " + std::to_string(first) + ".." +
-                              std::to_string(end - 1) + ")");
+                              ": samples " + std::to_string(next) + ".." +
+                              std::to_string(upto - 1) + " are not stored (asked for " +
+                              std::to_string(first) + ".." + std::to_string(end - 1) + ")");
   };
   read_transaction([&] {
     for_each_block(run, first, count, [&](const SampleBlock& b) {

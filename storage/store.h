@@ -46,9 +46,9 @@ std::string_view to_string(StoreError::Kind kind);
 
 struct StoredRun {
   core::data::RunSpec spec;
-  uint64_t blocks = 0;   // number of stored blocks (all sources)
-  uint64_t samples = 0;  // samples per channel stored contiguously from sample 0
-  bool complete = false;  // mark_complete was called
+  uint64_t blocks = 0;     // number of stored blocks (all sources)
+  uint64_t samples = 0;    // samples per channel stored contiguously from sample 0
+  bool complete = false;   // mark_complete was called
   int64_t created_ns = 0;  // when put_run first stored it (UTC ns since the Unix epoch)
 };
 

@@ -191,7 +191,7 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
     for (auto& pb : pending) {
       if (pb.sent) continue;
       pb.block.sent_time_ns(now_ns());
-      if (samples->write(&pb.block) != ReturnCode_t::RETCODE_OK) break;  // history full
+      if (!samples->write(&pb.block)) break;  // history full (write() is bool in 2.9)
       pb.sent = true;
       ++sum.blocks;
       sum.megabytes += double(pb.block.samples().size()) * 4 / 1e6;

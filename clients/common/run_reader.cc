@@ -1,6 +1,7 @@
 #include "clients/common/run_reader.h"
 
 #include <chrono>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
@@ -16,18 +17,6 @@ namespace {
 
 std::chrono::milliseconds ms(double s) { return std::chrono::milliseconds(int64_t(s * 1000)); }
 
-services::RequestClient& ingest_client(services::Participant& p, double timeout_s) {
-  static std::unique_ptr<services::RequestClient> client;
-  if (!client) {
-    client = std::make_unique<services::RequestClient>(p, "ingest",
-                                                       services::instance_id("modalab"));
-  }
-  if (!client->wait_for_service(ms(timeout_s)))
-    throw services::TimeoutError("no ingest service answered within " +
-                                 std::to_string(int(timeout_s)) + " s");
-  return *client;
-}
-
 void place(core::io::TimeHistory& th, const core::data::SampleBlock& b, uint64_t first,
            uint64_t count) {
   for (uint32_t c = 0; c < b.channel_count; ++c)
@@ -40,23 +29,36 @@ void place(core::io::TimeHistory& th, const core::data::SampleBlock& b, uint64_t
 
 }  // namespace
 
-std::vector<RunListing> list_runs_dds(services::Participant& p, double timeout_s) {
-  auto& client = ingest_client(p, timeout_s);
-  msg::Reply r = client.call("list_runs", "{}", ms(timeout_s));
+IngestClient::IngestClient(services::Participant& p, double timeout_s)
+    : timeout_s_(timeout_s),
+      client_(std::make_unique<services::RequestClient>(p, "ingest", services::instance_id("modalab"))) {}
+
+IngestClient::~IngestClient() = default;
+
+void IngestClient::connect() {
+  if (connected_) return;
+  if (!client_->wait_for_service(ms(timeout_s_)))
+    throw services::TimeoutError("no ingest service answered within " +
+                                 std::to_string(int(timeout_s_)) + " s");
+  connected_ = true;
+}
+
+std::vector<RunListing> IngestClient::list_runs() {
+  connect();
+  msg::Reply r = client_->call("list_runs", "{}", ms(timeout_s_));
   if (r.status() != msg::REPLY_OK) throw std::runtime_error("ingest: " + r.message());
   std::vector<RunListing> out;
-  for (const auto& j : json::parse(r.result_json()).at("runs"))
+  const json result = json::parse(r.result_json());  // keep it alive for the loop
+  for (const auto& j : result.at("runs"))
     out.push_back({services::run_from_json(j), j.value("samples", uint64_t(0)),
                    j.value("blocks", uint64_t(0))});
   return out;
 }
 
-core::io::TimeHistory read_run_dds(services::Participant& p, const std::string& run_id,
-                                   double timeout_s, const ProgressFn& progress) {
-  auto& client = ingest_client(p, timeout_s);
+core::io::TimeHistory IngestClient::read_run(const std::string& run_id, const ProgressFn& progress) {
   // The run's size first, so the samples can be placed as they stream in.
   std::optional<RunListing> listing;
-  for (auto& l : list_runs_dds(p, timeout_s))
+  for (auto& l : list_runs())
     if (l.spec.run_id == run_id) listing = l;
   if (!listing) throw std::invalid_argument("no run '" + run_id + "' in the ingest service's store");
   core::io::TimeHistory th;
@@ -73,7 +75,7 @@ core::io::TimeHistory read_run_dds(services::Participant& p, const std::string& 
     received += b.sample_count;
     if (progress) progress(double(received) / double(std::max<uint64_t>(1, listing->samples)));
   };
-  msg::Reply r = client.call("read_run", json{{"run_id", run_id}}.dump(), ms(timeout_s), cb);
+  msg::Reply r = client_->call("read_run", json{{"run_id", run_id}}.dump(), ms(timeout_s_), cb);
   if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
   if (r.status() != msg::REPLY_OK) throw std::runtime_error("ingest: " + r.message());
   if (received < listing->samples)

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -11,6 +12,7 @@
 
 namespace modalab::services {
 class Participant;
+class RequestClient;
 }
 
 namespace modalab::clients {
@@ -23,11 +25,22 @@ struct RunListing {
 // Progress callback: fraction 0..1.
 using ProgressFn = std::function<void(double)>;
 
-// Throws services::TimeoutError when the ingest service does not answer within
-// timeout_s, std::invalid_argument when the run does not exist.
-std::vector<RunListing> list_runs_dds(services::Participant& p, double timeout_s);
-core::io::TimeHistory read_run_dds(services::Participant& p, const std::string& run_id,
-                                   double timeout_s, const ProgressFn& progress = {});
+// The ingest service's "list_runs" and "read_run" requests (docs/dds.md). Methods throw
+// services::TimeoutError when the service does not answer within timeout_s and
+// std::invalid_argument when the run does not exist.
+class IngestClient {
+ public:
+  IngestClient(services::Participant& participant, double timeout_s);
+  ~IngestClient();
+  std::vector<RunListing> list_runs();
+  core::io::TimeHistory read_run(const std::string& run_id, const ProgressFn& progress = {});
+
+ private:
+  void connect();
+  double timeout_s_;
+  std::unique_ptr<services::RequestClient> client_;
+  bool connected_ = false;
+};
 std::vector<RunListing> list_runs_store(const std::string& store);
 core::io::TimeHistory read_run_store(const std::string& store, const std::string& run_id,
                                      const ProgressFn& progress = {});

@@ -137,7 +137,8 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       }
       std::printf("\n2. stored runs (modalab runs)\n");
       Participant p({f.domain, partition, ""});
-      auto runs = list_runs_dds(p, 30);
+      IngestClient ingest_client(p, 30);
+      auto runs = ingest_client.list_runs();
       std::printf("   %-22s %-15s %4s %8s %8s %7s\n", "RUN", "RIG", "CH", "RATE Hz", "SECONDS", "BLOCKS");
       for (const auto& r : runs)
         std::printf("   %-22s %-15s %4zu %8.0f %8.2f %7llu\n", r.spec.run_id.c_str(), r.spec.rig.c_str(),
@@ -145,7 +146,7 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
                     double(r.samples) / r.spec.sample_rate_hz(), (unsigned long long)r.blocks);
       std::printf("\n3. exported over DDS (modalab export)\n");
       for (const auto& t : tests) {
-        auto th = read_run_dds(p, t.run, 30);
+        auto th = ingest_client.read_run(t.run);
         for (auto [fmt, ext] : {std::pair{"uff58b", ".uff"}, std::pair{"csv", ".csv"}}) {
           const fs::path file = dir / (t.run + ext);
           write_time_history(th, fmt, file.string());

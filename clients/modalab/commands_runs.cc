@@ -2,6 +2,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -45,7 +46,7 @@ void add_runs_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
         runs = list_runs_store(*store);
       } else {
         Participant p({f.domain, f.partition, ""});
-        runs = list_runs_dds(p, *timeout);
+        runs = IngestClient(p, *timeout).list_runs();
       }
       if (*json_out) {
         json a = json::array();
@@ -85,9 +86,13 @@ void add_export_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
     return guarded([&] {
       const bool tty = isatty(2);
       double last = -1;
+      auto last_t = std::chrono::steady_clock::now() - std::chrono::seconds(10);
       ProgressFn progress = [&](double x) {
-        if (x - last < 0.05 && x < 1) return;
+        // A line per 5 % on a terminal; in a log, a line per second and the last one.
+        const auto now = std::chrono::steady_clock::now();
+        if (tty ? (x - last < 0.05 && x < 1) : (now - last_t < std::chrono::seconds(1) && x < 1)) return;
         last = x;
+        last_t = now;
         if (tty) std::fprintf(stderr, "\rexport %s: %5.1f %%", a->run.c_str(), 100 * x);
         else spdlog::info("export {}: {:.1f} %", a->run, 100 * x);
       };
@@ -96,7 +101,7 @@ void add_export_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
         th = read_run_store(a->store, a->run, progress);
       } else {
         Participant p({f.domain, f.partition, ""});
-        th = read_run_dds(p, a->run, a->timeout, progress);
+        th = IngestClient(p, a->timeout).read_run(a->run, progress);
       }
       if (tty) std::fprintf(stderr, "\n");
       write_time_history(th, a->format, a->out);

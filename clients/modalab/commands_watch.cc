@@ -15,6 +15,7 @@
 #include "idl/modalabPubSubTypes.h"
 #include "services/common/dds.h"
 #include "services/common/process.h"
+#include "services/common/rpc.h"
 
 namespace modalab::clients {
 using nlohmann::json;

@@ -94,8 +94,8 @@ bool split_csv(std::string_view line, std::vector<Field>& out, long& bad_column)
 
 std::string csv_quote(std::string_view s) {
   bool need = s.find_first_of(",\"\r\n#") != std::string_view::npos ||
-              (!s.empty() && (s.front() == ' ' || s.back() == ' ' || s.front() == '\t' ||
-                              s.back() == '\t'));
+              (!s.empty() &&
+               (s.front() == ' ' || s.back() == ' ' || s.front() == '\t' || s.back() == '\t'));
   if (!need) return std::string(s);
   std::string out = "\"";
   for (char c : s) {
@@ -190,8 +190,8 @@ TimeHistory read_csv_time_history(const std::filesystem::path& path) {
                              std::to_string(fields.size()));
         ChannelSpec ch;
         auto col = [&](int i) { return vcol + fields[i].column - 1; };
-        static const char* what[9] = {"index",     "name",        "kind",
-                                      "node",      "direction",   "unit",
+        static const char* what[9] = {"index",       "name",           "kind",
+                                      "node",        "direction",      "unit",
                                       "sensitivity", "sample_rate_hz", "counts_per_rev"};
         auto need = [&](bool ok, int i) {
           if (!ok)
@@ -233,8 +233,8 @@ TimeHistory read_csv_time_history(const std::filesystem::path& path) {
         th.spec.description = value;
       } else if (key == "start_time_ns") {
         if (!parse_number(value, th.spec.start_time_ns))
-          throw CsvError(file, line_no, vcol, "start_time_ns: '" + std::string(value) +
-                                                  "' is not an integer");
+          throw CsvError(file, line_no, vcol,
+                         "start_time_ns: '" + std::string(value) + "' is not an integer");
       }
       continue;
     }
@@ -267,7 +267,8 @@ TimeHistory read_csv_time_history(const std::filesystem::path& path) {
       continue;
     }
     if (fields.size() != names.size() + 1)
-      throw CsvError(file, line_no, fields.size() > names.size() + 1 ? fields[names.size() + 1].column : 0,
+      throw CsvError(file, line_no,
+                     fields.size() > names.size() + 1 ? fields[names.size() + 1].column : 0,
                      std::to_string(fields.size()) + " fields, the header has " +
                          std::to_string(names.size() + 1));
     double t;
@@ -310,8 +311,7 @@ TimeHistory read_csv_time_history(const std::filesystem::path& path) {
       throw CsvError(file, header_line, 1,
                      "at least 2 rows are needed to find the sample rate from the time column");
     const double span = times.back() - times.front();
-    if (!(span > 0))
-      throw CsvError(file, line_no, 1, "the time column does not increase");
+    if (!(span > 0)) throw CsvError(file, line_no, 1, "the time column does not increase");
     fs = snap_rate(static_cast<double>(times.size() - 1) / span);
     for (size_t i = 0; i < names.size(); ++i) {
       ChannelSpec ch;
@@ -358,7 +358,8 @@ void write_csv_time_history(const std::filesystem::path& path, const TimeHistory
   if (chans.empty()) throw std::invalid_argument(file + ": time history has no channel");
   const double fs = chans[0].sample_rate_hz;
   if (!(fs > 0) || !std::isfinite(fs))
-    throw std::invalid_argument(file + ": sample rate " + std::to_string(fs) + " Hz is not positive");
+    throw std::invalid_argument(file + ": sample rate " + std::to_string(fs) +
+                                " Hz is not positive");
   const size_t n = history.samples[0].size();
   for (size_t c = 0; c < chans.size(); ++c) {
     if (chans[c].sample_rate_hz != fs)
@@ -386,13 +387,15 @@ void write_csv_time_history(const std::filesystem::path& path, const TimeHistory
   if (!s.source.empty()) out += one_line("source", s.source);
   if (!s.description.empty()) out += one_line("description", s.description);
   if (s.start_time_ns != 0) out += one_line("start_time_ns", std::to_string(s.start_time_ns));
-  out += "# channel fields: index,name,kind,node,direction,unit,sensitivity,sample_rate_hz,counts_per_rev\n";
+  out +=
+      "# channel fields: "
+      "index,name,kind,node,direction,unit,sensitivity,sample_rate_hz,counts_per_rev\n";
   for (const ChannelSpec& ch : chans) {
     out += "# channel: " + std::to_string(ch.index) + "," + csv_quote(ch.name) + "," +
            std::string(core::data::to_string(ch.kind)) + "," + std::to_string(ch.node) + "," +
            core::data::direction_to_string(ch.direction) + "," + csv_quote(ch.unit) + "," +
-           internal::shortest(ch.sensitivity) + "," + internal::shortest(ch.sample_rate_hz) +
-           "," + std::to_string(ch.counts_per_rev) + "\n";
+           internal::shortest(ch.sensitivity) + "," + internal::shortest(ch.sample_rate_hz) + "," +
+           std::to_string(ch.counts_per_rev) + "\n";
   }
   out += "time_s";
   for (const ChannelSpec& ch : chans) out += "," + csv_quote(ch.name);

@@ -1,6 +1,8 @@
 // Time histories to and from UFF 58/58b: one function-type-1 dataset per channel, with
 // the ChannelSpec fields that UFF has no record for kept as "modalab key=value" metadata
 // in ID records 4-5 (docs/formats.md, "UFF support").
+#include "core/io/time_history.h"
+
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -9,7 +11,6 @@
 #include <set>
 #include <stdexcept>
 
-#include "core/io/time_history.h"
 #include "core/io/time_history_internal.h"
 
 namespace modalab::core::io {
@@ -68,8 +69,8 @@ std::string lower(std::string_view s) {
 ChannelKind kind_from_unit(std::string_view unit_label, int direction) {
   std::string u = lower(unit_label);
   u.erase(std::remove(u.begin(), u.end(), ' '), u.end());
-  static const std::set<std::string> acc = {"g", "m/s^2", "m/s2", "m/s\xc2\xb2", "mm/s^2",
-                                            "mm/s2", "in/s^2", "ft/s^2"};
+  static const std::set<std::string> acc = {"g",      "m/s^2", "m/s2",   "m/s\xc2\xb2",
+                                            "mm/s^2", "mm/s2", "in/s^2", "ft/s^2"};
   static const std::set<std::string> force = {"n", "kn", "lbf", "lb"};
   static const std::set<std::string> torque = {"n*m", "nm", "n.m", "n-m", "n\xc2\xb7m", "lbf*in"};
   static const std::set<std::string> disp = {"m", "mm", "um", "\xc2\xb5m", "in"};
@@ -89,25 +90,38 @@ ChannelKind kind_from_unit(std::string_view unit_label, int direction) {
 ChannelKind kind_from_uff(const UffFunction& fn) {
   const bool rot = rotational(fn.response_direction);
   switch (fn.ordinate.spec_data_type) {
-    case 12: return ChannelKind::kAcceleration;
+    case 12:
+      return ChannelKind::kAcceleration;
     case 9:
-    case 13: return rot ? ChannelKind::kTorque : ChannelKind::kForce;
-    case 8: return rot ? ChannelKind::kEncoderAngle : ChannelKind::kDisplacement;
-    case 11: return ChannelKind::kVelocity;
-    case 19: return ChannelKind::kTachoSpeed;
-    default: return kind_from_unit(fn.ordinate.unit_label, fn.response_direction);
+    case 13:
+      return rot ? ChannelKind::kTorque : ChannelKind::kForce;
+    case 8:
+      return rot ? ChannelKind::kEncoderAngle : ChannelKind::kDisplacement;
+    case 11:
+      return ChannelKind::kVelocity;
+    case 19:
+      return ChannelKind::kTachoSpeed;
+    default:
+      return kind_from_unit(fn.ordinate.unit_label, fn.response_direction);
   }
 }
 
 int spec_data_type(ChannelKind kind) {
   switch (kind) {
-    case ChannelKind::kAcceleration: return 12;
-    case ChannelKind::kForce: return 13;
-    case ChannelKind::kEncoderAngle: return 8;
-    case ChannelKind::kTachoSpeed: return 19;
-    case ChannelKind::kTorque: return 13;
-    case ChannelKind::kDisplacement: return 8;
-    case ChannelKind::kVelocity: return 11;
+    case ChannelKind::kAcceleration:
+      return 12;
+    case ChannelKind::kForce:
+      return 13;
+    case ChannelKind::kEncoderAngle:
+      return 8;
+    case ChannelKind::kTachoSpeed:
+      return 19;
+    case ChannelKind::kTorque:
+      return 13;
+    case ChannelKind::kDisplacement:
+      return 8;
+    case ChannelKind::kVelocity:
+      return 11;
   }
   return 0;
 }
@@ -159,7 +173,8 @@ T meta_number(const std::map<std::string, std::string>& m, const std::string& ke
 
 }  // namespace
 
-TimeHistory time_history_from_uff(const UffFile& uff, const std::filesystem::path& file_for_errors) {
+TimeHistory time_history_from_uff(const UffFile& uff,
+                                  const std::filesystem::path& file_for_errors) {
   const std::string file = file_for_errors.string();
   TimeHistory th;
   const UffFunction* first = nullptr;
@@ -170,10 +185,13 @@ TimeHistory time_history_from_uff(const UffFile& uff, const std::filesystem::pat
     auto fail = [&](const std::string& field, const std::string& problem) {
       throw UffError(file, fn.dataset_ordinal, 58, fn.line, field, problem);
     };
-    if (fn.is_complex()) fail("record 7 field 1 (ordinate data type)", "a time history must be real");
-    if (!fn.even) fail("record 7 field 3 (abscissa spacing)", "a time history must be evenly spaced");
+    if (fn.is_complex())
+      fail("record 7 field 1 (ordinate data type)", "a time history must be real");
+    if (!fn.even)
+      fail("record 7 field 3 (abscissa spacing)", "a time history must be evenly spaced");
     if (!(fn.dx > 0) || !std::isfinite(fn.dx))
-      fail("record 7 field 5 (abscissa increment)", "dx " + std::to_string(fn.dx) + " is not positive");
+      fail("record 7 field 5 (abscissa increment)",
+           "dx " + std::to_string(fn.dx) + " is not positive");
     const double rate = sample_rate_hz(fn);
     if (first == nullptr) {
       first = &fn;
@@ -210,9 +228,10 @@ TimeHistory time_history_from_uff(const UffFile& uff, const std::filesystem::pat
         ch.kind = kind_from_uff(fn);
       }
       auto unit = meta.find("unit");
-      ch.unit = unit != meta.end() ? unit->second
-                                   : (is_none(fn.ordinate.unit_label) ? internal::default_unit(ch.kind)
-                                                                      : fn.ordinate.unit_label);
+      ch.unit = unit != meta.end()
+                    ? unit->second
+                    : (is_none(fn.ordinate.unit_label) ? internal::default_unit(ch.kind)
+                                                       : fn.ordinate.unit_label);
       ch.sensitivity = meta_number<double>(meta, "sensitivity", 1.0, fn, file);
       ch.counts_per_rev = meta_number<uint32_t>(meta, "counts_per_rev", 0, fn, file);
       double fs = meta_number<double>(meta, "fs", rate, fn, file);
@@ -278,13 +297,12 @@ UffFile uff_from_time_history(const TimeHistory& history) {
     UffFunction fn;
     fn.id[0] = ch.name.empty() ? "NONE" : ch.name;
     fn.id[1] = history.spec.run_id.empty() ? "NONE" : history.spec.run_id;
-    std::vector<std::string> tokens = {
-        "index=" + std::to_string(ch.index),
-        "kind=" + std::string(core::data::to_string(ch.kind)),
-        "unit=" + percent_encode(ch.unit),
-        "sensitivity=" + internal::shortest(ch.sensitivity),
-        "counts_per_rev=" + std::to_string(ch.counts_per_rev),
-        "fs=" + internal::shortest(ch.sample_rate_hz)};
+    std::vector<std::string> tokens = {"index=" + std::to_string(ch.index),
+                                       "kind=" + std::string(core::data::to_string(ch.kind)),
+                                       "unit=" + percent_encode(ch.unit),
+                                       "sensitivity=" + internal::shortest(ch.sensitivity),
+                                       "counts_per_rev=" + std::to_string(ch.counts_per_rev),
+                                       "fs=" + internal::shortest(ch.sample_rate_hz)};
     std::string rec[2] = {std::string(kMetaPrefix), std::string(kMetaPrefix)};
     int r = 0;
     for (const std::string& t : tokens) {
@@ -313,8 +331,12 @@ UffFile uff_from_time_history(const TimeHistory& history) {
       for (char& u : unit_label)
         if (static_cast<unsigned char>(u) < 0x20) u = '?';
     }
-    fn.ordinate = UffAxis{spec_data_type(ch.kind), 0, 0, 0,
-                          std::string(core::data::to_string(ch.kind)).substr(0, 20), unit_label};
+    fn.ordinate = UffAxis{spec_data_type(ch.kind),
+                          0,
+                          0,
+                          0,
+                          std::string(core::data::to_string(ch.kind)).substr(0, 20),
+                          unit_label};
     fn.re.assign(history.samples[c].begin(), history.samples[c].end());
     uff.functions.push_back(std::move(fn));
   }

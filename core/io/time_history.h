@@ -50,8 +50,7 @@ class CsvError : public std::runtime_error {
 // sample_rate_hz(), counts_per_rev 0, run_id empty.
 // Throws UffError (naming `file_for_errors` and the dataset) when there is no time
 // response, one is complex or unevenly spaced, or they differ in dx or length.
-TimeHistory time_history_from_uff(const UffFile& uff,
-                                  const std::filesystem::path& file_for_errors);
+TimeHistory time_history_from_uff(const UffFile& uff, const std::filesystem::path& file_for_errors);
 
 // One real, evenly spaced, float32 (ordinate precision 2) function-type-1 dataset per
 // channel, in channel order: name in ID record 1, run id in ID record 2 ("NONE" when

@@ -13,13 +13,20 @@ namespace modalab::core::io::internal {
 inline std::string default_unit(core::data::ChannelKind kind) {
   using K = core::data::ChannelKind;
   switch (kind) {
-    case K::kAcceleration: return "m/s^2";
-    case K::kForce: return "N";
-    case K::kEncoderAngle: return "rad";
-    case K::kTachoSpeed: return "rpm";
-    case K::kTorque: return "N*m";
-    case K::kDisplacement: return "m";
-    case K::kVelocity: return "m/s";
+    case K::kAcceleration:
+      return "m/s^2";
+    case K::kForce:
+      return "N";
+    case K::kEncoderAngle:
+      return "rad";
+    case K::kTachoSpeed:
+      return "rpm";
+    case K::kTorque:
+      return "N*m";
+    case K::kDisplacement:
+      return "m";
+    case K::kVelocity:
+      return "m/s";
   }
   return "";
 }

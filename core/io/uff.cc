@@ -7,8 +7,8 @@
 #include <algorithm>
 #include <bit>
 #include <charconv>
-#include <cstdarg>
 #include <cmath>
+#include <cstdarg>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
@@ -158,8 +158,7 @@ void split_numbers(std::string_view s, std::vector<std::string_view>& out) {
     if (i >= n) break;
     size_t b = i++;
     while (i < n && s[i] != ' ' && s[i] != '\t' && s[i] != '\r') {
-      if ((s[i] == '-' || s[i] == '+') &&
-          ((s[i - 1] >= '0' && s[i - 1] <= '9') || s[i - 1] == '.'))
+      if ((s[i] == '-' || s[i] == '+') && ((s[i - 1] >= '0' && s[i - 1] <= '9') || s[i - 1] == '.'))
         break;
       ++i;
     }
@@ -346,7 +345,8 @@ void parse_axis(const Ctx& c, const Line& l, int rec, UffAxis& a) {
   }
   // Free format: four integers, then label and unit separated by blanks.
   auto toks = split_blanks(sv);
-  if (toks.size() < 4) c.fail(l.number, f + "1 (specific data type)", quote_text(sv) + " is not an axis record");
+  if (toks.size() < 4)
+    c.fail(l.number, f + "1 (specific data type)", quote_text(sv) + " is not an axis record");
   a.spec_data_type = get_int(c, l, toks[0], f + "1 (specific data type)");
   a.length_exp = get_int(c, l, toks[1], f + "2 (length exponent)");
   a.force_exp = get_int(c, l, toks[2], f + "3 (force exponent)");
@@ -358,7 +358,8 @@ void parse_axis(const Ctx& c, const Line& l, int rec, UffAxis& a) {
 // Records 1-11 of a dataset 58 (lines[0..10]); returns the declared number of points.
 size_t parse_58_header(const Ctx& c, const std::vector<Line>& lines, UffFunction& fn) {
   for (size_t i = 0; i < 5; ++i) {
-    std::string name = "record " + std::to_string(i + 1) + " (ID line " + std::to_string(i + 1) + ")";
+    std::string name =
+        "record " + std::to_string(i + 1) + " (ID line " + std::to_string(i + 1) + ")";
     fn.id[i] = id_text(record(c, lines, i, name.c_str()).text);
   }
   // Record 6: Format(2(I5,I10),2(1X,10A1,I10,I4))
@@ -438,7 +439,8 @@ size_t parse_58_header(const Ctx& c, const std::vector<Line>& lines, UffFunction
     fn.even = even != 0;
     fn.x_start = get_double(c, l, f[3], "record 7 field 4 (abscissa minimum)");
     fn.dx = get_double(c, l, f[4], "record 7 field 5 (abscissa increment)");
-    fn.z_value = trim(f[5]).empty() ? 0.0 : get_double(c, l, f[5], "record 7 field 6 (z-axis value)");
+    fn.z_value =
+        trim(f[5]).empty() ? 0.0 : get_double(c, l, f[5], "record 7 field 6 (z-axis value)");
   }
   parse_axis(c, record(c, lines, 7, "record 8"), 8, fn.abscissa);
   parse_axis(c, record(c, lines, 8, "record 9"), 9, fn.ordinate);
@@ -532,7 +534,8 @@ BinaryHeader parse_binary_header(const Ctx& c, const Line& l) {
   auto get = [&](size_t i, const char* field, auto& dst) {
     if (toks.size() > i) {
       long long v = 0;
-      if (!parse_int(toks[i], v)) c.fail(l.number, field, quote_text(toks[i]) + " is not an integer");
+      if (!parse_int(toks[i], v))
+        c.fail(l.number, field, quote_text(toks[i]) + " is not an integer");
       dst = static_cast<std::remove_reference_t<decltype(dst)>>(v);
     }
   };
@@ -543,8 +546,7 @@ BinaryHeader parse_binary_header(const Ctx& c, const Line& l) {
   if (h.ascii_lines < 0 || h.ascii_lines > 1000)
     c.fail(l.number, "binary header field 5 (number of ASCII lines)",
            std::to_string(h.ascii_lines) + " is out of range");
-  if (h.bytes < 0)
-    c.fail(l.number, "binary header field 6 (number of bytes)", "negative");
+  if (h.bytes < 0) c.fail(l.number, "binary header field 6 (number of bytes)", "negative");
   return h;
 }
 
@@ -625,16 +627,17 @@ void read_nodes(const Ctx& c, const std::vector<Line>& lines) {
   const std::string r = c.type == 15 ? "record 1 field " : "record ";
   while (!t.at_end()) {
     UffNode n;
-    n.id = t.next_int(c.type == 15 ? "record 1 field 1 (node label)" : "record 1 field 1 (node label)");
+    n.id = t.next_int(c.type == 15 ? "record 1 field 1 (node label)"
+                                   : "record 1 field 1 (node label)");
     n.coord_system = t.next_int("record 1 field 2 (definition coordinate system)");
     n.disp_system = t.next_int("record 1 field 3 (displacement coordinate system)");
     n.color = t.next_int("record 1 field 4 (color)");
     const char* xyz[3] = {"x", "y", "z"};
     for (int k = 0; k < 3; ++k)
-      n.xyz[k] = t.next_double(c.type == 15 ? std::string("record 1 field ") + std::to_string(5 + k) +
-                                                   " (" + xyz[k] + ")"
-                                             : std::string("record 2 field ") + std::to_string(1 + k) +
-                                                   " (" + xyz[k] + ")");
+      n.xyz[k] = t.next_double(
+          c.type == 15
+              ? std::string("record 1 field ") + std::to_string(5 + k) + " (" + xyz[k] + ")"
+              : std::string("record 2 field ") + std::to_string(1 + k) + " (" + xyz[k] + ")");
     c.out->nodes.push_back(n);
   }
 }
@@ -642,7 +645,8 @@ void read_nodes(const Ctx& c, const std::vector<Line>& lines) {
 void read_55(const Ctx& c, const std::vector<Line>& lines) {
   UffModeShape m;
   for (size_t i = 0; i < 5; ++i) {
-    std::string name = "record " + std::to_string(i + 1) + " (ID line " + std::to_string(i + 1) + ")";
+    std::string name =
+        "record " + std::to_string(i + 1) + " (ID line " + std::to_string(i + 1) + ")";
     m.id[i] = id_text(record(c, lines, i, name.c_str()).text);
   }
   record(c, lines, 5, "record 6");
@@ -744,7 +748,8 @@ void read_164(const Ctx& c, const std::vector<Line>& lines) {
   u.code = get_int(c, l, columns(sv, 0, 10), "record 1 field 1 (units code)");
   u.description = std::string(trim(columns(sv, 10, 20)));
   auto tm = columns(sv, 30, 10);
-  if (!trim(tm).empty()) u.temperature_mode = get_int(c, l, tm, "record 1 field 3 (temperature mode)");
+  if (!trim(tm).empty())
+    u.temperature_mode = get_int(c, l, tm, "record 1 field 3 (temperature mode)");
   Tokens t(c, lines, 1);
   u.length_factor = t.next_double("record 2 field 1 (length factor)");
   u.force_factor = t.next_double("record 2 field 2 (force factor)");
@@ -831,8 +836,9 @@ void write_58(Writer& w, int ordinal, const UffFunction& fn, bool binary, const 
                    "complex data with " + std::to_string(fn.im.size()) + " imaginary and " +
                        std::to_string(n) + " real values");
   if (!cplx && !fn.im.empty())
-    throw UffError(file, ordinal, 58, 0, "record 7 field 1 (ordinate data type)",
-                   "real precision " + std::to_string(fn.ordinate_precision) + " with imaginary values");
+    throw UffError(
+        file, ordinal, 58, 0, "record 7 field 1 (ordinate data type)",
+        "real precision " + std::to_string(fn.ordinate_precision) + " with imaginary values");
   if (!fn.even && fn.x.size() != n)
     throw UffError(file, ordinal, 58, 0, "record 12",
                    "uneven abscissa with " + std::to_string(fn.x.size()) + " values for " +
@@ -888,7 +894,7 @@ void write_58(Writer& w, int ordinal, const UffFunction& fn, bool binary, const 
       put(fn.re[i]);
       if (cplx) put(fn.im[i]);
     }
-    b += '\n';
+    // "    -1" follows the last byte directly, as Test.Lab and pyuff write it.
   } else if (fn.even) {
     // 4E20.12
     size_t k = 0;
@@ -939,8 +945,8 @@ void write_55(Writer& w, int ordinal, const UffModeShape& m, const std::string& 
         double wn = 2 * std::numbers::pi * m.frequency_hz;
         lambda = {-m.damping * wn, wn * std::sqrt(std::max(0.0, 1 - m.damping * m.damping))};
       }
-      reals = {lambda.real(), lambda.imag(), m.modal_a.real(), m.modal_a.imag(),
-               m.modal_b.real(), m.modal_b.imag()};
+      reals = {lambda.real(),    lambda.imag(),    m.modal_a.real(),
+               m.modal_a.imag(), m.modal_b.real(), m.modal_b.imag()};
       break;
     }
     case 5:
@@ -958,10 +964,10 @@ void write_55(Writer& w, int ordinal, const UffModeShape& m, const std::string& 
   for (const UffNodeValues& nv : m.shape) {
     if (nv.re.size() != static_cast<size_t>(m.values_per_node) ||
         (cplx && nv.im.size() != nv.re.size()))
-      throw UffError(file, ordinal, 55, 0, "record 10 (values of node " + std::to_string(nv.node) + ")",
-                     "holds " + std::to_string(nv.re.size()) + " real and " +
-                         std::to_string(nv.im.size()) + " imaginary values for " +
-                         std::to_string(m.values_per_node) + " values per node");
+      throw UffError(
+          file, ordinal, 55, 0, "record 10 (values of node " + std::to_string(nv.node) + ")",
+          "holds " + std::to_string(nv.re.size()) + " real and " + std::to_string(nv.im.size()) +
+              " imaginary values for " + std::to_string(m.values_per_node) + " values per node");
     w.printf("%10d\n", nv.node);
     size_t k = 0;
     for (size_t j = 0; j < nv.re.size(); ++j) {
@@ -1018,7 +1024,8 @@ double sample_rate_hz(const UffFunction& function) {
 UffFile read_uff(const std::filesystem::path& file) {
   const std::string name = file.string();
   std::ifstream in(file, std::ios::binary);
-  if (!in) throw UffError(name, 0, 0, 0, "", "cannot open file");
+  if (!in || std::filesystem::is_directory(file))
+    throw UffError(name, 0, 0, 0, "", "cannot open file");
   std::string buf((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (in.bad()) throw UffError(name, 0, 0, 0, "", "read error");
 
@@ -1146,8 +1153,8 @@ void write_uff(const std::filesystem::path& file, const UffFile& uff,
         w.start(2411);
         w.buf() += '\n';
         for (const UffNode& n : uff.nodes)
-          w.printf("%10d%10d%10d%10d\n%25.16E%25.16E%25.16E\n", n.id, n.coord_system,
-                   n.disp_system, n.color, n.xyz[0], n.xyz[1], n.xyz[2]);
+          w.printf("%10d%10d%10d%10d\n%25.16E%25.16E%25.16E\n", n.id, n.coord_system, n.disp_system,
+                   n.color, n.xyz[0], n.xyz[1], n.xyz[2]);
       } else {
         w.start(15);
         w.buf() += '\n';

@@ -70,10 +70,10 @@ struct UffFunction {
   // The writer keeps it for 58b (4-byte or 8-byte values); ASCII 58 is always written in
   // double precision (4 or 6) so that float32 samples survive (see write_uff).
   int ordinate_precision = 2;
-  bool even = true;   // record 7 field 3: even abscissa spacing
-  double x_start = 0;  // abscissa of the first point (s for time, Hz for frequency)
-  double dx = 0;       // abscissa increment, as written in the file (not snapped)
-  double z_value = 0;  // record 7 field 6: z-axis value
+  bool even = true;       // record 7 field 3: even abscissa spacing
+  double x_start = 0;     // abscissa of the first point (s for time, Hz for frequency)
+  double dx = 0;          // abscissa increment, as written in the file (not snapped)
+  double z_value = 0;     // record 7 field 6: z-axis value
   std::vector<double> x;  // abscissa values, only when !even
   UffAxis abscissa, ordinate, ordinate_denominator, z_axis;
   std::vector<double> re, im;  // ordinate; im is empty for real data, else re.size()
@@ -123,12 +123,12 @@ struct UffModeShape {
   int data_type = 2;            // 2 real, 5 complex
   int values_per_node = 3;      // NDV: 3 or 6 (1 for scalar data)
   int load_case = 0;
-  int mode_number = 0;  // mode (or frequency) number
-  double frequency_hz = 0;  // natural frequency; for analysis 3/7 |eigenvalue| / 2 pi
-  double modal_mass = 0;    // analysis 2
-  double damping = 0;       // viscous damping ratio; for 3/7 -Re(eigenvalue) / |eigenvalue|
-  double hysteretic_damping = 0;            // analysis 2
-  std::complex<double> eigenvalue{0, 0};    // analysis 3/7, rad/s
+  int mode_number = 0;            // mode (or frequency) number
+  double frequency_hz = 0;        // natural frequency; for analysis 3/7 |eigenvalue| / 2 pi
+  double modal_mass = 0;          // analysis 2
+  double damping = 0;             // viscous damping ratio; for 3/7 -Re(eigenvalue) / |eigenvalue|
+  double hysteretic_damping = 0;  // analysis 2
+  std::complex<double> eigenvalue{0, 0};              // analysis 3/7, rad/s
   std::complex<double> modal_a{0, 0}, modal_b{0, 0};  // analysis 3/7
   std::vector<UffNodeValues> shape;
 

@@ -44,7 +44,7 @@ class RequestServer::Context : public RequestContext {
     to_msg(block, chunk_.block());
     // KEEP_ALL with resource limits: write blocks (max_blocking_time) while the reader
     // is behind; retry until it takes them or the service stops.
-    while (s_.data_->write(&chunk_) != ReturnCode_t::RETCODE_OK) {
+    while (!s_.data_->write(&chunk_)) {  // write() returns bool in Fast DDS 2.9
       if (stopping()) throw RequestError(msg::REPLY_CANCELLED, "service stopping");
     }
   }
@@ -166,7 +166,7 @@ msg::Reply RequestClient::call(const std::string& kind, const std::string& body_
   r.client_id(client_id_);
   r.kind(kind);
   r.body_json(body_json);
-  if (requests_->write(&r) != ReturnCode_t::RETCODE_OK)
+  if (!requests_->write(&r))
     throw std::runtime_error("could not publish the request to " + service_);
   auto deadline = std::chrono::steady_clock::now() + timeout;
   msg::Progress p;

@@ -23,7 +23,7 @@ using testing::spit;
 using testing::test_data;
 
 ::testing::AssertionResult ThrowsUffError(const std::function<void()>& f,
-                                         std::vector<std::string> parts) {
+                                          std::vector<std::string> parts) {
   try {
     f();
   } catch (const UffError& e) {
@@ -109,8 +109,9 @@ TEST(UffSharedFiles, Binary58bFloat64) {
   EXPECT_EQ(fn.response_node, 1);
   EXPECT_EQ(fn.ordinate.spec_data_type, 12);
   EXPECT_EQ(fn.ordinate.unit_label, "g");
+  // A 5 Hz sine computed in float32 (its phase error grows to ~1e-5 over 250 points).
   for (size_t i = 0; i < fn.size(); ++i)
-    ASSERT_NEAR(fn.re[i], std::sin(2 * std::numbers::pi * 5 * 0.01 * static_cast<double>(i)), 1e-9)
+    ASSERT_NEAR(fn.re[i], std::sin(2 * std::numbers::pi * 5 * 0.01 * static_cast<double>(i)), 2e-5)
         << i;
 }
 
@@ -384,6 +385,31 @@ TEST(UffFixture, ModesNodesTracesHeaderUnits) {
   EXPECT_EQ(m3.shape[1], (UffNodeValues{3, {0, 0.25, 0, 0, 0, 0}, {0, 0.125, 0, 0, 0, 0}}));
 }
 
+TEST(UffFixture, CrlfAndLatin1ReadLikeLfAndUtf8) {
+  ScratchDir dir;
+  std::string text = slurp(test_data("uff_two_channel_58.uff"));
+  std::string crlf;
+  for (char ch : text) {
+    if (ch == '\n') crlf += '\r';
+    crlf += ch;
+  }
+  // A Latin-1 superscript two in the first ordinate unit label ("m/s\xb2" instead of "m/s^2").
+  size_t p = crlf.find("m/s^2");
+  ASSERT_NE(p, std::string::npos);
+  crlf.replace(p, 5, "m/s\xb2 ");
+  spit(dir / "crlf.uff", crlf);
+  UffFile a = read_uff(test_data("uff_two_channel_58.uff"));
+  UffFile b = read_uff(dir / "crlf.uff");
+  ASSERT_EQ(b.functions.size(), 3u);
+  EXPECT_EQ(b.functions[0].ordinate.unit_label, "m/s\xc2\xb2");
+  EXPECT_EQ(b.functions[0].id, a.functions[0].id);
+  for (size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(b.functions[i].re, a.functions[i].re);
+    EXPECT_EQ(b.functions[i].im, a.functions[i].im);
+    EXPECT_EQ(b.functions[i].abscissa, a.functions[i].abscissa);
+  }
+}
+
 // ---------------------------------------------------------------------------------------
 // dx precision
 
@@ -565,7 +591,9 @@ TEST(UffRoundTrip, AsciiDoubleComplexAndUneven) {
     ASSERT_EQ(b.im.size(), a.im.size());
     for (size_t k = 0; k < a.re.size(); ++k) {
       EXPECT_NEAR(b.re[k], a.re[k], 1e-12 * std::abs(a.re[k]));  // E20.12
-      if (!a.im.empty()) EXPECT_NEAR(b.im[k], a.im[k], 1e-12 * std::abs(a.im[k]));
+      if (!a.im.empty()) {
+        EXPECT_NEAR(b.im[k], a.im[k], 1e-12 * std::abs(a.im[k]));
+      }
     }
     EXPECT_EQ(b.x, a.x);  // exact halves
   }
@@ -634,9 +662,9 @@ TEST(UffBadInput, TruncatedAsciiFile) {
   ASSERT_NE(p, std::string::npos);
   spit(dir / "cut.uff", text.substr(0, p + 10));
   const std::string name = (dir / "cut.uff").string();
-  EXPECT_TRUE(ThrowsUffError([&] { read_uff(dir / "cut.uff"); },
-                             {name, "dataset #2 (type 58)", "line 29", "line 16",
-                              "not terminated by -1"}));
+  EXPECT_TRUE(
+      ThrowsUffError([&] { read_uff(dir / "cut.uff"); },
+                     {name, "dataset #2 (type 58)", "line 29", "line 16", "not terminated by -1"}));
 }
 
 TEST(UffBadInput, TruncatedBinaryFile) {
@@ -648,9 +676,9 @@ TEST(UffBadInput, TruncatedBinaryFile) {
   write_uff(dir / "b.uff", u, o);
   std::string text = slurp(dir / "b.uff");
   spit(dir / "cut.uff", text.substr(0, text.size() - 200));
-  EXPECT_TRUE(ThrowsUffError([&] { read_uff(dir / "cut.uff"); },
-                             {(dir / "cut.uff").string(), "dataset #1 (type 58)", "line 14",
-                              "record 12", "truncated"}));
+  EXPECT_TRUE(ThrowsUffError(
+      [&] { read_uff(dir / "cut.uff"); },
+      {(dir / "cut.uff").string(), "dataset #1 (type 58)", "line 14", "record 12", "truncated"}));
   // Cut in the header.
   spit(dir / "cut2.uff", text.substr(0, text.find("Time")));
   EXPECT_TRUE(ThrowsUffError([&] { read_uff(dir / "cut2.uff"); },

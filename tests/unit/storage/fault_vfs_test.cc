@@ -1,10 +1,11 @@
 // Disk full, write errors and fsync errors injected through the fault VFS: the failed
 // batch leaves no trace, what was committed before is intact, and the store works again
 // once the fault is gone.
+#include "storage/fault_vfs.h"
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "storage/fault_vfs.h"
 #include "storage/sqlite_store.h"
 #include "storage_test_util.h"
 

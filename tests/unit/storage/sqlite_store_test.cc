@@ -1,5 +1,7 @@
 // SqliteStore: round trips, duplicates and conflicts, gaps, stitched reads, bad input,
 // read-only and corrupt files.
+#include "storage/sqlite_store.h"
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <sqlite3.h>
@@ -11,7 +13,6 @@
 #include <limits>
 
 #include "core/data/block_codec.h"
-#include "storage/sqlite_store.h"
 #include "storage_test_util.h"
 
 namespace modalab::storage::test {
@@ -282,9 +283,8 @@ TEST_F(SqliteStoreTest, ReadChannelStitchesAcrossBlocksAndPartialRanges) {
   EXPECT_THAT(msg, HasSubstr("samples 388..399 are not stored"));
   EXPECT_EQ(error_kind([&] { store->read_channel("r1", 3, 0, 10); }, &msg), Kind::kInvalid);
   EXPECT_THAT(msg, HasSubstr("has 3 channels"));
-  EXPECT_EQ(error_kind([&] {
-              store->read_channel("r1", 0, std::numeric_limits<uint64_t>::max() - 1, 5);
-            }),
+  EXPECT_EQ(error_kind(
+                [&] { store->read_channel("r1", 0, std::numeric_limits<uint64_t>::max() - 1, 5); }),
             Kind::kInvalid);
 }
 
@@ -370,8 +370,7 @@ TEST_F(SqliteStoreTest, ReadOnlyOption) {
   EXPECT_EQ(store->find_run("r1")->blocks, 2u);
   EXPECT_EQ(store->read_channel("r1", 2, 0, 512).size(), 512u);
   std::string msg;
-  EXPECT_EQ(error_kind([&] { store->put_blocks(make_blocks(run, 2, 1)); }, &msg),
-            Kind::kReadOnly);
+  EXPECT_EQ(error_kind([&] { store->put_blocks(make_blocks(run, 2, 1)); }, &msg), Kind::kReadOnly);
   EXPECT_THAT(msg, HasSubstr("read-only"));
   EXPECT_EQ(error_kind([&] { store->put_run(make_run("r2")); }), Kind::kReadOnly);
   EXPECT_EQ(error_kind([&] { store->mark_complete("r1"); }), Kind::kReadOnly);
@@ -383,8 +382,7 @@ TEST_F(SqliteStoreTest, ReadOnlyOption) {
   EXPECT_FALSE(std::filesystem::exists(path("missing.db")));
   SqliteStoreOptions no_create;
   no_create.create = false;
-  EXPECT_EQ(error_kind([&] { open_sqlite_store(path("missing.db"), no_create); }),
-            Kind::kNotFound);
+  EXPECT_EQ(error_kind([&] { open_sqlite_store(path("missing.db"), no_create); }), Kind::kNotFound);
 }
 
 TEST_F(SqliteStoreTest, ReadOnlyFile) {
@@ -433,8 +431,9 @@ TEST_F(SqliteStoreTest, GarbageFileIsNotAStore) {
 }
 
 TEST_F(SqliteStoreTest, SqliteFileOfAnotherSchemaIsNotAStore) {
-  raw_sql("CREATE TABLE invoices(id INTEGER PRIMARY KEY, amount REAL);"
-          "INSERT INTO invoices(amount) VALUES (12.5);");
+  raw_sql(
+      "CREATE TABLE invoices(id INTEGER PRIMARY KEY, amount REAL);"
+      "INSERT INTO invoices(amount) VALUES (12.5);");
   std::string msg;
   EXPECT_EQ(error_kind([&] { open(); }, &msg), Kind::kCorrupt);
   EXPECT_THAT(msg, HasSubstr(path().string() + " is not a modalab store: "));
@@ -469,9 +468,9 @@ TEST_F(SqliteStoreTest, FlippedByteInABlobIsCorruptOnRead) {
     auto good = core::data::encode_block_samples(3, 256, make_block(run, 1).samples);
     ASSERT_EQ(blob, good);  // stored exactly as the codec encodes it
     blob[100] ^= 0x10;
-    ASSERT_EQ(sqlite3_prepare_v2(db, "UPDATE blocks SET blob = ?1 WHERE sequence = 1", -1, &s,
-                                 nullptr),
-              SQLITE_OK);
+    ASSERT_EQ(
+        sqlite3_prepare_v2(db, "UPDATE blocks SET blob = ?1 WHERE sequence = 1", -1, &s, nullptr),
+        SQLITE_OK);
     sqlite3_bind_blob(s, 1, blob.data(), int(blob.size()), SQLITE_TRANSIENT);
     ASSERT_EQ(sqlite3_step(s), SQLITE_DONE);
     sqlite3_finalize(s);

@@ -37,11 +37,11 @@ int main(int argc, char** argv) {
     const uint64_t n = uint64_t(batches) * kPerBatch * kSamples;
     for (uint32_t c = 0; c < kChannels; c += 16) store->read_channel("bench", c, 0, n);
     const double rs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
-    std::printf("fsync_every_commit=%-5s  %d batches x %u blocks of %ux%u float32: %.1f MB in "
-                "%.2f s = %.0f MB/s (%.1f batches/s); read_channel 4 channels: %.0f MB/s of blobs\n",
-                fsync ? "true" : "false", batches, kPerBatch, kChannels, kSamples,
-                batch_mb * batches, s, batch_mb * batches / s, batches / s,
-                4 * batch_mb * batches / rs);
+    std::printf(
+        "fsync_every_commit=%-5s  %d batches x %u blocks of %ux%u float32: %.1f MB in "
+        "%.2f s = %.0f MB/s (%.1f batches/s); read_channel 4 channels: %.0f MB/s of blobs\n",
+        fsync ? "true" : "false", batches, kPerBatch, kChannels, kSamples, batch_mb * batches, s,
+        batch_mb * batches / s, batches / s, 4 * batch_mb * batches / rs);
     store.reset();
     fs::remove(file);
     fs::remove(file.string() + "-wal");
