@@ -63,7 +63,7 @@ int main(int argc, char** argv) {
   sim->add_option("--seed", seed, "random seed (same seed, same samples)")->capture_default_str();
   common(sim);
   app.set_version_flag("--version", version());
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = parse_command_line(app, argc, argv)) return *rc;
   setup_logging("acquire", quiet ? "warn" : flags.log_level);
   install_stop_handlers();
   so.progress = !quiet;

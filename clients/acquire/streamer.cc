@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <thread>
 
@@ -144,6 +145,17 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
                       std::to_string(int(o.timeout_s)) + " s (is modalab-ingestd running on domain " +
                       std::to_string(p.options().domain) + ", partition '" + p.options().partition + "'?)");
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  // The samples topic is VOLATILE: wait until the ingest's reader has matched our writer,
+  // or the first blocks would go to nobody (they would be re-sent, but only after a stall).
+  for (dds::PublicationMatchedStatus st;;) {
+    samples->get_publication_matched_status(st);
+    if (st.current_count > 0) break;
+    if (services::stop_requested()) return fail(services::kExitTimeout, "interrupted");
+    if (seconds_since(last_ack) > o.timeout_s)
+      return fail(services::kExitTimeout, "the ingest service acknowledged run " + spec.run_id +
+                                              " but never subscribed to its samples");
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   // 2. Resume after what is already stored (a restart of this client).
   if (stored_through >= 0) {

@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
   add_dds_flags(app, flags);
   app.set_version_flag("--version", version());
   clients::Commands cmds(app, flags);
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = parse_command_line(app, argc, argv)) return *rc;
   setup_logging("modalab", flags.log_level);
   install_stop_handlers();
   return cmds.run();

@@ -45,6 +45,8 @@ struct ChannelSpec {
                            // are already in engineering units
   double sample_rate_hz = 0;
   uint32_t counts_per_rev = 0;  // encoder resolution; 0 when not an encoder channel
+
+  bool operator==(const ChannelSpec&) const = default;
 };
 
 struct RunSpec {
@@ -58,6 +60,7 @@ struct RunSpec {
   std::vector<ChannelSpec> channels;
 
   double sample_rate_hz() const { return channels.empty() ? 0.0 : channels[0].sample_rate_hz; }
+  bool operator==(const RunSpec&) const = default;
 };
 
 // A block of 10-100 ms of samples of every channel of a run. Samples are channel-major:

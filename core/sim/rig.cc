@@ -4,6 +4,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 
 #include "core/control/traction_drive.h"
@@ -38,7 +39,7 @@ class StateSpaceRig : public Rig {
     for (uint32_t i = 0; i < samples; ++i) {
       step(y_);
       for (size_t c = 0; c < p; ++c) {
-        double v = y_(Eigen::Index(c)) + (noise_std_[c] > 0 ? noise_std_[c] * gauss_(noise_rng_) : 0);
+        double v = y_(Eigen::Index(c)) + (noise_std_[c] > 0 ? noise_std_[c] * noise_gauss_(noise_rng_) : 0);
         out[c * samples + i] = float(quantise(c, v));
       }
     }
@@ -64,37 +65,67 @@ class StateSpaceRig : public Rig {
     y.noalias() += sys_.D * u_;
     x_ = sys_.A * x_ + sys_.B * u_;  // aliasing-safe: Eigen evaluates into a temporary
   }
-  // Noise level: noise_percent of each channel's RMS over a warm-up of the same rig
-  // (same seed), so the level does not depend on how the caller blocks the samples.
+  // Noise level: noise_percent of each channel's RMS. For white input (random
+  // excitation) that is the exact steady-state RMS, sqrt(diag(C P Cᵀ + D Q Dᵀ)) with P the
+  // solution of the discrete Lyapunov equation P = A P Aᵀ + B Q Bᵀ (Smith's doubling
+  // iteration); otherwise it is measured over a warm-up of the same rig (same seed). The
+  // level thus does not depend on how the caller blocks the samples.
   void init_noise() {
     noise_ready_ = true;
     noise_std_.assign(size_t(sys_.p()), 0.0);
     noise_rng_.seed(opt_.seed ^ 0x9E3779B97F4A7C15ull);
     if (opt_.noise_percent <= 0) return;
+    Eigen::VectorXd ms;
+    if (auto Q = white_input_covariance()) ms = steady_state_mean_square(*Q);
+    if (ms.size() == 0) ms = warm_up_mean_square();
+    for (Eigen::Index c = 0; c < sys_.p(); ++c)
+      if (spec_.channels[size_t(c)].kind != ChannelKind::kEncoderAngle)
+        noise_std_[size_t(c)] = opt_.noise_percent / 100 * std::sqrt(ms(c));
+  }
+  // Empty when A is not stable (the iteration would not converge).
+  Eigen::VectorXd steady_state_mean_square(const Eigen::MatrixXd& Q) const {
+    Eigen::MatrixXd Ak = sys_.A, P = sys_.B * Q * sys_.B.transpose();
+    for (int it = 0; it < 64; ++it) {
+      const Eigen::MatrixXd inc = Ak * P * Ak.transpose();
+      P += inc;
+      Ak = Ak * Ak;
+      if (!P.allFinite()) return {};
+      if (inc.norm() <= 1e-15 * P.norm()) {
+        return (sys_.C * P * sys_.C.transpose() + sys_.D * Q * sys_.D.transpose()).diagonal();
+      }
+    }
+    return {};
+  }
+  Eigen::VectorXd warm_up_mean_square() {
     const Eigen::VectorXd x0 = x_;
     const uint64_t k0 = k_;
     const auto rng0 = rng_;
-    const uint64_t n = uint64_t(2.0 * opt_.sample_rate_hz);  // 2 s warm-up
+    const auto gauss0 = gauss_;  // the distribution caches a value: restore it too
+    const uint64_t n = uint64_t(4.0 * opt_.sample_rate_hz);  // 4 s
     Eigen::VectorXd sum = Eigen::VectorXd::Zero(sys_.p()), y(sys_.p());
     for (uint64_t i = 0; i < n; ++i) {
       step(y);
       sum.array() += y.array().square();
     }
-    for (Eigen::Index c = 0; c < sys_.p(); ++c)
-      if (spec_.channels[size_t(c)].kind != ChannelKind::kEncoderAngle)
-        noise_std_[size_t(c)] = opt_.noise_percent / 100 * std::sqrt(sum(c) / double(n));
     x_ = x0;
     k_ = k0;
     rng_ = rng0;
+    gauss_ = gauss0;
+    return sum / double(n);
   }
 
+ protected:
+  // The covariance of the input when it is white (independent per sample), else none.
+  virtual std::optional<Eigen::MatrixXd> white_input_covariance() const { return std::nullopt; }
+
+ private:
   data::RunSpec spec_;
   RigOptions opt_;
   control::StateSpace sys_;
   Eigen::VectorXd x_, u_, y_;
   uint64_t k_ = 0;
   std::mt19937_64 rng_, noise_rng_;
-  std::normal_distribution<double> gauss_;
+  std::normal_distribution<double> gauss_, noise_gauss_;
   std::vector<double> noise_std_;
   bool noise_ready_ = false;
 };
@@ -105,6 +136,10 @@ class LumpedRig : public StateSpaceRig {
       : StateSpaceRig(std::move(spec), s.state_space(), o), s_(s), fs_(o.sample_rate_hz) {}
 
  protected:
+  std::optional<Eigen::MatrixXd> white_input_covariance() const override {
+    if (s_.excitation != "random") return std::nullopt;
+    return Eigen::MatrixXd::Constant(1, 1, s_.force_rms * s_.force_rms);
+  }
   void input(uint64_t k, Eigen::VectorXd& u) override {
     if (s_.excitation == "random") {
       u(0) = s_.force_rms * gauss();

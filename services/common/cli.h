@@ -3,6 +3,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <optional>
 #include <string>
 
 namespace modalab::services {
@@ -26,6 +27,10 @@ struct CommonFlags {
 void add_dds_flags(CLI::App& app, CommonFlags& flags);
 // --store (default MODALAB_STORE, else ./modalab.db).
 void add_store_flag(CLI::App& app, CommonFlags& flags, bool required_default = true);
+// Parses the command line. Returns the exit code when the process should end now:
+// 0 after --help/--version, kExitUsage (2) after a usage error (printed with a hint).
+std::optional<int> parse_command_line(CLI::App& app, int argc, char** argv);
+
 // One log format for every process: "[time] [name] [level] message" on stderr.
 void setup_logging(const std::string& name, const std::string& level);
 

@@ -80,7 +80,7 @@ void IngestService::publish_ack(const Key& key, int status, const std::string& m
   a.ingest_id(id_);
   int64_t through = -1;
   try {
-    through = store_->stored_through(key.run, key.source);
+    if (runs_known_.count(key.run)) through = store_->stored_through(key.run, key.source);
   } catch (const std::exception& e) {
     status = msg::ACK_STORE_ERROR;
     a.message(e.what());
@@ -129,12 +129,21 @@ void IngestService::poll_descriptions() {
     const Key key{id, rm.source()};
     try {
       core::data::RunSpec spec = from_msg(rm, list);
+      // A restarted acquisition client describes its run again with a new start time:
+      // the run is the one already stored, so its recorded start time stands.
+      if (auto stored = store_->find_run(id)) {
+        core::data::RunSpec again = spec;
+        again.start_time_ns = stored->spec.start_time_ns;
+        if (again == stored->spec) spec = again;
+      }
       store_->put_run(spec);
-      const bool is_new = !runs_known_.count(id);
       runs_known_[id] = spec;
-      if (is_new)
-        spdlog::info("run {} from {}: {} channels at {} Hz ({}, {})", id, rm.source(),
-                     spec.channels.size(), spec.sample_rate_hz(), spec.component, spec.test_kind);
+      if (announced_.insert(id).second) {
+        const int64_t through = store_->stored_through(id, rm.source());
+        spdlog::info("run {} from {}: {} channels at {} Hz ({}, {}){}", id, rm.source(),
+                     spec.channels.size(), spec.sample_rate_hz(), spec.component, spec.test_kind,
+                     through >= 0 ? fmt::format(", resuming after block {}", through) : "");
+      }
       publish_ack(key, msg::ACK_OK, "run registered");
     } catch (const std::exception& e) {
       if (pending_->failed.insert(id).second) spdlog::warn("run {} refused: {}", id, e.what());

@@ -70,6 +70,7 @@ class IngestService {
   eprosima::fastdds::dds::DataWriter* acks_ = nullptr;
   std::map<std::string, core::data::RunSpec> runs_known_;  // registered in the store
   std::map<Key, SourceState> sources_;
+  std::set<std::string> announced_;  // runs logged by this process
   IngestCounters counters_;
   struct PendingDescriptions;
   std::unique_ptr<PendingDescriptions> pending_;

@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
   app.add_flag("--no-fsync", no_fsync,
                "commit without fsync (synchronous=NORMAL): survives a process crash, not a power cut");
   app.set_version_flag("--version", version());
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = parse_command_line(app, argc, argv)) return *rc;
   setup_logging("ingestd", flags.log_level);
   install_stop_handlers();
   opt.store = flags.store;

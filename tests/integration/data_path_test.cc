@@ -1,0 +1,222 @@
+// The data path as separate processes on loopback (DESIGN.md "The data path"):
+// modalab-acquire -> modalab-ingestd -> store -> modalab export, with crashes.
+#include <signal.h>
+
+#include <cstring>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <thread>
+
+#include "core/io/time_history.h"
+#include "lab_fixture.h"
+#include "storage/sqlite_store.h"
+
+namespace modalab::testing {
+namespace {
+using core::data::ChannelKind;
+using nlohmann::json;
+using namespace std::chrono_literals;
+
+// A multi-channel test as a lab records it: a force and accelerations at nodes with
+// directions, values spanning float32's range of magnitudes.
+core::io::TimeHistory make_test(double fs, double seconds, uint64_t seed) {
+  core::io::TimeHistory th;
+  struct Ch { const char* name; ChannelKind kind; int node, dir; const char* unit; double sens; };
+  const Ch chans[] = {{"hammer", ChannelKind::kForce, 1, 3, "N", 2.25},
+                      {"n1+Z", ChannelKind::kAcceleration, 1, 3, "m/s^2", 10.2},
+                      {"n2-Y", ChannelKind::kAcceleration, 2, -2, "m/s^2", 9.87},
+                      {"n3+X", ChannelKind::kAcceleration, 3, 1, "m/s^2", 10.01},
+                      {"n4+RZ", ChannelKind::kVelocity, 4, 6, "rad/s", 1},
+                      {"n5 disp", ChannelKind::kDisplacement, 5, 3, "m", 0.5}};
+  const size_t n = size_t(fs * seconds);
+  std::mt19937 rng{uint32_t(seed)};
+  std::normal_distribution<float> g;
+  for (uint32_t i = 0; i < std::size(chans); ++i) {
+    core::data::ChannelSpec c;
+    c.index = i;
+    c.name = chans[i].name;
+    c.kind = chans[i].kind;
+    c.node = chans[i].node;
+    c.direction = chans[i].dir;
+    c.unit = chans[i].unit;
+    c.sensitivity = chans[i].sens;
+    c.sample_rate_hz = fs;
+    th.spec.channels.push_back(c);
+    std::vector<float> v(n);
+    const float scale = std::pow(10.0f, float(int(i) - 3) * 3.0f);  // 1e-9 .. 1e6
+    for (auto& x : v) x = g(rng) * scale;
+    th.samples.push_back(std::move(v));
+  }
+  th.samples[1][0] = 1e-40f;  // a denormal
+  th.samples[2][1] = -0.0f;
+  return th;
+}
+
+void expect_identical(const core::io::TimeHistory& in, const core::io::TimeHistory& out,
+                      const std::string& what) {
+  ASSERT_EQ(out.spec.channels.size(), in.spec.channels.size()) << what;
+  for (size_t c = 0; c < in.spec.channels.size(); ++c) {
+    const auto &a = in.spec.channels[c], &b = out.spec.channels[c];
+    EXPECT_EQ(b.index, a.index) << what;
+    EXPECT_EQ(b.name, a.name) << what;
+    EXPECT_EQ(b.kind, a.kind) << what << " channel " << c;
+    EXPECT_EQ(b.node, a.node) << what;
+    EXPECT_EQ(b.direction, a.direction) << what;
+    EXPECT_EQ(b.unit, a.unit) << what;
+    EXPECT_EQ(b.sensitivity, a.sensitivity) << what;
+    EXPECT_EQ(b.sample_rate_hz, a.sample_rate_hz) << what;
+    EXPECT_EQ(b.counts_per_rev, a.counts_per_rev) << what;
+    ASSERT_EQ(out.samples[c].size(), in.samples[c].size()) << what << " channel " << c;
+    ASSERT_EQ(std::memcmp(out.samples[c].data(), in.samples[c].data(), in.samples[c].size() * 4), 0)
+        << what << ": channel " << c << " differs";
+  }
+}
+
+class DataPath : public Lab {
+ protected:
+  core::io::TimeHistory export_run(const std::string& id, const std::string& format,
+                                   bool from_store = false) {
+    const std::string file = path(id + (from_store ? "-store." : ".") + format);
+    std::vector<std::string> a = dds();
+    a.insert(a.end(), {"export", id, "--format", format, "-o", file});
+    if (from_store) a.insert(a.end(), {"--store", store()});
+    EXPECT_EQ(run("modalab", a), 0) << "export " << id << " " << format;
+    return format == "csv" ? core::io::read_csv_time_history(file)
+                           : core::io::read_uff_time_history(file);
+  }
+  void check_store(const std::string& id, uint64_t blocks, uint64_t samples) {
+    storage::SqliteStoreOptions o;
+    o.read_only = true;
+    auto s = storage::open_sqlite_store(store(), o);
+    auto r = s->find_run(id);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->blocks, blocks) << "no block lost, none stored twice";
+    EXPECT_EQ(r->samples, samples);
+    for (const auto& src : s->sources(id)) {
+      EXPECT_EQ(s->stored_through(id, src), int64_t(blocks) - 1);
+      EXPECT_TRUE(s->gaps(id, src).empty());
+    }
+  }
+};
+
+TEST_F(DataPath, ReplayOfUffFilesExportsIdentically) {
+  // ASCII 58 at 2048 Hz and binary 58b at 51.2 kHz (dx = 1/51200 must stay 51200 Hz).
+  for (auto [fs, binary] : {std::pair{2048.0, false}, std::pair{51200.0, true}}) {
+    const std::string id = binary ? "uff58b" : "uff58";
+    core::io::TimeHistory in = make_test(fs, binary ? 0.5 : 3.0, binary ? 7 : 3);
+    const std::string file = path(id + "-input.uff");
+    core::io::write_uff_time_history(file, in, binary);
+    if (!ingest_) start_ingest();
+    std::string out;
+    auto a = dds();
+    a.insert(a.end(), {"replay", file, "--run", id, "--quiet", "--json"});
+    ASSERT_EQ(run("modalab-acquire", a, &out), 0) << out;
+    const json summary = json::parse(last_json_line(out));
+    const uint64_t per_block = uint64_t(std::lround(fs * 0.05));
+    const uint64_t n = in.samples[0].size();
+    const uint64_t blocks = (n + per_block - 1) / per_block;
+    EXPECT_EQ(summary["stored_through"].get<int64_t>(), int64_t(blocks) - 1);
+    expect_identical(in, export_run(id, "uff58"), id + " exported as uff58 over DDS");
+    expect_identical(in, export_run(id, "uff58b"), id + " exported as uff58b over DDS");
+    expect_identical(in, export_run(id, "csv"), id + " exported as csv over DDS");
+    expect_identical(in, export_run(id, "uff58", true), id + " exported from the store file");
+    check_store(id, blocks, n);
+  }
+}
+
+TEST_F(DataPath, KillingIngestMidStreamLosesAndDuplicatesNothing) {
+  core::io::TimeHistory in = make_test(2048, 8.0, 11);
+  const std::string file = path("input.uff");
+  core::io::write_uff_time_history(file, in, true);
+  start_ingest("ingestd-1.log");
+  auto a = dds();
+  a.insert(a.end(), {"replay", file, "--run", "crash1", "--realtime", "--json"});
+  services::ChildProcess acquire(bin("modalab-acquire"), a, path("acquire.log"));
+  std::this_thread::sleep_for(3s);
+  ASSERT_TRUE(acquire.running()) << log_text("acquire.log");
+  kill_ingest();  // kill -9 in the middle of the stream
+  std::this_thread::sleep_for(1500ms);
+  start_ingest("ingestd-2.log");
+  auto st = acquire.wait(90s);
+  ASSERT_TRUE(st) << log_text("acquire.log");
+  ASSERT_EQ(*st, 0) << log_text("acquire.log");
+  const json summary = json::parse(last_json_line(log_text("acquire.log")));
+  EXPECT_GT(summary["blocks_sent"].get<uint64_t>(), 0u);
+  // The first ingest stored part of the run and died; the second resumed after it.
+  const std::string log2 = log_text("ingestd-2.log");
+  EXPECT_NE(log2.find("run crash1"), std::string::npos) << log2;
+  EXPECT_NE(log2.find("resuming after block"), std::string::npos) << log2;
+  const uint64_t blocks = (in.samples[0].size() + 101) / 102;
+  check_store("crash1", blocks, in.samples[0].size());
+  expect_identical(in, export_run("crash1", "uff58b"), "export after kill -9 of ingestd");
+}
+
+TEST_F(DataPath, RestartedAcquisitionResumesWhereTheStoreStands) {
+  core::io::TimeHistory in = make_test(2048, 6.0, 5);
+  const std::string file = path("input.uff");
+  core::io::write_uff_time_history(file, in, true);
+  start_ingest();
+  auto a = dds();
+  a.insert(a.end(), {"replay", file, "--run", "resume1", "--realtime", "--source", "rig-pc-1"});
+  {
+    services::ChildProcess acquire(bin("modalab-acquire"), a, path("acquire-1.log"));
+    std::this_thread::sleep_for(2500ms);
+    ASSERT_TRUE(acquire.running());
+    acquire.signal(SIGKILL);
+    acquire.wait(10s);
+  }
+  a.push_back("--json");
+  std::string out;
+  ASSERT_EQ(run("modalab-acquire", a, &out), 0) << out;
+  const json summary = json::parse(last_json_line(out));
+  EXPECT_GT(summary["skipped_on_resume"].get<uint64_t>(), 0u) << out;
+  const uint64_t blocks = (in.samples[0].size() + 101) / 102;
+  check_store("resume1", blocks, in.samples[0].size());
+  expect_identical(in, export_run("resume1", "uff58b"), "export after a restart of acquire");
+}
+
+TEST_F(DataPath, AcquisitionWithoutIngestExitsFiveAfterTimeout) {
+  auto a = dds();
+  a.insert(a.end(), {"simulate", "lumped3", "--run", "lonely", "--seconds", "1", "--timeout", "2"});
+  std::string out;
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_EQ(run("modalab-acquire", a, &out), 5) << out;
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 20s);
+  EXPECT_NE(out.find("no ingest service acknowledged run lonely"), std::string::npos) << out;
+}
+
+TEST_F(DataPath, ExportNamesUnknownRunsAndMissingServices) {
+  start_ingest();
+  auto a = dds();
+  a.insert(a.end(), {"export", "nope", "--format", "csv", "-o", path("x.csv"), "--timeout", "10"});
+  std::string out;
+  EXPECT_EQ(run("modalab", a, &out), 3) << out;
+  EXPECT_NE(out.find("nope"), std::string::npos) << out;
+  stop_ingest();
+  a = dds();
+  a.insert(a.end(), {"export", "nope", "--format", "csv", "-o", path("x.csv"), "--timeout", "2"});
+  EXPECT_EQ(run("modalab", a, &out), 5) << out;
+  a = {"export", "x", "--format", "wav", "-o", path("x.wav")};
+  EXPECT_EQ(run("modalab", a, &out), 2) << out;  // usage error
+}
+
+TEST_F(DataPath, SimulatedRigRunIsListedWithItsChannels) {
+  start_ingest();
+  auto a = dds();
+  a.insert(a.end(), {"simulate", "traction-drive", "--run", "joint1", "--seconds", "2", "--fs", "5000", "--quiet"});
+  ASSERT_EQ(run("modalab-acquire", a), 0);
+  a = dds();
+  a.insert(a.end(), {"runs", "--json"});
+  std::string out;
+  ASSERT_EQ(run("modalab", a, &out), 0) << out;
+  const json runs = json::parse(out.substr(out.find('{')))["runs"];
+  ASSERT_EQ(runs.size(), 1u);
+  EXPECT_EQ(runs[0]["run_id"], "joint1");
+  EXPECT_EQ(runs[0]["samples"], 10000);
+  ASSERT_EQ(runs[0]["channels"].size(), 10u);
+  EXPECT_EQ(runs[0]["channels"][4]["kind"], "encoder_angle");
+  EXPECT_EQ(runs[0]["channels"][4]["counts_per_rev"], 4096);
+}
+
+}  // namespace
+}  // namespace modalab::testing

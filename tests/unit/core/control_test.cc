@@ -1,0 +1,149 @@
+// State-space, exact ZOH discretisation and the traction-drive model of journal note 2.
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <complex>
+
+#include "core/control/state_space.h"
+#include "core/control/traction_drive.h"
+
+using namespace modalab::core::control;
+
+TEST(DiscretizeZoh, FirstOrderMatchesTheAnalyticStepResponse) {
+  // x' = -a x + b u; for u held at 1: x(t) = b/a (1 - e^{-a t}), exactly at the samples.
+  const double a = 3.0, b = 2.0, dt = 0.01;
+  StateSpace s;
+  s.A = Eigen::MatrixXd::Constant(1, 1, -a);
+  s.B = Eigen::MatrixXd::Constant(1, 1, b);
+  s.C = Eigen::MatrixXd::Identity(1, 1);
+  s.D = Eigen::MatrixXd::Zero(1, 1);
+  StateSpace d = discretize_zoh(s, dt);
+  double x = 0;
+  for (int k = 1; k <= 500; ++k) {
+    x = d.A(0, 0) * x + d.B(0, 0);
+    EXPECT_NEAR(x, b / a * (1 - std::exp(-a * k * dt)), 1e-14);
+  }
+}
+
+TEST(DiscretizeZoh, OscillatorPolesMapToExpOfContinuousPoles) {
+  const double w = 2 * M_PI * 50, z = 0.02, dt = 1.0 / 2048;
+  StateSpace s;
+  s.A.resize(2, 2);
+  s.A << 0, 1, -w * w, -2 * z * w;
+  s.B = Eigen::MatrixXd::Zero(2, 1);
+  s.B(1, 0) = 1;
+  s.C = Eigen::MatrixXd::Identity(2, 2);
+  s.D = Eigen::MatrixXd::Zero(2, 1);
+  StateSpace d = discretize_zoh(s, dt);
+  auto pc = Eigen::EigenSolver<Eigen::MatrixXd>(s.A).eigenvalues();
+  auto pd = Eigen::EigenSolver<Eigen::MatrixXd>(d.A).eigenvalues();
+  for (int i = 0; i < 2; ++i) {
+    std::complex<double> expected = std::exp(pc(i) * dt);
+    double best = 1e9;
+    for (int j = 0; j < 2; ++j) best = std::min(best, std::abs(pd(j) - expected));
+    EXPECT_LT(best, 1e-12);  // eigenvalue accuracy: a few hundred eps for |z| ~ 1
+  }
+}
+
+TEST(DiscretizeZoh, RejectsBadInput) {
+  StateSpace s;
+  s.A = Eigen::MatrixXd::Zero(2, 3);
+  s.B = Eigen::MatrixXd::Zero(2, 1);
+  s.C = Eigen::MatrixXd::Zero(1, 2);
+  s.D = Eigen::MatrixXd::Zero(1, 1);
+  try {
+    discretize_zoh(s, 0.1);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("square"), std::string::npos);
+  }
+  s.A = Eigen::MatrixXd::Zero(2, 2);
+  s.A(1, 1) = NAN;
+  EXPECT_THROW(discretize_zoh(s, 0.1), std::invalid_argument);
+  s.A(1, 1) = 0;
+  EXPECT_THROW(discretize_zoh(s, 0.0), std::invalid_argument);
+}
+
+namespace {
+// Eigenvalues sorted by imaginary part, then real part.
+std::vector<std::complex<double>> eig(const TractionDriveParameters& p) {
+  auto e = Eigen::EigenSolver<Eigen::MatrixXd>(traction_drive_model(p).A).eigenvalues();
+  std::vector<std::complex<double>> v(e.data(), e.data() + e.size());
+  std::sort(v.begin(), v.end(), [](auto a, auto b) {
+    return a.imag() != b.imag() ? a.imag() > b.imag() : a.real() < b.real();
+  });
+  return v;
+}
+// The note prints two decimals: the computed value must round to the printed one.
+void expect_printed(double computed, double printed) {
+  EXPECT_NEAR(computed, printed, 0.005 + 1e-12) << computed << " does not print as " << printed;
+}
+void expect_note_case(const TractionDriveParameters& p, double w1, double s1, double w2, double s2,
+                      double real_pole) {
+  auto v = eig(p);
+  ASSERT_EQ(v.size(), 8u);
+  expect_printed(v[0].imag(), w1);
+  expect_printed(v[0].real(), s1);
+  expect_printed(v[1].imag(), w2);
+  expect_printed(v[1].real(), s2);
+  int zeros = 0, reals = 0;
+  for (auto z : v) {
+    if (std::abs(z) < 1e-6) ++zeros;
+    else if (std::abs(z.imag()) < 1e-9) {
+      ++reals;
+      expect_printed(z.real(), real_pole);
+    }
+  }
+  EXPECT_EQ(zeros, 2);  // the two free integrators (motor rigid-body modes)
+  EXPECT_EQ(reals, 2);
+}
+}  // namespace
+
+TEST(TractionDrive, NominalEigenvaluesAreTheNotes) {
+  // -0.03 ± j677.10, -0.02 ± j659.48, -0.07, -0.07, 0, 0
+  expect_note_case({}, 677.10, -0.03, 659.48, -0.02, -0.07);
+}
+
+TEST(TractionDrive, TenfoldDampingEigenvaluesAreTheNotes) {
+  TractionDriveParameters p;
+  for (double* b : {&p.b1, &p.b2, &p.b3, &p.b4, &p.b51, &p.b52, &p.b6}) *b *= 10;
+  expect_note_case(p, 677.10, -0.25, 659.48, -0.25, -0.75);
+}
+
+TEST(TractionDrive, SoftRollerEigenvaluesAreTheNotes) {
+  TractionDriveParameters p;
+  p.K = 21;
+  expect_note_case(p, 214.12, -0.03, 208.55, -0.02, -0.07);
+}
+
+TEST(TractionDrive, EqualTorquesRollOppositeTorquesPitch) {
+  // Invariant of Eqs. 7-10: equal motor torques excite no pitch, opposite ones no roll.
+  StateSpace s = traction_drive_model({});
+  Eigen::Vector2d equal(1, 1), opposite(1, -1);
+  StateSpace d = discretize_zoh(s, 1e-4);
+  Eigen::VectorXd x1 = Eigen::VectorXd::Zero(8), x2 = x1;
+  for (int k = 0; k < 20000; ++k) {
+    x1 = d.A * x1 + d.B * equal;
+    x2 = d.A * x2 + d.B * opposite;
+  }
+  EXPECT_GT(std::abs(x1(4)), 1e-3);
+  EXPECT_LT(std::abs(x1(6)), 1e-12 * std::abs(x1(4)) + 1e-15);
+  EXPECT_GT(std::abs(x2(6)), 1e-3);
+  EXPECT_LT(std::abs(x2(4)), 1e-12 * std::abs(x2(6)) + 1e-15);
+}
+
+TEST(TractionDrive, RejectsBadParametersByName) {
+  TractionDriveParameters p;
+  p.J3 = -1;
+  try {
+    traction_drive_model(p);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("J3"), std::string::npos);
+  }
+  p = {};
+  p.Jc = 1.0;  // far larger than the direct inertias
+  EXPECT_THROW(traction_drive_model(p), std::invalid_argument);
+}
