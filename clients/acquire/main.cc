@@ -38,6 +38,8 @@ int main(int argc, char** argv) {
     c->add_flag("--realtime", so.realtime, "pace the blocks at the sample rate");
     c->add_option("--block-ms", so.block_ms, "milliseconds of samples per block (10..100)")
         ->capture_default_str();
+    c->add_option("--window", so.window_blocks, "most unacknowledged blocks kept in memory")
+        ->capture_default_str();
     c->add_option("--timeout", so.timeout_s, "seconds without acknowledgement before exit 5")
         ->capture_default_str();
     c->add_option("--source", so.source_id,
@@ -89,7 +91,10 @@ int main(int argc, char** argv) {
                        {"resent", s.resent},        {"skipped_on_resume", s.skipped_on_resume},
                        {"duplicates_at_ingest", s.duplicates_at_ingest},
                        {"stored_through", s.stored_through},
-                       {"seconds", s.seconds},      {"megabytes", s.megabytes}};
+                       {"seconds", s.seconds},      {"megabytes", s.megabytes},
+                       {"max_pending", s.max_pending}, {"max_lag_s", s.max_lag_s},
+                       {"window_full", s.window_full},
+                       {"block_samples", std::lround(source->spec().sample_rate_hz() * so.block_ms / 1000)}};
       std::cout << j.dump() << std::endl;
     }
     if (s.exit_code == 0) spdlog::info("{}", s.message);

@@ -181,9 +181,12 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
       const uint64_t first = next_seq * per_block;
       const uint32_t n = uint32_t(std::min<uint64_t>(per_block, total - first));
       if (o.realtime) {
+        // Block k is complete (its last sample acquired) at t0 + (k+1) * block time.
         const auto due = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
-                                  double(first - first_block_sent * per_block) / fs));
-        if (Clock::now() < due) break;
+                                  double(first + n - first_block_sent * per_block) / fs));
+        const auto now = Clock::now();
+        if (now < due) break;
+        sum.max_lag_s = std::max(sum.max_lag_s, std::chrono::duration<double>(now - due).count());
       }
       src.next(n, buf);
       Pending pb;
@@ -199,6 +202,8 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
       ++next_seq;
       sum.samples += n;
     }
+    sum.max_pending = std::max(sum.max_pending, pending.size());
+    if (pending.size() >= o.window_blocks && next_seq < total_blocks) sum.window_full = true;
     // Send what is unsent, in order.
     for (auto& pb : pending) {
       if (pb.sent) continue;

@@ -46,6 +46,9 @@ struct StreamSummary {
   uint64_t duplicates_at_ingest = 0;
   double seconds = 0, megabytes = 0;
   int64_t stored_through = -1;
+  size_t max_pending = 0;      // most unacknowledged blocks held at once
+  double max_lag_s = 0;        // --realtime: worst delay of a block behind its due time
+  bool window_full = false;    // the window filled: a real DAQ would have lost data
 };
 
 StreamSummary stream_run(services::Participant& participant, BlockSource& source,

@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <nlohmann/json.hpp>
@@ -23,6 +24,32 @@ struct IngestService::PendingDescriptions {
   std::map<std::string, std::map<uint32_t, msg::ChannelSpec>> channels;
   std::set<std::string> failed;  // runs refused, with the reason already published
 };
+
+void LatencyStats::add(double ms) {
+  std::lock_guard lock(mutex_);
+  constexpr size_t kKeep = 1000000;
+  if (values_.size() < kKeep) values_.push_back(float(ms));
+  else values_[next_++ % kKeep] = float(ms);
+  ++count_;
+}
+
+std::string LatencyStats::to_json() const {
+  std::vector<float> v;
+  uint64_t n;
+  {
+    std::lock_guard lock(mutex_);
+    v = values_;
+    n = count_;
+  }
+  if (v.empty()) return json::object({{"count", 0}}).dump();
+  auto at = [&](double q) {
+    const size_t k = std::min(v.size() - 1, size_t(q * double(v.size() - 1) + 0.5));
+    std::nth_element(v.begin(), v.begin() + long(k), v.end());
+    return double(v[k]);
+  };
+  const double med = at(0.5), p99 = at(0.99), mx = at(1.0);
+  return json{{"count", n}, {"median_ms", med}, {"p99_ms", p99}, {"max_ms", mx}}.dump();
+}
 
 void IngestOptions::validate() const {
   if (store.empty()) throw std::invalid_argument("ingest: --store is empty");
@@ -68,7 +95,8 @@ std::string IngestService::detail_json() const {
          {"store_errors", counters_.store_errors.load()},
          {"batches", counters_.batches.load()},
          {"bytes", counters_.bytes.load()},
-         {"requests_served", server_ ? server_->served() : 0}};
+         {"requests_served", server_ ? server_->served() : 0},
+         {"latency", json::parse(latency_.to_json())}};
   return j.dump();
 }
 
@@ -154,6 +182,7 @@ void IngestService::poll_descriptions() {
 
 void IngestService::ingest_batch() {
   std::vector<core::data::SampleBlock> batch;
+  std::vector<int64_t> sent_ns;
   std::map<Key, int> keys;
   msg::SampleBlock m;
   dds::SampleInfo info;
@@ -189,6 +218,7 @@ void IngestService::ingest_batch() {
     auto& st = sources_[key];
     if (st.rejected_sequence == int64_t(b.sequence)) st = {};  // re-sent valid
     keys[key]++;
+    sent_ns.push_back(m.sent_time_ns());
     batch.push_back(std::move(b));
   }
   if (batch.empty()) return;
@@ -198,6 +228,9 @@ void IngestService::ingest_batch() {
     counters_.duplicates += r.duplicates;
     ++counters_.batches;
     for (const auto& b : batch) counters_.bytes += b.samples.size() * sizeof(float);
+    const int64_t now = now_ns();
+    for (int64_t t : sent_ns)
+      if (t > 0) latency_.add(double(now - t) / 1e6);
     for (const auto& [key, n] : keys) publish_ack(key, msg::ACK_OK, "");
   } catch (const std::exception& e) {
     ++counters_.store_errors;
@@ -221,6 +254,7 @@ void IngestService::run() {
   spdlog::info("ingest stopping: {} blocks stored, {} duplicates, {} rejected",
                counters_.blocks_stored.load(), counters_.duplicates.load(),
                counters_.rejected.load());
+  spdlog::info("ingest figures: {}", detail_json());
 }
 
 namespace {

@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <mutex>
+#include <vector>
 #include <set>
 #include <string>
 
@@ -32,6 +34,21 @@ struct IngestOptions {
 struct IngestCounters {
   std::atomic<uint64_t> blocks_stored{0}, duplicates{0}, rejected{0}, unknown_run{0},
       store_errors{0}, batches{0}, bytes{0};
+};
+
+// End-to-end block latency: from the client's publication (SampleBlock.sent_time_ns,
+// CLOCK_REALTIME) to the commit of its batch. Thread-safe; keeps the last 1e6 values.
+class LatencyStats {
+ public:
+  void add(double ms);
+  // {"count", "median_ms", "p99_ms", "max_ms"}
+  std::string to_json() const;
+
+ private:
+  mutable std::mutex mutex_;
+  std::vector<float> values_;
+  size_t next_ = 0;
+  uint64_t count_ = 0;
 };
 
 class IngestService {
@@ -72,6 +89,7 @@ class IngestService {
   std::map<Key, SourceState> sources_;
   std::set<std::string> announced_;  // runs logged by this process
   IngestCounters counters_;
+  LatencyStats latency_;
   struct PendingDescriptions;
   std::unique_ptr<PendingDescriptions> pending_;
 };

@@ -7,3 +7,6 @@ target_compile_definitions(integration_test PRIVATE MODALAB_BIN_DIR="${CMAKE_BIN
 add_dependencies(integration_test modalab modalab-acquire modalab-ingestd)
 gtest_discover_tests(integration_test DISCOVERY_TIMEOUT 60
   PROPERTIES TIMEOUT 300 LABELS integration)
+
+# A Cyclone DDS reader of our run and channel topics (the test cyclone_interop).
+add_subdirectory(cyclone_reader)

@@ -1,0 +1,19 @@
+# Deployment tests (docs/deploy.md): the compose topology as plain processes.
+# Included from tests/integration/CMakeLists.txt: include(deploy_tests.cmake)
+#
+# discovery_server: a Fast DDS Discovery Server on 127.0.0.1, ingestd, acquire and the CLI
+#   as its UDP-only clients (deploy/qos/modalab-discovery-client.xml). Domain 51.
+# netns: the same across two network namespaces joined by a veth pair ("two hosts").
+#   Domain 52. Needs root (CAP_SYS_ADMIN + CAP_NET_ADMIN); skipped (exit 77) without.
+# Both need fast-discovery-server (fastdds-tools) and iproute2 (ss, ip).
+
+find_program(MODALAB_BASH bash REQUIRED)
+
+foreach(_deploy_test discovery_server netns)
+  add_test(NAME deploy.${_deploy_test}
+    COMMAND ${MODALAB_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/${_deploy_test}_test.sh
+      $<TARGET_FILE:modalab-ingestd> $<TARGET_FILE:modalab-acquire> $<TARGET_FILE:modalab>
+      ${PROJECT_SOURCE_DIR}/deploy/qos)
+  set_tests_properties(deploy.${_deploy_test} PROPERTIES
+    LABELS "integration;deploy" TIMEOUT 120 SKIP_RETURN_CODE 77)
+endforeach()
