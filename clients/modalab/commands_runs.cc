@@ -2,6 +2,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -18,12 +19,18 @@ using namespace services;
 
 namespace {
 void print_runs_table(const std::vector<RunListing>& runs) {
-  std::printf("%-24s %-16s %-14s %-10s %5s %10s %9s %8s\n", "RUN", "RIG", "COMPONENT", "TEST",
-              "CH", "RATE Hz", "SECONDS", "BLOCKS");
+  int w = 3, rw = 3;
+  for (const auto& r : runs) {
+    w = std::max(w, int(r.spec.run_id.size()));
+    rw = std::max(rw, int(r.spec.rig.size()));
+  }
+  rw = std::min(rw, 24);
+  std::printf("%-*s  %-*s  %-14s %-10s %5s %10s %9s %8s\n", w, "RUN", rw, "RIG", "COMPONENT",
+              "TEST", "CH", "RATE Hz", "SECONDS", "BLOCKS");
   for (const auto& r : runs) {
     const double fs = r.spec.sample_rate_hz();
-    std::printf("%-24s %-16s %-14s %-10s %5zu %10.1f %9.2f %8llu\n", r.spec.run_id.c_str(),
-                r.spec.rig.substr(0, 16).c_str(), r.spec.component.substr(0, 14).c_str(),
+    std::printf("%-*s  %-*s  %-14s %-10s %5zu %10.1f %9.2f %8llu\n", w, r.spec.run_id.c_str(), rw,
+                r.spec.rig.substr(0, size_t(rw)).c_str(), r.spec.component.substr(0, 14).c_str(),
                 r.spec.test_kind.substr(0, 10).c_str(), r.spec.channels.size(), fs,
                 fs > 0 ? double(r.samples) / fs : 0.0, (unsigned long long)r.blocks);
   }

@@ -18,7 +18,8 @@
 #include "services/common/rpc.h"
 
 namespace modalab::clients {
-using nlohmann::json;
+// Keys in declaration order, so readable lines read like the IDL.
+using json = nlohmann::ordered_json;
 using namespace services;
 namespace dds = eprosima::fastdds::dds;
 
