@@ -2,6 +2,7 @@
 add_library(modalab_core
   data/run.cc
   data/block_codec.cc
+  linalg/schur.cc
   control/state_space.cc
   control/traction_drive.cc
   sim/rig.cc
@@ -10,4 +11,8 @@ add_library(modalab_core
   io/csv_time_history.cc
 )
 target_include_directories(modalab_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(modalab_core PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
+# LAPACK(E) for what Eigen lacks (ordered Schur, triangular Sylvester); OpenBLAS under it.
+find_library(LAPACKE_LIBRARY lapacke REQUIRED)
+find_package(LAPACK REQUIRED)
+target_link_libraries(modalab_core PUBLIC Eigen3::Eigen
+  PRIVATE ${LAPACKE_LIBRARY} ${LAPACK_LIBRARIES} nlohmann_json::nlohmann_json)

@@ -1,0 +1,111 @@
+#include "core/linalg/schur.h"
+
+#include <lapacke.h>
+
+#include <stdexcept>
+#include <string>
+
+namespace modalab::core::linalg {
+namespace {
+
+void check_square_finite(const Matrix& A, const char* what) {
+  if (A.rows() != A.cols())
+    throw std::invalid_argument(std::string(what) + ": matrix is " + std::to_string(A.rows()) +
+                                "x" + std::to_string(A.cols()) + ", must be square");
+  if (!A.allFinite()) throw std::invalid_argument(std::string(what) + ": matrix has NaN or Inf");
+}
+
+// dgees' select callback has no user pointer: keep the predicate in a thread-local.
+thread_local const std::function<bool(std::complex<double>)>* g_select = nullptr;
+lapack_logical select_trampoline(const double* re, const double* im) {
+  return (*g_select)({*re, *im}) ? 1 : 0;
+}
+
+}  // namespace
+
+RealSchur real_schur(const Matrix& A, const std::function<bool(std::complex<double>)>& select) {
+  check_square_finite(A, "real_schur");
+  const lapack_int n = lapack_int(A.rows());
+  RealSchur s;
+  s.T = A;
+  s.U.resize(n, n);
+  Eigen::VectorXd wr(n), wi(n);
+  lapack_int sdim = 0;
+  if (n == 0) return s;
+  lapack_int info;
+  if (select) {
+    g_select = &select;
+    info = LAPACKE_dgees(LAPACK_COL_MAJOR, 'V', 'S', select_trampoline, n, s.T.data(), n, &sdim,
+                         wr.data(), wi.data(), s.U.data(), n);
+    g_select = nullptr;
+  } else {
+    info = LAPACKE_dgees(LAPACK_COL_MAJOR, 'V', 'N', nullptr, n, s.T.data(), n, &sdim, wr.data(),
+                         wi.data(), s.U.data(), n);
+  }
+  if (info < 0) throw std::runtime_error("LAPACK dgees: argument " + std::to_string(-info) + " invalid");
+  if (info > 0 && info <= n)
+    throw std::runtime_error("LAPACK dgees: the QR algorithm did not converge (info " +
+                             std::to_string(info) + ")");
+  s.eigenvalues.resize(n);
+  for (lapack_int i = 0; i < n; ++i) s.eigenvalues(i) = {wr(i), wi(i)};
+  s.selected = int(sdim);
+  if (select && info == n + 2) {
+    // Rounding changed some eigenvalues so the selection no longer holds: reorder
+    // explicitly by the recomputed eigenvalues.
+    std::vector<int> flags(static_cast<size_t>(n));
+    for (lapack_int i = 0; i < n; ++i) flags[size_t(i)] = select(s.eigenvalues(i)) ? 1 : 0;
+    reorder_schur(s, flags);
+  }
+  return s;
+}
+
+void reorder_schur(RealSchur& s, const std::vector<int>& select) {
+  const lapack_int n = lapack_int(s.T.rows());
+  if (lapack_int(select.size()) != n)
+    throw std::invalid_argument("reorder_schur: " + std::to_string(select.size()) +
+                                " flags for " + std::to_string(n) + " eigenvalues");
+  std::vector<lapack_logical> flags(select.begin(), select.end());
+  // A complex pair must be selected or not as a whole.
+  for (lapack_int i = 0; i + 1 < n; ++i)
+    if (s.T(i + 1, i) != 0.0) {
+      flags[size_t(i)] = flags[size_t(i + 1)] = (flags[size_t(i)] || flags[size_t(i + 1)]);
+      ++i;
+    }
+  Eigen::VectorXd wr(n), wi(n);
+  lapack_int m = 0;
+  double sep_cond = 0, sep = 0;
+  lapack_int info = LAPACKE_dtrsen(LAPACK_COL_MAJOR, 'N', 'V', flags.data(), n, s.T.data(), n,
+                                   s.U.data(), n, wr.data(), wi.data(), &m, &sep_cond, &sep);
+  if (info == 1)
+    throw std::runtime_error("LAPACK dtrsen: eigenvalues too close to reorder the Schur form");
+  if (info != 0) throw std::runtime_error("LAPACK dtrsen failed, info " + std::to_string(info));
+  s.eigenvalues.resize(n);
+  for (lapack_int i = 0; i < n; ++i) s.eigenvalues(i) = {wr(i), wi(i)};
+  s.selected = int(m);
+}
+
+Matrix solve_quasi_triangular_sylvester(const Matrix& A, const Matrix& B, const Matrix& C,
+                                        int sign, bool transA, bool transB, double* scale_out) {
+  check_square_finite(A, "sylvester A");
+  check_square_finite(B, "sylvester B");
+  if (C.rows() != A.rows() || C.cols() != B.rows())
+    throw std::invalid_argument("sylvester: C is " + std::to_string(C.rows()) + "x" +
+                                std::to_string(C.cols()) + ", expected " +
+                                std::to_string(A.rows()) + "x" + std::to_string(B.rows()));
+  if (sign != 1 && sign != -1) throw std::invalid_argument("sylvester: sign must be +1 or -1");
+  Matrix X = C;
+  double scale = 1;
+  const lapack_int m = lapack_int(A.rows()), n = lapack_int(B.rows());
+  if (m == 0 || n == 0) return X;
+  lapack_int info = LAPACKE_dtrsyl(LAPACK_COL_MAJOR, transA ? 'T' : 'N', transB ? 'T' : 'N', sign,
+                                   m, n, A.data(), m, B.data(), n, X.data(), m, &scale);
+  if (info < 0) throw std::runtime_error("LAPACK dtrsyl: argument " + std::to_string(-info) + " invalid");
+  if (info == 1)
+    throw std::runtime_error("LAPACK dtrsyl: A and " + std::string(sign > 0 ? "-B" : "B") +
+                             " have common or close eigenvalues: the Sylvester equation is "
+                             "(nearly) singular");
+  if (scale_out) *scale_out = scale;
+  return X;
+}
+
+}  // namespace modalab::core::linalg

@@ -1,0 +1,44 @@
+// Real Schur forms and triangular Sylvester solves from LAPACK (DESIGN.md: "LAPACK(E) for
+// what Eigen lacks"): ordered real Schur (dgees + dtrsen), and the quasi-triangular
+// Sylvester solver dtrsyl. The reduction and control code share them.
+#pragma once
+
+#include <Eigen/Dense>
+#include <complex>
+#include <functional>
+
+namespace modalab::core::linalg {
+
+using Matrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor>;
+
+// A = U T Uᵀ with U orthogonal and T upper quasi-triangular (1x1 and 2x2 blocks).
+struct RealSchur {
+  Matrix T, U;
+  Eigen::VectorXcd eigenvalues;  // in the order of T's diagonal blocks
+  int selected = 0;              // leading eigenvalues that satisfied the selection
+};
+
+// Real Schur form of a square, finite A. When `select` is given, the eigenvalues for
+// which it returns true are moved to the leading block (dgees' sort, refined by dtrsen
+// where dgees reports rounding trouble). Throws std::invalid_argument for a non-square or
+// non-finite A, std::runtime_error naming the LAPACK routine and its info when the QR
+// algorithm fails to converge.
+RealSchur real_schur(const Matrix& A,
+                     const std::function<bool(std::complex<double>)>& select = {});
+
+// Reorders an existing real Schur form so that the eigenvalues flagged in `select`
+// (one flag per diagonal position, as LAPACK's dtrsen takes them) lead. Updates T, U,
+// eigenvalues and selected. Throws std::runtime_error when the reordering is refused
+// (eigenvalues too close to swap stably).
+void reorder_schur(RealSchur& s, const std::vector<int>& select);
+
+// Solves op(A) X ± X op(B) = scale·C for quasi-triangular A (m×m) and B (n×n) in real
+// Schur form (dtrsyl). `sign` is +1 or -1; transA/transB choose Aᵀ/Bᵀ. Returns X; the
+// scale LAPACK applied to avoid overflow (normally 1) is written to *scale when given.
+// Throws std::runtime_error when A and -sign·B have (nearly) common eigenvalues
+// (dtrsyl info = 1: the solution was computed with perturbed values).
+Matrix solve_quasi_triangular_sylvester(const Matrix& A, const Matrix& B, const Matrix& C,
+                                        int sign = 1, bool transA = false, bool transB = false,
+                                        double* scale = nullptr);
+
+}  // namespace modalab::core::linalg

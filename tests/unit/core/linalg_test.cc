@@ -1,0 +1,54 @@
+// LAPACK-backed Schur and Sylvester: defining equations and ordering.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "core/linalg/schur.h"
+
+using namespace modalab::core::linalg;
+
+namespace {
+Matrix random_matrix(int n, unsigned seed) {
+  std::mt19937 rng{seed};
+  std::normal_distribution<double> g;
+  Matrix A(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) A(i, j) = g(rng);
+  return A;
+}
+}  // namespace
+
+TEST(RealSchur, FactorsAndOrdersStableEigenvaluesFirst) {
+  const Matrix A = random_matrix(40, 3);
+  RealSchur s = real_schur(A, [](std::complex<double> z) { return z.real() < 0; });
+  const double eps = std::numeric_limits<double>::epsilon();
+  EXPECT_LT((s.U * s.T * s.U.transpose() - A).norm(), 100 * eps * A.norm());
+  EXPECT_LT((s.U.transpose() * s.U - Matrix::Identity(40, 40)).norm(), 100 * eps * 40);
+  for (int i = 0; i < 40; ++i)
+    for (int j = 0; j + 1 < i; ++j) EXPECT_EQ(s.T(i, j), 0.0);
+  ASSERT_GT(s.selected, 0);
+  for (int i = 0; i < 40; ++i) EXPECT_EQ(s.eigenvalues(i).real() < 0, i < s.selected) << i;
+}
+
+TEST(Sylvester, SolvesTheQuasiTriangularEquation) {
+  const Matrix A = random_matrix(12, 5) - 8 * Matrix::Identity(12, 12);
+  const Matrix B = random_matrix(7, 6) - 8 * Matrix::Identity(7, 7);
+  RealSchur sa = real_schur(A), sb = real_schur(B);
+  const Matrix C = random_matrix(12, 9).leftCols(7);
+  double scale = 0;
+  Matrix X = solve_quasi_triangular_sylvester(sa.T, sb.T, C, +1, false, true, &scale);
+  EXPECT_EQ(scale, 1.0);
+  const double r = (sa.T * X + X * sb.T.transpose() - C).norm();
+  EXPECT_LT(r, 1e-13 * (sa.T.norm() + sb.T.norm()) * X.norm() + 1e-14 * C.norm());
+}
+
+TEST(Sylvester, RefusesBadShapesAndSingularEquations) {
+  Matrix A = Matrix::Identity(3, 3), B = -Matrix::Identity(2, 2), C = Matrix::Ones(3, 2);
+  // A X + X B = C with eig(A) = 1 and eig(-B) = 1: singular.
+  EXPECT_THROW(solve_quasi_triangular_sylvester(A, B, C), std::runtime_error);
+  EXPECT_THROW(solve_quasi_triangular_sylvester(A, B, Matrix::Ones(2, 2)), std::invalid_argument);
+  Matrix bad = A;
+  bad(0, 0) = NAN;
+  EXPECT_THROW(real_schur(bad), std::invalid_argument);
+  EXPECT_THROW(real_schur(Matrix::Ones(2, 3)), std::invalid_argument);
+}
