@@ -7,6 +7,7 @@
 
 #include "core/io/uff.h"
 #include "services/common/convert.h"
+#include "services/common/plot.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
 #include "storage/sqlite_store.h"
@@ -114,16 +115,44 @@ core::io::TimeHistory read_run_store(const std::string& store, const std::string
   return th;
 }
 
+void write_time_history_png(const core::io::TimeHistory& th, const std::string& file) {
+  std::vector<services::Panel> panels;
+  const double fs = th.spec.sample_rate_hz();
+  for (size_t c = 0; c < th.samples.size() && c < 16; ++c) {
+    const auto& ch = th.spec.channels[c];
+    services::Panel p;
+    p.title = ch.name + "  (" + std::string(core::data::to_string(ch.kind)) + ", node " +
+              std::to_string(ch.node) + " " + core::data::direction_to_string(ch.direction) + ")";
+    p.ylabel = ch.unit;
+    if (c + 1 == th.samples.size() || c + 1 == 16) p.xlabel = "time, s";
+    services::Series s;
+    s.x.resize(th.samples[c].size());
+    s.y.assign(th.samples[c].begin(), th.samples[c].end());
+    for (size_t i = 0; i < s.x.size(); ++i) s.x[i] = double(i) / fs;
+    s.color = int(c);
+    p.series.push_back(std::move(s));
+    panels.push_back(std::move(p));
+  }
+  services::FigureOptions o;
+  o.panel_height = 170;
+  o.title = "run " + th.spec.run_id + ": " + th.spec.rig + ", " + th.spec.test_kind + ", " +
+            std::to_string(th.samples.size()) + " channels at " + std::to_string(int(fs)) + " Hz" +
+            (th.samples.size() > 16 ? " (first 16 shown)" : "");
+  services::write_png(file, panels, o);
+}
+
 void write_time_history(const core::io::TimeHistory& th, const std::string& format,
                         const std::string& file) {
-  if (format == "csv") {
+  if (format == "png") {
+    write_time_history_png(th, file);
+  } else if (format == "csv") {
     core::io::write_csv_time_history(file, th);
   } else if (format == "uff58" || format == "uff58b") {
     core::io::UffWriteOptions o;
     o.binary58 = format == "uff58b";
     core::io::write_uff(file, core::io::uff_from_time_history(th), o);
   } else {
-    throw std::invalid_argument("format '" + format + "' is not uff58, uff58b or csv");
+    throw std::invalid_argument("format '" + format + "' is not uff58, uff58b, csv or png");
   }
 }
 

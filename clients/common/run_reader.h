@@ -45,8 +45,8 @@ std::vector<RunListing> list_runs_store(const std::string& store);
 core::io::TimeHistory read_run_store(const std::string& store, const std::string& run_id,
                                      const ProgressFn& progress = {});
 
-// Writes `th` as "uff58" (ASCII), "uff58b" (binary) or "csv". Throws
-// std::invalid_argument for another format.
+// Writes `th` as "uff58" (ASCII), "uff58b" (binary), "csv" or "png" (a plot of up to 16
+// channels against time). Throws std::invalid_argument for another format.
 void write_time_history(const core::io::TimeHistory& th, const std::string& format,
                         const std::string& file);
 

@@ -147,7 +147,8 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       std::printf("\n3. exported over DDS (modalab export)\n");
       for (const auto& t : tests) {
         auto th = ingest_client.read_run(t.run);
-        for (auto [fmt, ext] : {std::pair{"uff58b", ".uff"}, std::pair{"csv", ".csv"}}) {
+        for (auto [fmt, ext] : {std::pair{"uff58b", ".uff"}, std::pair{"csv", ".csv"},
+                                std::pair{"png", ".png"}}) {
           const fs::path file = dir / (t.run + ext);
           write_time_history(th, fmt, file.string());
           std::printf("   %-22s %-7s %s (%.1f MB)\n", t.run.c_str(), fmt, file.c_str(),

@@ -73,7 +73,7 @@ void add_runs_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
 }
 
 void add_export_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
-  sub = app.add_subcommand("export", "write a stored run to a UFF 58/58b or CSV file");
+  sub = app.add_subcommand("export", "write a stored run to a UFF 58/58b or CSV file, or plot it (PNG)");
   struct Args {
     std::string run, format = "uff58", out, store;
     double timeout = 30;
@@ -81,8 +81,8 @@ void add_export_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
   };
   auto a = std::make_shared<Args>();
   sub->add_option("RUN", a->run, "run id")->required();
-  sub->add_option("--format", a->format, "uff58 (ASCII), uff58b (binary) or csv")
-      ->check(CLI::IsMember({"uff58", "uff58b", "csv"}))
+  sub->add_option("--format", a->format, "uff58 (ASCII), uff58b (binary), csv, or png (a plot)")
+      ->check(CLI::IsMember({"uff58", "uff58b", "csv", "png"}))
       ->capture_default_str();
   sub->add_option("-o,--output", a->out, "output file")->required();
   sub->add_option("--store", a->store, "read this store file instead of asking the ingest service");

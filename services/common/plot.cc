@@ -1,0 +1,143 @@
+#include "services/common/plot.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+namespace modalab::services {
+namespace {
+
+const cv::Scalar kPalette[] = {{180, 119, 31}, {14, 127, 255}, {44, 160, 44},  {40, 39, 214},
+                               {189, 103, 148}, {75, 86, 140}, {194, 119, 227}, {127, 127, 127},
+                               {34, 189, 188}, {207, 190, 23}};  // BGR, matplotlib's tab10
+const cv::Scalar kInk{30, 30, 30}, kGrid{225, 225, 225}, kWhite{255, 255, 255};
+constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
+
+std::string fmt_tick(double v) {
+  char buf[32];
+  const double a = std::abs(v);
+  if (v == 0) return "0";
+  if (a >= 1e4 || a < 1e-3) std::snprintf(buf, sizeof buf, "%.1e", v);
+  else std::snprintf(buf, sizeof buf, "%.4g", v);
+  return buf;
+}
+
+void text(cv::Mat& img, const std::string& s, cv::Point p, double scale = 0.42, int thick = 1,
+          bool right = false, bool center = false) {
+  int base = 0;
+  cv::Size sz = cv::getTextSize(s, kFont, scale, thick, &base);
+  if (right) p.x -= sz.width;
+  if (center) p.x -= sz.width / 2;
+  cv::putText(img, s, p, kFont, scale, kInk, thick, cv::LINE_AA);
+}
+
+}  // namespace
+
+void FigureOptions::validate() const {
+  if (width < 200 || width > 10000) throw std::invalid_argument("plot: width must be 200..10000 px");
+  if (panel_height < 80 || panel_height > 4000)
+    throw std::invalid_argument("plot: panel height must be 80..4000 px");
+}
+
+std::vector<double> nice_ticks(double lo, double hi, int target) {
+  if (!(hi > lo)) return {lo};
+  const double raw = (hi - lo) / std::max(1, target);
+  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+  // The round step (1, 2, 5 or 10 × 10^k) nearest to the raw step, on a log scale.
+  double step = mag;
+  for (double m : {1.0, 2.0, 5.0, 10.0})
+    if (std::abs(std::log(m * mag / raw)) < std::abs(std::log(step / raw))) step = m * mag;
+  std::vector<double> t;
+  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step)
+    t.push_back(std::abs(v) < 1e-12 * step ? 0.0 : v);
+  return t;
+}
+
+void write_png(const std::string& file, const std::vector<Panel>& panels, const FigureOptions& o) {
+  o.validate();
+  const int top = o.title.empty() ? 10 : 40;
+  const int H = top + int(panels.size()) * o.panel_height + 10;
+  cv::Mat img(H, o.width, CV_8UC3, kWhite);
+  if (!o.title.empty()) text(img, o.title, {o.width / 2, 26}, 0.65, 1, false, true);
+  const int left = 90, right = 20;
+  for (size_t k = 0; k < panels.size(); ++k) {
+    const Panel& p = panels[k];
+    const int y0 = top + int(k) * o.panel_height + 22, y1 = top + int(k + 1) * o.panel_height - 34;
+    const int x0 = left, x1 = o.width - right;
+    // Data range.
+    double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
+    auto yval = [&](double y) { return p.log_y ? (y > 0 ? std::log10(y) : NAN) : y; };
+    for (const auto& s : p.series)
+      for (size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
+        const double y = yval(s.y[i]);
+        if (!std::isfinite(s.x[i]) || !std::isfinite(y)) continue;
+        xlo = std::min(xlo, s.x[i]);
+        xhi = std::max(xhi, s.x[i]);
+        ylo = std::min(ylo, y);
+        yhi = std::max(yhi, y);
+      }
+    if (!std::isfinite(xlo)) xlo = 0, xhi = 1, ylo = 0, yhi = 1;
+    if (xhi == xlo) xhi = xlo + 1;
+    if (yhi == ylo) ylo -= 1, yhi += 1;
+    const double pad = 0.05 * (yhi - ylo);
+    ylo -= pad;
+    yhi += pad;
+    auto X = [&](double x) { return int(std::lround(x0 + (x - xlo) / (xhi - xlo) * (x1 - x0))); };
+    auto Y = [&](double y) { return int(std::lround(y1 - (y - ylo) / (yhi - ylo) * (y1 - y0))); };
+    for (double t : nice_ticks(xlo, xhi, 10)) {
+      cv::line(img, {X(t), y0}, {X(t), y1}, kGrid, 1);
+      text(img, fmt_tick(t), {X(t), y1 + 15}, 0.38, 1, false, true);
+    }
+    for (double t : nice_ticks(ylo, yhi, 4)) {
+      cv::line(img, {x0, Y(t)}, {x1, Y(t)}, kGrid, 1);
+      text(img, p.log_y ? fmt_tick(std::pow(10.0, t)) : fmt_tick(t), {x0 - 6, Y(t) + 4}, 0.38, 1, true);
+    }
+    cv::rectangle(img, {x0, y0}, {x1, y1}, kInk, 1);
+    text(img, p.title, {x0, y0 - 6}, 0.45);
+    if (!p.xlabel.empty()) text(img, p.xlabel, {(x0 + x1) / 2, y1 + 30}, 0.4, 1, false, true);
+    if (!p.ylabel.empty()) text(img, p.ylabel, {8, (y0 + y1) / 2}, 0.38);
+    int next = 0, legend_x = x1 - 8;
+    for (const auto& s : p.series) {
+      const cv::Scalar c = kPalette[size_t(s.color >= 0 ? s.color : next++) % std::size(kPalette)];
+      std::vector<cv::Point> pts;
+      // Many more points than pixels: draw the min/max envelope per pixel column.
+      const size_t n = std::min(s.x.size(), s.y.size());
+      pts.reserve(std::min<size_t>(n, size_t(4 * (x1 - x0))));
+      int col = INT32_MIN, ymin = 0, ymax = 0;
+      auto flush = [&] {
+        if (col == INT32_MIN) return;
+        pts.push_back({col, ymin});
+        if (ymax != ymin) pts.push_back({col, ymax});
+      };
+      for (size_t i = 0; i < n; ++i) {
+        const double yv = yval(s.y[i]);
+        if (!std::isfinite(s.x[i]) || !std::isfinite(yv)) continue;
+        const int cx = X(s.x[i]), cy = Y(yv);
+        if (cx != col) {
+          flush();
+          col = cx;
+          ymin = ymax = cy;
+        } else {
+          ymin = std::min(ymin, cy);
+          ymax = std::max(ymax, cy);
+        }
+      }
+      flush();
+      if (pts.size() > 1) cv::polylines(img, pts, false, c, 1, cv::LINE_AA);
+      if (!s.label.empty()) {
+        int base = 0;
+        const int w = cv::getTextSize(s.label, kFont, 0.4, 1, &base).width;
+        legend_x -= w;
+        cv::putText(img, s.label, {legend_x, y0 + 14}, kFont, 0.4, c, 1, cv::LINE_AA);
+        legend_x -= 14;
+      }
+    }
+  }
+  if (!cv::imwrite(file, img)) throw std::runtime_error(file + ": could not write the PNG");
+}
+
+}  // namespace modalab::services

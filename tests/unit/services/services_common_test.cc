@@ -1,0 +1,142 @@
+// services/common pieces that need no second process: DDS type mapping, run JSON, the
+// plot writer, the CLI parse helper.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <opencv2/imgcodecs.hpp>
+
+#include "services/common/cli.h"
+#include "services/common/convert.h"
+#include "services/common/plot.h"
+#include "services/common/run_json.h"
+
+using namespace modalab;
+using namespace modalab::services;
+
+namespace {
+core::data::RunSpec sample_run() {
+  core::data::RunSpec r;
+  r.run_id = "r-42";
+  r.rig = "rig";
+  r.component = "paddle B";
+  r.test_kind = "impact";
+  r.source = "lab-pc";
+  r.description = "hammer at node 3, \"soft\" tip";
+  r.start_time_ns = 1797000000123456789;
+  for (uint32_t i = 0; i < 3; ++i) {
+    core::data::ChannelSpec c;
+    c.index = i;
+    c.name = "ch " + std::to_string(i);
+    c.kind = i == 2 ? core::data::ChannelKind::kEncoderAngle : core::data::ChannelKind::kForce;
+    c.node = int32_t(100 + i);
+    c.direction = -int32_t(i + 1);
+    c.unit = i == 2 ? "rad" : "N";
+    c.sensitivity = 2.5 + i;
+    c.sample_rate_hz = 51200;
+    c.counts_per_rev = i == 2 ? 8192 : 0;
+    r.channels.push_back(c);
+  }
+  return r;
+}
+}  // namespace
+
+TEST(Convert, RunAndChannelsRoundTripThroughTheDdsTypes) {
+  const auto r = sample_run();
+  std::vector<msg::ChannelSpec> chans;
+  for (auto it = r.channels.rbegin(); it != r.channels.rend(); ++it) chans.push_back(to_msg(r.run_id, *it));
+  EXPECT_EQ(from_msg(to_msg(r), chans), r);
+  chans.pop_back();  // channel 0 missing
+  try {
+    from_msg(to_msg(r), chans);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("channel 0 not received"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Convert, SampleBlockRoundTripsBitExact) {
+  core::data::SampleBlock b;
+  b.run_id = "r";
+  b.source = "s";
+  b.sequence = 17;
+  b.first_sample = 17 * 512;
+  b.channel_count = 2;
+  b.sample_count = 3;
+  b.sample_rate_hz = 51200;
+  b.samples = {1.f, -0.f, 1e-40f, 3.4e38f, NAN, -7.25f};
+  msg::SampleBlock m;
+  to_msg(b, m);
+  auto back = from_msg(m);
+  EXPECT_EQ(back.sequence, 17u);
+  EXPECT_EQ(back.first_sample, b.first_sample);
+  EXPECT_EQ(std::memcmp(back.samples.data(), b.samples.data(), 6 * 4), 0);
+}
+
+TEST(RunJson, RoundTripsAndNamesBadKeys) {
+  const auto r = sample_run();
+  EXPECT_EQ(run_from_json(run_to_json(r)), r);
+  auto j = run_to_json(r);
+  j["channels"][1]["kind"] = "strain";
+  EXPECT_THROW(run_from_json(j), std::invalid_argument);
+  j = run_to_json(r);
+  j.erase("run_id");
+  try {
+    run_from_json(j);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("run_id"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Plot, NiceTicksAreRoundAndCoverTheRange) {
+  EXPECT_EQ(nice_ticks(0, 10, 5), (std::vector<double>{0, 2, 4, 6, 8, 10}));
+  auto t = nice_ticks(-0.037, 0.051, 4);
+  ASSERT_GE(t.size(), 3u);
+  for (double v : t) {
+    EXPECT_GE(v, -0.037);
+    EXPECT_LE(v, 0.051);
+    const double k = v / 0.02;
+    EXPECT_NEAR(k, std::round(k), 1e-9);  // steps of 0.02
+  }
+}
+
+TEST(Plot, WritesAReadablePngAndNamesAFileItCannotWrite) {
+  Panel p;
+  p.title = "sine";
+  Series s;
+  for (int i = 0; i < 100000; ++i) {
+    s.x.push_back(i * 1e-4);
+    s.y.push_back(std::sin(i * 1e-3));
+  }
+  s.y[10] = NAN;  // skipped, not drawn
+  p.series.push_back(s);
+  const std::string file = ::testing::TempDir() + "/plot_test.png";
+  write_png(file, {p, p});
+  cv::Mat img = cv::imread(file);
+  ASSERT_FALSE(img.empty());
+  EXPECT_EQ(img.cols, 1400);
+  try {
+    write_png("/nonexistent-dir/x.png", {p});
+    FAIL();
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent-dir/x.png"), std::string::npos);
+  }
+  FigureOptions bad;
+  bad.width = 10;
+  EXPECT_THROW(write_png(file, {p}, bad), std::invalid_argument);
+}
+
+TEST(Cli, UsageErrorsExitTwoAndHelpExitsZero) {
+  CLI::App app{"t"};
+  int n = 0;
+  app.add_option("--n", n)->check(CLI::Range(0, 5));
+  const char* bad[] = {"t", "--n", "9"};
+  EXPECT_EQ(parse_command_line(app, 3, const_cast<char**>(bad)), kExitUsage);
+  CLI::App app2{"t"};
+  const char* help[] = {"t", "--help"};
+  EXPECT_EQ(parse_command_line(app2, 2, const_cast<char**>(help)), kExitOk);
+  CLI::App app3{"t"};
+  const char* ok[] = {"t"};
+  EXPECT_EQ(parse_command_line(app3, 1, const_cast<char**>(ok)), std::nullopt);
+}
