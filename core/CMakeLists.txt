@@ -5,6 +5,7 @@ add_library(modalab_core
   linalg/schur.cc
   control/state_space.cc
   control/traction_drive.cc
+  control/servo_spec.cc
   sim/rig.cc
   io/uff.cc
   io/time_history.cc

@@ -147,3 +147,52 @@ TEST(TractionDrive, RejectsBadParametersByName) {
   p.Jc = 1.0;  // far larger than the direct inertias
   EXPECT_THROW(traction_drive_model(p), std::invalid_argument);
 }
+
+#include "core/control/servo_spec.h"
+
+TEST(ServoSpec, ParsesTheTractionDriveWithTheNotesAssumptions) {
+  const std::string text = R"({"model": "traction-drive",
+    "parameters": {"J1": 0.28e-3, "J2": 0.49e-3, "J3": 0.21e-3, "J4": 0.70e-3, "J51": 5.6e-3,
+                   "J52": 2.8e-3, "J6": 3.5e-3, "b1": 21e-6, "b2": 28e-6, "b3": 21e-6,
+                   "b4": 21e-6, "b51": 21e-6, "b6": 21e-6, "nR": 30, "n1": 3.75, "K": 210},
+    "outputs": ["psi", "phi"],
+    "lqr": {"Q": [0,0,0,0,1,0,1,0], "R": [0.05, 0.05]}})";
+  ServoSpec s = parse_servo_spec(text, "spec.json");
+  EXPECT_EQ(s.parameters.b52, s.parameters.b51);
+  EXPECT_EQ(s.parameters.Jc, 0.0);
+  EXPECT_EQ(s.notes.size(), 2u);
+  EXPECT_EQ(s.outputs, (std::vector<int>{2, 3}));
+  EXPECT_EQ(s.system.n(), 8);
+  ASSERT_TRUE(s.lqr_r);
+  EXPECT_EQ((*s.lqr_r)(1), 0.05);
+  EXPECT_LT((s.system.A - traction_drive_model({}).A).norm(), 1e-12 * s.system.A.norm());
+}
+
+TEST(ServoSpec, BadSpecsNameTheParameter) {
+  auto message = [](const std::string& text) {
+    try {
+      parse_servo_spec(text, "spec.json");
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  const std::string base = R"("J1": 0.28e-3, "J2": 0.49e-3, "J3": 0.21e-3, "J4": 0.70e-3, "J51": 5.6e-3,
+      "J52": 2.8e-3, "J6": 3.5e-3, "b1": 21e-6, "b2": 28e-6, "b3": 21e-6, "b4": 21e-6,
+      "b51": 21e-6, "b6": 21e-6, "nR": 30, "n1": 3.75)";
+  EXPECT_NE(message(R"({"model": "traction-drive", "parameters": {)" + base + "}}").find("parameter K is missing"),
+            std::string::npos);
+  std::string neg = base;
+  neg.replace(neg.find("\"J4\": 0.70e-3"), 13, "\"J4\": -0.70e-3");
+  EXPECT_NE(message(R"({"model": "traction-drive", "parameters": {)" + neg + R"(, "K": 210}})").find("J4"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"model": "traction-drive", "parameters": {)" + base +
+                    R"(, "K": 210}, "lqr": {"Q": [0,0,0,0,1,0,1,0], "R": [0.05, 0]}})")
+                .find("R must be positive definite"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"model": "state-space", "A": [[0, 1], [0]], "B": [[0], [1]], "C": [[1, 0]]})")
+                .find("\"A\" row 1"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"model": "magic"})").find("\"model\""), std::string::npos);
+  EXPECT_NE(message("not json").find("spec.json"), std::string::npos);
+}
