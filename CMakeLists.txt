@@ -52,6 +52,15 @@ if(MODALAB_WITH_SERVICES)
   add_subdirectory(clients)
 endif()
 
+# Installed layout: binaries in bin/, QoS profiles in share/modalab/qos (where
+# services::find_qos_file looks beside the executable).
+include(GNUInstallDirs)
+if(MODALAB_WITH_SERVICES)
+  install(TARGETS modalab modalab-ingestd modalab-acquire RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(FILES deploy/qos/modalab.xml deploy/qos/modalab-discovery-client.xml
+          DESTINATION ${CMAKE_INSTALL_DATADIR}/modalab/qos)
+endif()
+
 if(MODALAB_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)

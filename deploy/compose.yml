@@ -26,6 +26,8 @@ x-modalab-image: &modalab-image
   build:
     context: ..
     dockerfile: deploy/docker/Dockerfile
+  # A minimal init as PID 1 forwards the stop signal and reaps children.
+  init: true
 
 services:
   discovery:

@@ -11,3 +11,4 @@ gtest_discover_tests(integration_test DISCOVERY_TIMEOUT 60
 
 # A Cyclone DDS reader of our run and channel topics (the test cyclone_interop).
 add_subdirectory(cyclone_reader)
+include(${CMAKE_CURRENT_SOURCE_DIR}/deploy_tests.cmake)
