@@ -8,7 +8,13 @@
 # --realtime` for --seconds, then SIGINT to ingestd and its "ingest figures" line. A
 # series stops at the first count that is not sustained. Zero loss = acquire exit 0, the
 # 256-block window never full, every block stored (blocks_stored = the run's blocks), no
-# duplicates and no re-sends needed.
+# duplicates and no re-sends needed. A run still going --seconds/2 + 15 s after its
+# real-time end is stopped (SIGINT) and counts as not sustained.
+#
+# MB/s = the stream's rate (channels x 51200 x 4 bytes); effMB/s = bytes stored / the
+# acquire run's duration (which includes ~1 s of discovery and the final drain); lag_s =
+# acquire's max_lag_s (worst delay of a block behind real time); lat = ingestd's
+# publication -> commit latency, median and p99 (ms); pend = most unacknowledged blocks.
 #
 # CPU % = (utime + stime) / wall time of the acquire run, per process (100 % = one core):
 # ingestd from /proc/PID/stat at the start and the end of the run; acquire from wait4's
@@ -123,7 +129,10 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
   done
   local i0 m0 t0 t1 i1 m1
   i0=$(proc_ticks "$ingest_pid"); m0=$(machine_busy); t0=$(date +%s.%N)
-  timeout --signal=INT $((seconds * 4 + 60)) /usr/bin/time -f "%U %S %e" -o "$atime" \
+  # A run that ends this far behind real time has failed anyway: stop it (SIGINT, so it
+  # still prints its summary) instead of waiting for it to catch up.
+  local limit=$((seconds + 15 + seconds / 2))
+  /usr/bin/time -f "%U %S %e" -o "$atime" timeout --signal=INT --kill-after=20 "$limit" \
     "$bin/modalab-acquire" --domain "$domain" --partition "$part" \
     simulate "synthetic:$ch" --fs "$fs" --run "bench-$ch-$bms" --seconds "$seconds" \
     --realtime --block-ms "$bms" --json --quiet >"$ajson" 2>"$alog"
@@ -161,7 +170,7 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
        fsync: $fsync, block_ms: $bms, channels: $ch, sample_rate_hz: $fs, seconds: $secs,
        block_samples: $bs, block_kib: ($ch * $bs * 4 / 1024), blocks: $blocks,
        nominal_mb_per_s: ($ch * $fs * 4 / 1e6),
-       acquire_exit: (if $arc == 124 then "timeout" else a("exit_code"; $arc) end),
+       acquire_exit: (if $arc == 124 then "stopped" else a("exit_code"; $arc) end),
        blocks_sent: a("blocks_sent"; 0), blocks_stored: f("blocks_stored"; 0),
        duplicates: f("duplicates"; 0), resent: a("resent"; 0),
        window_full: a("window_full"; null), max_pending: a("max_pending"; null),
@@ -190,6 +199,8 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
     awk -F'\t' '{printf "%-5s %5s %5s %6s %7s %7s %6s %7s %7s %6s %6s %6s %5s %8s %8s %5s\n",
                  $1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16}'
   if [ "$(echo "$line" | jq -r .zero_loss)" != true ]; then
+    [ "$(echo "$line" | jq -r .acquire_exit)" = stopped ] &&
+      echo "       stopped after $limit s: more than $((limit - seconds)) s behind real time"
     echo "$line" | jq -r '"       not sustained: acquire exit \(.acquire_exit), window_full \(.window_full), stored \(.blocks_stored)/\(.blocks), sent \(.blocks_sent), duplicates \(.duplicates), resent \(.resent)"'
     [ -s "$alog" ] && sed 's/^/       acquire: /' "$alog" | tail -3
     ok=0

@@ -3,9 +3,16 @@ add_library(modalab_core
   data/run.cc
   data/block_codec.cc
   linalg/schur.cc
+  reduction/lyapunov.cc
+  reduction/balanced.cc
+  reduction/modal.cc
   control/state_space.cc
   control/traction_drive.cc
+  control/structure.cc
+  control/care.cc
+  control/response.cc
   control/servo_spec.cc
+  control/servo_analysis.cc
   sim/rig.cc
   io/uff.cc
   io/time_history.cc

@@ -11,3 +11,4 @@ target_compile_definitions(modalab_services_common PRIVATE
   MODALAB_SOURCE_DIR="${PROJECT_SOURCE_DIR}" MODALAB_VERSION="${MODALAB_VERSION}")
 
 add_subdirectory(ingestd)
+add_subdirectory(servod)

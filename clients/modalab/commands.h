@@ -34,6 +34,7 @@ void add_export_command(CLI::App& app, services::CommonFlags& f, std::function<i
 void add_echo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_status_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_up_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+void add_servo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_demo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 
 }  // namespace modalab::clients

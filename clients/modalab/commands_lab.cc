@@ -22,7 +22,7 @@ using namespace services;
 namespace {
 
 // The services `modalab up` starts, as binaries beside this one.
-const std::vector<std::string> kServices = {"modalab-ingestd"};
+const std::vector<std::string> kServices = {"modalab-ingestd", "modalab-servod"};
 
 std::string sibling(const std::string& name) {
   fs::path p = fs::path(executable_dir()) / name;

@@ -24,21 +24,35 @@ struct StructureOptions {
   // σ_min([A − λI, B]) (of the normalised matrices) is at or below this. Larger than
   // `rank_tolerance` because a computed eigenvalue carries its own rounding error.
   double pbh_tolerance = 1e-9;
+  // Eigenvalues closer than pbh_cluster·‖A‖_F are tested together (see PbhMargin).
+  double pbh_cluster = 1e-8;
   // Run the PBH cross-check (one complex SVD of n×(n+m) per eigenvalue) only up to this
   // many states; beyond, the staircase alone decides and `pbh` stays empty.
   Eigen::Index pbh_max_states = 200;
+  // The norms the rank decisions are relative to; 0: ‖A‖_F and ‖B‖_F of the pair given.
+  // Set them when the pair is a projection of a larger one (e.g. the unstable block of a
+  // Schur form), so that rounding-size projections are not normalised up to 1.
+  double reference_norm_A = 0, reference_norm_B = 0;
 
   // Throws std::invalid_argument naming the field: tolerances must be finite and in
-  // [0, 1), pbh_max_states >= 0.
+  // [0, 1), pbh_max_states >= 0, reference norms finite and >= 0.
   void validate() const;
 };
 
-// One eigenvalue's PBH margin: σ_min([A − λI, B]) on the normalised matrices
-// (σ_min([Aᵀ − λI, Cᵀ]) for observability). Conjugate pairs are listed once (Im λ >= 0).
+// PBH test at one eigenvalue (or one cluster of eigenvalues closer than
+// pbh_cluster·‖A‖, evaluated at the cluster's centre: nearly equal eigenvalues, such as
+// the traction drive's two −0.0749 poles 4e-6 apart, cannot be told apart one by one).
+// Conjugate clusters are listed once (Im λ >= 0).
 struct PbhMargin {
-  std::complex<double> eigenvalue;  // 1/s
-  double margin = 0;                // dimensionless
-  bool controllable = true;         // margin > pbh_tolerance ("observable" for the dual)
+  std::complex<double> eigenvalue;  // eigenvalue or cluster centre, 1/s
+  int multiplicity = 1;             // eigenvalues of A in the cluster
+  // n − rank([A − λI, B]): the number of independent uncontrollable eigenvectors (the
+  // geometric count; the staircase gives the algebraic one). Observability: unobservable.
+  int deficiency = 0;
+  // The smallest singular value of the normalised [A − λI, B] counted as nonzero
+  // (dimensionless): how far the remaining modes of the cluster are from uncontrollable.
+  double margin = 0;
+  bool controllable = true;  // deficiency == 0 ("observable" for the dual)
 };
 
 struct StructureResult {
@@ -58,8 +72,8 @@ struct StructureResult {
   // to 1 means the decision is fragile.
   double smallest_kept = 0, largest_dropped = 0;
   std::vector<PbhMargin> pbh;  // empty when n > pbh_max_states
-  // True when PBH flags exactly the eigenvalues the staircase leaves uncontrollable
-  // (each PBH-flagged eigenvalue matches one of Au's and vice versa, within 1e-6·‖A‖).
+  // True when PBH and the staircase agree cluster by cluster: a cluster has a PBH
+  // deficiency exactly when Au has eigenvalues in it, and no more than it has there.
   bool pbh_consistent = true;
 
   bool complete() const { return dimension == n; }

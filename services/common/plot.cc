@@ -103,6 +103,13 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
     int next = 0, legend_x = x1 - 8;
     for (const auto& s : p.series) {
       const cv::Scalar c = kPalette[size_t(s.color >= 0 ? s.color : next++) % std::size(kPalette)];
+      if (s.markers) {
+        for (size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
+          const double yv = yval(s.y[i]);
+          if (std::isfinite(s.x[i]) && std::isfinite(yv))
+            cv::circle(img, {X(s.x[i]), Y(yv)}, 4, c, 2, cv::LINE_AA);
+        }
+      }
       std::vector<cv::Point> pts;
       // Many more points than pixels: draw the min/max envelope per pixel column.
       const size_t n = std::min(s.x.size(), s.y.size());
@@ -127,7 +134,7 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
         }
       }
       flush();
-      if (pts.size() > 1) cv::polylines(img, pts, false, c, 1, cv::LINE_AA);
+      if (!s.markers && pts.size() > 1) cv::polylines(img, pts, false, c, 1, cv::LINE_AA);
       if (!s.label.empty()) {
         int base = 0;
         const int w = cv::getTextSize(s.label, kFont, 0.4, 1, &base).width;

@@ -12,6 +12,7 @@ struct Series {
   std::vector<double> x, y;
   std::string label;
   int color = -1;  // index into the palette; -1: next
+  bool markers = false;  // circles at the points instead of a line (eigenvalue planes)
 };
 
 struct Panel {

@@ -26,5 +26,7 @@ add_test(NAME cyclone_interop
   COMMAND ${MODALAB_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/../cyclone_interop.sh
     $<TARGET_FILE:modalab-ingestd> $<TARGET_FILE:modalab-acquire>
     $<TARGET_FILE:cyclone_reader> ${PROJECT_SOURCE_DIR}/deploy/qos/modalab.xml)
-# Domain 41 (the script's), its own partition and temporary directory.
-set_tests_properties(cyclone_interop PROPERTIES LABELS integration TIMEOUT 60)
+# The script picks a free domain id in 41..49 and its own partition and directory; the lock
+# keeps a `ctest -j` from running it twice at once in one build tree.
+set_tests_properties(cyclone_interop PROPERTIES LABELS integration TIMEOUT 60
+  RESOURCE_LOCK modalab_cyclone_interop)

@@ -239,7 +239,8 @@ int main(int argc, char** argv) {
   static bool seen[MAX_CHANNELS];
   uint32_t channels_seen = 0;
   uint32_t out_of_range = 0;
-  const dds_time_t deadline = dds_time() + (dds_duration_t)(seconds * 1e9);
+  const dds_time_t started = dds_time();
+  const dds_time_t deadline = started + (dds_duration_t)(seconds * 1e9);
 
   for (;;) {
     void* buf[MAX_SAMPLES];
@@ -281,8 +282,8 @@ int main(int argc, char** argv) {
       uint32_t in_range = 0;
       for (uint32_t k = 0; k < channel_count && k < MAX_CHANNELS; ++k) in_range += seen[k];
       if (in_range == channel_count) {
-        fprintf(stderr, "cyclone_reader: run '%s': RunSpec and %" PRIu32 " ChannelSpecs\n", run,
-                channel_count);
+        fprintf(stderr, "cyclone_reader: run '%s': RunSpec and %" PRIu32 " ChannelSpecs after %.3f s\n",
+                run, channel_count, (double)(dds_time() - started) / 1e9);
         rc = 0;
         break;
       }

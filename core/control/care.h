@@ -1,0 +1,97 @@
+// Continuous algebraic Riccati equation and the linear quadratic regulator.
+//   AᵀX + XA − X B R⁻¹ Bᵀ X + Q = 0,   K = R⁻¹ Bᵀ X,   u = −K x
+// minimises ∫₀^∞ xᵀQx + uᵀRu dt. The API follows Drake's LinearQuadraticRegulator
+// (K and S = X, no cross term). Journal note 2 designs the traction-drive servo this way
+// (weights R_x, R_u in its "servo control" section); docs/servo.md has the figures.
+#pragma once
+
+#include <Eigen/Dense>
+
+#include "core/control/state_space.h"
+#include "core/control/structure.h"
+
+namespace modalab::core::control {
+
+struct CareOptions {
+  // Newton-Kleinman refinement steps after the Schur solution (each one Lyapunov solve);
+  // a step is kept only when it reduces the normalised residual, and refinement stops at
+  // the first one that does not.
+  int max_refinement_steps = 2;
+  // Refinement is skipped once the normalised residual is at or below this. Default 0:
+  // always try. The normalised residual can be tiny while K is not: for the traction
+  // drive the Schur solution has residual 1e-18 but K off by 7e-6 relative; one Newton
+  // step brings K to 1e-15 (tests/unit/core/control_lqr_test.cc).
+  double refinement_target = 0;
+  // Balance the Hamiltonian: solve for X/ρ with ρ = sqrt(‖Q‖/‖G‖) (G = B R⁻¹ Bᵀ), so that
+  // its off-diagonal blocks have equal norms (matters for the traction drive, where
+  // ‖G‖/‖Q‖ ≈ 1e9).
+  bool scale_hamiltonian = true;
+  // Eigenvalues of A with Re λ >= −axis_tolerance·‖A‖_F are "unstable or on the imaginary
+  // axis" and must be controllable (by B) and observable (by Q^{1/2}). Dimensionless.
+  double axis_tolerance = 1e-9;
+  // Check stabilisability of (A, B) and detectability of (A, Q^{1/2}) before solving.
+  bool check_stabilizability = true;
+  StructureOptions structure;  // rank decisions of those checks
+
+  // Throws std::invalid_argument naming the field.
+  void validate() const;
+};
+
+struct CareResult {
+  Eigen::MatrixXd X;  // the stabilising solution, symmetric positive semidefinite
+  // Normalised residual (Frobenius norms)
+  //   ‖AᵀX + XA − XGX + Q‖ / (‖Q‖ + 2‖A‖‖X‖ + ‖X‖²‖G‖),   G = B R⁻¹ Bᵀ,
+  // after refinement, and of the Schur solution before it.
+  double residual = 0;
+  double schur_residual = 0;
+  int refinement_steps = 0;       // Newton steps taken and kept
+  double u11_rcond = 0;           // reciprocal condition estimate of U11 in X = U21 U11⁻¹
+  double symmetry_error = 0;      // ‖X − Xᵀ‖/‖X‖ of the Schur solution before symmetrising
+  Eigen::VectorXcd closed_loop_eigenvalues;  // eigenvalues of A − G X (1/s), all Re < 0
+  double max_closed_loop_real = 0;           // largest real part of those (1/s)
+};
+
+// Stabilising solution of the CARE by Laub's Schur method on the Hamiltonian
+// H = [A −G; −Q −Aᵀ]: ordered real Schur form with the n stable eigenvalues leading
+// (LAPACK dgees/dtrsen), X = U21 U11⁻¹ by an LU solve, symmetrised, then Newton-Kleinman
+// refinement. Preconditions: A n×n, B n×m, Q n×n symmetric positive semidefinite, R m×m
+// symmetric positive definite, all finite; (A, B) stabilisable, (A, Q^{1/2}) detectable.
+// Throws std::invalid_argument naming what fails (a shape, "R is not positive definite",
+// "(A, B) is not stabilisable: eigenvalue ... is uncontrollable", "(A, Q^{1/2}) is not
+// detectable: ..."), and std::runtime_error when the Hamiltonian does not split into n
+// stable and n anti-stable eigenvalues (eigenvalues on the imaginary axis) or U11 is
+// singular.
+CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                      const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
+                      const CareOptions& options = {});
+
+struct LqrOptions {
+  CareOptions care;
+  void validate() const { care.validate(); }
+};
+
+struct LqrResult {
+  Eigen::MatrixXd K;  // m×n state-feedback gain, u = −K x (input units per state unit)
+  Eigen::MatrixXd S;  // n×n Riccati solution X: the optimal cost is x0ᵀ S x0
+  Eigen::VectorXcd closed_loop_eigenvalues;  // of A − B K (1/s)
+  double residual = 0;          // normalised CARE residual, see CareResult
+  double schur_residual = 0;    // before Newton refinement
+  int refinement_steps = 0;
+  double u11_rcond = 0;
+};
+
+// Continuous-time LQR for x' = A x + B u with cost ∫ xᵀQx + uᵀRu dt (Q n×n in cost per
+// state unit², R m×m per input unit²). Same preconditions and throws as solve_care; the
+// model must be continuous (dt = 0).
+LqrResult lqr(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& Q,
+              const Eigen::MatrixXd& R, const LqrOptions& options = {});
+LqrResult lqr(const StateSpace& sys, const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
+              const LqrOptions& options = {});
+
+// Normalised CARE residual of a candidate X (see CareResult::residual). Shapes as in
+// solve_care; R must be positive definite (throws std::invalid_argument otherwise).
+double care_residual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                     const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
+                     const Eigen::MatrixXd& X);
+
+}  // namespace modalab::core::control

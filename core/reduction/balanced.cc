@@ -1,0 +1,514 @@
+// Square-root balanced truncation (Tombs & Postlethwaite 1987; Laub, Heath, Paige & Ward
+// 1987), Varga's balancing-free square-root variant (1991), singular perturbation
+// approximation (Liu & Anderson 1989), Glover's bound ‖G − G_r‖∞ ≤ 2·Σ_{i>r} σ_i, on the
+// stable part of an ordered real Schur form (the method of SLICOT AB09AD/AB09BD/AB13AD,
+// whose descriptions we follow, not their code).
+//
+// With P = Lc Lcᵀ, Q = Lo Loᵀ (Hammarling, lyapunov.cc) and Loᵀ Lc = W Σ Vᵀ, the Hankel
+// singular values are Σ (the square roots of eig(P Q), computed without forming P Q), and
+//   Tl = Σ₁^-½ W₁ᵀ Loᵀ,  Tr = Lc V₁ Σ₁^-½,  Tl Tr = I,
+//   A_r = Tl A Tr, B_r = Tl B, C_r = C Tr (balanced: both Gramians of the result are Σ₁).
+// For lightly damped structures the journal note's Eq. (1)-(2) approximates these σ_i by
+// half the FRF peak norm (modal.h implements the test-data side).
+#include "core/reduction/balanced.h"
+
+#include <lapacke.h>
+
+#include <algorithm>
+#include <cmath>
+#include <future>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+namespace modalab::core::reduction {
+namespace {
+
+using Index = Eigen::Index;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kEps = std::numeric_limits<double>::epsilon();
+
+void check_continuous(const StateSpace& sys, const char* who) {
+  sys.validate();
+  if (sys.dt != 0)
+    throw std::invalid_argument(std::string(who) + ": the model is discrete (dt = " +
+                                std::to_string(sys.dt) + " s); continuous models only");
+}
+
+std::string format_eigenvalue(std::complex<double> z) {
+  std::ostringstream s;
+  s.precision(6);
+  s << z.real() << (z.imag() < 0 ? " - " : " + ") << std::abs(z.imag()) << "i";
+  return s.str();
+}
+
+// SVD by LAPACK dgesdd. Values only when U, V are null.
+Eigen::VectorXd svd(Matrix M, Matrix* U, Matrix* Vt) {
+  const lapack_int m = lapack_int(M.rows()), n = lapack_int(M.cols());
+  const lapack_int k = std::min(m, n);
+  Eigen::VectorXd s(k);
+  if (k == 0) {
+    if (U) *U = Matrix(m, 0);
+    if (Vt) *Vt = Matrix(0, n);
+    return s;
+  }
+  lapack_int info;
+  if (U) {
+    U->resize(m, k);
+    Vt->resize(k, n);
+    info = LAPACKE_dgesdd(LAPACK_COL_MAJOR, 'S', m, n, M.data(), m, s.data(), U->data(), m,
+                          Vt->data(), k);
+  } else {
+    info = LAPACKE_dgesdd(LAPACK_COL_MAJOR, 'N', m, n, M.data(), m, s.data(), nullptr, 1,
+                          nullptr, 1);
+  }
+  if (info != 0)
+    throw std::runtime_error("LAPACK dgesdd failed (info " + std::to_string(info) +
+                             "): the SVD of Loᵀ·Lc did not converge");
+  return s;
+}
+
+double lyap_residual(const Matrix& T, const Matrix& L, const Matrix& F, bool transpose) {
+  // transpose=false: T X + X Tᵀ + F Fᵀ, X = L Lᵀ. true: Tᵀ X + X T + Fᵀ F.
+  const Matrix X = L * L.transpose();
+  const Matrix FF = transpose ? Matrix(F.transpose() * F) : Matrix(F * F.transpose());
+  const Matrix TX = transpose ? Matrix(T.transpose() * X) : Matrix(T * X);
+  const Matrix R = TX + TX.transpose() + FF;
+  const double den = 2 * T.norm() * X.norm() + FF.norm();
+  return den > 0 ? R.norm() / den : R.norm();
+}
+
+// The stable/unstable split: A = U T Uᵀ ordered with Re λ < -tol first, then block
+// diagonalised. Stable part (Ts, Bs, Cs), unstable part (Tu, Bu, Cu).
+struct Split {
+  linalg::RealSchur schur;
+  Index ns = 0, nu = 0;
+  Matrix Ts, Bs, Cs, Tu, Bu, Cu;
+  double tol = 0, zcond = 0;
+};
+
+Split split_stable(const StateSpace& sys, double tol_option) {
+  Split sp;
+  sp.tol = tol_option < 0 ? default_stability_tolerance(sys.A) : tol_option;
+  const double tol = sp.tol;
+  sp.schur = linalg::real_schur(sys.A, [tol](std::complex<double> z) { return z.real() < -tol; });
+  const Index n = sys.n();
+  sp.ns = sp.schur.selected;
+  sp.nu = n - sp.ns;
+  const Matrix& T = sp.schur.T;
+  const Matrix Bt = sp.schur.U.transpose() * sys.B, Ct = sys.C * sp.schur.U;
+  if (sp.nu == 0) {
+    sp.Ts = T;
+    sp.Bs = Bt;
+    sp.Cs = Ct;
+    return sp;
+  }
+  sp.Ts = T.topLeftCorner(sp.ns, sp.ns);
+  sp.Tu = T.bottomRightCorner(sp.nu, sp.nu);
+  sp.Bu = Bt.bottomRows(sp.nu);
+  sp.Cu = Ct.rightCols(sp.nu);
+  if (sp.ns == 0) {
+    sp.Bs = Matrix(0, sys.m());
+    sp.Cs = Matrix(sys.p(), 0);
+    return sp;
+  }
+  // [I Z; 0 I]⁻¹ T [I Z; 0 I] = diag(T11, T22) when T11 Z − Z T22 = −T12.
+  Matrix Z;
+  try {
+    Z = linalg::solve_quasi_triangular_sylvester(sp.Ts, sp.Tu, -T.topRightCorner(sp.ns, sp.nu),
+                                                 -1);
+  } catch (const std::runtime_error&) {
+    throw std::runtime_error(
+        "stable/unstable split: stable and unstable eigenvalues too close to separate; raise "
+        "stability_tolerance (now " + std::to_string(tol) + ")");
+  }
+  sp.zcond = Z.norm();
+  sp.Bs = Bt.topRows(sp.ns) - Z * sp.Bu;
+  sp.Cs = Ct.leftCols(sp.ns);
+  sp.Cu = sp.Cs * Z + sp.Cu;
+  return sp;
+}
+
+// Cholesky factors of the stable part's Gramians and the SVD of Loᵀ Lc = So·Lc.
+struct SqrtFactors {
+  Matrix Lc, So;  // upper triangular: Pₛ = Lc Lcᵀ, Qₛ = Soᵀ So (Lo = Soᵀ)
+  Eigen::VectorXd hsv;
+  Matrix W, Vt;  // when vectors were asked for
+  double res_c = kNaN, res_o = kNaN;
+};
+
+SqrtFactors sqrt_factors(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs, bool vectors,
+                         bool residuals) {
+  SqrtFactors f;
+  // The two factorisations are independent: run them side by side on large models.
+  if (Ts.rows() >= 200) {
+    auto lc = std::async(std::launch::async, [&] { return hammarling_controllability(Ts, Bs); });
+    f.So = hammarling_observability(Ts, Cs);
+    f.Lc = lc.get();
+  } else {
+    f.Lc = hammarling_controllability(Ts, Bs);
+    f.So = hammarling_observability(Ts, Cs);
+  }
+  const Matrix P = f.So.triangularView<Eigen::Upper>() * f.Lc;
+  f.hsv = vectors ? svd(P, &f.W, &f.Vt) : svd(P, nullptr, nullptr);
+  if (residuals) {
+    f.res_c = lyap_residual(Ts, f.Lc, Bs, false);
+    f.res_o = lyap_residual(Ts, f.So.transpose(), Cs, true);
+  }
+  return f;
+}
+
+Index minimal_order(const Eigen::VectorXd& hsv) {
+  if (hsv.size() == 0 || !(hsv(0) > 0)) return 0;
+  const double cut = double(hsv.size()) * kEps * hsv(0);
+  Index k = 0;
+  while (k < hsv.size() && hsv(k) > cut) ++k;
+  return k;
+}
+
+// Complex quasi-triangular back substitution: X = (jωI − T)⁻¹ B, X = Xr + i·Xi.
+void shifted_solve(const Matrix& T, double omega, Matrix& Xr, Matrix& Xi) {
+  const Index n = T.rows();
+  Xi.setZero(Xr.rows(), Xr.cols());
+  using C = std::complex<double>;
+  const C jw(0, omega);
+  Index j = n - 1;
+  while (j >= 0) {
+    if (j > 0 && T(j, j - 1) != 0.0) {  // 2×2 block at (j-1, j)
+      const Index i = j - 1;
+      const C m00 = jw - T(i, i), m01 = -T(i, j), m10 = -T(j, i), m11 = jw - T(j, j);
+      const C det = m00 * m11 - m01 * m10;
+      for (Index q = 0; q < Xr.cols(); ++q) {
+        const C r0(Xr(i, q), Xi(i, q)), r1(Xr(j, q), Xi(j, q));
+        const C x0 = (m11 * r0 - m01 * r1) / det, x1 = (m00 * r1 - m10 * r0) / det;
+        Xr(i, q) = x0.real();
+        Xi(i, q) = x0.imag();
+        Xr(j, q) = x1.real();
+        Xi(j, q) = x1.imag();
+        if (i > 0) {
+          Xr.col(q).head(i) += T.col(i).head(i) * x0.real() + T.col(j).head(i) * x1.real();
+          Xi.col(q).head(i) += T.col(i).head(i) * x0.imag() + T.col(j).head(i) * x1.imag();
+        }
+      }
+      j -= 2;
+    } else {
+      const C d = jw - T(j, j);
+      for (Index q = 0; q < Xr.cols(); ++q) {
+        const C x = C(Xr(j, q), Xi(j, q)) / d;
+        Xr(j, q) = x.real();
+        Xi(j, q) = x.imag();
+        if (j > 0) {
+          Xr.col(q).head(j) += T.col(j).head(j) * x.real();
+          Xi.col(q).head(j) += T.col(j).head(j) * x.imag();
+        }
+      }
+      j -= 1;
+    }
+  }
+}
+
+}  // namespace
+
+double default_stability_tolerance(const Matrix& A) {
+  // A rigid-body Jordan block [0 1; 0 0] perturbed by rounding (ε‖A‖) moves its double
+  // eigenvalue 0 to about ±√(ε‖A‖): ten times that separates it safely, and stays far below
+  // the damping −ζω of the flexible modes of typical models (‖A‖ ≈ ω_max² in [q; q̇] form).
+  const double norm1 = A.size() ? A.cwiseAbs().colwise().sum().maxCoeff() : 0.0;
+  return 10 * std::sqrt(kEps * std::max(norm1, 1.0));
+}
+
+FrequencyResponse::FrequencyResponse(const StateSpace& sys) {
+  check_continuous(sys, "frequency response");
+  const linalg::RealSchur s = linalg::real_schur(sys.A);
+  T_ = s.T;
+  B_ = s.U.transpose() * sys.B;
+  C_ = sys.C * s.U;
+  D_ = sys.D;
+}
+
+FrequencyResponse::FrequencyResponse(Matrix T, Matrix B, Matrix C, Matrix D)
+    : T_(std::move(T)), B_(std::move(B)), C_(std::move(C)), D_(std::move(D)) {
+  if (T_.rows() != T_.cols() || B_.rows() != T_.rows() || C_.cols() != T_.rows() ||
+      D_.rows() != C_.rows() || D_.cols() != B_.cols())
+    throw std::invalid_argument("frequency response: inconsistent T, B, C, D shapes");
+}
+
+Eigen::MatrixXcd FrequencyResponse::operator()(double omega) const {
+  Matrix Xr = B_, Xi;
+  shifted_solve(T_, omega, Xr, Xi);
+  Eigen::MatrixXcd G(D_.rows(), D_.cols());
+  G.real() = C_ * Xr + D_;
+  G.imag() = C_ * Xi;
+  return G;
+}
+
+double spectral_norm(const Eigen::MatrixXcd& G) {
+  if (G.size() == 0) return 0;
+  if (G.rows() == 1 || G.cols() == 1) return G.norm();
+  Eigen::JacobiSVD<Eigen::MatrixXcd> svd(G);
+  return svd.singularValues()(0);
+}
+
+std::vector<double> frequency_grid(const Eigen::VectorXcd& ev, int points) {
+  std::vector<double> w;
+  double lo = std::numeric_limits<double>::infinity(), hi = 0;
+  for (Index i = 0; i < ev.size(); ++i) {
+    const double a = std::abs(ev(i));
+    if (!(a > 0)) continue;
+    lo = std::min(lo, a);
+    hi = std::max(hi, a);
+    if (std::abs(ev(i).imag()) > 0) w.push_back(std::abs(ev(i).imag()));
+    w.push_back(a);
+  }
+  if (!(hi > 0)) lo = hi = 1;
+  lo *= 0.1;
+  hi *= 10;
+  for (int k = 0; k < points; ++k)
+    w.push_back(points == 1 ? lo : lo * std::pow(hi / lo, double(k) / (points - 1)));
+  std::sort(w.begin(), w.end());
+  std::vector<double> u;
+  for (double x : w)
+    if (u.empty() || x > u.back() * (1 + 1e-12)) u.push_back(x);
+  return u;
+}
+
+HinfErrorEstimate hinf_error_on_grid(const FrequencyResponse& g1, const FrequencyResponse& g2,
+                                     std::vector<double> omegas, bool refine) {
+  HinfErrorEstimate e;
+  if (omegas.empty()) return e;
+  std::sort(omegas.begin(), omegas.end());
+  auto f = [&](double w) {
+    ++e.evaluations;
+    return spectral_norm(g1(w) - g2(w));
+  };
+  size_t best = 0;
+  std::vector<double> v(omegas.size());
+  for (size_t i = 0; i < omegas.size(); ++i) {
+    v[i] = f(omegas[i]);
+    if (!(v[i] <= v[best])) best = i;  // NaN-propagating: a NaN wins and is reported
+  }
+  e.value = v[best];
+  e.frequency = omegas[best];
+  if (refine && omegas.size() >= 3 && std::isfinite(e.value)) {
+    // Golden section in log ω between the neighbours of the best grid point.
+    double a = std::log(omegas[best > 0 ? best - 1 : 0]);
+    double b = std::log(omegas[std::min(best + 1, omegas.size() - 1)]);
+    const double g = 0.5 * (std::sqrt(5.0) - 1);
+    double x1 = b - g * (b - a), x2 = a + g * (b - a);
+    double f1 = f(std::exp(x1)), f2 = f(std::exp(x2));
+    for (int it = 0; it < 40 && b - a > 1e-10; ++it) {
+      if (f1 > f2) {
+        b = x2, x2 = x1, f2 = f1;
+        x1 = b - g * (b - a);
+        f1 = f(std::exp(x1));
+      } else {
+        a = x1, x1 = x2, f1 = f2;
+        x2 = a + g * (b - a);
+        f2 = f(std::exp(x2));
+      }
+    }
+    const double fm = std::max(f1, f2);
+    if (fm > e.value) {
+      e.value = fm;
+      e.frequency = std::exp(f1 > f2 ? x1 : x2);
+    }
+  }
+  return e;
+}
+
+void GramianOptions::validate() const {
+  if (std::isnan(stability_tolerance))
+    throw std::invalid_argument("Gramian options: stability_tolerance is NaN");
+}
+
+GramianFactors gramian_factors(const StateSpace& sys, const GramianOptions& options) {
+  options.validate();
+  check_continuous(sys, "gramian_factors");
+  GramianFactors g;
+  g.schur = linalg::real_schur(sys.A);
+  if (sys.n() > 0) {
+    const double tol = options.stability_tolerance < 0 ? default_stability_tolerance(sys.A)
+                                                       : options.stability_tolerance;
+    const std::complex<double> right = rightmost_eigenvalue(g.schur.eigenvalues);
+    if (!(right.real() < -tol))
+      throw std::invalid_argument(
+          "gramian_factors: A is not stable: eigenvalue " + format_eigenvalue(right) +
+          " has real part >= -" + std::to_string(tol) +
+          " (unstable or rigid-body), so the Gramians do not exist");
+  }
+  g.Bs = g.schur.U.transpose() * sys.B;
+  g.Cs = sys.C * g.schur.U;
+  g.Lc = hammarling_controllability(g.schur.T, g.Bs);
+  g.Lo = hammarling_observability(g.schur.T, g.Cs).transpose();
+  if (options.compute_residuals) {
+    g.residual_c = lyap_residual(g.schur.T, g.Lc, g.Bs, false);
+    g.residual_o = lyap_residual(g.schur.T, g.Lo, g.Cs, true);
+  } else {
+    g.residual_c = g.residual_o = kNaN;
+  }
+  return g;
+}
+
+void HsvOptions::validate() const {
+  if (std::isnan(stability_tolerance))
+    throw std::invalid_argument("HSV options: stability_tolerance is NaN");
+}
+
+HsvResult hankel_singular_values(const StateSpace& sys, const HsvOptions& options) {
+  options.validate();
+  check_continuous(sys, "hankel_singular_values");
+  HsvResult r;
+  const Split sp = split_stable(sys, options.stability_tolerance);
+  r.n_unstable = int(sp.nu);
+  r.stability_tolerance = sp.tol;
+  r.split_condition = sp.zcond;
+  const SqrtFactors f = sqrt_factors(sp.Ts, sp.Bs, sp.Cs, false, options.compute_residuals);
+  r.hsv = f.hsv;
+  r.residual_c = f.res_c;
+  r.residual_o = f.res_o;
+  return r;
+}
+
+void BalancedTruncationOptions::validate() const {
+  if (order < -1)
+    throw std::invalid_argument("balanced truncation: order " + std::to_string(order) +
+                                " (use -1 to choose by tolerance)");
+  if (order < 0 && !(tolerance > 0))
+    throw std::invalid_argument(
+        "balanced truncation: give an order or a positive tolerance on 2·(sum of the "
+        "discarded Hankel singular values)");
+  if (std::isnan(tolerance) || std::isnan(stability_tolerance))
+    throw std::invalid_argument("balanced truncation: tolerance is NaN");
+  if (match_dc_gain && method != BalancingMethod::kSquareRoot)
+    throw std::invalid_argument(
+        "balanced truncation: match_dc_gain (singular perturbation) works on the balanced "
+        "realisation: use BalancingMethod::kSquareRoot");
+  if (frequency_points < 0)
+    throw std::invalid_argument("balanced truncation: frequency_points must be >= 0");
+}
+
+BalancedTruncationResult balanced_truncation(const StateSpace& sys,
+                                             const BalancedTruncationOptions& options) {
+  options.validate();
+  check_continuous(sys, "balanced_truncation");
+  const Index n = sys.n(), m = sys.m(), p = sys.p();
+  if (options.order > n)
+    throw std::invalid_argument("balanced truncation: order " + std::to_string(options.order) +
+                                " exceeds the model's " + std::to_string(n) + " states");
+  BalancedTruncationResult r;
+  const Split sp = split_stable(sys, options.stability_tolerance);
+  r.n_unstable = int(sp.nu);
+  r.stability_tolerance = sp.tol;
+  r.split_condition = sp.zcond;
+  if (options.order >= 0 && options.order < sp.nu)
+    throw std::invalid_argument(
+        "balanced truncation: order " + std::to_string(options.order) + " is below the " +
+        std::to_string(sp.nu) +
+        " unstable or rigid-body states, which are kept unreduced (stability tolerance " +
+        std::to_string(sp.tol) + " 1/s)");
+
+  const Index ns = sp.ns;
+  const SqrtFactors f = sqrt_factors(sp.Ts, sp.Bs, sp.Cs, true, options.compute_residuals);
+  r.hsv = f.hsv;
+  r.residual_c = f.res_c;
+  r.residual_o = f.res_o;
+  const Index nmin = minimal_order(f.hsv);
+  r.n_minimal = int(nmin);
+
+  // Order of the reduced stable part.
+  Index rs;
+  if (options.order >= 0) {
+    rs = options.order - sp.nu;
+  } else {
+    rs = 0;
+    double tail = 2 * f.hsv.sum();
+    while (rs < ns && tail > options.tolerance) tail -= 2 * f.hsv(rs++);
+  }
+  rs = std::min(rs, nmin);
+  r.error_bound = 2 * f.hsv.tail(ns - rs).sum();
+  r.split_inside_cluster =
+      rs > 0 && rs < ns && f.hsv(rs - 1) - f.hsv(rs) <= 1e-8 * f.hsv(rs - 1);
+
+  Matrix Ar(rs, rs), Br(rs, m), Cr(p, rs), Dr = sys.D;
+  if (rs > 0) {
+    if (options.method == BalancingMethod::kBalancingFree) {
+      // Orthonormal bases of span(Lc V₁) and span(Lo W₁) (Varga 1991).
+      const Matrix LcV = f.Lc.triangularView<Eigen::Upper>() * f.Vt.topRows(rs).transpose();
+      const Matrix LoW = f.So.transpose().triangularView<Eigen::Lower>() * f.W.leftCols(rs);
+      Eigen::HouseholderQR<Matrix> qx(LcV), qy(LoW);
+      const Matrix X = qx.householderQ() * Matrix::Identity(ns, rs);
+      const Matrix Y = qy.householderQ() * Matrix::Identity(ns, rs);
+      const Eigen::PartialPivLU<Matrix> YX(Y.transpose() * X);
+      Ar = YX.solve(Y.transpose() * sp.Ts * X);
+      Br = YX.solve(Y.transpose() * sp.Bs);
+      Cr = sp.Cs * X;
+    } else {
+      // Balanced realisation of order k (k = rs, or the minimal order for SPA).
+      const Index k = options.match_dc_gain ? nmin : rs;
+      const Eigen::VectorXd is = f.hsv.head(k).cwiseSqrt().cwiseInverse();
+      const Matrix Tl = is.asDiagonal() * (f.W.leftCols(k).transpose() *
+                                           f.So.triangularView<Eigen::Upper>());
+      const Matrix Tr = (f.Lc.triangularView<Eigen::Upper>() * f.Vt.topRows(k).transpose()) *
+                        is.asDiagonal();
+      const Matrix Ab = Tl * sp.Ts * Tr, Bb = Tl * sp.Bs, Cb = sp.Cs * Tr;
+      if (options.match_dc_gain && k > rs) {
+        // Singular perturbation: set ẋ₂ = 0 in the balanced coordinates.
+        const Index k2 = k - rs;
+        const Eigen::PartialPivLU<Matrix> A22(Ab.bottomRightCorner(k2, k2));
+        const Matrix A12 = Ab.topRightCorner(rs, k2);
+        const Matrix C2 = Cb.rightCols(k2);
+        const Matrix X21 = A22.solve(Ab.bottomLeftCorner(k2, rs));
+        const Matrix X2B = A22.solve(Bb.bottomRows(k2));
+        Ar = Ab.topLeftCorner(rs, rs) - A12 * X21;
+        Br = Bb.topRows(rs) - A12 * X2B;
+        Cr = Cb.leftCols(rs) - C2 * X21;
+        Dr = sys.D - C2 * X2B;
+      } else {
+        Ar = Ab.topLeftCorner(rs, rs);
+        Br = Bb.topRows(rs);
+        Cr = Cb.leftCols(rs);
+      }
+    }
+  }
+
+  // Assemble: reduced stable part, then the unstable part unchanged.
+  const Index nr = rs + sp.nu;
+  r.order = int(nr);
+  StateSpace& red = r.reduced;
+  red.A = Matrix::Zero(nr, nr);
+  red.A.topLeftCorner(rs, rs) = Ar;
+  red.A.bottomRightCorner(sp.nu, sp.nu) = sp.Tu;
+  red.B.resize(nr, m);
+  red.B.topRows(rs) = Br;
+  red.B.bottomRows(sp.nu) = sp.Bu;
+  red.C.resize(p, nr);
+  red.C.leftCols(rs) = Cr;
+  red.C.rightCols(sp.nu) = sp.Cu;
+  red.D = Dr;
+  red.dt = 0;
+  red.inputs = sys.inputs;
+  red.outputs = sys.outputs;
+
+  // A-posteriori H∞ error on a grid: the unstable parts are identical, so G − G_r equals the
+  // difference of the stable parts (no rigid-body poles on the axis to step around).
+  if (options.frequency_points > 0 && ns > 0) {
+    const FrequencyResponse full(sp.Ts, sp.Bs, sp.Cs, Matrix::Zero(p, m));
+    StateSpace rsys;
+    rsys.A = Ar;
+    rsys.B = Br;
+    rsys.C = Cr;
+    rsys.D = Dr - sys.D;
+    const FrequencyResponse red_fr(rsys);
+    const HinfErrorEstimate e = hinf_error_on_grid(
+        full, red_fr, frequency_grid(sp.schur.eigenvalues.head(ns), options.frequency_points));
+    r.hinf_error = e.value;
+    r.hinf_frequency = e.frequency;
+    r.frequencies_evaluated = e.evaluations;
+  } else {
+    r.hinf_error = ns > 0 ? kNaN : 0;
+  }
+  return r;
+}
+
+}  // namespace modalab::core::reduction

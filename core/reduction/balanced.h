@@ -1,0 +1,162 @@
+// Gramian factors, Hankel singular values and balanced truncation (square-root and
+// balancing-free square-root) of continuous-time models, with the stable/unstable split:
+// rigid-body and unstable modes are kept unreduced and added back.
+#pragma once
+
+#include <Eigen/Dense>
+#include <complex>
+#include <vector>
+
+#include "core/control/state_space.h"
+#include "core/linalg/schur.h"
+#include "core/reduction/lyapunov.h"
+
+namespace modalab::core::reduction {
+
+using control::StateSpace;
+
+// Default stability split: eigenvalues with Re λ ≥ -tol are "unstable" (kept unreduced),
+// tol = 10·√(ε·max(‖A‖₁, 1)) 1/s (ε = 2.2e-16). Rigid-body modes (double eigenvalue 0, a
+// Jordan block) come out of the QR algorithm about √(ε‖A‖) away from 0, inside this tol;
+// a flexible mode needs ζω above it (e.g. 3e-5 1/s for ‖A‖ = 1e5) to count as stable.
+double default_stability_tolerance(const Matrix& A);
+
+// Frequency response G(jω) = C (jωI - A)⁻¹ B + D evaluated on the real Schur form of A,
+// O(n²·m) per frequency (a quasi-triangular back substitution, no dense solve).
+class FrequencyResponse {
+ public:
+  // Precondition: sys valid and continuous; throws std::invalid_argument otherwise.
+  explicit FrequencyResponse(const StateSpace& sys);
+  // From a Schur form already at hand: A = U T Uᵀ, so pass T, Uᵀ B, C U, D.
+  FrequencyResponse(Matrix T, Matrix B, Matrix C, Matrix D);
+  // ω in rad/s. Returns the p×m complex matrix; Inf/NaN when jω is an eigenvalue of A.
+  Eigen::MatrixXcd operator()(double omega) const;
+
+ private:
+  Matrix T_, B_, C_, D_;
+};
+
+// Largest singular value of a complex matrix (the spectral norm).
+double spectral_norm(const Eigen::MatrixXcd& G);
+
+// The Gramian factors of a stable model from ONE real Schur factorisation A = U T Uᵀ,
+// P = Lc Lcᵀ (A P + P Aᵀ + B Bᵀ = 0) and Q = Lo Loᵀ (Aᵀ Q + Q A + Cᵀ C = 0), both by
+// Hammarling's method. Factors are kept in the Schur basis: P = U Lc Lcᵀ Uᵀ.
+struct GramianFactors {
+  linalg::RealSchur schur;  // of A
+  Matrix Bs, Cs;            // Uᵀ B and C U
+  Matrix Lc;                // upper triangular, P_schur = Lc Lcᵀ
+  Matrix Lo;                // lower triangular, Q_schur = Lo Loᵀ
+  // Relative Lyapunov residuals (as lyapunov.h), NaN when not computed.
+  double residual_c = 0, residual_o = 0;
+};
+
+struct GramianOptions {
+  bool compute_residuals = false;  // O(n³) extra
+  // Eigenvalues with Re λ ≥ -stability_tolerance (1/s) are refused as unstable or marginal
+  // (rigid-body modes). < 0: default_stability_tolerance(A).
+  double stability_tolerance = -1;
+  void validate() const;  // throws std::invalid_argument for NaN
+};
+
+// Precondition: sys valid, continuous (dt = 0) and A stable (Re λ < -tol). Throws
+// std::invalid_argument for an invalid or discrete model, or an unstable or marginally
+// stable A (naming the eigenvalue; hankel_singular_values and balanced_truncation split
+// such modes off instead).
+GramianFactors gramian_factors(const StateSpace& sys, const GramianOptions& options = {});
+
+struct HsvOptions {
+  // Re λ ≥ -stability_tolerance (1/s) counts as unstable/marginal: not part of the HSVs.
+  // < 0: default_stability_tolerance(A).
+  double stability_tolerance = -1;
+  bool compute_residuals = false;
+  void validate() const;  // throws std::invalid_argument for NaN
+};
+
+struct HsvResult {
+  // Hankel singular values of the stable part, descending (units of the output per
+  // input, like the transfer function): svd(Loᵀ Lc), the square-root method.
+  Eigen::VectorXd hsv;
+  int n_unstable = 0;  // states with Re λ ≥ -tol, excluded from hsv (kept by truncation)
+  double stability_tolerance = 0;
+  double split_condition = 0;  // ‖Z‖_F of the block-diagonalising Sylvester solution (0: none)
+  double residual_c = 0, residual_o = 0;  // NaN when not computed
+};
+
+// Hankel singular values by the square-root method, never sqrt(eig(P·Q)) (which loses
+// the small ones and is inaccurate for lightly damped structures). Models with unstable or
+// rigid-body modes are split first (as balanced_truncation does) and the HSVs of the
+// stable part are returned. Throws std::invalid_argument for an invalid or discrete model.
+HsvResult hankel_singular_values(const StateSpace& sys, const HsvOptions& options = {});
+
+enum class BalancingMethod {
+  kSquareRoot,     // Tl = Σ^-½ Wᵀ Loᵀ, Tr = Lc V Σ^-½: the reduced model is balanced
+  kBalancingFree,  // Varga's balancing-free square root: orthonormal bases of the same
+                   // subspaces, better conditioned when the model is nearly non-minimal
+};
+
+struct BalancedTruncationOptions {
+  // Order of the reduced model (states, including the kept unstable part). -1: choose from
+  // `tolerance`. The order must be ≥ the number of unstable/marginal states; an order above
+  // n_unstable + n_minimal is lowered to it (the states beyond are uncontrollable or
+  // unobservable to working precision), so check the result's `order`.
+  int order = -1;
+  // Used when order < 0: the smallest order with the a-priori bound 2·Σ tail HSVs ≤
+  // tolerance (same units as the transfer function). Must be > 0 then.
+  double tolerance = 0;
+  BalancingMethod method = BalancingMethod::kSquareRoot;
+  // Singular perturbation instead of truncation: the reduced model matches the stable
+  // part's DC gain exactly (needs kSquareRoot). Same a-priori bound.
+  bool match_dc_gain = false;
+  double stability_tolerance = -1;  // as HsvOptions
+  // H∞ error estimate on a frequency grid: `frequency_points` log-spaced points over
+  // [0.1·min|λ|, 10·max|λ|] of the stable part plus every stable pole's |Im λ| and |λ|,
+  // then a golden-section refinement around the largest value. 0 points: no estimate.
+  int frequency_points = 200;
+  bool compute_residuals = false;  // Lyapunov residuals of the two Gramians, O(n³)
+  // Throws std::invalid_argument: tolerance ≤ 0 without an order, NaN, match_dc_gain with
+  // kBalancingFree, negative frequency_points.
+  void validate() const;
+};
+
+struct BalancedTruncationResult {
+  StateSpace reduced;    // order() states: the reduced stable part, then the kept unstable part
+  Eigen::VectorXd hsv;   // HSVs of the stable part of the full model, descending
+  int order = 0;         // states of the reduced model
+  int n_unstable = 0;    // unstable/marginal states kept unreduced
+  int n_minimal = 0;     // stable HSVs above n·ε·σ₁ (numerically minimal order of the stable part)
+  double error_bound = 0;     // a-priori bound 2·Σ_{i>r} σ_i on ‖G − G_r‖∞
+  double hinf_error = 0;      // max over the grid of σ_max(G(jω) − G_r(jω)); NaN when off
+  double hinf_frequency = 0;  // rad/s where it was attained
+  int frequencies_evaluated = 0;
+  double stability_tolerance = 0;
+  double split_condition = 0;  // ‖Z‖_F of the stable/unstable Sylvester solution
+  double residual_c = 0, residual_o = 0;  // NaN when not computed
+  bool split_inside_cluster = false;      // σ_r ≈ σ_{r+1} (relative 1e-8): reduced model may
+                                          // be non-minimal
+};
+
+// Balanced truncation of a continuous model, A = U T Uᵀ with the stable eigenvalues first
+// (ordered real Schur, dtrsen), block-diagonalised by the Sylvester solve T11 Z − Z T22 =
+// −T12; the stable part (T11, ...) is reduced, the rest added back unchanged, D kept.
+// Throws std::invalid_argument for an invalid or discrete model or options, an order below
+// the number of kept unstable states or above n; std::runtime_error when LAPACK fails
+// (e.g. eigenvalues too close to the stability boundary to separate).
+BalancedTruncationResult balanced_truncation(const StateSpace& sys,
+                                             const BalancedTruncationOptions& options = {});
+
+struct HinfErrorEstimate {
+  double value = 0, frequency = 0;
+  int evaluations = 0;
+};
+
+// max_ω σ_max(G₁(jω) − G₂(jω)) over `omegas` (rad/s, > 0), refined by golden section
+// between the neighbours of the largest grid value. Both models continuous, same m, p.
+HinfErrorEstimate hinf_error_on_grid(const FrequencyResponse& g1, const FrequencyResponse& g2,
+                                     std::vector<double> omegas, bool refine = true);
+
+// The grid balanced_truncation uses: `points` log-spaced over [0.1·min|λ|, 10·max|λ|] plus
+// |Im λ| and |λ| of each eigenvalue with |λ| > 0, sorted and de-duplicated.
+std::vector<double> frequency_grid(const Eigen::VectorXcd& eigenvalues, int points);
+
+}  // namespace modalab::core::reduction
