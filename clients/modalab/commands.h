@@ -4,6 +4,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "services/common/cli.h"
 
 namespace modalab::clients {
@@ -27,6 +29,11 @@ class Commands {
 // Runs a command body, turning exceptions into exit codes: TimeoutError 5,
 // std::invalid_argument and StoreError 3, anything else 4; the message goes to the log.
 int guarded(const std::function<int()>& body);
+
+// The `servo` report (CONTRACT.md JSON) as tables on stdout, and as PNGs in `dir`
+// (servo-step-responses.png, servo-eigenvalues.png).
+void print_servo_report(const nlohmann::json& report);
+void write_servo_plots(const nlohmann::json& report, const std::string& dir);
 
 // Each subcommand adds itself (commands_*.cc).
 void add_runs_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);

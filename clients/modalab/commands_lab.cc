@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -14,6 +15,7 @@
 #include "services/common/child_process.h"
 #include "services/common/dds.h"
 #include "services/common/process.h"
+#include "services/servod/servo_service.h"
 
 namespace modalab::clients {
 namespace fs = std::filesystem;
@@ -155,6 +157,34 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
                       double(fs::file_size(file)) / 1e6);
         }
       }
+      std::printf("\n4. servo joint: the traction-drive joint of journal note 2 (modalab servo)\n\n");
+      // The note's parameters and LQR weights; modalab-servod answers the same request.
+      const std::string spec = R"({"model": "traction-drive", "parameters": {
+          "J1": 0.28e-3, "J2": 0.49e-3, "J3": 0.21e-3, "J4": 0.70e-3, "J51": 5.6e-3,
+          "J52": 2.8e-3, "J6": 3.5e-3, "b1": 21e-6, "b2": 28e-6, "b3": 21e-6, "b4": 21e-6,
+          "b51": 21e-6, "b6": 21e-6, "nR": 30, "n1": 3.75, "K": 210.0},
+          "lqr": {"Q": [0, 0, 0, 0, 1, 0, 1, 0], "R": [0.05, 0.05]}})";
+      const nlohmann::json report = nlohmann::json::parse(analyse_servo_spec(spec, "demo servo spec"));
+      print_servo_report(report);
+      write_servo_plots(report, dir.string());
+      std::ofstream(dir / "servo-report.json") << report.dump(2) << "\n";
+      // The note's closed-loop figure (-0.59 ± j0.59 twice) follows when its motor torques
+      // are in ounce-inches (1 oz·in = 7.0615518e-3 N·m, docs/servo.md): R_u = 0.05 per
+      // (oz·in)² is 0.05 / 7.0615518e-3² per (N·m)².
+      {
+        std::string note_units = spec;
+        const double r_si = 0.05 / (7.0615518e-3 * 7.0615518e-3);
+        note_units.replace(note_units.find("[0.05, 0.05]"), 12,
+                           "[" + std::to_string(r_si) + ", " + std::to_string(r_si) + "]");
+        const auto r2 = nlohmann::json::parse(analyse_servo_spec(note_units, "demo servo spec"));
+        std::printf("\n   with the note's torque unit (oz·in; R_u = 0.05 per (oz·in)^2 = %.1f per (N·m)^2),\n"
+                    "   closed-loop eigenvalues, 1/s:\n", r_si);
+        for (const auto& z : r2["lqr"]["closed_loop_eigenvalues"])
+          if (z["im"].get<double>() >= 0)
+            std::printf("     %10.4f ± j%.4f\n", z["re"].get<double>(), z["im"].get<double>());
+      }
+      std::printf("\n   plots: %s/servo-step-responses.png, servo-eigenvalues.png\n", dir.c_str());
+
       const int st = ingest.terminate();
       std::printf("\nmodalab-ingestd stopped (status %d). Logs and files in %s\n", st, dir.c_str());
       return st == 0 ? int(kExitOk) : int(kExitAnalysisFailed);

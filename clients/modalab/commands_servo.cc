@@ -40,7 +40,9 @@ void print_eigenvalues(const json& list, const char* indent) {
     if (z["im"].get<double>() >= -1e-9) std::printf("%s%s\n", indent, eig_text(z).c_str());
 }
 
-void print_report(const json& r) {
+}  // namespace
+
+void print_servo_report(const json& r) {
   std::printf("Servo joint: %s\n", r["model"].get<std::string>().c_str());
   for (const auto& n : r["notes"]) std::printf("  note: %s\n", n.get<std::string>().c_str());
   std::printf("\nOpen-loop eigenvalues, 1/s (conjugates once)\n");
@@ -82,7 +84,7 @@ void print_report(const json& r) {
   }
 }
 
-void write_plots(const json& r, const std::string& dir) {
+void write_servo_plots(const json& r, const std::string& dir) {
   std::filesystem::create_directories(dir);
   const json& s = r["step"];
   const std::vector<double> t = s["t"].get<std::vector<double>>();
@@ -132,8 +134,6 @@ void write_plots(const json& r, const std::string& dir) {
   write_png(dir + "/servo-eigenvalues.png", {plane}, po);
 }
 
-}  // namespace
-
 void add_servo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
   sub = app.add_subcommand(
       "servo",
@@ -171,9 +171,9 @@ void add_servo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
         result = analyse_servo_spec(ss.str(), a->spec);
       }
       const json report = json::parse(result);
-      if (!a->plot.empty()) write_plots(report, a->plot);
+      if (!a->plot.empty()) write_servo_plots(report, a->plot);
       if (a->json) std::cout << report.dump() << std::endl;
-      else print_report(report);
+      else print_servo_report(report);
       return int(kExitOk);
     });
   };

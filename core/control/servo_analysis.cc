@@ -103,8 +103,8 @@ ServoReport analyse_servo(const ServoSpec& spec, const ServoOptions& o) {
         // An output the step does not move (the roller torques and the pitch under equal
         // torques settle back to zero) has no rise or overshoot to speak of.
         const double travel = std::abs(info.steady_state - info.initial);
-        const double excursion = r.closed_loop_step.y.col(k).cwiseAbs().maxCoeff();
-        if (!(travel > 1e-6 * excursion)) throw std::invalid_argument("no step");
+        const double excursion = r.closed_loop_step.y.cwiseAbs().maxCoeff();
+        if (!(travel > 1e-8 * excursion)) throw std::invalid_argument("no step");
         r.closed_loop_step_info.push_back(info);
       } catch (const std::invalid_argument&) {
         r.closed_loop_step_info.push_back(std::nullopt);  // no step on this output (e.g. pitch)
