@@ -12,3 +12,4 @@ target_compile_definitions(modalab_services_common PRIVATE
 
 add_subdirectory(ingestd)
 add_subdirectory(servod)
+add_subdirectory(reduced)

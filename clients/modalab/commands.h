@@ -42,6 +42,7 @@ void add_echo_command(CLI::App& app, services::CommonFlags& f, std::function<int
 void add_status_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_up_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_servo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+void add_reduce_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_demo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 
 }  // namespace modalab::clients

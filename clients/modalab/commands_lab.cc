@@ -24,7 +24,7 @@ using namespace services;
 namespace {
 
 // The services `modalab up` starts, as binaries beside this one.
-const std::vector<std::string> kServices = {"modalab-ingestd", "modalab-servod"};
+const std::vector<std::string> kServices = {"modalab-ingestd", "modalab-servod", "modalab-reduced"};
 
 std::string sibling(const std::string& name) {
   fs::path p = fs::path(executable_dir()) / name;

@@ -198,9 +198,9 @@ int main(int argc, char** argv) {
   dds_delete_qos(sq);
 
   /* modalab's "state_reader": RELIABLE, TRANSIENT_LOCAL, the latest sample per instance.
-   * Data representation XCDR1 explicitly: Fast DDS 2.9 writes final types as XCDR1
-   * (PLAIN_CDR) and announces no DataRepresentation policy, which DDS-XTypes reads as
-   * XCDR1; a reader that accepted only XCDR2 would never match. */
+   * Data representation XCDR1 explicitly: Fast DDS 2.9 writes these final types as XCDR1
+   * (plain CDR) and its writers offer XCDR1; a reader that accepted only XCDR2 would
+   * never match. (Cyclone's default for these types, XCDR1 or XCDR2, would match too.) */
   dds_qos_t* rq = dds_create_qos();
   dds_qset_reliability(rq, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
   dds_qset_durability(rq, DDS_DURABILITY_TRANSIENT_LOCAL);
