@@ -28,6 +28,8 @@ int main(int argc, char** argv) {
       "  modalab-acquire simulate lumped3 --run r18 --seconds 60 --fs 2048 --noise 5\n"
       "  modalab-acquire simulate traction-drive --run j1 --seconds 10 --realtime"};
   app.require_subcommand(1);
+  // --domain/--partition are accepted before or after the subcommand.
+  app.fallthrough();
   CommonFlags flags;
   add_dds_flags(app, flags);
   clients::StreamerOptions so;

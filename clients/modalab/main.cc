@@ -18,6 +18,8 @@ int main(int argc, char** argv) {
       "             modalab runs        (what is stored)\n"
       "             modalab echo acks   (watch a topic)"};
   app.require_subcommand(1);
+  // --domain/--partition are accepted before or after the subcommand.
+  app.fallthrough();
   CommonFlags flags;
   add_dds_flags(app, flags);
   app.set_version_flag("--version", version());

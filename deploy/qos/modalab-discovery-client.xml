@@ -122,7 +122,8 @@
     </data_reader>
 
     <!-- Descriptions (runs, channels, acks, status, results): the latest per instance,
-         kept for readers that join late. -->
+         kept for readers that join late. A 0.5 s heartbeat (Fast DDS' default is 3 s)
+         gets them to a late reader, also a Cyclone DDS one, within half a second. -->
     <data_writer profile_name="state_writer">
       <topic>
         <historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos>
@@ -136,6 +137,7 @@
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>500000000</nanosec></heartbeatPeriod></times>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_writer>
     <data_reader profile_name="state_reader">
@@ -161,6 +163,7 @@
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>500000000</nanosec></heartbeatPeriod></times>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_writer>
     <data_reader profile_name="request_reader">

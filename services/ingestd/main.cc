@@ -16,6 +16,8 @@ int main(int argc, char** argv) {
       "acknowledges every block as stored, and serves stored runs to `modalab export`\n"
       "and to analyses on other hosts.\n\n"
       "Example:  modalab-ingestd --store lab.db --domain 7"};
+  // --domain/--partition are accepted before or after the subcommand.
+  app.fallthrough();
   CommonFlags flags;
   add_dds_flags(app, flags);
   add_store_flag(app, flags);

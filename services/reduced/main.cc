@@ -15,6 +15,8 @@ int main(int argc, char** argv) {
       "modalab-reduced: reduces state-space models on request: Hankel singular values,\n"
       "component costs, the test-data indices of journal note 3, balanced or modal\n"
       "truncation (`modalab reduce MODEL.json --remote`)."};
+  // --domain/--partition are accepted before or after the subcommand.
+  app.fallthrough();
   CommonFlags flags;
   add_dds_flags(app, flags);
   add_store_flag(app, flags);

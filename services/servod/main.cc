@@ -15,6 +15,8 @@ int main(int argc, char** argv) {
       "modalab-servod: evaluates servo joints on request: eigenvalues, controllability,\n"
       "observability for every subset of outputs, LQR and step responses, for the\n"
       "traction-drive joint or a state-space model (`modalab servo SPEC.json --remote`)."};
+  // --domain/--partition are accepted before or after the subcommand.
+  app.fallthrough();
   CommonFlags flags;
   add_dds_flags(app, flags);
   add_store_flag(app, flags);
