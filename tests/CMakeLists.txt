@@ -3,7 +3,22 @@ include(GoogleTest)
 # modalab_unit_test(NAME SOURCES... LIBS ...): one gtest binary, tests discovered by CTest.
 # Tests find shared sample files through MODALAB_SHARED_DATA (../shared/data) and their
 # own golden files through MODALAB_TEST_DATA (tests/data).
-get_filename_component(MODALAB_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+# The workplace keeps them beside the checkout (../shared); a clone elsewhere on the same
+# machine finds them at /work/shared. Tests that need them fail (never skip) without them.
+set(MODALAB_SHARED_DATA "" CACHE PATH "the shared sample data folder (../shared/data)")
+if(NOT MODALAB_SHARED_DATA)
+  foreach(candidate "${PROJECT_SOURCE_DIR}/../shared/data" "/work/shared/data")
+    get_filename_component(candidate "${candidate}" ABSOLUTE)
+    if(EXISTS "${candidate}/uff")
+      set(MODALAB_SHARED_DATA "${candidate}")
+      break()
+    endif()
+  endforeach()
+endif()
+if(NOT MODALAB_SHARED_DATA)
+  message(WARNING "shared sample data (../shared/data) not found: the tests that read it will fail; set MODALAB_SHARED_DATA")
+  set(MODALAB_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data")
+endif()
 function(modalab_unit_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
