@@ -88,7 +88,8 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
   sub = app.add_subcommand(
       "demo",
       "the whole lab on this machine: simulated component tests streamed over DDS, stored,\n"
-      "and exported; tables on stdout, files in --out");
+      "exported and plotted, and the traction-drive joint evaluated; tables on stdout, files\n"
+      "in --out");
   auto out = std::make_shared<std::string>("./modalab-demo");
   auto seconds = std::make_shared<double>(20);
   sub->add_option("--out", *out, "output folder")->capture_default_str();
