@@ -106,12 +106,14 @@ for prof in $profiles; do
       rate=0
       [ "$prof" = paced ] && rate=100
       load=$(cut -d' ' -f1 /proc/loadavg)
-      MODALAB_QOS=$qos "$exe" --sub --domain "$domain" --partition "$part" --timeout 20 \
+      MODALAB_QOS=$qos "$exe" --sub --domain "$domain" --partition "$part" --timeout 30 \
         --label "$prof" >"$work/sub.json" 2>"$work/sub.err" &
       sub_pid=$!
       sleep 0.5
       m0=$(machine_busy); t0=$(date +%s.%N)
-      MODALAB_QOS=$qos timeout --signal=INT $((seconds * 3 + 60)) "$exe" --pub --domain "$domain" \
+      # --kill-after: Fast DDS 2.9 can deadlock a publisher whose reader goes away while
+      # its asynchronous writer is still sending (docs/benchmarks.md); do not hang on it.
+      MODALAB_QOS=$qos timeout --signal=INT --kill-after=5 $((seconds * 2 + 40)) "$exe" --pub --domain "$domain" \
         --partition "$part" --channels "$ch" --samples "$samples" --seconds "$seconds" \
         --rate "$rate" --timeout 30 --label "$prof" >"$work/pub.json" 2>"$work/pub.err"
       prc=$?
@@ -155,6 +157,9 @@ for prof in $profiles; do
           (.load1_before|tostring)] | @tsv' |
         awk -F'\t' '{printf "%-12s %6s %5s %8s %8s %5s %8s %8s %8s %5s %5s %7s %6s %5s\n",
                      $1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14}'
+      if [ "$prc" = 124 ] || [ "$prc" = 137 ]; then
+        echo "             publisher stopped by timeout (exit $prc): hung after streaming, see docs/benchmarks.md"
+      fi
       if [ "$(echo "$line" | jq -r .complete)" != true ]; then
         echo "$line" | jq -r '"             incomplete: pub exit \(.pub_exit), sent \(.pub_blocks), received \(.blocks), missing \(.missing), out of order \(.out_of_order), all acknowledged \(.all_acknowledged)"'
         tail -2 "$work/pub.err" "$work/sub.err" 2>/dev/null | sed 's/^/             /'

@@ -25,7 +25,7 @@ mkdir -p "$dir"
 echo "# machine: $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')), $(free -g | awk '/^Mem:/{print $2}') GiB RAM, kernel $(uname -r)"
 echo "# disk of $dir: $(findmnt -n -o SOURCE,FSTYPE -T "$dir"); uptime: $(uptime)"
 echo "# sequential write with fsync: $(dd if=/dev/zero of="$dir/dd.tmp" bs=1M count=512 conv=fsync 2>&1 | tail -1 | sed 's/.*, //')," \
-     "4 KiB O_DSYNC writes: $(dd if=/dev/zero of="$dir/dd.tmp" bs=4k count=200 oflag=dsync 2>&1 | tail -1 | awk -F', ' '{print $2}') for 200"
+     "4 KiB O_DSYNC writes: $(dd if=/dev/zero of="$dir/dd.tmp" bs=4k count=200 oflag=dsync 2>&1 | tail -1 | awk -F', ' '{printf "%.2f ms each", $3 * 1000 / 200}')"
 rm -f "$dir/dd.tmp"
 echo
 echo "## stage costs ($(uptime | sed 's/.*load/load/'))"
