@@ -26,7 +26,9 @@
 # Usage: bench/ingest_throughput.sh [--seconds 30] [--out results.jsonl]
 #          [--channels "64 128 256 512 768 1024 1536 2048"] [--block-ms "10 20"]
 #          [--fsync "on off"] [--dir /work/tmp/modalab-bench] [--bin build/bin]
-#          [--domain 200] [--keep-going]
+#          [--domain 200] [--window 256] [--keep-going]
+# --window N is passed to modalab-acquire (most unacknowledged blocks; 256 by default);
+# --keep-going runs the counts after a failure too.
 set -u -o pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
@@ -40,6 +42,7 @@ dir=/work/tmp/modalab-bench
 bin="$root/build/bin"
 domain=200
 keep_going=0
+window=""
 fs=51200
 
 usage() { sed -n '2,/^set -u/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
@@ -54,6 +57,7 @@ while [ $# -gt 0 ]; do
     --bin) bin=$2; shift 2 ;;
     --domain) domain=$2; shift 2 ;;
     --keep-going) keep_going=1; shift ;;
+    --window) window=$2; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "ingest_throughput.sh: unknown argument $1 (--help)" >&2; exit 2 ;;
   esac
@@ -91,7 +95,7 @@ mount_info=$(findmnt -n -o SOURCE,FSTYPE,OPTIONS -T "$dir" | awk '{print $1" ("$
 fstype=$(findmnt -n -o FSTYPE -T "$dir")
 echo "# ingest_throughput: $(date -Is), $(uname -n), $ncpu cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'))"
 echo "# store directory $dir on $mount_info$([ "$fstype" = tmpfs ] && echo '  WARNING: tmpfs, not a disk')"
-echo "# $seconds s per case at $fs Hz float32, realtime; binaries $bin"
+echo "# $seconds s per case at $fs Hz float32, realtime, acquire window ${window:-256} blocks; binaries $bin"
 echo "# cpu %: 100 = one core; mach % = (ingestd + acquire) / $ncpu cores; others % = the rest of the machine's busy time"
 [ -n "$out" ] && echo "# JSON lines appended to $out"
 
@@ -116,8 +120,9 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
   rm -f "$store" "$store-wal" "$store-shm"
   local load
   load=$(cut -d' ' -f1 /proc/loadavg)
-  local nofsync=()
+  local nofsync=() win=()
   [ "$fsync" = off ] && nofsync=(--no-fsync)
+  [ -n "$window" ] && win=(--window "$window")
   "$bin/modalab-ingestd" --domain "$domain" --partition "$part" --store "$store" \
     "${nofsync[@]}" >"$ilog" 2>&1 &
   ingest_pid=$!
@@ -135,7 +140,7 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
   /usr/bin/time -f "%U %S %e" -o "$atime" timeout --signal=INT --kill-after=20 "$limit" \
     "$bin/modalab-acquire" --domain "$domain" --partition "$part" \
     simulate "synthetic:$ch" --fs "$fs" --run "bench-$ch-$bms" --seconds "$seconds" \
-    --realtime --block-ms "$bms" --json --quiet >"$ajson" 2>"$alog"
+    --realtime --block-ms "$bms" "${win[@]}" --json --quiet >"$ajson" 2>"$alog"
   local arc=$?
   t1=$(date +%s.%N); i1=$(proc_ticks "$ingest_pid"); m1=$(machine_busy)
   kill -INT "$ingest_pid" 2>/dev/null
@@ -158,7 +163,7 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
     --argjson secs "$seconds" --argjson arc "$arc" --arg load "$load" \
     --argjson t0 "$t0" --argjson t1 "$t1" --argjson i0 "$i0" --argjson i1 "$i1" \
     --argjson m0 "$m0" --argjson m1 "$m1" --argjson clk "$clk" --argjson ncpu "$ncpu" \
-    --argjson cpu_acq "$cpu_acq" --arg fstype "$fstype" --arg host "$(uname -n)" '
+    --argjson cpu_acq "$cpu_acq" --arg window "${window:-256}" --arg fstype "$fstype" --arg host "$(uname -n)" '
     def a(k; d): if ($a | has(k)) then $a[k] else d end;
     def f(k; d): if ($f | has(k)) then $f[k] else d end;
     ($t1 - $t0) as $wall
@@ -183,7 +188,8 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
        cpu_acquire_pct: (100 * $cpu_acq / $wall),
        cpu_machine_pct: (100 * ($cpu_ing + $cpu_acq) / $wall / $ncpu),
        cpu_others_pct: (100 * ([$cpu_other, 0] | max) / $wall / $ncpu),
-       load1_before: ($load | tonumber), cores: $ncpu, store_fs: $fstype}
+       load1_before: ($load | tonumber), cores: $ncpu, store_fs: $fstype,
+       window: ($window | tonumber)}
     | .zero_loss = (.acquire_exit == 0 and .window_full == false and .blocks_stored == .blocks
                     and .blocks_sent == .blocks and .duplicates == 0 and .resent == 0)')
   [ -n "$out" ] && echo "$line" >>"$out"

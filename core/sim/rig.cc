@@ -1,6 +1,7 @@
 #include "core/sim/rig.h"
 
 #include <cmath>
+#include <complex>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numbers>
@@ -176,7 +177,8 @@ class TractionDriveRig : public StateSpaceRig {
 // Cheap synthetic channels for throughput tests: two sines per channel plus noise.
 class SyntheticRig : public Rig {
  public:
-  SyntheticRig(uint32_t channels, const RigOptions& o) : opt_(o), rng_(o.seed) {
+  SyntheticRig(uint32_t channels, const RigOptions& o)
+      : opt_(o), noise_(0x9E3779B97F4A7C15ull ^ (o.seed * 0xD1B54A32D192ED03ull)) {
     spec_.rig = "synthetic:" + std::to_string(channels);
     spec_.component = "synthetic";
     spec_.test_kind = "synthetic";
@@ -196,23 +198,34 @@ class SyntheticRig : public Rig {
   void generate(uint32_t samples, std::vector<float>& out) override {
     const size_t n = spec_.channels.size();
     out.resize(n * samples);
+    // Each sine advances by a rotation of its phasor (two complex multiplications per
+    // sample instead of two sin() calls), re-anchored to the exact phase at every block so
+    // rounding cannot accumulate. Noise: a cheap xorshift, uniform in ±1e-3.
     const double w = 2 * std::numbers::pi / opt_.sample_rate_hz;
-    std::uniform_real_distribution<float> noise(-1e-3f, 1e-3f);
-    for (size_t c = 0; c < n; ++c)
+    for (size_t c = 0; c < n; ++c) {
+      const double f1 = 10.0 + double(c), f2 = 100.0 + 3.0 * double(c);
+      std::complex<double> p1 = std::polar(1.0, w * f1 * double(k_));
+      std::complex<double> p2 = std::polar(1.0, w * f2 * double(k_));
+      const std::complex<double> r1 = std::polar(1.0, w * f1), r2 = std::polar(1.0, w * f2);
+      float* o = out.data() + c * samples;
       for (uint32_t i = 0; i < samples; ++i) {
-        const double t = double(k_ + i);
-        out[c * samples + i] =
-            float(std::sin(w * (10.0 + c) * t) + 0.5 * std::sin(w * (100.0 + 3 * c) * t)) +
-            noise(rng_);
+        noise_ ^= noise_ << 13;
+        noise_ ^= noise_ >> 7;
+        noise_ ^= noise_ << 17;
+        const float u = float(int32_t(uint32_t(noise_ >> 32))) * (1e-3f / 2147483648.0f);
+        o[i] = float(p1.imag() + 0.5 * p2.imag()) + u;
+        p1 *= r1;
+        p2 *= r2;
       }
+    }
     k_ += samples;
   }
 
  private:
   data::RunSpec spec_;
   RigOptions opt_;
-  std::mt19937 rng_;
   uint64_t k_ = 0;
+  uint64_t noise_;
 };
 
 data::RunSpec lumped_spec(const std::string& name, const LumpedStructure& s, double fs) {

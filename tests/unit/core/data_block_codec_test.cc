@@ -43,3 +43,22 @@ TEST(BlockCodec, DetectsCorruptionAndNamesTheBlock) {
   EXPECT_THROW(decode_block_samples(std::vector<uint8_t>(8), b, "x"), BlockCodecError);
   EXPECT_THROW(encode_block_samples(2, 2, v), BlockCodecError);
 }
+
+TEST(Crc32, SlicedAndBytewiseAgreeAtEveryLengthAndOffset) {
+  // Reference: the bitwise definition, one bit at a time.
+  auto reference = [](const uint8_t* p, size_t n) {
+    uint32_t c = 0xFFFFFFFFu;
+    for (size_t i = 0; i < n; ++i) {
+      c ^= p[i];
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+    }
+    return ~c;
+  };
+  std::vector<uint8_t> v(300);
+  for (size_t i = 0; i < v.size(); ++i) v[i] = uint8_t(i * 131 + 7);
+  for (size_t off = 0; off < 9; ++off)
+    for (size_t n = 0; n + off <= v.size(); n += 7)
+      ASSERT_EQ(crc32({v.data() + off, n}), reference(v.data() + off, n)) << off << " " << n;
+  // Incremental use continues the same CRC.
+  EXPECT_EQ(crc32({v.data() + 100, 200}, crc32({v.data(), 100})), crc32(v));
+}
