@@ -1,0 +1,49 @@
+// The main of a request/reply analysis service (modalab-servod, modalab-reduced, ...):
+// flags, logging and signals, one participant, the status heartbeat, and serving until
+// SIGINT/SIGTERM. `Service` is constructed from the Participant and has served().
+#pragma once
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "services/common/cli.h"
+#include "services/common/dds.h"
+#include "services/common/process.h"
+#include "services/common/status.h"
+
+namespace modalab::services {
+
+template <class Service>
+int run_analysis_service(int argc, char** argv, const std::string& name,
+                         const std::string& log_name, const std::string& help) {
+  CLI::App app{help};
+  app.fallthrough();  // --domain/--partition before or after anything else
+  CommonFlags flags;
+  add_dds_flags(app, flags);
+  add_store_flag(app, flags);
+  app.set_version_flag("--version", version());
+  if (auto rc = parse_command_line(app, argc, argv)) return *rc;
+  setup_logging(log_name, flags.log_level);
+  install_stop_handlers();
+  try {
+    Participant participant({flags.domain, flags.partition, ""});
+    Service service(participant);
+    StatusPublisher status(participant, name, "service", [&] {
+      return nlohmann::json{{"requests_served", service.served()}}.dump();
+    });
+    status.set_state("ready");
+    spdlog::info("ready on domain {} partition '{}'", flags.domain, flags.partition);
+    while (!wait_for_stop(std::chrono::milliseconds(500))) {
+    }
+    status.set_state("stopping");
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return kExitBadInput;
+  }
+  return kExitOk;
+}
+
+}  // namespace modalab::services
