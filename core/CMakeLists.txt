@@ -15,6 +15,7 @@ add_library(modalab_core
   control/servo_analysis.cc
   sim/rig.cc
   io/uff.cc
+  io/json_matrix.cc
   io/time_history.cc
   io/csv_time_history.cc
 )
@@ -23,4 +24,4 @@ target_include_directories(modalab_core PUBLIC ${PROJECT_SOURCE_DIR})
 find_library(LAPACKE_LIBRARY lapacke REQUIRED)
 find_package(LAPACK REQUIRED)
 target_link_libraries(modalab_core PUBLIC Eigen3::Eigen
-  PRIVATE ${LAPACKE_LIBRARY} ${LAPACK_LIBRARIES} nlohmann_json::nlohmann_json)
+  PUBLIC nlohmann_json::nlohmann_json PRIVATE ${LAPACKE_LIBRARY} ${LAPACK_LIBRARIES})

@@ -1,5 +1,7 @@
 #include "core/control/servo_spec.h"
 
+#include "core/io/json_matrix.h"
+
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
@@ -10,27 +12,6 @@ using json = nlohmann::json;
 
 [[noreturn]] void fail(const std::string& where, const std::string& what) {
   throw std::invalid_argument(where + ": " + what);
-}
-
-Eigen::MatrixXd matrix(const json& j, const std::string& where, const char* name) {
-  if (!j.contains(name)) fail(where, std::string("state-space model needs \"") + name + "\"");
-  const json& m = j[name];
-  if (!m.is_array()) fail(where, std::string("\"") + name + "\" must be an array of rows");
-  const size_t rows = m.size(), cols = rows ? (m[0].is_array() ? m[0].size() : 0) : 0;
-  Eigen::MatrixXd M(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));
-  for (size_t i = 0; i < rows; ++i) {
-    if (!m[i].is_array() || m[i].size() != cols)
-      fail(where, std::string("\"") + name + "\" row " + std::to_string(i) + " has " +
-                      std::to_string(m[i].is_array() ? m[i].size() : 0) + " entries, row 0 has " +
-                      std::to_string(cols));
-    for (size_t k = 0; k < cols; ++k) {
-      if (!m[i][k].is_number())
-        fail(where, std::string("\"") + name + "\"[" + std::to_string(i) + "][" +
-                        std::to_string(k) + "] is not a number");
-      M(Eigen::Index(i), Eigen::Index(k)) = m[i][k].get<double>();
-    }
-  }
-  return M;
 }
 
 Eigen::VectorXd diagonal(const json& j, const std::string& where, const std::string& name,
@@ -90,10 +71,10 @@ ServoSpec parse_servo_spec(const std::string& text, const std::string& where) {
       fail(where, e.what());
     }
   } else if (s.model == "state-space") {
-    s.system.A = matrix(j, where, "A");
-    s.system.B = matrix(j, where, "B");
-    s.system.C = matrix(j, where, "C");
-    s.system.D = j.contains("D") ? matrix(j, where, "D")
+    s.system.A = io::matrix_from_json(j, where, "A");
+    s.system.B = io::matrix_from_json(j, where, "B");
+    s.system.C = io::matrix_from_json(j, where, "C");
+    s.system.D = j.contains("D") ? io::matrix_from_json(j, where, "D")
                                  : Eigen::MatrixXd::Zero(s.system.C.rows(), s.system.B.cols());
     // The state-space JSON of CONTRACT.md: optional name lists.
     auto names = [&](const char* k) {

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "core/control/traction_drive.h"
+#include "core/io/json_matrix.h"
 
 namespace modalab::core::sim {
 namespace {
@@ -287,22 +288,6 @@ LumpedStructure chain(int n, const std::string& excitation) {
   return s;
 }
 
-Eigen::MatrixXd matrix_from_json(const json& j, const std::string& where, const char* name) {
-  if (!j.contains(name) || !j[name].is_array()) fail(where, std::string("needs a matrix '") + name + "'");
-  const auto& rows = j[name];
-  Eigen::MatrixXd M(rows.size(), rows.empty() ? 0 : rows[0].size());
-  for (size_t i = 0; i < rows.size(); ++i) {
-    if (!rows[i].is_array() || rows[i].size() != size_t(M.cols()))
-      fail(where, std::string(name) + " row " + std::to_string(i) + " has the wrong length");
-    for (size_t k = 0; k < rows[i].size(); ++k) {
-      if (!rows[i][k].is_number())
-        fail(where, std::string(name) + "[" + std::to_string(i) + "][" + std::to_string(k) + "] is not a number");
-      M(Eigen::Index(i), Eigen::Index(k)) = rows[i][k].get<double>();
-    }
-  }
-  return M;
-}
-
 std::unique_ptr<Rig> traction_drive_rig(const control::TractionDriveParameters& p,
                                         const RigOptions& o, double torque_rms,
                                         uint32_t counts_per_rev) {
@@ -436,9 +421,9 @@ std::unique_ptr<Rig> make_rig(const std::string& rig, const RigOptions& o) {
   const std::string type = j.value("type", "");
   if (type == "lumped") {
     LumpedStructure s;
-    s.M = matrix_from_json(j, where, "M");
-    s.C = matrix_from_json(j, where, "C");
-    s.K = matrix_from_json(j, where, "K");
+    s.M = io::matrix_from_json(j, where, "M");
+    s.C = io::matrix_from_json(j, where, "C");
+    s.K = io::matrix_from_json(j, where, "K");
     s.force_dof = j.value("force_dof", 0);
     s.excitation = j.value("excitation", "random");
     s.force_rms = j.value("force_rms", 1.0);

@@ -1,0 +1,34 @@
+#include "core/io/json_matrix.h"
+
+#include <stdexcept>
+
+namespace modalab::core::io {
+namespace {
+using json = nlohmann::json;
+[[noreturn]] void fail(const std::string& where, const std::string& what) {
+  throw std::invalid_argument(where + ": " + what);
+}
+}  // namespace
+
+Eigen::MatrixXd matrix_from_json(const nlohmann::json& j, const std::string& where, const char* name) {
+  if (!j.contains(name)) fail(where, std::string("needs a matrix \"") + name + "\" (a list of rows)");
+  const json& m = j[name];
+  if (!m.is_array()) fail(where, std::string("\"") + name + "\" must be an array of rows");
+  const size_t rows = m.size(), cols = rows ? (m[0].is_array() ? m[0].size() : 0) : 0;
+  Eigen::MatrixXd M(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));
+  for (size_t i = 0; i < rows; ++i) {
+    if (!m[i].is_array() || m[i].size() != cols)
+      fail(where, std::string("\"") + name + "\" row " + std::to_string(i) + " has " +
+                      std::to_string(m[i].is_array() ? m[i].size() : 0) + " entries, row 0 has " +
+                      std::to_string(cols));
+    for (size_t k = 0; k < cols; ++k) {
+      if (!m[i][k].is_number())
+        fail(where, std::string("\"") + name + "\"[" + std::to_string(i) + "][" +
+                        std::to_string(k) + "] is not a number");
+      M(Eigen::Index(i), Eigen::Index(k)) = m[i][k].get<double>();
+    }
+  }
+  return M;
+}
+
+}  // namespace modalab::core::io
