@@ -18,6 +18,7 @@ add_library(modalab_core
   io/json_matrix.cc
   io/time_history.cc
   io/csv_time_history.cc
+  modal/modal_model.cc
 )
 target_include_directories(modalab_core PUBLIC ${PROJECT_SOURCE_DIR})
 # LAPACK(E) for what Eigen lacks (ordered Schur, triangular Sylvester); OpenBLAS under it.

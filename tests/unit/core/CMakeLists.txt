@@ -4,3 +4,4 @@ modalab_unit_test(core_control_test SOURCES control_test.cc sim_rig_test.cc LIBS
 modalab_unit_test(core_linalg_test SOURCES linalg_test.cc LIBS modalab_core)
 modalab_unit_test(core_servo_test SOURCES control_structure_test.cc control_lqr_test.cc control_response_test.cc LIBS modalab_core)
 modalab_unit_test(core_reduction_test SOURCES reduction_test.cc LIBS modalab_core)
+modalab_unit_test(core_modal_test SOURCES modal_metrics_test.cc LIBS modalab_core)
