@@ -72,6 +72,24 @@ struct ModalModel {
   double band_hz[2] = {0, 0};
 };
 
+// One pole of one model order of a parametric identification (pLSCF, SSI-COV, ERA), before
+// any selection: what a stabilization diagram is drawn from.
+struct PoleEstimate {
+  std::complex<double> pole{0, 0};  // rad/s, Im > 0 (one of each conjugate pair)
+  // Shape estimate at the response DOFs (SSI-COV, ERA: C·ψ); may be empty (pLSCF).
+  Eigen::VectorXcd shape;
+  // Modal participation vector at the references (pLSCF, ERA with inputs); may be empty.
+  Eigen::VectorXcd participation;
+};
+
+// The poles of one model order. `order` is the method's own order parameter (pLSCF:
+// polynomial order; SSI-COV and ERA: state dimension).
+struct OrderPoles {
+  int order = 0;
+  std::vector<PoleEstimate> poles;
+};
+using PoleSweep = std::vector<OrderPoles>;  // ascending order
+
 // Modal assurance criterion |aᴴb|² / ((aᴴa)(bᴴb)), 0..1. Throws std::invalid_argument
 // when the sizes differ or a vector is zero.
 double mac(const Eigen::VectorXcd& a, const Eigen::VectorXcd& b);
