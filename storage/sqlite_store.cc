@@ -55,7 +55,19 @@ using Kind = StoreError::Kind;
 
 constexpr uint64_t kMaxInt64 = uint64_t(std::numeric_limits<int64_t>::max());
 
-// Schema version 1. Changing it means a new version number and a migration in open.
+// Schema version 2 (version 1 lacked `results`; opening a version-1 store for writing adds
+// it). Changing it means a new version number and a migration in check_or_create_schema.
+constexpr const char* kResultsSchema = R"sql(
+CREATE TABLE IF NOT EXISTS results(
+  kind TEXT NOT NULL,
+  number INTEGER NOT NULL,
+  source TEXT NOT NULL,
+  created_ns INTEGER NOT NULL,
+  crc32 INTEGER NOT NULL,
+  json TEXT NOT NULL,
+  PRIMARY KEY(kind, number)
+);
+)sql";
 constexpr const char* kSchema = R"sql(
 CREATE TABLE runs(
   run_id TEXT PRIMARY KEY NOT NULL,
@@ -220,6 +232,11 @@ class SqliteStore final : public Store {
   std::optional<StoredRun> find_run(const std::string& run_id) override;
   std::vector<StoredRun> list_runs() override;
   void mark_complete(const std::string& run_id) override;
+  std::string put_result(const StoredResult& result) override;
+  std::optional<StoredResult> find_result(const std::string& result_id) override;
+  std::vector<StoredResult> list_results(const std::string& kind) override;
+  // Rows of `results`: every kind when kind is empty, else one kind, one number when >= 0.
+  std::vector<StoredResult> read_results(const std::string& kind, int64_t number);
   PutResult put_blocks(std::span<const SampleBlock> blocks) override;
   int64_t stored_through(const std::string& run_id, const std::string& source) override;
   std::vector<Gap> gaps(const std::string& run_id, const std::string& source) override;
@@ -475,6 +492,16 @@ void SqliteStore::check_or_create_schema() {
   };
   if (app_id == kSqliteApplicationId) {
     if (version == kSqliteSchemaVersion) return;
+    if (version == 1 && !options_.read_only) {
+      // Migration 1 -> 2: the results table. Version 1 stores are otherwise identical.
+      write_transaction([&] {
+        if (query_int("PRAGMA user_version") != 1) return;
+        exec(kResultsSchema);
+        exec(("PRAGMA user_version = " + std::to_string(kSqliteSchemaVersion)).c_str());
+      });
+      return;
+    }
+    if (version == 1) return;  // read-only: runs read as before; results read as none
     if (version > kSqliteSchemaVersion)
       fail(Kind::kCorrupt, not_ours + "schema version " + std::to_string(version) +
                                " is newer than this build's " +
@@ -502,6 +529,7 @@ void SqliteStore::check_or_create_schema() {
     // Another process may have created it meanwhile.
     if (query_int("PRAGMA application_id") == kSqliteApplicationId) return;
     exec(kSchema);
+    exec(kResultsSchema);
     exec(("PRAGMA application_id = " + std::to_string(kSqliteApplicationId)).c_str());
     exec(("PRAGMA user_version = " + std::to_string(kSqliteSchemaVersion)).c_str());
   });
@@ -673,6 +701,101 @@ void SqliteStore::mark_complete(const std::string& run_id) {
     step(s);
     if (sqlite3_changes(db_) == 0) fail(Kind::kNotFound, file_ + ": unknown run " + run_id);
   });
+}
+
+namespace {
+uint32_t text_crc(const std::string& text) {
+  return core::data::crc32(
+      std::span(reinterpret_cast<const uint8_t*>(text.data()), text.size()));
+}
+bool valid_result_kind(const std::string& kind) {
+  if (kind.empty() || kind.size() > 16) return false;
+  for (char c : kind)
+    if (c < 'a' || c > 'z') return false;
+  return true;
+}
+}  // namespace
+
+std::string SqliteStore::put_result(const StoredResult& result) {
+  Doing doing(this, "storing a " + result.kind + " result of " + result.source,
+              "; the result was not stored");
+  if (!valid_result_kind(result.kind))
+    fail(Kind::kInvalid, file_ + ": result kind '" + result.kind + "' is not [a-z]{1,16}");
+  if (result.json.empty()) fail(Kind::kInvalid, file_ + ": the " + result.kind + " result is empty");
+  require_writable("store a " + result.kind + " result");
+  return write_transaction([&] {
+    int64_t number = 1;
+    {
+      Use s(stmt("SELECT COALESCE(MAX(number), 0) + 1 FROM results WHERE kind = ?1"));
+      bind_text(s, 1, result.kind);
+      if (step(s) == SQLITE_ROW) number = sqlite3_column_int64(s, 0);
+    }
+    Use s(stmt("INSERT INTO results(kind, number, source, created_ns, crc32, json) "
+               "VALUES(?1, ?2, ?3, ?4, ?5, ?6)"));
+    bind_text(s, 1, result.kind);
+    sqlite3_bind_int64(s, 2, number);
+    bind_text(s, 3, result.source);
+    sqlite3_bind_int64(s, 4, now_ns());
+    sqlite3_bind_int64(s, 5, text_crc(result.json));
+    bind_text(s, 6, result.json);
+    step(s);
+    return result.kind + "-" + std::to_string(number);
+  });
+}
+
+namespace {
+// "fit-12" -> ("fit", 12); nullopt when it is not of that shape.
+std::optional<std::pair<std::string, int64_t>> split_result_id(const std::string& id) {
+  const auto dash = id.rfind('-');
+  if (dash == std::string::npos || dash == 0 || dash + 1 == id.size()) return std::nullopt;
+  int64_t n = 0;
+  for (size_t i = dash + 1; i < id.size(); ++i) {
+    if (id[i] < '0' || id[i] > '9' || n > (int64_t(1) << 50)) return std::nullopt;
+    n = n * 10 + (id[i] - '0');
+  }
+  return std::pair(id.substr(0, dash), n);
+}
+}  // namespace
+
+std::vector<StoredResult> SqliteStore::read_results(const std::string& kind, int64_t number) {
+  if (query_int("PRAGMA user_version") < 2) return {};  // a read-only version-1 store
+  return read_transaction([&] {
+    std::vector<StoredResult> out;
+    Use s(stmt(kind.empty()    ? "SELECT kind, number, source, created_ns, crc32, json FROM results "
+                                 "ORDER BY created_ns, kind, number"
+               : number < 0    ? "SELECT kind, number, source, created_ns, crc32, json FROM results "
+                                 "WHERE kind = ?1 ORDER BY number"
+                               : "SELECT kind, number, source, created_ns, crc32, json FROM results "
+                                 "WHERE kind = ?1 AND number = ?2"));
+    if (!kind.empty()) bind_text(s, 1, kind);
+    if (number >= 0) sqlite3_bind_int64(s, 2, number);
+    while (step(s) == SQLITE_ROW) {
+      StoredResult r;
+      r.kind = column_text(s, 0);
+      r.result_id = r.kind + "-" + std::to_string(sqlite3_column_int64(s, 1));
+      r.source = column_text(s, 2);
+      r.created_ns = sqlite3_column_int64(s, 3);
+      r.json = column_text(s, 5);
+      if (uint32_t(sqlite3_column_int64(s, 4)) != text_crc(r.json))
+        fail(Kind::kCorrupt, file_ + ": result " + r.result_id + " is damaged (CRC mismatch)");
+      out.push_back(std::move(r));
+    }
+    return out;
+  });
+}
+
+std::vector<StoredResult> SqliteStore::list_results(const std::string& kind) {
+  Doing doing(this, "listing " + (kind.empty() ? std::string("the") : kind) + " results");
+  return read_results(kind, -1);
+}
+
+std::optional<StoredResult> SqliteStore::find_result(const std::string& result_id) {
+  Doing doing(this, "reading result " + result_id);
+  const auto key = split_result_id(result_id);
+  if (!key) return std::nullopt;
+  auto found = read_results(key->first, key->second);
+  if (found.empty()) return std::nullopt;
+  return std::move(found.front());
 }
 
 PutResult SqliteStore::put_blocks(std::span<const SampleBlock> blocks) {

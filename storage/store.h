@@ -63,6 +63,16 @@ struct PutResult {
   size_t duplicates = 0;  // blocks already stored with identical content (skipped)
 };
 
+// An analysis result (a fit, a synthesis, a reduction, a servo evaluation) as the
+// service that computed it published it: a JSON document, kept with what it came from.
+struct StoredResult {
+  std::string result_id;  // "<kind>-<n>", assigned by put_result
+  std::string kind;       // "fit", "synth", "reduce", "servo"
+  std::string source;     // what it was computed from: "run:ID", a file name, a spec
+  std::string json;       // the result document (the CONTRACT's JSON for its kind)
+  int64_t created_ns = 0; // UTC ns since the Unix epoch
+};
+
 class Store {
  public:
   virtual ~Store() = default;
@@ -103,6 +113,17 @@ class Store {
   virtual std::vector<core::data::SampleBlock> read_blocks(const std::string& run_id,
                                                            uint64_t first_sample,
                                                            uint64_t count) = 0;
+
+  // Stores a result in one transaction and returns its id ("<kind>-<n>", n = 1, 2, ... per
+  // kind). `result_id` and `created_ns` of the argument are ignored. Throws kInvalid when
+  // kind is not [a-z]{1,16} or json is empty, and the write-path kinds of put_blocks
+  // (nothing is stored then).
+  virtual std::string put_result(const StoredResult& result) = 0;
+  // The result, or nullopt when no result has that id. Its CRC is verified: a damaged one
+  // throws kCorrupt naming the result.
+  virtual std::optional<StoredResult> find_result(const std::string& result_id) = 0;
+  // Results of one kind (every kind when empty), oldest first, with their JSON.
+  virtual std::vector<StoredResult> list_results(const std::string& kind = {}) = 0;
 
   // One channel's samples [first, first + count) stitched across blocks (in the channel's
   // unit). Throws kNotFound for an unknown run or when part of the range is not stored

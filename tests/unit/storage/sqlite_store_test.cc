@@ -530,6 +530,58 @@ TEST_F(SqliteStoreTest, FileIsWalWithOurIdAndVersion) {
   sqlite3_close(db);
 }
 
+TEST_F(SqliteStoreTest, ResultsRoundTripNumberedPerKindAndSurviveReopen) {
+  {
+    auto store = open();
+    EXPECT_EQ(store->put_result({"", "fit", "run:r1", R"({"modes":[]})", 0}), "fit-1");
+    EXPECT_EQ(store->put_result({"", "fit", "run:r2", R"({"modes":[1]})", 0}), "fit-2");
+    EXPECT_EQ(store->put_result({"", "reduce", "model.json", R"({"order":4})", 0}), "reduce-1");
+  }
+  auto store = open();
+  const auto fit2 = store->find_result("fit-2");
+  ASSERT_TRUE(fit2.has_value());
+  EXPECT_EQ(fit2->kind, "fit");
+  EXPECT_EQ(fit2->source, "run:r2");
+  EXPECT_EQ(fit2->json, R"({"modes":[1]})");
+  EXPECT_GT(fit2->created_ns, 0);
+  EXPECT_EQ(store->list_results("fit").size(), 2u);
+  EXPECT_EQ(store->list_results().size(), 3u);
+  EXPECT_FALSE(store->find_result("fit-3").has_value());
+  EXPECT_FALSE(store->find_result("nonsense").has_value());
+  // Bad input names the problem and stores nothing.
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { store->put_result({"", "Fit!", "x", "{}", 0}); }, &msg), Kind::kInvalid);
+  EXPECT_THAT(msg, HasSubstr("'Fit!'"));
+  EXPECT_EQ(error_kind([&] { store->put_result({"", "fit", "x", "", 0}); }, &msg), Kind::kInvalid);
+  EXPECT_EQ(store->list_results().size(), 3u);
+}
+
+TEST_F(SqliteStoreTest, DamagedResultIsCorruptOnRead) {
+  open()->put_result({"", "fit", "run:r1", R"({"modes":[]})", 0});
+  raw_sql("UPDATE results SET json = '{\"modes\":[2]}'");
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { open()->find_result("fit-1"); }, &msg), Kind::kCorrupt);
+  EXPECT_THAT(msg, HasSubstr("fit-1"));
+}
+
+TEST_F(SqliteStoreTest, VersionOneStoreGainsTheResultsTable) {
+  {
+    auto store = open();
+    store->put_run(make_run("r1", 2, 512));
+  }
+  raw_sql("DROP TABLE results; PRAGMA user_version = 1;");
+  {
+    SqliteStoreOptions read_only;
+    read_only.read_only = true;
+    auto store = open(read_only);
+    EXPECT_TRUE(store->list_results().empty());  // read-only: no migration, no results
+    EXPECT_TRUE(store->find_run("r1").has_value());
+  }
+  auto store = open();
+  EXPECT_TRUE(store->find_run("r1").has_value());
+  EXPECT_EQ(store->put_result({"", "servo", "spec.json", "{}", 0}), "servo-1");
+}
+
 TEST(StoreErrorTest, KindNames) {
   EXPECT_EQ(to_string(StoreError::Kind::kDiskFull), "disk_full");
   EXPECT_EQ(to_string(StoreError::Kind::kReadOnly), "read_only");
