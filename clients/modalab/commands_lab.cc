@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "clients/common/run_reader.h"
+#include "services/common/run_reader.h"
 #include "clients/modalab/commands.h"
 #include "services/common/child_process.h"
 #include "services/common/dds.h"

@@ -8,7 +8,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
-#include "clients/common/run_reader.h"
+#include "services/common/run_reader.h"
 #include "clients/modalab/commands.h"
 #include "services/common/dds.h"
 #include "services/common/rpc.h"

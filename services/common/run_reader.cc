@@ -1,4 +1,4 @@
-#include "clients/common/run_reader.h"
+#include "services/common/run_reader.h"
 
 #include <chrono>
 #include <optional>
@@ -12,7 +12,7 @@
 #include "services/common/rpc.h"
 #include "storage/sqlite_store.h"
 
-namespace modalab::clients {
+namespace modalab::services {
 using nlohmann::json;
 namespace {
 
@@ -156,4 +156,4 @@ void write_time_history(const core::io::TimeHistory& th, const std::string& form
   }
 }
 
-}  // namespace modalab::clients
+}  // namespace modalab::services

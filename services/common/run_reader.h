@@ -1,5 +1,6 @@
 // Reading a stored run back: from the ingest service over DDS (any host) or straight
-// from a store file. Shared by `modalab export`, `modalab runs` and the demo.
+// from a store file. Shared by the analysis services (modald, ...), `modalab export`,
+// `modalab runs` and the demo.
 #pragma once
 
 #include <functional>
@@ -13,9 +14,6 @@
 namespace modalab::services {
 class Participant;
 class RequestClient;
-}
-
-namespace modalab::clients {
 
 struct RunListing {
   core::data::RunSpec spec;
@@ -30,7 +28,7 @@ using ProgressFn = std::function<void(double)>;
 // std::invalid_argument when the run does not exist.
 class IngestClient {
  public:
-  IngestClient(services::Participant& participant, double timeout_s);
+  IngestClient(Participant& participant, double timeout_s);
   ~IngestClient();
   std::vector<RunListing> list_runs();
   core::io::TimeHistory read_run(const std::string& run_id, const ProgressFn& progress = {});
@@ -38,7 +36,7 @@ class IngestClient {
  private:
   void connect();
   double timeout_s_;
-  std::unique_ptr<services::RequestClient> client_;
+  std::unique_ptr<RequestClient> client_;
   bool connected_ = false;
 };
 std::vector<RunListing> list_runs_store(const std::string& store);
@@ -50,4 +48,4 @@ core::io::TimeHistory read_run_store(const std::string& store, const std::string
 void write_time_history(const core::io::TimeHistory& th, const std::string& format,
                         const std::string& file);
 
-}  // namespace modalab::clients
+}  // namespace modalab::services
