@@ -77,7 +77,8 @@ ModalModel modal_model_from_uff(const io::UffFile& uff,
       mode.frequency_hz = natural_frequency_hz(p);
       mode.damping_ratio = damping_ratio(p);
     }
-    mode.mpc = mpc(mode.shape.norm() > 0 ? mode.shape : Eigen::VectorXcd::Ones(1));
+    // A zero shape (a mode not seen at any DOF) has no phase: count it as real.
+    mode.mpc = mode.shape.norm() > 0 ? mpc(mode.shape) : 1.0;
     mode.mpd = mode.shape.norm() > 0 ? mpd(mode.shape) : 0.0;
     if (m.id[3] != "NONE" && !m.id[3].empty()) mode.name = m.id[3];
     model.modes.push_back(std::move(mode));

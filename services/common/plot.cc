@@ -71,8 +71,15 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
     // Data range.
     double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
     auto yval = [&](double y) { return p.log_y ? (y > 0 ? std::log10(y) : NAN) : y; };
+    double olo = INFINITY, ohi = -INFINITY;  // the overlay series' own range
+    auto oval = [](const Series& s, double y) { return s.log_overlay ? (y > 0 ? std::log10(y) : NAN) : y; };
     for (const auto& s : p.series)
       for (size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
+        if (s.overlay) {
+          const double y = oval(s, s.y[i]);
+          if (std::isfinite(y) && std::isfinite(s.x[i])) olo = std::min(olo, y), ohi = std::max(ohi, y);
+          continue;
+        }
         const double y = yval(s.y[i]);
         if (!std::isfinite(s.x[i]) || !std::isfinite(y)) continue;
         xlo = std::min(xlo, s.x[i]);
@@ -86,6 +93,9 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
     const double pad = 0.05 * (yhi - ylo);
     ylo -= pad;
     yhi += pad;
+    if (std::isfinite(p.y_min) && std::isfinite(p.y_max) && p.y_min < p.y_max)
+      ylo = yval(p.y_min), yhi = yval(p.y_max);
+    if (!(ohi > olo)) ohi = olo + 1;
     auto X = [&](double x) { return int(std::lround(x0 + (x - xlo) / (xhi - xlo) * (x1 - x0))); };
     auto Y = [&](double y) { return int(std::lround(y1 - (y - ylo) / (yhi - ylo) * (y1 - y0))); };
     for (double t : nice_ticks(xlo, xhi, 10)) {
@@ -103,11 +113,29 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
     int next = 0, legend_x = x1 - 8;
     for (const auto& s : p.series) {
       const cv::Scalar c = kPalette[size_t(s.color >= 0 ? s.color : next++) % std::size(kPalette)];
+      // An overlay's values mapped onto the panel's y range.
+      auto value = [&](double y) {
+        if (!s.overlay) return yval(y);
+        return ylo + (oval(s, y) - olo) / (ohi - olo) * (yhi - ylo);
+      };
       if (s.markers) {
         for (size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
-          const double yv = yval(s.y[i]);
-          if (std::isfinite(s.x[i]) && std::isfinite(yv))
-            cv::circle(img, {X(s.x[i]), Y(yv)}, 4, c, 2, cv::LINE_AA);
+          const double yv = value(s.y[i]);
+          if (!std::isfinite(s.x[i]) || !std::isfinite(yv)) continue;
+          const cv::Point q{X(s.x[i]), Y(yv)};
+          switch (s.marker) {
+            case Marker::kCircle: cv::circle(img, q, 4, c, 2, cv::LINE_AA); break;
+            case Marker::kDot: cv::circle(img, q, 2, c, cv::FILLED, cv::LINE_AA); break;
+            case Marker::kCross:
+              cv::line(img, q + cv::Point(-3, -3), q + cv::Point(3, 3), c, 1, cv::LINE_AA);
+              cv::line(img, q + cv::Point(-3, 3), q + cv::Point(3, -3), c, 1, cv::LINE_AA);
+              break;
+            case Marker::kPlus:
+              cv::line(img, q + cv::Point(-4, 0), q + cv::Point(4, 0), c, 1, cv::LINE_AA);
+              cv::line(img, q + cv::Point(0, -4), q + cv::Point(0, 4), c, 1, cv::LINE_AA);
+              break;
+            case Marker::kSquare: cv::rectangle(img, q + cv::Point(-3, -3), q + cv::Point(3, 3), c, 1); break;
+          }
         }
       }
       std::vector<cv::Point> pts;
@@ -121,9 +149,9 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
         if (ymax != ymin) pts.push_back({col, ymax});
       };
       for (size_t i = 0; i < n; ++i) {
-        const double yv = yval(s.y[i]);
+        const double yv = value(s.y[i]);
         if (!std::isfinite(s.x[i]) || !std::isfinite(yv)) continue;
-        const int cx = X(s.x[i]), cy = Y(yv);
+        const int cx = X(s.x[i]), cy = std::clamp(Y(yv), y0, y1);
         if (cx != col) {
           flush();
           col = cx;
@@ -144,6 +172,46 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
       }
     }
   }
+  if (!cv::imwrite(file, img)) throw std::runtime_error(file + ": could not write the PNG");
+}
+
+void write_matrix_png(const std::string& file, const std::vector<std::vector<double>>& values,
+                      const std::vector<std::string>& row_labels,
+                      const std::vector<std::string>& col_labels, const std::string& title,
+                      const std::string& row_axis, const std::string& col_axis) {
+  const size_t rows = values.size(), cols = rows ? values[0].size() : 0;
+  if (row_labels.size() != rows || col_labels.size() != cols)
+    throw std::invalid_argument("plot: a " + std::to_string(rows) + "x" + std::to_string(cols) +
+                                " matrix needs as many row and column labels");
+  for (const auto& r : values)
+    if (r.size() != cols) throw std::invalid_argument("plot: matrix rows differ in length");
+  const int cell = std::clamp(int(640 / std::max<size_t>({rows, cols, 1})), 18, 64);
+  const int left = 110, top = 70, W = left + int(cols) * cell + 30, H = top + int(rows) * cell + 60;
+  cv::Mat img(H, std::max(W, 360), CV_8UC3, kWhite);
+  text(img, title, {img.cols / 2, 26}, 0.6, 1, false, true);
+  if (!col_axis.empty()) text(img, col_axis, {left + int(cols) * cell / 2, 50}, 0.42, 1, false, true);
+  if (!row_axis.empty()) text(img, row_axis, {8, top - 8}, 0.42);
+  for (size_t i = 0; i < rows; ++i) {
+    text(img, row_labels[i], {left - 6, top + int(i) * cell + cell / 2 + 4}, 0.38, 1, true);
+    for (size_t j = 0; j < cols; ++j) {
+      const double v = std::clamp(std::isfinite(values[i][j]) ? values[i][j] : 0.0, 0.0, 1.0);
+      const int g = int(std::lround(255 * (1 - v)));
+      const cv::Point a(left + int(j) * cell, top + int(i) * cell);
+      cv::rectangle(img, a, a + cv::Point(cell, cell), cv::Scalar(g, g, g), cv::FILLED);
+      cv::rectangle(img, a, a + cv::Point(cell, cell), kGrid, 1);
+      if (cell >= 30) {
+        char buf[16];
+        std::snprintf(buf, sizeof buf, "%.2f", values[i][j]);
+        int base = 0;
+        const cv::Size sz = cv::getTextSize(buf, kFont, 0.36, 1, &base);
+        cv::putText(img, buf, a + cv::Point((cell - sz.width) / 2, cell / 2 + 4), kFont, 0.36,
+                    g < 128 ? kWhite : kInk, 1, cv::LINE_AA);
+      }
+    }
+  }
+  for (size_t j = 0; j < cols; ++j)
+    text(img, col_labels[j], {left + int(j) * cell + cell / 2, top + int(rows) * cell + 16}, 0.38, 1,
+         false, true);
   if (!cv::imwrite(file, img)) throw std::runtime_error(file + ": could not write the PNG");
 }
 

@@ -127,6 +127,40 @@ TEST(Plot, WritesAReadablePngAndNamesAFileItCannotWrite) {
   EXPECT_THROW(write_png(file, {p}, bad), std::invalid_argument);
 }
 
+TEST(Plot, MatrixCellsAreDarkerForLargerValues) {
+  const std::string file = ::testing::TempDir() + "/matrix_test.png";
+  write_matrix_png(file, {{1.0, 0.0}, {0.5, 1.0}}, {"1", "2"}, {"a", "b"}, "MAC", "fit", "test");
+  cv::Mat img = cv::imread(file, cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(img.empty());
+  // Cells are 64 px from (110, 70); sample each near its corner, away from the printed value.
+  auto grey = [&](int i, int j) { return int(img.at<uchar>(70 + i * 64 + 8, 110 + j * 64 + 8)); };
+  EXPECT_LT(grey(0, 0), 10);   // 1.0: black
+  EXPECT_GT(grey(0, 1), 245);  // 0.0: white
+  EXPECT_NEAR(grey(1, 0), 128, 3);
+  EXPECT_THROW(write_matrix_png(file, {{1.0}}, {"1", "2"}, {"a"}, "", "", ""), std::invalid_argument);
+}
+
+TEST(Plot, OverlayAndMarkerShapesDrawInsideThePanel) {
+  Panel p;
+  p.y_min = 0;
+  p.y_max = 10;
+  Series poles;
+  poles.markers = true;
+  poles.marker = Marker::kCross;
+  poles.x = {1, 2, 3};
+  poles.y = {2, 4, 6};
+  Series mif;
+  mif.overlay = true;
+  for (int i = 1; i < 100; ++i) {
+    mif.x.push_back(i * 0.04);
+    mif.y.push_back(1e-3 * i * i);
+  }
+  p.series = {poles, mif};
+  const std::string file = ::testing::TempDir() + "/overlay_test.png";
+  write_png(file, {p});
+  EXPECT_FALSE(cv::imread(file).empty());
+}
+
 TEST(Cli, UsageErrorsExitTwoAndHelpExitsZero) {
   CLI::App app{"t"};
   int n = 0;
