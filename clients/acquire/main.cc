@@ -81,6 +81,11 @@ int main(int argc, char** argv) {
     spdlog::error("{}", e.what());
     return kExitBadInput;
   }
+  // The streaming loop kicks the watchdog; a Fast DDS 2.9 writer wedged by a vanished
+  // reader cannot stop this client from exiting 5 (services::Watchdog).
+  Watchdog watchdog(std::chrono::milliseconds(int64_t((so.timeout_s + 10) * 1000)),
+                    std::chrono::seconds(10), kExitTimeout, "modalab-acquire run " + so.run_id);
+  so.heartbeat = [&watchdog] { watchdog.kick(); };
   try {
     Participant participant({flags.domain, flags.partition, ""});
     StatusPublisher status(participant, "modalab-acquire", "client");
@@ -101,6 +106,7 @@ int main(int argc, char** argv) {
     }
     if (s.exit_code == 0) spdlog::info("{}", s.message);
     else spdlog::error("{}", s.message);
+    watchdog.finishing(s.exit_code);  // deleting the DDS entities must not hang either
     return s.exit_code;
   } catch (const std::invalid_argument& e) {
     spdlog::error("{}", e.what());

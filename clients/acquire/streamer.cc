@@ -100,6 +100,12 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
     return sum;
   };
 
+  auto beat = [&] {
+    if (o.heartbeat) o.heartbeat();
+  };
+  double resend_after = o.resend_after_s;
+  bool resend_now = false;  // the ingest lost a batch (store error): re-send at once
+  auto last_store_error_resend = Clock::now() - std::chrono::seconds(10);
   auto handle_acks = [&]() -> int {
     msg::IngestAck a;
     dds::SampleInfo info;
@@ -114,6 +120,7 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
                      a.ingest_id(), pending.size());
         ingest_id = a.ingest_id();
         for (auto& b : pending) b.sent = false;
+        resend_after = o.resend_after_s;
       }
       sum.duplicates_at_ingest = a.duplicates();
       if (a.stored_through() > stored_through) {
@@ -126,9 +133,17 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
         sum.message = a.message();
         return services::kExitBadInput;
       }
-      if (a.status() == msg::ACK_STORE_ERROR && a.message() != last_store_error) {
-        last_store_error = a.message();
-        spdlog::warn("ingest could not store: {} (blocks kept, will re-send)", a.message());
+      if (a.status() == msg::ACK_STORE_ERROR) {
+        if (a.message() != last_store_error) {
+          last_store_error = a.message();
+          spdlog::warn("ingest could not store: {} (blocks kept, re-sending)", a.message());
+        }
+        // The batch is gone at the ingest. Re-send, at most twice a second so that a
+        // full disk is not hammered.
+        if (seconds_since(last_store_error_resend) > 0.5) {
+          resend_now = true;
+          last_store_error_resend = Clock::now();
+        }
       }
     }
     return 0;
@@ -136,6 +151,7 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
 
   // 1. Wait until an ingest service has registered the run.
   while (!acked_once) {
+    beat();
     if (services::stop_requested()) return fail(services::kExitTimeout, "interrupted");
     if (int rc = handle_acks()) return fail(rc, "run " + spec.run_id + " refused by ingest: " + sum.message);
     if (acked_once) break;
@@ -149,6 +165,7 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
   // The samples topic is VOLATILE: wait until the ingest's reader has matched our writer,
   // or the first blocks would go to nobody (they would be re-sent, but only after a stall).
   for (dds::PublicationMatchedStatus st;;) {
+    beat();
     samples->get_publication_matched_status(st);
     if (st.current_count > 0) break;
     if (services::stop_requested()) return fail(services::kExitTimeout, "interrupted");
@@ -172,7 +189,9 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
   const uint64_t first_block_sent = next_seq;
 
   // 3. Stream, keep, re-send.
+  auto last_stall_resend = Clock::now();
   for (;;) {
+    beat();
     if (services::stop_requested())
       return fail(services::kExitTimeout, "interrupted with " + std::to_string(pending.size()) +
                                               " blocks not yet acknowledged");
@@ -216,15 +235,28 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
     if (int rc = handle_acks()) return fail(rc, "ingest rejected a block: " + sum.message);
     if (pending.empty() && next_seq >= total_blocks) break;
     // Stalled: nothing new stored for a while although blocks are out. Re-send them all
-    // (the store drops duplicates).
-    if (!pending.empty() && seconds_since(last_progress) > o.resend_after_s &&
-        pending.front().sent) {
-      spdlog::info("no progress for {:.1f} s: re-sending {} blocks from {}", o.resend_after_s,
-                   pending.size(), pending.front().block.sequence_number());
+    // (the store drops duplicates), and wait twice as long before the next such re-send:
+    // DDS delivers reliably to a live reader, so a stall is far more often a slow ingest
+    // than a lost block, and re-sending everything to a slow ingest makes it slower.
+    // Progress again, as long after the last stall re-send as the stall time: the ingest
+    // has caught up, back to the base stall time.
+    if (resend_after > o.resend_after_s && stored_through > last_through_seen &&
+        seconds_since(last_stall_resend) > resend_after)
+      resend_after = o.resend_after_s;
+    const bool stalled = !pending.empty() && pending.front().sent && seconds_since(last_progress) > resend_after;
+    if (stalled || resend_now) {
+      spdlog::info("{}: re-sending {} blocks from {}",
+                   resend_now ? std::string("ingest lost a batch") : fmt::format("no progress for {:.1f} s", resend_after),
+                   pending.size(), pending.empty() ? 0 : pending.front().block.sequence_number());
       for (auto& pb : pending) {
         if (pb.sent) ++sum.resent;
         pb.sent = false;
       }
+      if (stalled) {
+        resend_after = std::min(2 * resend_after, std::max(o.resend_after_s, o.timeout_s / 2));
+        last_stall_resend = Clock::now();
+      }
+      resend_now = false;
       last_progress = Clock::now();
     }
     if (seconds_since(last_ack) > o.timeout_s)

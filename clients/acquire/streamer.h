@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -33,9 +34,14 @@ struct StreamerOptions {
   double block_ms = 50;           // 10..100 ms per block (DESIGN.md)
   bool realtime = false;          // pace blocks at the sample rate
   double timeout_s = 30;          // longest wait without any acknowledgement: exit 5
-  double resend_after_s = 3;      // re-send unacknowledged blocks after this stall
+  // Re-send unacknowledged blocks after this long without progress; doubled after each
+  // such re-send (a slow ingest is not a lost one), back to this after progress resumes
+  // for as long again; capped at timeout_s / 2.
+  double resend_after_s = 3;
   size_t window_blocks = 256;     // unacknowledged blocks kept in memory at most
   bool progress = true;           // a progress line on stderr once a second
+  // Called from every pass of the streaming loops (a services::Watchdog's kick).
+  std::function<void()> heartbeat;
   void validate() const;          // throws std::invalid_argument naming the field
 };
 

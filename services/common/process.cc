@@ -35,6 +35,59 @@ void request_stop() {
   g_cv.notify_all();
 }
 
+namespace {
+int64_t steady_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+}  // namespace
+
+Watchdog::Watchdog(std::chrono::milliseconds limit, std::chrono::milliseconds grace, int exit_code,
+                   std::string what)
+    : limit_(limit), grace_(grace), exit_code_(exit_code), what_(std::move(what)),
+      last_kick_ns_(steady_ns()) {
+  thread_ = std::thread([this] { watch(); });
+}
+
+Watchdog::~Watchdog() {
+  {
+    std::lock_guard lock(mutex_);
+    done_ = true;
+  }
+  cv_.notify_all();
+  thread_.join();
+}
+
+void Watchdog::kick() { last_kick_ns_.store(steady_ns()); }
+
+void Watchdog::finishing(int exit_code) {
+  exit_code_ = exit_code;
+  finishing_since_ns_.store(steady_ns());
+}
+
+void Watchdog::watch() {
+  int64_t stop_seen_ns = 0;
+  std::unique_lock lock(mutex_);
+  while (!cv_.wait_for(lock, std::chrono::milliseconds(100), [&] { return done_; })) {
+    const int64_t now = steady_ns();
+    if (stop_requested() && stop_seen_ns == 0) stop_seen_ns = now;
+    const int64_t finishing = finishing_since_ns_.load();
+    std::string why;
+    if (finishing && now - finishing > std::chrono::nanoseconds(grace_).count())
+      why = "shutdown did not finish within " + std::to_string(grace_.count()) + " ms";
+    else if (stop_seen_ns && now - stop_seen_ns > std::chrono::nanoseconds(grace_).count())
+      why = "did not stop within " + std::to_string(grace_.count()) + " ms of the stop request";
+    else if (!finishing && now - last_kick_ns_.load() > std::chrono::nanoseconds(limit_).count())
+      why = "no progress for " + std::to_string(limit_.count()) + " ms";
+    if (why.empty()) continue;
+    const std::string line = "watchdog: " + what_ + ": " + why + "; exiting with status " +
+                             std::to_string(exit_code_.load()) + "\n";
+    (void)!::write(2, line.data(), line.size());
+    ::_exit(exit_code_.load());
+  }
+}
+
 bool wait_for_stop(std::chrono::milliseconds d) {
   const auto end = std::chrono::steady_clock::now() + d;
   std::unique_lock lock(g_mutex);

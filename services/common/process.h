@@ -2,8 +2,12 @@
 // process identity every status message carries.
 #pragma once
 
+#include <atomic>
 #include <chrono>
+#include <condition_variable>
+#include <mutex>
 #include <string>
+#include <thread>
 
 namespace modalab::services {
 
@@ -14,6 +18,35 @@ bool stop_requested();
 void request_stop();
 // Sleeps up to `d`, returning early (true) when a stop is requested.
 bool wait_for_stop(std::chrono::milliseconds d);
+
+// Ends the process when its work stops making progress: kick() must be called at least
+// every `limit`, and once stop_requested() (or finishing()) the process must be gone within
+// `grace`; otherwise it logs `what` and calls _exit(exit_code). Why: Fast DDS 2.9 can block
+// forever in DataWriter::write() or in deleting a writer when the matched reader vanishes
+// mid-transfer (fixed upstream in 2.10+), and a client that ignores SIGINT and its own
+// --timeout is worse than one that exits 5 without cleaning up.
+class Watchdog {
+ public:
+  Watchdog(std::chrono::milliseconds limit, std::chrono::milliseconds grace, int exit_code,
+           std::string what);
+  ~Watchdog();  // disarms
+  void kick();
+  // The work is done; only shutdown remains. It must end within `grace`, else
+  // _exit(exit_code) with the code given here (the work's own result).
+  void finishing(int exit_code);
+
+ private:
+  void watch();
+  const std::chrono::milliseconds limit_, grace_;
+  std::atomic<int> exit_code_;
+  std::string what_;
+  std::atomic<int64_t> last_kick_ns_;
+  std::atomic<int64_t> finishing_since_ns_{0};
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  bool done_ = false;
+  std::thread thread_;
+};
 
 std::string host_name();
 // "<name>@<host>:<pid>"

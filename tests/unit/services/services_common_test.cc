@@ -2,6 +2,8 @@
 // plot writer, the CLI parse helper.
 #include <gtest/gtest.h>
 
+#include <thread>
+
 #include <cmath>
 #include <cstring>
 #include <opencv2/imgcodecs.hpp>
@@ -9,6 +11,7 @@
 #include "services/common/cli.h"
 #include "services/common/convert.h"
 #include "services/common/plot.h"
+#include "services/common/process.h"
 #include "services/common/run_json.h"
 
 using namespace modalab;
@@ -125,6 +128,36 @@ TEST(Plot, WritesAReadablePngAndNamesAFileItCannotWrite) {
   FigureOptions bad;
   bad.width = 10;
   EXPECT_THROW(write_png(file, {p}, bad), std::invalid_argument);
+}
+
+TEST(WatchdogDeathTest, ExitsWithItsCodeWhenNotKicked) {
+  EXPECT_EXIT(
+      {
+        Watchdog w(std::chrono::milliseconds(200), std::chrono::seconds(5), 5, "stuck loop");
+        std::this_thread::sleep_for(std::chrono::seconds(5));  // a wedged write()
+        std::exit(0);
+      },
+      ::testing::ExitedWithCode(5), "watchdog: stuck loop: no progress for 200 ms");
+}
+
+TEST(WatchdogDeathTest, ShutdownThatHangsExitsWithTheWorksCode) {
+  EXPECT_EXIT(
+      {
+        Watchdog w(std::chrono::seconds(10), std::chrono::milliseconds(200), 5, "client");
+        w.finishing(0);  // the work succeeded; then deleting the writer hangs
+        std::this_thread::sleep_for(std::chrono::seconds(5));
+        std::exit(1);
+      },
+      ::testing::ExitedWithCode(0), "shutdown did not finish within 200 ms");
+}
+
+TEST(Watchdog, KickedWorkIsLeftAlone) {
+  Watchdog w(std::chrono::milliseconds(300), std::chrono::seconds(5), 5, "busy loop");
+  for (int i = 0; i < 10; ++i) {
+    w.kick();
+    std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  }
+  SUCCEED();  // still alive after 600 ms, twice the limit
 }
 
 TEST(Plot, MatrixCellsAreDarkerForLargerValues) {
