@@ -59,6 +59,8 @@ class StateSpaceRig : public Rig {
   }
   std::mt19937_64& rng() { return rng_; }
   double gauss() { return gauss_(rng_); }
+  // The state at sample 0 (default zero), e.g. a static deflection to release from.
+  void set_initial_state(const Eigen::VectorXd& x0) { x_ = x0; }
 
  private:
   void step(Eigen::VectorXd& y) {
@@ -135,7 +137,16 @@ class StateSpaceRig : public Rig {
 class LumpedRig : public StateSpaceRig {
  public:
   LumpedRig(data::RunSpec spec, const LumpedStructure& s, const RigOptions& o)
-      : StateSpaceRig(std::move(spec), s.state_space(), o), s_(s), fs_(o.sample_rate_hz) {}
+      : StateSpaceRig(std::move(spec), s.state_space(), o), s_(s), fs_(o.sample_rate_hz) {
+    if (s.excitation == "free_decay") {
+      // Held in the static deflection of the holding force from sample 0: K q0 = f.
+      const auto n = s.M.rows();
+      Eigen::VectorXd f = Eigen::VectorXd::Zero(n), x0 = Eigen::VectorXd::Zero(2 * n);
+      f(s.force_dof) = s.impact_peak;
+      x0.head(n) = s.K.ldlt().solve(f);
+      set_initial_state(x0);
+    }
+  }
 
  protected:
   std::optional<Eigen::MatrixXd> white_input_covariance() const override {
@@ -148,6 +159,10 @@ class LumpedRig : public StateSpaceRig {
       return;
     }
     const double t = double(k) / fs_;
+    if (s_.excitation == "free_decay") {  // held until 0.1 s, then released
+      u(0) = t < 0.1 ? s_.impact_peak : 0.0;
+      return;
+    }
     const double tau = std::fmod(t - 0.1 + s_.impact_period_s, s_.impact_period_s);
     u(0) = (t >= 0.1 && tau < s_.impact_width_s)
                ? s_.impact_peak * std::sin(std::numbers::pi * tau / s_.impact_width_s)
@@ -364,9 +379,11 @@ void LumpedStructure::validate() const {
   if (Eigen::Index(nodes.size()) != n)
     throw std::invalid_argument("lumped structure: " + std::to_string(nodes.size()) +
                                 " node ids for " + std::to_string(n) + " DOFs");
-  if (excitation != "random" && excitation != "impact")
+  if (excitation != "random" && excitation != "impact" && excitation != "free_decay")
     throw std::invalid_argument("lumped structure: excitation '" + excitation +
-                                "' is not random or impact");
+                                "' is not random, impact or free_decay");
+  if (excitation == "free_decay" && Eigen::LDLT<Eigen::MatrixXd>(K).info() != Eigen::Success)
+    throw std::invalid_argument("lumped structure: free_decay needs a grounded (invertible) K");
 }
 
 control::StateSpace LumpedStructure::state_space() const {
@@ -393,14 +410,17 @@ std::vector<std::string> builtin_rigs() {
   return {"lumped3: 3-mass chain, random force at mass 3, non-proportional damping",
           "lumped5: 5-mass chain, random force at mass 5",
           "impact3: the lumped3 chain hit by a hammer every 2 s",
+          "decay3: the lumped3 chain held by 100 N at mass 3, released at 0.1 s (free decay)",
           "traction-drive: the NASA-ORNL joint, random motor torques, 4096-count encoders",
           "synthetic:N: N cheap sine channels, for throughput tests"};
 }
 
 std::unique_ptr<Rig> make_rig(const std::string& rig, const RigOptions& o) {
   o.validate();
-  if (rig == "lumped3" || rig == "lumped5" || rig == "impact3") {
-    LumpedStructure s = chain(rig == "lumped5" ? 5 : 3, rig == "impact3" ? "impact" : "random");
+  if (rig == "lumped3" || rig == "lumped5" || rig == "impact3" || rig == "decay3") {
+    LumpedStructure s = chain(rig == "lumped5" ? 5 : 3, rig == "impact3"  ? "impact"
+                                                        : rig == "decay3" ? "free_decay"
+                                                                          : "random");
     return std::make_unique<LumpedRig>(lumped_spec(rig, s, o.sample_rate_hz), s, o);
   }
   if (rig == "traction-drive") return traction_drive_rig({}, o, 0.01, 4096);

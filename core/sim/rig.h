@@ -45,9 +45,11 @@ struct LumpedStructure {
   int force_dof = 0;
   std::vector<int32_t> nodes;  // node id per DOF (default 1..N)
   int32_t direction = 3;       // +Z
-  std::string excitation = "random";  // "random" (white, held per sample) | "impact"
+  // "random" (white, held per sample) | "impact" (half-sine hits) | "free_decay" (held in
+  // the static deflection of impact_peak at force_dof, released at 0.1 s)
+  std::string excitation = "random";
   double force_rms = 1;        // N, random excitation
-  double impact_peak = 100;    // N, half-sine peak
+  double impact_peak = 100;    // N, half-sine peak; the holding force of a free decay
   double impact_width_s = 0.002;
   double impact_period_s = 2;  // one hit every period, the first at 0.1 s
 

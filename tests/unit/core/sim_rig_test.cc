@@ -68,6 +68,33 @@ TEST(Rig, SingleDofImpactMatchesTheAnalyticResponse) {
   EXPECT_GT(amax, 1e-3);
 }
 
+TEST(Rig, FreeDecayIsAtRestUntilReleasedThenStartsFromTheStaticDeflection) {
+  sim::RigOptions o;
+  o.sample_rate_hz = 2048;
+  auto rig = sim::make_rig("decay3", o);
+  EXPECT_EQ(rig->spec().test_kind, "free_decay");
+  std::vector<float> y;
+  rig->generate(2048, y);  // channel-major: acc 1..3, force
+  const int release = int(std::ceil(0.1 * 2048));
+  // Held: the static deflection is an equilibrium, so the accelerations are zero (to float
+  // rounding of the discretised model) and the force is the holding force.
+  for (int i = 0; i < release - 1; ++i) {
+    for (int c = 0; c < 3; ++c) ASSERT_NEAR(y[c * 2048 + i], 0.0, 1e-6) << "sample " << i;
+    ASSERT_FLOAT_EQ(y[3 * 2048 + i], 100.0f);
+  }
+  // Released: the first acceleration is -M⁻¹ K q0 = -M⁻¹ f (only the loaded mass 3, 1.5 kg).
+  EXPECT_NEAR(y[2 * 2048 + release], -100.0 / 1.5, 0.5);
+  EXPECT_NEAR(y[0 * 2048 + release], 0.0, 0.5);
+  EXPECT_EQ(y[3 * 2048 + release], 0.0f);
+  // It decays: the last 0.1 s is far below the first.
+  double early = 0, late = 0;
+  for (int i = 0; i < 204; ++i) {
+    early = std::max(early, std::abs(double(y[2 * 2048 + release + i])));
+    late = std::max(late, std::abs(double(y[2 * 2048 + 2047 - i])));
+  }
+  EXPECT_LT(late, 0.5 * early);
+}
+
 TEST(Rig, NoiseLevelIsThePercentAsked) {
   // Same seed with and without noise: the difference is the noise alone. Its RMS over
   // 200 s must be 10 % of the signal's RMS. The signal RMS of a lightly damped structure
