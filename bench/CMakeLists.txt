@@ -4,6 +4,22 @@
 add_executable(bench_reduction reduction_bench.cc)
 target_link_libraries(bench_reduction PRIVATE modalab_core)
 
+# Component mode synthesis: 3 components × 30 modes × 200 nodes up to 40 components (docs/synthesis.md).
+add_executable(bench_synthesis synthesis_bench.cc)
+target_link_libraries(bench_synthesis PRIVATE modalab_core)
+
+# pLSCF end to end, 50 FRFs x 10 000 lines, orders up to 240, vs sdypy-EMA (docs/benchmarks.md).
+add_executable(bench_plscf plscf_bench.cc)
+target_link_libraries(bench_plscf PRIVATE modalab_core)
+
+# SSI-COV end to end, 16 channels × 360 000 samples, one thread (docs/benchmarks.md).
+add_executable(bench_ssi ssi_bench.cc)
+target_link_libraries(bench_ssi PRIVATE modalab_core)
+
+# FRF estimation (H1/Hv) at lab scale: 2 and 4 references x 48 outputs, 51.2 kHz x 60 s.
+add_executable(bench_signal signal_bench.cc)
+target_link_libraries(bench_signal PRIVATE modalab_core)
+
 # Core-only benchmarks above this line; the ones below need the services' libraries.
 if(NOT MODALAB_WITH_SERVICES)
   return()

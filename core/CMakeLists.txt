@@ -19,6 +19,25 @@ add_library(modalab_core
   io/time_history.cc
   io/csv_time_history.cc
   modal/modal_model.cc
+  modal/plscf.cc
+  modal/lsfd.cc
+  modal/frf_synthesis.cc
+  modal/uff_modes.cc
+  synthesis/surface_fit.cc
+  synthesis/joint_element.cc
+  synthesis/rigid_body.cc
+  synthesis/synthesis.cc
+  synthesis/spec.cc
+  synthesis/joint_identification.cc
+  sim/paddle.cc
+  modal/correlation.cc
+  modal/ssi_cov.cc
+  modal/era.cc
+  modal/stabilization.cc
+  signal/window.cc
+  signal/spectra.cc
+  signal/frf.cc
+  modal/fit.cc
 )
 target_include_directories(modalab_core PUBLIC ${PROJECT_SOURCE_DIR})
 # LAPACK(E) for what Eigen lacks (ordered Schur, triangular Sylvester); OpenBLAS under it.
@@ -26,3 +45,11 @@ find_library(LAPACKE_LIBRARY lapacke REQUIRED)
 find_package(LAPACK REQUIRED)
 target_link_libraries(modalab_core PUBLIC Eigen3::Eigen
   PUBLIC nlohmann_json::nlohmann_json PRIVATE ${LAPACKE_LIBRARY} ${LAPACK_LIBRARIES})
+# FFTW3 (double) for the real FFTs of core/signal; Debian ships no CMake config for it.
+find_path(FFTW3_INCLUDE_DIR fftw3.h REQUIRED)
+find_library(FFTW3_LIBRARY fftw3 REQUIRED)
+target_include_directories(modalab_core PRIVATE ${FFTW3_INCLUDE_DIR})
+target_link_libraries(modalab_core PRIVATE ${FFTW3_LIBRARY})
+# Ceres for parameter identification (core/synthesis joint stiffness).
+find_package(Ceres REQUIRED)
+target_link_libraries(modalab_core PRIVATE Ceres::ceres)

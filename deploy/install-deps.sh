@@ -7,7 +7,7 @@ set -euo pipefail
 packages=(
   build-essential cmake ninja-build ccache pkg-config git
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
-  libeigen3-dev liblapacke-dev libopenblas-dev
+  libeigen3-dev liblapacke-dev libopenblas-dev libfftw3-dev
   libopencv-dev
   libsqlite3-dev sqlite3
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev

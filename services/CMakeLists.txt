@@ -18,3 +18,4 @@ target_link_libraries(modalab_run_reader PUBLIC modalab_services_common modalab_
 add_subdirectory(ingestd)
 add_subdirectory(servod)
 add_subdirectory(reduced)
+add_subdirectory(modald)

@@ -35,6 +35,11 @@ int guarded(const std::function<int()>& body);
 void print_servo_report(const nlohmann::json& report);
 void write_servo_plots(const nlohmann::json& report, const std::string& dir);
 
+// The `fit` report as a table on stdout; its PNGs (<prefix>stabilization.png,
+// <prefix>frf-fit.png when the report has "frfs", <prefix>automac.png) in `dir`.
+void print_fit_report(const nlohmann::json& report);
+void write_fit_plots(const nlohmann::json& report, const std::string& dir, const std::string& prefix);
+
 // Each subcommand adds itself (commands_*.cc).
 void add_runs_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_export_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
@@ -43,6 +48,7 @@ void add_status_command(CLI::App& app, services::CommonFlags& f, std::function<i
 void add_up_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_servo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_reduce_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+void add_fit_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_demo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 
 }  // namespace modalab::clients

@@ -15,6 +15,7 @@
 #include "services/common/child_process.h"
 #include "services/common/dds.h"
 #include "services/common/process.h"
+#include "services/common/rpc.h"
 #include "services/servod/servo_service.h"
 
 namespace modalab::clients {
@@ -24,7 +25,8 @@ using namespace services;
 namespace {
 
 // The services `modalab up` starts, as binaries beside this one.
-const std::vector<std::string> kServices = {"modalab-ingestd", "modalab-servod", "modalab-reduced"};
+const std::vector<std::string> kServices = {"modalab-ingestd", "modalab-modald", "modalab-servod",
+                                            "modalab-reduced"};
 
 std::string sibling(const std::string& name) {
   fs::path p = fs::path(executable_dir()) / name;
@@ -109,6 +111,8 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       auto ingest_args = args;
       ingest_args.insert(ingest_args.end(), {"--store", store.string()});
       ChildProcess ingest(sibling("modalab-ingestd"), ingest_args, (dir / "ingestd.log").string());
+      // The modal service reads the runs from the same store and stores its results there.
+      ChildProcess modald(sibling("modalab-modald"), ingest_args, (dir / "modald.log").string());
 
       struct Test {
         std::string run, rig;
@@ -118,6 +122,7 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       const std::vector<Test> tests = {
           {"demo-lumped3-random", "lumped3", *seconds, 2048, 2, "3-mass structure, shaker random"},
           {"demo-impact3-hammer", "impact3", *seconds, 2048, 1, "3-mass structure, impact hammer"},
+          {"demo-decay3-release", "decay3", std::min(*seconds, 4.0), 2048, 1, "3-mass structure, free decay"},
           {"demo-traction-drive", "traction-drive", std::min(*seconds, 10.0), 5000, 0,
            "traction-drive joint, random motor torques"},
       };
@@ -158,7 +163,33 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
                       double(fs::file_size(file)) / 1e6);
         }
       }
-      std::printf("\n4. servo joint: the traction-drive joint of journal note 2 (modalab servo)\n\n");
+      std::printf("\n4. modal identification by modalab-modald (modalab fit run:ID)\n");
+      {
+        RequestClient modal(p, "modal", instance_id("modalab-demo"));
+        if (!modal.wait_for_service(std::chrono::seconds(30)))
+          throw TimeoutError("modalab-modald did not come up within 30 s (see " + (dir / "modald.log").string() + ")");
+        struct Fit {
+          std::string run, method, why;
+        };
+        for (const Fit& fit : {Fit{"demo-lumped3-random", "polymax", "shaker random, force measured"},
+                               Fit{"demo-lumped3-random", "ssi", "the same run, output-only"},
+                               Fit{"demo-impact3-hammer", "polymax", "impact hammer"},
+                               Fit{"demo-decay3-release", "era", "free decay"}}) {
+          nlohmann::json body{{"run_id", fit.run}, {"method", fit.method}, {"band_hz", {10, 400}},
+                              {"include_frfs", true}};
+          msg::Reply r = modal.call("fit", body.dump(), std::chrono::seconds(120));
+          std::printf("\n   %s, %s (%s):\n", fit.run.c_str(), fit.method.c_str(), fit.why.c_str());
+          if (r.status() != msg::REPLY_OK) {
+            std::printf("   FAILED: %s\n", r.message().c_str());
+            return int(kExitAnalysisFailed);
+          }
+          const nlohmann::json report = nlohmann::json::parse(r.result_json());
+          print_fit_report(report);
+          write_fit_plots(report, dir.string(), fit.run + "-" + fit.method + "-");
+        }
+        std::printf("\n   plots: %s/<run>-<method>-stabilization.png, -frf-fit.png, -automac.png\n", dir.c_str());
+      }
+      std::printf("\n5. servo joint: the traction-drive joint of journal note 2 (modalab servo)\n\n");
       // The note's parameters and LQR weights; modalab-servod answers the same request.
       const std::string spec = R"({"model": "traction-drive", "parameters": {
           "J1": 0.28e-3, "J2": 0.49e-3, "J3": 0.21e-3, "J4": 0.70e-3, "J51": 5.6e-3,
@@ -186,9 +217,11 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       }
       std::printf("\n   plots: %s/servo-step-responses.png, servo-eigenvalues.png\n", dir.c_str());
 
+      const int st_modal = modald.terminate();
       const int st = ingest.terminate();
-      std::printf("\nmodalab-ingestd stopped (status %d). Logs and files in %s\n", st, dir.c_str());
-      return st == 0 ? int(kExitOk) : int(kExitAnalysisFailed);
+      std::printf("\nmodalab-modald and modalab-ingestd stopped (status %d, %d). Logs and files in %s\n", st_modal,
+                  st, dir.c_str());
+      return st == 0 && st_modal == 0 ? int(kExitOk) : int(kExitAnalysisFailed);
     });
   };
 }

@@ -29,7 +29,7 @@ int automatic_fft_length(int max_lag) {
 
 std::vector<int> resolved_references(const CorrelationOptions& o, int channels) {
   if (!o.reference_channels.empty()) return o.reference_channels;
-  std::vector<int> all(size_t(channels));
+  std::vector<int> all(static_cast<size_t>(channels));
   for (int c = 0; c < channels; ++c) all[size_t(c)] = c;
   return all;
 }
@@ -65,7 +65,7 @@ void correlate_fft(const Eigen::Ref<const Eigen::Matrix<Scalar, -1, -1>>& y,
   const int bins = M / 2 + 1;
   Eigen::FFT<double> fft;
   fft.SetFlag(Eigen::FFT<double>::HalfSpectrum);
-  std::vector<double> segment(size_t(M));
+  std::vector<double> segment(static_cast<size_t>(M));
   Eigen::MatrixXcd fy(bins, p), fr(bins, r);
   // Accumulated cross spectra Σ_segments Y_i(f) conj(Ref_j(f)), column i + p·j.
   Eigen::MatrixXcd cross = Eigen::MatrixXcd::Zero(bins, Eigen::Index(p) * r);
@@ -93,7 +93,7 @@ void correlate_fft(const Eigen::Ref<const Eigen::Matrix<Scalar, -1, -1>>& y,
     }
   }
   // Inverse: c[k] = Σ_t y_i(t+k) y_j(t) for k = 0..K (lags K+1.. hold wrapped negative lags).
-  std::vector<double> c(size_t(M));
+  std::vector<double> c(static_cast<size_t>(M));
   for (int j = 0; j < r; ++j)
     for (int i = 0; i < p; ++i) {
       fft.inv(c.data(), cross.col(i + Eigen::Index(p) * j).data(), M);

@@ -14,6 +14,19 @@
 
 namespace modalab::core::modal {
 
+// How the SVD of the Toeplitz matrix T is computed.
+enum class ToeplitzSvd {
+  // Eigen-decomposition of the Gram matrix T Tᵀ (OpenBLAS dsyrk, LAPACK dsytrd + dsterf
+  // for every singular value, dstemr + dormtr for the n_max leading vectors only): ~3×
+  // faster than dgesdd at 640×640. Squaring T limits the relative accuracy of singular
+  // values below ~√ε·σ_1 ≈ 1e-8·σ_1, far below the statistical noise floor of estimated
+  // correlations (typically 1e-6..1e-3·σ_1), so identification from data is unaffected.
+  kGramEigen,
+  // LAPACK dgesdd (divide and conquer) on T itself: full double accuracy down to ε·σ_1;
+  // for exact (analytic) correlations and checks.
+  kDivideAndConquer,
+};
+
 struct SsiCovOptions {
   // i: the Toeplitz matrix has i block rows and i block columns and uses the lags
   // 1..2i-1 (lag 0 is never used: it carries the sensor-noise variance). The rank limit
@@ -28,6 +41,7 @@ struct SsiCovOptions {
   // Correlation estimator (correlation.h); max_lag and the references are set from the
   // fields above.
   CorrelationMethod correlation_method = CorrelationMethod::kFft;
+  ToeplitzSvd svd = ToeplitzSvd::kGramEigen;
 
   // Throws std::invalid_argument naming the field and value (orders out of order or < 1,
   // step < 1, block_rows < 2). The data-dependent limits are checked by ssi_cov().
@@ -39,7 +53,9 @@ struct SsiCovResult {
   // Singular values of the Toeplitz matrix, descending, all min(p·i, r·i) of them: the gap
   // after the 2·(number of physical modes)-th value is what the order is read from.
   Eigen::VectorXd singular_values;
-  int numerical_rank = 0;  // σ_k > σ_1 · max(rows, cols) · ε
+  // σ_k > σ_1·max(rows, cols)·ε (kDivideAndConquer) or σ_1·√(max(rows, cols)·ε)
+  // (kGramEigen: the accuracy the squared matrix allows).
+  int numerical_rank = 0;
   int channels = 0, references = 0, block_rows = 0;
   long samples = 0;          // 0 when called on correlations
   double sample_rate_hz = 0;

@@ -3,12 +3,11 @@
 // receptance, mobility and accelerance.
 #pragma once
 
+#include <Eigen/Dense>
 #include <complex>
 #include <optional>
 #include <string_view>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "core/io/time_history.h"
 #include "core/signal/frf_set.h"
@@ -77,11 +76,11 @@ struct FrfEstimate {
   FrfSet frf;  // lines of the band; coherence and multiple_coherence filled
   FrfEstimator estimator = FrfEstimator::kH1;
   std::vector<Eigen::Index> reference_channels, response_channels;
-  int averages = 0;                     // segments averaged, K
-  Eigen::Index segment_length = 0;      // N samples
-  double effective_overlap = 0;         // 1 - step / N
-  double frequency_resolution_hz = 0;   // fs / N
-  double enbw_hz = 0;                   // of welch.window
+  int averages = 0;                    // segments averaged, K
+  Eigen::Index segment_length = 0;     // N samples
+  double effective_overlap = 0;        // 1 - step / N
+  double frequency_resolution_hz = 0;  // fs / N
+  double enbw_hz = 0;                  // of welch.window
   // Lines (indices into frf.frequency_hz) where S_ff was ill-conditioned and the
   // pseudo-inverse was used (only with throw_if_ill_conditioned = false).
   std::vector<Eigen::Index> ill_conditioned_lines;

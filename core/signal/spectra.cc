@@ -45,7 +45,8 @@ fftw_plan r2c_plan(int n) {
   FftwBuffer<double> in(fftw_alloc_real(size_t(n)));
   FftwBuffer<fftw_complex> out(fftw_alloc_complex(size_t(n / 2 + 1)));
   fftw_plan plan = fftw_plan_dft_r2c_1d(n, in.get(), out.get(), FFTW_MEASURE);
-  if (!plan) throw std::runtime_error("FFTW could not plan a real FFT of length " + std::to_string(n));
+  if (!plan)
+    throw std::runtime_error("FFTW could not plan a real FFT of length " + std::to_string(n));
   plans.emplace(n, plan);
   return plan;
 }
@@ -105,15 +106,18 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
                                 ": must be > 0");
   if (rows.empty() || cols.empty())
     throw std::invalid_argument("welch_spectra: no channel pairs requested (rows " +
-                                std::to_string(rows.size()) + ", cols " + std::to_string(cols.size()) + ")");
+                                std::to_string(rows.size()) + ", cols " +
+                                std::to_string(cols.size()) + ")");
   for (const auto* list : {&rows, &cols})
     for (Eigen::Index c : *list)
       if (c < 0 || c >= x.channels())
         throw std::invalid_argument("welch_spectra: channel index " + std::to_string(c) +
-                                    " is not one of the " + std::to_string(x.channels()) + " channels");
+                                    " is not one of the " + std::to_string(x.channels()) +
+                                    " channels");
   if (!channel_windows.empty() && Eigen::Index(channel_windows.size()) != x.channels())
     throw std::invalid_argument("welch_spectra: " + std::to_string(channel_windows.size()) +
-                                " channel windows for " + std::to_string(x.channels()) + " channels");
+                                " channel windows for " + std::to_string(x.channels()) +
+                                " channels");
   const Eigen::Index n = options.segment_length;
   const Eigen::Index length = x.samples();
   if (n > length)
@@ -125,7 +129,8 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
   r.cols = cols;
   for (const auto* list : {&rows, &cols})
     for (Eigen::Index c : *list)
-      if (std::find(r.channels.begin(), r.channels.end(), c) == r.channels.end()) r.channels.push_back(c);
+      if (std::find(r.channels.begin(), r.channels.end(), c) == r.channels.end())
+        r.channels.push_back(c);
   const Eigen::Index used = Eigen::Index(r.channels.size());
 
   // Windows: the common one, and any per-channel replacement.
@@ -135,7 +140,8 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
   own.resize(size_t(used));
   if (!channel_windows.empty())
     for (Eigen::Index u = 0; u < used; ++u)
-      if (const auto& w = channel_windows[size_t(r.channels[size_t(u)])]) own[size_t(u)] = make_window(*w, n, sample_rate_hz);
+      if (const auto& w = channel_windows[size_t(r.channels[size_t(u)])])
+        own[size_t(u)] = make_window(*w, n, sample_rate_hz);
 
   const Eigen::Index lines = n / 2 + 1;
   r.step = std::max<Eigen::Index>(1, n - Eigen::Index(std::llround(options.overlap * double(n))));
@@ -145,7 +151,8 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
   r.frequency_resolution_hz = sample_rate_hz / double(n);
   r.enbw_hz = r.window.enbw_hz(sample_rate_hz);
   r.samples_used = Eigen::Index(r.averages - 1) * r.step + n;
-  r.frequency_hz = Eigen::VectorXd::LinSpaced(lines, 0, double(lines - 1)) * r.frequency_resolution_hz;
+  r.frequency_hz =
+      Eigen::VectorXd::LinSpaced(lines, 0, double(lines - 1)) * r.frequency_resolution_hz;
 
   // Spectra of one segment of every used channel, one column each; columns start on
   // 64-byte boundaries (ld a multiple of 4 complex) so every column has the alignment of
@@ -156,7 +163,7 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
   if (!in || !spectra) throw std::bad_alloc();
   auto* spectra_data = reinterpret_cast<std::complex<double>*>(spectra.get());
   Eigen::Map<const Eigen::MatrixXcd, 0, Eigen::OuterStride<>> S(spectra_data, lines, used,
-                                                                 Eigen::OuterStride<>(ld));
+                                                                Eigen::OuterStride<>(ld));
   const fftw_plan plan = r2c_plan(int(n));
 
   std::vector<std::pair<Eigen::Index, Eigen::Index>> pairs;  // (row, col) positions in `channels`
@@ -204,7 +211,8 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
   return r;
 }
 
-WelchResult welch_psd(const std::vector<float>& x, double sample_rate_hz, const WelchOptions& options) {
+WelchResult welch_psd(const std::vector<float>& x, double sample_rate_hz,
+                      const WelchOptions& options) {
   const ChannelSamples one(x.data(), 1, Eigen::Index(x.size()), Eigen::Index(x.size()));
   return welch_spectra(one, sample_rate_hz, {0}, {0}, options);
 }

@@ -2,10 +2,9 @@
 // channel-major float samples, with a real FFT (FFTW3, plans made once per length and reused).
 #pragma once
 
+#include <Eigen/Dense>
 #include <optional>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "core/signal/window.h"
 
@@ -59,8 +58,8 @@ struct WelchOptions {
 // x for stationary data whatever the window.
 // G_ab = conj(G_ba). With x a force and y = h * x, G_xy = H G_xx (H1 = G_xy / G_xx).
 struct WelchResult {
-  Eigen::VectorXd frequency_hz;         // lines k fs / N, k = 0 .. floor(N/2)
-  std::vector<Eigen::Index> rows, cols; // channel indices of the cross spectra
+  Eigen::VectorXd frequency_hz;          // lines k fs / N, k = 0 .. floor(N/2)
+  std::vector<Eigen::Index> rows, cols;  // channel indices of the cross spectra
   // cross(line, i + rows.size() * j) = G_{rows[i], cols[j]}(line), unit_a·unit_b/Hz.
   Eigen::MatrixXcd cross;
   // auto_spectra(line, k) = G_{channels[k], channels[k]}(line) (real, >= 0), unit²/Hz, for
@@ -68,14 +67,14 @@ struct WelchResult {
   std::vector<Eigen::Index> channels;
   Eigen::MatrixXd auto_spectra;
   // How the averaging went.
-  int averages = 0;                 // segments K (the relative std of a PSD line is 1/√K)
-  Eigen::Index segment_length = 0;  // N
-  Eigen::Index step = 0;            // samples between segment starts
-  double effective_overlap = 0;     // 1 - step / N
+  int averages = 0;                    // segments K (the relative std of a PSD line is 1/√K)
+  Eigen::Index segment_length = 0;     // N
+  Eigen::Index step = 0;               // samples between segment starts
+  double effective_overlap = 0;        // 1 - step / N
   double frequency_resolution_hz = 0;  // fs / N
-  double enbw_hz = 0;               // the window's noise bandwidth, fs S2 / S1²
-  Eigen::Index samples_used = 0;    // (K-1) step + N; the rest at the end is not used
-  WindowScaling window;             // of WelchOptions::window
+  double enbw_hz = 0;                  // the window's noise bandwidth, fs S2 / S1²
+  Eigen::Index samples_used = 0;       // (K-1) step + N; the rest at the end is not used
+  WindowScaling window;                // of WelchOptions::window
 
   // Index of channel `c` in `channels`, or -1.
   Eigen::Index auto_index(Eigen::Index c) const;
@@ -97,6 +96,7 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
 
 // One-sided PSD (unit²/Hz) of one channel: welch_spectra with rows = cols = {0}.
 // Same preconditions and throws.
-WelchResult welch_psd(const std::vector<float>& x, double sample_rate_hz, const WelchOptions& options);
+WelchResult welch_psd(const std::vector<float>& x, double sample_rate_hz,
+                      const WelchOptions& options);
 
 }  // namespace modalab::core::signal

@@ -46,11 +46,16 @@ Eigen::VectorXd cosine_sum(std::initializer_list<double> a, Eigen::Index n) {
 
 std::string_view to_string(WindowType type) {
   switch (type) {
-    case WindowType::kRectangular: return "rectangular";
-    case WindowType::kHann: return "hann";
-    case WindowType::kFlatTop: return "flattop";
-    case WindowType::kForce: return "force";
-    case WindowType::kExponential: return "exponential";
+    case WindowType::kRectangular:
+      return "rectangular";
+    case WindowType::kHann:
+      return "hann";
+    case WindowType::kFlatTop:
+      return "flattop";
+    case WindowType::kForce:
+      return "force";
+    case WindowType::kExponential:
+      return "exponential";
   }
   return "unknown";
 }
@@ -63,7 +68,8 @@ void WindowOptions::validate() const {
       return;
     case WindowType::kForce:
       if (!std::isfinite(force_width_s) || force_width_s <= 0)
-        bad("force_width_s", force_width_s, "must be > 0 s (the impulse duration kept at full weight)");
+        bad("force_width_s", force_width_s,
+            "must be > 0 s (the impulse duration kept at full weight)");
       if (!std::isfinite(force_taper_s) || force_taper_s < 0)
         bad("force_taper_s", force_taper_s, "must be >= 0 s");
       if (!std::isfinite(exponential_tau_s) || exponential_tau_s < 0)
@@ -83,9 +89,11 @@ Eigen::VectorXd make_window(const WindowOptions& options, Eigen::Index length,
                             double sample_rate_hz) {
   options.validate();
   if (length < 2)
-    throw std::invalid_argument("window length " + std::to_string(length) + ": must be >= 2 samples");
+    throw std::invalid_argument("window length " + std::to_string(length) +
+                                ": must be >= 2 samples");
   if (!std::isfinite(sample_rate_hz) || sample_rate_hz <= 0)
-    throw std::invalid_argument("window sample rate " + number(sample_rate_hz) + " Hz: must be > 0");
+    throw std::invalid_argument("window sample rate " + number(sample_rate_hz) +
+                                " Hz: must be > 0");
   const double dt = 1.0 / sample_rate_hz;
   switch (options.type) {
     case WindowType::kRectangular:
@@ -97,10 +105,9 @@ Eigen::VectorXd make_window(const WindowOptions& options, Eigen::Index length,
     case WindowType::kForce: {
       const double duration = double(length) * dt;
       if (options.force_width_s + options.force_taper_s > duration)
-        throw std::invalid_argument(
-            "WindowOptions::force_width_s + force_taper_s = " +
-            number(options.force_width_s + options.force_taper_s) +
-            " s: longer than the segment (" + number(duration) + " s)");
+        throw std::invalid_argument("WindowOptions::force_width_s + force_taper_s = " +
+                                    number(options.force_width_s + options.force_taper_s) +
+                                    " s: longer than the segment (" + number(duration) + " s)");
       Eigen::VectorXd w(length);
       for (Eigen::Index i = 0; i < length; ++i) {
         const double t = double(i) * dt;
@@ -108,7 +115,8 @@ Eigen::VectorXd make_window(const WindowOptions& options, Eigen::Index length,
         if (t < options.force_width_s) {
           v = 1;
         } else if (t < options.force_width_s + options.force_taper_s) {
-          v = 0.5 * (1 + std::cos(std::numbers::pi * (t - options.force_width_s) / options.force_taper_s));
+          v = 0.5 * (1 + std::cos(std::numbers::pi * (t - options.force_width_s) /
+                                  options.force_taper_s));
         }
         if (options.exponential_tau_s > 0) v *= std::exp(-t / options.exponential_tau_s);
         w(i) = v;
@@ -142,10 +150,11 @@ WindowScaling window_scaling(const Eigen::VectorXd& w) {
 
 double exponential_window_damping(double tau_s, double frequency_hz) {
   if (!std::isfinite(tau_s) || tau_s <= 0)
-    throw std::invalid_argument("exponential_window_damping: tau_s = " + number(tau_s) + ": must be > 0 s");
+    throw std::invalid_argument("exponential_window_damping: tau_s = " + number(tau_s) +
+                                ": must be > 0 s");
   if (!std::isfinite(frequency_hz) || frequency_hz <= 0)
-    throw std::invalid_argument("exponential_window_damping: frequency_hz = " + number(frequency_hz) +
-                                ": must be > 0 Hz");
+    throw std::invalid_argument(
+        "exponential_window_damping: frequency_hz = " + number(frequency_hz) + ": must be > 0 Hz");
   return 1.0 / (tau_s * 2 * std::numbers::pi * frequency_hz);
 }
 

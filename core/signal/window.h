@@ -2,9 +2,8 @@
 // factors, and the damping correction of the exponential window used in impact testing.
 #pragma once
 
-#include <string_view>
-
 #include <Eigen/Dense>
+#include <string_view>
 
 namespace modalab::core::signal {
 
@@ -58,11 +57,11 @@ Eigen::VectorXd make_window(const WindowOptions& options, Eigen::Index length,
 
 // Scaling factors of a window w of N samples (Heinzel et al. 2002, section 9):
 struct WindowScaling {
-  double sum = 0;             // S1 = Σ w
-  double sum_squares = 0;     // S2 = Σ w²
-  double coherent_gain = 0;   // S1 / N: amplitude of a bin-centred sinusoid is |X| / (S1/2)
-  double power_gain = 0;      // S2 / N: mean square of white noise is scaled by it
-  double enbw_bins = 0;       // normalised equivalent noise bandwidth N S2 / S1² (bins)
+  double sum = 0;            // S1 = Σ w
+  double sum_squares = 0;    // S2 = Σ w²
+  double coherent_gain = 0;  // S1 / N: amplitude of a bin-centred sinusoid is |X| / (S1/2)
+  double power_gain = 0;     // S2 / N: mean square of white noise is scaled by it
+  double enbw_bins = 0;      // normalised equivalent noise bandwidth N S2 / S1² (bins)
   double enbw_hz(double sample_rate_hz) const { return sample_rate_hz * sum_squares / (sum * sum); }
 };
 // Throws std::invalid_argument when w is empty, not finite, or sums to 0.

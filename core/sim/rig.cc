@@ -275,7 +275,9 @@ data::RunSpec lumped_spec(const std::string& name, const LumpedStructure& s, dou
 
 // A chain of masses with springs and dampers between neighbours and to ground at the
 // first mass. The damping is deliberately not proportional (one extra dashpot).
-LumpedStructure chain(int n, const std::string& excitation) {
+}  // namespace
+
+LumpedStructure lumped_chain(int n, const std::string& excitation) {
   LumpedStructure s;
   s.M = Eigen::MatrixXd::Zero(n, n);
   s.K = s.M;
@@ -302,6 +304,8 @@ LumpedStructure chain(int n, const std::string& excitation) {
   for (int i = 0; i < n; ++i) s.nodes.push_back(i + 1);
   return s;
 }
+
+namespace {
 
 std::unique_ptr<Rig> traction_drive_rig(const control::TractionDriveParameters& p,
                                         const RigOptions& o, double torque_rms,
@@ -418,7 +422,7 @@ std::vector<std::string> builtin_rigs() {
 std::unique_ptr<Rig> make_rig(const std::string& rig, const RigOptions& o) {
   o.validate();
   if (rig == "lumped3" || rig == "lumped5" || rig == "impact3" || rig == "decay3") {
-    LumpedStructure s = chain(rig == "lumped5" ? 5 : 3, rig == "impact3"  ? "impact"
+    LumpedStructure s = lumped_chain(rig == "lumped5" ? 5 : 3, rig == "impact3"  ? "impact"
                                                         : rig == "decay3" ? "free_decay"
                                                                           : "random");
     return std::make_unique<LumpedRig>(lumped_spec(rig, s, o.sample_rate_hz), s, o);

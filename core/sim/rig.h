@@ -57,4 +57,10 @@ struct LumpedStructure {
   control::StateSpace state_space() const;  // x = [q; q']
 };
 
+// The chain behind the built-in rigs lumped3 (n = 3), lumped5 (5), impact3 and decay3: masses
+// 1 + 0.25 i kg joined by springs 4e5 (1 + 0.1 i) N/m and dashpots 8 N·s/m, the first to
+// ground, plus a 20 N·s/m dashpot at the free end (damping not proportional); the force at
+// the last mass; nodes 1..n in +Z. Its exact modes are the eigenvalues of state_space().A.
+LumpedStructure lumped_chain(int n, const std::string& excitation = "random");
+
 }  // namespace modalab::core::sim

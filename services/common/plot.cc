@@ -77,7 +77,10 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
       for (size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
         if (s.overlay) {
           const double y = oval(s, s.y[i]);
-          if (std::isfinite(y) && std::isfinite(s.x[i])) olo = std::min(olo, y), ohi = std::max(ohi, y);
+          if (std::isfinite(y) && std::isfinite(s.x[i])) {
+            olo = std::min(olo, y), ohi = std::max(ohi, y);
+            xlo = std::min(xlo, s.x[i]), xhi = std::max(xhi, s.x[i]);  // it spans the x axis too
+          }
           continue;
         }
         const double y = yval(s.y[i]);
@@ -87,7 +90,8 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
         ylo = std::min(ylo, y);
         yhi = std::max(yhi, y);
       }
-    if (!std::isfinite(xlo)) xlo = 0, xhi = 1, ylo = 0, yhi = 1;
+    if (!std::isfinite(xlo)) xlo = 0, xhi = 1;
+    if (!std::isfinite(ylo)) ylo = 0, yhi = 1;
     if (xhi == xlo) xhi = xlo + 1;
     if (yhi == ylo) ylo -= 1, yhi += 1;
     const double pad = 0.05 * (yhi - ylo);

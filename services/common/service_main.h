@@ -1,11 +1,14 @@
 // The main of a request/reply analysis service (modalab-servod, modalab-reduced, ...):
 // flags, logging and signals, one participant, the status heartbeat, and serving until
-// SIGINT/SIGTERM. `Service` is constructed from the Participant and has served().
+// SIGINT/SIGTERM. `Service` is constructed from the Participant (and, when it has a
+// nested Options type with a `store` member, from the --store flag too) and has served().
 #pragma once
 
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <memory>
+#include <type_traits>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -24,13 +27,24 @@ int run_analysis_service(int argc, char** argv, const std::string& name,
   CommonFlags flags;
   add_dds_flags(app, flags);
   add_store_flag(app, flags);
+  constexpr bool kUsesStore = requires { typename Service::Options; };
   app.set_version_flag("--version", version());
   if (auto rc = parse_command_line(app, argc, argv)) return *rc;
   setup_logging(log_name, flags.log_level);
   install_stop_handlers();
   try {
     Participant participant({flags.domain, flags.partition, ""});
-    Service service(participant);
+    auto make = [&] {
+      if constexpr (kUsesStore) {
+        typename Service::Options o;
+        o.store = flags.store;
+        return std::make_unique<Service>(participant, o);
+      } else {
+        return std::make_unique<Service>(participant);
+      }
+    };
+    std::unique_ptr<Service> owned = make();
+    Service& service = *owned;
     StatusPublisher status(participant, name, "service", [&] {
       return nlohmann::json{{"requests_served", service.served()}}.dump();
     });

@@ -1,0 +1,30 @@
+// Small helpers the identification code shares for its error messages and stage timings
+// (internal to core; not part of the public API).
+#pragma once
+
+#include <chrono>
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+
+namespace modalab::core::detail {
+
+// A number as "%g" prints it, for messages: 0.001, 1e+06, 12.5.
+inline std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+
+inline double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace modalab::core::detail
+
+// Throws std::invalid_argument(message) unless ok. The message is built only on failure:
+// these checks run per line and per FRF in hot loops.
+#define MODALAB_REQUIRE(ok, message)                   \
+  do {                                                 \
+    if (!(ok)) throw std::invalid_argument(message);   \
+  } while (0)

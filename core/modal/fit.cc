@@ -1,0 +1,516 @@
+// The identification pipeline (fit.h): data preparation per method, the order sweep, the
+// stabilization diagram, selection and the quality figures. The algorithms themselves live
+// in signal/frf (H1), plscf + lsfd (Peeters et al. 2004), ssi_cov (Peeters and De Roeck
+// 1999), era (Juang and Pappa 1985) and stabilization.
+#include "core/modal/fit.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+#include "core/modal/correlation.h"
+#include "core/modal/era.h"
+#include "core/modal/frf_synthesis.h"
+#include "core/modal/lsfd.h"
+#include "core/modal/plscf.h"
+#include "core/modal/ssi_cov.h"
+#include "core/signal/frf.h"
+#include "core/signal/spectra.h"
+#include "core/modal/check.h"
+
+namespace modalab::core::modal {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using data::ChannelKind;
+
+using detail::seconds_since;
+
+using detail::num;
+
+std::string of_run(const std::string& run) { return run.empty() ? "" : " of run " + run; }
+
+bool is_response(ChannelKind k) {
+  return k == ChannelKind::kAcceleration || k == ChannelKind::kVelocity ||
+         k == ChannelKind::kDisplacement;
+}
+
+// The requested time window and channels of `h`, checked for finite samples.
+io::TimeHistory prepare(const io::TimeHistory& h, const FitOptions& o, const std::string& run) {
+  const double fs = h.spec.sample_rate_hz();
+  const long n = long(h.sample_count());
+  const long first = long(std::llround(o.start_s * fs));
+  const long count = o.duration_s > 0 ? long(std::llround(o.duration_s * fs)) : n - first;
+  if (first >= n || count <= 0 || first + count > n)
+    throw std::invalid_argument("time window " + num(o.start_s) + " s + " + num(o.duration_s) +
+                                " s lies outside the " + num(double(n) / fs) + " s" + of_run(run));
+  io::TimeHistory out;
+  out.spec = h.spec;
+  out.spec.channels.clear();
+  std::vector<int> chans = o.channels;
+  if (chans.empty()) {
+    chans.resize(h.spec.channels.size());
+    std::iota(chans.begin(), chans.end(), 0);
+  }
+  for (int c : chans) {
+    if (c < 0 || size_t(c) >= h.spec.channels.size())
+      throw std::invalid_argument("channel " + std::to_string(c) + " does not exist" + of_run(run) +
+                                  " (it has " + std::to_string(h.spec.channels.size()) + ")");
+    const auto& src = h.samples[size_t(c)];
+    for (long i = first; i < first + count; ++i)
+      if (!std::isfinite(src[size_t(i)]))
+        throw std::invalid_argument("channel " + std::to_string(c) + " ('" + h.spec.channels[size_t(c)].name +
+                                    "')" + of_run(run) + " has a non-finite sample at " +
+                                    std::to_string(i));
+    out.spec.channels.push_back(h.spec.channels[size_t(c)]);
+    out.samples.emplace_back(src.begin() + first, src.begin() + first + count);
+  }
+  return out;
+}
+
+Dof dof_of(const data::ChannelSpec& c) { return {c.node, c.direction}; }
+
+// Impact hits of a force channel: rising crossings of half its peak, at least 20 ms apart.
+std::vector<long> find_hits(const std::vector<float>& f, double fs) {
+  float peak = 0;
+  for (float v : f) peak = std::max(peak, std::abs(v));
+  std::vector<long> hits;
+  if (peak <= 0) return hits;
+  const long dead = std::max(1L, long(0.02 * fs));
+  for (size_t i = 1; i < f.size(); ++i)
+    if (std::abs(f[i]) >= 0.5f * peak && std::abs(f[i - 1]) < 0.5f * peak &&
+        (hits.empty() || long(i) - hits.back() > dead))
+      hits.push_back(long(i));
+  return hits;
+}
+
+// Crest factor peak/RMS: an impulsive force (a hammer) has a large one (> 8), random ~4.
+double crest_factor(const std::vector<float>& f) {
+  double peak = 0, ms = 0;
+  for (float v : f) {
+    peak = std::max(peak, std::abs(double(v)));
+    ms += double(v) * v;
+  }
+  ms /= std::max<size_t>(1, f.size());
+  return ms > 0 ? peak / std::sqrt(ms) : 0;
+}
+
+long auto_segment(long samples) {
+  // At least 16 averages at 50 % overlap: K = 2 n / N - 1 >= 16.
+  long n = 256;
+  while (n * 2 <= 16384 && 2 * samples / (n * 2) - 1 >= 16) n *= 2;
+  return n;
+}
+
+// First singular value of the FRF matrix (outputs × inputs) per line.
+Eigen::VectorXd cmif(const signal::FrfSet& f) {
+  const Eigen::Index no = Eigen::Index(f.outputs.size()), ni = Eigen::Index(f.inputs.size());
+  Eigen::VectorXd out(f.lines());
+  Eigen::MatrixXcd H(no, ni);
+  for (Eigen::Index k = 0; k < f.lines(); ++k) {
+    for (Eigen::Index i = 0; i < ni; ++i)
+      for (Eigen::Index o = 0; o < no; ++o) H(o, i) = f.data(k, f.column(o, i));
+    out(k) = ni == 1 ? H.col(0).norm() : Eigen::JacobiSVD<Eigen::MatrixXcd>(H).singularValues()(0);
+  }
+  return out;
+}
+
+// Sum of the responses' auto spectra (PSD) over the band, the indicator of output-only fits.
+void psd_indicator(const io::TimeHistory& h, const std::vector<int>& responses, double fs,
+                   const std::array<double, 2>& band, FitResult& r) {
+  signal::WelchOptions w;
+  w.segment_length = std::min<long>(auto_segment(long(h.sample_count())), long(h.sample_count()));
+  std::vector<std::vector<float>> chans;
+  for (int c : responses) chans.push_back(h.samples[size_t(c)]);
+  std::vector<Eigen::Index> idx(chans.size());
+  std::iota(idx.begin(), idx.end(), 0);
+  const signal::WelchResult s = signal::welch_spectra(signal::ChannelSamples(chans), fs, idx, {0}, w);
+  std::vector<double> f, v;
+  for (Eigen::Index k = 0; k < s.frequency_hz.size(); ++k) {
+    if (s.frequency_hz(k) < band[0] || s.frequency_hz(k) > band[1]) continue;
+    f.push_back(s.frequency_hz(k));
+    v.push_back(s.auto_spectra.row(k).sum());
+  }
+  r.indicator_frequency_hz = Eigen::Map<Eigen::VectorXd>(f.data(), Eigen::Index(f.size()));
+  r.indicator = Eigen::Map<Eigen::VectorXd>(v.data(), Eigen::Index(v.size()));
+  r.indicator_name = "sum of the response auto spectra";
+  r.averages = s.averages;
+}
+
+// Impulse responses (Markov parameters) of FRFs on the full grid 0..Nyquist by the inverse
+// real DFT: h_k = (1/N) Σ_lines c_l Re(H_l e^{j2πlk/N}) with c = 1 at DC and Nyquist, else 2.
+std::vector<Eigen::MatrixXd> impulse_responses(const signal::FrfSet& f, long segment, int count) {
+  const Eigen::Index no = Eigen::Index(f.outputs.size()), ni = Eigen::Index(f.inputs.size());
+  std::vector<Eigen::MatrixXd> out(size_t(count), Eigen::MatrixXd::Zero(no, ni));
+  for (Eigen::Index l = 0; l < f.lines(); ++l) {
+    const double c = (l == 0 || 2 * l == segment) ? 1.0 : 2.0;
+    for (int k = 0; k < count; ++k) {
+      const std::complex<double> e = std::polar(c / double(segment), 2 * M_PI * double(l) * k / double(segment));
+      for (Eigen::Index i = 0; i < ni; ++i)
+        for (Eigen::Index o = 0; o < no; ++o) out[size_t(k)](o, i) += (f.data(l, f.column(o, i)) * e).real();
+    }
+  }
+  return out;
+}
+
+void select(const PoleSweep& sweep, const FitOptions& o, const std::vector<Dof>& dofs,
+            const std::vector<Dof>& refs, double fs, const std::string& method, FitResult& r) {
+  StabilizationOptions st = o.stabilization;
+  st.band_min_hz = r.band_hz[0];
+  st.band_max_hz = r.band_hz[1];
+  SelectionOptions sel = o.selection;
+  sel.method = method;
+  sel.dofs = dofs;
+  sel.references = refs;
+  SelectionResult s = select_modes(sweep, st, sel, fs);
+  r.diagram = std::move(s.diagram);
+  r.clusters = std::move(s.clusters);
+  r.model = o.frequencies_hz.empty() ? std::move(s.model)
+                                     : select_modes_at(sweep, r.diagram, o.frequencies_hz, 0.05, sel);
+  if (r.model.modes.empty())
+    r.warnings.push_back("no mode was found: no cluster of stable poles in " + num(r.band_hz[0]) + "-" +
+                         num(r.band_hz[1]) + " Hz (try a wider order range or band)");
+}
+
+void quality(const signal::FrfSet& measured, FitResult& r) {
+  if (r.model.modes.empty()) return;
+  signal::FrfSet syn = synthesize_frfs(r.model, measured.frequency_hz, measured.type);
+  const FrfFitQuality q = compare_frfs(measured, syn, r.band_hz);
+  r.fit_error_percent = q.total_error_percent;
+  r.mean_frac = q.mean_frac;
+  r.measured = measured;
+  r.synthesized = std::move(syn);
+}
+
+}  // namespace
+
+const char* to_string(FitMethod m) {
+  switch (m) {
+    case FitMethod::kPolymax: return "polymax";
+    case FitMethod::kSsiCov: return "ssi";
+    case FitMethod::kEra: return "era";
+  }
+  return "?";
+}
+
+FitMethod fit_method_from_string(const std::string& t) {
+  if (t == "polymax" || t == "plscf") return FitMethod::kPolymax;
+  if (t == "ssi" || t == "ssi-cov") return FitMethod::kSsiCov;
+  if (t == "era") return FitMethod::kEra;
+  throw std::invalid_argument("method '" + t + "' is not polymax, ssi or era");
+}
+
+void FitOptions::validate(double fs, const std::string& run) const {
+  if (!std::isfinite(band_hz[0]) || !std::isfinite(band_hz[1]) || band_hz[0] < 0 ||
+      (band_hz[1] != 0 && band_hz[1] <= band_hz[0]))
+    throw std::invalid_argument("band " + num(band_hz[0]) + "-" + num(band_hz[1]) +
+                                " Hz: give 0 <= F1 < F2");
+  if (fs > 0 && band_hz[1] >= fs / 2)
+    throw std::invalid_argument("band " + num(band_hz[0]) + "-" + num(band_hz[1]) + " Hz exceeds Nyquist " +
+                                num(fs / 2) + " Hz" + of_run(run));
+  if (min_order < 0 || max_order < 0 || (max_order > 0 && max_order < min_order))
+    throw std::invalid_argument("orders " + std::to_string(min_order) + ":" + std::to_string(max_order) +
+                                ": give 1 <= N1 <= N2");
+  if (!(start_s >= 0) || !(duration_s >= 0))
+    throw std::invalid_argument("time window: start and duration must be >= 0 s");
+  if (segment_length < 0 || (segment_length > 0 && segment_length < 16))
+    throw std::invalid_argument("segment length " + std::to_string(segment_length) + " must be >= 16 samples");
+  if (block_rows < 0) throw std::invalid_argument("block rows must be >= 0");
+  for (double f : frequencies_hz)
+    if (!(f > 0) || !std::isfinite(f)) throw std::invalid_argument("frequency " + num(f) + " Hz must be > 0");
+  stabilization.validate(fs);
+  selection.validate();
+}
+
+FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const std::string& run,
+                    const FitProgress& progress) {
+  const auto t_all = Clock::now();
+  auto report = [&](double f, const std::string& stage) {
+    if (progress) progress(f, stage);
+  };
+  if (history.spec.channels.empty() || history.sample_count() == 0)
+    throw std::invalid_argument("no samples to fit" + of_run(run));
+  const double fs = history.spec.sample_rate_hz();
+  o.validate(fs, run);
+  const io::TimeHistory h = prepare(history, o, run);
+  FitResult r;
+  r.method = o.method;
+  r.sample_rate_hz = fs;
+  r.samples_used = long(h.sample_count());
+  r.band_hz = {o.band_hz[0], o.band_hz[1] > 0 ? o.band_hz[1] : 0.4 * fs};
+  std::vector<int> refs, resp;
+  for (size_t c = 0; c < h.spec.channels.size(); ++c) {
+    if (h.spec.channels[c].kind == ChannelKind::kForce) refs.push_back(int(c));
+    else if (is_response(h.spec.channels[c].kind)) resp.push_back(int(c));
+  }
+  if (resp.empty()) throw std::invalid_argument("no acceleration, velocity or displacement channel" + of_run(run));
+  for (int c : resp) r.response_channels.push_back(int(o.channels.empty() ? c : o.channels[size_t(c)]));
+  std::vector<Dof> resp_dofs, ref_dofs;
+  for (int c : resp) resp_dofs.push_back(dof_of(h.spec.channels[size_t(c)]));
+  for (int c : refs) ref_dofs.push_back(dof_of(h.spec.channels[size_t(c)]));
+
+  const bool free_decay = h.spec.test_kind == "free_decay";
+  const bool impact = !refs.empty() && !free_decay &&
+                      (h.spec.test_kind == "impact" || crest_factor(h.samples[size_t(refs[0])]) > 8);
+  if (o.method == FitMethod::kPolymax || (o.method == FitMethod::kEra && !free_decay)) {
+    if (refs.empty())
+      throw std::invalid_argument(std::string(o.method == FitMethod::kPolymax ? "polymax" : "era on FRFs") +
+                                  " needs a force channel and" + (run.empty() ? std::string(" the data") : " run " + run) +
+                                  " has none (output-only data: use --method ssi)");
+    if (free_decay && o.method == FitMethod::kPolymax)
+      throw std::invalid_argument("run" + (run.empty() ? std::string() : " " + run) +
+                                  " is a free decay: the force is a release, not an excitation (use --method era)");
+    for (int c : refs) r.reference_channels.push_back(int(o.channels.empty() ? c : o.channels[size_t(c)]));
+    // FRFs by H1.
+    report(0.05, "estimating FRFs (H1)");
+    const auto t0 = Clock::now();
+    signal::FrfOptions fo;
+    fo.reference_channels.assign(refs.begin(), refs.end());
+    fo.response_channels.assign(resp.begin(), resp.end());
+    long first = 0;
+    if (impact) {
+      // One segment per hit: from just before a hit to just before the next, rectangular
+      // windows (the responses decay within the segment).
+      const std::vector<long> hits = find_hits(h.samples[size_t(refs[0])], fs);
+      long spacing = long(h.sample_count());
+      if (hits.size() >= 2) {
+        std::vector<long> d;
+        for (size_t i = 1; i < hits.size(); ++i) d.push_back(hits[i] - hits[i - 1]);
+        std::nth_element(d.begin(), d.begin() + long(d.size() / 2), d.end());
+        spacing = d[d.size() / 2];
+      }
+      const long pre = std::max(2L, spacing / 50);
+      first = hits.empty() ? 0 : std::max(0L, hits[0] - pre);
+      fo.welch.segment_length = o.segment_length > 0 ? o.segment_length : std::min(spacing, long(h.sample_count()) - first);
+      fo.welch.overlap = 0;
+      fo.welch.window.type = signal::WindowType::kRectangular;
+    } else {
+      fo.welch.segment_length = o.segment_length > 0 ? o.segment_length : auto_segment(long(h.sample_count()));
+      fo.welch.overlap = 0.5;
+    }
+    const long usable = long(h.sample_count()) - first;
+    const long need = impact ? fo.welch.segment_length : 5 * fo.welch.segment_length / 2;  // 4 averages at 50 %
+    if (usable < need)
+      throw std::invalid_argument(std::to_string(usable) + " samples" + of_run(run) + " are too few for segments of " +
+                                  std::to_string(fo.welch.segment_length) + " (" +
+                                  (impact ? "one hit" : "at least 4 averages") + "); record longer or give a shorter --segment");
+    if (o.method == FitMethod::kPolymax) {
+      fo.min_frequency_hz = r.band_hz[0];
+      fo.max_frequency_hz = r.band_hz[1];
+    }
+    io::TimeHistory trimmed = h;
+    if (first > 0)
+      for (auto& s : trimmed.samples) s.erase(s.begin(), s.begin() + first);
+    const signal::FrfEstimate est = signal::estimate_frf_run(trimmed, fo);
+    r.averages = est.averages;
+    if (!impact && est.averages < 4)
+      throw std::invalid_argument("only " + std::to_string(est.averages) + " averages" + of_run(run) +
+                                  ": too few for an FRF estimate (need 4)");
+    r.seconds.estimation = seconds_since(t0);
+    if (o.method == FitMethod::kPolymax) {
+      r.indicator_frequency_hz = est.frf.frequency_hz;
+      r.indicator = cmif(est.frf);
+      r.indicator_name = "first singular value of the FRF matrix (CMIF)";
+      report(0.3, "pLSCF over the orders");
+      const auto t1 = Clock::now();
+      PlscfOptions po;
+      po.band_hz[0] = r.band_hz[0];
+      po.band_hz[1] = r.band_hz[1];
+      po.min_order = o.min_order > 0 ? o.min_order : 2;
+      po.max_order = o.max_order > 0 ? o.max_order : 40;
+      r.orders = {po.min_order, po.max_order};
+      const PlscfResult pr = plscf(est.frf, po);
+      r.seconds.identification = seconds_since(t1);
+      report(0.6, "stabilization and selection");
+      const auto t2 = Clock::now();
+      select(pr.sweep, o, {}, ref_dofs, fs, "polymax", r);
+      r.seconds.selection = seconds_since(t2);
+      if (!r.model.modes.empty()) {
+        report(0.8, "LSFD mode shapes");
+        const auto t3 = Clock::now();
+        std::vector<PoleEstimate> poles;
+        for (const Mode& m : r.model.modes) poles.push_back({m.pole, {}, m.participation});
+        LsfdOptions lo;
+        lo.band_hz[0] = r.band_hz[0];
+        lo.band_hz[1] = r.band_hz[1];
+        LsfdResult lr = lsfd(est.frf, poles, lo);
+        // Keep the selection's uncertainty figures on the LSFD modes.
+        for (size_t k = 0; k < lr.model.modes.size() && k < r.model.modes.size(); ++k) {
+          lr.model.modes[k].frequency_std_hz = r.model.modes[k].frequency_std_hz;
+          lr.model.modes[k].damping_std = r.model.modes[k].damping_std;
+          lr.model.modes[k].cluster_size = r.model.modes[k].cluster_size;
+        }
+        r.model = std::move(lr.model);
+        quality(est.frf, r);
+        r.seconds.shapes = seconds_since(t3);
+      }
+    } else {
+      // ERA on the impulse responses of the full-band FRFs.
+      report(0.3, "ERA on the FRFs' impulse responses");
+      const auto t1 = Clock::now();
+      EraOptions eo;
+      eo.block_rows = o.block_rows > 0 ? o.block_rows : 40;
+      eo.block_columns = eo.block_rows;
+      eo.min_order = o.min_order > 0 ? o.min_order : 2;
+      eo.max_order = o.max_order > 0 ? o.max_order
+                                     : std::min(80, int(std::min(resp.size(), refs.size())) * eo.block_rows);
+      r.orders = {eo.min_order, eo.max_order};
+      const int count = eo.first_sample + eo.block_rows + eo.block_columns + 1;
+      const EraResult er = era(impulse_responses(est.frf, fo.welch.segment_length, count), fs, eo);
+      r.warnings.insert(r.warnings.end(), er.warnings.begin(), er.warnings.end());
+      r.seconds.identification = seconds_since(t1);
+      report(0.6, "stabilization and selection");
+      const auto t2 = Clock::now();
+      select(er.sweep, o, resp_dofs, ref_dofs, fs, "era", r);
+      r.seconds.selection = seconds_since(t2);
+      psd_indicator(h, resp, fs, r.band_hz, r);
+      r.averages = est.averages;
+    }
+  } else if (o.method == FitMethod::kSsiCov) {
+    report(0.05, "output correlations and SSI-COV");
+    const auto t1 = Clock::now();
+    SsiCovOptions so;
+    so.block_rows = o.block_rows > 0 ? o.block_rows : 40;
+    so.min_order = o.min_order > 0 ? o.min_order : 2;
+    so.max_order = o.max_order > 0 ? o.max_order : std::min(80, so.block_rows * int(resp.size()));
+    r.orders = {so.min_order, so.max_order};
+    const Eigen::MatrixXf y = samples_matrix(h, resp);
+    const SsiCovResult sr = ssi_cov(y, fs, so);
+    r.warnings.insert(r.warnings.end(), sr.warnings.begin(), sr.warnings.end());
+    r.seconds.identification = seconds_since(t1);
+    report(0.6, "stabilization and selection");
+    const auto t2 = Clock::now();
+    select(sr.sweep, o, resp_dofs, {}, fs, "ssi-cov", r);
+    r.seconds.selection = seconds_since(t2);
+    psd_indicator(h, resp, fs, r.band_hz, r);
+  } else {
+    // ERA on a free decay: the records from the release on.
+    report(0.05, "ERA on the free decay");
+    const auto t1 = Clock::now();
+    // The release: the first sample where a response reaches half its peak.
+    long release = long(h.sample_count());
+    for (int c : resp) {
+      const auto& s = h.samples[size_t(c)];
+      float peak = 0;
+      for (float v : s) peak = std::max(peak, std::abs(v));
+      for (size_t i = 0; i < s.size(); ++i)
+        if (std::abs(s[i]) >= 0.5f * peak) {
+          release = std::min(release, long(i));
+          break;
+        }
+    }
+    release = std::max(0L, release - 1);
+    Eigen::MatrixXd rec(long(h.sample_count()) - release, long(resp.size()));
+    for (size_t j = 0; j < resp.size(); ++j)
+      for (long i = release; i < long(h.sample_count()); ++i) rec(i - release, long(j)) = h.samples[size_t(resp[j])][size_t(i)];
+    EraOptions eo;
+    eo.block_rows = o.block_rows > 0 ? o.block_rows : 40;
+    eo.block_columns = std::max(1, int(std::min<long>(4 * eo.block_rows, (rec.rows() - eo.block_rows - 2))));
+    eo.min_order = o.min_order > 0 ? o.min_order : 2;
+    eo.max_order = o.max_order > 0 ? o.max_order : std::min(80, eo.block_rows * int(resp.size()));
+    r.orders = {eo.min_order, eo.max_order};
+    const EraResult er = era(free_decay_markov({rec}), fs, eo);
+    r.warnings.insert(r.warnings.end(), er.warnings.begin(), er.warnings.end());
+    r.seconds.identification = seconds_since(t1);
+    report(0.6, "stabilization and selection");
+    const auto t2 = Clock::now();
+    select(er.sweep, o, resp_dofs, {}, fs, "era", r);
+    r.seconds.selection = seconds_since(t2);
+    psd_indicator(h, resp, fs, r.band_hz, r);
+  }
+  r.model.method = to_string(o.method);
+  r.model.band_hz[0] = r.band_hz[0];
+  r.model.band_hz[1] = r.band_hz[1];
+  if (r.model.dofs.empty()) r.model.dofs = resp_dofs;
+  if (r.model.references.empty() && o.method == FitMethod::kPolymax) r.model.references = ref_dofs;
+  r.seconds.total = seconds_since(t_all);
+  report(1.0, "done");
+  return r;
+}
+
+nlohmann::json fit_result_json(const FitResult& r, bool include_frfs) {
+  using nlohmann::json;
+  auto num = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+  json modes = json::array();
+  for (size_t k = 0; k < r.model.modes.size(); ++k) {
+    const Mode& m = r.model.modes[k];
+    json shape = json::array();
+    for (Eigen::Index i = 0; i < m.shape.size() && size_t(i) < r.model.dofs.size(); ++i)
+      shape.push_back({{"node", r.model.dofs[size_t(i)].node},
+                       {"direction", r.model.dofs[size_t(i)].direction},
+                       {"re", m.shape(i).real()},
+                       {"im", m.shape(i).imag()}});
+    json part = json::array();
+    for (Eigen::Index i = 0; i < m.participation.size(); ++i)
+      part.push_back({{"re", m.participation(i).real()}, {"im", m.participation(i).imag()}});
+    json jm{{"mode", k + 1},
+            {"frequency_hz", m.frequency_hz},
+            {"damping_ratio", m.damping_ratio},
+            {"mpc", num(m.mpc)},
+            {"mpd", num(m.mpd)},
+            {"frequency_std_hz", num(m.frequency_std_hz)},
+            {"damping_std", num(m.damping_std)},
+            {"cluster_size", m.cluster_size},
+            {"pole", {{"re", m.pole.real()}, {"im", m.pole.imag()}}},
+            {"mass_normalised", m.mass_normalised},
+            {"shape", shape},
+            {"participation", part}};
+    if (m.modal_mass) jm["modal_mass"] = *m.modal_mass;
+    modes.push_back(jm);
+  }
+  json poles = json::array();
+  for (const auto& p : r.diagram.poles)
+    poles.push_back({{"order", p.order},
+                     {"frequency_hz", p.frequency_hz},
+                     {"damping_ratio", p.damping_ratio},
+                     {"status", int(p.status)},
+                     {"physical", p.physical},
+                     {"selected", p.selected}});
+  json out{{"modes", modes},
+           {"method", to_string(r.method)},
+           {"band_hz", {r.band_hz[0], r.band_hz[1]}},
+           {"orders", {r.orders[0], r.orders[1]}},
+           {"sample_rate_hz", r.sample_rate_hz},
+           {"samples_used", r.samples_used},
+           {"averages", r.averages},
+           {"response_channels", r.response_channels},
+           {"reference_channels", r.reference_channels},
+           {"fit_error_percent", r.fit_error_percent >= 0 ? json(r.fit_error_percent) : json(nullptr)},
+           {"mean_frac", r.mean_frac >= 0 ? json(r.mean_frac) : json(nullptr)},
+           {"stabilization", {{"status_names", {"new", "stable frequency", "stable frequency+damping", "stable"}},
+                              {"poles", poles}}},
+           {"indicator", {{"name", r.indicator_name},
+                          {"frequency_hz", std::vector<double>(r.indicator_frequency_hz.data(),
+                                                               r.indicator_frequency_hz.data() + r.indicator_frequency_hz.size())},
+                          {"value", std::vector<double>(r.indicator.data(), r.indicator.data() + r.indicator.size())}}},
+           {"warnings", r.warnings},
+           {"seconds", {{"estimation", r.seconds.estimation},
+                        {"identification", r.seconds.identification},
+                        {"selection", r.seconds.selection},
+                        {"shapes", r.seconds.shapes},
+                        {"total", r.seconds.total}}}};
+  if (include_frfs && r.measured && r.synthesized) {
+    // Magnitudes of every FRF column, measured and synthesized, for the fit plot.
+    json cols = json::array();
+    const auto& m = *r.measured;
+    for (Eigen::Index c = 0; c < m.data.cols(); ++c) {
+      const auto o = size_t(c % Eigen::Index(m.outputs.size())), i = size_t(c / Eigen::Index(m.outputs.size()));
+      std::vector<double> mm(size_t(m.lines())), ss(size_t(m.lines()));
+      for (Eigen::Index k = 0; k < m.lines(); ++k) {
+        mm[size_t(k)] = std::abs(m.data(k, c));
+        ss[size_t(k)] = std::abs(r.synthesized->data(k, c));
+      }
+      cols.push_back({{"output", {{"node", m.outputs[o].node}, {"direction", m.outputs[o].direction}}},
+                      {"input", {{"node", m.inputs[i].node}, {"direction", m.inputs[i].direction}}},
+                      {"measured", mm},
+                      {"synthesized", ss}});
+    }
+    out["frfs"] = {{"frequency_hz", std::vector<double>(m.frequency_hz.data(), m.frequency_hz.data() + m.lines())},
+                   {"columns", cols}};
+  }
+  return out;
+}
+
+}  // namespace modalab::core::modal

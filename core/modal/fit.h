@@ -1,0 +1,118 @@
+// Modal identification of a recorded test, end to end: the one function behind
+// `modalab fit FILE`, `modalab fit run:ID` and modalab-modald. It picks the channels,
+// estimates what the method needs (FRFs by H1 for pLSCF; output correlations for SSI-COV;
+// free-decay records or FRF impulse responses for ERA), sweeps the model orders, draws
+// the stabilization diagram, selects the modes automatically (or at given frequencies),
+// and reports how well they fit.
+#pragma once
+
+#include <array>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/io/time_history.h"
+#include "core/modal/modal_model.h"
+#include "core/modal/stabilization.h"
+#include "core/signal/frf_set.h"
+
+namespace modalab::core::modal {
+
+enum class FitMethod {
+  kPolymax,  // pLSCF on H1 FRFs + LSFD shapes: tests with measured force (random, impact)
+  kSsiCov,   // covariance-driven SSI on the responses only: ambient / unmeasured excitation
+  kEra,      // eigensystem realization: free decay, or the impulse responses of the FRFs
+};
+const char* to_string(FitMethod method);  // "polymax", "ssi", "era"
+// Accepts "polymax", "plscf", "ssi", "ssi-cov", "era"; throws std::invalid_argument naming it.
+FitMethod fit_method_from_string(const std::string& text);
+
+struct FitOptions {
+  FitMethod method = FitMethod::kPolymax;
+  // Analysis band, Hz; {0, 0}: 0 to 0.4 × the sample rate (below the anti-alias roll-off
+  // of a real acquisition). Must lie below Nyquist.
+  std::array<double, 2> band_hz{0, 0};
+  // Model order range, the method's own order parameter (pLSCF: polynomial order; SSI-COV
+  // and ERA: state dimension); 0: the method's default (pLSCF 2..40; SSI-COV and ERA
+  // 2..min(80, limit)).
+  int min_order = 0, max_order = 0;
+  // Channels to use (0-based indices into the run); empty: all. Force channels are the
+  // references of pLSCF (and of ERA on FRFs); every other channel is a response.
+  std::vector<int> channels;
+  // Time window, s from the run's first sample; duration 0: to the end.
+  double start_s = 0, duration_s = 0;
+  // Welch segment length (samples) for FRFs and spectra; 0: automatic (impact tests: the
+  // spacing of the hits; otherwise the largest power of two giving at least 16 averages
+  // at 50 % overlap, at most 16384).
+  int segment_length = 0;
+  // SSI-COV / ERA block rows; 0: automatic (40, fewer for short records).
+  int block_rows = 0;
+  // Its band is set from band_hz. Default here: MPC >= 0.7 as a hard criterion besides
+  // the library defaults: output-only fits of noise-free float32 data over high orders
+  // otherwise keep stable "noise modes" (measured: MPC 0.58-0.68 on lumped3 at 512 Hz, the
+  // rig's real modes 0.9999); non-proportionally damped modes of real structures stay well
+  // above it (the lumped chains' exact MPCs are 0.90-0.99).
+  StabilizationOptions stabilization = [] {
+    StabilizationOptions s;
+    s.mpc_min = 0.7;
+    return s;
+  }();
+  SelectionOptions selection;
+  // Manual selection: the stable poles nearest these frequencies (Hz) instead of the
+  // automatic clustering.
+  std::vector<double> frequencies_hz;
+
+  // Throws std::invalid_argument naming the field and value; with a sample rate, also a
+  // band at or above Nyquist ("band 10-900 Hz exceeds Nyquist 256 Hz of run r17").
+  void validate(double sample_rate_hz = 0, const std::string& run = "") const;
+};
+
+using FitProgress = std::function<void(double fraction, const std::string& stage)>;
+
+struct FitResult {
+  FitMethod method = FitMethod::kPolymax;
+  ModalModel model;
+  StabilizationDiagram diagram;
+  std::vector<PoleCluster> clusters;
+  std::array<double, 2> band_hz{0, 0};
+  std::array<int, 2> orders{0, 0};
+  // pLSCF (and ERA from FRFs): the measured FRFs in the band and those synthesized from
+  // the modes (same grid), with the fit error.
+  std::optional<signal::FrfSet> measured, synthesized;
+  double fit_error_percent = -1;  // -1 when there are no FRFs
+  double mean_frac = -1;
+  // The background of the stabilization diagram: the first singular value of the FRF
+  // matrix per line (pLSCF), or the sum of the response auto spectra (SSI-COV, ERA).
+  Eigen::VectorXd indicator_frequency_hz, indicator;
+  std::string indicator_name;
+  int averages = 0;            // Welch segments averaged (FRFs / spectra)
+  long samples_used = 0;       // per channel
+  double sample_rate_hz = 0;
+  std::vector<int> response_channels, reference_channels;
+  std::vector<std::string> warnings;
+  struct Seconds {
+    double estimation = 0, identification = 0, selection = 0, shapes = 0, total = 0;
+  } seconds;
+};
+
+// Identifies the modes of `history` (the run named `run` in messages).
+// Throws std::invalid_argument naming the run, the field or the value for bad requests: a
+// band above Nyquist, orders above what the data supports, too few samples for the
+// segment (fewer than 4 averages), no force channel for pLSCF, a singular force spectrum,
+// non-finite samples, an unknown channel. Numerical outcomes (no stable pole found, a
+// poor fit) are warnings in the result, not exceptions.
+FitResult fit_modes(const io::TimeHistory& history, const FitOptions& options,
+                    const std::string& run = "", const FitProgress& progress = {});
+
+// The `fit` JSON of CONTRACT.md: {"modes": [{"frequency_hz", "damping_ratio", "mpc", "mpd",
+// "shape": [{"node", "direction", "re", "im"}], ...}], "method", "band_hz", "orders"}, plus
+// "frequency_std_hz", "damping_std", "cluster_size", "participation" per mode, and
+// "fit_error_percent", "stabilization" (every pole: order, frequency_hz, damping_ratio,
+// status, physical, selected), "indicator", "warnings", "seconds", "channels".
+// With include_frfs, "frfs": measured and synthesized FRFs (for plots).
+nlohmann::json fit_result_json(const FitResult& result, bool include_frfs = false);
+
+}  // namespace modalab::core::modal

@@ -1,0 +1,282 @@
+// Synthesis spec parsing (CONTRACT.md) and the `synth` JSON result.
+#include "core/synthesis/spec.h"
+
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "core/io/uff.h"
+#include "core/modal/uff_modes.h"
+
+namespace modalab::core::synthesis {
+namespace {
+
+using nlohmann::json;
+
+[[noreturn]] void bad(const std::string& where, const std::string& who, const std::string& what) {
+  throw std::invalid_argument(where + ": " + who + ": " + what);
+}
+
+double number(const json& j, const char* key, const std::string& where, const std::string& who) {
+  if (!j.contains(key)) bad(where, who, std::string("missing \"") + key + "\"");
+  if (!j[key].is_number()) bad(where, who, std::string("\"") + key + "\" is not a number");
+  return j[key].get<double>();
+}
+
+Eigen::Vector3d vec3(const json& j, const char* key, const std::string& where,
+                     const std::string& who) {
+  if (!j.contains(key)) bad(where, who, std::string("missing \"") + key + "\"");
+  const json& v = j[key];
+  if (!v.is_array() || v.size() != 3) bad(where, who, std::string("\"") + key + "\" is not [x, y, z]");
+  Eigen::Vector3d out;
+  for (int i = 0; i < 3; ++i) {
+    if (!v[i].is_number()) bad(where, who, std::string("\"") + key + "\" holds a non-number");
+    out(i) = v[i].get<double>();
+  }
+  return out;
+}
+
+std::filesystem::path resolve(const std::filesystem::path& base, const std::string& file) {
+  const std::filesystem::path p(file);
+  return p.is_absolute() ? p : base / p;
+}
+
+io::UffFile read_for(const std::filesystem::path& file, const std::string& where,
+                     const std::string& who) {
+  try {
+    return io::read_uff(file);
+  } catch (const std::exception& e) {
+    bad(where, who, e.what());
+  }
+}
+
+}  // namespace
+
+SynthesisSpec parse_synthesis_spec(const std::string& json_text,
+                                   const std::filesystem::path& base_dir, const std::string& where) {
+  json root;
+  try {
+    root = json::parse(json_text);
+  } catch (const json::parse_error& e) {
+    throw std::invalid_argument(where + ": not JSON: " + e.what());
+  }
+  if (!root.is_object()) throw std::invalid_argument(where + ": the spec is not a JSON object");
+  if (!root.contains("components") || !root["components"].is_array() || root["components"].empty())
+    throw std::invalid_argument(where + ": \"components\" is missing or empty");
+  SynthesisSpec spec;
+  int ordinal = 0;
+  for (const json& jc : root["components"]) {
+    ++ordinal;
+    std::string who = "component #" + std::to_string(ordinal);
+    if (!jc.is_object()) bad(where, who, "is not an object");
+    if (!jc.contains("name") || !jc["name"].is_string() || jc["name"].get<std::string>().empty())
+      bad(where, who, "missing \"name\"");
+    Component c;
+    c.name = jc["name"].get<std::string>();
+    who = "component " + c.name;
+    const std::string boundary = jc.value("boundary", std::string("constrained"));
+    if (boundary == "free")
+      c.boundary = Boundary::kFree;
+    else if (boundary == "constrained")
+      c.boundary = Boundary::kConstrained;
+    else
+      bad(where, who, "\"boundary\" is '" + boundary + "', not \"constrained\" or \"free\"");
+    if (jc.contains("polynomial_order")) {
+      if (!jc["polynomial_order"].is_number_integer())
+        bad(where, who, "\"polynomial_order\" is not an integer");
+      c.polynomial_order = jc["polynomial_order"].get<int>();
+      if (c.polynomial_order < 1 || c.polynomial_order > 6)
+        bad(where, who, "\"polynomial_order\" " + std::to_string(c.polynomial_order) +
+                            " is not 1..6 (the note uses up to 4)");
+    }
+    if (jc.contains("rigid_body")) {
+      const json& rb = jc["rigid_body"];
+      if (!rb.is_object()) bad(where, who, "\"rigid_body\" is not an object");
+      RigidBodyProperties p;
+      p.mass_kg = number(rb, "mass", where, who + " rigid_body");
+      p.center_m = vec3(rb, "center", where, who + " rigid_body");
+      if (!rb.contains("inertia") || !rb["inertia"].is_array() || rb["inertia"].size() != 3)
+        bad(where, who, "rigid_body \"inertia\" is not a 3 × 3 array");
+      for (int r = 0; r < 3; ++r) {
+        const json& row = rb["inertia"][r];
+        if (!row.is_array() || row.size() != 3)
+          bad(where, who, "rigid_body \"inertia\" is not a 3 × 3 array");
+        for (int k = 0; k < 3; ++k) {
+          if (!row[k].is_number()) bad(where, who, "rigid_body \"inertia\" holds a non-number");
+          p.inertia_kg_m2(r, k) = row[k].get<double>();
+        }
+      }
+      if (rb.contains("motions")) {
+        static const char* names[6] = {"tx", "ty", "tz", "rx", "ry", "rz"};
+        p.motions.fill(false);
+        for (const json& m : rb["motions"]) {
+          int k = -1;
+          for (int i = 0; i < 6; ++i)
+            if (m.is_string() && m.get<std::string>() == names[i]) k = i;
+          if (k < 0) bad(where, who, "rigid_body \"motions\" holds " + m.dump() +
+                                         ", not one of tx ty tz rx ry rz");
+          p.motions[k] = true;
+        }
+      }
+      try {
+        p.validate(who);
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(where + ": " + e.what());
+      }
+      c.rigid_body = p;
+    } else if (c.boundary == Boundary::kFree) {
+      bad(where, who, "is free but has no \"rigid_body\" (mass, center, inertia)");
+    }
+    if (!jc.contains("modes") || !jc["modes"].is_string()) bad(where, who, "missing \"modes\" (a UFF 55 file)");
+    const std::filesystem::path modes_file = resolve(base_dir, jc["modes"].get<std::string>());
+    const io::UffFile modes_uff = read_for(modes_file, where, who);
+    io::UffFile geometry_uff;
+    if (jc.contains("geometry")) {
+      if (!jc["geometry"].is_string()) bad(where, who, "\"geometry\" is not a file name");
+      geometry_uff = read_for(resolve(base_dir, jc["geometry"].get<std::string>()), where, who);
+    }
+    for (const io::UffFile* f : {&modes_uff, static_cast<const io::UffFile*>(&geometry_uff)})
+      for (const io::UffNode& n : f->nodes) {
+        if (n.coord_system != 0 && n.coord_system != 1)
+          bad(where, who, "node " + std::to_string(n.id) + " is defined in coordinate system " +
+                              std::to_string(n.coord_system) + "; only global coordinates are read");
+        c.nodes[n.id] = {n.xyz[0], n.xyz[1], n.xyz[2]};
+      }
+    try {
+      c.modes = modal::modal_model_from_uff(modes_uff, modes_file);
+    } catch (const std::invalid_argument& e) {
+      bad(where, who, e.what());
+    }
+    spec.components.push_back(std::move(c));
+  }
+
+  if (root.contains("joints")) {
+    if (!root["joints"].is_array()) throw std::invalid_argument(where + ": \"joints\" is not an array");
+    ordinal = 0;
+    for (const json& jj : root["joints"]) {
+      ++ordinal;
+      std::string who = "joint #" + std::to_string(ordinal);
+      if (!jj.is_object()) bad(where, who, "is not an object");
+      if (!jj.contains("name") || !jj["name"].is_string()) bad(where, who, "missing \"name\"");
+      Joint j;
+      j.name = jj["name"].get<std::string>();
+      who = "joint " + j.name;
+      for (const char* end : {"a", "b"}) {
+        if (!jj.contains(end) || !jj[end].is_object())
+          bad(where, who, std::string("missing end \"") + end + "\"");
+        const json& je = jj[end];
+        if (!je.contains("component") || !je["component"].is_string())
+          bad(where, who, std::string("end ") + end + " has no \"component\"");
+        JointEnd e{je["component"].get<std::string>(), vec3(je, "point", where, who + " end " + end)};
+        (end[0] == 'a' ? j.a : j.b) = e;
+      }
+      if (jj.contains("beam") == jj.contains("springs"))
+        bad(where, who, "give exactly one of \"beam\" and \"springs\"");
+      if (jj.contains("beam")) {
+        const json& b = jj["beam"];
+        BeamProperties p;
+        p.EA = number(b, "EA", where, who + " beam");
+        p.EIy = number(b, "EIy", where, who + " beam");
+        p.EIz = number(b, "EIz", where, who + " beam");
+        p.GJ = number(b, "GJ", where, who + " beam");
+        if (b.contains("y_axis")) p.y_axis = vec3(b, "y_axis", where, who + " beam");
+        for (double v : {p.EA, p.EIy, p.EIz, p.GJ})
+          if (v < 0) bad(where, who, "beam stiffness must be >= 0");
+        j.beam = p;
+      } else {
+        const json& s = jj["springs"];
+        SpringProperties p;
+        static const char* names[6] = {"kx", "ky", "kz", "krx", "kry", "krz"};
+        for (int i = 0; i < 6; ++i) {
+          p.k[i] = s.contains(names[i]) ? number(s, names[i], where, who + " springs") : 0.0;
+          if (p.k[i] < 0) bad(where, who, std::string("spring ") + names[i] + " must be >= 0");
+        }
+        j.springs = p;
+      }
+      spec.joints.push_back(std::move(j));
+    }
+  }
+  if (root.contains("test")) {
+    if (!root["test"].is_string()) throw std::invalid_argument(where + ": \"test\" is not a file name");
+    spec.test_file = resolve(base_dir, root["test"].get<std::string>());
+    const io::UffFile t = read_for(spec.test_file, where, "test");
+    try {
+      spec.test = modal::modal_model_from_uff(t, spec.test_file);
+    } catch (const std::invalid_argument& e) {
+      bad(where, "test", e.what());
+    }
+  }
+  return spec;
+}
+
+SynthesisSpec read_synthesis_spec(const std::filesystem::path& spec_file) {
+  std::ifstream f(spec_file);
+  if (!f) throw std::invalid_argument(spec_file.string() + ": cannot be read");
+  std::stringstream s;
+  s << f.rdbuf();
+  return parse_synthesis_spec(s.str(), spec_file.parent_path(), spec_file.filename().string());
+}
+
+json synthesis_result_to_json(const SynthesisResult& r) {
+  auto v3 = [](const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); };
+  json modes = json::array();
+  for (const SynthesizedMode& m : r.modes) {
+    json shape = json::array();
+    for (size_t i = 0; i < r.dofs.size(); ++i) {
+      const SynthesisDof& d = r.dofs[i];
+      shape.push_back({{"component", r.components[d.component].name},
+                       {"node", d.dof.node},
+                       {"direction", d.dof.direction},
+                       {"re", m.shape(static_cast<Eigen::Index>(i))},
+                       {"im", 0.0}});
+    }
+    modes.push_back({{"frequency_hz", m.frequency_hz}, {"shape", shape}});
+  }
+  json comparison = json::array();
+  for (const ComparisonRow& c : r.comparison) {
+    json row{{"test_hz", c.test_hz}, {"mac", c.mac}, {"name", c.name}, {"test_mode", c.test_mode + 1}};
+    if (c.synthesis_mode >= 0) {
+      row["synthesis_hz"] = c.synthesis_hz;
+      row["error_percent"] = c.error_percent;
+      row["synthesis_mode"] = c.synthesis_mode + 1;
+    } else {
+      row["synthesis_hz"] = nullptr;
+      row["error_percent"] = nullptr;
+      row["synthesis_mode"] = nullptr;
+    }
+    comparison.push_back(row);
+  }
+  json components = json::array();
+  for (const ComponentReport& c : r.components) {
+    json fits = json::array();
+    for (const JointEndFit& f : c.fits)
+      fits.push_back({{"joint", f.joint},
+                      {"end", std::string(1, f.end)},
+                      {"point", v3(f.point)},
+                      {"order", f.order},
+                      {"order_reason", f.order_reason},
+                      {"condition_number", f.condition_number},
+                      {"max_relative_residual", f.max_relative_residual},
+                      {"worst_mode", f.worst_mode + 1},
+                      {"height_m", f.height_m}});
+    components.push_back(
+        {{"name", c.name},
+         {"boundary", c.boundary == Boundary::kFree ? "free" : "constrained"},
+         {"elastic_modes", c.elastic_modes},
+         {"rigid_modes", c.rigid_modes},
+         {"measured_dofs", c.measured_dofs},
+         {"measured_axis", v3(c.measured_axis)},
+         {"plane", {{"origin", v3(c.plane.origin)}, {"e1", v3(c.plane.e1)}, {"e2", v3(c.plane.e2)},
+                    {"normal", v3(c.plane.normal)}, {"tilt_deg", c.plane.tilt_deg},
+                    {"flatness_rms_m", c.plane.flatness_rms_m}}},
+         {"fits", fits}});
+  }
+  json out{{"modes", modes},
+           {"components", components},
+           {"coordinates", r.coordinates.size()},
+           {"warnings", r.warnings}};
+  if (!r.comparison.empty()) out["comparison"] = comparison;
+  return out;
+}
+
+}  // namespace modalab::core::synthesis

@@ -1,0 +1,51 @@
+// The synthesis spec of CONTRACT.md ("Synthesis spec (JSON)") and the `synth` JSON result.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/modal/modal_model.h"
+#include "core/synthesis/synthesis.h"
+
+namespace modalab::core::synthesis {
+
+struct SynthesisSpec {
+  std::vector<Component> components;
+  std::vector<Joint> joints;
+  std::optional<modal::ModalModel> test;  // the "test" file's modes, when named
+  std::filesystem::path test_file;
+};
+
+// Parses the JSON text of a synthesis spec and reads the UFF files it names (relative
+// paths against `base_dir`). `where` names the source in messages (a file name).
+// Accepted beyond CONTRACT.md: "rigid_body": {"motions": ["tx", ..., "rz"]} (default all
+// six), "geometry" may be omitted when the "modes" file also holds the nodes.
+// Throws std::invalid_argument naming the component or joint and the key at fault: not
+// JSON or not an object; no components; a missing name, boundary not
+// "constrained"|"free", polynomial_order not 1..6, a free component without rigid_body, a
+// non-numeric or wrong-sized mass/center/inertia/point/y_axis, a joint without "a"/"b",
+// with both or neither of "beam" and "springs", or a missing or negative stiffness; a file
+// that does not read (the UFF error's message, prefixed with the component); a modes file
+// without datasets 55. Content checks that need the modes (modal mass, too few points,
+// joint points far from the nodes) are prepare_synthesis's.
+SynthesisSpec parse_synthesis_spec(const std::string& json_text,
+                                   const std::filesystem::path& base_dir, const std::string& where);
+
+// Reads `spec_file` and parses it with its folder as base. Throws std::invalid_argument as
+// parse_synthesis_spec, and when the file cannot be read.
+SynthesisSpec read_synthesis_spec(const std::filesystem::path& spec_file);
+
+// The `synth` JSON of CONTRACT.md: {"modes": [{"frequency_hz", "shape": [{"component",
+// "node", "direction", "re", "im"}]}], "comparison": [{"synthesis_hz", "test_hz",
+// "error_percent", "mac", "name", "synthesis_mode", "test_mode"}] (when compared),
+// "components": [{"name", "boundary", "elastic_modes", "rigid_modes", "measured_axis",
+// "plane": {...}, "fits": [{"joint", "end", "order", "order_reason", "condition_number",
+// "max_relative_residual"}]}], "coordinates", "warnings"}. Unpaired comparison rows have
+// "synthesis_hz": null. Frequencies in Hz.
+nlohmann::json synthesis_result_to_json(const SynthesisResult& result);
+
+}  // namespace modalab::core::synthesis

@@ -1,0 +1,4 @@
+add_library(modalab_modal_service modal_service.cc)
+target_link_libraries(modalab_modal_service PUBLIC modalab_run_reader)
+add_executable(modalab-modald main.cc)
+target_link_libraries(modalab-modald PRIVATE modalab_modal_service nlohmann_json::nlohmann_json)

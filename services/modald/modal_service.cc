@@ -1,0 +1,110 @@
+#include "services/modald/modal_service.h"
+
+#include <spdlog/spdlog.h>
+
+#include <filesystem>
+#include <mutex>
+
+#include "services/common/rpc.h"
+#include "services/common/run_reader.h"
+#include "storage/sqlite_store.h"
+
+namespace modalab::services {
+using json = nlohmann::json;
+namespace modal = core::modal;
+
+core::modal::FitOptions fit_options_from_json(const json& b) {
+  modal::FitOptions o;
+  auto get = [&](const char* key, auto& into) {
+    if (!b.contains(key) || b[key].is_null()) return;
+    try {
+      b[key].get_to(into);
+    } catch (const json::exception&) {
+      throw std::invalid_argument(std::string("fit request: '") + key + "' has the wrong type (" + b[key].dump() + ")");
+    }
+  };
+  std::string method = "polymax";
+  get("method", method);
+  o.method = modal::fit_method_from_string(method);
+  std::vector<double> band;
+  get("band_hz", band);
+  if (!band.empty()) {
+    if (band.size() != 2) throw std::invalid_argument("fit request: 'band_hz' must be [F1, F2]");
+    o.band_hz = {band[0], band[1]};
+  }
+  std::vector<int> orders;
+  get("orders", orders);
+  if (!orders.empty()) {
+    if (orders.size() != 2) throw std::invalid_argument("fit request: 'orders' must be [N1, N2]");
+    o.min_order = orders[0];
+    o.max_order = orders[1];
+  }
+  get("channels", o.channels);
+  get("start_s", o.start_s);
+  get("duration_s", o.duration_s);
+  get("segment_length", o.segment_length);
+  get("block_rows", o.block_rows);
+  get("frequencies_hz", o.frequencies_hz);
+  o.validate();
+  return o;
+}
+
+json fit_request(const core::io::TimeHistory& history, const modal::FitOptions& options,
+                 const std::string& run, bool include_frfs, const modal::FitProgress& progress) {
+  const modal::FitResult r = modal::fit_modes(history, options, run, progress);
+  json out = modal::fit_result_json(r, include_frfs);
+  if (!run.empty()) out["run_id"] = run;
+  return out;
+}
+
+struct ModalService::State {
+  Participant& participant;
+  ModalServiceOptions options;
+  std::unique_ptr<storage::Store> store;  // results written here; runs read from it
+  std::unique_ptr<IngestClient> ingest;   // for runs stored elsewhere
+};
+
+ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
+    : state_(std::make_unique<State>(State{p, o, nullptr, nullptr})) {
+  if (o.store.empty()) throw std::invalid_argument("modald: --store is empty");
+  state_->store = storage::open_sqlite_store(o.store, {});
+  server_ = std::make_unique<RequestServer>(p, "modal", [this](RequestContext& ctx) {
+    const auto& req = ctx.request();
+    if (req.kind() != "fit")
+      throw std::invalid_argument("modal: unknown request kind '" + req.kind() + "' (fit)");
+    json body = json::parse(req.body_json(), nullptr, false);
+    if (body.is_discarded() || !body.is_object()) throw std::invalid_argument("fit request: the body is not a JSON object");
+    const std::string run = body.value("run_id", "");
+    if (run.empty()) throw std::invalid_argument("fit request: 'run_id' is missing");
+    const modal::FitOptions options = fit_options_from_json(body);
+    ctx.progress(0, "reading run " + run);
+    core::io::TimeHistory history;
+    if (state_->store->find_run(run)) {
+      history = read_run_store(state_->options.store, run,
+                               [&](double f) { ctx.progress(float(0.2 * f), "reading run " + run); });
+    } else {
+      // Not recorded on this host: ask the ingest service (DESIGN.md, data path step 4).
+      if (!state_->ingest) state_->ingest = std::make_unique<IngestClient>(state_->participant, state_->options.ingest_timeout_s);
+      history = state_->ingest->read_run(run, [&](double f) { ctx.progress(float(0.2 * f), "reading run " + run + " from ingest"); });
+    }
+    json result = fit_request(history, options, run, body.value("include_frfs", false),
+                              [&](double f, const std::string& stage) { ctx.progress(float(0.2 + 0.75 * f), stage); });
+    storage::StoredResult stored;
+    stored.kind = "fit";
+    stored.source = "run:" + run;
+    json kept = result;
+    kept.erase("frfs");  // the FRFs are a plot's input, not the result
+    stored.json = kept.dump();
+    result["result_id"] = state_->store->put_result(stored);
+    spdlog::info("{}: {} fit of run {}: {} modes, stored as {}", req.request_id(), body.value("method", "polymax"), run,
+                 result["modes"].size(), result["result_id"].get<std::string>());
+    HandlerResult hr;
+    hr.result_json = result.dump();
+    return hr;
+  });
+}
+
+ModalService::~ModalService() = default;
+uint64_t ModalService::served() const { return server_->served(); }
+
+}  // namespace modalab::services

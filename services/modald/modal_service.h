@@ -1,0 +1,50 @@
+// modalab-modald's work: fit requests (kind "fit") for stored runs, answered with the `fit`
+// JSON of CONTRACT.md (core::modal::fit_result_json) plus "result_id" (the stored result) and
+// "run_id". `modalab fit FILE` runs the same fit_request() in process.
+//
+// Request body: {"run_id": "r17", "method": "polymax"|"ssi"|"era", "band_hz": [f1, f2]?,
+// "orders": [n1, n2]?, "channels": [...]?, "start_s"?, "duration_s"?, "segment_length"?,
+// "block_rows"?, "frequencies_hz": [...]?, "include_frfs": bool?}.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "core/io/time_history.h"
+#include "core/modal/fit.h"
+#include "services/common/dds.h"
+
+namespace modalab::services {
+
+class RequestServer;
+
+// The options of a fit request body; throws std::invalid_argument naming the key.
+core::modal::FitOptions fit_options_from_json(const nlohmann::json& body);
+
+// Fits `history` and returns the result JSON (with the FRFs when include_frfs).
+// Throws std::invalid_argument for a bad request (the message names run, field, value).
+nlohmann::json fit_request(const core::io::TimeHistory& history, const core::modal::FitOptions& options,
+                           const std::string& run, bool include_frfs,
+                           const core::modal::FitProgress& progress = {});
+
+struct ModalServiceOptions {
+  std::string store;              // the store file: runs are read from it, results stored in it
+  double ingest_timeout_s = 30;   // runs not in the local store are read from modalab-ingestd
+};
+
+class ModalService {
+ public:
+  using Options = ModalServiceOptions;
+  ModalService(Participant& participant, const ModalServiceOptions& options);
+  ~ModalService();
+  uint64_t served() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+  std::unique_ptr<RequestServer> server_;
+};
+
+}  // namespace modalab::services

@@ -1,0 +1,123 @@
+// Modal identification as a service: a simulated test streamed through acquire -> ingestd,
+// fitted by modalab-modald on request from `modalab fit run:ID`, gives the same modes as the
+// offline fit of the same samples (exported as UFF 58b), close to the rig's exact modes; bad
+// requests get an error naming the problem and the service keeps serving.
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/sim/rig.h"
+#include "lab_fixture.h"
+#include "storage/sqlite_store.h"
+
+namespace modalab::testing {
+namespace {
+using nlohmann::json;
+
+class FitService : public Lab {
+ protected:
+  void start_modald() {
+    auto a = dds();
+    a.insert(a.end(), {"--store", store(), "--log-level", "debug"});
+    modald_.emplace(bin("modalab-modald"), a, path("modald.log"));
+  }
+  void TearDown() override {
+    if (modald_) modald_->terminate();
+    modald_.reset();
+    Lab::TearDown();
+  }
+  json fit(const std::vector<std::string>& args, int expect_status = 0, std::string* text = nullptr) {
+    auto a = dds();
+    a.insert(a.end(), {"fit"});
+    a.insert(a.end(), args.begin(), args.end());
+    a.push_back("--json");
+    std::string out;
+    EXPECT_EQ(run("modalab", a, &out, std::chrono::seconds(240)), expect_status) << out;
+    if (text) *text = out;
+    const std::string line = last_json_line(out);
+    return line.empty() ? json() : json::parse(line);
+  }
+  std::optional<services::ChildProcess> modald_;
+};
+
+// Natural frequencies (Hz) and damping ratios of the lumped3 chain, exact.
+std::vector<std::pair<double, double>> exact_modes() {
+  const auto sys = core::sim::lumped_chain(3).state_space();
+  Eigen::EigenSolver<Eigen::MatrixXd> eig(sys.A);
+  std::vector<std::pair<double, double>> out;
+  for (int k = 0; k < eig.eigenvalues().size(); ++k) {
+    const auto l = eig.eigenvalues()(k);
+    if (l.imag() > 0) out.push_back({std::abs(l) / (2 * M_PI), -l.real() / std::abs(l)});
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+TEST_F(FitService, RemoteFitOfAStreamedRunEqualsTheOfflineFitAndFindsTheRigsModes) {
+  start_ingest();
+  start_modald();
+  auto acq = dds();
+  acq.insert(acq.end(), {"simulate", "lumped3", "--run", "shaker1", "--seconds", "40", "--fs", "1024", "--noise",
+                         "2", "--quiet"});
+  ASSERT_EQ(run("modalab-acquire", acq), 0);
+  const json remote = fit({"run:shaker1", "--method", "polymax", "--band", "10:400"});
+  ASSERT_TRUE(remote.contains("modes")) << remote.dump();
+  EXPECT_EQ(remote["method"], "polymax");
+  EXPECT_EQ(remote["run_id"], "shaker1");
+  EXPECT_EQ(remote["result_id"], "fit-1");
+
+  // The same samples, exported and fitted in this process.
+  auto ex = dds();
+  ex.insert(ex.end(), {"export", "shaker1", "--format", "uff58b", "-o", path("shaker1.uff")});
+  ASSERT_EQ(run("modalab", ex), 0);
+  const json offline = fit({path("shaker1.uff"), "--method", "polymax", "--band", "10:400"});
+  ASSERT_EQ(offline["modes"].size(), remote["modes"].size());
+  for (size_t k = 0; k < offline["modes"].size(); ++k) {
+    // Bit-identical samples and one deterministic algorithm: the same numbers.
+    EXPECT_DOUBLE_EQ(offline["modes"][k]["frequency_hz"], remote["modes"][k]["frequency_hz"]);
+    EXPECT_DOUBLE_EQ(offline["modes"][k]["damping_ratio"], remote["modes"][k]["damping_ratio"]);
+  }
+  // Every mode of the rig in the band, and no other. With 2 % sensor noise, 40 s and the
+  // Welch averages of H1, the frequencies are within 0.5 % and the damping within 10 %
+  // (the project's acceptance for noisy data).
+  const auto exact = exact_modes();
+  ASSERT_EQ(remote["modes"].size(), exact.size()) << remote["modes"].dump();
+  for (size_t k = 0; k < exact.size(); ++k) {
+    const double f = remote["modes"][k]["frequency_hz"], z = remote["modes"][k]["damping_ratio"];
+    EXPECT_NEAR(f, exact[k].first, 0.005 * exact[k].first) << "mode " << k + 1;
+    EXPECT_NEAR(z, exact[k].second, 0.10 * exact[k].second) << "mode " << k + 1;
+    EXPECT_GT(remote["modes"][k]["mpc"].get<double>(), 0.9);
+  }
+  // The service stored what it published (without the plot data).
+  auto st = storage::open_sqlite_store(store(), {});
+  const auto stored = st->find_result("fit-1");
+  ASSERT_TRUE(stored.has_value());
+  EXPECT_EQ(stored->source, "run:shaker1");
+  EXPECT_EQ(json::parse(stored->json)["modes"].size(), exact.size());
+}
+
+TEST_F(FitService, BadRequestsNameTheProblemAndTheServiceKeepsServing) {
+  start_ingest();
+  start_modald();
+  auto acq = dds();
+  acq.insert(acq.end(), {"simulate", "lumped3", "--run", "amb1", "--seconds", "20", "--fs", "512", "--quiet"});
+  ASSERT_EQ(run("modalab-acquire", acq), 0);
+  std::string text;
+  // Above Nyquist: refused in the client already, exit 3, naming the limit.
+  fit({"run:amb1", "--band", "10:300"}, 3, &text);
+  EXPECT_NE(text.find("Nyquist 256"), std::string::npos) << text;
+  // Unknown run: the service answers with an error naming it.
+  fit({"run:nosuchrun", "--method", "ssi"}, 3, &text);
+  EXPECT_NE(text.find("nosuchrun"), std::string::npos) << text;
+  // Orders beyond what the data supports (40 block rows x 3 responses = 120 states).
+  fit({"run:amb1", "--method", "ssi", "--order", "2:500"}, 3, &text);
+  EXPECT_NE(text.find("500"), std::string::npos) << text;
+  // Still serving: an output-only fit of the same run finds the three modes.
+  const json ok = fit({"run:amb1", "--method", "ssi", "--band", "10:200"});
+  ASSERT_TRUE(ok.contains("modes")) << ok.dump();
+  EXPECT_EQ(ok["modes"].size(), 3u) << ok["modes"].dump();
+}
+
+}  // namespace
+}  // namespace modalab::testing
