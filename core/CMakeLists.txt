@@ -1,4 +1,5 @@
-# core: the numeric library. Eigen + LAPACK only: no DDS, no SQLite headers here.
+# core: the numeric library. Eigen, LAPACK(E), FFTW3 (signal) and Ceres (identification);
+# no DDS, no SQLite headers here.
 add_library(modalab_core
   data/run.cc
   data/block_codec.cc
@@ -6,6 +7,7 @@ add_library(modalab_core
   reduction/lyapunov.cc
   reduction/balanced.cc
   reduction/modal.cc
+  reduction/test_data.cc
   control/state_space.cc
   control/traction_drive.cc
   control/structure.cc

@@ -147,10 +147,8 @@ void write_fit_plots(const json& r, const std::string& dir, const std::string& p
   }
 }
 
-namespace {
-
 // The fit JSON's modes as UFF 55 (with the run's nodes unknown: no dataset 15).
-void write_modes_uff(const json& r, const std::string& file) {
+void write_fit_modes_uff(const json& r, const std::string& file, bool real_normal) {
   core::modal::ModalModel m;
   m.method = r["method"];
   bool first = true;
@@ -167,13 +165,26 @@ void write_modes_uff(const json& r, const std::string& file) {
     }
     if (jm.contains("modal_mass")) mode.modal_mass = jm["modal_mass"].get<double>();
     mode.mass_normalised = jm["mass_normalised"];
+    if (real_normal) {
+      // The nearest real normal mode: the shape turned onto its best real line (the
+      // principal direction of its components in the complex plane), magnitudes kept.
+      Eigen::Matrix2d c = Eigen::Matrix2d::Zero();
+      for (Eigen::Index i = 0; i < mode.shape.size(); ++i) {
+        const Eigen::Vector2d v(mode.shape(i).real(), mode.shape(i).imag());
+        c += v * v.transpose();
+      }
+      const Eigen::Vector2d d = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(c).eigenvectors().col(1);
+      const std::complex<double> turn = std::conj(std::complex<double>(d(0), d(1)));
+      for (Eigen::Index i = 0; i < mode.shape.size(); ++i) {
+        const std::complex<double> z = mode.shape(i) * turn;
+        mode.shape(i) = std::abs(z) * (z.real() < 0 ? -1.0 : 1.0);
+      }
+    }
     m.modes.push_back(mode);
     first = false;
   }
   core::io::write_uff(file, core::modal::uff_from_modal_model(m, {}));
 }
-
-}  // namespace
 
 void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
   sub = app.add_subcommand(
@@ -264,7 +275,7 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
         report["source"] = a->source;
       }
       if (!a->plot.empty()) write_fit_plots(report, a->plot, "");
-      if (!a->uff55.empty()) write_modes_uff(report, a->uff55);
+      if (!a->uff55.empty()) write_fit_modes_uff(report, a->uff55);
       report.erase("frfs");
       if (a->json) std::cout << report.dump() << std::endl;
       else print_fit_report(report);

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <thread>
 
 #include "services/common/run_reader.h"
@@ -16,7 +17,10 @@
 #include "services/common/dds.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
+#include "services/reduced/reduction_service.h"
 #include "services/servod/servo_service.h"
+#include "services/synthd/synthesis_service.h"
+#include "core/sim/paddle.h"
 
 namespace modalab::clients {
 namespace fs = std::filesystem;
@@ -25,8 +29,8 @@ using namespace services;
 namespace {
 
 // The services `modalab up` starts, as binaries beside this one.
-const std::vector<std::string> kServices = {"modalab-ingestd", "modalab-modald", "modalab-servod",
-                                            "modalab-reduced"};
+const std::vector<std::string> kServices = {"modalab-ingestd", "modalab-modald", "modalab-synthd",
+                                            "modalab-servod", "modalab-reduced"};
 
 std::string sibling(const std::string& name) {
   fs::path p = fs::path(executable_dir()) / name;
@@ -90,6 +94,7 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
   sub = app.add_subcommand(
       "demo",
       "the whole lab on this machine: simulated component tests streamed over DDS, stored,\n"
+      "fitted (modal identification), synthesized (the paddle), reduced, and servo analysed;\n"
       "exported and plotted, and the traction-drive joint evaluated; tables on stdout, files\n"
       "in --out");
   auto out = std::make_shared<std::string>("./modalab-demo");
@@ -186,10 +191,40 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
           const nlohmann::json report = nlohmann::json::parse(r.result_json());
           print_fit_report(report);
           write_fit_plots(report, dir.string(), fit.run + "-" + fit.method + "-");
+          if (fit.run == "demo-impact3-hammer") write_fit_modes_uff(report, (dir / "impact3-modes.uff").string(), true);
         }
         std::printf("\n   plots: %s/<run>-<method>-stabilization.png, -frf-fit.png, -automac.png\n", dir.c_str());
       }
-      std::printf("\n5. servo joint: the traction-drive joint of journal note 2 (modalab servo)\n\n");
+      std::printf("\n5. component mode synthesis: the paddle of journal note 1 from its component tests"
+                  " (modalab synth)\n\n");
+      {
+        const auto paddle = core::sim::write_paddle_case(dir / "paddle");
+        std::ifstream in(paddle.spec);
+        std::stringstream text;
+        text << in.rdbuf();
+        const nlohmann::json report =
+            nlohmann::json::parse(synthesize_spec(text.str(), paddle.spec.parent_path(), paddle.spec.string()));
+        print_synth_report(report);
+        write_synth_plots(report, (dir / "paddle").string());
+        std::printf("\n   component tests, spec and plots: %s/paddle/\n", dir.c_str());
+      }
+      std::printf("\n6. model reduction of the identified modes (the impact fit as UFF 55, force and sensor at\n"
+                  "   node 3 +Z; journal note 3) (modalab reduce)\n\n");
+      {
+        ReduceRequest q;
+        q.model_file = (dir / "impact3-modes.uff").string();
+        q.actuator = "3:+Z";
+        q.sensor = "3:+Z";
+        q.output = "acceleration";
+        q.order = 4;
+        q.method = "balanced";
+        q.include_response = true;
+        const nlohmann::json report = nlohmann::json::parse(reduce_model(q, q.model_file));
+        print_reduce_report(report);
+        write_reduce_plots(report, dir.string());
+        std::printf("\n   plots: %s/reduce-hsv.png (the note's Fig. 3), reduce-frf.png\n", dir.c_str());
+      }
+      std::printf("\n7. servo joint: the traction-drive joint of journal note 2 (modalab servo)\n\n");
       // The note's parameters and LQR weights; modalab-servod answers the same request.
       const std::string spec = R"({"model": "traction-drive", "parameters": {
           "J1": 0.28e-3, "J2": 0.49e-3, "J3": 0.21e-3, "J4": 0.70e-3, "J51": 5.6e-3,

@@ -2,8 +2,10 @@
 // indices and a reduced model, in this process or by modalab-reduced (--remote).
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -11,6 +13,7 @@
 
 #include "clients/modalab/commands.h"
 #include "services/common/dds.h"
+#include "services/common/plot.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
 #include "services/reduced/reduction_service.h"
@@ -19,16 +22,24 @@ namespace modalab::clients {
 using nlohmann::json;
 using namespace services;
 
-namespace {
-void print_reduction(const json& r) {
-  std::printf("Model: %d states, %d inputs, %d outputs; method %s\n", r["states"].get<int>(),
-              r["inputs"].get<int>(), r["outputs"].get<int>(), r["method"].get<std::string>().c_str());
+void print_reduce_report(const json& r) {
   const auto& hsv = r["hankel_singular_values"];
   const auto& res = r["resonance_indices"];
-  std::printf("\nHankel singular values, exact (square-root method), %zu stable states:\n", hsv.size());
-  for (size_t i = 0; i < hsv.size(); ++i)
-    std::printf("%s%11.5g%s", i % 7 == 0 ? "  " : " ", hsv[i].get<double>(),
-                (i % 7 == 6 || i + 1 == hsv.size()) ? "\n" : "");
+  if (r["states"].is_null()) {
+    std::printf("Measured FRFs: %d inputs, %d outputs; method %s\n", r["inputs"].get<int>(), r["outputs"].get<int>(),
+                r["method"].get<std::string>().c_str());
+  } else {
+    std::printf("Model: %d states, %d inputs, %d outputs; method %s\n", r["states"].get<int>(),
+                r["inputs"].get<int>(), r["outputs"].get<int>(), r["method"].get<std::string>().c_str());
+    if (r.value("source", "") == "uff55")
+      std::printf("  from %d UFF 55 modes, force at %s, %s at %s\n", r["modes"].get<int>(),
+                  r["actuator"].get<std::string>().c_str(), r["output_quantity"].get<std::string>().c_str(),
+                  r["sensor"].get<std::string>().c_str());
+    std::printf("\nHankel singular values, exact (square-root method), %zu stable states:\n", hsv.size());
+    for (size_t i = 0; i < hsv.size(); ++i)
+      std::printf("%s%11.5g%s", i % 7 == 0 ? "  " : " ", hsv[i].get<double>(),
+                  (i % 7 == 6 || i + 1 == hsv.size()) ? "\n" : "");
+  }
   std::printf("\nFrom the resonances, as journal note 3 reads them off test data (one index per\n"
               "mode; gamma = 0.5 |H(jw)| (Eq. 2), cost = gamma sqrt(2 zeta w) (Eq. 4)):\n");
   std::printf("  %4s %10s %9s %14s %14s %14s\n", "MODE", "Hz", "ZETA", "|H(jw)|", "GAMMA", "COST");
@@ -39,25 +50,96 @@ void print_reduction(const json& r) {
   if (r["unstable_states_kept"].get<int>() > 0)
     std::printf("  (%d rigid-body/unstable states kept unreduced)\n", r["unstable_states_kept"].get<int>());
   auto show = [](const json& v) { return v.is_null() ? std::string("-") : std::to_string(v.get<double>()); };
+  if (r["model"].is_null()) {
+    std::string kept;
+    for (const auto& k : r["kept_modes"]) kept += " " + std::to_string(k.get<int>());
+    std::printf("\nKeep %d states: modes%s (bound from the resonance HSVs %s)\n%s\n", r["order"].get<int>(),
+                kept.c_str(), show(r["error_bound"]).c_str(), r["note"].get<std::string>().c_str());
+    return;
+  }
   std::printf("\nReduced to %d states: a-priori bound %s, H-infinity error on the grid %s",
               r["order"].get<int>(), show(r["error_bound"]).c_str(), show(r["hinf_error"]).c_str());
   if (!r["hinf_frequency_hz"].is_null()) std::printf(" (at %.4g Hz)", r["hinf_frequency_hz"].get<double>());
   std::printf("\n");
 }
-}  // namespace
+
+void write_reduce_plots(const json& r, const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  // The note's Fig. 3: HSV against the state number nr, exact and from the resonances
+  // (each mode's γ counted for both of its states), sorted descending.
+  Panel p;
+  p.title = "Hankel singular values: exact (square-root method) vs from the resonances (note 3, Eq. 2)";
+  p.xlabel = "state number nr";
+  p.ylabel = "HSV";
+  p.log_y = true;
+  if (r.contains("hankel_singular_values") && r["hankel_singular_values"].is_array()) {
+    Series ex;
+    ex.label = "exact";
+    ex.color = 0;
+    ex.markers = true;
+    ex.marker = Marker::kCircle;
+    const auto h = r["hankel_singular_values"].get<std::vector<double>>();
+    for (size_t i = 0; i < h.size(); ++i) {
+      ex.x.push_back(double(i + 1));
+      ex.y.push_back(h[i]);
+    }
+    p.series.push_back(ex);
+  }
+  std::vector<double> g = r["hankel_singular_values_from_resonances"].get<std::vector<double>>();
+  std::sort(g.begin(), g.end(), std::greater<>());
+  Series td;
+  td.label = "from the resonances";
+  td.color = 3;
+  td.markers = true;
+  td.marker = Marker::kCross;
+  for (size_t i = 0; i < g.size(); ++i)
+    for (int k = 0; k < 2; ++k) {
+      td.x.push_back(double(2 * i + k + 1));
+      td.y.push_back(g[i]);
+    }
+  p.series.push_back(td);
+  FigureOptions fo;
+  fo.title = "reduce: Hankel singular values per state";
+  fo.panel_height = 420;
+  write_png(dir + "/reduce-hsv.png", {p}, fo);
+  if (r["model"].is_null() || !r.contains("frequency_response")) return;
+  const json& fr = r["frequency_response"];
+  const auto f = fr["frequency_hz"].get<std::vector<double>>();
+  Panel q;
+  q.title = "largest singular value of G(jw): full vs reduced (" + std::to_string(r["order"].get<int>()) + " states)";
+  q.xlabel = "log10 frequency, Hz";
+  q.ylabel = "|G|";
+  q.log_y = true;
+  std::vector<double> lf;
+  for (double x : f) lf.push_back(std::log10(x));
+  q.series.push_back({lf, fr["full"].get<std::vector<double>>(), "full", 0});
+  q.series.push_back({lf, fr["reduced"].get<std::vector<double>>(), "reduced", 3});
+  fo.title = "reduce: frequency response on a log-spaced grid";
+  write_png(dir + "/reduce-frf.png", {q}, fo);
+}
 
 void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
   sub = app.add_subcommand(
-      "reduce", "reduce a state-space model (JSON per CONTRACT.md): Hankel singular values, component\n"
-                "costs, the test-data indices of journal note 3, and a truncated model");
+      "reduce", "reduce a state-space model (JSON per CONTRACT.md), UFF 55 modes with --actuator/--sensor,\n"
+                "or UFF 58 FRFs: Hankel singular values, component costs, the test-data indices of journal\n"
+                "note 3, and a truncated model");
   struct Args {
-    std::string model;
+    std::string model, plot, band;
     ReduceRequest q;
     bool json = false, remote = false;
     double timeout = 60;
   };
   auto a = std::make_shared<Args>();
-  sub->add_option("MODEL", a->model, "state-space model JSON file {\"A\", \"B\", \"C\", \"D\"}")->required();
+  sub->add_option("MODEL", a->model,
+                  "state-space model JSON file {\"A\", \"B\", \"C\", \"D\"}, UFF 55 modes, or UFF 58 FRFs")
+      ->required();
+  sub->add_option("--actuator", a->q.actuator, "UFF 55: force input DOF NODE:DIR (DIR 1..6 or X..RZ, e.g. 12:+Z)");
+  sub->add_option("--sensor", a->q.sensor, "UFF 55: sensor DOF NODE:DIR");
+  sub->add_option("--output", a->q.output, "UFF 55: what the sensor measures")
+      ->check(CLI::IsMember({"displacement", "velocity", "acceleration"}))
+      ->capture_default_str();
+  sub->add_option("--band", a->band, "UFF 58: resonance search band F1:F2 (Hz)");
+  sub->add_option("--plot", a->plot, "write reduce-hsv.png and reduce-frf.png into DIR");
   auto* order = sub->add_option("--order", a->q.order, "states to keep");
   sub->add_option("--tolerance", a->q.tolerance, "keep the fewest states with a-priori H-infinity bound <= E")
       ->excludes(order);
@@ -69,13 +151,28 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
   sub->add_option("--timeout", a->timeout, "seconds of silence from modalab-reduced")->capture_default_str();
   fn = [&f, a] {
     return guarded([&] {
-      std::ifstream in(a->model);
-      if (!in) throw std::invalid_argument(a->model + ": cannot read the model");
-      std::stringstream ss;
-      ss << in.rdbuf();
-      a->q.model_json = ss.str();
+      if (!a->band.empty()) {
+        const size_t c = a->band.find(':');
+        try {
+          if (c == std::string::npos) throw std::invalid_argument("");
+          a->q.band_hz[0] = std::stod(a->band.substr(0, c));
+          a->q.band_hz[1] = std::stod(a->band.substr(c + 1));
+        } catch (const std::logic_error&) {
+          throw std::invalid_argument("--band '" + a->band + "' is not F1:F2 (Hz)");
+        }
+      }
+      a->q.include_response = !a->plot.empty();
       std::string result;
       if (a->remote) {
+        std::ifstream in(a->model);
+        if (!in) throw std::invalid_argument(a->model + ": cannot read the model");
+        std::stringstream ss;
+        ss << in.rdbuf();
+        a->q.model_json = ss.str();
+        if (a->q.model_json.find_first_not_of(" \t\r\n") == std::string::npos ||
+            a->q.model_json[a->q.model_json.find_first_not_of(" \t\r\n")] != '{')
+          throw std::invalid_argument(a->model + ": --remote takes a state-space JSON model; reduce UFF modes or "
+                                      "FRFs in process (without --remote)");
         a->q.validate();
         Participant p({f.domain, f.partition, ""});
         RequestClient client(p, "reduce", instance_id("modalab"));
@@ -84,17 +181,21 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
           throw TimeoutError("no reduction service answered within " + std::to_string(int(a->timeout)) + " s");
         json model = json::parse(a->q.model_json, nullptr, false);
         if (model.is_discarded()) throw std::invalid_argument(a->model + ": not JSON");
-        json body{{"model", model}, {"order", a->q.order}, {"tolerance", a->q.tolerance}, {"method", a->q.method}};
+        json body{{"model", model},       {"order", a->q.order},
+                  {"tolerance", a->q.tolerance}, {"method", a->q.method},
+                  {"include_response", a->q.include_response}};
         msg::Reply r = client.call("reduce", body.dump(), ms);
         if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
         if (r.status() != msg::REPLY_OK) throw std::runtime_error("reduction service: " + r.message());
         result = r.result_json();
       } else {
+        a->q.model_file = a->model;
         result = reduce_model(a->q, a->model);
       }
       const json report = json::parse(result);
+      if (!a->plot.empty()) write_reduce_plots(report, a->plot);
       if (a->json) std::cout << report.dump() << std::endl;
-      else print_reduction(report);
+      else print_reduce_report(report);
       return int(kExitOk);
     });
   };

@@ -86,7 +86,9 @@ void to_msg(const core::data::SampleBlock& b, msg::SampleBlock& m) {
   m.samples().assign(b.samples.begin(), b.samples.end());
 }
 
-core::data::SampleBlock from_msg(const msg::SampleBlock& m) {
+namespace {
+// Every field but the samples.
+core::data::SampleBlock block_header(const msg::SampleBlock& m) {
   core::data::SampleBlock b;
   b.run_id = m.run_id();
   b.source = m.source();
@@ -95,6 +97,18 @@ core::data::SampleBlock from_msg(const msg::SampleBlock& m) {
   b.channel_count = m.channel_count();
   b.sample_count = m.sample_count();
   b.sample_rate_hz = m.sample_rate_hz();
+  return b;
+}
+}  // namespace
+
+core::data::SampleBlock take_from_msg(msg::SampleBlock& m) {
+  core::data::SampleBlock b = block_header(m);
+  b.samples.swap(m.samples());
+  return b;
+}
+
+core::data::SampleBlock from_msg(const msg::SampleBlock& m) {
+  core::data::SampleBlock b = block_header(m);
   b.samples.assign(m.samples().begin(), m.samples().end());
   return b;
 }

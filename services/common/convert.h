@@ -17,5 +17,8 @@ core::data::RunSpec from_msg(const msg::RunSpec& run, const std::vector<msg::Cha
 
 void to_msg(const core::data::SampleBlock& b, msg::SampleBlock& out);
 core::data::SampleBlock from_msg(const msg::SampleBlock& b);
+// The same, taking the samples out of `b` without a copy (b.samples() is left empty): the
+// ingest path, where a copy of every block cost 2.7 ms/MiB (docs/benchmarks.md).
+core::data::SampleBlock take_from_msg(msg::SampleBlock& b);
 
 }  // namespace modalab::services

@@ -55,6 +55,7 @@ void IngestOptions::validate() const {
   if (store.empty()) throw std::invalid_argument("ingest: --store is empty");
   if (batch_max_blocks == 0 || batch_max_blocks > 4096)
     throw std::invalid_argument("ingest: batch_max_blocks must be 1..4096");
+  if (batch_max_bytes < (64u << 10)) throw std::invalid_argument("ingest: batch_max_bytes must be >= 64 KiB");
   if (batch_max_delay_ms < 0 || batch_max_delay_ms > 10000)
     throw std::invalid_argument("ingest: batch_max_delay_ms must be 0..10000");
 }
@@ -187,14 +188,15 @@ void IngestService::ingest_batch() {
   msg::SampleBlock m;
   dds::SampleInfo info;
   const auto until = Clock::now() + std::chrono::milliseconds(options_.batch_max_delay_ms);
-  while (batch.size() < options_.batch_max_blocks) {
+  size_t batch_bytes = 0;
+  while (batch.size() < options_.batch_max_blocks && batch_bytes < options_.batch_max_bytes) {
     if (samples_->take_next_sample(&m, &info) != ReturnCode_t::RETCODE_OK) {
       if (Clock::now() >= until || stop_requested()) break;
       samples_->wait_for_unread_message({0, 5000000});
       continue;
     }
     if (!info.valid_data) continue;
-    core::data::SampleBlock b = from_msg(m);
+    core::data::SampleBlock b = take_from_msg(m);
     const Key key{b.run_id, b.source};
     auto run = runs_known_.find(b.run_id);
     if (run == runs_known_.end()) {
@@ -219,6 +221,7 @@ void IngestService::ingest_batch() {
     if (st.rejected_sequence == int64_t(b.sequence)) st = {};  // re-sent valid
     keys[key]++;
     sent_ns.push_back(m.sent_time_ns());
+    batch_bytes += b.samples.size() * sizeof(float);
     batch.push_back(std::move(b));
   }
   if (batch.empty()) return;

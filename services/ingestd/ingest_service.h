@@ -25,6 +25,10 @@ struct HandlerResult;
 struct IngestOptions {
   std::filesystem::path store;
   size_t batch_max_blocks = 64;   // blocks per store transaction
+  // Bytes of samples per store transaction: a batch larger than the SQLite page cache
+  // (storage/sqlite_store.cc, cache_size) spills into the WAL before COMMIT and halves
+  // the store's throughput (measured at 1024 channels, docs/benchmarks.md).
+  size_t batch_max_bytes = 24u << 20;
   int batch_max_delay_ms = 20;    // longest a block waits for its batch
   bool fsync_every_commit = true;
 

@@ -1,0 +1,301 @@
+// modalab synth SPEC.json: component mode synthesis (journal note 1), in this process or by
+// modalab-synthd (--remote). Both give the same `synth` JSON; the comparison table and the
+// plots are rendered from it.
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <Eigen/Dense>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "clients/modalab/commands.h"
+#include "services/common/dds.h"
+#include "services/common/plot.h"
+#include "services/common/process.h"
+#include "services/common/rpc.h"
+#include "services/synthd/synthesis_service.h"
+
+namespace modalab::clients {
+using nlohmann::json;
+using namespace services;
+
+namespace {
+double num(const json& v) { return v.is_number() ? v.get<double>() : NAN; }
+}  // namespace
+
+void print_synth_report(const json& r) {
+  const json& modes = r["modes"];
+  std::printf("Synthesis: %zu modes from %zu modal coordinates\n", modes.size(),
+              r.value("coordinates", size_t(0)));
+  if (r.contains("components")) {
+    std::printf("\nComponents and the polynomial orders of their joint-point fits:\n");
+    for (const auto& c : r["components"]) {
+      std::printf("  %-8s %-11s %2d elastic + %d rigid modes, %d measured DOFs\n",
+                  c["name"].get<std::string>().c_str(), c["boundary"].get<std::string>().c_str(),
+                  c["elastic_modes"].get<int>(), c["rigid_modes"].get<int>(), c.value("measured_dofs", 0));
+      for (const auto& f : c["fits"])
+        std::printf("           joint %-6s end %s: order %d; condition %.3g, worst residual %.2f %%\n"
+                    "             (%s)\n",
+                    f["joint"].get<std::string>().c_str(), f["end"].get<std::string>().c_str(),
+                    f["order"].get<int>(), f["condition_number"].get<double>(),
+                    100 * f["max_relative_residual"].get<double>(), f["order_reason"].get<std::string>().c_str());
+    }
+  }
+  if (r.contains("comparison")) {
+    std::printf("\nSynthesis against the test %s (pairs by MAC):\n", r.value("test", std::string()).c_str());
+    std::printf("  %4s  %-18s %12s %10s %9s %6s\n", "MODE", "NAME", "SYNTHESIS Hz", "TEST Hz", "ERROR %", "MAC");
+    for (const auto& c : r["comparison"]) {
+      const std::string name = c.value("name", std::string());
+      if (c["synthesis_hz"].is_null())
+        std::printf("  %4d  %-18s %12s %10.3f %9s %6.3f  (no synthesized mode pairs)\n",
+                    c["test_mode"].get<int>(), name.c_str(), "-", num(c["test_hz"]), "-", num(c["mac"]));
+      else
+        std::printf("  %4d  %-18s %12.3f %10.3f %+9.2f %6.3f\n", c["test_mode"].get<int>(), name.c_str(),
+                    num(c["synthesis_hz"]), num(c["test_hz"]), num(c["error_percent"]), num(c["mac"]));
+    }
+  } else {
+    std::printf("\nSynthesized modes (the spec names no test):\n  %4s %12s\n", "MODE", "Hz");
+    for (size_t i = 0; i < modes.size(); ++i)
+      std::printf("  %4zu %12.4f\n", i + 1, modes[i]["frequency_hz"].get<double>());
+  }
+  if (r.contains("warnings") && !r["warnings"].empty()) {
+    std::printf("\nWarnings:\n");
+    for (const auto& w : r["warnings"]) std::printf("  - %s\n", w.get<std::string>().c_str());
+  }
+}
+
+namespace {
+// One panel per mode: the shape value against the coordinate along the geometry's longest
+// extent, one line per component and row of nodes (nodes sharing the coordinate along the
+// second-longest extent, to 1 mm), rows coloured alike across components.
+std::vector<Panel> mode_panels(const json& r, const std::vector<int>& which,
+                               const std::vector<std::string>& titles) {
+  struct Node {
+    std::string component;
+    Eigen::Vector3d x;
+  };
+  std::map<std::pair<std::string, int>, Node> nodes;
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+  for (const auto& g : r["geometry"]) {
+    const Eigen::Vector3d x(g["x"].get<double>(), g["y"].get<double>(), g["z"].get<double>());
+    nodes[{g["component"].get<std::string>(), g["node"].get<int>()}] = {g["component"], x};
+    lo = lo.cwiseMin(x);
+    hi = hi.cwiseMax(x);
+  }
+  if (nodes.empty()) return {};
+  const Eigen::Vector3d ext = hi - lo;
+  int along = 0, across = 1;
+  for (int k = 0; k < 3; ++k)
+    if (ext(k) > ext(along)) along = k;
+  across = along == 0 ? 1 : 0;
+  for (int k = 0; k < 3; ++k)
+    if (k != along && ext(k) > ext(across)) across = k;
+  const char* axis = "xyz";
+  std::map<long, int> row_color;  // row coordinate (mm) → colour
+  for (const auto& [key, n] : nodes) row_color.emplace(std::lround(n.x(across) * 1000), 0);
+  int next = 0;
+  for (auto& [mm, c] : row_color) c = next++;
+  const bool rows = row_color.size() <= 10;  // else one marker series per component
+  std::vector<Panel> panels;
+  for (size_t p = 0; p < which.size(); ++p) {
+    const json& shape = r["modes"][which[p]]["shape"];
+    // (component, row) → points (along, value)
+    std::map<std::pair<std::string, long>, std::vector<std::pair<double, double>>> lines;
+    for (const auto& s : shape) {
+      const auto it = nodes.find({s["component"].get<std::string>(), s["node"].get<int>()});
+      if (it == nodes.end()) continue;
+      const long row = rows ? std::lround(it->second.x(across) * 1000) : 0;
+      lines[{it->second.component, row}].push_back(
+          {it->second.x(along), (s["direction"].get<int>() < 0 ? -1 : 1) * s["re"].get<double>()});
+    }
+    Panel panel;
+    panel.title = titles[p];
+    panel.ylabel = "shape";
+    std::map<long, bool> labelled;
+    for (auto& [key, pts] : lines) {
+      std::sort(pts.begin(), pts.end());
+      Series s;
+      for (const auto& [x, y] : pts) {
+        s.x.push_back(x);
+        s.y.push_back(y);
+      }
+      if (rows) {
+        s.color = row_color[key.second];
+        if (!labelled[key.second]) {
+          char lb[48];
+          std::snprintf(lb, sizeof lb, "%c = %.3f m", axis[across], key.second / 1000.0);
+          s.label = lb;
+        }
+        labelled[key.second] = true;
+      } else {
+        s.markers = true;
+        s.label = key.first;
+      }
+      panel.series.push_back(s);
+    }
+    panels.push_back(panel);
+  }
+  if (!panels.empty())
+    panels.back().xlabel = std::string(1, axis[along]) + " of the measured node, m (each line a row of nodes "
+                           "at equal " + axis[across] + ", per component)";
+  return panels;
+}
+}  // namespace
+
+void write_synth_plots(const json& r, const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  // The comparison table as a picture: frequencies, error and MAC per test mode.
+  std::vector<Panel> panels;
+  if (r.contains("comparison")) {
+    Series test{{}, {}, "test", 0, true, Marker::kCircle}, synth{{}, {}, "synthesis", 3, true, Marker::kCross};
+    Series err{{}, {}, "error %", 3, true, Marker::kSquare}, mac{{}, {}, "MAC", 2, true, Marker::kSquare};
+    for (const auto& c : r["comparison"]) {
+      const double m = c["test_mode"].get<int>();
+      test.x.push_back(m);
+      test.y.push_back(num(c["test_hz"]));
+      synth.x.push_back(m);
+      synth.y.push_back(num(c["synthesis_hz"]));
+      err.x.push_back(m);
+      err.y.push_back(num(c["error_percent"]));
+      mac.x.push_back(m);
+      mac.y.push_back(num(c["mac"]));
+    }
+    Panel f{"natural frequency per test mode: synthesis vs test", "", "Hz", {test, synth}};
+    f.log_y = true;
+    Panel e{"frequency error of the synthesis, 100 (synthesis - test) / test", "", "%", {err}};
+    Panel m{"MAC of each pair", "test mode", "MAC", {mac}};
+    m.y_min = 0;
+    m.y_max = 1.05;
+    panels = {f, e, m};
+  } else {
+    Series s{{}, {}, "synthesis", 3, true, Marker::kCross};
+    for (size_t i = 0; i < r["modes"].size(); ++i) {
+      s.x.push_back(double(i + 1));
+      s.y.push_back(r["modes"][i]["frequency_hz"].get<double>());
+    }
+    Panel f{"synthesized natural frequencies (no test named in the spec)", "mode", "Hz", {s}};
+    f.log_y = true;
+    panels = {f};
+  }
+  FigureOptions fo;
+  fo.title = "component mode synthesis";
+  write_png(dir + "/synth-comparison.png", panels, fo);
+
+  if (r.contains("mac_matrix") && !r["mac_matrix"]["values"].empty()) {
+    const json& mm = r["mac_matrix"];
+    std::vector<std::string> rows, cols;
+    char buf[64];
+    for (size_t i = 0; i < mm["test_hz"].size(); ++i) {
+      std::snprintf(buf, sizeof buf, "T%zu %.2f", i + 1, mm["test_hz"][i].get<double>());
+      rows.push_back(buf);
+    }
+    for (size_t k = 0; k < mm["synthesis_hz"].size(); ++k) {
+      std::snprintf(buf, sizeof buf, "S%zu %.2f", k + 1, mm["synthesis_hz"][k].get<double>());
+      cols.push_back(buf);
+    }
+    write_matrix_png(dir + "/synth-mac.png", mm["values"].get<std::vector<std::vector<double>>>(), rows, cols,
+                     "MAC: test modes vs synthesized modes (Hz)", "test", "synthesis");
+  }
+
+  // Mode shapes: the paired modes in test order, else the first eight.
+  std::vector<int> which;
+  std::vector<std::string> titles;
+  char buf[256];
+  if (r.contains("comparison")) {
+    for (const auto& c : r["comparison"]) {
+      if (c["synthesis_mode"].is_null()) continue;
+      const int k = c["synthesis_mode"].get<int>() - 1;
+      which.push_back(k);
+      std::snprintf(buf, sizeof buf, "synthesis mode %d, %.3f Hz: test %s %.3f Hz, MAC %.3f", k + 1,
+                    num(c["synthesis_hz"]), c.value("name", std::string()).c_str(), num(c["test_hz"]),
+                    num(c["mac"]));
+      titles.push_back(buf);
+    }
+  } else {
+    for (int k = 0; k < std::min<int>(8, int(r["modes"].size())); ++k) {
+      which.push_back(k);
+      std::snprintf(buf, sizeof buf, "synthesis mode %d, %.3f Hz", k + 1, r["modes"][k]["frequency_hz"].get<double>());
+      titles.push_back(buf);
+    }
+  }
+  if (r.contains("geometry")) {
+    const std::vector<Panel> shapes = mode_panels(r, which, titles);
+    if (!shapes.empty()) {
+      FigureOptions so;
+      so.title = "synthesized mode shapes at the measured nodes (M-normalised, measured axis)";
+      so.panel_height = 180;
+      write_png(dir + "/synth-modes.png", shapes, so);
+    }
+  }
+}
+
+void add_synth_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
+  sub = app.add_subcommand(
+      "synth",
+      "component mode synthesis (journal note 1): a structure's modes from its components'\n"
+      "measured modes and joint elements (SPEC.json per CONTRACT.md), compared with a test");
+  struct Args {
+    std::string spec, plot;
+    bool json = false, remote = false;
+    double timeout = 60;
+  };
+  auto a = std::make_shared<Args>();
+  sub->add_option("SPEC", a->spec, "synthesis spec JSON file (its UFF file names relative to its folder)")
+      ->required();
+  sub->add_flag("--json", a->json, "one JSON document on stdout");
+  sub->add_option("--plot", a->plot,
+                  "write synth-comparison.png, synth-mac.png and synth-modes.png into DIR");
+  sub->add_flag("--remote", a->remote, "ask modalab-synthd instead of synthesizing here");
+  sub->add_option("--timeout", a->timeout, "seconds of silence from modalab-synthd")->capture_default_str();
+  fn = [&f, a] {
+    return guarded([&] {
+      std::ifstream in(a->spec);
+      if (!in) throw std::invalid_argument(a->spec + ": cannot read the synthesis spec");
+      std::stringstream ss;
+      ss << in.rdbuf();
+      // Relative file names in the spec are relative to its folder, absolute for the service.
+      const std::filesystem::path base =
+          std::filesystem::absolute(std::filesystem::path(a->spec)).parent_path();
+      std::string result;
+      if (a->remote) {
+        const json spec = json::parse(ss.str(), nullptr, false);
+        if (spec.is_discarded() || !spec.is_object())
+          throw std::invalid_argument(a->spec + ": the spec is not a JSON object");
+        Participant p({f.domain, f.partition, ""});
+        RequestClient client(p, "synth", instance_id("modalab"));
+        const auto ms = std::chrono::milliseconds(int64_t(a->timeout * 1000));
+        if (!client.wait_for_service(ms))
+          throw TimeoutError("no synthesis service answered within " + std::to_string(int(a->timeout)) +
+                             " s on domain " + std::to_string(f.domain) + ", partition '" + f.partition + "'");
+        RequestClient::Callbacks cb;
+        std::string last;
+        cb.on_progress = [&](const msg::Progress& pr) {
+          if (pr.stage() != last && !a->json) spdlog::info("{:3.0f} % {}", 100 * pr.fraction(), pr.stage());
+          last = pr.stage();
+        };
+        const json body{{"spec", spec}, {"base_dir", base.string()}, {"where", a->spec}};
+        msg::Reply r = client.call("synth", body.dump(), ms, cb);
+        if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
+        if (r.status() != msg::REPLY_OK) throw std::runtime_error("synthesis service: " + r.message());
+        result = r.result_json();
+      } else {
+        result = synthesize_spec(ss.str(), base, a->spec, [&](float fr, const std::string& s) {
+          if (!a->json) spdlog::info("{:3.0f} % {}", 100 * fr, s);
+        });
+      }
+      const json report = json::parse(result);
+      if (!a->plot.empty()) write_synth_plots(report, a->plot);
+      if (a->json) std::cout << report.dump() << std::endl;
+      else print_synth_report(report);
+      return int(kExitOk);
+    });
+  };
+}
+
+}  // namespace modalab::clients

@@ -1,0 +1,4 @@
+add_library(modalab_synthesis_service synthesis_service.cc)
+target_link_libraries(modalab_synthesis_service PUBLIC modalab_services_common)
+add_executable(modalab-synthd main.cc)
+target_link_libraries(modalab-synthd PRIVATE modalab_synthesis_service nlohmann_json::nlohmann_json)

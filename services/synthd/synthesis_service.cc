@@ -1,0 +1,149 @@
+// Journal note 1 on request: the spec's components (measured modes, rigid bodies) and
+// joints synthesized into the structure's modes, compared with a complete-structure test.
+#include "services/synthd/synthesis_service.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "core/synthesis/spec.h"
+#include "core/synthesis/synthesis.h"
+#include "services/common/rpc.h"
+
+namespace modalab::services {
+using json = nlohmann::json;
+namespace syn = core::synthesis;
+
+namespace {
+
+// The measured nodes' coordinates (m) of every component, for plots of the shapes.
+json geometry_json(const syn::SynthesisSpec& spec, const syn::SynthesisResult& r) {
+  json out = json::array();
+  std::vector<std::pair<int, int>> seen;  // (component, node)
+  for (const syn::SynthesisDof& d : r.dofs) {
+    const std::pair<int, int> key{d.component, d.dof.node};
+    if (std::find(seen.begin(), seen.end(), key) != seen.end()) continue;
+    seen.push_back(key);
+    const syn::Component& c = spec.components[static_cast<size_t>(d.component)];
+    const auto it = c.nodes.find(d.dof.node);
+    if (it == c.nodes.end()) continue;  // prepare_synthesis rejects this; be safe
+    out.push_back({{"component", c.name}, {"node", d.dof.node}, {"x", it->second.x()},
+                   {"y", it->second.y()}, {"z", it->second.z()}});
+  }
+  return out;
+}
+
+// MAC of every test mode (rows) with the first synthesized modes (columns) over the DOFs
+// they share: same node and axis, a direction of opposite sign flips the test value; node
+// ids held by two components are left out (compare_with_test warns about them). Complex
+// test shapes use their best real line (syn::real_shape).
+json mac_matrix_json(const syn::SynthesisResult& r, const core::modal::ModalModel& test) {
+  struct Pair {
+    size_t synth, test;
+    double sign;
+  };
+  std::vector<Pair> shared;
+  for (size_t t = 0; t < test.dofs.size(); ++t) {
+    const auto& td = test.dofs[t];
+    int hits = 0;
+    Pair p{0, t, 1};
+    for (size_t s = 0; s < r.dofs.size(); ++s) {
+      const auto& sd = r.dofs[s].dof;
+      if (sd.node != td.node || std::abs(sd.direction) != std::abs(td.direction)) continue;
+      ++hits;
+      p.synth = s;
+      p.sign = (sd.direction > 0) == (td.direction > 0) ? 1.0 : -1.0;
+    }
+    if (hits == 1) shared.push_back(p);
+  }
+  double top_hz = 0;
+  for (const auto& m : test.modes) top_hz = std::max(top_hz, m.frequency_hz);
+  size_t columns = 0;
+  while (columns < r.modes.size() &&
+         (columns < test.modes.size() || r.modes[columns].frequency_hz <= 1.5 * top_hz))
+    ++columns;
+  json values = json::array(), test_hz = json::array(), synth_hz = json::array();
+  for (size_t k = 0; k < columns; ++k) synth_hz.push_back(r.modes[k].frequency_hz);
+  for (const auto& tm : test.modes) {
+    const Eigen::VectorXd tv = syn::real_shape(tm.shape);
+    json row = json::array();
+    for (size_t k = 0; k < columns; ++k) {
+      const Eigen::VectorXd& sv = r.modes[k].shape;
+      double dot = 0, ss = 0, tt = 0;
+      for (const Pair& p : shared) {
+        const double a = sv(static_cast<Eigen::Index>(p.synth));
+        const double b = p.sign * tv(static_cast<Eigen::Index>(p.test));
+        dot += a * b;
+        ss += a * a;
+        tt += b * b;
+      }
+      row.push_back(ss > 0 && tt > 0 ? dot * dot / (ss * tt) : 0.0);
+    }
+    values.push_back(row);
+    test_hz.push_back(tm.frequency_hz);
+  }
+  return {{"values", values}, {"test_hz", test_hz}, {"synthesis_hz", synth_hz},
+          {"shared_dofs", shared.size()}};
+}
+
+}  // namespace
+
+std::string synthesize_spec(const std::string& spec_json, const std::filesystem::path& base_dir,
+                            const std::string& where, const SynthesisProgress& progress) {
+  auto stage = [&](float f, const std::string& s) {
+    if (progress) progress(f, s);
+  };
+  stage(0.0f, "reading the spec and its UFF files");
+  const syn::SynthesisSpec spec = syn::parse_synthesis_spec(spec_json, base_dir, where);
+  stage(0.3f, "synthesizing " + std::to_string(spec.components.size()) + " components, " +
+                  std::to_string(spec.joints.size()) + " joints");
+  syn::SynthesisResult result;
+  try {
+    result = syn::synthesize(spec.components, spec.joints);
+    if (spec.test) {
+      stage(0.8f, "comparing with " + spec.test_file.filename().string());
+      result.comparison = syn::compare_with_test(result, *spec.test, {}, &result.warnings);
+    }
+  } catch (const std::invalid_argument& e) {
+    // prepare_synthesis names the component or joint; add which spec it is.
+    throw std::invalid_argument(where + ": " + e.what());
+  }
+  json out = syn::synthesis_result_to_json(result);
+  out["geometry"] = geometry_json(spec, result);
+  if (spec.test) {
+    out["test"] = spec.test_file.string();
+    out["mac_matrix"] = mac_matrix_json(result, *spec.test);
+  }
+  stage(1.0f, "done: " + std::to_string(result.modes.size()) + " modes");
+  return out.dump();
+}
+
+SynthesisService::SynthesisService(Participant& p) {
+  server_ = std::make_unique<RequestServer>(p, "synth", [](RequestContext& ctx) {
+    const auto& req = ctx.request();
+    if (req.kind() != "synth")
+      throw std::invalid_argument("synth: unknown request kind '" + req.kind() + "' (synth)");
+    const json body = json::parse(req.body_json(), nullptr, false);
+    if (body.is_discarded() || !body.is_object() || !body.contains("spec") || !body["spec"].is_object())
+      throw std::invalid_argument("synth request needs {\"spec\": {...}, \"base_dir\": \"...\"}");
+    if (body.contains("base_dir") && !body["base_dir"].is_string())
+      throw std::invalid_argument("synth request: \"base_dir\" is not a string");
+    const std::string base = body.value("base_dir", std::string("."));
+    const std::string where = body.contains("where") && body["where"].is_string()
+                                  ? body["where"].get<std::string>()
+                                  : "synth request " + req.request_id();
+    HandlerResult r;
+    r.result_json = synthesize_spec(body["spec"].dump(), base, where,
+                                    [&](float f, const std::string& s) { ctx.progress(f, s); });
+    spdlog::info("served {} from {}", req.request_id(), req.client_id());
+    return r;
+  });
+}
+
+SynthesisService::~SynthesisService() = default;
+uint64_t SynthesisService::served() const { return server_->served(); }
+
+}  // namespace modalab::services

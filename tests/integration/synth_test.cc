@@ -1,0 +1,89 @@
+// modalab synth on the paddle case (core::sim::write_paddle_case), in process and through
+// modalab-synthd: the same modes, the note's Tables 2/3 agreement with the complete test,
+// and a bad spec answered with an error naming the fault while the service keeps serving.
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "core/sim/paddle.h"
+#include "lab_fixture.h"
+
+namespace modalab::testing {
+namespace {
+using nlohmann::json;
+
+class Synth : public Lab {
+ protected:
+  void SetUp() override {
+    Lab::SetUp();
+    spec_ = core::sim::write_paddle_case(dir_ / "case").spec.string();
+  }
+  // `modalab synth SPEC --json EXTRA...`; the parsed report when `expect` is 0, and the
+  // whole output in `out`.
+  json report(const std::string& spec, std::vector<std::string> extra, int expect = 0,
+              std::string* out = nullptr) {
+    auto a = dds();
+    a.insert(a.end(), {"synth", spec, "--json"});
+    a.insert(a.end(), extra.begin(), extra.end());
+    std::string text;
+    EXPECT_EQ(run("modalab", a, &text), expect) << text;
+    if (out) *out = text;
+    return expect == 0 ? json::parse(last_json_line(text)) : json();
+  }
+  std::string spec_;
+};
+
+TEST_F(Synth, PaddleCaseLocallyAndThroughTheService) {
+  const std::string plots = path("plots");
+  const json local = report(spec_, {"--plot", plots});
+  ASSERT_TRUE(local.contains("comparison")) << local.dump().substr(0, 400);
+  const json& rows = local["comparison"];
+  ASSERT_GE(rows.size(), 7u);
+  for (size_t i = 0; i < 7; ++i) {
+    const json& c = rows[i];
+    ASSERT_FALSE(c["synthesis_hz"].is_null()) << "test mode " << i + 1 << " unpaired";
+    EXPECT_LT(std::abs(c["error_percent"].get<double>()), 2.0) << c.dump();
+    EXPECT_NEAR(c["error_percent"].get<double>(),
+                100 * (c["synthesis_hz"].get<double>() - c["test_hz"].get<double>()) / c["test_hz"].get<double>(),
+                1e-9);
+    EXPECT_GT(c["mac"].get<double>(), 0.9) << c.dump();
+    // The row's synthesis frequency is the paired synthesized mode's.
+    const int k = c["synthesis_mode"].get<int>() - 1;
+    EXPECT_DOUBLE_EQ(c["synthesis_hz"].get<double>(), local["modes"][k]["frequency_hz"].get<double>());
+    // The MAC matrix agrees with the pair's MAC.
+    EXPECT_NEAR(local["mac_matrix"]["values"][i][k].get<double>(), c["mac"].get<double>(), 1e-6) << i;
+  }
+  // The geometry has every measured node of the shapes: a 7 x 5 grid per panel, less A's
+  // five clamped root nodes (zero in every mode, so not measured).
+  EXPECT_EQ(local["geometry"].size(), 3u * 35u - 5u);
+  EXPECT_EQ(local["modes"][0]["shape"].size(), 3u * 35u - 5u);
+  for (const char* png : {"synth-comparison.png", "synth-mac.png", "synth-modes.png"})
+    EXPECT_GT(std::filesystem::file_size(std::filesystem::path(plots) / png), 10000u) << png;
+
+  services::ChildProcess synthd(bin("modalab-synthd"), dds(), path("synthd.log"));
+  // Through the service: the spec travels with its folder (absolute), the files are read there.
+  const json remote = report(spec_, {"--remote"});
+  ASSERT_EQ(remote["modes"].size(), local["modes"].size());
+  for (size_t k = 0; k < local["modes"].size(); ++k)
+    EXPECT_DOUBLE_EQ(remote["modes"][k]["frequency_hz"].get<double>(),
+                     local["modes"][k]["frequency_hz"].get<double>()) << k;
+  EXPECT_EQ(remote, local) << "the service and the CLI are one code path";
+
+  // A joint naming an unknown component: exit 3 with the name, locally and remotely.
+  json spec;
+  std::ifstream(spec_) >> spec;
+  spec["joints"][0]["b"]["component"] = "Q";
+  const std::string bad = (dir_ / "case" / "bad_spec.json").string();
+  std::ofstream(bad) << spec.dump(2);
+  for (bool remote_run : {false, true}) {
+    std::string out;
+    report(bad, remote_run ? std::vector<std::string>{"--remote"} : std::vector<std::string>{}, 3, &out);
+    EXPECT_NE(out.find("'Q'"), std::string::npos) << out;
+    EXPECT_NE(out.find("J1"), std::string::npos) << out;
+  }
+  // The service keeps serving.
+  EXPECT_EQ(report(spec_, {"--remote"}), local);
+}
+
+}  // namespace
+}  // namespace modalab::testing

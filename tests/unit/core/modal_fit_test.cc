@@ -1,0 +1,143 @@
+// The identification pipeline (core/modal/fit.h) on simulated tests of the lumped3 chain,
+// whose exact modes are the eigenvalues of its state matrix: each method on the data it is
+// meant for, the UFF 55 round trip of the result, and the bad requests it must refuse.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/io/uff.h"
+#include "core/modal/fit.h"
+#include "core/modal/uff_modes.h"
+#include "core/sim/rig.h"
+
+namespace modal = modalab::core::modal;
+namespace sim = modalab::core::sim;
+namespace io = modalab::core::io;
+
+namespace {
+
+io::TimeHistory simulate(const std::string& rig, double seconds, double fs, double noise) {
+  sim::RigOptions o;
+  o.sample_rate_hz = fs;
+  o.noise_percent = noise;
+  auto r = sim::make_rig(rig, o);
+  io::TimeHistory h;
+  h.spec = r->spec();
+  std::vector<float> buf;
+  const auto n = uint32_t(seconds * fs);
+  r->generate(n, buf);
+  for (size_t c = 0; c < h.spec.channels.size(); ++c)
+    h.samples.emplace_back(buf.begin() + long(c * n), buf.begin() + long((c + 1) * n));
+  return h;
+}
+
+struct Exact {
+  double f, zeta;
+};
+std::vector<Exact> exact_modes() {
+  Eigen::EigenSolver<Eigen::MatrixXd> eig(sim::lumped_chain(3).state_space().A);
+  std::vector<Exact> out;
+  for (int k = 0; k < eig.eigenvalues().size(); ++k)
+    if (eig.eigenvalues()(k).imag() > 0)
+      out.push_back({modal::natural_frequency_hz(eig.eigenvalues()(k)), modal::damping_ratio(eig.eigenvalues()(k))});
+  std::sort(out.begin(), out.end(), [](auto& a, auto& b) { return a.f < b.f; });
+  return out;
+}
+
+// Tolerances: the project's acceptance for noisy data (frequency 0.5 %, damping 10 %), and
+// for the noise-free free decay the noise-free acceptance (0.01 %, 0.5 %).
+void expect_modes(const modal::FitResult& r, double f_tol, double z_tol) {
+  const auto exact = exact_modes();
+  ASSERT_EQ(r.model.modes.size(), exact.size());
+  for (size_t k = 0; k < exact.size(); ++k) {
+    EXPECT_NEAR(r.model.modes[k].frequency_hz, exact[k].f, f_tol * exact[k].f) << "mode " << k + 1;
+    EXPECT_NEAR(r.model.modes[k].damping_ratio, exact[k].zeta, z_tol * exact[k].zeta) << "mode " << k + 1;
+  }
+}
+
+TEST(FitModes, EraOnANoiseFreeFreeDecayIsExact) {
+  modal::FitOptions o;
+  o.method = modal::FitMethod::kEra;
+  o.band_hz = {10, 400};
+  const auto r = modal::fit_modes(simulate("decay3", 4, 2048, 0), o, "decay");
+  expect_modes(r, 1e-4, 5e-3);
+  for (const auto& m : r.model.modes) EXPECT_GT(m.mpc, 0.99);
+}
+
+TEST(FitModes, PolymaxOnAnImpactTestUsesOneSegmentPerHit) {
+  modal::FitOptions o;
+  o.band_hz = {10, 400};
+  const auto r = modal::fit_modes(simulate("impact3", 20, 2048, 1), o, "hammer");
+  EXPECT_EQ(r.averages, 9);  // hits every 2 s from 0.1 s: 10 hits, the last one cut short
+  expect_modes(r, 0.005, 0.10);
+  ASSERT_TRUE(r.synthesized.has_value());
+  EXPECT_LT(r.fit_error_percent, 10);
+  // The driving point (force and response at node 3, +Z) scales the shapes to unit modal mass.
+  for (const auto& m : r.model.modes) EXPECT_TRUE(m.mass_normalised);
+}
+
+TEST(FitModes, SsiOnRandomResponsesAndTheUff55RoundTrip) {
+  modal::FitOptions o;
+  o.method = modal::FitMethod::kSsiCov;
+  o.band_hz = {10, 400};
+  const auto r = modal::fit_modes(simulate("lumped3", 60, 1024, 2), o, "ambient");
+  expect_modes(r, 0.005, 0.10);
+  // Stored as UFF 55 and read back: the same modes.
+  const std::string file = ::testing::TempDir() + "/fit_modes.uff";
+  io::write_uff(file, modal::uff_from_modal_model(r.model, {}));
+  const modal::ModalModel back = modal::modal_model_from_uff(io::read_uff(file), file);
+  ASSERT_EQ(back.modes.size(), r.model.modes.size());
+  // UFF 55 stores X, Y, Z per node: pick the measured +Z components back out.
+  std::vector<Eigen::Index> rows;
+  for (const auto& d : r.model.dofs)
+    rows.push_back(std::find(back.dofs.begin(), back.dofs.end(), d) - back.dofs.begin());
+  for (size_t k = 0; k < back.modes.size(); ++k) {
+    EXPECT_NEAR(back.modes[k].frequency_hz, r.model.modes[k].frequency_hz, 1e-5 * r.model.modes[k].frequency_hz);
+    Eigen::VectorXcd z(Eigen::Index(rows.size()));
+    for (size_t i = 0; i < rows.size(); ++i) {
+      ASSERT_LT(rows[i], Eigen::Index(back.dofs.size()));
+      z(Eigen::Index(i)) = back.modes[k].shape(rows[i]);
+    }
+    EXPECT_GT(modal::mac(z, r.model.modes[k].shape), 0.999);
+  }
+  const nlohmann::json j = modal::fit_result_json(r);
+  EXPECT_EQ(j["method"], "ssi");
+  EXPECT_EQ(j["modes"].size(), 3u);
+  EXPECT_EQ(j["modes"][0]["shape"].size(), 3u);
+}
+
+TEST(FitModes, BadRequestsAreRefusedNamingTheProblem) {
+  const auto h = simulate("lumped3", 4, 512, 0);
+  auto message = [&](modal::FitOptions o, io::TimeHistory data) {
+    try {
+      modal::fit_modes(data, o, "r17");
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  modal::FitOptions o;
+  o.band_hz = {10, 300};
+  EXPECT_NE(message(o, h).find("exceeds Nyquist 256 Hz of run r17"), std::string::npos) << message(o, h);
+  o.band_hz = {0, 0};
+  o.segment_length = 1024;  // 2048 samples: fewer than 4 averages
+  EXPECT_NE(message(o, h).find("too few"), std::string::npos) << message(o, h);
+  o.segment_length = 0;
+  io::TimeHistory no_force = h;
+  no_force.spec.channels.pop_back();
+  no_force.samples.pop_back();
+  EXPECT_NE(message(o, no_force).find("needs a force channel"), std::string::npos);
+  io::TimeHistory nan = h;
+  nan.samples[1][100] = NAN;
+  EXPECT_NE(message(o, nan).find("non-finite sample at 100"), std::string::npos);
+  o.channels = {7};
+  EXPECT_NE(message(o, h).find("channel 7 does not exist"), std::string::npos);
+  io::TimeHistory zero_force = h;  // a force channel that never excites: singular G_ff
+  std::fill(zero_force.samples.back().begin(), zero_force.samples.back().end(), 0.0f);
+  o.channels.clear();
+  EXPECT_NE(message(o, zero_force), "(no error)");
+  EXPECT_THROW(modal::fit_method_from_string("lscf2"), std::invalid_argument);
+}
+
+}  // namespace
