@@ -4,7 +4,9 @@
 // and UFF 55 export of the modes.
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
+#include <optional>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -14,6 +16,7 @@
 #include "core/io/time_history.h"
 #include "core/io/uff.h"
 #include "core/modal/uff_modes.h"
+#include "core/reduction/test_data.h"
 #include "services/common/dds.h"
 #include "services/common/plot.h"
 #include "services/common/process.h"
@@ -189,7 +192,8 @@ void write_fit_modes_uff(const json& r, const std::string& file, bool real_norma
 void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
   sub = app.add_subcommand(
       "fit",
-      "identify vibration modes: of a time-history file (UFF 58/58b or CSV) in this process, or\n"
+      "identify vibration modes: of a time-history file (UFF 58/58b or CSV) or an FRF file (UFF 58,\n"
+      "function type 4: polymax) in this process, or\n"
       "of a stored run (run:ID) by modalab-modald. Methods: polymax (pLSCF + LSFD, needs a force\n"
       "channel), ssi (SSI-COV, output-only), era (free decay, or the FRFs' impulse responses).\n"
       "Examples:\n"
@@ -204,7 +208,7 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
     bool json = false;
   };
   auto a = std::make_shared<Args>();
-  sub->add_option("SOURCE", a->source, "a UFF 58/58b or CSV time-history file, or run:ID (a stored run)")->required();
+  sub->add_option("SOURCE", a->source, "a UFF 58/58b or CSV time-history file, a UFF 58 FRF file, or run:ID (a stored run)")->required();
   sub->add_option("--method", a->method, "polymax, ssi or era")
       ->check(CLI::IsMember({"polymax", "plscf", "ssi", "ssi-cov", "era"}))
       ->capture_default_str();
@@ -268,10 +272,24 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
         if (r.status() != msg::REPLY_OK) throw std::runtime_error("modal service: " + r.message());
         report = json::parse(r.result_json());
       } else {
-        const core::io::TimeHistory th = core::io::read_time_history(a->source);
-        report = fit_request(th, options, th.spec.run_id, !a->plot.empty(), [&](double fr, const std::string& stage) {
+        auto progress = [&](double fr, const std::string& stage) {
           if (!a->json) spdlog::info("{:3.0f} % {}", 100 * fr, stage);
-        });
+        };
+        const std::filesystem::path file(a->source);
+        std::optional<core::io::UffFile> uff;
+        if (file.extension() != ".csv") uff = core::io::read_uff(file);
+        const bool frfs = uff && std::any_of(uff->functions.begin(), uff->functions.end(),
+                                             [](const auto& fn) { return fn.function_type == 4; });
+        if (frfs) {
+          // Measured FRFs (UFF 58 function type 4): pLSCF + LSFD straight on them.
+          const auto result = core::modal::fit_frfs(core::reduction::frf_set_from_uff(*uff, file), options,
+                                                    a->source, progress);
+          report = core::modal::fit_result_json(result, !a->plot.empty());
+        } else {
+          const core::io::TimeHistory th =
+              uff ? core::io::time_history_from_uff(*uff, file) : core::io::read_time_history(file);
+          report = fit_request(th, options, th.spec.run_id, !a->plot.empty(), progress);
+        }
         report["source"] = a->source;
       }
       if (!a->plot.empty()) write_fit_plots(report, a->plot, "");

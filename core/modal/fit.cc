@@ -184,6 +184,58 @@ void quality(const signal::FrfSet& measured, FitResult& r) {
   r.synthesized = std::move(syn);
 }
 
+// pLSCF over the orders on measured FRFs, stabilization, selection, LSFD shapes and the
+// fit quality: the polymax path for FRFs estimated here or read from a file.
+void polymax_on_frfs(const signal::FrfSet& frf, const FitOptions& o, double fs, const std::vector<Dof>& ref_dofs,
+                     FitResult& r, const std::function<void(double, const std::string&)>& report) {
+  // A short segment's grid may start above the band's lower edge (0.25 s segments: 4 Hz
+  // lines): fit what the grid covers.
+  r.band_hz[0] = std::max(r.band_hz[0], frf.frequency_hz(0));
+  r.band_hz[1] = std::min(r.band_hz[1], frf.frequency_hz(frf.lines() - 1));
+  r.indicator_frequency_hz = frf.frequency_hz;
+  r.indicator = cmif(frf);
+  r.indicator_name = "first singular value of the FRF matrix (CMIF)";
+  report(0.3, "pLSCF over the orders");
+  const auto t1 = Clock::now();
+  PlscfOptions po;
+  po.band_hz[0] = r.band_hz[0];
+  po.band_hz[1] = r.band_hz[1];
+  po.min_order = o.min_order > 0 ? o.min_order : 2;
+  // Default up to 40, or what the band's lines support (2 per numerator coefficient).
+  Eigen::Index band_lines = 0;
+  for (Eigen::Index k = 0; k < frf.lines(); ++k)
+    band_lines += frf.frequency_hz(k) >= r.band_hz[0] && frf.frequency_hz(k) <= r.band_hz[1];
+  po.max_order = o.max_order > 0 ? o.max_order : std::max(po.min_order, std::min(40, int(band_lines / 2) - 1));
+  if (o.max_order == 0 && po.max_order < 40)
+    r.warnings.push_back("orders limited to " + std::to_string(po.max_order) + " by the " + std::to_string(band_lines) +
+                         " lines in the band (record longer, or give --segment for a finer grid)");
+  r.orders = {po.min_order, po.max_order};
+  const PlscfResult pr = plscf(frf, po);
+  r.seconds.identification = seconds_since(t1);
+  report(0.6, "stabilization and selection");
+  const auto t2 = Clock::now();
+  select(pr.sweep, o, {}, ref_dofs, fs, "polymax", r);
+  r.seconds.selection = seconds_since(t2);
+  if (r.model.modes.empty()) return;
+  report(0.8, "LSFD mode shapes");
+  const auto t3 = Clock::now();
+  std::vector<PoleEstimate> poles;
+  for (const Mode& m : r.model.modes) poles.push_back({m.pole, {}, m.participation});
+  LsfdOptions lo;
+  lo.band_hz[0] = r.band_hz[0];
+  lo.band_hz[1] = r.band_hz[1];
+  LsfdResult lr = lsfd(frf, poles, lo);
+  // Keep the selection's uncertainty figures on the LSFD modes.
+  for (size_t k = 0; k < lr.model.modes.size() && k < r.model.modes.size(); ++k) {
+    lr.model.modes[k].frequency_std_hz = r.model.modes[k].frequency_std_hz;
+    lr.model.modes[k].damping_std = r.model.modes[k].damping_std;
+    lr.model.modes[k].cluster_size = r.model.modes[k].cluster_size;
+  }
+  r.model = std::move(lr.model);
+  quality(frf, r);
+  r.seconds.shapes = seconds_since(t3);
+}
+
 }  // namespace
 
 const char* to_string(FitMethod m) {
@@ -310,42 +362,7 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
                                   ": too few for an FRF estimate (need 4)");
     r.seconds.estimation = seconds_since(t0);
     if (o.method == FitMethod::kPolymax) {
-      r.indicator_frequency_hz = est.frf.frequency_hz;
-      r.indicator = cmif(est.frf);
-      r.indicator_name = "first singular value of the FRF matrix (CMIF)";
-      report(0.3, "pLSCF over the orders");
-      const auto t1 = Clock::now();
-      PlscfOptions po;
-      po.band_hz[0] = r.band_hz[0];
-      po.band_hz[1] = r.band_hz[1];
-      po.min_order = o.min_order > 0 ? o.min_order : 2;
-      po.max_order = o.max_order > 0 ? o.max_order : 40;
-      r.orders = {po.min_order, po.max_order};
-      const PlscfResult pr = plscf(est.frf, po);
-      r.seconds.identification = seconds_since(t1);
-      report(0.6, "stabilization and selection");
-      const auto t2 = Clock::now();
-      select(pr.sweep, o, {}, ref_dofs, fs, "polymax", r);
-      r.seconds.selection = seconds_since(t2);
-      if (!r.model.modes.empty()) {
-        report(0.8, "LSFD mode shapes");
-        const auto t3 = Clock::now();
-        std::vector<PoleEstimate> poles;
-        for (const Mode& m : r.model.modes) poles.push_back({m.pole, {}, m.participation});
-        LsfdOptions lo;
-        lo.band_hz[0] = r.band_hz[0];
-        lo.band_hz[1] = r.band_hz[1];
-        LsfdResult lr = lsfd(est.frf, poles, lo);
-        // Keep the selection's uncertainty figures on the LSFD modes.
-        for (size_t k = 0; k < lr.model.modes.size() && k < r.model.modes.size(); ++k) {
-          lr.model.modes[k].frequency_std_hz = r.model.modes[k].frequency_std_hz;
-          lr.model.modes[k].damping_std = r.model.modes[k].damping_std;
-          lr.model.modes[k].cluster_size = r.model.modes[k].cluster_size;
-        }
-        r.model = std::move(lr.model);
-        quality(est.frf, r);
-        r.seconds.shapes = seconds_since(t3);
-      }
+      polymax_on_frfs(est.frf, o, fs, ref_dofs, r, report);
     } else {
       // ERA on the impulse responses of the full-band FRFs.
       report(0.3, "ERA on the FRFs' impulse responses");
@@ -425,6 +442,38 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
   r.model.band_hz[1] = r.band_hz[1];
   if (r.model.dofs.empty()) r.model.dofs = resp_dofs;
   if (r.model.references.empty() && o.method == FitMethod::kPolymax) r.model.references = ref_dofs;
+  r.seconds.total = seconds_since(t_all);
+  report(1.0, "done");
+  return r;
+}
+
+FitResult fit_frfs(const signal::FrfSet& frf, const FitOptions& o, const std::string& source,
+                   const FitProgress& progress) {
+  const auto t_all = Clock::now();
+  auto report = [&](double f, const std::string& stage) {
+    if (progress) progress(f, stage);
+  };
+  if (o.method != FitMethod::kPolymax)
+    throw std::invalid_argument(source + ": measured FRFs are fitted by polymax, not " + to_string(o.method) +
+                                " (ssi and era need time histories)");
+  if (frf.lines() < 2 || frf.inputs.empty() || frf.outputs.empty())
+    throw std::invalid_argument(source + ": no FRFs to fit");
+  const double f_max = frf.frequency_hz(frf.lines() - 1), f_min = frf.frequency_hz(0);
+  // The grid's last line stands in for Nyquist: a band beyond it cannot be fitted.
+  o.validate(0, source);
+  if (o.band_hz[1] > f_max || (o.band_hz[1] > 0 && o.band_hz[0] < f_min))
+    throw std::invalid_argument("band " + num(o.band_hz[0]) + "-" + num(o.band_hz[1]) + " Hz lies outside the FRFs' " +
+                                num(f_min) + "-" + num(f_max) + " Hz of " + source);
+  FitResult r;
+  r.method = o.method;
+  r.band_hz = {o.band_hz[1] > 0 ? o.band_hz[0] : std::max(o.band_hz[0], f_min), o.band_hz[1] > 0 ? o.band_hz[1] : f_max};
+  r.averages = frf.averages;
+  polymax_on_frfs(frf, o, 2 * f_max, frf.inputs, r, report);
+  r.model.method = to_string(o.method);
+  r.model.band_hz[0] = r.band_hz[0];
+  r.model.band_hz[1] = r.band_hz[1];
+  if (r.model.dofs.empty()) r.model.dofs = frf.outputs;
+  if (r.model.references.empty()) r.model.references = frf.inputs;
   r.seconds.total = seconds_since(t_all);
   report(1.0, "done");
   return r;

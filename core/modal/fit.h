@@ -36,8 +36,8 @@ struct FitOptions {
   // of a real acquisition). Must lie below Nyquist.
   std::array<double, 2> band_hz{0, 0};
   // Model order range, the method's own order parameter (pLSCF: polynomial order; SSI-COV
-  // and ERA: state dimension); 0: the method's default (pLSCF 2..40; SSI-COV and ERA
-  // 2..min(80, limit)).
+  // and ERA: state dimension); 0: the method's default (pLSCF 2..40, fewer when the band
+  // has fewer than 82 lines; SSI-COV and ERA 2..min(80, limit)).
   int min_order = 0, max_order = 0;
   // Channels to use (0-based indices into the run); empty: all. Force channels are the
   // references of pLSCF (and of ERA on FRFs); every other channel is a response.
@@ -106,6 +106,14 @@ struct FitResult {
 // poor fit) are warnings in the result, not exceptions.
 FitResult fit_modes(const io::TimeHistory& history, const FitOptions& options,
                     const std::string& run = "", const FitProgress& progress = {});
+
+// pLSCF + LSFD on measured FRFs (e.g. a UFF 58 file of function type 4): the same path as
+// fit_modes' polymax after its H1 estimate. The band defaults to the FRFs' grid; the
+// options' channels, time window and segment do not apply. Throws std::invalid_argument
+// naming `source` for another method, no FRFs, a band outside the grid, and what plscf/lsfd
+// throw for FRFs they cannot fit (too few lines for the orders, non-finite values).
+FitResult fit_frfs(const signal::FrfSet& frf, const FitOptions& options, const std::string& source = "the FRFs",
+                   const FitProgress& progress = {});
 
 // The `fit` JSON of CONTRACT.md: {"modes": [{"frequency_hz", "damping_ratio", "mpc", "mpd",
 // "shape": [{"node", "direction", "re", "im"}], ...}], "method", "band_hz", "orders"}, plus

@@ -74,9 +74,13 @@ TEST_F(FitService, RemoteFitOfAStreamedRunEqualsTheOfflineFitAndFindsTheRigsMode
   const json offline = fit({path("shaker1.uff"), "--method", "polymax", "--band", "10:400"});
   ASSERT_EQ(offline["modes"].size(), remote["modes"].size());
   for (size_t k = 0; k < offline["modes"].size(); ++k) {
-    // Bit-identical samples and one deterministic algorithm: the same numbers.
-    EXPECT_DOUBLE_EQ(offline["modes"][k]["frequency_hz"], remote["modes"][k]["frequency_hz"]);
-    EXPECT_DOUBLE_EQ(offline["modes"][k]["damping_ratio"], remote["modes"][k]["damping_ratio"]);
+    // Bit-identical samples and one algorithm: the same numbers to rounding. Not to the
+    // last bit: FFTW_MEASURE picks the fastest FFT plan per process, and plans differ in
+    // rounding (measured: 1e-13 relative in the damping ratio).
+    const double f_off = offline["modes"][k]["frequency_hz"], f_rem = remote["modes"][k]["frequency_hz"];
+    const double z_off = offline["modes"][k]["damping_ratio"], z_rem = remote["modes"][k]["damping_ratio"];
+    EXPECT_NEAR(f_off, f_rem, 1e-9 * f_rem);
+    EXPECT_NEAR(z_off, z_rem, 1e-9 * z_rem);
   }
   // Every mode of the rig in the band, and no other. With 2 % sensor noise, 40 s and the
   // Welch averages of H1, the frequencies are within 0.5 % and the damping within 10 %

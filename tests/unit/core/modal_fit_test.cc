@@ -107,6 +107,40 @@ TEST(FitModes, SsiOnRandomResponsesAndTheUff55RoundTrip) {
   EXPECT_EQ(j["modes"][0]["shape"].size(), 3u);
 }
 
+TEST(FitFrfs, PolymaxOnExactFrfsRecoversTheModesAndRefusesOtherMethods) {
+  // The exact accelerance FRFs of the chain, H = C (jωI - A)⁻¹ B + D, 0.25 Hz grid to 250 Hz.
+  const auto sys = sim::lumped_chain(3).state_space();
+  modalab::core::signal::FrfSet f;
+  const int lines = 1001;
+  f.frequency_hz = Eigen::VectorXd::LinSpaced(lines, 0, 250);
+  for (int o = 0; o < 3; ++o) f.outputs.push_back({o + 1, 3});
+  f.inputs.push_back({3, 3});
+  f.data.resize(lines, 3);
+  const Eigen::Index n = sys.A.rows();
+  for (int k = 0; k < lines; ++k) {
+    const std::complex<double> jw(0, 2 * M_PI * f.frequency_hz(k));
+    const Eigen::MatrixXcd M = jw * Eigen::MatrixXcd::Identity(n, n) - sys.A.cast<std::complex<double>>();
+    const Eigen::VectorXcd x = M.partialPivLu().solve(sys.B.col(0).cast<std::complex<double>>());
+    for (int o = 0; o < 3; ++o) f.data(k, o) = (sys.C.row(o).cast<std::complex<double>>() * x)(0) + sys.D(o, 0);
+  }
+  modal::FitOptions o;
+  o.band_hz = {10, 240};
+  const auto r = modal::fit_frfs(f, o, "exact.uff");
+  // Noise-free FRFs: the noise-free acceptance (0.01 %, 0.5 %).
+  expect_modes(r, 1e-4, 5e-3);
+  EXPECT_LT(r.fit_error_percent, 1.0);
+  o.method = modal::FitMethod::kSsiCov;
+  EXPECT_THROW(modal::fit_frfs(f, o, "exact.uff"), std::invalid_argument);
+  o.method = modal::FitMethod::kPolymax;
+  o.band_hz = {10, 400};
+  try {
+    modal::fit_frfs(f, o, "exact.uff");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("outside the FRFs' 0-250 Hz of exact.uff"), std::string::npos) << e.what();
+  }
+}
+
 TEST(FitModes, BadRequestsAreRefusedNamingTheProblem) {
   const auto h = simulate("lumped3", 4, 512, 0);
   auto message = [&](modal::FitOptions o, io::TimeHistory data) {
