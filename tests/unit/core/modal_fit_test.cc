@@ -141,6 +141,26 @@ TEST(FitFrfs, PolymaxOnExactFrfsRecoversTheModesAndRefusesOtherMethods) {
   }
 }
 
+TEST(FitModes, PolymaxOnShakerRandomWithFivePercentNoiseMeetsTheNoisyAcceptance) {
+  // 5 % sensor noise on every channel (force included), 60 s at 1024 Hz: H1 over 29
+  // averages of 4096-sample Hann segments (0.25 Hz lines against half-power bands >= 1.4 Hz).
+  modal::FitOptions o;
+  o.band_hz = {10, 400};
+  const auto r = modal::fit_modes(simulate("lumped3", 60, 1024, 5), o, "shaker");
+  expect_modes(r, 0.005, 0.10);
+  // Shapes against the exact complex mode shapes (displacement part of A's eigenvectors;
+  // accelerance shapes are proportional to them).
+  Eigen::EigenSolver<Eigen::MatrixXd> eig(sim::lumped_chain(3).state_space().A);
+  std::vector<std::pair<double, Eigen::VectorXcd>> exact;
+  for (int k = 0; k < eig.eigenvalues().size(); ++k)
+    if (eig.eigenvalues()(k).imag() > 0)
+      exact.push_back({eig.eigenvalues()(k).imag(), eig.eigenvectors().col(k).head(3)});
+  std::sort(exact.begin(), exact.end(), [](auto& a, auto& b) { return a.first < b.first; });
+  ASSERT_EQ(r.model.modes.size(), exact.size());
+  for (size_t k = 0; k < exact.size(); ++k)
+    EXPECT_GT(modal::mac(r.model.modes[k].shape, exact[k].second), 0.98) << "mode " << k + 1;
+}
+
 TEST(FitModes, BadRequestsAreRefusedNamingTheProblem) {
   const auto h = simulate("lumped3", 4, 512, 0);
   auto message = [&](modal::FitOptions o, io::TimeHistory data) {
