@@ -18,7 +18,7 @@
 #include "core/modal/ssi_cov.h"
 #include "core/signal/frf.h"
 #include "core/signal/spectra.h"
-#include "core/modal/check.h"
+#include "core/detail/check.h"
 
 namespace modalab::core::modal {
 namespace {
@@ -303,6 +303,19 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
   for (int c : resp) resp_dofs.push_back(dof_of(h.spec.channels[size_t(c)]));
   for (int c : refs) ref_dofs.push_back(dof_of(h.spec.channels[size_t(c)]));
 
+  // What the state-space methods (SSI-COV, ERA) share after their sweep: their warnings,
+  // the stabilization and selection, and the summed auto spectra as the indicator.
+  auto select_from_sweep = [&](const PoleSweep& sweep, const std::vector<std::string>& warnings,
+                               Clock::time_point t_identification, const std::vector<Dof>& references,
+                               const std::string& method) {
+    r.warnings.insert(r.warnings.end(), warnings.begin(), warnings.end());
+    r.seconds.identification = seconds_since(t_identification);
+    report(0.6, "stabilization and selection");
+    const auto t = Clock::now();
+    select(sweep, o, resp_dofs, references, fs, method, r);
+    r.seconds.selection = seconds_since(t);
+    psd_indicator(h, resp, fs, r.band_hz, r);
+  };
   const bool free_decay = h.spec.test_kind == "free_decay";
   const bool impact = !refs.empty() && !free_decay &&
                       (h.spec.test_kind == "impact" || crest_factor(h.samples[size_t(refs[0])]) > 8);
@@ -376,14 +389,8 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
       r.orders = {eo.min_order, eo.max_order};
       const int count = eo.first_sample + eo.block_rows + eo.block_columns + 1;
       const EraResult er = era(impulse_responses(est.frf, fo.welch.segment_length, count), fs, eo);
-      r.warnings.insert(r.warnings.end(), er.warnings.begin(), er.warnings.end());
-      r.seconds.identification = seconds_since(t1);
-      report(0.6, "stabilization and selection");
-      const auto t2 = Clock::now();
-      select(er.sweep, o, resp_dofs, ref_dofs, fs, "era", r);
-      r.seconds.selection = seconds_since(t2);
-      psd_indicator(h, resp, fs, r.band_hz, r);
-      r.averages = est.averages;
+      select_from_sweep(er.sweep, er.warnings, t1, ref_dofs, "era");
+      r.averages = est.averages;  // of the FRFs, not of the indicator's spectra
     }
   } else if (o.method == FitMethod::kSsiCov) {
     report(0.05, "output correlations and SSI-COV");
@@ -395,13 +402,7 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
     r.orders = {so.min_order, so.max_order};
     const Eigen::MatrixXf y = samples_matrix(h, resp);
     const SsiCovResult sr = ssi_cov(y, fs, so);
-    r.warnings.insert(r.warnings.end(), sr.warnings.begin(), sr.warnings.end());
-    r.seconds.identification = seconds_since(t1);
-    report(0.6, "stabilization and selection");
-    const auto t2 = Clock::now();
-    select(sr.sweep, o, resp_dofs, {}, fs, "ssi-cov", r);
-    r.seconds.selection = seconds_since(t2);
-    psd_indicator(h, resp, fs, r.band_hz, r);
+    select_from_sweep(sr.sweep, sr.warnings, t1, {}, "ssi-cov");
   } else {
     // ERA on a free decay: the records from the release on.
     report(0.05, "ERA on the free decay");
@@ -429,13 +430,7 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
     eo.max_order = o.max_order > 0 ? o.max_order : std::min(80, eo.block_rows * int(resp.size()));
     r.orders = {eo.min_order, eo.max_order};
     const EraResult er = era(free_decay_markov({rec}), fs, eo);
-    r.warnings.insert(r.warnings.end(), er.warnings.begin(), er.warnings.end());
-    r.seconds.identification = seconds_since(t1);
-    report(0.6, "stabilization and selection");
-    const auto t2 = Clock::now();
-    select(er.sweep, o, resp_dofs, {}, fs, "era", r);
-    r.seconds.selection = seconds_since(t2);
-    psd_indicator(h, resp, fs, r.band_hz, r);
+    select_from_sweep(er.sweep, er.warnings, t1, {}, "era");
   }
   r.model.method = to_string(o.method);
   r.model.band_hz[0] = r.band_hz[0];

@@ -2,7 +2,7 @@
 // residues) and the fit figures: normalised error and the frequency response assurance
 // criterion (FRAC, Heylen, Lammens, Sas, "Modal Analysis Theory and Testing", 1997).
 #include "core/modal/frf_synthesis.h"
-#include "core/modal/check.h"
+#include "core/detail/check.h"
 
 #include <cmath>
 #include <complex>

@@ -4,7 +4,7 @@
 // J. Silva, "Theoretical and Experimental Modal Analysis" (1997), §4.4 (the residue of a
 // proportionally damped mode, φ_p φ_q/(2jω_d) for unit modal mass).
 #include "core/modal/lsfd.h"
-#include "core/modal/check.h"
+#include "core/detail/check.h"
 
 #include <algorithm>
 #include <cmath>

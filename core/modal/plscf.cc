@@ -10,7 +10,7 @@
 //  [3] D. A. Bini, "Numerical computation of polynomial zeros by means of Aberth's method",
 //      Numerical Algorithms 13 (1996) 179-200: the root finder for one reference.
 #include "core/modal/plscf.h"
-#include "core/modal/check.h"
+#include "core/detail/check.h"
 
 #include <lapacke.h>
 

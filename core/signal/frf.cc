@@ -5,6 +5,7 @@
 // Sas, "Modal Analysis Theory and Testing" (KU Leuven 1997), section 2.2.4. The MIMO H2 is
 // the square form of Bendat and Piersol section 7.3.
 #include "core/signal/frf.h"
+#include "core/detail/check.h"
 
 #include <algorithm>
 #include <cmath>
@@ -19,12 +20,7 @@ namespace {
 using Index = Eigen::Index;
 using data::ChannelKind;
 
-std::string number(double v) {
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
+using detail::num;
 
 std::string list(const std::vector<Index>& v) {
   std::string s;
@@ -99,12 +95,12 @@ FrfEstimate estimate(const ChannelSamples& x, double fs, const FrfOptions& o,
                                 " references needs as many responses (has " + std::to_string(no) +
                                 "): H2 is defined for one reference or a square set; use h1 or hv");
   if (!std::isfinite(fs) || fs <= 0)
-    throw std::invalid_argument("sample rate " + number(fs) + " Hz of " + label + ": must be > 0");
+    throw std::invalid_argument("sample rate " + num(fs) + " Hz of " + label + ": must be > 0");
   const double nyquist = fs / 2;
   const double fmax = o.max_frequency_hz > 0 ? o.max_frequency_hz : nyquist;
   if (fmax > nyquist * (1 + 1e-12) || o.min_frequency_hz > nyquist * (1 + 1e-12))
-    throw std::invalid_argument("FRF band " + number(o.min_frequency_hz) + "-" + number(fmax) +
-                                " Hz exceeds Nyquist " + number(nyquist) + " Hz of " + label);
+    throw std::invalid_argument("FRF band " + num(o.min_frequency_hz) + "-" + num(fmax) +
+                                " Hz exceeds Nyquist " + num(nyquist) + " Hz of " + label);
 
   // Rows: references (and, for the square H2, the responses); columns: references then
   // responses. cross(ℓ, a + rows·b) = G_{rows[a], cols[b]} = E[conj(X_rows[a]) X_cols[b]].
@@ -126,9 +122,9 @@ FrfEstimate estimate(const ChannelSamples& x, double fs, const FrfOptions& o,
     if (w.frequency_hz(l) >= o.min_frequency_hz - tol && w.frequency_hz(l) <= fmax + tol)
       band.push_back(l);
   if (band.empty())
-    throw std::invalid_argument("FRF band " + number(o.min_frequency_hz) + "-" + number(fmax) +
+    throw std::invalid_argument("FRF band " + num(o.min_frequency_hz) + "-" + num(fmax) +
                                 " Hz holds no line of spacing " +
-                                number(w.frequency_resolution_hz) + " Hz (" + label + ")");
+                                num(w.frequency_resolution_hz) + " Hz (" + label + ")");
 
   FrfEstimate e;
   e.estimator = o.estimator;
@@ -176,9 +172,9 @@ FrfEstimate estimate(const ChannelSamples& x, double fs, const FrfOptions& o,
       throw std::invalid_argument(
           "force spectral matrix S_ff of reference channels " + list(refs) + " is " +
           (inv.reciprocal_condition == 0 ? std::string("singular") : "ill-conditioned") +
-          " at line " + std::to_string(l) + " (" + number(freq) + " Hz) of " + label +
-          ": λmin/λmax = " + number(inv.reciprocal_condition) + " < min_reciprocal_condition " +
-          number(o.min_reciprocal_condition) +
+          " at line " + std::to_string(l) + " (" + num(freq) + " Hz) of " + label +
+          ": λmin/λmax = " + num(inv.reciprocal_condition) + " < min_reciprocal_condition " +
+          num(o.min_reciprocal_condition) +
           " (no force there, or correlated forces); restrict the band with FrfOptions::"
           "min_frequency_hz/max_frequency_hz or set throw_if_ill_conditioned = false");
 
@@ -220,8 +216,8 @@ FrfEstimate estimate(const ChannelSamples& x, double fs, const FrfOptions& o,
             if (o.throw_if_ill_conditioned)
               throw std::invalid_argument(
                   "H2: force-response spectral matrix S_fy is singular at line " +
-                  std::to_string(l) + " (" + number(freq) + " Hz) of " + label + ": σmin/σmax = " +
-                  number(rc) + " < min_reciprocal_condition " + number(o.min_reciprocal_condition));
+                  std::to_string(l) + " (" + num(freq) + " Hz) of " + label + ": σmin/σmax = " +
+                  num(rc) + " < min_reciprocal_condition " + num(o.min_reciprocal_condition));
             ill = true;
           }
           Eigen::VectorXd inv_s = Eigen::VectorXd::Zero(sv.size());
@@ -287,18 +283,18 @@ void FrfOptions::validate() const {
     }
   }
   if (!std::isfinite(min_frequency_hz) || min_frequency_hz < 0)
-    throw std::invalid_argument("FrfOptions::min_frequency_hz = " + number(min_frequency_hz) +
+    throw std::invalid_argument("FrfOptions::min_frequency_hz = " + num(min_frequency_hz) +
                                 ": must be >= 0 Hz");
   if (!std::isfinite(max_frequency_hz) || max_frequency_hz < 0)
-    throw std::invalid_argument("FrfOptions::max_frequency_hz = " + number(max_frequency_hz) +
+    throw std::invalid_argument("FrfOptions::max_frequency_hz = " + num(max_frequency_hz) +
                                 ": must be >= 0 Hz (0: Nyquist)");
   if (max_frequency_hz > 0 && max_frequency_hz < min_frequency_hz)
-    throw std::invalid_argument("FrfOptions::max_frequency_hz = " + number(max_frequency_hz) +
-                                ": below min_frequency_hz = " + number(min_frequency_hz));
+    throw std::invalid_argument("FrfOptions::max_frequency_hz = " + num(max_frequency_hz) +
+                                ": below min_frequency_hz = " + num(min_frequency_hz));
   if (!std::isfinite(min_reciprocal_condition) || min_reciprocal_condition <= 0 ||
       min_reciprocal_condition >= 1)
     throw std::invalid_argument("FrfOptions::min_reciprocal_condition = " +
-                                number(min_reciprocal_condition) + ": must be in (0, 1)");
+                                num(min_reciprocal_condition) + ": must be in (0, 1)");
   check_channel_list("reference_channels", reference_channels);
   check_channel_list("response_channels", response_channels);
   if (frf_type) order(*frf_type);
@@ -323,7 +319,7 @@ FrfEstimate estimate_frf_run(const io::TimeHistory& history, const FrfOptions& o
     for (const auto& ch : spec.channels)
       if (ch.sample_rate_hz != fs)
         throw std::invalid_argument("channel '" + ch.name + "' has sample rate " +
-                                    number(ch.sample_rate_hz) + " Hz, channel 0 " + number(fs) +
+                                    num(ch.sample_rate_hz) + " Hz, channel 0 " + num(fs) +
                                     " Hz");
     FrfOptions o = options;
     auto is_motion = [](ChannelKind k) {

@@ -3,6 +3,7 @@
 // one-sided density scaling as Bendat and Piersol, "Random Data" (4th ed.), Eq. 11.102,
 // and Heinzel et al. (2002), section 9 (S2 normalisation). Real FFT: FFTW3 r2c.
 #include "core/signal/spectra.h"
+#include "core/detail/check.h"
 
 #include <fftw3.h>
 
@@ -19,12 +20,7 @@
 namespace modalab::core::signal {
 namespace {
 
-std::string number(double v) {
-  std::ostringstream s;
-  s.precision(10);
-  s << v;
-  return s.str();
-}
+using detail::precise;
 
 struct FftwFree {
   void operator()(void* p) const { fftw_free(p); }
@@ -86,7 +82,7 @@ void WelchOptions::validate() const {
     throw std::invalid_argument("WelchOptions::segment_length = " + std::to_string(segment_length) +
                                 ": larger than 2^30 samples");
   if (!std::isfinite(overlap) || overlap < 0 || overlap >= 1)
-    throw std::invalid_argument("WelchOptions::overlap = " + number(overlap) +
+    throw std::invalid_argument("WelchOptions::overlap = " + precise(overlap) +
                                 ": must be in [0, 1) (a fraction of the segment)");
   window.validate();
 }
@@ -102,7 +98,7 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
                           const std::vector<std::optional<WindowOptions>>& channel_windows) {
   options.validate();
   if (!std::isfinite(sample_rate_hz) || sample_rate_hz <= 0)
-    throw std::invalid_argument("welch_spectra: sample_rate_hz = " + number(sample_rate_hz) +
+    throw std::invalid_argument("welch_spectra: sample_rate_hz = " + precise(sample_rate_hz) +
                                 ": must be > 0");
   if (rows.empty() || cols.empty())
     throw std::invalid_argument("welch_spectra: no channel pairs requested (rows " +
@@ -188,7 +184,7 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
           if (!std::isfinite(p[i]))
             throw std::invalid_argument("channel " + std::to_string(r.channels[size_t(u)]) +
                                         ": sample " + std::to_string(start + i) + " is " +
-                                        number(double(p[i])));
+                                        precise(double(p[i])));
         throw std::invalid_argument("channel " + std::to_string(r.channels[size_t(u)]) +
                                     ": spectrum of the segment at sample " + std::to_string(start) +
                                     " is not finite");

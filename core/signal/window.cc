@@ -4,6 +4,7 @@
 // section 9; HFT95, appendix C). Exponential window damping: Ewins, "Modal Testing" (2000),
 // section 3.9 (the window adds the decay rate 1/τ to every mode).
 #include "core/signal/window.h"
+#include "core/detail/check.h"
 
 #include <cmath>
 #include <numbers>
@@ -14,15 +15,10 @@
 namespace modalab::core::signal {
 namespace {
 
-std::string number(double v) {
-  std::ostringstream s;
-  s.precision(10);
-  s << v;
-  return s.str();
-}
+using detail::precise;
 
 [[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
-  throw std::invalid_argument("WindowOptions::" + field + " = " + number(value) + ": " + why);
+  throw std::invalid_argument("WindowOptions::" + field + " = " + precise(value) + ": " + why);
 }
 
 // Sum-of-cosines window Σ (-1)^k a_k cos(k z), z = 2πn/N (periodic).
@@ -92,7 +88,7 @@ Eigen::VectorXd make_window(const WindowOptions& options, Eigen::Index length,
     throw std::invalid_argument("window length " + std::to_string(length) +
                                 ": must be >= 2 samples");
   if (!std::isfinite(sample_rate_hz) || sample_rate_hz <= 0)
-    throw std::invalid_argument("window sample rate " + number(sample_rate_hz) +
+    throw std::invalid_argument("window sample rate " + precise(sample_rate_hz) +
                                 " Hz: must be > 0");
   const double dt = 1.0 / sample_rate_hz;
   switch (options.type) {
@@ -106,8 +102,8 @@ Eigen::VectorXd make_window(const WindowOptions& options, Eigen::Index length,
       const double duration = double(length) * dt;
       if (options.force_width_s + options.force_taper_s > duration)
         throw std::invalid_argument("WindowOptions::force_width_s + force_taper_s = " +
-                                    number(options.force_width_s + options.force_taper_s) +
-                                    " s: longer than the segment (" + number(duration) + " s)");
+                                    precise(options.force_width_s + options.force_taper_s) +
+                                    " s: longer than the segment (" + precise(duration) + " s)");
       Eigen::VectorXd w(length);
       for (Eigen::Index i = 0; i < length; ++i) {
         const double t = double(i) * dt;
@@ -150,11 +146,11 @@ WindowScaling window_scaling(const Eigen::VectorXd& w) {
 
 double exponential_window_damping(double tau_s, double frequency_hz) {
   if (!std::isfinite(tau_s) || tau_s <= 0)
-    throw std::invalid_argument("exponential_window_damping: tau_s = " + number(tau_s) +
+    throw std::invalid_argument("exponential_window_damping: tau_s = " + precise(tau_s) +
                                 ": must be > 0 s");
   if (!std::isfinite(frequency_hz) || frequency_hz <= 0)
     throw std::invalid_argument(
-        "exponential_window_damping: frequency_hz = " + number(frequency_hz) + ": must be > 0 Hz");
+        "exponential_window_damping: frequency_hz = " + precise(frequency_hz) + ": must be > 0 Hz");
   return 1.0 / (tau_s * 2 * std::numbers::pi * frequency_hz);
 }
 

@@ -1,4 +1,4 @@
-// Small helpers the identification code shares for its error messages and stage timings
+// Small helpers core's numeric code shares for its error messages and stage timings
 // (internal to core; not part of the public API).
 #pragma once
 
@@ -13,6 +13,14 @@ namespace modalab::core::detail {
 inline std::string num(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+
+// A number to 10 significant digits, for messages that quote a value the caller gave
+// (a sample rate, a band limit): 51200, 0.0001953125.
+inline std::string precise(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.10g", v);
   return b;
 }
 
