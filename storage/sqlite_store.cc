@@ -301,6 +301,9 @@ class SqliteStore final : public Store {
   std::map<std::string, RunSpec> runs_;  // run specs are immutable once stored
   std::string doing_;
   std::string consequence_;
+  // Set when opening found an empty database read-only: another process may be creating
+  // the schema right now, so the open is retried (see the constructor).
+  bool schema_pending_ = false;
 };
 
 SqliteStore::SqliteStore(const std::filesystem::path& file, const SqliteStoreOptions& options)
@@ -332,8 +335,26 @@ SqliteStore::SqliteStore(const std::filesystem::path& file, const SqliteStoreOpt
                                 ": the file is not writable; open the store with read_only=true "
                                 "to read it");
     Doing doing(this, "opening the store");
-    check_or_create_schema();
-    apply_pragmas();
+    // Services started together open one new file at the same moment: one creates the
+    // schema and switches the file to WAL while the others read it. SQLite answers some of
+    // those lock conflicts with SQLITE_BUSY at once instead of waiting in the busy handler
+    // (waiting there could deadlock), and a reader may see the file before its schema. Both
+    // settle within milliseconds, so the whole open sequence is retried for up to
+    // busy_timeout_ms (tests/unit/storage/concurrency_test.cc, ProcessesOpening...).
+    const auto deadline =
+        std::chrono::steady_clock::now() + std::chrono::milliseconds(options.busy_timeout_ms);
+    for (;;) {
+      try {
+        schema_pending_ = false;
+        check_or_create_schema();
+        apply_pragmas();
+        break;
+      } catch (const StoreError& e) {
+        const bool transient = e.kind() == Kind::kBusy || schema_pending_;
+        if (!transient || std::chrono::steady_clock::now() >= deadline) throw;
+        sqlite3_sleep(5);  // through the VFS, like every other wait of the store
+      }
+    }
   } catch (...) {
     close();
     throw;
@@ -471,14 +492,6 @@ auto SqliteStore::read_transaction(F&& body) -> decltype(body()) {
 
 void SqliteStore::check_or_create_schema() {
   const std::string not_ours = file_ + " is not a modalab store: ";
-  int64_t app_id = 0, version = 0;
-  try {
-    app_id = query_int("PRAGMA application_id");
-    version = query_int("PRAGMA user_version");
-  } catch (const StoreError& e) {
-    if (e.kind() == Kind::kCorrupt) fail(Kind::kCorrupt, not_ours + sqlite3_errmsg(db_));
-    throw;
-  }
   auto describe_tables = [&] {
     std::string names;
     Use s(stmt("SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name"));
@@ -490,6 +503,20 @@ void SqliteStore::check_or_create_schema() {
     if (n > 5) names += ", ...";
     return std::pair(n, names);
   };
+  // One snapshot for the header and the table list: another process creating the schema
+  // commits all of it at once, so a reader never sees half of it.
+  int64_t app_id = 0, version = 0;
+  std::pair<int, std::string> table_list;
+  try {
+    read_transaction([&] {
+      app_id = query_int("PRAGMA application_id");
+      version = query_int("PRAGMA user_version");
+      table_list = describe_tables();
+    });
+  } catch (const StoreError& e) {
+    if (e.kind() == Kind::kCorrupt) fail(Kind::kCorrupt, not_ours + sqlite3_errmsg(db_));
+    throw;
+  }
   if (app_id == kSqliteApplicationId) {
     if (version == kSqliteSchemaVersion) return;
     if (version == 1 && !options_.read_only) {
@@ -509,7 +536,7 @@ void SqliteStore::check_or_create_schema() {
     fail(Kind::kCorrupt, not_ours + "schema version " + std::to_string(version) + ", expected " +
                              std::to_string(kSqliteSchemaVersion));
   }
-  auto [tables, names] = describe_tables();
+  const auto& [tables, names] = table_list;
   if (app_id != 0 || version != 0 || tables != 0) {
     std::ostringstream msg;
     msg << not_ours << "application_id 0x" << std::hex << app_id << std::dec << " (expected 0x"
@@ -519,7 +546,10 @@ void SqliteStore::check_or_create_schema() {
     fail(Kind::kCorrupt, msg.str());
   }
   // An empty database: ours to create.
-  if (options_.read_only) fail(Kind::kCorrupt, not_ours + "it is an empty database");
+  if (options_.read_only) {
+    schema_pending_ = true;
+    fail(Kind::kCorrupt, not_ours + "it is an empty database");
+  }
   // 64 KiB pages: a 655 KiB blob (64 channels x 2560 samples) spans 11 pages instead of
   // 161, which makes storing it about 1.5x faster (docs/storage.md). Only takes effect
   // before the first write.

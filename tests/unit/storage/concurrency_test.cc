@@ -172,5 +172,52 @@ TEST_F(ConcurrencyTest, SigkillMidWriteLosesNothingThatWasAcknowledged) {
   EXPECT_GT(acknowledged, 0);
 }
 
+// Services started together (modalab up, the demo, the integration tests) open one new
+// store file at the same moment: one creates the schema and switches the file to WAL while
+// the others read its header. SQLite answers some of those lock conflicts with SQLITE_BUSY
+// at once, without waiting in the busy handler (where waiting could deadlock), so opening
+// must retry instead of failing with "the store is locked".
+TEST_F(ConcurrencyTest, ProcessesOpeningANewStoreTogetherAllSucceed) {
+  constexpr int kRounds = 12;
+  constexpr int kProcesses = 6;
+  for (int round = 0; round < kRounds; ++round) {
+    const std::filesystem::path file = path("new-" + std::to_string(round) + ".db");
+    int go[2];
+    ASSERT_EQ(pipe(go), 0);
+    std::vector<pid_t> children;
+    for (int k = 0; k < kProcesses; ++k) {
+      const pid_t pid = fork();
+      ASSERT_GE(pid, 0);
+      if (pid == 0) {
+        close(go[1]);
+        char c;
+        (void)!read(go[0], &c, 1);  // all start together once the pipe closes
+        try {
+          SqliteStoreOptions o;
+          o.read_only = (k % 3 == 2);  // readers too (they wait for the file to exist)
+          if (o.read_only) {
+            for (int i = 0; i < 200 && !std::filesystem::exists(file); ++i) usleep(1000);
+          }
+          auto store = open_sqlite_store(file, o);
+          store->list_runs();
+          _exit(0);
+        } catch (const std::exception& e) {
+          fprintf(stderr, "process %d: %s\n", k, e.what());
+          _exit(1);
+        }
+      }
+      children.push_back(pid);
+    }
+    close(go[0]);
+    close(go[1]);
+    for (pid_t pid : children) {
+      int status = 0;
+      ASSERT_EQ(waitpid(pid, &status, 0), pid);
+      EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+          << "round " << round << ": a process failed to open the new store (stderr above)";
+    }
+  }
+}
+
 }  // namespace
 }  // namespace modalab::storage::test
