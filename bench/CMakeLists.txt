@@ -20,6 +20,10 @@ target_link_libraries(bench_ssi PRIVATE modalab_core)
 add_executable(bench_signal signal_bench.cc)
 target_link_libraries(bench_signal PRIVATE modalab_core)
 
+# CARE/LQR, n = 100/400/1000 dense, per stage, vs Octave's SLICOT (docs/servo.md).
+add_executable(bench_control control_bench.cc)
+target_link_libraries(bench_control PRIVATE modalab_core)
+
 # Core-only benchmarks above this line; the ones below need the services' libraries.
 if(NOT MODALAB_WITH_SERVICES)
   return()

@@ -12,13 +12,16 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <Eigen/QR>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 
+#include "core/detail/check.h"
 #include "core/linalg/schur.h"
 
 namespace modalab::core::control {
@@ -52,18 +55,34 @@ Eigen::VectorXcd eigenvalues(Eigen::MatrixXd M) {
   return e;
 }
 
-// Private Lyapunov solver for the Newton step: Mᵀ Y + Y M = C (C symmetric), by the real
-// Schur form of M (Bartels-Stewart) on top of core/linalg. core/reduction has the general
-// one; this stays private so the two modules do not depend on each other's progress.
-Eigen::MatrixXd solve_lyapunov_transposed(const Eigen::MatrixXd& M, const Eigen::MatrixXd& C) {
-  const linalg::RealSchur s = linalg::real_schur(M);
-  const Eigen::MatrixXd Ct = s.U.transpose() * C * s.U;
-  double scale = 1;
-  Eigen::MatrixXd Y = linalg::solve_quasi_triangular_sylvester(s.T, s.T, Ct, +1, /*transA=*/true,
-                                                               /*transB=*/false, &scale);
-  Y = s.U * (Y / scale) * s.U.transpose();
-  return (0.5 * (Y + Y.transpose())).eval();
-}
+// The Newton correction A_kᵀ Δ + Δ A_k = C (C symmetric) with the closed-loop matrix of the
+// Schur solution factored as A_k = W T W⁻¹ (W = U11, T = T11 of the ordered Hamiltonian
+// Schur form, see solve_care): with Y = Wᵀ Δ W it becomes Tᵀ Y + Y T = Wᵀ C W, one
+// quasi-triangular Sylvester solve (dtrsyl3), and Δ = W⁻ᵀ Y W⁻¹ by the LU of Wᵀ that gave
+// X. No Schur form of A_k is computed: the factorization of the Schur step is reused.
+// For later steps A_k has moved by −GΔ (rounding size), so those steps are a Newton
+// iteration with the operator frozen at the first step; they converge linearly at a rate
+// of about ‖GΔ‖/sep(T), i.e. at once here, and are kept only while the residual falls.
+class FrozenNewtonOperator {
+ public:
+  FrozenNewtonOperator(const linalg::Matrix& T11, const Eigen::MatrixXd& W,
+                       const Eigen::PartialPivLU<Eigen::MatrixXd>& lu_wt)
+      : T_(T11), W_(W), lu_wt_(lu_wt) {}
+  Eigen::MatrixXd solve(const Eigen::MatrixXd& C) const {
+    const linalg::Matrix Ct = W_.transpose() * C * W_;
+    double scale = 1;
+    const linalg::Matrix Y = linalg::solve_quasi_triangular_sylvester(
+        T_, T_, Ct, +1, /*transA=*/true, /*transB=*/false, &scale);
+    const Eigen::MatrixXd Z = lu_wt_.solve(Y / scale);       // W⁻ᵀ Y
+    Eigen::MatrixXd D = lu_wt_.solve(Z.transpose()).transpose();  // W⁻ᵀ Y W⁻¹
+    return (0.5 * (D + D.transpose())).eval();
+  }
+
+ private:
+  const linalg::Matrix& T_;
+  const Eigen::MatrixXd& W_;
+  const Eigen::PartialPivLU<Eigen::MatrixXd>& lu_wt_;
+};
 
 struct Prepared {
   Eigen::MatrixXd M;      // L⁻¹ Bᵀ with R = L Lᵀ: G = Mᵀ M
@@ -139,42 +158,74 @@ Eigen::MatrixXd check_q(const Eigen::MatrixXd& Q, const char* what) {
   return C;
 }
 
-// The unstable / imaginary-axis modes of (A, B) must be controllable. Schur form of A with
-// the stable eigenvalues leading: A = U [Ts *; 0 Tu] Uᵀ; the left eigenvectors of Tu's
+// A k×p block with p > k replaced by the k×k triangular factor of its QR on the right
+// (M = Rᵀ Qᵀ, so M Mᵀ = Rᵀ R): same column space, so the same controllability, and the
+// staircase and PBH work on k columns instead of p (Q = I gives p = n columns).
+Eigen::MatrixXd compress_columns(const Eigen::MatrixXd& M) {
+  if (M.cols() <= M.rows()) return M;
+  Eigen::HouseholderQR<Eigen::MatrixXd> qr(M.transpose());  // Mᵀ = Q R, M = Rᵀ Qᵀ
+  return qr.matrixQR().topRows(M.rows()).triangularView<Eigen::Upper>().transpose();
+}
+
+// The unstable / imaginary-axis modes of A must be controllable by B (stabilisability) and
+// observable through C = Q^{1/2} (detectability). One real Schur form of A serves both.
+// With the stable eigenvalues leading, A = U [Ts *; 0 Tu] Uᵀ: the left eigenvectors of Tu's
 // eigenvalues are [0 w] in these coordinates, so (A, B) is stabilisable iff (Tu, U2ᵀB) is
-// controllable (decided by the staircase, cross-checked by PBH).
-void check_stabilisable(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, double delta,
-                        const StructureOptions& so, const char* what, const char* pair,
-                        const char* property, const char* mode_word) {
+// controllable. Reordered with the unstable ones leading, A = V [Tu' *; 0 Ts'] Vᵀ: their
+// right eigenvectors lie in span V1, so (A, C) is detectable iff (Tu', C V1) is observable.
+// Each decision by the staircase, cross-checked by PBH.
+void check_stabilisable_and_detectable(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                                       const Eigen::MatrixXd& C, double delta,
+                                       const StructureOptions& so, const char* what) {
   const Eigen::Index n = A.rows();
-  const linalg::RealSchur s =
+  linalg::RealSchur s =
       linalg::real_schur(A, [delta](std::complex<double> z) { return z.real() < -delta; });
   const Eigen::Index nu = n - s.selected;
   if (nu == 0) return;
-  const Eigen::MatrixXd Tu = s.T.bottomRightCorner(nu, nu);
-  const Eigen::MatrixXd Bu = s.U.rightCols(nu).transpose() * B;
-  // Rank decisions relative to the full A and B, not to their projections (a projected B
-  // of rounding size must not be normalised up to 1).
+  auto refuse = [&](const StructureResult& r, const char* pair, const char* property,
+                    const char* mode_word) {
+    bool pbh_fail = false;
+    for (const PbhMargin& pm : r.pbh) pbh_fail = pbh_fail || !pm.controllable;
+    if (r.complete() && !pbh_fail) return;
+    std::ostringstream m;
+    m << what << ": " << pair << " is not " << property << ": ";
+    if (!r.complete()) {
+      m << nu - r.dimension << " of the " << nu << " unstable or imaginary-axis modes are "
+        << mode_word << " (eigenvalue(s) " << format_eigenvalues(r.uncontrollable_eigenvalues)
+        << ")";
+    } else {
+      m << "PBH finds unstable mode(s) " << mode_word << ":";
+      for (const PbhMargin& pm : r.pbh)
+        if (!pm.controllable) m << " " << pm.eigenvalue.real() << "±j" << pm.eigenvalue.imag()
+                                << " (margin " << pm.margin << ")";
+    }
+    throw std::invalid_argument(m.str());
+  };
+  // Rank decisions relative to the full A, B and C, not to their projections (a projected
+  // B of rounding size must not be normalised up to 1).
   StructureOptions scaled = so;
   scaled.reference_norm_A = A.norm();
   scaled.reference_norm_B = B.norm();
-  const StructureResult r = controllability(Tu, Bu, scaled);
-  bool pbh_fail = false;
-  for (const PbhMargin& pm : r.pbh) pbh_fail = pbh_fail || !pm.controllable;
-  if (r.complete() && !pbh_fail) return;
-  std::ostringstream m;
-  m << what << ": " << pair << " is not " << property << ": ";
-  if (!r.complete()) {
-    m << (n - s.selected) - r.dimension << " of the " << nu
-      << " unstable or imaginary-axis modes are " << mode_word << " (eigenvalue(s) "
-      << format_eigenvalues(r.uncontrollable_eigenvalues) << ")";
-  } else {
-    m << "PBH finds unstable mode(s) " << mode_word << ":";
-    for (const PbhMargin& pm : r.pbh)
-      if (!pm.controllable) m << " " << pm.eigenvalue.real() << "±j" << pm.eigenvalue.imag()
-                              << " (margin " << pm.margin << ")";
+  refuse(controllability(s.T.bottomRightCorner(nu, nu),
+                         compress_columns(s.U.rightCols(nu).transpose() * B), scaled),
+         "(A, B)", "stabilisable", "uncontrollable");
+
+  const char* detect_pair = "(A, Q^{1/2})";
+  const char* detect_word = "unobservable (not seen by Q)";
+  if (C.rows() == 0) {
+    std::ostringstream m;
+    m << what << ": " << detect_pair << " is not detectable: Q = 0 sees none of the " << nu
+      << " unstable or imaginary-axis modes";
+    throw std::invalid_argument(m.str());
   }
-  throw std::invalid_argument(m.str());
+  std::vector<int> unstable(static_cast<size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) unstable[size_t(i)] = !(s.eigenvalues(i).real() < -delta);
+  linalg::reorder_schur(s, unstable);
+  const Eigen::Index nu2 = s.selected;
+  scaled.reference_norm_B = C.norm();
+  refuse(observability(s.T.topLeftCorner(nu2, nu2),
+                       compress_columns((C * s.U.leftCols(nu2)).transpose()).transpose(), scaled),
+         detect_pair, "detectable", detect_word);
 }
 
 struct Residual {
@@ -233,15 +284,15 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
 
   CareResult res;
   if (n == 0) return res;
+  const auto t0 = std::chrono::steady_clock::now();
   if (options.check_stabilizability) {
-    const double delta = options.axis_tolerance * na;
-    check_stabilisable(A, B, delta, options.structure, what, "(A, B)", "stabilisable",
-                       "uncontrollable");
-    check_stabilisable(A.transpose(), Qh.transpose(), delta, options.structure, what,
-                       "(A, Q^{1/2})", "detectable", "unobservable (not seen by Q)");
+    check_stabilisable_and_detectable(A, B, Qh, options.axis_tolerance * na, options.structure,
+                                      what);
   }
+  res.seconds.checks = detail::seconds_since(t0);
 
   // Hamiltonian for X̃ = X/ρ: [A −ρG; −Q/ρ −Aᵀ].
+  auto t = std::chrono::steady_clock::now();
   double rho = 1;
   if (options.scale_hamiltonian && ng > 0 && nq > 0) rho = std::sqrt(nq / ng);
   linalg::Matrix H(2 * n, 2 * n);
@@ -251,15 +302,17 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   H.bottomRightCorner(n, n) = -A.transpose();
   const linalg::RealSchur s =
       linalg::real_schur(H, [](std::complex<double> z) { return z.real() < 0; });
+  res.seconds.hamiltonian_schur = detail::seconds_since(t);
   if (s.selected != n) {
     std::ostringstream m;
     m << what << ": the Hamiltonian has " << s.selected << " eigenvalues with Re < 0, expected "
       << n << ": eigenvalues on (or numerically at) the imaginary axis, no stabilising solution";
     throw std::runtime_error(m.str());
   }
+  t = std::chrono::steady_clock::now();
   const Eigen::MatrixXd U11 = s.U.topLeftCorner(n, n), U21 = s.U.bottomLeftCorner(n, n);
   // X U11 = U21  <=>  U11ᵀ Xᵀ = U21ᵀ (LU with partial pivoting, no inverse).
-  Eigen::PartialPivLU<Eigen::MatrixXd> lu(U11.transpose());
+  const Eigen::PartialPivLU<Eigen::MatrixXd> lu(U11.transpose());
   res.u11_rcond = lu.rcond();
   if (!(res.u11_rcond > kEps))
     throw std::runtime_error(what + std::string(": U11 is singular (rcond ") +
@@ -268,19 +321,22 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   const double nx0 = X.norm();
   res.symmetry_error = nx0 > 0 ? (X - X.transpose()).norm() / nx0 : 0.0;
   X = (0.5 * (X + X.transpose())).eval();
-
   Residual r = residual_of(A, p, Q, X, na, ng, nq);
   res.schur_residual = r.normalised;
+  res.seconds.solve_x = detail::seconds_since(t);
+
+  // Newton refinement on the Schur step's own factorization: A − G X = U11 T11 U11⁻¹.
+  t = std::chrono::steady_clock::now();
+  const linalg::Matrix T11 = s.T.topLeftCorner(n, n);
+  const FrozenNewtonOperator newton(T11, U11, lu);
   for (int k = 0; k < options.max_refinement_steps; ++k) {
     if (r.normalised <= options.refinement_target) break;
-    const Eigen::MatrixXd Ak = A - p.G * X;
     Eigen::MatrixXd Xn;
     try {
-      Xn = X + solve_lyapunov_transposed(Ak, -r.matrix);
+      Xn = X + newton.solve(-r.matrix);
     } catch (const std::runtime_error&) {
-      break;  // A_k (numerically) not stable enough for the Lyapunov solve: keep X
+      break;  // T11 and −T11 numerically share eigenvalues (dtrsyl): keep X
     }
-    Xn = (0.5 * (Xn + Xn.transpose())).eval();
     Residual rn = residual_of(A, p, Q, Xn, na, ng, nq);
     if (!(rn.normalised < r.normalised)) break;
     X = std::move(Xn);
@@ -288,9 +344,14 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
     ++res.refinement_steps;
   }
   res.residual = r.normalised;
+  res.seconds.refinement = detail::seconds_since(t);
+  t = std::chrono::steady_clock::now();
+  // Of the refined X, by dgeev (the Hamiltonian's stable eigenvalues belong to the Schur X).
   res.closed_loop_eigenvalues = eigenvalues(A - p.G * X);
   res.max_closed_loop_real = res.closed_loop_eigenvalues.real().maxCoeff();
+  res.seconds.closed_loop_eigenvalues = detail::seconds_since(t);
   res.X = std::move(X);
+  res.seconds.total = detail::seconds_since(t0);
   return res;
 }
 

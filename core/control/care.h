@@ -13,9 +13,10 @@
 namespace modalab::core::control {
 
 struct CareOptions {
-  // Newton-Kleinman refinement steps after the Schur solution (each one Lyapunov solve);
-  // a step is kept only when it reduces the normalised residual, and refinement stops at
-  // the first one that does not.
+  // Newton-Kleinman refinement steps after the Schur solution, each one quasi-triangular
+  // Sylvester solve on the Schur step's own factorization A − G X = U11 T11 U11⁻¹ (no new
+  // Schur form); a step is kept only when it reduces the normalised residual, and
+  // refinement stops at the first one that does not.
   int max_refinement_steps = 2;
   // Refinement is skipped once the normalised residual is at or below this. Default 0:
   // always try. The normalised residual can be tiny while K is not: for the traction
@@ -31,7 +32,15 @@ struct CareOptions {
   double axis_tolerance = 1e-9;
   // Check stabilisability of (A, B) and detectability of (A, Q^{1/2}) before solving.
   bool check_stabilizability = true;
-  StructureOptions structure;  // rank decisions of those checks
+  // Rank decisions of those checks. Their PBH cross-check costs one complex SVD of
+  // nu×(nu+m) per unstable eigenvalue, O(nu⁴): 8-10 s for the 200 unstable modes of a
+  // dense random n = 400 system, 20× the rest of the solve. So beyond 32 unstable modes the
+  // staircase alone decides (the traction drive has 2-4).
+  StructureOptions structure = [] {
+    StructureOptions o;
+    o.pbh_max_states = 32;
+    return o;
+  }();
 
   // Throws std::invalid_argument naming the field.
   void validate() const;
@@ -49,6 +58,15 @@ struct CareResult {
   double symmetry_error = 0;      // ‖X − Xᵀ‖/‖X‖ of the Schur solution before symmetrising
   Eigen::VectorXcd closed_loop_eigenvalues;  // eigenvalues of A − G X (1/s), all Re < 0
   double max_closed_loop_real = 0;           // largest real part of those (1/s)
+  // Wall-clock seconds per stage (bench/control_bench.cc prints them).
+  struct Seconds {
+    double checks = 0;             // stabilisability and detectability (one Schur form of A)
+    double hamiltonian_schur = 0;  // ordered real Schur form of the 2n×2n Hamiltonian
+    double solve_x = 0;            // X = U21 U11⁻¹ and its residual
+    double refinement = 0;         // Newton steps (one Sylvester solve each)
+    double closed_loop_eigenvalues = 0;
+    double total = 0;
+  } seconds;
 };
 
 // Stabilising solution of the CARE by Laub's Schur method on the Hamiltonian

@@ -2,8 +2,12 @@
 
 #include <lapacke.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace modalab::core::linalg {
 namespace {
@@ -74,8 +78,13 @@ void reorder_schur(RealSchur& s, const std::vector<int>& select) {
   Eigen::VectorXd wr(n), wi(n);
   lapack_int m = 0;
   double sep_cond = 0, sep = 0;
-  lapack_int info = LAPACKE_dtrsen(LAPACK_COL_MAJOR, 'N', 'V', flags.data(), n, s.T.data(), n,
-                                   s.U.data(), n, wr.data(), wi.data(), &m, &sep_cond, &sep);
+  // LAPACKE_dtrsen passes no IWORK for job 'N' while dtrsen writes IWORK(1) anyway: a
+  // segfault in LAPACK 3.11 (Reference-LAPACK issue 1144). So the workspace is ours.
+  std::vector<double> work(size_t(std::max<lapack_int>(1, n)));
+  lapack_int iwork = 0;
+  lapack_int info = LAPACKE_dtrsen_work(LAPACK_COL_MAJOR, 'N', 'V', flags.data(), n, s.T.data(),
+                                        n, s.U.data(), n, wr.data(), wi.data(), &m, &sep_cond,
+                                        &sep, work.data(), lapack_int(work.size()), &iwork, 1);
   if (info == 1)
     throw std::runtime_error("LAPACK dtrsen: eigenvalues too close to reorder the Schur form");
   if (info != 0) throw std::runtime_error("LAPACK dtrsen failed, info " + std::to_string(info));
@@ -97,8 +106,18 @@ Matrix solve_quasi_triangular_sylvester(const Matrix& A, const Matrix& B, const 
   double scale = 1;
   const lapack_int m = lapack_int(A.rows()), n = lapack_int(B.rows());
   if (m == 0 || n == 0) return X;
-  lapack_int info = LAPACKE_dtrsyl(LAPACK_COL_MAJOR, transA ? 'T' : 'N', transB ? 'T' : 'N', sign,
-                                   m, n, A.data(), m, B.data(), n, X.data(), m, &scale);
+  // LAPACK 3.11's blocked dtrsyl3 (level-3 BLAS): 3.3x faster than dtrsyl at n = 1000 and
+  // 5.5x at 2000 on this machine (docs/servo.md). Its early versions can return scale = 0
+  // where the unblocked solver needs no scaling at all; then dtrsyl solves it again.
+  const char ta = transA ? 'T' : 'N', tb = transB ? 'T' : 'N';
+  lapack_int info = LAPACKE_dtrsyl3(LAPACK_COL_MAJOR, ta, tb, sign, m, n, A.data(), m, B.data(),
+                                    n, X.data(), m, &scale);
+  if (info >= 0 && !(scale > 0 && std::isfinite(scale))) {
+    X = C;
+    scale = 1;
+    info = LAPACKE_dtrsyl(LAPACK_COL_MAJOR, ta, tb, sign, m, n, A.data(), m, B.data(), n,
+                          X.data(), m, &scale);
+  }
   if (info < 0) throw std::runtime_error("LAPACK dtrsyl: argument " + std::to_string(-info) + " invalid");
   if (info == 1)
     throw std::runtime_error("LAPACK dtrsyl: A and " + std::string(sign > 0 ? "-B" : "B") +

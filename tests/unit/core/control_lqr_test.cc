@@ -231,39 +231,6 @@ TEST(TractionDriveLqr, TorquesInOunceInchesGiveTheNotesFigure) {
   EXPECT_LT((rs.K - r.K * oz_in).norm(), 1e-8 * rs.K.norm());
 }
 
-// Timing figures for docs/servo.md (run with --gtest_also_run_disabled_tests; prints only,
-// asserts no wall-clock time). MODALAB_LQR_SIZES="100 400 1000" chooses the sizes.
-TEST(LqrTiming, DISABLED_DenseRandom) {
-  std::vector<int> sizes = {100, 400, 1000};
-  if (const char* e = std::getenv("MODALAB_LQR_SIZES")) {
-    sizes.clear();
-    std::istringstream in(e);
-    for (int n; in >> n;) sizes.push_back(n);
-  }
-  std::mt19937 g(7);
-  std::normal_distribution<double> nd;
-  for (int n : sizes) {
-    const int m = std::max(1, n / 10);
-    Eigen::MatrixXd A(n, n), B(n, m);
-    for (int i = 0; i < n; ++i)
-      for (int j = 0; j < n; ++j) A(i, j) = nd(g) / std::sqrt(double(n));
-    for (int i = 0; i < n; ++i)
-      for (int j = 0; j < m; ++j) B(i, j) = nd(g);
-    const Eigen::MatrixXd Q = Eigen::MatrixXd::Identity(n, n), R = Eigen::MatrixXd::Identity(m, m);
-    LqrOptions o;
-    if (const char* e = std::getenv("MODALAB_LQR_PBH_MAX")) o.care.structure.pbh_max_states = std::atoi(e);
-    if (std::getenv("MODALAB_LQR_NOCHECK")) o.care.check_stabilizability = false;
-    const auto t0 = std::chrono::steady_clock::now();
-    LqrResult r = lqr(A, B, Q, R, o);
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::cout << "  lqr n = " << n << ", m = " << m << ": " << s << " s, residual " << r.residual
-              << " (Schur " << r.schur_residual << "), " << r.refinement_steps
-              << " Newton step(s), max Re(closed loop) " << r.closed_loop_eigenvalues.real().maxCoeff()
-              << "\n";
-    EXPECT_LE(r.residual, 1e-12);
-  }
-}
-
 TEST(Lqr, NewtonRefinementImprovesAnUnbalancedSchurSolution) {
   // Without Hamiltonian balancing the traction drive (‖G‖/‖Q‖ ≈ 1e9) gives a poorer Schur
   // solution; the Newton-Kleinman steps (private Lyapunov solver) must bring it back.

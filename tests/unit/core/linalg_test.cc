@@ -30,6 +30,43 @@ TEST(RealSchur, FactorsAndOrdersStableEigenvaluesFirst) {
   for (int i = 0; i < 40; ++i) EXPECT_EQ(s.eigenvalues(i).real() < 0, i < s.selected) << i;
 }
 
+TEST(RealSchur, ReorderMovesTheFlaggedEigenvaluesToTheFront) {
+  // The LQR detectability check reorders a Schur form with the unstable eigenvalues
+  // leading (dtrsen; LAPACKE's own wrapper crashed here, Reference-LAPACK issue 1144).
+  const double eps = std::numeric_limits<double>::epsilon();
+  for (int n : {1, 2, 40, 300}) {
+    const Matrix A = random_matrix(n, 11 + unsigned(n));
+    RealSchur s = real_schur(A, [](std::complex<double> z) { return z.real() < 0; });
+    std::vector<int> unstable(static_cast<size_t>(n));
+    int count = 0;
+    for (int i = 0; i < n; ++i) count += unstable[size_t(i)] = s.eigenvalues(i).real() >= 0;
+    reorder_schur(s, unstable);
+    EXPECT_EQ(s.selected, count) << n;
+    for (int i = 0; i < n; ++i) EXPECT_EQ(s.eigenvalues(i).real() >= 0, i < count) << n << " " << i;
+    EXPECT_LT((s.U * s.T * s.U.transpose() - A).norm(), 100 * n * eps * A.norm()) << n;
+    EXPECT_LT((s.U.transpose() * s.U - Matrix::Identity(n, n)).norm(), 100 * n * eps) << n;
+  }
+  RealSchur s = real_schur(random_matrix(3, 1));
+  EXPECT_THROW(reorder_schur(s, {1, 0}), std::invalid_argument);
+}
+
+TEST(Sylvester, SolvesTheQuasiTriangularEquationAtBlockedSizes) {
+  // dtrsyl3 blocks beyond a few dozen rows; the residual must stay at rounding level.
+  const int m = 260, n = 190;
+  const Matrix A = random_matrix(m, 21) - 40 * Matrix::Identity(m, m);
+  const Matrix B = random_matrix(n, 22) - 40 * Matrix::Identity(n, n);
+  RealSchur sa = real_schur(A), sb = real_schur(B);
+  const Matrix C = random_matrix(m, 23).leftCols(n);
+  for (bool transA : {false, true}) {
+    double scale = 0;
+    Matrix X = solve_quasi_triangular_sylvester(sa.T, sb.T, C, +1, transA, false, &scale);
+    EXPECT_GT(scale, 0.0);
+    const Matrix opA = transA ? Matrix(sa.T.transpose()) : sa.T;
+    const double r = (opA * X + X * sb.T - scale * C).norm();
+    EXPECT_LT(r, 1e-13 * (sa.T.norm() + sb.T.norm()) * X.norm() + 1e-14 * C.norm()) << transA;
+  }
+}
+
 TEST(Sylvester, SolvesTheQuasiTriangularEquation) {
   const Matrix A = random_matrix(12, 5) - 8 * Matrix::Identity(12, 12);
   const Matrix B = random_matrix(7, 6) - 8 * Matrix::Identity(7, 7);
