@@ -12,6 +12,7 @@ add_library(modalab_core
   control/traction_drive.cc
   control/structure.cc
   control/care.cc
+  control/lqg.cc
   control/response.cc
   control/servo_spec.cc
   control/servo_analysis.cc

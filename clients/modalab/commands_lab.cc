@@ -230,7 +230,11 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
           "J1": 0.28e-3, "J2": 0.49e-3, "J3": 0.21e-3, "J4": 0.70e-3, "J51": 5.6e-3,
           "J52": 2.8e-3, "J6": 3.5e-3, "b1": 21e-6, "b2": 28e-6, "b3": 21e-6, "b4": 21e-6,
           "b51": 21e-6, "b6": 21e-6, "nR": 30, "n1": 3.75, "K": 210.0},
-          "lqr": {"Q": [0, 0, 0, 0, 1, 0, 1, 0], "R": [0.05, 0.05]}})";
+          "lqr": {"Q": [0, 0, 0, 0, 1, 0, 1, 0], "R": [0.05, 0.05]},
+          "kalman": {"outputs": ["psi", "phi"], "W": [4.8828e-8, 4.8828e-8],
+                     "V": [9.5748e-11, 9.5748e-11]}})";
+      // Kalman weights: the rig's 0.01 N·m RMS disturbance torques held over 1/2048 s
+      // samples, (0.01)²/2048 (N·m)²·s, and 4096-count encoders, (2π/4096)²/12/2048 rad²·s.
       const nlohmann::json report = nlohmann::json::parse(analyse_servo_spec(spec, "demo servo spec"));
       print_servo_report(report);
       write_servo_plots(report, dir.string());

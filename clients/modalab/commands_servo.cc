@@ -40,6 +40,24 @@ void print_eigenvalues(const json& list, const char* indent) {
     if (z["im"].get<double>() >= -1e-9) std::printf("%s%s\n", indent, eig_text(z).c_str());
 }
 
+// Rise, overshoot and settling per output of a closed-loop step (`info_key` in "step").
+void print_step_table(const json& s, const char* info_key, const std::string& title) {
+  std::printf("\n%s of input (", title.c_str());
+  for (size_t i = 0; i < s["input"].size(); ++i) std::printf(i ? ", %g" : "%g", s["input"][i].get<double>());
+  std::printf(")\n  %-8s %14s %10s %12s %11s\n", "OUTPUT", "STEADY STATE", "RISE s", "OVERSHOOT %", "SETTLING s");
+  for (size_t k = 0; k < s["outputs"].size(); ++k) {
+    const json& i = s[info_key][k];
+    const std::string name = s["outputs"][k];
+    if (i.is_null()) {
+      std::printf("  %-8s %14s\n", name.c_str(), "(no step)");
+      continue;
+    }
+    auto num = [](const json& v) { return v.is_null() ? NAN : v.get<double>(); };
+    std::printf("  %-8s %14.6g %10.4f %12.2f %11.4f\n", name.c_str(), i["steady_state"].get<double>(),
+                num(i["rise_time_s"]), i["overshoot_percent"].get<double>(), num(i["settling_time_s"]));
+  }
+}
+
 }  // namespace
 
 void print_servo_report(const json& r) {
@@ -66,20 +84,18 @@ void print_servo_report(const json& r) {
     }
     std::printf("  closed-loop eigenvalues, 1/s:\n");
     print_eigenvalues(l["closed_loop_eigenvalues"], "    ");
-    const json& s = r["step"];
-    std::printf("\nClosed-loop step of input (");
-    for (size_t i = 0; i < s["input"].size(); ++i) std::printf(i ? ", %g" : "%g", s["input"][i].get<double>());
-    std::printf(")\n  %-8s %14s %10s %12s %11s\n", "OUTPUT", "STEADY STATE", "RISE s", "OVERSHOOT %", "SETTLING s");
-    for (size_t k = 0; k < s["outputs"].size(); ++k) {
-      const json& i = s["closed_loop_info"][k];
-      const std::string name = s["outputs"][k];
-      if (i.is_null()) {
-        std::printf("  %-8s %14s\n", name.c_str(), "(no step)");
-        continue;
-      }
-      auto num = [](const json& v) { return v.is_null() ? NAN : v.get<double>(); };
-      std::printf("  %-8s %14.6g %10.4f %12.2f %11.4f\n", name.c_str(), i["steady_state"].get<double>(),
-                  num(i["rise_time_s"]), i["overshoot_percent"].get<double>(), num(i["settling_time_s"]));
+    print_step_table(r["step"], "closed_loop_info", "Closed-loop (LQR) step");
+  }
+  if (r.contains("kalman")) {
+    const json& k = r["kalman"];
+    std::string names;
+    for (const auto& x : k["outputs"]) names += (names.empty() ? "" : ", ") + x.get<std::string>();
+    std::printf("\nKalman observer from %s, Riccati residual %.1e\n  observer eigenvalues (A - L C), 1/s:\n",
+                names.c_str(), k["residual"].get<double>());
+    print_eigenvalues(k["observer_eigenvalues"], "    ");
+    if (r.contains("lqg")) {
+      std::printf("  LQG closed loop (u = -K x_hat): the LQR eigenvalues and the observer's\n");
+      print_step_table(r["step"], "lqg_info", "LQG step, observer from " + names);
     }
   }
 }
@@ -97,7 +113,11 @@ void write_servo_plots(const json& r, const std::string& dir) {
     for (size_t k = 0; k < s["outputs"].size(); ++k) {
       Panel p;
       p.title = std::string(closed ? "LQR closed loop: " : "open loop: ") + s["outputs"][k].get<std::string>();
-      p.series.push_back({t, s[which][k].get<std::vector<double>>(), "", closed ? 3 : 0});
+      p.series.push_back({t, s[which][k].get<std::vector<double>>(), closed ? "LQR" : "", closed ? 3 : 0});
+      if (closed && s.contains("lqg")) {
+        p.title = "closed loop: " + s["outputs"][k].get<std::string>();
+        p.series.push_back({t, s["lqg"][k].get<std::vector<double>>(), "LQG (observer)", 1});
+      }
       panels.push_back(p);
     }
   }
@@ -128,6 +148,18 @@ void write_servo_plots(const json& r, const std::string& dir) {
     }
     plane.series.push_back(cl);
   }
+  if (r.contains("kalman")) {
+    Series ob;
+    ob.label = "Kalman observer";
+    ob.markers = true;
+    ob.color = 1;
+    ob.marker = Marker::kCross;
+    for (const auto& z : r["kalman"]["observer_eigenvalues"]) {
+      ob.x.push_back(z["re"]);
+      ob.y.push_back(z["im"]);
+    }
+    plane.series.push_back(ob);
+  }
   FigureOptions po;
   po.panel_height = 600;
   po.width = 900;
@@ -138,7 +170,8 @@ void add_servo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
   sub = app.add_subcommand(
       "servo",
       "evaluate a servo joint (traction-drive parameters or a state-space model, SPEC.json per\n"
-      "CONTRACT.md): eigenvalues, controllability, observability per output subset, LQR, steps");
+      "CONTRACT.md): eigenvalues, controllability, observability per output subset, LQR, the\n"
+      "Kalman observer and LQG with \"kalman\", step responses (docs/servo.md has the keys)");
   struct Args {
     std::string spec, plot;
     bool json = false, remote = false;

@@ -91,7 +91,8 @@ struct Prepared {
 };
 
 void check_shapes(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& Q,
-                  const Eigen::MatrixXd& R, const char* what) {
+                  const Eigen::MatrixXd& R, const CareNames& nm) {
+  const char* what = nm.equation.c_str();
   auto shape = [&](const Eigen::MatrixXd& M, const char* name, Eigen::Index r, Eigen::Index c) {
     if (M.rows() != r || M.cols() != c) {
       std::ostringstream s;
@@ -105,15 +106,16 @@ void check_shapes(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eige
   const Eigen::Index n = A.rows(), m = B.cols();
   shape(A, "A", n, n);
   shape(B, "B", n, m);
-  shape(Q, "Q", n, n);
-  shape(R, "R", m, m);
+  shape(Q, nm.Q.c_str(), n, n);
+  shape(R, nm.R.c_str(), m, m);
   if (m == 0) throw std::invalid_argument(std::string(what) + ": B has no columns (no inputs)");
 }
 
-Prepared prepare(const Eigen::MatrixXd& B, const Eigen::MatrixXd& R, const char* what) {
+Prepared prepare(const Eigen::MatrixXd& B, const Eigen::MatrixXd& R, const CareNames& nm) {
+  const std::string what = nm.equation + ": " + nm.R;
   const double nr = R.norm();
   if ((R - R.transpose()).norm() > 1e-12 * nr)
-    throw std::invalid_argument(std::string(what) + ": R is not symmetric (‖R − Rᵀ‖/‖R‖ = " +
+    throw std::invalid_argument(what + " is not symmetric (‖R − Rᵀ‖/‖R‖ = " +
                                 std::to_string((R - R.transpose()).norm() / nr) + ")");
   const Eigen::MatrixXd Rs = 0.5 * (R + R.transpose());
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Rs, Eigen::EigenvaluesOnly);
@@ -121,24 +123,25 @@ Prepared prepare(const Eigen::MatrixXd& B, const Eigen::MatrixXd& R, const char*
   const double lmax = es.eigenvalues().size() ? es.eigenvalues().cwiseAbs().maxCoeff() : 0;
   if (!(lmin > double(R.rows()) * kEps * lmax) || !(lmax > 0)) {
     std::ostringstream s;
-    s << what << ": R is not positive definite (smallest eigenvalue " << lmin
+    s << what << " is not positive definite (smallest eigenvalue " << lmin
       << ", largest " << lmax << ")";
     throw std::invalid_argument(s.str());
   }
   Prepared p;
   p.llt.compute(Rs);
   if (p.llt.info() != Eigen::Success)
-    throw std::invalid_argument(std::string(what) + ": R is not positive definite (Cholesky failed)");
+    throw std::invalid_argument(what + " is not positive definite (Cholesky failed)");
   p.M = p.llt.matrixL().solve(B.transpose());
   p.G = p.M.transpose() * p.M;
   return p;
 }
 
 // Q^{1/2} as a full-row-rank factor C with CᵀC = Q (eigenvalues below n·eps·λmax dropped).
-Eigen::MatrixXd check_q(const Eigen::MatrixXd& Q, const char* what) {
+Eigen::MatrixXd check_q(const Eigen::MatrixXd& Q, const CareNames& nm) {
+  const std::string what = nm.equation + ": " + nm.Q;
   const double nq = Q.norm();
   if ((Q - Q.transpose()).norm() > 1e-12 * std::max(nq, 1e-300))
-    throw std::invalid_argument(std::string(what) + ": Q is not symmetric (‖Q − Qᵀ‖/‖Q‖ = " +
+    throw std::invalid_argument(what + " is not symmetric (‖Q − Qᵀ‖/‖Q‖ = " +
                                 std::to_string((Q - Q.transpose()).norm() / nq) + ")");
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (Q + Q.transpose()));
   const Eigen::VectorXd& l = es.eigenvalues();
@@ -146,7 +149,7 @@ Eigen::MatrixXd check_q(const Eigen::MatrixXd& Q, const char* what) {
   const double floor = 100 * double(Q.rows()) * kEps * lmax;
   if (l.size() && l(0) < -floor) {
     std::ostringstream s;
-    s << what << ": Q is not positive semidefinite (smallest eigenvalue " << l(0) << ")";
+    s << what << " is not positive semidefinite (smallest eigenvalue " << l(0) << ")";
     throw std::invalid_argument(s.str());
   }
   std::vector<Eigen::Index> keep;
@@ -176,14 +179,15 @@ Eigen::MatrixXd compress_columns(const Eigen::MatrixXd& M) {
 // Each decision by the staircase, cross-checked by PBH.
 void check_stabilisable_and_detectable(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
                                        const Eigen::MatrixXd& C, double delta,
-                                       const StructureOptions& so, const char* what) {
+                                       const StructureOptions& so, const CareNames& nm) {
+  const std::string& what = nm.equation;
   const Eigen::Index n = A.rows();
   linalg::RealSchur s =
       linalg::real_schur(A, [delta](std::complex<double> z) { return z.real() < -delta; });
   const Eigen::Index nu = n - s.selected;
   if (nu == 0) return;
-  auto refuse = [&](const StructureResult& r, const char* pair, const char* property,
-                    const char* mode_word) {
+  auto refuse = [&](const StructureResult& r, const std::string& pair,
+                    const std::string& property, const std::string& mode_word) {
     bool pbh_fail = false;
     for (const PbhMargin& pm : r.pbh) pbh_fail = pbh_fail || !pm.controllable;
     if (r.complete() && !pbh_fail) return;
@@ -208,14 +212,12 @@ void check_stabilisable_and_detectable(const Eigen::MatrixXd& A, const Eigen::Ma
   scaled.reference_norm_B = B.norm();
   refuse(controllability(s.T.bottomRightCorner(nu, nu),
                          compress_columns(s.U.rightCols(nu).transpose() * B), scaled),
-         "(A, B)", "stabilisable", "uncontrollable");
+         nm.b_pair, nm.b_property, nm.b_mode);
 
-  const char* detect_pair = "(A, Q^{1/2})";
-  const char* detect_word = "unobservable (not seen by Q)";
   if (C.rows() == 0) {
     std::ostringstream m;
-    m << what << ": " << detect_pair << " is not detectable: Q = 0 sees none of the " << nu
-      << " unstable or imaginary-axis modes";
+    m << what << ": " << nm.q_pair << " is not " << nm.q_property << ": " << nm.Q
+      << " = 0 reaches none of the " << nu << " unstable or imaginary-axis modes";
     throw std::invalid_argument(m.str());
   }
   std::vector<int> unstable(static_cast<size_t>(n));
@@ -225,7 +227,7 @@ void check_stabilisable_and_detectable(const Eigen::MatrixXd& A, const Eigen::Ma
   scaled.reference_norm_B = C.norm();
   refuse(observability(s.T.topLeftCorner(nu2, nu2),
                        compress_columns((C * s.U.leftCols(nu2)).transpose()).transpose(), scaled),
-         detect_pair, "detectable", detect_word);
+         nm.q_pair, nm.q_property, nm.q_mode);
 }
 
 struct Residual {
@@ -263,11 +265,12 @@ void CareOptions::validate() const {
 double care_residual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
                      const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
                      const Eigen::MatrixXd& X) {
-  const char* what = "care_residual";
-  check_shapes(A, B, Q, R, what);
+  CareNames nm;
+  nm.equation = "care_residual";
+  check_shapes(A, B, Q, R, nm);
   if (X.rows() != A.rows() || X.cols() != A.rows())
     throw std::invalid_argument("care_residual: X has the wrong shape");
-  const Prepared p = prepare(B, R, what);
+  const Prepared p = prepare(B, R, nm);
   return residual_of(A, p, Q, X, A.norm(), p.G.norm(), Q.norm()).normalised;
 }
 
@@ -275,11 +278,12 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
                       const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
                       const CareOptions& options) {
   options.validate();
-  const char* what = "CARE";
-  check_shapes(A, B, Q, R, what);
+  const CareNames& nm = options.names;
+  const char* what = nm.equation.c_str();
+  check_shapes(A, B, Q, R, nm);
   const Eigen::Index n = A.rows();
-  const Prepared p = prepare(B, R, what);
-  const Eigen::MatrixXd Qh = check_q(Q, what);
+  const Prepared p = prepare(B, R, nm);
+  const Eigen::MatrixXd Qh = check_q(Q, nm);
   const double na = A.norm(), ng = p.G.norm(), nq = Q.norm();
 
   CareResult res;
@@ -287,7 +291,7 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   const auto t0 = std::chrono::steady_clock::now();
   if (options.check_stabilizability) {
     check_stabilisable_and_detectable(A, B, Qh, options.axis_tolerance * na, options.structure,
-                                      what);
+                                      nm);
   }
   res.seconds.checks = detail::seconds_since(t0);
 

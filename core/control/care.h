@@ -6,11 +6,23 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <string>
 
 #include "core/control/state_space.h"
 #include "core/control/structure.h"
 
 namespace modalab::core::control {
+
+// What solve_care's error messages call the equation, its weights and the properties it
+// checks. The Kalman filter solves the dual equation (Aᵀ, Cᵀ, B W Bᵀ, V) and names them as
+// they are there: "(A, C) is not detectable", "V is not positive definite".
+struct CareNames {
+  std::string equation = "CARE";
+  std::string Q = "Q", R = "R";
+  std::string b_pair = "(A, B)", b_property = "stabilisable", b_mode = "uncontrollable";
+  std::string q_pair = "(A, Q^{1/2})", q_property = "detectable",
+              q_mode = "unobservable (not seen by Q)";
+};
 
 struct CareOptions {
   // Newton-Kleinman refinement steps after the Schur solution, each one quasi-triangular
@@ -36,6 +48,7 @@ struct CareOptions {
   // nu×(nu+m) per unstable eigenvalue, O(nu⁴): 8-10 s for the 200 unstable modes of a
   // dense random n = 400 system, 20× the rest of the solve. So beyond 32 unstable modes the
   // staircase alone decides (the traction drive has 2-4).
+  CareNames names;  // for the messages only
   StructureOptions structure = [] {
     StructureOptions o;
     o.pbh_max_states = 32;

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
+
+#include "core/io/json_matrix.h"
 #include <stdexcept>
 
 namespace modalab::core::control {
@@ -28,6 +30,24 @@ json eig_json(const Eigen::VectorXcd& v) {
   json a = json::array();
   for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back({{"re", v(i).real()}, {"im", v(i).imag()}});
   return a;
+}
+
+json step_info_json(const std::vector<std::optional<StepInfo>>& infos) {
+  json out = json::array();
+  for (const auto& s : infos) {
+    if (!s) {
+      out.push_back(nullptr);
+      continue;
+    }
+    auto num = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+    out.push_back({{"steady_state", s->steady_state},
+                   {"rise_time_s", num(s->rise_time)},
+                   {"overshoot_percent", s->overshoot_percent},
+                   {"settling_time_s", num(s->settling_time)},
+                   {"peak", s->peak},
+                   {"peak_time_s", s->peak_time}});
+  }
+  return out;
 }
 
 std::string output_name(const StateSpace& s, int i) {
@@ -56,6 +76,31 @@ std::vector<size_t> keep(Eigen::Index samples, int n) {
   for (size_t i = 0; i < size_t(samples); i += step) idx.push_back(i);
   if (!idx.empty() && idx.back() != size_t(samples - 1)) idx.push_back(size_t(samples - 1));
   return idx;
+}
+
+// Step figures per output of the SISO loop driven by the step combination `u`; none for an
+// output the step does not move (the roller torques and the pitch under equal torques
+// settle back to zero: no rise or overshoot to speak of).
+std::vector<std::optional<StepInfo>> step_figures(const StateSpace& loop, const Eigen::VectorXd& u,
+                                                  const TimeResponse& response,
+                                                  const ResponseOptions& ro) {
+  StateSpace siso = loop;
+  siso.B = loop.B * u;
+  siso.D = loop.D * u;
+  siso.inputs.clear();
+  std::vector<std::optional<StepInfo>> out;
+  const double excursion = response.y.cwiseAbs().maxCoeff();
+  for (Eigen::Index k = 0; k < loop.p(); ++k) {
+    try {
+      StepInfo info = step_info(siso, 0, int(k), ro);
+      const double travel = std::abs(info.steady_state - info.initial);
+      if (!(travel > 1e-8 * excursion)) throw std::invalid_argument("no step");
+      out.push_back(info);
+    } catch (const std::invalid_argument&) {
+      out.push_back(std::nullopt);
+    }
+  }
+  return out;
 }
 
 }  // namespace
@@ -92,23 +137,37 @@ ServoReport analyse_servo(const ServoSpec& spec, const ServoOptions& o) {
     r.lqr->closed_loop_eigenvalues = sorted(r.lqr->closed_loop_eigenvalues);
     const StateSpace cl = state_feedback(sys, r.lqr->K);
     r.closed_loop_step = step_response(cl, r.step_input, ro);
-    // Step figures per output of the SISO closed loop driven by the step combination.
-    StateSpace siso = cl;
-    siso.B = cl.B * r.step_input;
-    siso.D = cl.D * r.step_input;
-    siso.inputs.clear();
-    for (Eigen::Index k = 0; k < sys.p(); ++k) {
-      try {
-        StepInfo info = step_info(siso, 0, int(k), ro);
-        // An output the step does not move (the roller torques and the pitch under equal
-        // torques settle back to zero) has no rise or overshoot to speak of.
-        const double travel = std::abs(info.steady_state - info.initial);
-        const double excursion = r.closed_loop_step.y.cwiseAbs().maxCoeff();
-        if (!(travel > 1e-8 * excursion)) throw std::invalid_argument("no step");
-        r.closed_loop_step_info.push_back(info);
-      } catch (const std::invalid_argument&) {
-        r.closed_loop_step_info.push_back(std::nullopt);  // no step on this output (e.g. pitch)
+    r.closed_loop_step_info = step_figures(cl, r.step_input, r.closed_loop_step, ro);
+  }
+  if (spec.kalman) {
+    StateSpace measured = spec.system;
+    measured.C.resize(Eigen::Index(spec.kalman->outputs.size()), spec.system.n());
+    measured.D.resize(measured.C.rows(), spec.system.m());
+    measured.outputs.clear();
+    for (size_t k = 0; k < spec.kalman->outputs.size(); ++k) {
+      measured.C.row(Eigen::Index(k)) = spec.system.C.row(spec.kalman->outputs[k]);
+      measured.D.row(Eigen::Index(k)) = spec.system.D.row(spec.kalman->outputs[k]);
+    }
+    r.kalman = kalman_filter(measured, spec.kalman->W.asDiagonal().toDenseMatrix(),
+                             spec.kalman->V.asDiagonal().toDenseMatrix());
+    r.kalman->observer_eigenvalues = sorted(r.kalman->observer_eigenvalues);
+    if (r.lqr) {
+      // The loop on the full model (the observer's outputs are rows of it), shown on the
+      // studied outputs.
+      StateSpace loop = lqg_closed_loop(spec.system, r.lqr->K, r.kalman->L, spec.kalman->outputs);
+      r.lqg_eigenvalues = sorted(Eigen::EigenSolver<Eigen::MatrixXd>(loop.A, false).eigenvalues());
+      if (!spec.outputs.empty()) {
+        StateSpace shown = loop;
+        shown.C.resize(Eigen::Index(spec.outputs.size()), loop.n());
+        shown.D.resize(shown.C.rows(), loop.m());
+        for (size_t k = 0; k < spec.outputs.size(); ++k) {
+          shown.C.row(Eigen::Index(k)) = loop.C.row(spec.outputs[k]);
+          shown.D.row(Eigen::Index(k)) = loop.D.row(spec.outputs[k]);
+        }
+        loop = std::move(shown);
       }
+      r.lqg_step = step_response(loop, r.step_input, ro);
+      r.lqg_step_info = step_figures(loop, r.step_input, r.lqg_step, ro);
     }
   }
   return r;
@@ -130,30 +189,38 @@ std::string servo_report_json(const ServoSpec& spec, const ServoReport& r, const
   }
   j["observability"] = obs;
   if (r.lqr) {
-    json gain = json::array();
-    for (Eigen::Index i = 0; i < r.lqr->K.rows(); ++i) {
-      json row = json::array();
-      for (Eigen::Index k = 0; k < r.lqr->K.cols(); ++k) row.push_back(r.lqr->K(i, k));
-      gain.push_back(row);
-    }
-    j["lqr"] = {{"gain", gain},
+    j["lqr"] = {{"gain", io::matrix_to_json(r.lqr->K)},
                 {"closed_loop_eigenvalues", eig_json(r.lqr->closed_loop_eigenvalues)},
                 {"residual", r.lqr->residual},
                 {"Q", std::vector<double>(spec.lqr_q->data(), spec.lqr_q->data() + spec.lqr_q->size())},
                 {"R", std::vector<double>(spec.lqr_r->data(), spec.lqr_r->data() + spec.lqr_r->size())}};
   }
+  if (r.kalman) {
+    json outs = json::array();
+    for (int i : spec.kalman->outputs) outs.push_back(output_name(spec.system, i));
+    j["kalman"] = {{"outputs", outs},
+                   {"gain", io::matrix_to_json(r.kalman->L)},
+                   {"observer_eigenvalues", eig_json(r.kalman->observer_eigenvalues)},
+                   {"residual", r.kalman->residual},
+                   {"W", std::vector<double>(spec.kalman->W.data(), spec.kalman->W.data() + spec.kalman->W.size())},
+                   {"V", std::vector<double>(spec.kalman->V.data(), spec.kalman->V.data() + spec.kalman->V.size())}};
+    if (r.lqr) j["lqg"] = {{"closed_loop_eigenvalues", eig_json(r.lqg_eigenvalues)}};
+  }
   json step;
   const auto idx = keep(r.open_loop_step.t.size(), o.plot_points);
-  json t = json::array(), ol = json::array(), cl = json::array();
+  const bool lqg = r.lqg_step.t.size() > 0;
+  json t = json::array(), ol = json::array(), cl = json::array(), lg = json::array();
   for (size_t i : idx) t.push_back(r.open_loop_step.t(Eigen::Index(i)));
   for (Eigen::Index k = 0; k < sys.p(); ++k) {
-    json a = json::array(), b = json::array();
+    json a = json::array(), b = json::array(), c = json::array();
     for (size_t i : idx) {
       a.push_back(r.open_loop_step.y(Eigen::Index(i), k));
       if (r.lqr) b.push_back(r.closed_loop_step.y(Eigen::Index(i), k));
+      if (lqg) c.push_back(r.lqg_step.y(Eigen::Index(i), k));
     }
     ol.push_back(a);
     if (r.lqr) cl.push_back(b);
+    if (lqg) lg.push_back(c);
   }
   json outs = json::array();
   for (Eigen::Index k = 0; k < sys.p(); ++k) outs.push_back(output_name(sys, int(k)));
@@ -163,21 +230,11 @@ std::string servo_report_json(const ServoSpec& spec, const ServoReport& r, const
   step["open_loop"] = ol;
   if (r.lqr) {
     step["closed_loop"] = cl;
-    json info = json::array();
-    for (const auto& s : r.closed_loop_step_info) {
-      if (!s) {
-        info.push_back(nullptr);
-        continue;
-      }
-      auto num = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
-      info.push_back({{"steady_state", s->steady_state},
-                      {"rise_time_s", num(s->rise_time)},
-                      {"overshoot_percent", s->overshoot_percent},
-                      {"settling_time_s", num(s->settling_time)},
-                      {"peak", s->peak},
-                      {"peak_time_s", s->peak_time}});
-    }
-    step["closed_loop_info"] = info;
+    step["closed_loop_info"] = step_info_json(r.closed_loop_step_info);
+  }
+  if (lqg) {
+    step["lqg"] = lg;
+    step["lqg_info"] = step_info_json(r.lqg_step_info);
   }
   j["step"] = step;
   j["notes"] = r.notes;

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/control/care.h"
+#include "core/control/lqg.h"
 #include "core/control/response.h"
 #include "core/control/servo_spec.h"
 #include "core/control/structure.h"
@@ -33,6 +34,12 @@ struct ServoReport {
   Eigen::VectorXd step_input;
   TimeResponse open_loop_step, closed_loop_step;
   std::vector<std::optional<StepInfo>> closed_loop_step_info;  // per output
+  // With a "kalman" spec: the observer from the measured outputs; with "lqr" as well, the
+  // LQG loop (u = −K x̂ + v): its 2n eigenvalues and its step from x̂(0) = x(0) = 0.
+  std::optional<KalmanResult> kalman;
+  Eigen::VectorXcd lqg_eigenvalues;
+  TimeResponse lqg_step;
+  std::vector<std::optional<StepInfo>> lqg_step_info;  // per output
   std::vector<std::string> notes;
 };
 
@@ -42,8 +49,10 @@ ServoReport analyse_servo(const ServoSpec& spec, const ServoOptions& options = {
 
 // The CONTRACT.md `servo` JSON: {"eigenvalues", "controllable", "controllable_dimension",
 // "observability": [{"outputs": [names], "observable_states"}], "lqr": {"gain",
-// "closed_loop_eigenvalues", "residual", "Q", "R"}, "step": {"t", "open_loop",
-// "closed_loop", "outputs", "info"}, "notes"}.
+// "closed_loop_eigenvalues", "residual", "Q", "R"}, "kalman": {"outputs", "gain",
+// "observer_eigenvalues", "residual", "W", "V"}, "lqg": {"closed_loop_eigenvalues"},
+// "step": {"t", "open_loop", "closed_loop", "lqg", "outputs", "closed_loop_info",
+// "lqg_info"}, "notes"}.
 std::string servo_report_json(const ServoSpec& spec, const ServoReport& report,
                               const ServoOptions& options = {});
 

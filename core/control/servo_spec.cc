@@ -14,20 +14,38 @@ using json = nlohmann::json;
   throw std::invalid_argument(where + ": " + what);
 }
 
-Eigen::VectorXd diagonal(const json& j, const std::string& where, const std::string& name,
+// `key` is the full name in messages, e.g. "lqr".Q.
+Eigen::VectorXd diagonal(const json& j, const std::string& where, const std::string& key,
                          Eigen::Index n) {
-  if (!j.is_array()) fail(where, "\"lqr\"." + name + " must be a list (the diagonal)");
+  if (!j.is_array()) fail(where, key + " must be a list (the diagonal)");
   if (Eigen::Index(j.size()) != n)
-    fail(where, "\"lqr\"." + name + " has " + std::to_string(j.size()) + " entries, the model needs " +
+    fail(where, key + " has " + std::to_string(j.size()) + " entries, the model needs " +
                     std::to_string(n));
   Eigen::VectorXd v(n);
   for (Eigen::Index i = 0; i < n; ++i) {
-    if (!j[size_t(i)].is_number())
-      fail(where, "\"lqr\"." + name + "[" + std::to_string(i) + "] is not a number");
+    if (!j[size_t(i)].is_number()) fail(where, key + "[" + std::to_string(i) + "] is not a number");
     v(i) = j[size_t(i)].get<double>();
-    if (!std::isfinite(v(i))) fail(where, "\"lqr\"." + name + "[" + std::to_string(i) + "] is not finite");
+    if (!std::isfinite(v(i))) fail(where, key + "[" + std::to_string(i) + "] is not finite");
   }
   return v;
+}
+
+// An output by name (T1, T2, psi, phi for the traction drive; the model's "outputs" names)
+// or 0-based index.
+int output_index(const json& o, const StateSpace& sys, const std::string& where,
+                 const std::string& key) {
+  int idx = -1;
+  if (o.is_number_integer()) idx = o.get<int>();
+  else if (o.is_string())
+    for (size_t k = 0; k < sys.outputs.size(); ++k)
+      if (sys.outputs[k] == o.get<std::string>()) idx = int(k);
+  if (idx < 0 || idx >= sys.p()) {
+    std::string names;
+    for (auto& n : sys.outputs) names += " " + n;
+    fail(where, key + ": output " + o.dump() + " is not one of the model's outputs:" +
+                    (names.empty() ? " 0.." + std::to_string(sys.p() - 1) : names));
+  }
+  return idx;
 }
 
 }  // namespace
@@ -99,26 +117,14 @@ ServoSpec parse_servo_spec(const std::string& text, const std::string& where) {
   // outputs to study.
   if (j.contains("outputs") && s.model == "traction-drive") {
     if (!j["outputs"].is_array()) fail(where, "\"outputs\" must be a list");
-    for (const auto& o : j["outputs"]) {
-      int idx = -1;
-      if (o.is_number_integer()) idx = o.get<int>();
-      else if (o.is_string())
-        for (size_t k = 0; k < s.system.outputs.size(); ++k)
-          if (s.system.outputs[k] == o.get<std::string>()) idx = int(k);
-      if (idx < 0 || idx >= s.system.p()) {
-        std::string names;
-        for (auto& n : s.system.outputs) names += " " + n;
-        fail(where, "output " + o.dump() + " is not one of the model's outputs:" + names);
-      }
-      s.outputs.push_back(idx);
-    }
+    for (const auto& o : j["outputs"]) s.outputs.push_back(output_index(o, s.system, where, "\"outputs\""));
   }
   if (j.contains("lqr")) {
     const json& l = j["lqr"];
     if (!l.is_object() || !l.contains("Q") || !l.contains("R"))
       fail(where, "\"lqr\" needs \"Q\" and \"R\" (diagonals)");
-    s.lqr_q = diagonal(l["Q"], where, "Q", s.system.n());
-    s.lqr_r = diagonal(l["R"], where, "R", s.system.m());
+    s.lqr_q = diagonal(l["Q"], where, "\"lqr\".Q", s.system.n());
+    s.lqr_r = diagonal(l["R"], where, "\"lqr\".R", s.system.m());
     for (Eigen::Index i = 0; i < s.lqr_q->size(); ++i)
       if ((*s.lqr_q)(i) < 0)
         fail(where, "\"lqr\".Q[" + std::to_string(i) + "] is negative: Q must be positive semidefinite");
@@ -126,6 +132,27 @@ ServoSpec parse_servo_spec(const std::string& text, const std::string& where) {
       if ((*s.lqr_r)(i) <= 0)
         fail(where, "\"lqr\".R[" + std::to_string(i) + "] = " + std::to_string((*s.lqr_r)(i)) +
                         ": R must be positive definite");
+  }
+  if (j.contains("kalman")) {
+    const json& k = j["kalman"];
+    if (!k.is_object() || !k.contains("outputs") || !k.contains("W") || !k.contains("V"))
+      fail(where, "\"kalman\" needs \"outputs\" (the measured ones), \"W\" (noise intensity "
+                  "on each input) and \"V\" (on each measured output), diagonals");
+    if (!k["outputs"].is_array() || k["outputs"].empty())
+      fail(where, "\"kalman\".outputs must be a non-empty list of outputs");
+    ServoSpec::Kalman f;
+    for (const auto& o : k["outputs"])
+      f.outputs.push_back(output_index(o, s.system, where, "\"kalman\".outputs"));
+    f.W = diagonal(k["W"], where, "\"kalman\".W", s.system.m());
+    f.V = diagonal(k["V"], where, "\"kalman\".V", Eigen::Index(f.outputs.size()));
+    for (Eigen::Index i = 0; i < f.W.size(); ++i)
+      if (f.W(i) < 0)
+        fail(where, "\"kalman\".W[" + std::to_string(i) + "] is negative: a noise intensity is >= 0");
+    for (Eigen::Index i = 0; i < f.V.size(); ++i)
+      if (f.V(i) <= 0)
+        fail(where, "\"kalman\".V[" + std::to_string(i) + "] = " + std::to_string(f.V(i)) +
+                        ": V must be positive definite (every measurement is noisy)");
+    s.kalman = std::move(f);
   }
   return s;
 }

@@ -31,4 +31,14 @@ Eigen::MatrixXd matrix_from_json(const nlohmann::json& j, const std::string& whe
   return M;
 }
 
+nlohmann::ordered_json matrix_to_json(const Eigen::MatrixXd& M) {
+  nlohmann::ordered_json rows = nlohmann::ordered_json::array();
+  for (Eigen::Index i = 0; i < M.rows(); ++i) {
+    nlohmann::ordered_json row = nlohmann::ordered_json::array();
+    for (Eigen::Index k = 0; k < M.cols(); ++k) row.push_back(M(i, k));
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
 }  // namespace modalab::core::io

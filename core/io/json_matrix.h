@@ -13,4 +13,7 @@ namespace modalab::core::io {
 Eigen::MatrixXd matrix_from_json(const nlohmann::json& object, const std::string& where,
                                  const char* key);
 
+// The rows of M as JSON ([[...], [...]]), the inverse of matrix_from_json.
+nlohmann::ordered_json matrix_to_json(const Eigen::MatrixXd& M);
+
 }  // namespace modalab::core::io

@@ -7,6 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/io/json_matrix.h"
+
 #include "core/control/servo_spec.h"
 #include "core/reduction/balanced.h"
 #include "core/reduction/modal.h"
@@ -23,15 +25,6 @@ using json = nlohmann::ordered_json;
 namespace red = core::reduction;
 
 namespace {
-json matrix_json(const Eigen::MatrixXd& M) {
-  json rows = json::array();
-  for (Eigen::Index i = 0; i < M.rows(); ++i) {
-    json r = json::array();
-    for (Eigen::Index k = 0; k < M.cols(); ++k) r.push_back(M(i, k));
-    rows.push_back(r);
-  }
-  return rows;
-}
 std::vector<double> vec(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
 json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 }  // namespace
@@ -224,8 +217,8 @@ std::string reduce_model(const ReduceRequest& q, const std::string& where) {
     out["hinf_frequency_hz"] = num(r.hinf_frequency / (2 * M_PI));
     reduced = r.reduced;
   }
-  out["model"] = {{"A", matrix_json(reduced.A)}, {"B", matrix_json(reduced.B)},
-                  {"C", matrix_json(reduced.C)}, {"D", matrix_json(reduced.D)}};
+  out["model"] = {{"A", core::io::matrix_to_json(reduced.A)}, {"B", core::io::matrix_to_json(reduced.B)},
+                  {"C", core::io::matrix_to_json(reduced.C)}, {"D", core::io::matrix_to_json(reduced.D)}};
   if (q.include_response) {
     const std::vector<double> fh = red::log_frequency_grid_hz(sys, q.response_points);
     out["frequency_response"] = {{"frequency_hz", fh}, {"full", red::response_norm(sys, fh)},

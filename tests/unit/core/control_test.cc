@@ -196,3 +196,93 @@ TEST(ServoSpec, BadSpecsNameTheParameter) {
   EXPECT_NE(message(R"({"model": "magic"})").find("\"model\""), std::string::npos);
   EXPECT_NE(message("not json").find("spec.json"), std::string::npos);
 }
+
+#include "core/control/servo_analysis.h"
+
+namespace {
+const char* kNoteSpec = R"({"model": "traction-drive",
+    "parameters": {"J1": 0.28e-3, "J2": 0.49e-3, "J3": 0.21e-3, "J4": 0.70e-3, "J51": 5.6e-3,
+                   "J52": 2.8e-3, "J6": 3.5e-3, "b1": 21e-6, "b2": 28e-6, "b3": 21e-6,
+                   "b4": 21e-6, "b51": 21e-6, "b6": 21e-6, "nR": 30, "n1": 3.75, "K": 210},
+    "lqr": {"Q": [0,0,0,0,1,0,1,0], "R": [0.05, 0.05]},
+    "kalman": {"outputs": ["psi", "phi"], "W": [4.8828e-8, 4.8828e-8],
+               "V": [9.5748e-11, 9.5748e-11]}})";
+}  // namespace
+
+TEST(ServoAnalysis, ClosedLoopRollStepHasTheFiguresOfFig3a) {
+  // Fig. 3a: "good rise time has been achieved without introducing a large overshoot. Also,
+  // fast settling". The rigid-body closed loop is two pairs at −7.07 ± j7.07 (SI weights):
+  // ζ = 1/√2, ωn = 10 rad/s, so the roll step is that of a second-order system with
+  // overshoot e^{−π} = 4.32 %, 10-90 % rise 0.2150 s (from its analytic response) and 2 %
+  // settling within 4/(ζωn) = 0.566 s of the envelope; the flexible pairs barely show.
+  // Fig. 3b: the open loop ramps (free integrators).
+  const ServoReport r = analyse_servo(parse_servo_spec(kNoteSpec, "spec"));
+  ASSERT_TRUE(r.lqr);
+  ASSERT_EQ(r.closed_loop_step_info.size(), 4u);
+  ASSERT_TRUE(r.closed_loop_step_info[2]);  // psi
+  const StepInfo& psi = *r.closed_loop_step_info[2];
+  const double zeta = 1 / std::sqrt(2.0), wn = 10.0;
+  // The second-order step 1 − e^{−ζωn t}(cos ωd t + ζ/√(1−ζ²) sin ωd t), its crossings by
+  // bisection.
+  const double wd = wn * std::sqrt(1 - zeta * zeta);
+  auto y = [&](double t) {
+    return 1 - std::exp(-zeta * wn * t) * (std::cos(wd * t) + zeta / std::sqrt(1 - zeta * zeta) * std::sin(wd * t));
+  };
+  auto cross = [&](double level) {
+    double a = 0, b = M_PI / wd;
+    for (int i = 0; i < 100; ++i) (y(0.5 * (a + b)) < level ? a : b) = 0.5 * (a + b);
+    return 0.5 * (a + b);
+  };
+  EXPECT_NEAR(psi.overshoot_percent, 100 * std::exp(-M_PI), 0.05);
+  EXPECT_NEAR(psi.rise_time, cross(0.9) - cross(0.1), 2e-3);  // the poles are 7.0707-7.0724
+  EXPECT_LT(psi.settling_time, 4 / (zeta * wn) + 0.05);
+  EXPECT_GT(psi.settling_time, 0.4);
+  // Steady state: the DC gain of the loop, 1/(K_ψ) per unit torque pair.
+  EXPECT_GT(psi.steady_state, 0);
+  // Pitch does not move under equal torques; the open-loop roll ramps.
+  EXPECT_FALSE(r.closed_loop_step_info[3]);
+  const Eigen::Index last = r.open_loop_step.t.size() - 1;
+  EXPECT_GT(r.open_loop_step.y(last, 2), 1.9 * r.open_loop_step.y(last / 2, 2));  // a ramp
+}
+
+TEST(ServoAnalysis, LqgFromRollAndPitchThroughTheSpec) {
+  const ServoSpec spec = parse_servo_spec(kNoteSpec, "spec");
+  ASSERT_TRUE(spec.kalman);
+  EXPECT_EQ(spec.kalman->outputs, (std::vector<int>{2, 3}));
+  const ServoReport r = analyse_servo(spec);
+  ASSERT_TRUE(r.kalman);
+  EXPECT_LE(r.kalman->residual, 1e-12);
+  EXPECT_LT(r.kalman->observer_eigenvalues.real().maxCoeff(), 0);
+  ASSERT_EQ(r.lqg_eigenvalues.size(), 16);
+  EXPECT_LT(r.lqg_eigenvalues.real().maxCoeff(), 0);
+  // Separation: the LQG step is the LQR step.
+  ASSERT_EQ(r.lqg_step.y.rows(), r.closed_loop_step.y.rows());
+  EXPECT_LE((r.lqg_step.y - r.closed_loop_step.y).cwiseAbs().maxCoeff(),
+            1e-9 * r.closed_loop_step.y.cwiseAbs().maxCoeff());
+  const std::string j = servo_report_json(spec, r);
+  EXPECT_NE(j.find("\"observer_eigenvalues\""), std::string::npos);
+  EXPECT_NE(j.find("\"lqg_info\""), std::string::npos);
+}
+
+TEST(ServoSpec, BadKalmanSpecsNameTheKey) {
+  auto message = [](const std::string& kalman) {
+    std::string text = kNoteSpec;
+    text.replace(text.find("\"kalman\""), std::string::npos, "\"kalman\": " + kalman + "}");
+    try {
+      analyse_servo(parse_servo_spec(text, "spec.json"));
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  EXPECT_NE(message(R"({"outputs": ["psi"], "W": [1e-8, 1e-8]})").find("\"kalman\" needs"), std::string::npos);
+  EXPECT_NE(message(R"({"outputs": ["yaw"], "W": [1e-8, 1e-8], "V": [1]})").find("\"kalman\".outputs: output \"yaw\""),
+            std::string::npos);
+  EXPECT_NE(message(R"({"outputs": ["psi", "phi"], "W": [1e-8], "V": [1, 1]})").find("\"kalman\".W has 1 entries"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"outputs": ["psi", "phi"], "W": [1e-8, 1e-8], "V": [1, 0]})").find("V must be positive definite"),
+            std::string::npos);
+  // Roll alone cannot see the pitch integrator: the analysis refuses, naming the pair.
+  EXPECT_NE(message(R"({"outputs": ["psi"], "W": [1e-8, 1e-8], "V": [1e-10]})").find("(A, C) is not detectable"),
+            std::string::npos);
+}
