@@ -95,6 +95,21 @@ std::vector<RunListing> list_runs_store(const std::string& store) {
   return out;
 }
 
+AnalysisRunSource::AnalysisRunSource(Participant& participant, const std::string& store,
+                                     double ingest_timeout_s)
+    : participant_(participant), store_path_(store), ingest_timeout_s_(ingest_timeout_s) {
+  if (store.empty()) throw std::invalid_argument("the --store path is empty");
+  store_ = storage::open_sqlite_store(store, {});
+}
+
+AnalysisRunSource::~AnalysisRunSource() = default;
+
+core::io::TimeHistory AnalysisRunSource::read(const std::string& run_id, const ProgressFn& progress) {
+  if (store_->find_run(run_id)) return read_run_store(store_path_, run_id, progress);
+  if (!ingest_) ingest_ = std::make_unique<IngestClient>(participant_, ingest_timeout_s_);
+  return ingest_->read_run(run_id, progress);
+}
+
 core::io::TimeHistory read_run_store(const std::string& store, const std::string& run_id,
                                      const ProgressFn& progress) {
   storage::SqliteStoreOptions o;

@@ -11,6 +11,10 @@
 #include "core/io/time_history.h"
 #include "services/common/run_json.h"
 
+namespace modalab::storage {
+class Store;
+}
+
 namespace modalab::services {
 class Participant;
 class RequestClient;
@@ -42,6 +46,27 @@ class IngestClient {
 std::vector<RunListing> list_runs_store(const std::string& store);
 core::io::TimeHistory read_run_store(const std::string& store, const std::string& run_id,
                                      const ProgressFn& progress = {});
+
+// Where an analysis service (modald, servod) gets a run: from its own store file when the
+// run was recorded there, else from the ingest service over DDS (DESIGN.md, data path step
+// 4). Owns the service's store handle, in which it also keeps its results.
+class AnalysisRunSource {
+ public:
+  // Opens (creating) the store. Throws storage::StoreError naming the file.
+  AnalysisRunSource(Participant& participant, const std::string& store, double ingest_timeout_s);
+  ~AnalysisRunSource();
+  // Throws std::invalid_argument when no store and no ingest service has the run, and
+  // services::TimeoutError when the ingest service does not answer.
+  core::io::TimeHistory read(const std::string& run_id, const ProgressFn& progress = {});
+  storage::Store& store() { return *store_; }
+
+ private:
+  Participant& participant_;
+  std::string store_path_;
+  double ingest_timeout_s_;
+  std::unique_ptr<storage::Store> store_;
+  std::unique_ptr<IngestClient> ingest_;
+};
 
 // Writes `th` as "uff58" (ASCII), "uff58b" (binary), "csv" or "png" (a plot of up to 16
 // channels against time). Throws std::invalid_argument for another format.

@@ -58,16 +58,12 @@ json fit_request(const core::io::TimeHistory& history, const modal::FitOptions& 
 }
 
 struct ModalService::State {
-  Participant& participant;
-  ModalServiceOptions options;
-  std::unique_ptr<storage::Store> store;  // results written here; runs read from it
-  std::unique_ptr<IngestClient> ingest;   // for runs stored elsewhere
+  State(Participant& p, const ModalServiceOptions& o) : runs(p, o.store, o.ingest_timeout_s) {}
+  AnalysisRunSource runs;  // runs read from its store or the ingest service; results stored
 };
 
 ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
-    : state_(std::make_unique<State>(State{p, o, nullptr, nullptr})) {
-  if (o.store.empty()) throw std::invalid_argument("modald: --store is empty");
-  state_->store = storage::open_sqlite_store(o.store, {});
+    : state_(std::make_unique<State>(p, o)) {
   server_ = std::make_unique<RequestServer>(p, "modal", [this](RequestContext& ctx) {
     const auto& req = ctx.request();
     if (req.kind() != "fit")
@@ -78,15 +74,8 @@ ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
     if (run.empty()) throw std::invalid_argument("fit request: 'run_id' is missing");
     const modal::FitOptions options = fit_options_from_json(body);
     ctx.progress(0, "reading run " + run);
-    core::io::TimeHistory history;
-    if (state_->store->find_run(run)) {
-      history = read_run_store(state_->options.store, run,
-                               [&](double f) { ctx.progress(float(0.2 * f), "reading run " + run); });
-    } else {
-      // Not recorded on this host: ask the ingest service (DESIGN.md, data path step 4).
-      if (!state_->ingest) state_->ingest = std::make_unique<IngestClient>(state_->participant, state_->options.ingest_timeout_s);
-      history = state_->ingest->read_run(run, [&](double f) { ctx.progress(float(0.2 * f), "reading run " + run + " from ingest"); });
-    }
+    const core::io::TimeHistory history =
+        state_->runs.read(run, [&](double f) { ctx.progress(float(0.2 * f), "reading run " + run); });
     json result = fit_request(history, options, run, body.value("include_frfs", false),
                               [&](double f, const std::string& stage) { ctx.progress(float(0.2 + 0.75 * f), stage); });
     storage::StoredResult stored;
@@ -95,7 +84,7 @@ ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
     json kept = result;
     kept.erase("frfs");  // the FRFs are a plot's input, not the result
     stored.json = kept.dump();
-    result["result_id"] = state_->store->put_result(stored);
+    result["result_id"] = state_->runs.store().put_result(stored);
     spdlog::info("{}: {} fit of run {}: {} modes, stored as {}", req.request_id(), body.value("method", "polymax"), run,
                  result["modes"].size(), result["result_id"].get<std::string>());
     HandlerResult hr;
