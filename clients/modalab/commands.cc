@@ -2,6 +2,11 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <chrono>
+
+#include "services/common/dds.h"
+#include "services/common/process.h"
 #include "services/common/rpc.h"
 #include "storage/store.h"
 
@@ -34,6 +39,30 @@ int guarded(const std::function<int()>& body) {
     spdlog::error("{}", e.what());
     return kExitAnalysisFailed;
   }
+}
+
+std::string call_service(const services::CommonFlags& f, const std::string& topic,
+                         const std::string& service, const std::string& kind,
+                         const std::string& body, double timeout_s, bool show_progress) {
+  using namespace services;
+  Participant p({f.domain, f.partition, ""});
+  RequestClient client(p, topic, instance_id("modalab"));
+  const auto ms = std::chrono::milliseconds(int64_t(timeout_s * 1000));
+  // Discovery takes a second or two; a long analysis may take the whole timeout.
+  if (!client.wait_for_service(std::min(ms, std::chrono::milliseconds(30000))))
+    throw TimeoutError("no " + service + " answered on domain " + std::to_string(f.domain) +
+                       ", partition '" + f.partition + "'");
+  RequestClient::Callbacks cb;
+  std::string last_stage;
+  cb.on_progress = [&](const msg::Progress& pr) {
+    if (show_progress && pr.stage() != last_stage)
+      spdlog::info("{:3.0f} % {}", 100 * pr.fraction(), pr.stage());
+    last_stage = pr.stage();
+  };
+  msg::Reply r = client.call(kind, body, ms, cb);
+  if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
+  if (r.status() != msg::REPLY_OK) throw std::runtime_error(service + ": " + r.message());
+  return r.result_json();
 }
 
 int Commands::run() {

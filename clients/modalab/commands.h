@@ -30,9 +30,19 @@ class Commands {
 // std::invalid_argument and StoreError 3, anything else 4; the message goes to the log.
 int guarded(const std::function<int()>& body);
 
+// Sends one request of `kind` to the service on `topic` (services/common/rpc.h) and returns
+// its result JSON, logging its progress stages when show_progress. `service` names it in
+// messages ("modalab-servod"). Throws services::TimeoutError when no service answers within
+// min(timeout_s, 30 s) or the reply takes longer than timeout_s, std::invalid_argument for a
+// request the service calls bad (its message), std::runtime_error for other failures.
+std::string call_service(const services::CommonFlags& f, const std::string& topic,
+                         const std::string& service, const std::string& kind,
+                         const std::string& body, double timeout_s, bool show_progress);
+
 // The `servo` report (CONTRACT.md JSON) as tables on stdout, and as PNGs in `dir`
 // (servo-step-responses.png, servo-eigenvalues.png).
 void print_servo_report(const nlohmann::json& report);
+void print_identification_report(const nlohmann::json& report);  // modalab servo run:ID
 void write_servo_plots(const nlohmann::json& report, const std::string& dir);
 
 // The `fit` report as a table on stdout; its PNGs (<prefix>stabilization.png,

@@ -255,22 +255,8 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
       json report;
       if (a->source.rfind("run:", 0) == 0) {
         body["run_id"] = a->source.substr(4);
-        Participant p({f.domain, f.partition, ""});
-        RequestClient client(p, "modal", instance_id("modalab"));
-        const auto ms = std::chrono::milliseconds(int64_t(a->timeout * 1000));
-        if (!client.wait_for_service(std::min(ms, std::chrono::milliseconds(30000))))
-          throw TimeoutError("no modal identification service (modalab-modald) answered on domain " +
-                             std::to_string(f.domain) + ", partition '" + f.partition + "'");
-        RequestClient::Callbacks cb;
-        std::string last_stage;
-        cb.on_progress = [&](const msg::Progress& pr) {
-          if (pr.stage() != last_stage && !a->json) spdlog::info("{:3.0f} % {}", 100 * pr.fraction(), pr.stage());
-          last_stage = pr.stage();
-        };
-        msg::Reply r = client.call("fit", body.dump(), ms, cb);
-        if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
-        if (r.status() != msg::REPLY_OK) throw std::runtime_error("modal service: " + r.message());
-        report = json::parse(r.result_json());
+        report = json::parse(call_service(f, "modal", "modal identification service (modalab-modald)", "fit",
+                                          body.dump(), a->timeout, !a->json));
       } else {
         auto progress = [&](double fr, const std::string& stage) {
           if (!a->json) spdlog::info("{:3.0f} % {}", 100 * fr, stage);

@@ -174,20 +174,13 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
           throw std::invalid_argument(a->model + ": --remote takes a state-space JSON model; reduce UFF modes or "
                                       "FRFs in process (without --remote)");
         a->q.validate();
-        Participant p({f.domain, f.partition, ""});
-        RequestClient client(p, "reduce", instance_id("modalab"));
-        const auto ms = std::chrono::milliseconds(int64_t(a->timeout * 1000));
-        if (!client.wait_for_service(ms))
-          throw TimeoutError("no reduction service answered within " + std::to_string(int(a->timeout)) + " s");
         json model = json::parse(a->q.model_json, nullptr, false);
         if (model.is_discarded()) throw std::invalid_argument(a->model + ": not JSON");
         json body{{"model", model},       {"order", a->q.order},
                   {"tolerance", a->q.tolerance}, {"method", a->q.method},
                   {"include_response", a->q.include_response}};
-        msg::Reply r = client.call("reduce", body.dump(), ms);
-        if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
-        if (r.status() != msg::REPLY_OK) throw std::runtime_error("reduction service: " + r.message());
-        result = r.result_json();
+        result = call_service(f, "reduce", "reduction service (modalab-reduced)", "reduce", body.dump(),
+                              a->timeout, !a->json);
       } else {
         a->q.model_file = a->model;
         result = reduce_model(a->q, a->model);

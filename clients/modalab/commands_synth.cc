@@ -267,23 +267,9 @@ void add_synth_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
         const json spec = json::parse(ss.str(), nullptr, false);
         if (spec.is_discarded() || !spec.is_object())
           throw std::invalid_argument(a->spec + ": the spec is not a JSON object");
-        Participant p({f.domain, f.partition, ""});
-        RequestClient client(p, "synth", instance_id("modalab"));
-        const auto ms = std::chrono::milliseconds(int64_t(a->timeout * 1000));
-        if (!client.wait_for_service(ms))
-          throw TimeoutError("no synthesis service answered within " + std::to_string(int(a->timeout)) +
-                             " s on domain " + std::to_string(f.domain) + ", partition '" + f.partition + "'");
-        RequestClient::Callbacks cb;
-        std::string last;
-        cb.on_progress = [&](const msg::Progress& pr) {
-          if (pr.stage() != last && !a->json) spdlog::info("{:3.0f} % {}", 100 * pr.fraction(), pr.stage());
-          last = pr.stage();
-        };
         const json body{{"spec", spec}, {"base_dir", base.string()}, {"where", a->spec}};
-        msg::Reply r = client.call("synth", body.dump(), ms, cb);
-        if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
-        if (r.status() != msg::REPLY_OK) throw std::runtime_error("synthesis service: " + r.message());
-        result = r.result_json();
+        result = call_service(f, "synth", "synthesis service (modalab-synthd)", "synth", body.dump(), a->timeout,
+                              !a->json);
       } else {
         result = synthesize_spec(ss.str(), base, a->spec, [&](float fr, const std::string& s) {
           if (!a->json) spdlog::info("{:3.0f} % {}", 100 * fr, s);
