@@ -16,6 +16,7 @@ add_library(modalab_core
   control/response.cc
   control/servo_spec.cc
   control/servo_analysis.cc
+  control/joint_identification.cc
   sim/rig.cc
   io/uff.cc
   io/json_matrix.cc
@@ -53,6 +54,7 @@ find_path(FFTW3_INCLUDE_DIR fftw3.h REQUIRED)
 find_library(FFTW3_LIBRARY fftw3 REQUIRED)
 target_include_directories(modalab_core PRIVATE ${FFTW3_INCLUDE_DIR})
 target_link_libraries(modalab_core PRIVATE ${FFTW3_LIBRARY})
-# Ceres for parameter identification (core/synthesis joint stiffness).
+# Ceres for parameter identification (core/synthesis joint stiffness, core/control
+# traction-drive joint).
 find_package(Ceres REQUIRED)
 target_link_libraries(modalab_core PRIVATE Ceres::ceres)

@@ -67,7 +67,7 @@ struct PutResult {
 // service that computed it published it: a JSON document, kept with what it came from.
 struct StoredResult {
   std::string result_id;  // "<kind>-<n>", assigned by put_result
-  std::string kind;       // "fit", "synth", "reduce", "servo"
+  std::string kind;       // "fit", "synth", "reduce", "servo", "joint" ([a-z]{1,16})
   std::string source;     // what it was computed from: "run:ID", a file name, a spec
   std::string json;       // the result document (the CONTRACT's JSON for its kind)
   int64_t created_ns = 0; // UTC ns since the Unix epoch

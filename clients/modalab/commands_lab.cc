@@ -95,8 +95,8 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       "demo",
       "the whole lab on this machine: simulated component tests streamed over DDS, stored,\n"
       "fitted (modal identification), synthesized (the paddle), reduced, and servo analysed;\n"
-      "exported and plotted, and the traction-drive joint evaluated; tables on stdout, files\n"
-      "in --out");
+      "exported and plotted, and the traction-drive joint evaluated and identified from its test;\n"
+      "tables on stdout, files in --out");
   auto out = std::make_shared<std::string>("./modalab-demo");
   auto seconds = std::make_shared<double>(20);
   sub->add_option("--out", *out, "output folder")->capture_default_str();
@@ -118,6 +118,8 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       ChildProcess ingest(sibling("modalab-ingestd"), ingest_args, (dir / "ingestd.log").string());
       // The modal service reads the runs from the same store and stores its results there.
       ChildProcess modald(sibling("modalab-modald"), ingest_args, (dir / "modald.log").string());
+      // The servo service identifies the joint from its streamed run (step 7), the same way.
+      ChildProcess servod(sibling("modalab-servod"), ingest_args, (dir / "servod.log").string());
 
       struct Test {
         std::string run, rig;
@@ -128,7 +130,7 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
           {"demo-lumped3-random", "lumped3", *seconds, 2048, 2, "3-mass structure, shaker random"},
           {"demo-impact3-hammer", "impact3", *seconds, 2048, 1, "3-mass structure, impact hammer"},
           {"demo-decay3-release", "decay3", std::min(*seconds, 4.0), 2048, 1, "3-mass structure, free decay"},
-          {"demo-traction-drive", "traction-drive", std::min(*seconds, 10.0), 5000, 0,
+          {"demo-traction-drive", "traction-drive", std::min(*seconds, 10.0), 2048, 1,
            "traction-drive joint, random motor torques"},
       };
       std::printf("1. streaming %zu simulated tests through modalab-acquire -> modalab-ingestd\n",
@@ -256,11 +258,24 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       }
       std::printf("\n   plots: %s/servo-step-responses.png, servo-eigenvalues.png\n", dir.c_str());
 
+      std::printf("\n8. the joint identified from its streamed test by modalab-servod (modalab servo run:%s)\n\n",
+                  "demo-traction-drive");
+      {
+        CommonFlags demo_flags = f;
+        demo_flags.partition = partition;
+        const nlohmann::json id = nlohmann::json::parse(
+            call_service(demo_flags, "servo", "servo service (modalab-servod)", "identify",
+                         nlohmann::json{{"run_id", "demo-traction-drive"}}.dump(), 300, false));
+        print_identification_report(id);
+        std::ofstream(dir / "servo-identification.json") << id.dump(2) << "\n";
+      }
+
+      const int st_servo = servod.terminate();
       const int st_modal = modald.terminate();
       const int st = ingest.terminate();
-      std::printf("\nmodalab-modald and modalab-ingestd stopped (status %d, %d). Logs and files in %s\n", st_modal,
-                  st, dir.c_str());
-      return st == 0 && st_modal == 0 ? int(kExitOk) : int(kExitAnalysisFailed);
+      std::printf("\nmodalab-servod, modalab-modald and modalab-ingestd stopped (status %d, %d, %d). Logs and files in %s\n",
+                  st_servo, st_modal, st, dir.c_str());
+      return st == 0 && st_modal == 0 && st_servo == 0 ? int(kExitOk) : int(kExitAnalysisFailed);
     });
   };
 }

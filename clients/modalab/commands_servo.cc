@@ -166,43 +166,95 @@ void write_servo_plots(const json& r, const std::string& dir) {
   write_png(dir + "/servo-eigenvalues.png", {plane}, po);
 }
 
+// The identification of a joint run (identify_joint_json): parameters start → identified
+// with their uncertainty, the eigenvalues of both models, how the numerics went.
+void print_identification_report(const json& r) {
+  const json& s = r["summary"];
+  std::printf("Traction-drive joint identified from run %s (%d samples at %g Hz, %s)\n",
+              r["run_id"].get<std::string>().c_str(), s["samples"].get<int>(),
+              s["sample_rate_hz"].get<double>(),
+              s["used_encoders"].get<bool>() ? "tachometers, roller torques and encoders"
+                                             : "tachometers and roller torques");
+  std::printf("\n  %-8s %12s %12s %11s %7s  %s\n", "PARAM", "START", "IDENTIFIED", "1-SIGMA",
+              "SIGMA%", "UNIT");
+  for (const auto& v : r["parameters"]) {
+    const double val = v["value"], sd = v["std"];
+    std::printf("  %-8s %12.5g %12.5g %11.3g %7.3f  %s\n", v["name"].get<std::string>().c_str(),
+                v["start"].get<double>(), val, sd, val != 0 ? 100 * sd / std::abs(val) : 0.0,
+                v["unit"].get<std::string>().c_str());
+  }
+  std::printf("\n  eigenvalues, 1/s (conjugates once)\n  %-40s %s\n", "START MODEL", "IDENTIFIED");
+  const json& a = r["start_eigenvalues"];
+  const json& b = r["eigenvalues"];
+  for (size_t i = 0; i < std::min(a.size(), b.size()); ++i)
+    if (b[i]["im"].get<double>() >= -1e-9)
+      std::printf("  %-40s %s\n", eig_text(a[i]).c_str(), eig_text(b[i]).c_str());
+  std::printf("\n  residuals (one-step-ahead prediction errors)\n");
+  for (const auto& g : r["residuals"])
+    std::printf("    %-14s rms %.3g %s, noise level %.3g\n", g["group"].get<std::string>().c_str(),
+                g["innovation_rms"].get<double>(), g["unit"].get<std::string>().c_str(),
+                g["noise_std"].get<double>());
+  std::printf("\n  %s after %d iterations in %d rounds, %.2f s; innovation autocorrelation %.3f\n",
+              s["converged"].get<bool>() ? "converged" : "NOT converged", s["iterations"].get<int>(),
+              s["rounds"].get<int>(), s["seconds"].get<double>(),
+              s["innovation_autocorrelation"].get<double>());
+  for (const auto& w : r["warnings"]) std::printf("  warning: %s\n", w.get<std::string>().c_str());
+  if (r.contains("result_id"))
+    std::printf("  stored as %s\n", r["result_id"].get<std::string>().c_str());
+}
+
 void add_servo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
   sub = app.add_subcommand(
       "servo",
-      "evaluate a servo joint (traction-drive parameters or a state-space model, SPEC.json per\n"
-      "CONTRACT.md): eigenvalues, controllability, observability per output subset, LQR, the\n"
-      "Kalman observer and LQG with \"kalman\", step responses (docs/servo.md has the keys)");
+      "evaluate a servo joint (journal note 2). SOURCE is a servo spec (traction-drive parameters\n"
+      "or a state-space model, per CONTRACT.md): eigenvalues, controllability, observability per\n"
+      "output subset, LQR, the Kalman observer and LQG with \"kalman\", step responses\n"
+      "(docs/servo.md has the keys). Or SOURCE is a joint test to identify the joint from (grey\n"
+      "box: equivalent inertias, damping and K with their uncertainties): run:ID, a stored run\n"
+      "identified by modalab-servod, or a UFF 58 / CSV time-history file of the same channels.\n"
+      "Examples:\n"
+      "  modalab servo examples/traction-drive.json --plot out\n"
+      "  modalab-acquire simulate traction-drive --run j1 --seconds 10 && modalab servo run:j1");
   struct Args {
     std::string spec, plot;
-    bool json = false, remote = false;
+    bool json = false, remote = false, encoders = false;
     double timeout = 30;
   };
   auto a = std::make_shared<Args>();
-  sub->add_option("SPEC", a->spec, "servo spec JSON file")->required();
+  sub->add_option("SOURCE", a->spec, "servo spec JSON file, run:ID, or a joint test file (.uff/.csv)")->required();
   sub->add_flag("--json", a->json, "one JSON document on stdout");
-  sub->add_option("--plot", a->plot, "write step-response and eigenvalue PNGs into DIR");
-  sub->add_flag("--remote", a->remote, "ask modalab-servod instead of analysing here");
+  sub->add_option("--plot", a->plot, "write step-response and eigenvalue PNGs into DIR (specs)");
+  sub->add_flag("--remote", a->remote, "ask modalab-servod instead of analysing here (specs; run:ID always is)");
+  sub->add_flag("--encoders", a->encoders, "identification: use the encoder angles as outputs too");
   sub->add_option("--timeout", a->timeout, "seconds to wait for modalab-servod")->capture_default_str();
   fn = [&f, a] {
     return guarded([&] {
-      std::ifstream in(a->spec);
-      if (!in) throw std::invalid_argument(a->spec + ": cannot read the servo spec");
+      const std::string& source = a->spec;
+      const bool run = source.rfind("run:", 0) == 0;
+      const std::string ext = std::filesystem::path(source).extension().string();
+      const bool test_file = ext == ".uff" || ext == ".unv" || ext == ".uff58" || ext == ".csv";
+      auto ask_service = [&](const std::string& kind, const std::string& body) {
+        return call_service(f, "servo", "servo service (modalab-servod)", kind, body, a->timeout, !a->json);
+      };
+      if (run || test_file) {
+        json body = {{"use_encoders", a->encoders}};
+        json report;
+        if (run) {
+          body["run_id"] = source.substr(4);
+          report = json::parse(ask_service("identify", body.dump()));
+        } else {
+          const core::io::TimeHistory th = core::io::read_time_history(source);
+          report = identify_joint_json(th, source, body);
+        }
+        if (a->json) std::cout << report.dump() << std::endl;
+        else print_identification_report(report);
+        return int(kExitOk);
+      }
+      std::ifstream in(source);
+      if (!in) throw std::invalid_argument(source + ": cannot read the servo spec");
       std::stringstream ss;
       ss << in.rdbuf();
-      std::string result;
-      if (a->remote) {
-        Participant p({f.domain, f.partition, ""});
-        RequestClient client(p, "servo", instance_id("modalab"));
-        const auto ms = std::chrono::milliseconds(int64_t(a->timeout * 1000));
-        if (!client.wait_for_service(ms))
-          throw TimeoutError("no servo service answered within " + std::to_string(int(a->timeout)) + " s");
-        msg::Reply r = client.call("analyse", ss.str(), ms);
-        if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
-        if (r.status() != msg::REPLY_OK) throw std::runtime_error("servo service: " + r.message());
-        result = r.result_json();
-      } else {
-        result = analyse_servo_spec(ss.str(), a->spec);
-      }
+      const std::string result = a->remote ? ask_service("analyse", ss.str()) : analyse_servo_spec(ss.str(), source);
       const json report = json::parse(result);
       if (!a->plot.empty()) write_servo_plots(report, a->plot);
       if (a->json) std::cout << report.dump() << std::endl;

@@ -6,18 +6,23 @@
 #include <stdexcept>
 
 namespace modalab::core::control {
+namespace {
+
+void positive(double v, const char* name) {
+  if (!(v > 0) || !std::isfinite(v))
+    throw std::invalid_argument(std::string("traction drive: ") + name + " must be positive, is " +
+                                std::to_string(v));
+}
+
+void nonneg(double v, const char* name) {
+  if (!(v >= 0) || !std::isfinite(v))
+    throw std::invalid_argument(std::string("traction drive: ") + name + " must be >= 0, is " +
+                                std::to_string(v));
+}
+
+}  // namespace
 
 void TractionDriveParameters::validate() const {
-  auto positive = [](double v, const char* name) {
-    if (!(v > 0) || !std::isfinite(v))
-      throw std::invalid_argument(std::string("traction drive: ") + name +
-                                  " must be positive, is " + std::to_string(v));
-  };
-  auto nonneg = [](double v, const char* name) {
-    if (!(v >= 0) || !std::isfinite(v))
-      throw std::invalid_argument(std::string("traction drive: ") + name +
-                                  " must be >= 0, is " + std::to_string(v));
-  };
   positive(J1, "J1"); positive(J2, "J2"); positive(J3, "J3"); positive(J4, "J4");
   positive(J51, "J51"); positive(J52, "J52"); positive(J6, "J6");
   positive(nR, "nR"); positive(n1, "n1"); positive(K, "K");
@@ -26,29 +31,54 @@ void TractionDriveParameters::validate() const {
   if (!std::isfinite(Jc)) throw std::invalid_argument("traction drive: Jc is not finite");
 }
 
-StateSpace traction_drive_model(const TractionDriveParameters& p) {
+void TractionDriveEquivalent::validate() const {
+  positive(J1eq, "J1eq"); positive(Jroll, "Jroll"); positive(Jpitch, "Jpitch");
+  positive(K, "K"); positive(nR, "nR"); positive(n1, "n1");
+  nonneg(b1eq, "b1eq"); nonneg(broll, "broll"); nonneg(bpitch, "bpitch");
+  if (!std::isfinite(Jceq)) throw std::invalid_argument("traction drive: Jceq is not finite");
+  if (Jroll * Jpitch - Jceq * Jceq <= 0)
+    throw std::invalid_argument("traction drive: Jc too large, the roll/pitch inertia matrix "
+                                "of Eqs. 9-10 is not positive definite");
+}
+
+TractionDriveEquivalent equivalent_parameters(const TractionDriveParameters& p) {
   p.validate();
-  const double nR = p.nR, n1 = p.n1, K = p.K;
-  const double J1eq = p.J1 + p.J2 / (nR * nR);                                          // (3)
+  const double nR = p.nR, n1 = p.n1;
   const double J2eq = p.J3 + p.J4 / (n1 * n1) + (p.J51 + p.J52 + p.J6) / (4 * n1 * n1);  // (4)
   const double J3eq = (p.J52 + p.J6 - p.J51) / (4 * n1 * n1);                           // (5)
-  const double Jceq = p.Jc / (2 * n1 * n1);                                             // (6)
-  const double b1eq = p.b1 + p.b2 / (nR * nR);
   const double b2eq = p.b3 + p.b4 / (n1 * n1) + (p.b51 + p.b52 + p.b6) / (4 * n1 * n1);
   const double b3eq = (p.b52 + p.b6 - p.b51) / (4 * n1 * n1);
+  TractionDriveEquivalent e;
+  e.J1eq = p.J1 + p.J2 / (nR * nR);  // (3)
+  e.Jroll = J2eq - J3eq;
+  e.Jpitch = J2eq + J3eq;
+  e.b1eq = p.b1 + p.b2 / (nR * nR);
+  e.broll = b2eq - b3eq;
+  e.bpitch = b2eq + b3eq;
+  e.K = p.K;
+  e.Jceq = p.Jc / (2 * n1 * n1);  // (6)
+  e.nR = nR;
+  e.n1 = n1;
+  return e;
+}
+
+StateSpace traction_drive_model(const TractionDriveParameters& p) {
+  return equivalent_traction_drive_model(equivalent_parameters(p));
+}
+
+StateSpace equivalent_traction_drive_model(const TractionDriveEquivalent& e) {
+  e.validate();
+  const double nR = e.nR, n1 = e.n1, K = e.K;
 
   // Second-order form M q'' + C q' + S q = F u with q = [θ1, θ2, ψ, φ].
   Eigen::Matrix4d M = Eigen::Matrix4d::Zero(), C = M, S = M;
-  M(0, 0) = M(1, 1) = J1eq;
-  M(2, 2) = J2eq - J3eq;
-  M(3, 3) = J2eq + J3eq;
-  M(2, 3) = M(3, 2) = Jceq;
-  if (M.bottomRightCorner<2, 2>().determinant() <= 0)
-    throw std::invalid_argument("traction drive: Jc too large, the roll/pitch inertia matrix "
-                                "of Eqs. 9-10 is not positive definite");
-  C(0, 0) = C(1, 1) = b1eq;
-  C(2, 2) = b2eq - b3eq;
-  C(3, 3) = b2eq + b3eq;
+  M(0, 0) = M(1, 1) = e.J1eq;
+  M(2, 2) = e.Jroll;
+  M(3, 3) = e.Jpitch;
+  M(2, 3) = M(3, 2) = e.Jceq;
+  C(0, 0) = C(1, 1) = e.b1eq;
+  C(2, 2) = e.broll;
+  C(3, 3) = e.bpitch;
   // (7), (8)
   S(0, 0) = K / (nR * nR);  S(0, 2) = -K * n1 / nR;  S(0, 3) = -K * n1 / nR;
   S(1, 1) = K / (nR * nR);  S(1, 2) = -K * n1 / nR;  S(1, 3) = +K * n1 / nR;

@@ -1,10 +1,19 @@
-// modalab-servod's work: servo-joint analysis requests (kind "analyse", body the servo
-// spec JSON of CONTRACT.md) answered with the `servo` report JSON.
+// modalab-servod's work (journal note 2), two request kinds:
+//  - "analyse": body the servo spec JSON of CONTRACT.md, answered with the `servo` report
+//    (eigenvalues, controllability, observability per output subset, LQR, Kalman/LQG, steps);
+//  - "identify": body {"run_id": "j1", "use_encoders": bool?, "max_rounds": n?}, a stored
+//    joint run (motor torques, tachometers, roller torques, encoders: the traction-drive
+//    rig's channels) read from the service's store or from modalab-ingestd, answered with
+//    the identification JSON (identify_joint_json) plus "result_id", the stored result.
+// `modalab servo` runs the same functions in process for files.
 #pragma once
 
 #include <memory>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
+#include "core/io/time_history.h"
 #include "services/common/dds.h"
 
 namespace modalab::services {
@@ -15,13 +24,33 @@ class RequestServer;
 // Throws std::invalid_argument for a bad spec (the message names the parameter).
 std::string analyse_servo_spec(const std::string& spec_json, const std::string& where);
 
+// Grey-box identification of the traction-drive joint from a joint run
+// (core::control::identify_traction_drive). `options` is the request body (keys
+// "use_encoders", "max_rounds"; others ignored). Returns {"run_id", "parameters": [{"name",
+// "unit", "value", "std", "start"}], "eigenvalues", "start_eigenvalues" ([{"re", "im"}],
+// 1/s), "residuals": [{"group", "unit", "innovation_rms", "noise_std"}], "summary":
+// {"converged", "termination", "iterations", "rounds", "seconds",
+// "motor_torque_noise_std", "innovation_autocorrelation", "jacobian_condition"},
+// "warnings"}. Throws std::invalid_argument naming the run and the missing channel or bad
+// option.
+nlohmann::json identify_joint_json(const core::io::TimeHistory& history, const std::string& run,
+                                   const nlohmann::json& options);
+
+struct ServoServiceOptions {
+  std::string store;             // joint runs are read from it (else from ingestd); results kept
+  double ingest_timeout_s = 30;
+};
+
 class ServoService {
  public:
-  explicit ServoService(Participant& participant);
+  using Options = ServoServiceOptions;
+  ServoService(Participant& participant, const ServoServiceOptions& options);
   ~ServoService();
   uint64_t served() const;
 
  private:
+  struct State;
+  std::unique_ptr<State> state_;
   std::unique_ptr<RequestServer> server_;
 };
 
