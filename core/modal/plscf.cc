@@ -134,6 +134,23 @@ bool aberth_roots(const double* c_in, int degree, std::vector<cd>& roots) {
   std::vector<int> in, out;
   std::vector<double> zr(n), zi(n), pr(n), pi(n), dr(n), di(n), s(n), rr(n), ri(n);
   std::vector<double> nxr(n), nxi(n);
+  // One Horner step of the value p, the derivative d and the rounding bound s at the g
+  // points z, with coefficient ck (|ck| = ak): both sweeps below run it, over p from the
+  // top coefficient inside the unit circle, over the reversed polynomial outside.
+  auto horner_step = [&](int g, double ck, double ak) {
+    for (int t = 0; t < g; ++t) {
+      const double a = zr[t], b = zi[t];
+      const double ndr = dr[t] * a - di[t] * b + pr[t];
+      const double ndi = dr[t] * b + di[t] * a + pi[t];
+      const double npr = pr[t] * a - pi[t] * b + ck;
+      const double npi = pr[t] * b + pi[t] * a;
+      dr[t] = ndr;
+      di[t] = ndi;
+      pr[t] = npr;
+      pi[t] = npi;
+      s[t] = s[t] * std::sqrt(a * a + b * b) + ak;
+    }
+  };
   constexpr int kMaxIterations = 120;
   for (int iteration = 0; iteration < kMaxIterations; ++iteration) {
     in.clear();
@@ -154,19 +171,7 @@ bool aberth_roots(const double* c_in, int degree, std::vector<cd>& roots) {
         s[t] = ca[n];
       }
       for (int k = n - 1; k >= 0; --k) {
-        const double ck = c[k], ak = ca[k];
-        for (int t = 0; t < g; ++t) {
-          const double a = zr[t], b = zi[t];
-          const double ndr = dr[t] * a - di[t] * b + pr[t];
-          const double ndi = dr[t] * b + di[t] * a + pi[t];
-          const double npr = pr[t] * a - pi[t] * b + ck;
-          const double npi = pr[t] * b + pi[t] * a;
-          dr[t] = ndr;
-          di[t] = ndi;
-          pr[t] = npr;
-          pi[t] = npi;
-          s[t] = s[t] * std::sqrt(a * a + b * b) + ak;
-        }
+        horner_step(g, c[k], ca[k]);
       }
       for (int t = 0; t < g; ++t) {
         const int i = in[t];
@@ -194,19 +199,7 @@ bool aberth_roots(const double* c_in, int degree, std::vector<cd>& roots) {
         s[t] = ca[0];
       }
       for (int k = 1; k <= n; ++k) {
-        const double ck = c[k], ak = ca[k];
-        for (int t = 0; t < g; ++t) {
-          const double a = zr[t], b = zi[t];
-          const double ndr = dr[t] * a - di[t] * b + pr[t];
-          const double ndi = dr[t] * b + di[t] * a + pi[t];
-          const double npr = pr[t] * a - pi[t] * b + ck;
-          const double npi = pr[t] * b + pi[t] * a;
-          dr[t] = ndr;
-          di[t] = ndi;
-          pr[t] = npr;
-          pi[t] = npi;
-          s[t] = s[t] * std::sqrt(a * a + b * b) + ak;
-        }
+        horner_step(g, c[k], ca[k]);
       }
       for (int t = 0; t < g; ++t) {
         const int i = out[t];

@@ -95,11 +95,10 @@ std::vector<RunListing> list_runs_store(const std::string& store) {
   return out;
 }
 
-AnalysisRunSource::AnalysisRunSource(Participant& participant, const std::string& store,
-                                     double ingest_timeout_s)
-    : participant_(participant), store_path_(store), ingest_timeout_s_(ingest_timeout_s) {
-  if (store.empty()) throw std::invalid_argument("the --store path is empty");
-  store_ = storage::open_sqlite_store(store, {});
+AnalysisRunSource::AnalysisRunSource(Participant& participant, const AnalysisServiceOptions& o)
+    : participant_(participant), store_path_(o.store), ingest_timeout_s_(o.ingest_timeout_s) {
+  if (o.store.empty()) throw std::invalid_argument("the --store path is empty");
+  store_ = storage::open_sqlite_store(o.store, {});
 }
 
 AnalysisRunSource::~AnalysisRunSource() = default;

@@ -50,10 +50,17 @@ core::io::TimeHistory read_run_store(const std::string& store, const std::string
 // Where an analysis service (modald, servod) gets a run: from its own store file when the
 // run was recorded there, else from the ingest service over DDS (DESIGN.md, data path step
 // 4). Owns the service's store handle, in which it also keeps its results.
+// The options of a service built on AnalysisRunSource (modald, servod); run_analysis_service
+// fills `store` from --store.
+struct AnalysisServiceOptions {
+  std::string store;             // the store file: runs are read from it, results stored in it
+  double ingest_timeout_s = 30;  // runs not in the local store are read from modalab-ingestd
+};
+
 class AnalysisRunSource {
  public:
   // Opens (creating) the store. Throws storage::StoreError naming the file.
-  AnalysisRunSource(Participant& participant, const std::string& store, double ingest_timeout_s);
+  AnalysisRunSource(Participant& participant, const AnalysisServiceOptions& options);
   ~AnalysisRunSource();
   // Throws std::invalid_argument when no store and no ingest service has the run, and
   // services::TimeoutError when the ingest service does not answer.

@@ -58,7 +58,7 @@ json fit_request(const core::io::TimeHistory& history, const modal::FitOptions& 
 }
 
 struct ModalService::State {
-  State(Participant& p, const ModalServiceOptions& o) : runs(p, o.store, o.ingest_timeout_s) {}
+  State(Participant& p, const ModalServiceOptions& o) : runs(p, o) {}
   AnalysisRunSource runs;  // runs read from its store or the ingest service; results stored
 };
 

@@ -15,6 +15,7 @@
 #include "core/io/time_history.h"
 #include "core/modal/fit.h"
 #include "services/common/dds.h"
+#include "services/common/run_reader.h"
 
 namespace modalab::services {
 
@@ -29,10 +30,7 @@ nlohmann::json fit_request(const core::io::TimeHistory& history, const core::mod
                            const std::string& run, bool include_frfs,
                            const core::modal::FitProgress& progress = {});
 
-struct ModalServiceOptions {
-  std::string store;              // the store file: runs are read from it, results stored in it
-  double ingest_timeout_s = 30;   // runs not in the local store are read from modalab-ingestd
-};
+using ModalServiceOptions = AnalysisServiceOptions;
 
 class ModalService {
  public:

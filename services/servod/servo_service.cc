@@ -77,7 +77,7 @@ json identify_joint_json(const core::io::TimeHistory& history, const std::string
 }
 
 struct ServoService::State {
-  State(Participant& p, const ServoServiceOptions& o) : runs(p, o.store, o.ingest_timeout_s) {}
+  State(Participant& p, const ServoServiceOptions& o) : runs(p, o) {}
   AnalysisRunSource runs;  // joint runs; identification results stored in its store
 };
 

@@ -15,6 +15,7 @@
 
 #include "core/io/time_history.h"
 #include "services/common/dds.h"
+#include "services/common/run_reader.h"
 
 namespace modalab::services {
 
@@ -36,10 +37,7 @@ std::string analyse_servo_spec(const std::string& spec_json, const std::string& 
 nlohmann::json identify_joint_json(const core::io::TimeHistory& history, const std::string& run,
                                    const nlohmann::json& options);
 
-struct ServoServiceOptions {
-  std::string store;             // joint runs are read from it (else from ingestd); results kept
-  double ingest_timeout_s = 30;
-};
+using ServoServiceOptions = AnalysisServiceOptions;  // joint runs and identification results
 
 class ServoService {
  public:
