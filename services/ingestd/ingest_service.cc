@@ -58,6 +58,8 @@ void IngestOptions::validate() const {
   if (batch_max_bytes < (64u << 10)) throw std::invalid_argument("ingest: batch_max_bytes must be >= 64 KiB");
   if (batch_max_delay_ms < 0 || batch_max_delay_ms > 10000)
     throw std::invalid_argument("ingest: batch_max_delay_ms must be 0..10000");
+  if (max_pending_bytes < batch_max_bytes)
+    throw std::invalid_argument("ingest: max_pending_bytes must be >= batch_max_bytes");
 }
 
 IngestService::IngestService(Participant& p, const IngestOptions& o)
@@ -66,7 +68,12 @@ IngestService::IngestService(Participant& p, const IngestOptions& o)
   options_.validate();
   storage::SqliteStoreOptions so;
   so.fsync_every_commit = o.fsync_every_commit;
+  so.vfs_name = o.vfs_name;
+  // One connection per thread (storage/store.h). Two of them write: the take thread
+  // stores run descriptions (rare, and waits for the writer's lock up to busy_timeout),
+  // the store writer stores blocks. Reads see every commit of either (WAL).
   store_ = storage::open_sqlite_store(o.store, so);
+  commit_store_ = storage::open_sqlite_store(o.store, so);
   serve_store_ = storage::open_sqlite_store(o.store, so);
   for (const auto& r : store_->list_runs()) runs_known_[r.spec.run_id] = r.spec;
   acks_ = p.writer(p.topic<msg::IngestAckPubSubType>(kAcksTopic), "state_writer");
@@ -80,6 +87,7 @@ IngestService::IngestService(Participant& p, const IngestOptions& o)
 }
 
 IngestService::~IngestService() {
+  stop_writer();  // run() left by an exception: commit what was handed over
   server_.reset();
   participant_.remove(samples_);
   participant_.remove(channels_);
@@ -96,20 +104,28 @@ std::string IngestService::detail_json() const {
          {"store_errors", counters_.store_errors.load()},
          {"batches", counters_.batches.load()},
          {"bytes", counters_.bytes.load()},
+         {"blocks_taken", counters_.blocks_taken.load()},
+         {"pending_bytes", counters_.pending_bytes.load()},
+         {"max_pending_bytes", counters_.max_pending_bytes.load()},
          {"requests_served", server_ ? server_->served() : 0},
-         {"latency", json::parse(latency_.to_json())}};
+         {"latency", json::parse(latency_.to_json())},
+         {"receive_latency", json::parse(receive_latency_.to_json())}};
   return j.dump();
 }
 
-void IngestService::publish_ack(const Key& key, int status, const std::string& message,
-                                int64_t rejected) {
+void IngestService::publish_ack(storage::Store* store, const Key& key, int status,
+                                const std::string& message, int64_t rejected) {
   msg::IngestAck a;
   a.run_id(key.run);
   a.source(key.source);
   a.ingest_id(id_);
+  // Both threads acknowledge. stored_through is read from the store (what is committed,
+  // never what is merely taken), and read and written under one lock, so that the acks
+  // of a (run, source) leave in the order of their reads and never go backwards.
+  std::lock_guard lock(ack_mutex_);
   int64_t through = -1;
   try {
-    if (runs_known_.count(key.run)) through = store_->stored_through(key.run, key.source);
+    if (store) through = store->stored_through(key.run, key.source);
   } catch (const std::exception& e) {
     status = msg::ACK_STORE_ERROR;
     a.message(e.what());
@@ -173,29 +189,36 @@ void IngestService::poll_descriptions() {
                      spec.channels.size(), spec.sample_rate_hz(), spec.component, spec.test_kind,
                      through >= 0 ? fmt::format(", resuming after block {}", through) : "");
       }
-      publish_ack(key, msg::ACK_OK, "run registered");
+      publish_ack(store_.get(), key, msg::ACK_OK, "run registered");
     } catch (const std::exception& e) {
       if (pending_->failed.insert(id).second) spdlog::warn("run {} refused: {}", id, e.what());
-      publish_ack(key, msg::ACK_REJECTED, std::string("run refused: ") + e.what(), -1);
+      publish_ack(runs_known_.count(id) ? store_.get() : nullptr, key, msg::ACK_REJECTED,
+                  std::string("run refused: ") + e.what(), -1);
     }
   }
 }
 
-void IngestService::ingest_batch() {
-  std::vector<core::data::SampleBlock> batch;
-  std::vector<int64_t> sent_ns;
-  std::map<Key, int> keys;
+// The take thread: takes blocks, checks them and answers bad ones at once; good ones go
+// into a batch that is handed to the store writer (hand_over), which acknowledges them
+// after their commit. Meanwhile this thread takes the next batch.
+void IngestService::take_batch() {
+  Batch batch;
   msg::SampleBlock m;
   dds::SampleInfo info;
   const auto until = Clock::now() + std::chrono::milliseconds(options_.batch_max_delay_ms);
-  size_t batch_bytes = 0;
-  while (batch.size() < options_.batch_max_blocks && batch_bytes < options_.batch_max_bytes) {
+  while (batch.blocks.size() < options_.batch_max_blocks && batch.bytes < options_.batch_max_bytes) {
     if (samples_->take_next_sample(&m, &info) != ReturnCode_t::RETCODE_OK) {
-      if (Clock::now() >= until || stop_requested()) break;
+      // Past its delay a batch goes to an idle writer. While the writer commits, the batch
+      // keeps filling up to its limits instead: sealed earlier it would only wait in the
+      // queue, and few large transactions cost less than many small ones.
+      if (stopping() || (Clock::now() >= until &&
+                         (batch.blocks.empty() || counters_.pending_bytes.load() == 0)))
+        break;
       samples_->wait_for_unread_message({0, 5000000});
       continue;
     }
     if (!info.valid_data) continue;
+    const auto taken = Clock::now();
     core::data::SampleBlock b = take_from_msg(m);
     const Key key{b.run_id, b.source};
     auto run = runs_known_.find(b.run_id);
@@ -205,7 +228,7 @@ void IngestService::ingest_batch() {
     }
     if (run == runs_known_.end()) {
       ++counters_.unknown_run;
-      publish_ack(key, msg::ACK_UNKNOWN_RUN,
+      publish_ack(nullptr, key, msg::ACK_UNKNOWN_RUN,
                   "block " + std::to_string(b.sequence) + " of unknown run " + b.run_id +
                       ": its RunSpec and ChannelSpecs have not arrived");
       continue;
@@ -214,46 +237,137 @@ void IngestService::ingest_batch() {
     if (!why.empty()) {
       ++counters_.rejected;
       spdlog::warn("rejected {}", why);
-      publish_ack(key, msg::ACK_REJECTED, why, int64_t(b.sequence));
+      publish_ack(store_.get(), key, msg::ACK_REJECTED, why, int64_t(b.sequence));
       continue;
     }
-    auto& st = sources_[key];
-    if (st.rejected_sequence == int64_t(b.sequence)) st = {};  // re-sent valid
-    keys[key]++;
-    sent_ns.push_back(m.sent_time_ns());
-    batch_bytes += b.samples.size() * sizeof(float);
-    batch.push_back(std::move(b));
+    {
+      std::lock_guard lock(ack_mutex_);
+      auto st = sources_.find(key);
+      if (st != sources_.end() && st->second.rejected_sequence == int64_t(b.sequence))
+        st->second = {};  // re-sent valid
+    }
+    batch.keys.insert(key);
+    batch.sent_ns.push_back(m.sent_time_ns());
+    batch.taken.push_back(taken);
+    batch.bytes += b.samples.size() * sizeof(float);
+    batch.blocks.push_back(std::move(b));
   }
-  if (batch.empty()) return;
-  try {
-    storage::PutResult r = store_->put_blocks(batch);
-    counters_.blocks_stored += r.stored;
-    counters_.duplicates += r.duplicates;
-    ++counters_.batches;
-    for (const auto& b : batch) counters_.bytes += b.samples.size() * sizeof(float);
-    const int64_t now = now_ns();
-    for (int64_t t : sent_ns)
-      if (t > 0) latency_.add(double(now - t) / 1e6);
-    for (const auto& [key, n] : keys) publish_ack(key, msg::ACK_OK, "");
-  } catch (const std::exception& e) {
-    ++counters_.store_errors;
-    spdlog::error("store: {}", e.what());
-    for (const auto& [key, n] : keys) publish_ack(key, msg::ACK_STORE_ERROR, e.what());
+  if (batch.blocks.empty()) return;
+  const size_t n = batch.blocks.size();
+  hand_over(std::move(batch));
+  counters_.blocks_taken += n;
+}
+
+void IngestService::hand_over(Batch&& batch) {
+  std::unique_lock lock(queue_mutex_);
+  // Back-pressure: while the batch would not fit under max_pending_bytes this thread
+  // takes nothing, so the DDS reader's history fills and holds the client back; an empty
+  // pipeline accepts any batch (a batch may exceed batch_max_bytes by one block).
+  queue_cv_.wait(lock, [&] {
+    return pending_bytes_ == 0 || pending_bytes_ + batch.bytes <= options_.max_pending_bytes;
+  });
+  pending_bytes_ += batch.bytes;
+  counters_.pending_bytes = pending_bytes_;
+  if (pending_bytes_ > counters_.max_pending_bytes) counters_.max_pending_bytes = pending_bytes_;
+  queue_.push_back(std::move(batch));
+  lock.unlock();
+  queue_cv_.notify_all();
+}
+
+// The store-writer thread: commits the batches in the order they were taken (one FIFO,
+// one writer: per source the order of the stream), then acknowledges them.
+void IngestService::store_writer() {
+  for (;;) {
+    size_t bytes = 0;
+    {
+      Batch batch;
+      {
+        std::unique_lock lock(queue_mutex_);
+        queue_cv_.wait(lock, [&] { return !queue_.empty() || writer_stop_; });
+        if (queue_.empty()) return;  // stopping, and everything handed over is committed
+        batch = std::move(queue_.front());
+        queue_.pop_front();
+      }
+      bytes = batch.bytes;
+      try {
+        commit(batch);
+      } catch (const std::exception& e) {  // an ack that could not be written
+        spdlog::error("store writer: {}", e.what());
+      }
+    }  // the batch's samples are freed before they stop counting as pending
+    {
+      std::lock_guard lock(queue_mutex_);
+      pending_bytes_ -= bytes;
+      counters_.pending_bytes = pending_bytes_;
+    }
+    queue_cv_.notify_all();
   }
 }
 
+void IngestService::commit(Batch& batch) {
+  storage::PutResult r;
+  try {
+    r = commit_store_->put_blocks(batch.blocks);
+  } catch (const std::exception& e) {
+    // Nothing of this batch is stored; the client keeps its blocks and re-sends them.
+    // Batches already queued behind it are still tried: each stands or falls alone, and
+    // a gap it leaves holds stored_through back until the re-sent blocks fill it.
+    ++counters_.store_errors;
+    spdlog::error("store: {}", e.what());
+    for (const Key& key : batch.keys)
+      publish_ack(commit_store_.get(), key, msg::ACK_STORE_ERROR, e.what());
+    return;
+  }
+  counters_.blocks_stored += r.stored;
+  counters_.duplicates += r.duplicates;
+  ++counters_.batches;
+  counters_.bytes += batch.bytes;
+  // Latencies end here, after put_blocks returned (committed, fsynced), and not at the
+  // handover: the time a block waits in the queue behind the previous commit is part of
+  // what the client waits for its ack, and leaving it out would make a lagging pipeline
+  // look fast. "latency" starts at the client's publication, "receive_latency" at our
+  // take (the part ingestd is responsible for).
+  const int64_t now = now_ns();
+  const auto now_steady = Clock::now();
+  for (int64_t t : batch.sent_ns)
+    if (t > 0) latency_.add(double(now - t) / 1e6);
+  for (auto t : batch.taken)
+    receive_latency_.add(std::chrono::duration<double, std::milli>(now_steady - t).count());
+  // Only now: an ack promises that its blocks survive a kill -9 (docs/storage.md).
+  for (const Key& key : batch.keys) publish_ack(commit_store_.get(), key, msg::ACK_OK, "");
+}
+
+void IngestService::stop_writer() {
+  if (!writer_.joinable()) return;
+  {
+    std::lock_guard lock(queue_mutex_);
+    writer_stop_ = true;
+  }
+  queue_cv_.notify_all();
+  writer_.join();
+}
+
 void IngestService::run() {
+  {
+    std::lock_guard lock(queue_mutex_);
+    writer_stop_ = false;
+  }
+  writer_ = std::thread([this] { store_writer(); });
   auto last_desc = Clock::now() - std::chrono::seconds(1);
-  while (!stop_requested()) {
+  while (!stopping()) {
     if (Clock::now() - last_desc > std::chrono::milliseconds(100)) {
       poll_descriptions();
       last_desc = Clock::now();
     }
-    ingest_batch();
+    take_batch();
   }
   // Store whatever DDS already delivered before closing: it may be acknowledged by DDS
-  // to the writer, and the acquisition client waits for our ack anyway.
-  ingest_batch();
+  // to the writer, and the acquisition client waits for our ack anyway. Then the writer
+  // commits and acknowledges everything handed over (at most max_pending_bytes plus this
+  // batch) and ends; nothing is acknowledged that is not committed, and what DDS still
+  // holds untaken is neither: the client re-sends it to the next ingest.
+  take_batch();
+  stop_writer();
   spdlog::info("ingest stopping: {} blocks stored, {} duplicates, {} rejected",
                counters_.blocks_stored.load(), counters_.duplicates.load(),
                counters_.rejected.load());
