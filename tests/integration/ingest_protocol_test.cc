@@ -1,20 +1,15 @@
 // modalab-ingestd as a separate process, driven by this test as a DDS peer: bad blocks,
 // unknown runs, conflicting descriptions and bad requests get a status that says why,
 // nothing stored is touched, and the service keeps serving.
-#include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
-#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <limits>
 #include <nlohmann/json.hpp>
-#include <thread>
 
-#include "idl/modalabPubSubTypes.h"
 #include "lab_fixture.h"
-#include "services/common/convert.h"
-#include "services/common/dds.h"
 #include "services/common/rpc.h"
+#include "tests/support/ingest_peer.h"
 
 namespace modalab::testing {
 namespace {
-namespace dds = eprosima::fastdds::dds;
 using namespace std::chrono_literals;
 using nlohmann::json;
 
@@ -23,79 +18,29 @@ class IngestProtocol : public Lab {
   void SetUp() override {
     Lab::SetUp();
     start_ingest();
-    p_ = std::make_unique<services::Participant>(services::DdsOptions{domain_, partition_, ""});
-    runs_ = p_->writer(p_->topic<msg::RunSpecPubSubType>(services::kRunsTopic), "state_writer");
-    chans_ = p_->writer(p_->topic<msg::ChannelSpecPubSubType>(services::kChannelsTopic), "state_writer");
-    samples_ = p_->writer(p_->topic<msg::SampleBlockPubSubType>(services::kSamplesTopic), "samples_writer");
-    acks_ = p_->reader(p_->topic<msg::IngestAckPubSubType>(services::kAcksTopic), "state_reader");
-    // The samples topic is VOLATILE: a block written before the ingest's reader matched
-    // would never reach it, so wait for the match as the acquisition client's acks do.
-    const auto end = std::chrono::steady_clock::now() + 20s;
-    dds::PublicationMatchedStatus st;
-    while (std::chrono::steady_clock::now() < end) {
-      samples_->get_publication_matched_status(st);
-      if (st.current_count > 0) break;
-      std::this_thread::sleep_for(20ms);
-    }
-    ASSERT_GT(st.current_count, 0) << "ingestd never matched the samples topic";
+    peer_ = std::make_unique<IngestPeer>(services::DdsOptions{domain_, partition_, ""});
+    ASSERT_TRUE(peer_->wait_matched()) << "ingestd never matched the samples topic";
   }
   void TearDown() override {
-    p_.reset();
+    peer_.reset();
     Lab::TearDown();
   }
-  core::data::RunSpec spec(const std::string& id, uint32_t channels) {
-    core::data::RunSpec r;
-    r.run_id = id;
-    r.source = "test";
-    r.rig = "protocol";
-    for (uint32_t i = 0; i < channels; ++i) {
-      core::data::ChannelSpec c;
-      c.index = i;
-      c.name = "c" + std::to_string(i);
-      c.sample_rate_hz = 1000;
-      r.channels.push_back(c);
-    }
-    return r;
+  static core::data::RunSpec spec(const std::string& id, uint32_t channels) {
+    return IngestPeer::spec(id, channels, "protocol");
   }
-  void describe(const core::data::RunSpec& r) {
-    msg::RunSpec m = services::to_msg(r);
-    runs_->write(&m);
-    for (const auto& c : r.channels) {
-      msg::ChannelSpec cm = services::to_msg(r.run_id, c);
-      chans_->write(&cm);
-    }
-  }
+  void describe(const core::data::RunSpec& r) { peer_->describe(r); }
   void send(const std::string& run, uint64_t seq, uint32_t channels, float value = 1.f,
             double fs = 1000) {
-    msg::SampleBlock b;
-    b.run_id(run);
-    b.source("test");
-    b.sequence_number(seq);
-    b.first_sample(seq * 50);
-    b.channel_count(channels);
-    b.sample_count(50);
-    b.sample_rate_hz(fs);
-    b.samples().assign(size_t(channels) * 50, 0.25f);
-    b.samples()[7] = value;
-    ASSERT_TRUE(samples_->write(&b));
+    peer_->send(run, seq, channels, value, fs);
   }
   // Waits for an ack of (run, "test") that satisfies `pred`.
-  msg::IngestAck wait_ack(const std::string& run, const std::function<bool(const msg::IngestAck&)>& pred) {
-    msg::IngestAck a;
-    dds::SampleInfo info;
-    const auto end = std::chrono::steady_clock::now() + 20s;
-    while (std::chrono::steady_clock::now() < end) {
-      while (acks_->take_next_sample(&a, &info) == ReturnCode_t::RETCODE_OK)
-        if (info.valid_data && a.run_id() == run && pred(a)) return a;
-      acks_->wait_for_unread_message({0, 100000000});
-    }
-    ADD_FAILURE() << "no matching ack for run " << run;
-    return a;
+  msg::IngestAck wait_ack(const std::string& run, const IngestPeer::AckPredicate& pred) {
+    auto a = peer_->wait_ack(run, pred);
+    if (!a) ADD_FAILURE() << "no matching ack for run " << run;
+    return a.value_or(msg::IngestAck{});
   }
 
-  std::unique_ptr<services::Participant> p_;
-  dds::DataWriter *runs_ = nullptr, *chans_ = nullptr, *samples_ = nullptr;
-  dds::DataReader* acks_ = nullptr;
+  std::unique_ptr<IngestPeer> peer_;
 };
 
 TEST_F(IngestProtocol, BadBlocksAreRejectedWithTheReasonAndNothingElseIsLost) {
@@ -145,7 +90,7 @@ TEST_F(IngestProtocol, UnknownRunsAndConflictingDescriptionsAreRefused) {
 }
 
 TEST_F(IngestProtocol, BadRequestsGetAnErrorReplyAndTheServiceKeepsServing) {
-  services::RequestClient client(*p_, "ingest", "protocol-test");
+  services::RequestClient client(peer_->participant(), "ingest", "protocol-test");
   ASSERT_TRUE(client.wait_for_service(20s));
   auto r = client.call("read_run", R"({"run_id": "missing"})", 20s);
   EXPECT_EQ(r.status(), msg::REPLY_BAD_REQUEST);

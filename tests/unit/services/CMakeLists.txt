@@ -1,2 +1,5 @@
 modalab_unit_test(services_common_test SOURCES services_common_test.cc
   LIBS modalab_services_common ${OpenCV_LIBS})
+# IngestService in-process: the take -> check -> commit pipeline (IngestPipeline.*).
+modalab_unit_test(ingest_service_test SOURCES ingest_service_test.cc
+  LIBS modalab_ingest modalab_storage_testing SQLite::SQLite3)
