@@ -25,6 +25,63 @@ lapack_logical select_trampoline(const double* re, const double* im) {
   return (*g_select)({*re, *im}) ? 1 : 0;
 }
 
+// LAPACK's 2x2 standardisation (no LAPACKE wrapper): [a b; c d] = [cs -sn; sn cs] ·
+// [aa bb; cc dd] · [cs sn; -sn cs] with the result in standard Schur form (aa = dd and
+// bb·cc < 0 for a complex pair, cc = 0 for real eigenvalues).
+extern "C" void dlanv2_(double* a, double* b, double* c, double* d, double* rt1r, double* rt1i,
+                        double* rt2r, double* rt2i, double* cs, double* sn);
+
+// True when A is already upper quasi-triangular: nothing below the first subdiagonal, and
+// no two consecutive subdiagonal entries (which would make a 3x3 block). A matrix in modal
+// coordinates (blocks [0 1; -ω² -2ζω] on the diagonal) and a triangular one are.
+bool is_quasi_triangular(const Matrix& A) {
+  const Eigen::Index n = A.rows();
+  for (Eigen::Index j = 0; j < n; ++j)
+    for (Eigen::Index i = j + 2; i < n; ++i)
+      if (A(i, j) != 0.0) return false;
+  for (Eigen::Index i = 0; i + 2 < n; ++i)
+    if (A(i + 1, i) != 0.0 && A(i + 2, i + 1) != 0.0) return false;
+  return true;
+}
+
+// The Schur form of a quasi-triangular A without the QR algorithm: each 2x2 diagonal block
+// is standardised by one rotation (dlanv2), applied to its two rows and columns of T and
+// to U. O(n²) instead of dgees' O(n³) (~8 s at n = 2000 for a modal A on the lab machine).
+void standardise_quasi_triangular(RealSchur& s) {
+  const Eigen::Index n = s.T.rows();
+  s.U.setIdentity(n, n);
+  s.eigenvalues.resize(n);
+  for (Eigen::Index j = 0; j < n;) {
+    if (j + 1 == n || s.T(j + 1, j) == 0.0) {
+      s.eigenvalues(j) = {s.T(j, j), 0.0};
+      ++j;
+      continue;
+    }
+    double a = s.T(j, j), b = s.T(j, j + 1), c = s.T(j + 1, j), d = s.T(j + 1, j + 1);
+    double rt1r, rt1i, rt2r, rt2i, cs, sn;
+    dlanv2_(&a, &b, &c, &d, &rt1r, &rt1i, &rt2r, &rt2i, &cs, &sn);
+    // T <- Gᵀ T G with G = [cs -sn; sn cs] in rows/columns j, j+1: the rows right of the
+    // block, the columns above it; the block itself is dlanv2's result.
+    for (Eigen::Index k = j + 2; k < n; ++k) {
+      const double x = s.T(j, k), y = s.T(j + 1, k);
+      s.T(j, k) = cs * x + sn * y;
+      s.T(j + 1, k) = -sn * x + cs * y;
+    }
+    for (Eigen::Index i = 0; i < j; ++i) {
+      const double x = s.T(i, j), y = s.T(i, j + 1);
+      s.T(i, j) = cs * x + sn * y;
+      s.T(i, j + 1) = -sn * x + cs * y;
+    }
+    // U <- U G (U is the identity plus earlier rotations of other columns: only rows j, j+1
+    // of these two columns are non-zero).
+    s.U(j, j) = cs, s.U(j, j + 1) = -sn, s.U(j + 1, j) = sn, s.U(j + 1, j + 1) = cs;
+    s.T(j, j) = a, s.T(j, j + 1) = b, s.T(j + 1, j) = c, s.T(j + 1, j + 1) = d;
+    s.eigenvalues(j) = {rt1r, rt1i};
+    s.eigenvalues(j + 1) = {rt2r, rt2i};
+    j += 2;
+  }
+}
+
 }  // namespace
 
 RealSchur real_schur(const Matrix& A, const std::function<bool(std::complex<double>)>& select) {
@@ -36,6 +93,29 @@ RealSchur real_schur(const Matrix& A, const std::function<bool(std::complex<doub
   Eigen::VectorXd wr(n), wi(n);
   lapack_int sdim = 0;
   if (n == 0) return s;
+  if (is_quasi_triangular(A)) {
+    standardise_quasi_triangular(s);
+    std::vector<int> flags(static_cast<size_t>(n), 1);
+    if (select)
+      for (lapack_int i = 0; i < n; ++i) flags[size_t(i)] = select(s.eigenvalues(i)) ? 1 : 0;
+    // dgees counts a complex pair as selected when either eigenvalue is; so does
+    // reorder_schur. Reorder only when a selected eigenvalue is not already leading.
+    bool ordered = true;
+    int count = 0;
+    for (lapack_int i = 0; i < n; ++i) {
+      const bool pair = i + 1 < n && s.T(i + 1, i) != 0.0;
+      const bool sel = flags[size_t(i)] || (pair && flags[size_t(i + 1)]);
+      if (sel && count != i) ordered = false;
+      if (sel) count += pair ? 2 : 1;
+      if (pair) ++i;
+    }
+    if (ordered) {
+      s.selected = select ? count : 0;
+      return s;
+    }
+    reorder_schur(s, flags);
+    return s;
+  }
   lapack_int info;
   if (select) {
     g_select = &select;

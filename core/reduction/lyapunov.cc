@@ -25,11 +25,13 @@
 // T̃ᵀ Y + Y T̃ + (FᵀP)ᵀ(FᵀP) = 0, and X = (P Rᵀ P)(P Rᵀ P)ᵀ with P Rᵀ P upper triangular.
 #include "core/reduction/lyapunov.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace modalab::core::reduction {
 namespace {
@@ -118,7 +120,15 @@ Matrix hammarling_observability(const Matrix& T, const Matrix& G) {
     Bt.leftCols(k0) =
         Matrix(qr.matrixQR().topRows(k0).triangularView<Eigen::Upper>()).transpose();
   }
-  Eigen::VectorXd w(n);
+  // top[c]: the first row of column c of T above its diagonal block that is not zero. The
+  // (1,2) step's products with columns of T22 start there: for a modal T (block diagonal)
+  // they vanish, which takes that step from O(n²) to O(n) per block.
+  std::vector<Index> top(static_cast<size_t>(n));
+  for (Index c = 0; c < n; ++c) {
+    Index i = 0;
+    while (i < c && T(i, c) == 0.0) ++i;
+    top[size_t(c)] = i;
+  }
   Index j = 0;
   while (j < n) {
     const Index k = (j + 1 < n && T(j + 1, j) != 0.0) ? 2 : 1;
@@ -156,10 +166,14 @@ Matrix hammarling_observability(const Matrix& T, const Matrix& G) {
       const Index s = (c + 1 < N && T(col + 1, col) != 0.0) ? 2 : 1;
       // rhs (k×s) = F(:, c:c+s) - R12(:, 0:c) T22(0:c, c:c+s)
       Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 2, 2> rhs(k, s);
-      for (Index q = 0; q < s; ++q)
+      for (Index q = 0; q < s; ++q) {
+        const Index from = std::max(j2, top[size_t(col + q)]);  // rows of T22 above col + q
+        const Index len = col - from;
         for (Index p = 0; p < k; ++p)
-          rhs(p, q) = Ft(c + q, p) - (c > 0 ? T.col(col + q).segment(j2, c).dot(Wt.col(p).head(c))
-                                            : 0.0);
+          rhs(p, q) = Ft(c + q, p) -
+                      (len > 0 ? T.col(col + q).segment(from, len).dot(Wt.col(p).segment(from - j2, len))
+                               : 0.0);
+      }
       // Sᵀ X + X Tcc = rhs  ⇔  (I_s ⊗ Sᵀ + Tccᵀ ⊗ I_k) vec(X) = vec(rhs)
       const Index ks = k * s;
       Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 4, 4> K =
@@ -193,12 +207,27 @@ Matrix hammarling_observability(const Matrix& T, const Matrix& G) {
       Yt.row(l).setZero();
       const Index rest = N - l - 1;
       if (rest == 0) continue;
-      auto g = B22t.col(l).tail(rest);
-      auto wv = w.head(rest);
-      wv = g;
-      for (Index i = 0; i < k; ++i) wv += v[i] * Yt.col(i).tail(rest);
-      g -= tau * wv;
-      for (Index i = 0; i < k; ++i) Yt.col(i).tail(rest) -= (tau * v[i]) * wv;
+      // Apply the reflector to the rest of column l of B22ᵀ and of Ŷᵀ in one pass: this
+      // sweep over B22 is the O(n³) part of the method, and it is memory-bound.
+      double* g = &B22t(l + 1, l);
+      double* y0 = &Yt(l + 1, 0);
+      const double tv0 = tau * v[0];
+      if (k == 1) {
+        for (Index i = 0; i < rest; ++i) {
+          const double wi = g[i] + v[0] * y0[i];
+          g[i] -= tau * wi;
+          y0[i] -= tv0 * wi;
+        }
+      } else {
+        double* y1 = &Yt(l + 1, 1);
+        const double tv1 = tau * v[1];
+        for (Index i = 0; i < rest; ++i) {
+          const double wi = g[i] + v[0] * y0[i] + v[1] * y1[i];
+          g[i] -= tau * wi;
+          y0[i] -= tv0 * wi;
+          y1[i] -= tv1 * wi;
+        }
+      }
     }
     j += k;
   }

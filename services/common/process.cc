@@ -1,5 +1,6 @@
 #include "services/common/process.h"
 
+#include <malloc.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -18,6 +19,11 @@ void on_signal(int) {
   // Only async-signal-safe work here; waiters poll with a short timeout.
 }
 }  // namespace
+
+void keep_freed_memory_for_reuse() {
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's largest: blocks come from the heap
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);   // and stay there when freed
+}
 
 void install_stop_handlers() {
   struct sigaction sa {};

@@ -1,6 +1,5 @@
 // modalab-ingestd: records runs from the DDS sample topics into the store and serves
 // stored runs. Thin main over IngestService.
-#include <malloc.h>
 #include <spdlog/spdlog.h>
 
 #include "services/common/cli.h"
@@ -32,15 +31,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", version());
   if (auto rc = parse_command_line(app, argc, argv)) return *rc;
   setup_logging("ingestd", flags.log_level);
-  // Every block passes through several buffers of its size (1-8 MiB: the DDS payload, the
-  // taken sample, the store's encoded blob), allocated in one thread and freed in another.
-  // With glibc's defaults these come from mmap or are trimmed back to the kernel when
-  // freed, and every reuse page-faults again: ~10 us per 4 KiB page on the lab VMs, the
-  // largest CPU cost of ingestd, and worst when it is behind (large batches). Keep freed
-  // memory for reuse instead (it stays bounded by the pipeline's peak: the DDS history
-  // and max_pending_bytes). 32 MiB is glibc's largest mmap threshold.
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  keep_freed_memory_for_reuse();
   install_stop_handlers();
   opt.store = flags.store;
   opt.fsync_every_commit = !no_fsync;

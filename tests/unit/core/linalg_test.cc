@@ -1,6 +1,8 @@
 // LAPACK-backed Schur and Sylvester: defining equations and ordering.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 
 #include "core/linalg/schur.h"
@@ -16,6 +18,7 @@ Matrix random_matrix(int n, unsigned seed) {
     for (int j = 0; j < n; ++j) A(i, j) = g(rng);
   return A;
 }
+constexpr double k_real_pole = -7.5;
 }  // namespace
 
 TEST(RealSchur, FactorsAndOrdersStableEigenvaluesFirst) {
@@ -48,6 +51,58 @@ TEST(RealSchur, ReorderMovesTheFlaggedEigenvaluesToTheFront) {
   }
   RealSchur s = real_schur(random_matrix(3, 1));
   EXPECT_THROW(reorder_schur(s, {1, 0}), std::invalid_argument);
+}
+
+// A matrix in modal coordinates (2x2 blocks [0 1; -ω² -2ζω] and real poles, plus an
+// upper-triangular coupling) takes the O(n²) path: one rotation per block, no QR algorithm.
+// Its result must be a Schur form like dgees' (standardised blocks, A = U T Uᵀ, same
+// eigenvalues), and the selection must hold.
+TEST(RealSchur, AQuasiTriangularMatrixIsStandardisedWithoutTheQrAlgorithm) {
+  const double eps = std::numeric_limits<double>::epsilon();
+  for (bool coupled : {false, true}) {
+    const int n = 41;  // 20 modes and one real pole
+    Matrix A = Matrix::Zero(n, n);
+    for (int k = 0; k < 20; ++k) {
+      const double w = 3.0 * (k + 1), zeta = k % 3 == 0 ? 0.002 : 0.05;
+      A(2 * k, 2 * k + 1) = 1;
+      A(2 * k + 1, 2 * k) = -w * w;
+      A(2 * k + 1, 2 * k + 1) = -2 * zeta * w;
+    }
+    A(n - 1, n - 1) = k_real_pole;
+    if (coupled)
+      for (int i = 0; i < n; ++i)
+        for (int j = i + 2; j < n; ++j) A(i, j) = std::sin(1.0 + i + 3.0 * j);
+    A(4, 4) += 30;  // mode 3 becomes unstable: the selection below has to reorder
+    const auto stable = [](std::complex<double> z) { return z.real() < 0; };
+    for (bool select : {false, true}) {
+      RealSchur s = select ? real_schur(A, stable) : real_schur(A);
+      EXPECT_LT((s.U * s.T * s.U.transpose() - A).norm(), 100 * eps * A.norm()) << coupled;
+      EXPECT_LT((s.U.transpose() * s.U - Matrix::Identity(n, n)).norm(), 100 * eps * n);
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j + 1 < i; ++j) EXPECT_EQ(s.T(i, j), 0.0);
+      for (int i = 0; i + 1 < n; ++i)
+        if (s.T(i + 1, i) != 0.0) {  // standard form of a complex pair
+          EXPECT_EQ(s.T(i, i), s.T(i + 1, i + 1)) << i;
+          EXPECT_LT(s.T(i, i + 1) * s.T(i + 1, i), 0.0) << i;
+          ++i;
+        }
+      // The eigenvalues as Eigen's general solver finds them, and as T's blocks hold them.
+      Eigen::VectorXcd ours = s.eigenvalues, ref = Eigen::EigenSolver<Matrix>(A).eigenvalues();
+      auto by_value = [](std::complex<double> a, std::complex<double> b) {
+        return a.real() != b.real() ? a.real() < b.real() : a.imag() < b.imag();
+      };
+      std::sort(ours.data(), ours.data() + n, by_value);
+      std::sort(ref.data(), ref.data() + n, by_value);
+      for (int i = 0; i < n; ++i)
+        EXPECT_LT(std::abs(ours(i) - ref(i)), 1e-10 * (1 + std::abs(ref(i)))) << i;
+      if (select) {
+        EXPECT_EQ(s.selected, n - 2);
+        for (int i = 0; i < n; ++i) EXPECT_EQ(s.eigenvalues(i).real() < 0, i < s.selected) << i;
+      } else {
+        EXPECT_EQ(s.selected, 0);
+      }
+    }
+  }
 }
 
 TEST(Sylvester, SolvesTheQuasiTriangularEquationAtBlockedSizes) {
