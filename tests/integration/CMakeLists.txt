@@ -9,7 +9,16 @@ target_compile_definitions(integration_test PRIVATE MODALAB_BIN_DIR="${CMAKE_BIN
 add_dependencies(integration_test modalab modalab-acquire modalab-ingestd modalab-servod
   modalab-reduced modalab-modald modalab-synthd)
 gtest_discover_tests(integration_test DISCOVERY_TIMEOUT 60
-  PROPERTIES TIMEOUT 300 LABELS integration)
+  PROPERTIES TIMEOUT 300 LABELS integration FIXTURES_REQUIRED dds_shm)
+
+# A process killed with SIGKILL (the crash and restart tests do it) leaves its Fast DDS
+# shared-memory segment in /dev/shm: up to 32 MiB of RAM each, never reclaimed (2.7 GB had
+# piled up on the lab machine). `fastdds shm clean` removes the segments whose owner is
+# gone (it takes their lock; live ones are locked), once after the tests that leave them.
+find_program(MODALAB_FASTDDS fastdds REQUIRED)
+add_test(NAME dds_shm_cleanup COMMAND ${MODALAB_FASTDDS} shm clean)
+set_tests_properties(dds_shm_cleanup PROPERTIES FIXTURES_CLEANUP dds_shm LABELS integration
+  TIMEOUT 60)
 
 # A Cyclone DDS reader of our run and channel topics (the test cyclone_interop).
 add_subdirectory(cyclone_reader)

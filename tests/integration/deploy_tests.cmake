@@ -15,5 +15,6 @@ foreach(_deploy_test discovery_server netns)
       $<TARGET_FILE:modalab-ingestd> $<TARGET_FILE:modalab-acquire> $<TARGET_FILE:modalab>
       ${PROJECT_SOURCE_DIR}/deploy/qos)
   set_tests_properties(deploy.${_deploy_test} PROPERTIES
-    LABELS "integration;deploy" TIMEOUT 120 SKIP_RETURN_CODE 77)
+    LABELS "integration;deploy" TIMEOUT 120 SKIP_RETURN_CODE 77
+    FIXTURES_REQUIRED dds_shm)
 endforeach()
