@@ -24,6 +24,10 @@ target_link_libraries(bench_signal PRIVATE modalab_core)
 add_executable(bench_control control_bench.cc)
 target_link_libraries(bench_control PRIVATE modalab_core)
 
+# Grey-box identification of the traction-drive joint from a 10 s joint run (docs/servo.md).
+add_executable(bench_identification identification_bench.cc)
+target_link_libraries(bench_identification PRIVATE modalab_core)
+
 # Core-only benchmarks above this line; the ones below need the services' libraries.
 if(NOT MODALAB_WITH_SERVICES)
   return()

@@ -419,6 +419,21 @@ std::vector<std::string> builtin_rigs() {
           "synthetic:N: N cheap sine channels, for throughput tests"};
 }
 
+io::TimeHistory record_time_history(Rig& rig, double seconds) {
+  if (!(seconds > 0) || !std::isfinite(seconds))
+    throw std::invalid_argument("record_time_history: seconds must be positive, got " +
+                                std::to_string(seconds));
+  const double fs = rig.spec().sample_rate_hz();
+  const auto n = uint32_t(std::lround(seconds * fs));
+  std::vector<float> all;
+  rig.generate(n, all);
+  io::TimeHistory h;
+  h.spec = rig.spec();
+  for (size_t c = 0; c < h.spec.channels.size(); ++c)
+    h.samples.emplace_back(all.begin() + long(c * n), all.begin() + long((c + 1) * n));
+  return h;
+}
+
 std::unique_ptr<Rig> make_rig(const std::string& rig, const RigOptions& o) {
   o.validate();
   if (rig == "lumped3" || rig == "lumped5" || rig == "impact3" || rig == "decay3") {

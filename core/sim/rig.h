@@ -11,6 +11,7 @@
 
 #include "core/control/state_space.h"
 #include "core/data/run.h"
+#include "core/io/time_history.h"
 
 namespace modalab::core::sim {
 
@@ -37,6 +38,12 @@ class Rig {
 // std::invalid_argument naming the rig, the file and the field at fault.
 std::unique_ptr<Rig> make_rig(const std::string& rig, const RigOptions& options);
 std::vector<std::string> builtin_rigs();  // "name: description"
+
+// The next `seconds` of `rig` (round(seconds · sample rate) samples of every channel) as
+// a time history: the rig's run spec and one sample vector per channel. For tests and
+// benchmarks that need a whole recorded run in memory. Throws std::invalid_argument for a
+// non-positive or non-finite `seconds`.
+io::TimeHistory record_time_history(Rig& rig, double seconds);
 
 // The lumped N-DOF structure behind the "lumped*" rigs: M q'' + C q' + K q = F_sel f,
 // outputs the accelerations of every DOF (m/s²) then the force (N).

@@ -3,7 +3,6 @@
 // so a correct model reproduces its noise-free samples to their float32 rounding.
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -24,15 +23,8 @@ io::TimeHistory rig_run(const std::string& rig, double noise_percent, double sec
   sim::RigOptions o;
   o.noise_percent = noise_percent;
   o.seed = seed;
-  auto r = sim::make_rig(rig, o);
-  const uint32_t n = uint32_t(std::lround(seconds * o.sample_rate_hz));
-  std::vector<float> s;
-  r->generate(n, s);
-  io::TimeHistory h;
-  h.spec = r->spec();
+  io::TimeHistory h = sim::record_time_history(*sim::make_rig(rig, o), seconds);
   h.spec.run_id = "td" + std::to_string(seed);
-  for (size_t c = 0; c < h.spec.channels.size(); ++c)
-    h.samples.emplace_back(s.begin() + long(c * n), s.begin() + long((c + 1) * n));
   return h;
 }
 
@@ -369,20 +361,4 @@ TEST(JointIdentification, BadInputIsNamed) {
   JointTestData quiet = ok;
   quiet.motor_torque.setZero();
   EXPECT_NE(message([&] { identify_traction_drive(quiet); }).find("Tm1 is zero throughout"), std::string::npos);
-}
-
-// Runtime of one identification of a 10 s run at the rig's 2048 Hz (docs/servo.md):
-//   core_servo_test --gtest_also_run_disabled_tests --gtest_filter='*IdentificationTiming*'
-TEST(JointIdentification, DISABLED_IdentificationTiming) {
-  const TractionDriveEquivalent truth = equivalent_parameters({});
-  for (double noise : {2.0, 1.0, 0.0}) {
-    const JointTestData d = joint_test_data(rig_run("traction-drive", noise, 10));
-    JointIdentificationOptions o;
-    o.start = thirty_percent_off(truth);
-    const auto t0 = std::chrono::steady_clock::now();
-    const JointIdentificationResult r = identify_traction_drive(d, o);
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::cout << "noise " << noise << " %: " << s << " s, " << r.summary.rounds << " rounds, "
-              << r.summary.iterations << " iterations\n";
-  }
 }

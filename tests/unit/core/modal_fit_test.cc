@@ -21,15 +21,7 @@ io::TimeHistory simulate(const std::string& rig, double seconds, double fs, doub
   sim::RigOptions o;
   o.sample_rate_hz = fs;
   o.noise_percent = noise;
-  auto r = sim::make_rig(rig, o);
-  io::TimeHistory h;
-  h.spec = r->spec();
-  std::vector<float> buf;
-  const auto n = uint32_t(seconds * fs);
-  r->generate(n, buf);
-  for (size_t c = 0; c < h.spec.channels.size(); ++c)
-    h.samples.emplace_back(buf.begin() + long(c * n), buf.begin() + long((c + 1) * n));
-  return h;
+  return sim::record_time_history(*sim::make_rig(rig, o), seconds);
 }
 
 struct Exact {
