@@ -12,6 +12,9 @@
 #include <sstream>
 
 #include "clients/modalab/commands.h"
+#include "core/io/uff.h"
+#include "core/modal/uff_modes.h"
+#include "core/reduction/test_data.h"
 #include "services/common/dds.h"
 #include "services/common/plot.h"
 #include "services/common/process.h"
@@ -22,6 +25,39 @@ namespace modalab::clients {
 using nlohmann::json;
 using namespace services;
 
+// The joint (actuator-structure-sensor) vs the structure's own indices, with the ranks.
+static void print_channel_dynamics(const json& c) {
+  auto models = [](const json& m) {
+    if (m.is_null()) return std::string("none");
+    std::string s;
+    for (const auto& d : m) s += (s.empty() ? "" : "; ") + d.get<std::string>();
+    return s;
+  };
+  std::printf("\nActuator and sensor dynamics removed (actuator: %s; sensor: %s)\n", models(c["actuator_model"]).c_str(),
+              models(c["sensor_model"]).c_str());
+  std::printf("  %4s %10s | %12s %12s %5s | %12s %12s %5s\n", "MODE", "Hz", "JOINT GAMMA", "JOINT COST", "RANK",
+              "STRUCT GAMMA", "STRUCT COST", "RANK");
+  for (const auto& m : c["modes"]) {
+    const json& j = m["joint"];
+    const json& s = m["structure"];
+    if (j.is_null())
+      std::printf("  %4d %10.4f | %12s %12s %5s |", m["mode"].get<int>(), m["frequency_hz"].get<double>(), "-", "-", "-");
+    else
+      std::printf("  %4d %10.4f | %12.6g %12.6g %5d |", m["mode"].get<int>(), m["frequency_hz"].get<double>(),
+                  j["hsv"].get<double>(), j["cost"].get<double>(), m["rank_joint"].get<int>());
+    std::printf(" %12.6g %12.6g %5d\n", s["hsv"].get<double>(), s["cost"].get<double>(), m["rank_structure"].get<int>());
+  }
+  std::printf("  ranking by %s %s\n", c["ranking"].get<std::string>().c_str(),
+              c["ranking_changed"].get<bool>() ? "CHANGES when the actuator/sensor dynamics are removed"
+                                               : "is the same with and without the actuator/sensor dynamics");
+  if (c["joint_hankel_singular_values"].is_array()) {
+    const auto& h = c["joint_hankel_singular_values"];
+    std::printf("  exact HSVs of the series connection S*G*A (%zu stable states):\n", h.size());
+    for (size_t i = 0; i < h.size(); ++i)
+      std::printf("%s%11.5g%s", i % 7 == 0 ? "  " : " ", h[i].get<double>(), (i % 7 == 6 || i + 1 == h.size()) ? "\n" : "");
+  }
+}
+
 void print_reduce_report(const json& r) {
   const auto& hsv = r["hankel_singular_values"];
   const auto& res = r["resonance_indices"];
@@ -31,8 +67,9 @@ void print_reduce_report(const json& r) {
   } else {
     std::printf("Model: %d states, %d inputs, %d outputs; method %s\n", r["states"].get<int>(),
                 r["inputs"].get<int>(), r["outputs"].get<int>(), r["method"].get<std::string>().c_str());
-    if (r.value("source", "") == "uff55")
-      std::printf("  from %d UFF 55 modes, force at %s, %s at %s\n", r["modes"].get<int>(),
+    if (r.value("source", "") == "uff55" || r.value("source", "") == "fit")
+      std::printf("  from %d %s modes, force at %s, %s at %s\n", r["modes"].get<int>(),
+                  r.value("source", "") == "fit" ? r.value("fit_result", "fit").c_str() : "UFF 55",
                   r["actuator"].get<std::string>().c_str(), r["output_quantity"].get<std::string>().c_str(),
                   r["sensor"].get<std::string>().c_str());
     std::printf("\nHankel singular values, exact (square-root method), %zu stable states:\n", hsv.size());
@@ -49,6 +86,7 @@ void print_reduce_report(const json& r) {
                 res[i]["hsv"].get<double>(), res[i]["cost"].get<double>());
   if (r["unstable_states_kept"].get<int>() > 0)
     std::printf("  (%d rigid-body/unstable states kept unreduced)\n", r["unstable_states_kept"].get<int>());
+  if (r.contains("channel_dynamics")) print_channel_dynamics(r["channel_dynamics"]);
   auto show = [](const json& v) { return v.is_null() ? std::string("-") : std::to_string(v.get<double>()); };
   if (r["model"].is_null()) {
     std::string kept;
@@ -107,13 +145,12 @@ void write_reduce_plots(const json& r, const std::string& dir) {
   const auto f = fr["frequency_hz"].get<std::vector<double>>();
   Panel q;
   q.title = "largest singular value of G(jw): full vs reduced (" + std::to_string(r["order"].get<int>()) + " states)";
-  q.xlabel = "log10 frequency, Hz";
+  q.xlabel = "frequency, Hz";
   q.ylabel = "|G|";
   q.log_y = true;
-  std::vector<double> lf;
-  for (double x : f) lf.push_back(std::log10(x));
-  q.series.push_back({lf, fr["full"].get<std::vector<double>>(), "full", 0});
-  q.series.push_back({lf, fr["reduced"].get<std::vector<double>>(), "reduced", 3});
+  q.log_x = true;
+  q.series.push_back({f, fr["full"].get<std::vector<double>>(), "full", 0});
+  q.series.push_back({f, fr["reduced"].get<std::vector<double>>(), "reduced", 3});
   fo.title = "reduce: frequency response on a log-spaced grid";
   write_png(dir + "/reduce-frf.png", {q}, fo);
 }
@@ -124,14 +161,15 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
                 "or UFF 58 FRFs: Hankel singular values, component costs, the test-data indices of journal\n"
                 "note 3, and a truncated model");
   struct Args {
-    std::string model, plot, band;
+    std::string model, plot, band, actuator_model, sensor_model;
     ReduceRequest q;
     bool json = false, remote = false;
     double timeout = 60;
   };
   auto a = std::make_shared<Args>();
   sub->add_option("MODEL", a->model,
-                  "state-space model JSON file {\"A\", \"B\", \"C\", \"D\"}, UFF 55 modes, or UFF 58 FRFs")
+                  "state-space model JSON file {\"A\", \"B\", \"C\", \"D\"}, UFF 55 modes, UFF 58 FRFs, or fit:N (a\n"
+                  "fit stored by modalab-modald, read by modalab-reduced from its store; needs --actuator/--sensor)")
       ->required();
   sub->add_option("--actuator", a->q.actuator, "UFF 55: force input DOF NODE:DIR (DIR 1..6 or X..RZ, e.g. 12:+Z)");
   sub->add_option("--sensor", a->q.sensor, "UFF 55: sensor DOF NODE:DIR");
@@ -139,6 +177,10 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
       ->check(CLI::IsMember({"displacement", "velocity", "acceleration"}))
       ->capture_default_str();
   sub->add_option("--band", a->band, "UFF 58: resonance search band F1:F2 (Hz)");
+  sub->add_option("--actuator-model", a->actuator_model,
+                  "actuator dynamics JSON {\"num\", \"den\"} or {\"A\", \"B\", \"C\", \"D\"} (or {\"channels\": [...]}):\n"
+                  "report the structure's own indices beside the joint ones (docs/reduction.md)");
+  sub->add_option("--sensor-model", a->sensor_model, "sensor dynamics JSON, as --actuator-model");
   sub->add_option("--plot", a->plot, "write reduce-hsv.png and reduce-frf.png into DIR");
   auto* order = sub->add_option("--order", a->q.order, "states to keep");
   sub->add_option("--tolerance", a->q.tolerance, "keep the fewest states with a-priori H-infinity bound <= E")
@@ -162,25 +204,53 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
         }
       }
       a->q.include_response = !a->plot.empty();
-      std::string result;
-      if (a->remote) {
-        std::ifstream in(a->model);
-        if (!in) throw std::invalid_argument(a->model + ": cannot read the model");
+      auto read_text = [](const std::string& file, const std::string& option) {
+        std::ifstream in(file, std::ios::binary);
+        if (!in) throw std::invalid_argument(option + " " + file + ": cannot read the file");
         std::stringstream ss;
         ss << in.rdbuf();
-        a->q.model_json = ss.str();
-        if (a->q.model_json.find_first_not_of(" \t\r\n") == std::string::npos ||
-            a->q.model_json[a->q.model_json.find_first_not_of(" \t\r\n")] != '{')
-          throw std::invalid_argument(a->model + ": --remote takes a state-space JSON model; reduce UFF modes or "
-                                      "FRFs in process (without --remote)");
+        return ss.str();
+      };
+      if (!a->actuator_model.empty()) {
+        a->q.actuator_model_name = "--actuator-model " + a->actuator_model;
+        a->q.actuator_model_json = read_text(a->actuator_model, "--actuator-model");
+      }
+      if (!a->sensor_model.empty()) {
+        a->q.sensor_model_name = "--sensor-model " + a->sensor_model;
+        a->q.sensor_model_json = read_text(a->sensor_model, "--sensor-model");
+      }
+      std::string result;
+      const bool stored_fit = a->model.rfind("fit:", 0) == 0;
+      if (a->remote || stored_fit) {
+        if (stored_fit) {
+          // fit:N is the stored result fit-N; fit:ID names a result id in full.
+          const std::string n = a->model.substr(4);
+          if (n.empty()) throw std::invalid_argument("MODEL '" + a->model + "' is not fit:N (the stored result fit-N)");
+          a->q.fit_result = n.find_first_not_of("0123456789") == std::string::npos ? "fit-" + n : n;
+        } else {
+          // The client reads the file and sends its content as data: state-space JSON as
+          // is, UFF 55 modes as the fit JSON's modes, UFF 58 FRFs as numbers; so the
+          // service needs no access to the file, binary UFF 58b works, and the values the
+          // service computes from are the ones the local path reads (JSON keeps doubles
+          // exactly).
+          const std::string text = read_text(a->model, "MODEL");
+          const size_t first = text.find_first_not_of(" \t\r\n");
+          if (first != std::string::npos && text[first] == '{') {
+            a->q.model_json = text;
+          } else {
+            const core::io::UffFile uff = core::io::read_uff(a->model);
+            if (!uff.modes.empty()) {
+              a->q.modes_json = core::reduction::modal_model_to_json(core::modal::modal_model_from_uff(uff, a->model)).dump();
+              a->q.modes_source = a->model;
+            } else {
+              a->q.frfs_json = core::reduction::frf_set_to_json(core::reduction::frf_set_from_uff(uff, a->model)).dump();
+              a->q.frfs_source = a->model;
+            }
+          }
+        }
         a->q.validate();
-        json model = json::parse(a->q.model_json, nullptr, false);
-        if (model.is_discarded()) throw std::invalid_argument(a->model + ": not JSON");
-        json body{{"model", model},       {"order", a->q.order},
-                  {"tolerance", a->q.tolerance}, {"method", a->q.method},
-                  {"include_response", a->q.include_response}};
-        result = call_service(f, "reduce", "reduction service (modalab-reduced)", "reduce", body.dump(),
-                              a->timeout, !a->json);
+        result = call_service(f, "reduce", "reduction service (modalab-reduced)", "reduce",
+                              reduce_request_body(a->q).dump(), a->timeout, !a->json);
       } else {
         a->q.model_file = a->model;
         result = reduce_model(a->q, a->model);

@@ -401,4 +401,154 @@ std::vector<double> log_frequency_grid_hz(const control::StateSpace& sys, int po
   return out;
 }
 
+namespace {
+const nlohmann::json& member(const nlohmann::json& j, const char* key, const std::string& where) {
+  if (!j.is_object() || !j.contains(key)) throw std::invalid_argument(where + ": '" + key + "' is missing");
+  return j[key];
+}
+double number(const nlohmann::json& j, const char* key, const std::string& where) {
+  const nlohmann::json& v = member(j, key, where);
+  if (!v.is_number()) throw std::invalid_argument(where + ": '" + key + "' is not a number");
+  return v.get<double>();
+}
+std::vector<double> numbers(const nlohmann::json& v, const std::string& where) {
+  if (!v.is_array()) throw std::invalid_argument(where + " is not an array of numbers");
+  std::vector<double> out;
+  for (size_t k = 0; k < v.size(); ++k) {
+    if (!v[k].is_number()) throw std::invalid_argument(where + "[" + std::to_string(k) + "] is not a number");
+    out.push_back(v[k].get<double>());
+  }
+  return out;
+}
+modal::Dof dof_from_json(const nlohmann::json& j, const std::string& where) {
+  const nlohmann::json& n = member(j, "node", where);
+  const nlohmann::json& d = member(j, "direction", where);
+  if (!n.is_number_integer() || !d.is_number_integer())
+    throw std::invalid_argument(where + ": 'node' and 'direction' must be integers");
+  return {n.get<int32_t>(), d.get<int32_t>()};
+}
+nlohmann::json dof_to_json(const modal::Dof& d) { return {{"node", d.node}, {"direction", d.direction}}; }
+}  // namespace
+
+modal::ModalModel modal_model_from_json(const nlohmann::json& result, const std::string& where) {
+  const nlohmann::json& modes = member(result, "modes", where);
+  if (!modes.is_array() || modes.empty()) throw std::invalid_argument(where + ": 'modes' must be a non-empty array");
+  modal::ModalModel m;
+  m.method = result.is_object() && result.contains("method") && result["method"].is_string()
+                 ? result["method"].get<std::string>()
+                 : "json";
+  for (size_t r = 0; r < modes.size(); ++r) {
+    const std::string at = where + ": modes[" + std::to_string(r) + "]";
+    const nlohmann::json& jm = modes[r];
+    modal::Mode mode;
+    mode.frequency_hz = number(jm, "frequency_hz", at);
+    mode.damping_ratio = number(jm, "damping_ratio", at);
+    if (jm.contains("pole") && jm["pole"].is_object())
+      mode.pole = {number(jm["pole"], "re", at + " pole"), number(jm["pole"], "im", at + " pole")};
+    else
+      mode.pole = modal::pole_from(mode.frequency_hz, std::clamp(mode.damping_ratio, 0.0, 0.999999));
+    if (jm.contains("mass_normalised")) {
+      if (!jm["mass_normalised"].is_boolean()) throw std::invalid_argument(at + ": 'mass_normalised' is not true/false");
+      mode.mass_normalised = jm["mass_normalised"].get<bool>();
+    }
+    if (jm.contains("modal_mass") && !jm["modal_mass"].is_null()) {
+      mode.modal_mass = number(jm, "modal_mass", at);
+      if (!(*mode.modal_mass > 0) || !std::isfinite(*mode.modal_mass))
+        throw std::invalid_argument(at + ": modal_mass " + fmt(*mode.modal_mass) + " kg is not positive");
+    }
+    const nlohmann::json& shape = member(jm, "shape", at);
+    if (!shape.is_array() || shape.empty()) throw std::invalid_argument(at + ": 'shape' must be a non-empty array");
+    if (r > 0 && shape.size() != m.dofs.size())
+      throw std::invalid_argument(at + ": shape has " + std::to_string(shape.size()) + " DOFs, modes[0] " +
+                                  std::to_string(m.dofs.size()));
+    mode.shape.resize(Eigen::Index(shape.size()));
+    for (size_t k = 0; k < shape.size(); ++k) {
+      const std::string sk = at + " shape[" + std::to_string(k) + "]";
+      const modal::Dof d = dof_from_json(shape[k], sk);
+      if (r == 0) m.dofs.push_back(d);
+      else if (!(m.dofs[k] == d))
+        throw std::invalid_argument(sk + ": DOF " + dof_string(d) + " differs from modes[0]'s " + dof_string(m.dofs[k]));
+      mode.shape(Eigen::Index(k)) = {number(shape[k], "re", sk), number(shape[k], "im", sk)};
+    }
+    m.modes.push_back(std::move(mode));
+  }
+  return m;
+}
+
+nlohmann::json modal_model_to_json(const modal::ModalModel& model) {
+  nlohmann::json modes = nlohmann::json::array();
+  for (const modal::Mode& m : model.modes) {
+    nlohmann::json shape = nlohmann::json::array();
+    for (Eigen::Index k = 0; k < m.shape.size() && size_t(k) < model.dofs.size(); ++k) {
+      nlohmann::json e = dof_to_json(model.dofs[size_t(k)]);
+      e["re"] = m.shape(k).real();
+      e["im"] = m.shape(k).imag();
+      shape.push_back(e);
+    }
+    nlohmann::json jm{{"frequency_hz", m.frequency_hz},
+                      {"damping_ratio", m.damping_ratio},
+                      {"pole", {{"re", m.pole.real()}, {"im", m.pole.imag()}}},
+                      {"mass_normalised", m.mass_normalised},
+                      {"shape", shape}};
+    if (m.modal_mass) jm["modal_mass"] = *m.modal_mass;
+    modes.push_back(jm);
+  }
+  return {{"method", model.method}, {"modes", modes}};
+}
+
+nlohmann::json frf_set_to_json(const signal::FrfSet& frfs) {
+  nlohmann::json outs = nlohmann::json::array(), ins = nlohmann::json::array(), re = nlohmann::json::array(),
+                 im = nlohmann::json::array();
+  for (const auto& d : frfs.outputs) outs.push_back(dof_to_json(d));
+  for (const auto& d : frfs.inputs) ins.push_back(dof_to_json(d));
+  for (Eigen::Index c = 0; c < frfs.data.cols(); ++c) {
+    std::vector<double> r(size_t(frfs.lines())), i(size_t(frfs.lines()));
+    for (Eigen::Index k = 0; k < frfs.lines(); ++k) r[size_t(k)] = frfs.data(k, c).real(), i[size_t(k)] = frfs.data(k, c).imag();
+    re.push_back(r);
+    im.push_back(i);
+  }
+  const char* type = frfs.type == signal::FrfType::kReceptance ? "receptance"
+                     : frfs.type == signal::FrfType::kMobility ? "mobility"
+                                                               : "accelerance";
+  return {{"type", type},
+          {"frequency_hz", std::vector<double>(frfs.frequency_hz.data(), frfs.frequency_hz.data() + frfs.lines())},
+          {"outputs", outs},
+          {"inputs", ins},
+          {"re", re},
+          {"im", im}};
+}
+
+signal::FrfSet frf_set_from_json(const nlohmann::json& j, const std::string& where) {
+  signal::FrfSet s;
+  const nlohmann::json& type = member(j, "type", where);
+  const std::string t = type.is_string() ? type.get<std::string>() : "";
+  if (t == "receptance") s.type = signal::FrfType::kReceptance;
+  else if (t == "mobility") s.type = signal::FrfType::kMobility;
+  else if (t == "accelerance") s.type = signal::FrfType::kAccelerance;
+  else throw std::invalid_argument(where + ": 'type' must be receptance, mobility or accelerance");
+  const std::vector<double> f = numbers(member(j, "frequency_hz", where), where + ": frequency_hz");
+  s.frequency_hz = Eigen::Map<const Eigen::VectorXd>(f.data(), Eigen::Index(f.size()));
+  for (const char* key : {"outputs", "inputs"}) {
+    const nlohmann::json& v = member(j, key, where);
+    if (!v.is_array() || v.empty()) throw std::invalid_argument(where + ": '" + key + "' must be a non-empty array");
+    for (size_t k = 0; k < v.size(); ++k)
+      (std::string(key) == "outputs" ? s.outputs : s.inputs)
+          .push_back(dof_from_json(v[k], where + ": " + key + "[" + std::to_string(k) + "]"));
+  }
+  const nlohmann::json &re = member(j, "re", where), &im = member(j, "im", where);
+  const size_t cols = s.outputs.size() * s.inputs.size();
+  if (!re.is_array() || !im.is_array() || re.size() != cols || im.size() != cols)
+    throw std::invalid_argument(where + ": 're' and 'im' need " + std::to_string(cols) + " columns (outputs x inputs)");
+  s.data.resize(Eigen::Index(f.size()), Eigen::Index(cols));
+  for (size_t c = 0; c < cols; ++c) {
+    const std::vector<double> r = numbers(re[c], where + ": re[" + std::to_string(c) + "]");
+    const std::vector<double> i = numbers(im[c], where + ": im[" + std::to_string(c) + "]");
+    if (r.size() != f.size() || i.size() != f.size())
+      throw std::invalid_argument(where + ": column " + std::to_string(c) + " has " + std::to_string(r.size()) +
+                                  " lines, the grid " + std::to_string(f.size()));
+    for (size_t k = 0; k < f.size(); ++k) s.data(Eigen::Index(k), Eigen::Index(c)) = {r[k], i[k]};
+  }
+  return s;
+}
+
 }  // namespace modalab::core::reduction

@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "core/control/state_space.h"
 #include "core/io/uff.h"
 #include "core/modal/modal_model.h"
@@ -107,5 +109,27 @@ std::vector<double> response_norm(const control::StateSpace& sys, const std::vec
 // eigenvalues with |λ| > 0 (rad/s → Hz). Throws std::invalid_argument for points < 2 or a
 // model with no non-zero eigenvalue.
 std::vector<double> log_frequency_grid_hz(const control::StateSpace& sys, int points);
+
+// ---- Modal models and FRFs as JSON (stored fits, `modalab reduce --remote`) ---------------
+
+// The modes of a `fit` result JSON (CONTRACT.md: {"modes": [{"frequency_hz", "damping_ratio",
+// "shape": [{"node", "direction", "re", "im"}], "mass_normalised"?, "modal_mass"?, "pole"?}]}),
+// as modalab-modald stores it, as a modal model. Every mode must list the same DOFs in the
+// same order (the first mode's). Throws std::invalid_argument "<where>: modes[k] ..." naming
+// the key at fault: no "modes" array or an empty one, a missing or non-numeric
+// frequency_hz/damping_ratio, a shape entry without node/direction/re/im, DOFs differing
+// from the first mode's, a non-positive modal_mass.
+modal::ModalModel modal_model_from_json(const nlohmann::json& result, const std::string& where);
+// The inverse for the keys above ({"method", "modes": [...]}); exact for doubles.
+nlohmann::json modal_model_to_json(const modal::ModalModel& model);
+
+// An FRF set as JSON: {"type": "receptance"|"mobility"|"accelerance", "frequency_hz": [...],
+// "outputs": [{"node", "direction"}], "inputs": [...], "re": [[column]...], "im": [...]}
+// with one column per (output, input) pair in FrfSet::column order. Exact for doubles.
+nlohmann::json frf_set_to_json(const signal::FrfSet& frfs);
+// Throws std::invalid_argument "<where>: ..." naming the key: a missing key, an unknown
+// type, a column count other than outputs × inputs, a column length other than the grid's,
+// a non-number.
+signal::FrfSet frf_set_from_json(const nlohmann::json& j, const std::string& where);
 
 }  // namespace modalab::core::reduction

@@ -14,7 +14,7 @@ namespace {
 const cv::Scalar kPalette[] = {{180, 119, 31}, {14, 127, 255}, {44, 160, 44},  {40, 39, 214},
                                {189, 103, 148}, {75, 86, 140}, {194, 119, 227}, {127, 127, 127},
                                {34, 189, 188}, {207, 190, 23}};  // BGR, matplotlib's tab10
-const cv::Scalar kInk{30, 30, 30}, kGrid{225, 225, 225}, kWhite{255, 255, 255};
+const cv::Scalar kInk{30, 30, 30}, kGrid{225, 225, 225}, kGridMinor{242, 242, 242}, kWhite{255, 255, 255};
 constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
 
 std::string fmt_tick(double v) {
@@ -57,6 +57,26 @@ std::vector<double> nice_ticks(double lo, double hi, int target) {
   return t;
 }
 
+std::vector<double> log_ticks(double lo, double hi, int max_decades) {
+  std::vector<double> t;
+  if (!(lo > 0) || !(hi > lo) || !std::isfinite(hi)) return t;
+  // A hair of slack so that a range ending exactly on a decade keeps it.
+  const double a = std::log10(lo) - 1e-9, b = std::log10(hi) + 1e-9;
+  const int k0 = int(std::ceil(a)), k1 = int(std::floor(b));
+  const int decades = k1 - k0 + 1;
+  if (decades >= 2) {
+    const int step = std::max(1, (decades + std::max(1, max_decades) - 1) / std::max(1, max_decades));
+    for (int k = k0; k <= k1; k += step) t.push_back(std::pow(10.0, k));
+    return t;
+  }
+  for (int k = int(std::floor(a)); k <= int(std::ceil(b)); ++k)
+    for (double m : {1.0, 2.0, 5.0}) {
+      const double v = m * std::pow(10.0, k), lv = std::log10(v);
+      if (lv >= a && lv <= b) t.push_back(v);
+    }
+  return t;
+}
+
 void write_png(const std::string& file, const std::vector<Panel>& panels, const FigureOptions& o) {
   o.validate();
   const int top = o.title.empty() ? 10 : 40;
@@ -71,22 +91,23 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
     // Data range.
     double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
     auto yval = [&](double y) { return p.log_y ? (y > 0 ? std::log10(y) : NAN) : y; };
+    auto xval = [&](double x) { return p.log_x ? (x > 0 ? std::log10(x) : NAN) : x; };
     double olo = INFINITY, ohi = -INFINITY;  // the overlay series' own range
     auto oval = [](const Series& s, double y) { return s.log_overlay ? (y > 0 ? std::log10(y) : NAN) : y; };
     for (const auto& s : p.series)
       for (size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
         if (s.overlay) {
-          const double y = oval(s, s.y[i]);
-          if (std::isfinite(y) && std::isfinite(s.x[i])) {
+          const double y = oval(s, s.y[i]), x = xval(s.x[i]);
+          if (std::isfinite(y) && std::isfinite(x)) {
             olo = std::min(olo, y), ohi = std::max(ohi, y);
-            xlo = std::min(xlo, s.x[i]), xhi = std::max(xhi, s.x[i]);  // it spans the x axis too
+            xlo = std::min(xlo, x), xhi = std::max(xhi, x);  // it spans the x axis too
           }
           continue;
         }
-        const double y = yval(s.y[i]);
-        if (!std::isfinite(s.x[i]) || !std::isfinite(y)) continue;
-        xlo = std::min(xlo, s.x[i]);
-        xhi = std::max(xhi, s.x[i]);
+        const double y = yval(s.y[i]), x = xval(s.x[i]);
+        if (!std::isfinite(x) || !std::isfinite(y)) continue;
+        xlo = std::min(xlo, x);
+        xhi = std::max(xhi, x);
         ylo = std::min(ylo, y);
         yhi = std::max(yhi, y);
       }
@@ -102,9 +123,23 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
     if (!(ohi > olo)) ohi = olo + 1;
     auto X = [&](double x) { return int(std::lround(x0 + (x - xlo) / (xhi - xlo) * (x1 - x0))); };
     auto Y = [&](double y) { return int(std::lround(y1 - (y - ylo) / (yhi - ylo) * (y1 - y0))); };
-    for (double t : nice_ticks(xlo, xhi, 10)) {
-      cv::line(img, {X(t), y0}, {X(t), y1}, kGrid, 1);
-      text(img, fmt_tick(t), {X(t), y1 + 15}, 0.38, 1, false, true);
+    if (p.log_x) {
+      // Light lines at 2..9 × 10^k, labelled lines at the log_ticks.
+      for (int k = int(std::floor(xlo)); k <= int(std::ceil(xhi)); ++k)
+        for (int m = 2; m <= 9; ++m) {
+          const double t = k + std::log10(double(m));
+          if (t > xlo && t < xhi) cv::line(img, {X(t), y0}, {X(t), y1}, kGridMinor, 1);
+        }
+      for (double v : log_ticks(std::pow(10.0, xlo), std::pow(10.0, xhi))) {
+        const double t = std::log10(v);
+        cv::line(img, {X(t), y0}, {X(t), y1}, kGrid, 1);
+        text(img, fmt_tick(v), {X(t), y1 + 15}, 0.38, 1, false, true);
+      }
+    } else {
+      for (double t : nice_ticks(xlo, xhi, 10)) {
+        cv::line(img, {X(t), y0}, {X(t), y1}, kGrid, 1);
+        text(img, fmt_tick(t), {X(t), y1 + 15}, 0.38, 1, false, true);
+      }
     }
     for (double t : nice_ticks(ylo, yhi, 4)) {
       cv::line(img, {x0, Y(t)}, {x1, Y(t)}, kGrid, 1);
@@ -125,8 +160,9 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
       if (s.markers) {
         for (size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
           const double yv = value(s.y[i]);
-          if (!std::isfinite(s.x[i]) || !std::isfinite(yv)) continue;
-          const cv::Point q{X(s.x[i]), Y(yv)};
+          const double xv = xval(s.x[i]);
+          if (!std::isfinite(xv) || !std::isfinite(yv)) continue;
+          const cv::Point q{X(xv), Y(yv)};
           switch (s.marker) {
             case Marker::kCircle: cv::circle(img, q, 4, c, 2, cv::LINE_AA); break;
             case Marker::kDot: cv::circle(img, q, 2, c, cv::FILLED, cv::LINE_AA); break;
@@ -154,8 +190,9 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
       };
       for (size_t i = 0; i < n; ++i) {
         const double yv = value(s.y[i]);
-        if (!std::isfinite(s.x[i]) || !std::isfinite(yv)) continue;
-        const int cx = X(s.x[i]), cy = std::clamp(Y(yv), y0, y1);
+        const double xv = xval(s.x[i]);
+        if (!std::isfinite(xv) || !std::isfinite(yv)) continue;
+        const int cx = X(xv), cy = std::clamp(Y(yv), y0, y1);
         if (cx != col) {
           flush();
           col = cx;

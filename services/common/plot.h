@@ -27,6 +27,8 @@ struct Panel {
   std::string title, xlabel, ylabel;
   std::vector<Series> series;
   bool log_y = false;
+  // Logarithmic x axis (x > 0; other points are skipped): ticks at the decades (log_ticks).
+  bool log_x = false;
   // A fixed y range (both finite, lo < hi) instead of the data's.
   double y_min = NAN, y_max = NAN;
 };
@@ -54,5 +56,10 @@ void write_matrix_png(const std::string& file, const std::vector<std::vector<dou
 
 // "Nice" axis ticks covering [lo, hi]: about `target` round values (1, 2, 5 × 10^k).
 std::vector<double> nice_ticks(double lo, double hi, int target = 6);
+
+// Ticks of a logarithmic axis over [lo, hi] (axis values, 0 < lo < hi), ascending: every
+// decade 10^k inside; when fewer than two decades fall inside, also 2·10^k and 5·10^k; when
+// more than `max_decades` do, every second (third, ...) decade. Empty for a bad range.
+std::vector<double> log_ticks(double lo, double hi, int max_decades = 12);
 
 }  // namespace modalab::services

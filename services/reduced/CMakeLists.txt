@@ -1,4 +1,4 @@
 add_library(modalab_reduction_service reduction_service.cc)
-target_link_libraries(modalab_reduction_service PUBLIC modalab_services_common)
+target_link_libraries(modalab_reduction_service PUBLIC modalab_services_common PRIVATE modalab_storage)
 add_executable(modalab-reduced main.cc)
 target_link_libraries(modalab-reduced PRIVATE modalab_reduction_service nlohmann_json::nlohmann_json)

@@ -7,5 +7,6 @@ int main(int argc, char** argv) {
       argc, argv, "modalab-reduced", "reduced",
       "modalab-reduced: reduces state-space models on request: Hankel singular values,\n"
       "component costs, the test-data indices of journal note 3, balanced or modal\n"
-      "truncation (`modalab reduce MODEL.json --remote`).");
+      "truncation (`modalab reduce MODEL --remote`; state-space JSON, UFF 55 modes or UFF\n"
+      "58 FRFs). Stored fits (`modalab reduce fit:N`) are read from --store.");
 }

@@ -7,6 +7,11 @@
 
 #include "core/io/uff.h"
 #include "core/modal/uff_modes.h"
+#include "core/reduction/balanced.h"
+#include "core/reduction/channel_dynamics.h"
+#include "core/reduction/modal.h"
+#include "core/reduction/test_data.h"
+#include "storage/sqlite_store.h"
 
 #include "lab_fixture.h"
 
@@ -53,10 +58,9 @@ TEST_F(Reduce, NotesExampleLocallyAndThroughTheService) {
   EXPECT_EQ(report({"--remote"}), local);
 }
 
-// Test data: UFF 55 modes of a known modal model with an actuator and a sensor DOF. The
-// note's HSVs read off the model's resonances agree with the exact ones within a few %,
-// and --plot writes the note's Fig. 3 and the full-vs-reduced FRF.
-TEST_F(Reduce, Uff55ModesWithActuatorAndSensor) {
+// Three modes at 10, 25, 47 Hz on DOFs 1..3 +Z, mass-normalised shapes: the structure
+// of the UFF 55 and channel-dynamics tests.
+core::modal::ModalModel three_modes() {
   core::modal::ModalModel m;
   m.method = "test";
   m.dofs = {{1, 3}, {2, 3}, {3, 3}};
@@ -72,6 +76,14 @@ TEST_F(Reduce, Uff55ModesWithActuatorAndSensor) {
     mode.modal_mass = mass[r];
     m.modes.push_back(mode);
   }
+  return m;
+}
+
+// Test data: UFF 55 modes of a known modal model with an actuator and a sensor DOF. The
+// note's HSVs read off the model's resonances agree with the exact ones within a few %,
+// and --plot writes the note's Fig. 3 and the full-vs-reduced FRF.
+TEST_F(Reduce, Uff55ModesWithActuatorAndSensor) {
+  const core::modal::ModalModel m = three_modes();
   const std::string modes = path("modes.uff"), plots = path("plots");
   core::io::write_uff(modes, core::modal::uff_from_modal_model(m, {}));
   auto a = dds();
@@ -106,6 +118,208 @@ TEST_F(Reduce, Uff55ModesWithActuatorAndSensor) {
   b.insert(b.end(), {"--sensor", "9:+X"});
   EXPECT_EQ(run("modalab", b, &out), 3);
   EXPECT_NE(out.find("sensor DOF 9:+X is not in the modal model"), std::string::npos) << out;
+}
+
+
+
+// Every number of `a` equals `b`'s to `rel` (relative, absolute below 1e-300), every other
+// value exactly; keys and array sizes the same.
+void expect_json_near(const json& a, const json& b, double rel, const std::string& at = "$") {
+  if (a.is_number() && b.is_number()) {
+    const double x = a.get<double>(), y = b.get<double>();
+    EXPECT_LE(std::abs(x - y), rel * std::max(std::abs(y), 1e-300)) << at << ": " << x << " vs " << y;
+    return;
+  }
+  ASSERT_EQ(a.type(), b.type()) << at;
+  if (a.is_object()) {
+    ASSERT_EQ(a.size(), b.size()) << at << " keys";
+    for (auto it = a.begin(); it != a.end(); ++it) {
+      ASSERT_TRUE(b.contains(it.key())) << at << "." << it.key();
+      expect_json_near(it.value(), b[it.key()], rel, at + "." + it.key());
+    }
+  } else if (a.is_array()) {
+    ASSERT_EQ(a.size(), b.size()) << at;
+    for (size_t k = 0; k < a.size(); ++k) expect_json_near(a[k], b[k], rel, at + "[" + std::to_string(k) + "]");
+  } else {
+    EXPECT_EQ(a, b) << at;
+  }
+}
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Actuator 1/(τs+1), corner 20 Hz, and a second-order sensor at 100 Hz, ζ 0.1, as the
+// channel model files.
+void write_channel_models(const std::string& act, const std::string& sen) {
+  const double tau = 1 / (2 * kPi * 20), ws = 2 * kPi * 100;
+  std::ofstream a(act), s(sen);
+  a.precision(17);
+  s.precision(17);
+  a << R"({"num": [1], "den": [)" << tau << ", 1]}";
+  s << R"({"A": [[0, 1], [)" << -ws * ws << ", " << -0.2 * ws << R"(]], "B": [[0], [)" << ws * ws
+    << R"(]], "C": [[1, 0]], "D": [[0]]})";
+}
+
+// UFF 58 FRFs measured through the actuator and the sensor (S·G·A on a 0.02 Hz grid), and
+// the same structure's UFF 55 modes: `modalab reduce --actuator-model --sensor-model`
+// reports the joint and the structure's indices; the FRFs' recovered structure indices
+// match the structure's own (from its modes) to the estimator's 1 % (γ) and 2 % (ζ, cost);
+// the ranking changes. Through modalab-reduced (--remote) the results equal the local ones.
+TEST_F(Reduce, ActuatorAndSensorDynamicsRemovedFromUffFrfsAndModes) {
+  namespace red = core::reduction;
+  const core::modal::ModalModel m = three_modes();
+  const std::string modes = path("modes.uff"), frfs = path("frfs.uff"), act = path("act.json"), sen = path("sen.json");
+  core::io::write_uff(modes, core::modal::uff_from_modal_model(m, {}));
+  write_channel_models(act, sen);
+  const core::control::StateSpace g = red::modal_state_space(m, {1, 3}, {3, 3}, red::OutputQuantity::kVelocity);
+  red::ChannelDynamics ad = red::channel_dynamics_from_json(log_text("act.json"), "a"),
+                       sd = red::channel_dynamics_from_json(log_text("sen.json"), "s");
+  const red::FrequencyResponse joint(red::joint_model(g, ad, sd));
+  core::io::UffFile uff;
+  core::io::UffFunction fn;
+  fn.function_type = 4;
+  fn.ordinate_precision = 6;
+  fn.response_node = 3;
+  fn.response_direction = 3;
+  fn.reference_node = 1;
+  fn.reference_direction = 3;
+  fn.x_start = fn.dx = 0.02;
+  fn.abscissa.spec_data_type = 18;
+  fn.ordinate.spec_data_type = 11;
+  fn.ordinate_denominator.spec_data_type = 13;
+  for (int k = 1; k <= 4000; ++k) {
+    const std::complex<double> h = joint(2 * kPi * 0.02 * k)(0, 0);
+    fn.re.push_back(h.real());
+    fn.im.push_back(h.imag());
+  }
+  uff.functions.push_back(fn);
+  core::io::write_uff(frfs, uff);
+
+  auto reduce = [&](std::vector<std::string> args) {
+    auto a = dds();
+    a.push_back("reduce");
+    a.insert(a.end(), args.begin(), args.end());
+    a.insert(a.end(), {"--order", "4", "--json"});
+    std::string out;
+    EXPECT_EQ(run("modalab", a, &out), 0) << out;
+    return json::parse(last_json_line(out));
+  };
+  const json from_frfs = reduce({frfs, "--actuator-model", act, "--sensor-model", sen});
+  const json from_modes = reduce({modes, "--actuator", "1:+Z", "--sensor", "3:+Z", "--output", "velocity",
+                                  "--actuator-model", act, "--sensor-model", sen});
+  // Every CONTRACT key is still there.
+  for (const json* r : {&from_frfs, &from_modes})
+    for (const char* key : {"hankel_singular_values", "component_costs", "hankel_singular_values_from_resonances",
+                            "order", "error_bound", "hinf_error", "model"})
+      EXPECT_TRUE(r->contains(key)) << key;
+  const json& cf = from_frfs["channel_dynamics"];
+  const json& cm = from_modes["channel_dynamics"];
+  ASSERT_EQ(cf["modes"].size(), 3u);
+  ASSERT_EQ(cm["modes"].size(), 3u);
+  EXPECT_TRUE(cf["ranking_changed"].get<bool>());
+  EXPECT_TRUE(cm["ranking_changed"].get<bool>());
+  EXPECT_EQ(cm["joint_hankel_singular_values"].size(), 9u);  // 6 structure + 1 actuator + 2 sensor states
+  EXPECT_EQ(from_modes["hankel_singular_values"].size(), 6u);
+  for (size_t i = 0; i < 3; ++i) {
+    const json &f = cf["modes"][i], &e = cm["modes"][i];
+    // The exact model: recovered structure indices are the structure's own, up to the
+    // rounding of evaluating S·G·A near a pole, n·ε·‖A‖/(ζω) ≈ 9·2e-16·4e5/0.63 ≈ 1e-12.
+    EXPECT_NEAR(e["structure"]["hsv"].get<double>(), from_modes["resonance_indices"][i]["hsv"].get<double>(),
+                1e-10 * e["structure"]["hsv"].get<double>());
+    // The FRFs: within the estimator's accuracy of the exact model's.
+    const double gs = e["structure"]["hsv"], cs = e["structure"]["cost"], gj = e["joint"]["hsv"];
+    EXPECT_NEAR(f["structure"]["hsv"].get<double>(), gs, 0.01 * gs) << i;
+    EXPECT_NEAR(f["structure"]["cost"].get<double>(), cs, 0.02 * cs) << i;
+    EXPECT_NEAR(f["joint"]["hsv"].get<double>(), gj, 0.01 * gj) << i;
+    EXPECT_EQ(f["rank_joint"], e["rank_joint"]) << i;
+    EXPECT_EQ(f["rank_structure"], e["rank_structure"]) << i;
+    // The main keys are the structure's.
+    EXPECT_NEAR(from_frfs["hankel_singular_values_from_resonances"][i].get<double>(), gs, 0.01 * gs) << i;
+  }
+  EXPECT_EQ(cm["modes"][0]["rank_joint"], 1);
+  EXPECT_EQ(cm["modes"][2]["rank_structure"], 1);
+  // A state-space JSON model works the same way: 42 structure states + 3 channel states.
+  // Rounding as above with n = 45 and ζω = 0.005 1/s at the lowest mode: ≈ 1e-6.
+  const json ss = reduce({std::string(MODALAB_SOURCE_DIR) + "/examples/flexible-structure-42.json", "--actuator-model",
+                          act, "--sensor-model", sen});
+  EXPECT_EQ(ss["source"], "state-space");
+  EXPECT_EQ(ss["channel_dynamics"]["modes"].size(), 21u);
+  EXPECT_EQ(ss["channel_dynamics"]["joint_hankel_singular_values"].size(), 45u);
+  for (size_t i = 0; i < 21; ++i)
+    EXPECT_NEAR(ss["channel_dynamics"]["modes"][i]["structure"]["hsv"].get<double>(),
+                ss["resonance_indices"][i]["hsv"].get<double>(), 1e-5)
+        << i;
+
+  // --remote with UFF input (parsed by the client, sent as data): the same numbers.
+  services::ChildProcess reduced(bin("modalab-reduced"), dds(), path("reduced.log"));
+  expect_json_near(reduce({frfs, "--actuator-model", act, "--sensor-model", sen, "--remote"}), from_frfs, 1e-12);
+  expect_json_near(reduce({modes, "--actuator", "1:+Z", "--sensor", "3:+Z", "--output", "velocity", "--actuator-model",
+                           act, "--sensor-model", sen, "--remote"}),
+                   from_modes, 1e-12);
+  expect_json_near(reduce({frfs, "--remote"}), reduce({frfs}), 1e-12);
+  expect_json_near(reduce({modes, "--actuator", "1:+Z", "--sensor", "3:+Z", "--remote"}),
+                   reduce({modes, "--actuator", "1:+Z", "--sensor", "3:+Z"}), 1e-12);
+
+  // Bad channel models: errors that name the file and what is wrong.
+  const std::string bad = path("bad.json");
+  std::ofstream(bad) << R"({"num": [1, 0, 0], "den": [1, 1]})";
+  auto b = dds();
+  b.insert(b.end(), {"reduce", frfs, "--actuator-model", bad, "--order", "2"});
+  std::string out;
+  EXPECT_EQ(run("modalab", b, &out), 3);
+  EXPECT_NE(out.find("--actuator-model " + bad + ": not proper"), std::string::npos) << out;
+}
+
+// `modalab reduce fit:N`: modalab-reduced reads the stored fit from its store and builds the
+// modal model as for UFF 55 modes; the result equals the UFF 55 one of the same modes.
+TEST_F(Reduce, StoredFitResultThroughTheService) {
+  const core::modal::ModalModel m = three_modes();
+  {
+    auto st = storage::open_sqlite_store(store());
+    storage::StoredResult fit;
+    fit.kind = "fit";
+    fit.source = "test";
+    fit.json = core::reduction::modal_model_to_json(m).dump();
+    ASSERT_EQ(st->put_result(fit), "fit-1");
+    storage::StoredResult other;
+    other.kind = "synth";
+    other.source = "test";
+    other.json = R"({"modes": []})";
+    ASSERT_EQ(st->put_result(other), "synth-1");
+  }
+  const std::string modes = path("modes.uff");
+  core::io::write_uff(modes, core::modal::uff_from_modal_model(m, {}));
+  auto with = [&](std::vector<std::string> head) {
+    auto a = dds();
+    a.insert(a.end(), head.begin(), head.end());
+    a.insert(a.end(), {"--actuator", "1:+Z", "--sensor", "3:Z", "--output", "velocity", "--order", "4", "--json"});
+    return a;
+  };
+  std::string out;
+  ASSERT_EQ(run("modalab", with({"reduce", modes}), &out), 0) << out;
+  const json local = json::parse(last_json_line(out));
+
+  auto sa = dds();
+  sa.insert(sa.end(), {"--store", store()});
+  services::ChildProcess reduced(bin("modalab-reduced"), sa, path("reduced.log"));
+  ASSERT_EQ(run("modalab", with({"reduce", "fit:1"}), &out), 0) << out;
+  json remote = json::parse(last_json_line(out));
+  EXPECT_EQ(remote["source"], "fit");
+  EXPECT_EQ(remote["fit_result"], "fit-1");
+  EXPECT_EQ(remote["modes"], 3);
+  remote.erase("fit_result");
+  remote["source"] = "uff55";
+  expect_json_near(remote, local, 1e-12);
+
+  // Unknown id, another kind, a DOF not in the fit: errors naming them.
+  EXPECT_EQ(run("modalab", with({"reduce", "fit:7"}), &out), 3);
+  EXPECT_NE(out.find("result 'fit-7' is not in the store"), std::string::npos) << out;
+  EXPECT_NE(out.find("fit-1"), std::string::npos) << out;  // lists what is there
+  EXPECT_EQ(run("modalab", with({"reduce", "fit:synth-1"}), &out), 3);
+  EXPECT_NE(out.find("'synth-1' is a 'synth' result, not a fit"), std::string::npos) << out;
+  auto c = dds();
+  c.insert(c.end(), {"reduce", "fit:1", "--actuator", "1:+Z", "--sensor", "9:+X", "--order", "2"});
+  EXPECT_EQ(run("modalab", c, &out), 3);
+  EXPECT_NE(out.find("fit-1: sensor DOF 9:+X is not in the modal model"), std::string::npos) << out;
 }
 
 }  // namespace

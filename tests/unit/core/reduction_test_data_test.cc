@@ -6,11 +6,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <unistd.h>
 
 #include "core/io/uff.h"
 #include "core/reduction/balanced.h"
+#include "core/reduction/channel_dynamics.h"
 #include "core/reduction/modal.h"
 
 namespace modalab::core::reduction {
@@ -167,16 +169,19 @@ TEST(FrfResonances, IndicesFromMeasuredFrfsMatchTheExactModel) {
   }
 }
 
+// The message of the std::invalid_argument that fn() throws, or "no exception".
+template <class F>
+std::string msg(const F& fn) {
+  try {
+    fn();
+  } catch (const std::invalid_argument& e) {
+    return std::string(e.what());
+  }
+  return std::string("no exception");
+}
+
 TEST(TestDataBadInput, ErrorsNameTheModeTheDofOrTheFile) {
   modal::ModalModel m = three_modes();
-  auto msg = [](const auto& fn) {
-    try {
-      fn();
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("no exception");
-  };
   EXPECT_NE(msg([&] { modal_state_space(m, {9, 3}, {1, 3}, OutputQuantity::kVelocity); }).find("actuator DOF 9:+Z"),
             std::string::npos);
   EXPECT_NE(msg([&] { modal_state_space(m, {1, 3}, {2, 1}, OutputQuantity::kVelocity); }).find("sensor DOF 2:+X"),
@@ -229,6 +234,192 @@ TEST(TestDataBadInput, ErrorsNameTheModeTheDofOrTheFile) {
   o.frequencies_hz = {};
   o.band_hz = {30, 20};
   EXPECT_NE(msg([&] { resonances_from_frfs(frf, o); }).find("band 30:20"), std::string::npos);
+}
+
+
+// ---- Actuator and sensor dynamics (core/reduction/channel_dynamics.h) ----------------------
+
+// A second-order sensor f_s = 100 Hz, ζ_s = 0.1, unit DC gain, as a state-space model:
+// ω_s²/(s² + 2ζ_sω_s s + ω_s²).
+ChannelModel second_order_sensor(double fs = 100, double zs = 0.1) {
+  const double ws = 2 * kPi * fs;
+  ChannelModel s;
+  s.ss.A = (Eigen::MatrixXd(2, 2) << 0, 1, -ws * ws, -2 * zs * ws).finished();
+  s.ss.B = (Eigen::MatrixXd(2, 1) << 0, ws * ws).finished();
+  s.ss.C = (Eigen::MatrixXd(1, 2) << 1, 0).finished();
+  s.ss.D = Eigen::MatrixXd::Zero(1, 1);
+  return s;
+}
+// A first-order actuator 1/(τs + 1) with its corner at fc Hz.
+ChannelModel first_order_actuator(double fc = 20) {
+  ChannelModel a;
+  a.num = {1};
+  a.den = {1 / (2 * kPi * fc), 1};
+  return a;
+}
+ChannelDynamics side(std::vector<ChannelModel> m, const std::string& field) {
+  ChannelDynamics d;
+  d.channels = std::move(m);
+  d.field = field;
+  return d;
+}
+
+TEST(ChannelModel, ResponsesAndRealisationsMatchTheClosedForms) {
+  const double tau = 1 / (2 * kPi * 20), ws = 2 * kPi * 100, zs = 0.1;
+  const ChannelModel a = first_order_actuator(20), s = second_order_sensor(100, zs);
+  ChannelModel biproper;  // (2s² + 3s + 5)/(s² + 4s + 8): D = 2, both numerator terms
+  biproper.num = {2, 3, 5};
+  biproper.den = {1, 4, 8};
+  ChannelModel padded;  // leading zeros in num are dropped: 3/(2s + 6)
+  padded.num = {0, 0, 3};
+  padded.den = {2, 6};
+  for (const ChannelModel* m : std::vector<const ChannelModel*>{&a, &s, &biproper, &padded}) EXPECT_NO_THROW(m->validate("m"));
+  for (double w : {0.0, 1.0, 62.8, 300.0, 1e4}) {
+    const Cd jw(0, w);
+    const Cd ea = 1.0 / (tau * jw + 1.0), es = ws * ws / (jw * jw + 2 * zs * ws * jw + ws * ws);
+    const Cd eb = (2.0 * jw * jw + 3.0 * jw + 5.0) / (jw * jw + 4.0 * jw + 8.0), ep = 3.0 / (2.0 * jw + 6.0);
+    EXPECT_LT(std::abs(a.response(w) - ea), 1e-14 * std::abs(ea)) << w;
+    EXPECT_LT(std::abs(s.response(w) - es), 1e-12 * std::abs(es)) << w;
+    EXPECT_LT(std::abs(biproper.response(w) - eb), 1e-14 * std::abs(eb)) << w;
+    EXPECT_LT(std::abs(padded.response(w) - ep), 1e-14 * std::abs(ep)) << w;
+    // The realisation has the same transfer function (the invariant of state_space()).
+    for (const ChannelModel* m : std::vector<const ChannelModel*>{&a, &biproper, &padded}) {
+      const Cd r = FrequencyResponse(m->state_space())(w)(0, 0);
+      EXPECT_LT(std::abs(r - m->response(w)), 1e-12 * std::abs(m->response(w))) << m->describe() << " " << w;
+    }
+  }
+  EXPECT_EQ(a.state_space().n(), 1);
+  EXPECT_EQ(padded.state_space().n(), 1);
+  EXPECT_DOUBLE_EQ(biproper.state_space().D(0, 0), 2.0);
+}
+
+TEST(ChannelModel, JointModelIsTheProductOfTheChannelsAndTheStructure) {
+  // A 2-input, 3-output structure, one actuator model per input, one sensor model for all.
+  const modal::ModalModel m = three_modes();
+  control::StateSpace g = modal_state_space(m, {1, 3}, {3, 3}, OutputQuantity::kVelocity);
+  const control::StateSpace g2 = modal_state_space(m, {2, 3}, {3, 3}, OutputQuantity::kVelocity);
+  g.B.conservativeResize(Eigen::NoChange, 2);
+  g.B.col(1) = g2.B.col(0);
+  g.C = Eigen::MatrixXd::Random(3, 6);
+  g.D = Eigen::MatrixXd::Zero(3, 2);
+  g.inputs.clear();
+  g.outputs.clear();
+  const ChannelDynamics act = side({first_order_actuator(20), first_order_actuator(5)}, "act");
+  const ChannelDynamics sen = side({second_order_sensor()}, "sen");
+  const control::StateSpace j = joint_model(g, act, sen);
+  EXPECT_EQ(j.n(), 6 + 2 + 3 * 2);
+  const FrequencyResponse fg(g), fj(j);
+  // Evaluating the n = 14-state joint model costs about n·ε·‖A‖/dist(jω, λ(A)) relative:
+  // ‖A‖ ≈ ω_s² = 4e5 (the sensor's companion form), dist = ζω = 0.63 1/s at the 10 Hz
+  // mode: 2e-9 (1.0e-9 is measured there; 1e-13 away from the modes).
+  const double tol = 5e-9;
+  for (double fh : {3.0, 10.0, 24.9, 47.0, 120.0}) {
+    const double w = 2 * kPi * fh;
+    Eigen::MatrixXcd expect = fg(w);
+    for (int i = 0; i < 2; ++i) expect.col(i) *= act.channels[size_t(i)].response(w);
+    expect *= sen.channels[0].response(w);
+    EXPECT_LT((fj(w) - expect).norm(), tol * expect.norm()) << fh;
+    // Removing the dynamics gives G back.
+    const std::vector<double> ra = {1, 1}, rs = {1, 1, 1};
+    EXPECT_LT((remove_channel_dynamics(fj(w), w, act, sen, ra, rs) - fg(w)).norm(), tol * fg(w).norm()) << fh;
+  }
+}
+
+// The issue's case: FRFs measured through a first-order actuator (corner 20 Hz) and a
+// second-order sensor (100 Hz, ζ 0.1) on the three-mode structure, written to UFF 58 and
+// read back. The joint indices rank mode 1 first (the actuator halves mode 3's response);
+// the structure's own rank mode 3 first. Removing the channel dynamics line by line gives
+// the structure's FRFs to the file's precision, so the recovered indices carry only the
+// resonance estimator's error, which FrfResonances.IndicesFromMeasuredFrfsMatchTheExactModel
+// measures on the same grid: ω 0.2 %, ζ 2 %, γ 1 %, cost 2 %.
+TEST(ChannelDynamics, StructureIndicesRecoveredFromJointFrfsAndTheRankingChanges) {
+  const modal::ModalModel m = three_modes();
+  const control::StateSpace g = modal_state_space(m, {1, 3}, {3, -3}, OutputQuantity::kVelocity);
+  const ChannelDynamics act = side({first_order_actuator(20)}, "--actuator-model");
+  const ChannelDynamics sen = side({second_order_sensor()}, "--sensor-model");
+  const control::StateSpace joint = joint_model(g, act, sen);
+  const signal::FrfSet measured = frfs_through_uff(joint, 0.02, 80, 11);
+  const signal::FrfSet structure = remove_channel_dynamics(measured, act, sen);
+
+  std::vector<Resonance> rj, rs;
+  for (const auto& r : resonances_from_frfs(measured)) rj.push_back(r.resonance);
+  for (const auto& r : resonances_from_frfs(structure)) rs.push_back(r.resonance);
+  ASSERT_EQ(rj.size(), 3u);
+  ASSERT_EQ(rs.size(), 3u);
+  const TestDataResult joint_td = test_data_indices(rj), struct_td = test_data_indices(rs);
+  const TestDataResult exact = test_data_indices(resonances_from_model(g));
+  for (size_t i = 0; i < 3; ++i) {
+    const auto &a = struct_td.modes[i], &b = exact.modes[i];
+    EXPECT_NEAR(a.resonance.omega, b.resonance.omega, 2e-3 * b.resonance.omega) << i;
+    EXPECT_NEAR(a.resonance.zeta, b.resonance.zeta, 0.02 * b.resonance.zeta) << i;
+    EXPECT_NEAR(a.hsv, b.hsv, 0.01 * b.hsv) << i;
+    EXPECT_NEAR(a.cost, b.cost, 0.02 * b.cost) << i;
+    // The joint γ is the structure's times |S||A| at the resonance (what was removed).
+    const double w = b.resonance.omega;
+    const double gain = std::abs(act.channels[0].response(w)) * std::abs(sen.channels[0].response(w));
+    EXPECT_NEAR(joint_td.modes[i].hsv, gain * b.hsv, 0.01 * gain * b.hsv) << i;
+    EXPECT_GT(std::abs(gain - 1), 0.05) << "the channel dynamics must matter at every mode";
+    // The half-power ζ of the joint FRFs: the channels' magnitude slope moves it only at
+    // second order in ζ (docs/reduction.md), so it stays within the estimator's 2 % too.
+    EXPECT_NEAR(joint_td.modes[i].resonance.zeta, b.resonance.zeta, 0.02 * b.resonance.zeta) << i;
+    std::printf("mode %zu: %.3f Hz  gamma exact %.6g  recovered %+.2e  joint %.6g (|S||A| %.4f)  zeta exact %.5f  "
+                "recovered %+.2e  joint %+.2e (relative)\n",
+                i + 1, b.resonance.omega / (2 * kPi), b.hsv, a.hsv / b.hsv - 1, joint_td.modes[i].hsv, gain,
+                b.resonance.zeta, a.resonance.zeta / b.resonance.zeta - 1,
+                joint_td.modes[i].resonance.zeta / b.resonance.zeta - 1);
+  }
+  EXPECT_EQ(joint_td.rank_by_hsv, (std::vector<int>{0, 2, 1}));
+  EXPECT_EQ(struct_td.rank_by_hsv, (std::vector<int>{2, 0, 1}));
+  EXPECT_EQ(exact.rank_by_hsv, struct_td.rank_by_hsv);
+  EXPECT_EQ(joint_td.rank_by_cost, (std::vector<int>{2, 0, 1}));
+  EXPECT_EQ(struct_td.rank_by_cost, (std::vector<int>{2, 1, 0}));
+
+  // Both sides of the exact model: the structure's 6 HSVs and the 9 of S·G·A.
+  EXPECT_EQ(hankel_singular_values(g).hsv.size(), 6);
+  EXPECT_EQ(hankel_singular_values(joint).hsv.size(), 9);
+}
+
+TEST(ChannelDynamicsBadInput, ErrorsNameTheFieldAndTheValue) {
+  const auto parse = [](const std::string& t) { return channel_dynamics_from_json(t, "--actuator-model a.json"); };
+  EXPECT_NE(msg([&] { parse(R"({"num": [1, 0, 0], "den": [1, 1]})"); }).find("--actuator-model a.json: not proper"),
+            std::string::npos);
+  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, -2]})"); }).find("is not stable"), std::string::npos);
+  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, 0]})"); }).find("pole 0"), std::string::npos);  // integrator
+  EXPECT_NE(msg([&] { parse(R"({"A": [[0, 1], [4, -1]], "B": [[0], [1]], "C": [[1, 0]]})"); }).find("is not stable"),
+            std::string::npos);
+  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, "x"]})"); }).find("den[1] is not a number"), std::string::npos);
+  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [0, 1]})"); }).find("den[0]"), std::string::npos);
+  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, 1], "A": [[1]]})"); }).find("not both"), std::string::npos);
+  EXPECT_NE(msg([&] { parse(R"({"A": [[-1, 0], [0, -2]], "B": [[1], [1], [1]], "C": [[1, 0]]})"); }).find("B"),
+            std::string::npos);
+  EXPECT_NE(msg([&] { parse(R"({"A": [[-1]], "B": [[1, 1]], "C": [[1]], "D": [[0, 0]]})"); }).find("2 inputs"),
+            std::string::npos);
+  EXPECT_NE(msg([&] { parse("[1, 2]"); }).find("not a JSON object"), std::string::npos);
+  ChannelModel nan_model = first_order_actuator();
+  nan_model.den[1] = NAN;
+  EXPECT_NE(msg([&] { nan_model.validate("--sensor-model s.json"); }).find("--sensor-model s.json: den[1] is not finite"),
+            std::string::npos);
+  EXPECT_NE(msg([&] { parse(R"({"channels": [{"num": [1], "den": [1, 1]}, {"num": [1], "den": [1]}, {"num": [1, 2, 3], "den": [1, 1]}]})"); })
+                .find("channels[2]: not proper"),
+            std::string::npos);
+
+  // Two models for a one-input structure: a dimension mismatch naming both counts.
+  const modal::ModalModel m = three_modes();
+  const control::StateSpace g = modal_state_space(m, {1, 3}, {3, 3}, OutputQuantity::kVelocity);
+  const ChannelDynamics two = side({first_order_actuator(), first_order_actuator()}, "--actuator-model a.json");
+  EXPECT_NE(msg([&] { joint_model(g, two, {}); }).find("2 channel models for 1 inputs"), std::string::npos);
+
+  // A sensor with a zero at 25 Hz (s² + ω0²)/(s + ω0)²: dividing by it at the 25 Hz line
+  // blows up; the error names the field, the zero and the frequency.
+  const double w0 = 2 * kPi * 25;
+  ChannelModel notch;
+  notch.num = {1, 0, w0 * w0};
+  notch.den = {1, 2 * w0, w0 * w0};
+  const signal::FrfSet frf = frfs_through_uff(g, 0.5, 40, 11);  // lines at 0.5, 1, ..., 25, ...
+  const std::string e = msg([&] { remove_channel_dynamics(frf, {}, side({notch}, "--sensor-model n.json")); });
+  EXPECT_NE(e.find("--sensor-model n.json (channel 1)"), std::string::npos) << e;
+  EXPECT_NE(e.find("at 25 Hz"), std::string::npos) << e;
+  EXPECT_NE(e.find("a zero of the channel"), std::string::npos) << e;
 }
 
 }  // namespace

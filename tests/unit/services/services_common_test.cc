@@ -104,6 +104,35 @@ TEST(Plot, NiceTicksAreRoundAndCoverTheRange) {
   }
 }
 
+TEST(Plot, LogTicksAreTheDecadesInsideTheRange) {
+  // reduce-frf.png's range for modes at 10..47 Hz: 0.1·10 Hz to 10·47 Hz.
+  EXPECT_EQ(log_ticks(1.0, 470.0), (std::vector<double>{1, 10, 100}));
+  EXPECT_EQ(log_ticks(0.15, 470.0), (std::vector<double>{1, 10, 100}));
+  // A range ending on a decade keeps it (floating-point slack), and 1e-3..1e3 has 7.
+  const auto six = log_ticks(0.01, 1000.0);
+  ASSERT_EQ(six.size(), 6u);
+  for (size_t k = 0; k < six.size(); ++k) EXPECT_NEAR(six[k], std::pow(10.0, int(k) - 2), 1e-15 * six[k]);
+  ASSERT_EQ(log_ticks(1e-3, 1e3).size(), 7u);
+  // Fewer than two decades inside: 1, 2, 5 × 10^k.
+  EXPECT_EQ(log_ticks(3.0, 60.0), (std::vector<double>{5, 10, 20, 50}));
+  EXPECT_EQ(log_ticks(1.5, 9.0), (std::vector<double>{2, 5}));
+  // Many decades: every third of the 25 (at most max_decades ticks), from the lowest.
+  const auto wide = log_ticks(1e-12, 1e12, 12);
+  ASSERT_EQ(wide.size(), 9u);
+  EXPECT_NEAR(wide.front(), 1e-12, 1e-27);
+  for (size_t k = 1; k < wide.size(); ++k) EXPECT_NEAR(std::log10(wide[k] / wide[k - 1]), 3.0, 1e-12);
+  // Every tick is a power of ten inside the range (the invariant).
+  for (double v : log_ticks(0.37, 5.2e4)) {
+    EXPECT_GE(v, 0.37);
+    EXPECT_LE(v, 5.2e4);
+    EXPECT_NEAR(std::log10(v), std::round(std::log10(v)), 1e-12);
+  }
+  // Not a log range: no ticks.
+  EXPECT_TRUE(log_ticks(0, 10).empty());
+  EXPECT_TRUE(log_ticks(10, 1).empty());
+  EXPECT_TRUE(log_ticks(-1, 10).empty());
+}
+
 TEST(Plot, WritesAReadablePngAndNamesAFileItCannotWrite) {
   Panel p;
   p.title = "sine";
