@@ -31,7 +31,9 @@ add_library(modalab_core
   synthesis/surface_fit.cc
   synthesis/joint_element.cc
   synthesis/rigid_body.cc
+  synthesis/residual_flexibility.cc
   synthesis/synthesis.cc
+  synthesis/fbs.cc
   synthesis/spec.cc
   synthesis/joint_identification.cc
   sim/paddle.cc

@@ -45,24 +45,60 @@ void print_synth_report(const json& r) {
                     f["joint"].get<std::string>().c_str(), f["end"].get<std::string>().c_str(),
                     f["order"].get<int>(), f["condition_number"].get<double>(),
                     100 * f["max_relative_residual"].get<double>(), f["order_reason"].get<std::string>().c_str());
+      if (c.contains("residual_flexibility"))
+        std::printf("           residual flexibility (%s): up to %.3g m/N, %.3g rad/(N·m)%s\n",
+                    c["residual_flexibility"].value("source", std::string()).c_str(),
+                    num(c["residual_flexibility"]["max_translation_m_per_n"]),
+                    num(c["residual_flexibility"]["max_rotation_rad_per_nm"]),
+                    r.value("residual_flexibility_applied", false) ? "" : " (not applied)");
     }
   }
   if (r.contains("comparison")) {
     std::printf("\nSynthesis against the test %s (pairs by MAC):\n", r.value("test", std::string()).c_str());
-    std::printf("  %4s  %-18s %12s %10s %9s %6s\n", "MODE", "NAME", "SYNTHESIS Hz", "TEST Hz", "ERROR %", "MAC");
+    // With a residual flexibility applied the rows also say what it did (uncorrected_*).
+    const bool corrected = !r["comparison"].empty() && r["comparison"][0].contains("uncorrected_error_percent");
+    std::printf("  %4s  %-18s %12s %10s %9s %6s%s\n", "MODE", "NAME", "SYNTHESIS Hz", "TEST Hz", "ERROR %", "MAC",
+                corrected ? "   WITHOUT RESIDUAL: Hz  ERROR %" : "");
     for (const auto& c : r["comparison"]) {
       const std::string name = c.value("name", std::string());
+      std::string extra;
+      if (corrected && !c["uncorrected_synthesis_hz"].is_null()) {
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "   %14.3f %+9.2f", num(c["uncorrected_synthesis_hz"]),
+                      num(c["uncorrected_error_percent"]));
+        extra = buf;
+      }
       if (c["synthesis_hz"].is_null())
         std::printf("  %4d  %-18s %12s %10.3f %9s %6.3f  (no synthesized mode pairs)\n",
                     c["test_mode"].get<int>(), name.c_str(), "-", num(c["test_hz"]), "-", num(c["mac"]));
       else
-        std::printf("  %4d  %-18s %12.3f %10.3f %+9.2f %6.3f\n", c["test_mode"].get<int>(), name.c_str(),
-                    num(c["synthesis_hz"]), num(c["test_hz"]), num(c["error_percent"]), num(c["mac"]));
+        std::printf("  %4d  %-18s %12.3f %10.3f %+9.2f %6.3f%s\n", c["test_mode"].get<int>(), name.c_str(),
+                    num(c["synthesis_hz"]), num(c["test_hz"]), num(c["error_percent"]), num(c["mac"]),
+                    extra.c_str());
     }
   } else {
     std::printf("\nSynthesized modes (the spec names no test):\n  %4s %12s\n", "MODE", "Hz");
     for (size_t i = 0; i < modes.size(); ++i)
       std::printf("  %4zu %12.4f\n", i + 1, modes[i]["frequency_hz"].get<double>());
+  }
+  if (r.contains("fbs")) {
+    const json& fb = r["fbs"];
+    std::printf("\nLM-FBS of the components' FRFs (from their modes): %d lines, %.3f to %.3f Hz, "
+                "condition up to %.3g\n",
+                fb.value("lines", 0), num(fb["band_hz"][0]), num(fb["band_hz"][1]), num(fb["max_condition"]));
+    if (r.contains("comparison")) {
+      std::printf("  %4s  %-18s %12s %10s %10s %9s\n", "MODE", "NAME", "SYNTHESIS Hz", "FBS Hz", "TEST Hz", "FBS ERR %");
+      for (const auto& c : r["comparison"]) {
+        if (c["synthesis_hz"].is_null() || !c.contains("fbs_hz") || c["fbs_hz"].is_null()) continue;
+        std::printf("  %4d  %-18s %12.3f %10.3f %10.3f %+9.2f\n", c["test_mode"].get<int>(),
+                    c.value("name", std::string()).c_str(), num(c["synthesis_hz"]), num(c["fbs_hz"]),
+                    num(c["test_hz"]), 100 * (num(c["fbs_hz"]) - num(c["test_hz"])) / num(c["test_hz"]));
+      }
+    } else {
+      std::printf("  peaks (Hz):");
+      for (const auto& p : fb["peaks_hz"]) std::printf(" %.4g", p.get<double>());
+      std::printf("\n");
+    }
   }
   if (r.contains("warnings") && !r["warnings"].empty()) {
     std::printf("\nWarnings:\n");
@@ -242,7 +278,7 @@ void add_synth_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
       "measured modes and joint elements (SPEC.json per CONTRACT.md), compared with a test");
   struct Args {
     std::string spec, plot;
-    bool json = false, remote = false;
+    bool json = false, remote = false, fbs = false;
     double timeout = 60;
   };
   auto a = std::make_shared<Args>();
@@ -252,6 +288,9 @@ void add_synth_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
   sub->add_option("--plot", a->plot,
                   "write synth-comparison.png, synth-mac.png and synth-modes.png into DIR");
   sub->add_flag("--remote", a->remote, "ask modalab-synthd instead of synthesizing here");
+  sub->add_flag("--fbs", a->fbs,
+                "also couple the components' FRFs (synthesised from their modes) by LM-FBS and "
+                "compare the peaks (docs/synthesis.md)");
   sub->add_option("--timeout", a->timeout, "seconds of silence from modalab-synthd")->capture_default_str();
   fn = [&f, a] {
     return guarded([&] {
@@ -267,13 +306,13 @@ void add_synth_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
         const json spec = json::parse(ss.str(), nullptr, false);
         if (spec.is_discarded() || !spec.is_object())
           throw std::invalid_argument(a->spec + ": the spec is not a JSON object");
-        const json body{{"spec", spec}, {"base_dir", base.string()}, {"where", a->spec}};
+        const json body{{"spec", spec}, {"base_dir", base.string()}, {"where", a->spec}, {"fbs", a->fbs}};
         result = call_service(f, "synth", "synthesis service (modalab-synthd)", "synth", body.dump(), a->timeout,
                               !a->json);
       } else {
         result = synthesize_spec(ss.str(), base, a->spec, [&](float fr, const std::string& s) {
           if (!a->json) spdlog::info("{:3.0f} % {}", 100 * fr, s);
-        });
+        }, a->fbs);
       }
       const json report = json::parse(result);
       if (!a->plot.empty()) write_synth_plots(report, a->plot);

@@ -172,6 +172,40 @@ class PlateAssembly {
     return T;
   }
 
+  // n × 6 rigid motions of the q-th panel, [t; θ] of its centre (x0 + L/2, 0, 0): the
+  // Hermite DOFs of a plane w = tz + θx y − θy (x − xc) and the in-plane DOFs when present.
+  MatrixXd rigid_modes(int q) const {
+    const int p = panels_[q], nx = o_.elements_x, ny = o_.elements_y;
+    const double a = o_.panel_length_m / nx, b = o_.panel_width_m / ny;
+    const double xc = panel_x0(o_, p) + 0.5 * o_.panel_length_m;
+    MatrixXd R = MatrixXd::Zero(n_, 6);
+    for (int j = 0; j <= ny; ++j)
+      for (int i = 0; i <= nx; ++i) {
+        const double x = panel_x0(o_, p) + i * a, y = -0.5 * o_.panel_width_m + j * b;
+        const int* d = &dof_map_[q][4 * (j * (nx + 1) + i)];
+        if (d[0] < 0) continue;
+        R(d[0], 2) = 1, R(d[0], 3) = y, R(d[0], 4) = -(x - xc);  // w
+        R(d[1], 4) = -1;                                        // w_x = -θy
+        R(d[2], 3) = 1;                                         // w_y = θx
+      }
+    if (in_plane_[q] >= 0) {
+      const int u = in_plane_[q];
+      R(u, 0) = 1, R(u + 1, 1) = 1, R(u + 2, 5) = 1;
+    }
+    return R;
+  }
+
+  // Index of the panel (in this assembly) whose extent along x holds x, -1 when none.
+  int panel_at(double x, double y) const {
+    for (size_t q = 0; q < panels_.size(); ++q) {
+      const double x0 = panel_x0(o_, panels_[q]);
+      if (x >= x0 - 1e-9 && x <= x0 + o_.panel_length_m + 1e-9 &&
+          std::abs(y) <= 0.5 * o_.panel_width_m + 1e-9)
+        return static_cast<int>(q);
+    }
+    return -1;
+  }
+
   void add_hinge(const synthesis::Joint& j, int qa, int qb) {
     MatrixXd T(12, n_);
     T.topRows(6) = fitting_map(qa, j.a.point.x(), j.a.point.y(), o_.fitting_size_m);
@@ -394,8 +428,142 @@ modal::ModalModel paddle_modes(const PaddleOptions& o, const std::vector<int>& p
     mode.name = sym >= anti ? ordinal(++bending) + " bending" : ordinal(++torsion) + " torsion";
     mm.modes.push_back(std::move(mode));
   }
+  if (measure.upper_residual) {
+    // The elastic modes above the band at the measuring points, as a fit's upper residual.
+    MatrixXd ur = MatrixXd::Zero(W.rows(), W.rows());
+    for (Eigen::Index k = rigid; k < ges.eigenvalues().size(); ++k) {
+      const double lambda = ges.eigenvalues()(k);
+      if (std::sqrt(std::max(0.0, lambda)) / (2 * std::numbers::pi) <= measure.max_frequency_hz)
+        continue;
+      const VectorXd psi = W * ges.eigenvectors().col(k);
+      ur += psi * psi.transpose() / lambda;
+    }
+    mm.references = mm.dofs;
+    mm.upper_residual = ur.cast<std::complex<double>>();
+  }
   mm.band_hz[1] = measure.max_frequency_hz;
   return mm;
+}
+
+std::vector<Eigen::Vector3d> paddle_hinge_points(const PaddleOptions& o, int panel) {
+  check_panel(panel);
+  std::vector<Eigen::Vector3d> points;
+  for (const auto& j : paddle_hinges(o, {0, 1, 2})) {
+    if (j.a.component == paddle_panel_name(panel)) points.push_back(j.a.point);
+    if (j.b.component == paddle_panel_name(panel)) points.push_back(j.b.point);
+  }
+  return points;
+}
+
+synthesis::ResidualFlexibility paddle_residual_flexibility(const PaddleOptions& o, int panel,
+                                                           const std::vector<Eigen::Vector3d>& points,
+                                                           double max_frequency_hz) {
+  o.validate();
+  check_panel(panel);
+  if (!(max_frequency_hz > 0))
+    throw std::invalid_argument("paddle_residual_flexibility: max_frequency_hz must be > 0");
+  PlateAssembly model(o, {panel}, false);
+  const Eigen::Index p = static_cast<Eigen::Index>(points.size());
+  MatrixXd T(6 * p, model.size());
+  for (Eigen::Index k = 0; k < p; ++k) {
+    if (model.panel_at(points[k].x(), points[k].y()) != 0)
+      throw std::invalid_argument("paddle_residual_flexibility: point " + std::to_string(k + 1) +
+                                  " is not on panel " + paddle_panel_name(panel));
+    T.middleRows(6 * k, 6) = model.fitting_map(0, points[k].x(), points[k].y(), o.fitting_size_m);
+  }
+  Eigen::GeneralizedSelfAdjointEigenSolver<MatrixXd> ges(model.K(), model.M());
+  if (ges.info() != Eigen::Success) throw std::runtime_error("paddle eigenproblem failed");
+  const int rigid = panel == 0 ? 0 : 3;
+  synthesis::ResidualFlexibility r;
+  r.points = points;
+  r.source = "fe";
+  r.matrix = MatrixXd::Zero(6 * p, 6 * p);
+  for (Eigen::Index k = rigid; k < ges.eigenvalues().size(); ++k) {
+    const double lambda = ges.eigenvalues()(k);
+    if (std::sqrt(std::max(0.0, lambda)) / (2 * std::numbers::pi) <= max_frequency_hz) continue;
+    const VectorXd t = T * ges.eigenvectors().col(k);
+    r.matrix += t * t.transpose() / lambda;
+  }
+  r.matrix = 0.5 * (r.matrix + r.matrix.transpose());
+  return r;
+}
+
+Eigen::Matrix<double, 6, 6> paddle_rigid_body_compliance(const PaddleOptions& o,
+                                                         const std::vector<int>& panels,
+                                                         int loaded) {
+  o.validate();
+  check_panels(panels);
+  if (panels.front() != 0)
+    throw std::invalid_argument("paddle_rigid_body_compliance: the panels must include A (0)");
+  int q = -1;
+  for (size_t i = 0; i < panels.size(); ++i)
+    if (panels[i] == loaded) q = static_cast<int>(i);
+  if (q <= 0)
+    throw std::invalid_argument("paddle_rigid_body_compliance: loaded panel " +
+                                std::to_string(loaded) + " is not a free panel of the assembly");
+  PlateAssembly model(o, panels, true);
+  for (const auto& j : paddle_hinges(o, panels))
+    model.add_hinge(j, j.a.component[0] - 'A', j.b.component[0] - 'A');
+  const MatrixXd R = model.rigid_modes(q);
+  const MatrixXd MR = model.M() * R;
+  const Eigen::Matrix<double, 6, 6> Mrb = R.transpose() * MR;
+  const MatrixXd load = MR * Mrb.inverse();  // n × 6: distributed loads of unit centre loads
+  const MatrixXd u = model.K().ldlt().solve(load);
+  Eigen::Matrix<double, 6, 6> X = load.transpose() * u;  // = M_rb⁻¹ Rᵀ M K⁻¹ M R M_rb⁻¹
+  return 0.5 * (X + X.transpose());
+}
+
+PaddleReceptance paddle_receptance(const PaddleOptions& o, const std::vector<int>& panels,
+                                   const std::vector<Eigen::Vector3d>& points,
+                                   const std::vector<double>& frequencies_hz, double damping_ratio) {
+  o.validate();
+  check_panels(panels);
+  if (!(damping_ratio >= 0 && damping_ratio < 1))
+    throw std::invalid_argument("paddle_receptance: damping_ratio must be in [0, 1)");
+  for (double f : frequencies_hz)
+    if (!(f > 0)) throw std::invalid_argument("paddle_receptance: frequencies must be > 0");
+  // A free panel alone gets its in-plane rigid DOFs too, so its joint points' in-plane
+  // receptance is its rigid-body one (FBS couples them).
+  PlateAssembly model(o, panels, true);
+  for (const auto& j : paddle_hinges(o, panels))
+    model.add_hinge(j, j.a.component[0] - 'A' - panels[0], j.b.component[0] - 'A' - panels[0]);
+  PaddleReceptance out;
+  std::vector<MatrixXd> rows;
+  for (size_t q = 0; q < panels.size(); ++q)
+    for (const auto& n : paddle_measurement_nodes(o, panels[q])) {
+      out.node_dofs.push_back({n.id, 3});
+      rows.push_back(model.point_map(static_cast<int>(q), n.xyz[0], n.xyz[1]).row(2));
+    }
+  for (size_t k = 0; k < points.size(); ++k) {
+    const int q = model.panel_at(points[k].x(), points[k].y());
+    if (q < 0)
+      throw std::invalid_argument("paddle_receptance: point " + std::to_string(k + 1) +
+                                  " is on none of the panels");
+    rows.push_back(model.fitting_map(q, points[k].x(), points[k].y(), o.fitting_size_m));
+  }
+  Eigen::Index nout = 0;
+  for (const auto& r : rows) nout += r.rows();
+  MatrixXd T(nout, model.size());
+  for (Eigen::Index r = 0, i = 0; i < static_cast<Eigen::Index>(rows.size()); r += rows[i].rows(), ++i)
+    T.middleRows(r, rows[i].rows()) = rows[i];
+  Eigen::GeneralizedSelfAdjointEigenSolver<MatrixXd> ges(model.K(), model.M());
+  if (ges.info() != Eigen::Success) throw std::runtime_error("paddle eigenproblem failed");
+  const MatrixXd psi = T * ges.eigenvectors();  // outputs × modes, mass-normalised
+  const double scale = ges.eigenvalues().cwiseAbs().maxCoeff();
+  for (double f : frequencies_hz) {
+    const double w = 2 * std::numbers::pi * f;
+    Eigen::VectorXcd h(ges.eigenvalues().size());
+    for (Eigen::Index k = 0; k < h.size(); ++k) {
+      const double lambda = ges.eigenvalues()(k);
+      // Rigid modes (rounding ~ ε·scale) as 0; the assembly's first mode (0.58 Hz,
+      // λ ≈ 13) is far above 1e-12·scale ≈ 0.4.
+      const double wk = lambda > 1e-12 * scale ? std::sqrt(lambda) : 0.0;
+      h(k) = 1.0 / std::complex<double>(wk * wk - w * w, 2 * damping_ratio * w * wk);
+    }
+    out.receptance.push_back(psi.cast<std::complex<double>>() * h.asDiagonal() *
+                             psi.transpose().cast<std::complex<double>>());
+  }
+  return out;
 }
 
 std::vector<synthesis::Component> paddle_components(const PaddleOptions& o,
@@ -458,6 +626,18 @@ PaddleCase write_paddle_case(const std::filesystem::path& folder, const PaddleOp
            {"modes", name + "_modes.uff"},
            {"boundary", p == 0 ? "constrained" : "free"},
            {"polynomial_order", 4}};
+    if (co.residual_flexibility) {
+      const auto points = paddle_hinge_points(o, p);
+      const auto r = paddle_residual_flexibility(o, p, points, co.component_test.max_frequency_hz);
+      json pts = json::array(), matrix = json::array();
+      for (const auto& q : points) pts.push_back({q.x(), q.y(), q.z()});
+      for (Eigen::Index i = 0; i < r.matrix.rows(); ++i) {
+        json row = json::array();
+        for (Eigen::Index k = 0; k < r.matrix.cols(); ++k) row.push_back(r.matrix(i, k));
+        matrix.push_back(row);
+      }
+      c["residual_flexibility"] = {{"points", pts}, {"matrix", matrix}};
+    }
     if (p != 0) {
       const auto rb = paddle_panel_rigid_body(o, p);
       json inertia = json::array();

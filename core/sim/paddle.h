@@ -50,6 +50,10 @@ struct MeasureOptions {
   // Gaussian noise added to each shape value, as a fraction of the shape's largest value.
   double noise = 0;
   unsigned seed = 1;
+  // Also "fit" the upper residual: ModalModel::upper_residual (m/N) at every measured DOF
+  // as response and reference (references = dofs, as a complete roving test), the exact
+  // Σ ψψᵀ/ω² of the elastic modes above the band at the measuring points.
+  bool upper_residual = false;
   // Throws std::invalid_argument when max_frequency_hz <= 0 or noise < 0.
   void validate() const;
 };
@@ -84,12 +88,56 @@ std::vector<synthesis::Component> paddle_components(const PaddleOptions& options
                                                     const std::vector<int>& panels,
                                                     const MeasureOptions& measure = {});
 
+// The hinge end points on panel `panel` (global, m), in hinge order (J1a, J2a, ... as in
+// paddle_hinges of all three panels). Throws std::invalid_argument for a bad panel.
+std::vector<Eigen::Vector3d> paddle_hinge_points(const PaddleOptions& options, int panel);
+
+// The exact residual flexibility of panel `panel` tested alone (A clamped, B and C free)
+// with band limit `max_frequency_hz`, at `points` of it: Σ over its elastic modes above
+// the limit of (T ψ)(T ψ)ᵀ/ω² with T the 6-DOF map of a hinge fitting at the point (the
+// attachment the ground truth uses), global [ux uy uz rx ry rz]; in-plane and drilling
+// rows are zero (panels are rigid in their plane). Source "fe". Throws
+// std::invalid_argument for bad options, panel, a point off the panel or a limit <= 0.
+synthesis::ResidualFlexibility paddle_residual_flexibility(const PaddleOptions& options, int panel,
+                                                           const std::vector<Eigen::Vector3d>& points,
+                                                           double max_frequency_hz);
+
+// The static compliance of panel `loaded`'s centre of mass in the assembly of `panels`
+// (which must include A, panel 0, so it is constrained): centre motion [t (m); θ (rad)]
+// per load [F (N); M (N·m)] at the centre, the load distributed like the panel's
+// rigid-body inertia (M R M_rb⁻¹ F, R the panel's rigid motions) and the motion the
+// mass-weighted mean (M_rb⁻¹ Rᵀ M u). Symmetric 6 × 6; what a synthesis gives through the
+// panel's rigid coordinates alone. Throws std::invalid_argument for bad options or panels,
+// `loaded` not a free panel of `panels`.
+Eigen::Matrix<double, 6, 6> paddle_rigid_body_compliance(const PaddleOptions& options,
+                                                         const std::vector<int>& panels,
+                                                         int loaded);
+
+// Receptance FRFs of the assembly of `panels` (one panel alone: a component's FRFs),
+// solved directly by modal superposition of all its modes with modal damping ζ (rigid
+// modes: -1/ω²): outputs and inputs are the Z DOFs of the measuring nodes of the panels
+// (ids as paddle_measurement_nodes) followed by 6 DOFs [ux uy uz rx ry rz] of a hinge
+// fitting at each of `points` (global, m; on one of the panels). receptance[line] is
+// square, m/N, rad/N, rad/(N·m). Throws std::invalid_argument for bad options, panels, a
+// point on none of the panels, a frequency <= 0 or ζ not in [0, 1).
+struct PaddleReceptance {
+  std::vector<modal::Dof> node_dofs;  // the measuring DOFs (node, +Z), first rows
+  std::vector<Eigen::MatrixXcd> receptance;
+};
+PaddleReceptance paddle_receptance(const PaddleOptions& options, const std::vector<int>& panels,
+                                   const std::vector<Eigen::Vector3d>& points,
+                                   const std::vector<double>& frequencies_hz, double damping_ratio);
+
 struct PaddleCaseOptions {
   MeasureOptions component_test;            // each panel's own test
   MeasureOptions structure_test{100, 0, 2};  // the complete-structure and two-panel tests
   // Factor on the hinges' stiffness written into spec_ab.json (1: the true values); a
   // factor ≠ 1 leaves something for joint identification to find.
   double spec_ab_hinge_factor = 1;
+  // Write each component's exact residual flexibility at its hinge points (for
+  // component_test's band, paddle_residual_flexibility) into spec.json and spec_ab.json
+  // ("residual_flexibility": points and a 6p × 6p matrix, docs/formats.md).
+  bool residual_flexibility = false;
 };
 
 struct PaddleCase {

@@ -50,6 +50,65 @@ io::UffFile read_for(const std::filesystem::path& file, const std::string& where
   }
 }
 
+// "residual_flexibility": {"points": [[x, y, z], ...], and "matrix": 6p × 6p rows, or
+// "blocks": one 6 × 6 per point (no coupling between points)}. Content checks (symmetry,
+// semi-definiteness) are validate_residual_flexibility's, here with the spec's name.
+ResidualFlexibility parse_residual(const json& j, const std::string& where, const std::string& who) {
+  const std::string what = who + " residual_flexibility";
+  if (!j.is_object()) bad(where, who, "\"residual_flexibility\" is not an object");
+  if (!j.contains("points") || !j["points"].is_array() || j["points"].empty())
+    bad(where, what, "\"points\" is missing or empty");
+  ResidualFlexibility r;
+  r.source = "spec";
+  for (const json& p : j["points"]) {
+    if (!p.is_array() || p.size() != 3) bad(where, what, "a point is not [x, y, z]");
+    Eigen::Vector3d v;
+    for (int i = 0; i < 3; ++i) {
+      if (!p[i].is_number()) bad(where, what, "a point holds a non-number");
+      v(i) = p[i].get<double>();
+    }
+    r.points.push_back(v);
+  }
+  const Eigen::Index n = 6 * static_cast<Eigen::Index>(r.points.size());
+  auto square = [&](const json& m, Eigen::Index size, const std::string& name) {
+    if (!m.is_array() || static_cast<Eigen::Index>(m.size()) != size)
+      bad(where, what, name + " is not " + std::to_string(size) + " rows (6 DOFs per point, " +
+                           std::to_string(r.points.size()) + " points)");
+    Eigen::MatrixXd out(size, size);
+    for (Eigen::Index i = 0; i < size; ++i) {
+      const json& row = m[static_cast<size_t>(i)];
+      if (!row.is_array() || static_cast<Eigen::Index>(row.size()) != size)
+        bad(where, what, name + " row " + std::to_string(i + 1) + " does not hold " +
+                             std::to_string(size) + " numbers");
+      for (Eigen::Index k = 0; k < size; ++k) {
+        if (!row[static_cast<size_t>(k)].is_number())
+          bad(where, what, name + " holds a non-number (row " + std::to_string(i + 1) + ")");
+        out(i, k) = row[static_cast<size_t>(k)].get<double>();
+      }
+    }
+    return out;
+  };
+  if (j.contains("matrix") == j.contains("blocks"))
+    bad(where, what, "give exactly one of \"matrix\" (6p × 6p) and \"blocks\" (one 6 × 6 per point)");
+  if (j.contains("matrix")) {
+    r.matrix = square(j["matrix"], n, "\"matrix\"");
+  } else {
+    const json& b = j["blocks"];
+    if (!b.is_array() || b.size() != r.points.size())
+      bad(where, what, "\"blocks\" does not hold one 6 × 6 matrix per point");
+    r.matrix = Eigen::MatrixXd::Zero(n, n);
+    for (size_t k = 0; k < b.size(); ++k)
+      r.matrix.block<6, 6>(6 * static_cast<Eigen::Index>(k), 6 * static_cast<Eigen::Index>(k)) =
+          square(b[k], 6, "block " + std::to_string(k + 1));
+  }
+  try {
+    validate_residual_flexibility(r, who);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(where + ": " + e.what());
+  }
+  return r;
+}
+
 }  // namespace
 
 SynthesisSpec parse_synthesis_spec(const std::string& json_text,
@@ -127,6 +186,7 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
     } else if (c.boundary == Boundary::kFree) {
       bad(where, who, "is free but has no \"rigid_body\" (mass, center, inertia)");
     }
+    if (jc.contains("residual_flexibility")) c.residual_flexibility = parse_residual(jc["residual_flexibility"], where, who);
     if (!jc.contains("modes") || !jc["modes"].is_string()) bad(where, who, "missing \"modes\" (a UFF 55 file)");
     const std::filesystem::path modes_file = resolve(base_dir, jc["modes"].get<std::string>());
     const io::UffFile modes_uff = read_for(modes_file, where, who);
@@ -270,12 +330,18 @@ json synthesis_result_to_json(const SynthesisResult& r) {
                     {"normal", v3(c.plane.normal)}, {"tilt_deg", c.plane.tilt_deg},
                     {"flatness_rms_m", c.plane.flatness_rms_m}}},
          {"fits", fits}});
+    if (!c.residual_source.empty())
+      components.back()["residual_flexibility"] = {
+          {"source", c.residual_source},
+          {"max_translation_m_per_n", c.residual_max_translation},
+          {"max_rotation_rad_per_nm", c.residual_max_rotation}};
   }
   json out{{"modes", modes},
            {"components", components},
            {"coordinates", r.coordinates.size()},
            {"warnings", r.warnings}};
   if (!r.comparison.empty()) out["comparison"] = comparison;
+  out["residual_flexibility_applied"] = r.residual_flexibility_applied;
   return out;
 }
 

@@ -23,7 +23,10 @@ struct SynthesisSpec {
 // Parses the JSON text of a synthesis spec and reads the UFF files it names (relative
 // paths against `base_dir`). `where` names the source in messages (a file name).
 // Accepted beyond CONTRACT.md: "rigid_body": {"motions": ["tx", ..., "rz"]} (default all
-// six), "geometry" may be omitted when the "modes" file also holds the nodes.
+// six), "geometry" may be omitted when the "modes" file also holds the nodes, and per
+// component "residual_flexibility": {"points": [[x, y, z], ...], "matrix": 6p × 6p rows
+// | "blocks": [6 × 6 per point]} (docs/formats.md; m/N, rad/N, rad/(N·m), global
+// [ux uy uz rx ry rz] per point).
 // Throws std::invalid_argument naming the component or joint and the key at fault: not
 // JSON or not an object; no components; a missing name, boundary not
 // "constrained"|"free", polynomial_order not 1..6, a free component without rigid_body, a
@@ -31,7 +34,10 @@ struct SynthesisSpec {
 // with both or neither of "beam" and "springs", or a missing or negative stiffness; a file
 // that does not read (the UFF error's message, prefixed with the component); a modes file
 // without datasets 55. Content checks that need the modes (modal mass, too few points,
-// joint points far from the nodes) are prepare_synthesis's.
+// joint points far from the nodes) are prepare_synthesis's. A residual_flexibility with
+// missing or non-numeric points, the wrong number of rows or columns, both or neither of
+// "matrix" and "blocks", or a matrix that is not symmetric positive semi-definite is an
+// error naming the component.
 SynthesisSpec parse_synthesis_spec(const std::string& json_text,
                                    const std::filesystem::path& base_dir, const std::string& where);
 
@@ -44,7 +50,9 @@ SynthesisSpec read_synthesis_spec(const std::filesystem::path& spec_file);
 // "error_percent", "mac", "name", "synthesis_mode", "test_mode"}] (when compared),
 // "components": [{"name", "boundary", "elastic_modes", "rigid_modes", "measured_axis",
 // "plane": {...}, "fits": [{"joint", "end", "order", "order_reason", "condition_number",
-// "max_relative_residual"}]}], "coordinates", "warnings"}. Unpaired comparison rows have
+// "max_relative_residual"}], "residual_flexibility"?: {"source",
+// "max_translation_m_per_n", "max_rotation_rad_per_nm"}}], "coordinates", "warnings",
+// "residual_flexibility_applied"}. Unpaired comparison rows have
 // "synthesis_hz": null. Frequencies in Hz.
 nlohmann::json synthesis_result_to_json(const SynthesisResult& result);
 

@@ -15,6 +15,7 @@
 #include "core/synthesis/synthesis.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <set>
@@ -23,19 +24,12 @@
 
 #include <lapacke.h>
 
+#include "core/synthesis/message_format.h"
+
 namespace modalab::core::synthesis {
 namespace {
 
-std::string fmt(double v, int precision = 4) {
-  std::ostringstream s;
-  s.precision(precision);
-  s << v;
-  return s.str();
-}
-
-std::string fmt(const Eigen::Vector3d& p) {
-  return "(" + fmt(p.x()) + ", " + fmt(p.y()) + ", " + fmt(p.z()) + ")";
-}
+using internal::fmt;
 
 double hz(double omega_squared) {
   return std::sqrt(std::max(0.0, omega_squared)) / (2 * std::numbers::pi);
@@ -212,6 +206,80 @@ ComponentData analyse_component(const Component& c, const SynthesisOptions& opti
 
 }  // namespace
 
+namespace {
+// The components' residual flexibility at the joint ends (PreparedSynthesis::
+// joint_residual): given in the component, or from its fit's upper residuals.
+void add_joint_residual(PreparedSynthesis& p, const SynthesisOptions& options) {
+  const size_t nc = p.components.size(), nj = p.joints.size();
+  std::map<std::string, size_t> index;
+  for (size_t c = 0; c < nc; ++c) index[p.components[c].name] = c;
+  std::vector<std::optional<ResidualFlexibility>> residual(nc);
+  bool any = false;
+  for (size_t c = 0; c < nc; ++c) {
+    const Component& comp = p.components[c];
+    const std::string who = "component " + comp.name;
+    if (comp.residual_flexibility) {
+      validate_residual_flexibility(*comp.residual_flexibility, who);
+      residual[c] = comp.residual_flexibility;
+    } else if (options.residual_from_upper_residual && comp.modes.upper_residual.size() > 0) {
+      std::vector<Eigen::Vector3d> points;
+      for (const Joint& jt : p.joints)
+        for (const JointEnd* end : {&jt.a, &jt.b}) {
+          if (end->component != comp.name) continue;
+          bool seen = false;
+          for (const auto& q : points) seen = seen || (q - end->point).norm() <= 1e-6;
+          if (!seen) points.push_back(end->point);
+        }
+      if (points.empty()) continue;
+      UpperResidualOptions uo;
+      uo.rotations_from_surface = options.residual_rotations_from_surface;
+      uo.polynomial_order = comp.polynomial_order;
+      residual[c] = residual_flexibility_from_upper_residual(comp.nodes, comp.modes, points, uo,
+                                                             who, &p.warnings);
+    }
+    any = any || residual[c].has_value();
+  }
+  if (!any) return;
+  // Which residual point each joint end is: (component, point index), -1 when none.
+  std::vector<std::array<std::pair<int, int>, 2>> at(nj);
+  for (size_t j = 0; j < nj; ++j)
+    for (int e = 0; e < 2; ++e) {
+      const JointEnd& end = e == 0 ? p.joints[j].a : p.joints[j].b;
+      const size_t c = index.at(end.component);
+      at[j][e] = {static_cast<int>(c), -1};
+      if (!residual[c]) continue;
+      for (size_t k = 0; k < residual[c]->points.size(); ++k)
+        if ((residual[c]->points[k] - end.point).norm() <= 1e-6) at[j][e].second = static_cast<int>(k);
+      if (at[j][e].second < 0)
+        p.warnings.push_back("joint " + p.joints[j].name + ": end " + std::string(1, "ab"[e]) +
+                             " " + fmt(end.point) + " is not a point of component " +
+                             end.component + "'s residual flexibility; no residual there");
+    }
+  p.joint_residual = Eigen::MatrixXd::Zero(12 * static_cast<Eigen::Index>(nj),
+                                           12 * static_cast<Eigen::Index>(nj));
+  for (size_t j = 0; j < nj; ++j)
+    for (int e = 0; e < 2; ++e)
+      for (size_t k = 0; k < nj; ++k)
+        for (int f = 0; f < 2; ++f) {
+          const auto [c, pa] = at[j][e];
+          const auto [c2, pb] = at[k][f];
+          if (c != c2 || pa < 0 || pb < 0) continue;
+          p.joint_residual.block<6, 6>(12 * j + 6 * e, 12 * k + 6 * f) =
+              residual[c]->matrix.block<6, 6>(6 * pa, 6 * pb);
+        }
+  for (size_t c = 0; c < nc; ++c) {
+    if (!residual[c]) continue;
+    ComponentReport& rep = p.reports[c];
+    rep.residual_source = residual[c]->source.empty() ? "given" : residual[c]->source;
+    const Eigen::VectorXd d = residual[c]->matrix.diagonal();
+    for (Eigen::Index i = 0; i < d.size(); ++i)
+      (i % 6 < 3 ? rep.residual_max_translation : rep.residual_max_rotation) =
+          std::max(i % 6 < 3 ? rep.residual_max_translation : rep.residual_max_rotation, d(i));
+  }
+}
+
+}  // namespace
+
 Matrix12d joint_stiffness(const Joint& joint) {
   const std::string who = "joint " + joint.name;
   if (joint.beam.has_value() == joint.springs.has_value())
@@ -373,11 +441,13 @@ PreparedSynthesis prepare_synthesis(const std::vector<Component>& components,
     }
     p.joint_dofs.push_back(std::move(map));
   }
+  add_joint_residual(p, options);
   return p;
 }
 
-SynthesisResult solve_synthesis(const PreparedSynthesis& prepared, const std::vector<Joint>& joints,
-                                const SynthesisOptions& options) {
+Eigen::MatrixXd assemble_stiffness(const PreparedSynthesis& prepared,
+                                   const std::vector<Joint>& joints,
+                                   const SynthesisOptions& options, bool* residual_applied) {
   options.validate();
   if (joints.size() != prepared.joints.size())
     throw std::invalid_argument("solve_synthesis: " + std::to_string(joints.size()) +
@@ -393,11 +463,41 @@ SynthesisResult solve_synthesis(const PreparedSynthesis& prepared, const std::ve
       throw std::invalid_argument("solve_synthesis: joint " + jt.name +
                                   " differs from the prepared joint " + pj.name +
                                   " in name, components or points");
-    const Eigen::MatrixXd& Pj = prepared.joint_dofs[j];
-    K.noalias() += Pj.transpose() * joint_stiffness(jt) * Pj;
+  }
+  const bool residual = options.use_residual_flexibility && prepared.joint_residual.size() > 0;
+  if (!residual) {
+    for (size_t j = 0; j < joints.size(); ++j) {
+      const Eigen::MatrixXd& Pj = prepared.joint_dofs[j];
+      K.noalias() += Pj.transpose() * joint_stiffness(joints[j]) * Pj;
+    }
+  } else {
+    // Residual flexibility in series with the joints (docs/synthesis.md): the joint ends'
+    // physical motion is the modal motion plus R times the joint forces, u = Φ_J q − R f,
+    // f = K_J u, so f = K_J (I + R K_J)⁻¹ Φ_J q. K_eff = K_J (I + R K_J)⁻¹ = (I + K_J R)⁻¹ K_J
+    // is symmetric positive semi-definite with the null space of K_J (the residual does
+    // not resist rigid motion), and needs no inverse of K_J (a beam's is singular) or of R
+    // (zero where unknown). I + K_J R is invertible: K_J R has non-negative eigenvalues.
+    const Eigen::Index nJ = 12 * static_cast<Eigen::Index>(joints.size());
+    Eigen::MatrixXd KJ = Eigen::MatrixXd::Zero(nJ, nJ), PJ(nJ, N);
+    for (size_t j = 0; j < joints.size(); ++j) {
+      KJ.block<12, 12>(12 * j, 12 * j) = joint_stiffness(joints[j]);
+      PJ.middleRows(12 * static_cast<Eigen::Index>(j), 12) = prepared.joint_dofs[j];
+    }
+    const Eigen::MatrixXd I_KR = Eigen::MatrixXd::Identity(nJ, nJ) + KJ * prepared.joint_residual;
+    Eigen::MatrixXd Keff = I_KR.partialPivLu().solve(KJ);
+    Keff = 0.5 * (Keff + Keff.transpose());
+    K.noalias() += PJ.transpose() * Keff * PJ;
   }
   K = 0.5 * (K + K.transpose());
+  if (residual_applied) *residual_applied = residual;
+  return K;
+}
+
+SynthesisResult solve_synthesis(const PreparedSynthesis& prepared, const std::vector<Joint>& joints,
+                                const SynthesisOptions& options) {
   SynthesisResult r;
+  const Eigen::MatrixXd K = assemble_stiffness(prepared, joints, options, &r.residual_flexibility_applied);
+  const Eigen::Index N = prepared.modal_mass.size();
   r.dofs = prepared.dofs;
   r.coordinates = prepared.coordinates;
   r.components = prepared.reports;

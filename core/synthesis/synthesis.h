@@ -15,6 +15,7 @@
 
 #include "core/modal/modal_model.h"
 #include "core/synthesis/joint_element.h"
+#include "core/synthesis/residual_flexibility.h"
 #include "core/synthesis/rigid_body.h"
 #include "core/synthesis/surface_fit.h"
 
@@ -34,6 +35,9 @@ struct Component {
   Boundary boundary = Boundary::kConstrained;
   std::optional<RigidBodyProperties> rigid_body;  // required when free
   int polynomial_order = 4;                      // highest order of its surface fits
+  // Optional residual flexibility at (some of) its joint points; when absent and the modes
+  // carry an FRF fit's upper residual, prepare_synthesis may derive it (SynthesisOptions).
+  std::optional<ResidualFlexibility> residual_flexibility;
 };
 
 struct JointEnd {
@@ -65,6 +69,18 @@ struct SynthesisOptions {
   double max_frequency_hz = 0;
   // A comparison pair needs at least this MAC; weaker test modes are reported unpaired.
   double min_pair_mac = 0.3;
+  // Put the components' residual flexibilities in series with the joints (MacNeal's
+  // residual-flexibility correction, docs/synthesis.md); false ignores them.
+  bool use_residual_flexibility = true;
+  // A component without residual_flexibility whose modes carry upper residuals of an FRF
+  // fit (ModalModel::upper_residual) gets its residual flexibility from them at its joint
+  // points (residual_flexibility_from_upper_residual, translations only unless
+  // residual_rotations_from_surface).
+  bool residual_from_upper_residual = true;
+  // Derive the rotational residuals too, from the polynomial surface of the residual in
+  // both indices (needs the upper residual at every measured DOF as response and
+  // reference). Off by default: the surface of a point-load deflection is a poor fit.
+  bool residual_rotations_from_surface = false;
   // Throws std::invalid_argument when a value is out of range (margin < 0, MAC not 0..1,
   // frequency < 0) or the fit options are invalid.
   void validate() const;
@@ -92,6 +108,11 @@ struct ComponentReport {
   Eigen::Vector3d measured_axis = Eigen::Vector3d::UnitZ();
   MeasurementPlane plane;
   std::vector<JointEndFit> fits;
+  // Residual flexibility used at its joint points: its source ("" when none) and the
+  // largest diagonal value at translations (m/N) and rotations (rad/(N·m)).
+  std::string residual_source;
+  double residual_max_translation = 0;
+  double residual_max_rotation = 0;
 };
 
 // A synthesized DOF: a measured DOF of one component.
@@ -138,6 +159,9 @@ struct SynthesisResult {
   // Largest |λ| of a mode reported with frequency 0 because its eigenvalue was slightly
   // negative (rounding in a structure with rigid-body freedom), rad²/s².
   double clipped_negative_eigenvalue = 0;
+  // True when residual flexibility entered the joints (some component had one and
+  // options.use_residual_flexibility).
+  bool residual_flexibility_applied = false;
 };
 
 // The assembly's matrices before joints are added, with every joint end's DOFs in modal
@@ -151,6 +175,10 @@ struct PreparedSynthesis {
   Eigen::VectorXd modal_stiffness;  // diagonal of K before joints, ω² m
   // Per joint: 12 × coordinates map from modal coordinates to [u_a; θ_a; u_b; θ_b].
   std::vector<Eigen::MatrixXd> joint_dofs;
+  // The components' residual flexibility at every joint end, joints stacked (12 per joint,
+  // [u_a θ_a u_b θ_b]): 12·joints square, coupling the ends that lie on one component;
+  // empty when no component has a residual flexibility.
+  Eigen::MatrixXd joint_residual;
   Eigen::MatrixXd shapes;  // dofs × coordinates: each coordinate's shape at the DOFs
   std::vector<ComponentReport> reports;
   std::vector<std::string> warnings;
@@ -163,17 +191,30 @@ struct PreparedSynthesis {
 // or rotational DOFs in a component's modes; a measured node missing from its geometry;
 // too few measuring points for any polynomial (with the component named); a joint point
 // far outside its component's nodes (options.joint_point_margin); a bad joint (see
-// joint_stiffness). Options are validated.
+// joint_stiffness); a bad residual flexibility (validate_residual_flexibility, naming the
+// component). A joint end with no residual point of its component within 1e-6 m gets no
+// residual (warning). Options are validated.
 PreparedSynthesis prepare_synthesis(const std::vector<Component>& components,
                                     const std::vector<Joint>& joints,
                                     const SynthesisOptions& options = {});
 
 // Assembles K = diag(ω² m) + Σ Φ_jᵀ K_joint Φ_j with the joints given (same names, order
 // and ends as prepared; only stiffness may differ) and solves K z = ω² M z (symmetric
-// definite, Eigen's generalized self-adjoint solver). Throws std::invalid_argument when the
-// joints do not match the prepared ones.
+// definite, LAPACK dsyevd). With a residual flexibility R (prepared.joint_residual and
+// options.use_residual_flexibility) the joints' stacked stiffness K_J is replaced by the
+// series combination K_J (I + R K_J)⁻¹ (docs/synthesis.md). Throws std::invalid_argument
+// when the joints do not match the prepared ones.
 SynthesisResult solve_synthesis(const PreparedSynthesis& prepared, const std::vector<Joint>& joints,
                                 const SynthesisOptions& options = {});
+
+// The assembled stiffness solve_synthesis uses (coordinates × coordinates, N/m per
+// coordinate unit²): diag(ω² m) plus the joints, in series with the residual flexibility
+// when prepared.joint_residual is not empty and options.use_residual_flexibility
+// (`residual_applied` says whether it was). Symmetric. Throws as solve_synthesis.
+Eigen::MatrixXd assemble_stiffness(const PreparedSynthesis& prepared,
+                                   const std::vector<Joint>& joints,
+                                   const SynthesisOptions& options = {},
+                                   bool* residual_applied = nullptr);
 
 // prepare_synthesis then solve_synthesis with the same joints.
 SynthesisResult synthesize(const std::vector<Component>& components,

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "core/synthesis/fbs.h"
 #include "core/synthesis/spec.h"
 #include "core/synthesis/synthesis.h"
 #include "services/common/rpc.h"
@@ -89,10 +90,69 @@ json mac_matrix_json(const syn::SynthesisResult& r, const core::modal::ModalMode
           {"shared_dofs", shared.size()}};
 }
 
+// LM-FBS of the components' modal FRFs next to the modal synthesis (synthesize_spec, fbs).
+json fbs_json(const syn::SynthesisSpec& spec, const syn::SynthesisResult& result, json& out) {
+  double lo = 0, hi = 0;
+  for (const auto& m : result.modes)
+    if (m.frequency_hz > 1e-6 && m.shape.squaredNorm() > 0) {
+      lo = 0.5 * m.frequency_hz;
+      break;
+    }
+  if (spec.test)
+    for (const auto& m : spec.test->modes) hi = std::max(hi, 1.2 * m.frequency_hz);
+  if (hi <= 0 && !result.modes.empty())
+    hi = 1.2 * result.modes[std::min<size_t>(9, result.modes.size() - 1)].frequency_hz;
+  if (!(lo > 0) || !(hi > lo))
+    throw std::invalid_argument("fbs: no band to sample (no elastic synthesized mode below the "
+                                "test's highest frequency)");
+  syn::FbsOptions o;
+  for (double f = lo; f <= hi; f *= 1.001) o.frequencies_hz.push_back(f);
+  // One input per component: its measured DOF farthest from the centroid of its nodes (a
+  // corner sees bending and torsion modes alike).
+  json inputs = json::array();
+  for (size_t c = 0; c < spec.components.size(); ++c) {
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    int count = 0, best = -1;
+    for (const auto& d : result.dofs)
+      if (d.component == static_cast<int>(c)) centroid += spec.components[c].nodes.at(d.dof.node), ++count;
+    if (count == 0) continue;
+    centroid /= count;
+    double far = -1;
+    for (size_t i = 0; i < result.dofs.size(); ++i) {
+      const auto& d = result.dofs[i];
+      if (d.component != static_cast<int>(c)) continue;
+      const double dist = (spec.components[c].nodes.at(d.dof.node) - centroid).norm();
+      if (dist > far) far = dist, best = static_cast<int>(i);
+    }
+    o.inputs.push_back(best);
+    inputs.push_back({{"component", spec.components[c].name},
+                      {"node", result.dofs[best].dof.node},
+                      {"direction", result.dofs[best].dof.direction}});
+  }
+  const syn::FbsResult r = syn::fbs_synthesize(spec.components, spec.joints, o);
+  if (out.contains("comparison"))
+    for (json& row : out["comparison"]) {
+      row["fbs_hz"] = nullptr;
+      if (row["synthesis_hz"].is_null()) continue;
+      const double f = row["synthesis_hz"].get<double>();
+      double nearest = 0;
+      for (double p : r.peaks_hz)
+        if (nearest == 0 || std::abs(p - f) < std::abs(nearest - f)) nearest = p;
+      if (nearest > 0 && std::abs(nearest - f) <= 0.05 * f) row["fbs_hz"] = nearest;
+    }
+  return {{"lines", o.frequencies_hz.size()},
+          {"band_hz", {lo, o.frequencies_hz.back()}},
+          {"damping_ratio", o.damping_ratio},
+          {"joint_loss_factor", o.joint_loss_factor},
+          {"max_condition", r.max_condition},
+          {"peaks_hz", r.peaks_hz},
+          {"inputs", inputs}};
+}
+
 }  // namespace
 
 std::string synthesize_spec(const std::string& spec_json, const std::filesystem::path& base_dir,
-                            const std::string& where, const SynthesisProgress& progress) {
+                            const std::string& where, const SynthesisProgress& progress, bool fbs) {
   auto stage = [&](float f, const std::string& s) {
     if (progress) progress(f, s);
   };
@@ -112,6 +172,39 @@ std::string synthesize_spec(const std::string& spec_json, const std::filesystem:
     throw std::invalid_argument(where + ": " + e.what());
   }
   json out = syn::synthesis_result_to_json(result);
+  if (result.residual_flexibility_applied && spec.test && out.contains("comparison")) {
+    // Show what the residual flexibility did: the same comparison without it, as
+    // "uncorrected_*" keys on each row (an extension of CONTRACT.md's comparison rows).
+    stage(0.9f, "comparing without the residual flexibility");
+    syn::SynthesisOptions plain;
+    plain.use_residual_flexibility = false;
+    try {
+      syn::SynthesisResult u = syn::synthesize(spec.components, spec.joints, plain);
+      const auto rows = syn::compare_with_test(u, *spec.test, plain);
+      for (size_t i = 0; i < rows.size() && i < out["comparison"].size(); ++i) {
+        json& row = out["comparison"][i];
+        if (rows[i].synthesis_mode >= 0) {
+          row["uncorrected_synthesis_hz"] = rows[i].synthesis_hz;
+          row["uncorrected_error_percent"] = rows[i].error_percent;
+          row["uncorrected_mac"] = rows[i].mac;
+        } else {
+          row["uncorrected_synthesis_hz"] = nullptr;
+          row["uncorrected_error_percent"] = nullptr;
+          row["uncorrected_mac"] = nullptr;
+        }
+      }
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(where + ": " + e.what());
+    }
+  }
+  if (fbs) {
+    stage(0.95f, "LM-FBS of the components' FRFs");
+    try {
+      out["fbs"] = fbs_json(spec, result, out);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(where + ": " + e.what());
+    }
+  }
   out["geometry"] = geometry_json(spec, result);
   if (spec.test) {
     out["test"] = spec.test_file.string();
@@ -136,8 +229,11 @@ SynthesisService::SynthesisService(Participant& p) {
                                   ? body["where"].get<std::string>()
                                   : "synth request " + req.request_id();
     HandlerResult r;
+    if (body.contains("fbs") && !body["fbs"].is_boolean())
+      throw std::invalid_argument("synth request: \"fbs\" is not true or false");
     r.result_json = synthesize_spec(body["spec"].dump(), base, where,
-                                    [&](float f, const std::string& s) { ctx.progress(f, s); });
+                                    [&](float f, const std::string& s) { ctx.progress(f, s); },
+                                    body.value("fbs", false));
     spdlog::info("served {} from {}", req.request_id(), req.client_id());
     return r;
   });

@@ -85,5 +85,55 @@ TEST_F(Synth, PaddleCaseLocallyAndThroughTheService) {
   EXPECT_EQ(report(spec_, {"--remote"}), local);
 }
 
+TEST_F(Synth, ResidualFlexibilityColumnsAndLmFbsPeaks) {
+  // Components measured to 200 Hz with their exact residual flexibility in the spec
+  // (docs/formats.md): the comparison rows say what the correction did, and --fbs adds the
+  // LM-FBS peaks of the same data, which agree with the modal synthesis (docs/synthesis.md:
+  // the same algebra; 0.1 % = the line spacing plus the damping shift).
+  core::sim::PaddleCaseOptions co;
+  co.component_test.max_frequency_hz = 200;
+  co.residual_flexibility = true;
+  const std::string spec = core::sim::write_paddle_case(dir_ / "case200", {}, co).spec.string();
+  const json r = report(spec, {"--fbs"});
+  ASSERT_TRUE(r.contains("comparison") && r.contains("fbs")) << r.dump().substr(0, 400);
+  EXPECT_TRUE(r["residual_flexibility_applied"].get<bool>());
+  EXPECT_EQ(r["components"][1]["residual_flexibility"]["source"], "spec");
+  double worst = 0, worst_uncorrected = 0;
+  for (size_t i = 0; i < 7; ++i) {
+    const json& c = r["comparison"][i];
+    ASSERT_FALSE(c["synthesis_hz"].is_null()) << c.dump();
+    ASSERT_FALSE(c["uncorrected_error_percent"].is_null()) << c.dump();
+    worst = std::max(worst, std::abs(c["error_percent"].get<double>()));
+    worst_uncorrected = std::max(worst_uncorrected, std::abs(c["uncorrected_error_percent"].get<double>()));
+    ASSERT_FALSE(c["fbs_hz"].is_null()) << c.dump();
+    EXPECT_NEAR(c["fbs_hz"].get<double>(), c["synthesis_hz"].get<double>(),
+                1e-3 * c["synthesis_hz"].get<double>()) << c.dump();
+  }
+  EXPECT_GT(worst_uncorrected, 5.0);
+  EXPECT_LT(worst, 0.25 * worst_uncorrected);
+  // Through the service: the same report, residual columns and FBS peaks included.
+  {
+    services::ChildProcess synthd(bin("modalab-synthd"), dds(), path("synthd.log"));
+    EXPECT_EQ(report(spec, {"--remote", "--fbs"}), r) << "the service and the CLI are one code path";
+  }
+  // The table shows both.
+  std::string text;
+  auto a = dds();
+  a.insert(a.end(), {"synth", spec, "--fbs"});
+  EXPECT_EQ(run("modalab", a, &text), 0) << text;
+  EXPECT_NE(text.find("WITHOUT RESIDUAL"), std::string::npos) << text;
+  EXPECT_NE(text.find("LM-FBS"), std::string::npos) << text;
+  // A residual matrix that is not positive semi-definite: exit 3 naming the component.
+  json bad;
+  std::ifstream(spec) >> bad;
+  bad["components"][2]["residual_flexibility"]["matrix"][2][2] = -1.0;
+  const std::string bad_file = (dir_ / "case200" / "bad_residual.json").string();
+  std::ofstream(bad_file) << bad.dump(2);
+  std::string out;
+  report(bad_file, {}, 3, &out);
+  EXPECT_NE(out.find("component C"), std::string::npos) << out;
+  EXPECT_NE(out.find("semi-definite"), std::string::npos) << out;
+}
+
 }  // namespace
 }  // namespace modalab::testing

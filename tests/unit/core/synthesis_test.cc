@@ -14,6 +14,7 @@
 #include "core/io/uff.h"
 #include "core/modal/uff_modes.h"
 #include "core/sim/paddle.h"
+#include "core/synthesis/fbs.h"
 #include "core/synthesis/joint_identification.h"
 #include "core/synthesis/spec.h"
 #include "core/synthesis/synthesis.h"
@@ -504,4 +505,473 @@ TEST(SynthesisSpec, BadSpecsNameTheComponentJointOrMode) {
               ThrowsMessage<std::invalid_argument>(HasSubstr("component B")));
   EXPECT_THAT([&] { parse_synthesis_spec("{\"components\": [", dir, "spec.json"); },
               ThrowsMessage<std::invalid_argument>(HasSubstr("spec.json")));
+}
+
+// ---------------------------------------------------------------- residual flexibility
+
+namespace {
+
+// The paddle's components measured to `band_hz`, each with its exact (FE) residual
+// flexibility at its hinge points when `with_residual`.
+std::vector<Component> paddle_components_with_residual(double band_hz, bool with_residual,
+                                                       const std::vector<int>& panels = {0, 1, 2}) {
+  auto comps = sim::paddle_components(kPaddle, panels, {band_hz, 0, 1});
+  if (with_residual)
+    for (size_t c = 0; c < comps.size(); ++c)
+      comps[c].residual_flexibility = sim::paddle_residual_flexibility(
+          kPaddle, panels[c], sim::paddle_hinge_points(kPaddle, panels[c]), band_hz);
+  return comps;
+}
+
+// Frequency errors (%) of the first seven truth modes.
+std::vector<double> first_seven_errors(const SynthesisResult& r) {
+  const auto rows = compare_with_test(r, paddle_truth());
+  std::vector<double> e;
+  for (int k = 0; k < 7; ++k) {
+    EXPECT_GE(rows[k].synthesis_mode, 0) << rows[k].name << " unpaired";
+    EXPECT_GT(rows[k].mac, 0.9) << rows[k].name;
+    e.push_back(rows[k].error_percent);
+  }
+  return e;
+}
+
+double max_abs(const std::vector<double>& v) {
+  double m = 0;
+  for (double x : v) m = std::max(m, std::abs(x));
+  return m;
+}
+
+}  // namespace
+
+TEST(ResidualFlexibility, CorrectsTheTruncationOfComponentsMeasuredTo200Hz) {
+  // Components measured only to 200 Hz (A: few modes, B and C: their first elastic modes):
+  // the hinge attachments are too stiff and the torsion modes too high. The exact residual
+  // of the modes above 200 Hz, in series with the hinges, brings them back.
+  const auto joints = sim::paddle_hinges(kPaddle, {0, 1, 2});
+  const auto truncated = paddle_components_with_residual(200, false);
+  const auto corrected = paddle_components_with_residual(200, true);
+  const SynthesisResult plain = synthesize(truncated, joints);
+  const SynthesisResult fixed = synthesize(corrected, joints);
+  EXPECT_FALSE(plain.residual_flexibility_applied);
+  EXPECT_TRUE(fixed.residual_flexibility_applied);
+  const auto e0 = first_seven_errors(plain), e1 = first_seven_errors(fixed);
+  const auto rows = compare_with_test(fixed, paddle_truth());
+  for (int k = 0; k < 7; ++k)
+    std::printf("  %-12s truth %8.3f Hz  200 Hz modes %+7.2f %%  + residual %+7.2f %%\n",
+                rows[k].name.c_str(), rows[k].test_hz, e0[k], e1[k]);
+  std::printf("  largest |error|: %.2f %% -> %.2f %%\n", max_abs(e0), max_abs(e1));
+  EXPECT_GT(max_abs(e0), 5.0);            // truncation matters at 200 Hz
+  EXPECT_LT(max_abs(e1), 0.25 * max_abs(e0));  // the correction removes most of it
+  EXPECT_EQ(fixed.components[1].residual_source, "fe");
+  EXPECT_GT(fixed.components[1].residual_max_rotation, 0);
+  // The option switches it off: the same components without it give the plain result.
+  SynthesisOptions off;
+  off.use_residual_flexibility = false;
+  const SynthesisResult same = synthesize(corrected, joints, off);
+  for (int k = 0; k < 7; ++k)
+    EXPECT_NEAR(same.modes[k].frequency_hz, plain.modes[k].frequency_hz,
+                1e-12 * plain.modes[k].frequency_hz);
+}
+
+TEST(ResidualFlexibility, AllModesKeptLeaveNoResidualAndChangeNothing) {
+  // Measured "to infinity" (every FE mode of each panel): R = 0 exactly and the series
+  // formula K_J (I + R K_J)⁻¹ is K_J, so the frequencies are those without it (the
+  // stacked path is still taken: a is flagged as corrected).
+  const double all = 1e9;
+  const auto r = sim::paddle_residual_flexibility(kPaddle, 1, sim::paddle_hinge_points(kPaddle, 1), all);
+  EXPECT_EQ(r.matrix.cwiseAbs().maxCoeff(), 0.0);
+  const auto comps = paddle_components_with_residual(all, true, {0, 1});
+  auto without = comps;
+  for (auto& c : without) c.residual_flexibility.reset();
+  const auto joints = sim::paddle_hinges(kPaddle, {0, 1});
+  const SynthesisResult a = synthesize(comps, joints), b = synthesize(without, joints);
+  EXPECT_TRUE(a.residual_flexibility_applied);
+  // Same K up to the order of summation; dsyevd on ~480 coordinates whose ω² span 1e10
+  // resolves the lowest eigenvalues to ~ε·1e10 relative: 1e-7.
+  for (size_t k = 0; k < 10; ++k)
+    EXPECT_NEAR(a.modes[k].frequency_hz, b.modes[k].frequency_hz, 1e-7 * b.modes[k].frequency_hz);
+}
+
+namespace {
+
+// B's 6 × 6 rigid-body compliance in the A + B synthesis: centre motion per centre load,
+// through B's rigid coordinates, T (K⁻¹)_rr Tᵀ (the load enters B's rigid coordinates only:
+// its inertia-distributed form is orthogonal to B's elastic modes).
+Eigen::Matrix<double, 6, 6> synthesized_compliance_of_b(const std::vector<Component>& comps,
+                                                        const std::vector<Joint>& joints,
+                                                        const SynthesisOptions& o = {}) {
+  const PreparedSynthesis prep = prepare_synthesis(comps, joints, o);
+  const Eigen::MatrixXd K = assemble_stiffness(prep, joints, o);
+  const Eigen::MatrixXd Kinv = K.ldlt().solve(Eigen::MatrixXd::Identity(K.rows(), K.cols()));
+  std::vector<int> rigid;
+  for (size_t i = 0; i < prep.coordinates.size(); ++i)
+    if (prep.coordinates[i].component == 1 && prep.coordinates[i].rigid) rigid.push_back(static_cast<int>(i));
+  const Eigen::MatrixXd T = rigid_body_modes(*comps[1].rigid_body, "B");
+  Eigen::MatrixXd Krr(rigid.size(), rigid.size());
+  for (size_t i = 0; i < rigid.size(); ++i)
+    for (size_t k = 0; k < rigid.size(); ++k) Krr(i, k) = Kinv(rigid[i], rigid[k]);
+  return T * Krr * T.transpose();
+}
+
+}  // namespace
+
+TEST(ResidualFlexibility, ExactResidualMakesTheStaticCompliancePastTheJointsExact) {
+  // The invariant that defines the correction: statically, what the truncated modes miss is
+  // exactly R, so with the exact R the static compliance through the hinges is that of the
+  // directly solved structure. A + B, B loaded at its centre (force and moments distributed
+  // like its inertia, which reach the joints through B's rigid motion alone).
+  // Measured to 60 Hz (A: its first bending mode, B: rigid only) the kept modes' joint
+  // DOFs are exact up to the quartic fit of one smooth mode: 0.1 %. Measured to 200 Hz the
+  // quartic fit of the kept modes at the hinge points (A's torsion near its clamped root)
+  // leaves about 1.5 % in twist (rx): 2 %, and at least 5 × less than without.
+  const auto joints = sim::paddle_hinges(kPaddle, {0, 1});
+  const Eigen::Matrix<double, 6, 6> truth = sim::paddle_rigid_body_compliance(kPaddle, {0, 1}, 1);
+  const char* names[6] = {"tx", "ty", "tz", "rx", "ry", "rz"};
+  for (const auto& [band, tolerance] : {std::pair{60.0, 0.1}, std::pair{200.0, 2.0}}) {
+    const auto x0 = synthesized_compliance_of_b(paddle_components_with_residual(band, false, {0, 1}), joints);
+    const auto x1 = synthesized_compliance_of_b(paddle_components_with_residual(band, true, {0, 1}), joints);
+    for (int i = 0; i < 6; ++i) {
+      const double e0 = 100 * (x0(i, i) - truth(i, i)) / truth(i, i);
+      const double e1 = 100 * (x1(i, i) - truth(i, i)) / truth(i, i);
+      std::printf("  %.0f Hz %s: truth %.4g  truncated %+8.3f %%  + exact residual %+7.3f %%\n", band,
+                  names[i], truth(i, i), e0, e1);
+      EXPECT_LT(std::abs(e1), tolerance) << band << " Hz " << names[i];
+      if (i >= 2 && i <= 4) EXPECT_LT(std::abs(e1), std::abs(e0)) << band << " Hz " << names[i];
+    }
+    // Twisting B (rx) loads A's tip and the fittings: the truncation shows most there.
+    EXPECT_LT(x0(3, 3), truth(3, 3) * 0.9) << band;
+    EXPECT_LT(std::abs(x1(3, 3) - truth(3, 3)), 0.2 * std::abs(x0(3, 3) - truth(3, 3))) << band;
+  }
+}
+
+TEST(ResidualFlexibility, FromTheUpperResidualsOfAFit) {
+  // The components' modes carry an FRF fit's upper residual at every measuring point (here
+  // the exact one of the modes above 200 Hz): translations only at the nearest driving
+  // points, or rotations too from the surface in both indices.
+  const auto joints = sim::paddle_hinges(kPaddle, {0, 1, 2});
+  sim::MeasureOptions m{200, 0, 1};
+  m.upper_residual = true;
+  const auto comps = sim::paddle_components(kPaddle, {0, 1, 2}, m);
+  const auto e_plain = first_seven_errors(synthesize(paddle_components_with_residual(200, false), joints));
+  const SynthesisResult t = synthesize(comps, joints);
+  EXPECT_TRUE(t.residual_flexibility_applied);
+  EXPECT_THAT(t.components[1].residual_source, HasSubstr("translations"));
+  EXPECT_EQ(t.components[1].residual_max_rotation, 0);
+  SynthesisOptions surf;
+  surf.residual_rotations_from_surface = true;
+  const SynthesisResult s = synthesize(comps, joints, surf);
+  const auto e_t = first_seven_errors(t), e_s = first_seven_errors(s);
+  const auto e_exact = first_seven_errors(synthesize(paddle_components_with_residual(200, true), joints));
+  const auto rows = compare_with_test(t, paddle_truth());
+  for (int k = 0; k < 7; ++k)
+    std::printf("  %-12s none %+7.2f %%  UR translations %+7.2f %%  UR surface %+7.2f %%  exact %+7.2f %%\n",
+                rows[k].name.c_str(), e_plain[k], e_t[k], e_s[k], e_exact[k]);
+  // Translations alone help (the attachments' lateral flexibility) by about half, not as
+  // much as the exact residual, whose rotations matter for the hinges' moments. The
+  // surface's rotations get close to the exact figures, partly by cancelling errors (its
+  // bending modes fall below the truth: the smoothed residual is too soft there).
+  EXPECT_LT(max_abs(e_t), 0.7 * max_abs(e_plain));
+  EXPECT_GT(max_abs(e_t), 2 * max_abs(e_exact));
+  EXPECT_LT(max_abs(e_s), 0.25 * max_abs(e_plain));
+  // Bad input: rotations from a residual that is not square over the measured DOFs.
+  auto partial = comps;
+  partial[1].modes.references.resize(3);
+  partial[1].modes.upper_residual.conservativeResize(Eigen::NoChange, 3);
+  EXPECT_THAT([&] { synthesize(partial, joints, surf); },
+              ::testing::ThrowsMessage<std::invalid_argument>(
+                  ::testing::AllOf(HasSubstr("component B"), HasSubstr("reference"))));
+}
+
+TEST(ResidualFlexibility, BadMatricesNameTheComponent) {
+  using ::testing::AllOf;
+  using ::testing::ThrowsMessage;
+  const auto joints = sim::paddle_hinges(kPaddle, {0, 1});
+  auto comps = paddle_components_with_residual(200, true, {0, 1});
+  auto with = [&](const std::function<void(ResidualFlexibility&)>& edit) {
+    auto c = comps;
+    edit(*c[1].residual_flexibility);
+    prepare_synthesis(c, joints);
+  };
+  EXPECT_THAT([&] { with([](auto& r) { r.matrix(2, 9) += 1e-3; }); },
+              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("not symmetric"))));
+  EXPECT_THAT([&] { with([](auto& r) { r.matrix(2, 2) = -1e-6; }); },
+              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("semi-definite"))));
+  EXPECT_THAT([&] {
+    with([](auto& r) {
+      // Symmetric with a positive diagonal but indefinite: a cross term too large.
+      const double c = 2 * std::sqrt(r.matrix(2, 2) * r.matrix(8, 8));
+      r.matrix(2, 8) = r.matrix(8, 2) = c;
+    });
+  }, ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("semi-definite"))));
+  EXPECT_THAT([&] { with([](auto& r) { r.matrix.conservativeResize(6, 6); }); },
+              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("6 DOFs per point"))));
+  // A residual point that is no joint end: a warning, no residual there.
+  {
+    auto c = comps;
+    c[1].residual_flexibility->points[0].x() += 0.01;
+    const PreparedSynthesis p = prepare_synthesis(c, joints);
+    bool warned = false;
+    for (const auto& w : p.warnings) warned = warned || w.find("residual flexibility") != std::string::npos;
+    EXPECT_TRUE(warned);
+  }
+  // In a spec: the key, its shape errors and the semi-definiteness name the component.
+  const auto dir = scratch("residual");
+  const sim::PaddleCase files = sim::write_paddle_case(dir);
+  auto parse = [&](const nlohmann::json& residual) {
+    return parse_synthesis_spec(edited_spec(files.spec, [&](auto& j) {
+                                  j["components"][1]["residual_flexibility"] = residual;
+                                }), dir, "spec.json");
+  };
+  const auto& R = *comps[1].residual_flexibility;
+  nlohmann::json blocks = nlohmann::json::array(), points = nlohmann::json::array();
+  for (size_t k = 0; k < R.points.size(); ++k) {
+    points.push_back({R.points[k].x(), R.points[k].y(), R.points[k].z()});
+    nlohmann::json b = nlohmann::json::array();
+    for (int i = 0; i < 6; ++i) {
+      nlohmann::json row = nlohmann::json::array();
+      for (int j = 0; j < 6; ++j) row.push_back(R.matrix(6 * k + i, 6 * k + j));
+      b.push_back(row);
+    }
+    blocks.push_back(b);
+  }
+  const SynthesisSpec ok = parse({{"points", points}, {"blocks", blocks}});
+  ASSERT_TRUE(ok.components[1].residual_flexibility.has_value());
+  EXPECT_EQ(ok.components[1].residual_flexibility->source, "spec");
+  EXPECT_NEAR(ok.components[1].residual_flexibility->matrix(2, 2), R.matrix(2, 2), 1e-12 * R.matrix(2, 2));
+  EXPECT_EQ(ok.components[1].residual_flexibility->matrix(2, 8), 0.0);  // blocks: no coupling
+  EXPECT_THAT([&] { parse({{"points", points}}); },
+              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("spec.json"), HasSubstr("component B"),
+                                                         HasSubstr("matrix"))));
+  nlohmann::json bad = blocks;
+  bad[0][2][2] = -1.0;
+  EXPECT_THAT([&] { parse({{"points", points}, {"blocks", bad}}); },
+              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("semi-definite"))));
+  bad = blocks;
+  bad[1].erase(5);
+  EXPECT_THAT([&] { parse({{"points", points}, {"blocks", bad}}); },
+              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("block 2"))));
+}
+
+// ---------------------------------------------------------------- LM-FBS
+
+TEST(LmFbs, TwoMassesOnSpringsAgainstTheAssembledTwoDofSystem) {
+  // Known answer: m1 on a spring k1 to ground (isotropic, 6 DOFs) and a free m2, joined by
+  // isotropic springs k: Y_c = ([k1 + k, -k; -k, k] - ω² diag(m1, m2))⁻¹ in every direction.
+  const double m1 = 2, k1 = 5e4, m2 = 0.5, k = 2e4;
+  Joint j;
+  j.name = "S";
+  j.a = {"one", Eigen::Vector3d(0.1, 0.2, 0.3)};
+  j.b = {"two", j.a.point};
+  j.springs = SpringProperties{{k, k, k, k, k, k}};
+  const FbsInterface itf = joint_interface({j}, {{0, 6}}, 12);
+  EXPECT_EQ(itf.B.rows(), 6);
+  EXPECT_EQ(itf.uncoupled_directions, 0);
+  for (double f : {1.0, 17.0, 29.3, 80.0}) {
+    const double w = 2 * M_PI * f;
+    Eigen::MatrixXcd Y = Eigen::MatrixXcd::Zero(12, 12);
+    Y.topLeftCorner(6, 6).diagonal().setConstant(1.0 / (k1 - w * w * m1));
+    Y.bottomRightCorner(6, 6).diagonal().setConstant(-1.0 / (w * w * m2));
+    const Eigen::MatrixXcd Yc = lm_fbs(Y, itf);
+    Eigen::Matrix2d Z;
+    Z << k1 + k - w * w * m1, -k, -k, k - w * w * m2;
+    const Eigen::Matrix2d expected = Z.inverse();
+    for (int d = 0; d < 6; ++d)
+      for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b)
+          EXPECT_NEAR(Yc(6 * a + d, 6 * b + d).real(), expected(a, b), 1e-10 * expected.cwiseAbs().maxCoeff())
+              << f << " Hz";
+  }
+  // A spring left at 0 is not coupled; bad sizes throw naming the joint or the sizes.
+  j.springs->k[5] = 0;
+  EXPECT_EQ(joint_interface({j}, {{0, 6}}, 12).uncoupled_directions, 1);
+  EXPECT_THAT([&] { joint_interface({j}, {{0, 8}}, 12); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("joint S")));
+  EXPECT_THROW(lm_fbs(Eigen::MatrixXcd::Zero(10, 10), itf), std::invalid_argument);
+}
+
+TEST(LmFbs, BeamInterfaceReproducesTheBeamStiffness) {
+  // The invariant behind the joint form: Bᵀ Γ⁻¹ B = K_joint for an inclined beam.
+  Joint j;
+  j.name = "beam";
+  j.a = {"one", Eigen::Vector3d(0, 0, 0)};
+  j.b = {"two", Eigen::Vector3d(0.12, -0.05, 0.07)};
+  j.beam = BeamProperties{2e6, 20, 200, 20, Eigen::Vector3d::UnitY()};
+  const FbsInterface itf = joint_interface({j}, {{0, 6}}, 12);
+  EXPECT_EQ(itf.B.rows(), 6);
+  const Eigen::MatrixXd K = itf.B.transpose() * itf.flexibility.cwiseInverse().asDiagonal() * itf.B;
+  const Matrix12d expected = joint_stiffness(j);
+  EXPECT_LT((K - expected).cwiseAbs().maxCoeff(), 1e-9 * expected.cwiseAbs().maxCoeff());
+}
+
+TEST(LmFbs, FrfPeaksRefineBetweenLines) {
+  // A single-DOF receptance |1/(k - ω²m + iωc)|² sampled at 1 % steps: the parabola in
+  // log-log finds the peak f_n √(1 - 2ζ²) to well under a line spacing.
+  const double fn = 12.345, zeta = 0.01;
+  std::vector<double> f, v;
+  for (double x = 10; x < 15; x *= 1.01) {
+    const double r = x / fn;
+    f.push_back(x);
+    v.push_back(1.0 / (std::pow(1 - r * r, 2) + std::pow(2 * zeta * r, 2)));
+  }
+  const auto peaks = frf_peaks(f, v);
+  ASSERT_EQ(peaks.size(), 1u);
+  EXPECT_NEAR(peaks[0], fn * std::sqrt(1 - 2 * zeta * zeta), 1e-3 * fn);
+  EXPECT_THROW(frf_peaks({1, 2}, {1}), std::invalid_argument);
+  EXPECT_THAT([] { frf_peaks({1, 2, 3}, {1, 0, 1}); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("line 2")));
+}
+
+namespace {
+
+// Log-spaced lines from f0 to f1 (Hz), ratio `step` between lines.
+std::vector<double> log_grid(double f0, double f1, double step) {
+  std::vector<double> f;
+  for (double x = f0; x <= f1; x *= step) f.push_back(x);
+  return f;
+}
+
+// The peak nearest to f.
+double nearest(const std::vector<double>& peaks, double f) {
+  double best = 0;
+  for (double p : peaks)
+    if (best == 0 || std::abs(p - f) < std::abs(best - f)) best = p;
+  return best;
+}
+
+// Indices of the corner node (x end, y = +W/2) of each panel in a synthesis's DOFs.
+std::vector<int> corner_inputs(const std::vector<SynthesisDof>& dofs) {
+  std::vector<int> in;
+  for (size_t i = 0; i < dofs.size(); ++i)
+    for (int p = 0; p < 3; ++p)
+      if (dofs[i].dof.node == (p + 1) * 1000 + kPaddle.measure_x * kPaddle.measure_y)
+        in.push_back(static_cast<int>(i));
+  return in;
+}
+
+}  // namespace
+
+TEST(LmFbs, FrfsFromTheComponentModesCoupleLikeTheModalSynthesis) {
+  // The same data both ways: FRFs synthesised from the measured modes (and the exact
+  // residual), coupled by LM-FBS at 0.1 % log-spaced lines, against the modal synthesis.
+  // The two couplings are algebraically the same (Woodbury), so the peaks differ by the
+  // peak picking (well under the 0.1 % line spacing) and the 1 % modal damping (peak shift
+  // ~ζ² = 1e-4): 0.1 % tolerance. Against the truth: the modal synthesis's own errors.
+  const auto joints = sim::paddle_hinges(kPaddle, {0, 1, 2});
+  for (const auto& [band, residual] : {std::pair{1000.0, false}, std::pair{200.0, false},
+                                       std::pair{200.0, true}}) {
+    const auto comps = paddle_components_with_residual(band, residual);
+    const SynthesisResult modal = synthesize(comps, joints);
+    const auto rows = compare_with_test(modal, paddle_truth());
+    FbsOptions o;
+    o.frequencies_hz = log_grid(0.3, 90, 1.001);
+    o.inputs = corner_inputs(modal.dofs);
+    ASSERT_EQ(o.inputs.size(), 3u);
+    const FbsResult fbs = fbs_synthesize(comps, joints, o);
+    EXPECT_EQ(fbs.residual_flexibility_applied, residual);
+    std::printf("  components to %.0f Hz%s (%zu lines, max condition %.3g):\n", band,
+                residual ? " + exact residual" : "", o.frequencies_hz.size(), fbs.max_condition);
+    for (int k = 0; k < 7; ++k) {
+      const double peak = nearest(fbs.peaks_hz, rows[k].synthesis_hz);
+      std::printf("    %-12s truth %8.3f  modal %8.3f  LM-FBS %8.3f Hz (%+.3f %% vs modal, %+.2f %% vs truth)\n",
+                  rows[k].name.c_str(), rows[k].test_hz, rows[k].synthesis_hz, peak,
+                  100 * (peak - rows[k].synthesis_hz) / rows[k].synthesis_hz,
+                  100 * (peak - rows[k].test_hz) / rows[k].test_hz);
+      EXPECT_NEAR(peak, rows[k].synthesis_hz, 1e-3 * rows[k].synthesis_hz) << rows[k].name;
+    }
+  }
+}
+
+TEST(LmFbs, MeasuredComponentFrfsCoupleToTheDirectlySolvedStructure) {
+  // "Measured" FRFs: each panel's exact receptance (all its modes, so no truncation) at
+  // its measuring nodes and at 6 DOFs of each hinge fitting, the rotations included (an
+  // idealised rotational measurement). Coupled with the hinges by LM-FBS they are the
+  // directly solved structure: undamped, off resonance, to rounding (1e-6 relative);
+  // with 1 % modal damping on the panels' modes and a 2 % loss factor on the hinges the
+  // peaks are the truth's frequencies within 0.1 % (damping shifts them by ~ζ²; lines at
+  // 0.1 % around each mode, the peak refined between them).
+  const auto joints = sim::paddle_hinges(kPaddle, {0, 1, 2});
+  const modal::ModalModel& truth = paddle_truth();
+  auto couple = [&](const std::vector<double>& f, double zeta) {
+    std::vector<sim::PaddleReceptance> parts;
+    std::vector<Eigen::Index> offset;
+    Eigen::Index total = 0;
+    for (int p = 0; p < 3; ++p) {
+      parts.push_back(sim::paddle_receptance(kPaddle, {p}, sim::paddle_hinge_points(kPaddle, p), f, zeta));
+      offset.push_back(total);
+      total += parts.back().receptance[0].rows();
+    }
+    const Eigen::Index nodes = kPaddle.measure_x * kPaddle.measure_y;
+    // Hinge points per panel in hinge order: A: J1a J2a; B: J1b J2b J3a J4a; C: J3b J4b.
+    const std::vector<std::array<Eigen::Index, 2>> ends{
+        {offset[0] + nodes, offset[1] + nodes},
+        {offset[0] + nodes + 6, offset[1] + nodes + 6},
+        {offset[1] + nodes + 12, offset[2] + nodes},
+        {offset[1] + nodes + 18, offset[2] + nodes + 6}};
+    const FbsInterface itf = joint_interface(joints, ends, total);
+    std::vector<Eigen::MatrixXcd> out;
+    for (size_t k = 0; k < f.size(); ++k) {
+      Eigen::MatrixXcd Y = Eigen::MatrixXcd::Zero(total, total);
+      for (int p = 0; p < 3; ++p) {
+        const auto& R = parts[p].receptance[k];
+        Y.block(offset[p], offset[p], R.rows(), R.cols()) = R;
+      }
+      const Eigen::MatrixXcd Yc = lm_fbs(Y, itf, zeta > 0 ? 2 * zeta : 0.0);
+      // Keep the measuring nodes only, in panel order (as paddle_receptance of all three).
+      Eigen::MatrixXcd nodes_only(3 * nodes, 3 * nodes);
+      for (int p = 0; p < 3; ++p)
+        for (int q = 0; q < 3; ++q)
+          nodes_only.block(p * nodes, q * nodes, nodes, nodes) = Yc.block(offset[p], offset[q], nodes, nodes);
+      out.push_back(nodes_only);
+    }
+    return out;
+  };
+  // Undamped, between modes: the exact coupled receptance.
+  const std::vector<double> off{2.0, 9.0, 30.0};
+  const auto coupled = couple(off, 0.0);
+  const auto direct = sim::paddle_receptance(kPaddle, {0, 1, 2}, {}, off, 0.0);
+  for (size_t k = 0; k < off.size(); ++k)
+    EXPECT_LT((coupled[k] - direct.receptance[k]).norm(), 1e-6 * direct.receptance[k].norm()) << off[k];
+  // Damped, around each of the first seven modes: the peaks.
+  for (int m = 0; m < 7; ++m) {
+    const double ft = truth.modes[m].frequency_hz;
+    std::vector<double> f;
+    for (int i = -20; i <= 20; ++i) f.push_back(ft * (1 + 1e-3 * i));
+    const auto frfs = couple(f, 0.01);
+    std::vector<double> indicator;
+    for (const auto& Y : frfs) indicator.push_back(Y.squaredNorm());
+    const double peak = nearest(frf_peaks(f, indicator), ft);
+    std::printf("  %-12s truth %8.3f Hz  LM-FBS of component FRFs %8.3f Hz (%+.3f %%)\n",
+                truth.modes[m].name.c_str(), ft, peak, 100 * (peak - ft) / ft);
+    EXPECT_NEAR(peak, ft, 1e-3 * ft) << truth.modes[m].name;
+  }
+  // A frequency grid that is not ascending is an error naming the field.
+  FbsOptions bad;
+  bad.frequencies_hz = {2, 1};
+  EXPECT_THAT([&] { fbs_synthesize(paddle_components_with_residual(1000, false), joints, bad); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("frequencies_hz")));
+}
+
+TEST(ResidualFlexibility, DemoCaseSpecCarriesItAndMatchesTheInMemorySynthesis) {
+  // write_paddle_case with the exact residuals in spec.json: read back through the spec
+  // parser (full 6p × 6p "matrix"), the synthesis is the in-memory one, and the JSON says so.
+  const auto dir = scratch("case200");
+  sim::PaddleCaseOptions co;
+  co.component_test.max_frequency_hz = 200;
+  co.residual_flexibility = true;
+  const SynthesisSpec spec = read_synthesis_spec(sim::write_paddle_case(dir, kPaddle, co).spec);
+  ASSERT_TRUE(spec.components[1].residual_flexibility.has_value());
+  EXPECT_EQ(spec.components[1].residual_flexibility->points.size(), 4u);
+  const SynthesisResult files = synthesize(spec.components, spec.joints);
+  const SynthesisResult memory =
+      synthesize(paddle_components_with_residual(200, true), sim::paddle_hinges(kPaddle, {0, 1, 2}));
+  ASSERT_EQ(files.modes.size(), memory.modes.size());
+  for (size_t k = 0; k < 10; ++k)
+    // UFF 55 stores shapes, frequencies and modal masses to 6 digits (E13.5); the surface
+    // fits amplify that by their condition number (< 1e3): 1e-3 relative.
+    EXPECT_NEAR(files.modes[k].frequency_hz, memory.modes[k].frequency_hz,
+                1e-3 * memory.modes[k].frequency_hz);
+  const nlohmann::json j = synthesis_result_to_json(files);
+  EXPECT_TRUE(j["residual_flexibility_applied"].get<bool>());
+  EXPECT_EQ(j["components"][2]["residual_flexibility"]["source"], "spec");
+  EXPECT_GT(j["components"][2]["residual_flexibility"]["max_rotation_rad_per_nm"].get<double>(), 0);
 }
