@@ -69,7 +69,6 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", version());
   if (auto rc = parse_command_line(app, argc, argv)) return *rc;
   setup_logging("acquire", quiet ? "warn" : flags.log_level);
-  keep_freed_memory_for_reuse();
   install_stop_handlers();
   so.progress = !quiet;
 

@@ -19,15 +19,15 @@ void request_stop();
 // Sleeps up to `d`, returning early (true) when a stop is requested.
 bool wait_for_stop(std::chrono::milliseconds d);
 
-// For the processes that stream sample blocks (modalab-acquire, modalab-ingestd): keep
-// freed heap memory for reuse instead of giving it back to the kernel. Every block passes
-// through several buffers of its size (1-8 MiB: the block itself, the DDS payload, the
-// store's encoded blob), often allocated in one thread and freed in another. With glibc's
-// defaults these come from mmap or are trimmed when freed, and every reuse page-faults
-// again: ~10 us per 4 KiB page on the lab VMs, the largest CPU cost of either process
-// and worst when it is behind (more blocks held, so more fresh memory; docs/benchmarks.md,
-// runs 6 and 7). Memory stays bounded by the pipeline's peak (the acquire window, the DDS
-// histories, the ingest's pending bytes). Call once at the start of main().
+// For modalab-ingestd: keep freed heap memory for reuse instead of giving it back to the
+// kernel. Every block passes through several buffers of its size (1-8 MiB: the DDS
+// payload, the taken sample, the store's encoded blob), allocated in one thread and freed
+// in another. With glibc's defaults these come from mmap or are trimmed when freed, and
+// every reuse page-faults again: ~10 us per 4 KiB page on the lab VMs, the largest CPU
+// cost of ingestd when it is behind (docs/benchmarks.md, run 6). Memory stays bounded by
+// the pipeline's peak (the DDS history, the pending bytes). Not for modalab-acquire: the
+// same settings there made 1024 channels fail in 5 of 6 runs against 0 of 3 without
+// (docs/benchmarks.md, run 7). Call once at the start of main().
 void keep_freed_memory_for_reuse();
 
 // Ends the process when its work stops making progress: kick() must be called at least
