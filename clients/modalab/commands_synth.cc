@@ -182,6 +182,84 @@ std::vector<Panel> mode_panels(const json& r, const std::vector<int>& which,
                            "at equal " + axis[across] + ", per component)";
   return panels;
 }
+
+// Mode shapes on the geometry: the trace lines (UFF 82) of every component, undeformed in
+// grey and deformed in the component's colour, in an oblique view (the largest extent to
+// the right, the smallest up, the middle one receding at 30°), one panel per mode. The
+// deformation is the real part of the shape along each measured axis, scaled so that the
+// largest displacement is 12 % of the structure's extent; trace nodes without a measured
+// DOF stay where they are.
+std::vector<Panel> trace_line_panels(const json& r, const std::vector<int>& which,
+                                     const std::vector<std::string>& titles) {
+  if (!r.contains("trace_lines") || r["trace_lines"].empty()) return {};
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+  for (const auto& t : r["trace_lines"])
+    for (const auto& pt : t["points"]) {
+      const Eigen::Vector3d x(pt["x"].get<double>(), pt["y"].get<double>(), pt["z"].get<double>());
+      lo = lo.cwiseMin(x);
+      hi = hi.cwiseMax(x);
+    }
+  const Eigen::Vector3d ext = hi - lo;
+  int order[3] = {0, 1, 2};
+  std::sort(order, order + 3, [&](int a, int b) { return ext(a) > ext(b); });
+  const int right = order[0], depth = order[1], up = order[2];
+  const double c30 = 0.5 * std::cos(M_PI / 6), s30 = 0.5 * std::sin(M_PI / 6);
+  auto project = [&](const Eigen::Vector3d& x) {
+    return std::pair<double, double>{x(right) + c30 * x(depth), x(up) + s30 * x(depth)};
+  };
+  std::map<std::string, int> colour;
+  for (const auto& t : r["trace_lines"]) colour.emplace(t["component"].get<std::string>(), 0);
+  int next = 0;
+  for (auto& [name, c] : colour) c = next++ % 7;  // palette 7 is the grey
+  const double extent = std::max(ext.maxCoeff(), 1e-9);
+  std::vector<Panel> panels;
+  for (size_t p = 0; p < which.size(); ++p) {
+    // (component, node) -> displacement vector of this mode
+    std::map<std::pair<std::string, int>, Eigen::Vector3d> disp;
+    double largest = 0;
+    for (const auto& d : r["modes"][which[p]]["shape"]) {
+      const int dir = d["direction"].get<int>();
+      const int axis = std::abs(dir) - 1;
+      if (axis < 0 || axis > 2) continue;  // rotations are not drawn
+      auto& v = disp.try_emplace({d["component"].get<std::string>(), d["node"].get<int>()},
+                                 Eigen::Vector3d::Zero())
+                    .first->second;
+      v(axis) += (dir < 0 ? -1 : 1) * d["re"].get<double>();
+      largest = std::max(largest, v.norm());
+    }
+    const double scale = largest > 0 ? 0.12 * extent / largest : 0;
+    Panel panel;
+    panel.title = titles[p];
+    std::map<std::string, bool> labelled;
+    for (const auto& t : r["trace_lines"]) {
+      const std::string comp = t["component"].get<std::string>();
+      Series rest, moved;
+      rest.color = 7;
+      moved.color = colour[comp];
+      for (const auto& pt : t["points"]) {
+        const Eigen::Vector3d x(pt["x"].get<double>(), pt["y"].get<double>(), pt["z"].get<double>());
+        const auto it = disp.find({comp, pt["node"].get<int>()});
+        const Eigen::Vector3d u = it == disp.end() ? Eigen::Vector3d::Zero() : Eigen::Vector3d(scale * it->second);
+        const auto [x0, y0] = project(x);
+        const auto [x1, y1] = project(x + u);
+        rest.x.push_back(x0);
+        rest.y.push_back(y0);
+        moved.x.push_back(x1);
+        moved.y.push_back(y1);
+      }
+      if (!labelled[comp]) moved.label = comp;
+      labelled[comp] = true;
+      panel.series.push_back(std::move(rest));
+      panel.series.push_back(std::move(moved));
+    }
+    panels.push_back(std::move(panel));
+  }
+  const char* axis = "xyz";
+  if (!panels.empty())
+    panels.back().xlabel = std::string(1, axis[right]) + " (m), " + axis[depth] +
+                           " receding at 30 deg; grey: undeformed trace lines (UFF 82)";
+  return panels;
+}
 }  // namespace
 
 void write_synth_plots(const json& r, const std::string& dir) {
@@ -261,13 +339,17 @@ void write_synth_plots(const json& r, const std::string& dir) {
     }
   }
   if (r.contains("geometry")) {
-    const std::vector<Panel> shapes = mode_panels(r, which, titles);
-    if (!shapes.empty()) {
-      FigureOptions so;
-      so.title = "synthesized mode shapes at the measured nodes (M-normalised, measured axis)";
-      so.panel_height = 180;
-      write_png(dir + "/synth-modes.png", shapes, so);
-    }
+    auto figure = [&](const std::vector<Panel>& panels, const char* file, const char* title, int height) {
+      if (panels.empty()) return;
+      FigureOptions o;
+      o.title = title;
+      o.panel_height = height;
+      write_png(dir + "/" + file, panels, o);
+    };
+    figure(mode_panels(r, which, titles), "synth-modes.png",
+           "synthesized mode shapes at the measured nodes (M-normalised, measured axis)", 180);
+    figure(trace_line_panels(r, which, titles), "synth-geometry.png",
+           "synthesized mode shapes on the geometry's trace lines (oblique view, exaggerated)", 260);
   }
 }
 
@@ -286,7 +368,7 @@ void add_synth_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
       ->required();
   sub->add_flag("--json", a->json, "one JSON document on stdout");
   sub->add_option("--plot", a->plot,
-                  "write synth-comparison.png, synth-mac.png and synth-modes.png into DIR");
+                  "write synth-comparison.png, synth-mac.png, synth-modes.png and (with trace lines) synth-geometry.png into DIR");
   sub->add_flag("--remote", a->remote, "ask modalab-synthd instead of synthesizing here");
   sub->add_flag("--fbs", a->fbs,
                 "also couple the components' FRFs (synthesised from their modes) by LM-FBS and "

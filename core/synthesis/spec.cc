@@ -202,6 +202,19 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
                               std::to_string(n.coord_system) + "; only global coordinates are read");
         c.nodes[n.id] = {n.xyz[0], n.xyz[1], n.xyz[2]};
       }
+    for (const io::UffFile* f : {&modes_uff, static_cast<const io::UffFile*>(&geometry_uff)})
+      for (const io::UffTraceLine& t : f->traces) {
+        std::vector<int> line;
+        for (int id : t.nodes) {
+          if (id == 0) {  // the pen lifts
+            if (line.size() > 1) c.trace_lines.push_back(line);
+            line.clear();
+          } else {
+            line.push_back(id);
+          }
+        }
+        if (line.size() > 1) c.trace_lines.push_back(line);
+      }
     try {
       c.modes = modal::modal_model_from_uff(modes_uff, modes_file);
     } catch (const std::invalid_argument& e) {

@@ -28,6 +28,9 @@ struct Component {
   std::string name;
   // Node coordinates (global, m) by node id: the geometry (UFF 15/2411).
   std::map<int, Eigen::Vector3d> nodes;
+  // Trace lines (UFF 82) of its geometry, one polyline of node ids each (split where the
+  // dataset lifts the pen): only drawn, for mode shapes on the geometry.
+  std::vector<std::vector<int>> trace_lines;
   // The measured modes (UFF 55): every mode needs a modal mass (Mode::modal_mass, or
   // mass_normalised for 1 kg). DOFs that are zero in every mode count as not measured;
   // the measured ones must all be translations along one global axis (signs may differ).

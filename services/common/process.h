@@ -26,7 +26,7 @@ bool wait_for_stop(std::chrono::milliseconds d);
 // every reuse page-faults again: ~10 us per 4 KiB page on the lab VMs, the largest CPU
 // cost of ingestd when it is behind (docs/benchmarks.md, run 6). Memory stays bounded by
 // the pipeline's peak (the DDS history, the pending bytes). Not for modalab-acquire: the
-// same settings there made 1024 channels fail in 5 of 6 runs against 0 of 3 without
+// same settings there let 1 of 6 runs at 1024 channels pass, against 6 of 6 without
 // (docs/benchmarks.md, run 7). Call once at the start of main().
 void keep_freed_memory_for_reuse();
 

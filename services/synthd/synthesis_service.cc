@@ -206,6 +206,22 @@ std::string synthesize_spec(const std::string& spec_json, const std::filesystem:
     }
   }
   out["geometry"] = geometry_json(spec, result);
+  // The components' trace lines whose nodes all have coordinates (others are left out).
+  json traces = json::array();
+  for (const syn::Component& c : spec.components)
+    for (const auto& line : c.trace_lines) {
+      json pts = json::array();
+      for (int id : line) {
+        const auto it = c.nodes.find(id);
+        if (it == c.nodes.end()) {
+          pts = json();
+          break;
+        }
+        pts.push_back({{"node", id}, {"x", it->second.x()}, {"y", it->second.y()}, {"z", it->second.z()}});
+      }
+      if (pts.is_array()) traces.push_back({{"component", c.name}, {"points", pts}});
+    }
+  if (!traces.empty()) out["trace_lines"] = traces;
   if (spec.test) {
     out["test"] = spec.test_file.string();
     out["mac_matrix"] = mac_matrix_json(result, *spec.test);

@@ -57,7 +57,12 @@ TEST_F(Synth, PaddleCaseLocallyAndThroughTheService) {
   // five clamped root nodes (zero in every mode, so not measured).
   EXPECT_EQ(local["geometry"].size(), 3u * 35u - 5u);
   EXPECT_EQ(local["modes"][0]["shape"].size(), 3u * 35u - 5u);
-  for (const char* png : {"synth-comparison.png", "synth-mac.png", "synth-modes.png"})
+  // The trace lines of the geometry files (UFF 82): per panel 5 rows of 7 nodes and 7
+  // columns of 5, split where the pen lifts.
+  ASSERT_TRUE(local.contains("trace_lines"));
+  EXPECT_EQ(local["trace_lines"].size(), 3u * 12u);
+  EXPECT_EQ(local["trace_lines"][0]["points"].size(), 7u);
+  for (const char* png : {"synth-comparison.png", "synth-mac.png", "synth-modes.png", "synth-geometry.png"})
     EXPECT_GT(std::filesystem::file_size(std::filesystem::path(plots) / png), 10000u) << png;
 
   services::ChildProcess synthd(bin("modalab-synthd"), dds(), path("synthd.log"));
