@@ -153,7 +153,9 @@ TEST(Stabilization, AutomaticSelectionFindsEveryModeAndNoSpuriousOne) {
     int selected = 0;
     for (const auto& p : r.diagram.poles) {
       selected += p.selected;
-      if (std::abs(p.frequency_hz - 90) < 1e-9) EXPECT_EQ(p.rejected_by, "band");
+      if (std::abs(p.frequency_hz - 90) < 1e-9) {
+        EXPECT_EQ(p.rejected_by, "band");
+      }
     }
     EXPECT_EQ(selected, 3);
     EXPECT_EQ(r.diagram.band_hz[1], 60);

@@ -83,7 +83,7 @@ TEST(SurfaceFit, ExactForAQuarticWithExactDerivatives) {
   EXPECT_EQ(fit.order, 4);
   EXPECT_EQ(fit.terms.size(), 15u);
   EXPECT_LT(fit.condition_number, 1e3);
-  for (const Eigen::Vector2d p : {Eigen::Vector2d(3.2, 0.1), Eigen::Vector2d(4.2, 0.5),
+  for (const Eigen::Vector2d& p : {Eigen::Vector2d(3.2, 0.1), Eigen::Vector2d(4.2, 0.5),
                                   Eigen::Vector2d(3.0, -0.5), Eigen::Vector2d(3.77, 0.31)}) {
     const Eigen::Vector3d e = fit.evaluation_operator(p) * w;
     EXPECT_NEAR(e(0), q(p.x() - 3.0, p.y()), 1e-10);
@@ -636,7 +636,9 @@ TEST(ResidualFlexibility, ExactResidualMakesTheStaticCompliancePastTheJointsExac
       std::printf("  %.0f Hz %s: truth %.4g  truncated %+8.3f %%  + exact residual %+7.3f %%\n", band,
                   names[i], truth(i, i), e0, e1);
       EXPECT_LT(std::abs(e1), tolerance) << band << " Hz " << names[i];
-      if (i >= 2 && i <= 4) EXPECT_LT(std::abs(e1), std::abs(e0)) << band << " Hz " << names[i];
+      if (i >= 2 && i <= 4) {
+        EXPECT_LT(std::abs(e1), std::abs(e0)) << band << " Hz " << names[i];
+      }
     }
     // Twisting B (rx) loads A's tip and the fittings: the truncation shows most there.
     EXPECT_LT(x0(3, 3), truth(3, 3) * 0.9) << band;
