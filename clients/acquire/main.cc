@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "clients/acquire/streamer.h"
+#include "core/data/run.h"
 #include "core/sim/rig.h"
 #include "services/common/cli.h"
 #include "services/common/dds.h"
@@ -25,6 +26,7 @@ int main(int argc, char** argv) {
       "without any acknowledgement, 3 on bad input).\n\n"
       "Examples:\n"
       "  modalab-acquire replay hammer.uff --run r17\n"
+      "  modalab-acquire replay decay.uff --run r19 --test-kind free_decay\n"
       "  modalab-acquire simulate lumped3 --run r18 --seconds 60 --fs 2048 --noise 5\n"
       "  modalab-acquire simulate traction-drive --run j1 --seconds 10 --realtime"};
   app.require_subcommand(1);
@@ -50,9 +52,13 @@ int main(int argc, char** argv) {
     c->add_flag("--json", json_out, "print a JSON summary on stdout");
     c->add_flag("--quiet", quiet, "no progress lines");
   };
-  std::string file;
+  std::string file, test_kind;
   auto* replay = app.add_subcommand("replay", "stream a UFF 58/58b or CSV time-history file");
   replay->add_option("FILE", file, "UFF (.uff/.unv) or CSV (.csv) time histories")->required();
+  replay->add_option("--test-kind", test_kind,
+                     "what the test was, stored with the run (a UFF file cannot say; default the\n"
+                     "CSV header's test_kind, else replay): free_decay lets era fit it from the release")
+      ->check(CLI::IsMember(core::data::known_test_kinds()));
   common(replay);
   std::string rig;
   double seconds = 10, fs = 2048, noise = 0;
@@ -74,7 +80,7 @@ int main(int argc, char** argv) {
 
   std::unique_ptr<clients::BlockSource> source;
   try {
-    source = replay->parsed() ? clients::open_file_source(file, so.run_id)
+    source = replay->parsed() ? clients::open_file_source(file, so.run_id, test_kind)
                               : clients::open_rig_source(rig, seconds, fs, noise, seed);
     so.validate();
   } catch (const std::exception& e) {

@@ -50,7 +50,9 @@ bool ends_with(std::string s, const std::string& suffix) {
 
 }  // namespace
 
-std::unique_ptr<BlockSource> open_file_source(const std::string& file, const std::string& run_id) {
+std::unique_ptr<BlockSource> open_file_source(const std::string& file, const std::string& run_id,
+                                              const std::string& test_kind) {
+  if (!test_kind.empty()) core::data::validate_test_kind(test_kind, "--test-kind");
   if (!std::filesystem::exists(file)) throw std::invalid_argument(file + ": no such file");
   core::io::TimeHistory th;
   if (ends_with(file, ".csv")) {
@@ -61,6 +63,7 @@ std::unique_ptr<BlockSource> open_file_source(const std::string& file, const std
   if (th.samples.empty() || th.samples[0].empty())
     throw std::invalid_argument(file + ": no time-history samples (UFF 58 function type 1 or CSV)");
   th.spec.run_id = run_id;
+  if (!test_kind.empty()) th.spec.test_kind = test_kind;
   if (th.spec.test_kind.empty()) th.spec.test_kind = "replay";
   if (th.spec.rig.empty()) th.spec.rig = std::filesystem::path(file).filename().string();
   if (th.spec.description.empty()) th.spec.description = "replay of " + file;

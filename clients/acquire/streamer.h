@@ -60,7 +60,11 @@ struct StreamSummary {
 StreamSummary stream_run(services::Participant& participant, BlockSource& source,
                          const StreamerOptions& options);
 
-std::unique_ptr<BlockSource> open_file_source(const std::string& file, const std::string& run_id);
+// A UFF 58/58b or CSV time-history file as run `run_id`. test_kind (one of
+// core::data::known_test_kinds(), "" for the file's own or "replay") is stored with the run.
+// Throws std::invalid_argument (UffError, CsvError) naming the file and the field.
+std::unique_ptr<BlockSource> open_file_source(const std::string& file, const std::string& run_id,
+                                              const std::string& test_kind = "");
 std::unique_ptr<BlockSource> open_rig_source(const std::string& rig, double seconds, double fs,
                                              double noise_percent, uint64_t seed);
 

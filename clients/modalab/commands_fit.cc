@@ -42,13 +42,19 @@ void print_fit_report(const json& r) {
               r["band_hz"][0].get<double>(), r["band_hz"][1].get<double>(), r["orders"][0].get<int>(),
               r["orders"][1].get<int>(), r["samples_used"].get<long>(), r["sample_rate_hz"].get<double>());
   if (r["averages"].get<int>() > 0) std::printf(", %d averages", r["averages"].get<int>());
-  std::printf("\n\n  %4s %11s %10s %10s %7s %8s %12s %7s\n", "MODE", "Hz", "DAMPING %", "+-Hz", "MPC", "MPD deg",
-              "+-DAMPING %", "POLES");
+  const bool lines = r.contains("segment") && !r["segment"]["frequency_resolution_hz"].is_null();
+  if (lines)
+    std::printf("\nSegments of %ld samples, lines every %.4g Hz (%s)", r["segment"]["length"].get<long>(),
+                r["segment"]["frequency_resolution_hz"].get<double>(), r["segment"]["reason"].get<std::string>().c_str());
+  std::printf("\n\n  %4s %11s %10s %10s %7s %8s %12s %7s%s\n", "MODE", "Hz", "DAMPING %", "+-Hz", "MPC", "MPD deg",
+              "+-DAMPING %", "POLES", lines ? "  LINES" : "");
   for (const auto& m : r["modes"]) {
-    auto val = [&](const char* k) { return m[k].is_null() ? NAN : m[k].get<double>(); };
-    std::printf("  %4d %11.4f %10.4f %10.4f %7.4f %8.3f %12.4f %7d\n", m["mode"].get<int>(), val("frequency_hz"),
+    auto val = [&](const char* k) { return !m.contains(k) || m[k].is_null() ? NAN : m[k].get<double>(); };
+    std::printf("  %4d %11.4f %10.4f %10.4f %7.4f %8.3f %12.4f %7d", m["mode"].get<int>(), val("frequency_hz"),
                 100 * val("damping_ratio"), val("frequency_std_hz"), val("mpc"), val("mpd"), 100 * val("damping_std"),
                 m["cluster_size"].get<int>());
+    if (lines) std::printf(" %6.1f", val("half_power_lines"));
+    std::printf("\n");
   }
   if (r["modes"].empty()) std::printf("  (no modes found)\n");
   if (!r["fit_error_percent"].is_null())
@@ -56,6 +62,9 @@ void print_fit_report(const json& r) {
                 r["fit_error_percent"].get<double>(), r["mean_frac"].get<double>());
   std::printf("Uncertainty (+-) is one standard deviation of the cluster of stable poles the mode was\n"
               "selected from (POLES of them, over the model orders).\n");
+  if (lines)
+    std::printf("LINES: frequency lines across the mode's half-power band 2*zeta*f; below %.0f, window\n"
+                "leakage biases the damping high.\n", core::modal::kMinHalfPowerLines);
   for (const auto& w : r["warnings"]) std::printf("warning: %s\n", w.get<std::string>().c_str());
   if (r.contains("result_id")) std::printf("Stored as %s.\n", r["result_id"].get<std::string>().c_str());
 }
@@ -181,9 +190,10 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
       "channel), ssi (SSI-COV, output-only), era (free decay, or the FRFs' impulse responses).\n"
       "Examples:\n"
       "  modalab fit hammer.uff --method polymax --band 5:400 --plot out/\n"
-      "  modalab fit run:r17 --method ssi --order 2:80 --json");
+      "  modalab fit run:r17 --method ssi --order 2:80 --json\n"
+      "  modalab fit decay.uff --method era --test-kind free_decay");
   struct Args {
-    std::string source, plot, uff55, method = "polymax", band, order;
+    std::string source, plot, uff55, method = "polymax", band, order, test_kind;
     std::vector<double> frequencies;
     std::vector<int> channels;
     double start = 0, duration = 0, timeout = 120;
@@ -203,6 +213,11 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
   sub->add_option("--duration", a->duration, "length of the time window, s (default to the end)");
   sub->add_option("--segment", a->segment, "Welch segment length in samples (default automatic)");
   sub->add_option("--block-rows", a->block_rows, "SSI/ERA block rows (default 40)");
+  sub->add_option("--test-kind", a->test_kind,
+                  "what the test was, overriding the run's (a UFF file cannot say): free_decay makes era\n"
+                  "fit the decay from the release on (the default for era on responses only), impact\n"
+                  "makes polymax segment per hit")
+      ->check(CLI::IsMember(core::data::known_test_kinds()));
   sub->add_option("--plot", a->plot, "write stabilization, FRF-fit and AutoMAC PNGs into DIR");
   sub->add_option("--uff55", a->uff55, "write the modes as UFF 55 into FILE");
   sub->add_flag("--json", a->json, "one JSON document on stdout (the fit JSON of CONTRACT.md)");
@@ -234,6 +249,7 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
       body["duration_s"] = a->duration;
       body["segment_length"] = a->segment;
       body["block_rows"] = a->block_rows;
+      if (!a->test_kind.empty()) body["test_kind"] = a->test_kind;
       const core::modal::FitOptions options = fit_options_from_json(body);
       json report;
       if (a->source.rfind("run:", 0) == 0) {

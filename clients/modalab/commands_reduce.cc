@@ -85,6 +85,13 @@ void print_reduce_report(const json& r) {
     std::printf("  %4zu %10.4f %9.5f %14.6g %14.6g %14.6g\n", i + 1, res[i]["frequency_hz"].get<double>(),
                 res[i]["damping_ratio"].get<double>(), res[i]["peak_norm"].get<double>(),
                 res[i]["hsv"].get<double>(), res[i]["cost"].get<double>());
+  if (r.contains("rejected_peaks") && !r["rejected_peaks"].empty()) {
+    std::printf("  Peaks of |H| not taken as resonances:\n");
+    for (const auto& p : r["rejected_peaks"])
+      std::printf("  %10.4f Hz  |H| %.4g, apparent zeta %.4f: %s\n", p["frequency_hz"].get<double>(),
+                  p["peak_norm"].get<double>(), p["apparent_damping_ratio"].get<double>(),
+                  p["reason"].get<std::string>().c_str());
+  }
   if (r["unstable_states_kept"].get<int>() > 0)
     std::printf("  (%d rigid-body/unstable states kept unreduced)\n", r["unstable_states_kept"].get<int>());
   if (r.contains("channel_dynamics")) print_channel_dynamics(r["channel_dynamics"]);

@@ -41,10 +41,11 @@ void print_synth_report(const json& r) {
                   c["name"].get<std::string>().c_str(), c["boundary"].get<std::string>().c_str(),
                   c["elastic_modes"].get<int>(), c["rigid_modes"].get<int>(), c.value("measured_dofs", 0));
       for (const auto& f : c["fits"])
-        std::printf("           joint %-6s end %s: order %d; condition %.3g, worst residual %.2f %%\n"
+        std::printf("           joint %-6s end %s: order %d (x^%d, y^%d); condition %.3g, worst residual %.2f %%\n"
                     "             (%s)\n",
                     f["joint"].get<std::string>().c_str(), f["end"].get<std::string>().c_str(),
-                    f["order"].get<int>(), f["condition_number"].get<double>(),
+                    f["order"].get<int>(), f.value("degree_x", f["order"].get<int>()),
+                    f.value("degree_y", f["order"].get<int>()), f["condition_number"].get<double>(),
                     100 * f["max_relative_residual"].get<double>(), f["order_reason"].get<std::string>().c_str());
       if (c.contains("residual_flexibility"))
         std::printf("           residual flexibility (%s): up to %.3g m/N, %.3g rad/(N·m)%s\n",

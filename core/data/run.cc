@@ -1,5 +1,6 @@
 #include "core/data/run.h"
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <set>
@@ -67,6 +68,20 @@ int direction_from_string(std::string_view text) {
     if (body == kAxisNames[i]) return sign * int(i + 1);
   throw std::invalid_argument("unknown direction '" + std::string(text) +
                               "' (expected +X, -Y, +RZ, ..., a UFF code -6..6, or scalar)");
+}
+
+const std::vector<std::string>& known_test_kinds() {
+  static const std::vector<std::string> kinds{"random", "impact", "free_decay", "ambient",
+                                              "sine",   "servo",  "replay",     "synthetic"};
+  return kinds;
+}
+
+void validate_test_kind(const std::string& kind, const std::string& field) {
+  const auto& k = known_test_kinds();
+  if (std::find(k.begin(), k.end(), kind) != k.end()) return;
+  std::string list;
+  for (const auto& x : k) list += (list.empty() ? "" : ", ") + x;
+  throw std::invalid_argument(field + " '" + kind + "' is not a test kind (" + list + ")");
 }
 
 void validate_run(const RunSpec& run) {

@@ -78,6 +78,14 @@ struct SampleBlock {
   float at(uint32_t channel, uint32_t i) const { return samples[size_t(channel) * sample_count + i]; }
 };
 
+// The test kinds analyses act on (RunSpec::test_kind may hold others, e.g. a rig's own):
+// random, impact, free_decay, ambient, sine, servo, replay, synthetic. ERA fits a
+// free_decay from the release on; pLSCF segments an impact run per hit.
+const std::vector<std::string>& known_test_kinds();
+// Throws std::invalid_argument naming `field` and listing the known kinds when `kind` is
+// not one of them.
+void validate_test_kind(const std::string& kind, const std::string& field);
+
 // Throws std::invalid_argument with a message naming the field when the run is not
 // usable: bad run id, no channels, indices not 0..n-1, non-positive or differing sample
 // rates, encoder without counts_per_rev, duplicate channel names.

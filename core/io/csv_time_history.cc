@@ -136,7 +136,7 @@ double snap_rate(double fs) {
 }  // namespace
 
 CsvError::CsvError(std::string file, long line, long column, const std::string& problem)
-    : std::runtime_error([&] {
+    : std::invalid_argument([&] {
         std::ostringstream os;
         os << file;
         if (line > 0) os << ": line " << line;

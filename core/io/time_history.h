@@ -26,7 +26,8 @@ struct TimeHistory {
 // Thrown for a CSV time history that cannot be read or written. what() names the file and,
 // where they apply, the 1-based line and column, e.g.
 //   "run7.csv: line 12, column 3 ('acc2'): 'x' is not a number".
-class CsvError : public std::runtime_error {
+// A std::invalid_argument: bad input (exit 3, a bad request), like UffError.
+class CsvError : public std::invalid_argument {
  public:
   CsvError(std::string file, long line, long column, const std::string& problem);
   const std::string& file() const { return file_; }

@@ -991,7 +991,7 @@ void write_55(Writer& w, int ordinal, const UffModeShape& m, const std::string& 
 
 UffError::UffError(std::string file, int dataset_ordinal, int dataset_type, long line,
                    std::string field, const std::string& problem)
-    : std::runtime_error([&] {
+    : std::invalid_argument([&] {
         std::ostringstream os;
         os << (file.empty() ? std::string("<uff>") : file);
         if (dataset_ordinal > 0) {

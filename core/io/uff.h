@@ -21,8 +21,9 @@ namespace modalab::core::io {
 // and the record/field, e.g.
 //   "run7.uff: dataset #3 (type 58), line 41: record 7 field 2 (number of points):
 //    'x12' is not an integer".
-// Members that do not apply are 0 / empty.
-class UffError : public std::runtime_error {
+// Members that do not apply are 0 / empty. A std::invalid_argument: a file that cannot be
+// read is bad input (exit 3 in every binary, a bad request in every service).
+class UffError : public std::invalid_argument {
  public:
   UffError(std::string file, int dataset_ordinal, int dataset_type, long line, std::string field,
            const std::string& problem);

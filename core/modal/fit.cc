@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <numeric>
+#include <sstream>
 #include <stdexcept>
 
 #include "core/modal/correlation.h"
@@ -155,9 +156,17 @@ std::vector<Eigen::MatrixXd> impulse_responses(const signal::FrfSet& f, long seg
   return out;
 }
 
+// rank_limit: the numerical rank of a subspace method's data matrix (0: none); poles that
+// only orders beyond it produce fit round-off and are never selected.
 void select(const PoleSweep& sweep, const FitOptions& o, const std::vector<Dof>& dofs,
-            const std::vector<Dof>& refs, double fs, const std::string& method, FitResult& r) {
+            const std::vector<Dof>& refs, double fs, const std::string& method, FitResult& r,
+            int rank_limit = 0) {
   StabilizationOptions st = o.stabilization;
+  if (rank_limit > 0 && (st.max_physical_order == 0 || rank_limit < st.max_physical_order))
+    st.max_physical_order = rank_limit;
+  if (rank_limit > 0 && !sweep.empty() && sweep.back().order > rank_limit)
+    r.warnings.push_back("poles of orders above " + std::to_string(rank_limit) +
+                         " (the numerical rank) are not selected: they fit round-off");
   st.band_min_hz = r.band_hz[0];
   st.band_max_hz = r.band_hz[1];
   SelectionOptions sel = o.selection;
@@ -270,6 +279,7 @@ void FitOptions::validate(double fs, const std::string& run) const {
   if (segment_length < 0 || (segment_length > 0 && segment_length < 16))
     throw std::invalid_argument("segment length " + std::to_string(segment_length) + " must be >= 16 samples");
   if (block_rows < 0) throw std::invalid_argument("block rows must be >= 0");
+  if (!test_kind.empty()) data::validate_test_kind(test_kind, "test kind");
   for (double f : frequencies_hz)
     if (!(f > 0) || !std::isfinite(f)) throw std::invalid_argument("frequency " + num(f) + " Hz must be > 0");
   stabilization.validate(fs);
@@ -307,23 +317,31 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
   // the stabilization and selection, and the summed auto spectra as the indicator.
   auto select_from_sweep = [&](const PoleSweep& sweep, const std::vector<std::string>& warnings,
                                Clock::time_point t_identification, const std::vector<Dof>& references,
-                               const std::string& method) {
+                               const std::string& method, int numerical_rank) {
     r.warnings.insert(r.warnings.end(), warnings.begin(), warnings.end());
     r.seconds.identification = seconds_since(t_identification);
     report(0.6, "stabilization and selection");
     const auto t = Clock::now();
-    select(sweep, o, resp_dofs, references, fs, method, r);
+    select(sweep, o, resp_dofs, references, fs, method, r, numerical_rank);
     r.seconds.selection = seconds_since(t);
     psd_indicator(h, resp, fs, r.band_hz, r);
   };
-  const bool free_decay = h.spec.test_kind == "free_decay";
+  const std::string& test_kind = o.test_kind.empty() ? h.spec.test_kind : o.test_kind;
+  // A response-only record fitted by ERA is a free decay unless its kind says otherwise
+  // (UFF files do not say; a random, sine or ambient test without force needs SSI).
+  const bool forced_kind = test_kind == "random" || test_kind == "impact" || test_kind == "sine" || test_kind == "ambient";
+  const bool free_decay = test_kind == "free_decay" || (o.method == FitMethod::kEra && refs.empty() && !forced_kind);
+  if (free_decay && test_kind != "free_decay")
+    r.warnings.push_back("no force channel" + of_run(run) + ": fitted as a free decay from the release on (test kind '" +
+                         (test_kind.empty() ? std::string("unknown") : test_kind) + "'; say --test-kind to change it)");
   const bool impact = !refs.empty() && !free_decay &&
-                      (h.spec.test_kind == "impact" || crest_factor(h.samples[size_t(refs[0])]) > 8);
+                      (test_kind == "impact" || crest_factor(h.samples[size_t(refs[0])]) > 8);
   if (o.method == FitMethod::kPolymax || (o.method == FitMethod::kEra && !free_decay)) {
     if (refs.empty())
       throw std::invalid_argument(std::string(o.method == FitMethod::kPolymax ? "polymax" : "era on FRFs") +
                                   " needs a force channel and" + (run.empty() ? std::string(" the data") : " run " + run) +
-                                  " has none (output-only data: use --method ssi)");
+                                  " has none (output-only data: use --method ssi" +
+                                  (o.method == FitMethod::kEra ? ", or --test-kind free_decay for a free decay" : "") + ")");
     if (free_decay && o.method == FitMethod::kPolymax)
       throw std::invalid_argument("run" + (run.empty() ? std::string() : " " + run) +
                                   " is a free decay: the force is a release, not an excitation (use --method era)");
@@ -374,8 +392,66 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
       throw std::invalid_argument("only " + std::to_string(est.averages) + " averages" + of_run(run) +
                                   ": too few for an FRF estimate (need 4)");
     r.seconds.estimation = seconds_since(t0);
+    r.segment_length = fo.welch.segment_length;
+    r.frequency_resolution_hz = fs / double(fo.welch.segment_length);
+    r.segment_reason = o.segment_length > 0 ? "given" : impact ? "the spacing of the hits" : "at least 16 averages";
     if (o.method == FitMethod::kPolymax) {
+      const FitResult before = r;
       polymax_on_frfs(est.frf, o, fs, ref_dofs, r, report);
+      // The sharpest selected mode's half-power band 2ζf, Hz.
+      auto sharpest = [](const FitResult& fr) {
+        double bw = INFINITY, f = 0;
+        for (const Mode& m : fr.model.modes)
+          if (m.damping_ratio > 0 && 2 * m.damping_ratio * m.frequency_hz < bw)
+            bw = 2 * m.damping_ratio * m.frequency_hz, f = m.frequency_hz;
+        return std::pair(bw, f);
+      };
+      // Too coarse a grid for the damping: segments long enough for kMinHalfPowerLines
+      // lines across the sharpest mode's band (a multiple of 256 samples), as far as
+      // kMinAutomaticAverages averages allow; again with the new estimate, since a coarse
+      // grid's ζ is biased high and so understates the length needed (3 passes at most).
+      const long longest = std::max(fo.welch.segment_length,
+                                    2 * usable / (kMinAutomaticAverages + 1) / 256 * 256);  // K = 2N/n - 1
+      const long first_segment = r.segment_length;
+      for (int pass = 0; pass < 3 && !impact && o.segment_length == 0; ++pass) {
+        const auto [bw, f_sharp] = sharpest(r);
+        const double lines = bw / r.frequency_resolution_hz;
+        if (!std::isfinite(bw) || lines >= kMinHalfPowerLines) break;
+        const long needed = long(std::ceil(kMinHalfPowerLines * fs / bw / 256)) * 256;
+        const long seg = std::min(needed, longest);
+        if (seg <= fo.welch.segment_length) break;
+        report(0.05, "re-estimating FRFs with segments of " + std::to_string(seg) + " samples");
+        const auto t2 = Clock::now();
+        fo.welch.segment_length = seg;
+        const signal::FrfEstimate finer = signal::estimate_frf_run(trimmed, fo);
+        const double estimation = r.seconds.estimation + seconds_since(t2);
+        std::ostringstream why;
+        why.precision(3);
+        why << "lengthened from " << first_segment << " samples: a first pass's mode at " << f_sharp << " Hz spanned "
+            << lines << " lines per half-power band (" << kMinHalfPowerLines
+            << " keep the leakage bias of its damping under 1 %)";
+        r = before;
+        r.seconds.estimation = estimation;
+        r.averages = finer.averages;
+        r.segment_length = seg;
+        r.frequency_resolution_hz = fs / double(seg);
+        r.segment_reason = why.str();
+        polymax_on_frfs(finer.frf, o, fs, ref_dofs, r, report);
+      }
+      const auto [bw_final, f_final] = sharpest(r);
+      if (std::isfinite(bw_final) && bw_final / r.frequency_resolution_hz < kMinHalfPowerLines) {
+        // What would resolve it: segments giving kMinHalfPowerLines lines, 6 averages of them.
+        const double segment_s = kMinHalfPowerLines / bw_final;
+        const double need_s = segment_s * (kMinAutomaticAverages + 1) / 2;
+        std::ostringstream w;
+        w.precision(3);
+        w << "the damping of the mode at " << f_final << " Hz rests on " << bw_final / r.frequency_resolution_hz
+          << " lines per half-power band (line spacing " << r.frequency_resolution_hz
+          << " Hz): window leakage biases it high; " << kMinHalfPowerLines << " lines need segments of " << segment_s
+          << " s, and " << kMinAutomaticAverages << " averages of them a record of " << need_s << " s (this one has "
+          << double(usable) / fs << " s)" << (o.segment_length > 0 ? "; or give a longer --segment" : "");
+        r.warnings.push_back(w.str());
+      }
     } else {
       // ERA on the impulse responses of the full-band FRFs.
       report(0.3, "ERA on the FRFs' impulse responses");
@@ -389,7 +465,7 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
       r.orders = {eo.min_order, eo.max_order};
       const int count = eo.first_sample + eo.block_rows + eo.block_columns + 1;
       const EraResult er = era(impulse_responses(est.frf, fo.welch.segment_length, count), fs, eo);
-      select_from_sweep(er.sweep, er.warnings, t1, ref_dofs, "era");
+      select_from_sweep(er.sweep, er.warnings, t1, ref_dofs, "era", er.numerical_rank);
       r.averages = est.averages;  // of the FRFs, not of the indicator's spectra
     }
   } else if (o.method == FitMethod::kSsiCov) {
@@ -402,7 +478,7 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
     r.orders = {so.min_order, so.max_order};
     const Eigen::MatrixXf y = samples_matrix(h, resp);
     const SsiCovResult sr = ssi_cov(y, fs, so);
-    select_from_sweep(sr.sweep, sr.warnings, t1, {}, "ssi-cov");
+    select_from_sweep(sr.sweep, sr.warnings, t1, {}, "ssi-cov", sr.numerical_rank);
   } else {
     // ERA on a free decay: the records from the release on.
     report(0.05, "ERA on the free decay");
@@ -430,7 +506,7 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
     eo.max_order = o.max_order > 0 ? o.max_order : std::min(80, eo.block_rows * int(resp.size()));
     r.orders = {eo.min_order, eo.max_order};
     const EraResult er = era(free_decay_markov({rec}), fs, eo);
-    select_from_sweep(er.sweep, er.warnings, t1, {}, "era");
+    select_from_sweep(er.sweep, er.warnings, t1, {}, "era", er.numerical_rank);
   }
   r.model.method = to_string(o.method);
   r.model.band_hz[0] = r.band_hz[0];
@@ -502,6 +578,9 @@ nlohmann::json fit_result_json(const FitResult& r, bool include_frfs) {
             {"shape", shape},
             {"participation", part}};
     if (m.modal_mass) jm["modal_mass"] = *m.modal_mass;
+    jm["half_power_lines"] = r.frequency_resolution_hz > 0
+                                 ? json(2 * m.damping_ratio * m.frequency_hz / r.frequency_resolution_hz)
+                                 : json(nullptr);
     modes.push_back(jm);
   }
   json poles = json::array();
@@ -519,6 +598,9 @@ nlohmann::json fit_result_json(const FitResult& r, bool include_frfs) {
            {"sample_rate_hz", r.sample_rate_hz},
            {"samples_used", r.samples_used},
            {"averages", r.averages},
+           {"segment", {{"length", r.segment_length},
+                        {"frequency_resolution_hz", r.frequency_resolution_hz > 0 ? json(r.frequency_resolution_hz) : json(nullptr)},
+                        {"reason", r.segment_reason}}},
            {"response_channels", r.response_channels},
            {"reference_channels", r.reference_channels},
            {"fit_error_percent", r.fit_error_percent >= 0 ? json(r.fit_error_percent) : json(nullptr)},

@@ -46,7 +46,9 @@ struct FitOptions {
   double start_s = 0, duration_s = 0;
   // Welch segment length (samples) for FRFs and spectra; 0: automatic (impact tests: the
   // spacing of the hits; otherwise the largest power of two giving at least 16 averages
-  // at 50 % overlap, at most 16384).
+  // at 50 % overlap, at most 16384, then for pLSCF lengthened (to a multiple of 256)
+  // when a selected mode's half-power band spans fewer than kMinHalfPowerLines lines, as
+  // far as kMinAutomaticAverages averages allow, and the FRFs and modes estimated again).
   int segment_length = 0;
   // SSI-COV / ERA block rows; 0: automatic (40, fewer for short records).
   int block_rows = 0;
@@ -64,13 +66,26 @@ struct FitOptions {
   // Manual selection: the stable poles nearest these frequencies (Hz) instead of the
   // automatic clustering.
   std::vector<double> frequencies_hz;
+  // The kind of test, overriding the run's own test_kind (a UFF file cannot say it):
+  // one of core::data::known_test_kinds(), "" for the run's. Without either, ERA on
+  // responses only (no force channel) is fitted as a free decay.
+  std::string test_kind;
 
-  // Throws std::invalid_argument naming the field and value; with a sample rate, also a
+  // Throws std::invalid_argument naming the field and value (an unknown test_kind too);
+  // with a sample rate, also a
   // band at or above Nyquist ("band 10-900 Hz exceeds Nyquist 256 Hz of run r17").
   void validate(double sample_rate_hz = 0, const std::string& run = "") const;
 };
 
 using FitProgress = std::function<void(double fraction, const std::string& stage)>;
+
+// Lines per half-power band an automatic pLSCF segment aims for: a Hann-windowed Welch
+// FRF overestimates ζ by roughly 0.5·(1/lines)² relative (measured on 6-mode shaker
+// random: 2.6 lines +6.6..9.3 %, 10.4 lines +0.3 %), so 8 lines keep the bias under 1 %.
+inline constexpr double kMinHalfPowerLines = 8;
+// Fewest Welch averages an automatic segment may leave (the variance of H1 and of its
+// damping grows as the averages fall).
+inline constexpr int kMinAutomaticAverages = 6;
 
 struct FitResult {
   FitMethod method = FitMethod::kPolymax;
@@ -89,6 +104,15 @@ struct FitResult {
   Eigen::VectorXd indicator_frequency_hz, indicator;
   std::string indicator_name;
   int averages = 0;            // Welch segments averaged (FRFs / spectra)
+  // The FRFs' line spacing (Hz) behind each damping figure: a mode's half-power band
+  // 2ζf spans 2ζf / frequency_resolution_hz lines ("half_power_lines" per mode in the
+  // JSON); fewer than kMinHalfPowerLines bias ζ high by window leakage. 0 when the method
+  // works on time records (SSI-COV, ERA on a free decay). segment_length: its samples;
+  // segment_reason: how it was chosen (automatic: re-estimated when a first pass found a
+  // mode too sharp for the grid).
+  double frequency_resolution_hz = 0;
+  long segment_length = 0;
+  std::string segment_reason;
   long samples_used = 0;       // per channel
   double sample_rate_hz = 0;
   std::vector<int> response_channels, reference_channels;

@@ -120,6 +120,7 @@ void StabilizationOptions::validate(double fs) const {
   if (!(damping_min < damping_max)) fail("damping_min " + num(damping_min) + " must be below damping_max " + num(damping_max));
   if (!(mpc_min >= 0 && mpc_min <= 1)) fail("mpc_min must be in 0..1, is " + num(mpc_min));
   if (!(mpd_max_deg >= 0)) fail("mpd_max_deg must be >= 0, is " + num(mpd_max_deg));
+  if (max_physical_order < 0) fail("max_physical_order must be >= 0, is " + std::to_string(max_physical_order));
   if (!(band_min_hz >= 0) || !(band_max_hz > band_min_hz))
     fail("band " + num(band_min_hz) + "-" + num(band_max_hz) + " Hz must satisfy 0 <= min < max");
   if (fs > 0) {
@@ -171,7 +172,8 @@ StabilizationDiagram stabilization_diagram(const PoleSweep& sweep, const Stabili
         dp.mpc = mpc(v);
         dp.mpd = mpd(v);
       }
-      if (dp.frequency_hz < o.band_min_hz || dp.frequency_hz > o.band_max_hz) dp.rejected_by = "band";
+      if (o.max_physical_order > 0 && dp.order > o.max_physical_order) dp.rejected_by = "rank";
+      else if (dp.frequency_hz < o.band_min_hz || dp.frequency_hz > o.band_max_hz) dp.rejected_by = "band";
       else if (!(dp.damping_ratio > o.damping_min && dp.damping_ratio < o.damping_max)) dp.rejected_by = "damping";
       else if (has_vector && dp.mpc < o.mpc_min) dp.rejected_by = "mpc";
       else if (has_vector && dp.mpd > o.mpd_max_deg) dp.rejected_by = "mpd";
@@ -239,7 +241,10 @@ SelectionResult select_modes(const PoleSweep& sweep, const StabilizationOptions&
     }
     out.clusters[size_t(root_to_cluster[size_t(root)])].members.push_back(candidates[size_t(a)]);
   }
-  const double min_size = sel.min_cluster_fraction * double(sweep.size());
+  const long usable_orders = std::count_if(sweep.begin(), sweep.end(), [&](const auto& entry) {
+    return so.max_physical_order <= 0 || entry.order <= so.max_physical_order;
+  });
+  const double min_size = sel.min_cluster_fraction * double(usable_orders);
   out.model = empty_model(sel, d);
   for (size_t c = 0; c < out.clusters.size(); ++c) {
     PoleCluster& cl = out.clusters[c];

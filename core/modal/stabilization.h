@@ -37,6 +37,10 @@ struct StabilizationOptions {
   double mpd_max_deg = 90;
   double band_min_hz = 0;
   double band_max_hz = std::numeric_limits<double>::infinity();
+  // Highest order whose poles can be physical, 0: no limit. Subspace methods set it to the
+  // numerical rank of their data matrix: the extra poles of higher orders fit round-off
+  // (rejected_by "rank"), and the selection counts only orders up to it.
+  int max_physical_order = 0;
 
   // Throws std::invalid_argument naming the field and value; with sample_rate_hz > 0 also
   // when band_max_hz (finite) exceeds the Nyquist frequency fs/2 or band_min_hz >= fs/2.
@@ -51,7 +55,7 @@ struct DiagramPole {
   double mpc = 0, mpd = 0;  // of the shape (else participation); 0 when there is none
   PoleStatus status = PoleStatus::kNew;
   bool physical = false;    // passes every hard criterion
-  std::string rejected_by;  // "" when physical, else "band", "damping", "mpc" or "mpd"
+  std::string rejected_by;  // "" when physical, else "rank", "band", "damping", "mpc" or "mpd"
   int cluster = -1;         // index into SelectionResult::clusters, -1: none
   bool selected = false;    // the pole chosen as a mode
 };
@@ -77,7 +81,8 @@ struct SelectionOptions {
   double distance_threshold = 0.02;
   double damping_weight = 0.1;
   double mac_weight = 1.0;
-  // Clusters with fewer poles than min_cluster_fraction × (number of orders) are dropped.
+  // Clusters with fewer poles than min_cluster_fraction × (number of orders, up to the
+  // stabilization's max_physical_order) are dropped.
   double min_cluster_fraction = 0.4;
   // Poles taking part: physical ones with at least this status.
   PoleStatus min_status = PoleStatus::kStable;

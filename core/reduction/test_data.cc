@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <complex>
 #include <sstream>
 #include <stdexcept>
 
@@ -253,9 +254,12 @@ void ResonanceSearchOptions::validate() const {
   if (!(relative_threshold >= 0 && relative_threshold < 1))
     throw std::invalid_argument("relative_threshold must be in [0, 1)");
   if (min_lines < 0) throw std::invalid_argument("min_lines must be >= 0");
+  if (!(min_phase_turn_deg >= 0 && min_phase_turn_deg < 90))
+    throw std::invalid_argument("min_phase_turn_deg must be in [0, 90), is " + fmt(min_phase_turn_deg));
 }
 
-std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const ResonanceSearchOptions& options) {
+std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const ResonanceSearchOptions& options,
+                                               std::vector<RejectedPeak>* rejected) {
   options.validate();
   const Eigen::Index L = frfs.lines(), no = Eigen::Index(frfs.outputs.size()), ni = Eigen::Index(frfs.inputs.size());
   if (L < 3) throw std::invalid_argument("FRFs: fewer than 3 frequency lines");
@@ -330,6 +334,44 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const
     return true;
   };
 
+  // The phase turn of H across a peak's half-power band, projected on the leading singular
+  // vectors (u, v) of H at the peak line: h(f) = uᴴ H(f) v, unwrapped from the last line at
+  // or below f₁ to the first at or above f₂, phases interpolated linearly to f₁ and f₂.
+  auto phase_turn_deg = [&](const FrfResonance& r) {
+    const Eigen::Index k = r.line;
+    Eigen::MatrixXcd Hk(no, ni);
+    for (Eigen::Index i = 0; i < ni; ++i)
+      for (Eigen::Index o = 0; o < no; ++o) Hk(o, i) = frfs.data(k, frfs.column(o, i));
+    Eigen::JacobiSVD<Eigen::MatrixXcd> svd(Hk, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const Eigen::VectorXcd u = svd.matrixU().col(0), v = svd.matrixV().col(0);
+    auto h = [&](Eigen::Index j) {
+      std::complex<double> z = 0;
+      for (Eigen::Index i = 0; i < ni; ++i)
+        for (Eigen::Index o = 0; o < no; ++o) z += std::conj(u(o)) * frfs.data(j, frfs.column(o, i)) * v(i);
+      return z;
+    };
+    Eigen::Index a = k, b = k;
+    while (a > lo && f(a) > r.lower_hz) --a;
+    while (b < hi && f(b) < r.upper_hz) ++b;
+    std::vector<double> phase;
+    double prev = 0;
+    for (Eigen::Index j = a; j <= b; ++j) {
+      double ph = std::arg(h(j));
+      if (j > a) ph = prev + std::remainder(ph - prev, kTwoPi);
+      phase.push_back(ph);
+      prev = ph;
+    }
+    auto at = [&](double fq) {  // linear in frequency between the bracketing lines
+      for (Eigen::Index j = a; j < b; ++j)
+        if (fq <= f(j + 1)) {
+          const double t = std::clamp((fq - f(j)) / (f(j + 1) - f(j)), 0.0, 1.0);
+          return phase[size_t(j - a)] + t * (phase[size_t(j - a + 1)] - phase[size_t(j - a)]);
+        }
+      return phase.back();
+    };
+    return std::abs(at(r.upper_hz) - at(r.lower_hz)) * 360 / kTwoPi;
+  };
+
   std::vector<FrfResonance> result;
   if (!options.frequencies_hz.empty()) {
     for (double fg : options.frequencies_hz) {
@@ -348,6 +390,7 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const
       std::string why;
       if (!refine(k, r, why))
         throw std::invalid_argument("given modal frequency " + fmt(fg) + " Hz: no resolvable peak (" + why + ")");
+      r.phase_turn_deg = phase_turn_deg(r);
       result.push_back(r);
     }
   } else {
@@ -362,6 +405,16 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const
       for (Eigen::Index j = lo; j <= hi; ++j)
         if (f(j) >= r.lower_hz && f(j) <= r.upper_hz) ++inside;
       if (inside < options.min_lines) continue;
+      const double turn = phase_turn_deg(r);
+      r.phase_turn_deg = turn;
+      if (turn < options.min_phase_turn_deg) {
+        if (rejected)
+          rejected->push_back({r.frequency_hz, r.resonance.peak_norm, r.resonance.zeta, turn,
+                               "no pole: the phase turns " + fmt(turn) + " deg across its half-power band " +
+                                   fmt(r.lower_hz) + "-" + fmt(r.upper_hz) + " Hz (a mode turns it 90, at least " +
+                                   fmt(options.min_phase_turn_deg) + " required)"});
+        continue;
+      }
       result.push_back(r);
     }
   }

@@ -76,7 +76,22 @@ struct ResonanceSearchOptions {
   // spikes; an unresolved resonance cannot give ζ anyway).
   double relative_threshold = 1e-3;
   int min_lines = 2;
+  // Evidence of a pole (automatic search): the phase of the FRF at the peak, projected on
+  // its leading singular vectors, must turn by at least this many degrees across the
+  // half-power band. One lightly damped mode turns it by 90° there whatever the
+  // background; a local maximum of |H| between two modes of opposite sign (no pole)
+  // barely turns it. 0 switches the check off.
+  double min_phase_turn_deg = 45;
   void validate() const;  // throws std::invalid_argument naming the field
+};
+
+// A local maximum of the FRF norm that looked like a resonance (above the threshold, its
+// half-power band resolved) but was not taken as one, and why.
+struct RejectedPeak {
+  double frequency_hz = 0, peak_norm = 0;
+  double apparent_damping_ratio = 0;  // from its half-power band
+  double phase_turn_deg = 0;          // across that band
+  std::string reason;
 };
 
 struct FrfResonance {
@@ -84,6 +99,7 @@ struct FrfResonance {
   double frequency_hz = 0;  // ω/2π
   double lower_hz = 0, upper_hz = 0;  // half-power frequencies
   int line = 0;             // the grid line of the largest sample
+  double phase_turn_deg = 0;  // across the half-power band (see min_phase_turn_deg); 90 for one mode
 };
 
 // The resonances of a measured FRF matrix H(f) (p×m per line): N(f) = ‖H(f)‖₂ (spectral
@@ -98,8 +114,11 @@ struct FrfResonance {
 // Throws std::invalid_argument: bad options, an empty or non-ascending grid, fewer than
 // 3 lines in the band, non-finite data, a given frequency outside the band or without a
 // resolvable peak (naming it).
+// Automatic search only: a peak without evidence of a pole (min_phase_turn_deg) is not a
+// resonance; it goes to `rejected` (when given) with the reason.
 std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs,
-                                               const ResonanceSearchOptions& options = {});
+                                               const ResonanceSearchOptions& options = {},
+                                               std::vector<RejectedPeak>* rejected = nullptr);
 
 // Frequency-response norm on a grid: σ_max(G(j2πf)) for each f (Hz), of a continuous model.
 // Throws std::invalid_argument for an invalid model or a negative/non-finite frequency.

@@ -295,6 +295,13 @@ void check_panels(const std::vector<int>& panels) {
 
 }  // namespace
 
+PaddleOptions coarse_grid_paddle() {
+  PaddleOptions o;
+  o.measure_x = 6;
+  o.measure_y = 4;
+  return o;
+}
+
 void PaddleOptions::validate() const {
   require(panel_length_m > 0 && panel_width_m > 0 && gap_m > 0 && thickness_m > 0,
           "dimensions must be > 0");

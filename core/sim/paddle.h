@@ -45,6 +45,11 @@ struct PaddleOptions {
   void validate() const;
 };
 
+// The paddle measured as a lab with few accelerometers would: out of plane only, on a
+// coarse 6 × 4 grid per panel (24 points, edges included). Four rows across the width
+// cannot resolve y⁴ in a surface fit; six along the length resolve x⁴.
+PaddleOptions coarse_grid_paddle();
+
 struct MeasureOptions {
   double max_frequency_hz = 1000;  // band limit of the "test": modes above are not kept
   // Gaussian noise added to each shape value, as a fraction of the shape's largest value.

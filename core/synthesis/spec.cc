@@ -364,6 +364,8 @@ json synthesis_result_to_json(const SynthesisResult& r) {
                       {"end", std::string(1, f.end)},
                       {"point", v3(f.point)},
                       {"order", f.order},
+                      {"degree_x", f.degree_x},
+                      {"degree_y", f.degree_y},
                       {"order_reason", f.order_reason},
                       {"condition_number", f.condition_number},
                       {"max_relative_residual", f.max_relative_residual},

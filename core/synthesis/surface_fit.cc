@@ -3,6 +3,7 @@
 // that enlarge Φ (Eq. 3).
 #include "core/synthesis/surface_fit.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -112,35 +113,75 @@ SurfaceFit fit_surface(const std::vector<Eigen::Vector2d>& points,
   for (size_t i = 0; i < points.size(); ++i)
     xi[i] = (points[i] - fit.center).cwiseQuotient(fit.half_span);
 
+  // Per order, from the highest: the complete polynomial, else the largest set of its
+  // terms the layout resolves with the power of each in-plane axis capped (a grid of 4
+  // rows cannot carry y⁴ but carries x⁴, x³y, x²y², xy³ beside the cubic). Keeping what
+  // each direction supports matters on coarse grids: dropping a whole order for one
+  // direction's sake loses the other direction's curvature, and the joints' rotations.
   std::ostringstream why;
   for (int order = options.max_order; order >= 1; --order) {
-    const auto terms = polynomial_terms(order);
-    const int m = static_cast<int>(terms.size());
-    if (n < m) {
-      why << "order " << order << " needs " << m << " coefficients, there are " << n
-          << " points; ";
-      continue;
+    const auto complete = polynomial_terms(order);
+    struct Candidate {
+      int cap_x, cap_y;
+      std::vector<std::pair<int, int>> terms;
+    };
+    std::vector<Candidate> candidates;
+    for (int cx = order; cx >= 1; --cx)
+      for (int cy = order; cy >= 1; --cy) {
+        Candidate c{cx, cy, {}};
+        for (const auto& t : complete)
+          if (t.first <= cx && t.second <= cy) c.terms.push_back(t);
+        candidates.push_back(std::move(c));
+      }
+    // Most terms first; among equals the more balanced caps, then x before y (stable).
+    std::stable_sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
+      if (a.terms.size() != b.terms.size()) return a.terms.size() > b.terms.size();
+      return std::min(a.cap_x, a.cap_y) > std::min(b.cap_x, b.cap_y);
+    });
+    std::string first_problem;
+    for (const Candidate& c : candidates) {
+      const int m = static_cast<int>(c.terms.size());
+      // A capped set is only worth it when it keeps terms of this order beyond the
+      // complete lower order (else the next order's pass finds the same fit).
+      if (c.cap_x < order && c.cap_y < order) continue;
+      if (n < m) {
+        if (first_problem.empty())
+          first_problem = "order " + std::to_string(order) + " needs " + std::to_string(m) + " coefficients, there are " +
+                          std::to_string(n) + " points";
+        continue;
+      }
+      Eigen::MatrixXd V = design_matrix(xi, c.terms);
+      Eigen::JacobiSVD<Eigen::MatrixXd> svd(V, Eigen::ComputeThinU | Eigen::ComputeThinV);
+      const Eigen::VectorXd s = svd.singularValues();
+      const double rcond = s(m - 1) / s(0);
+      if (rcond < options.min_reciprocal_condition) {
+        if (first_problem.empty()) {
+          std::ostringstream p;
+          p << "order " << order << " is not resolved by the point layout (reciprocal condition " << rcond << ")";
+          first_problem = p.str();
+        }
+        continue;
+      }
+      fit.order = order;
+      fit.terms = c.terms;
+      fit.degree_x = fit.degree_y = 0;
+      for (const auto& t : c.terms) fit.degree_x = std::max(fit.degree_x, t.first), fit.degree_y = std::max(fit.degree_y, t.second);
+      fit.condition_number = 1.0 / rcond;
+      fit.design = V;
+      fit.pseudo_inverse = svd.matrixV() * s.cwiseInverse().asDiagonal() * svd.matrixU().transpose();
+      const bool full = m == static_cast<int>(complete.size());
+      if (full && order == options.max_order) {
+        why << "order " << order << " (the highest asked for) is supported by " << n << " points";
+      } else if (full) {
+        why << "order " << order << " is the highest supported";
+      } else {
+        why << first_problem << "; order " << order << " with x up to degree " << fit.degree_x << " and y up to degree "
+            << fit.degree_y << " (" << m << " of its " << complete.size() << " terms, " << n << " points)";
+      }
+      fit.order_reason = why.str();
+      return fit;
     }
-    Eigen::MatrixXd V = design_matrix(xi, terms);
-    Eigen::JacobiSVD<Eigen::MatrixXd> svd(V, Eigen::ComputeThinU | Eigen::ComputeThinV);
-    const Eigen::VectorXd s = svd.singularValues();
-    const double rcond = s(m - 1) / s(0);
-    if (rcond < options.min_reciprocal_condition) {
-      why << "order " << order << " is not resolved by the point layout (reciprocal condition "
-          << rcond << "); ";
-      continue;
-    }
-    fit.order = order;
-    fit.terms = terms;
-    fit.condition_number = 1.0 / rcond;
-    fit.design = V;
-    fit.pseudo_inverse = svd.matrixV() * s.cwiseInverse().asDiagonal() * svd.matrixU().transpose();
-    if (order == options.max_order)
-      why << "order " << order << " (the highest asked for) is supported by " << n << " points";
-    else
-      why << "order " << order << " is the highest supported";
-    fit.order_reason = why.str();
-    return fit;
+    why << (first_problem.empty() ? "order " + std::to_string(order) + " is not supported" : first_problem) << "; ";
   }
   throw std::invalid_argument("too few measuring points for any polynomial surface: " + why.str() +
                               "a plane needs 3 points not on one line");

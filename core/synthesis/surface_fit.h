@@ -63,7 +63,11 @@ std::vector<std::pair<int, int>> polynomial_terms(int order);
 // A least-squares polynomial surface basis over fixed points: the linear map from values
 // at the points to coefficients, shared by every mode of a component.
 struct SurfaceFit {
-  int order = 0;                    // complete order used
+  int order = 0;                    // total order used (of its highest term)
+  // Highest power of each in-plane axis (e1, e2 of the MeasurementPlane) among the terms:
+  // both equal `order` for a complete polynomial; one lower when the layout cannot carry
+  // that direction's highest power (4 rows of points: y up to y³).
+  int degree_x = 0, degree_y = 0;
   int max_order_tried = 0;          // the order asked for
   std::string order_reason;         // why this order (points, rank)
   double condition_number = 0;      // σ_max/σ_min of the scaled design matrix
@@ -71,7 +75,7 @@ struct SurfaceFit {
   Eigen::Vector2d half_span = Eigen::Vector2d::Ones();
   Eigen::MatrixXd design;           // points × terms, in scaled coordinates
   Eigen::MatrixXd pseudo_inverse;   // terms × points: c = pinv · w
-  std::vector<std::pair<int, int>> terms;
+  std::vector<std::pair<int, int>> terms;  // (power of x, power of y) per coefficient
 
   // 3 × points operator: rows give w, ∂w/∂x, ∂w/∂y (1/m) at `point` (local, m) from the
   // values at the fit's points. Valid for any point; the fit extrapolates outside them.
@@ -81,9 +85,11 @@ struct SurfaceFit {
   Eigen::VectorXd relative_residuals(const Eigen::MatrixXd& values) const;
 };
 
-// Fits the highest complete order up to options.max_order that `points` (local, m)
-// support. Throws std::invalid_argument when not even a plane (order 1) is supported:
-// fewer than 3 points or collinear points. Options are validated.
+// Fits the highest order up to options.max_order that `points` (local, m) support: the
+// complete polynomial of that order, or, when the layout cannot resolve it, the most of
+// its terms with the powers of x and y capped per direction (degree_x, degree_y; the
+// reason says which). Throws std::invalid_argument when not even a plane (order 1) is
+// supported: fewer than 3 points or collinear points. Options are validated.
 SurfaceFit fit_surface(const std::vector<Eigen::Vector2d>& points,
                        const SurfaceFitOptions& options = {});
 

@@ -430,6 +430,8 @@ PreparedSynthesis prepare_synthesis(const std::vector<Component>& components,
           map.block<3, 1>(6 * e + 3, c0 + nr + k) = theta;
         }
         jf.order = d.fit.order;
+        jf.degree_x = d.fit.degree_x;
+        jf.degree_y = d.fit.degree_y;
         jf.order_reason = d.fit.order_reason;
         jf.condition_number = d.fit.condition_number;
         Eigen::Index worst = 0;

@@ -95,6 +95,7 @@ struct JointEndFit {
   char end = 'a';
   Eigen::Vector3d point = Eigen::Vector3d::Zero();
   int order = 0;                  // polynomial order used
+  int degree_x = 0, degree_y = 0;  // highest power per in-plane axis (SurfaceFit)
   std::string order_reason;
   double condition_number = 0;
   double max_relative_residual = 0;  // worst mode's RMS residual / RMS value

@@ -45,6 +45,7 @@ core::modal::FitOptions fit_options_from_json(const json& b) {
   get("segment_length", o.segment_length);
   get("block_rows", o.block_rows);
   get("frequencies_hz", o.frequencies_hz);
+  get("test_kind", o.test_kind);
   o.validate();
   return o;
 }

@@ -135,7 +135,8 @@ json reduce_frfs(const ReduceRequest& q, const core::signal::FrfSet& measured, c
   red::ResonanceSearchOptions o;
   o.band_hz = {q.band_hz[0], q.band_hz[1]};
   const core::signal::FrfSet frf = ch.any() ? red::remove_channel_dynamics(measured, ch.actuator, ch.sensor) : measured;
-  const auto found = red::resonances_from_frfs(frf, o);
+  std::vector<red::RejectedPeak> rejected;
+  const auto found = red::resonances_from_frfs(frf, o, &rejected);
   if (found.empty())
     throw std::invalid_argument(where + ": no resolvable resonance in the FRFs" +
                                 (ch.any() ? std::string(" after removing the actuator/sensor dynamics") : "") +
@@ -157,9 +158,16 @@ json reduce_frfs(const ReduceRequest& q, const core::signal::FrfSet& measured, c
   for (size_t k = 0; k < found.size(); ++k) {
     idx[k]["lower_hz"] = found[k].lower_hz;
     idx[k]["upper_hz"] = found[k].upper_hz;
+    idx[k]["phase_turn_deg"] = found[k].phase_turn_deg;
   }
   out["hankel_singular_values_from_resonances"] = from_res;
   out["resonance_indices"] = idx;
+  json rej = json::array();
+  for (const auto& p : rejected)
+    rej.push_back({{"frequency_hz", p.frequency_hz}, {"peak_norm", p.peak_norm},
+                   {"apparent_damping_ratio", p.apparent_damping_ratio}, {"phase_turn_deg", p.phase_turn_deg},
+                   {"reason", p.reason}});
+  out["rejected_peaks"] = rej;
   out["resonance_norm"] = "spectral norm (largest singular value) of the measured H(jw) at each resonance peak";
   if (ch.any()) {
     out["resonance_norm"] = std::string("after removing the actuator/sensor dynamics: ") + kChannelNorm;

@@ -36,7 +36,7 @@ TEST_F(Cli, UpStartsServicesThatStatusListsAndSigintStops) {
   for (auto& p : procs)
     if (p["name"] == "modalab-ingestd") {
       found = true;
-      EXPECT_EQ(p["version"], "0.1.0");
+      EXPECT_EQ(p["version"], MODALAB_VERSION);
       EXPECT_EQ(p["role"], "service");
       EXPECT_FALSE(p["host"].get<std::string>().empty());
       EXPECT_TRUE(p["detail"].contains("blocks_stored"));

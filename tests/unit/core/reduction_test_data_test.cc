@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 #include <cstdio>
 #include <filesystem>
 #include <unistd.h>
@@ -420,6 +421,84 @@ TEST(ChannelDynamicsBadInput, ErrorsNameTheFieldAndTheValue) {
   EXPECT_NE(e.find("--sensor-model n.json (channel 1)"), std::string::npos) << e;
   EXPECT_NE(e.find("at 25 Hz"), std::string::npos) << e;
   EXPECT_NE(e.find("a zero of the channel"), std::string::npos) << e;
+}
+
+
+// Held-out case (issue 13, finding 3): the receptance of 21 lightly damped modes
+// (ζ = 0.005) with residues of random sign, written here term by term, on lines spaced
+// ζω₁/5 (10 lines across the first half-power band). Between two modes of opposite sign
+// the sum of the neighbours' tails can make a local maximum of |H| whose "half-power
+// band" resolves (it was listed as a 22nd resonance with ζ = 0.07, |H| 70 times below
+// its neighbours). A pole turns the phase by 90° across its half-power band; such a bump
+// barely turns it: every true mode is found, and nothing else.
+TEST(FrfResonances, APeakWithoutAPoleIsNotAResonance) {
+  const int modes = 21;
+  const double zeta = 0.005, f1 = 2.0;
+  // Seed 50 of this generator has such a bump at 9.93 Hz (22 peaks; 1 in 8 seeds has one).
+  std::mt19937_64 rng(50);
+  std::uniform_real_distribution<double> spread(0.85, 1.15), magnitude(0.3, 1.0);
+  std::vector<double> fr(modes), residue(modes);
+  for (int r = 0; r < modes; ++r) {
+    // 0.47-0.63 f1 apart: the half-power bands (at most 0.25 Hz wide) never overlap.
+    fr[size_t(r)] = r == 0 ? f1 : fr[size_t(r - 1)] + 0.55 * f1 * spread(rng);
+    residue[size_t(r)] = magnitude(rng) * (rng() % 2 ? 1.0 : -1.0);
+  }
+  const double df = zeta * f1 / 5;  // ζω₁/5 in Hz
+  signal::FrfSet frf;
+  frf.type = signal::FrfType::kReceptance;
+  frf.outputs = {{1, 3}};
+  frf.inputs = {{2, 3}};
+  const int lines = int(std::ceil(1.05 * fr.back() / df));
+  frf.frequency_hz = Eigen::VectorXd::LinSpaced(lines, df, df * lines);
+  frf.data.resize(lines, 1);
+  for (int k = 0; k < lines; ++k) {
+    const double w = 2 * kPi * frf.frequency_hz(k);
+    Cd h = 0;
+    for (int r = 0; r < modes; ++r) {
+      const double wr = 2 * kPi * fr[size_t(r)];
+      h += residue[size_t(r)] / Cd(wr * wr - w * w, 2 * zeta * wr * w);
+    }
+    frf.data(k, 0) = h;
+  }
+  // Without the phase evidence, the trap is there: more peaks than modes.
+  ResonanceSearchOptions off;
+  off.min_phase_turn_deg = 0;
+  const auto naive = resonances_from_frfs(frf, off);
+  ASSERT_GT(naive.size(), size_t(modes)) << "the case lost its bump between opposite-sign modes";
+  std::vector<RejectedPeak> rejected;
+  const auto found = resonances_from_frfs(frf, {}, &rejected);
+  ASSERT_EQ(found.size(), size_t(modes));
+  // Each mode is found once: its true frequency lies inside the half-power band of the
+  // resonance found for it. The half-power ζ itself is only as good as the method: the
+  // neighbours' tails tilt a weak mode's band (residues differ up to 3.3×), measured up
+  // to 19 % here, so 25 %.
+  for (int r = 0; r < modes; ++r) {
+    const FrfResonance& f = found[size_t(r)];
+    std::printf("  mode %2d %8.4f Hz: found %8.4f Hz (band %.4f-%.4f), zeta %+.1f %%, phase turn %.1f deg\n", r + 1,
+                fr[size_t(r)], f.frequency_hz, f.lower_hz, f.upper_hz, 100 * (f.resonance.zeta / zeta - 1), f.phase_turn_deg);
+    EXPECT_GE(fr[size_t(r)], f.lower_hz) << "mode " << r + 1;
+    EXPECT_LE(fr[size_t(r)], f.upper_hz) << "mode " << r + 1;
+    EXPECT_NEAR(f.resonance.zeta, zeta, 0.25 * zeta) << "mode " << r + 1;
+  }
+  ASSERT_EQ(rejected.size(), naive.size() - size_t(modes));
+  for (const RejectedPeak& p : rejected) {
+    EXPECT_LT(p.phase_turn_deg, 45) << p.frequency_hz;
+    EXPECT_GT(p.apparent_damping_ratio, 4 * zeta) << p.frequency_hz;  // a wide, low bump
+    EXPECT_NE(p.reason.find("no pole: the phase turns"), std::string::npos) << p.reason;
+    // It lies between two modes whose residues have opposite signs.
+    const auto above = std::upper_bound(fr.begin(), fr.end(), p.frequency_hz);
+    ASSERT_TRUE(above != fr.begin() && above != fr.end()) << p.frequency_hz;
+    const size_t hi = size_t(above - fr.begin());
+    EXPECT_LT(residue[hi - 1] * residue[hi], 0) << p.frequency_hz;
+  }
+  // What the check rests on: a mode's phase turns by 90° across its half-power band
+  // (within a few degrees: the neighbours' tails add a slowly turning background).
+  for (const auto& r : found) EXPECT_NEAR(r.phase_turn_deg, 90, 8) << r.frequency_hz;
+  ResonanceSearchOptions bad;
+  bad.min_phase_turn_deg = 90;
+  EXPECT_THROW(resonances_from_frfs(frf, bad), std::invalid_argument);
+  bad.min_phase_turn_deg = -1;
+  EXPECT_THROW(resonances_from_frfs(frf, bad), std::invalid_argument);
 }
 
 }  // namespace

@@ -93,22 +93,43 @@ TEST(SurfaceFit, ExactForAQuarticWithExactDerivatives) {
   EXPECT_LT(fit.relative_residuals(w)(0), 1e-12);
 }
 
-TEST(SurfaceFit, LayoutLimitsTheOrderAndTheReasonSaysSo) {
-  // Four rows of points cannot carry y⁴: order 3 is the highest the layout supports.
+TEST(SurfaceFit, LayoutLimitsEachDirectionAndTheReasonSaysSo) {
+  // Four rows of points cannot carry y⁴, seven columns carry x⁴: order 4 with y up to
+  // y³ (14 of the 15 quartic terms), not order 3 in both directions.
   const SurfaceFit fit = fit_surface(grid(7, 4, 1.2, 1.0));
-  EXPECT_EQ(fit.order, 3);
+  EXPECT_EQ(fit.order, 4);
+  EXPECT_EQ(fit.degree_x, 4);
+  EXPECT_EQ(fit.degree_y, 3);
+  EXPECT_EQ(fit.terms.size(), 14u);
   EXPECT_THAT(fit.order_reason, HasSubstr("order 4 is not resolved by the point layout"));
-  // Six points cannot carry the 10 cubic coefficients: order 2.
+  EXPECT_THAT(fit.order_reason, HasSubstr("x up to degree 4 and y up to degree 3"));
+  // Four columns and six rows: the other way round.
+  const SurfaceFit tall = fit_surface(grid(4, 6, 1.0, 1.2));
+  EXPECT_EQ(tall.degree_x, 3);
+  EXPECT_EQ(tall.degree_y, 4);
+  // A quartic in x times a linear in y is carried exactly by 4 rows: value and slopes.
+  const auto pts = grid(6, 4, 1.2, 1.0);
+  auto w_of = [](double x, double y) { return std::pow(x, 4) - 0.3 * std::pow(x, 3) * y + 0.2 * y * y * y; };
+  Eigen::VectorXd w(Eigen::Index(pts.size()));
+  for (size_t i = 0; i < pts.size(); ++i) w(Eigen::Index(i)) = w_of(pts[i].x(), pts[i].y());
+  const SurfaceFit six_by_four = fit_surface(pts);
+  const Eigen::Vector3d q = six_by_four.evaluation_operator({0.9, 0.35}) * w;
+  EXPECT_NEAR(q(0), w_of(0.9, 0.35), 1e-10);
+  EXPECT_NEAR(q(1), 4 * std::pow(0.9, 3) - 0.9 * 0.81 * 0.35, 1e-9);
+  EXPECT_NEAR(q(2), -0.3 * std::pow(0.9, 3) + 0.6 * 0.35 * 0.35, 1e-9);
+  // Six points (3 × 2): the complete quadratic needs y², which two rows cannot carry;
+  // x² is kept beside the plane and xy: order 2 with y up to degree 1.
   const SurfaceFit six = fit_surface(grid(3, 2, 1.0, 1.0));
-  EXPECT_EQ(six.order, 1);  // two rows also cannot carry y²
+  EXPECT_EQ(six.order, 2);
+  EXPECT_EQ(six.degree_y, 1);
   SurfaceFitOptions o;
   o.max_order = 2;
   EXPECT_EQ(fit_surface(grid(3, 3, 1.0, 1.0), o).order, 2);
-  // Noise-free cubic fitted with order 3 on the 7 × 4 grid: still exact.
-  Eigen::VectorXd w(28);
-  const auto pts = grid(7, 4, 1.2, 1.0);
-  for (int i = 0; i < 28; ++i) w(i) = std::pow(pts[i].x(), 3) - pts[i].x() * pts[i].y() * pts[i].y();
-  const Eigen::Vector3d e = fit.evaluation_operator({0.5, 0.5}) * w;
+  // A noise-free cubic on the 7 × 4 grid: still exact.
+  Eigen::VectorXd c(28);
+  const auto pts74 = grid(7, 4, 1.2, 1.0);
+  for (int i = 0; i < 28; ++i) c(i) = std::pow(pts74[i].x(), 3) - pts74[i].x() * pts74[i].y() * pts74[i].y();
+  const Eigen::Vector3d e = fit.evaluation_operator({0.5, 0.5}) * c;
   EXPECT_NEAR(e(1), 3 * 0.25 - 0.25, 1e-10);
   EXPECT_NEAR(e(2), -2 * 0.25, 1e-10);
 }
@@ -365,6 +386,54 @@ TEST(PaddleSynthesis, NoisyMeasurementStillAgreesAndWarnsNothingWrong) {
   for (int k = 0; k < 5; ++k) {
     EXPECT_LT(std::abs(rows[k].error_percent), 3.0) << rows[k].name;
     EXPECT_GT(rows[k].mac, 0.9) << rows[k].name;
+  }
+}
+
+// Held-out case (issue 13, finding 1): each panel measured out of plane only on a coarse
+// 6 × 4 grid (24 points), 1 % shape noise, polynomial order 4. Four rows cannot carry y⁴;
+// falling back to order 3 in both directions lost x⁴ and x³y along the panels' length:
+// on the held-out three-panel paddle modes 4 and 7 came out 3.6-4.1 % off (a plain
+// least-squares fit of the note's method: worst 3.4 %). Here the components are measured
+// to 1000 Hz, about 12 times the seventh structure mode as in the test above (the held-out
+// paddle's "120 Hz" was the same ratio for its lower modes; fewer component modes make
+// free-interface truncation, not the fit, the largest error). Goal: the first 7 modes
+// within 2 % for every noise seed, better than the order-3 fallback (measured: worst
+// 3.8-4.1 % with it, 0.9-1.1 % keeping x⁴), and the fits report order 4 with one
+// direction capped at degree 3.
+TEST(PaddleSynthesis, CoarseSixByFourGridKeepsWhatEachDirectionSupports) {
+  const sim::PaddleOptions coarse = sim::coarse_grid_paddle();
+  ASSERT_EQ(coarse.measure_x, 6);
+  ASSERT_EQ(coarse.measure_y, 4);
+  const modal::ModalModel truth = sim::paddle_modes(coarse, {0, 1, 2}, {100, 0, 1});
+  for (unsigned seed : {1u, 2u, 3u}) {
+    auto comps = sim::paddle_components(coarse, {0, 1, 2}, {1000, 0.01, seed});
+    auto worst_of = [&](const std::vector<Component>& components, bool print) {
+      SynthesisResult r = synthesize(components, sim::paddle_hinges(coarse, {0, 1, 2}));
+      const auto rows = compare_with_test(r, truth);
+      EXPECT_GE(rows.size(), 7u);
+      double worst = 0;
+      for (size_t k = 0; k < 7 && k < rows.size(); ++k) {
+        if (print)
+          std::printf("  seed %u %-12s synthesis %8.3f Hz  truth %8.3f Hz  %+6.2f %%  MAC %.4f\n", seed,
+                      rows[k].name.c_str(), rows[k].synthesis_hz, rows[k].test_hz, rows[k].error_percent, rows[k].mac);
+        EXPECT_GE(rows[k].synthesis_mode, 0) << "seed " << seed << " test mode " << k + 1 << " unpaired";
+        EXPECT_GT(rows[k].mac, 0.9) << "seed " << seed << " " << rows[k].name;
+        worst = std::max(worst, std::abs(rows[k].error_percent));
+      }
+      return std::pair(worst, r);
+    };
+    const auto [worst, r] = worst_of(comps, true);
+    EXPECT_LT(worst, 2.0) << "seed " << seed;
+    for (const auto& c : r.components)
+      for (const auto& f : c.fits) {
+        EXPECT_EQ(f.order, 4) << c.name << " " << f.joint;
+        EXPECT_EQ(std::min(f.degree_x, f.degree_y), 3) << c.name << " " << f.joint;
+        EXPECT_EQ(std::max(f.degree_x, f.degree_y), 4) << c.name << " " << f.joint;
+        EXPECT_THAT(f.order_reason, HasSubstr("up to degree 3")) << f.order_reason;
+      }
+    for (auto& c : comps) c.polynomial_order = 3;  // what the old fallback fitted
+    const double worst_cubic = worst_of(comps, false).first;
+    EXPECT_LT(worst, worst_cubic) << "seed " << seed;
   }
 }
 
