@@ -258,7 +258,7 @@ int main(int argc, char** argv) {
   services::setup_logging(o.pub ? "bench-pub" : "bench-sub", flags.log_level);
   services::install_stop_handlers();
   try {
-    services::Participant participant({flags.domain, flags.partition, ""});
+    services::Participant participant(services::dds_options(flags));
     return o.pub ? run_pub(participant, o) : run_sub(participant, o);
   } catch (const std::exception& e) {
     std::cerr << "bench_dds_throughput: " << e.what() << "\n";

@@ -10,6 +10,7 @@ packages=(
   libeigen3-dev liblapacke-dev libopenblas-dev libfftw3-dev
   libopencv-dev
   libsqlite3-dev sqlite3
+  libssl-dev openssl
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
   libceres-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev

@@ -1,12 +1,14 @@
-# services/common: participant, QoS, request/reply, status, signals. One folder per daemon.
+# services/common: participant, QoS, request/reply, status, signals, the security keystore.
+# One folder per daemon.
+find_package(OpenSSL REQUIRED)
 add_library(modalab_services_common
   common/dds.cc common/convert.cc common/process.cc common/rpc.cc common/status.cc
   common/cli.cc common/run_json.cc common/child_process.cc
-  common/plot.cc)
+  common/plot.cc common/keystore.cc)
 target_include_directories(modalab_services_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(modalab_services_common PUBLIC modalab_core modalab_idl
   CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE ${OpenCV_LIBS})
+  PRIVATE ${OpenCV_LIBS} OpenSSL::Crypto)
 target_compile_definitions(modalab_services_common PRIVATE
   MODALAB_SOURCE_DIR="${PROJECT_SOURCE_DIR}" MODALAB_VERSION="${MODALAB_VERSION}")
 

@@ -93,7 +93,7 @@ int main(int argc, char** argv) {
                     std::chrono::seconds(10), kExitTimeout, "modalab-acquire run " + so.run_id);
   so.heartbeat = [&watchdog] { watchdog.kick(); };
   try {
-    Participant participant({flags.domain, flags.partition, ""});
+    Participant participant(dds_options(flags));
     StatusPublisher status(participant, "modalab-acquire", "client");
     status.set_state("busy");
     clients::StreamSummary s = clients::stream_run(participant, *source, so);

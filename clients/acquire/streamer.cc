@@ -159,7 +159,8 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
       return fail(services::kExitTimeout,
                   "no ingest service acknowledged run " + spec.run_id + " within " +
                       std::to_string(int(o.timeout_s)) + " s (is modalab-ingestd running on domain " +
-                      std::to_string(p.options().domain) + ", partition '" + p.options().partition + "'?)");
+                      std::to_string(p.options().domain) + ", partition '" + p.options().partition + "'?" +
+                      p.unanswered_hint() + ")");
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   // The samples topic is VOLATILE: wait until the ingest's reader has matched our writer,

@@ -15,7 +15,7 @@ namespace modalab::clients {
 Commands::Commands(CLI::App& app, services::CommonFlags& flags) : flags_(flags) {
   for (auto add : {add_up_command, add_demo_command, add_status_command, add_runs_command,
                    add_echo_command, add_export_command, add_fit_command, add_servo_command,
-                   add_reduce_command, add_synth_command}) {
+                   add_reduce_command, add_synth_command, add_security_command}) {
     Entry e{nullptr, {}};
     add(app, flags, e.fn, e.sub);
     entries_.push_back(std::move(e));
@@ -45,13 +45,13 @@ std::string call_service(const services::CommonFlags& f, const std::string& topi
                          const std::string& service, const std::string& kind,
                          const std::string& body, double timeout_s, bool show_progress) {
   using namespace services;
-  Participant p({f.domain, f.partition, ""});
+  Participant p(dds_options(f));
   RequestClient client(p, topic, instance_id("modalab"));
   const auto ms = std::chrono::milliseconds(int64_t(timeout_s * 1000));
   // Discovery takes a second or two; a long analysis may take the whole timeout.
   if (!client.wait_for_service(std::min(ms, std::chrono::milliseconds(30000))))
     throw TimeoutError("no " + service + " answered on domain " + std::to_string(f.domain) +
-                       ", partition '" + f.partition + "'");
+                       ", partition '" + f.partition + "'" + p.unanswered_hint());
   RequestClient::Callbacks cb;
   std::string last_stage;
   cb.on_progress = [&](const msg::Progress& pr) {

@@ -75,5 +75,6 @@ void add_reduce_command(CLI::App& app, services::CommonFlags& f, std::function<i
 void add_fit_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_demo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_synth_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+void add_security_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 
 }  // namespace modalab::clients

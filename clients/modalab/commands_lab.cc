@@ -39,19 +39,13 @@ std::string sibling(const std::string& name) {
   return p.string();
 }
 
-std::vector<std::string> dds_args(const CommonFlags& f, const std::string& partition) {
-  std::vector<std::string> a = {"--domain", std::to_string(f.domain)};
-  if (!partition.empty()) {
-    a.push_back("--partition");
-    a.push_back(partition);
-  }
-  return a;
-}
-
 }  // namespace
 
 void add_up_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
-  sub = app.add_subcommand("up", "start every modalab service on this machine; Ctrl-C stops them");
+  sub = app.add_subcommand("up",
+                           "start every modalab service on this machine; Ctrl-C stops them.\n"
+                           "With --keystore DIR each service joins the secured lab as its identity of DIR\n"
+                           "(ingestd, modald, synthd, reduced, servod: modalab security init makes them).");
   auto store = std::make_shared<std::string>();
   {
     const char* s = std::getenv("MODALAB_STORE");
@@ -64,7 +58,11 @@ void add_up_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI
     return guarded([&] {
       std::vector<std::pair<std::string, ChildProcess>> children;
       for (const auto& name : kServices) {
-        auto args = dds_args(f, f.partition);
+        // Secured: each service joins as its own identity of the keystore (modalab-ingestd
+        // as "ingestd", ...), whatever --identity the operator gave.
+        CommonFlags service = f;
+        service.identity.clear();
+        auto args = dds_arguments(service, f.partition, name.substr(std::string("modalab-").size()));
         args.insert(args.end(), {"--store", *store, "--log-level", f.log_level});
         std::string log = log_dir->empty() ? "" : (fs::path(*log_dir) / (name + ".log")).string();
         children.emplace_back(name, ChildProcess(sibling(name), args, log));
@@ -113,7 +111,9 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
           f.partition.empty() ? "modalab-demo-" + std::to_string(getpid()) : f.partition;
       std::printf("modalab demo: store %s, domain %d, partition %s\n\n", store.c_str(), f.domain,
                   partition.c_str());
-      auto args = dds_args(f, partition);
+      CommonFlags unsecured = f;  // the demo's lab is its own, on its own partition
+      unsecured.keystore.clear();
+      auto args = dds_arguments(unsecured, partition);
       auto ingest_args = args;
       ingest_args.insert(ingest_args.end(), {"--store", store.string()});
       ChildProcess ingest(sibling("modalab-ingestd"), ingest_args, (dir / "ingestd.log").string());

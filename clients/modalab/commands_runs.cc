@@ -52,7 +52,7 @@ void add_runs_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       if (!store->empty()) {
         runs = list_runs_store(*store);
       } else {
-        Participant p({f.domain, f.partition, ""});
+        Participant p(dds_options(f));
         runs = IngestClient(p, *timeout).list_runs();
       }
       if (*json_out) {
@@ -107,7 +107,7 @@ void add_export_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
       if (!a->store.empty()) {
         th = read_run_store(a->store, a->run, progress);
       } else {
-        Participant p({f.domain, f.partition, ""});
+        Participant p(dds_options(f));
         th = IngestClient(p, a->timeout).read_run(a->run, progress);
       }
       if (tty) std::fprintf(stderr, "\n");

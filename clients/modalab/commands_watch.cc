@@ -150,7 +150,7 @@ void add_echo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       std::string t = a->topic;
       if (t.rfind("modalab/", 0) == 0) t = t.substr(8);
       g_with_samples = a->samples;
-      Participant p({f.domain, f.partition, ""});
+      Participant p(dds_options(f));
       const std::string full = "modalab/" + t;
       if (t == "runs") return echo_topic<msg::RunSpecPubSubType, msg::RunSpec>(p, full, "state_reader", a->count, a->json, a->seconds);
       if (t == "channels") return echo_topic<msg::ChannelSpecPubSubType, msg::ChannelSpec>(p, full, "state_reader", a->count, a->json, a->seconds);
@@ -180,7 +180,7 @@ void add_status_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
   sub->add_flag("--json", *json_out, "one JSON document on stdout");
   fn = [&f, wait_s, json_out] {
     return guarded([&] {
-      Participant p({f.domain, f.partition, ""});
+      Participant p(dds_options(f));
       auto* r = p.reader(p.topic<msg::ServiceStatusPubSubType>(kStatusTopic), "state_reader");
       std::map<std::string, msg::ServiceStatus> seen;
       const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(int64_t(*wait_s * 1000));

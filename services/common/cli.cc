@@ -19,6 +19,25 @@ void add_dds_flags(CLI::App& app, CommonFlags& f) {
                  "DDS partition, to keep labs or tests apart (env MODALAB_PARTITION)");
   app.add_option("--log-level", f.log_level, "trace, debug, info, warn, error")
       ->capture_default_str();
+  const char* k = std::getenv("MODALAB_KEYSTORE");
+  const char* i = std::getenv("MODALAB_IDENTITY");
+  f.keystore = k ? k : "";
+  f.identity = i ? i : "";
+  app.add_option("--keystore", f.keystore,
+                 "a lab keystore (modalab security init): join the secured lab (env MODALAB_KEYSTORE)");
+  app.add_option("--identity", f.identity,
+                 "the keystore identity to join as (env MODALAB_IDENTITY); ignored without --keystore");
+}
+
+DdsOptions dds_options(const CommonFlags& f) { return {f.domain, f.partition, "", f.keystore, f.identity}; }
+
+std::vector<std::string> dds_arguments(const CommonFlags& f, const std::string& partition,
+                                       const std::string& default_identity) {
+  std::vector<std::string> a = {"--domain", std::to_string(f.domain)};
+  if (!partition.empty()) a.insert(a.end(), {"--partition", partition});
+  if (!f.keystore.empty())
+    a.insert(a.end(), {"--keystore", f.keystore, "--identity", f.identity.empty() ? default_identity : f.identity});
+  return a;
 }
 
 void add_store_flag(CLI::App& app, CommonFlags& f, bool with_default) {

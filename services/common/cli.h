@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace modalab::services {
 
@@ -21,10 +22,20 @@ struct CommonFlags {
   std::string partition;
   std::string store;
   std::string log_level = "info";
+  std::string keystore, identity;  // DDS Security; keystore empty: unsecured
 };
 
-// --domain, --partition (defaults from MODALAB_DOMAIN / MODALAB_PARTITION), --log-level.
+// --domain, --partition (defaults from MODALAB_DOMAIN / MODALAB_PARTITION), --log-level,
+// --keystore and --identity (MODALAB_KEYSTORE / MODALAB_IDENTITY).
 void add_dds_flags(CLI::App& app, CommonFlags& flags);
+
+struct DdsOptions;  // services/common/dds.h
+// The participant options of the flags (partition: the flags' own).
+DdsOptions dds_options(const CommonFlags& flags);
+// The flags as arguments for a child binary: --domain, --partition, --keystore and
+// --identity (the identity given, else `default_identity` when secured).
+std::vector<std::string> dds_arguments(const CommonFlags& flags, const std::string& partition,
+                                       const std::string& default_identity = "");
 // --store (default MODALAB_STORE, else ./modalab.db).
 void add_store_flag(CLI::App& app, CommonFlags& flags, bool required_default = true);
 // Parses the command line. Returns the exit code when the process should end now:

@@ -1,7 +1,9 @@
 #include "services/common/dds.h"
 
+#include <fnmatch.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
@@ -10,6 +12,8 @@
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/subscriber/qos/SubscriberQos.hpp>
 #include <stdexcept>
+
+#include "services/common/keystore.h"
 
 #ifndef MODALAB_SOURCE_DIR
 #define MODALAB_SOURCE_DIR ""
@@ -80,12 +84,31 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
   if (options.domain < 0 || options.domain > 232)
     throw std::invalid_argument("domain id " + std::to_string(options.domain) +
                                 " outside 0..232");
-  participant_ =
-      factory->create_participant_with_profile(uint32_t(options.domain), "modalab_participant");
+  if (options.keystore.empty()) {
+    participant_ =
+        factory->create_participant_with_profile(uint32_t(options.domain), "modalab_participant");
+  } else {
+    // Checked here: Fast DDS refuses a bad identity, signature or grant without saying why.
+    if (options.identity.empty())
+      throw std::invalid_argument("--keystore " + options.keystore + " needs --identity NAME (env MODALAB_IDENTITY)");
+    const security::ParticipantIdentity id = security::load_identity(options.keystore, options.identity);
+    role_ = id.role;
+    if (!id.partitions.empty() && std::none_of(id.partitions.begin(), id.partitions.end(), [&](const std::string& p) {
+          return ::fnmatch(p.c_str(), options.partition.c_str(), 0) == 0;
+        }))
+      throw std::invalid_argument(refused("join", "partition '" + options.partition + "'"));
+    dds::DomainParticipantQos qos;
+    if (factory->get_participant_qos_from_profile("modalab_participant", qos) != ReturnCode_t::RETCODE_OK)
+      throw std::runtime_error("no participant profile modalab_participant in " + g_loaded_profiles);
+    for (const auto& [name, value] : security::participant_properties(id))
+      qos.properties().properties().emplace_back(name, value);
+    participant_ = factory->create_participant(uint32_t(options.domain), qos);
+  }
   if (!participant_)
     throw std::runtime_error("Fast DDS could not create a participant on domain " +
                              std::to_string(options.domain) + " with profile " +
-                             "modalab_participant of " + g_loaded_profiles);
+                             "modalab_participant of " + g_loaded_profiles +
+                             (options.keystore.empty() ? "" : " and the identity " + options.identity + " of " + options.keystore));
   dds::PublisherQos pq = dds::PUBLISHER_QOS_DEFAULT;
   dds::SubscriberQos sq = dds::SUBSCRIBER_QOS_DEFAULT;
   if (!options.partition.empty()) {
@@ -119,6 +142,7 @@ dds::Topic* Participant::topic_impl(const std::string& name,
 dds::DataWriter* Participant::writer(dds::Topic* topic, const std::string& profile,
                                      dds::DataWriterListener* l) {
   dds::DataWriter* w = publisher_->create_datawriter_with_profile(topic, profile, l);
+  if (!w && secured()) throw std::invalid_argument(refused("publish", topic->get_name()));
   if (!w)
     throw std::runtime_error("Fast DDS could not create a writer on " + topic->get_name() +
                              " with profile " + profile);
@@ -128,10 +152,23 @@ dds::DataWriter* Participant::writer(dds::Topic* topic, const std::string& profi
 dds::DataReader* Participant::reader(dds::Topic* topic, const std::string& profile,
                                      dds::DataReaderListener* l) {
   dds::DataReader* r = subscriber_->create_datareader_with_profile(topic, profile, l);
+  if (!r && secured()) throw std::invalid_argument(refused("subscribe to", topic->get_name()));
   if (!r)
     throw std::runtime_error("Fast DDS could not create a reader on " + topic->get_name() +
                              " with profile " + profile);
   return r;
+}
+
+std::string Participant::unanswered_hint() const {
+  if (!secured()) return "; a secured lab answers only participants with --keystore DIR --identity NAME";
+  return "; secured as " + options_.identity + " of " + options_.keystore +
+         ": the lab's services may use another keystore, or refuse this identity (revoked, expired)";
+}
+
+std::string Participant::refused(const char* action, const std::string& what) const {
+  return "identity " + options_.identity + " (" + (role_.empty() ? "no role" : role_) + ") may not " + action + " " +
+         what + (options_.partition.empty() ? "" : " in partition '" + options_.partition + "'") +
+         " (its permissions in " + options_.keystore + "/identities/" + options_.identity + "/permissions.xml)";
 }
 
 void Participant::remove(dds::DataWriter* w) {

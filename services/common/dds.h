@@ -33,6 +33,9 @@ struct DdsOptions {
   int domain = 0;
   std::string partition;  // empty: the default partition
   std::string qos_file;   // empty: find_qos_file()
+  // DDS Security (services/common/keystore.h): a lab keystore and the identity to join
+  // with; keystore empty: unsecured (identity ignored).
+  std::string keystore, identity;
 };
 
 // --domain / --partition defaults: MODALAB_DOMAIN (else 0), MODALAB_PARTITION (else none).
@@ -45,7 +48,10 @@ std::string find_qos_file();
 
 // The process's participant, its one publisher and one subscriber (both in the
 // partition), and the topics created so far. Throws std::runtime_error when Fast DDS
-// refuses (bad profile file, domain id out of range).
+// refuses (bad profile file, domain id out of range). With a keystore: the identity is
+// checked first (std::invalid_argument naming the file and the rule), and a writer or
+// reader its permissions refuse throws std::invalid_argument ("identity alice (viewer)
+// may not publish modalab/samples").
 class Participant {
  public:
   explicit Participant(const DdsOptions& options);
@@ -70,12 +76,18 @@ class Participant {
 
   eprosima::fastdds::dds::DomainParticipant* get() { return participant_; }
   const DdsOptions& options() const { return options_; }
+  bool secured() const { return !options_.keystore.empty(); }
+  // What to add when nobody answers: unsecured, that the lab may require --keystore;
+  // secured, that the lab may not accept this identity. Starts with "; ".
+  std::string unanswered_hint() const;
 
  private:
+  std::string refused(const char* action, const std::string& topic) const;
   eprosima::fastdds::dds::Topic* topic_impl(
       const std::string& name, const std::function<eprosima::fastdds::dds::TypeSupport()>& make);
 
   DdsOptions options_;
+  std::string role_;  // of the identity, when secured
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;

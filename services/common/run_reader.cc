@@ -31,7 +31,8 @@ void place(core::io::TimeHistory& th, const core::data::SampleBlock& b, uint64_t
 }  // namespace
 
 IngestClient::IngestClient(services::Participant& p, double timeout_s)
-    : timeout_s_(timeout_s),
+    : participant_(p),
+      timeout_s_(timeout_s),
       client_(std::make_unique<services::RequestClient>(p, "ingest", services::instance_id("modalab"))) {}
 
 IngestClient::~IngestClient() = default;
@@ -40,7 +41,7 @@ void IngestClient::connect() {
   if (connected_) return;
   if (!client_->wait_for_service(ms(timeout_s_)))
     throw services::TimeoutError("no ingest service answered within " +
-                                 std::to_string(int(timeout_s_)) + " s");
+                                 std::to_string(int(timeout_s_)) + " s" + participant_.unanswered_hint());
   connected_ = true;
 }
 

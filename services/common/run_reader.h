@@ -39,6 +39,7 @@ class IngestClient {
 
  private:
   void connect();
+  Participant& participant_;
   double timeout_s_;
   std::unique_ptr<RequestClient> client_;
   bool connected_ = false;

@@ -33,7 +33,7 @@ int run_analysis_service(int argc, char** argv, const std::string& name,
   setup_logging(log_name, flags.log_level);
   install_stop_handlers();
   try {
-    Participant participant({flags.domain, flags.partition, ""});
+    Participant participant(dds_options(flags));
     auto make = [&] {
       if constexpr (kUsesStore) {
         typename Service::Options o;

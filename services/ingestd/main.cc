@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
   opt.store = flags.store;
   opt.fsync_every_commit = !no_fsync;
   try {
-    Participant participant({flags.domain, flags.partition, ""});
+    Participant participant(dds_options(flags));
     IngestService service(participant, opt);
     StatusPublisher status(participant, "modalab-ingestd", "service",
                            [&] { return service.detail_json(); });
