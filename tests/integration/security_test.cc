@@ -4,7 +4,12 @@
 // service keeps serving the authorised clients meanwhile.
 #include <nlohmann/json.hpp>
 
+#include <signal.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cstring>
+#include <thread>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -166,6 +171,80 @@ TEST_F(SecuredLab, BadKeystoresAreRefusedNamingTheFileAndTheRule) {
   k.insert(k.end(), {"--keystore", keystore(), "runs", "--timeout", "5"});
   EXPECT_EQ(run("modalab", k, &out), 3) << out;
   EXPECT_NE(out.find("needs --identity"), std::string::npos) << out;
+}
+
+
+// An eavesdropper on the wire (issue 14): a packet capture (tcpdump, every interface) of a
+// run streamed over UDP only (shared memory never reaches a wire) holds the run id and
+// the samples' bytes when unsecured, and neither when secured: the capture proves both.
+TEST_F(SecuredLab, APacketCaptureOfASecuredRunHoldsNeitherTheSamplesNorTheRunId) {
+  const std::string tcpdump = fs::exists("/usr/bin/tcpdump") ? "/usr/bin/tcpdump" : "/usr/sbin/tcpdump";
+  if (!fs::exists(tcpdump)) GTEST_SKIP() << "no tcpdump (deploy/install-deps.sh installs it)";
+  if (::geteuid() != 0) GTEST_SKIP() << "capturing packets needs root";
+  std::string out;
+  ASSERT_EQ(run("modalab", {"security", "init", keystore(), "--lab", "wire-lab"}, &out), 0) << out;
+  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire"}, &out), 0) << out;
+  // The lab's profiles with UDPv4 as the only transport.
+  std::string qos;
+  {
+    std::ifstream in(std::string(MODALAB_SOURCE_DIR) + "/deploy/qos/modalab.xml");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    qos = ss.str();
+  }
+  const std::string shm = "<transport_id>modalab_shm</transport_id>";
+  const auto at = qos.find(shm, qos.find("<userTransports>"));
+  ASSERT_NE(at, std::string::npos);
+  qos.erase(at, shm.size());
+  const std::string qos_file = path("udp-only.xml");
+  std::ofstream(qos_file) << qos;
+  ::setenv("MODALAB_QOS", qos_file.c_str(), 1);
+  // What an eavesdropper looks for: 4 consecutive samples of channel 0 in block 10 (50 ms
+  // blocks of 102 samples, channel-major, float32 little-endian as CDR writes them).
+  core::sim::RigOptions ro;
+  ro.sample_rate_hz = 2048;
+  const core::io::TimeHistory rig = core::sim::record_time_history(*core::sim::make_rig("lumped3", ro), 2);
+  std::string sample_bytes(16, '\0');
+  std::memcpy(sample_bytes.data(), rig.samples[0].data() + 1021, 16);
+  ASSERT_NE(rig.samples[0][1021], 0.0f);
+  // The RTPS ports of this test's domain (7400 + 250 d .. + 249).
+  const int base = 7400 + 250 * domain_;
+  auto capture = [&](bool secured, const std::string& run_id) {
+    const std::string pcap = path(run_id + ".pcap");
+    services::ChildProcess dump(tcpdump,
+                                {"-i", "any", "--immediate-mode", "-U", "-n", "-w", pcap, "udp", "portrange",
+                                 std::to_string(base) + "-" + std::to_string(base + 249)},
+                                path(run_id + "-tcpdump.log"));
+    for (int i = 0; i < 50 && log_text(run_id + "-tcpdump.log").find("listening on") == std::string::npos; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    auto ia = secured ? as(keystore(), "ingestd") : dds();
+    ia.insert(ia.end(), {"--store", path(run_id + ".db")});
+    ingest_.emplace(bin("modalab-ingestd"), ia, path(run_id + "-ingestd.log"));
+    std::string acq;
+    EXPECT_EQ(acquire(secured ? keystore() : "", "stand1", run_id, &acq), 0) << acq;
+    EXPECT_EQ(stop_ingest(), 0);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // let tcpdump write what it holds
+    dump.signal(SIGINT);
+    EXPECT_TRUE(dump.wait(std::chrono::seconds(10)).has_value());
+    std::ifstream in(pcap, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  };
+  const std::string clear_id = "wire-clear-" + std::to_string(::getpid());
+  const std::string secret_id = "wire-secret-" + std::to_string(::getpid());
+  const std::string clear = capture(false, clear_id);
+  const std::string secret = capture(true, secret_id);
+  ::unsetenv("MODALAB_QOS");
+  // The secured capture saw the whole run go by: more than its 64 KiB of samples.
+  const size_t sample_total = rig.samples.size() * rig.samples[0].size() * sizeof(float);
+  EXPECT_GT(secret.size(), sample_total);
+  EXPECT_NE(clear.find(clear_id), std::string::npos) << "the unsecured capture lacks the run id";
+  EXPECT_NE(clear.find(sample_bytes), std::string::npos) << "the unsecured capture lacks the samples";
+  EXPECT_EQ(secret.find(secret_id), std::string::npos) << "the run id is readable on the wire";
+  EXPECT_EQ(secret.find(sample_bytes), std::string::npos) << "samples are readable on the wire";
+  std::printf("  capture: unsecured %zu bytes (run id and samples found), secured %zu bytes (neither)\n", clear.size(),
+              secret.size());
 }
 
 }  // namespace
