@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "clients/modalab/commands.h"
+#include "services/common/keystore.h"
 #include "core/io/text_file.h"
 #include "core/sim/paddle.h"
 #include "services/common/child_process.h"
@@ -98,9 +99,13 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       "tables on stdout, files in --out");
   auto out = std::make_shared<std::string>("./modalab-demo");
   auto seconds = std::make_shared<double>(20);
+  auto secure = std::make_shared<bool>(false);
   sub->add_option("--out", *out, "output folder")->capture_default_str();
   sub->add_option("--seconds", *seconds, "length of each simulated test, s")->capture_default_str();
-  fn = [&f, out, seconds] {
+  sub->add_flag("--secure", *secure,
+                "run the lab secured (DDS Security): a keystore in OUT/keystore (modalab security init),\n"
+                "every service as its identity, the tests streamed by a 'stand' (acquire), the rest as 'operator'");
+  fn = [&f, out, seconds, secure] {
     return guarded([&] {
       fs::create_directories(*out);
       const fs::path dir = fs::canonical(*out);
@@ -111,16 +116,35 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
           f.partition.empty() ? "modalab-demo-" + std::to_string(getpid()) : f.partition;
       std::printf("modalab demo: store %s, domain %d, partition %s\n\n", store.c_str(), f.domain,
                   partition.c_str());
-      CommonFlags unsecured = f;  // the demo's lab is its own, on its own partition
-      unsecured.keystore.clear();
-      auto args = dds_arguments(unsecured, partition);
-      auto ingest_args = args;
-      ingest_args.insert(ingest_args.end(), {"--store", store.string()});
-      ChildProcess ingest(sibling("modalab-ingestd"), ingest_args, (dir / "ingestd.log").string());
+      // The demo's lab is its own, on its own partition; secured, with a keystore of its own.
+      CommonFlags lab = f;
+      lab.partition = partition;
+      lab.keystore.clear();
+      lab.identity.clear();
+      if (*secure) {
+        const fs::path keystore = dir / "keystore";
+        fs::remove_all(keystore);
+        security::KeystoreOptions ko;
+        ko.lab = "modalab-demo";
+        ko.days = 7;
+        security::init_keystore(keystore, ko);
+        security::add_identity(keystore, "stand", security::Role::kAcquire, {partition});
+        lab.keystore = keystore.string();
+        std::printf("secured: keystore %s (identities ingestd, modald, servod, stand, operator; AES-GCM)\n\n",
+                    keystore.c_str());
+      }
+      auto args_as = [&](const std::string& identity, bool with_store) {
+        auto a = dds_arguments(lab, partition, identity);
+        if (with_store) a.insert(a.end(), {"--store", store.string()});
+        return a;
+      };
+      const auto args = args_as("stand", false);
+      ChildProcess ingest(sibling("modalab-ingestd"), args_as("ingestd", true), (dir / "ingestd.log").string());
       // The modal service reads the runs from the same store and stores its results there.
-      ChildProcess modald(sibling("modalab-modald"), ingest_args, (dir / "modald.log").string());
+      ChildProcess modald(sibling("modalab-modald"), args_as("modald", true), (dir / "modald.log").string());
       // The servo service identifies the joint from its streamed run (step 7), the same way.
-      ChildProcess servod(sibling("modalab-servod"), ingest_args, (dir / "servod.log").string());
+      ChildProcess servod(sibling("modalab-servod"), args_as("servod", true), (dir / "servod.log").string());
+      lab.identity = "operator";  // what this process joins as
 
       struct Test {
         std::string run, rig;
@@ -152,7 +176,7 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
         std::printf("   %-22s %-44s stored in %.1f s\n", t.run.c_str(), t.what.c_str(), el);
       }
       std::printf("\n2. stored runs (modalab runs)\n");
-      Participant p({f.domain, partition, ""});
+      Participant p(dds_options(lab));
       IngestClient ingest_client(p, 30);
       auto runs = ingest_client.list_runs();
       std::printf("   %-22s %-15s %4s %8s %8s %7s\n", "RUN", "RIG", "CH", "RATE Hz", "SECONDS", "BLOCKS");
@@ -266,8 +290,7 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       std::printf("\n8. the joint identified from its streamed test by modalab-servod (modalab servo run:%s)\n\n",
                   "demo-traction-drive");
       {
-        CommonFlags demo_flags = f;
-        demo_flags.partition = partition;
+        const CommonFlags& demo_flags = lab;
         const nlohmann::json id = nlohmann::json::parse(
             call_service(demo_flags, "servo", "servo service (modalab-servod)", "identify",
                          nlohmann::json{{"run_id", "demo-traction-drive"}}.dump(), 300, false));

@@ -3,7 +3,8 @@
 // PKIDH.cpp, Permissions.cpp, PermissionsParser.cpp): subjects compared as RFC 2253 strings
 // RDN by RDN ("CN=name,O=lab"); S/MIME signed with -text (PKCS7_TEXT); the permissions CA
 // needs digitalSignature; grant dates in the host's local time; a publish/subscribe rule
-// without <partitions> allows the default partition only; an expired CRL fails everyone.
+// without <partitions> allows the default partition only; an expired CRL fails everyone;
+// whole-message (RTPS) protection crashes 2.9.1's statistics (see governance_xml).
 #include "services/common/keystore.h"
 
 #include <openssl/err.h>
@@ -152,7 +153,12 @@ std::string governance_xml(const std::string& protection) {
        "      <enable_join_access_control>true</enable_join_access_control>\n"
     << "      <discovery_protection_kind>" << kind << "</discovery_protection_kind>\n"
     << "      <liveliness_protection_kind>" << kind << "</liveliness_protection_kind>\n"
-    << "      <rtps_protection_kind>" << kind << "</rtps_protection_kind>\n"
+    // Not the whole RTPS message: Fast DDS 2.9.1 appends its statistics submessage after
+    // encrypting a full message and aborts (RTPSStatisticsMessages.hpp:100, "msg->max_size
+    // >= msg->length + statistics_submessage_length"; its own TODO in RTPSMessageGroup.cpp:
+    // "Control message size if it will be encrypted"), seen streaming 402 blocks with 256
+    // in flight. Every submessage (metadata) and payload (data) is protected instead.
+    << "      <rtps_protection_kind>NONE</rtps_protection_kind>\n"
     << "      <topic_access_rules>\n        <topic_rule>\n          <topic_expression>*</topic_expression>\n"
        "          <enable_discovery_protection>true</enable_discovery_protection>\n"
        "          <enable_liveliness_protection>true</enable_liveliness_protection>\n"

@@ -247,5 +247,24 @@ TEST_F(SecuredLab, APacketCaptureOfASecuredRunHoldsNeitherTheSamplesNorTheRunId)
               secret.size());
 }
 
+
+// The whole demo secured: its own keystore, every service as its identity, the runs
+// streamed by an acquire identity and everything else as the operator; the same steps
+// and files as unsecured (20 s tests streamed with 256 blocks in flight once aborted
+// Fast DDS 2.9.1 under whole-message protection, see docs/security.md).
+TEST_F(SecuredLab, TheDemoRunsSecured) {
+  std::string out;
+  const std::string dir = path("demo");
+  auto a = dds();
+  a.insert(a.end(), {"demo", "--secure", "--out", dir, "--seconds", "20"});
+  ASSERT_EQ(run("modalab", a, &out, std::chrono::seconds(240)), 0) << out;
+  EXPECT_NE(out.find("secured: keystore"), std::string::npos) << out;
+  EXPECT_NE(out.find("8. the joint identified"), std::string::npos) << out;
+  EXPECT_TRUE(fs::exists(dir + "/keystore/identities/stand/key.pem"));
+  auto th = core::io::read_uff_time_history(dir + "/demo-lumped3-random.uff");
+  EXPECT_EQ(th.samples.size(), 4u);
+  EXPECT_EQ(th.samples[0].size(), 40960u);  // 20 s at 2048 Hz
+}
+
 }  // namespace
 }  // namespace modalab::testing
