@@ -26,9 +26,12 @@
 # Usage: bench/ingest_throughput.sh [--seconds 30] [--out results.jsonl]
 #          [--channels "64 128 256 512 768 1024 1536 2048"] [--block-ms "10 20"]
 #          [--fsync "on off"] [--dir /work/tmp/modalab-bench] [--bin build/bin]
-#          [--domain 200] [--window 256] [--keep-going]
+#          [--domain 200] [--window 256] [--keep-going] [--protection "none encrypt sign"]
 # --window N is passed to modalab-acquire (most unacknowledged blocks; 256 by default);
-# --keep-going runs the counts after a failure too.
+# --keep-going runs the counts after a failure too; --protection runs each series
+# unsecured (none) and/or in a lab secured by DDS Security (a keystore made here with
+# `modalab security init --protection encrypt|sign`; ingestd and acquire as its identities).
+# Column "prot" says which.
 set -u -o pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
@@ -43,6 +46,7 @@ bin="$root/build/bin"
 domain=200
 keep_going=0
 window=""
+protection_list=none
 fs=51200
 
 usage() { sed -n '2,/^set -u/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
@@ -58,6 +62,7 @@ while [ $# -gt 0 ]; do
     --domain) domain=$2; shift 2 ;;
     --keep-going) keep_going=1; shift ;;
     --window) window=$2; shift 2 ;;
+    --protection) protection_list=$2; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "ingest_throughput.sh: unknown argument $1 (--help)" >&2; exit 2 ;;
   esac
@@ -103,14 +108,30 @@ proc_ticks() { awk '{print $14 + $15}' "/proc/$1/stat" 2>/dev/null || echo 0; }
 # busy jiffies of the whole machine (all but idle and iowait)
 machine_busy() { awk '/^cpu /{print $2+$3+$4+$7+$8+$9}' /proc/stat; }
 
-printf '\n%-5s %5s %5s %6s %7s %7s %6s %7s %7s %6s %6s %6s %5s %8s %8s %5s\n' \
-  "fsync" "blkms" "ch" "KiB" "MB/s" "effMB/s" "0loss" "lag_s" "ingst%" "acq%" "mach%" "othr%" "load" "lat_med" "lat_p99" "pend"
+for prot in $protection_list; do
+  case "$prot" in
+    none) ;;
+    encrypt|sign)
+      "$bin/modalab" security init "$work/ks-$prot" --lab bench --protection "$prot" >/dev/null &&
+        "$bin/modalab" security add "$work/ks-$prot" bench-stand --role acquire >/dev/null ||
+        { echo "ingest_throughput.sh: could not make the $prot keystore" >&2; exit 2; } ;;
+    *) echo "ingest_throughput.sh: --protection '$prot' is not none, encrypt or sign" >&2; exit 2 ;;
+  esac
+done
+
+printf '\n%-7s %-5s %5s %5s %6s %7s %7s %6s %7s %7s %6s %6s %6s %5s %8s %8s %5s\n' \
+  "prot" "fsync" "blkms" "ch" "KiB" "MB/s" "effMB/s" "0loss" "lag_s" "ingst%" "acq%" "mach%" "othr%" "load" "lat_med" "lat_p99" "pend"
 
 case_no=0
 summary=()
 
-run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
-  local fsync=$1 bms=$2 ch=$3
+run_case() {  # fsync block_ms channels protection -> sets ok=1 when sustained
+  local fsync=$1 bms=$2 ch=$3 prot=$4
+  local sec_i=() sec_a=()
+  if [ "$prot" != none ]; then
+    sec_i=(--keystore "$work/ks-$prot" --identity ingestd)
+    sec_a=(--keystore "$work/ks-$prot" --identity bench-stand)
+  fi
   case_no=$((case_no + 1))
   wait_for_binaries
   local part="bench-ingest-$$-$case_no"
@@ -124,7 +145,7 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
   [ "$fsync" = off ] && nofsync=(--no-fsync)
   [ -n "$window" ] && win=(--window "$window")
   "$bin/modalab-ingestd" --domain "$domain" --partition "$part" --store "$store" \
-    "${nofsync[@]}" >"$ilog" 2>&1 &
+    "${nofsync[@]}" "${sec_i[@]}" >"$ilog" 2>&1 &
   ingest_pid=$!
   local i
   for i in $(seq 1 100); do
@@ -138,7 +159,7 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
   # still prints its summary) instead of waiting for it to catch up.
   local limit=$((seconds + 15 + seconds / 2))
   /usr/bin/time -f "%U %S %e" -o "$atime" timeout --signal=INT --kill-after=20 "$limit" \
-    "$bin/modalab-acquire" --domain "$domain" --partition "$part" \
+    "$bin/modalab-acquire" --domain "$domain" --partition "$part" "${sec_a[@]}" \
     simulate "synthetic:$ch" --fs "$fs" --run "bench-$ch-$bms" --seconds "$seconds" \
     --realtime --block-ms "$bms" "${win[@]}" --json --quiet >"$ajson" 2>"$alog"
   local arc=$?
@@ -159,7 +180,7 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
   rm -f "$store" "$store-wal" "$store-shm"
   local line
   line=$(jq -c -n --argjson a "$acq" --argjson f "$figures" \
-    --arg fsync "$fsync" --argjson bms "$bms" --argjson ch "$ch" --argjson fs "$fs" \
+    --arg fsync "$fsync" --arg prot "$prot" --argjson bms "$bms" --argjson ch "$ch" --argjson fs "$fs" \
     --argjson secs "$seconds" --argjson arc "$arc" --arg load "$load" \
     --argjson t0 "$t0" --argjson t1 "$t1" --argjson i0 "$i0" --argjson i1 "$i1" \
     --argjson m0 "$m0" --argjson m1 "$m1" --argjson clk "$clk" --argjson ncpu "$ncpu" \
@@ -172,7 +193,7 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
     | (($fs * $bms / 1000) | round) as $bs
     | (($secs * $fs / $bs) | ceil) as $blocks
     | {bench: "ingest_throughput", host: $host, time: (now | todate),
-       fsync: $fsync, block_ms: $bms, channels: $ch, sample_rate_hz: $fs, seconds: $secs,
+       fsync: $fsync, protection: $prot, block_ms: $bms, channels: $ch, sample_rate_hz: $fs, seconds: $secs,
        block_samples: $bs, block_kib: ($ch * $bs * 4 / 1024), blocks: $blocks,
        nominal_mb_per_s: ($ch * $fs * 4 / 1e6),
        acquire_exit: (if $arc == 124 then "stopped" else a("exit_code"; $arc) end),
@@ -196,7 +217,7 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
     | .zero_loss = (.acquire_exit == 0 and .window_full == false and .blocks_stored == .blocks
                     and .blocks_sent == .blocks and .duplicates == 0 and .resent == 0)')
   [ -n "$out" ] && echo "$line" >>"$out"
-  echo "$line" | jq -r '[.fsync, (.block_ms|tostring), (.channels|tostring),
+  echo "$line" | jq -r '[.protection, .fsync, (.block_ms|tostring), (.channels|tostring),
       (.block_kib|floor|tostring), (.nominal_mb_per_s*10|round/10|tostring),
       (.mb_per_s*10|round/10|tostring),
       (if .zero_loss then "yes" else "NO" end), (.max_lag_s // -1 | .*1000|round/1000|tostring),
@@ -205,8 +226,8 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
       (.load1_before|tostring),
       (.latency_median_ms // -1 | round|tostring), (.latency_p99_ms // -1 | round|tostring),
       (.max_pending // -1 | tostring)] | @tsv' |
-    awk -F'\t' '{printf "%-5s %5s %5s %6s %7s %7s %6s %7s %7s %6s %6s %6s %5s %8s %8s %5s\n",
-                 $1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16}'
+    awk -F'\t' '{printf "%-7s %-5s %5s %5s %6s %7s %7s %6s %7s %7s %6s %6s %6s %5s %8s %8s %5s\n",
+                 $1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17}'
   if [ "$(echo "$line" | jq -r .zero_loss)" != true ]; then
     [ "$(echo "$line" | jq -r .acquire_exit)" = stopped ] &&
       echo "       stopped after $limit s: more than $((limit - seconds)) s behind real time"
@@ -218,19 +239,21 @@ run_case() {  # fsync block_ms channels -> sets ok=1 when sustained
   fi
 }
 
-for bms in $block_ms_list; do
-  for fsync in $fsync_list; do
-    best=none
-    for ch in $channels; do
-      ok=0
-      run_case "$fsync" "$bms" "$ch"
-      if [ "$ok" = 1 ]; then
-        best=$ch
-      elif [ "$keep_going" = 0 ]; then
-        break
-      fi
+for prot in $protection_list; do
+  for bms in $block_ms_list; do
+    for fsync in $fsync_list; do
+      best=none
+      for ch in $channels; do
+        ok=0
+        run_case "$fsync" "$bms" "$ch" "$prot"
+        if [ "$ok" = 1 ]; then
+          best=$ch
+        elif [ "$keep_going" = 0 ]; then
+          break
+        fi
+      done
+      summary+=("protection $prot, block ${bms} ms, fsync $fsync: highest channel count sustained with zero loss: $best")
     done
-    summary+=("block ${bms} ms, fsync $fsync: highest channel count sustained with zero loss: $best")
   done
 done
 echo

@@ -55,8 +55,9 @@ using Kind = StoreError::Kind;
 
 constexpr uint64_t kMaxInt64 = uint64_t(std::numeric_limits<int64_t>::max());
 
-// Schema version 2 (version 1 lacked `results`; opening a version-1 store for writing adds
-// it). Changing it means a new version number and a migration in check_or_create_schema.
+// Schema version 3 (version 1 lacked `results`, version 2 `run_identities`; opening an
+// older store for writing adds what it lacks). Changing it means a new version number and
+// a migration in check_or_create_schema.
 constexpr const char* kResultsSchema = R"sql(
 CREATE TABLE IF NOT EXISTS results(
   kind TEXT NOT NULL,
@@ -67,6 +68,14 @@ CREATE TABLE IF NOT EXISTS results(
   json TEXT NOT NULL,
   PRIMARY KEY(kind, number)
 );
+)sql";
+constexpr const char* kIdentitiesSchema = R"sql(
+CREATE TABLE IF NOT EXISTS run_identities(
+  run_id TEXT NOT NULL REFERENCES runs(run_id),
+  wrote INTEGER NOT NULL,
+  subject TEXT NOT NULL,
+  PRIMARY KEY(run_id, wrote, subject)
+) WITHOUT ROWID;
 )sql";
 constexpr const char* kSchema = R"sql(
 CREATE TABLE runs(
@@ -232,6 +241,7 @@ class SqliteStore final : public Store {
   std::optional<StoredRun> find_run(const std::string& run_id) override;
   std::vector<StoredRun> list_runs() override;
   void mark_complete(const std::string& run_id) override;
+  void add_run_identity(const std::string& run_id, const std::string& subject, bool wrote) override;
   std::string put_result(const StoredResult& result) override;
   std::optional<StoredResult> find_result(const std::string& result_id) override;
   std::vector<StoredResult> list_results(const std::string& kind) override;
@@ -509,16 +519,20 @@ void SqliteStore::check_or_create_schema() {
   }
   if (app_id == kSqliteApplicationId) {
     if (version == kSqliteSchemaVersion) return;
-    if (version == 1 && !options_.read_only) {
-      // Migration 1 -> 2: the results table. Version 1 stores are otherwise identical.
+    if ((version == 1 || version == 2) && !options_.read_only) {
+      // Migrations 1 -> 2 (the results table) and 2 -> 3 (run_identities): older stores
+      // are otherwise identical.
       write_transaction([&] {
-        if (query_int("PRAGMA user_version") != 1) return;
+        const int64_t v = query_int("PRAGMA user_version");
+        if (v != 1 && v != 2) return;
         exec(kResultsSchema);
+        exec(kIdentitiesSchema);
         exec(("PRAGMA user_version = " + std::to_string(kSqliteSchemaVersion)).c_str());
       });
       return;
     }
-    if (version == 1) return;  // read-only: runs read as before; results read as none
+    // Read-only: runs read as before; what the version lacks reads as none.
+    if (version == 1 || version == 2) return;
     if (version > kSqliteSchemaVersion)
       fail(Kind::kCorrupt, not_ours + "schema version " + std::to_string(version) +
                                " is newer than this build's " +
@@ -550,6 +564,7 @@ void SqliteStore::check_or_create_schema() {
     if (query_int("PRAGMA application_id") == kSqliteApplicationId) return;
     exec(kSchema);
     exec(kResultsSchema);
+    exec(kIdentitiesSchema);
     exec(("PRAGMA application_id = " + std::to_string(kSqliteApplicationId)).c_str());
     exec(("PRAGMA user_version = " + std::to_string(kSqliteSchemaVersion)).c_str());
   });
@@ -689,7 +704,26 @@ std::optional<StoredRun> SqliteStore::stored_run(const std::string& run_id) {
   r.samples = uint64_t(sqlite3_column_int64(s, 1));
   r.complete = sqlite3_column_int(s, 2) != 0;
   r.created_ns = sqlite3_column_int64(s, 3);
+  if (query_int("PRAGMA user_version") >= 3) {
+    Use q(stmt("SELECT wrote, subject FROM run_identities WHERE run_id = ?1 ORDER BY wrote, subject"));
+    bind_text(q, 1, run_id);
+    while (step(q) == SQLITE_ROW) (sqlite3_column_int(q, 0) ? r.written_by : r.described_by).push_back(column_text(q, 1));
+  }
   return r;
+}
+
+void SqliteStore::add_run_identity(const std::string& run_id, const std::string& subject, bool wrote) {
+  Doing doing(this, "recording who " + std::string(wrote ? "wrote" : "described") + " run " + run_id);
+  if (subject.empty()) fail(Kind::kInvalid, file_ + ": an empty certificate subject for run " + run_id);
+  require_writable("record an identity of run " + run_id);
+  write_transaction([&] {
+    require_run(run_id);
+    Use s(stmt("INSERT OR IGNORE INTO run_identities(run_id, wrote, subject) VALUES(?1, ?2, ?3)"));
+    bind_text(s, 1, run_id);
+    sqlite3_bind_int(s, 2, wrote ? 1 : 0);
+    bind_text(s, 3, subject);
+    step(s);
+  });
 }
 
 std::optional<StoredRun> SqliteStore::find_run(const std::string& run_id) {

@@ -37,7 +37,7 @@ std::unique_ptr<Store> open_sqlite_store(const std::filesystem::path& file,
                                          const SqliteStoreOptions& options = {});
 
 // The schema version this build writes and reads (PRAGMA user_version).
-inline constexpr int kSqliteSchemaVersion = 2;
+inline constexpr int kSqliteSchemaVersion = 3;
 // PRAGMA application_id of a modalab store: "MLAB".
 inline constexpr int kSqliteApplicationId = 0x4D4C4142;
 

@@ -50,6 +50,10 @@ struct StoredRun {
   uint64_t samples = 0;    // samples per channel stored contiguously from sample 0
   bool complete = false;   // mark_complete was called
   int64_t created_ns = 0;  // when put_run first stored it (UTC ns since the Unix epoch)
+  // Certificate subjects (DDS Security) of the participants that described the run and
+  // that wrote its blocks, as the ingest service authenticated them ("CN=stand1,O=lab");
+  // empty in an unsecured lab.
+  std::vector<std::string> described_by, written_by;
 };
 
 struct Gap {
@@ -88,6 +92,10 @@ class Store {
   virtual std::vector<StoredRun> list_runs() = 0;
   // Marks the run as complete (idempotent). Throws kNotFound for an unknown run.
   virtual void mark_complete(const std::string& run_id) = 0;
+  // Records that the authenticated participant `subject` described the run (`wrote`
+  // false) or wrote blocks of it (true); recording it again changes nothing. Throws
+  // StoreError: kNotFound for an unknown run, kInvalid for an empty subject.
+  virtual void add_run_identity(const std::string& run_id, const std::string& subject, bool wrote) = 0;
 
   // Stores a batch of blocks in one transaction: all of it or nothing of it.
   // Every block is checked with core::data::check_block against its run first: kNotFound

@@ -25,14 +25,26 @@ void print_runs_table(const std::vector<RunListing>& runs) {
     rw = std::max(rw, int(r.spec.rig.size()));
   }
   rw = std::min(rw, 24);
-  std::printf("%-*s  %-*s  %-14s %-10s %5s %10s %9s %8s\n", w, "RUN", rw, "RIG", "COMPONENT",
-              "TEST", "CH", "RATE Hz", "SECONDS", "BLOCKS");
+  // Secured labs: who described and wrote each run (the certificate subjects the ingest
+  // service authenticated), joined when several.
+  auto joined = [](const std::vector<std::string>& subjects) {
+    std::string out;
+    for (const auto& s : subjects) out += (out.empty() ? "" : "; ") + s;
+    return out.empty() ? std::string("-") : out;
+  };
+  const bool identities = std::any_of(runs.begin(), runs.end(), [](const RunListing& r) {
+    return !r.described_by.empty() || !r.written_by.empty();
+  });
+  std::printf("%-*s  %-*s  %-14s %-10s %5s %10s %9s %8s%s\n", w, "RUN", rw, "RIG", "COMPONENT",
+              "TEST", "CH", "RATE Hz", "SECONDS", "BLOCKS", identities ? "  DESCRIBED BY / WRITTEN BY" : "");
   for (const auto& r : runs) {
     const double fs = r.spec.sample_rate_hz();
-    std::printf("%-*s  %-*s  %-14s %-10s %5zu %10.1f %9.2f %8llu\n", w, r.spec.run_id.c_str(), rw,
+    std::printf("%-*s  %-*s  %-14s %-10s %5zu %10.1f %9.2f %8llu", w, r.spec.run_id.c_str(), rw,
                 r.spec.rig.substr(0, size_t(rw)).c_str(), r.spec.component.substr(0, 14).c_str(),
                 r.spec.test_kind.substr(0, 10).c_str(), r.spec.channels.size(), fs,
                 fs > 0 ? double(r.samples) / fs : 0.0, (unsigned long long)r.blocks);
+    if (identities) std::printf("  %s / %s", joined(r.described_by).c_str(), joined(r.written_by).c_str());
+    std::printf("\n");
   }
   if (runs.empty()) std::printf("(no runs stored)\n");
 }
@@ -61,6 +73,8 @@ void add_runs_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
           json j = run_to_json(r.spec);
           j["samples"] = r.samples;
           j["blocks"] = r.blocks;
+          j["described_by"] = r.described_by;
+          j["written_by"] = r.written_by;
           a.push_back(j);
         }
         std::cout << json{{"runs", a}}.dump(2) << std::endl;

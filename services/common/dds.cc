@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
+#include <fastdds/rtps/common/InstanceHandle.h>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/publisher/qos/PublisherQos.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
@@ -68,6 +70,49 @@ std::string find_qos_file() {
   throw std::runtime_error(msg);
 }
 
+// Secured participants: the subject in each discovered participant's identity token,
+// by GUID prefix. Discovery reports a participant only once it has authenticated, and
+// its GUID prefix is derived from its certificate's subject, so the pair is what the
+// handshake proved.
+class Participant::Identities : public dds::DomainParticipantListener {
+ public:
+  void on_participant_discovery(dds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
+    using Status = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo;
+    if (info.status != Status::DISCOVERED_PARTICIPANT && info.status != Status::CHANGED_QOS_PARTICIPANT) return;
+    for (const auto& p : info.info.identity_token_.properties())
+      if (p.name() == "dds.cert.sn") {
+        std::lock_guard lock(mutex);
+        subjects[info.info.m_guid.guidPrefix] = rfc2253(p.value());
+      }
+  }
+  // The token carries OpenSSL's one-line form ("/O=lab/CN=stand1"); the keystore and the
+  // permissions use RFC 2253 ("CN=stand1,O=lab"): the same RDNs, last first.
+  static std::string rfc2253(const std::string& oneline) {
+    if (oneline.empty() || oneline[0] != '/') return oneline;
+    std::vector<std::string> rdns;
+    size_t start = 1;
+    while (start <= oneline.size()) {
+      const size_t slash = oneline.find('/', start);
+      rdns.push_back(oneline.substr(start, slash == std::string::npos ? std::string::npos : slash - start));
+      if (slash == std::string::npos) break;
+      start = slash + 1;
+    }
+    std::string out;
+    for (auto it = rdns.rbegin(); it != rdns.rend(); ++it) out += (out.empty() ? "" : ",") + *it;
+    return out;
+  }
+  mutable std::mutex mutex;
+  std::map<eprosima::fastrtps::rtps::GuidPrefix_t, std::string> subjects;
+};
+
+std::string Participant::subject_of(const eprosima::fastrtps::rtps::InstanceHandle_t& publication) const {
+  if (!identities_) return "";
+  const auto guid = eprosima::fastrtps::rtps::iHandle2GUID(publication);
+  std::lock_guard lock(identities_->mutex);
+  auto it = identities_->subjects.find(guid.guidPrefix);
+  return it == identities_->subjects.end() ? "" : it->second;
+}
+
 namespace {
 std::once_flag g_profiles_once;
 std::string g_loaded_profiles;
@@ -102,7 +147,9 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
       throw std::runtime_error("no participant profile modalab_participant in " + g_loaded_profiles);
     for (const auto& [name, value] : security::participant_properties(id))
       qos.properties().properties().emplace_back(name, value);
-    participant_ = factory->create_participant(uint32_t(options.domain), qos);
+    identities_ = std::make_unique<Identities>();
+    participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(),
+                                               dds::StatusMask::none());
   }
   if (!participant_)
     throw std::runtime_error("Fast DDS could not create a participant on domain " +

@@ -77,6 +77,9 @@ class Participant {
   eprosima::fastdds::dds::DomainParticipant* get() { return participant_; }
   const DdsOptions& options() const { return options_; }
   bool secured() const { return !options_.keystore.empty(); }
+  // The certificate subject ("CN=stand1,O=lab") of the authenticated participant that
+  // wrote a sample (SampleInfo::publication_handle); "" unsecured or not yet discovered.
+  std::string subject_of(const eprosima::fastrtps::rtps::InstanceHandle_t& publication) const;
   // What to add when nobody answers: unsecured, that the lab may require --keystore;
   // secured, that the lab may not accept this identity. Starts with "; ".
   std::string unanswered_hint() const;
@@ -88,6 +91,8 @@ class Participant {
 
   DdsOptions options_;
   std::string role_;  // of the identity, when secured
+  class Identities;   // subjects of the discovered (authenticated) participants
+  std::unique_ptr<Identities> identities_;
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;

@@ -52,8 +52,9 @@ std::vector<RunListing> IngestClient::list_runs() {
   std::vector<RunListing> out;
   const json result = json::parse(r.result_json());  // keep it alive for the loop
   for (const auto& j : result.at("runs"))
-    out.push_back({services::run_from_json(j), j.value("samples", uint64_t(0)),
-                   j.value("blocks", uint64_t(0))});
+    out.push_back({services::run_from_json(j), j.value("samples", uint64_t(0)), j.value("blocks", uint64_t(0)),
+                   j.value("described_by", std::vector<std::string>{}),
+                   j.value("written_by", std::vector<std::string>{})});
   return out;
 }
 
@@ -92,7 +93,7 @@ std::vector<RunListing> list_runs_store(const std::string& store) {
   o.create = false;
   auto s = storage::open_sqlite_store(store, o);
   std::vector<RunListing> out;
-  for (auto& r : s->list_runs()) out.push_back({r.spec, r.samples, r.blocks});
+  for (auto& r : s->list_runs()) out.push_back({r.spec, r.samples, r.blocks, r.described_by, r.written_by});
   return out;
 }
 

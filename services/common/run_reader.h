@@ -22,6 +22,7 @@ class RequestClient;
 struct RunListing {
   core::data::RunSpec spec;
   uint64_t samples = 0, blocks = 0;
+  std::vector<std::string> described_by, written_by;  // certificate subjects (secured labs)
 };
 
 // Progress callback: fraction 0..1.

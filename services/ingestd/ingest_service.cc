@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <tuple>
 #include <chrono>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <nlohmann/json.hpp>
@@ -26,7 +27,23 @@ struct IngestService::PendingDescriptions {
   // Complete descriptions not yet stored because the store writer held the write lock
   // longer than busy_timeout (a long commit): tried again at the next poll, not refused.
   std::set<std::string> retry;
+  // Secured labs: the certificate subject that described each run, and the (run,
+  // subject, wrote) identities already recorded in the store.
+  std::map<std::string, std::string> describer;
+  std::set<std::tuple<std::string, std::string, bool>> recorded;
 };
+
+// Records once that `subject` described or wrote `run` (secured labs; "" does nothing).
+// A busy store is tried again with the next description or block.
+void IngestService::record_identity(const std::string& run, const std::string& subject, bool wrote) {
+  if (subject.empty() || pending_->recorded.count({run, subject, wrote})) return;
+  try {
+    store_->add_run_identity(run, subject, wrote);
+    pending_->recorded.insert({run, subject, wrote});
+  } catch (const storage::StoreError& e) {
+    spdlog::warn("run {}: could not record that {} {} it: {}", run, subject, wrote ? "wrote" : "described", e.what());
+  }
+}
 
 void LatencyStats::add(double ms) {
   std::lock_guard lock(mutex_);
@@ -160,6 +177,7 @@ void IngestService::poll_descriptions() {
   touched.swap(pending_->retry);
   while (runs_->take_next_sample(&r, &info) == ReturnCode_t::RETCODE_OK)
     if (info.valid_data) {
+      pending_->describer[r.run_id()] = participant_.subject_of(info.publication_handle);
       pending_->runs[r.run_id()] = r;
       pending_->failed.erase(r.run_id());
       touched.insert(r.run_id());
@@ -194,6 +212,7 @@ void IngestService::poll_descriptions() {
       }
       store_->put_run(spec);
       runs_known_[id] = spec;
+      record_identity(id, pending_->describer[id], false);
       if (announced_.insert(id).second) {
         const int64_t through = store_->stored_through(id, rm.source());
         spdlog::info("run {} from {}: {} channels at {} Hz ({}, {}){}", id, rm.source(),
@@ -265,6 +284,7 @@ void IngestService::take_batch() {
       if (st != sources_.end() && st->second.rejected_sequence == int64_t(b.sequence))
         st->second = {};  // re-sent valid
     }
+    if (participant_.secured()) record_identity(b.run_id, participant_.subject_of(info.publication_handle), true);
     batch.keys.insert(key);
     batch.sent_ns.push_back(m.sent_time_ns());
     batch.taken.push_back(taken);
@@ -398,6 +418,8 @@ json run_json(const storage::StoredRun& r) {
   json j = run_to_json(r.spec);
   j["samples"] = r.samples;
   j["blocks"] = r.blocks;
+  j["described_by"] = r.described_by;
+  j["written_by"] = r.written_by;
   return j;
 }
 }  // namespace

@@ -151,6 +151,7 @@ class IngestService {
   std::thread writer_;
   struct PendingDescriptions;
   std::unique_ptr<PendingDescriptions> pending_;
+  void record_identity(const std::string& run, const std::string& subject, bool wrote);
 };
 
 }  // namespace modalab::services

@@ -128,6 +128,18 @@ TEST_F(SecuredLab, OnlyEnrolledIdentitiesStoreAndTheRefusedAreToldWhy) {
   auto ids = stored_runs();
   std::sort(ids.begin(), ids.end());
   EXPECT_EQ(ids, (std::vector<std::string>{"sec1", "sec2"}));
+  // The store says who described and wrote each run: the subject the handshake proved.
+  auto r = as(keystore(), "alice");
+  r.insert(r.end(), {"runs", "--json"});
+  ASSERT_EQ(run("modalab", r, &out), 0) << out;
+  const json listing = json::parse(out.substr(out.find('{')));
+  for (const auto& run_entry : listing["runs"]) {
+    EXPECT_EQ(run_entry["described_by"], json::array({"CN=stand1,O=lab-one"})) << run_entry.dump();
+    EXPECT_EQ(run_entry["written_by"], json::array({"CN=stand1,O=lab-one"})) << run_entry.dump();
+  }
+  r.pop_back();
+  ASSERT_EQ(run("modalab", r, &out), 0) << out;
+  EXPECT_NE(out.find("CN=stand1,O=lab-one / CN=stand1,O=lab-one"), std::string::npos) << out;
 }
 
 TEST_F(SecuredLab, BadKeystoresAreRefusedNamingTheFileAndTheRule) {

@@ -582,6 +582,43 @@ TEST_F(SqliteStoreTest, VersionOneStoreGainsTheResultsTable) {
   EXPECT_EQ(store->put_result({"", "servo", "spec.json", "{}", 0}), "servo-1");
 }
 
+// Who described and wrote a run (secured labs): recorded once each, listed with the run,
+// kept across reopening; an unknown run or an empty subject is refused.
+TEST_F(SqliteStoreTest, RunIdentitiesAreRecordedOnceAndListedWithTheRun) {
+  auto store = open();
+  store->put_run(make_run("r1", 2, 512));
+  store->add_run_identity("r1", "CN=stand1,O=lab", false);
+  store->add_run_identity("r1", "CN=stand1,O=lab", true);
+  store->add_run_identity("r1", "CN=stand1,O=lab", true);  // again: no change
+  store->add_run_identity("r1", "CN=stand2,O=lab", true);
+  EXPECT_EQ(error_kind([&] { store->add_run_identity("r9", "CN=x,O=lab", true); }), Kind::kNotFound);
+  EXPECT_EQ(error_kind([&] { store->add_run_identity("r1", "", true); }), Kind::kInvalid);
+  store.reset();
+  const auto run = open()->find_run("r1");
+  ASSERT_TRUE(run.has_value());
+  EXPECT_EQ(run->described_by, (std::vector<std::string>{"CN=stand1,O=lab"}));
+  EXPECT_EQ(run->written_by, (std::vector<std::string>{"CN=stand1,O=lab", "CN=stand2,O=lab"}));
+}
+
+TEST_F(SqliteStoreTest, VersionTwoStoreGainsTheIdentitiesTable) {
+  {
+    auto store = open();
+    store->put_run(make_run("r1", 2, 512));
+  }
+  raw_sql("DROP TABLE run_identities; PRAGMA user_version = 2;");
+  {
+    SqliteStoreOptions read_only;
+    read_only.read_only = true;
+    auto store = open(read_only);
+    const auto run = store->find_run("r1");  // read-only: no migration, no identities
+    ASSERT_TRUE(run.has_value());
+    EXPECT_TRUE(run->described_by.empty());
+  }
+  auto store = open();
+  store->add_run_identity("r1", "CN=stand1,O=lab", false);
+  EXPECT_EQ(store->find_run("r1")->described_by, (std::vector<std::string>{"CN=stand1,O=lab"}));
+}
+
 TEST(StoreErrorTest, KindNames) {
   EXPECT_EQ(to_string(StoreError::Kind::kDiskFull), "disk_full");
   EXPECT_EQ(to_string(StoreError::Kind::kReadOnly), "read_only");
