@@ -165,7 +165,10 @@ std::string governance_xml(const std::string& protection) {
        "          <enable_read_access_control>true</enable_read_access_control>\n"
        "          <enable_write_access_control>true</enable_write_access_control>\n"
     << "          <metadata_protection_kind>" << kind << "</metadata_protection_kind>\n"
-    << "          <data_protection_kind>" << kind << "</data_protection_kind>\n"
+    // sign: the submessage GMAC (metadata) already covers each DATA's payload; payload
+    // SIGN itself fails in Fast DDS 2.9.1 ("Error decoding encoded payload" at every
+    // reader, nothing delivered: seen with bench/ingest_throughput.sh --protection sign).
+    << "          <data_protection_kind>" << (protection == "sign" ? "NONE" : kind) << "</data_protection_kind>\n"
     << "        </topic_rule>\n      </topic_access_rules>\n    </domain_rule>\n  </domain_access_rules>\n</dds>\n";
   return x.str();
 }

@@ -278,5 +278,18 @@ TEST_F(SecuredLab, TheDemoRunsSecured) {
   EXPECT_EQ(th.samples[0].size(), 40960u);  // 20 s at 2048 Hz
 }
 
+
+// --protection sign: authenticated (GMAC) but readable; runs flow and are stored like
+// encrypted ones (payload-level SIGN failed to decode in Fast DDS 2.9.1, so the
+// governance signs every submessage instead, which covers the payloads).
+TEST_F(SecuredLab, ASignedLabStoresRunsToo) {
+  std::string out;
+  ASSERT_EQ(run("modalab", {"security", "init", keystore(), "--protection", "sign"}, &out), 0) << out;
+  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire"}, &out), 0) << out;
+  start_secured_ingest("ingestd.log");
+  ASSERT_EQ(acquire(keystore(), "stand1", "signed1", &out), 0) << out;
+  EXPECT_EQ(stored_runs(), (std::vector<std::string>{"signed1"}));
+}
+
 }  // namespace
 }  // namespace modalab::testing
