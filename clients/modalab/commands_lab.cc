@@ -61,9 +61,7 @@ void add_up_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI
       for (const auto& name : kServices) {
         // Secured: each service joins as its own identity of the keystore (modalab-ingestd
         // as "ingestd", ...), whatever --identity the operator gave.
-        CommonFlags service = f;
-        service.identity.clear();
-        auto args = dds_arguments(service, f.partition, name.substr(std::string("modalab-").size()));
+        auto args = dds_arguments(f, name.substr(std::string("modalab-").size()));
         args.insert(args.end(), {"--store", *store, "--log-level", f.log_level});
         std::string log = log_dir->empty() ? "" : (fs::path(*log_dir) / (name + ".log")).string();
         children.emplace_back(name, ChildProcess(sibling(name), args, log));
@@ -120,7 +118,6 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       CommonFlags lab = f;
       lab.partition = partition;
       lab.keystore.clear();
-      lab.identity.clear();
       if (*secure) {
         const fs::path keystore = dir / "keystore";
         fs::remove_all(keystore);
@@ -134,7 +131,7 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
                     keystore.c_str());
       }
       auto args_as = [&](const std::string& identity, bool with_store) {
-        auto a = dds_arguments(lab, partition, identity);
+        auto a = dds_arguments(lab, identity);
         if (with_store) a.insert(a.end(), {"--store", store.string()});
         return a;
       };

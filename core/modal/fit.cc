@@ -393,7 +393,6 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
                                   ": too few for an FRF estimate (need 4)");
     r.seconds.estimation = seconds_since(t0);
     r.segment_length = fo.welch.segment_length;
-    r.frequency_resolution_hz = fs / double(fo.welch.segment_length);
     r.segment_reason = o.segment_length > 0 ? "given" : impact ? "the spacing of the hits" : "at least 16 averages";
     if (o.method == FitMethod::kPolymax) {
       const FitResult before = r;
@@ -415,7 +414,7 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
       const long first_segment = r.segment_length;
       for (int pass = 0; pass < 3 && !impact && o.segment_length == 0; ++pass) {
         const auto [bw, f_sharp] = sharpest(r);
-        const double lines = bw / r.frequency_resolution_hz;
+        const double lines = bw / r.frequency_resolution_hz();
         if (!std::isfinite(bw) || lines >= kMinHalfPowerLines) break;
         const long needed = long(std::ceil(kMinHalfPowerLines * fs / bw / 256)) * 256;
         const long seg = std::min(needed, longest);
@@ -434,19 +433,18 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
         r.seconds.estimation = estimation;
         r.averages = finer.averages;
         r.segment_length = seg;
-        r.frequency_resolution_hz = fs / double(seg);
         r.segment_reason = why.str();
         polymax_on_frfs(finer.frf, o, fs, ref_dofs, r, report);
       }
       const auto [bw_final, f_final] = sharpest(r);
-      if (std::isfinite(bw_final) && bw_final / r.frequency_resolution_hz < kMinHalfPowerLines) {
+      if (std::isfinite(bw_final) && bw_final / r.frequency_resolution_hz() < kMinHalfPowerLines) {
         // What would resolve it: segments giving kMinHalfPowerLines lines, 6 averages of them.
         const double segment_s = kMinHalfPowerLines / bw_final;
         const double need_s = segment_s * (kMinAutomaticAverages + 1) / 2;
         std::ostringstream w;
         w.precision(3);
-        w << "the damping of the mode at " << f_final << " Hz rests on " << bw_final / r.frequency_resolution_hz
-          << " lines per half-power band (line spacing " << r.frequency_resolution_hz
+        w << "the damping of the mode at " << f_final << " Hz rests on " << bw_final / r.frequency_resolution_hz()
+          << " lines per half-power band (line spacing " << r.frequency_resolution_hz()
           << " Hz): window leakage biases it high; " << kMinHalfPowerLines << " lines need segments of " << segment_s
           << " s, and " << kMinAutomaticAverages << " averages of them a record of " << need_s << " s (this one has "
           << double(usable) / fs << " s)" << (o.segment_length > 0 ? "; or give a longer --segment" : "");
@@ -578,8 +576,8 @@ nlohmann::json fit_result_json(const FitResult& r, bool include_frfs) {
             {"shape", shape},
             {"participation", part}};
     if (m.modal_mass) jm["modal_mass"] = *m.modal_mass;
-    jm["half_power_lines"] = r.frequency_resolution_hz > 0
-                                 ? json(2 * m.damping_ratio * m.frequency_hz / r.frequency_resolution_hz)
+    jm["half_power_lines"] = r.frequency_resolution_hz() > 0
+                                 ? json(2 * m.damping_ratio * m.frequency_hz / r.frequency_resolution_hz())
                                  : json(nullptr);
     modes.push_back(jm);
   }
@@ -599,7 +597,7 @@ nlohmann::json fit_result_json(const FitResult& r, bool include_frfs) {
            {"samples_used", r.samples_used},
            {"averages", r.averages},
            {"segment", {{"length", r.segment_length},
-                        {"frequency_resolution_hz", r.frequency_resolution_hz > 0 ? json(r.frequency_resolution_hz) : json(nullptr)},
+                        {"frequency_resolution_hz", r.frequency_resolution_hz() > 0 ? json(r.frequency_resolution_hz()) : json(nullptr)},
                         {"reason", r.segment_reason}}},
            {"response_channels", r.response_channels},
            {"reference_channels", r.reference_channels},

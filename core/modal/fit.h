@@ -104,17 +104,20 @@ struct FitResult {
   Eigen::VectorXd indicator_frequency_hz, indicator;
   std::string indicator_name;
   int averages = 0;            // Welch segments averaged (FRFs / spectra)
-  // The FRFs' line spacing (Hz) behind each damping figure: a mode's half-power band
-  // 2ζf spans 2ζf / frequency_resolution_hz lines ("half_power_lines" per mode in the
-  // JSON); fewer than kMinHalfPowerLines bias ζ high by window leakage. 0 when the method
-  // works on time records (SSI-COV, ERA on a free decay). segment_length: its samples;
-  // segment_reason: how it was chosen (automatic: re-estimated when a first pass found a
-  // mode too sharp for the grid).
-  double frequency_resolution_hz = 0;
+  // The Welch segment (samples) behind the FRFs, 0 when the method works on time records
+  // (SSI-COV, ERA on a free decay) or on given FRFs; segment_reason: how it was chosen
+  // (automatic: re-estimated when a first pass found a mode too sharp for the grid).
   long segment_length = 0;
   std::string segment_reason;
   long samples_used = 0;       // per channel
   double sample_rate_hz = 0;
+  // The FRFs' line spacing (Hz) behind each damping figure, fs / segment_length (0
+  // without a segment): a mode's half-power band 2ζf spans 2ζf / this many lines
+  // ("half_power_lines" per mode in the JSON); fewer than kMinHalfPowerLines bias ζ high
+  // by window leakage.
+  double frequency_resolution_hz() const {
+    return segment_length > 0 ? sample_rate_hz / double(segment_length) : 0.0;
+  }
   std::vector<int> response_channels, reference_channels;
   std::vector<std::string> warnings;
   struct Seconds {

@@ -277,13 +277,15 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const
       throw std::invalid_argument("band " + fmt(options.band_hz[0]) + ":" + fmt(options.band_hz[1]) +
                                   " Hz holds fewer than 3 lines of the FRFs (" + fmt(f(0)) + ".." + fmt(f(L - 1)) + " Hz)");
   }
-  Eigen::VectorXd N(L);
-  for (Eigen::Index k = 0; k < L; ++k) {
+  // H at line k, outputs × inputs.
+  auto matrix_at = [&](Eigen::Index k) {
     Eigen::MatrixXcd H(no, ni);
     for (Eigen::Index i = 0; i < ni; ++i)
       for (Eigen::Index o = 0; o < no; ++o) H(o, i) = frfs.data(k, frfs.column(o, i));
-    N(k) = spectral_norm(H);
-  }
+    return H;
+  };
+  Eigen::VectorXd N(L);
+  for (Eigen::Index k = 0; k < L; ++k) N(k) = spectral_norm(matrix_at(k));
   const double nmax = N.segment(lo, hi - lo + 1).maxCoeff();
 
   // Refines the peak at line k (a local maximum inside (lo, hi)); false with `why` when the
@@ -339,17 +341,9 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const
   // or below f₁ to the first at or above f₂, phases interpolated linearly to f₁ and f₂.
   auto phase_turn_deg = [&](const FrfResonance& r) {
     const Eigen::Index k = r.line;
-    Eigen::MatrixXcd Hk(no, ni);
-    for (Eigen::Index i = 0; i < ni; ++i)
-      for (Eigen::Index o = 0; o < no; ++o) Hk(o, i) = frfs.data(k, frfs.column(o, i));
-    Eigen::JacobiSVD<Eigen::MatrixXcd> svd(Hk, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    Eigen::JacobiSVD<Eigen::MatrixXcd> svd(matrix_at(k), Eigen::ComputeThinU | Eigen::ComputeThinV);
     const Eigen::VectorXcd u = svd.matrixU().col(0), v = svd.matrixV().col(0);
-    auto h = [&](Eigen::Index j) {
-      std::complex<double> z = 0;
-      for (Eigen::Index i = 0; i < ni; ++i)
-        for (Eigen::Index o = 0; o < no; ++o) z += std::conj(u(o)) * frfs.data(j, frfs.column(o, i)) * v(i);
-      return z;
-    };
+    auto h = [&](Eigen::Index j) { return u.dot(matrix_at(j) * v); };  // uᴴ H v (dot conjugates u)
     Eigen::Index a = k, b = k;
     while (a > lo && f(a) > r.lower_hz) --a;
     while (b < hi && f(b) < r.upper_hz) ++b;

@@ -125,9 +125,12 @@ SurfaceFit fit_surface(const std::vector<Eigen::Vector2d>& points,
       int cap_x, cap_y;
       std::vector<std::pair<int, int>> terms;
     };
+    // Capped sets keep one direction at the full order: with both capped below it they
+    // hold no term of this order beyond the complete lower order, which the next pass fits.
     std::vector<Candidate> candidates;
     for (int cx = order; cx >= 1; --cx)
       for (int cy = order; cy >= 1; --cy) {
+        if (cx < order && cy < order) continue;
         Candidate c{cx, cy, {}};
         for (const auto& t : complete)
           if (t.first <= cx && t.second <= cy) c.terms.push_back(t);
@@ -141,9 +144,6 @@ SurfaceFit fit_surface(const std::vector<Eigen::Vector2d>& points,
     std::string first_problem;
     for (const Candidate& c : candidates) {
       const int m = static_cast<int>(c.terms.size());
-      // A capped set is only worth it when it keeps terms of this order beyond the
-      // complete lower order (else the next order's pass finds the same fit).
-      if (c.cap_x < order && c.cap_y < order) continue;
       if (n < m) {
         if (first_problem.empty())
           first_problem = "order " + std::to_string(order) + " needs " + std::to_string(m) + " coefficients, there are " +

@@ -31,12 +31,10 @@ void add_dds_flags(CLI::App& app, CommonFlags& f) {
 
 DdsOptions dds_options(const CommonFlags& f) { return {f.domain, f.partition, "", f.keystore, f.identity}; }
 
-std::vector<std::string> dds_arguments(const CommonFlags& f, const std::string& partition,
-                                       const std::string& default_identity) {
+std::vector<std::string> dds_arguments(const CommonFlags& f, const std::string& identity) {
   std::vector<std::string> a = {"--domain", std::to_string(f.domain)};
-  if (!partition.empty()) a.insert(a.end(), {"--partition", partition});
-  if (!f.keystore.empty())
-    a.insert(a.end(), {"--keystore", f.keystore, "--identity", f.identity.empty() ? default_identity : f.identity});
+  if (!f.partition.empty()) a.insert(a.end(), {"--partition", f.partition});
+  if (!f.keystore.empty()) a.insert(a.end(), {"--keystore", f.keystore, "--identity", identity});
   return a;
 }
 

@@ -32,10 +32,9 @@ void add_dds_flags(CLI::App& app, CommonFlags& flags);
 struct DdsOptions;  // services/common/dds.h
 // The participant options of the flags (partition: the flags' own).
 DdsOptions dds_options(const CommonFlags& flags);
-// The flags as arguments for a child binary: --domain, --partition, --keystore and
-// --identity (the identity given, else `default_identity` when secured).
-std::vector<std::string> dds_arguments(const CommonFlags& flags, const std::string& partition,
-                                       const std::string& default_identity = "");
+// The flags as arguments for a child binary: --domain, --partition, and when secured
+// --keystore and --identity `identity` (the child's own, e.g. "ingestd").
+std::vector<std::string> dds_arguments(const CommonFlags& flags, const std::string& identity);
 // --store (default MODALAB_STORE, else ./modalab.db).
 void add_store_flag(CLI::App& app, CommonFlags& flags, bool required_default = true);
 // Parses the command line. Returns the exit code when the process should end now:

@@ -284,7 +284,7 @@ void IngestService::take_batch() {
       if (st != sources_.end() && st->second.rejected_sequence == int64_t(b.sequence))
         st->second = {};  // re-sent valid
     }
-    if (participant_.secured()) record_identity(b.run_id, participant_.subject_of(info.publication_handle), true);
+    record_identity(b.run_id, participant_.subject_of(info.publication_handle), true);  // "" unsecured: nothing
     batch.keys.insert(key);
     batch.sent_ns.push_back(m.sent_time_ns());
     batch.taken.push_back(taken);

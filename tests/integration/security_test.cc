@@ -36,15 +36,12 @@ class SecuredLab : public Lab {
     a.insert(a.end(), {"--store", store()});
     ingest_.emplace(bin("modalab-ingestd"), a, path(log));
   }
-  int acquire(const std::string& keystore_dir, const std::string& identity, const std::string& run, std::string* out,
-              int timeout_s = 30) {
+  int acquire(const std::string& keystore_dir, const std::string& identity, const std::string& run_id,
+              std::string* out, int timeout_s = 30) {
     auto a = keystore_dir.empty() ? dds() : as(keystore_dir, identity);
-    a.insert(a.end(), {"simulate", "lumped3", "--run", run, "--seconds", "2", "--quiet", "--timeout",
+    a.insert(a.end(), {"simulate", "lumped3", "--run", run_id, "--seconds", "2", "--quiet", "--timeout",
                        std::to_string(timeout_s)});
-    return run_("modalab-acquire", a, out);
-  }
-  int run_(const std::string& program, const std::vector<std::string>& args, std::string* out) {
-    return run(program, args, out);
+    return run("modalab-acquire", a, out);
   }
   std::vector<std::string> stored_runs() {
     std::string out;

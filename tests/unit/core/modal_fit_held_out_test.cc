@@ -66,6 +66,18 @@ io::TimeHistory make_history(double fs, const std::vector<TrueMode>& modes, bool
   return h;
 }
 
+// What a channel records: the signal plus Gaussian sensor noise of `noise` × its RMS,
+// as float32.
+std::vector<float> sensor_samples(const std::vector<double>& s, double noise, std::mt19937_64& rng,
+                                  std::normal_distribution<double>& g) {
+  double rms = 0;
+  for (double v : s) rms += v * v;
+  rms = std::sqrt(rms / double(s.size()));
+  std::vector<float> out(s.size());
+  for (size_t i = 0; i < s.size(); ++i) out[i] = float(s[i] + noise * rms * g(rng));
+  return out;
+}
+
 // Shaker random: white force (held per sample) into DOF 0, accelerations at every DOF,
 // `noise` (fraction of RMS) Gaussian sensor noise on every channel, float32 samples.
 io::TimeHistory shaker_random(double fs, double seconds, const std::vector<TrueMode>& modes, double noise,
@@ -90,16 +102,8 @@ io::TimeHistory shaker_random(double fs, double seconds, const std::vector<TrueM
       x = x1, v = v1;
     }
   }
-  auto to_float = [&](const std::vector<double>& s) {
-    double rms = 0;
-    for (double v : s) rms += v * v;
-    rms = std::sqrt(rms / double(s.size()));
-    std::vector<float> out(s.size());
-    for (size_t i = 0; i < s.size(); ++i) out[i] = float(s[i] + noise * rms * g(rng));
-    return out;
-  };
-  for (size_t o = 0; o < outputs; ++o) h.samples.push_back(to_float(acc[o]));
-  h.samples.push_back(to_float(force));
+  for (size_t o = 0; o < outputs; ++o) h.samples.push_back(sensor_samples(acc[o], noise, rng, g));
+  h.samples.push_back(sensor_samples(force, noise, rng, g));
   return h;
 }
 
@@ -121,12 +125,7 @@ io::TimeHistory free_decay(double fs, double seconds, const std::vector<TrueMode
         s[size_t(k)] += m.shape[o] * (-2 * sg * v - w * w * x) * 1e-3 / m.f_hz;
       }
     }
-    double rms = 0;
-    for (double v : s) rms += v * v;
-    rms = std::sqrt(rms / double(n));
-    std::vector<float> out(static_cast<size_t>(n));
-    for (long k = 0; k < n; ++k) out[size_t(k)] = float(s[size_t(k)] + noise * rms * g(rng));
-    h.samples.push_back(out);
+    h.samples.push_back(sensor_samples(s, noise, rng, g));
   }
   return h;
 }

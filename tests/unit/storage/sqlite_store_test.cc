@@ -37,6 +37,16 @@ class SqliteStoreTest : public TempDirTest {
     sqlite3_free(err);
     sqlite3_close(db);
   }
+
+  // A store holding run r1, turned back into an older version by `downgrade` (SQL), then
+  // opened read-only: what a reader of an old store sees before any migration.
+  std::unique_ptr<Store> old_store_read_only(const std::string& downgrade) {
+    open()->put_run(make_run("r1", 2, 512));
+    raw_sql(downgrade);
+    SqliteStoreOptions read_only;
+    read_only.read_only = true;
+    return open(read_only);
+  }
 };
 
 void expect_same_run(const RunSpec& a, const RunSpec& b) {
@@ -566,14 +576,7 @@ TEST_F(SqliteStoreTest, DamagedResultIsCorruptOnRead) {
 
 TEST_F(SqliteStoreTest, VersionOneStoreGainsTheResultsTable) {
   {
-    auto store = open();
-    store->put_run(make_run("r1", 2, 512));
-  }
-  raw_sql("DROP TABLE results; PRAGMA user_version = 1;");
-  {
-    SqliteStoreOptions read_only;
-    read_only.read_only = true;
-    auto store = open(read_only);
+    auto store = old_store_read_only("DROP TABLE results; PRAGMA user_version = 1;");
     EXPECT_TRUE(store->list_results().empty());  // read-only: no migration, no results
     EXPECT_TRUE(store->find_run("r1").has_value());
   }
@@ -602,14 +605,7 @@ TEST_F(SqliteStoreTest, RunIdentitiesAreRecordedOnceAndListedWithTheRun) {
 
 TEST_F(SqliteStoreTest, VersionTwoStoreGainsTheIdentitiesTable) {
   {
-    auto store = open();
-    store->put_run(make_run("r1", 2, 512));
-  }
-  raw_sql("DROP TABLE run_identities; PRAGMA user_version = 2;");
-  {
-    SqliteStoreOptions read_only;
-    read_only.read_only = true;
-    auto store = open(read_only);
+    auto store = old_store_read_only("DROP TABLE run_identities; PRAGMA user_version = 2;");
     const auto run = store->find_run("r1");  // read-only: no migration, no identities
     ASSERT_TRUE(run.has_value());
     EXPECT_TRUE(run->described_by.empty());
