@@ -42,3 +42,7 @@ target_link_libraries(bench_dds_throughput PRIVATE modalab_services_common
 add_executable(bench_stage_costs stage_costs.cc)
 target_link_libraries(bench_stage_costs PRIVATE modalab_services_common modalab_storage
   nlohmann_json::nlohmann_json)
+
+# Time for N participants (one per process) to discover, and secured to authenticate, each other.
+add_executable(bench_discovery discovery.cc)
+target_link_libraries(bench_discovery PRIVATE modalab_services_common nlohmann_json::nlohmann_json)

@@ -15,7 +15,7 @@ packages=(
   libceres-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   cyclonedds-dev cyclonedds-tools
-  iproute2 procps tcpdump
+  iproute2 procps tcpdump faketime
 )
 
 missing=()

@@ -51,7 +51,8 @@ std::string call_service(const services::CommonFlags& f, const std::string& topi
   // Discovery takes a second or two; a long analysis may take the whole timeout.
   if (!client.wait_for_service(std::min(ms, std::chrono::milliseconds(30000))))
     throw TimeoutError("no " + service + " answered on domain " + std::to_string(f.domain) +
-                       ", partition '" + f.partition + "'" + p.unanswered_hint());
+                       ", partition '" + f.partition + "' (" + client.matching_state() + ")" +
+                       p.unanswered_hint());
   RequestClient::Callbacks cb;
   std::string last_stage;
   cb.on_progress = [&](const msg::Progress& pr) {

@@ -183,12 +183,16 @@ void add_status_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
       Participant p(dds_options(f));
       auto* r = p.reader(p.topic<msg::ServiceStatusPubSubType>(kStatusTopic), "state_reader");
       std::map<std::string, msg::ServiceStatus> seen;
+      std::map<std::string, std::string> identity;  // by instance: the subject its handshake proved
       const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(int64_t(*wait_s * 1000));
       msg::ServiceStatus m;
       dds::SampleInfo info;
       while (std::chrono::steady_clock::now() < end && !stop_requested()) {
         while (r->take_next_sample(&m, &info) == ReturnCode_t::RETCODE_OK) {
-          if (info.valid_data) seen[m.instance()] = m;
+          if (info.valid_data) {
+            seen[m.instance()] = m;
+            identity[m.instance()] = p.subject_of(info.publication_handle);
+          }
           else if (info.instance_state != dds::ALIVE_INSTANCE_STATE) {
             // disposed: the process said it stopped
             for (auto it = seen.begin(); it != seen.end(); ++it)
@@ -200,16 +204,27 @@ void add_status_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
       p.remove(r);
       if (*json_out) {
         json a = json::array();
-        for (auto& [k, s] : seen) a.push_back(to_json(s));
+        for (auto& [k, s] : seen) {
+          json j = to_json(s);
+          j["identity"] = identity[k];  // "" unsecured
+          a.push_back(j);
+        }
         std::cout << json{{"processes", a}}.dump(2) << std::endl;
         return int(kExitOk);
       }
-      std::printf("%-18s %-8s %-9s %-8s %-16s %7s %9s  %s\n", "NAME", "ROLE", "STATE", "VERSION",
-                  "HOST", "PID", "UPTIME s", "DETAIL");
-      for (auto& [k, s] : seen)
-        std::printf("%-18s %-8s %-9s %-8s %-16s %7d %9.1f  %s\n", s.name().c_str(), s.role().c_str(),
+      // Secured, a column with the certificate subject each process authenticated as.
+      const bool secured = p.secured();
+      std::printf("%-18s %-8s %-9s %-8s %-16s %7s %9s  ", "NAME", "ROLE", "STATE", "VERSION", "HOST", "PID",
+                  "UPTIME s");
+      if (secured) std::printf("%-26s ", "IDENTITY");
+      std::printf("DETAIL\n");
+      for (auto& [k, s] : seen) {
+        std::printf("%-18s %-8s %-9s %-8s %-16s %7d %9.1f  ", s.name().c_str(), s.role().c_str(),
                     s.state().c_str(), s.version().c_str(), s.host().substr(0, 16).c_str(), s.pid(),
-                    double(s.uptime_ms()) / 1000, s.detail().substr(0, 100).c_str());
+                    double(s.uptime_ms()) / 1000);
+        if (secured) std::printf("%-26s ", identity[k].c_str());
+        std::printf("%s\n", s.detail().substr(0, 100).c_str());
+      }
       if (seen.empty())
         std::printf("(nothing seen on domain %d partition '%s' in %.1f s)\n", f.domain,
                     f.partition.c_str(), *wait_s);

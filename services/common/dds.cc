@@ -13,7 +13,11 @@
 #include <fastdds/dds/publisher/qos/PublisherQos.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/subscriber/qos/SubscriberQos.hpp>
+#include <set>
+#include <sstream>
 #include <stdexcept>
+
+#include <spdlog/spdlog.h>
 
 #include "services/common/keystore.h"
 
@@ -70,20 +74,45 @@ std::string find_qos_file() {
   throw std::runtime_error(msg);
 }
 
-// Secured participants: the subject in each discovered participant's identity token,
-// by GUID prefix. Discovery reports a participant only once it has authenticated, and
-// its GUID prefix is derived from its certificate's subject, so the pair is what the
-// handshake proved.
+// The participants discovered, and (secured) the subject in each one's identity token,
+// by GUID prefix. Discovery reports a secured participant only once it has
+// authenticated, and its GUID prefix is derived from its certificate's subject, so the
+// pair is what the handshake proved.
 class Participant::Identities : public dds::DomainParticipantListener {
  public:
   void on_participant_discovery(dds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
     using Status = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo;
+    if (info.status == Status::REMOVED_PARTICIPANT || info.status == Status::DROPPED_PARTICIPANT) {
+      std::lock_guard lock(mutex);
+      discovered.erase(info.info.m_guid.guidPrefix);
+      return;
+    }
     if (info.status != Status::DISCOVERED_PARTICIPANT && info.status != Status::CHANGED_QOS_PARTICIPANT) return;
+    {
+      std::lock_guard lock(mutex);
+      discovered.insert(info.info.m_guid.guidPrefix);
+    }
     for (const auto& p : info.info.identity_token_.properties())
       if (p.name() == "dds.cert.sn") {
         std::lock_guard lock(mutex);
         subjects[info.info.m_guid.guidPrefix] = rfc2253(p.value());
       }
+  }
+  // A participant whose handshake failed (no identity of this lab's CA, expired, revoked,
+  // or permissions that do not verify): Fast DDS ignores it; the log says so once per
+  // participant, so a lab sees who knocked rather than silence.
+  void onParticipantAuthentication(dds::DomainParticipant*,
+                                   eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override {
+    if (info.status != eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::UNAUTHORIZED_PARTICIPANT) return;
+    {
+      std::lock_guard lock(mutex);
+      if (!refused.insert(info.guid.guidPrefix).second) return;
+    }
+    std::ostringstream guid;
+    guid << info.guid.guidPrefix;
+    spdlog::warn("refused participant {}: it failed authentication (an identity of another CA, expired, revoked, "
+                 "or permissions that do not verify); nothing it sends is accepted",
+                 guid.str());
   }
   // The token carries OpenSSL's one-line form ("/O=lab/CN=stand1"); the keystore and the
   // permissions use RFC 2253 ("CN=stand1,O=lab"): the same RDNs, last first.
@@ -103,7 +132,14 @@ class Participant::Identities : public dds::DomainParticipantListener {
   }
   mutable std::mutex mutex;
   std::map<eprosima::fastrtps::rtps::GuidPrefix_t, std::string> subjects;
+  std::set<eprosima::fastrtps::rtps::GuidPrefix_t> refused;
+  std::set<eprosima::fastrtps::rtps::GuidPrefix_t> discovered;
 };
+
+size_t Participant::discovered_participants() const {
+  std::lock_guard lock(identities_->mutex);
+  return identities_->discovered.size();
+}
 
 std::string Participant::subject_of(const eprosima::fastrtps::rtps::InstanceHandle_t& publication) const {
   if (!identities_) return "";
@@ -129,28 +165,27 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
   if (options.domain < 0 || options.domain > 232)
     throw std::invalid_argument("domain id " + std::to_string(options.domain) +
                                 " outside 0..232");
-  if (options.keystore.empty()) {
-    participant_ =
-        factory->create_participant_with_profile(uint32_t(options.domain), "modalab_participant");
-  } else {
+  dds::DomainParticipantQos qos;
+  if (factory->get_participant_qos_from_profile("modalab_participant", qos) != ReturnCode_t::RETCODE_OK)
+    throw std::runtime_error("no participant profile modalab_participant in " + g_loaded_profiles);
+  if (!options.keystore.empty()) {
     // Checked here: Fast DDS refuses a bad identity, signature or grant without saying why.
     if (options.identity.empty())
       throw std::invalid_argument("--keystore " + options.keystore + " needs --identity NAME (env MODALAB_IDENTITY)");
+    if (options.domain > security::kMaxSecuredDomain)
+      throw std::invalid_argument("domain id " + std::to_string(options.domain) + ": a secured lab uses domains 0.." +
+                                  std::to_string(security::kMaxSecuredDomain) + " (the keystore's governance covers those)");
     const security::ParticipantIdentity id = security::load_identity(options.keystore, options.identity);
     role_ = id.role;
     if (!id.partitions.empty() && std::none_of(id.partitions.begin(), id.partitions.end(), [&](const std::string& p) {
           return ::fnmatch(p.c_str(), options.partition.c_str(), 0) == 0;
         }))
       throw std::invalid_argument(refused("join", "partition '" + options.partition + "'"));
-    dds::DomainParticipantQos qos;
-    if (factory->get_participant_qos_from_profile("modalab_participant", qos) != ReturnCode_t::RETCODE_OK)
-      throw std::runtime_error("no participant profile modalab_participant in " + g_loaded_profiles);
     for (const auto& [name, value] : security::participant_properties(id))
       qos.properties().properties().emplace_back(name, value);
-    identities_ = std::make_unique<Identities>();
-    participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(),
-                                               dds::StatusMask::none());
   }
+  identities_ = std::make_unique<Identities>();
+  participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(), dds::StatusMask::none());
   if (!participant_)
     throw std::runtime_error("Fast DDS could not create a participant on domain " +
                              std::to_string(options.domain) + " with profile " +

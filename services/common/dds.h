@@ -80,6 +80,8 @@ class Participant {
   // The certificate subject ("CN=stand1,O=lab") of the authenticated participant that
   // wrote a sample (SampleInfo::publication_handle); "" unsecured or not yet discovered.
   std::string subject_of(const eprosima::fastrtps::rtps::InstanceHandle_t& publication) const;
+  // How many other participants are discovered now (secured: authenticated).
+  size_t discovered_participants() const;
   // What to add when nobody answers: unsecured, that the lab may require --keystore;
   // secured, that the lab may not accept this identity. Starts with "; ".
   std::string unanswered_hint() const;
@@ -91,7 +93,7 @@ class Participant {
 
   DdsOptions options_;
   std::string role_;  // of the identity, when secured
-  class Identities;   // subjects of the discovered (authenticated) participants
+  class Identities;   // the discovered participants and (secured) their subjects
   std::unique_ptr<Identities> identities_;
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;

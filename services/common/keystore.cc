@@ -148,7 +148,7 @@ std::string governance_xml(const std::string& protection) {
        "<dds xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\" "
        "xsi:noNamespaceSchemaLocation=\"http://www.omg.org/spec/DDS-Security/20170801/omg_shared_ca_governance.xsd\">\n"
        "  <domain_access_rules>\n    <domain_rule>\n"
-       "      <domains><id_range><min>0</min><max>232</max></id_range></domains>\n"
+       "      <domains><id_range><min>0</min><max>" << kMaxSecuredDomain << "</max></id_range></domains>\n"
        "      <allow_unauthenticated_participants>false</allow_unauthenticated_participants>\n"
        "      <enable_join_access_control>true</enable_join_access_control>\n"
     << "      <discovery_protection_kind>" << kind << "</discovery_protection_kind>\n"
@@ -201,7 +201,7 @@ std::string permissions_xml(const std::string& name, const std::string& subject,
     // A day back: the dates are read as local time, and a grant not yet valid is skipped.
     << "      <validity>\n        <not_before>" << local_time(now - 86400) << "</not_before>\n"
     << "        <not_after>" << local_time(now + std::time_t(days) * 86400) << "</not_after>\n      </validity>\n"
-    << "      <allow_rule>\n        <domains><id_range><min>0</min><max>232</max></id_range></domains>\n"
+    << "      <allow_rule>\n        <domains><id_range><min>0</min><max>" << kMaxSecuredDomain << "</max></id_range></domains>\n"
     << block("publish", g.publish) << block("subscribe", g.subscribe)
     << "      </allow_rule>\n      <default>DENY</default>\n    </grant>\n  </permissions>\n</dds>\n";
   return x.str();

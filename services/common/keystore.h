@@ -20,6 +20,11 @@
 
 namespace modalab::services::security {
 
+// The domains the governance and every grant cover: 0..230. DDS allows 0..232 on UDP, but
+// Cyclone DDS's access-control parser refuses ids above 230 (and Fast DDS 2.9.1 reads an
+// id_range without <max> as its <min> alone), so a keystore both can read stops there.
+constexpr int kMaxSecuredDomain = 230;
+
 // What an identity may do on the lab's topics (CONTRACT.md "Security").
 enum class Role { kAcquire, kIngest, kAnalysis, kOperator, kViewer };
 const char* to_string(Role role);  // "acquire", "ingest", "analysis", "operator", "viewer"

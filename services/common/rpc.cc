@@ -159,6 +159,16 @@ bool RequestClient::wait_for_service(std::chrono::milliseconds timeout) {
   return false;
 }
 
+std::string RequestClient::matching_state() const {
+  dds::PublicationMatchedStatus pub;
+  dds::SubscriptionMatchedStatus sub, dat;
+  requests_->get_publication_matched_status(pub);
+  replies_->get_subscription_matched_status(sub);
+  data_->get_subscription_matched_status(dat);
+  return "the request writer matched " + std::to_string(pub.current_count) + " reader(s), the reply reader " +
+         std::to_string(sub.current_count) + " writer(s), the data reader " + std::to_string(dat.current_count);
+}
+
 msg::Reply RequestClient::call(const std::string& kind, const std::string& body_json,
                                std::chrono::milliseconds timeout, const Callbacks& cb) {
   msg::Request r;

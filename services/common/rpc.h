@@ -94,6 +94,9 @@ class RequestClient {
 
   // Waits until the service's request reader and reply writer are matched.
   bool wait_for_service(std::chrono::milliseconds timeout);
+  // After a wait that failed: which of the three endpoints found no match, e.g. "the
+  // request writer matched 1 reader, the reply reader 0 writers, the data reader 0".
+  std::string matching_state() const;
 
   struct Callbacks {
     std::function<void(const msg::Progress&)> on_progress;

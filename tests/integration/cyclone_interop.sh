@@ -19,7 +19,13 @@
 # writers, and Cyclone may get them only with Fast DDS's periodic HEARTBEAT (3 s; step 3).
 # docs/dds.md ("Interoperability") has the reasons.
 #
-# usage: cyclone_interop.sh INGESTD ACQUIRE CYCLONE_READER QOS_XML
+# usage: cyclone_interop.sh [--secure MODALAB] INGESTD ACQUIRE CYCLONE_READER QOS_XML
+# With --secure (issue 14) the lab is secured: MODALAB makes a keystore (`security init`,
+# an acquire identity "stand" and a viewer "cyclone-viewer"); ingestd and acquire run as
+# their identities, and Cyclone DDS with its own security plugins (Debian's
+# libdds_security_{auth,ac,crypto}) reads as the viewer: the descriptions and the
+# ingest service's ack that the whole run is stored. A second Cyclone reader without an
+# identity, on the same domain and partition at the same time, must read nothing.
 # Exit 0 pass, 1 fail, 2 usage. Domain: the first of 41..49 whose discovery ports are
 # free (MODALAB_INTEROP_DOMAIN to force one); its own partition and temporary directory;
 # every process it starts is stopped on every exit path.
@@ -29,8 +35,14 @@ set -euo pipefail
 # log, fail, start, stop_all, run, wait_for, cleanup_on_exit.
 source "$(dirname "$0")/lib.sh"
 
+SECURE_WITH=""
+if [ "${1:-}" = "--secure" ] && [ $# -ge 2 ]; then
+  SECURE_WITH=$(realpath "$2")
+  [ -x "$SECURE_WITH" ] || { log "$SECURE_WITH is not an executable"; exit 2; }
+  shift 2
+fi
 if [ $# -ne 4 ]; then
-  echo "usage: $0 MODALAB-INGESTD MODALAB-ACQUIRE CYCLONE_READER QOS_XML" >&2
+  echo "usage: $0 [--secure MODALAB] MODALAB-INGESTD MODALAB-ACQUIRE CYCLONE_READER QOS_XML" >&2
   exit 2
 fi
 INGESTD=$(realpath "$1") ACQUIRE=$(realpath "$2") READER=$(realpath "$3") QOS_XML=$(realpath "$4")
@@ -104,24 +116,79 @@ cat >"$WORK/cyclone.xml" <<EOF
       <SPDPInterval>100 ms</SPDPInterval>
     </Discovery>
     $trace
+    <!--security-->
   </Domain>
 </CycloneDDS>
 EOF
+# The same without any identity: the outsider of a secured lab.
+cp "$WORK/cyclone.xml" "$WORK/cyclone-outsider.xml"
 export CYCLONEDDS_URI="file://$WORK/cyclone.xml"
+
+ingest_identity=() acquire_identity=()
+if [ -n "$SECURE_WITH" ]; then
+  KS="$WORK/keystore"
+  "$SECURE_WITH" security init "$KS" --lab interop-lab >"$WORK/security.log" 2>&1 ||
+    fail "modalab security init failed: $(cat "$WORK/security.log")"
+  { "$SECURE_WITH" security add "$KS" stand --role acquire &&
+    "$SECURE_WITH" security add "$KS" cyclone-viewer --role viewer; } >>"$WORK/security.log" 2>&1 ||
+    fail "modalab security add failed: $(cat "$WORK/security.log")"
+  ingest_identity=(--keystore "$KS" --identity ingestd)
+  acquire_identity=(--keystore "$KS" --identity stand)
+  plugins=""
+  for d in /usr/lib/*/libddsc0debian /usr/lib/*-linux-gnu /usr/local/lib; do
+    if [ -e "$d/libdds_security_auth.so" ]; then plugins=$d; break; fi
+  done
+  [ -n "$plugins" ] || fail "Cyclone DDS's security plugins (libdds_security_auth.so) are not installed"
+  id="$KS/identities/cyclone-viewer"
+  cat >"$WORK/cyclone-security.xml" <<EOF
+    <Security>
+      <Authentication>
+        <Library path="$plugins/libdds_security_auth.so" initFunction="init_authentication" finalizeFunction="finalize_authentication"/>
+        <IdentityCertificate>file:$id/cert.pem</IdentityCertificate>
+        <IdentityCA>file:$KS/ca/identity_ca.pem</IdentityCA>
+        <PrivateKey>file:$id/key.pem</PrivateKey>
+        <CRL>file:$KS/ca/crl.pem</CRL>
+      </Authentication>
+      <AccessControl>
+        <Library path="$plugins/libdds_security_ac.so" initFunction="init_access_control" finalizeFunction="finalize_access_control"/>
+        <Governance>file:$KS/governance.p7s</Governance>
+        <PermissionsCA>file:$KS/ca/permissions_ca.pem</PermissionsCA>
+        <Permissions>file:$id/permissions.p7s</Permissions>
+      </AccessControl>
+      <Cryptographic>
+        <Library path="$plugins/libdds_security_crypto.so" initFunction="init_crypto" finalizeFunction="finalize_crypto"/>
+      </Cryptographic>
+    </Security>
+EOF
+  sed -i -e "/<!--security-->/r $WORK/cyclone-security.xml" -e "/<!--security-->/d" "$WORK/cyclone.xml"
+  grep -q "<Security>" "$WORK/cyclone.xml" || fail "could not write the Security section of $WORK/cyclone.xml"
+fi
 
 log "domain $DOMAIN, partition $PARTITION, in $WORK"
 dds=(--domain "$DOMAIN" --partition "$PARTITION")
 
 # 1. The ingest service.
-start ingestd TERM "$INGESTD" --store "$WORK/interop.db" "${dds[@]}"
+start ingestd TERM "$INGESTD" --store "$WORK/interop.db" "${dds[@]}" "${ingest_identity[@]}"
 ingest_pid=${pids[-1]}
 wait_for 10 "$ingest_pid" "modalab-ingestd ready" grep -qs "ready on domain" "$WORK/ingestd.err"
 
 # 2. The Cyclone reader, before the run exists (it must not need to be first, but then
 #    it also sees the run announced live rather than only as TRANSIENT_LOCAL history).
-start cyclone_reader TERM "$READER" "${dds[@]}" --run "$RUN" --seconds "$READER_SECS"
+#    It also waits for the ingest service's ack that every block 0..LAST is stored:
+#    RUN_SECS at FS in 50 ms blocks (round(FS / 20) samples each).
+RUN_SECS=5
+per_block=$(((FS + 10) / 20))
+LAST=$(((FS * RUN_SECS + per_block - 1) / per_block - 1))
+start cyclone_reader TERM "$READER" "${dds[@]}" --run "$RUN" --seconds "$READER_SECS" --stored-through "$LAST"
 reader_pid=${pids[-1]}
 wait_for 5 "$reader_pid" "cyclone_reader listening" grep -qs "listening on domain" "$WORK/cyclone_reader.err"
+if [ -n "$SECURE_WITH" ]; then
+  # The outsider listens as long as the run lasts and a little more.
+  start cyclone_outsider TERM env CYCLONEDDS_URI="file://$WORK/cyclone-outsider.xml" \
+    "$READER" "${dds[@]}" --run "$RUN" --seconds $((RUN_SECS + 7)) --stored-through "$LAST"
+  outsider_pid=${pids[-1]}
+  wait_for 5 "$outsider_pid" "outsider cyclone_reader listening" grep -qs "listening on domain" "$WORK/cyclone_outsider.err"
+fi
 
 # 3. The acquisition, paced in real time for RUN_SECS: the descriptions are TRANSIENT_LOCAL
 #    history of the acquisition's writers, which go when it exits, so they must live
@@ -131,17 +198,17 @@ wait_for 5 "$reader_pid" "cyclone_reader listening" grep -qs "listening on domai
 #    ACKNACK carries the FINAL flag, which Fast DDS does not answer: the data then comes
 #    with the writer's next periodic HEARTBEAT, up to 3 s (Fast DDS's default
 #    heartbeatPeriod) later. RUN_SECS = 5 leaves room for that.
-RUN_SECS=5
 rc=0
-run "$WORK/acquire.out" 20 "$ACQUIRE" "${dds[@]}" simulate traction-drive --run "$RUN" --seconds "$RUN_SECS" \
+run "$WORK/acquire.out" 20 "$ACQUIRE" "${dds[@]}" "${acquire_identity[@]}" simulate traction-drive --run "$RUN" --seconds "$RUN_SECS" \
   --fs "$FS" --realtime --source "$SOURCE" --timeout 10 --quiet || rc=$?
 [ "$rc" -eq 0 ] || fail "modalab-acquire exited $rc"
 
-# 4. The reader's verdict: exit 0 once it has the RunSpec and channel_count ChannelSpecs.
+# 4. The reader's verdict: exit 0 once it has the RunSpec, channel_count ChannelSpecs and
+#    the stored ack.
 rc=0
 wait "$reader_pid" || rc=$?
-unset 'pids[-1]' 'sigs[-1]' 'names[-1]'
-[ "$rc" -eq 0 ] || fail "cyclone_reader exited $rc (1: timeout, 2: error)"
+forget "$reader_pid"
+[ "$rc" -eq 0 ] || fail "cyclone_reader exited $rc (1: timeout, 2: error): $(tail -5 "$WORK/cyclone_reader.err")"
 
 # 5. Every field as modalab published it (cyclone_reader prints fixed-format JSON lines).
 out="$WORK/cyclone_reader.out"
@@ -177,6 +244,25 @@ if ! diff <(sort -u "$want") "$got" >"$WORK/channels.diff"; then
 $(cat "$WORK/channels.diff")"
 fi
 [ "$(grep -c '"topic":"modalab/runs"' "$out")" -ge 1 ] || fail "no RunSpec line"
+ack_re='^\{"topic":"modalab/acks","run_id":"'$RUN'","source":"'$SOURCE'","stored_through":'$LAST
+ack_re+=',"blocks_stored":'$((LAST + 1))',"duplicates":0,"status":"ACK_OK","ingest_id":"modalab-ingestd@[^"]+"\}$'
+grep -Eq "$ack_re" "$out" ||
+  fail "no ack that blocks 0..$LAST of $RUN are stored: $(grep '"modalab/acks"' "$out" | tail -2 || echo none)"
 
-log "PASS: Cyclone DDS read run $RUN: RunSpec and 10 ChannelSpecs, every field as published"
+if [ -z "$SECURE_WITH" ]; then
+  log "PASS: Cyclone DDS read run $RUN: RunSpec, 10 ChannelSpecs (every field as published) and its stored ack"
+  exit 0
+fi
+
+# 6. Secured: the outsider (no identity) read nothing, and matched no writer at all.
+rc=0
+wait "$outsider_pid" || rc=$?
+forget "$outsider_pid"
+[ "$rc" -eq 1 ] || fail "the Cyclone reader without an identity exited $rc, not 1 (timeout)"
+[ ! -s "$WORK/cyclone_outsider.out" ] ||
+  fail "the Cyclone reader without an identity read samples of a secured lab: $(head -3 "$WORK/cyclone_outsider.out")"
+if grep -Eq " [1-9][0-9]* writer\(s\) matched" "$WORK/cyclone_outsider.err"; then
+  fail "the Cyclone reader without an identity matched a writer: $(grep matched "$WORK/cyclone_outsider.err")"
+fi
+log "PASS: secured: Cyclone DDS as viewer cyclone-viewer read run $RUN (RunSpec, 10 ChannelSpecs, its stored ack); without an identity it read nothing"
 exit 0

@@ -76,6 +76,15 @@ stop_all() {
   pids=() sigs=() names=()
 }
 
+# forget PID: a started process this script has waited for leaves the list stop_all stops.
+forget() {
+  local i
+  for i in "${!pids[@]}"; do
+    if [ "${pids[i]}" = "$1" ]; then unset 'pids[i]' 'sigs[i]' 'names[i]'; fi
+  done
+  pids=("${pids[@]}") sigs=("${sigs[@]}") names=("${names[@]}")
+}
+
 # run OUT SECONDS CMD...: runs CMD to its end (at most SECONDS) with its stdout in OUT and
 # its stderr in OUT.err (NAME.err for an OUT named NAME.out), and returns its exit status.
 # In the background with `wait`, so that a signal to this script is handled at once and

@@ -17,6 +17,7 @@
 #include "core/io/time_history.h"
 #include "core/sim/rig.h"
 #include "lab_fixture.h"
+#include "storage/sqlite_store.h"
 
 namespace modalab::testing {
 namespace {
@@ -36,6 +37,19 @@ class SecuredLab : public Lab {
     a.insert(a.end(), {"--store", store()});
     ingest_.emplace(bin("modalab-ingestd"), a, path(log));
   }
+  // The environment that runs a child `offset` ("+2d") in the future: libfaketime
+  // (deploy/install-deps.sh), the monotonic clock left alone so that timers keep time.
+  struct FutureClock {
+    explicit FutureClock(const std::string& offset) {
+      ::setenv("LD_PRELOAD", kLibFaketime, 1);
+      ::setenv("FAKETIME", offset.c_str(), 1);
+      ::setenv("FAKETIME_DONT_FAKE_MONOTONIC", "1", 1);
+    }
+    ~FutureClock() {
+      for (const char* v : {"LD_PRELOAD", "FAKETIME", "FAKETIME_DONT_FAKE_MONOTONIC"}) ::unsetenv(v);
+    }
+  };
+  static constexpr const char* kLibFaketime = "/usr/lib/x86_64-linux-gnu/faketime/libfaketimeMT.so.1";
   int acquire(const std::string& keystore_dir, const std::string& identity, const std::string& run_id,
               std::string* out, int timeout_s = 30) {
     auto a = keystore_dir.empty() ? dds() : as(keystore_dir, identity);
@@ -137,6 +151,18 @@ TEST_F(SecuredLab, OnlyEnrolledIdentitiesStoreAndTheRefusedAreToldWhy) {
   r.pop_back();
   ASSERT_EQ(run("modalab", r, &out), 0) << out;
   EXPECT_NE(out.find("CN=stand1,O=lab-one / CN=stand1,O=lab-one"), std::string::npos) << out;
+  // And `status` says which identity each process authenticated as.
+  auto st = as(keystore(), "operator");
+  st.insert(st.end(), {"status", "--json"});
+  ASSERT_EQ(run("modalab", st, &out), 0) << out;
+  const json status = json::parse(out.substr(out.find('{')));
+  bool ingest_seen = false;
+  for (const auto& process : status["processes"])
+    if (process["name"] == "modalab-ingestd") {
+      ingest_seen = true;
+      EXPECT_EQ(process["identity"], "CN=ingestd,O=lab-one") << process.dump();
+    }
+  EXPECT_TRUE(ingest_seen) << out;
 }
 
 TEST_F(SecuredLab, BadKeystoresAreRefusedNamingTheFileAndTheRule) {
@@ -275,6 +301,85 @@ TEST_F(SecuredLab, TheDemoRunsSecured) {
   EXPECT_EQ(th.samples[0].size(), 40960u);  // 20 s at 2048 Hz
 }
 
+
+// An identity past its validity. The service's plugins refuse its handshake (the service
+// runs two days ahead, where stand1's one-day certificate and grant have expired and the
+// 30-day ones have not), log who knocked, and keep serving a valid stand meanwhile; the
+// client itself, on a clock where it has expired, refuses to start and says when.
+TEST_F(SecuredLab, AnExpiredIdentityIsRefusedByTheServiceAndByItsOwnClient) {
+  ASSERT_TRUE(fs::exists(kLibFaketime)) << "libfaketime is missing: run deploy/install-deps.sh";
+  std::string out;
+  ASSERT_EQ(run("modalab", {"security", "init", keystore(), "--lab", "lab-one", "--days", "30"}, &out), 0) << out;
+  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire", "--days", "1"}, &out), 0)
+      << out;
+  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand2", "--role", "acquire"}, &out), 0) << out;
+  {
+    FutureClock in_two_days("+2d");
+    start_secured_ingest("ingestd.log");
+  }
+  EXPECT_EQ(acquire(keystore(), "stand1", "expired1", &out, 5), 5) << out;
+  EXPECT_NE(out.find("refuse this identity"), std::string::npos) << out;
+  ASSERT_EQ(acquire(keystore(), "stand2", "valid1", &out), 0) << out;
+  EXPECT_EQ(stored_runs(), (std::vector<std::string>{"valid1"}));
+  const std::string log = log_text("ingestd.log");
+  EXPECT_NE(log.find("failed authentication"), std::string::npos) << log;
+
+  auto a = as(keystore(), "stand1");
+  a.insert(a.end(), {"simulate", "lumped3", "--run", "expired2", "--seconds", "1", "--quiet"});
+  services::ChildProcess late = [&] {
+    FutureClock in_two_days("+2d");
+    return services::ChildProcess(bin("modalab-acquire"), a, path("late.log"));
+  }();
+  const auto st = late.wait(std::chrono::seconds(30));
+  ASSERT_TRUE(st);
+  EXPECT_EQ(*st, 3) << log_text("late.log");
+  EXPECT_NE(log_text("late.log").find("expired on"), std::string::npos) << log_text("late.log");
+  EXPECT_EQ(stored_runs(), (std::vector<std::string>{"valid1"}));
+}
+
+// kill -9 of a secured ingestd in the middle of a stream: the restarted service
+// authenticates the stand again, resumes after the last stored block, and the run is
+// whole: every block once, bit-exact against the rig's deterministic generator.
+TEST_F(SecuredLab, KillingASecuredIngestMidStreamLosesAndDuplicatesNothing) {
+  std::string out;
+  ASSERT_EQ(run("modalab", {"security", "init", keystore()}, &out), 0) << out;
+  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire"}, &out), 0) << out;
+  start_secured_ingest("ingestd-1.log");
+  const double seconds = 8;
+  auto a = as(keystore(), "stand1");
+  a.insert(a.end(), {"simulate", "lumped3", "--run", "crash1", "--seconds", "8", "--realtime", "--json"});
+  services::ChildProcess acquire_process(bin("modalab-acquire"), a, path("acquire.log"));
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  ASSERT_TRUE(acquire_process.running()) << log_text("acquire.log");
+  kill_ingest();
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  start_secured_ingest("ingestd-2.log");
+  const auto st = acquire_process.wait(std::chrono::seconds(90));
+  ASSERT_TRUE(st) << log_text("acquire.log");
+  ASSERT_EQ(*st, 0) << log_text("acquire.log");
+  EXPECT_NE(log_text("ingestd-2.log").find("resuming after block"), std::string::npos) << log_text("ingestd-2.log");
+
+  core::sim::RigOptions ro;
+  ro.sample_rate_hz = 2048;
+  const core::io::TimeHistory expected =
+      core::sim::record_time_history(*core::sim::make_rig("lumped3", ro), seconds);
+  const std::string csv = path("crash1.csv");
+  auto e = as(keystore(), "operator");
+  e.insert(e.end(), {"export", "crash1", "--format", "csv", "-o", csv});
+  ASSERT_EQ(run("modalab", e, &out), 0) << out;
+  const core::io::TimeHistory got = core::io::read_csv_time_history(csv);
+  ASSERT_EQ(got.samples.size(), expected.samples.size());
+  for (size_t c = 0; c < got.samples.size(); ++c) EXPECT_EQ(got.samples[c], expected.samples[c]) << "channel " << c;
+  storage::SqliteStoreOptions o;
+  o.read_only = true;
+  auto s = storage::open_sqlite_store(store(), o);
+  const auto r = s->find_run("crash1");
+  ASSERT_TRUE(r);
+  const uint64_t n = expected.samples[0].size(), per_block = 102;  // 50 ms blocks at 2048 Hz
+  EXPECT_EQ(r->blocks, (n + per_block - 1) / per_block) << "no block lost, none stored twice";
+  EXPECT_EQ(r->samples, n);
+  for (const auto& src : s->sources("crash1")) EXPECT_TRUE(s->gaps("crash1", src).empty());
+}
 
 // --protection sign: authenticated (GMAC) but readable; runs flow and are stored like
 // encrypted ones (payload-level SIGN failed to decode in Fast DDS 2.9.1, so the

@@ -30,3 +30,12 @@ add_test(NAME cyclone_interop
 # keeps a `ctest -j` from running it twice at once in one build tree.
 set_tests_properties(cyclone_interop PROPERTIES LABELS integration TIMEOUT 60
   RESOURCE_LOCK modalab_cyclone_interop)
+# The same secured (issue 14): Cyclone DDS's own security plugins with a viewer identity
+# of a keystore modalab made read the run and its stored ack; without an identity, nothing.
+add_test(NAME cyclone_interop_secured
+  COMMAND ${MODALAB_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/../cyclone_interop.sh
+    --secure $<TARGET_FILE:modalab>
+    $<TARGET_FILE:modalab-ingestd> $<TARGET_FILE:modalab-acquire>
+    $<TARGET_FILE:cyclone_reader> ${PROJECT_SOURCE_DIR}/deploy/qos/modalab.xml)
+set_tests_properties(cyclone_interop_secured PROPERTIES LABELS integration TIMEOUT 60
+  RESOURCE_LOCK modalab_cyclone_interop)

@@ -3,12 +3,13 @@
  * that fastddsgen compiles for modalab. It proves that a second DDS implementation can
  * read what modalab publishes (tests/integration/cyclone_interop.sh, docs/interop.md).
  *
- *   cyclone_reader --domain N --partition P --run RUN --seconds S
+ *   cyclone_reader --domain N --partition P --run RUN --seconds S [--stored-through K]
  *
  * Prints one JSON object per line on stdout for every received sample of RUN (other runs
  * are ignored), and exits 0 as soon as it holds the RunSpec and channel_count distinct
- * ChannelSpecs, 1 when S seconds pass first (or on SIGINT/SIGTERM), 2 on bad arguments
- * or a DDS error. Diagnostics (matches, incompatible QoS) go to stderr. Transport and
+ * ChannelSpecs (and, with --stored-through K, an ingest service's IngestAck of RUN on
+ * modalab/acks saying every block 0..K is stored), 1 when S seconds pass first (or on
+ * SIGINT/SIGTERM), 2 on bad arguments or a DDS error. Diagnostics (matches, incompatible QoS) go to stderr. Transport and
  * discovery are Cyclone's own configuration (CYCLONEDDS_URI).
  */
 #include <errno.h>
@@ -35,10 +36,12 @@ static void on_signal(int sig) {
 
 static void usage(FILE* f) {
   fprintf(f,
-          "usage: cyclone_reader --domain N --partition P --run RUN --seconds S\n"
-          "  Reads modalab/runs and modalab/channels (RELIABLE, TRANSIENT_LOCAL, partition P)\n"
-          "  with Cyclone DDS and prints one JSON line per sample of run RUN. Exit 0 once the\n"
-          "  RunSpec and all its ChannelSpecs arrived, 1 on timeout, 2 on errors.\n");
+          "usage: cyclone_reader --domain N --partition P --run RUN --seconds S [--stored-through K]\n"
+          "  Reads modalab/runs, modalab/channels and modalab/acks (RELIABLE, TRANSIENT_LOCAL,\n"
+          "  partition P) with Cyclone DDS and prints one JSON line per sample of run RUN. Exit 0\n"
+          "  once the RunSpec and all its ChannelSpecs arrived (and with --stored-through K, an\n"
+          "  ack that blocks 0..K are stored), 1 on timeout, 2 on errors. Security (a keystore\n"
+          "  identity) is Cyclone's configuration too (CYCLONEDDS_URI).\n");
 }
 
 static void json_string(FILE* f, const char* s) {
@@ -117,6 +120,29 @@ static void print_channel(const modalab_msg_ChannelSpec* c) {
   fflush(stdout);
 }
 
+static const char* ack_status_name(modalab_msg_AckStatus s) {
+  switch (s) {
+    case modalab_msg_ACK_OK: return "ACK_OK";
+    case modalab_msg_ACK_REJECTED: return "ACK_REJECTED";
+    case modalab_msg_ACK_UNKNOWN_RUN: return "ACK_UNKNOWN_RUN";
+    case modalab_msg_ACK_STORE_ERROR: return "ACK_STORE_ERROR";
+  }
+  return "UNKNOWN";
+}
+
+static void print_ack(const modalab_msg_IngestAck* a) {
+  printf("{\"topic\":\"modalab/acks\",\"run_id\":");
+  json_string(stdout, a->run_id);
+  printf(",\"source\":");
+  json_string(stdout, a->source);
+  printf(",\"stored_through\":%" PRId64 ",\"blocks_stored\":%" PRIu64 ",\"duplicates\":%" PRIu64
+         ",\"status\":\"%s\",\"ingest_id\":",
+         a->stored_through, a->blocks_stored, a->duplicates, ack_status_name(a->status));
+  json_string(stdout, a->ingest_id);
+  printf("}\n");
+  fflush(stdout);
+}
+
 static bool parse_long(const char* s, long lo, long hi, long* out) {
   char* end = NULL;
   errno = 0;
@@ -143,6 +169,7 @@ int main(int argc, char** argv) {
   const char* partition = NULL;
   const char* run = NULL;
   double seconds = -1;
+  long stored_through = -1; /* -1: acks not awaited */
   for (int i = 1; i < argc; ++i) {
     const char* a = argv[i];
     if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
@@ -169,6 +196,11 @@ int main(int argc, char** argv) {
       seconds = strtod(v, &end);
       if (!*v || *end || !(seconds > 0) || seconds > 86400) {
         fprintf(stderr, "cyclone_reader: --seconds '%s' is not a positive number\n", v);
+        return 2;
+      }
+    } else if (!strcmp(a, "--stored-through")) {
+      if (!parse_long(v, 0, 1000000000L, &stored_through)) {
+        fprintf(stderr, "cyclone_reader: --stored-through '%s' is not a block sequence number >= 0\n", v);
         return 2;
       }
     } else {
@@ -213,12 +245,14 @@ int main(int argc, char** argv) {
   dds_entity_t runs_topic = dds_create_topic(pp, &modalab_msg_RunSpec_desc, "modalab/runs", NULL, NULL);
   dds_entity_t chan_topic =
       dds_create_topic(pp, &modalab_msg_ChannelSpec_desc, "modalab/channels", NULL, NULL);
+  dds_entity_t ack_topic = dds_create_topic(pp, &modalab_msg_IngestAck_desc, "modalab/acks", NULL, NULL);
   dds_entity_t runs = runs_topic > 0 ? dds_create_reader(sub, runs_topic, rq, NULL) : runs_topic;
   dds_entity_t chans = chan_topic > 0 ? dds_create_reader(sub, chan_topic, rq, NULL) : chan_topic;
+  dds_entity_t acks = ack_topic > 0 ? dds_create_reader(sub, ack_topic, rq, NULL) : ack_topic;
   dds_delete_qos(rq);
-  if (sub < 0 || runs < 0 || chans < 0) {
+  if (sub < 0 || runs < 0 || chans < 0 || acks < 0) {
     fprintf(stderr, "cyclone_reader: could not create the subscriber/topics/readers: %s\n",
-            dds_strretcode(-(sub < 0 ? sub : runs < 0 ? runs : chans)));
+            dds_strretcode(-(sub < 0 ? sub : runs < 0 ? runs : chans < 0 ? chans : acks)));
     dds_delete(pp);
     return 2;
   }
@@ -228,6 +262,8 @@ int main(int argc, char** argv) {
   dds_entity_t chans_rc = dds_create_readcondition(chans, DDS_ANY_STATE);
   dds_waitset_attach(waitset, runs_rc, runs);
   dds_waitset_attach(waitset, chans_rc, chans);
+  dds_entity_t acks_rc = dds_create_readcondition(acks, DDS_ANY_STATE);
+  dds_waitset_attach(waitset, acks_rc, acks);
   signal(SIGINT, on_signal);
   signal(SIGTERM, on_signal);
   fprintf(stderr,
@@ -239,6 +275,7 @@ int main(int argc, char** argv) {
   static bool seen[MAX_CHANNELS];
   uint32_t channels_seen = 0;
   uint32_t out_of_range = 0;
+  bool stored = stored_through < 0; /* an ack of RUN says blocks 0..stored_through are stored */
   const dds_time_t started = dds_time();
   const dds_time_t deadline = started + (dds_duration_t)(seconds * 1e9);
 
@@ -278,12 +315,26 @@ int main(int argc, char** argv) {
       buf[0] = NULL;
     }
 
-    if (have_run) {
+    buf[0] = NULL;
+    while ((n = dds_take(acks, buf, info, MAX_SAMPLES, MAX_SAMPLES)) > 0) {
+      for (int i = 0; i < n; ++i) {
+        const modalab_msg_IngestAck* a = buf[i];
+        if (!info[i].valid_data || strcmp(a->run_id, run) != 0) continue;
+        print_ack(a);
+        if (stored_through >= 0 && a->status == modalab_msg_ACK_OK && a->stored_through >= stored_through)
+          stored = true;
+      }
+      dds_return_loan(acks, buf, n);
+      buf[0] = NULL;
+    }
+
+    if (have_run && stored) {
       uint32_t in_range = 0;
       for (uint32_t k = 0; k < channel_count && k < MAX_CHANNELS; ++k) in_range += seen[k];
       if (in_range == channel_count) {
-        fprintf(stderr, "cyclone_reader: run '%s': RunSpec and %" PRIu32 " ChannelSpecs after %.3f s\n",
-                run, channel_count, (double)(dds_time() - started) / 1e9);
+        fprintf(stderr, "cyclone_reader: run '%s': RunSpec and %" PRIu32 " ChannelSpecs%s after %.3f s\n",
+                run, channel_count, stored_through >= 0 ? " and its stored ack" : "",
+                (double)(dds_time() - started) / 1e9);
         rc = 0;
         break;
       }
@@ -297,9 +348,10 @@ int main(int argc, char** argv) {
     if (now >= deadline) {
       fprintf(stderr,
               "cyclone_reader: timeout after %.1f s: RunSpec %s, %" PRIu32
-              " distinct ChannelSpecs of %" PRIu32 " (%" PRIu32 " with an index >= %d)\n",
+              " distinct ChannelSpecs of %" PRIu32 " (%" PRIu32 " with an index >= %d)%s\n",
               seconds, have_run ? "received" : "missing", channels_seen, channel_count,
-              out_of_range, MAX_CHANNELS);
+              out_of_range, MAX_CHANNELS,
+              stored_through < 0 ? "" : stored ? ", stored ack received" : ", stored ack missing");
       rc = 1;
       break;
     }
@@ -314,6 +366,7 @@ int main(int argc, char** argv) {
 
   report_status("modalab/runs", runs);
   report_status("modalab/channels", chans);
+  report_status("modalab/acks", acks);
   dds_delete(pp);
   return rc;
 }
