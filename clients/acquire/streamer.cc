@@ -89,7 +89,6 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
   auto last_print = Clock::now();
   auto started = Clock::now();
   int64_t last_through_seen = -2;
-  std::vector<float> buf;
   std::string last_store_error;
 
   auto fail = [&](int code, const std::string& m) {
@@ -179,6 +178,7 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
   if (stored_through >= 0) {
     const uint64_t skip = uint64_t(stored_through + 1);
     sum.skipped_on_resume = skip;
+    std::vector<float> buf;  // the skipped blocks, generated again to keep the source in step
     for (uint64_t s = 0; s < skip && next_seq < total_blocks; ++s, ++next_seq) {
       const uint64_t first = next_seq * per_block;
       src.next(uint32_t(std::min<uint64_t>(per_block, total - first)), buf);
@@ -208,8 +208,8 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
         if (now < due) break;
         sum.max_lag_s = std::max(sum.max_lag_s, std::chrono::duration<double>(now - due).count());
       }
-      src.next(n, buf);
       Pending pb;
+      src.next(n, pb.block.samples());  // straight into the block: no copy of 4 MB per block
       pb.block.run_id(spec.run_id);
       pb.block.source(o.source_id);
       pb.block.sequence_number(next_seq);
@@ -217,7 +217,6 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
       pb.block.channel_count(nch);
       pb.block.sample_count(n);
       pb.block.sample_rate_hz(fs);
-      pb.block.samples().assign(buf.begin(), buf.end());
       pending.push_back(std::move(pb));
       ++next_seq;
       sum.samples += n;
