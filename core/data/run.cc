@@ -1,5 +1,7 @@
 #include "core/data/run.h"
 
+#include "core/data/limits.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -90,6 +92,10 @@ void validate_run(const RunSpec& run) {
                                 "' is not 1-64 characters of letters, digits, '.', '_' or '-'");
   const std::string where = "run " + run.run_id + ": ";
   if (run.channels.empty()) throw std::invalid_argument(where + "has no channels");
+  check_limit(where + "the number of channels", run.channels.size(), kMaxChannels);
+  for (const auto& [field, text] : {std::pair{"source", &run.source}, std::pair{"rig", &run.rig},
+                                    std::pair{"component", &run.component}, std::pair{"test_kind", &run.test_kind}})
+    check_limit(where + field + " length in bytes", text->size(), kMaxNameBytes);
   std::set<std::string> names;
   const double fs = run.channels[0].sample_rate_hz;
   for (size_t i = 0; i < run.channels.size(); ++i) {
@@ -112,6 +118,8 @@ void validate_run(const RunSpec& run) {
                                   " outside -6..6");
     if (!std::isfinite(ch.sensitivity) || ch.sensitivity == 0)
       throw std::invalid_argument(cw + "sensitivity must be finite and non-zero");
+    check_limit(cw + "name length in bytes", ch.name.size(), kMaxNameBytes);
+    check_limit(cw + "unit length in bytes", ch.unit.size(), kMaxNameBytes);
     if (!ch.name.empty() && !names.insert(ch.name).second)
       throw std::invalid_argument(cw + "duplicate channel name");
   }
@@ -126,6 +134,9 @@ std::string check_block(const RunSpec& run, const SampleBlock& block) {
     return where + "has " + std::to_string(block.channel_count) + " channels, the run has " +
            std::to_string(run.channels.size());
   if (block.sample_count == 0) return where + "has no samples";
+  if (size_t(block.channel_count) * block.sample_count > kMaxBlockValues)
+    return where + "declares " + std::to_string(block.channel_count) + " x " + std::to_string(block.sample_count) +
+           " values, " + over_limit(size_t(block.channel_count) * block.sample_count, kMaxBlockValues);
   if (block.samples.size() != size_t(block.channel_count) * block.sample_count)
     return where + "carries " + std::to_string(block.samples.size()) + " values, expected " +
            std::to_string(size_t(block.channel_count) * block.sample_count) + " (channels x samples)";

@@ -17,6 +17,7 @@
 #include <sstream>
 #include <string_view>
 
+#include "core/data/limits.h"
 #include "core/io/text_file.h"
 
 namespace modalab::core::io {
@@ -436,6 +437,9 @@ size_t parse_58_header(const Ctx& c, const std::vector<Line>& lines, UffFunction
              std::to_string(fn.ordinate_precision) + " is not 2, 4, 5 or 6");
     int n = get_int(c, l, f[1], "record 7 field 2 (number of points)");
     if (n < 0) c.fail(l.number, "record 7 field 2 (number of points)", "negative");
+    if (size_t(n) > core::data::kMaxPointsPerChannel)
+      c.fail(l.number, "record 7 field 2 (number of points)",
+             core::data::over_limit(size_t(n), core::data::kMaxPointsPerChannel));
     n_points = static_cast<size_t>(n);
     int even = get_int(c, l, f[2], "record 7 field 3 (abscissa spacing)");
     fn.even = even != 0;
@@ -485,8 +489,10 @@ void read_58_ascii(const Ctx& c, const std::vector<Line>& lines) {
   fn.dataset_ordinal = c.ordinal;
   fn.line = c.start_line;
   size_t declared = parse_58_header(c, lines, fn);
+  // Reserved for what the header declares, but never more than the lines that follow can
+  // hold (6 values of 13 characters on an 80-column line): a header is not trusted.
   std::vector<double> v;
-  v.reserve(declared * values_per_point(fn));
+  v.reserve(std::min(declared * values_per_point(fn), (lines.size() > 11 ? lines.size() - 11 : 0) * 6));
   std::vector<std::string_view> toks;
   long last = lines.size() > 11 ? lines.back().number : lines[10].number;
   for (size_t i = 11; i < lines.size(); ++i) {

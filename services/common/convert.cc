@@ -1,5 +1,7 @@
 #include "services/common/convert.h"
 
+#include "core/data/limits.h"
+
 #include <algorithm>
 #include <stdexcept>
 
@@ -56,6 +58,9 @@ core::data::RunSpec from_msg(const msg::RunSpec& m, const std::vector<msg::Chann
   r.source = m.source();
   r.description = m.description();
   r.start_time_ns = m.start_time_ns();
+  // A peer's declared count: checked before anything is allocated for it.
+  core::data::check_limit("run " + m.run_id().substr(0, 64) + ": channel_count", m.channel_count(),
+                          core::data::kMaxChannels);
   r.channels.resize(m.channel_count());
   std::vector<bool> seen(m.channel_count(), false);
   for (const auto& c : channels) {

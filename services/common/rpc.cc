@@ -1,5 +1,7 @@
 #include "services/common/rpc.h"
 
+#include "core/data/limits.h"
+
 #include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
@@ -78,15 +80,55 @@ RequestServer::~RequestServer() {
 }
 
 void RequestServer::on_data_available(dds::DataReader* reader) {
+  using core::data::kMaxNameBytes;
   msg::Request r;
   dds::SampleInfo info;
   while (reader->take_next_sample(&r, &info) == ReturnCode_t::RETCODE_OK) {
     if (!info.valid_data) continue;
-    std::lock_guard lock(mutex_);
-    if (!seen_.insert(r.request_id()).second) continue;
-    queue_.push_back(r);
+    // Untrusted: sizes first (core/data/limits.h), then the queue's room.
+    std::string too_large;
+    for (const auto& [field, text] : {std::pair{"request_id", &r.request_id()}, std::pair{"client_id", &r.client_id()},
+                                      std::pair{"kind", &r.kind()}})
+      if (text->size() > kMaxNameBytes)
+        too_large = std::string(field) + " is " + std::to_string(text->size()) + " bytes, more than the limit of " +
+                    std::to_string(kMaxNameBytes) + " (core/data/limits.h)";
+    if (too_large.empty() && r.body_json().size() > core::data::kMaxRequestBytes)
+      too_large = "the request body is " + core::data::over_limit(r.body_json().size(), core::data::kMaxRequestBytes) +
+                  " bytes";
+    if (!too_large.empty()) {
+      refuse(r, msg::REPLY_BAD_REQUEST, too_large);
+      continue;
+    }
+    std::unique_lock lock(mutex_);
+    if (seen_.count(r.request_id())) continue;
+    if (queue_.size() >= core::data::kMaxQueuedRequests) {
+      lock.unlock();
+      refuse(r, msg::REPLY_BUSY,
+             service_ + " has " + std::to_string(core::data::kMaxQueuedRequests) +
+                 " requests queued (its limit); try again when it has answered some");
+      continue;
+    }
+    seen_.insert(r.request_id());
+    seen_order_.push_back(r.request_id());
+    if (seen_order_.size() > kSeenRequests) {
+      seen_.erase(seen_order_.front());
+      seen_order_.pop_front();
+    }
+    queue_.push_back(std::move(r));
     cv_.notify_one();
   }
+}
+
+void RequestServer::refuse(const msg::Request& r, msg::ReplyStatus status, const std::string& why) {
+  msg::Reply reply;
+  reply.request_id(r.request_id().substr(0, core::data::kMaxNameBytes));
+  reply.client_id(r.client_id().substr(0, core::data::kMaxNameBytes));
+  reply.service(service_);
+  reply.status(status);
+  reply.message(why);
+  reply.result_json("{}");
+  ++failed_;
+  replies_->write(&reply);
 }
 
 void RequestServer::work() {

@@ -70,6 +70,8 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
  private:
   class Context;
   void work();
+  // Answers a request that is not queued (too large, or the queue full) at once.
+  void refuse(const msg::Request& r, msg::ReplyStatus status, const std::string& why);
 
   Participant& participant_;
   std::string service_;
@@ -81,7 +83,11 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   std::mutex mutex_;
   std::condition_variable cv_;
   std::deque<msg::Request> queue_;
-  std::set<std::string> seen_;  // request ids taken, so a re-delivered request runs once
+  // Request ids taken, so a re-delivered request runs once; the oldest are forgotten
+  // beyond kSeenRequests, so a flood of ids does not grow the set without bound.
+  static constexpr size_t kSeenRequests = 4096;
+  std::set<std::string> seen_;
+  std::deque<std::string> seen_order_;
   std::atomic<bool> stop_{false};
   std::atomic<uint64_t> served_{0}, failed_{0};
   std::thread worker_;

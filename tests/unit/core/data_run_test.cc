@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 
+#include "core/data/limits.h"
 #include "core/data/run.h"
 
 using namespace modalab::core::data;
@@ -89,4 +90,43 @@ TEST(CheckBlock, RejectsWithReason) {
   SampleBlock inf = b;
   inf.samples[0] = std::numeric_limits<float>::infinity();
   EXPECT_NE(check_block(r, inf), "");
+}
+
+// Issue 15: what a peer declares is checked against core/data/limits.h, naming the field.
+TEST(Limits, RunsAndBlocksBeyondTheLimitsAreRefusedNamingThem) {
+  RunSpec r = two_channel_run();
+  RunSpec wide = r;
+  for (uint32_t i = 2; i <= kMaxChannels; ++i) {  // kMaxChannels + 1 channels
+    ChannelSpec c = r.channels[0];
+    c.index = i;
+    c.name = "ch" + std::to_string(i);
+    wide.channels.push_back(c);
+  }
+  try {
+    validate_run(wide);
+    ADD_FAILURE() << "a run of " << wide.channels.size() << " channels was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("the number of channels is 16385, more than the limit of 16384"),
+              std::string::npos)
+        << e.what();
+  }
+  wide.channels.pop_back();
+  EXPECT_NO_THROW(validate_run(wide));  // exactly at the limit
+
+  RunSpec long_name = r;
+  long_name.channels[1].name.assign(kMaxNameBytes + 1, 'n');
+  EXPECT_THROW(validate_run(long_name), std::invalid_argument);
+
+  // A block that claims more values than the limit: refused on its declaration, whatever
+  // it carries (here nothing), so the check never reads past what was received.
+  RunSpec one = r;
+  one.channels.pop_back();
+  SampleBlock claims;
+  claims.run_id = one.run_id;
+  claims.source = "s";
+  claims.channel_count = 1;
+  claims.sample_count = uint32_t(kMaxBlockValues + 1);
+  claims.sample_rate_hz = one.sample_rate_hz();
+  const std::string why = check_block(one, claims);
+  EXPECT_NE(why.find("more than the limit of 67108864"), std::string::npos) << why;
 }

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "core/io/text_file.h"
+#include "core/data/limits.h"
 #include "core/io/time_history.h"
 #include "io_test_util.h"
 
@@ -381,6 +382,17 @@ TEST(TextFile, ReadsEveryByteAndSaysWhyAFileCannotBeRead) {
         Throws<std::invalid_argument>([&] { read_text_file(dir / "locked.json", "the model"); },
                                       {"locked.json: cannot read the model: Permission denied"}));
   }
+}
+
+// Issue 15: a header of more channels than core/data/limits.h allows is refused, naming
+// the limit, before any column is kept.
+TEST(TimeHistoryCsv, AHeaderOfMoreChannelsThanTheLimitIsRefused) {
+  ScratchDir dir;
+  std::string header = "time_s";
+  for (size_t i = 0; i <= core::data::kMaxChannels; ++i) header += ",c" + std::to_string(i);
+  spit(dir / "wide.csv", header + "\n0" + std::string(core::data::kMaxChannels + 1, ',') + "\n");
+  EXPECT_TRUE(Throws<CsvError>([&] { read_csv_time_history(dir / "wide.csv"); },
+                               {"wide.csv", "line 1", "16385 channels, more than the limit of 16384"}));
 }
 
 }  // namespace

@@ -10,6 +10,9 @@
 #include <numbers>
 #include <random>
 
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include "core/io/uff.h"
 #include "io_test_util.h"
 
@@ -727,3 +730,50 @@ TEST(UffBadInput, BadDatasetNumberAndWriterChecks) {
 
 }  // namespace
 }  // namespace modalab::core::io
+
+namespace modalab::core::io::testing {
+namespace {
+
+// In a child: caps the address space 256 MiB above what it uses, reads `file` (a 5-point
+// function whose header claims 200 million), exits 0 when all was read and warned of.
+[[noreturn]] void read_capped_and_exit(const std::filesystem::path& file) {
+  std::ifstream statm("/proc/self/statm");
+  size_t pages = 0;
+  statm >> pages;
+  const rlim_t cap = rlim_t(pages) * rlim_t(::sysconf(_SC_PAGESIZE)) + (rlim_t(256) << 20);
+  const rlimit limit{cap, cap};
+  if (::setrlimit(RLIMIT_AS, &limit) != 0) std::_Exit(3);
+  const UffFile u = read_uff(file);
+  const bool warned = std::any_of(u.warnings.begin(), u.warnings.end(), [](const std::string& w) {
+    return w.find("declares 200000000 points") != std::string::npos;
+  });
+  std::_Exit(u.functions.size() == 3 && u.functions[1].re.size() == 5 && warned ? 0 : 4);
+}
+
+// Issue 15: a header's count is not trusted. A count above the limit is refused naming
+// the field and the limit; a count within it but far above what the file holds makes
+// the reader allocate only what is there. The second runs in a child whose address
+// space is capped 256 MiB above what it already uses: reserving the 200 million points
+// the header claims (1.6 GB) would fail there.
+TEST(UffBadInput, PointCountsInAHeaderAreNotTrusted) {
+  ScratchDir dir;
+  const std::string text = slurp(test_data("uff_two_channel_58.uff"));
+  const std::string record7 = "         4         5         1";
+  const size_t p = text.find(record7);
+  ASSERT_NE(p, std::string::npos);
+  std::string huge = text;
+  huge.replace(p + 10, 10, " 999999999");
+  spit(dir / "huge.uff", huge);
+  EXPECT_TRUE(Throws<UffError>([&] { read_uff(dir / "huge.uff"); },
+                               {"huge.uff", "dataset #2 (type 58)", "record 7 field 2 (number of points)",
+                                "999999999, more than the limit of 268435456"}));
+
+  std::string claims = text;
+  claims.replace(p + 10, 10, " 200000000");
+  spit(dir / "claims.uff", claims);
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_EXIT(read_capped_and_exit(dir / "claims.uff"), ::testing::ExitedWithCode(0), "");
+}
+
+}  // namespace
+}  // namespace modalab::core::io::testing

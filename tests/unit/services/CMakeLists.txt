@@ -3,3 +3,5 @@ modalab_unit_test(services_common_test SOURCES services_common_test.cc
 # IngestService in-process: the take -> check -> commit pipeline (IngestPipeline.*).
 modalab_unit_test(ingest_service_test SOURCES ingest_service_test.cc
   LIBS modalab_ingest modalab_storage_testing SQLite::SQLite3)
+# RequestServer under oversized and flooding requests (issue 15), in one process.
+modalab_unit_test(services_rpc_test SOURCES rpc_test.cc LIBS modalab_services_common)

@@ -61,6 +61,21 @@ TEST(Convert, RunAndChannelsRoundTripThroughTheDdsTypes) {
   }
 }
 
+// Issue 15: a RunSpec from another host that declares more channels than the limit is
+// refused naming it, before the channels are allocated.
+TEST(Convert, ARunDeclaringMoreChannelsThanTheLimitIsRefusedBeforeAllocating) {
+  msg::RunSpec m = to_msg(sample_run());
+  m.channel_count(1000000000);
+  try {
+    from_msg(m, {});
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("channel_count is 1000000000, more than the limit of 16384"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(Convert, SampleBlockRoundTripsBitExact) {
   core::data::SampleBlock b;
   b.run_id = "r";
