@@ -23,6 +23,8 @@ option(MODALAB_BUILD_TESTS "Build the test suite" ON)
 option(MODALAB_BUILD_BENCH "Build the benchmarks" ON)
 # OFF builds only core/ and storage/ with their unit tests (no DDS): quick for library work.
 option(MODALAB_WITH_SERVICES "Build the IDL, services and clients" ON)
+# libFuzzer harnesses (clang; tests/fuzz, bench/fuzz.sh) instead of their corpus replays.
+option(MODALAB_FUZZ "Build the libFuzzer harnesses (needs clang)" OFF)
 
 find_package(fastcdr REQUIRED)
 find_package(fastrtps 2.9 REQUIRED)

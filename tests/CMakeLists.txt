@@ -31,6 +31,7 @@ endfunction()
 
 add_subdirectory(unit/core)
 add_subdirectory(unit/storage)
+add_subdirectory(fuzz)
 if(MODALAB_WITH_SERVICES)
   add_subdirectory(unit/services)
   add_subdirectory(integration)

@@ -65,7 +65,7 @@ std::vector<uint8_t> encode_block_samples(uint32_t channel_count, uint32_t sampl
   std::memcpy(out.data(), kMagic, 4);
   put_u32(out.data() + 4, channel_count);
   put_u32(out.data() + 8, sample_count);
-  std::memcpy(out.data() + kHeader, samples.data(), samples.size_bytes());
+  if (!samples.empty()) std::memcpy(out.data() + kHeader, samples.data(), samples.size_bytes());
   put_u32(out.data() + 12, crc32({out.data() + kHeader, samples.size_bytes()}));
   return out;
 }
@@ -79,8 +79,11 @@ void decode_block_samples(std::span<const uint8_t> blob, SampleBlock& block,
     throw BlockCodecError(what + ": blob does not start with MLB1");
   const uint32_t channels = get_u32(blob.data() + 4);
   const uint32_t samples = get_u32(blob.data() + 8);
-  const size_t n = size_t(channels) * samples;
-  if (blob.size() != kHeader + 4 * n)
+  // channels x samples may not fit in the payload's size type: compared by division, so a
+  // header declaring 2^31 x 2^31 values cannot wrap around to a match (fuzz finding).
+  const uint64_t n = uint64_t(channels) * samples;
+  const size_t payload_bytes = blob.size() - kHeader;
+  if (payload_bytes % 4 != 0 || payload_bytes / 4 != n)
     throw BlockCodecError(what + ": blob holds " + std::to_string(blob.size() - kHeader) +
                           " payload bytes, header says " + std::to_string(channels) + " x " +
                           std::to_string(samples) + " float32");
@@ -89,8 +92,8 @@ void decode_block_samples(std::span<const uint8_t> blob, SampleBlock& block,
     throw BlockCodecError(what + ": CRC mismatch (corrupt block)");
   block.channel_count = channels;
   block.sample_count = samples;
-  block.samples.resize(n);
-  std::memcpy(block.samples.data(), payload.data(), payload.size());
+  block.samples.resize(size_t(n));
+  if (n) std::memcpy(block.samples.data(), payload.data(), payload.size());  // (null data when empty)
 }
 
 }  // namespace modalab::core::data

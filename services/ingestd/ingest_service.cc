@@ -274,7 +274,7 @@ void IngestService::take_batch() {
     std::string why = core::data::check_block(run->second, b);
     if (!why.empty()) {
       ++counters_.rejected;
-      spdlog::warn("rejected {}", why);
+      log_rejection(key, why);
       publish_ack(store_.get(), key, msg::ACK_REJECTED, why, int64_t(b.sequence));
       continue;
     }
@@ -295,6 +295,23 @@ void IngestService::take_batch() {
   const size_t n = batch.blocks.size();
   hand_over(std::move(batch));
   counters_.blocks_taken += n;
+}
+
+void IngestService::log_rejection(const Key& key, const std::string& why) {
+  constexpr auto kEvery = std::chrono::seconds(10);
+  if (rejection_log_.size() > 4096 && !rejection_log_.count(key)) rejection_log_.clear();  // many rogue keys
+  RejectionLog& l = rejection_log_[key];
+  const auto now = Clock::now();
+  if (l.last != Clock::time_point{} && now - l.last < kEvery) {
+    ++l.suppressed;
+    return;
+  }
+  if (l.suppressed)
+    spdlog::warn("rejected {} (and {} more blocks of run {} from {} in the last {:.0f} s)", why, l.suppressed,
+                 key.run, key.source, std::chrono::duration<double>(now - l.last).count());
+  else
+    spdlog::warn("rejected {}", why);
+  l = {now, 0};
 }
 
 void IngestService::hand_over(Batch&& batch) {

@@ -138,6 +138,14 @@ class IngestService {
   std::mutex ack_mutex_;  // sources_, and each ack's stored_through read + write together
   std::map<Key, SourceState> sources_;
   std::set<std::string> announced_;  // runs logged by this process (take thread)
+  // Rejections are logged once per (run, source) and 10 s with the count since: a flood of
+  // bad blocks must not become a flood of log lines (take thread).
+  struct RejectionLog {
+    std::chrono::steady_clock::time_point last{};
+    uint64_t suppressed = 0;
+  };
+  std::map<Key, RejectionLog> rejection_log_;
+  void log_rejection(const Key& key, const std::string& why);
   IngestCounters counters_;
   LatencyStats latency_;          // publication -> commit
   LatencyStats receive_latency_;  // take -> commit

@@ -3,11 +3,15 @@
 #include <signal.h>
 
 #include <cstring>
+#include <cmath>
+#include <atomic>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
 
 #include "core/io/time_history.h"
+#include "idl/modalabPubSubTypes.h"
+#include "services/common/dds.h"
 #include "lab_fixture.h"
 #include "storage/sqlite_store.h"
 
@@ -149,6 +153,101 @@ TEST_F(DataPath, KillingIngestMidStreamLosesAndDuplicatesNothing) {
   const uint64_t blocks = (in.samples[0].size() + 101) / 102;
   check_store("crash1", blocks, in.samples[0].size());
   expect_identical(in, export_run("crash1", "uff58b"), "export after kill -9 of ingestd");
+}
+
+// Issue 15's fault matrix: ingestd stopped (SIGSTOP) for 30 s under a real-time stream.
+// The acquisition fills its window, waits (back-pressure: it neither drops nor gives up
+// within its --timeout), and once ingestd continues everything is stored once, in order,
+// bit-exact.
+TEST_F(DataPath, IngestStoppedThirtySecondsUnderAStreamLosesNothing) {
+  core::io::TimeHistory in = make_test(2048, 20.0, 17);
+  const std::string file = path("input.uff");
+  core::io::write_uff_time_history(file, in, true);
+  start_ingest("ingestd.log");
+  auto a = dds();
+  a.insert(a.end(), {"replay", file, "--run", "stopped1", "--realtime", "--timeout", "60", "--json"});
+  services::ChildProcess acquire(bin("modalab-acquire"), a, path("acquire.log"));
+  std::this_thread::sleep_for(3s);
+  ASSERT_TRUE(acquire.running()) << log_text("acquire.log");
+  ingest_->signal(SIGSTOP);
+  std::this_thread::sleep_for(30s);
+  EXPECT_TRUE(acquire.running()) << "the acquisition gave up while ingestd was stopped: " << log_text("acquire.log");
+  ingest_->signal(SIGCONT);
+  auto st = acquire.wait(90s);
+  ASSERT_TRUE(st) << log_text("acquire.log");
+  ASSERT_EQ(*st, 0) << log_text("acquire.log");
+  const json summary = json::parse(last_json_line(log_text("acquire.log")));
+  EXPECT_TRUE(summary["window_full"].get<bool>()) << "the stop did not reach back to the acquisition";
+  const uint64_t blocks = (in.samples[0].size() + 101) / 102;
+  check_store("stopped1", blocks, in.samples[0].size());
+  expect_identical(in, export_run("stopped1", "uff58b"), "export after ingestd was stopped 30 s");
+}
+
+// Issue 15's fault matrix: a rogue participant floods malformed blocks (unknown runs,
+// the good run's id with the wrong channel count, NaN samples, values that disagree with
+// the declared counts, a declared count beyond the limit) as fast as its writer takes
+// them, aiming at 10 000 a second, while a good run streams in real time. The good run is
+// stored whole and bit-exact, nothing of the rogue's is stored, and ingestd keeps
+// answering requests meanwhile.
+TEST_F(DataPath, ARogueFloodOfMalformedBlocksNeitherSpoilsAGoodRunNorSilencesIngest) {
+  core::io::TimeHistory in = make_test(2048, 8.0, 23);
+  const std::string file = path("input.uff");
+  core::io::write_uff_time_history(file, in, true);
+  start_ingest("ingestd.log");
+  services::DdsOptions o;
+  o.domain = domain_;
+  o.partition = partition_;
+  services::Participant rogue(o);
+  auto* writer = rogue.writer(rogue.topic<msg::SampleBlockPubSubType>(services::kSamplesTopic), "samples_writer");
+  std::atomic<bool> flooding{true};
+  std::atomic<uint64_t> sent{0};
+  std::thread flood([&] {
+    msg::SampleBlock b;
+    b.source("rogue");
+    b.sample_rate_hz(2048);
+    const auto start = std::chrono::steady_clock::now();
+    for (uint64_t k = 0; flooding; ++k) {
+      const int kind = int(k % 5);
+      b.run_id(kind == 0 ? "rogue-" + std::to_string(k % 1000) : "flood1");
+      b.sequence_number(k);
+      b.channel_count(kind == 1 ? 7 : uint32_t(in.samples.size()));
+      b.sample_count(kind == 4 ? 0x7fffffffu : 8);
+      b.samples().assign(size_t(in.samples.size()) * 8 + (kind == 3 ? 1 : 0), kind == 2 ? NAN : 0.25f);
+      if (writer->write(&b)) ++sent;
+      // Paced to at most 10 000 a second.
+      std::this_thread::sleep_until(start + std::chrono::microseconds(100 * (k + 1)));
+    }
+  });
+  auto a = dds();
+  a.insert(a.end(), {"replay", file, "--run", "flood1", "--source", "stand-pc", "--realtime", "--json"});
+  services::ChildProcess acquire(bin("modalab-acquire"), a, path("acquire.log"));
+  std::this_thread::sleep_for(3s);
+  // Meanwhile ingestd answers a request.
+  std::string out;
+  auto r = dds();
+  r.insert(r.end(), {"runs", "--timeout", "20"});
+  EXPECT_EQ(run("modalab", r, &out), 0) << out;
+  auto st = acquire.wait(90s);
+  flooding = false;
+  flood.join();
+  rogue.remove(writer);
+  ASSERT_TRUE(st) << log_text("acquire.log");
+  ASSERT_EQ(*st, 0) << log_text("acquire.log");
+  std::cerr << "rogue blocks written during the run: " << sent << "\n";
+  EXPECT_GT(sent.load(), 8000u) << "the flood did not reach 1000 blocks a second";
+  const uint64_t blocks = (in.samples[0].size() + 101) / 102;
+  check_store("flood1", blocks, in.samples[0].size());
+  expect_identical(in, export_run("flood1", "uff58b"), "export after the flood");
+  // Only the good run, and only the good source in it.
+  storage::SqliteStoreOptions so;
+  so.read_only = true;
+  auto store = storage::open_sqlite_store(this->store(), so);
+  EXPECT_EQ(store->sources("flood1"), std::vector<std::string>{"stand-pc"});
+  EXPECT_FALSE(store->find_run("rogue-0"));
+  // The rejections were counted, and logged in a few lines rather than one per block.
+  const std::string log = log_text("ingestd.log");
+  EXPECT_NE(log.find("rejected block"), std::string::npos) << log.substr(0, 2000);
+  EXPECT_LT(log.size(), 200000u) << "ingestd logged every rejected block";
 }
 
 TEST_F(DataPath, RestartedAcquisitionResumesWhereTheStoreStands) {

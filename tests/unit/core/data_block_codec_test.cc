@@ -62,3 +62,26 @@ TEST(Crc32, SlicedAndBytewiseAgreeAtEveryLengthAndOffset) {
   // Incremental use continues the same CRC.
   EXPECT_EQ(crc32({v.data() + 100, 200}, crc32({v.data(), 100})), crc32(v));
 }
+
+// Issue 15: a header whose channels x samples overflow 4 x the payload size in 64 bits
+// (2^31 x 2^31 values: 4 n wraps to 0) must not pass for an empty block, and an empty
+// block (0 x 0, which encode accepts) decodes to an empty block (a fuzz finding: a
+// memcpy from null).
+TEST(BlockCodec, HeadersThatOverflowOrDeclareNothingAreHandled) {
+  std::vector<uint8_t> wrap = encode_block_samples(0, 0, {});
+  ASSERT_EQ(wrap.size(), 16u);
+  SampleBlock empty;
+  decode_block_samples(wrap, empty, "empty");
+  EXPECT_EQ(empty.channel_count, 0u);
+  EXPECT_TRUE(empty.samples.empty());
+  const uint32_t big = 0x80000000u;
+  std::memcpy(wrap.data() + 4, &big, 4);  // little-endian, as the codec writes
+  std::memcpy(wrap.data() + 8, &big, 4);
+  SampleBlock b;
+  try {
+    decode_block_samples(wrap, b, "run r1 block 9");
+    ADD_FAILURE() << "a 2^31 x 2^31 header with no payload decoded";
+  } catch (const BlockCodecError& e) {
+    EXPECT_NE(std::string(e.what()).find("header says 2147483648 x 2147483648"), std::string::npos) << e.what();
+  }
+}

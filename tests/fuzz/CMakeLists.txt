@@ -1,0 +1,41 @@
+# Fuzz harnesses (issue 15, docs/hardening.md): every untrusted reader gets one
+# (LLVMFuzzerTestOneInput in fuzz_NAME.cc). Two builds of the same harnesses:
+#  - MODALAB_FUZZ=ON (preset "fuzz", clang): fuzz_NAME, libFuzzer with ASan + UBSan;
+#    bench/fuzz.sh runs them and files every finding under tests/data/fuzz/NAME.
+#  - every other build: fuzz_NAME_replay, the harness run once over each file of its
+#    corpus (the findings, the seeds and the real files), under ASan + UBSan too (gcc), as
+#    a ctest on every run. The sources under test are compiled into each target with the
+#    sanitizers, rather than linked from modalab_core, so that they are instrumented.
+set(fuzz_sources
+  ${PROJECT_SOURCE_DIR}/core/io/uff.cc
+  ${PROJECT_SOURCE_DIR}/core/io/time_history.cc
+  ${PROJECT_SOURCE_DIR}/core/io/csv_time_history.cc
+  ${PROJECT_SOURCE_DIR}/core/io/text_file.cc
+  ${PROJECT_SOURCE_DIR}/core/data/run.cc
+  ${PROJECT_SOURCE_DIR}/core/data/block_codec.cc)
+set(fuzz_data ${PROJECT_SOURCE_DIR}/tests/data)
+set(corpus_uff ${fuzz_data}/fuzz/uff ${fuzz_data}/uff_two_channel_58.uff ${fuzz_data}/uff_modes_55.uff
+  ${MODALAB_SHARED_DATA}/uff)
+set(corpus_csv ${fuzz_data}/fuzz/csv)
+set(corpus_block_codec ${fuzz_data}/fuzz/block_codec)
+set(sanitize -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+
+foreach(h uff csv block_codec)
+  if(MODALAB_FUZZ)
+    set(target fuzz_${h})
+    add_executable(${target} fuzz_${h}.cc ${fuzz_sources})
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer ${sanitize})
+    target_link_options(${target} PRIVATE -fsanitize=fuzzer ${sanitize})
+  else()
+    set(target fuzz_${h}_replay)
+    add_executable(${target} fuzz_${h}.cc replay_main.cc ${fuzz_sources})
+    target_compile_options(${target} PRIVATE ${sanitize})
+    target_link_options(${target} PRIVATE ${sanitize})
+    add_test(NAME fuzz_replay_${h} COMMAND ${target} ${corpus_${h}})
+    # Leak checking needs ptrace, which containers often refuse; the rest of ASan runs.
+    set_tests_properties(fuzz_replay_${h} PROPERTIES LABELS unit TIMEOUT 300
+      ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+  endif()
+  target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${target} PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json)
+endforeach()
