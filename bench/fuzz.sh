@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs the libFuzzer harnesses (tests/fuzz, issue 15) and prints, per harness, the
 # executions, the coverage and what was found. Builds them first (preset "fuzz": clang,
-# ASan + UBSan, build-fuzz/). Every finding (crash, leak, timeout, out of memory) is copied
+# ASan + UBSan, build-fuzz/). Every finding (crash, sanitizer report, timeout, out of
+# memory; leak checking is off: it needs ptrace, which containers refuse) is copied
 # to tests/data/fuzz/NAME/, where the ctest fuzz_replay_NAME replays it on every run:
 # commit it with the fix.
 #
@@ -17,8 +18,9 @@ jobs=2
 harnesses=()
 while [ $# -gt 0 ]; do
   case "$1" in
-    --minutes) minutes=$2; shift 2 ;;
-    --jobs) jobs=$2; shift 2 ;;
+    --minutes|--jobs) [ $# -ge 2 ] || { echo "fuzz.sh: $1 needs a value" >&2; exit 2; }
+      if [ "$1" = --minutes ]; then minutes=$2; else jobs=$2; fi
+      shift 2 ;;
     -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     uff|csv|block_codec) harnesses+=("$1"); shift ;;
     *) echo "fuzz.sh: unknown argument $1 (--help)" >&2; exit 2 ;;
@@ -26,6 +28,7 @@ while [ $# -gt 0 ]; do
 done
 [ ${#harnesses[@]} -gt 0 ] || harnesses=(uff csv block_codec)
 case "$minutes" in ''|*[!0-9.]*) echo "fuzz.sh: --minutes must be a number" >&2; exit 2 ;; esac
+awk -v m="$minutes" 'BEGIN { exit !(m * 60 >= 1) }' || { echo "fuzz.sh: --minutes must be at least 1/60" >&2; exit 2; }
 # clang (Debian's, with libFuzzer): a benchmark's own tool, installed here, not by install-deps.
 if ! command -v clang++ >/dev/null; then
   echo "fuzz.sh: installing clang (libFuzzer)" >&2

@@ -85,6 +85,7 @@ class Participant::Identities : public dds::DomainParticipantListener {
     if (info.status == Status::REMOVED_PARTICIPANT || info.status == Status::DROPPED_PARTICIPANT) {
       std::lock_guard lock(mutex);
       discovered.erase(info.info.m_guid.guidPrefix);
+      subjects.erase(info.info.m_guid.guidPrefix);
       return;
     }
     if (info.status != Status::DISCOVERED_PARTICIPANT && info.status != Status::CHANGED_QOS_PARTICIPANT) return;
@@ -106,6 +107,7 @@ class Participant::Identities : public dds::DomainParticipantListener {
     if (info.status != eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::UNAUTHORIZED_PARTICIPANT) return;
     {
       std::lock_guard lock(mutex);
+      if (refused.size() > 4096) refused.clear();  // a rogue with ever new GUIDs: bounded
       if (!refused.insert(info.guid.guidPrefix).second) return;
     }
     std::ostringstream guid;
@@ -142,7 +144,7 @@ size_t Participant::discovered_participants() const {
 }
 
 std::string Participant::subject_of(const eprosima::fastrtps::rtps::InstanceHandle_t& publication) const {
-  if (!identities_) return "";
+  if (!identities_ || !secured()) return "";  // unsecured, a peer's token proves nothing
   const auto guid = eprosima::fastrtps::rtps::iHandle2GUID(publication);
   std::lock_guard lock(identities_->mutex);
   auto it = identities_->subjects.find(guid.guidPrefix);

@@ -120,6 +120,15 @@ void RequestServer::on_data_available(dds::DataReader* reader) {
 }
 
 void RequestServer::refuse(const msg::Request& r, msg::ReplyStatus status, const std::string& why) {
+  ++failed_;
+  // At most kRefusalsPerSecond answered: a flood of bad requests must not push the real
+  // replies out of the reply topic's history (it keeps the last 64); the rest get none.
+  const auto now = std::chrono::steady_clock::now();
+  if (now - refusal_second_ >= std::chrono::seconds(1)) {
+    refusal_second_ = now;
+    refusals_ = 0;
+  }
+  if (++refusals_ > kRefusalsPerSecond) return;
   msg::Reply reply;
   reply.request_id(r.request_id().substr(0, core::data::kMaxNameBytes));
   reply.client_id(r.client_id().substr(0, core::data::kMaxNameBytes));
@@ -127,7 +136,6 @@ void RequestServer::refuse(const msg::Request& r, msg::ReplyStatus status, const
   reply.status(status);
   reply.message(why);
   reply.result_json("{}");
-  ++failed_;
   replies_->write(&reply);
 }
 

@@ -72,6 +72,9 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   void work();
   // Answers a request that is not queued (too large, or the queue full) at once.
   void refuse(const msg::Request& r, msg::ReplyStatus status, const std::string& why);
+  static constexpr int kRefusalsPerSecond = 100;
+  std::chrono::steady_clock::time_point refusal_second_{};  // listener thread only
+  int refusals_ = 0;
 
   Participant& participant_;
   std::string service_;

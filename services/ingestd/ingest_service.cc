@@ -1,5 +1,7 @@
 #include "services/ingestd/ingest_service.h"
 
+#include "core/data/limits.h"
+
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -184,6 +186,11 @@ void IngestService::poll_descriptions() {
     }
   while (channels_->take_next_sample(&c, &info) == ReturnCode_t::RETCODE_OK)
     if (info.valid_data) {
+      // A channel no run may have is not kept (core/data/limits.h), nor one beyond its
+      // run's declared count.
+      if (c.index() >= core::data::kMaxChannels) continue;
+      if (auto r = pending_->runs.find(c.run_id()); r != pending_->runs.end() && c.index() >= r->second.channel_count())
+        continue;
       pending_->channels[c.run_id()][c.index()] = c;
       touched.insert(c.run_id());
     }
@@ -191,16 +198,24 @@ void IngestService::poll_descriptions() {
     auto rit = pending_->runs.find(id);
     if (rit == pending_->runs.end()) continue;
     const msg::RunSpec& rm = rit->second;
-    auto& chans = pending_->channels[id];
-    if (chans.size() < rm.channel_count()) continue;  // the rest is on its way
-    std::vector<msg::ChannelSpec> list;
-    for (auto& [i, ch] : chans) list.push_back(ch);
     const Key key{id, rm.source()};
     auto refuse = [&](const std::exception& e) {
       if (pending_->failed.insert(id).second) spdlog::warn("run {} refused: {}", id, e.what());
       publish_ack(runs_known_.count(id) ? store_.get() : nullptr, key, msg::ACK_REJECTED,
                   std::string("run refused: ") + e.what(), -1);
     };
+    // A declared count beyond the limit is refused now, not waited for.
+    if (rm.channel_count() > core::data::kMaxChannels) {
+      refuse(std::invalid_argument("run " + id.substr(0, 64) + ": channel_count is " +
+                                   core::data::over_limit(rm.channel_count(), core::data::kMaxChannels)));
+      pending_->runs.erase(rit);
+      pending_->channels.erase(id);
+      continue;
+    }
+    auto& chans = pending_->channels[id];
+    if (chans.size() < rm.channel_count()) continue;  // the rest is on its way
+    std::vector<msg::ChannelSpec> list;
+    for (auto& [i, ch] : chans) list.push_back(ch);
     try {
       core::data::RunSpec spec = from_msg(rm, list);
       // A restarted acquisition client describes its run again with a new start time:
@@ -299,13 +314,24 @@ void IngestService::take_batch() {
 
 void IngestService::log_rejection(const Key& key, const std::string& why) {
   constexpr auto kEvery = std::chrono::seconds(10);
+  constexpr uint64_t kLinesPerSecond = 20;  // over all keys: a rogue varying its source
+  const auto now = Clock::now();
+  if (now - rejection_second_ >= std::chrono::seconds(1)) {
+    if (rejection_lines_dropped_)
+      spdlog::warn("{} more blocks rejected in the last second (log lines capped at {} a second)",
+                   rejection_lines_dropped_, kLinesPerSecond);
+    rejection_second_ = now;
+    rejection_lines_ = 0;
+    rejection_lines_dropped_ = 0;
+  }
   if (rejection_log_.size() > 4096 && !rejection_log_.count(key)) rejection_log_.clear();  // many rogue keys
   RejectionLog& l = rejection_log_[key];
-  const auto now = Clock::now();
-  if (l.last != Clock::time_point{} && now - l.last < kEvery) {
+  if ((l.last != Clock::time_point{} && now - l.last < kEvery) || rejection_lines_ >= kLinesPerSecond) {
     ++l.suppressed;
+    if (rejection_lines_ >= kLinesPerSecond) ++rejection_lines_dropped_;
     return;
   }
+  ++rejection_lines_;
   if (l.suppressed)
     spdlog::warn("rejected {} (and {} more blocks of run {} from {} in the last {:.0f} s)", why, l.suppressed,
                  key.run, key.source, std::chrono::duration<double>(now - l.last).count());

@@ -145,6 +145,8 @@ class IngestService {
     uint64_t suppressed = 0;
   };
   std::map<Key, RejectionLog> rejection_log_;
+  std::chrono::steady_clock::time_point rejection_second_{};
+  uint64_t rejection_lines_ = 0, rejection_lines_dropped_ = 0;
   void log_rejection(const Key& key, const std::string& why);
   IngestCounters counters_;
   LatencyStats latency_;          // publication -> commit

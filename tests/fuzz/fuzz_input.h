@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
 namespace modalab::fuzz {
@@ -15,9 +16,12 @@ class InputFile {
  public:
   InputFile(const uint8_t* data, size_t size, const char* suffix) {
     path_ = "/dev/shm/modalab-fuzz-" + std::to_string(::getpid()) + suffix;
-    if (FILE* f = std::fopen(path_.c_str(), "wb")) {
-      if (size) std::fwrite(data, 1, size, f);
-      std::fclose(f);
+    // A file that cannot be written would make every input a "cannot open" error, and the
+    // run would test nothing: stop instead.
+    FILE* f = std::fopen(path_.c_str(), "wb");
+    if (!f || (size && std::fwrite(data, 1, size, f) != size) || std::fclose(f) != 0) {
+      std::perror(path_.c_str());
+      std::abort();
     }
   }
   ~InputFile() { std::remove(path_.c_str()); }

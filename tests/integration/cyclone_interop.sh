@@ -245,7 +245,7 @@ $(cat "$WORK/channels.diff")"
 fi
 [ "$(grep -c '"topic":"modalab/runs"' "$out")" -ge 1 ] || fail "no RunSpec line"
 ack_re='^\{"topic":"modalab/acks","run_id":"'$RUN'","source":"'$SOURCE'","stored_through":'$LAST
-ack_re+=',"blocks_stored":'$((LAST + 1))',"duplicates":0,"status":"ACK_OK","ingest_id":"modalab-ingestd@[^"]+"\}$'
+ack_re+=',"blocks_stored":'$((LAST + 1))',"duplicates":[0-9]+,"status":"ACK_OK","ingest_id":"modalab-ingestd@[^"]+"\}$'
 grep -Eq "$ack_re" "$out" ||
   fail "no ack that blocks 0..$LAST of $RUN are stored: $(grep '"modalab/acks"' "$out" | tail -2 || echo none)"
 

@@ -201,7 +201,7 @@ TEST_F(DataPath, ARogueFloodOfMalformedBlocksNeitherSpoilsAGoodRunNorSilencesIng
   auto* writer = rogue.writer(rogue.topic<msg::SampleBlockPubSubType>(services::kSamplesTopic), "samples_writer");
   std::atomic<bool> flooding{true};
   std::atomic<uint64_t> sent{0};
-  std::thread flood([&] {
+  std::jthread flood([&] {
     msg::SampleBlock b;
     b.source("rogue");
     b.sample_rate_hz(2048);
@@ -227,6 +227,14 @@ TEST_F(DataPath, ARogueFloodOfMalformedBlocksNeitherSpoilsAGoodRunNorSilencesIng
   auto r = dds();
   r.insert(r.end(), {"runs", "--timeout", "20"});
   EXPECT_EQ(run("modalab", r, &out), 0) << out;
+  struct StopFlood {  // also when an assertion below returns early
+    std::atomic<bool>& flag;
+    std::jthread& thread;
+    ~StopFlood() {
+      flag = false;
+      if (thread.joinable()) thread.join();
+    }
+  } stop_flood{flooding, flood};
   auto st = acquire.wait(90s);
   flooding = false;
   flood.join();

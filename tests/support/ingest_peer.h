@@ -76,6 +76,9 @@ class IngestPeer {
     }
   }
 
+  // A RunSpec as given, unchecked (what a faulty or hostile peer may publish).
+  void describe_raw(const msg::RunSpec& m) { runs_->write(const_cast<msg::RunSpec*>(&m)); }
+
   // Block `seq` of `run` (source "test"): 50 samples per channel, all 0.25 except the 8th
   // value, which is `value` (NaN makes a bad block).
   void send(const std::string& run, uint64_t seq, uint32_t channels, float value = 1.f,

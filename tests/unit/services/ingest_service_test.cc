@@ -256,5 +256,23 @@ TEST_F(IngestPipeline, StopCommitsWhatWasHandedOver) {
   ASSERT_TRUE(ack("r4", [&](auto& a) { return a.stored_through() == int64_t(taken) - 1; }));
 }
 
+
+// Issue 15: a RunSpec declaring more channels than core/data/limits.h allows is refused
+// as soon as it arrives (not kept waiting for 10^9 ChannelSpecs), naming the limit, and
+// the service goes on storing a good run.
+TEST_F(IngestPipeline, ARunDeclaringMoreChannelsThanTheLimitIsRefusedOnArrival) {
+  start();
+  msg::RunSpec m = services::to_msg(IngestPeer::spec("wide1", 2, "pipeline"));
+  m.channel_count(1000000000);
+  peer_->describe_raw(m);
+  auto a = ack("wide1", [](auto& a) { return a.status() == msg::ACK_REJECTED; }, 10000ms);
+  ASSERT_TRUE(a) << "no refusal of a run of 10^9 channels";
+  EXPECT_NE(a->message().find("channel_count is 1000000000, more than the limit of 16384"), std::string::npos)
+      << a->message();
+  describe("good1", 2);
+  send("good1", 0, 2);
+  EXPECT_TRUE(ack("good1", [](auto& a) { return a.stored_through() == 0; }));
+}
+
 }  // namespace
 }  // namespace modalab::services

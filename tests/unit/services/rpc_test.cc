@@ -34,7 +34,9 @@ DdsOptions test_dds() {
 struct RawClient {
   explicit RawClient(Participant& p, const std::string& service) : p(p) {
     requests = p.writer(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_writer");
-    replies = p.reader(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "request_reader");
+    // KEEP_ALL (the samples profile, 1024 deep): this reader is not the one under test, and
+    // must not lose a reply while the test process is descheduled.
+    replies = p.reader(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "samples_reader");
   }
   ~RawClient() {
     p.remove(requests);
