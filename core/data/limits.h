@@ -26,9 +26,11 @@ inline constexpr size_t kMaxNameBytes = 1024;
 // Requests one service instance holds queued; more are answered "busy".
 inline constexpr size_t kMaxQueuedRequests = 256;
 
-// "VALUE, more than the limit of LIMIT (core/data/limits.h)": the end of the message.
-inline std::string over_limit(size_t value, size_t limit) {
-  return std::to_string(value) + ", more than the limit of " + std::to_string(limit) + " (core/data/limits.h)";
+// "VALUE[ UNIT], more than the limit of LIMIT (core/data/limits.h)": the end of the
+// message, e.g. over_limit(16385, kMaxChannels, "channels").
+inline std::string over_limit(size_t value, size_t limit, const std::string& unit = "") {
+  return std::to_string(value) + (unit.empty() ? "" : " " + unit) + ", more than the limit of " +
+         std::to_string(limit) + " (core/data/limits.h)";
 }
 
 // Throws std::invalid_argument "WHAT is VALUE, more than the limit of LIMIT ..." when

@@ -253,9 +253,8 @@ TimeHistory read_csv_time_history(const std::filesystem::path& path) {
       if (fields.size() < 2) throw CsvError(file, line_no, 0, "the header row names no channel");
       if (fields.size() - 1 > core::data::kMaxChannels)
         throw CsvError(file, line_no, 0,
-                       "the header row names " + std::to_string(fields.size() - 1) +
-                           " channels, more than the limit of " + std::to_string(core::data::kMaxChannels) +
-                           " (core/data/limits.h)");
+                       "the header row names " +
+                           core::data::over_limit(fields.size() - 1, core::data::kMaxChannels, "channels"));
       for (size_t i = 1; i < fields.size(); ++i) {
         if (fields[i].text.empty())
           throw CsvError(file, line_no, fields[i].column, "empty channel name");

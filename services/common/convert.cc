@@ -49,6 +49,11 @@ core::data::ChannelSpec from_msg(const msg::ChannelSpec& m) {
   return c;
 }
 
+void check_declared_channels(const msg::RunSpec& m) {
+  core::data::check_limit("run " + m.run_id().substr(0, 64) + ": channel_count", m.channel_count(),
+                          core::data::kMaxChannels);
+}
+
 core::data::RunSpec from_msg(const msg::RunSpec& m, const std::vector<msg::ChannelSpec>& channels) {
   core::data::RunSpec r;
   r.run_id = m.run_id();
@@ -58,9 +63,7 @@ core::data::RunSpec from_msg(const msg::RunSpec& m, const std::vector<msg::Chann
   r.source = m.source();
   r.description = m.description();
   r.start_time_ns = m.start_time_ns();
-  // A peer's declared count: checked before anything is allocated for it.
-  core::data::check_limit("run " + m.run_id().substr(0, 64) + ": channel_count", m.channel_count(),
-                          core::data::kMaxChannels);
+  check_declared_channels(m);
   r.channels.resize(m.channel_count());
   std::vector<bool> seen(m.channel_count(), false);
   for (const auto& c : channels) {

@@ -90,11 +90,10 @@ void RequestServer::on_data_available(dds::DataReader* reader) {
     for (const auto& [field, text] : {std::pair{"request_id", &r.request_id()}, std::pair{"client_id", &r.client_id()},
                                       std::pair{"kind", &r.kind()}})
       if (text->size() > kMaxNameBytes)
-        too_large = std::string(field) + " is " + std::to_string(text->size()) + " bytes, more than the limit of " +
-                    std::to_string(kMaxNameBytes) + " (core/data/limits.h)";
+        too_large = std::string(field) + " is " + core::data::over_limit(text->size(), kMaxNameBytes, "bytes");
     if (too_large.empty() && r.body_json().size() > core::data::kMaxRequestBytes)
-      too_large = "the request body is " + core::data::over_limit(r.body_json().size(), core::data::kMaxRequestBytes) +
-                  " bytes";
+      too_large = "the request body is " +
+                  core::data::over_limit(r.body_json().size(), core::data::kMaxRequestBytes, "bytes");
     if (!too_large.empty()) {
       refuse(r, msg::REPLY_BAD_REQUEST, too_large);
       continue;
@@ -121,14 +120,10 @@ void RequestServer::on_data_available(dds::DataReader* reader) {
 
 void RequestServer::refuse(const msg::Request& r, msg::ReplyStatus status, const std::string& why) {
   ++failed_;
-  // At most kRefusalsPerSecond answered: a flood of bad requests must not push the real
-  // replies out of the reply topic's history (it keeps the last 64); the rest get none.
-  const auto now = std::chrono::steady_clock::now();
-  if (now - refusal_second_ >= std::chrono::seconds(1)) {
-    refusal_second_ = now;
-    refusals_ = 0;
-  }
-  if (++refusals_ > kRefusalsPerSecond) return;
+  // Within a budget: a flood of bad requests must not push the real replies out of the
+  // reply topic's history (it keeps the last 64); the rest get none.
+  refusals_.roll(std::chrono::steady_clock::now());
+  if (!refusals_.take()) return;
   msg::Reply reply;
   reply.request_id(r.request_id().substr(0, core::data::kMaxNameBytes));
   reply.client_id(r.client_id().substr(0, core::data::kMaxNameBytes));
@@ -194,15 +189,20 @@ RequestClient::~RequestClient() {
   participant_.remove(data_);
 }
 
+RequestClient::Matched RequestClient::matched() const {
+  dds::PublicationMatchedStatus pub;
+  dds::SubscriptionMatchedStatus sub, dat;
+  requests_->get_publication_matched_status(pub);
+  replies_->get_subscription_matched_status(sub);
+  data_->get_subscription_matched_status(dat);
+  return {pub.current_count, sub.current_count, dat.current_count};
+}
+
 bool RequestClient::wait_for_service(std::chrono::milliseconds timeout) {
   const auto end = std::chrono::steady_clock::now() + timeout;
   while (std::chrono::steady_clock::now() < end) {
-    dds::PublicationMatchedStatus pub;
-    dds::SubscriptionMatchedStatus sub, dat;
-    requests_->get_publication_matched_status(pub);
-    replies_->get_subscription_matched_status(sub);
-    data_->get_subscription_matched_status(dat);
-    if (pub.current_count > 0 && sub.current_count > 0 && dat.current_count > 0) return true;
+    const Matched m = matched();
+    if (m.requests > 0 && m.replies > 0 && m.data > 0) return true;
     if (stop_requested()) return false;
     std::this_thread::sleep_for(20ms);
   }
@@ -210,13 +210,9 @@ bool RequestClient::wait_for_service(std::chrono::milliseconds timeout) {
 }
 
 std::string RequestClient::matching_state() const {
-  dds::PublicationMatchedStatus pub;
-  dds::SubscriptionMatchedStatus sub, dat;
-  requests_->get_publication_matched_status(pub);
-  replies_->get_subscription_matched_status(sub);
-  data_->get_subscription_matched_status(dat);
-  return "the request writer matched " + std::to_string(pub.current_count) + " reader(s), the reply reader " +
-         std::to_string(sub.current_count) + " writer(s), the data reader " + std::to_string(dat.current_count);
+  const Matched m = matched();
+  return "the request writer matched " + std::to_string(m.requests) + " reader(s), the reply reader " +
+         std::to_string(m.replies) + " writer(s), the data reader " + std::to_string(m.data);
 }
 
 msg::Reply RequestClient::call(const std::string& kind, const std::string& body_json,

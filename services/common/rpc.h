@@ -18,6 +18,7 @@
 #include "core/data/run.h"
 #include "idl/modalab.h"
 #include "services/common/dds.h"
+#include "services/common/per_second_budget.h"
 
 namespace modalab::services {
 
@@ -72,9 +73,8 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   void work();
   // Answers a request that is not queued (too large, or the queue full) at once.
   void refuse(const msg::Request& r, msg::ReplyStatus status, const std::string& why);
-  static constexpr int kRefusalsPerSecond = 100;
-  std::chrono::steady_clock::time_point refusal_second_{};  // listener thread only
-  int refusals_ = 0;
+  // At most 100 refusals answered a second (listener thread only).
+  PerSecondBudget refusals_{100};
 
   Participant& participant_;
   std::string service_;
@@ -117,6 +117,12 @@ class RequestClient {
                   std::chrono::milliseconds timeout, const Callbacks& callbacks = {});
 
  private:
+  // What the three endpoints have matched now (wait_for_service, matching_state).
+  struct Matched {
+    int32_t requests, replies, data;
+  };
+  Matched matched() const;
+
   Participant& participant_;
   std::string service_, client_id_;
   uint64_t counter_ = 0;

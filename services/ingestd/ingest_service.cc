@@ -205,9 +205,10 @@ void IngestService::poll_descriptions() {
                   std::string("run refused: ") + e.what(), -1);
     };
     // A declared count beyond the limit is refused now, not waited for.
-    if (rm.channel_count() > core::data::kMaxChannels) {
-      refuse(std::invalid_argument("run " + id.substr(0, 64) + ": channel_count is " +
-                                   core::data::over_limit(rm.channel_count(), core::data::kMaxChannels)));
+    try {
+      check_declared_channels(rm);
+    } catch (const std::invalid_argument& e) {
+      refuse(e);
       pending_->runs.erase(rit);
       pending_->channels.erase(id);
       continue;
@@ -314,24 +315,16 @@ void IngestService::take_batch() {
 
 void IngestService::log_rejection(const Key& key, const std::string& why) {
   constexpr auto kEvery = std::chrono::seconds(10);
-  constexpr uint64_t kLinesPerSecond = 20;  // over all keys: a rogue varying its source
   const auto now = Clock::now();
-  if (now - rejection_second_ >= std::chrono::seconds(1)) {
-    if (rejection_lines_dropped_)
-      spdlog::warn("{} more blocks rejected in the last second (log lines capped at {} a second)",
-                   rejection_lines_dropped_, kLinesPerSecond);
-    rejection_second_ = now;
-    rejection_lines_ = 0;
-    rejection_lines_dropped_ = 0;
-  }
+  if (const uint64_t dropped = rejection_lines_.roll(now))
+    spdlog::warn("{} more blocks rejected in the last second (log lines capped at {} a second)", dropped,
+                 rejection_lines_.per_second());
   if (rejection_log_.size() > 4096 && !rejection_log_.count(key)) rejection_log_.clear();  // many rogue keys
   RejectionLog& l = rejection_log_[key];
-  if ((l.last != Clock::time_point{} && now - l.last < kEvery) || rejection_lines_ >= kLinesPerSecond) {
+  if ((l.last != Clock::time_point{} && now - l.last < kEvery) || !rejection_lines_.take()) {
     ++l.suppressed;
-    if (rejection_lines_ >= kLinesPerSecond) ++rejection_lines_dropped_;
     return;
   }
-  ++rejection_lines_;
   if (l.suppressed)
     spdlog::warn("rejected {} (and {} more blocks of run {} from {} in the last {:.0f} s)", why, l.suppressed,
                  key.run, key.source, std::chrono::duration<double>(now - l.last).count());

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "core/data/run.h"
+#include "services/common/per_second_budget.h"
 #include "services/common/dds.h"
 #include "services/common/process.h"
 #include "storage/store.h"
@@ -145,8 +146,7 @@ class IngestService {
     uint64_t suppressed = 0;
   };
   std::map<Key, RejectionLog> rejection_log_;
-  std::chrono::steady_clock::time_point rejection_second_{};
-  uint64_t rejection_lines_ = 0, rejection_lines_dropped_ = 0;
+  PerSecondBudget rejection_lines_{20};  // over all keys: a rogue varying its source
   void log_rejection(const Key& key, const std::string& why);
   IngestCounters counters_;
   LatencyStats latency_;          // publication -> commit

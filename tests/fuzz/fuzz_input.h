@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <stdexcept>
 #include <string>
 
 namespace modalab::fuzz {
@@ -30,5 +31,17 @@ class InputFile {
  private:
   std::string path_;
 };
+
+// Runs `read`: it succeeds, or fails with a clear error (std::invalid_argument,
+// std::runtime_error: the readers' errors), the right answer to a bad file. Anything else
+// escapes to the fuzzer as a finding.
+template <class Read>
+void read_or_clear_error(Read&& read) {
+  try {
+    read();
+  } catch (const std::invalid_argument&) {
+  } catch (const std::runtime_error&) {
+  }
+}
 
 }  // namespace modalab::fuzz

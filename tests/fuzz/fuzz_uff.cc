@@ -3,23 +3,13 @@
 // std::runtime_error: UffError and the checks of the conversion) is the right answer to
 // a bad file; anything else (a crash, a sanitizer report, another exception, a hang) is a
 // finding.
-#include <stdexcept>
-
 #include "core/io/time_history.h"
 #include "core/io/uff.h"
 #include "fuzz_input.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   modalab::fuzz::InputFile in(data, size, ".uff");
-  try {
-    modalab::core::io::read_uff(in.path());
-  } catch (const std::invalid_argument&) {
-  } catch (const std::runtime_error&) {
-  }
-  try {
-    modalab::core::io::read_uff_time_history(in.path());
-  } catch (const std::invalid_argument&) {
-  } catch (const std::runtime_error&) {
-  }
+  modalab::fuzz::read_or_clear_error([&] { modalab::core::io::read_uff(in.path()); });
+  modalab::fuzz::read_or_clear_error([&] { modalab::core::io::read_uff_time_history(in.path()); });
   return 0;
 }
