@@ -46,3 +46,7 @@ target_link_libraries(bench_stage_costs PRIVATE modalab_services_common modalab_
 # Time for N participants (one per process) to discover, and secured to authenticate, each other.
 add_executable(bench_discovery discovery.cc)
 target_link_libraries(bench_discovery PRIVATE modalab_services_common nlohmann_json::nlohmann_json)
+
+# The soak's referee (bench/soak.sh): a stored run against its generator, bit for bit.
+add_executable(bench_soak_check soak_check.cc)
+target_link_libraries(bench_soak_check PRIVATE modalab_core modalab_storage SQLite::SQLite3 nlohmann_json::nlohmann_json)

@@ -5,6 +5,12 @@
 // cached prepared statements that are reset right after use, so no read snapshot stays
 // open between calls (a held snapshot would stop WAL checkpoints and hide new blocks).
 #include "storage/sqlite_store.h"
+#include "storage/sqlite_salvage.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
 
 #include <sqlite3.h>
 
@@ -152,6 +158,19 @@ Kind kind_of(int rc) {
   }
 }
 
+// Why the file system refuses writes next to `file` (EROFS, ENOSPC, ...), 0 if it takes
+// them: creates and removes a file of its own beside it. Never opens `file` itself:
+// closing a second descriptor of the database would drop SQLite's POSIX locks on it.
+int probe_write_error(const std::string& file) {
+  const std::string probe = file + ".write-probe-" + std::to_string(::getpid());
+  const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
+  if (fd < 0) return errno == EEXIST ? 0 : errno;
+  const int e = ::write(fd, "x", 1) == 1 ? 0 : errno;
+  ::close(fd);
+  ::unlink(probe.c_str());
+  return e;
+}
+
 std::string block_name(const std::string& run, const std::string& source, uint64_t sequence) {
   return "run " + run + " block " + std::to_string(sequence) + " from " + source;
 }
@@ -241,6 +260,7 @@ class SqliteStore final : public Store {
   std::optional<StoredRun> find_run(const std::string& run_id) override;
   std::vector<StoredRun> list_runs() override;
   void mark_complete(const std::string& run_id) override;
+  void delete_run(const std::string& run_id) override;
   void add_run_identity(const std::string& run_id, const std::string& subject, bool wrote) override;
   std::string put_result(const StoredResult& result) override;
   std::optional<StoredResult> find_result(const std::string& result_id) override;
@@ -333,6 +353,17 @@ SqliteStore::SqliteStore(const std::filesystem::path& file, const SqliteStoreOpt
   if (!exists && (options.read_only || !options.create))
     fail(Kind::kNotFound, file_ + ": no such store (the file does not exist)");
 
+  if (exists && !options.read_only && options.refuse_damaged_wal) {
+    WalCheck wal = check_wal(file);
+    if (!wal.problem.empty()) {  // look twice: another writer appending to a reused WAL
+      sqlite3_sleep(50);
+      wal = check_wal(file);
+    }
+    if (!wal.problem.empty())
+      fail(Kind::kCorrupt, wal.problem + "; not opened for writing, which would discard them: `modalab store check " +
+                               file_ + "` says what is intact, `modalab store recover " + file_ +
+                               " -o NEW.db` copies it into a new store");
+  }
   int flags = SQLITE_OPEN_NOMUTEX;
   flags |= options.read_only ? SQLITE_OPEN_READONLY
                              : SQLITE_OPEN_READWRITE | (options.create ? SQLITE_OPEN_CREATE : 0);
@@ -388,7 +419,21 @@ void SqliteStore::close() {
 
 void SqliteStore::fail(int rc) const {
   const std::string sqlite_msg = sqlite3_errmsg(db_);
-  const Kind kind = kind_of(rc);
+  Kind kind = kind_of(rc);
+  // SQLite reports a write refused by the OS as an I/O error, and its errno may be
+  // overwritten by the rollback after it. A file system turned read-only (ext4's
+  // errors=remount-ro after a disk error, a read-only NFS export) is what a lab can act
+  // on: ask the file system. A full disk or quota is SQLITE_FULL already, or ENOSPC here.
+  bool read_only_fs = false;
+  if (kind == Kind::kIo) {
+    const int os_error = sqlite3_system_errno(db_) ? sqlite3_system_errno(db_) : probe_write_error(file_);
+    if (os_error == EROFS) {
+      kind = Kind::kReadOnly;
+      read_only_fs = true;
+    } else if (os_error == ENOSPC || os_error == EDQUOT) {
+      kind = Kind::kDiskFull;
+    }
+  }
   const std::string doing = doing_.empty() ? std::string("using the store") : doing_;
   std::string msg = file_ + ": ";
   switch (kind) {
@@ -396,7 +441,8 @@ void SqliteStore::fail(int rc) const {
       msg += "disk full while " + doing;
       break;
     case Kind::kReadOnly:
-      msg += "cannot write (" + sqlite_msg + ") while " + doing;
+      msg += read_only_fs ? "the file system is read-only (cannot write) while " + doing
+                          : "cannot write (" + sqlite_msg + ") while " + doing;
       break;
     case Kind::kBusy:
       msg += "the store is locked by another connection (waited " +
@@ -755,6 +801,30 @@ void SqliteStore::mark_complete(const std::string& run_id) {
     step(s);
     if (sqlite3_changes(db_) == 0) fail(Kind::kNotFound, file_ + ": unknown run " + run_id);
   });
+}
+
+void SqliteStore::delete_run(const std::string& run_id) {
+  Doing doing(this, "deleting run " + run_id);
+  require_writable("delete run " + run_id);
+  require_run(run_id);
+  for (;;) {
+    const int deleted = write_transaction([&] {
+      Use s(stmt("DELETE FROM blocks WHERE rowid IN (SELECT rowid FROM blocks WHERE run_id = ?1 LIMIT 256)"));
+      bind_text(s, 1, run_id);
+      step(s);
+      return sqlite3_changes(db_);
+    });
+    if (deleted == 0) break;
+  }
+  write_transaction([&] {
+    for (const char* sql : {"DELETE FROM streams WHERE run_id = ?1", "DELETE FROM run_identities WHERE run_id = ?1",
+                            "DELETE FROM channels WHERE run_id = ?1", "DELETE FROM runs WHERE run_id = ?1"}) {
+      Use s(stmt(sql));
+      bind_text(s, 1, run_id);
+      step(s);
+    }
+  });
+  runs_.erase(run_id);
 }
 
 namespace {

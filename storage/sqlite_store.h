@@ -24,10 +24,16 @@ struct SqliteStoreOptions {
   bool fsync_every_commit = true;
   // Create the file (and the schema) when it does not exist; false: kNotFound instead.
   bool create = true;
+  // Writable opens first read FILE-wal's frames (storage/sqlite_salvage.h, check_wal) and
+  // refuse, kCorrupt, a WAL damaged in the middle: SQLite would skip every commit after
+  // the damage without a word, and writing would then discard them for good. Read-only
+  // opens do not check (a writer may be appending while they look).
+  bool refuse_damaged_wal = true;
 };
 
 // Opens (and, if allowed, creates) a store. Throws StoreError:
-//   kCorrupt  "<file> is not a modalab store: ..." (not SQLite, another schema, damaged)
+//   kCorrupt  "<file> is not a modalab store: ..." (not SQLite, another schema, damaged),
+//             or its WAL lost commits (refuse_damaged_wal; the message says what to run)
 //   kNotFound the file does not exist and create is false or read_only is true
 //   kReadOnly the file is not writable and read_only is false
 //   kBusy     another process held the file locked for longer than busy_timeout_ms

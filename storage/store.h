@@ -97,6 +97,14 @@ class Store {
   // StoreError: kNotFound for an unknown run, kInvalid for an empty subject.
   virtual void add_run_identity(const std::string& run_id, const std::string& subject, bool wrote) = 0;
 
+  // Deletes a run and everything of it (channels, streams, blocks, identities); its
+  // results stay (they name it only as their source). The blocks go in transactions of
+  // 256, so that a concurrent writer (the ingest service) waits at most one of them, and
+  // the run's rows last: an interrupted delete leaves the run with fewer blocks, and
+  // deleting it again finishes. Freed pages are reused by later writes; the file does not
+  // shrink. Throws kNotFound for an unknown run, and the write-path kinds of put_blocks.
+  virtual void delete_run(const std::string& run_id) = 0;
+
   // Stores a batch of blocks in one transaction: all of it or nothing of it.
   // Every block is checked with core::data::check_block against its run first: kNotFound
   // for an unknown run, kInvalid for a bad block (message says why); nothing of the batch

@@ -1,5 +1,5 @@
 add_executable(modalab main.cc commands.cc commands_runs.cc commands_watch.cc commands_lab.cc
   commands_servo.cc commands_reduce.cc commands_fit.cc
-  commands_synth.cc commands_security.cc)
+  commands_synth.cc commands_security.cc commands_store.cc)
 target_link_libraries(modalab PRIVATE modalab_run_reader modalab_servo modalab_reduction_service modalab_modal_service
-  modalab_synthesis_service)
+  modalab_synthesis_service modalab_storage)

@@ -76,5 +76,6 @@ void add_fit_command(CLI::App& app, services::CommonFlags& f, std::function<int(
 void add_demo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_synth_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 void add_security_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+void add_store_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
 
 }  // namespace modalab::clients

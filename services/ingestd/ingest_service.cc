@@ -29,6 +29,7 @@ struct IngestService::PendingDescriptions {
   // Complete descriptions not yet stored because the store writer held the write lock
   // longer than busy_timeout (a long commit): tried again at the next poll, not refused.
   std::set<std::string> retry;
+  std::set<std::string> retry_logged;  // runs whose failing store was logged once
   // Secured labs: the certificate subject that described each run, and the (run,
   // subject, wrote) identities already recorded in the store.
   std::map<std::string, std::string> describer;
@@ -228,6 +229,7 @@ void IngestService::poll_descriptions() {
       }
       store_->put_run(spec);
       runs_known_[id] = spec;
+      if (pending_->retry_logged.erase(id)) spdlog::info("run {}: description stored after all", id);
       record_identity(id, pending_->describer[id], false);
       if (announced_.insert(id).second) {
         const int64_t through = store_->stored_through(id, rm.source());
@@ -237,14 +239,21 @@ void IngestService::poll_descriptions() {
       }
       publish_ack(store_.get(), key, msg::ACK_OK, "run registered");
     } catch (const storage::StoreError& e) {
-      if (e.kind() != storage::StoreError::Kind::kBusy) {
+      using Kind = storage::StoreError::Kind;
+      if (e.kind() == Kind::kInvalid || e.kind() == Kind::kConflict || e.kind() == Kind::kCorrupt) {
         refuse(e);
         continue;
       }
-      // Not the description's fault: the store writer's commit holds the lock. Its
-      // blocks wait (unknown run) and are re-sent by the client; the run is stored at a
-      // later poll.
-      spdlog::info("run {}: store busy, registering it at the next poll", id);
+      // Not the description's fault: the store writer's commit holds the lock, or the
+      // disk is full or read-only. Its blocks wait (unknown run) and are re-sent by the
+      // client; the run is stored at a later poll. The client hears why meanwhile.
+      if (e.kind() == Kind::kBusy) {
+        spdlog::info("run {}: store busy, registering it at the next poll", id);
+      } else {
+        if (pending_->retry_logged.insert(id).second)
+          spdlog::error("run {}: cannot store its description, trying again every 100 ms: {}", id, e.what());
+        publish_ack(nullptr, key, msg::ACK_STORE_ERROR, e.what());
+      }
       pending_->retry.insert(id);
     } catch (const std::exception& e) {
       refuse(e);
@@ -333,6 +342,31 @@ void IngestService::log_rejection(const Key& key, const std::string& why) {
   l = {now, 0};
 }
 
+void IngestService::log_store_failure(const std::string& what) {
+  constexpr auto kEvery = std::chrono::seconds(10);
+  auto& f = store_failures_;
+  const auto now = Clock::now();
+  if (f.failed++ == 0) {
+    f.since = f.last = now;
+    spdlog::error("store: {} (the clients keep their blocks and re-send them)", what);
+    return;
+  }
+  ++f.unlogged;
+  if (now - f.last < kEvery) return;
+  spdlog::error("store still failing for {:.0f} s, {} batches not stored in the last {:.0f} s: {}",
+                std::chrono::duration<double>(now - f.since).count(), f.unlogged,
+                std::chrono::duration<double>(now - f.last).count(), what);
+  f.last = now;
+  f.unlogged = 0;
+}
+
+void IngestService::log_store_recovered() {
+  auto& f = store_failures_;
+  spdlog::info("store writes again after {:.1f} s and {} failed batches", 
+               std::chrono::duration<double>(Clock::now() - f.since).count(), f.failed);
+  f = {};
+}
+
 void IngestService::hand_over(Batch&& batch) {
   std::unique_lock lock(queue_mutex_);
   // Back-pressure: while the batch would not fit under max_pending_bytes this thread
@@ -388,11 +422,12 @@ void IngestService::commit(Batch& batch) {
     // Batches already queued behind it are still tried: each stands or falls alone, and
     // a gap it leaves holds stored_through back until the re-sent blocks fill it.
     ++counters_.store_errors;
-    spdlog::error("store: {}", e.what());
+    log_store_failure(e.what());
     for (const Key& key : batch.keys)
       publish_ack(commit_store_.get(), key, msg::ACK_STORE_ERROR, e.what());
     return;
   }
+  if (store_failures_.failed) log_store_recovered();
   counters_.blocks_stored += r.stored;
   counters_.duplicates += r.duplicates;
   ++counters_.batches;

@@ -148,6 +148,15 @@ class IngestService {
   std::map<Key, RejectionLog> rejection_log_;
   PerSecondBudget rejection_lines_{20};  // over all keys: a rogue varying its source
   void log_rejection(const Key& key, const std::string& why);
+  // A store failing batch after batch (a full disk, a read-only file system) is logged at
+  // the first failure, then every 10 s with the count, and once when it writes again
+  // (store-writer thread).
+  struct StoreFailureLog {
+    std::chrono::steady_clock::time_point since{}, last{};
+    uint64_t failed = 0, unlogged = 0;
+  } store_failures_;
+  void log_store_failure(const std::string& what);
+  void log_store_recovered();
   IngestCounters counters_;
   LatencyStats latency_;          // publication -> commit
   LatencyStats receive_latency_;  // take -> commit

@@ -3,6 +3,7 @@
 #include <signal.h>
 
 #include <cstring>
+#include <fstream>
 #include <cmath>
 #include <atomic>
 #include <nlohmann/json.hpp>
@@ -13,6 +14,7 @@
 #include "idl/modalabPubSubTypes.h"
 #include "services/common/dds.h"
 #include "lab_fixture.h"
+#include "scratch_filesystem.h"
 #include "storage/sqlite_store.h"
 
 namespace modalab::testing {
@@ -88,6 +90,18 @@ class DataPath : public Lab {
     return format == "csv" ? core::io::read_csv_time_history(file)
                            : core::io::read_uff_time_history(file);
   }
+  // Writes `in` as a binary UFF and starts modalab-acquire streaming it in real time as
+  // run `id`, with `extra` arguments and its output in `log`.
+  services::ChildProcess stream_in_real_time(const core::io::TimeHistory& in, const std::string& id,
+                                             const std::vector<std::string>& extra = {},
+                                             const std::string& log = "acquire.log") {
+    const std::string file = path(id + "-input.uff");
+    core::io::write_uff_time_history(file, in, true);
+    auto a = dds();
+    a.insert(a.end(), {"replay", file, "--run", id, "--realtime"});
+    a.insert(a.end(), extra.begin(), extra.end());
+    return services::ChildProcess(bin("modalab-acquire"), a, path(log));
+  }
   void check_store(const std::string& id, uint64_t blocks, uint64_t samples) {
     storage::SqliteStoreOptions o;
     o.read_only = true;
@@ -130,12 +144,8 @@ TEST_F(DataPath, ReplayOfUffFilesExportsIdentically) {
 
 TEST_F(DataPath, KillingIngestMidStreamLosesAndDuplicatesNothing) {
   core::io::TimeHistory in = make_test(2048, 8.0, 11);
-  const std::string file = path("input.uff");
-  core::io::write_uff_time_history(file, in, true);
   start_ingest("ingestd-1.log");
-  auto a = dds();
-  a.insert(a.end(), {"replay", file, "--run", "crash1", "--realtime", "--json"});
-  services::ChildProcess acquire(bin("modalab-acquire"), a, path("acquire.log"));
+  auto acquire = stream_in_real_time(in, "crash1", {"--json"});
   std::this_thread::sleep_for(3s);
   ASSERT_TRUE(acquire.running()) << log_text("acquire.log");
   kill_ingest();  // kill -9 in the middle of the stream
@@ -161,12 +171,8 @@ TEST_F(DataPath, KillingIngestMidStreamLosesAndDuplicatesNothing) {
 // bit-exact.
 TEST_F(DataPath, IngestStoppedThirtySecondsUnderAStreamLosesNothing) {
   core::io::TimeHistory in = make_test(2048, 20.0, 17);
-  const std::string file = path("input.uff");
-  core::io::write_uff_time_history(file, in, true);
   start_ingest("ingestd.log");
-  auto a = dds();
-  a.insert(a.end(), {"replay", file, "--run", "stopped1", "--realtime", "--timeout", "60", "--json"});
-  services::ChildProcess acquire(bin("modalab-acquire"), a, path("acquire.log"));
+  auto acquire = stream_in_real_time(in, "stopped1", {"--timeout", "60", "--json"});
   std::this_thread::sleep_for(3s);
   ASSERT_TRUE(acquire.running()) << log_text("acquire.log");
   ingest_->signal(SIGSTOP);
@@ -191,8 +197,6 @@ TEST_F(DataPath, IngestStoppedThirtySecondsUnderAStreamLosesNothing) {
 // answering requests meanwhile.
 TEST_F(DataPath, ARogueFloodOfMalformedBlocksNeitherSpoilsAGoodRunNorSilencesIngest) {
   core::io::TimeHistory in = make_test(2048, 8.0, 23);
-  const std::string file = path("input.uff");
-  core::io::write_uff_time_history(file, in, true);
   start_ingest("ingestd.log");
   services::DdsOptions o;
   o.domain = domain_;
@@ -218,9 +222,7 @@ TEST_F(DataPath, ARogueFloodOfMalformedBlocksNeitherSpoilsAGoodRunNorSilencesIng
       std::this_thread::sleep_until(start + std::chrono::microseconds(100 * (k + 1)));
     }
   });
-  auto a = dds();
-  a.insert(a.end(), {"replay", file, "--run", "flood1", "--source", "stand-pc", "--realtime", "--json"});
-  services::ChildProcess acquire(bin("modalab-acquire"), a, path("acquire.log"));
+  auto acquire = stream_in_real_time(in, "flood1", {"--source", "stand-pc", "--json"});
   std::this_thread::sleep_for(3s);
   // Meanwhile ingestd answers a request.
   std::string out;
@@ -256,6 +258,178 @@ TEST_F(DataPath, ARogueFloodOfMalformedBlocksNeitherSpoilsAGoodRunNorSilencesIng
   const std::string log = log_text("ingestd.log");
   EXPECT_NE(log.find("rejected block"), std::string::npos) << log.substr(0, 2000);
   EXPECT_LT(log.size(), 200000u) << "ingestd logged every rejected block";
+}
+
+// Issue 15's fault matrix: the disk fills under a live real-time ingest (a real tmpfs,
+// filled to its last byte). ingestd says so, stores nothing of the failing batches and
+// keeps answering requests; the acquisition keeps its blocks and re-sends them; once
+// space returns both go on by themselves and the run is stored once, whole, bit-exact.
+TEST_F(DataPath, ADiskThatFillsUnderALiveIngestLosesNothingAndBothResume) {
+  auto disk = ScratchFilesystem::tmpfs(dir_ / "disk", 128);
+  store_file_ = disk.dir() / "lab.db";
+  core::io::TimeHistory in = make_test(2048, 16.0, 29);
+  start_ingest("ingestd.log");
+  auto acquire = stream_in_real_time(in, "full1", {"--timeout", "60", "--json"});
+  std::this_thread::sleep_for(3s);
+  ASSERT_TRUE(acquire.running()) << log_text("acquire.log");
+  disk.fill();
+  ASSERT_LT(disk.free_bytes(), 4096u);
+  ASSERT_TRUE(log_shows("ingestd.log", "disk full while", 20s)) << log_text("ingestd.log");
+  ASSERT_TRUE(log_shows("acquire.log", "ingest could not store", 10s)) << log_text("acquire.log");
+  // Full for 8 s more: the acquisition waits, ingestd answers, and says so in few lines.
+  std::string out;
+  auto r = dds();
+  r.insert(r.end(), {"runs", "--json", "--timeout", "20"});
+  EXPECT_EQ(run("modalab", r, &out), 0) << out;
+  EXPECT_NE(out.find("\"full1\""), std::string::npos) << out;
+  std::this_thread::sleep_for(8s);
+  EXPECT_TRUE(acquire.running()) << "the acquisition gave up on a full disk: " << log_text("acquire.log");
+  disk.unfill();
+  auto st = acquire.wait(90s);
+  ASSERT_TRUE(st) << log_text("acquire.log");
+  ASSERT_EQ(*st, 0) << log_text("acquire.log");
+  const std::string log = log_text("ingestd.log");
+  EXPECT_NE(log.find("store writes again after"), std::string::npos) << log;
+  size_t lines = 0;
+  for (size_t at = 0; (at = log.find("store", at)) != std::string::npos; ++at) ++lines;
+  EXPECT_LT(lines, 30u) << "a failing store is logged once and every 10 s, not per batch: " << log;
+  const uint64_t blocks = (in.samples[0].size() + 101) / 102;
+  check_store("full1", blocks, in.samples[0].size());
+  expect_identical(in, export_run("full1", "uff58b"), "export after the disk was full");
+}
+
+// Issue 15's fault matrix: the store's file system turns read-only live (ext4 on a loop
+// device, mounted errors=remount-ro, as after a disk error). ingestd says it cannot write
+// and keeps serving what is stored; the acquisition keeps its blocks. The operator stops
+// ingestd, checks the file system and mounts it again; the restarted ingestd resumes the
+// run where its store stands, and nothing stored before is lost.
+TEST_F(DataPath, AStoreTurnedReadOnlyLiveKeepsWhatIsStoredAndTheRunResumesAfterRepair) {
+  auto disk = ScratchFilesystem::ext4(dir_ / "disk.img", dir_ / "disk", 256);
+  store_file_ = disk.dir() / "lab.db";
+  core::io::TimeHistory before = make_test(2048, 2.0, 31), in = make_test(2048, 16.0, 37);
+  core::io::write_uff_time_history(path("before.uff"), before, true);
+  start_ingest("ingestd-1.log");
+  auto b = dds();
+  b.insert(b.end(), {"replay", path("before.uff"), "--run", "before1", "--quiet"});
+  ASSERT_EQ(run("modalab-acquire", b), 0);
+  auto acquire = stream_in_real_time(in, "ro1", {"--timeout", "60", "--json"});
+  std::this_thread::sleep_for(3s);
+  ASSERT_TRUE(acquire.running()) << log_text("acquire.log");
+  disk.fail_read_only();
+  ASSERT_TRUE(log_shows("ingestd-1.log", "the file system is read-only", 20s)) << log_text("ingestd-1.log");
+  ASSERT_TRUE(log_shows("acquire.log", "ingest could not store", 10s)) << log_text("acquire.log");
+  // What is stored is still served, bit-exact, from the read-only file system.
+  expect_identical(before, export_run("before1", "uff58b"), "export from a read-only store");
+  std::this_thread::sleep_for(3s);
+  EXPECT_TRUE(acquire.running()) << log_text("acquire.log");
+  // The operator's repair; the acquisition waits meanwhile (its --timeout is 60 s).
+  EXPECT_EQ(stop_ingest(), 0) << log_text("ingestd-1.log");
+  disk.repair();
+  start_ingest("ingestd-2.log");
+  auto st = acquire.wait(90s);
+  ASSERT_TRUE(st) << log_text("acquire.log");
+  ASSERT_EQ(*st, 0) << log_text("acquire.log");
+  EXPECT_NE(log_text("ingestd-2.log").find("resuming after block"), std::string::npos) << log_text("ingestd-2.log");
+  const uint64_t blocks = (in.samples[0].size() + 101) / 102;
+  check_store("ro1", blocks, in.samples[0].size());
+  check_store("before1", (before.samples[0].size() + 101) / 102, before.samples[0].size());
+  expect_identical(in, export_run("ro1", "uff58b"), "export after the read-only store was repaired");
+  expect_identical(before, export_run("before1", "uff58b"), "the earlier run after the repair");
+}
+
+// Issue 15's fault matrix: the write-ahead log damaged in the middle after a crash (kill
+// -9 of ingestd mid-stream, then one byte of a WAL frame three quarters in flipped). The
+// restarted ingestd refuses the store, saying what is wrong and what to run; `modalab
+// store check` names what is lost, `modalab store recover` copies what is intact into a
+// new store, and ingestd on that store takes the run again from the acquisition client,
+// which resumes where the recovered store stands: the run ends up whole and bit-exact.
+TEST_F(DataPath, ADamagedWalIsRefusedAtOpenAndTheRecoveredStoreTakesTheRunAgain) {
+  core::io::TimeHistory before = make_test(2048, 2.0, 41), in = make_test(2048, 8.0, 43);
+  core::io::write_uff_time_history(path("before.uff"), before, true);
+  core::io::write_uff_time_history(path("input.uff"), in, true);
+  start_ingest("ingestd-1.log");
+  auto b = dds();
+  b.insert(b.end(), {"replay", path("before.uff"), "--run", "before1", "--quiet"});
+  ASSERT_EQ(run("modalab-acquire", b), 0);
+  auto a = dds();
+  a.insert(a.end(), {"replay", path("input.uff"), "--run", "wal1", "--realtime", "--source", "stand-pc"});
+  {
+    services::ChildProcess acquire(bin("modalab-acquire"), a, path("acquire-1.log"));
+    std::this_thread::sleep_for(4s);
+    kill_ingest();
+    acquire.signal(SIGKILL);
+    acquire.wait(10s);
+  }
+  // Flip one byte of the page image in a frame three quarters into the WAL.
+  const std::string wal = store() + "-wal";
+  std::vector<char> bytes;
+  {
+    std::ifstream f(wal, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(f), {});
+  }
+  ASSERT_GT(bytes.size(), 32u);
+  const uint32_t page = uint32_t(uint8_t(bytes[8])) << 24 | uint32_t(uint8_t(bytes[9])) << 16 |
+                        uint32_t(uint8_t(bytes[10])) << 8 | uint8_t(bytes[11]);
+  const size_t frames = (bytes.size() - 32) / (24 + page);
+  ASSERT_GE(frames, 8u) << "the crash left too little in the WAL";
+  bytes[32 + frames * 3 / 4 * (24 + page) + 24 + 777] ^= 0x40;
+  std::ofstream(wal, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+
+  // ingestd refuses the store and says what to do.
+  start_ingest("ingestd-2.log");
+  auto refused = ingest_->wait(20s);
+  ASSERT_TRUE(refused) << "ingestd opened a store whose WAL lost commits";
+  EXPECT_EQ(*refused, 3);
+  ingest_.reset();
+  const std::string log2 = log_text("ingestd-2.log");
+  EXPECT_NE(log2.find("lab.db-wal: frame " + std::to_string(frames * 3 / 4) + " of " + std::to_string(frames) +
+                      " is damaged"), std::string::npos) << log2;
+  EXPECT_NE(log2.find("modalab store recover"), std::string::npos) << log2;
+
+  // check: exit 4, the table and the JSON say what is lost; the files stay as they are.
+  std::string out;
+  EXPECT_EQ(run("modalab", {"store", "check", store()}, &out), 4) << out;
+  EXPECT_NE(out.find("DAMAGED"), std::string::npos) << out;
+  EXPECT_NE(out.find("LOST COMMITS"), std::string::npos) << out;
+  EXPECT_EQ(run("modalab", {"store", "check", store(), "--json"}, &out), 4) << out;
+  const json report = json::parse(out.substr(out.find('{'), out.rfind('}') + 1 - out.find('{')));
+  EXPECT_FALSE(report["intact"].get<bool>());
+  EXPECT_GT(report["wal"]["commits_lost"].get<uint64_t>(), 0u);
+  for (const auto& r : report["runs"])
+    if (r["run_id"] == "before1") EXPECT_TRUE(r["whole"].get<bool>()) << r.dump();
+  {
+    std::ifstream f(wal, std::ios::binary);
+    EXPECT_EQ(std::vector<char>(std::istreambuf_iterator<char>(f), {}), bytes) << "check changed the WAL";
+  }
+
+  // recover into a new store: exit 4 (something was lost), everything intact in it.
+  const std::string recovered = path("recovered.db");
+  EXPECT_EQ(run("modalab", {"store", "recover", store(), "-o", recovered}, &out), 4) << out;
+  EXPECT_NE(out.find("a new store with everything intact"), std::string::npos) << out;
+  EXPECT_EQ(run("modalab", {"store", "recover", store(), "-o", recovered}, &out), 3) << "overwrote a store: " << out;
+  uint64_t kept = 0;
+  {
+    storage::SqliteStoreOptions o;
+    o.read_only = true;
+    auto s = storage::open_sqlite_store(recovered, o);
+    kept = s->find_run("wal1")->samples;
+    ASSERT_GT(kept, 0u);
+    ASSERT_LT(kept, in.samples[0].size());
+    for (uint32_t c = 0; c < in.samples.size(); ++c) {
+      const auto got = s->read_channel("wal1", c, 0, kept);
+      ASSERT_EQ(std::memcmp(got.data(), in.samples[c].data(), kept * 4), 0) << "channel " << c;
+    }
+  }
+  // The operator puts the recovered store in place; the acquisition resumes into it.
+  for (const char* tail : {"", "-wal", "-shm"}) std::filesystem::remove(store() + tail);
+  std::filesystem::rename(recovered, store());
+  start_ingest("ingestd-3.log");
+  a.push_back("--json");
+  ASSERT_EQ(run("modalab-acquire", a, &out), 0) << out;
+  EXPECT_GT(json::parse(last_json_line(out))["skipped_on_resume"].get<uint64_t>(), 0u) << out;
+  check_store("wal1", (in.samples[0].size() + 101) / 102, in.samples[0].size());
+  expect_identical(in, export_run("wal1", "uff58b"), "the run after the WAL was damaged and the store recovered");
+  expect_identical(before, export_run("before1", "uff58b"), "the earlier run after the recovery");
 }
 
 TEST_F(DataPath, RestartedAcquisitionResumesWhereTheStoreStands) {

@@ -9,12 +9,14 @@
 
 find_program(MODALAB_BASH bash REQUIRED)
 
-foreach(_deploy_test discovery_server netns)
+# netns_partition: the link between the two namespaces cut for 30 s under a real-time
+#   stream, then healed: the run completes by itself, whole and bit-exact. Domain 53.
+foreach(_deploy_test discovery_server netns netns_partition)
   add_test(NAME deploy.${_deploy_test}
     COMMAND ${MODALAB_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/${_deploy_test}_test.sh
       $<TARGET_FILE:modalab-ingestd> $<TARGET_FILE:modalab-acquire> $<TARGET_FILE:modalab>
       ${PROJECT_SOURCE_DIR}/deploy/qos)
   set_tests_properties(deploy.${_deploy_test} PROPERTIES
-    LABELS "integration;deploy" TIMEOUT 120 SKIP_RETURN_CODE 77
+    LABELS "integration;deploy" TIMEOUT 180 SKIP_RETURN_CODE 77
     FIXTURES_REQUIRED dds_shm)
 endforeach()

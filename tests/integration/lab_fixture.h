@@ -11,6 +11,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "services/common/child_process.h"
@@ -40,7 +41,8 @@ class Lab : public ::testing::Test {
   std::vector<std::string> dds() const {
     return {"--domain", std::to_string(domain_), "--partition", partition_};
   }
-  std::string store() const { return (dir_ / "lab.db").string(); }
+  // The store file: lab.db in the test's directory unless a test sets store_file_.
+  std::string store() const { return store_file_.empty() ? (dir_ / "lab.db").string() : store_file_.string(); }
   std::string path(const std::string& f) const { return (dir_ / f).string(); }
 
   void start_ingest(const std::string& log = "ingestd.log") {
@@ -96,8 +98,19 @@ class Lab : public ::testing::Test {
     return ss.str();
   }
 
+  // Waits up to `timeout` for `text` to appear in the log file `f`.
+  bool log_shows(const std::string& f, const std::string& text, std::chrono::seconds timeout) const {
+    const auto until = std::chrono::steady_clock::now() + timeout;
+    for (;;) {
+      if (log_text(f).find(text) != std::string::npos) return true;
+      if (std::chrono::steady_clock::now() >= until) return false;
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    }
+  }
+
   std::string name_;
   std::filesystem::path dir_;
+  std::filesystem::path store_file_;
   int domain_ = 0;
   std::string partition_;
   std::optional<services::ChildProcess> ingest_;

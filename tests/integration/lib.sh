@@ -189,3 +189,46 @@ check_export() {
       if (bad != "") { print "CSV: " bad > "/dev/stderr"; exit 1 }
     }' "$2" || fail "$(basename "$2") is not 4 channels x 4096 samples at 2048 Hz"
 }
+
+# make_two_hosts: two "hosts" on this machine: network namespaces NS_A (ADDR_A =
+# 10.77.0.1/24) and NS_B (ADDR_B = 10.77.0.2/24) joined by a veth pair VETH_A/VETH_B,
+# each with only lo and its veth end up. Exits 77 (skipped) when this machine does not
+# permit it (not root, or a container without CAP_NET_ADMIN/CAP_SYS_ADMIN). Register
+# remove_two_hosts with cleanup_on_exit first. Helpers: in_a CMD, in_b CMD, link_bytes
+# rx|tx (bytes through VETH_A), partition / heal (both veth ends down / up).
+NS_A="modalab-a-$$" NS_B="modalab-b-$$"
+VETH_A="mlva$$" VETH_B="mlvb$$"  # interface names: at most 15 characters
+ADDR_A=10.77.0.1 ADDR_B=10.77.0.2
+two_hosts_namespaces=() two_hosts_veth=""
+remove_two_hosts() {
+  local ns
+  # Deleting a namespace deletes the veth end in it, and so the pair.
+  for ns in "${two_hosts_namespaces[@]}"; do ip netns del "$ns" 2>/dev/null || log "could not delete netns $ns"; done
+  two_hosts_namespaces=()
+  # A pair not yet moved out of this namespace.
+  if [ -n "$two_hosts_veth" ] && ip link show "$VETH_A" >/dev/null 2>&1; then ip link del "$VETH_A" 2>/dev/null || true; fi
+}
+in_a() { ip netns exec "$NS_A" "$@"; }
+in_b() { ip netns exec "$NS_B" "$@"; }
+link_bytes() { in_a cat "/sys/class/net/$VETH_A/statistics/$1_bytes"; }
+partition() { ip -n "$NS_A" link set "$VETH_A" down && ip -n "$NS_B" link set "$VETH_B" down; }
+heal() { ip -n "$NS_A" link set "$VETH_A" up && ip -n "$NS_B" link set "$VETH_B" up; }
+make_two_hosts() {
+  local err="$WORK/netns.err"
+  command -v ip >/dev/null || { log "SKIP: no ip command (Debian package iproute2)"; exit 77; }
+  ip netns add "$NS_A" 2>"$err" || { log "SKIP: ip netns add is not permitted: $(head -n1 "$err")"; exit 77; }
+  two_hosts_namespaces+=("$NS_A")
+  ip netns add "$NS_B" 2>"$err" || { log "SKIP: ip netns add is not permitted: $(head -n1 "$err")"; exit 77; }
+  two_hosts_namespaces+=("$NS_B")
+  in_a true 2>"$err" || { log "SKIP: ip netns exec is not permitted: $(head -n1 "$err")"; exit 77; }
+  ip link add "$VETH_A" type veth peer name "$VETH_B" 2>"$err" || { log "SKIP: no veth pair: $(head -n1 "$err")"; exit 77; }
+  two_hosts_veth=1
+  ip link set "$VETH_A" netns "$NS_A" && ip link set "$VETH_B" netns "$NS_B" ||
+    { log "SKIP: cannot move the veth ends into the namespaces"; exit 77; }
+  ip -n "$NS_A" addr add "$ADDR_A/24" dev "$VETH_A"
+  ip -n "$NS_B" addr add "$ADDR_B/24" dev "$VETH_B"
+  local ns
+  for ns in "$NS_A" "$NS_B"; do ip -n "$ns" link set lo up; done
+  heal
+  log "namespaces $NS_A ($ADDR_A) and $NS_B ($ADDR_B)"
+}

@@ -23,9 +23,7 @@ DOMAIN=52
 PARTITION="netns-test-$$-$RANDOM"
 RUN=ns1
 LIFETIME=100  # no process of this test outlives it by more than this, whatever happens
-NS_A="modalab-a-$$" NS_B="modalab-b-$$"
-VETH_A="mlva$$" VETH_B="mlvb$$"  # interface names: at most 15 characters
-ADDR_A=10.77.0.1 ADDR_B=10.77.0.2 PORT=11811  # fresh namespaces: the port is free
+PORT=11811  # fresh namespaces: the port is free
 
 # Only the profile file given here may configure Fast DDS.
 unset_dds_environment
@@ -33,45 +31,14 @@ unset_dds_environment
 WORK=$(mktemp -d "${TMPDIR:-/tmp}/modalab-netns-test.XXXXXX")
 cd "$WORK"  # Fast DDS also reads ./DEFAULT_FASTRTPS_PROFILES.xml: none here
 
-namespaces=() veth_made=""
-remove_namespaces() {
-  local ns
-  # Deleting a namespace deletes the veth end in it, and so the pair.
-  for ns in "${namespaces[@]}"; do ip netns del "$ns" 2>/dev/null || log "could not delete netns $ns"; done
-  namespaces=()
-  # A pair not yet moved out of this namespace.
-  if [ -n "$veth_made" ] && ip link show "$VETH_A" >/dev/null 2>&1; then ip link del "$VETH_A" 2>/dev/null || true; fi
-}
-
-skip() { log "SKIP: $*"; exit 77; }
-cleanup_on_exit remove_namespaces
-
-in_a() { ip netns exec "$NS_A" "$@"; }
-in_b() { ip netns exec "$NS_B" "$@"; }
-link_bytes() { in_a cat "/sys/class/net/$VETH_A/statistics/$1_bytes"; }
+cleanup_on_exit remove_two_hosts
 
 for f in "$INGESTD" "$ACQUIRE" "$MODALAB"; do [ -x "$f" ] || fail "$f is not an executable"; done
 command -v fast-discovery-server >/dev/null ||
   fail "fast-discovery-server not found (Debian package fastdds-tools, deploy/install-deps.sh)"
-command -v ip >/dev/null || skip "no ip command (Debian package iproute2)"
 
-# 1. The two hosts. Anything refused here means this machine does not let us: skip.
-ip netns add "$NS_A" 2>"$WORK/netns.err" || skip "ip netns add is not permitted: $(head -n1 "$WORK/netns.err")"
-namespaces+=("$NS_A")
-ip netns add "$NS_B" 2>"$WORK/netns.err" || skip "ip netns add is not permitted: $(head -n1 "$WORK/netns.err")"
-namespaces+=("$NS_B")
-in_a true 2>"$WORK/netns.err" || skip "ip netns exec is not permitted: $(head -n1 "$WORK/netns.err")"
-ip link add "$VETH_A" type veth peer name "$VETH_B" 2>"$WORK/netns.err" ||
-  skip "no veth pair: $(head -n1 "$WORK/netns.err")"
-veth_made=1
-ip link set "$VETH_A" netns "$NS_A" && ip link set "$VETH_B" netns "$NS_B" ||
-  skip "cannot move the veth ends into the namespaces"
-ip -n "$NS_A" addr add "$ADDR_A/24" dev "$VETH_A"
-ip -n "$NS_B" addr add "$ADDR_B/24" dev "$VETH_B"
-for ns in "$NS_A" "$NS_B"; do ip -n "$ns" link set lo up; done
-ip -n "$NS_A" link set "$VETH_A" up
-ip -n "$NS_B" link set "$VETH_B" up
-log "namespaces $NS_A ($ADDR_A) and $NS_B ($ADDR_B)"
+# 1. The two hosts (skipped when this machine does not let us make them).
+make_two_hosts
 
 # 2. The profile every participant uses, naming the server in A.
 client_profile "$ADDR_A" "$PORT" "$WORK/client.xml"

@@ -603,6 +603,44 @@ TEST_F(SqliteStoreTest, RunIdentitiesAreRecordedOnceAndListedWithTheRun) {
   EXPECT_EQ(run->written_by, (std::vector<std::string>{"CN=stand1,O=lab", "CN=stand2,O=lab"}));
 }
 
+// delete_run: the run and all of it go, other runs and the results stay, and the pages it
+// freed are reused: writing as much again does not grow the file.
+TEST_F(SqliteStoreTest, DeletedRunsAreGoneAndTheirPagesAreReused) {
+  auto s = open_sqlite_store(path());
+  auto a = make_run("a", 4), b = make_run("b", 4), c = make_run("c", 4);
+  s->put_run(a);
+  s->put_run(b);
+  s->add_run_identity("a", "CN=stand1,O=lab", true);
+  for (uint64_t k = 0; k < 600; k += 50) s->put_blocks(make_blocks(a, k, 50, 2048));
+  s->put_blocks(make_blocks(b, 0, 3));
+  const std::string fit = s->put_result({"", "fit", "run:a", R"({"modes":[]})", 0});
+  s.reset();  // the last connection's close checkpoints: the file holds everything
+  s = open_sqlite_store(path());
+  const auto size_with_a = std::filesystem::file_size(path());
+  s->delete_run("a");
+  EXPECT_FALSE(s->find_run("a"));
+  EXPECT_EQ(error_kind([&] { s->stored_through("a", "acq-1"); }), StoreError::Kind::kNotFound);
+  EXPECT_EQ(error_kind([&] { s->delete_run("a"); }), StoreError::Kind::kNotFound);
+  EXPECT_EQ(s->find_run("b")->blocks, 3u);
+  EXPECT_EQ(s->read_blocks("b", 0, 3 * 256).size(), 3u);
+  EXPECT_TRUE(s->find_result(fit)) << "results name their source; they stay";
+  // As much data again, in a new run: into the freed pages (within 2 % of the file).
+  s->put_run(c);
+  for (uint64_t k = 0; k < 600; k += 50) s->put_blocks(make_blocks(c, k, 50, 2048));
+  s.reset();
+  s = open_sqlite_store(path());
+  EXPECT_LE(double(std::filesystem::file_size(path())), 1.02 * double(size_with_a));
+  EXPECT_GT(size_with_a, 19u << 20) << "run a was ~19.7 MB of samples";
+  // The same run id can be stored again after its deletion, with another spec.
+  auto a2 = make_run("a", 2);
+  s->put_run(a2);
+  EXPECT_EQ(s->find_run("a")->spec, a2);
+  EXPECT_TRUE(s->find_run("a")->written_by.empty());
+  SqliteStoreOptions ro;
+  ro.read_only = true;
+  EXPECT_EQ(error_kind([&] { open_sqlite_store(path(), ro)->delete_run("b"); }), StoreError::Kind::kReadOnly);
+}
+
 TEST_F(SqliteStoreTest, VersionTwoStoreGainsTheIdentitiesTable) {
   {
     auto store = old_store_read_only("DROP TABLE run_identities; PRAGMA user_version = 2;");
