@@ -232,3 +232,23 @@ make_two_hosts() {
   heal
   log "namespaces $NS_A ($ADDR_A) and $NS_B ($ADDR_B)"
 }
+
+# start_lab_in_a STORE: host A of make_two_hosts as deploy/compose.yml runs it: the Fast
+# DDS Discovery Server on ADDR_A:PORT (UDPv4 only) and modalab-ingestd on STORE, every
+# participant a client of that server (MODALAB_QOS = $WORK/client.xml, also made here).
+# Needs INGESTD, PORT, DOMAIN, PARTITION; sets dds=(--domain ... --partition ...).
+start_lab_in_a() {
+  for f in "$INGESTD" "$ACQUIRE" "$MODALAB"; do [ -x "$f" ] || fail "$f is not an executable"; done
+  command -v fast-discovery-server >/dev/null ||
+    fail "fast-discovery-server not found (Debian package fastdds-tools, deploy/install-deps.sh)"
+  client_profile "$ADDR_A" "$PORT" "$WORK/client.xml"
+  export MODALAB_QOS="$WORK/client.xml"
+  dds=(--domain "$DOMAIN" --partition "$PARTITION")
+  start discovery INT ip netns exec "$NS_A" fast-discovery-server -i 0 -l "$ADDR_A" -p "$PORT" \
+    -x "modalab_discovery_server@$WORK/client.xml"
+  server_up() { [ -n "$(in_a ss -Hlun "sport = :$PORT")" ] && grep -q "Server is running" "$WORK/discovery.log"; }
+  wait_for 10 "${pids[-1]}" "discovery server in $NS_A" server_up
+  grep -q "Participant Type: *SERVER" "$WORK/discovery.log" || fail "the server is not a SERVER"
+  start ingestd TERM ip netns exec "$NS_A" "$INGESTD" "${dds[@]}" --store "$1"
+  wait_for 15 "${pids[-1]}" "modalab-ingestd ready" grep -q "ready on domain" "$WORK/ingestd.log"
+}

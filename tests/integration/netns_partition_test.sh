@@ -27,21 +27,9 @@ WORK=$(mktemp -d "${TMPDIR:-/tmp}/modalab-netns-partition.XXXXXX")
 cd "$WORK"
 cleanup_on_exit remove_two_hosts
 
-for f in "$INGESTD" "$ACQUIRE" "$MODALAB"; do [ -x "$f" ] || fail "$f is not an executable"; done
-command -v fast-discovery-server >/dev/null ||
-  fail "fast-discovery-server not found (Debian package fastdds-tools, deploy/install-deps.sh)"
 make_two_hosts
-client_profile "$ADDR_A" "$PORT" "$WORK/client.xml"
-export MODALAB_QOS="$WORK/client.xml"
-dds=(--domain "$DOMAIN" --partition "$PARTITION")
 STORE="$WORK/store.db"
-
-start discovery INT ip netns exec "$NS_A" fast-discovery-server -i 0 -l "$ADDR_A" -p "$PORT" \
-  -x "modalab_discovery_server@$WORK/client.xml"
-server_up() { [ -n "$(in_a ss -Hlun "sport = :$PORT")" ] && grep -q "Server is running" "$WORK/discovery.log"; }
-wait_for 10 "${pids[-1]}" "discovery server in $NS_A" server_up
-start ingestd TERM ip netns exec "$NS_A" "$INGESTD" "${dds[@]}" --store "$STORE"
-wait_for 15 "${pids[-1]}" "modalab-ingestd ready" grep -q "ready on domain" "$WORK/ingestd.log"
+start_lab_in_a "$STORE"
 
 # Samples of run RUN stored contiguously from sample 0, read from the store file (no DDS).
 stored_samples() { sqlite3 -readonly "$STORE" "SELECT contiguous_samples FROM runs WHERE run_id = '$1'" 2>/dev/null; }

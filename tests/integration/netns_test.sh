@@ -33,26 +33,11 @@ cd "$WORK"  # Fast DDS also reads ./DEFAULT_FASTRTPS_PROFILES.xml: none here
 
 cleanup_on_exit remove_two_hosts
 
-for f in "$INGESTD" "$ACQUIRE" "$MODALAB"; do [ -x "$f" ] || fail "$f is not an executable"; done
-command -v fast-discovery-server >/dev/null ||
-  fail "fast-discovery-server not found (Debian package fastdds-tools, deploy/install-deps.sh)"
-
 # 1. The two hosts (skipped when this machine does not let us make them).
 make_two_hosts
 
-# 2. The profile every participant uses, naming the server in A.
-client_profile "$ADDR_A" "$PORT" "$WORK/client.xml"
-export MODALAB_QOS="$WORK/client.xml"
-dds=(--domain "$DOMAIN" --partition "$PARTITION")
-
-# 3. Host A: the Discovery Server (UDPv4 only) and the ingest service.
-start discovery INT ip netns exec "$NS_A" fast-discovery-server -i 0 -l "$ADDR_A" -p "$PORT" \
-  -x "modalab_discovery_server@$WORK/client.xml"
-server_up() { [ -n "$(in_a ss -Hlun "sport = :$PORT")" ] && grep -q "Server is running" "$WORK/discovery.log"; }
-wait_for 10 "${pids[-1]}" "discovery server in $NS_A" server_up
-grep -q "Participant Type: *SERVER" "$WORK/discovery.log" || fail "the server is not a SERVER"
-start ingestd TERM ip netns exec "$NS_A" "$INGESTD" "${dds[@]}" --store "$WORK/store.db"
-wait_for 15 "${pids[-1]}" "modalab-ingestd ready" grep -q "ready on domain" "$WORK/ingestd.log"
+# 2. Host A: the Discovery Server and the ingest service; every participant its client.
+start_lab_in_a "$WORK/store.db"
 
 # 4. Host B: the run, then the CLI, all through the server in A.
 rx0=$(link_bytes rx) tx0=$(link_bytes tx)
