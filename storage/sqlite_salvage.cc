@@ -34,6 +34,7 @@ void note(std::vector<std::string>& problems, std::string what) {
 
 // ---- the WAL, frame by frame -------------------------------------------------------
 
+uint32_t le32(const uint8_t* p) { return uint32_t(p[3]) << 24 | uint32_t(p[2]) << 16 | uint32_t(p[1]) << 8 | p[0]; }
 uint32_t be32(const uint8_t* p) { return uint32_t(p[0]) << 24 | uint32_t(p[1]) << 16 | uint32_t(p[2]) << 8 | p[3]; }
 
 // SQLite's WAL checksum: over 32-bit words of `n` bytes (n % 8 == 0), continuing s.
@@ -44,8 +45,8 @@ void wal_checksum(bool big_endian, const uint8_t* p, size_t n, uint32_t s[2]) {
       a = be32(p + i);
       b = be32(p + i + 4);
     } else {
-      std::memcpy(&a, p + i, 4);  // the machine's order is little-endian here (x86-64, arm64)
-      std::memcpy(&b, p + i + 4, 4);
+      a = le32(p + i);
+      b = le32(p + i + 4);
     }
     s[0] += a + s[1];
     s[1] += b + s[0];
@@ -108,22 +109,42 @@ void scan_rows(sqlite3* db, const std::string& table, const char* sql, std::vect
     }
     if (rc == SQLITE_DONE) return;
     const std::string why = sqlite3_errmsg(db);
+    // The first row readable again: probe after + 1, + 2, + 4, ... until a row comes
+    // back (or the table ends), then halve back between the last two probes, so that no
+    // intact row just past the damage is skipped.
+    auto probe = [&](int64_t from, int64_t& next) {
+      Stmt p(db, sql);
+      sqlite3_bind_int64(p, 1, from);
+      const int prc = sqlite3_step(p);
+      if (prc == SQLITE_ROW) next = sqlite3_column_int64(p, 0);
+      return prc;
+    };
     bool resumed = false;
+    int64_t lo = after, next = 0;  // probe(lo) fails; lo + k is the next to try
     for (int64_t k = 1; k < (int64_t(1) << 40) && !resumed; k *= 2) {
-      Stmt probe(db, sql);
-      sqlite3_bind_int64(probe, 1, after + k);
-      const int prc = sqlite3_step(probe);
+      const int prc = probe(after + k, next);
       if (prc == SQLITE_DONE) {
         note(problems, "table " + table + ": rows after rowid " + std::to_string(after) + " cannot be read (" + why + ")");
         return;
       }
-      if (prc == SQLITE_ROW) {
-        const int64_t next = sqlite3_column_int64(probe, 0);
-        note(problems, "table " + table + ": rows " + std::to_string(after + 1) + ".." + std::to_string(next - 1) +
-                           " cannot be read (" + why + ")");
-        after = next - 1;
-        resumed = true;
+      if (prc != SQLITE_ROW) {
+        lo = after + k;
+        continue;
       }
+      for (int64_t hi = after + k; hi - lo > 1;) {
+        const int64_t mid = lo + (hi - lo) / 2;
+        int64_t at = 0;
+        if (probe(mid, at) == SQLITE_ROW) {
+          hi = mid;
+          next = at;
+        } else {
+          lo = mid;
+        }
+      }
+      note(problems, "table " + table + ": rows " + std::to_string(after + 1) + ".." + std::to_string(next - 1) +
+                         " cannot be read (" + why + ")");
+      after = next - 1;
+      resumed = true;
     }
     if (!resumed) return;
   }
@@ -273,8 +294,10 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
   // What is missing: sequences below what the store said it held, never found.
   for (const auto& [key, th] : through) {
     const auto& got = seen[key];
-    const uint64_t top = uint64_t(std::max<int64_t>(th, got.empty() ? -1 : int64_t(*got.rbegin())) + 1);
-    const uint64_t missing = top - std::min<uint64_t>(top, got.size());
+    // Only what the store said it held contiguously (0..stored_through) is owed; a gap
+    // above it is a stream's own (blocks never received), which gaps() reports.
+    const uint64_t top = uint64_t(th + 1);
+    const uint64_t missing = top - std::min<uint64_t>(top, uint64_t(std::distance(got.begin(), got.lower_bound(top))));
     if (missing) {
       runs[key.first].blocks_missing += missing;
       note(runs[key.first].problems, "run " + key.first + ": " + std::to_string(missing) + " blocks from " +
@@ -360,35 +383,34 @@ WalCheck check_wal(const std::filesystem::path& store_file) {
   if (!f.read(reinterpret_cast<char*>(hdr), sizeof hdr)) return w;  // empty or torn header: nothing in it
   w.present = true;
   const uint32_t magic = be32(hdr);
-  if (magic != 0x377f0682 && magic != 0x377f0683) {
+  w.page_size = be32(hdr + 8);  // stored as is (65536 too), unlike the database header
+  if ((magic != 0x377f0682 && magic != 0x377f0683) || w.page_size < 512 || w.page_size > 65536 ||
+      (w.page_size & (w.page_size - 1))) {
+    // SQLite ignores such a WAL. Nothing tells a damaged header from a foreign file here,
+    // and a store whose WAL was never read is consistent: said, not refused.
     w.header_damaged = true;
-    w.problem = wal.string() + ": not a write-ahead log (bad magic): SQLite ignores it";
     return w;
   }
   const bool big = magic & 1;
-  w.page_size = be32(hdr + 8);
-  if (w.page_size == 1) w.page_size = 65536;  // how the format writes 64 KiB
   uint32_t s[2] = {0, 0};
   wal_checksum(big, hdr, 24, s);
   const uint32_t salt1 = be32(hdr + 16), salt2 = be32(hdr + 20);
-  const auto size = std::filesystem::file_size(wal);
   const uint64_t frame_bytes = 24 + uint64_t(w.page_size);
-  w.frames = w.page_size >= 512 ? (size - 32) / frame_bytes : 0;
-  if (w.page_size < 512 || w.page_size > 65536 || (w.page_size & (w.page_size - 1))) {
-    w.header_damaged = true;
-    w.frames = 0;
-    w.problem = wal.string() + ": its header is damaged (page size " + std::to_string(w.page_size) +
-                "), so SQLite ignores it";
-    return w;
-  }
-  // A header whose checksum fails makes SQLite ignore every frame. That is no loss when
-  // a crash tore the header that a reset after a full checkpoint was writing (the frames
-  // then carry the old salts); it is when frames with this header's salts verify.
+  w.frames = (std::filesystem::file_size(wal) - 32) / frame_bytes;
+  // SQLite reads frames while each carries the header's salts and its checksum continues
+  // the chain; it stops at the first that does not. What follows is either the rest of
+  // a torn last transaction, frames of an earlier WAL generation (other salts), or, when
+  // the WAL was damaged, later commits: intact commit frames with this WAL's salts whose
+  // checksum verifies from their predecessor's stored one. Only those are counted. The
+  // transaction the chain ends in is lost as well, but is not counted: a crash tears the
+  // last transaction the same way, and it was never acknowledged (synchronous=FULL).
+  // A header whose own checksum fails ends the chain before frame 0 (a reset after a
+  // full checkpoint torn by a crash leaves the old generation's salts behind it).
   w.header_damaged = s[0] != be32(hdr + 24) || s[1] != be32(hdr + 28);
   std::vector<uint8_t> frame(frame_bytes);
   uint32_t prev[2] = {be32(hdr + 24), be32(hdr + 28)};  // the previous stored checksum
   bool chain_ok = !w.header_damaged;
-  if (w.header_damaged) w.first_bad_frame = 0;
+  int64_t chain_end = w.header_damaged ? 0 : -1;
   for (uint64_t k = 0; k < w.frames; ++k) {
     if (!f.read(reinterpret_cast<char*>(frame.data()), std::streamsize(frame_bytes))) break;
     uint32_t c[2] = {prev[0], prev[1]};
@@ -396,18 +418,19 @@ WalCheck check_wal(const std::filesystem::path& store_file) {
     wal_checksum(big, frame.data() + 24, w.page_size, c);
     const bool salts = be32(frame.data() + 8) == salt1 && be32(frame.data() + 12) == salt2;
     const bool sums = c[0] == be32(frame.data() + 16) && c[1] == be32(frame.data() + 20);
+    const bool commit = be32(frame.data() + 4) != 0 && be32(frame.data()) != 0;
     if (chain_ok && salts && sums) {
       ++w.valid_frames;
     } else if (chain_ok) {
       chain_ok = false;
-      w.first_bad_frame = int64_t(k);
-      if (salts && be32(frame.data() + 4) != 0) ++w.commits_lost;  // the damaged frame ends a commit
-    } else if (salts && sums && be32(frame.data() + 4) != 0) {
-      ++w.commits_lost;  // intact, of this WAL, a commit: SQLite stops before it
+      chain_end = int64_t(k);
+    } else if (salts && sums && commit) {
+      ++w.commits_lost;
     }
     prev[0] = be32(frame.data() + 16);
     prev[1] = be32(frame.data() + 20);
   }
+  if (w.commits_lost) w.first_bad_frame = chain_end;
   if (w.commits_lost && w.header_damaged)
     w.problem = wal.string() + ": its header is damaged, so SQLite ignores it: the " +
                 std::to_string(w.commits_lost) + " commits in it (the store's last writes) cannot be read";
@@ -460,18 +483,31 @@ SalvageReport recover_sqlite_store(const std::filesystem::path& store_file, cons
                                    const std::function<void(double)>& progress) {
   if (std::filesystem::exists(output))
     throw std::invalid_argument(output.string() + " exists: recover writes a new store and never overwrites one");
+  const auto dir = std::filesystem::absolute(output).parent_path();
+  if (!std::filesystem::is_directory(dir))
+    throw std::invalid_argument(output.string() + ": no directory " + dir.string() + " to write the new store in");
   if (std::filesystem::exists(store_file) &&
-      std::filesystem::equivalent(std::filesystem::absolute(store_file).parent_path(),
-                                  std::filesystem::absolute(output).parent_path()) &&
+      std::filesystem::equivalent(std::filesystem::absolute(store_file).parent_path(), dir) &&
       store_file.filename() == output.filename())
     throw std::invalid_argument(output.string() + " is the damaged store itself");
   SqliteStoreOptions o;
   o.create = true;
   auto out = open_sqlite_store(output, o);
-  SalvageReport rep = salvage(store_file, out.get(), output, progress);
-  if (!rep.open_error.empty()) {  // nothing could be read: leave no empty store behind
+  // Nothing could be read, or the output failed midway: leave no store behind.
+  auto remove_output = [&] {
     out.reset();
-    for (const char* tail : {"", "-wal", "-shm"}) std::filesystem::remove(output.string() + tail);
+    std::error_code ec;
+    for (const char* tail : {"", "-wal", "-shm"}) std::filesystem::remove(output.string() + tail, ec);
+  };
+  SalvageReport rep;
+  try {
+    rep = salvage(store_file, out.get(), output, progress);
+  } catch (...) {
+    remove_output();
+    throw;
+  }
+  if (!rep.open_error.empty()) {
+    remove_output();
     rep.output.clear();
   }
   return rep;

@@ -20,22 +20,26 @@ namespace modalab::storage {
 struct WalCheck {
   bool present = false;           // FILE-wal exists and holds at least its header
   uint32_t page_size = 0;
-  uint64_t frames = 0;            // whole frames in the file
-  uint64_t valid_frames = 0;      // frames SQLite reads: up to the first bad one
-  int64_t first_bad_frame = -1;   // 0-based; -1 when every frame of this WAL is valid
-  // Commits SQLite will not read although they are in the file: the commit frames after
-  // the first bad one that carry this WAL's salts and a checksum of their own that
-  // verifies, and the bad frame itself when its header still says it ends a commit.
+  uint64_t frames = 0;            // whole frames in the file (of any generation)
+  uint64_t valid_frames = 0;      // frames SQLite reads: up to the first that breaks the chain
+  // Commits that are in the file and that SQLite will not read: intact commit frames
+  // with this WAL's salts, after the frame where the chain breaks, whose checksum verifies
+  // from their predecessor's. The transaction the chain breaks in is lost too and not
+  // counted (a crash tears a last transaction the same way). 0 after any ordinary crash.
   uint64_t commits_lost = 0;
-  bool header_damaged = false;    // the WAL header's checksum fails: SQLite ignores all of it
+  int64_t first_bad_frame = -1;   // where the chain breaks, when commits_lost > 0; else -1
+  // The header is not a WAL header (magic, page size) or fails its checksum: SQLite
+  // ignores the whole file. A problem only when commits_lost > 0.
+  bool header_damaged = false;
   // Empty when SQLite reads every commit in the file; otherwise says what is lost.
   std::string problem;
 };
 
 // Checks `store_file`-wal; a missing WAL is fine (present = false). Throws
 // std::runtime_error naming the file when it exists but cannot be read. Reliable only
-// while no other process writes the store (a writer appending while we read looks like
-// a torn frame, never like lost commits, but reading a reused WAL mid-append can).
+// while nobody writes the store: a writer restarting the WAL while it is read can make
+// the old generation's frames look like lost commits. open_sqlite_store calls it holding
+// the write lock.
 WalCheck check_wal(const std::filesystem::path& store_file);
 
 // One run as a check or a recovery found it.

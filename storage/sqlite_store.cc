@@ -15,12 +15,14 @@
 #include <sqlite3.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstring>
 #include <limits>
 #include <map>
 #include <set>
 #include <sstream>
+#include <thread>
 #include <tuple>
 #include <unordered_map>
 #include <utility>
@@ -159,16 +161,24 @@ Kind kind_of(int rc) {
 }
 
 // Why the file system refuses writes next to `file` (EROFS, ENOSPC, ...), 0 if it takes
-// them: creates and removes a file of its own beside it. Never opens `file` itself:
-// closing a second descriptor of the database would drop SQLite's POSIX locks on it.
+// them: creates and removes a file of its own beside it, named for this process, thread
+// and call. Never opens `file` itself: closing a second descriptor of the database would
+// drop SQLite's POSIX locks on it.
 int probe_write_error(const std::string& file) {
-  const std::string probe = file + ".write-probe-" + std::to_string(::getpid());
-  const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
-  if (fd < 0) return errno == EEXIST ? 0 : errno;
-  const int e = ::write(fd, "x", 1) == 1 ? 0 : errno;
-  ::close(fd);
-  ::unlink(probe.c_str());
-  return e;
+  static std::atomic<uint64_t> calls{0};
+  for (int attempt = 0; attempt < 4; ++attempt) {
+    const std::string probe = file + ".write-probe-" + std::to_string(::getpid()) + "-" +
+                              std::to_string(std::hash<std::thread::id>{}(std::this_thread::get_id()) % 100000) +
+                              "-" + std::to_string(calls++);
+    const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
+    if (fd < 0 && errno == EEXIST) continue;  // a leftover of an earlier process: another name
+    if (fd < 0) return errno;
+    const int e = ::write(fd, "x", 1) == 1 ? 0 : errno;
+    ::close(fd);
+    ::unlink(probe.c_str());
+    return e;
+  }
+  return 0;
 }
 
 std::string block_name(const std::string& run, const std::string& source, uint64_t sequence) {
@@ -295,6 +305,7 @@ class SqliteStore final : public Store {
   };
 
   void close();
+  void refuse_damaged_wal();
   void check_or_create_schema();
   void apply_pragmas();
   [[noreturn]] void fail(int rc) const;
@@ -342,6 +353,7 @@ class SqliteStore final : public Store {
   // Set when opening found an empty database read-only: another process may be creating
   // the schema right now, so the open is retried (see the constructor).
   bool schema_pending_ = false;
+  bool keep_wal_ = false;  // refused for its WAL: close without a checkpoint
 };
 
 SqliteStore::SqliteStore(const std::filesystem::path& file, const SqliteStoreOptions& options)
@@ -353,17 +365,6 @@ SqliteStore::SqliteStore(const std::filesystem::path& file, const SqliteStoreOpt
   if (!exists && (options.read_only || !options.create))
     fail(Kind::kNotFound, file_ + ": no such store (the file does not exist)");
 
-  if (exists && !options.read_only && options.refuse_damaged_wal) {
-    WalCheck wal = check_wal(file);
-    if (!wal.problem.empty()) {  // look twice: another writer appending to a reused WAL
-      sqlite3_sleep(50);
-      wal = check_wal(file);
-    }
-    if (!wal.problem.empty())
-      fail(Kind::kCorrupt, wal.problem + "; not opened for writing, which would discard them: `modalab store check " +
-                               file_ + "` says what is intact, `modalab store recover " + file_ +
-                               " -o NEW.db` copies it into a new store");
-  }
   int flags = SQLITE_OPEN_NOMUTEX;
   flags |= options.read_only ? SQLITE_OPEN_READONLY
                              : SQLITE_OPEN_READWRITE | (options.create ? SQLITE_OPEN_CREATE : 0);
@@ -384,6 +385,7 @@ SqliteStore::SqliteStore(const std::filesystem::path& file, const SqliteStoreOpt
                                 ": the file is not writable; open the store with read_only=true "
                                 "to read it");
     Doing doing(this, "opening the store");
+    if (exists) refuse_damaged_wal();
     // Services started together open one new file at the same moment: one creates the
     // schema and switches the file to WAL while the others read it. SQLite answers some of
     // those lock conflicts with SQLITE_BUSY at once instead of waiting in the busy handler
@@ -410,9 +412,33 @@ SqliteStore::SqliteStore(const std::filesystem::path& file, const SqliteStoreOpt
   }
 }
 
+// Reads FILE-wal holding the write lock (so that no writer restarts or appends to it
+// meanwhile) and refuses a WAL that lost commits (storage/sqlite_salvage.h).
+void SqliteStore::refuse_damaged_wal() {
+  if (options_.read_only || !options_.refuse_damaged_wal || !std::filesystem::exists(file_ + "-wal")) return;
+  exec("BEGIN IMMEDIATE");
+  WalCheck wal;
+  std::string unreadable;
+  try {
+    wal = check_wal(file_);
+  } catch (const std::exception& e) {
+    unreadable = e.what();
+  }
+  sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+  if (!unreadable.empty()) fail(Kind::kIo, unreadable);
+  if (wal.problem.empty()) return;
+  keep_wal_ = true;
+  fail(Kind::kCorrupt, wal.problem + "; not opened for writing, which would discard them: `modalab store check " +
+                           file_ + "` says what is intact, `modalab store recover " + file_ +
+                           " -o NEW.db` copies it into a new store");
+}
+
 void SqliteStore::close() {
   for (auto& [sql, s] : stmts_) sqlite3_finalize(s);
   stmts_.clear();
+  // The last connection's close checkpoints and deletes the WAL: not one that refused
+  // the store for its WAL, whose unread commits must stay where `store recover` sees them.
+  if (db_ && keep_wal_) sqlite3_db_config(db_, SQLITE_DBCONFIG_NO_CKPT_ON_CLOSE, 1, nullptr);
   if (db_) sqlite3_close_v2(db_);
   db_ = nullptr;
 }
@@ -426,7 +452,11 @@ void SqliteStore::fail(int rc) const {
   // on: ask the file system. A full disk or quota is SQLITE_FULL already, or ENOSPC here.
   bool read_only_fs = false;
   if (kind == Kind::kIo) {
-    const int os_error = sqlite3_system_errno(db_) ? sqlite3_system_errno(db_) : probe_write_error(file_);
+    // SQLite's errno is only a first guess (it may be stale); a write path asks the
+    // file system. A read-only connection has nothing to say about writing.
+    int os_error = sqlite3_system_errno(db_);
+    if (os_error != EROFS && os_error != ENOSPC && os_error != EDQUOT)
+      os_error = options_.read_only ? 0 : probe_write_error(file_);
     if (os_error == EROFS) {
       kind = Kind::kReadOnly;
       read_only_fs = true;

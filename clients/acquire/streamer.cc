@@ -111,6 +111,15 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
     while (acks->take_next_sample(&a, &info) == ReturnCode_t::RETCODE_OK) {
       if (!info.valid_data || a.run_id() != spec.run_id || a.source() != o.source_id) continue;
       last_ack = Clock::now();
+      if (!acked_once && a.status() == msg::ACK_STORE_ERROR) {
+        // The ingest has our description but cannot store it yet (a full or read-only
+        // disk): not registered. Wait, saying why once.
+        if (a.message() != last_store_error) {
+          last_store_error = a.message();
+          spdlog::warn("ingest cannot register run {} yet: {} (waiting)", spec.run_id, a.message());
+        }
+        continue;
+      }
       if (!acked_once) {
         acked_once = true;
         ingest_id = a.ingest_id();

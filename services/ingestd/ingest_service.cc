@@ -30,6 +30,8 @@ struct IngestService::PendingDescriptions {
   // longer than busy_timeout (a long commit): tried again at the next poll, not refused.
   std::set<std::string> retry;
   std::set<std::string> retry_logged;  // runs whose failing store was logged once
+  Clock::time_point last_retry{};
+  std::map<std::string, Clock::time_point> store_error_acked;  // at most one such ack per run per 2 s
   // Secured labs: the certificate subject that described each run, and the (run,
   // subject, wrote) identities already recorded in the store.
   std::map<std::string, std::string> describer;
@@ -177,7 +179,12 @@ void IngestService::poll_descriptions() {
   msg::ChannelSpec c;
   dds::SampleInfo info;
   std::set<std::string> touched;
-  touched.swap(pending_->retry);
+  // Descriptions waiting for the store are tried again at most every 100 ms: this runs
+  // for every block of an unknown run too.
+  if (const auto now = Clock::now(); now - pending_->last_retry >= std::chrono::milliseconds(100)) {
+    touched.swap(pending_->retry);
+    pending_->last_retry = now;
+  }
   while (runs_->take_next_sample(&r, &info) == ReturnCode_t::RETCODE_OK)
     if (info.valid_data) {
       pending_->describer[r.run_id()] = participant_.subject_of(info.publication_handle);
@@ -230,6 +237,7 @@ void IngestService::poll_descriptions() {
       store_->put_run(spec);
       runs_known_[id] = spec;
       if (pending_->retry_logged.erase(id)) spdlog::info("run {}: description stored after all", id);
+      pending_->store_error_acked.erase(id);
       record_identity(id, pending_->describer[id], false);
       if (announced_.insert(id).second) {
         const int64_t through = store_->stored_through(id, rm.source());
@@ -252,7 +260,11 @@ void IngestService::poll_descriptions() {
       } else {
         if (pending_->retry_logged.insert(id).second)
           spdlog::error("run {}: cannot store its description, trying again every 100 ms: {}", id, e.what());
-        publish_ack(nullptr, key, msg::ACK_STORE_ERROR, e.what());
+        auto& acked = pending_->store_error_acked[id];
+        if (Clock::now() - acked >= std::chrono::seconds(2)) {
+          acked = Clock::now();
+          publish_ack(runs_known_.count(id) ? store_.get() : nullptr, key, msg::ACK_STORE_ERROR, e.what());
+        }
       }
       pending_->retry.insert(id);
     } catch (const std::exception& e) {

@@ -291,8 +291,10 @@ TEST_F(DataPath, ADiskThatFillsUnderALiveIngestLosesNothingAndBothResume) {
   const std::string log = log_text("ingestd.log");
   EXPECT_NE(log.find("store writes again after"), std::string::npos) << log;
   size_t lines = 0;
-  for (size_t at = 0; (at = log.find("store", at)) != std::string::npos; ++at) ++lines;
-  EXPECT_LT(lines, 30u) << "a failing store is logged once and every 10 s, not per batch: " << log;
+  for (const char* what : {"] store: ", "store still failing"})
+    for (size_t at = 0; (at = log.find(what, at)) != std::string::npos; ++at) ++lines;
+  EXPECT_GE(lines, 1u) << log;
+  EXPECT_LE(lines, 4u) << "a failing store is logged once and every 10 s, not per batch: " << log;
   const uint64_t blocks = (in.samples[0].size() + 101) / 102;
   check_store("full1", blocks, in.samples[0].size());
   expect_identical(in, export_run("full1", "uff58b"), "export after the disk was full");

@@ -39,7 +39,7 @@ make_two_hosts
 # 2. Host A: the Discovery Server and the ingest service; every participant its client.
 start_lab_in_a "$WORK/store.db"
 
-# 4. Host B: the run, then the CLI, all through the server in A.
+# 3. Host B: the run, then the CLI, all through the server in A.
 rx0=$(link_bytes rx) tx0=$(link_bytes tx)
 rc=0
 run "$WORK/acquire.log" 60 ip netns exec "$NS_B" "$ACQUIRE" "${dds[@]}" \
@@ -60,7 +60,7 @@ run "$WORK/export.json" 40 ip netns exec "$NS_B" "$MODALAB" "${dds[@]}" export "
 tx2=$(link_bytes tx)
 check_export "$WORK/export.json" "$WORK/$RUN.csv"
 
-# 5. The samples (4 x 4096 float32 = 64 KiB) went B -> A over the link, and back A -> B.
+# 4. The samples (4 x 4096 float32 = 64 KiB) went B -> A over the link, and back A -> B.
 payload=$((4 * 4096 * 4))
 log "veth in $NS_A: $((rx1 - rx0)) bytes in during acquire, $((tx2 - tx1)) bytes out during export"
 [ $((rx1 - rx0)) -gt "$payload" ] || fail "only $((rx1 - rx0)) bytes reached $NS_A during acquire"

@@ -197,8 +197,9 @@ class SalvageWal : public Salvage {
   std::filesystem::path wal() const { return path("store.db-wal"); }
 };
 
-// Damaged in a frame that ends a commit and in one that does not: either way every
-// put_blocks commit is either read (its block is there) or counted as lost.
+// Damaged in a frame inside a commit: every put_blocks commit is either read (its block
+// is there) or counted as lost. Damaged in a commit's last frame: that commit cannot be
+// told from a torn last write, so it is lost without being counted, and all after it are.
 TEST_F(SalvageWal, AWalDamagedInTheMiddleIsRefusedForWritingAndItsLostCommitsCounted) {
   for (const bool commit_frame : {false, true}) {
     SCOPED_TRACE(commit_frame ? "a commit's last frame damaged" : "a frame inside a commit damaged");
@@ -243,9 +244,28 @@ TEST_F(SalvageWal, AWalDamagedInTheMiddleIsRefusedForWritingAndItsLostCommitsCou
     const SalvageReport r = recover_sqlite_store(path(), path("copy.db"));
     const uint64_t kept = run_of(r, "r1").blocks_intact;
     EXPECT_LT(kept, 10u);
-    EXPECT_EQ(kept + w.commits_lost, 10u) << r.to_json();
+    EXPECT_EQ(kept + w.commits_lost + (commit_frame ? 1 : 0), 10u) << r.to_json();
     expect_blocks(path("copy.db"), r1_, kept, {});
   }
+}
+
+// A kill -9 between SQLite's two writes of a frame (its header, then its page) leaves a
+// full-length last frame whose page is stale: a torn write, no damage.
+TEST_F(SalvageWal, ALastFrameWithAStalePageIsATornWriteNotDamage) {
+  make_crashed_store(6);
+  const WalCheck before = check_wal(path());
+  auto bytes = read_file(wal());
+  const uint64_t last = before.frames - 1;
+  ASSERT_NE(bytes[32 + last * (24 + before.page_size) + 7] | bytes[32 + last * (24 + before.page_size) + 6], 0)
+      << "the last frame ends a commit";
+  bytes[32 + last * (24 + before.page_size) + 24 + 500] ^= 0x11;
+  write_file(wal(), bytes);
+  const WalCheck w = check_wal(path());
+  EXPECT_EQ(w.commits_lost, 0u);
+  EXPECT_TRUE(w.problem.empty()) << w.problem;
+  EXPECT_EQ(w.valid_frames, last);
+  auto s = open_sqlite_store(path());
+  EXPECT_EQ(s->stored_through("r1", "acq-1"), 4) << "the torn last commit is gone, the ones before it stand";
 }
 
 TEST_F(SalvageWal, AWalTornInItsLastFrameIsNoDamage) {
@@ -257,6 +277,24 @@ TEST_F(SalvageWal, AWalTornInItsLastFrameIsNoDamage) {
   EXPECT_TRUE(w.problem.empty()) << w.problem;
   auto s = open_sqlite_store(path());  // opens for writing, as after any crash
   EXPECT_EQ(s->stored_through("r1", "acq-1"), 4) << "the last commit was torn, the ones before it stand";
+}
+
+// Blocks a stream never delivered (above its stored_through) are the stream's gap, not
+// damage: the store checks intact.
+TEST_F(Salvage, AGapAStreamLeftIsNotDamage) {
+  {
+    auto s = open_sqlite_store(path());
+    r1_ = make_run("r1");
+    s->put_run(r1_);
+    s->put_blocks(make_blocks(r1_, 0, 10));
+    s->put_blocks(make_blocks(r1_, 12, 3));
+    ASSERT_EQ(s->stored_through("r1", "acq-1"), 9);
+  }
+  const SalvageReport c = check_sqlite_store(path());
+  EXPECT_TRUE(c.intact()) << c.to_json();
+  EXPECT_EQ(run_of(c, "r1").blocks_intact, 13u);
+  EXPECT_EQ(run_of(c, "r1").blocks_missing, 0u);
+  EXPECT_EQ(run_of(c, "r1").samples, 10u * 256);
 }
 
 TEST_F(Salvage, WhatIsNotAStoreIsSaidAndRecoverNeitherOverwritesNorLeavesAnEmptyStore) {
@@ -272,6 +310,7 @@ TEST_F(Salvage, WhatIsNotAStoreIsSaidAndRecoverNeitherOverwritesNorLeavesAnEmpty
   EXPECT_THROW(recover_sqlite_store(path(), path("taken.db")), std::invalid_argument);
   EXPECT_EQ(read_file(path("taken.db")), std::vector<uint8_t>{'x'});
   EXPECT_THROW(recover_sqlite_store(path(), path()), std::invalid_argument);
+  EXPECT_THROW(recover_sqlite_store(path(), path("no/such/dir/copy.db")), std::invalid_argument);
   EXPECT_FALSE(nlohmann::json::parse(c.to_json())["intact"].get<bool>());
 }
 
