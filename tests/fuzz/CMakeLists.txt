@@ -39,3 +39,36 @@ foreach(h uff csv block_codec)
   target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(${target} PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json)
 endforeach()
+
+# JSON documents (fuzz_json.cc): the parsers compiled here, instrumented; the numerics
+# they validate with (state-space checks, UFF modes of a synthesis case) linked from
+# modalab_core as built: the parsing is what is fuzzed. Synthesis specs resolve their
+# files against tests/data/fuzz/json-case (the paddle case of core::sim::write_paddle_case).
+set(fuzz_json_sources
+  ${PROJECT_SOURCE_DIR}/core/control/servo_spec.cc
+  ${PROJECT_SOURCE_DIR}/core/synthesis/spec.cc
+  ${PROJECT_SOURCE_DIR}/core/reduction/channel_dynamics.cc
+  ${PROJECT_SOURCE_DIR}/core/reduction/test_data.cc
+  ${PROJECT_SOURCE_DIR}/core/io/json_matrix.cc)
+if(MODALAB_FUZZ)
+  set(target fuzz_json)
+  add_executable(${target} fuzz_json.cc ${fuzz_json_sources})
+  target_compile_options(${target} PRIVATE -fsanitize=fuzzer ${sanitize})
+  target_link_options(${target} PRIVATE -fsanitize=fuzzer ${sanitize})
+else()
+  set(target fuzz_json_replay)
+  add_executable(${target} fuzz_json.cc replay_main.cc ${fuzz_json_sources})
+  target_compile_options(${target} PRIVATE ${sanitize})
+  target_link_options(${target} PRIVATE ${sanitize})
+  add_test(NAME fuzz_replay_json COMMAND ${target} ${fuzz_data}/fuzz/json)
+  set_tests_properties(fuzz_replay_json PROPERTIES LABELS unit TIMEOUT 300
+    ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+endif()
+target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR})
+# Eigen objects cross between these instrumented files and modalab_core's: Eigen would
+# use its own aligned allocator under ASan only (it does not trust an ASan malloc's
+# alignment), and a vector allocated on one side and freed on the other would be freed by
+# the wrong allocator. glibc's and ASan's malloc both align to 16 bytes, Eigen's need here.
+target_compile_definitions(${target} PRIVATE MODALAB_FUZZ_JSON_CASE="${fuzz_data}/fuzz/json-case"
+  EIGEN_MALLOC_ALREADY_ALIGNED=1)
+target_link_libraries(${target} PRIVATE modalab_core nlohmann_json::nlohmann_json)
