@@ -118,7 +118,7 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
   json root;
   try {
     root = json::parse(json_text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number beyond double (fuzz finding)
     throw std::invalid_argument(where + ": not JSON: " + e.what());
   }
   if (!root.is_object()) throw std::invalid_argument(where + ": the spec is not a JSON object");

@@ -22,8 +22,16 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       case 0: control::parse_servo_spec(text, "fuzz.json"); break;
       case 1: synthesis::parse_synthesis_spec(text, MODALAB_FUZZ_JSON_CASE, "fuzz.json"); break;
       case 2: reduction::channel_dynamics_from_json(text, "--actuator-model"); break;
-      case 3: reduction::modal_model_from_json(nlohmann::json::parse(text), "modes_json"); break;
-      case 4: reduction::frf_set_from_json(nlohmann::json::parse(text), "frfs_json"); break;
+      case 3:
+      case 4: {
+        // The services parse the body first and answer a document that is not JSON as a bad
+        // request; what reaches these readers is JSON.
+        const auto j = nlohmann::json::parse(text, nullptr, false);
+        if (j.is_discarded()) return;
+        if (data[0] % 5 == 3) reduction::modal_model_from_json(j, "modes_json");
+        else reduction::frf_set_from_json(j, "frfs_json");
+        break;
+      }
     }
   });
   return 0;

@@ -642,6 +642,10 @@ TEST(SynthesisSpec, BadSpecsNameTheComponentJointOrMode) {
               ThrowsMessage<std::invalid_argument>(HasSubstr("component B")));
   EXPECT_THAT([&] { parse_synthesis_spec("{\"components\": [", dir, "spec.json"); },
               ThrowsMessage<std::invalid_argument>(HasSubstr("spec.json")));
+  // A number beyond double's range is not JSON a double can hold (a fuzz finding: it
+  // escaped as nlohmann's out_of_range).
+  EXPECT_THAT([&] { parse_synthesis_spec("{\"components\": [{\"x\": 0.7e999999999}]}", dir, "spec.json"); },
+              ThrowsMessage<std::invalid_argument>(HasSubstr("spec.json: not JSON")));
   // "identify": an unknown joint, an unknown quantity, no test to identify from.
   auto with_identify = [](const nlohmann::json& entry) {
     return [entry](nlohmann::json& j) { j["identify"] = nlohmann::json::array({entry}); };
