@@ -54,6 +54,8 @@ ServoSpec parse_servo_spec(const std::string& text, const std::string& where) {
   json j = json::parse(text, nullptr, false);
   if (j.is_discarded() || !j.is_object()) fail(where, "is not a JSON object");
   ServoSpec s;
+  if (j.contains("model") && !j["model"].is_string())  // value() would throw nlohmann's type_error (fuzz finding)
+    fail(where, "\"model\" must be \"traction-drive\" or \"state-space\", is " + j["model"].dump().substr(0, 40));
   s.model = j.value("model", "");
   if (s.model == "traction-drive") {
     if (!j.contains("parameters") || !j["parameters"].is_object())

@@ -135,6 +135,7 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
     Component c;
     c.name = jc["name"].get<std::string>();
     who = "component " + c.name;
+    if (jc.contains("boundary") && !jc["boundary"].is_string()) bad(where, who, "\"boundary\" must be \"free\" or \"constrained\"");
     const std::string boundary = jc.value("boundary", std::string("constrained"));
     if (boundary == "free")
       c.boundary = Boundary::kFree;

@@ -222,6 +222,8 @@ TEST(ServoSpec, BadSpecsNameTheParameter) {
                 .find("\"A\" row 1"),
             std::string::npos);
   EXPECT_NE(message(R"({"model": "magic"})").find("\"model\""), std::string::npos);
+  // A model that is not a string (a fuzz finding: it escaped as nlohmann's type_error).
+  EXPECT_NE(message(R"({"model": {"J1": 1}})").find("\"model\" must be"), std::string::npos);
   EXPECT_NE(message("not json").find("spec.json"), std::string::npos);
 }
 

@@ -642,6 +642,9 @@ TEST(SynthesisSpec, BadSpecsNameTheComponentJointOrMode) {
               ThrowsMessage<std::invalid_argument>(HasSubstr("component B")));
   EXPECT_THAT([&] { parse_synthesis_spec("{\"components\": [", dir, "spec.json"); },
               ThrowsMessage<std::invalid_argument>(HasSubstr("spec.json")));
+  // A boundary that is not a string is named, not nlohmann's type_error.
+  EXPECT_THAT([&] { parse_and_prepare([](auto& j) { j["components"][0]["boundary"] = 3; }); },
+              ThrowsMessage<std::invalid_argument>(HasSubstr("\"boundary\" must be")));
   // A number beyond double's range is not JSON a double can hold (a fuzz finding: it
   // escaped as nlohmann's out_of_range).
   EXPECT_THAT([&] { parse_synthesis_spec("{\"components\": [{\"x\": 0.7e999999999}]}", dir, "spec.json"); },
