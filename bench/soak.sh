@@ -60,7 +60,7 @@ for b in modalab modalab-ingestd modalab-acquire modalab-modald bench_soak_check
 done
 
 mkdir -p "$dir"
-rm -rf "$dir/bin" "$dir/store" "$dir/logs"
+rm -rf "$dir/bin" "$dir/store" "$dir/logs" "$dir/stop" "$dir"/*.jsonl "$dir"/*.status "$dir"/*.txt "$dir/acquire.failures"
 mkdir -p "$dir/bin" "$dir/store" "$dir/logs"
 for b in modalab modalab-ingestd modalab-acquire modalab-modald bench_soak_check; do cp "$src_bin/$b" "$dir/bin/"; done
 [ -f "$src_bin/modalab.xml" ] && cp "$src_bin/modalab.xml" "$dir/bin/"
@@ -79,8 +79,12 @@ cleanup() {
   trap - EXIT INT TERM
   local acq
   acq=$(cat "$dir/acquire.pid" 2>/dev/null)
+  touch "$dir/stop"
+  # The loops' clients in flight (export, fit, acquire) first, then the loops and services.
+  for p in "${pids[@]}"; do pkill -INT -P "$p" 2>/dev/null; done
   for p in "${pids[@]}" $ingest_pid $acq; do kill -INT "$p" 2>/dev/null; done
   sleep 2
+  for p in "${pids[@]}"; do pkill -KILL -P "$p" 2>/dev/null; done
   for p in "${pids[@]}" $ingest_pid $acq; do kill -KILL "$p" 2>/dev/null; done
   wait 2>/dev/null
 }
@@ -147,11 +151,15 @@ pids+=($!)
       wait $!
       rc=$?
       [ $rc -eq 0 ] && break
-      [ "$(date +%s)" -ge "$end" ] && break  # stopped at the end, not a failure
+      [ -e "$dir/stop" ] || [ "$(date +%s)" -ge "$end" ] && break  # stopped at the end, not a failure
       echo "run soak-$n: acquire exit $rc (attempt $attempt) $(date -Is)" >>"$dir/acquire.failures"
     done
+    # A run interrupted by the end of the soak is not checked: it is not whole.
+    { [ -e "$dir/stop" ] || [ "$(date +%s)" -ge "$end" ]; } && [ "$rc" -ne 0 ] && break
     check=$("$bin/bench_soak_check" "$store" "soak-$n" "synthetic:$channels" "$fs" "$run_seconds" "$n")
-    echo "$check" | jq -c --argjson rc "$rc" --argjson acq "$(tail -1 "$logs/acquire-$n.json" 2>/dev/null || echo '{}')" \
+    acq=$(tail -1 "$logs/acquire-$n.json" 2>/dev/null)
+    jq -e . >/dev/null 2>&1 <<<"$acq" || acq='{}'
+    echo "$check" | jq -c --argjson rc "$rc" --argjson acq "$acq" \
       '. + {acquire_exit: $rc, resent: ($acq.resent // null), max_lag_s: ($acq.max_lag_s // null), window_full: $acq.window_full}' \
       >>"$dir/runs.jsonl"
     old=$((n - keep_runs))
@@ -191,7 +199,9 @@ while [ "$(date +%s)" -lt "$end" ]; do
   kill -0 "$ingest_pid" 2>/dev/null || { echo "ingestd died on its own $(date -Is)" >>"$dir/ingest-deaths.txt"; start_ingest; }
   sleep 1
 done
-kill -INT "$acq_loop" "$(cat "$dir/acquire.pid" 2>/dev/null)" 2>/dev/null  # the run in flight is left unchecked
+touch "$dir/stop"
+kill -INT "$(cat "$dir/acquire.pid" 2>/dev/null)" 2>/dev/null  # the run in flight is left unchecked
+wait "$acq_loop" 2>/dev/null
 sleep 3
 
 # The report: per hour and overall, after a warm-up of 10 minutes (or a sixth of a shorter soak).
