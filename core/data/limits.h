@@ -25,6 +25,10 @@ inline constexpr size_t kMaxRequestBytes = size_t(64) << 20;
 inline constexpr size_t kMaxNameBytes = 1024;
 // Requests one service instance holds queued; more are answered "busy".
 inline constexpr size_t kMaxQueuedRequests = 256;
+// Order (states) of one actuator or sensor channel model: a real one has a handful; its
+// stability check is an eigenvalue problem of that order per channel (a fuzz input of
+// thousands of coefficients took over 10 s).
+inline constexpr size_t kMaxChannelModelOrder = 64;
 
 // "VALUE[ UNIT], more than the limit of LIMIT (core/data/limits.h)": the end of the
 // message, e.g. over_limit(16385, kMaxChannels, "channels").

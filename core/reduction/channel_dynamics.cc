@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/data/limits.h"
 #include "core/detail/check.h"
 #include "core/io/json_matrix.h"
 
@@ -66,7 +67,11 @@ ChannelModel model_from_json(const nlohmann::json& j, const std::string& field) 
       }
     }
     if (m.den.empty()) throw std::invalid_argument(field + ": 'den' is empty");
+    data::check_limit(field + ": the order of den", m.den.size() - 1, data::kMaxChannelModelOrder);
+    data::check_limit(field + ": the order of num", m.num.empty() ? 0 : m.num.size() - 1, data::kMaxChannelModelOrder);
   } else {
+    if (j.contains("A") && j["A"].is_array())
+      data::check_limit(field + ": the order of A (its rows)", j["A"].size(), data::kMaxChannelModelOrder);
     m.ss.A = io::matrix_from_json(j, field, "A");
     m.ss.B = io::matrix_from_json(j, field, "B");
     m.ss.C = io::matrix_from_json(j, field, "C");
@@ -165,6 +170,7 @@ ChannelDynamics channel_dynamics_from_json(const std::string& text, const std::s
   if (j.contains("channels")) {
     if (!j["channels"].is_array() || j["channels"].empty())
       throw std::invalid_argument(field + ": 'channels' must be a non-empty array of channel models");
+    data::check_limit(field + ": the number of channel models", j["channels"].size(), data::kMaxChannels);
     for (size_t k = 0; k < j["channels"].size(); ++k)
       d.channels.push_back(model_from_json(j["channels"][k], field + " channels[" + std::to_string(k) + "]"));
   } else {

@@ -396,6 +396,12 @@ TEST(ChannelDynamicsBadInput, ErrorsNameTheFieldAndTheValue) {
   EXPECT_NE(msg([&] { parse(R"({"A": [[-1]], "B": [[1, 1]], "C": [[1]], "D": [[0, 0]]})"); }).find("2 inputs"),
             std::string::npos);
   EXPECT_NE(msg([&] { parse("[1, 2]"); }).find("not a JSON object"), std::string::npos);
+  // An order beyond any real channel's (a fuzz input of thousands of coefficients spent
+  // over 10 s in the stability check): refused before it, naming the limit.
+  std::string den = "[1";
+  for (int k = 0; k < 65; ++k) den += ", 1";
+  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": )" + den + "]}"); }).find("the order of den is 65, more than the limit of 64"),
+            std::string::npos);
   ChannelModel nan_model = first_order_actuator();
   nan_model.den[1] = NAN;
   EXPECT_NE(msg([&] { nan_model.validate("--sensor-model s.json"); }).find("--sensor-model s.json: den[1] is not finite"),
