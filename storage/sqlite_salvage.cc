@@ -20,6 +20,7 @@
 #include "core/data/block_codec.h"
 #include "core/data/run.h"
 #include "storage/sqlite_store.h"
+#include "storage/sqlite_text.h"
 
 namespace modalab::storage {
 namespace {
@@ -84,10 +85,6 @@ class Stmt {
   int rc_;
 };
 
-std::string text(sqlite3_stmt* s, int i) {
-  const auto* p = reinterpret_cast<const char*>(sqlite3_column_text(s, i));
-  return p ? std::string(p, size_t(sqlite3_column_bytes(s, i))) : std::string();
-}
 
 // Calls row(stmt) for every row of `sql` (rowid first; ?1 the rowid to start after;
 // ORDER BY rowid), stepping over rows SQLite cannot read: on an error the scan restarts
@@ -184,7 +181,7 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
     Stmt s(raw.get(), "PRAGMA integrity_check(20)");
     int rc;
     while (s.ok() && (rc = sqlite3_step(s)) == SQLITE_ROW)
-      if (text(s, 0) != "ok") rep.integrity.push_back(text(s, 0));
+      if (column_text(s, 0) != "ok") rep.integrity.push_back(column_text(s, 0));
     if (!s.ok() || rc != SQLITE_DONE) rep.integrity.push_back(std::string("integrity check stopped: ") + sqlite3_errmsg(raw.get()));
   }
 
@@ -192,7 +189,7 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
   std::map<std::string, RunSalvage> runs;
   std::map<std::string, core::data::RunSpec> specs;
   scan_rows(raw.get(), "runs", "SELECT rowid, run_id FROM runs WHERE rowid > ?1 ORDER BY rowid", rep.problems,
-            [&](sqlite3_stmt* s) { runs[text(s, 1)].run_id = text(s, 1); });
+            [&](sqlite3_stmt* s) { runs[column_text(s, 1)].run_id = column_text(s, 1); });
   std::map<std::pair<std::string, std::string>, int64_t> through;  // the store's own stored_through
   for (auto& [id, r] : runs) {
     std::optional<StoredRun> stored;
@@ -221,7 +218,7 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
             "SELECT rowid, run_id, source, sequence, first_sample, sample_count FROM blocks "
             "WHERE rowid > ?1 ORDER BY rowid",
             rep.problems, [&](sqlite3_stmt* s) {
-              rows.push_back({sqlite3_column_int64(s, 0), text(s, 1), text(s, 2), uint64_t(sqlite3_column_int64(s, 3)),
+              rows.push_back({sqlite3_column_int64(s, 0), column_text(s, 1), column_text(s, 2), uint64_t(sqlite3_column_int64(s, 3)),
                               uint64_t(sqlite3_column_int64(s, 4)), uint64_t(sqlite3_column_int64(s, 5))});
             });
   std::stable_sort(rows.begin(), rows.end(), [](const BlockRow& a, const BlockRow& b) {
@@ -325,7 +322,7 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
   scan_rows(raw.get(), "results",
             "SELECT rowid, kind, number, source, created_ns, crc32, json FROM results WHERE rowid > ?1 ORDER BY rowid",
             rep.problems, [&](sqlite3_stmt* s) {
-              Result x{text(s, 1), text(s, 3), text(s, 6), sqlite3_column_int64(s, 2), sqlite3_column_int64(s, 4),
+              Result x{column_text(s, 1), column_text(s, 3), column_text(s, 6), sqlite3_column_int64(s, 2), sqlite3_column_int64(s, 4),
                        uint32_t(sqlite3_column_int64(s, 5))};
               const auto* p = reinterpret_cast<const uint8_t*>(x.json.data());
               if (core::data::crc32({p, x.json.size()}) != x.crc) {

@@ -6,6 +6,7 @@
 // open between calls (a held snapshot would stop WAL checkpoints and hide new blocks).
 #include "storage/sqlite_store.h"
 #include "storage/sqlite_salvage.h"
+#include "storage/sqlite_text.h"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -235,10 +236,6 @@ std::string first_difference(const RunSpec& a, const RunSpec& b) {
   return {};
 }
 
-std::string column_text(sqlite3_stmt* s, int i) {
-  const auto* p = reinterpret_cast<const char*>(sqlite3_column_text(s, i));
-  return p ? std::string(p, size_t(sqlite3_column_bytes(s, i))) : std::string();
-}
 
 void bind_text(sqlite3_stmt* s, int i, const std::string& v) {
   sqlite3_bind_text(s, i, v.data(), int(v.size()), SQLITE_STATIC);
@@ -446,14 +443,12 @@ void SqliteStore::close() {
 void SqliteStore::fail(int rc) const {
   const std::string sqlite_msg = sqlite3_errmsg(db_);
   Kind kind = kind_of(rc);
-  // SQLite reports a write refused by the OS as an I/O error, and its errno may be
-  // overwritten by the rollback after it. A file system turned read-only (ext4's
-  // errors=remount-ro after a disk error, a read-only NFS export) is what a lab can act
-  // on: ask the file system. A full disk or quota is SQLITE_FULL already, or ENOSPC here.
+  // SQLite reports a write refused by the OS as an I/O error, and its errno may be stale
+  // (the rollback after it). A file system turned read-only (ext4's errors=remount-ro, a
+  // read-only NFS export) or full is what a lab can act on: unless the errno already says
+  // so, a writable connection asks the file system.
   bool read_only_fs = false;
   if (kind == Kind::kIo) {
-    // SQLite's errno is only a first guess (it may be stale); a write path asks the
-    // file system. A read-only connection has nothing to say about writing.
     int os_error = sqlite3_system_errno(db_);
     if (os_error != EROFS && os_error != ENOSPC && os_error != EDQUOT)
       os_error = options_.read_only ? 0 : probe_write_error(file_);
