@@ -58,7 +58,7 @@ endif()
 # services::find_qos_file looks beside the executable).
 include(GNUInstallDirs)
 if(MODALAB_WITH_SERVICES)
-  install(TARGETS modalab modalab-ingestd modalab-servod modalab-reduced modalab-acquire RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(TARGETS modalab modalab-acquire modalab-ingestd modalab-modald modalab-synthd modalab-reduced modalab-servod RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
   install(FILES deploy/qos/modalab.xml deploy/qos/modalab-discovery-client.xml
           DESTINATION ${CMAKE_INSTALL_DATADIR}/modalab/qos)
 endif()

@@ -22,7 +22,7 @@ while [ $# -gt 0 ]; do
       if [ "$1" = --minutes ]; then minutes=$2; else jobs=$2; fi
       shift 2 ;;
     -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
-    uff|csv|block_codec) harnesses+=("$1"); shift ;;
+    uff|csv|block_codec|json) harnesses+=("$1"); shift ;;
     *) echo "fuzz.sh: unknown argument $1 (--help)" >&2; exit 2 ;;
   esac
 done

@@ -141,6 +141,11 @@ Split split_stable(const StateSpace& sys, double tol_option) {
     sp.Ts = T;
     sp.Bs = Bt;
     sp.Cs = Ct;
+    // An empty unstable part still has the system's m inputs and p outputs, so that its
+    // blocks assign into the assembled model (Eigen checks the shapes of empty blocks too).
+    sp.Tu.resize(0, 0);
+    sp.Bu.resize(0, sys.B.cols());
+    sp.Cu.resize(sys.C.rows(), 0);
     return sp;
   }
   sp.Ts = T.topLeftCorner(sp.ns, sp.ns);

@@ -33,12 +33,11 @@ RUN --mount=type=cache,target=/root/.cache/ccache \
  && cmake --preset default ${CMAKE_ARGS} \
  && cmake --build --preset default
 
-# What the runtime stage takes: the modalab binaries (not the tests or benchmarks that
-# share build/bin), the QoS profiles, and the list of runtime packages they need.
-RUN mkdir -p /out/bin /out/share/modalab/qos \
- && cp build/bin/modalab build/bin/modalab-* /out/bin/ \
+# What the runtime stage takes: what the install rules install (every modalab binary, not
+# the tests or benchmarks that share build/bin, and the QoS profiles; the test
+# install_layout checks them), and the list of runtime packages the binaries need.
+RUN cmake --install build --prefix /out \
  && strip --strip-debug /out/bin/* \
- && cp deploy/qos/*.xml /out/share/modalab/qos/ \
  && bash deploy/docker/runtime-packages.sh /out/bin/* > /out/runtime-packages.txt \
  && echo "runtime packages:" $(cat /out/runtime-packages.txt)
 

@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -24,9 +25,14 @@ ChildProcess::ChildProcess(const std::string& program, const std::vector<std::st
     fd = ::open(log_file.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
     if (fd < 0) throw std::runtime_error(log_file + ": " + std::strerror(errno));
   }
+  const pid_t parent = getpid();
   pid_ = fork();
   if (pid_ < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
   if (pid_ == 0) {
+    // A child never outlives its parent: if `modalab up` or the demo dies without its
+    // destructors (SIGKILL, an abort), the kernel sends the child SIGTERM, which it answers
+    // with a clean stop. The getppid() check covers a parent that died before the prctl.
+    if (prctl(PR_SET_PDEATHSIG, SIGTERM) != 0 || getppid() != parent) _exit(127);
     if (fd >= 0) {
       dup2(fd, 1);
       dup2(fd, 2);

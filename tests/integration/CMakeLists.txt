@@ -24,3 +24,8 @@ set_tests_properties(dds_shm_cleanup PROPERTIES FIXTURES_CLEANUP dds_shm LABELS 
 # A Cyclone DDS reader of our run and channel topics (the test cyclone_interop).
 add_subdirectory(cyclone_reader)
 include(${CMAKE_CURRENT_SOURCE_DIR}/deploy_tests.cmake)
+
+# The install rules install every daemon, both clients and the QoS profiles.
+add_test(NAME install_layout COMMAND ${MODALAB_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh
+  ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(install_layout PROPERTIES LABELS integration TIMEOUT 120)

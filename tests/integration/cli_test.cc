@@ -2,7 +2,9 @@
 // replay of UFF files written by other tools.
 #include <signal.h>
 
+#include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <thread>
 
 #include "core/io/time_history.h"
@@ -17,21 +19,32 @@ class Cli : public Lab {};
 
 // `modalab up` starts the services; `status` lists them with version and host; Ctrl-C
 // (SIGINT) stops them cleanly.
-TEST_F(Cli, UpStartsServicesThatStatusListsAndSigintStops) {
+class CliUp : public Cli {
+ protected:
+  // `modalab status --json` until modalab-ingestd reports ready (at most 10 tries): the
+  // processes it lists.
+  json processes_once_ingest_is_ready() {
+    std::string out;
+    json procs;
+    for (int attempt = 0; attempt < 10; ++attempt) {
+      auto s = dds();
+      s.insert(s.end(), {"status", "--json", "--wait", "2"});
+      EXPECT_EQ(run("modalab", s, &out), 0) << out;
+      procs = json::parse(out.substr(out.find('{')))["processes"];
+      bool ingest = false;
+      for (auto& p : procs) ingest |= p["name"] == "modalab-ingestd" && p["state"] == "ready";
+      if (ingest) break;
+    }
+    return procs;
+  }
+};
+
+TEST_F(CliUp, UpStartsServicesThatStatusListsAndSigintStops) {
   auto a = dds();
   a.insert(a.end(), {"up", "--store", store()});
   services::ChildProcess up(bin("modalab"), a, path("up.log"));
-  std::string out;
-  json procs;
-  for (int attempt = 0; attempt < 10; ++attempt) {
-    auto s = dds();
-    s.insert(s.end(), {"status", "--json", "--wait", "2"});
-    ASSERT_EQ(run("modalab", s, &out), 0) << out;
-    procs = json::parse(out.substr(out.find('{')))["processes"];
-    bool ingest = false;
-    for (auto& p : procs) ingest |= p["name"] == "modalab-ingestd" && p["state"] == "ready";
-    if (ingest) break;
-  }
+  const json procs = processes_once_ingest_is_ready();
+  const std::string out = procs.dump();
   bool found = false;
   for (auto& p : procs)
     if (p["name"] == "modalab-ingestd") {
@@ -48,6 +61,37 @@ TEST_F(Cli, UpStartsServicesThatStatusListsAndSigintStops) {
   EXPECT_EQ(*st, 0) << log_text("up.log");
   EXPECT_NE(log_text("up.log").find("modalab-ingestd stopped (status 0)"), std::string::npos)
       << log_text("up.log");
+}
+
+// `modalab up` killed with SIGKILL (no destructor runs): its services stop by themselves
+// (the kernel's parent-death signal), instead of serving on as orphans nobody stops.
+TEST_F(CliUp, UpKilledLeavesNoServiceRunning) {
+  auto a = dds();
+  a.insert(a.end(), {"up", "--store", store()});
+  services::ChildProcess up(bin("modalab"), a, path("up.log"));
+  processes_once_ingest_is_ready();
+  std::vector<pid_t> services;  // from the lines "started modalab-X (pid N)"
+  std::istringstream in(log_text("up.log"));
+  for (std::string line; std::getline(in, line);)
+    if (auto at = line.find("(pid "); at != std::string::npos && line.find("started modalab-") != std::string::npos)
+      services.push_back(pid_t(std::stol(line.substr(at + 5))));
+  ASSERT_EQ(services.size(), 5u) << log_text("up.log");  // ingestd, modald, synthd, servod, reduced
+  up.signal(SIGKILL);
+  ASSERT_TRUE(up.wait(10s));
+  // Gone: no such process, or a zombie waiting for its new parent to reap it.
+  auto alive = [](pid_t pid) {
+    std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+    std::string text;
+    if (!std::getline(stat, text)) return false;
+    const auto paren = text.rfind(')');
+    return paren != std::string::npos && paren + 2 < text.size() && text[paren + 2] != 'Z';
+  };
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  for (pid_t pid : services) {
+    while (alive(pid) && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(50ms);
+    EXPECT_FALSE(alive(pid)) << "service pid " << pid << " still runs after modalab up was killed";
+    if (alive(pid)) ::kill(pid, SIGKILL);
+  }
 }
 
 TEST_F(Cli, EchoPrintsAcksAsJsonLinesAndAsReadableLines) {
