@@ -85,7 +85,6 @@ class Stmt {
   int rc_;
 };
 
-
 // Calls row(stmt) for every row of `sql` (rowid first; ?1 the rowid to start after;
 // ORDER BY rowid), stepping over rows SQLite cannot read: on an error the scan restarts
 // after rowid + 1, + 2, + 4, ... until it reads a row again or the table ends.

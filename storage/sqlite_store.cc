@@ -236,7 +236,6 @@ std::string first_difference(const RunSpec& a, const RunSpec& b) {
   return {};
 }
 
-
 void bind_text(sqlite3_stmt* s, int i, const std::string& v) {
   sqlite3_bind_text(s, i, v.data(), int(v.size()), SQLITE_STATIC);
 }

@@ -281,21 +281,22 @@ void IngestService::take_batch() {
   msg::SampleBlock m;
   dds::SampleInfo info;
   const auto until = Clock::now() + std::chrono::milliseconds(options_.batch_max_delay_ms);
+  // Past its delay a batch goes to an idle writer. While the writer commits, the batch
+  // keeps filling up to its limits instead: sealed earlier it would only wait in the
+  // queue, and few large transactions cost less than many small ones.
+  auto due = [&] {
+    return Clock::now() >= until && (batch.blocks.empty() || counters_.pending_bytes.load() == 0);
+  };
   bool took = false;
   while (batch.blocks.size() < options_.batch_max_blocks && batch.bytes < options_.batch_max_bytes) {
     // The delay ends a batch also while the reader never runs dry: under a flood of bad
     // blocks that outruns this thread, good blocks taken meanwhile would otherwise wait
     // for the flood to pause or their batch to fill (30 s in the ASan build's rogue test),
-    // and neither stopping nor the descriptions would be looked at.
-    if (took && Clock::now() >= until && (batch.blocks.empty() || counters_.pending_bytes.load() == 0))
-      break;
+    // and neither stopping nor the descriptions would be looked at. (Not before the first
+    // take: with a delay of 0 an empty call would return without taking anything.)
+    if (took && due()) break;
     if (samples_->take_next_sample(&m, &info) != ReturnCode_t::RETCODE_OK) {
-      // Past its delay a batch goes to an idle writer. While the writer commits, the batch
-      // keeps filling up to its limits instead: sealed earlier it would only wait in the
-      // queue, and few large transactions cost less than many small ones.
-      if (stopping() || (Clock::now() >= until &&
-                         (batch.blocks.empty() || counters_.pending_bytes.load() == 0)))
-        break;
+      if (stopping() || due()) break;
       samples_->wait_for_unread_message({0, 5000000});
       continue;
     }

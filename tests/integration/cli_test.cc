@@ -22,14 +22,17 @@ class Cli : public Lab {};
 class CliUp : public Cli {
  protected:
   // `modalab status --json` until modalab-ingestd reports ready (at most 10 tries): the
-  // processes it lists.
+  // processes it lists; none (and a failure) if `status` fails.
   json processes_once_ingest_is_ready() {
     std::string out;
     json procs;
     for (int attempt = 0; attempt < 10; ++attempt) {
       auto s = dds();
       s.insert(s.end(), {"status", "--json", "--wait", "2"});
-      EXPECT_EQ(run("modalab", s, &out), 0) << out;
+      if (const int rc = run("modalab", s, &out); rc != 0) {
+        ADD_FAILURE() << "modalab status exited " << rc << ": " << out;
+        return json::array();
+      }
       procs = json::parse(out.substr(out.find('{')))["processes"];
       bool ingest = false;
       for (auto& p : procs) ingest |= p["name"] == "modalab-ingestd" && p["state"] == "ready";
