@@ -1,16 +1,20 @@
-// Hankel singular values and balanced truncation to order 20 of dense modal systems
-// (ζ = 0.005, 2 inputs, 2 outputs): wall-clock figures, and the ratio to GNU Octave's
-// SLICOT-based control package (hsvd 4.9 s, balred/truncation 6.5 s at n = 1000 on the
-// project machine, issue 5). Prints; never part of the test run.
-//   reduction_bench [n ...]    (default 100 400 1000)
+// Hankel singular values and balanced truncation to order 20 of lightly damped modal
+// systems (ζ = 0.005, ω_k = k rad/s, 2 inputs, 2 outputs), in modal coordinates and
+// rotated (fully dense A): wall-clock figures, every stage, and the LAPACK floor (the
+// Schur form plus the singular values of Loᵀ·Lc). Prints; never part of the test run.
+// With --peer-dir DIR it also writes each model and its timings for
+// bench/peers/side_by_side.sh, which times GNU Octave on the same files.
+//   bench_reduction [--peer-dir DIR] [--modal-only] [N ...]    (default 100 400 1000)
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "bench/bench_args.h"
+#include "bench/peer_files.h"
 #include "core/reduction/balanced.h"
 
 using namespace modalab::core::reduction;
@@ -62,42 +66,75 @@ double best_of(int reps, F&& f) {
 }
 }  // namespace
 
+const char* method_name(GramianMethod m) {
+  return m == GramianMethod::kModalClosedForm ? "closed" : "hammarl";
+}
+
 int main(int argc, char** argv) {
   modalab::bench::handle_help(
       argc, argv,
-      "bench_reduction [N ...]: Hankel singular values and balanced truncation\n"
-      "to order 20 of dense modal systems of N states (default 100 400 1000;\n"
-      "zeta = 0.005, 2 inputs, 2 outputs), modal and rotated, with the ratio to\n"
-      "Octave (docs/reduction.md). Never fails.\n");
+      "bench_reduction [--peer-dir DIR] [--modal-only] [N ...]: Hankel singular values\n"
+      "and balanced truncation to order 20 of lightly damped modal systems of N states\n"
+      "(default 100 400 1000; zeta = 0.005, w_k = k rad/s, 2 inputs, 2 outputs), in modal\n"
+      "coordinates and rotated to a dense A. Per case: the seconds of each stage (Schur\n"
+      "form, Gramian factors, Lo'Lc, its singular values), the total, and total / floor,\n"
+      "where the floor is Schur + singular values (the LAPACK steps every square-root\n"
+      "method takes). --peer-dir DIR writes each model (DIR/modal-N.bin, rotated-N.bin) and\n"
+      "the timings (DIR/modalab.tsv) for bench/peers/side_by_side.sh. Never fails.\n");
   std::vector<int> sizes;
-  for (int i = 1; i < argc; ++i)
-    sizes.push_back(modalab::bench::positive_integer("bench_reduction", "N", argv[i]));
+  std::string peer_dir;
+  bool modal_only = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--peer-dir" && i + 1 < argc)
+      peer_dir = argv[++i];
+    else if (a == "--modal-only")
+      modal_only = true;
+    else
+      sizes.push_back(modalab::bench::positive_integer("bench_reduction", "N", argv[i]));
+  }
   if (sizes.empty()) sizes = {100, 400, 1000};
   for (bool rotate : {false, true}) {
-  std::printf("%s\n", rotate ? "A = Qᵀ·blockdiag·Q (orthogonal similarity: fully dense A)"
+    if (rotate && modal_only) break;
+    const char* model = rotate ? "rotated" : "modal";
+    std::printf("%s\n", rotate ? "A = Qᵀ·blockdiag·Q (orthogonal similarity: fully dense A)"
                                : "A = blockdiag([0 1; -w² -2ζw]) stored dense (modal coordinates)");
-  std::printf("%6s %10s %10s %10s %10s %10s %12s %12s\n", "n", "schur s", "hsv s", "bt20 s",
-              "bt20+err s", "err evals", "hsv ratio", "bt ratio");
-  for (int n : sizes) {
-    const StateSpace s = dense_modal(n, 0.005, 1, rotate);
-    const int reps = n <= 400 ? 3 : 1;
-    const double t_schur = best_of(reps, [&] { (void)modalab::core::linalg::real_schur(s.A); });
-    HsvResult h;
-    const double t_hsv = best_of(reps, [&] { h = hankel_singular_values(s); });
-    BalancedTruncationOptions o;
-    o.order = 20;
-    o.frequency_points = 0;
-    BalancedTruncationResult r;
-    const double t_bt = best_of(reps, [&] { r = balanced_truncation(s, o); });
-    o.frequency_points = 200;
-    const double t_bte = best_of(1, [&] { r = balanced_truncation(s, o); });
-    std::printf("%6d %10.3f %10.3f %10.3f %10.3f %10d", n, t_schur, t_hsv, t_bt, t_bte,
-                r.frequencies_evaluated);
-    if (n == 1000)
-      std::printf(" %12.1fx %12.1fx", 4.9 / t_hsv, 6.5 / t_bt);
-    std::printf("\n    sigma_1 %.6g  sigma_20 %.6g  sigma_21 %.6g  bound %.3g  hinf %.3g\n",
-                h.hsv(0), h.hsv(19), h.hsv(20), r.error_bound, r.hinf_error);
-  }
+    std::printf("%6s %8s | %8s %9s %8s %8s %9s %7s | %9s %8s %10s %9s\n", "n", "gramians",
+                "schur s", "gram. s", "prod. s", "svd s", "hsv s", "/floor", "bt20 s",
+                "/floor", "bt20+err s", "err evals");
+    for (int n : sizes) {
+      const StateSpace s = dense_modal(n, 0.005, 1, rotate);
+      if (!peer_dir.empty())
+        modalab::bench::write_matrices(peer_dir + "/" + model + "-" + std::to_string(n) + ".bin",
+                                       {&s.A, &s.B, &s.C, &s.D});
+      const int reps = n <= 400 ? 3 : 1;
+      HsvResult h;
+      const double t_hsv = best_of(reps, [&] { h = hankel_singular_values(s); });
+      BalancedTruncationOptions o;
+      o.order = 20;
+      o.frequency_points = 0;
+      BalancedTruncationResult r;
+      const double t_bt = best_of(reps, [&] { r = balanced_truncation(s, o); });
+      const ReductionSeconds bt_seconds = r.seconds;
+      o.frequency_points = 200;
+      const double t_bte = n <= 2000 ? best_of(1, [&] { r = balanced_truncation(s, o); }) : NAN;
+      const ReductionSeconds& hs = h.seconds;
+      const double floor_h = hs.schur + hs.svd, floor_b = bt_seconds.schur + bt_seconds.svd;
+      std::printf("%6d %8s | %8.3f %9.3f %8.3f %8.3f %9.3f %7.2f | %9.3f %8.2f %10.3f %9d\n", n,
+                  method_name(h.gramian_method), hs.schur, hs.gramians, hs.product, hs.svd,
+                  t_hsv, t_hsv / floor_h, t_bt, t_bt / floor_b, t_bte, r.frequencies_evaluated);
+      std::printf("    sigma_1 %.6g  sigma_20 %.6g  sigma_21 %.6g  bound %.3g  hinf %.3g\n",
+                  h.hsv(0), h.hsv(19), h.hsv(20), r.error_bound, r.hinf_error);
+      std::fflush(stdout);
+      if (!peer_dir.empty()) {
+        const Matrix hsv = h.hsv;
+        modalab::bench::write_matrices(
+            peer_dir + "/" + model + "-" + std::to_string(n) + "-hsv.bin", {&hsv});
+      }
+      const std::string tag = std::string(model) + " " + std::to_string(n);
+      modalab::bench::record_timing(peer_dir, "hsv " + tag, t_hsv);
+      modalab::bench::record_timing(peer_dir, "bt20 " + tag, t_bt);
+    }
   }
   return 0;
 }

@@ -1,12 +1,21 @@
-// CARE by Laub's Schur method (A. J. Laub, "A Schur method for solving algebraic Riccati
-// equations", IEEE TAC 24, 1979): the stable invariant subspace [U11; U21] of the
-// Hamiltonian H = [A −G; −Q −Aᵀ] gives X = U21 U11⁻¹. Refined by Newton's method
+// CARE by structure-preserving doubling (E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, "A
+// structure-preserving doubling algorithm for continuous-time algebraic Riccati equations",
+// Linear Algebra Appl. 396, 2005), whose description we follow: with A_γ = A − γI and
+// K = A_γᵀ + Q A_γ⁻¹ G, start from
+//   E₀ = I + 2γ K⁻ᵀ,  G₀ = 2γ A_γ⁻¹ G K⁻¹,  H₀ = 2γ K⁻¹ Q A_γ⁻¹,
+// and double: with W = I + G_k H_k,
+//   E_{k+1} = E_k W⁻¹ E_k,  G_{k+1} = G_k + E_k W⁻¹ G_k E_kᵀ,  H_{k+1} = H_k + E_kᵀ H_k W⁻¹ E_k;
+// H_k → X quadratically, at the rate max |(μ+γ)/(μ−γ)|^(2^k) over the closed-loop
+// eigenvalues μ. Or by Laub's Schur method (A. J. Laub, "A Schur method for solving
+// algebraic Riccati equations", IEEE TAC 24, 1979): the stable invariant subspace
+// [U11; U21] of the Hamiltonian H = [A −G; −Q −Aᵀ] gives X = U21 U11⁻¹. Refined by Newton's method
 // (D. L. Kleinman, IEEE TAC 13, 1968) in correction form: with A_k = A − G X_k and the
 // residual R(X_k), solve A_kᵀ Δ + Δ A_k = −R(X_k), X_{k+1} = X_k + Δ (one Lyapunov
 // equation per step). Normalised residual as in Higham's / Sun's backward-error bound
 // denominators. Used for the servo design of journal note 2 (weights R_x, R_u).
 #include "core/control/care.h"
 
+#include <cblas.h>
 #include <lapacke.h>
 
 #include <Eigen/Cholesky>
@@ -20,6 +29,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "core/detail/check.h"
 #include "core/linalg/schur.h"
@@ -84,6 +94,143 @@ class FrozenNewtonOperator {
   const Eigen::PartialPivLU<Eigen::MatrixXd>& lu_wt_;
 };
 
+// Dense n×n products and LU solves of the doubling steps through OpenBLAS (threaded,
+// run-time dispatched kernels; Eigen's own products here are single-threaded and built for
+// baseline x86-64).
+// c = alpha·op(a)·op(b) + beta·c.
+void gemm(bool ta, bool tb, double alpha, const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
+          double beta, Eigen::MatrixXd& c) {
+  const Eigen::Index m = ta ? a.cols() : a.rows(), k = ta ? a.rows() : a.cols();
+  const Eigen::Index n = tb ? b.rows() : b.cols();
+  if (beta == 0) c.resize(m, n);
+  if (m == 0 || n == 0) return;
+  cblas_dgemm(CblasColMajor, ta ? CblasTrans : CblasNoTrans, tb ? CblasTrans : CblasNoTrans,
+              int(m), int(n), int(k), alpha, a.data(), int(a.rows()), b.data(), int(b.rows()),
+              beta, c.data(), int(c.rows()));
+}
+
+// LU with partial pivoting (dgetrf) and its reciprocal 1-norm condition estimate (dgecon).
+class DenseLu {
+ public:
+  explicit DenseLu(Eigen::MatrixXd a) : lu_(std::move(a)), piv_(size_t(lu_.rows())) {
+    const lapack_int n = lapack_int(lu_.rows());
+    const double anorm = lu_.cwiseAbs().colwise().sum().maxCoeff();
+    const lapack_int info = LAPACKE_dgetrf(LAPACK_COL_MAJOR, n, n, lu_.data(), n, piv_.data());
+    if (info < 0) throw std::runtime_error("LAPACK dgetrf: invalid argument");
+    if (info > 0 || !std::isfinite(anorm)) return;  // exactly singular: rcond_ stays 0
+    if (LAPACKE_dgecon(LAPACK_COL_MAJOR, '1', n, lu_.data(), n, anorm, &rcond_) != 0) rcond_ = 0;
+  }
+  double rcond() const { return rcond_; }
+  // op(A)⁻¹·b.
+  Eigen::MatrixXd solve(Eigen::MatrixXd b, bool transpose = false) const {
+    const lapack_int n = lapack_int(lu_.rows());
+    if (LAPACKE_dgetrs(LAPACK_COL_MAJOR, transpose ? 'T' : 'N', n, lapack_int(b.cols()),
+                       lu_.data(), n, piv_.data(), b.data(), n) != 0)
+      throw std::runtime_error("LAPACK dgetrs: invalid argument");
+    return b;
+  }
+
+ private:
+  Eigen::MatrixXd lu_;
+  std::vector<lapack_int> piv_;
+  double rcond_ = 0;
+};
+
+// The doubling iteration (header comment) for AᵀX + XA − XGX + Q = 0 with shift γ > 0.
+// Returns X, or an empty matrix with `failure` set when a factorisation is singular to
+// working precision, a value is not finite, or it has not converged in max_steps.
+Eigen::MatrixXd structured_doubling(const Eigen::MatrixXd& A, const Eigen::MatrixXd& G,
+                                    const Eigen::MatrixXd& Q, double gamma, int max_steps,
+                                    double tol, int& steps, std::string& failure) {
+  const Eigen::Index n = A.rows();
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(n, n);
+  auto singular = [&](const DenseLu& lu, const char* name) {
+    if (lu.rcond() > kEps) return false;
+    std::ostringstream m;
+    m.precision(3);
+    m << name << " is singular to working precision (rcond " << lu.rcond() << ", shift "
+      << gamma << ")";
+    failure = m.str();
+    return true;
+  };
+  const DenseLu lu_a(A - gamma * I);
+  if (singular(lu_a, "A - shift*I")) return {};
+  const Eigen::MatrixXd AiG = lu_a.solve(G);  // A_γ⁻¹ G
+  Eigen::MatrixXd K = A.transpose() - gamma * I;
+  gemm(false, false, 1.0, Q, AiG, 1.0, K);  // A_γᵀ + Q A_γ⁻¹ G
+  const DenseLu lu_k(K);
+  if (singular(lu_k, "the Cayley transform's K")) return {};
+  Eigen::MatrixXd E = I + 2 * gamma * lu_k.solve(I, true);                    // I + 2γ K⁻ᵀ
+  Eigen::MatrixXd Gk = 2 * gamma * lu_k.solve(AiG.transpose(), true).transpose();  // 2γ A_γ⁻¹G K⁻¹
+  Eigen::MatrixXd Hk = 2 * gamma * lu_k.solve(lu_a.solve(Q, true).transpose());    // 2γ K⁻¹ Q A_γ⁻¹
+  Eigen::MatrixXd W, Y1, Y2, T, En;
+  for (steps = 1; steps <= max_steps; ++steps) {
+    W = I;
+    gemm(false, false, 1.0, Gk, Hk, 1.0, W);  // I + G_k H_k
+    const DenseLu lu_w(W);
+    if (singular(lu_w, "I + G_k H_k")) return {};
+    Y1 = lu_w.solve(E);   // W⁻¹ E_k
+    Y2 = lu_w.solve(Gk);  // W⁻¹ G_k
+    gemm(false, false, 1.0, E, Y1, 0.0, En);  // E_k W⁻¹ E_k
+    gemm(false, true, 1.0, Y2, E, 0.0, T);
+    gemm(false, false, 1.0, E, T, 1.0, Gk);   // G_k + E_k W⁻¹ G_k E_kᵀ
+    gemm(false, false, 1.0, Hk, Y1, 0.0, T);
+    gemm(true, false, 1.0, E, T, 0.0, Y2);    // the change of H: E_kᵀ H_k W⁻¹ E_k
+    Hk += Y2;
+    Gk = (0.5 * (Gk + Gk.transpose())).eval();
+    Hk = (0.5 * (Hk + Hk.transpose())).eval();
+    E.swap(En);
+    const double change = Y2.norm(), size = Hk.norm();
+    if (!std::isfinite(change) || !std::isfinite(size)) {
+      failure = "a doubling step produced Inf or NaN";
+      return {};
+    }
+    if (change <= tol * size) return Hk;
+  }
+  steps = max_steps;
+  std::ostringstream m;
+  m.precision(3);
+  m << "no convergence in " << max_steps << " doubling steps (shift " << gamma
+    << "): closed-loop eigenvalues near the imaginary axis";
+  failure = m.str();
+  return {};
+}
+
+// γ for the Cayley transform: the geometric mean of the smallest and largest |λ| of A
+// (closed-loop eigenvalues are of A's scale), so that the spectrum's ends map equally far
+// inside the unit circle; 1 when A has no non-zero eigenvalue. Nudged off an eigenvalue of A.
+double doubling_shift(const Eigen::VectorXcd& eigenvalues) {
+  double hi = 0;
+  for (Eigen::Index i = 0; i < eigenvalues.size(); ++i)
+    if (std::isfinite(std::abs(eigenvalues(i)))) hi = std::max(hi, std::abs(eigenvalues(i)));
+  // Eigenvalues below 1e-8·max are rigid-body modes at rounding distance from 0: the closed
+  // loop moves them to the scale of the weights, not to 1e-9.
+  double lo = std::numeric_limits<double>::infinity();
+  for (Eigen::Index i = 0; i < eigenvalues.size(); ++i) {
+    const double a = std::abs(eigenvalues(i));
+    if (a > 1e-8 * hi && std::isfinite(a)) lo = std::min(lo, a);
+  }
+  double gamma = hi > 0 ? std::sqrt(lo * hi) : 1.0;
+  for (Eigen::Index i = 0; i < eigenvalues.size(); ++i)
+    if (std::abs(eigenvalues(i) - gamma) < 1e-6 * gamma) gamma *= 1.1;
+  return gamma;
+}
+
+// The Newton correction A_kᵀ Δ + Δ A_k = C with A_k = U T Uᵀ (real Schur form, orthogonal U):
+// Tᵀ Y + Y T = Uᵀ C U, Δ = U Y Uᵀ.
+Eigen::MatrixXd newton_correction(const linalg::RealSchur& closed_loop, const Eigen::MatrixXd& C) {
+  const linalg::Matrix& U = closed_loop.U;
+  Eigen::MatrixXd CU, Ct, UY, D;
+  gemm(false, false, 1.0, C, U, 0.0, CU);
+  gemm(true, false, 1.0, U, CU, 0.0, Ct);  // Uᵀ C U
+  double scale = 1;
+  const linalg::Matrix Y = linalg::solve_quasi_triangular_sylvester(
+      closed_loop.T, closed_loop.T, Ct, +1, /*transA=*/true, /*transB=*/false, &scale);
+  gemm(false, false, 1.0 / scale, U, Y, 0.0, UY);
+  gemm(false, true, 1.0, UY, U, 0.0, D);  // U Y Uᵀ
+  return (0.5 * (D + D.transpose())).eval();
+}
+
 struct Prepared {
   Eigen::MatrixXd M;      // L⁻¹ Bᵀ with R = L Lᵀ: G = Mᵀ M
   Eigen::MatrixXd G;      // B R⁻¹ Bᵀ
@@ -114,9 +261,12 @@ void check_shapes(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eige
 Prepared prepare(const Eigen::MatrixXd& B, const Eigen::MatrixXd& R, const CareNames& nm) {
   const std::string what = nm.equation + ": " + nm.R;
   const double nr = R.norm();
-  if ((R - R.transpose()).norm() > 1e-12 * nr)
-    throw std::invalid_argument(what + " is not symmetric (‖R − Rᵀ‖/‖R‖ = " +
-                                std::to_string((R - R.transpose()).norm() / nr) + ")");
+  if ((R - R.transpose()).norm() > 1e-12 * nr) {
+    std::ostringstream m;
+    m.precision(3);
+    m << what << " is not symmetric (‖R − Rᵀ‖/‖R‖ = " << (R - R.transpose()).norm() / nr << ")";
+    throw std::invalid_argument(m.str());
+  }
   const Eigen::MatrixXd Rs = 0.5 * (R + R.transpose());
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Rs, Eigen::EigenvaluesOnly);
   const double lmin = es.eigenvalues().size() ? es.eigenvalues()(0) : 0;
@@ -136,30 +286,78 @@ Prepared prepare(const Eigen::MatrixXd& B, const Eigen::MatrixXd& R, const CareN
   return p;
 }
 
-// Q^{1/2} as a full-row-rank factor C with CᵀC = Q (eigenvalues below n·eps·λmax dropped).
-Eigen::MatrixXd check_q(const Eigen::MatrixXd& Q, const CareNames& nm) {
-  const std::string what = nm.equation + ": " + nm.Q;
-  const double nq = Q.norm();
-  if ((Q - Q.transpose()).norm() > 1e-12 * std::max(nq, 1e-300))
-    throw std::invalid_argument(what + " is not symmetric (‖Q − Qᵀ‖/‖Q‖ = " +
-                                std::to_string((Q - Q.transpose()).norm() / nq) + ")");
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (Q + Q.transpose()));
-  const Eigen::VectorXd& l = es.eigenvalues();
-  const double lmax = l.size() ? l.cwiseAbs().maxCoeff() : 0;
-  const double floor = 100 * double(Q.rows()) * kEps * lmax;
-  if (l.size() && l(0) < -floor) {
-    std::ostringstream s;
-    s << what << " is not positive semidefinite (smallest eigenvalue " << l(0) << ")";
-    throw std::invalid_argument(s.str());
+// The state weight's checks (symmetric, positive semidefinite) and, on demand, Q^{1/2} as a
+// full-row-rank factor C with CᵀC = Q (eigenvalues below 100·n·ε·λmax dropped), which only
+// the detectability check of unstable modes needs. A diagonal Q (the usual state weights)
+// costs O(n²); any other Q LAPACK's dsyevd, eigenvalues only until the factor is asked for.
+class StateWeight {
+ public:
+  StateWeight(const Eigen::MatrixXd& Q, const CareNames& nm)
+      : Q_(Q), what_(nm.equation + ": " + nm.Q) {
+    const double nq = Q.norm();
+    const double asym = (Q - Q.transpose()).norm();
+    if (asym > 1e-12 * std::max(nq, 1e-300)) {
+      std::ostringstream m;
+      m.precision(3);
+      m << what_ << " is not symmetric (‖Q − Qᵀ‖/‖Q‖ = " << asym / nq << ")";
+      throw std::invalid_argument(m.str());
+    }
+    const Eigen::Index n = Q.rows();
+    diagonal_ = true;
+    for (Eigen::Index j = 0; j < n && diagonal_; ++j)
+      for (Eigen::Index i = 0; i < n; ++i)
+        if (i != j && Q(i, j) != 0.0) {
+          diagonal_ = false;
+          break;
+        }
+    eigenvalues_ = diagonal_ ? Eigen::VectorXd(Q.diagonal()) : symmetric_eigen(false, nullptr);
+    const double lmax = n ? eigenvalues_.cwiseAbs().maxCoeff() : 0;
+    floor_ = 100 * double(n) * kEps * lmax;
+    const double lmin = n ? eigenvalues_.minCoeff() : 0;
+    if (lmin < -floor_) {
+      std::ostringstream m;
+      m << what_ << " is not positive semidefinite (smallest eigenvalue " << lmin << ")";
+      throw std::invalid_argument(m.str());
+    }
   }
-  std::vector<Eigen::Index> keep;
-  for (Eigen::Index i = 0; i < l.size(); ++i)
-    if (l(i) > floor) keep.push_back(i);
-  Eigen::MatrixXd C(Eigen::Index(keep.size()), Q.rows());
-  for (size_t k = 0; k < keep.size(); ++k)
-    C.row(Eigen::Index(k)) = std::sqrt(l(keep[k])) * es.eigenvectors().col(keep[k]).transpose();
-  return C;
-}
+
+  Eigen::MatrixXd factor() const {
+    const Eigen::Index n = Q_.rows();
+    Eigen::MatrixXd vectors;
+    const Eigen::VectorXd l = diagonal_ ? eigenvalues_ : symmetric_eigen(true, &vectors);
+    std::vector<Eigen::Index> keep;
+    for (Eigen::Index i = 0; i < l.size(); ++i)
+      if (l(i) > floor_) keep.push_back(i);
+    Eigen::MatrixXd C = Eigen::MatrixXd::Zero(Eigen::Index(keep.size()), n);
+    for (size_t k = 0; k < keep.size(); ++k) {
+      const Eigen::Index i = keep[k];
+      if (diagonal_)
+        C(Eigen::Index(k), i) = std::sqrt(l(i));
+      else
+        C.row(Eigen::Index(k)) = std::sqrt(l(i)) * vectors.col(i).transpose();
+    }
+    return C;
+  }
+
+ private:
+  // Eigenvalues (ascending) of the symmetric part of Q, and its eigenvectors when asked.
+  Eigen::VectorXd symmetric_eigen(bool with_vectors, Eigen::MatrixXd* vectors) const {
+    Eigen::MatrixXd S = 0.5 * (Q_ + Q_.transpose());
+    const lapack_int n = lapack_int(S.rows());
+    Eigen::VectorXd w(n);
+    if (n > 0 && LAPACKE_dsyevd(LAPACK_COL_MAJOR, with_vectors ? 'V' : 'N', 'U', n, S.data(), n,
+                                w.data()) != 0)
+      throw std::runtime_error(what_ + ": LAPACK dsyevd failed on the state weight");
+    if (vectors) *vectors = std::move(S);
+    return w;
+  }
+
+  const Eigen::MatrixXd& Q_;
+  std::string what_;
+  bool diagonal_ = true;
+  Eigen::VectorXd eigenvalues_;
+  double floor_ = 0;
+};
 
 // A k×p block with p > k replaced by the k×k triangular factor of its QR on the right
 // (M = Rᵀ Qᵀ, so M Mᵀ = Rᵀ R): same column space, so the same controllability, and the
@@ -177,15 +375,19 @@ Eigen::MatrixXd compress_columns(const Eigen::MatrixXd& M) {
 // controllable. Reordered with the unstable ones leading, A = V [Tu' *; 0 Ts'] Vᵀ: their
 // right eigenvectors lie in span V1, so (A, C) is detectable iff (Tu', C V1) is observable.
 // Each decision by the staircase, cross-checked by PBH.
-void check_stabilisable_and_detectable(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
-                                       const Eigen::MatrixXd& C, double delta,
-                                       const StructureOptions& so, const CareNames& nm) {
+// Returns the eigenvalues of A (the doubling's shift is chosen from them).
+Eigen::VectorXcd check_stabilisable_and_detectable(const Eigen::MatrixXd& A,
+                                                   const Eigen::MatrixXd& B,
+                                                   const StateWeight& weight, double delta,
+                                                   const StructureOptions& so,
+                                                   const CareNames& nm) {
   const std::string& what = nm.equation;
   const Eigen::Index n = A.rows();
   linalg::RealSchur s =
       linalg::real_schur(A, [delta](std::complex<double> z) { return z.real() < -delta; });
+  const Eigen::VectorXcd eigenvalues_of_a = s.eigenvalues;
   const Eigen::Index nu = n - s.selected;
-  if (nu == 0) return;
+  if (nu == 0) return eigenvalues_of_a;
   auto refuse = [&](const StructureResult& r, const std::string& pair,
                     const std::string& property, const std::string& mode_word) {
     bool pbh_fail = false;
@@ -214,6 +416,7 @@ void check_stabilisable_and_detectable(const Eigen::MatrixXd& A, const Eigen::Ma
                          compress_columns(s.U.rightCols(nu).transpose() * B), scaled),
          nm.b_pair, nm.b_property, nm.b_mode);
 
+  const Eigen::MatrixXd C = weight.factor();
   if (C.rows() == 0) {
     std::ostringstream m;
     m << what << ": " << nm.q_pair << " is not " << nm.q_property << ": " << nm.Q
@@ -228,6 +431,7 @@ void check_stabilisable_and_detectable(const Eigen::MatrixXd& A, const Eigen::Ma
   refuse(observability(s.T.topLeftCorner(nu2, nu2),
                        compress_columns((C * s.U.leftCols(nu2)).transpose()).transpose(), scaled),
          nm.q_pair, nm.q_property, nm.q_mode);
+  return eigenvalues_of_a;
 }
 
 struct Residual {
@@ -237,10 +441,12 @@ struct Residual {
 
 Residual residual_of(const Eigen::MatrixXd& A, const Prepared& p, const Eigen::MatrixXd& Q,
                      const Eigen::MatrixXd& X, double na, double ng, double nq) {
-  const Eigen::MatrixXd XA = X * A;
+  Eigen::MatrixXd XA;
+  gemm(false, false, 1.0, X, A, 0.0, XA);
   const Eigen::MatrixXd W = p.M * X;  // XGX = WᵀW
   Residual r;
-  r.matrix = XA + XA.transpose() - W.transpose() * W + Q;
+  r.matrix = XA + XA.transpose() + Q;
+  gemm(true, false, -1.0, W, W, 1.0, r.matrix);
   r.matrix = (0.5 * (r.matrix + r.matrix.transpose())).eval();
   const double nx = X.norm();
   const double den = nq + 2 * na * nx + nx * nx * ng;
@@ -251,6 +457,13 @@ Residual residual_of(const Eigen::MatrixXd& A, const Prepared& p, const Eigen::M
 }  // namespace
 
 void CareOptions::validate() const {
+  if (method != CareMethod::kDoubling && method != CareMethod::kSchur)
+    throw std::invalid_argument("CareOptions: method is neither kDoubling nor kSchur");
+  if (max_doubling_steps < 1 || max_doubling_steps > 1000)
+    throw std::invalid_argument("CareOptions: max_doubling_steps must be in [1, 1000], is " +
+                                std::to_string(max_doubling_steps));
+  if (!(doubling_tolerance > 0 && doubling_tolerance < 1))
+    throw std::invalid_argument("CareOptions: doubling_tolerance must be in (0, 1)");
   if (max_refinement_steps < 0 || max_refinement_steps > 100)
     throw std::invalid_argument("CareOptions: max_refinement_steps must be in [0, 100], is " +
                                 std::to_string(max_refinement_steps));
@@ -274,31 +487,41 @@ double care_residual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   return residual_of(A, p, Q, X, A.norm(), p.G.norm(), Q.norm()).normalised;
 }
 
-CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
-                      const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
-                      const CareOptions& options) {
-  options.validate();
-  const CareNames& nm = options.names;
-  const char* what = nm.equation.c_str();
-  check_shapes(A, B, Q, R, nm);
-  const Eigen::Index n = A.rows();
-  const Prepared p = prepare(B, R, nm);
-  const Eigen::MatrixXd Qh = check_q(Q, nm);
-  const double na = A.norm(), ng = p.G.norm(), nq = Q.norm();
+namespace {
 
-  CareResult res;
-  if (n == 0) return res;
-  const auto t0 = std::chrono::steady_clock::now();
-  if (options.check_stabilizability) {
-    check_stabilisable_and_detectable(A, B, Qh, options.axis_tolerance * na, options.structure,
-                                      nm);
+// Newton-Kleinman refinement: X += correction(−R(X)) while the normalised residual falls
+// (each step solves A_kᵀ Δ + Δ A_k = −R(X) with the method's own factorisation of A_k).
+// Sets res.residual and res.refinement_steps.
+template <class Correction>
+void refine(const Eigen::MatrixXd& A, const Prepared& p, const Eigen::MatrixXd& Q, double na,
+            double ng, double nq, const CareOptions& options, Correction&& correction,
+            Eigen::MatrixXd& X, Residual& r, CareResult& res) {
+  for (int k = 0; k < options.max_refinement_steps; ++k) {
+    if (r.normalised <= options.refinement_target) break;
+    Eigen::MatrixXd Xn;
+    try {
+      Xn = X + correction(-r.matrix);
+    } catch (const std::runtime_error&) {
+      break;  // T and −T numerically share eigenvalues (dtrsyl): keep X
+    }
+    Residual rn = residual_of(A, p, Q, Xn, na, ng, nq);
+    if (!(rn.normalised < r.normalised)) break;
+    X = std::move(Xn);
+    r = std::move(rn);
+    ++res.refinement_steps;
   }
-  res.seconds.checks = detail::seconds_since(t0);
+  res.residual = r.normalised;
+}
 
-  // Hamiltonian for X̃ = X/ρ: [A −ρG; −Q/ρ −Aᵀ].
+// Laub's Schur method for X̃ = X/ρ on the Hamiltonian [A −ρG; −Q/ρ −Aᵀ], then Newton
+// refinement on its own factorization A − G X = U11 T11 U11⁻¹. Fills X's fields of res.
+Eigen::MatrixXd solve_by_hamiltonian_schur(const Eigen::MatrixXd& A, const Prepared& p,
+                                           const Eigen::MatrixXd& Q, double rho, double na,
+                                           double ng, double nq, const CareOptions& options,
+                                           CareResult& res) {
+  const char* what = options.names.equation.c_str();
+  const Eigen::Index n = A.rows();
   auto t = std::chrono::steady_clock::now();
-  double rho = 1;
-  if (options.scale_hamiltonian && ng > 0 && nq > 0) rho = std::sqrt(nq / ng);
   linalg::Matrix H(2 * n, 2 * n);
   H.topLeftCorner(n, n) = A;
   H.topRightCorner(n, n) = -rho * p.G;
@@ -318,9 +541,12 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   // X U11 = U21  <=>  U11ᵀ Xᵀ = U21ᵀ (LU with partial pivoting, no inverse).
   const Eigen::PartialPivLU<Eigen::MatrixXd> lu(U11.transpose());
   res.u11_rcond = lu.rcond();
-  if (!(res.u11_rcond > kEps))
-    throw std::runtime_error(what + std::string(": U11 is singular (rcond ") +
-                             std::to_string(res.u11_rcond) + "): no stabilising solution");
+  if (!(res.u11_rcond > kEps)) {
+    std::ostringstream m;
+    m.precision(3);
+    m << what << ": U11 is singular (rcond " << res.u11_rcond << "): no stabilising solution";
+    throw std::runtime_error(m.str());
+  }
   Eigen::MatrixXd X = rho * lu.solve(U21.transpose()).transpose();
   const double nx0 = X.norm();
   res.symmetry_error = nx0 > 0 ? (X - X.transpose()).norm() / nx0 : 0.0;
@@ -329,31 +555,104 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   res.schur_residual = r.normalised;
   res.seconds.solve_x = detail::seconds_since(t);
 
-  // Newton refinement on the Schur step's own factorization: A − G X = U11 T11 U11⁻¹.
   t = std::chrono::steady_clock::now();
   const linalg::Matrix T11 = s.T.topLeftCorner(n, n);
   const FrozenNewtonOperator newton(T11, U11, lu);
-  for (int k = 0; k < options.max_refinement_steps; ++k) {
-    if (r.normalised <= options.refinement_target) break;
-    Eigen::MatrixXd Xn;
-    try {
-      Xn = X + newton.solve(-r.matrix);
-    } catch (const std::runtime_error&) {
-      break;  // T11 and −T11 numerically share eigenvalues (dtrsyl): keep X
-    }
-    Residual rn = residual_of(A, p, Q, Xn, na, ng, nq);
-    if (!(rn.normalised < r.normalised)) break;
-    X = std::move(Xn);
-    r = std::move(rn);
-    ++res.refinement_steps;
-  }
-  res.residual = r.normalised;
+  refine(A, p, Q, na, ng, nq, options, [&](const Eigen::MatrixXd& C) { return newton.solve(C); },
+         X, r, res);
   res.seconds.refinement = detail::seconds_since(t);
   t = std::chrono::steady_clock::now();
   // Of the refined X, by dgeev (the Hamiltonian's stable eigenvalues belong to the Schur X).
-  res.closed_loop_eigenvalues = eigenvalues(A - p.G * X);
-  res.max_closed_loop_real = res.closed_loop_eigenvalues.real().maxCoeff();
+  Eigen::MatrixXd closed_loop = A;
+  gemm(false, false, -1.0, p.G, X, 1.0, closed_loop);  // A − G X
+  res.closed_loop_eigenvalues = eigenvalues(std::move(closed_loop));
   res.seconds.closed_loop_eigenvalues = detail::seconds_since(t);
+  res.method = CareMethod::kSchur;
+  return X;
+}
+
+// Structure-preserving doubling for X̃ = X/ρ, then Newton refinement with the real Schur
+// form of A − G X (whose eigenvalues are the closed loop's). Returns an empty matrix and
+// sets res.fallback when doubling fails or its X is not stabilising.
+Eigen::MatrixXd solve_by_doubling(const Eigen::MatrixXd& A, const Prepared& p,
+                                  const Eigen::MatrixXd& Q, double rho, double na, double ng,
+                                  double nq, Eigen::VectorXcd eigenvalues_of_a,
+                                  const CareOptions& options, CareResult& res) {
+  auto t = std::chrono::steady_clock::now();
+  if (eigenvalues_of_a.size() == 0) eigenvalues_of_a = eigenvalues(A);
+  res.doubling_shift = doubling_shift(eigenvalues_of_a);
+  std::string failure;
+  Eigen::MatrixXd X = structured_doubling(A, rho * p.G, Q / rho, res.doubling_shift,
+                                          options.max_doubling_steps,
+                                          options.doubling_tolerance, res.doubling_steps, failure);
+  res.seconds.doubling = detail::seconds_since(t);
+  if (X.size() == 0) {
+    res.fallback = failure;
+    return {};
+  }
+  t = std::chrono::steady_clock::now();
+  X *= rho;
+  res.symmetry_error = 0;  // every doubling step symmetrises G_k and H_k
+  Residual r = residual_of(A, p, Q, X, na, ng, nq);
+  res.schur_residual = r.normalised;
+  res.seconds.solve_x = detail::seconds_since(t);
+
+  t = std::chrono::steady_clock::now();
+  Eigen::MatrixXd closed_loop = A;
+  gemm(false, false, -1.0, p.G, X, 1.0, closed_loop);  // A − G X
+  const linalg::RealSchur cl = linalg::real_schur(closed_loop);
+  res.closed_loop_eigenvalues = cl.eigenvalues;
+  res.seconds.closed_loop_eigenvalues = detail::seconds_since(t);
+  const double right = cl.eigenvalues.size() ? cl.eigenvalues.real().maxCoeff() : -1.0;
+  if (!(right < 0)) {
+    std::ostringstream m;
+    m.precision(6);
+    m << "the doubling solution is not stabilising (closed-loop eigenvalue with real part "
+      << right << ")";
+    res.fallback = m.str();
+    return {};
+  }
+  t = std::chrono::steady_clock::now();
+  refine(A, p, Q, na, ng, nq, options,
+         [&](const Eigen::MatrixXd& C) { return newton_correction(cl, C); }, X, r, res);
+  res.seconds.refinement = detail::seconds_since(t);
+  res.method = CareMethod::kDoubling;
+  return X;
+}
+
+}  // namespace
+
+CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                      const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
+                      const CareOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  options.validate();
+  const CareNames& nm = options.names;
+  check_shapes(A, B, Q, R, nm);
+  const Eigen::Index n = A.rows();
+  const Prepared p = prepare(B, R, nm);
+  const StateWeight weight(Q, nm);
+  const double na = A.norm(), ng = p.G.norm(), nq = Q.norm();
+
+  CareResult res;
+  res.seconds.weights = detail::seconds_since(t0);
+  if (n == 0) return res;
+  auto t = std::chrono::steady_clock::now();
+  Eigen::VectorXcd eigenvalues_of_a;
+  if (options.check_stabilizability) {
+    eigenvalues_of_a = check_stabilisable_and_detectable(A, B, weight, options.axis_tolerance * na,
+                                                         options.structure, nm);
+  }
+  res.seconds.checks = detail::seconds_since(t);
+
+  // X̃ = X/ρ balances the Hamiltonian's off-diagonal blocks (both methods).
+  double rho = 1;
+  if (options.scale_hamiltonian && ng > 0 && nq > 0) rho = std::sqrt(nq / ng);
+  Eigen::MatrixXd X;
+  if (options.method == CareMethod::kDoubling)
+    X = solve_by_doubling(A, p, Q, rho, na, ng, nq, eigenvalues_of_a, options, res);
+  if (X.size() == 0) X = solve_by_hamiltonian_schur(A, p, Q, rho, na, ng, nq, options, res);
+  res.max_closed_loop_real = res.closed_loop_eigenvalues.real().maxCoeff();
   res.X = std::move(X);
   res.seconds.total = detail::seconds_since(t0);
   return res;

@@ -24,7 +24,23 @@ struct CareNames {
               q_mode = "unobservable (not seen by Q)";
 };
 
+// How solve_care finds the stabilising solution before the Newton refinement.
+enum class CareMethod {
+  // Structure-preserving doubling (SDA; Chu, Fan & Lin, Linear Algebra Appl. 396, 2005):
+  // a Cayley transform of the Hamiltonian, then doubling steps of n×n matrix products and
+  // one LU each (level 3, what two cores run well), converging quadratically. Falls back
+  // to kSchur when it does not converge or a factorisation is singular.
+  kDoubling,
+  // Laub's ordered real Schur form of the 2n×2n Hamiltonian, X = U21 U11⁻¹.
+  kSchur,
+};
+
 struct CareOptions {
+  CareMethod method = CareMethod::kDoubling;
+  // Doubling: at most this many steps, done when ‖X_{k+1} − X_k‖_F ≤ doubling_tolerance·
+  // ‖X_{k+1}‖_F (quadratic convergence: the step after 1e-8 is at rounding level).
+  int max_doubling_steps = 60;
+  double doubling_tolerance = 1e-14;
   // Newton-Kleinman refinement steps after the Schur solution, each one quasi-triangular
   // Sylvester solve on the Schur step's own factorization A − G X = U11 T11 U11⁻¹ (no new
   // Schur form); a step is kept only when it reduces the normalised residual, and
@@ -63,29 +79,35 @@ struct CareResult {
   Eigen::MatrixXd X;  // the stabilising solution, symmetric positive semidefinite
   // Normalised residual (Frobenius norms)
   //   ‖AᵀX + XA − XGX + Q‖ / (‖Q‖ + 2‖A‖‖X‖ + ‖X‖²‖G‖),   G = B R⁻¹ Bᵀ,
-  // after refinement, and of the Schur solution before it.
+  // after refinement, and of the solution before it (Schur or doubling; the name stays).
   double residual = 0;
   double schur_residual = 0;
   int refinement_steps = 0;       // Newton steps taken and kept
-  double u11_rcond = 0;           // reciprocal condition estimate of U11 in X = U21 U11⁻¹
-  double symmetry_error = 0;      // ‖X − Xᵀ‖/‖X‖ of the Schur solution before symmetrising
+  CareMethod method = CareMethod::kSchur;  // the one that gave X (after any fallback)
+  std::string fallback;           // why doubling fell back to kSchur; empty when it did not
+  int doubling_steps = 0;         // doubling steps taken (0 for kSchur)
+  double doubling_shift = 0;      // γ of the Cayley transform (1/s)
+  double u11_rcond = 0;           // kSchur: reciprocal condition estimate of U11 in X = U21 U11⁻¹
+  double symmetry_error = 0;      // ‖X − Xᵀ‖/‖X‖ before symmetrising
   Eigen::VectorXcd closed_loop_eigenvalues;  // eigenvalues of A − G X (1/s), all Re < 0
   double max_closed_loop_real = 0;           // largest real part of those (1/s)
   // Wall-clock seconds per stage (bench/control_bench.cc prints them).
   struct Seconds {
+    double weights = 0;            // R's and Q's checks and factors
     double checks = 0;             // stabilisability and detectability (one Schur form of A)
-    double hamiltonian_schur = 0;  // ordered real Schur form of the 2n×2n Hamiltonian
-    double solve_x = 0;            // X = U21 U11⁻¹ and its residual
-    double refinement = 0;         // Newton steps (one Sylvester solve each)
+    double doubling = 0;           // the doubling steps (kDoubling)
+    double hamiltonian_schur = 0;  // ordered real Schur form of the 2n×2n Hamiltonian (kSchur)
+    double solve_x = 0;            // X from the invariant subspace and its residual
+    double refinement = 0;         // Newton steps (kDoubling: with the Schur form of A − G X)
     double closed_loop_eigenvalues = 0;
-    double total = 0;
+    double total = 0;              // all of solve_care
   } seconds;
 };
 
-// Stabilising solution of the CARE by Laub's Schur method on the Hamiltonian
-// H = [A −G; −Q −Aᵀ]: ordered real Schur form with the n stable eigenvalues leading
-// (LAPACK dgees/dtrsen), X = U21 U11⁻¹ by an LU solve, symmetrised, then Newton-Kleinman
-// refinement. Preconditions: A n×n, B n×m, Q n×n symmetric positive semidefinite, R m×m
+// Stabilising solution of the CARE, by structure-preserving doubling (default) or Laub's
+// Schur method on the Hamiltonian H = [A −G; −Q −Aᵀ] (ordered real Schur form with the n
+// stable eigenvalues leading, LAPACK dgees/dtrsen, X = U21 U11⁻¹ by an LU solve),
+// symmetrised, then Newton-Kleinman refinement. Preconditions: A n×n, B n×m, Q n×n symmetric positive semidefinite, R m×m
 // symmetric positive definite, all finite; (A, B) stabilisable, (A, Q^{1/2}) detectable.
 // Throws std::invalid_argument naming what fails (a shape, "R is not positive definite",
 // "(A, B) is not stabilisable: eigenvalue ... is uncontrollable", "(A, Q^{1/2}) is not

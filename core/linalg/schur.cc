@@ -45,40 +45,59 @@ bool is_quasi_triangular(const Matrix& A) {
 }
 
 // The Schur form of a quasi-triangular A without the QR algorithm: each 2x2 diagonal block
-// is standardised by one rotation (dlanv2), applied to its two rows and columns of T and
-// to U. O(n²) instead of dgees' O(n³) (~8 s at n = 2000 for a modal A on the lab machine).
+// is standardised by one rotation (dlanv2). A block's rotation touches only its own two
+// rows and columns, and its diagonal block is changed by no other rotation, so all
+// rotations are computed first and then applied column by column (rows) and as column
+// pairs (columns): O(n²) with contiguous access, instead of dgees' O(n³) (~8 s at n = 2000
+// for a modal A on the lab machine; a row-at-a-time pass took 0.26 s there).
 void standardise_quasi_triangular(RealSchur& s) {
   const Eigen::Index n = s.T.rows();
   s.U.setIdentity(n, n);
   s.eigenvalues.resize(n);
+  struct Rotation {
+    Eigen::Index j;
+    double cs, sn, a, b, c, d;
+  };
+  std::vector<Rotation> rotations;
   for (Eigen::Index j = 0; j < n;) {
     if (j + 1 == n || s.T(j + 1, j) == 0.0) {
       s.eigenvalues(j) = {s.T(j, j), 0.0};
       ++j;
       continue;
     }
-    double a = s.T(j, j), b = s.T(j, j + 1), c = s.T(j + 1, j), d = s.T(j + 1, j + 1);
-    double rt1r, rt1i, rt2r, rt2i, cs, sn;
-    dlanv2_(&a, &b, &c, &d, &rt1r, &rt1i, &rt2r, &rt2i, &cs, &sn);
-    // T <- Gᵀ T G with G = [cs -sn; sn cs] in rows/columns j, j+1: the rows right of the
-    // block, the columns above it; the block itself is dlanv2's result.
-    for (Eigen::Index k = j + 2; k < n; ++k) {
-      const double x = s.T(j, k), y = s.T(j + 1, k);
-      s.T(j, k) = cs * x + sn * y;
-      s.T(j + 1, k) = -sn * x + cs * y;
-    }
-    for (Eigen::Index i = 0; i < j; ++i) {
-      const double x = s.T(i, j), y = s.T(i, j + 1);
-      s.T(i, j) = cs * x + sn * y;
-      s.T(i, j + 1) = -sn * x + cs * y;
-    }
-    // U <- U G (U is the identity plus earlier rotations of other columns: only rows j, j+1
-    // of these two columns are non-zero).
-    s.U(j, j) = cs, s.U(j, j + 1) = -sn, s.U(j + 1, j) = sn, s.U(j + 1, j + 1) = cs;
-    s.T(j, j) = a, s.T(j, j + 1) = b, s.T(j + 1, j) = c, s.T(j + 1, j + 1) = d;
+    Rotation r{j, 0, 0, s.T(j, j), s.T(j, j + 1), s.T(j + 1, j), s.T(j + 1, j + 1)};
+    double rt1r, rt1i, rt2r, rt2i;
+    dlanv2_(&r.a, &r.b, &r.c, &r.d, &rt1r, &rt1i, &rt2r, &rt2i, &r.cs, &r.sn);
     s.eigenvalues(j) = {rt1r, rt1i};
     s.eigenvalues(j + 1) = {rt2r, rt2i};
+    rotations.push_back(r);
     j += 2;
+  }
+  if (rotations.empty()) return;
+  // T <- Gᵀ T G with G = [cs -sn; sn cs] in rows/columns j, j+1 of each block: the rows
+  // right of each block, then the columns above it; the blocks themselves are dlanv2's.
+  for (Eigen::Index k = 0; k < n; ++k) {
+    double* col = s.T.col(k).data();
+    for (const Rotation& r : rotations) {
+      if (r.j + 2 > k) break;  // rows of blocks at or right of column k: not above the diagonal
+      const double x = col[r.j], y = col[r.j + 1];
+      col[r.j] = r.cs * x + r.sn * y;
+      col[r.j + 1] = -r.sn * x + r.cs * y;
+    }
+  }
+  for (const Rotation& r : rotations) {
+    double* cj = s.T.col(r.j).data();
+    double* cj1 = s.T.col(r.j + 1).data();
+    for (Eigen::Index i = 0; i < r.j; ++i) {
+      const double x = cj[i], y = cj1[i];
+      cj[i] = r.cs * x + r.sn * y;
+      cj1[i] = -r.sn * x + r.cs * y;
+    }
+    // U <- U G: U is the identity plus the other blocks' rotations in their own rows.
+    s.U(r.j, r.j) = r.cs, s.U(r.j, r.j + 1) = -r.sn, s.U(r.j + 1, r.j) = r.sn,
+    s.U(r.j + 1, r.j + 1) = r.cs;
+    s.T(r.j, r.j) = r.a, s.T(r.j, r.j + 1) = r.b, s.T(r.j + 1, r.j) = r.c,
+    s.T(r.j + 1, r.j + 1) = r.d;
   }
 }
 

@@ -12,9 +12,11 @@
 // half the FRF peak norm (modal.h implements the test-data side).
 #include "core/reduction/balanced.h"
 
+#include <cblas.h>
 #include <lapacke.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <future>
 #include <limits>
@@ -138,7 +140,7 @@ Split split_stable(const StateSpace& sys, double tol_option) {
   const Matrix& T = sp.schur.T;
   const Matrix Bt = sp.schur.U.transpose() * sys.B, Ct = sys.C * sp.schur.U;
   if (sp.nu == 0) {
-    sp.Ts = T;
+    sp.Ts = std::move(sp.schur.T);  // T is not needed beyond the split
     sp.Bs = Bt;
     sp.Cs = Ct;
     // An empty unstable part still has the system's m inputs and p outputs, so that its
@@ -174,30 +176,167 @@ Split split_stable(const StateSpace& sys, double tol_option) {
   return sp;
 }
 
-// Cholesky factors of the stable part's Gramians and the SVD of Loᵀ Lc = So·Lc.
-struct SqrtFactors {
-  Matrix Lc, So;  // upper triangular: Pₛ = Lc Lcᵀ, Qₛ = Soᵀ So (Lo = Soᵀ)
-  Eigen::VectorXd hsv;
-  std::optional<ProductSvd> svd;  // vectors on demand (balanced truncation)
-  double res_c = kNaN, res_o = kNaN;
+// op(U)·Y for an upper triangular n×n U by OpenBLAS's dtrmm (threaded; Eigen's triangular
+// product here is single-threaded baseline x86-64 code, 5-10× slower at n = 2000).
+Matrix upper_triangular_times(const Matrix& U, Matrix Y, bool transpose_u = false) {
+  if (Y.size() > 0)
+    cblas_dtrmm(CblasColMajor, CblasLeft, CblasUpper, transpose_u ? CblasTrans : CblasNoTrans,
+                CblasNonUnit, int(Y.rows()), int(Y.cols()), 1.0, U.data(), int(U.rows()),
+                Y.data(), int(Y.rows()));
+  return Y;
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// A Gramian factor F (Gramian = F Fᵀ) kept as F = Π·op(T): T upper triangular, op(T) = T or
+// Tᵀ, Π a row permutation (Π(perm[k], k) = 1; none when perm is empty). Hammarling's
+// controllability factor is T itself, its observability factor (Q = Soᵀ So) is Soᵀ; a
+// Cholesky factor Gramian = Π Uᵀ U Πᵀ is Π·Uᵀ. Only thin products with F are formed.
+struct GramianFactor {
+  Matrix T;
+  bool transposed = false;
+  std::vector<lapack_int> perm;
+
+  // F·V for an n×k V.
+  Matrix times(Matrix V) const {
+    Matrix Y = upper_triangular_times(T, std::move(V), transposed);
+    if (perm.empty()) return Y;
+    Matrix out(Y.rows(), Y.cols());
+    for (Index j = 0; j < Index(perm.size()); ++j) out.row(perm[size_t(j)]) = Y.row(j);
+    return out;
+  }
+  // F explicitly (residual checks only).
+  Matrix dense() const { return times(Matrix::Identity(T.rows(), T.rows())); }
 };
 
-SqrtFactors sqrt_factors(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs, bool residuals) {
-  SqrtFactors f;
-  // The two factorisations are independent: run them side by side on large models.
-  if (Ts.rows() >= 200) {
-    auto lc = std::async(std::launch::async, [&] { return hammarling_controllability(Ts, Bs); });
-    f.So = hammarling_observability(Ts, Cs);
-    f.Lc = lc.get();
-  } else {
-    f.Lc = hammarling_controllability(Ts, Bs);
-    f.So = hammarling_observability(Ts, Cs);
+// Cholesky factor of a symmetric positive semidefinite Gramian X = Π Uᵀ U Πᵀ: LAPACK dpotrf
+// (level 3, no pivoting: accurate for the graded Gramians of a modal model, whose scaled
+// form is near the identity), or when X is numerically singular (an uncontrollable mode)
+// the pivoted dpstrf, which runs until a pivot is no longer positive and leaves zero rows.
+GramianFactor cholesky_factor(Matrix X) {
+  const lapack_int n = lapack_int(X.rows());
+  GramianFactor f;
+  f.transposed = true;
+  if (n > 0) {
+    // dpotrf('U') reads and writes only the upper triangle: the strict lower one and the
+    // saved diagonal restore X for the pivoted retry.
+    const Eigen::VectorXd diagonal = X.diagonal();
+    if (LAPACKE_dpotrf(LAPACK_COL_MAJOR, 'U', n, X.data(), n) == 0) {
+      X.triangularView<Eigen::StrictlyLower>().setZero();
+      f.T = std::move(X);
+      return f;
+    }
+    X.triangularView<Eigen::StrictlyUpper>() = X.transpose().eval();
+    X.diagonal() = diagonal;
+    f.perm.resize(size_t(n));
+    lapack_int rank = 0;
+    const lapack_int info =
+        LAPACKE_dpstrf(LAPACK_COL_MAJOR, 'U', n, X.data(), n, f.perm.data(), &rank, 0.0);
+    if (info < 0)
+      throw std::runtime_error("LAPACK dpstrf failed (info " + std::to_string(info) +
+                               ") in the Cholesky factor of a Gramian");
+    for (lapack_int& p : f.perm) --p;
+    X.triangularView<Eigen::StrictlyLower>().setZero();
+    X.bottomRows(n - rank).setZero();
   }
-  f.svd.emplace(f.So.triangularView<Eigen::Upper>() * f.Lc);
+  f.T = std::move(X);
+  return f;
+}
+
+// Cholesky factors of the stable part's Gramians, P = Lc Lcᵀ and Q = Lo Loᵀ, and the SVD of
+// Loᵀ Lc (or of its transpose, whichever is one triangular product away).
+struct SqrtFactors {
+  GramianFactor Lc, Lo;
+  Eigen::VectorXd hsv;
+  std::optional<ProductSvd> svd;  // vectors on demand (balanced truncation)
+  bool svd_of_transpose = false;   // svd is of (Loᵀ Lc)ᵀ: its left and right vectors swap
+  double res_c = kNaN, res_o = kNaN;
+  GramianMethod method = GramianMethod::kHammarling;
+
+  // The leading k singular vectors of Loᵀ Lc = W Σ Vᵀ: W (n×k) and V (n×k).
+  void leading_vectors(Index k, Matrix& W, Matrix& V) const {
+    Matrix left, right_t;
+    svd->leading_vectors(k, left, right_t);
+    if (svd_of_transpose) {
+      W = right_t.transpose();
+      V = std::move(left);
+    } else {
+      W = std::move(left);
+      V = right_t.transpose();
+    }
+  }
+};
+
+SqrtFactors sqrt_factors(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs, bool residuals,
+                         GramianMethod method, ReductionSeconds& sec) {
+  SqrtFactors f;
+  const Index n = Ts.rows();
+  const bool block_diagonal = is_block_diagonal(Ts);
+  if (method == GramianMethod::kModalClosedForm && !block_diagonal)
+    throw std::invalid_argument(
+        "Gramians in modal closed form: the Schur form of the model's stable part is not block "
+        "diagonal (the model is not in modal coordinates); use the Hammarling method");
+  f.method = method == GramianMethod::kHammarling || !block_diagonal
+                 ? GramianMethod::kHammarling
+                 : GramianMethod::kModalClosedForm;
+  // The two factors are independent: computed side by side on large models.
+  const bool parallel = n >= 200;
+  auto t0 = std::chrono::steady_clock::now();
+  Matrix product;
+  if (f.method == GramianMethod::kHammarling) {
+    Matrix So;  // Q = Soᵀ So, upper triangular
+    if (parallel) {
+      auto lc = std::async(std::launch::async, [&] { return hammarling_controllability(Ts, Bs); });
+      So = hammarling_observability(Ts, Cs);
+      f.Lc.T = lc.get();
+    } else {
+      f.Lc.T = hammarling_controllability(Ts, Bs);
+      So = hammarling_observability(Ts, Cs);
+    }
+    f.Lo.T = std::move(So);
+    f.Lo.transposed = true;
+    sec.gramians = seconds_since(t0);
+    t0 = std::chrono::steady_clock::now();
+    product = upper_triangular_times(f.Lo.T, f.Lc.T);  // So·Lc
+  } else {
+    auto controllability = [&] { return cholesky_factor(block_diagonal_gramian(Ts, Bs, false)); };
+    auto observability = [&] { return cholesky_factor(block_diagonal_gramian(Ts, Cs, true)); };
+    if (parallel) {
+      auto lc = std::async(std::launch::async, controllability);
+      f.Lo = observability();
+      f.Lc = lc.get();
+    } else {
+      f.Lc = controllability();
+      f.Lo = observability();
+    }
+    sec.gramians = seconds_since(t0);
+    t0 = std::chrono::steady_clock::now();
+    // Lc = Π_c U_cᵀ, Lo = Π_o U_oᵀ: (Loᵀ Lc)ᵀ = (Π_oᵀ Π_c U_cᵀ)ᵀ U_oᵀ = Z·U_oᵀ with the
+    // columns of U_c permuted into Z (contiguous copies), then one dtrmm from the right.
+    std::vector<lapack_int> inverse_c(static_cast<size_t>(n));
+    for (Index j = 0; j < n; ++j)
+      inverse_c[f.Lc.perm.empty() ? size_t(j) : size_t(f.Lc.perm[size_t(j)])] = lapack_int(j);
+    Matrix Z(n, n);
+    for (Index k = 0; k < n; ++k) {
+      const Index row = f.Lo.perm.empty() ? k : f.Lo.perm[size_t(k)];
+      Z.col(k) = f.Lc.T.col(inverse_c[size_t(row)]);
+    }
+    if (n > 0)
+      cblas_dtrmm(CblasColMajor, CblasRight, CblasUpper, CblasTrans, CblasNonUnit, int(n), int(n),
+                  1.0, f.Lo.T.data(), int(n), Z.data(), int(n));
+    product = std::move(Z);
+    f.svd_of_transpose = true;
+  }
+  sec.product = seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  f.svd.emplace(std::move(product));
   f.hsv = f.svd->values();
+  sec.svd = seconds_since(t0);
   if (residuals) {
-    f.res_c = lyap_residual(Ts, f.Lc, Bs, false);
-    f.res_o = lyap_residual(Ts, f.So.transpose(), Cs, true);
+    f.res_c = lyap_residual(Ts, f.Lc.dense(), Bs, false);
+    f.res_o = lyap_residual(Ts, f.Lo.dense(), Cs, true);
   }
   return f;
 }
@@ -402,14 +541,19 @@ HsvResult hankel_singular_values(const StateSpace& sys, const HsvOptions& option
   options.validate();
   sys.validate_continuous("hankel_singular_values");
   HsvResult r;
+  const auto t0 = std::chrono::steady_clock::now();
   const Split sp = split_stable(sys, options.stability_tolerance);
+  r.seconds.schur = seconds_since(t0);
   r.n_unstable = int(sp.nu);
   r.stability_tolerance = sp.tol;
   r.split_condition = sp.zcond;
-  const SqrtFactors f = sqrt_factors(sp.Ts, sp.Bs, sp.Cs, options.compute_residuals);
+  const SqrtFactors f = sqrt_factors(sp.Ts, sp.Bs, sp.Cs, options.compute_residuals,
+                                     options.gramian_method, r.seconds);
   r.hsv = f.hsv;
   r.residual_c = f.res_c;
   r.residual_o = f.res_o;
+  r.gramian_method = f.method;
+  r.seconds.total = seconds_since(t0);
   return r;
 }
 
@@ -440,7 +584,9 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
     throw std::invalid_argument("balanced truncation: order " + std::to_string(options.order) +
                                 " exceeds the model's " + std::to_string(n) + " states");
   BalancedTruncationResult r;
+  const auto t_start = std::chrono::steady_clock::now();
   const Split sp = split_stable(sys, options.stability_tolerance);
+  r.seconds.schur = seconds_since(t_start);
   r.n_unstable = int(sp.nu);
   r.stability_tolerance = sp.tol;
   r.split_condition = sp.zcond;
@@ -452,10 +598,13 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
         std::to_string(sp.tol) + " 1/s)");
 
   const Index ns = sp.ns;
-  const SqrtFactors f = sqrt_factors(sp.Ts, sp.Bs, sp.Cs, options.compute_residuals);
+  const SqrtFactors f = sqrt_factors(sp.Ts, sp.Bs, sp.Cs, options.compute_residuals,
+                                     options.gramian_method, r.seconds);
   r.hsv = f.hsv;
   r.residual_c = f.res_c;
   r.residual_o = f.res_o;
+  r.gramian_method = f.method;
+  auto t0 = std::chrono::steady_clock::now();
   const Index nmin = minimal_order(f.hsv);
   r.n_minimal = int(nmin);
 
@@ -477,12 +626,12 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   if (rs > 0) {
     // The singular vectors the realisation needs: rs pairs, or the minimal order for SPA.
     const Index k = options.method == BalancingMethod::kSquareRoot && options.match_dc_gain ? nmin : rs;
-    Matrix W, Vt;
-    f.svd->leading_vectors(k, W, Vt);
+    Matrix W, V;
+    f.leading_vectors(k, W, V);
     if (options.method == BalancingMethod::kBalancingFree) {
       // Orthonormal bases of span(Lc V₁) and span(Lo W₁) (Varga 1991).
-      const Matrix LcV = f.Lc.triangularView<Eigen::Upper>() * Vt.transpose();
-      const Matrix LoW = f.So.transpose().triangularView<Eigen::Lower>() * W;
+      const Matrix LcV = f.Lc.times(V);
+      const Matrix LoW = f.Lo.times(W);
       Eigen::HouseholderQR<Matrix> qx(LcV), qy(LoW);
       const Matrix X = qx.householderQ() * Matrix::Identity(ns, rs);
       const Matrix Y = qy.householderQ() * Matrix::Identity(ns, rs);
@@ -493,8 +642,8 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
     } else {
       // Balanced realisation of order k (k = rs, or the minimal order for SPA).
       const Eigen::VectorXd is = f.hsv.head(k).cwiseSqrt().cwiseInverse();
-      const Matrix Tl = is.asDiagonal() * (W.transpose() * f.So.triangularView<Eigen::Upper>());
-      const Matrix Tr = (f.Lc.triangularView<Eigen::Upper>() * Vt.transpose()) * is.asDiagonal();
+      const Matrix Tl = is.asDiagonal() * f.Lo.times(W.leftCols(k)).transpose();  // Σ^-½ Wᵀ Loᵀ
+      const Matrix Tr = f.Lc.times(V.leftCols(k)) * is.asDiagonal();               // Lc V Σ^-½
       const Matrix Ab = Tl * sp.Ts * Tr, Bb = Tl * sp.Bs, Cb = sp.Cs * Tr;
       if (options.match_dc_gain && k > rs) {
         // Singular perturbation: set ẋ₂ = 0 in the balanced coordinates.
@@ -534,6 +683,9 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   red.inputs = sys.inputs;
   red.outputs = sys.outputs;
 
+  r.seconds.realisation = seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+
   // A-posteriori H∞ error on a grid: the unstable parts are identical, so G − G_r equals the
   // difference of the stable parts (no rigid-body poles on the axis to step around).
   if (options.frequency_points > 0 && ns > 0) {
@@ -552,6 +704,8 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   } else {
     r.hinf_error = ns > 0 ? kNaN : 0;
   }
+  r.seconds.hinf = seconds_since(t0);
+  r.seconds.total = seconds_since(t_start);
   return r;
 }
 

@@ -65,11 +65,36 @@ struct GramianOptions {
 // such modes off instead).
 GramianFactors gramian_factors(const StateSpace& sys, const GramianOptions& options = {});
 
+// How the square-root method gets the Cholesky factors of the stable part's Gramians.
+enum class GramianMethod {
+  kAuto,        // kModalClosedForm when the stable part's Schur form is block diagonal
+                // (a model in modal coordinates), else kHammarling
+  kHammarling,  // Hammarling's method on the Schur form, O(n³), any stable model
+  // Each Gramian in closed form, one 1×1/2×2 Sylvester equation per pair of modes
+  // (block_diagonal_gramian, O(n²·m)), then its pivoted Cholesky factor (LAPACK dpstrf,
+  // level 3). Needs a block-diagonal Schur form: std::invalid_argument otherwise.
+  kModalClosedForm,
+};
+
+// Wall-clock seconds of each stage of hankel_singular_values and balanced_truncation. The
+// LAPACK floor of a case is schur + svd: the Schur form and the singular values of Loᵀ·Lc,
+// which every square-root method computes; the rest is ours.
+struct ReductionSeconds {
+  double schur = 0;        // ordered real Schur form of A and the stable/unstable split
+  double gramians = 0;     // both Gramian factors (run side by side when n ≥ 200)
+  double product = 0;      // Loᵀ·Lc
+  double svd = 0;          // its singular values (bidiagonalisation + dqds)
+  double realisation = 0;  // balanced truncation: the kept singular vectors, the projection
+  double hinf = 0;         // balanced truncation: the H∞ error on the frequency grid
+  double total = 0;
+};
+
 struct HsvOptions {
   // Re λ ≥ -stability_tolerance (1/s) counts as unstable/marginal: not part of the HSVs.
   // < 0: default_stability_tolerance(A).
   double stability_tolerance = -1;
   bool compute_residuals = false;
+  GramianMethod gramian_method = GramianMethod::kAuto;
   void validate() const;  // throws std::invalid_argument for NaN
 };
 
@@ -81,6 +106,8 @@ struct HsvResult {
   double stability_tolerance = 0;
   double split_condition = 0;  // ‖Z‖_F of the block-diagonalising Sylvester solution (0: none)
   double residual_c = 0, residual_o = 0;  // NaN when not computed
+  GramianMethod gramian_method = GramianMethod::kHammarling;  // the one used (never kAuto)
+  ReductionSeconds seconds;
 };
 
 // Hankel singular values by the square-root method, never sqrt(eig(P·Q)) (which loses
@@ -114,6 +141,7 @@ struct BalancedTruncationOptions {
   // then a golden-section refinement around the largest value. 0 points: no estimate.
   int frequency_points = 200;
   bool compute_residuals = false;  // Lyapunov residuals of the two Gramians, O(n³)
+  GramianMethod gramian_method = GramianMethod::kAuto;  // as HsvOptions
   // Throws std::invalid_argument: tolerance ≤ 0 without an order, NaN, match_dc_gain with
   // kBalancingFree, negative frequency_points.
   void validate() const;
@@ -134,6 +162,8 @@ struct BalancedTruncationResult {
   double residual_c = 0, residual_o = 0;  // NaN when not computed
   bool split_inside_cluster = false;      // σ_r ≈ σ_{r+1} (relative 1e-8): reduced model may
                                           // be non-minimal
+  GramianMethod gramian_method = GramianMethod::kHammarling;  // the one used (never kAuto)
+  ReductionSeconds seconds;
 };
 
 // Balanced truncation of a continuous model, A = U T Uᵀ with the stable eigenvalues first

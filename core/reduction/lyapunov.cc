@@ -31,6 +31,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace modalab::core::reduction {
@@ -246,6 +247,98 @@ Matrix hammarling_controllability(const Matrix& T, const Matrix& F) {
   const Matrix G = F.transpose().rowwise().reverse();  // Fᵀ P
   const Matrix R = hammarling_observability(Tf, G);
   return R.transpose().reverse();  // P Rᵀ P
+}
+
+namespace {
+// LAPACK's solver of op(TL)·X + isgn·X·op(TR) = scale·B for 1×1 and 2×2 TL, TR.
+extern "C" void dlasy2_(const int* ltranl, const int* ltranr, const int* isgn, const int* n1,
+                        const int* n2, const double* tl, const int* ldtl, const double* tr,
+                        const int* ldtr, const double* b, const int* ldb, double* scale,
+                        double* x, const int* ldx, double* xnorm, int* info);
+
+// The diagonal blocks of a quasi-triangular T: (first row, size 1 or 2).
+std::vector<std::pair<Index, int>> diagonal_blocks(const Matrix& T) {
+  std::vector<std::pair<Index, int>> blocks;
+  const Index n = T.rows();
+  for (Index j = 0; j < n;) {
+    const int size = j + 1 < n && T(j + 1, j) != 0.0 ? 2 : 1;
+    blocks.emplace_back(j, size);
+    j += size;
+  }
+  return blocks;
+}
+}  // namespace
+
+bool is_block_diagonal(const Matrix& T) {
+  if (T.rows() != T.cols()) return false;
+  const Index n = T.rows();
+  for (const auto& [first, size] : diagonal_blocks(T))
+    for (Index j = first; j < first + size; ++j) {
+      for (Index i = 0; i < first; ++i)
+        if (T(i, j) != 0.0) return false;
+      for (Index i = first + size; i < n; ++i)
+        if (T(i, j) != 0.0) return false;
+    }
+  return true;
+}
+
+Matrix block_diagonal_gramian(const Matrix& T, const Matrix& F, bool observability) {
+  const Index n = T.rows();
+  if (T.cols() != n || (observability ? F.cols() : F.rows()) != n)
+    throw std::invalid_argument("block-diagonal Gramian: T is " + std::to_string(T.rows()) +
+                                "x" + std::to_string(T.cols()) + ", factor is " +
+                                std::to_string(F.rows()) + "x" + std::to_string(F.cols()));
+  if (!is_block_diagonal(T))
+    throw std::invalid_argument(
+        "block-diagonal Gramian: T has entries outside its diagonal blocks (use Hammarling)");
+  const auto blocks = diagonal_blocks(T);
+  for (const auto& [j, size] : blocks) {
+    // A 1×1 or 2×2 block is stable iff its trace is negative and (2×2) its determinant
+    // positive.
+    const double tr = size == 1 ? T(j, j) : T(j, j) + T(j + 1, j + 1);
+    const double det = size == 1 ? 1.0 : T(j, j) * T(j + 1, j + 1) - T(j, j + 1) * T(j + 1, j);
+    if (!(tr < 0 && det > 0)) {
+      const std::complex<double> disc = std::sqrt(std::complex<double>(tr * tr / 4 - det));
+      throw std::invalid_argument(
+          "block-diagonal Gramian: A is not stable: eigenvalue " +
+          eigenvalue_string(size == 1 ? std::complex<double>(tr) : tr / 2 + disc) +
+          " has real part >= 0, so the Gramian does not exist");
+    }
+  }
+  // Columns of Ft are the states' rows of F (controllability) or columns (observability),
+  // so that both equations read T_i X_ij + X_ij T_jᵀ = -f_i f_jᵀ up to the transposes.
+  const Matrix Ft = observability ? F : Matrix(F.transpose());
+  const Index m = Ft.rows();
+  const int ltranl = observability ? 1 : 0, ltranr = observability ? 0 : 1, isgn = 1;
+  const int ld = int(n), two = 2;
+  Matrix X(n, n);
+  for (size_t bj = 0; bj < blocks.size(); ++bj) {
+    const auto [sj, nj] = blocks[bj];
+    for (size_t bi = 0; bi <= bj; ++bi) {
+      const auto [si, ni] = blocks[bi];
+      double rhs[4], x[4], scale = 1, xnorm = 0;
+      for (int b = 0; b < nj; ++b)
+        for (int a = 0; a < ni; ++a) {
+          double sum = 0;
+          for (Index k = 0; k < m; ++k) sum += Ft(k, si + a) * Ft(k, sj + b);
+          rhs[a + 2 * b] = -sum;
+        }
+      int info = 0;
+      dlasy2_(&ltranl, &ltranr, &isgn, &ni, &nj, &T(si, si), &ld, &T(sj, sj), &ld, rhs, &two,
+              &scale, x, &two, &xnorm, &info);
+      if (info != 0 || scale != 1.0)
+        throw std::runtime_error(
+            "block-diagonal Gramian: LAPACK dlasy2 had to perturb or scale the equation of "
+            "blocks " + std::to_string(si) + " and " + std::to_string(sj) +
+            " (eigenvalues too close to the imaginary axis)");
+      for (int b = 0; b < nj; ++b)
+        for (int a = 0; a < ni; ++a) {
+          X(si + a, sj + b) = x[a + 2 * b];
+          X(sj + b, si + a) = x[a + 2 * b];
+        }
+    }
+  }
+  return X;
 }
 
 LyapunovResult solve_continuous_lyapunov(const Matrix& A, const Matrix& Q,

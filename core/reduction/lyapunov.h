@@ -77,6 +77,21 @@ Matrix hammarling_observability(const Matrix& T, const Matrix& G);
 // non-negative diagonal such that X = R Rᵀ solves T X + X Tᵀ + F Fᵀ = 0 (F is n×m).
 Matrix hammarling_controllability(const Matrix& T, const Matrix& F);
 
+// True when the upper quasi-triangular T (LAPACK's standard form) has nothing outside its
+// 1×1 and 2×2 diagonal blocks: the Schur form of a model in modal coordinates. Its Lyapunov
+// equations then decouple into one small Sylvester equation per pair of blocks.
+bool is_block_diagonal(const Matrix& T);
+
+// The Gramian of a block-diagonal, stable T in closed form, block pair by block pair
+// (LAPACK dlasy2 on each 1×1/2×2 pair, O(n²·m) in all instead of Hammarling's O(n³)):
+//   controllability (observability = false): X with T X + X Tᵀ + F Fᵀ = 0, F is n×m;
+//   observability  (observability = true):  X with Tᵀ X + X T + Fᵀ F = 0, F is m×n.
+// Every entry comes from its own small equation, so it keeps its relative accuracy (no
+// cancellation across modes). Returns the symmetric n×n X (units of F² times s).
+// Throws std::invalid_argument for a T that is not block diagonal, an unstable diagonal
+// block (naming the eigenvalue), or an F of the wrong shape.
+Matrix block_diagonal_gramian(const Matrix& T, const Matrix& F, bool observability);
+
 // Largest real part of the eigenvalues stored in a Schur form, and the eigenvalue.
 std::complex<double> rightmost_eigenvalue(const Eigen::VectorXcd& eigenvalues);
 

@@ -10,6 +10,8 @@
 #include <random>
 #include <sstream>
 #include <cstdlib>
+#include <string>
+#include <vector>
 
 #include "core/control/care.h"
 #include "core/control/traction_drive.h"
@@ -254,4 +256,114 @@ TEST(Lqr, NewtonRefinementImprovesAnUnbalancedSchurSolution) {
             << "; |K_bal - K_bal+N|/|K| " << (plain.K - balanced.K).norm() / balanced.K.norm() << "\n";
   EXPECT_LT((r.K - balanced.K).norm(), 1e-12 * balanced.K.norm());
   EXPECT_LT((plain.K - balanced.K).norm(), 1e-12 * balanced.K.norm());  // default refines
+}
+
+// ---- Structure-preserving doubling against the Schur method ------------------------------
+
+namespace {
+
+// The CARE's defining equation, written here rather than taken from care_residual:
+// ‖AᵀX + XA − X B R⁻¹ Bᵀ X + Q‖_F normalised by ‖Q‖ + 2‖A‖‖X‖ + ‖X‖²‖G‖.
+double defining_residual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                         const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
+                         const Eigen::MatrixXd& X) {
+  const Eigen::MatrixXd G = B * R.llt().solve(B.transpose());
+  const Eigen::MatrixXd Res = A.transpose() * X + X * A - X * G * X + Q;
+  return Res.norm() / (Q.norm() + 2 * A.norm() * X.norm() + X.squaredNorm() * G.norm());
+}
+
+struct CareCase {
+  std::string name;
+  Eigen::MatrixXd A, B, Q, R;
+};
+
+std::vector<CareCase> doubling_cases() {
+  std::vector<CareCase> cases;
+  std::mt19937 g(6);
+  std::normal_distribution<double> nd;
+  for (int n : {10, 50, 200}) {
+    const int m = std::max(1, n / 10);
+    CareCase c{"dense n = " + std::to_string(n), Eigen::MatrixXd(n, n), Eigen::MatrixXd(n, m),
+               {}, Eigen::MatrixXd::Identity(m, m)};
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) c.A(i, j) = nd(g) / std::sqrt(double(n));
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < m; ++j) c.B(i, j) = nd(g);
+    Eigen::MatrixXd C(n / 2, n);
+    for (int i = 0; i < n / 2; ++i)
+      for (int j = 0; j < n; ++j) C(i, j) = nd(g);
+    c.Q = C.transpose() * C;  // rank n/2: only positive semidefinite
+    cases.push_back(c);
+  }
+  // A lightly damped structure in modal coordinates (ω_k = k rad/s, ζ = 0.005), 2 inputs.
+  const int modes = 30, n = 2 * modes;
+  CareCase s{"modal n = 60", Eigen::MatrixXd::Zero(n, n), Eigen::MatrixXd(n, 2),
+             Eigen::MatrixXd::Identity(n, n), Eigen::MatrixXd::Identity(2, 2)};
+  for (int k = 0; k < modes; ++k) {
+    const double w = k + 1.0;
+    s.A.block(2 * k, 2 * k, 2, 2) << 0, 1, -w * w, -2 * 0.005 * w;
+  }
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < 2; ++j) s.B(i, j) = nd(g);
+  cases.push_back(s);
+  // Journal note 2's traction drive: a rigid-body mode and ‖G‖/‖Q‖ ≈ 1e9.
+  const StateSpace td = traction_drive_model({});
+  cases.push_back({"traction drive", td.A, td.B, note_Q(), note_R()});
+  return cases;
+}
+
+}  // namespace
+
+TEST(CareDoubling, AgreesWithTheSchurMethodAndSolvesTheEquation) {
+  for (const CareCase& c : doubling_cases()) {
+    SCOPED_TRACE(c.name);
+    CareOptions schur;
+    schur.method = CareMethod::kSchur;
+    const CareResult d = solve_care(c.A, c.B, c.Q, c.R);
+    const CareResult s = solve_care(c.A, c.B, c.Q, c.R, schur);
+    ASSERT_EQ(d.method, CareMethod::kDoubling) << d.fallback;
+    EXPECT_TRUE(d.fallback.empty());
+    EXPECT_EQ(s.method, CareMethod::kSchur);
+    EXPECT_GT(d.doubling_steps, 0);
+    EXPECT_GT(d.doubling_shift, 0);
+    // The bar: normalised residual ≤ 1e-12, X symmetric positive semidefinite.
+    EXPECT_LE(defining_residual(c.A, c.B, c.Q, c.R, d.X), 1e-12);
+    EXPECT_EQ((d.X - d.X.transpose()).norm(), 0.0);
+    const Eigen::VectorXd ev =
+        Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(d.X, Eigen::EigenvaluesOnly).eigenvalues();
+    EXPECT_GE(ev(0), -1e-10 * ev.cwiseAbs().maxCoeff());
+    // The stabilising solution is unique: both methods find it, to its conditioning.
+    EXPECT_LE((d.X - s.X).norm(), 1e-9 * s.X.norm());
+    const Eigen::VectorXcd cl = Eigen::EigenSolver<Eigen::MatrixXd>(
+                                    c.A - c.B * c.R.llt().solve(c.B.transpose()) * d.X, false)
+                                    .eigenvalues();
+    EXPECT_LT(cl.real().maxCoeff(), 0);
+    EXPECT_LT(d.max_closed_loop_real, 0);
+    std::cout << "  " << c.name << ": " << d.doubling_steps << " doubling steps (shift "
+              << d.doubling_shift << "), residual " << d.schur_residual << " -> " << d.residual
+              << ", |X_d - X_s|/|X| " << (d.X - s.X).norm() / s.X.norm() << "\n";
+  }
+}
+
+TEST(CareDoubling, FallsBackToTheSchurMethodAndSaysWhy) {
+  const CareCase c = doubling_cases()[1];
+  CareOptions o;
+  o.max_doubling_steps = 1;  // far too few for convergence
+  const CareResult r = solve_care(c.A, c.B, c.Q, c.R, o);
+  EXPECT_EQ(r.method, CareMethod::kSchur);
+  EXPECT_NE(r.fallback.find("no convergence in 1 doubling steps"), std::string::npos)
+      << r.fallback;
+  EXPECT_LE(defining_residual(c.A, c.B, c.Q, c.R, r.X), 1e-12);
+}
+
+TEST(CareDoubling, BadOptionsAreRefused) {
+  const CareCase c = doubling_cases()[0];
+  CareOptions o;
+  o.max_doubling_steps = 0;
+  EXPECT_THROW(solve_care(c.A, c.B, c.Q, c.R, o), std::invalid_argument);
+  o = {};
+  o.doubling_tolerance = 0;
+  EXPECT_THROW(solve_care(c.A, c.B, c.Q, c.R, o), std::invalid_argument);
+  o.doubling_tolerance = std::nan("");
+  EXPECT_THROW(solve_care(c.A, c.B, c.Q, c.R, o), std::invalid_argument);
 }

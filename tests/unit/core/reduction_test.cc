@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <random>
+#include <string>
 
 #include "core/reduction/balanced.h"
 #include "core/reduction/lyapunov.h"
@@ -317,6 +318,141 @@ TEST(Hsv, BadModels) {
   s.C(0, 1) = 1;
   s.dt = 0.01;
   EXPECT_THROW(hankel_singular_values(s), std::invalid_argument);  // discrete
+}
+
+// ---- Gramians of a modal model in closed form --------------------------------------------
+
+// Modes ω_k = k rad/s (k = 1..modes) in [q; q̇] blocks, ζ = 0.005: bench_reduction's model.
+StateSpace bench_modal(int modes, std::mt19937& rng) {
+  const int n = 2 * modes;
+  StateSpace s;
+  s.A = Matrix::Zero(n, n);
+  for (int k = 0; k < modes; ++k) {
+    const double w = k + 1.0;
+    s.A.block(2 * k, 2 * k, 2, 2) << 0, 1, -w * w, -2 * 0.005 * w;
+  }
+  s.B = randn(n, 2, rng);
+  s.C = randn(2, n, rng);
+  s.D = Matrix::Zero(2, 2);
+  return s;
+}
+
+TEST(BlockDiagonalGramian, SingleModeKnownAnswerAndBothDefiningEquations) {
+  // One mode q̈ + 2ζωq̇ + ω²q = b u: P = diag(b²/(4ζω³), b²/(4ζω)).
+  const double w = 7, z = 0.01, b = 2;
+  const StateSpace one = single_mode(w, z, b, 1);
+  Eigen::Matrix2d P;
+  P << b * b / (4 * z * w * w * w), 0, 0, b * b / (4 * z * w);
+  EXPECT_LE((block_diagonal_gramian(one.A, one.B, false) - P).norm(), 1e-14 * P.norm());
+
+  // Mixed blocks: lightly damped modes in both 2×2 forms, overdamped 1×1 ones between them.
+  std::mt19937 rng(5);
+  const int n = 2 * 12 + 5;
+  Matrix T = Matrix::Zero(n, n);
+  int j = 0;
+  for (int k = 0; k < 12; ++k, j += 2) {
+    const double wk = 0.5 * (k + 1) * (k + 1), zk = 0.002 * (k + 1);
+    if (k % 2)
+      T.block(j, j, 2, 2) << 0, 1, -wk * wk, -2 * zk * wk;
+    else
+      T.block(j, j, 2, 2) << -zk * wk, wk, -wk, -zk * wk;
+    if (k % 5 == 4) T(j + 2, j + 2) = -3.0 * (k + 1), ++j;
+  }
+  while (j < n) T(j, j) = -0.7 * (j + 1), ++j;
+  ASSERT_TRUE(is_block_diagonal(T));
+  const Matrix F = randn(n, 3, rng), G = randn(2, n, rng);
+  const Matrix X = block_diagonal_gramian(T, F, false);
+  const Matrix Y = block_diagonal_gramian(T, G, true);
+  // T X + X Tᵀ + F Fᵀ = 0 and Tᵀ Y + Y T + Gᵀ G = 0, normalised as lyapunov.h does; each entry
+  // comes from one 2×2 solve, so the residual is a few ε.
+  const Matrix FF = F * F.transpose(), GG = G.transpose() * G;
+  EXPECT_LE((T * X + X * T.transpose() + FF).norm() / (2 * T.norm() * X.norm() + FF.norm()),
+            1e-15);
+  EXPECT_LE((T.transpose() * Y + Y * T + GG).norm() / (2 * T.norm() * Y.norm() + GG.norm()),
+            1e-15);
+  EXPECT_EQ((X - X.transpose()).norm(), 0.0);
+  // The same as Bartels-Stewart on the full equation.
+  const Matrix Xbs = solve_continuous_lyapunov(T, FF).X;
+  EXPECT_LE((X - Xbs).norm(), 1e-12 * X.norm());
+}
+
+TEST(BlockDiagonalGramian, BadInput) {
+  Matrix T(4, 4);
+  T << -1, 2, 0, 0, -2, -1, 0, 0, 0, 0, -3, 0, 0, 0, 0, -4;
+  const Matrix F = Matrix::Ones(4, 1);
+  EXPECT_NO_THROW(block_diagonal_gramian(T, F, false));
+  Matrix coupled = T;
+  coupled(0, 3) = 1e-3;  // one coupling term: not a modal model
+  EXPECT_FALSE(is_block_diagonal(coupled));
+  EXPECT_THROW(block_diagonal_gramian(coupled, F, false), std::invalid_argument);
+  Matrix unstable = T;
+  unstable(2, 2) = 0.5;
+  try {
+    block_diagonal_gramian(unstable, F, false);
+    ADD_FAILURE() << "an unstable block was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("eigenvalue 0.5"), std::string::npos) << e.what();
+  }
+  Matrix undamped = T;
+  undamped(0, 0) = undamped(1, 1) = 0;  // ±2i: on the axis
+  EXPECT_THROW(block_diagonal_gramian(undamped, F, false), std::invalid_argument);
+  EXPECT_THROW(block_diagonal_gramian(T, Matrix::Ones(3, 1), false), std::invalid_argument);
+  EXPECT_THROW(block_diagonal_gramian(T, Matrix::Ones(4, 1), true), std::invalid_argument);
+}
+
+TEST(Hsv, ModalClosedFormAgreesWithHammarlingWithinTheIssuesBound) {
+  // Issue 18: a faster method's HSVs agree with the square-root method's (Hammarling) to
+  // 1e-10 of σ₁, all of them; the closed form is chosen by itself for a modal model.
+  std::mt19937 rng(18);
+  const StateSpace m = bench_modal(200, rng);
+  HsvOptions ham;
+  ham.gramian_method = GramianMethod::kHammarling;
+  ham.compute_residuals = true;
+  const HsvResult h = hankel_singular_values(m, ham);
+  HsvOptions automatic;
+  automatic.compute_residuals = true;
+  const HsvResult c = hankel_singular_values(m, automatic);
+  EXPECT_EQ(h.gramian_method, GramianMethod::kHammarling);
+  ASSERT_EQ(c.gramian_method, GramianMethod::kModalClosedForm);
+  ASSERT_EQ(c.hsv.size(), 400);
+  EXPECT_LE((c.hsv - h.hsv).cwiseAbs().maxCoeff(), 1e-10 * h.hsv(0));
+  // Relative agreement down to σ_n (≈ σ₁/1e4 here), both Gramians solved to rounding.
+  EXPECT_LE(((c.hsv - h.hsv).array() / h.hsv.array()).abs().maxCoeff(), 1e-9);
+  EXPECT_LE(c.residual_c, 1e-14);
+  EXPECT_LE(c.residual_o, 1e-14);
+  EXPECT_GT(c.seconds.total, 0.0);
+  EXPECT_GE(c.seconds.total, c.seconds.schur + c.seconds.gramians + c.seconds.svd);
+
+  // Truncation from the closed-form factors is balanced and meets Glover's bounds.
+  BalancedTruncationOptions o;
+  o.order = 20;
+  const BalancedTruncationResult bt = balanced_truncation(m, o);
+  EXPECT_EQ(bt.gramian_method, GramianMethod::kModalClosedForm);
+  EXPECT_LE(balanced_residual(bt), 1e-12);
+  EXPECT_GE(bt.hinf_error, bt.hsv(20) * (1 - 1e-6));
+  EXPECT_LE(bt.hinf_error, bt.error_bound * (1 + 1e-9));
+  o.method = BalancingMethod::kBalancingFree;
+  const BalancedTruncationResult bf = balanced_truncation(m, o);
+  EXPECT_LE(bf.hinf_error, bf.error_bound * (1 + 1e-9));
+}
+
+TEST(Hsv, ModalClosedFormWithAnUncontrollableModeAndOnADenseModel) {
+  std::mt19937 rng(19);
+  StateSpace m = bench_modal(20, rng);
+  m.B.middleRows(10, 2).setZero();  // mode 6 cannot be excited: P is singular
+  HsvOptions ham;
+  ham.gramian_method = GramianMethod::kHammarling;
+  const HsvResult h = hankel_singular_values(m, ham);
+  const HsvResult c = hankel_singular_values(m);
+  ASSERT_EQ(c.gramian_method, GramianMethod::kModalClosedForm);
+  EXPECT_LE((c.hsv - h.hsv).cwiseAbs().maxCoeff(), 1e-10 * h.hsv(0));
+  EXPECT_LE(c.hsv(39), 1e-12 * c.hsv(0));  // the two states of the hidden mode
+  // Asked for explicitly on a model that is not in modal coordinates: refused, named.
+  HsvOptions closed;
+  closed.gramian_method = GramianMethod::kModalClosedForm;
+  const StateSpace dense = similarity(m, random_orthogonal(40, rng));
+  EXPECT_THROW(hankel_singular_values(dense, closed), std::invalid_argument);
+  EXPECT_EQ(hankel_singular_values(dense).gramian_method, GramianMethod::kHammarling);
 }
 
 // ---- Frequency response -----------------------------------------------------------------
