@@ -1,6 +1,7 @@
 # benchmarks: print figures, never part of the test run (docs/benchmarks.md)
 
-# Hankel singular values and balanced truncation to order 20, n = 100/400/1000 (docs/reduction.md).
+# Hankel singular values and balanced truncation to order 20, n = 100/400/1000, per stage and
+# against the LAPACK floor; bench/peers/side_by_side.sh runs Octave beside it (docs/reduction.md).
 add_executable(bench_reduction reduction_bench.cc)
 target_link_libraries(bench_reduction PRIVATE modalab_core)
 
@@ -20,7 +21,8 @@ target_link_libraries(bench_ssi PRIVATE modalab_core)
 add_executable(bench_signal signal_bench.cc)
 target_link_libraries(bench_signal PRIVATE modalab_core)
 
-# CARE/LQR, n = 100/400/1000 dense, per stage, vs Octave's SLICOT (docs/servo.md).
+# CARE/LQR, dense n = 100/400/1000 and modal structures, per stage; Octave's care beside it
+# through bench/peers/side_by_side.sh (docs/servo.md).
 add_executable(bench_control control_bench.cc)
 target_link_libraries(bench_control PRIVATE modalab_core)
 

@@ -5,7 +5,6 @@
 // With --peer-dir DIR it also writes each model and its timings for
 // bench/peers/side_by_side.sh, which times GNU Octave on the same files.
 //   bench_reduction [--peer-dir DIR] [--modal-only] [N ...]    (default 100 400 1000)
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -20,10 +19,6 @@
 using namespace modalab::core::reduction;
 
 namespace {
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
 // n/2 modes ω_k = k rad/s in [q; q̇] form, random B, C, then a random orthogonal
 // similarity: A is dense (the Schur form has to be computed for real).
 StateSpace dense_modal(int n, double zeta, unsigned seed, bool rotate) {
@@ -54,13 +49,14 @@ StateSpace dense_modal(int n, double zeta, unsigned seed, bool rotate) {
   return s;
 }
 
-template <class F>
-double best_of(int reps, F&& f) {
-  double best = 1e300;
-  for (int i = 0; i < reps; ++i) {
-    const auto t0 = std::chrono::steady_clock::now();
-    f();
-    best = std::min(best, seconds_since(t0));
+// The result of the fastest of `reps` calls (by its own seconds.total), so that the stage
+// figures and the total come from the same call.
+template <class Result, class F>
+Result fastest(int reps, F&& f) {
+  Result best = f();
+  for (int i = 1; i < reps; ++i) {
+    Result r = f();
+    if (r.seconds.total < best.seconds.total) best = std::move(r);
   }
   return best;
 }
@@ -107,22 +103,26 @@ int main(int argc, char** argv) {
       if (!peer_dir.empty())
         modalab::bench::write_matrices(peer_dir + "/" + model + "-" + std::to_string(n) + ".bin",
                                        {&s.A, &s.B, &s.C, &s.D});
-      const int reps = n <= 400 ? 3 : 1;
-      HsvResult h;
-      const double t_hsv = best_of(reps, [&] { h = hankel_singular_values(s); });
+      const int reps = n <= 400 ? 3 : n <= 2000 ? 2 : 1;  // as bench/peers/peer_reduction.m
+      const HsvResult h = fastest<HsvResult>(reps, [&] { return hankel_singular_values(s); });
       BalancedTruncationOptions o;
       o.order = 20;
       o.frequency_points = 0;
-      BalancedTruncationResult r;
-      const double t_bt = best_of(reps, [&] { r = balanced_truncation(s, o); });
-      const ReductionSeconds bt_seconds = r.seconds;
+      const BalancedTruncationResult b =
+          fastest<BalancedTruncationResult>(reps, [&] { return balanced_truncation(s, o); });
       o.frequency_points = 200;
-      const double t_bte = n <= 2000 ? best_of(1, [&] { r = balanced_truncation(s, o); }) : NAN;
-      const ReductionSeconds& hs = h.seconds;
-      const double floor_h = hs.schur + hs.svd, floor_b = bt_seconds.schur + bt_seconds.svd;
+      BalancedTruncationResult r = b;
+      double t_bte = NAN;
+      if (n <= 2000) {
+        r = balanced_truncation(s, o);
+        t_bte = r.seconds.total;
+      }
+      const ReductionSeconds &hs = h.seconds, &bs = b.seconds;
+      const double t_hsv = hs.total, t_bt = bs.total;
       std::printf("%6d %8s | %8.3f %9.3f %8.3f %8.3f %9.3f %7.2f | %9.3f %8.2f %10.3f %9d\n", n,
                   method_name(h.gramian_method), hs.schur, hs.gramians, hs.product, hs.svd,
-                  t_hsv, t_hsv / floor_h, t_bt, t_bt / floor_b, t_bte, r.frequencies_evaluated);
+                  t_hsv, t_hsv / (hs.schur + hs.svd), t_bt, t_bt / (bs.schur + bs.svd), t_bte,
+                  r.frequencies_evaluated);
       std::printf("    sigma_1 %.6g  sigma_20 %.6g  sigma_21 %.6g  bound %.3g  hinf %.3g\n",
                   h.hsv(0), h.hsv(19), h.hsv(20), r.error_bound, r.hinf_error);
       std::fflush(stdout);

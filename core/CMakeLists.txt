@@ -3,6 +3,7 @@
 add_library(modalab_core
   data/run.cc
   data/block_codec.cc
+  linalg/blas_threads.cc
   linalg/schur.cc
   reduction/lyapunov.cc
   reduction/balanced.cc

@@ -1,7 +1,7 @@
 ## octave-cli peer_reduction.m DIR: Octave's control package (SLICOT AB13AD through hsvd,
 ## AB09ID through btamodred, square-root method) on the models bench_reduction wrote to
 ## DIR (modal-N.bin, rotated-N.bin: A, B, C, D), timed like ours (best of 3 for n <= 400,
-## else one call). Appends "CASE<TAB>SECONDS" lines to DIR/octave.tsv and prints the
+## of 2 up to 2000, else one call). Appends "CASE<TAB>SECONDS" lines to DIR/octave.tsv and prints the
 ## largest difference between Octave's HSVs and ours (DIR/*-N-hsv.bin) relative to σ₁.
 addpath (fileparts (mfilename ("fullpath")));
 [dir, out] = peer_setup ();
@@ -17,7 +17,7 @@ for model = {"modal", "rotated"}
   for n = sort (sizes)
     M = read_matrices (fullfile (dir, sprintf ("%s-%d.bin", model{1}, n)));
     sys = ss (M{1}, M{2}, M{3}, M{4});
-    reps = 1 + 2 * (n <= 400);
+    reps = 1 + (n <= 2000) + (n <= 400);
     [t_hsv, hsv] = best_of (reps, @() hsvd (sys));
     [t_bt, red] = best_of (reps, @() btamodred (sys, 20, "method", "sr"));
     ours = read_matrices (fullfile (dir, sprintf ("%s-%d-hsv.bin", model{1}, n))){1};

@@ -3,16 +3,20 @@
 # the same models, one right after the other on this machine, with the ratio per case.
 # bench_reduction and bench_control write every model they time (and their own timings)
 # into a scratch directory; peer_reduction.m and peer_care.m read the same files in Octave and time
-# hsvd, btamodred (square root, order 20) and care the same way (best of 3 or 5 at the
-# small sizes, else one call). Installs octave and octave-control from Debian when they are
+# hsvd, btamodred (square root, order 20) and care the same way (best of 5, 3 or 2 calls
+# by size, one at the largest). Both run with the memory policy of the modalab daemons
+# (glibc keeps freed blocks up to 32 MiB for reuse: MALLOC_MMAP_THRESHOLD_,
+# MALLOC_TRIM_THRESHOLD_), since first-touch page faults of fresh n×n temporaries cost as
+# much as the arithmetic on this VM at n ≤ 2000. Installs octave and octave-control from Debian when they are
 # missing (a benchmark dependency only, not in deploy/install-deps.sh). A benchmark: it
 # prints figures and never fails on them. Run it on an idle machine: the ratio of two
 # noisy timings is noisier than either.
 #
 # Usage: bench/peers/side_by_side.sh [--sizes "100 400 1000 2000"] [--care "100 400 1000"]
-#                                    [--build DIR] [--keep DIR]
+#                                    [--care-modal "400 1000"] [--build DIR] [--keep DIR]
 #   --sizes  reduction model sizes (modal and rotated), default "100 400 1000 2000"
 #   --care   dense CARE sizes, default "100 400 1000"; "" skips CARE
+#   --care-modal  CARE sizes of a lightly damped modal structure (m = 2), default "400 1000"
 #   --build  the build tree with bin/bench_reduction, bin/bench_control (default build)
 #   --keep   write the models and timings into DIR and keep them (default: a temporary
 #            directory, removed at the end)
@@ -21,12 +25,14 @@ here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
 sizes="100 400 1000 2000"
 care_sizes="100 400 1000"
+care_modal="400 1000"
 build="$root/build"
 keep=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --sizes) sizes=$2; shift 2 ;;
     --care) care_sizes=$2; shift 2 ;;
+    --care-modal) care_modal=$2; shift 2 ;;
     --build) build=$2; shift 2 ;;
     --keep) keep=$2; shift 2 ;;
     -h|--help) sed -n '2,/^set -u/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; exit 0 ;;
@@ -66,19 +72,21 @@ echo "# Octave $octave_version; BLAS of both: $blas; OPENBLAS_NUM_THREADS=${OPEN
 echo "# models and timings in $dir"
 echo
 
+export MALLOC_MMAP_THRESHOLD_=33554432 MALLOC_TRIM_THRESHOLD_=1073741824
+
 echo "## modalab: bench_reduction $sizes"
 # shellcheck disable=SC2086
 "$build/bin/bench_reduction" --peer-dir "$dir" $sizes
-if [ -n "$care_sizes" ]; then
+if [ -n "$care_sizes$care_modal" ]; then
   echo
-  echo "## modalab: bench_control $care_sizes"
+  echo "## modalab: bench_control $care_sizes --modal $care_modal"
   # shellcheck disable=SC2086
-  "$build/bin/bench_control" --peer-dir "$dir" $care_sizes
+  "$build/bin/bench_control" --peer-dir "$dir" $care_sizes --modal $care_modal
 fi
 echo
 echo "## Octave ($(uptime | sed 's/.*load/load/'))"
 octave-cli --no-gui --norc -q "$here/peer_reduction.m" "$dir"
-[ -n "$care_sizes" ] && octave-cli --no-gui --norc -q "$here/peer_care.m" "$dir"
+[ -n "$care_sizes$care_modal" ] && octave-cli --no-gui --norc -q "$here/peer_care.m" "$dir"
 
 echo
 echo "## side by side (seconds; speed-up = Octave / modalab)"

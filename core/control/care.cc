@@ -25,6 +25,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -196,10 +197,13 @@ Eigen::MatrixXd structured_doubling(const Eigen::MatrixXd& A, const Eigen::Matri
   return {};
 }
 
-// γ for the Cayley transform: the geometric mean of the smallest and largest |λ| of A
-// (closed-loop eigenvalues are of A's scale), so that the spectrum's ends map equally far
-// inside the unit circle; 1 when A has no non-zero eigenvalue. Nudged off an eigenvalue of A.
-double doubling_shift(const Eigen::VectorXcd& eigenvalues) {
+// γ for the Cayley transform: the geometric mean of the ends of the closed loop's expected
+// spectrum, so that both map equally far inside the unit circle. Its ends are estimated by
+// the smallest and largest |λ| of A, the largest raised to weight_scale = √(‖G‖₂‖Q‖₂) (1/s)
+// when the weights dominate (the closed loop's poles move out to about that radius: dense
+// n = 400 needs 9 doubling steps with it, 11 without). 1 when both are 0; nudged off an
+// eigenvalue of A.
+double doubling_shift(const Eigen::VectorXcd& eigenvalues, double weight_scale) {
   double hi = 0;
   for (Eigen::Index i = 0; i < eigenvalues.size(); ++i)
     if (std::isfinite(std::abs(eigenvalues(i)))) hi = std::max(hi, std::abs(eigenvalues(i)));
@@ -210,6 +214,8 @@ double doubling_shift(const Eigen::VectorXcd& eigenvalues) {
     const double a = std::abs(eigenvalues(i));
     if (a > 1e-8 * hi && std::isfinite(a)) lo = std::min(lo, a);
   }
+  if (std::isfinite(weight_scale)) hi = std::max(hi, weight_scale);
+  if (!std::isfinite(lo)) lo = hi;
   double gamma = hi > 0 ? std::sqrt(lo * hi) : 1.0;
   for (Eigen::Index i = 0; i < eigenvalues.size(); ++i)
     if (std::abs(eigenvalues(i) - gamma) < 1e-6 * gamma) gamma *= 1.1;
@@ -235,6 +241,15 @@ struct Prepared {
   Eigen::MatrixXd M;      // L⁻¹ Bᵀ with R = L Lᵀ: G = Mᵀ M
   Eigen::MatrixXd G;      // B R⁻¹ Bᵀ
   Eigen::LLT<Eigen::MatrixXd> llt;
+  // ‖G‖₂ = λmax(M Mᵀ), from the m×m Gram matrix.
+  double norm2_G() const {
+    if (M.size() == 0) return 0;
+    const Eigen::MatrixXd gram = M * M.transpose();
+    return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(gram, Eigen::EigenvaluesOnly)
+        .eigenvalues()
+        .cwiseAbs()
+        .maxCoeff();
+  }
 };
 
 void check_shapes(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& Q,
@@ -321,6 +336,9 @@ class StateWeight {
     }
   }
 
+  // ‖Q‖₂ (Q is symmetric: its largest |eigenvalue|).
+  double norm2() const { return eigenvalues_.size() ? eigenvalues_.cwiseAbs().maxCoeff() : 0; }
+
   Eigen::MatrixXd factor() const {
     const Eigen::Index n = Q_.rows();
     Eigen::MatrixXd vectors;
@@ -375,19 +393,15 @@ Eigen::MatrixXd compress_columns(const Eigen::MatrixXd& M) {
 // controllable. Reordered with the unstable ones leading, A = V [Tu' *; 0 Ts'] Vᵀ: their
 // right eigenvectors lie in span V1, so (A, C) is detectable iff (Tu', C V1) is observable.
 // Each decision by the staircase, cross-checked by PBH.
-// Returns the eigenvalues of A (the doubling's shift is chosen from them).
-Eigen::VectorXcd check_stabilisable_and_detectable(const Eigen::MatrixXd& A,
-                                                   const Eigen::MatrixXd& B,
-                                                   const StateWeight& weight, double delta,
-                                                   const StructureOptions& so,
-                                                   const CareNames& nm) {
+// s is that Schur form of A with the eigenvalues of Re λ < −delta leading.
+void check_stabilisable_and_detectable(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                                       const StateWeight& weight, double delta,
+                                       const StructureOptions& so, const CareNames& nm,
+                                       linalg::RealSchur s) {
   const std::string& what = nm.equation;
   const Eigen::Index n = A.rows();
-  linalg::RealSchur s =
-      linalg::real_schur(A, [delta](std::complex<double> z) { return z.real() < -delta; });
-  const Eigen::VectorXcd eigenvalues_of_a = s.eigenvalues;
   const Eigen::Index nu = n - s.selected;
-  if (nu == 0) return eigenvalues_of_a;
+  if (nu == 0) return;
   auto refuse = [&](const StructureResult& r, const std::string& pair,
                     const std::string& property, const std::string& mode_word) {
     bool pbh_fail = false;
@@ -431,7 +445,6 @@ Eigen::VectorXcd check_stabilisable_and_detectable(const Eigen::MatrixXd& A,
   refuse(observability(s.T.topLeftCorner(nu2, nu2),
                        compress_columns((C * s.U.leftCols(nu2)).transpose()).transpose(), scaled),
          nm.q_pair, nm.q_property, nm.q_mode);
-  return eigenvalues_of_a;
 }
 
 struct Residual {
@@ -576,11 +589,12 @@ Eigen::MatrixXd solve_by_hamiltonian_schur(const Eigen::MatrixXd& A, const Prepa
 // sets res.fallback when doubling fails or its X is not stabilising.
 Eigen::MatrixXd solve_by_doubling(const Eigen::MatrixXd& A, const Prepared& p,
                                   const Eigen::MatrixXd& Q, double rho, double na, double ng,
-                                  double nq, Eigen::VectorXcd eigenvalues_of_a,
-                                  const CareOptions& options, CareResult& res) {
+                                  double nq, double g2, double q2,
+                                  Eigen::VectorXcd eigenvalues_of_a, const CareOptions& options,
+                                  CareResult& res) {
   auto t = std::chrono::steady_clock::now();
   if (eigenvalues_of_a.size() == 0) eigenvalues_of_a = eigenvalues(A);
-  res.doubling_shift = doubling_shift(eigenvalues_of_a);
+  res.doubling_shift = doubling_shift(eigenvalues_of_a, std::sqrt(g2 * q2));
   std::string failure;
   Eigen::MatrixXd X = structured_doubling(A, rho * p.G, Q / rho, res.doubling_shift,
                                           options.max_doubling_steps,
@@ -639,9 +653,23 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   if (n == 0) return res;
   auto t = std::chrono::steady_clock::now();
   Eigen::VectorXcd eigenvalues_of_a;
+  // The structure checks of unstable modes run beside the doubling, which needs only A's
+  // eigenvalues (its shift); their refusal is raised before any result is used.
+  std::future<void> pending_checks;
   if (options.check_stabilizability) {
-    eigenvalues_of_a = check_stabilisable_and_detectable(A, B, weight, options.axis_tolerance * na,
-                                                         options.structure, nm);
+    const double delta = options.axis_tolerance * na;
+    linalg::RealSchur s =
+        linalg::real_schur(A, [delta](std::complex<double> z) { return z.real() < -delta; });
+    eigenvalues_of_a = s.eigenvalues;
+    const bool unstable_modes = s.selected < n;
+    auto verify = [&A, &B, &weight, delta, &options, &nm, s = std::move(s)]() mutable {
+      check_stabilisable_and_detectable(A, B, weight, delta, options.structure, nm,
+                                        std::move(s));
+    };
+    if (unstable_modes && options.method == CareMethod::kDoubling)
+      pending_checks = std::async(std::launch::async, std::move(verify));
+    else
+      verify();
   }
   res.seconds.checks = detail::seconds_since(t);
 
@@ -650,7 +678,13 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   if (options.scale_hamiltonian && ng > 0 && nq > 0) rho = std::sqrt(nq / ng);
   Eigen::MatrixXd X;
   if (options.method == CareMethod::kDoubling)
-    X = solve_by_doubling(A, p, Q, rho, na, ng, nq, eigenvalues_of_a, options, res);
+    X = solve_by_doubling(A, p, Q, rho, na, ng, nq, p.norm2_G(), weight.norm2(),
+                          eigenvalues_of_a, options, res);
+  if (pending_checks.valid()) {
+    t = std::chrono::steady_clock::now();
+    pending_checks.get();  // rethrows the refusal
+    res.seconds.checks += detail::seconds_since(t);
+  }
   if (X.size() == 0) X = solve_by_hamiltonian_schur(A, p, Q, rho, na, ng, nq, options, res);
   res.max_closed_loop_real = res.closed_loop_eigenvalues.real().maxCoeff();
   res.X = std::move(X);

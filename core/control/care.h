@@ -94,7 +94,9 @@ struct CareResult {
   // Wall-clock seconds per stage (bench/control_bench.cc prints them).
   struct Seconds {
     double weights = 0;            // R's and Q's checks and factors
-    double checks = 0;             // stabilisability and detectability (one Schur form of A)
+    double checks = 0;             // stabilisability and detectability (one Schur form of A);
+                                   // with doubling, the staircase runs beside it: only the
+                                   // wait for it after the doubling counts here
     double doubling = 0;           // the doubling steps (kDoubling)
     double hamiltonian_schur = 0;  // ordered real Schur form of the 2n×2n Hamiltonian (kSchur)
     double solve_x = 0;            // X from the invariant subspace and its residual

@@ -1,8 +1,11 @@
 #include "core/linalg/schur.h"
 
+#include "core/linalg/blas_threads.h"
+
 #include <lapacke.h>
 
 #include <algorithm>
+#include <optional>
 #include <cmath>
 
 #include <stdexcept>
@@ -136,6 +139,8 @@ RealSchur real_schur(const Matrix& A, const std::function<bool(std::complex<doub
     return s;
   }
   lapack_int info;
+  std::optional<BlasThreads> single;
+  if (n < kSingleThreadedLapackBelow) single.emplace(1);
   if (select) {
     g_select = &select;
     info = LAPACKE_dgees(LAPACK_COL_MAJOR, 'V', 'S', select_trampoline, n, s.T.data(), n, &sdim,

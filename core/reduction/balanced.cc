@@ -12,6 +12,8 @@
 // half the FRF peak norm (modal.h implements the test-data side).
 #include "core/reduction/balanced.h"
 
+#include "core/linalg/blas_threads.h"
+
 #include <cblas.h>
 #include <lapacke.h>
 
@@ -46,6 +48,8 @@ class ProductSvd {
     const lapack_int n = lapack_int(a_.rows());
     values_.resize(n);
     if (n == 0) return;
+    std::optional<linalg::BlasThreads> single;
+    if (n < linalg::kSingleThreadedLapackBelow) single.emplace(1);
     e_.resize(std::max<lapack_int>(n - 1, 1));
     tauq_.resize(n);
     taup_.resize(n);
@@ -64,10 +68,15 @@ class ProductSvd {
   // The leading k left (U: n×k) and right (Vt: k×n) singular vectors, 0 ≤ k ≤ n.
   void leading_vectors(Index k, Matrix& U, Matrix& Vt) const {
     const lapack_int n = lapack_int(a_.rows()), kk = lapack_int(k);
+    std::optional<linalg::BlasThreads> single;
+    if (n < linalg::kSingleThreadedLapackBelow) single.emplace(1);
     Matrix u(n, kk), v(n, kk);
     if (kk > 0 && 4 * kk <= n) {
       Eigen::VectorXd d = d_, e = e_, s(n);
-      Matrix z(2 * n, kk);
+      // dbdsvdx's Z needs NS + 1 columns ("the user must ensure that at least K = NS+1
+      // columns are supplied"): with kk it wrote 2n doubles past the end (heap corruption
+      // seen at n = 2500, BT to order 20).
+      Matrix z(2 * n, kk + 1);
       std::vector<lapack_int> superb(12 * size_t(n));
       lapack_int found = 0;
       check(LAPACKE_dbdsvdx(LAPACK_COL_MAJOR, 'U', 'V', 'I', n, d.data(), e.data(), 0, 0, 1, kk,
@@ -76,8 +85,8 @@ class ProductSvd {
       if (found != kk)
         throw std::runtime_error("LAPACK dbdsvdx found " + std::to_string(found) + " of the " +
                                  std::to_string(kk) + " leading singular vectors of Loᵀ·Lc");
-      u = z.topRows(n);
-      v = z.bottomRows(n);
+      u = z.topLeftCorner(n, kk);
+      v = z.bottomLeftCorner(n, kk);
     } else if (kk > 0) {
       Eigen::VectorXd d = d_, e = e_;
       Matrix ub(n, n), vtb(n, n);
@@ -281,9 +290,12 @@ SqrtFactors sqrt_factors(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs, b
   f.method = method == GramianMethod::kHammarling || !block_diagonal
                  ? GramianMethod::kHammarling
                  : GramianMethod::kModalClosedForm;
-  // The two factors are independent: computed side by side on large models.
+  // The two factors are independent: computed side by side on large models, each with a
+  // single-threaded BLAS (OpenBLAS's spinning threads would take the other core).
   const bool parallel = n >= 200;
   auto t0 = std::chrono::steady_clock::now();
+  std::optional<linalg::BlasThreads> single;
+  if (parallel) single.emplace(1);
   Matrix product;
   if (f.method == GramianMethod::kHammarling) {
     Matrix So;  // Q = Soᵀ So, upper triangular
@@ -298,6 +310,7 @@ SqrtFactors sqrt_factors(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs, b
     f.Lo.T = std::move(So);
     f.Lo.transposed = true;
     sec.gramians = seconds_since(t0);
+    single.reset();
     t0 = std::chrono::steady_clock::now();
     product = upper_triangular_times(f.Lo.T, f.Lc.T);  // So·Lc
   } else {
@@ -312,6 +325,7 @@ SqrtFactors sqrt_factors(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs, b
       f.Lo = observability();
     }
     sec.gramians = seconds_since(t0);
+    single.reset();
     t0 = std::chrono::steady_clock::now();
     // Lc = Π_c U_cᵀ, Lo = Π_o U_oᵀ: (Loᵀ Lc)ᵀ = (Π_oᵀ Π_c U_cᵀ)ᵀ U_oᵀ = Z·U_oᵀ with the
     // columns of U_c permuted into Z (contiguous copies), then one dtrmm from the right.

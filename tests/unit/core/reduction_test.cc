@@ -455,6 +455,23 @@ TEST(Hsv, ModalClosedFormWithAnUncontrollableModeAndOnADenseModel) {
   EXPECT_EQ(hankel_singular_values(dense).gramian_method, GramianMethod::kHammarling);
 }
 
+TEST(BalancedTruncation, LargeModalModelWithFewKeptVectors) {
+  // n = 2600, order 20: the leading singular vectors by dbdsvdx, whose Z needs one column
+  // more than it returns. With exactly 20 columns LAPACK wrote 2n doubles past the end and
+  // glibc aborted ("free(): invalid pointer") from n ≈ 2500 on; the unsanitised LAPACK hid
+  // it from ASan at the suite's sizes.
+  std::mt19937 rng(26);
+  const StateSpace m = bench_modal(1300, rng);
+  BalancedTruncationOptions o;
+  o.order = 20;
+  o.frequency_points = 0;
+  const BalancedTruncationResult r = balanced_truncation(m, o);
+  ASSERT_EQ(r.order, 20);
+  EXPECT_EQ(r.gramian_method, GramianMethod::kModalClosedForm);
+  EXPECT_LE(balanced_residual(r), 1e-12);
+  EXPECT_NEAR(r.error_bound, 2 * r.hsv.tail(2600 - 20).sum(), 1e-12 * r.error_bound);
+}
+
 // ---- Frequency response -----------------------------------------------------------------
 
 TEST(FrequencyResponseTest, MatchesDenseSolve) {
