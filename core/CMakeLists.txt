@@ -14,6 +14,7 @@ add_library(modalab_core
   control/traction_drive.cc
   control/structure.cc
   control/care.cc
+  control/dare.cc
   control/lqg.cc
   control/response.cc
   control/servo_spec.cc

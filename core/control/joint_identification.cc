@@ -21,6 +21,8 @@
 // level that dominates its channel's innovations.
 #include "core/control/joint_identification.h"
 
+#include "core/control/dare.h"
+
 #include <ceres/ceres.h>
 
 #include <algorithm>
@@ -129,38 +131,6 @@ struct Predictor {
   double logdet = 0;    // log det S
 };
 
-// Stabilising solution of the filter Riccati equation P = A P Aᵀ − A P Cᵀ (C P Cᵀ +
-// R)⁻¹ C P Aᵀ + Q by the structure-preserving doubling algorithm (the dual of the control
-// form: A → Aᵀ, G = Cᵀ R⁻¹ C, H₀ = Q; H_k → P quadratically). Needs (A, C) detectable and
-// (A, Q^½) stabilisable: the motor-torque noise reaches every mode (the joint is
-// controllable) and the sensors see every mode. False when it does not converge.
-bool filter_riccati(const MatrixXd& A, const MatrixXd& C, const MatrixXd& Q, const VectorXd& r,
-                    MatrixXd& P) {
-  const Index n = A.rows();
-  MatrixXd Ak = A.transpose();
-  MatrixXd G = C.transpose() * r.cwiseInverse().asDiagonal() * C;
-  MatrixXd H = Q;
-  const MatrixXd I = MatrixXd::Identity(n, n);
-  for (int it = 0; it < 80; ++it) {
-    Eigen::PartialPivLU<MatrixXd> lu(I + G * H);
-    const MatrixXd WA = lu.solve(Ak), WG = lu.solve(G);
-    MatrixXd Hn = H + Ak.transpose() * H * WA;
-    MatrixXd Gn = G + Ak * WG * Ak.transpose();
-    Ak = Ak * WA;
-    Hn = 0.5 * (Hn + Hn.transpose()).eval();
-    Gn = 0.5 * (Gn + Gn.transpose()).eval();
-    if (!Hn.allFinite()) return false;
-    const double change = (Hn - H).norm();
-    H = std::move(Hn);
-    G = std::move(Gn);
-    if (change <= 1e-14 * H.norm() || Ak.norm() <= 1e-14) {
-      P = H;
-      return true;
-    }
-  }
-  return false;
-}
-
 // x_{k+1} = Acl x_k + v_k from x_0 = x0, into the columns of X (fixed-size inner loop:
 // this recursion is the identification's inner loop, run ~20 times per iteration).
 template <int n>
@@ -239,8 +209,17 @@ class Evaluator {
     const double scale = r.maxCoeff();
     const MatrixXd Q = p.Bd * (sd.head(2).cwiseAbs2() / scale).asDiagonal() * p.Bd.transpose();
     const VectorXd rs = r / scale;
-    MatrixXd P;
-    if (!filter_riccati(p.Ad, p.C, Q, rs, P)) return false;
+    // The filter Riccati equation (dare.h). Needs (A, C) detectable and (A, Q^½)
+    // stabilisable: the motor-torque noise reaches every mode (the joint is controllable)
+    // and the sensors see every mode.
+    DareResult dare;
+    try {
+      dare = solve_filter_dare(p.Ad, p.C, Q, MatrixXd(rs.asDiagonal()));
+    } catch (const std::invalid_argument&) {
+      return false;  // a trial parameter vector made the model non-finite
+    }
+    if (!dare.converged) return false;
+    const MatrixXd& P = dare.P;
     MatrixXd S = p.C * P * p.C.transpose();
     S.diagonal() += rs;
     Eigen::LLT<MatrixXd> llt(S);
