@@ -8,7 +8,7 @@ add_library(modalab_core
   reduction/lyapunov.cc
   reduction/balanced.cc
   reduction/modal.cc
-  reduction/test_data.cc
+  reduction/resonance_indices.cc
   reduction/channel_dynamics.cc
   control/state_space.cc
   control/traction_drive.cc

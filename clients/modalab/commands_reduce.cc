@@ -15,7 +15,7 @@
 #include "core/io/text_file.h"
 #include "core/io/uff.h"
 #include "core/modal/uff_modes.h"
-#include "core/reduction/test_data.h"
+#include "core/reduction/resonance_indices.h"
 #include "services/common/dds.h"
 #include "services/common/plot.h"
 #include "services/common/process.h"

@@ -19,7 +19,7 @@
 #include "core/reduction/balanced.h"
 #include "core/reduction/channel_dynamics.h"
 #include "core/reduction/modal.h"
-#include "core/reduction/test_data.h"
+#include "core/reduction/resonance_indices.h"
 #include "services/common/rpc.h"
 #include "storage/sqlite_store.h"
 

@@ -48,7 +48,7 @@ set(fuzz_json_sources
   ${PROJECT_SOURCE_DIR}/core/control/servo_spec.cc
   ${PROJECT_SOURCE_DIR}/core/synthesis/spec.cc
   ${PROJECT_SOURCE_DIR}/core/reduction/channel_dynamics.cc
-  ${PROJECT_SOURCE_DIR}/core/reduction/test_data.cc
+  ${PROJECT_SOURCE_DIR}/core/reduction/resonance_indices.cc
   ${PROJECT_SOURCE_DIR}/core/io/json_matrix.cc)
 if(MODALAB_FUZZ)
   set(target fuzz_json)

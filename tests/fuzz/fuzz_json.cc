@@ -9,7 +9,7 @@
 
 #include "core/control/servo_spec.h"
 #include "core/reduction/channel_dynamics.h"
-#include "core/reduction/test_data.h"
+#include "core/reduction/resonance_indices.h"
 #include "core/synthesis/spec.h"
 #include "fuzz_input.h"
 

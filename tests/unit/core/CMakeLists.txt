@@ -9,5 +9,5 @@ modalab_unit_test(core_synthesis_test SOURCES synthesis_test.cc LIBS modalab_cor
 modalab_unit_test(core_signal_test SOURCES signal_test.cc LIBS modalab_core)
 modalab_unit_test(core_modal_ssi_test SOURCES modal_ssi_test.cc modal_stabilization_test.cc LIBS modalab_core)
 modalab_unit_test(core_modal_plscf_test SOURCES modal_plscf_test.cc LIBS modalab_core)
-modalab_unit_test(core_reduction_data_test SOURCES reduction_test_data_test.cc LIBS modalab_core)
+modalab_unit_test(core_reduction_indices_test SOURCES reduction_resonance_indices_test.cc LIBS modalab_core)
 modalab_unit_test(core_modal_fit_test SOURCES modal_fit_test.cc modal_fit_held_out_test.cc LIBS modalab_core)

@@ -1,7 +1,7 @@
-// Test-data sources for reduction (core/reduction/test_data.h): the modal state-space model
+// Test-data sources for reduction (core/reduction/resonance_indices.h): the modal state-space model
 // of measured modes, FRFs read from UFF 58, resonances of measured FRFs and the note's
 // indices from them, against the exact model.
-#include "core/reduction/test_data.h"
+#include "core/reduction/resonance_indices.h"
 
 #include <gtest/gtest.h>
 

@@ -1,6 +1,6 @@
 // Test-data sources for model reduction: modal state-space models from measured modes,
 // FRFs from universal files, and resonances (peak, half-power bandwidth) of measured FRFs.
-#include "core/reduction/test_data.h"
+#include "core/reduction/resonance_indices.h"
 
 #include <algorithm>
 #include <cctype>
