@@ -1,5 +1,6 @@
-// CARE / LQR (core/control/care.h): closed forms, the Riccati residual, random systems,
-// refusals, and journal note 2's servo design for the traction drive.
+// CARE / LQR (core/control/care.h): closed forms, the Riccati equation written here, random
+// systems, refusals, journal note 2's servo design for the traction drive, and the
+// doubling method against Laub's Schur method.
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
@@ -20,11 +21,22 @@ using namespace modalab::core::control;
 
 namespace {
 
+// The CARE's defining equation, written here rather than taken from care_residual:
+// ‖AᵀX + XA − X B R⁻¹ Bᵀ X + Q‖_F normalised by ‖Q‖ + 2‖A‖‖X‖ + ‖X‖²‖G‖.
+double defining_residual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                         const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
+                         const Eigen::MatrixXd& X) {
+  const Eigen::MatrixXd G = B * R.llt().solve(B.transpose());
+  const Eigen::MatrixXd Res = A.transpose() * X + X * A - X * G * X + Q;
+  return Res.norm() / (Q.norm() + 2 * A.norm() * X.norm() + X.squaredNorm() * G.norm());
+}
+
 void expect_invariants(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& Q,
                        const Eigen::MatrixXd& R, const LqrResult& r, double tol = 1e-12) {
   const Eigen::Index n = A.rows();
   EXPECT_LE(r.residual, tol);
-  // Independent recomputation of the residual.
+  // The defining equation, computed here, and care_residual's own recomputation.
+  EXPECT_LE(defining_residual(A, B, Q, R, r.S), tol);
   EXPECT_LE(care_residual(A, B, Q, R, r.S), tol);
   EXPECT_EQ((r.S - r.S.transpose()).norm(), 0.0);  // symmetrised exactly
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(r.S, Eigen::EigenvaluesOnly);
@@ -261,16 +273,6 @@ TEST(Lqr, NewtonRefinementImprovesAnUnbalancedSchurSolution) {
 // ---- Structure-preserving doubling against the Schur method ------------------------------
 
 namespace {
-
-// The CARE's defining equation, written here rather than taken from care_residual:
-// ‖AᵀX + XA − X B R⁻¹ Bᵀ X + Q‖_F normalised by ‖Q‖ + 2‖A‖‖X‖ + ‖X‖²‖G‖.
-double defining_residual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
-                         const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
-                         const Eigen::MatrixXd& X) {
-  const Eigen::MatrixXd G = B * R.llt().solve(B.transpose());
-  const Eigen::MatrixXd Res = A.transpose() * X + X * A - X * G * X + Q;
-  return Res.norm() / (Q.norm() + 2 * A.norm() * X.norm() + X.squaredNorm() * G.norm());
-}
 
 struct CareCase {
   std::string name;

@@ -1,0 +1,300 @@
+// core/reduction/balanced.h: Hankel singular values (Hammarling and the modal closed form),
+// the frequency response on the Schur form, balanced truncation (square root,
+// balancing-free, singular perturbation; Glover's bounds; the note's clustered example).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "reduction_test_util.h"
+
+using namespace modalab::test::reduction;
+
+TEST(Hsv, SingleModeKnownAnswer) {
+  // Velocity output: both HSVs are exactly |b||c|/(4ζω). Displacement output: the note's
+  // γ = Y/2 = |b||c|/(4ζω²) to within about ζ.
+  const double w = 3, z = 0.01, b = 2, c = 0.5;
+  const HsvResult v = hankel_singular_values(single_mode(w, z, b, c, true));
+  ASSERT_EQ(v.hsv.size(), 2);
+  EXPECT_NEAR(v.hsv(0), b * c / (4 * z * w), 1e-12 * b * c / (4 * z * w));
+  EXPECT_NEAR(v.hsv(1), b * c / (4 * z * w), 1e-12 * b * c / (4 * z * w));
+  const HsvResult d = hankel_singular_values(single_mode(w, z, b, c, false));
+  const double g = b * c / (4 * z * w * w);
+  EXPECT_NEAR(d.hsv(0), g, 1.5 * z * g);
+  EXPECT_NEAR(d.hsv(1), g, 1.5 * z * g);
+}
+
+TEST(Hsv, InvariantUnderSimilarityAndMatchesGramianFactors) {
+  std::mt19937 rng(21);
+  StateSpace m = modal_model(30, 0.005, 2, 2, rng, false, 0.3);
+  const HsvResult a = hankel_singular_values(m);
+  Matrix T = Matrix::Identity(60, 60) + 0.3 * randn(60, 60, rng) / std::sqrt(60.0);
+  const HsvResult b = hankel_singular_values(similarity(m, T));
+  ASSERT_EQ(a.hsv.size(), 60);
+  ASSERT_EQ(b.hsv.size(), 60);
+  EXPECT_LE(((a.hsv - b.hsv).array() / a.hsv.array()).abs().maxCoeff(), 1e-10);
+  // The same from gramian_factors: svd(Loᵀ Lc).
+  GramianOptions go;
+  go.compute_residuals = true;
+  const GramianFactors f = gramian_factors(m, go);
+  const Eigen::VectorXd s = Eigen::JacobiSVD<Matrix>(f.Lo.transpose() * f.Lc).singularValues();
+  EXPECT_LE(((s - a.hsv).array() / a.hsv.array()).abs().maxCoeff(), 1e-10);
+  EXPECT_LE(f.residual_c, 1e-13);
+  EXPECT_LE(f.residual_o, 1e-13);
+  // P = U Lc Lcᵀ Uᵀ solves the controllability equation.
+  const Matrix U = f.schur.U;
+  const Matrix P = U * f.Lc * f.Lc.transpose() * U.transpose();
+  EXPECT_LE(lyap_rel_residual(m.A, P, m.B * m.B.transpose()), 1e-13);
+}
+
+TEST(Hsv, RigidBodyModesExcludedAndUnstableGramianRefused) {
+  std::mt19937 rng(3);
+  StateSpace m = modal_model(8, 0.01, 1, 1, rng);
+  const StateSpace s = with_rigid_body_modes(m, 1, 1, 1, rng);
+  const StateSpace dense = similarity(s, random_orthogonal(18, rng));
+  const HsvResult h = hankel_singular_values(dense);
+  EXPECT_EQ(h.n_unstable, 2);
+  EXPECT_EQ(h.hsv.size(), 16);
+  // The stable part's HSVs are those of the flexible modes (the split is exact).
+  StateSpace flex = m;
+  flex.B = s.B.topRows(16);
+  flex.C = s.C.leftCols(16);
+  const Eigen::VectorXd hf = hankel_singular_values(flex).hsv;
+  EXPECT_LE(((h.hsv - hf).array() / hf.array()).abs().maxCoeff(), 1e-8);
+  EXPECT_THROW(gramian_factors(dense), std::invalid_argument);
+}
+
+TEST(Hsv, BadModels) {
+  StateSpace s;
+  s.A = Matrix::Ones(2, 3);
+  s.B = Matrix::Ones(2, 1);
+  s.C = Matrix::Ones(1, 2);
+  s.D = Matrix::Zero(1, 1);
+  EXPECT_THROW(hankel_singular_values(s), std::invalid_argument);  // non-square
+  s.A = -Matrix::Identity(2, 2);
+  s.B = Matrix::Ones(3, 1);
+  EXPECT_THROW(hankel_singular_values(s), std::invalid_argument);  // dimension mismatch
+  s.B = Matrix::Ones(2, 1);
+  s.C(0, 1) = NAN;
+  EXPECT_THROW(hankel_singular_values(s), std::invalid_argument);  // NaN
+  s.C(0, 1) = 1;
+  s.dt = 0.01;
+  EXPECT_THROW(hankel_singular_values(s), std::invalid_argument);  // discrete
+}
+
+TEST(Hsv, ModalClosedFormAgreesWithHammarlingWithinTheIssuesBound) {
+  // Issue 18: a faster method's HSVs agree with the square-root method's (Hammarling) to
+  // 1e-10 of σ₁, all of them; the closed form is chosen by itself for a modal model.
+  std::mt19937 rng(18);
+  const StateSpace m = bench_modal(200, rng);
+  HsvOptions ham;
+  ham.gramian_method = GramianMethod::kHammarling;
+  ham.compute_residuals = true;
+  const HsvResult h = hankel_singular_values(m, ham);
+  HsvOptions automatic;
+  automatic.compute_residuals = true;
+  const HsvResult c = hankel_singular_values(m, automatic);
+  EXPECT_EQ(h.gramian_method, GramianMethod::kHammarling);
+  ASSERT_EQ(c.gramian_method, GramianMethod::kModalClosedForm);
+  ASSERT_EQ(c.hsv.size(), 400);
+  EXPECT_LE((c.hsv - h.hsv).cwiseAbs().maxCoeff(), 1e-10 * h.hsv(0));
+  // Relative agreement down to σ_n (≈ σ₁/1e4 here), both Gramians solved to rounding.
+  EXPECT_LE(((c.hsv - h.hsv).array() / h.hsv.array()).abs().maxCoeff(), 1e-9);
+  EXPECT_LE(c.residual_c, 1e-14);
+  EXPECT_LE(c.residual_o, 1e-14);
+  EXPECT_GT(c.seconds.total, 0.0);
+  EXPECT_GE(c.seconds.total, c.seconds.schur + c.seconds.gramians + c.seconds.svd);
+
+  // Truncation from the closed-form factors is balanced and meets Glover's bounds.
+  BalancedTruncationOptions o;
+  o.order = 20;
+  const BalancedTruncationResult bt = balanced_truncation(m, o);
+  EXPECT_EQ(bt.gramian_method, GramianMethod::kModalClosedForm);
+  EXPECT_LE(balanced_residual(bt), 1e-12);
+  EXPECT_GE(bt.hinf_error, bt.hsv(20) * (1 - 1e-6));
+  EXPECT_LE(bt.hinf_error, bt.error_bound * (1 + 1e-9));
+  o.method = BalancingMethod::kBalancingFree;
+  const BalancedTruncationResult bf = balanced_truncation(m, o);
+  EXPECT_LE(bf.hinf_error, bf.error_bound * (1 + 1e-9));
+}
+
+TEST(Hsv, ModalClosedFormWithAnUncontrollableModeAndOnADenseModel) {
+  std::mt19937 rng(19);
+  StateSpace m = bench_modal(20, rng);
+  m.B.middleRows(10, 2).setZero();  // mode 6 cannot be excited: P is singular
+  HsvOptions ham;
+  ham.gramian_method = GramianMethod::kHammarling;
+  const HsvResult h = hankel_singular_values(m, ham);
+  const HsvResult c = hankel_singular_values(m);
+  ASSERT_EQ(c.gramian_method, GramianMethod::kModalClosedForm);
+  EXPECT_LE((c.hsv - h.hsv).cwiseAbs().maxCoeff(), 1e-10 * h.hsv(0));
+  EXPECT_LE(c.hsv(39), 1e-12 * c.hsv(0));  // the two states of the hidden mode
+  // Asked for explicitly on a model that is not in modal coordinates: refused, named.
+  HsvOptions closed;
+  closed.gramian_method = GramianMethod::kModalClosedForm;
+  const StateSpace dense = similarity(m, random_orthogonal(40, rng));
+  EXPECT_THROW(hankel_singular_values(dense, closed), std::invalid_argument);
+  EXPECT_EQ(hankel_singular_values(dense).gramian_method, GramianMethod::kHammarling);
+}
+
+TEST(BalancedTruncation, LargeModalModelWithFewKeptVectors) {
+  // n = 2600, order 20: the leading singular vectors by dbdsvdx, whose Z needs one column
+  // more than it returns. With exactly 20 columns LAPACK wrote 2n doubles past the end and
+  // glibc aborted ("free(): invalid pointer") from n ≈ 2500 on; the unsanitised LAPACK hid
+  // it from ASan at the suite's sizes.
+  std::mt19937 rng(26);
+  const StateSpace m = bench_modal(1300, rng);
+  BalancedTruncationOptions o;
+  o.order = 20;
+  o.frequency_points = 0;
+  const BalancedTruncationResult r = balanced_truncation(m, o);
+  ASSERT_EQ(r.order, 20);
+  EXPECT_EQ(r.gramian_method, GramianMethod::kModalClosedForm);
+  EXPECT_LE(balanced_residual(r), 1e-12);
+  EXPECT_NEAR(r.error_bound, 2 * r.hsv.tail(2600 - 20).sum(), 1e-12 * r.error_bound);
+}
+
+TEST(FrequencyResponseTest, MatchesDenseSolve) {
+  std::mt19937 rng(2);
+  StateSpace m = modal_model(10, 0.02, 2, 3, rng);
+  m = similarity(m, random_orthogonal(20, rng));
+  m.D = randn(3, 2, rng);
+  const FrequencyResponse fr(m);
+  for (double w : {0.1, 1.0, 2.3, 17.0}) {
+    const Eigen::MatrixXcd A = std::complex<double>(0, w) * Eigen::MatrixXcd::Identity(20, 20) -
+                               m.A.cast<std::complex<double>>();
+    const Eigen::MatrixXcd G =
+        m.C.cast<std::complex<double>>() * A.partialPivLu().solve(m.B.cast<std::complex<double>>()) +
+        m.D.cast<std::complex<double>>();
+    EXPECT_LE((fr(w) - G).norm(), 1e-11 * G.norm()) << w;
+  }
+}
+
+TEST(BalancedTruncation, GloverBoundsOnTwentyLightlyDampedModes) {
+  std::mt19937 rng(17);
+  StateSpace m = modal_model(20, 0.005, 2, 2, rng, false, 1.0);
+  m = similarity(m, random_orthogonal(40, rng));
+  for (BalancingMethod method : {BalancingMethod::kSquareRoot, BalancingMethod::kBalancingFree})
+    for (bool spa : {false, true}) {
+      if (spa && method == BalancingMethod::kBalancingFree) continue;
+      for (int r : {4, 10, 16, 24}) {
+        BalancedTruncationOptions o;
+        o.order = r;
+        o.method = method;
+        o.match_dc_gain = spa;
+        o.compute_residuals = true;
+        const BalancedTruncationResult res = balanced_truncation(m, o);
+        ASSERT_EQ(res.order, r);
+        ASSERT_EQ(res.reduced.n(), r);
+        EXPECT_NO_THROW(res.reduced.validate());
+        EXPECT_LE(res.residual_c, 1e-13);
+        EXPECT_LE(res.residual_o, 1e-13);
+        const double tail = 2 * res.hsv.tail(40 - r).sum();
+        EXPECT_DOUBLE_EQ(res.error_bound, tail);
+        EXPECT_GE(res.hinf_error, res.hsv(r) * (1 - 1e-6)) << "r=" << r << " spa=" << spa;
+        EXPECT_LE(res.hinf_error, tail * (1 + 1e-9)) << "r=" << r << " spa=" << spa;
+        // The reduced model is stable and keeps the leading HSVs (σ₁..σ_r).
+        const Eigen::VectorXd hr = hankel_singular_values(res.reduced).hsv;
+        ASSERT_EQ(hr.size(), r);
+        EXPECT_LE(((hr - res.hsv.head(r)).array() / res.hsv.head(r).array()).abs().maxCoeff(),
+                  1e-7)
+            << "r=" << r;
+        if (method == BalancingMethod::kSquareRoot && !spa) {
+          // Balanced: Σ₁ = diag(σ₁..σ_r) solves both Lyapunov equations of the truncated
+          // balanced realisation (they are the leading blocks of the full ones).
+          // r ≤ n/4 takes its singular vectors from dbdsvdx, larger r from dbdsdc.
+          std::printf("  r=%d balanced residual %.2e\n", r, balanced_residual(res));
+    EXPECT_LE(balanced_residual(res), 1e-13) << "r=" << r;
+        }
+        if (spa) {  // matched DC gain
+          const Matrix G0 = -m.C * m.A.partialPivLu().solve(m.B) + m.D;
+          const Matrix Gr0 =
+              -res.reduced.C * res.reduced.A.partialPivLu().solve(res.reduced.B) + res.reduced.D;
+          EXPECT_LE((G0 - Gr0).norm(), 1e-9 * G0.norm());
+        }
+      }
+    }
+}
+
+TEST(BalancedTruncation, ToleranceChoosesTheOrder) {
+  std::mt19937 rng(4);
+  const StateSpace m = modal_model(15, 0.01, 1, 1, rng);
+  const Eigen::VectorXd hsv = hankel_singular_values(m).hsv;
+  BalancedTruncationOptions o;
+  o.tolerance = 2 * hsv.tail(18).sum() * 1.0000001;  // allows dropping 18 states
+  const BalancedTruncationResult r = balanced_truncation(m, o);
+  EXPECT_EQ(r.order, 12);
+  EXPECT_LE(r.error_bound, o.tolerance);
+}
+
+TEST(BalancedTruncation, RigidBodyModesKeptUnreduced) {
+  std::mt19937 rng(9);
+  StateSpace m = modal_model(12, 0.01, 2, 2, rng);
+  const int n = 28;
+  const StateSpace s = with_rigid_body_modes(m, 2, 2, 2, rng);  // translation, rotation
+  const StateSpace dense = similarity(s, random_orthogonal(n, rng));
+  BalancedTruncationOptions o;
+  o.order = 12;
+  const BalancedTruncationResult r = balanced_truncation(dense, o);
+  EXPECT_EQ(r.n_unstable, 4);
+  EXPECT_EQ(r.order, 12);
+  // Four eigenvalues of the reduced model at 0 (to the rigid-body accuracy), the rest stable.
+  Eigen::VectorXcd ev = r.reduced.A.eigenvalues();
+  int at_zero = 0;
+  for (int i = 0; i < ev.size(); ++i) {
+    if (std::abs(ev(i)) < 1e-6)
+      ++at_zero;
+    else
+      EXPECT_LT(ev(i).real(), 0);
+  }
+  EXPECT_EQ(at_zero, 4);
+  EXPECT_GE(r.hinf_error, r.hsv(8) * (1 - 1e-6));
+  EXPECT_LE(r.hinf_error, r.error_bound * (1 + 1e-9));
+  // G − G_r at a frequency away from 0 (the rigid-body part cancels exactly).
+  const FrequencyResponse g(dense), gr(r.reduced);
+  EXPECT_LE(spectral_norm(g(0.37) - gr(0.37)), r.error_bound * (1 + 1e-9));
+  o.order = 3;  // below the 4 rigid-body states
+  EXPECT_THROW(balanced_truncation(dense, o), std::invalid_argument);
+}
+
+TEST(BalancedTruncation, BadInput) {
+  std::mt19937 rng(1);
+  StateSpace m = modal_model(3, 0.01, 1, 1, rng);
+  BalancedTruncationOptions o;
+  EXPECT_THROW(balanced_truncation(m, o), std::invalid_argument);  // neither order nor tol
+  o.order = 7;
+  EXPECT_THROW(balanced_truncation(m, o), std::invalid_argument);  // order > n
+  o.order = 2;
+  o.method = BalancingMethod::kBalancingFree;
+  o.match_dc_gain = true;
+  EXPECT_THROW(balanced_truncation(m, o), std::invalid_argument);
+  o = {};
+  o.order = 2;
+  m.A(0, 0) = NAN;
+  EXPECT_THROW(balanced_truncation(m, o), std::invalid_argument);
+  m.A(0, 0) = 0;
+  m.C = Matrix::Ones(1, 5);
+  EXPECT_THROW(balanced_truncation(m, o), std::invalid_argument);
+}
+
+TEST(BalancedTruncation, ClusteredHsvsOfTheNoteExampleStayBalanced) {
+  // All 42 HSVs within 3 % of 1: the leading singular vectors come from one cluster
+  // (dbdsvdx, inverse iteration with reorthogonalisation inside clusters; σ₄/σ₅ differ by
+  // 3e-6). The truncated realisation is still balanced (Σ₁ solves its Lyapunov equations to
+  // rounding; solving them instead would measure the reduced model's conditioning, poles
+  // near the axis when σ_r ≈ σ_r+1), and Glover holds.
+  const StateSpace s = beam_42(0.005, false);
+  for (int r : {4, 8, 10}) {
+    BalancedTruncationOptions o;
+    o.order = r;
+    const BalancedTruncationResult res = balanced_truncation(s, o);
+    std::printf("  r=%d balanced residual %.2e\n", r, balanced_residual(res));
+    EXPECT_LE(balanced_residual(res), 1e-13) << "r=" << r;
+    EXPECT_GE(res.hinf_error, res.hsv(r) * (1 - 1e-6)) << "r=" << r;
+    EXPECT_LE(res.hinf_error, res.error_bound * (1 + 1e-9)) << "r=" << r;
+  }
+}

@@ -1,0 +1,194 @@
+// core/reduction/modal.h: modal costs and truncation, and the journal note's indices from
+// test data (Eqs. 2-4), including its 42-state example.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "reduction_test_util.h"
+
+using namespace modalab::test::reduction;
+
+TEST(ModalCosts, KnownAnswersRankingAndTruncation) {
+  // Three modes with known H2 norms ‖b‖‖c‖/(2√(ζω)) (velocity output).
+  const double w[3] = {1, 4, 9}, z = 0.02, b[3] = {1, 0.1, 3}, c[3] = {1, 2, 0.5};
+  StateSpace s;
+  s.A = Matrix::Zero(6, 6);
+  s.B = Matrix::Zero(6, 1);
+  s.C = Matrix::Zero(1, 6);
+  s.D = Matrix::Zero(1, 1);
+  for (int i = 0; i < 3; ++i) {
+    const StateSpace one = single_mode(w[i], z, b[i], c[i]);
+    s.A.block(2 * i, 2 * i, 2, 2) = one.A;
+    s.B.middleRows(2 * i, 2) = one.B;
+    s.C.middleCols(2 * i, 2) = one.C;
+  }
+  const ModalCostResult mc = modal_costs(s);
+  ASSERT_EQ(mc.modes.size(), 3u);
+  for (int i = 0; i < 3; ++i) {
+    const double h2 = b[i] * c[i] / (2 * std::sqrt(z * w[i]));
+    EXPECT_NEAR(mc.modes[i].h2_norm, h2, 1e-12 * h2);
+    EXPECT_NEAR(mc.modes[i].cost, h2, 1e-12 * h2);
+    EXPECT_NEAR(mc.modes[i].omega, w[i], 1e-12);
+    EXPECT_NEAR(mc.modes[i].zeta, z, 1e-12);
+    EXPECT_NEAR(mc.modes[i].hsv(0), b[i] * c[i] / (4 * z * w[i]), 1e-10);
+  }
+  // Costs: mode 0: 3.54, mode 1: 0.35, mode 2: 2.5. HSVs: 12.5, 0.625, 2.08.
+  ModalTruncationOptions o;
+  o.order = 4;
+  o.ranking = ModalRanking::kCost;
+  ModalTruncationResult t = modal_truncation(s, o);
+  EXPECT_EQ(t.kept, (std::vector<int>{0, 2}));
+  EXPECT_EQ(t.order, 4);
+  // The error is the dropped mode's peak 2γ = |b||c|/(2ζω).
+  EXPECT_NEAR(t.hinf_error, b[1] * c[1] / (2 * z * w[1]), 1e-3 * b[1] * c[1] / (2 * z * w[1]));
+  o.order = 3;  // rounded up to whole modes
+  EXPECT_EQ(modal_truncation(s, o).order, 4);
+  o.order = -1;
+  o.tolerance = 1.0;  // HSV ranking: keep modes with γ ≥ 1
+  o.ranking = ModalRanking::kHankelSingularValue;
+  EXPECT_EQ(modal_truncation(s, o).kept, (std::vector<int>{0, 2}));
+  // Per-state convention: /√2.
+  ModalCostOptions ps;
+  ps.convention = CostConvention::kNotePerState;
+  EXPECT_NEAR(modal_costs(s, ps).modes[0].cost, mc.modes[0].cost / std::sqrt(2.0), 1e-12);
+}
+
+TEST(ModalCosts, RigidModeAlwaysKeptAndNonModalRefused) {
+  std::mt19937 rng(6);
+  StateSpace m = modal_model(4, 0.01, 1, 1, rng);
+  StateSpace s = with_rigid_body_modes(m, 1, 1, 1, rng);
+  ModalTruncationOptions o;
+  o.order = 4;
+  const ModalTruncationResult t = modal_truncation(s, o);
+  EXPECT_TRUE(t.indices.modes[4].unstable);
+  EXPECT_EQ(t.kept.back(), 4);
+  EXPECT_EQ(t.order, 4);
+  // A coupled (non-modal) A is refused with the entry named.
+  s.A(0, 5) = 0.3;
+  try {
+    modal_costs(s);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("A(0,5)"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ModalCosts, ModalFormOfADenseModel) {
+  std::mt19937 rng(12);
+  StateSpace m = modal_model(6, 0.02, 1, 1, rng);
+  const StateSpace dense = similarity(m, random_orthogonal(12, rng));
+  const StateSpace mf = modal_form(dense);
+  EXPECT_NO_THROW(modal_blocks(mf.A));
+  const FrequencyResponse a(dense), b(mf);
+  EXPECT_LE((a(2.0) - b(2.0)).norm(), 1e-10 * a(2.0).norm());
+  StateSpace rigid = m;
+  rigid.A.topLeftCorner(2, 2) << 0, 1, 0, 0;
+  EXPECT_THROW(modal_form(rigid), std::invalid_argument);
+}
+
+TEST(TestData, SingleModeHsvAndTheSqrtTwoBetweenCosts) {
+  // γ = 0.5·|H(jω)| against |b||c|/(4ζω), and ‖G‖₂ = √2·γ·√Δ (see modal.cc).
+  for (double z : {0.001, 0.005, 0.02, 0.05}) {
+    for (bool velocity : {true, false}) {
+      const double w = 12, b = 0.7, c = 1.9;
+      const StateSpace s = single_mode(w, z, b, c, velocity);
+      const std::vector<Resonance> res = resonances_from_model(s);
+      ASSERT_EQ(res.size(), 1u);
+      EXPECT_NEAR(res[0].omega, w, 1e-12 * w);
+      EXPECT_NEAR(res[0].zeta, z, 1e-12);
+      const TestDataResult td = test_data_indices(res);
+      const double gamma_exact = b * c / (4 * z * w) / (velocity ? 1 : w);
+      EXPECT_NEAR(td.modes[0].hsv, gamma_exact, z * gamma_exact);
+      const Eigen::VectorXd hsv = hankel_singular_values(s).hsv;
+      EXPECT_NEAR(td.modes[0].hsv, hsv(0), z * hsv(0));
+      // Skelton's mode cost (H2) vs the note's σ = γ√Δ: the ratio is √2.
+      const double h2 = modal_costs(s).modes[0].h2_norm;
+      const double ratio = h2 / td.modes[0].cost;
+      if (velocity)
+        EXPECT_NEAR(ratio, std::sqrt(2.0), 1e-12);
+      else
+        EXPECT_NEAR(ratio, std::sqrt(2.0), 2 * z * std::sqrt(2.0));
+      TestDataOptions mo;
+      mo.convention = CostConvention::kModeH2;
+      EXPECT_NEAR(test_data_indices(res, mo).modes[0].cost / h2, 1.0, velocity ? 1e-12 : 2 * z);
+      // Per-coordinate Skelton costs in balanced coordinates average the note's σ²:
+      // each balanced state carries γ·‖C_b e_k‖², the two sum to ‖G‖₂².
+      BalancedTruncationOptions o;
+      o.order = 2;
+      o.frequency_points = 0;
+      const StateSpace bal = balanced_truncation(s, o).reduced;
+      const double c0 = hsv(0) * bal.C.col(0).squaredNorm(), c1 = hsv(1) * bal.C.col(1).squaredNorm();
+      EXPECT_NEAR(c0 + c1, h2 * h2, 1e-9 * h2 * h2);
+      EXPECT_NEAR(0.5 * (c0 + c1), td.modes[0].cost * td.modes[0].cost,
+                  (velocity ? 1e-9 : 4 * z) * h2 * h2);
+    }
+  }
+}
+
+TEST(TestData, MimoUsesTheSpectralNorm) {
+  // One mode, 2 inputs, 3 outputs: H(jω) ≈ c bᵀ/(2ζω), spectral norm ‖b‖‖c‖/(2ζω).
+  const double w = 2, z = 0.01;
+  StateSpace s;
+  s.A.resize(2, 2);
+  s.A << 0, 1, -w * w, -2 * z * w;
+  s.B.resize(2, 2);
+  s.B << 0, 0, 1, -2;
+  s.C.resize(3, 2);
+  s.C << 0, 1, 0, 2, 0, -0.5;
+  s.D = Matrix::Zero(3, 2);
+  const std::vector<Resonance> r = resonances_from_model(s);
+  ASSERT_EQ(r.size(), 1u);
+  const double bn = std::sqrt(5.0), cn = std::sqrt(5.25);
+  EXPECT_NEAR(r[0].peak_norm, bn * cn / (2 * z * w), 1e-9 * bn * cn / (2 * z * w));
+  EXPECT_NEAR(test_data_indices(r).modes[0].hsv, hankel_singular_values(s).hsv(0), 1e-9 * r[0].peak_norm);
+}
+
+TEST(TestData, BadResonances) {
+  EXPECT_THROW(test_data_indices({{10, -0.01, 1}}), std::invalid_argument);
+  EXPECT_THROW(test_data_indices({{0, 0.01, 1}}), std::invalid_argument);
+  EXPECT_THROW(test_data_indices({{10, 0.01, NAN}}), std::invalid_argument);
+  EXPECT_THROW(test_data_indices({{10, 0.01, -1}}), std::invalid_argument);
+  EXPECT_EQ(test_data_indices({{10, 0.01, 4}}).modes[0].hsv, 2.0);
+}
+
+TEST(TestData, NoteExample42StatesAllHsvOne) {
+  const double zeta = 0.005;
+  const StateSpace s = beam_42(zeta, false);
+  const Eigen::VectorXd exact = hankel_singular_values(s).hsv;
+  ASSERT_EQ(exact.size(), 42);
+  const std::vector<double> test = sorted_test_data_hsv(s);
+  ASSERT_EQ(test.size(), 42u);
+  std::printf("  note example: 42 states, beam w_k = k^2 rad/s, zeta = %.3f\n", zeta);
+  std::printf("  %3s %10s %10s %10s\n", "nr", "exact", "test data", "rel diff");
+  double worst_low = 0, worst = 0;
+  for (int i = 0; i < 42; ++i) {
+    const double d = (test[size_t(i)] - exact(i)) / exact(i);
+    std::printf("  %3d %10.5f %10.5f %10.2e\n", i + 1, exact(i), test[size_t(i)], d);
+    if (i < 16) worst_low = std::max(worst_low, std::abs(d));
+    worst = std::max(worst, std::abs(d));
+  }
+  std::printf("  max |rel diff|: nr <= 16: %.3g, all: %.3g\n", worst_low, worst);
+  for (int i = 0; i < 42; ++i) EXPECT_NEAR(exact(i), 1.0, 0.03) << i;
+  EXPECT_LT(worst_low, 0.02);
+  EXPECT_LT(worst, 0.03);
+  // Mode by mode: the lowest modes' γ_k are within 0.5% of their exact value 1.
+  const TestDataResult td = test_data_indices(resonances_from_model(s));
+  for (int k = 0; k < 8; ++k) EXPECT_NEAR(td.modes[size_t(k)].hsv, 1.0, 5e-3) << k;
+
+  // The same structure with alternating mode-shape signs at the sensor (non-collocated):
+  // the Gramians' coupling adds up coherently and the exact HSVs spread to about ±15 %,
+  // while the test-data values stay near 1. Printed, and bounded loosely.
+  const StateSpace alt = beam_42(zeta, true);
+  const Eigen::VectorXd ex2 = hankel_singular_values(alt).hsv;
+  const std::vector<double> t2 = sorted_test_data_hsv(alt);
+  double w2 = 0;
+  for (int i = 0; i < 42; ++i) w2 = std::max(w2, std::abs(t2[size_t(i)] - ex2(i)) / ex2(i));
+  std::printf("  alternating signs: exact HSVs %.4f .. %.4f, test data %.4f .. %.4f, max rel "
+              "diff %.3g\n", ex2(0), ex2(41), t2.front(), t2.back(), w2);
+  EXPECT_LT(w2, 0.3);
+}
