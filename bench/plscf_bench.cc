@@ -6,6 +6,7 @@
 // companion matrix of an order is n·m square (m references). Prints; never part of the
 // test run. Run single-threaded: OPENBLAS_NUM_THREADS=1 (Eigen itself is single-threaded).
 //   plscf_bench [repeats]    (default 3: the best of three runs is printed)
+#include <numbers>
 #include <chrono>
 #include <cmath>
 #include <complex>
@@ -49,7 +50,7 @@ signal::FrfSet synthetic(int outputs, int inputs, int lines, unsigned seed = 1) 
   frf.type = signal::FrfType::kAccelerance;
   frf.data = Eigen::MatrixXcd::Zero(lines, outputs * inputs);
   for (int k = 0; k < lines; ++k) {
-    const cd jw(0, 2 * M_PI * frf.frequency_hz(k));
+    const cd jw(0, 2 * std::numbers::pi * frf.frequency_hz(k));
     for (int r = 0; r < modes; ++r) {
       const cd a = jw * jw / (jw - poles[r]), b = jw * jw / (jw - std::conj(poles[r]));
       for (int i = 0; i < inputs; ++i)

@@ -5,6 +5,7 @@
 // the joint identification of the paddle's A + B case (hinges' EIy stated 2x too stiff).
 // Prints; never part of the test run.
 //   synthesis_bench [modes nodes]   (default 30 200)
+#include <numbers>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -54,7 +55,7 @@ Component make_component(int index, int modes, int nodes, std::mt19937& rng) {
     mode.shape.resize(static_cast<Eigen::Index>(pts.size()));
     for (size_t k = 0; k < pts.size(); ++k)
       mode.shape(static_cast<Eigen::Index>(k)) =
-          std::sin(p * M_PI * (pts[k].x() - x0 + 0.1) / 1.2) * std::cos(q * M_PI * (pts[k].y() + 0.4) / 0.8);
+          std::sin(p * std::numbers::pi * (pts[k].x() - x0 + 0.1) / 1.2) * std::cos(q * std::numbers::pi * (pts[k].y() + 0.4) / 0.8);
     c.modes.modes.push_back(mode);
   }
   std::sort(c.modes.modes.begin(), c.modes.modes.end(),

@@ -1,6 +1,7 @@
 // modalab servo SPEC.json: the servo-joint evaluation (journal note 2), in this process or
 // by modalab-servod (--remote). Both give the same `servo` JSON; tables and plots are
 // rendered from it.
+#include <numbers>
 #include <spdlog/spdlog.h>
 
 #include <cmath>
@@ -30,7 +31,7 @@ std::string eig_text(const json& z) {
   const double re = z["re"], im = z["im"];
   if (std::abs(im) > 1e-9)
     std::snprintf(buf, sizeof buf, "%10.4f ± j%-10.4f (%.2f Hz)", re, std::abs(im),
-                  std::hypot(re, im) / (2 * M_PI));
+                  std::hypot(re, im) / (2 * std::numbers::pi));
   else
     std::snprintf(buf, sizeof buf, "%10.4f", std::abs(re) < 1e-9 ? 0.0 : re);
   return buf;

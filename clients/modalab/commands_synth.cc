@@ -1,6 +1,7 @@
 // modalab synth SPEC.json: component mode synthesis (journal note 1), in this process or by
 // modalab-synthd (--remote). Both give the same `synth` JSON; the comparison table and the
 // plots are rendered from it.
+#include <numbers>
 #include <spdlog/spdlog.h>
 
 #include <Eigen/Dense>
@@ -239,7 +240,7 @@ std::vector<Panel> trace_line_panels(const json& r, const std::vector<int>& whic
   int order[3] = {0, 1, 2};
   std::sort(order, order + 3, [&](int a, int b) { return ext(a) > ext(b); });
   const int right = order[0], depth = order[1], up = order[2];
-  const double c30 = 0.5 * std::cos(M_PI / 6), s30 = 0.5 * std::sin(M_PI / 6);
+  const double c30 = 0.5 * std::cos(std::numbers::pi / 6), s30 = 0.5 * std::sin(std::numbers::pi / 6);
   auto project = [&](const Eigen::Vector3d& x) {
     return std::pair<double, double>{x(right) + c30 * x(depth), x(up) + s30 * x(depth)};
   };

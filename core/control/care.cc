@@ -484,7 +484,7 @@ void CareOptions::validate() const {
     throw std::invalid_argument("CareOptions: refinement_target must be >= 0");
   if (!std::isfinite(axis_tolerance) || axis_tolerance < 0 || axis_tolerance >= 1)
     throw std::invalid_argument("CareOptions: axis_tolerance must be in [0, 1), is " +
-                                std::to_string(axis_tolerance));
+                                detail::num(axis_tolerance));
   structure.validate();
 }
 

@@ -4,6 +4,7 @@
 // 1999), era (Juang and Pappa 1985) and stabilization.
 #include "core/modal/fit.h"
 
+#include <numbers>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -148,7 +149,7 @@ std::vector<Eigen::MatrixXd> impulse_responses(const signal::FrfSet& f, long seg
   for (Eigen::Index l = 0; l < f.lines(); ++l) {
     const double c = (l == 0 || 2 * l == segment) ? 1.0 : 2.0;
     for (int k = 0; k < count; ++k) {
-      const std::complex<double> e = std::polar(c / double(segment), 2 * M_PI * double(l) * k / double(segment));
+      const std::complex<double> e = std::polar(c / double(segment), 2 * std::numbers::pi * double(l) * k / double(segment));
       for (Eigen::Index i = 0; i < ni; ++i)
         for (Eigen::Index o = 0; o < no; ++o) out[size_t(k)](o, i) += (f.data(l, f.column(o, i)) * e).real();
     }

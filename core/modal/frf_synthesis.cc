@@ -4,6 +4,7 @@
 #include "core/modal/frf_synthesis.h"
 #include "core/detail/check.h"
 
+#include <numbers>
 #include <cmath>
 #include <complex>
 #include <cstdio>
@@ -80,7 +81,7 @@ signal::FrfSet synthesize_frfs(const ModalModel& model, const Eigen::VectorXd& f
   const int p_pow = type == signal::FrfType::kReceptance ? 0 : type == signal::FrfType::kMobility ? 1 : 2;
   Eigen::VectorXcd fac(lines), jw(lines);
   for (Eigen::Index k = 0; k < lines; ++k) {
-    jw(k) = cd(0, 2 * M_PI * frequency_hz(k));
+    jw(k) = cd(0, 2 * std::numbers::pi * frequency_hz(k));
     fac(k) = std::pow(jw(k), p_pow);
   }
   out.data = Eigen::MatrixXcd::Zero(lines, l * m);

@@ -6,6 +6,7 @@
 #include "core/modal/lsfd.h"
 #include "core/detail/check.h"
 
+#include <numbers>
 #include <algorithm>
 #include <cmath>
 #include <complex>
@@ -132,7 +133,7 @@ LsfdResult lsfd(const signal::FrfSet& frf, const std::vector<PoleEstimate>& pole
   // Per-line complex basis functions of one mode, in the measured FRF type.
   Eigen::VectorXcd fac(lines), omega(lines);
   for (int t = 0; t < lines; ++t) {
-    const double w = 2 * M_PI * frf.frequency_hz(used[t]);
+    const double w = 2 * std::numbers::pi * frf.frequency_hz(used[t]);
     omega(t) = w;
     fac(t) = std::pow(cd(0, w), p_pow);
   }

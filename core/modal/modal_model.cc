@@ -1,5 +1,6 @@
 #include "core/modal/modal_model.h"
 
+#include <numbers>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -11,7 +12,7 @@ std::complex<double> pole_from(double frequency_hz, double zeta) {
     throw std::invalid_argument("pole_from: frequency " + std::to_string(frequency_hz) +
                                 " Hz and damping ratio " + std::to_string(zeta) +
                                 " must satisfy f >= 0, 0 <= zeta < 1");
-  const double w = 2 * M_PI * frequency_hz;
+  const double w = 2 * std::numbers::pi * frequency_hz;
   return {-zeta * w, w * std::sqrt(1 - zeta * zeta)};
 }
 
@@ -83,7 +84,7 @@ double mpd(const Eigen::VectorXcd& shape) {
     num += w * std::acos(std::min(1.0, c));
     den += w;
   }
-  return num / den * 180 / M_PI;
+  return num / den * 180 / std::numbers::pi;
 }
 
 Eigen::VectorXcd normalize_shape(const Eigen::VectorXcd& shape) {

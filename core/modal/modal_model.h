@@ -4,6 +4,7 @@
 // SSI-COV, ERA, stabilization) and core/synthesis.
 #pragma once
 
+#include <numbers>
 #include <complex>
 #include <cstdint>
 #include <optional>
@@ -25,7 +26,7 @@ struct Dof {
 // Continuous-time pole λ (rad/s) of an under-damped mode: λ = -ζω + jω√(1-ζ²).
 // Natural frequency ω = |λ| (rad/s), damping ratio ζ = -Re λ / |λ|.
 inline double natural_frequency_hz(std::complex<double> pole) {
-  return std::abs(pole) / (2 * 3.14159265358979323846);
+  return std::abs(pole) / (2 * std::numbers::pi);
 }
 inline double damping_ratio(std::complex<double> pole) {
   const double w = std::abs(pole);

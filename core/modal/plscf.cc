@@ -12,6 +12,7 @@
 #include "core/modal/plscf.h"
 #include "core/detail/check.h"
 
+#include <numbers>
 #include <lapacke.h>
 
 #include <algorithm>
@@ -121,7 +122,7 @@ bool aberth_roots(const double* c_in, int degree, std::vector<cd>& roots) {
     const int ka = hull[h], kb = hull[h + 1], count = kb - ka;
     const double u = std::exp((logc[ka] - logc[kb]) / count);
     for (int j = 0; j < count; ++j) {
-      const double angle = 2 * M_PI * j / count + 2 * M_PI * ka / n + 0.7;
+      const double angle = 2 * std::numbers::pi * j / count + 2 * std::numbers::pi * ka / n + 0.7;
       xr.push_back(u * std::cos(angle));
       xi.push_back(u * std::sin(angle));
     }
@@ -378,7 +379,7 @@ PlscfResult plscf(const signal::FrfSet& frf, const PlscfOptions& options) {
     for (Eigen::Index k0 = band.first; k0 < band.first + band.count; k0 += kChunk) {
       const Eigen::Index nb = std::min(kChunk, band.first + band.count - k0);
       for (Eigen::Index t = 0; t < nb; ++t) {
-        const double theta = 2 * M_PI * frf.frequency_hz(k0 + t) * dt;
+        const double theta = 2 * std::numbers::pi * frf.frequency_hz(k0 + t) * dt;
         c1(t) = std::cos(theta);
         s1(t) = std::sin(theta);
         cos_t(t, 0) = 1;
@@ -389,7 +390,7 @@ PlscfResult plscf(const signal::FrfSet& frf, const PlscfOptions& options) {
       for (int d = 1; d < np1; ++d) {
         if (d % 32 == 0) {
           for (Eigen::Index t = 0; t < nb; ++t) {
-            const double theta = 2 * M_PI * frf.frequency_hz(k0 + t) * dt * d;
+            const double theta = 2 * std::numbers::pi * frf.frequency_hz(k0 + t) * dt * d;
             cos_t(t, d) = std::cos(theta);
             sin_t(t, d) = std::sin(theta);
           }

@@ -8,6 +8,8 @@
 // threshold in frequency need a distance, found from a frequency-sorted list.
 #include "core/modal/stabilization.h"
 
+#include "core/detail/format.h"
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -17,11 +19,7 @@
 namespace modalab::core::modal {
 namespace {
 
-std::string num(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%g", v);
-  return buf;
-}
+using detail::num;
 
 const Eigen::VectorXcd& vector_of(const PoleEstimate& p) {
   return p.shape.size() ? p.shape : p.participation;

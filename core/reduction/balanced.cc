@@ -12,6 +12,7 @@
 // half the FRF peak norm (modal.h implements the test-data side).
 #include "core/reduction/balanced.h"
 
+#include "core/detail/format.h"
 #include "core/linalg/blas_threads.h"
 
 #include <cblas.h>
@@ -176,7 +177,7 @@ Split split_stable(const StateSpace& sys, double tol_option) {
   } catch (const std::runtime_error&) {
     throw std::runtime_error(
         "stable/unstable split: stable and unstable eigenvalues too close to separate; raise "
-        "stability_tolerance (now " + std::to_string(tol) + ")");
+        "stability_tolerance (now " + detail::num(tol) + ")");
   }
   sp.zcond = Z.norm();
   sp.Bs = Bt.topRows(sp.ns) - Z * sp.Bu;
@@ -530,7 +531,7 @@ GramianFactors gramian_factors(const StateSpace& sys, const GramianOptions& opti
     if (!(right.real() < -tol))
       throw std::invalid_argument(
           "gramian_factors: A is not stable: eigenvalue " + eigenvalue_string(right) +
-          " has real part >= -" + std::to_string(tol) +
+          " has real part >= -" + detail::num(tol) +
           " (unstable or rigid-body), so the Gramians do not exist");
   }
   g.Bs = g.schur.U.transpose() * sys.B;
@@ -609,7 +610,7 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
         "balanced truncation: order " + std::to_string(options.order) + " is below the " +
         std::to_string(sp.nu) +
         " unstable or rigid-body states, which are kept unreduced (stability tolerance " +
-        std::to_string(sp.tol) + " 1/s)");
+        detail::num(sp.tol) + " 1/s)");
 
   const Index ns = sp.ns;
   const SqrtFactors f = sqrt_factors(sp.Ts, sp.Bs, sp.Cs, options.compute_residuals,

@@ -2,6 +2,7 @@
 // dynamics from measured FRFs (the structure's own FRFs).
 #include "core/reduction/channel_dynamics.h"
 
+#include <numbers>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -15,7 +16,7 @@
 namespace modalab::core::reduction {
 namespace {
 using detail::num;
-constexpr double kTwoPi = 2 * 3.14159265358979323846;
+constexpr double kTwoPi = 2 * std::numbers::pi;
 
 std::string list(const std::vector<double>& v) {
   std::string s = "[";

@@ -2,9 +2,12 @@
 // FRFs from universal files, and resonances (peak, half-power bandwidth) of measured FRFs.
 #include "core/reduction/resonance_indices.h"
 
+#include "core/detail/format.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <numbers>
 #include <complex>
 #include <sstream>
 #include <stdexcept>
@@ -13,14 +16,9 @@
 
 namespace modalab::core::reduction {
 namespace {
-constexpr double kTwoPi = 2 * 3.14159265358979323846;
+constexpr double kTwoPi = 2 * std::numbers::pi;
 
-std::string fmt(double v) {
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
+std::string fmt(double v) { return detail::number(v); }
 
 std::string mode_name(const modal::ModalModel& model, size_t r) {
   return "mode " + std::to_string(r + 1) + " (" + fmt(model.modes[r].frequency_hz) + " Hz)";

@@ -3,18 +3,14 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <sstream>
 #include <string>
+
+#include "core/detail/format.h"
 
 namespace modalab::core::synthesis::internal {
 
 // `v` to `precision` significant digits: 0.1235, 1.235e+04.
-inline std::string fmt(double v, int precision = 4) {
-  std::ostringstream s;
-  s.precision(precision);
-  s << v;
-  return s.str();
-}
+inline std::string fmt(double v, int precision = 4) { return detail::number(v, precision); }
 
 // A point "(x, y, z)", each coordinate as fmt(v).
 inline std::string fmt(const Eigen::Vector3d& p) {

@@ -3,6 +3,7 @@
 // that enlarge Φ (Eq. 3).
 #include "core/synthesis/surface_fit.h"
 
+#include <numbers>
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -39,7 +40,7 @@ MeasurementPlane measurement_plane(const std::vector<Eigen::Vector3d>& points,
   Eigen::JacobiSVD<Eigen::MatrixXd> svd3(centred, Eigen::ComputeThinV);
   const Eigen::Vector3d best_normal = svd3.matrixV().col(2);
   plane.tilt_deg = std::acos(std::min(1.0, std::abs(best_normal.dot(plane.normal)))) * 180.0 /
-                   3.14159265358979323846;
+                   std::numbers::pi;
   plane.flatness_rms_m = svd3.singularValues()(2) / std::sqrt(double(points.size()));
 
   // In-plane principal axes of the points projected on the plane normal to the measurement.

@@ -3,6 +3,7 @@
 // balanced or modal truncation with the a-priori bound and the H∞ error.
 #include "services/reduced/reduction_service.h"
 
+#include <numbers>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -37,14 +38,14 @@ json resonance_json(const red::TestDataResult& td, json& from_res) {
   json res_costs = json::array();
   for (const auto& i : td.modes) {
     from_res.push_back(i.hsv);
-    res_costs.push_back({{"frequency_hz", i.resonance.omega / (2 * M_PI)}, {"damping_ratio", i.resonance.zeta},
+    res_costs.push_back({{"frequency_hz", i.resonance.omega / (2 * std::numbers::pi)}, {"damping_ratio", i.resonance.zeta},
                          {"peak_norm", i.resonance.peak_norm}, {"hsv", i.hsv}, {"cost", i.cost}});
   }
   return res_costs;
 }
 
 json index_json(const red::TestDataIndex& i) {
-  return {{"frequency_hz", i.resonance.omega / (2 * M_PI)}, {"damping_ratio", i.resonance.zeta},
+  return {{"frequency_hz", i.resonance.omega / (2 * std::numbers::pi)}, {"damping_ratio", i.resonance.zeta},
           {"peak_norm", i.resonance.peak_norm}, {"hsv", i.hsv}, {"cost", i.cost}};
 }
 
@@ -99,7 +100,7 @@ json channel_table(const red::TestDataResult& joint, const red::TestDataResult& 
     const int j = joint_of[i];
     const double w = structure.modes[i].resonance.omega;
     modes.push_back({{"mode", i + 1},
-                     {"frequency_hz", w / (2 * M_PI)},
+                     {"frequency_hz", w / (2 * std::numbers::pi)},
                      {"joint", j < 0 ? json(nullptr) : index_json(joint.modes[size_t(j)])},
                      {"structure", index_json(structure.modes[i])},
                      {"actuator_gain", gains(ch.actuator, inputs, "inputs", w)},
@@ -240,7 +241,7 @@ json channel_section_model(const core::control::StateSpace& sys, const std::vect
                            const std::string& method, const Channels& ch) {
   const core::control::StateSpace joint = red::joint_model(sys, ch.actuator, ch.sensor);
   std::vector<double> omegas;
-  for (double f : red::log_frequency_grid_hz(sys, 200)) omegas.push_back(2 * M_PI * f);
+  for (double f : red::log_frequency_grid_hz(sys, 200)) omegas.push_back(2 * std::numbers::pi * f);
   for (const auto& r : structure_res) omegas.push_back(r.omega);
   const size_t m = size_t(sys.m()), p = size_t(sys.p());
   const auto ra = red::channel_reference_gains(ch.actuator, m, "inputs", omegas);
@@ -432,7 +433,7 @@ std::string reduce_model(const ReduceRequest& q, const std::string& where) {
   try {
     const red::ModalCostResult mc = red::modal_costs(red::modal_form(sys));
     for (const auto& mode : mc.modes)
-      costs.push_back({{"frequency_hz", mode.omega / (2 * M_PI)}, {"damping_ratio", mode.zeta},
+      costs.push_back({{"frequency_hz", mode.omega / (2 * std::numbers::pi)}, {"damping_ratio", mode.zeta},
                        {"cost", num(mode.cost)}, {"h2_norm", num(mode.h2_norm)}});
   } catch (const std::invalid_argument& e) {
     out["component_costs_error"] = e.what();
@@ -455,7 +456,7 @@ std::string reduce_model(const ReduceRequest& q, const std::string& where) {
     out["order"] = r.order;
     out["error_bound"] = r.error_bound;
     out["hinf_error"] = num(r.hinf_error);
-    out["hinf_frequency_hz"] = num(r.hinf_frequency / (2 * M_PI));
+    out["hinf_frequency_hz"] = num(r.hinf_frequency / (2 * std::numbers::pi));
     reduced = r.reduced;
   } else {
     red::ModalTruncationOptions o;
@@ -466,7 +467,7 @@ std::string reduce_model(const ReduceRequest& q, const std::string& where) {
     out["order"] = r.order;
     out["error_bound"] = nullptr;  // modal truncation has no a-priori bound
     out["hinf_error"] = num(r.hinf_error);
-    out["hinf_frequency_hz"] = num(r.hinf_frequency / (2 * M_PI));
+    out["hinf_frequency_hz"] = num(r.hinf_frequency / (2 * std::numbers::pi));
     reduced = r.reduced;
   }
   out["model"] = {{"A", core::io::matrix_to_json(reduced.A)}, {"B", core::io::matrix_to_json(reduced.B)},

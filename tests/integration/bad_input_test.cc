@@ -2,6 +2,7 @@
 // UFF or CSV file is bad input (exit 3, the file named), never "analysis failed" (4); one
 // version, from CMake, in every binary and the README's changelog; a free decay in a UFF
 // file (which cannot say test_kind) is fitted by era, and replay stores --test-kind.
+#include <numbers>
 #include <nlohmann/json.hpp>
 
 #include <Eigen/Eigenvalues>
@@ -112,7 +113,7 @@ TEST_F(EdgeOfEveryBinary, FreeDecayInAUffFileIsFittedByEraAndReplayStoresItsTest
   std::sort(poles.begin(), poles.end(), [](auto a, auto b) { return std::abs(a) < std::abs(b); });
   ASSERT_EQ(poles.size(), 3u);
   for (int k = 0; k < 3; ++k) {
-    const double f = std::abs(poles[size_t(k)]) / (2 * 3.14159265358979323846), z = -poles[size_t(k)].real() / std::abs(poles[size_t(k)]);
+    const double f = std::abs(poles[size_t(k)]) / (2 * std::numbers::pi), z = -poles[size_t(k)].real() / std::abs(poles[size_t(k)]);
     EXPECT_NEAR(fit["modes"][k]["frequency_hz"].get<double>(), f, 0.005 * f) << k;
     EXPECT_NEAR(fit["modes"][k]["damping_ratio"].get<double>(), z, 0.1 * z) << k;
   }

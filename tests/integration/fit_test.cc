@@ -2,6 +2,7 @@
 // fitted by modalab-modald on request from `modalab fit run:ID`, gives the same modes as the
 // offline fit of the same samples (exported as UFF 58b), close to the rig's exact modes; bad
 // requests get an error naming the problem and the service keeps serving.
+#include <numbers>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -50,7 +51,7 @@ std::vector<std::pair<double, double>> exact_modes() {
   std::vector<std::pair<double, double>> out;
   for (int k = 0; k < eig.eigenvalues().size(); ++k) {
     const auto l = eig.eigenvalues()(k);
-    if (l.imag() > 0) out.push_back({std::abs(l) / (2 * M_PI), -l.real() / std::abs(l)});
+    if (l.imag() > 0) out.push_back({std::abs(l) / (2 * std::numbers::pi), -l.real() / std::abs(l)});
   }
   std::sort(out.begin(), out.end());
   return out;

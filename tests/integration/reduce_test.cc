@@ -1,4 +1,5 @@
 // modalab reduce on journal note 3's example, in process and through modalab-reduced.
+#include <numbers>
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -145,7 +146,7 @@ void expect_json_near(const json& a, const json& b, double rel, const std::strin
   }
 }
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 
 // Actuator 1/(τs+1), corner 20 Hz, and a second-order sensor at 100 Hz, ζ 0.1, as the
 // channel model files.

@@ -1,6 +1,7 @@
 // Kalman filter and LQG (core/control/lqg.h): the scalar closed form, the filter Riccati
 // equation's own residual, duality with the LQR equation, the separation principle, and
 // output feedback of the traction drive from roll and pitch alone (journal note 2).
+#include <numbers>
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
@@ -50,7 +51,7 @@ StateSpace roll_and_pitch(const StateSpace& full) {
 const double kTs = 1.0 / 2048;
 Eigen::MatrixXd rig_W() { return 1e-4 * kTs * Eigen::MatrixXd::Identity(2, 2); }
 Eigen::MatrixXd encoder_V() {
-  const double q = 2 * M_PI / 4096;
+  const double q = 2 * std::numbers::pi / 4096;
   return q * q / 12 * kTs * Eigen::MatrixXd::Identity(2, 2);
 }
 

@@ -1,5 +1,6 @@
 // Time responses and step figures (core/control/response.h): analytic first- and
 // second-order systems, and journal note 2's open-loop runs of the traction drive.
+#include <numbers>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -65,8 +66,8 @@ TEST(Response, SecondOrderOvershootAndPeakTime) {
     StepInfo i = step_info(second_order(wn, zeta), 0, 0, o);
     const double wd = wn * std::sqrt(1 - zeta * zeta);
     // Overshoot exp(−πζ/√(1−ζ²)), peak at π/wd: sampled maximum, error O(dt²) in value.
-    EXPECT_NEAR(i.overshoot_percent, 100 * std::exp(-M_PI * zeta / std::sqrt(1 - zeta * zeta)), 1e-4);
-    EXPECT_NEAR(i.peak_time, M_PI / wd, o.dt);
+    EXPECT_NEAR(i.overshoot_percent, 100 * std::exp(-std::numbers::pi * zeta / std::sqrt(1 - zeta * zeta)), 1e-4);
+    EXPECT_NEAR(i.peak_time, std::numbers::pi / wd, o.dt);
     EXPECT_NEAR(i.steady_state, 1, 1e-14);
     // Rise time: the 10 % and 90 % crossings of the analytic response
     // 1 − e^{−ζwn t}(cos wd t + ζ/√(1−ζ²) sin wd t), found by bisection.
@@ -75,7 +76,7 @@ TEST(Response, SecondOrderOvershootAndPeakTime) {
                      (std::cos(wd * t) + zeta / std::sqrt(1 - zeta * zeta) * std::sin(wd * t));
     };
     auto cross = [&](double level) {
-      double lo = 0, hi = M_PI / wd;  // y rises monotonically up to the first peak
+      double lo = 0, hi = std::numbers::pi / wd;  // y rises monotonically up to the first peak
       for (int k = 0; k < 200; ++k) (y(0.5 * (lo + hi)) < level ? lo : hi) = 0.5 * (lo + hi);
       return 0.5 * (lo + hi);
     };

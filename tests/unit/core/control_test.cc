@@ -1,4 +1,5 @@
 // State-space, exact ZOH discretisation and the traction-drive model of journal note 2.
+#include <numbers>
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
@@ -28,7 +29,7 @@ TEST(DiscretizeZoh, FirstOrderMatchesTheAnalyticStepResponse) {
 }
 
 TEST(DiscretizeZoh, OscillatorPolesMapToExpOfContinuousPoles) {
-  const double w = 2 * M_PI * 50, z = 0.02, dt = 1.0 / 2048;
+  const double w = 2 * std::numbers::pi * 50, z = 0.02, dt = 1.0 / 2048;
   StateSpace s;
   s.A.resize(2, 2);
   s.A << 0, 1, -w * w, -2 * z * w;
@@ -259,11 +260,11 @@ TEST(ServoAnalysis, ClosedLoopRollStepHasTheFiguresOfFig3a) {
     return 1 - std::exp(-zeta * wn * t) * (std::cos(wd * t) + zeta / std::sqrt(1 - zeta * zeta) * std::sin(wd * t));
   };
   auto cross = [&](double level) {
-    double a = 0, b = M_PI / wd;
+    double a = 0, b = std::numbers::pi / wd;
     for (int i = 0; i < 100; ++i) (y(0.5 * (a + b)) < level ? a : b) = 0.5 * (a + b);
     return 0.5 * (a + b);
   };
-  EXPECT_NEAR(psi.overshoot_percent, 100 * std::exp(-M_PI), 0.05);
+  EXPECT_NEAR(psi.overshoot_percent, 100 * std::exp(-std::numbers::pi), 0.05);
   EXPECT_NEAR(psi.rise_time, cross(0.9) - cross(0.1), 2e-3);  // the poles are 7.0707-7.0724
   EXPECT_LT(psi.settling_time, 4 / (zeta * wn) + 0.05);
   EXPECT_GT(psi.settling_time, 0.4);

@@ -5,6 +5,7 @@
 //  - pLSCF damping biased by window leakage when the default segment resolves a sharp
 //    mode with too few lines;
 //  - SSI-COV selecting poles that only orders beyond the numerical rank produce.
+#include <numbers>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -22,7 +23,7 @@ namespace data = modalab::core::data;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 
 struct TrueMode {
   double f_hz, zeta;

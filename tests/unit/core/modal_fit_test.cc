@@ -1,6 +1,7 @@
 // The identification pipeline (core/modal/fit.h) on simulated tests of the lumped3 chain,
 // whose exact modes are the eigenvalues of its state matrix: each method on the data it is
 // meant for, the UFF 55 round trip of the result, and the bad requests it must refuse.
+#include <numbers>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -110,7 +111,7 @@ TEST(FitFrfs, PolymaxOnExactFrfsRecoversTheModesAndRefusesOtherMethods) {
   f.data.resize(lines, 3);
   const Eigen::Index n = sys.A.rows();
   for (int k = 0; k < lines; ++k) {
-    const std::complex<double> jw(0, 2 * M_PI * f.frequency_hz(k));
+    const std::complex<double> jw(0, 2 * std::numbers::pi * f.frequency_hz(k));
     const Eigen::MatrixXcd M = jw * Eigen::MatrixXcd::Identity(n, n) - sys.A.cast<std::complex<double>>();
     const Eigen::VectorXcd x = M.partialPivLu().solve(sys.B.col(0).cast<std::complex<double>>());
     for (int o = 0; o < 3; ++o) f.data(k, o) = (sys.C.row(o).cast<std::complex<double>>() * x)(0) + sys.D(o, 0);

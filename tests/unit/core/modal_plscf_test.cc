@@ -3,6 +3,7 @@
 // eigenvalues and eigenvectors of the state matrix of sim::LumpedStructure; plus the
 // invariants (synthesis reproduces the FRFs, poles do not depend on the FRF units,
 // ψᵀMψ = 1 from the driving-point scaling) and bad input.
+#include <numbers>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -86,7 +87,7 @@ sig::FrfSet exact_frfs(const sim::LumpedStructure& s, const std::vector<int>& in
   frf.type = type;
   frf.data.resize(lines, n * Eigen::Index(inputs.size()));
   for (int k = 0; k < lines; ++k) {
-    const double w = 2 * M_PI * frf.frequency_hz(k);
+    const double w = 2 * std::numbers::pi * frf.frequency_hz(k);
     const Eigen::MatrixXcd dyn = s.K.cast<cd>() - w * w * s.M.cast<cd>() + cd(0, w) * s.C.cast<cd>();
     const Eigen::MatrixXcd h = dyn.partialPivLu().inverse();
     const cd fac = type == sig::FrfType::kReceptance ? cd(1, 0)
@@ -327,7 +328,7 @@ TEST(Lsfd, ResidualsAbsorbOutOfBandModes) {
     EXPECT_EQ(without.model.lower_residual.size(), 0);
     ASSERT_EQ(with.model.lower_residual.rows(), 3);
     ASSERT_EQ(with.model.upper_residual.cols(), 1);
-    const double w_out = 2 * M_PI * f_out;
+    const double w_out = 2 * std::numbers::pi * f_out;
     for (int out = 0; out < 3; ++out) {
       const double expected = phi(out, 0) * phi(0, 0);
       if (f_out < 20)

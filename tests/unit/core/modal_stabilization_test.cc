@@ -2,6 +2,7 @@
 // known by construction: three modes that settle as the order grows (with a known
 // scatter), plus noise poles that never repeat, plus non-physical poles that the hard
 // criteria must reject.
+#include <numbers>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -56,7 +57,7 @@ modal::PoleSweep constructed_sweep(uint64_t seed, bool use_participation = false
       for (long c = 0; c < 4; ++c) v(c) = Cd(u(rng), u(rng));
       add(o, modal::pole_from(fnoise(rng), 0.05 + 0.04 * u(rng)), v);
     }
-    add(o, Cd(+3.0, 2 * M_PI * 20), Eigen::VectorXcd::Ones(4));  // unstable: ζ < 0
+    add(o, Cd(+3.0, 2 * std::numbers::pi * 20), Eigen::VectorXcd::Ones(4));  // unstable: ζ < 0
     if (n >= 10) add(o, modal::pole_from(90, 0.01), Eigen::VectorXcd::Ones(4));
     sweep.push_back(o);
   }

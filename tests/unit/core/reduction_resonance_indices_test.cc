@@ -3,6 +3,7 @@
 // indices from them, against the exact model.
 #include "core/reduction/resonance_indices.h"
 
+#include <numbers>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -18,7 +19,7 @@
 
 namespace modalab::core::reduction {
 namespace {
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 using Cd = std::complex<double>;
 
 // Three well-separated, lightly damped modes at DOFs 1:+Z, 2:+Z, 3:+Z with modal masses.

@@ -1,5 +1,6 @@
 // core/synthesis: component mode synthesis from measured modes (journal note 1). Each
 // routine: a known answer, the invariant that defines it, and bad input.
+#include <numbers>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -157,7 +158,7 @@ TEST(MeasurementPlane, PlaneNormalToTheMeasuredAxisByPrincipalAxes) {
   std::vector<Eigen::Vector3d> tilted;
   for (const auto& p : grid(5, 4, 1.0, 1.0)) tilted.emplace_back(p.x(), p.y(), 0.5 * p.x());
   EXPECT_NEAR(measurement_plane(tilted, Eigen::Vector3d::UnitZ()).tilt_deg,
-              std::atan(0.5) * 180 / M_PI, 1e-9);
+              std::atan(0.5) * 180 / std::numbers::pi, 1e-9);
   EXPECT_THROW(measurement_plane(pts, Eigen::Vector3d::Zero()), std::invalid_argument);
 }
 
@@ -353,7 +354,7 @@ TEST(PaddleSynthesis, RotatedStructureMeasuredAlongXGivesTheSameFrequencies) {
   // The whole paddle turned 90° about Y: the panels stand in planes x = const and the
   // lateral test measures along X. The synthesis must not care (plane detection, local
   // axes, rotations of the surface, rigid modes of a rotated inertia, beam frames).
-  const Eigen::Matrix3d R = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(std::numbers::pi / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
   auto comps = sim::paddle_components(kPaddle, {0, 1, 2}, {1000, 0, 1});
   auto joints = sim::paddle_hinges(kPaddle, {0, 1, 2});
   const SynthesisResult flat = synthesize(comps, joints);
@@ -931,7 +932,7 @@ TEST(LmFbs, TwoMassesOnSpringsAgainstTheAssembledTwoDofSystem) {
   EXPECT_EQ(itf.B.rows(), 6);
   EXPECT_EQ(itf.uncoupled_directions, 0);
   for (double f : {1.0, 17.0, 29.3, 80.0}) {
-    const double w = 2 * M_PI * f;
+    const double w = 2 * std::numbers::pi * f;
     Eigen::MatrixXcd Y = Eigen::MatrixXcd::Zero(12, 12);
     Y.topLeftCorner(6, 6).diagonal().setConstant(1.0 / (k1 - w * w * m1));
     Y.bottomRightCorner(6, 6).diagonal().setConstant(-1.0 / (w * w * m2));
