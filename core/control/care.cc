@@ -587,19 +587,30 @@ Eigen::MatrixXd solve_by_hamiltonian_schur(const Eigen::MatrixXd& A, const Prepa
 // Structure-preserving doubling for X̃ = X/ρ, then Newton refinement with the real Schur
 // form of A − G X (whose eigenvalues are the closed loop's). Returns an empty matrix and
 // sets res.fallback when doubling fails or its X is not stabilising.
+// join_checks() is called right after the doubling steps, before any other LAPACK call and
+// also when they throw: the structure checks run beside the doubling, their refusal must win,
+// and no BLAS thread count may change while they run (linalg/blas_threads.h).
+template <class JoinChecks>
 Eigen::MatrixXd solve_by_doubling(const Eigen::MatrixXd& A, const Prepared& p,
                                   const Eigen::MatrixXd& Q, double rho, double na, double ng,
                                   double nq, double g2, double q2,
                                   Eigen::VectorXcd eigenvalues_of_a, const CareOptions& options,
-                                  CareResult& res) {
+                                  CareResult& res, JoinChecks&& join_checks) {
   auto t = std::chrono::steady_clock::now();
   if (eigenvalues_of_a.size() == 0) eigenvalues_of_a = eigenvalues(A);
   res.doubling_shift = doubling_shift(eigenvalues_of_a, std::sqrt(g2 * q2));
   std::string failure;
-  Eigen::MatrixXd X = structured_doubling(A, rho * p.G, Q / rho, res.doubling_shift,
-                                          options.max_doubling_steps,
-                                          options.doubling_tolerance, res.doubling_steps, failure);
+  Eigen::MatrixXd X;
+  try {
+    X = structured_doubling(A, rho * p.G, Q / rho, res.doubling_shift,
+                            options.max_doubling_steps, options.doubling_tolerance,
+                            res.doubling_steps, failure);
+  } catch (...) {
+    join_checks();
+    throw;
+  }
   res.seconds.doubling = detail::seconds_since(t);
+  join_checks();
   if (X.size() == 0) {
     res.fallback = failure;
     return {};
@@ -677,14 +688,16 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   double rho = 1;
   if (options.scale_hamiltonian && ng > 0 && nq > 0) rho = std::sqrt(nq / ng);
   Eigen::MatrixXd X;
+  auto join_checks = [&] {
+    if (!pending_checks.valid()) return;
+    const auto t_wait = std::chrono::steady_clock::now();
+    pending_checks.get();  // rethrows the refusal
+    res.seconds.checks += detail::seconds_since(t_wait);
+  };
   if (options.method == CareMethod::kDoubling)
     X = solve_by_doubling(A, p, Q, rho, na, ng, nq, p.norm2_G(), weight.norm2(),
-                          eigenvalues_of_a, options, res);
-  if (pending_checks.valid()) {
-    t = std::chrono::steady_clock::now();
-    pending_checks.get();  // rethrows the refusal
-    res.seconds.checks += detail::seconds_since(t);
-  }
+                          eigenvalues_of_a, options, res, join_checks);
+  join_checks();
   if (X.size() == 0) X = solve_by_hamiltonian_schur(A, p, Q, rho, na, ng, nq, options, res);
   res.max_closed_loop_real = res.closed_loop_eigenvalues.real().maxCoeff();
   res.X = std::move(X);

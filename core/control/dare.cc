@@ -1,5 +1,7 @@
 #include "core/control/dare.h"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <sstream>
 #include <stdexcept>
@@ -57,7 +59,15 @@ DareResult solve_filter_dare(const Eigen::MatrixXd& A, const Eigen::MatrixXd& C,
     H = std::move(Hn);
     G = std::move(Gn);
     if (change <= options.tolerance * H.norm() || Ak.norm() <= options.tolerance) {
-      res.converged = true;
+      // H also stands still when Q does not reach an unstable mode (H = 0 for A = 2,
+      // Q = 0): only a predictor A − K C inside the unit circle makes P the stabilising
+      // solution.
+      const Eigen::MatrixXd S = C * H * C.transpose() + R;
+      const Eigen::MatrixXd K = (A * H * C.transpose()) * S.ldlt().solve(Eigen::MatrixXd::Identity(p, p));
+      const double radius =
+          n ? Eigen::EigenSolver<Eigen::MatrixXd>(A - K * C, false).eigenvalues().cwiseAbs().maxCoeff()
+            : 0.0;
+      res.converged = radius < 1;
       res.P = std::move(H);
       return res;
     }

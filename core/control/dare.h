@@ -19,7 +19,8 @@ struct DareOptions {
 
 struct DareResult {
   Eigen::MatrixXd P;       // the stabilising solution, symmetric (units of Q)
-  bool converged = false;  // false: no stabilising solution reached in max_steps
+  bool converged = false;  // false: no stabilising solution reached in max_steps, or the
+                           // iteration stood still at a P whose predictor is not stable
   int steps = 0;           // doubling steps taken
 };
 

@@ -224,7 +224,9 @@ struct GramianFactor {
 // Cholesky factor of a symmetric positive semidefinite Gramian X = Π Uᵀ U Πᵀ: LAPACK dpotrf
 // (level 3, no pivoting: accurate for the graded Gramians of a modal model, whose scaled
 // form is near the identity), or when X is numerically singular (an uncontrollable mode)
-// the pivoted dpstrf, which runs until a pivot is no longer positive and leaves zero rows.
+// the pivoted dpstrf, run until a pivot is no longer positive (tolerance 0), leaving zero
+// rows. Its default tolerance (n·ε·max diagonal) cut too early: at n = 2600 the truncated
+// realisation was then balanced only to 1.7e-8 (tolerance 0: within the test's 1e-12).
 GramianFactor cholesky_factor(Matrix X) {
   const lapack_int n = lapack_int(X.rows());
   GramianFactor f;

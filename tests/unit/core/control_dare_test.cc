@@ -120,6 +120,16 @@ TEST(FilterDare, UndetectableModeDoesNotConvergeAndBadInputIsRefused) {
   EXPECT_FALSE(solve_filter_dare(A, C, Q, R, o).converged);
   C << 1, 1;
   EXPECT_TRUE(solve_filter_dare(A, C, Q, R, o).converged);
+  // An unstable mode the process noise does not reach: H stays 0 and stands still, which
+  // is no convergence to a stabilising P (the predictor A − K C = A would be unstable).
+  MatrixXd a(1, 1), c(1, 1), q(1, 1), r(1, 1);
+  a << 2;
+  c << 1;
+  q << 0;
+  r << 1;
+  EXPECT_FALSE(solve_filter_dare(a, c, q, r).converged);
+  q << 1e-6;
+  EXPECT_TRUE(solve_filter_dare(a, c, q, r).converged);
   EXPECT_THROW(solve_filter_dare(A, MatrixXd::Ones(1, 3), Q, R), std::invalid_argument);
   EXPECT_THROW(solve_filter_dare(A, C, Q, -R), std::invalid_argument);
   MatrixXd bad = Q;
