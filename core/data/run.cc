@@ -1,6 +1,7 @@
 #include "core/data/run.h"
 
 #include "core/data/limits.h"
+#include "core/detail/format.h"
 
 #include <algorithm>
 #include <cctype>
@@ -106,10 +107,10 @@ void validate_run(const RunSpec& run) {
                                   std::to_string(i));
     if (!(ch.sample_rate_hz > 0) || !std::isfinite(ch.sample_rate_hz))
       throw std::invalid_argument(cw + "sample_rate_hz must be positive, is " +
-                                  std::to_string(ch.sample_rate_hz));
+                                  detail::precise(ch.sample_rate_hz));
     if (ch.sample_rate_hz != fs)
-      throw std::invalid_argument(cw + "sample_rate_hz " + std::to_string(ch.sample_rate_hz) +
-                                  " differs from channel 0's " + std::to_string(fs) +
+      throw std::invalid_argument(cw + "sample_rate_hz " + detail::precise(ch.sample_rate_hz) +
+                                  " differs from channel 0's " + detail::precise(fs) +
                                   " (one rate per run)");
     if (ch.kind == ChannelKind::kEncoderAngle && ch.counts_per_rev == 0)
       throw std::invalid_argument(cw + "encoder channel needs counts_per_rev > 0");

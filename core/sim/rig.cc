@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "core/control/traction_drive.h"
+#include "core/detail/format.h"
 #include "core/io/json_matrix.h"
 
 namespace modalab::core::sim {
@@ -363,7 +364,7 @@ std::unique_ptr<Rig> traction_drive_rig(const control::TractionDriveParameters& 
 
 void RigOptions::validate() const {
   if (!(sample_rate_hz > 0) || !std::isfinite(sample_rate_hz))
-    throw std::invalid_argument("rig: sample rate must be positive, is " + std::to_string(sample_rate_hz));
+    throw std::invalid_argument("rig: sample rate must be positive, is " + detail::precise(sample_rate_hz));
   if (!(noise_percent >= 0) || noise_percent > 1000)
     throw std::invalid_argument("rig: noise must be 0..1000 %, is " + std::to_string(noise_percent));
 }
