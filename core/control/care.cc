@@ -502,6 +502,14 @@ double care_residual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
 
 namespace {
 
+// The closed loop A − G X (one GEMM).
+Eigen::MatrixXd closed_loop_matrix(const Eigen::MatrixXd& A, const Prepared& p,
+                                   const Eigen::MatrixXd& X) {
+  Eigen::MatrixXd closed_loop = A;
+  gemm(false, false, -1.0, p.G, X, 1.0, closed_loop);
+  return closed_loop;
+}
+
 // Newton-Kleinman refinement: X += correction(−R(X)) while the normalised residual falls
 // (each step solves A_kᵀ Δ + Δ A_k = −R(X) with the method's own factorisation of A_k).
 // Sets res.residual and res.refinement_steps.
@@ -576,9 +584,7 @@ Eigen::MatrixXd solve_by_hamiltonian_schur(const Eigen::MatrixXd& A, const Prepa
   res.seconds.refinement = detail::seconds_since(t);
   t = std::chrono::steady_clock::now();
   // Of the refined X, by dgeev (the Hamiltonian's stable eigenvalues belong to the Schur X).
-  Eigen::MatrixXd closed_loop = A;
-  gemm(false, false, -1.0, p.G, X, 1.0, closed_loop);  // A − G X
-  res.closed_loop_eigenvalues = eigenvalues(std::move(closed_loop));
+  res.closed_loop_eigenvalues = eigenvalues(closed_loop_matrix(A, p, X));
   res.seconds.closed_loop_eigenvalues = detail::seconds_since(t);
   res.method = CareMethod::kSchur;
   return X;
@@ -623,9 +629,7 @@ Eigen::MatrixXd solve_by_doubling(const Eigen::MatrixXd& A, const Prepared& p,
   res.seconds.solve_x = detail::seconds_since(t);
 
   t = std::chrono::steady_clock::now();
-  Eigen::MatrixXd closed_loop = A;
-  gemm(false, false, -1.0, p.G, X, 1.0, closed_loop);  // A − G X
-  const linalg::RealSchur cl = linalg::real_schur(closed_loop);
+  const linalg::RealSchur cl = linalg::real_schur(closed_loop_matrix(A, p, X));
   res.closed_loop_eigenvalues = cl.eigenvalues;
   res.seconds.closed_loop_eigenvalues = detail::seconds_since(t);
   const double right = cl.eigenvalues.size() ? cl.eigenvalues.real().maxCoeff() : -1.0;

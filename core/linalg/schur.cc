@@ -51,8 +51,8 @@ bool is_quasi_triangular(const Matrix& A) {
 // is standardised by one rotation (dlanv2). A block's rotation touches only its own two
 // rows and columns, and its diagonal block is changed by no other rotation, so all
 // rotations are computed first and then applied column by column (rows) and as column
-// pairs (columns): O(n²) with contiguous access, instead of dgees' O(n³) (~8 s at n = 2000
-// for a modal A on the lab machine; a row-at-a-time pass took 0.26 s there).
+// pairs (columns): O(n²) with contiguous access (a row at a time strides through T), instead
+// of dgees' O(n³) (~8 s at n = 2000 for a modal A on the lab machine).
 void standardise_quasi_triangular(RealSchur& s) {
   const Eigen::Index n = s.T.rows();
   s.U.setIdentity(n, n);

@@ -12,7 +12,7 @@
 // half the FRF peak norm (modal.h implements the test-data side).
 #include "core/reduction/balanced.h"
 
-#include "core/detail/format.h"
+#include "core/detail/check.h"
 #include "core/linalg/blas_threads.h"
 
 #include <cblas.h>
@@ -196,10 +196,6 @@ Matrix upper_triangular_times(const Matrix& U, Matrix Y, bool transpose_u = fals
   return Y;
 }
 
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
 // A Gramian factor F (Gramian = F Fᵀ) kept as F = Π·op(T): T upper triangular, op(T) = T or
 // Tᵀ, Π a row permutation (Π(perm[k], k) = 1; none when perm is empty). Hammarling's
 // controllability factor is T itself, its observability factor (Q = Soᵀ So) is Soᵀ; a
@@ -312,7 +308,7 @@ SqrtFactors sqrt_factors(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs, b
     }
     f.Lo.T = std::move(So);
     f.Lo.transposed = true;
-    sec.gramians = seconds_since(t0);
+    sec.gramians = detail::seconds_since(t0);
     single.reset();
     t0 = std::chrono::steady_clock::now();
     product = upper_triangular_times(f.Lo.T, f.Lc.T);  // So·Lc
@@ -327,7 +323,7 @@ SqrtFactors sqrt_factors(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs, b
       f.Lc = controllability();
       f.Lo = observability();
     }
-    sec.gramians = seconds_since(t0);
+    sec.gramians = detail::seconds_since(t0);
     single.reset();
     t0 = std::chrono::steady_clock::now();
     // Lc = Π_c U_cᵀ, Lo = Π_o U_oᵀ: (Loᵀ Lc)ᵀ = (Π_oᵀ Π_c U_cᵀ)ᵀ U_oᵀ = Z·U_oᵀ with the
@@ -346,11 +342,11 @@ SqrtFactors sqrt_factors(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs, b
     product = std::move(Z);
     f.svd_of_transpose = true;
   }
-  sec.product = seconds_since(t0);
+  sec.product = detail::seconds_since(t0);
   t0 = std::chrono::steady_clock::now();
   f.svd.emplace(std::move(product));
   f.hsv = f.svd->values();
-  sec.svd = seconds_since(t0);
+  sec.svd = detail::seconds_since(t0);
   if (residuals) {
     f.res_c = lyap_residual(Ts, f.Lc.dense(), Bs, false);
     f.res_o = lyap_residual(Ts, f.Lo.dense(), Cs, true);
@@ -560,7 +556,7 @@ HsvResult hankel_singular_values(const StateSpace& sys, const HsvOptions& option
   HsvResult r;
   const auto t0 = std::chrono::steady_clock::now();
   const Split sp = split_stable(sys, options.stability_tolerance);
-  r.seconds.schur = seconds_since(t0);
+  r.seconds.schur = detail::seconds_since(t0);
   r.n_unstable = int(sp.nu);
   r.stability_tolerance = sp.tol;
   r.split_condition = sp.zcond;
@@ -570,7 +566,7 @@ HsvResult hankel_singular_values(const StateSpace& sys, const HsvOptions& option
   r.residual_c = f.res_c;
   r.residual_o = f.res_o;
   r.gramian_method = f.method;
-  r.seconds.total = seconds_since(t0);
+  r.seconds.total = detail::seconds_since(t0);
   return r;
 }
 
@@ -603,7 +599,7 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   BalancedTruncationResult r;
   const auto t_start = std::chrono::steady_clock::now();
   const Split sp = split_stable(sys, options.stability_tolerance);
-  r.seconds.schur = seconds_since(t_start);
+  r.seconds.schur = detail::seconds_since(t_start);
   r.n_unstable = int(sp.nu);
   r.stability_tolerance = sp.tol;
   r.split_condition = sp.zcond;
@@ -700,7 +696,7 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   red.inputs = sys.inputs;
   red.outputs = sys.outputs;
 
-  r.seconds.realisation = seconds_since(t0);
+  r.seconds.realisation = detail::seconds_since(t0);
   t0 = std::chrono::steady_clock::now();
 
   // A-posteriori H∞ error on a grid: the unstable parts are identical, so G − G_r equals the
@@ -721,8 +717,8 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   } else {
     r.hinf_error = ns > 0 ? kNaN : 0;
   }
-  r.seconds.hinf = seconds_since(t0);
-  r.seconds.total = seconds_since(t_start);
+  r.seconds.hinf = detail::seconds_since(t0);
+  r.seconds.total = detail::seconds_since(t_start);
   return r;
 }
 
