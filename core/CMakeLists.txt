@@ -64,3 +64,15 @@ target_link_libraries(modalab_core PRIVATE ${FFTW3_LIBRARY})
 # traction-drive joint).
 find_package(Ceres REQUIRED)
 target_link_libraries(modalab_core PRIVATE Ceres::ceres)
+
+# Camera measurement: recordings read frame by frame (core/io/recording*) and point tracking
+# (core/video). Its own target so OpenCV stays out of everything else in core; OpenCV's
+# headers stay in its .cc files.
+add_library(modalab_camera
+  io/recording.cc
+  io/recording_opencv.cc
+  video/tracking.cc
+)
+target_include_directories(modalab_camera PUBLIC ${PROJECT_SOURCE_DIR})
+target_include_directories(modalab_camera SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(modalab_camera PUBLIC modalab_core PRIVATE opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
