@@ -52,3 +52,9 @@ target_link_libraries(bench_discovery PRIVATE modalab_services_common nlohmann_j
 # The soak's referee (bench/soak.sh): a stored run against its generator, bit for bit.
 add_executable(bench_soak_check soak_check.cc)
 target_link_libraries(bench_soak_check PRIVATE modalab_core modalab_storage SQLite::SQLite3 nlohmann_json::nlohmann_json)
+
+# Point tracking (LK, SOF, NCC): point-frames/s on 21 x 21 subsets, one thread, and accuracy on
+# a rendered 2000 fps recording; bench/peers/tracking_side_by_side.sh runs pyIDI beside it
+# (docs/camera.md).
+add_executable(bench_tracking tracking_bench.cc)
+target_link_libraries(bench_tracking PRIVATE modalab_camera)

@@ -24,44 +24,121 @@ constexpr int kMargin = 3;
 // 4e-4 of the boundary's; the shift may drift kSplineDrift px before the region is redone.
 constexpr int kSplineReach = 9, kSplineDrift = 1;
 
-// Cubic B-spline weights of the coefficients at -1, 0, 1, 2 for fraction t.
+// Cubic B-spline weights of the coefficients at -1, 0, 1, 2 for fraction t, times the
+// prefilter's gain 6 that bspline_prefilter leaves out.
 inline void bspline_weights(float t, float w[4]) {
   const float u = 1 - t, t2 = t * t, t3 = t2 * t;
-  w[0] = u * u * u / 6;
-  w[1] = (3 * t3 - 6 * t2 + 4) / 6;
-  w[2] = (-3 * t3 + 3 * t2 + 3 * t + 1) / 6;
-  w[3] = t3 / 6;
+  w[0] = u * u * u;
+  w[1] = 3 * t3 - 6 * t2 + 4;
+  w[2] = -3 * t3 + 3 * t2 + 3 * t + 1;
+  w[3] = t3;
 }
 
 // Cubic B-spline interpolation coefficients of `count` lines of `n` samples, in place
-// (Unser's recursive filter, pole z = √3 - 2, mirror boundaries). Line i, sample k is
-// data[i * line_stride + k * sample_stride]; the loop over lines is the inner one, so with
-// line_stride 1 it runs over contiguous memory and vectorises.
-void bspline_prefilter(float* data, int n, int count, std::ptrdiff_t sample_stride, std::ptrdiff_t line_stride,
+// (Unser's recursive filter, pole z = √3 - 2, mirror boundaries), divided by the filter's
+// gain 6 (bspline_weights carries it). Line i, sample k is data[i + k * sample_stride]:
+// the lines are contiguous and the loop over them is the inner one, so it vectorises.
+// The hot loops run in AVX2 where the CPU has it (GCC function clones, chosen at load time);
+// the default build targets baseline x86-64.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
+#define MODALAB_HOT __attribute__((target_clones("avx2", "default")))
+#else
+#define MODALAB_HOT
+#endif
+
+MODALAB_HOT
+void bspline_prefilter(float* __restrict data, int n, int count, std::ptrdiff_t sample_stride,
                        std::vector<float>& scratch) {
   constexpr float z = -0.26794919243112270f;  // √3 - 2
   constexpr int kInit = 12;                   // |z|^12 = 1.4e-7 of the first sample
   scratch.assign(static_cast<std::size_t>(count), 0.0f);
-  float* init = scratch.data();
+  float* __restrict init = scratch.data();
   float zk = 1;
-  for (int k = 0; k < std::min(n, kInit); ++k, zk *= z)
-    for (int i = 0; i < count; ++i) init[i] += zk * data[i * line_stride + k * sample_stride];
-  for (int i = 0; i < count; ++i) data[i * line_stride] = init[i];
+  for (int k = 0; k < std::min(n, kInit); ++k, zk *= z) {
+    const float* __restrict line = data + k * sample_stride;
+    for (int i = 0; i < count; ++i) init[i] += zk * line[i];
+  }
+  for (int i = 0; i < count; ++i) data[i] = init[i];
   for (int k = 1; k < n; ++k) {
-    float* cur = data + k * sample_stride;
-    const float* prev = cur - sample_stride;
-    for (int i = 0; i < count; ++i) cur[i * line_stride] += z * prev[i * line_stride];
+    float* __restrict cur = data + k * sample_stride;
+    const float* __restrict prev = cur - sample_stride;
+    for (int i = 0; i < count; ++i) cur[i] += z * prev[i];
   }
-  float* last = data + (n - 1) * sample_stride;
-  for (int i = 0; i < count; ++i)
-    last[i * line_stride] = (z / (z * z - 1)) * (last[i * line_stride] + z * last[i * line_stride - sample_stride]);
+  float* __restrict last = data + (n - 1) * sample_stride;
+  const float* __restrict before = last - sample_stride;
+  for (int i = 0; i < count; ++i) last[i] = (z / (z * z - 1)) * (last[i] + z * before[i]);
   for (int k = n - 2; k >= 0; --k) {
-    float* cur = data + k * sample_stride;
-    const float* next = cur + sample_stride;
-    for (int i = 0; i < count; ++i) cur[i * line_stride] = z * (next[i * line_stride] - cur[i * line_stride]);
+    float* __restrict cur = data + k * sample_stride;
+    const float* __restrict next = cur + sample_stride;
+    for (int i = 0; i < count; ++i) cur[i] = z * (next[i] - cur[i]);
   }
-  for (int k = 0; k < n; ++k)
-    for (int i = 0; i < count; ++i) data[i * line_stride + k * sample_stride] *= 6;
+}
+
+// The n rows of `width` values (width >= n, a multiple of 8: whole vectors, the columns
+// beyond n are padding) of the spline with coefficients `c` (row stride `stride`, starting
+// one row and column before the subset) at the fractions whose weights are wx, wy: rows
+// first (n + 3 rows), then columns.
+MODALAB_HOT
+void interpolate_subset(const float* c, int stride, int n, int width, const float wx[4], const float wy[4],
+                        float* rows, float* out) {
+  for (int j = 0; j < n + 3; ++j) {
+    const float* __restrict src = c + static_cast<std::size_t>(j) * stride;
+    float* __restrict dst = rows + static_cast<std::size_t>(j) * width;
+    for (int k = 0; k < width; ++k)
+      dst[k] = wx[0] * src[k] + wx[1] * src[k + 1] + wx[2] * src[k + 2] + wx[3] * src[k + 3];
+  }
+  for (int j = 0; j < n; ++j) {
+    const float* __restrict r0 = rows + static_cast<std::size_t>(j) * width;
+    float* __restrict dst = out + static_cast<std::size_t>(j) * width;
+    for (int k = 0; k < width; ++k)
+      dst[k] = wy[0] * r0[k] + wy[1] * r0[k + width] + wy[2] * r0[k + 2 * width] + wy[3] * r0[k + 3 * width];
+  }
+}
+
+// Sums over a padded subset of m values (padding: gx = gy = tc = mask = 0), in eight float
+// lanes, a reduction the compiler vectorises without reassociating:
+// Σ gx·(w - t), Σ gy·(w - t) (the Gauss-Newton right-hand side).
+MODALAB_HOT
+void gradient_error_sums(const float* __restrict w, const float* __restrict t, const float* __restrict gx,
+                         const float* __restrict gy, std::size_t m, double& bx, double& by) {
+  float ax[8] = {}, ay[8] = {};
+  for (std::size_t i = 0; i < m; i += 8)
+    for (int l = 0; l < 8; ++l) {
+      const float e = w[i + l] - t[i + l];
+      ax[l] += gx[i + l] * e;
+      ay[l] += gy[i + l] * e;
+    }
+  bx = by = 0;
+  for (int l = 0; l < 8; ++l) {
+    bx += ax[l];
+    by += ay[l];
+  }
+}
+
+// The zero-normalised correlation of w with the template: tc = t - mean(t) (0 in padding),
+// t_norm = Σ tc², mask 1 on the subset; w is shifted by the template's mean first so the
+// float sums do not cancel.
+MODALAB_HOT
+double zero_normalised_correlation(const float* __restrict w, const float* __restrict tc,
+                                   const float* __restrict mask, std::size_t m, float t_mean, double t_norm,
+                                   double count) {
+  float s1[8] = {}, s2[8] = {}, sc[8] = {};
+  for (std::size_t i = 0; i < m; i += 8)
+    for (int l = 0; l < 8; ++l) {
+      const float d = mask[i + l] * (w[i + l] - t_mean);
+      s1[l] += d;
+      s2[l] += d * d;
+      sc[l] += d * tc[i + l];
+    }
+  double sum = 0, squares = 0, cross = 0;
+  for (int l = 0; l < 8; ++l) {
+    sum += s1[l];
+    squares += s2[l];
+    cross += sc[l];
+  }
+  const double norm = squares - sum * sum / count;  // Σ (w - mean w)²; Σ tc = 0 so cross needs no mean
+  if (norm <= 0 || t_norm <= 0) return 0;
+  return cross / std::sqrt(norm * t_norm);
 }
 
 // Vertex (x, y) of the least-squares quadric a + bx + cy + dx² + exy + fy² through the 3 × 3
@@ -90,7 +167,9 @@ inline std::pair<double, double> quadric_vertex(const double z[9]) {
 
 struct PointState {
   int cx = 0, cy = 0;             // reference centre pixel
-  std::vector<float> t, gx, gy;   // template and its gradients (subset² each)
+  // Template, template minus its mean, its gradients, and the subset mask: n rows of
+  // `stride` values (stride a multiple of 8, zero beyond column n).
+  std::vector<float> t, tc, gx, gy, mask;
   double h00 = 0, h01 = 0, h11 = 0;  // inverse Hessian (symmetric)
   double t_mean = 0, t_norm = 0;  // for the zero-normalised correlation
   double px = 0, py = 0;          // warm start: the last good displacement
@@ -134,7 +213,8 @@ struct PointTracker::Impl {
   int width = 0, height = 0;
   TrackingSummary summary;
   std::int64_t iterations_total = 0;
-  // Scratch of one subset.
+  // Scratch of one subset, rows of `stride` values.
+  int stride = 0;
   std::vector<float> rows, warped;
 
   bool inside(int x0, int y0, int x1, int y1) const { return x0 >= 0 && y0 >= 0 && x1 < width && y1 < height; }
@@ -143,7 +223,7 @@ struct PointTracker::Impl {
   // shifted by (ox, oy) and kSplineReach pixels around them, clipped to the frame.
   struct SplineRegion {
     int x0 = 0, y0 = 0, nx = 0, ny = 0, ox = 0, oy = 0;
-    std::vector<float> c, scratch;
+    std::vector<float> c, t, scratch;  // coefficients (row-major), a column-major copy
   } region;
 
   void prepare(const io::Frame& f, const PointState& s, int ox, int oy) {
@@ -161,12 +241,19 @@ struct PointTracker::Impl {
       g.nx = g.ny = 0;
       return;
     }
-    g.c.resize(static_cast<std::size_t>(g.nx) * g.ny);
-    for (int j = 0; j < g.ny; ++j)
-      std::copy_n(f.pixels.data() + static_cast<std::size_t>(g.y0 + j) * width + g.x0, g.nx,
-                  g.c.data() + static_cast<std::size_t>(j) * g.nx);
-    bspline_prefilter(g.c.data(), g.ny, g.nx, g.nx, 1, g.scratch);  // down the columns (vectorised)
-    bspline_prefilter(g.c.data(), g.nx, g.ny, 1, g.nx, g.scratch);  // along the rows
+    // Both passes run over contiguous lines (vectorised): along x on a column-major copy,
+    // then transposed back, along y.
+    const std::size_t size = static_cast<std::size_t>(g.nx) * g.ny;
+    g.c.resize(size + stride);  // interpolate_subset reads whole vectors past a row's end
+    g.t.resize(size);
+    for (int j = 0; j < g.ny; ++j) {
+      const float* src = f.pixels.data() + static_cast<std::size_t>(g.y0 + j) * width + g.x0;
+      for (int i = 0; i < g.nx; ++i) g.t[static_cast<std::size_t>(i) * g.ny + j] = src[i];
+    }
+    bspline_prefilter(g.t.data(), g.nx, g.ny, g.ny, g.scratch);
+    for (int i = 0; i < g.nx; ++i)
+      for (int j = 0; j < g.ny; ++j) g.c[static_cast<std::size_t>(j) * g.nx + i] = g.t[static_cast<std::size_t>(i) * g.ny + j];
+    bspline_prefilter(g.c.data(), g.ny, g.nx, g.nx, g.scratch);
   }
 
   // The current frame at the subset's pixels shifted by (px, py), cubic B-spline
@@ -185,36 +272,15 @@ struct PointTracker::Impl {
     float wx[4], wy[4];
     bspline_weights(static_cast<float>(px - fxd), wx);
     bspline_weights(static_cast<float>(py - fyd), wy);
-    float* __restrict r = rows.data();
-    for (int j = 0; j < n + 3; ++j) {
-      const float* __restrict src = g.c.data() + static_cast<std::size_t>(y0 + j) * g.nx + x0;
-      float* __restrict dst = r + static_cast<std::size_t>(j) * n;
-      for (int c = 0; c < n; ++c)
-        dst[c] = wx[0] * src[c] + wx[1] * src[c + 1] + wx[2] * src[c + 2] + wx[3] * src[c + 3];
-    }
-    float* __restrict w = warped.data();
-    for (int j = 0; j < n; ++j) {
-      const float* r0 = r + static_cast<std::size_t>(j) * n;
-      float* dst = w + static_cast<std::size_t>(j) * n;
-      for (int c = 0; c < n; ++c)
-        dst[c] = wy[0] * r0[c] + wy[1] * r0[c + n] + wy[2] * r0[c + 2 * n] + wy[3] * r0[c + 3 * n];
-    }
+    interpolate_subset(g.c.data() + static_cast<std::size_t>(y0) * g.nx + x0, g.nx, n, stride, wx, wy, rows.data(),
+                       warped.data());
     return true;
   }
 
   double zncc(const PointState& s, const float* w) const {
-    const std::size_t m = s.t.size();
-    double sum = 0;
-    for (std::size_t i = 0; i < m; ++i) sum += w[i];
-    const double mean = sum / m;
-    double cross = 0, norm = 0;
-    for (std::size_t i = 0; i < m; ++i) {
-      const double d = w[i] - mean;
-      cross += d * (s.t[i] - s.t_mean);
-      norm += d * d;
-    }
-    if (norm <= 0 || s.t_norm <= 0) return 0;
-    return cross / std::sqrt(norm * s.t_norm);
+    const int n = options.subset_px;
+    return zero_normalised_correlation(w, s.tc.data(), s.mask.data(), s.t.size(), static_cast<float>(s.t_mean),
+                                       s.t_norm, static_cast<double>(n) * n);
   }
 
   PointResult lucas_kanade(const io::Frame& f, PointState& s) {
@@ -228,28 +294,7 @@ struct PointTracker::Impl {
     for (; k < options.max_iterations; ++k) {
       if (!warp(f, s, px, py)) return lost(out, k);
       double bx = 0, by = 0;
-      const float* __restrict w = warped.data();
-      const float* __restrict t = s.t.data();
-      const float* __restrict gx = s.gx.data();
-      const float* __restrict gy = s.gy.data();
-      // Eight float lanes: a reduction the compiler vectorises without reassociating.
-      float ax[8] = {}, ay[8] = {};
-      std::size_t i = 0;
-      for (; i + 8 <= m; i += 8)
-        for (int l = 0; l < 8; ++l) {
-          const float e = w[i + l] - t[i + l];
-          ax[l] += gx[i + l] * e;
-          ay[l] += gy[i + l] * e;
-        }
-      for (; i < m; ++i) {
-        const float e = w[i] - t[i];
-        ax[0] += gx[i] * e;
-        ay[0] += gy[i] * e;
-      }
-      for (int l = 0; l < 8; ++l) {
-        bx += ax[l];
-        by += ay[l];
-      }
+      gradient_error_sums(warped.data(), s.t.data(), s.gx.data(), s.gy.data(), m, bx, by);
       const double dx = s.h00 * bx + s.h01 * by, dy = s.h01 * bx + s.h11 * by;
       px -= dx;
       py -= dy;
@@ -261,7 +306,7 @@ struct PointTracker::Impl {
       }
     }
     if (!converged) return lost(out, k);
-    if (!warp(f, s, px, py)) return lost(out, k);
+    // The quality of the last warped subset: it is less than convergence_px from (px, py).
     out.quality = static_cast<float>(zncc(s, warped.data()));
     out.iterations = k;
     if (out.quality < options.min_quality) return lost(out, k);
@@ -279,7 +324,7 @@ struct PointTracker::Impl {
     double bx = 0, by = 0;
     for (int j = 0; j < n; ++j) {
       const float* src = f.pixels.data() + static_cast<std::size_t>(s.cy - h + j) * width + (s.cx - h);
-      const std::size_t row = static_cast<std::size_t>(j) * n;
+      const std::size_t row = static_cast<std::size_t>(j) * stride;
       for (int c = 0; c < n; ++c) {
         const float e = s.t[row + c] - src[c];
         warped[row + c] = src[c];
@@ -300,7 +345,7 @@ struct PointTracker::Impl {
     PointResult out;
     const int n = options.subset_px, h = n / 2, r = options.search_px;
     cv::Mat frame(height, width, CV_32F, const_cast<float*>(f.pixels.data()));
-    cv::Mat templ(n, n, CV_32F, s.t.data());
+    cv::Mat templ(n, n, CV_32F, s.t.data(), static_cast<std::size_t>(stride) * sizeof(float));
     int ox = static_cast<int>(std::lround(s.px)), oy = static_cast<int>(std::lround(s.py));
     for (int attempt = 0; attempt < 2; ++attempt) {
       // Window of candidate shifts ox ± r, clipped to the frame.
@@ -368,8 +413,9 @@ PointTracker::PointTracker(const io::Frame& reference, std::vector<ImagePoint> p
   m.width = reference.width;
   m.height = reference.height;
   const int n = options.subset_px, h = n / 2;
-  m.rows.resize(static_cast<std::size_t>(n + 3) * n);
-  m.warped.resize(static_cast<std::size_t>(n) * n);
+  m.stride = (n + 7) / 8 * 8;
+  m.rows.resize(static_cast<std::size_t>(n + 3) * m.stride);
+  m.warped.resize(static_cast<std::size_t>(n) * m.stride);
   for (std::size_t i = 0; i < m.points.size(); ++i) {
     const ImagePoint& p = m.points[i];
     PointState s;
@@ -382,16 +428,15 @@ PointTracker::PointTracker(const io::Frame& reference, std::vector<ImagePoint> p
                                   detail::number(p.y) + "): its " + std::to_string(n) + " px subset (+" +
                                   std::to_string(kMargin) + " px margin) leaves the " +
                                   std::to_string(m.width) + " x " + std::to_string(m.height) + " frame");
-    const std::size_t count = static_cast<std::size_t>(n) * n;
-    s.t.resize(count);
-    s.gx.resize(count);
-    s.gy.resize(count);
+    const std::size_t count = static_cast<std::size_t>(n) * n, padded = static_cast<std::size_t>(n) * m.stride;
+    for (auto* v : {&s.t, &s.tc, &s.gx, &s.gy, &s.mask}) v->assign(padded, 0.0f);
     double hxx = 0, hxy = 0, hyy = 0, sum = 0;
     for (int j = 0; j < n; ++j)
       for (int c = 0; c < n; ++c) {
         const int x = s.cx - h + c, y = s.cy - h + j;
-        const std::size_t k = static_cast<std::size_t>(j) * n + c;
+        const std::size_t k = static_cast<std::size_t>(j) * m.stride + c;
         s.t[k] = reference.at(x, y);
+        s.mask[k] = 1;
         // Fourth-order central differences.
         s.gx[k] = static_cast<float>((reference.at(x - 2, y) - 8.0 * reference.at(x - 1, y) +
                                       8.0 * reference.at(x + 1, y) - reference.at(x + 2, y)) / 12.0);
@@ -403,7 +448,10 @@ PointTracker::PointTracker(const io::Frame& reference, std::vector<ImagePoint> p
         sum += s.t[k];
       }
     s.t_mean = sum / count;
-    for (float v : s.t) s.t_norm += (v - s.t_mean) * (v - s.t_mean);
+    for (std::size_t k = 0; k < padded; ++k) {
+      s.tc[k] = s.mask[k] * static_cast<float>(s.t[k] - s.t_mean);
+      s.t_norm += static_cast<double>(s.tc[k]) * s.tc[k];
+    }
     const double det = hxx * hyy - hxy * hxy;
     // A subset without texture in both directions cannot be tracked in both: refuse it
     // rather than return noise (the smaller eigenvalue of the structure tensor ~ 0).
