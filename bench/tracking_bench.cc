@@ -78,16 +78,18 @@ int main(int argc, char** argv) {
                   t::cih_text(width, height, frames + 1, 16, fs, 1, 12, "Lower"));
     std::ofstream csv(peer_dir + "/points.csv");
     for (const auto& p : points) csv << p.y << "," << p.x << "\n";
-    std::ofstream truth(peer_dir + "/truth.csv");  // frame, then dy of every point
+    std::ofstream truth(peer_dir + "/truth.csv");  // frame, then dy, dx of every point
+    truth.precision(9);
     for (int k = 0; k <= frames; ++k) {
       truth << k;
       for (const auto& p : points) {
         double dx, dy;
         motion(k, std::round(p.x), dx, dy);
-        truth << "," << dy;
+        truth << "," << dy << "," << dx;
       }
       truth << "\n";
     }
+    std::ofstream(peer_dir + "/subset.txt") << subset << "\n";
     std::printf("peer files in %s (recording.cih/.mraw, points.csv, truth.csv)\n", peer_dir.c_str());
   }
 
