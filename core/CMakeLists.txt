@@ -72,6 +72,7 @@ add_library(modalab_camera
   io/recording.cc
   io/recording_opencv.cc
   video/tracking.cc
+  sim/camera.cc
 )
 target_include_directories(modalab_camera PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(modalab_camera SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -1,6 +1,6 @@
 // modalab-acquire: the acquisition client. Streams a file (UFF 58/58b time histories or
-// CSV) or a simulated rig into DDS and returns once the ingest service has stored every
-// block (CONTRACT.md "modalab-acquire").
+// CSV), a camera recording's tracked points or a simulated rig into DDS and returns once the
+// ingest service has stored every block (CONTRACT.md "modalab-acquire").
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "clients/acquire/streamer.h"
+#include "clients/acquire/video_source.h"
 #include "core/data/run.h"
 #include "core/sim/rig.h"
 #include "services/common/cli.h"
@@ -28,7 +29,9 @@ int main(int argc, char** argv) {
       "  modalab-acquire replay hammer.uff --run r17\n"
       "  modalab-acquire replay decay.uff --run r19 --test-kind free_decay\n"
       "  modalab-acquire simulate lumped3 --run r18 --seconds 60 --fs 2048 --noise 5\n"
-      "  modalab-acquire simulate traction-drive --run j1 --seconds 10 --realtime"};
+      "  modalab-acquire simulate traction-drive --run j1 --seconds 10 --realtime\n"
+      "  modalab-acquire video beam.cih --run cam1 --grid 40,20,600,20,40 --test-kind free_decay\n"
+      "  modalab-acquire video frames/img_%05d.png --fps 5000 --run cam2 --features 0,0,639,79,32"};
   app.require_subcommand(1);
   // --domain/--partition are accepted before or after the subcommand.
   app.fallthrough();
@@ -72,6 +75,32 @@ int main(int argc, char** argv) {
   sim->add_option("--noise", noise, "sensor noise, % of each channel's RMS")->capture_default_str();
   sim->add_option("--seed", seed, "random seed (same seed, same samples)")->capture_default_str();
   common(sim);
+  clients::VideoRequest video_request;
+  auto* video = app.add_subcommand(
+      "video",
+      "track points in a camera recording and stream their displacements: two channels per\n"
+      "point (node = its index, +X to the right, +Y downward), relative to the first frame,\n"
+      "in pixels (mm with --scale or the header's scale); lost points are reported and hold\n"
+      "their last tracked value");
+  video->add_option("SOURCE", video_request.source,
+                    "Photron .cih/.cihx (+ .mraw), Phantom .cine, an image pattern (img_%05d.png) or folder\n"
+                    "of PNG/TIFF (--fps required), or a video file (AVI, MP4)");
+  video->add_option("--device", video_request.device, "a live camera (OpenCV index) instead of SOURCE");
+  video->add_option("--points", video_request.points, "the points, \"X,Y;X,Y;...\" (px, x right, y down)");
+  video->add_option("--grid", video_request.grid, "points on a grid: X0,Y0,X1,Y1,STEP (px)");
+  video->add_option("--features", video_request.features,
+                    "the N strongest corners (Shi-Tomasi) in a region: X0,Y0,X1,Y1,N");
+  video->add_option("--method", video_request.method,
+                    "lk: Lucas-Kanade, sub-pixel (default); sof: simplified optical flow, motions\n"
+                    "well below a pixel, fastest; ncc: correlation search, large motions")
+      ->check(CLI::IsMember({"lk", "sof", "ncc"}));
+  video->add_option("--subset", video_request.subset_px, "subset size, px (odd)")->capture_default_str();
+  video->add_option("--scale", video_request.scale_mm_per_px, "mm per pixel (default: the header's, else pixels)");
+  video->add_option("--fps", video_request.fps, "frame rate, Hz (image sequences; overrides a video's)");
+  video->add_option("--frames", video_request.frames, "FIRST:LAST frames (0-based, inclusive; default all)");
+  video->add_option("--test-kind", video_request.test_kind, "what the test was (default ambient): free_decay, ...")
+      ->check(CLI::IsMember(core::data::known_test_kinds()));
+  common(video);
   app.set_version_flag("--version", version());
   if (auto rc = parse_command_line(app, argc, argv)) return *rc;
   setup_logging("acquire", quiet ? "warn" : flags.log_level);
@@ -79,9 +108,16 @@ int main(int argc, char** argv) {
   so.progress = !quiet;
 
   std::unique_ptr<clients::BlockSource> source;
+  clients::VideoSource* camera = nullptr;
   try {
-    source = replay->parsed() ? clients::open_file_source(file, so.run_id, test_kind)
-                              : clients::open_rig_source(rig, seconds, fs, noise, seed);
+    if (video->parsed()) {
+      auto v = clients::open_video_source(video_request);
+      camera = v.get();
+      source = std::move(v);
+    } else {
+      source = replay->parsed() ? clients::open_file_source(file, so.run_id, test_kind)
+                                : clients::open_rig_source(rig, seconds, fs, noise, seed);
+    }
     so.validate();
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
@@ -108,7 +144,24 @@ int main(int argc, char** argv) {
                        {"max_pending", s.max_pending}, {"max_lag_s", s.max_lag_s},
                        {"window_full", s.window_full},
                        {"block_samples", std::lround(source->spec().sample_rate_hz() * so.block_ms / 1000)}};
+      if (camera) {
+        nlohmann::json points = nlohmann::json::array();
+        for (const auto& p : camera->reports())
+          points.push_back({{"x", p.x}, {"y", p.y}, {"lost_frames", p.lost_frames},
+                            {"first_lost_frame", p.first_lost}, {"min_quality", p.min_quality}});
+        j["tracking"] = {{"method", camera->method()}, {"seconds", camera->tracking_seconds()}, {"points", points}};
+      }
       std::cout << j.dump() << std::endl;
+    }
+    if (camera) {
+      long lost_points = 0, lost_frames = 0;
+      for (const auto& p : camera->reports()) {
+        lost_points += p.lost_frames > 0;
+        lost_frames += p.lost_frames;
+      }
+      if (lost_points > 0)
+        spdlog::warn("{} of {} points were lost in {} point-frames in all (--json lists them per point)",
+                     lost_points, camera->reports().size(), lost_frames);
     }
     if (s.exit_code == 0) spdlog::info("{}", s.message);
     else spdlog::error("{}", s.message);

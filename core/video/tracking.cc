@@ -177,6 +177,19 @@ struct PointState {
 
 }  // namespace
 
+const char* to_string(LostReason reason) {
+  switch (reason) {
+    case LostReason::kNone: return "tracked";
+    case LostReason::kLeftFrame: return "its subset left the frame";
+    case LostReason::kDiverged: return "the iteration diverged";
+    case LostReason::kNotConverged: return "the iteration did not converge";
+    case LostReason::kLowQuality: return "its correlation with the reference is below min_quality";
+    case LostReason::kBeyondRange: return "its motion exceeds the method's range (1 px for sof)";
+    case LostReason::kPeakAtWindowEdge: return "the correlation peak lies at the search window's edge";
+  }
+  return "?";
+}
+
 const char* to_string(TrackingMethod method) {
   switch (method) {
     case TrackingMethod::kLucasKanade: return "lk";
@@ -292,24 +305,24 @@ struct PointTracker::Impl {
     const std::size_t m = s.t.size();
     int k = 0;
     for (; k < options.max_iterations; ++k) {
-      if (!warp(f, s, px, py)) return lost(out, k);
+      if (!warp(f, s, px, py)) return lost(out, LostReason::kLeftFrame, k);
       double bx = 0, by = 0;
       gradient_error_sums(warped.data(), s.t.data(), s.gx.data(), s.gy.data(), m, bx, by);
       const double dx = s.h00 * bx + s.h01 * by, dy = s.h01 * bx + s.h11 * by;
       px -= dx;
       py -= dy;
-      if (std::abs(px - start_x) > limit || std::abs(py - start_y) > limit) return lost(out, k + 1);
+      if (std::abs(px - start_x) > limit || std::abs(py - start_y) > limit) return lost(out, LostReason::kDiverged, k + 1);
       if (dx * dx + dy * dy < options.convergence_px * options.convergence_px) {
         converged = true;
         ++k;
         break;
       }
     }
-    if (!converged) return lost(out, k);
+    if (!converged) return lost(out, LostReason::kNotConverged, k);
     // The quality of the last warped subset: it is less than convergence_px from (px, py).
     out.quality = static_cast<float>(zncc(s, warped.data()));
     out.iterations = k;
-    if (out.quality < options.min_quality) return lost(out, k);
+    if (out.quality < options.min_quality) return lost(out, LostReason::kLowQuality, k);
     out.dx = px;
     out.dy = py;
     s.px = px;
@@ -335,7 +348,8 @@ struct PointTracker::Impl {
     const double dx = s.h00 * bx + s.h01 * by, dy = s.h01 * bx + s.h11 * by;
     out.quality = static_cast<float>(zncc(s, warped.data()));
     // One linearised step is only meaningful for motions well below a pixel.
-    if (out.quality < options.min_quality || std::hypot(dx, dy) > 1.0) return lost(out, 1);
+    if (out.quality < options.min_quality) return lost(out, LostReason::kLowQuality, 1);
+    if (std::hypot(dx, dy) > 1.0) return lost(out, LostReason::kBeyondRange, 1);
     out.dx = dx;
     out.dy = dy;
     return out;
@@ -351,7 +365,7 @@ struct PointTracker::Impl {
       // Window of candidate shifts ox ± r, clipped to the frame.
       const int x0 = std::max(0, s.cx - h + ox - r), y0 = std::max(0, s.cy - h + oy - r);
       const int x1 = std::min(width - 1, s.cx + h + ox + r), y1 = std::min(height - 1, s.cy + h + oy + r);
-      if (x1 - x0 + 1 < n || y1 - y0 + 1 < n) return lost(out, 0);
+      if (x1 - x0 + 1 < n || y1 - y0 + 1 < n) return lost(out, LostReason::kLeftFrame, 0);
       cv::Mat score;
       cv::matchTemplate(frame(cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1)), templ, score, cv::TM_CCOEFF_NORMED);
       cv::Point peak;
@@ -365,7 +379,7 @@ struct PointTracker::Impl {
           oy = sy;
           continue;
         }
-        return lost(out, 0);
+        return lost(out, LostReason::kPeakAtWindowEdge, 0);
       }
       // The vertex of a quadric fitted to the 3 × 3 correlations around the peak, on their
       // logarithms where all are positive (a 2D Gaussian: a speckle's correlation peak is
@@ -381,18 +395,19 @@ struct PointTracker::Impl {
       if (positive)
         for (double& v : z) v = std::log(v);
       const auto [fx, fy] = quadric_vertex(z);      out.quality = static_cast<float>(best);
-      if (best < options.min_quality) return lost(out, 0);
+      if (best < options.min_quality) return lost(out, LostReason::kLowQuality, 0);
       out.dx = sx + std::clamp(fx, -0.5, 0.5);
       out.dy = sy + std::clamp(fy, -0.5, 0.5);
       s.px = out.dx;
       s.py = out.dy;
       return out;
     }
-    return lost(out, 0);
+    return lost(out, LostReason::kPeakAtWindowEdge, 0);
   }
 
-  static PointResult lost(PointResult out, int iterations) {
+  static PointResult lost(PointResult out, LostReason why, int iterations) {
     out.lost = true;
+    out.why = why;
     out.dx = out.dy = kNaN;
     out.iterations = iterations;
     return out;

@@ -56,10 +56,22 @@ struct TrackingOptions {
   void validate() const;
 };
 
+enum class LostReason {
+  kNone,
+  kLeftFrame,          // the subset (or its interpolation kernel) left the frame
+  kDiverged,           // LK moved more than half a subset in one frame
+  kNotConverged,       // LK: max_iterations steps without a step below convergence_px
+  kLowQuality,         // correlation with the reference below min_quality
+  kBeyondRange,        // SOF: more than 1 px, beyond its linearisation
+  kPeakAtWindowEdge,   // NCC: the best match is at the search window's edge, twice
+};
+const char* to_string(LostReason reason);  // a phrase: "its subset left the frame"
+
 struct PointResult {
   double dx = 0, dy = 0;  // displacement from the reference position, px (NaN when lost)
   float quality = 0;      // zero-normalised correlation at the tracked position
   bool lost = false;
+  LostReason why = LostReason::kNone;
   int iterations = 0;     // LK steps taken (SOF 1, NCC 0)
 };
 

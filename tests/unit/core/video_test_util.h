@@ -1,13 +1,6 @@
-// Rendered camera recordings with known motion, and writers of the camera file formats
-// written from their specifications (not from the readers), for the recording and tracking
-// tests.
-//
-// The speckle pattern is analytic: Gaussian speckles a·exp(-|x - c|² / r²) on a
-// background. A pixel's value is the pattern integrated exactly over the pixel's square
-// (erf, separable), as a sensor integrates light; then Gaussian read noise and
-// quantisation to the camera's bits. A moved frame moves each speckle's centre by the
-// displacement field at that centre, so sub-pixel motion is exact and involves no
-// interpolation: the trackers' bicubic kernel is not the model that made the data.
+// For the recording and tracking tests: rendered speckle frames with known motion
+// (core/sim/camera.h) and writers of the camera file formats written from their layouts
+// (not from the readers), including the variants and damage the readers must refuse.
 #pragma once
 
 #include <algorithm>
@@ -22,76 +15,16 @@
 #include <vector>
 
 #include "core/io/recording.h"
+#include "core/sim/camera.h"
 
 namespace modalab::test {
 
-struct Speckle {
-  double x, y, r, a;
-};
-
-struct SpeckleImage {
-  int width = 0, height = 0;
-  double background = 300;
-  std::vector<Speckle> speckles;
-};
-
-// Speckles at `density` per px² over the frame and a 10 px border (rows y_min..y_max when
-// y_max >= 0: a strip), radius 1.2-2.4 px, amplitude 600-1200 counts (12-bit scale).
-inline SpeckleImage speckle_image(int width, int height, double density, unsigned seed,
-                                  double y_min = -10, double y_max = -1) {
-  SpeckleImage image;
-  image.width = width;
-  image.height = height;
-  std::mt19937 rng(seed);
-  if (y_max < 0) y_max = height + 10;
-  std::uniform_real_distribution<double> ux(-10, width + 10), uy(y_min, y_max), ur(1.2, 2.4), ua(600, 1200);
-  const int n = static_cast<int>(density * (width + 20) * (y_max - y_min));
-  for (int k = 0; k < n; ++k) image.speckles.push_back({ux(rng), uy(rng), ur(rng), ua(rng)});
-  return image;
-}
-
-using Displacement = std::function<void(double x, double y, double& dx, double& dy)>;
-
-// One frame: every speckle displaced by `field` at its centre, integrated over pixels,
-// noise of `noise_counts` RMS, quantised to `bits` (clamped to 0..2^bits - 1; bits 0:
-// neither noise nor quantisation, exact values).
-inline core::io::Frame render(const SpeckleImage& image, const Displacement& field, double noise_counts,
+// The renderer is core/sim/camera.h's (speckle_image, render_speckles).
+using core::sim::Displacement;
+using core::sim::speckle_image;
+inline core::io::Frame render(const core::sim::SpeckleImage& image, const Displacement& field, double noise_counts,
                               int bits, std::mt19937& rng) {
-  core::io::Frame f;
-  f.width = image.width;
-  f.height = image.height;
-  std::vector<double> acc(static_cast<std::size_t>(image.width) * image.height, image.background);
-  std::vector<double> ex, ey;
-  for (const Speckle& s : image.speckles) {
-    double dx = 0, dy = 0;
-    if (field) field(s.x, s.y, dx, dy);
-    const double cx = s.x + dx, cy = s.y + dy, reach = 4 * s.r + 1;
-    const int x0 = std::max(0, static_cast<int>(std::floor(cx - reach)));
-    const int x1 = std::min(image.width - 1, static_cast<int>(std::ceil(cx + reach)));
-    const int y0 = std::max(0, static_cast<int>(std::floor(cy - reach)));
-    const int y1 = std::min(image.height - 1, static_cast<int>(std::ceil(cy + reach)));
-    if (x1 < x0 || y1 < y0) continue;
-    // ∫ exp(-(u - c)² / r²) du over [p - 1/2, p + 1/2] = (√π r / 2) [erf((p + ½ - c)/r) - erf((p - ½ - c)/r)]
-    const double k = std::sqrt(std::numbers::pi) * s.r / 2;
-    ex.assign(x1 - x0 + 1, 0);
-    ey.assign(y1 - y0 + 1, 0);
-    for (int x = x0; x <= x1; ++x) ex[x - x0] = k * (std::erf((x + 0.5 - cx) / s.r) - std::erf((x - 0.5 - cx) / s.r));
-    for (int y = y0; y <= y1; ++y) ey[y - y0] = k * (std::erf((y + 0.5 - cy) / s.r) - std::erf((y - 0.5 - cy) / s.r));
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) acc[static_cast<std::size_t>(y) * image.width + x] += s.a * ex[x - x0] * ey[y - y0];
-  }
-  f.pixels.resize(acc.size());
-  std::normal_distribution<double> noise(0, noise_counts > 0 ? noise_counts : 1);
-  const double top = bits > 0 ? std::ldexp(1.0, bits) - 1 : 0;
-  for (std::size_t i = 0; i < acc.size(); ++i) {
-    double v = acc[i];
-    if (bits > 0) {
-      if (noise_counts > 0) v += noise(rng);
-      v = std::clamp(std::round(v), 0.0, top);
-    }
-    f.pixels[i] = static_cast<float>(v);
-  }
-  return f;
+  return core::sim::render_speckles(image, field, noise_counts, bits, rng);
 }
 
 // The message of what `f` throws, "(no error)" when it does not.

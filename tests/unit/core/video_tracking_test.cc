@@ -159,7 +159,7 @@ TEST(PointTracking, OccludedOrDepartedPointsAreLostNotWrong) {
     tracker.track(f, r);
     EXPECT_TRUE(r[0].lost) << to_string(m);
     EXPECT_TRUE(std::isnan(r[0].dx) && std::isnan(r[0].dy)) << to_string(m);
-    EXPECT_LT(r[0].quality, o.min_quality) << to_string(m);
+    EXPECT_NE(r[0].why, LostReason::kNone) << to_string(m);  // LK: no convergence; NCC: no peak inside
     for (int i : {1, 2}) {
       EXPECT_FALSE(r[i].lost) << to_string(m);
       EXPECT_NEAR(r[i].dx, 0.05, m == TrackingMethod::kTemplateMatching ? 0.15 : 0.02) << to_string(m);
@@ -177,6 +177,7 @@ TEST(PointTracking, OccludedOrDepartedPointsAreLostNotWrong) {
   std::vector<PointResult> r;
   tracker.track(t::render(image, t::rigid(30, 0), kNoise, kBits, rng), r);
   EXPECT_TRUE(r[0].lost) << "dx " << r[0].dx << " quality " << r[0].quality;
+  EXPECT_NE(r[0].why, LostReason::kNone);
   EXPECT_FALSE(r[1].lost);
   EXPECT_NEAR(r[1].dx, 30, 0.1);
 }
