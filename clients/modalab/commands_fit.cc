@@ -12,6 +12,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "clients/modalab/camera_plot.h"
 #include "clients/modalab/commands.h"
 #include "core/io/time_history.h"
 #include "core/io/uff.h"
@@ -21,6 +22,7 @@
 #include "services/common/plot.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
+#include "services/common/run_reader.h"
 #include "services/modald/modal_service.h"
 
 namespace modalab::clients {
@@ -277,7 +279,18 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
         }
         report["source"] = a->source;
       }
-      if (!a->plot.empty()) write_fit_plots(report, a->plot, "");
+      if (!a->plot.empty()) {
+        write_fit_plots(report, a->plot, "");
+        // A camera run: its shapes over the picture too.
+        if (a->source.rfind("run:", 0) == 0) {
+          Participant p(dds_options(f));
+          for (const auto& run : IngestClient(p, a->timeout).list_runs())
+            if (run.spec.run_id == a->source.substr(4))
+              if (const auto geometry = camera_geometry(run.spec))
+                for (const auto& file : write_camera_mode_plots(report, *geometry, a->plot, ""))
+                  if (!a->json) spdlog::info("wrote {}", file);
+        }
+      }
       if (!a->uff55.empty()) write_fit_modes_uff(report, a->uff55);
       report.erase("frfs");
       if (a->json) std::cout << report.dump() << std::endl;

@@ -11,9 +11,11 @@
 #include <sstream>
 #include <thread>
 
+#include "clients/modalab/camera_plot.h"
 #include "clients/modalab/commands.h"
 #include "services/common/keystore.h"
 #include "core/io/text_file.h"
+#include "core/sim/camera.h"
 #include "core/sim/paddle.h"
 #include "services/common/child_process.h"
 #include "services/common/dds.h"
@@ -293,6 +295,52 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
                          nlohmann::json{{"run_id", "demo-traction-drive"}}.dump(), 300, false));
         print_identification_report(id);
         std::ofstream(dir / "servo-identification.json") << id.dump(2) << "\n";
+      }
+
+      std::printf("\n9. a camera measurement: a speckled cantilever filmed at 1000 fps (rendered, 12-bit, noisy),\n"
+                  "   tracked and streamed by modalab-acquire video, fitted by modalab-modald (era)\n\n");
+      {
+        core::sim::CantileverCameraOptions co;
+        fs::create_directories(dir / "camera");
+        const std::string cih = (dir / "camera" / "cantilever.cih").string();
+        const auto t0 = std::chrono::steady_clock::now();
+        const auto recording = core::sim::write_cantilever_recording(cih, co);
+        std::printf("   recording %s: %d x %d px, %d frames (%.1f s to render)\n", cih.c_str(), co.width, co.height,
+                    co.frames, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        auto a = args;
+        a.insert(a.end(), {"video", cih, "--run", "demo-camera-cantilever", "--grid", recording.grid, "--test-kind",
+                           "free_decay"});
+        ChildProcess acq(sibling("modalab-acquire"), a, (dir / "acquire-demo-camera-cantilever.log").string());
+        const auto st = acq.wait(std::chrono::minutes(5));
+        if (!st || *st != 0) {
+          std::printf("   acquire video FAILED (status %d), see %s\n", st.value_or(-1),
+                      (dir / "acquire-demo-camera-cantilever.log").c_str());
+          return int(kExitAnalysisFailed);
+        }
+        std::printf("   demo-camera-cantilever: 10 points tracked (Lucas-Kanade, 21 px subsets) -> 20 channels stored\n");
+        RequestClient modal(p, "modal", instance_id("modalab-demo"));
+        nlohmann::json body{{"run_id", "demo-camera-cantilever"}, {"method", "era"}, {"band_hz", {5, 300}}};
+        msg::Reply r = modal.call("fit", body.dump(), std::chrono::seconds(120));
+        if (r.status() != msg::REPLY_OK) {
+          std::printf("   FAILED: %s\n", r.message().c_str());
+          return int(kExitAnalysisFailed);
+        }
+        const nlohmann::json report = nlohmann::json::parse(r.result_json());
+        std::printf("\n   %-6s %12s %12s %9s\n", "mode", "exact Hz", "camera Hz", "error %");
+        for (std::size_t m = 0; m < recording.frequencies_hz.size(); ++m) {
+          const double exact = recording.frequencies_hz[m];
+          double best = 0;
+          for (const auto& mode : report["modes"])
+            if (best == 0 || std::abs(mode["frequency_hz"].get<double>() - exact) < std::abs(best - exact))
+              best = mode["frequency_hz"].get<double>();
+          std::printf("   %-6zu %12.3f %12.3f %9.3f\n", m + 1, exact, best, 100 * (best - exact) / exact);
+        }
+        for (const auto& run : ingest_client.list_runs())
+          if (run.spec.run_id == "demo-camera-cantilever")
+            if (const auto geometry = camera_geometry(run.spec))
+              write_camera_mode_plots(report, *geometry, dir.string(), "demo-camera-cantilever-");
+        std::printf("\n   plots: %s/demo-camera-cantilever-camera-mode-<K>.png (the shapes over the first frame)\n",
+                    dir.c_str());
       }
 
       const int st_servo = servod.terminate();
