@@ -6,7 +6,7 @@
 # to tests/data/fuzz/NAME/, where the ctest fuzz_replay_NAME replays it on every run:
 # commit it with the fix.
 #
-# Usage: bench/fuzz.sh [--minutes 30] [--jobs 2] [HARNESS...]   (uff csv block_codec json)
+# Usage: bench/fuzz.sh [--minutes 30] [--jobs 2] [HARNESS...]   (uff csv block_codec json recording)
 # Working corpora stay in build-fuzz/corpus/NAME between runs (seeded from the
 # repository's corpus and the real files). A benchmark: it prints figures and exits 0
 # whatever it found (exit 2 on bad arguments or a failed build).
@@ -22,11 +22,11 @@ while [ $# -gt 0 ]; do
       if [ "$1" = --minutes ]; then minutes=$2; else jobs=$2; fi
       shift 2 ;;
     -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
-    uff|csv|block_codec|json) harnesses+=("$1"); shift ;;
+    uff|csv|block_codec|json|recording) harnesses+=("$1"); shift ;;
     *) echo "fuzz.sh: unknown argument $1 (--help)" >&2; exit 2 ;;
   esac
 done
-[ ${#harnesses[@]} -gt 0 ] || harnesses=(uff csv block_codec json)
+[ ${#harnesses[@]} -gt 0 ] || harnesses=(uff csv block_codec json recording)
 case "$minutes" in ''|*[!0-9.]*) echo "fuzz.sh: --minutes must be a number" >&2; exit 2 ;; esac
 awk -v m="$minutes" 'BEGIN { exit !(m * 60 >= 1) }' || { echo "fuzz.sh: --minutes must be at least 1/60" >&2; exit 2; }
 # clang (Debian's, with libFuzzer): a benchmark's own tool, installed here, not by install-deps.

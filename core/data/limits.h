@@ -30,6 +30,9 @@ inline constexpr size_t kMaxQueuedRequests = 256;
 // thousands of coefficients took over 10 s).
 inline constexpr size_t kMaxChannelModelOrder = 64;
 
+// Pixels of one camera frame: 2^26 (8192 x 8192; high-speed cameras record at most a few
+// megapixels), 256 MiB as float.
+inline constexpr size_t kMaxFramePixels = size_t(1) << 26;
 // "VALUE[ UNIT], more than the limit of LIMIT (core/data/limits.h)": the end of the
 // message, e.g. over_limit(16385, kMaxChannels, "channels").
 inline std::string over_limit(size_t value, size_t limit, const std::string& unit = "") {

@@ -13,6 +13,7 @@
 #include <optional>
 #include <stdexcept>
 
+#include "core/data/limits.h"
 #include "core/detail/format.h"
 #include "core/io/recording_internal.h"
 
@@ -369,6 +370,9 @@ std::unique_ptr<FrameSource> open_photron(const std::string& header_path, const 
   };
   info.width = static_cast<int>(whole(width, h.name("Image Width", "imageDataInfo/resolution/width"), 1, 65536));
   info.height = static_cast<int>(whole(height, h.name("Image Height", "imageDataInfo/resolution/height"), 1, 65536));
+  data::check_limit(header_path + ": Image Width x Image Height (" + std::to_string(info.width) + " x " +
+                        std::to_string(info.height) + ")",
+                    static_cast<std::size_t>(info.width) * info.height, data::kMaxFramePixels);
   info.frame_count = whole(frames, h.name("Total Frame", "frameInfo/totalFrame"), 0, 1e12);
   info.save_step = static_cast<int>(whole(step, h.name("Save Step", "frameInfo/skipFrame"), 1, 1e9));
   if (!(info.record_rate_hz > 0))
@@ -430,11 +434,11 @@ std::unique_ptr<FrameSource> open_cine(const std::string& path, const RecordingO
   auto file = open_with(options, path);
   const std::uint64_t size = file->size();
   auto read = [&](std::uint64_t offset, std::size_t n, const char* what) {
-    std::string b(n, '\0'), reason;
-    if (offset + n > size)
+    if (offset + n > size)  // before allocating: a damaged count cannot make us allocate
       throw std::invalid_argument(path + ": " + what + " at offset " + std::to_string(offset) + " (+" +
                                   std::to_string(n) + " bytes) lies beyond the file's " +
                                   std::to_string(size) + " bytes");
+    std::string b(n, '\0'), reason;
     if (!file->read_at(offset, n, b.data(), reason))
       throw std::invalid_argument(path + ": cannot read the " + what + ": " + reason);
     return b;
@@ -469,6 +473,9 @@ std::unique_ptr<FrameSource> open_cine(const std::string& path, const RecordingO
     return le32(read(off_setup + field, 4, name), 0);
   };
 
+  data::check_limit(path + ": biWidth x biHeight (" + std::to_string(width) + " x " + std::to_string(height_signed) + ")",
+                    static_cast<std::size_t>(width) * static_cast<std::size_t>(std::abs(static_cast<long>(height_signed))),
+                    data::kMaxFramePixels);
   RecordingInfo info;
   info.source = path;
   info.format = RecordingFormat::kPhantomCine;

@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "core/data/limits.h"
 #include "core/detail/format.h"
 #include "core/io/recording.h"
 #include "core/io/recording_internal.h"
@@ -198,6 +199,8 @@ std::unique_ptr<FrameSource> open_video_file(const std::string& path, const Reco
   if (!(info.frame_rate_hz > 0)) throw std::invalid_argument(path + ": the video states no frame rate: give --fps");
   const double count = capture->get(cv::CAP_PROP_FRAME_COUNT);
   info.frame_count = count > 0 ? static_cast<std::int64_t>(count) : -1;
+  data::check_limit(path + ": frame size (" + std::to_string(info.width) + " x " + std::to_string(info.height) + ")",
+                    static_cast<std::size_t>(std::max(0, info.width)) * std::max(0, info.height), data::kMaxFramePixels);
   info.notes.push_back("intensities as the video decoder gives them (lossy codecs alter them)");
   return std::make_unique<CaptureSource>(std::move(info), std::move(capture));
 }

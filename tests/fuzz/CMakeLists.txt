@@ -12,15 +12,17 @@ set(fuzz_sources
   ${PROJECT_SOURCE_DIR}/core/io/csv_time_history.cc
   ${PROJECT_SOURCE_DIR}/core/io/text_file.cc
   ${PROJECT_SOURCE_DIR}/core/data/run.cc
-  ${PROJECT_SOURCE_DIR}/core/data/block_codec.cc)
+  ${PROJECT_SOURCE_DIR}/core/data/block_codec.cc
+  ${PROJECT_SOURCE_DIR}/core/io/recording.cc)
 set(fuzz_data ${PROJECT_SOURCE_DIR}/tests/data)
 set(corpus_uff ${fuzz_data}/fuzz/uff ${fuzz_data}/uff_two_channel_58.uff ${fuzz_data}/uff_modes_55.uff
   ${MODALAB_SHARED_DATA}/uff)
 set(corpus_csv ${fuzz_data}/fuzz/csv)
 set(corpus_block_codec ${fuzz_data}/fuzz/block_codec)
+set(corpus_recording ${fuzz_data}/fuzz/recording ${MODALAB_SHARED_DATA}/video/data_small_cine.cine)
 set(sanitize -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 
-foreach(h uff csv block_codec)
+foreach(h uff csv block_codec recording)
   if(MODALAB_FUZZ)
     set(target fuzz_${h})
     add_executable(${target} fuzz_${h}.cc ${fuzz_sources})

@@ -171,6 +171,12 @@ TEST(PhotronReader, BadHeadersAndDataNameTheFileAndField) {
   e = error_of([&] { open_recording(stem + ".cih"); });
   EXPECT_NE(e.find("only Mono recordings"), std::string::npos) << e;
 
+  // A header declaring a frame too large to allocate: refused before the data is looked at.
+  t::write_file(stem + ".cih", t::cih_text(65536, 65536, 1, 8, 1000, 1));
+  e = error_of([&] { open_recording(stem + ".cih"); });
+  EXPECT_NE(e.find("Image Width x Image Height (65536 x 65536) is 4294967296, more than the limit"), std::string::npos)
+      << e;
+
   t::write_file(stem + ".cihx", t::cihx_text(8, 4, 3, 8, 1000, 1).substr(0, 200));
   e = error_of([&] { open_recording(stem + ".cihx"); });
   EXPECT_NE(e.find("no <cih> element"), std::string::npos) << e;
@@ -303,6 +309,15 @@ TEST(CineReader, BadFilesNameTheField) {
   EXPECT_NE(with(b).find("field 'biCompression' is 7"), std::string::npos) << with(b);
   std::string e = with(good.substr(0, good.size() - 20));
   EXPECT_NE(e.find("bad.cine: frame 2: image data: only"), std::string::npos) << e;
+  b = good;
+  t::set32(b, 44 + 4, 60000);  // biWidth
+  t::set32(b, 44 + 8, 60000);  // biHeight
+  e = with(b);
+  EXPECT_NE(e.find("biWidth x biHeight (60000 x 60000) is 3600000000, more than the limit"), std::string::npos) << e;
+  b = good;
+  t::set32(b, 20, 0xFFFFFFF0u);  // ImageCount: the offset table would be 32 GB
+  e = with(b);
+  EXPECT_NE(e.find("image offsets (OffImageOffsets)"), std::string::npos) << e;
   e = with(good.substr(0, 84 + 5740 + 8));
   EXPECT_NE(e.find("image offsets (OffImageOffsets) at offset 5824"), std::string::npos) << e;
   b = good;
