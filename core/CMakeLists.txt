@@ -72,6 +72,7 @@ add_library(modalab_camera
   io/recording.cc
   io/recording_opencv.cc
   video/tracking.cc
+  video/magnify.cc
   sim/camera.cc
 )
 target_include_directories(modalab_camera PUBLIC ${PROJECT_SOURCE_DIR})

@@ -8,6 +8,11 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "clients/modalab/camera_plot.h"
+#include "core/detail/format.h"
+#include "core/io/uff.h"
+#include "core/modal/uff_modes.h"
+#include "core/reduction/resonance_indices.h"
 #include "services/common/run_reader.h"
 #include "clients/modalab/commands.h"
 #include "services/common/dds.h"
@@ -87,17 +92,27 @@ void add_runs_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
 }
 
 void add_export_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
-  sub = app.add_subcommand("export", "write a stored run to a UFF 58/58b or CSV file, or plot it (PNG)");
+  sub = app.add_subcommand("export",
+                           "write a stored run to a UFF 58/58b or CSV file, or plot it (PNG); a camera run's\n"
+                           "mode shape as a magnified video over its picture (--mode N with mp4 or png)");
   struct Args {
-    std::string run, format = "uff58", out, store;
+    std::string run, format = "uff58", out, store, modes, fit;
+    int mode = 0;
+    double magnify = 5;
     double timeout = 30;
     bool json = false;
   };
   auto a = std::make_shared<Args>();
   sub->add_option("RUN", a->run, "run id")->required();
-  sub->add_option("--format", a->format, "uff58 (ASCII), uff58b (binary), csv, or png (a plot)")
-      ->check(CLI::IsMember({"uff58", "uff58b", "csv", "png"}))
+  sub->add_option("--format", a->format,
+                  "uff58 (ASCII), uff58b (binary), csv, png (a plot; with --mode the video's frames),\n"
+                  "or mp4 (with --mode)")
+      ->check(CLI::IsMember({"uff58", "uff58b", "csv", "png", "mp4"}))
       ->capture_default_str();
+  sub->add_option("--mode", a->mode, "a camera run: mode N (1-based) of --modes or --fit, magnified over the picture");
+  sub->add_option("--magnify", a->magnify, "the point moving most moves this many pixels")->capture_default_str();
+  sub->add_option("--modes", a->modes, "the modes: a UFF 55 file (modalab fit --uff55)");
+  sub->add_option("--fit", a->fit, "the modes: a stored fit result (fit-N, or N), read with --store");
   sub->add_option("-o,--output", a->out, "output file")->required();
   sub->add_option("--store", a->store, "read this store file instead of asking the ingest service");
   sub->add_option("--timeout", a->timeout, "seconds of silence from the service before exit 5")
@@ -125,6 +140,35 @@ void add_export_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
         th = IngestClient(p, a->timeout).read_run(a->run, progress);
       }
       if (tty) std::fprintf(stderr, "\n");
+      if (a->mode > 0 || a->format == "mp4") {
+        if (a->mode < 1) throw std::invalid_argument("--format mp4 needs --mode N (and --modes FILE or --fit ID)");
+        if (a->modes.empty() == a->fit.empty())
+          throw std::invalid_argument("--mode needs the modes: --modes FILE (UFF 55) or --fit ID (with --store)");
+        const auto geometry = camera_geometry(th.spec);
+        if (!geometry)
+          throw std::invalid_argument("run " + a->run + " is not a camera run (modalab-acquire video): no mode video");
+        json modes;
+        if (!a->modes.empty()) {
+          modes = json::parse(core::reduction::modal_model_to_json(
+              core::modal::modal_model_from_uff(core::io::read_uff(a->modes), a->modes)).dump())["modes"];
+        } else {
+          if (a->store.empty()) throw std::invalid_argument("--fit needs --store PATH (the store the fit is in)");
+          const std::string id = a->fit.find_first_not_of("0123456789") == std::string::npos ? "fit-" + a->fit : a->fit;
+          modes = json::parse(read_result_store(a->store, id))["modes"];
+        }
+        if (a->mode > static_cast<int>(modes.size()))
+          throw std::invalid_argument("--mode " + std::to_string(a->mode) + ": the modes have " +
+                                      std::to_string(modes.size()));
+        write_mode_animation(modes[static_cast<std::size_t>(a->mode - 1)], *geometry, a->magnify, a->out, a->format);
+        if (a->json)
+          std::cout << json{{"run_id", a->run}, {"file", a->out}, {"format", a->format}, {"mode", a->mode},
+                            {"magnify_px", a->magnify}}.dump()
+                    << std::endl;
+        else
+          std::printf("%s: mode %d magnified to %s px -> %s (%s)\n", a->run.c_str(), a->mode,
+                      core::detail::number(a->magnify).c_str(), a->out.c_str(), a->format.c_str());
+        return int(kExitOk);
+      }
       write_time_history(th, a->format, a->out);
       const size_t n = th.samples.empty() ? 0 : th.samples[0].size();
       if (a->json)

@@ -131,6 +131,16 @@ core::io::TimeHistory read_run_store(const std::string& store, const std::string
   return th;
 }
 
+std::string read_result_store(const std::string& store, const std::string& result_id) {
+  storage::SqliteStoreOptions o;
+  o.read_only = true;
+  o.create = false;
+  auto s = storage::open_sqlite_store(store, o);
+  const auto r = s->find_result(result_id);
+  if (!r) throw std::invalid_argument("no result '" + result_id + "' in " + store);
+  return r->json;
+}
+
 void write_time_history_png(const core::io::TimeHistory& th, const std::string& file) {
   std::vector<services::Panel> panels;
   const double fs = th.spec.sample_rate_hz();

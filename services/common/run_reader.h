@@ -46,6 +46,9 @@ class IngestClient {
   bool connected_ = false;
 };
 std::vector<RunListing> list_runs_store(const std::string& store);
+// The JSON document of stored result `result_id` ("fit-3") of the store file, read-only.
+// Throws std::invalid_argument naming the id and the store when it has no such result.
+std::string read_result_store(const std::string& store, const std::string& result_id);
 core::io::TimeHistory read_run_store(const std::string& store, const std::string& run_id,
                                      const ProgressFn& progress = {});
 

@@ -85,6 +85,21 @@ TEST_F(CameraLab, AFilmedCantileverStreamedFromItsRecordingGivesItsModes) {
     for (const auto& m : fit["modes"]) best = std::min(best, std::abs(m["frequency_hz"].get<double>() - f) / f);
     EXPECT_LE(best, 0.005) << "mode at " << f << " Hz: " << fit.dump();
   }
+
+  // The first mode magnified over the recording (the stored fit, from the store file).
+  const json video = run_json("modalab",
+                              {"export", "cam1", "--store", store(), "--format", "mp4", "--mode", "1", "--fit",
+                               fit["result_id"].get<std::string>(), "--magnify", "6", "-o", path("cam1-mode1.mp4"),
+                               "--json"},
+                              0);
+  EXPECT_EQ(video["mode"], 1) << video.dump();
+  EXPECT_GT(std::filesystem::file_size(path("cam1-mode1.mp4")), 10000u);
+  std::string out;
+  run_json("modalab", {"export", "cam1", "--store", store(), "--format", "mp4", "-o", path("x.mp4")}, 3, &out);
+  EXPECT_NE(out.find("--format mp4 needs --mode N"), std::string::npos) << out;
+  run_json("modalab", {"export", "cam1", "--store", store(), "--format", "mp4", "--mode", "9", "--fit",
+                       fit["result_id"].get<std::string>(), "-o", path("x.mp4")}, 3, &out);
+  EXPECT_NE(out.find("--mode 9: the modes have"), std::string::npos) << out;
 }
 
 TEST_F(CameraLab, BadVideoInputExitsThreeNamingIt) {

@@ -11,5 +11,5 @@ modalab_unit_test(core_modal_ssi_test SOURCES modal_ssi_test.cc modal_stabilizat
 modalab_unit_test(core_modal_plscf_test SOURCES modal_plscf_test.cc LIBS modalab_core)
 modalab_unit_test(core_reduction_indices_test SOURCES reduction_resonance_indices_test.cc LIBS modalab_core)
 modalab_unit_test(core_modal_fit_test SOURCES modal_fit_test.cc modal_fit_held_out_test.cc LIBS modalab_core)
-modalab_unit_test(core_camera_test SOURCES io_recording_test.cc video_tracking_test.cc LIBS modalab_camera opencv_core opencv_imgcodecs opencv_videoio)
+modalab_unit_test(core_camera_test SOURCES io_recording_test.cc video_tracking_test.cc video_magnify_test.cc LIBS modalab_camera opencv_core opencv_imgcodecs opencv_videoio)
 target_include_directories(core_camera_test SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
