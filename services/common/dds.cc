@@ -33,6 +33,7 @@ std::string request_topic(const std::string& s) { return "modalab/" + s + "/requ
 std::string progress_topic(const std::string& s) { return "modalab/" + s + "/progress"; }
 std::string reply_topic(const std::string& s) { return "modalab/" + s + "/reply"; }
 std::string data_topic(const std::string& s) { return "modalab/" + s + "/data"; }
+std::string claims_topic(const std::string& s) { return "modalab/" + s + "/claims"; }
 
 int default_domain() {
   const char* d = std::getenv("MODALAB_DOMAIN");

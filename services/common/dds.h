@@ -28,6 +28,7 @@ std::string request_topic(const std::string& service);   // "modalab/<service>/r
 std::string progress_topic(const std::string& service);
 std::string reply_topic(const std::string& service);
 std::string data_topic(const std::string& service);
+std::string claims_topic(const std::string& service);  // "modalab/<service>/claims"
 
 struct DdsOptions {
   int domain = 0;

@@ -345,6 +345,11 @@ TopicGrant topic_grant(Role role) {
       for (const auto& s : analysis) replies_of(s, g.publish);
       g.subscribe = {status, "modalab/runs", "modalab/channels"};
       for (const auto& s : analysis) g.subscribe.push_back("modalab/" + s + "/request");
+      // The instances of one service agree who serves each request (rpc.h ServeMode).
+      for (const auto& s : analysis) {
+        g.publish.push_back("modalab/" + s + "/claims");
+        g.subscribe.push_back("modalab/" + s + "/claims");
+      }
       replies_of("ingest", g.subscribe);
       break;
     case Role::kOperator:

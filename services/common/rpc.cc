@@ -2,9 +2,13 @@
 
 #include "core/data/limits.h"
 
+#include <tuple>
+
 #include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
+
+#include <spdlog/spdlog.h>
 
 #include "idl/modalabPubSubTypes.h"
 #include "services/common/convert.h"
@@ -60,12 +64,45 @@ class RequestServer::Context : public RequestContext {
   uint64_t next_ = 0;
 };
 
-RequestServer::RequestServer(Participant& p, const std::string& service, RequestHandler handler)
-    : participant_(p), service_(service), handler_(std::move(handler)) {
+// The claims reader's matches: a claim writer lost (its participant gone) frees the
+// requests it was serving for another instance.
+struct RequestServer::ClaimsListener : public dds::DataReaderListener {
+  explicit ClaimsListener(RequestServer& s) : server(s) {}
+  void on_subscription_matched(dds::DataReader*, const dds::SubscriptionMatchedStatus& st) override {
+    server.claim_writers_matched_ = st.current_count;
+    if (st.current_count_change < 0) {
+      std::lock_guard lock(server.mutex_);
+      server.lost_writers_.insert(st.last_publication_handle);
+    }
+  }
+  RequestServer& server;
+};
+
+RequestServer::RequestServer(Participant& p, const std::string& service, RequestHandler handler, ServeMode mode)
+    : participant_(p), service_(service), handler_(std::move(handler)), mode_(mode),
+      instance_(instance_id("modalab-" + service)) {
   progress_ = p.writer(p.topic<msg::ProgressPubSubType>(progress_topic(service)), "request_writer");
   replies_ = p.writer(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "request_writer");
   data_ = p.writer(p.topic<msg::DataChunkPubSubType>(data_topic(service)), "bulk_writer");
+  if (mode_ == ServeMode::kOneInstance) {
+    try {
+      claims_listener_ = std::make_unique<ClaimsListener>(*this);
+      auto* topic = p.topic<msg::ClaimPubSubType>(claims_topic(service));
+      claims_writer_ = p.writer(topic, "state_writer");
+      claims_reader_ = p.reader(topic, "state_reader", claims_listener_.get());
+    } catch (const std::exception& e) {
+      // A lab secured before 0.10.0 grants no claims topic: every instance answers, as before.
+      spdlog::warn("{}: no claims topic ({}): every instance on this partition answers every request; "
+                   "re-issue the identities (modalab security add) to serve each request once",
+                   service, e.what());
+      if (claims_writer_) participant_.remove(claims_writer_);
+      claims_writer_ = nullptr;
+      claims_reader_ = nullptr;
+      mode_ = ServeMode::kEveryInstance;
+    }
+  }
   worker_ = std::thread([this] { work(); });
+  if (mode_ == ServeMode::kOneInstance) coordinator_ = std::thread([this] { coordinate(); });
   requests_ = p.reader(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_reader", this);
 }
 
@@ -74,9 +111,140 @@ RequestServer::~RequestServer() {
   stop_ = true;
   cv_.notify_all();
   if (worker_.joinable()) worker_.join();
+  if (coordinator_.joinable()) coordinator_.join();
+  if (claims_reader_) participant_.remove(claims_reader_);
+  if (claims_writer_) participant_.remove(claims_writer_);
   participant_.remove(progress_);
   participant_.remove(replies_);
   participant_.remove(data_);
+}
+
+uint32_t RequestServer::publish_claim(const std::string& request_id, msg::ClaimState state) {
+  msg::Claim c;
+  c.request_id(request_id);
+  c.instance(instance_);
+  c.load(static_cast<uint32_t>(queue_.size()) + running_);
+  c.state(state);
+  claims_writer_->write(&c);
+  return c.load();
+}
+
+void RequestServer::enqueue(msg::Request r) {
+  queue_.push_back(std::move(r));
+  cv_.notify_one();
+}
+
+namespace {
+// Ties between equally loaded instances go by a hash of (request, instance), the same in
+// every process (FNV-1a), so requests arriving together spread over the instances.
+uint64_t tie_break(const std::string& request_id, const std::string& instance) {
+  uint64_t h = 1469598103934665603ull;
+  for (const std::string* s : {&request_id, &instance})
+    for (unsigned char ch : *s) h = (h ^ ch) * 1099511628211ull;
+  h ^= h >> 33;  // splitmix64's finaliser: ids that differ in their last digits spread too
+  h *= 0xff51afd7ed558ccdull;
+  h ^= h >> 33;
+  h *= 0xc4ceb9fe1a85ec53ull;
+  return h ^ (h >> 33);
+}
+}  // namespace
+
+std::string RequestServer::elect(const std::string& request_id, uint32_t me_load) const {
+  std::tuple<uint32_t, uint64_t, std::string> best{me_load, tie_break(request_id, instance_), instance_};
+  const auto it = claims_.find(request_id);
+  if (it == claims_.end()) return instance_;
+  for (const auto& [instance, c] : it->second) {
+    if (instance == instance_ || lost_writers_.count(c.writer)) continue;
+    // Someone already serving (or done) keeps it.
+    if (c.state != msg::CLAIM_OFFER) return instance;
+    best = std::min(best, std::tuple{c.load, tie_break(request_id, instance), instance});
+  }
+  return std::get<2>(best);
+}
+
+void RequestServer::coordinate() {
+  using Clock = std::chrono::steady_clock;
+  msg::Claim c;
+  dds::SampleInfo info;
+  std::deque<std::pair<Clock::time_point, std::string>> forget;  // claims to drop after a while
+  while (!stop_) {
+    {
+      std::lock_guard lock(mutex_);
+      while (claims_reader_->take_next_sample(&c, &info) == ReturnCode_t::RETCODE_OK) {
+        if (!info.valid_data) continue;
+        ClaimSeen& seen = claims_[c.request_id()][c.instance()];
+        seen.load = c.load();
+        seen.state = c.state();
+        seen.writer = info.publication_handle;
+        if (c.state() == msg::CLAIM_DONE) forget.emplace_back(Clock::now() + std::chrono::seconds(60), c.request_id());
+      }
+      const auto now = Clock::now();
+      const bool alone = claim_writers_matched_ <= 1;  // our own writer only
+      for (auto it = elections_.begin(); it != elections_.end();) {
+        Election& e = it->second;
+        const std::string& id = it->first;
+        if (!e.decided) {
+          if (now < e.deadline && !alone) {
+            ++it;
+            continue;
+          }
+          e.decided = true;
+          e.winner = elect(id, e.offered);
+          const std::size_t offers = claims_.count(id) ? claims_[id].size() : 0;
+          if (e.winner == instance_) {
+            if (!alone) spdlog::info("{}: serving request {} ({} instances offered)", service_, id, offers);
+            publish_claim(id, msg::CLAIM_SERVING);
+            enqueue(e.request);
+          } else {
+            spdlog::debug("{}: request {} is served by {}", service_, id, e.winner);
+            ++left_to_others_;
+          }
+        } else if (e.winner != instance_) {
+          const auto& claims = claims_[id];
+          const auto w = claims.find(e.winner);
+          if (w != claims.end() && w->second.state == msg::CLAIM_DONE) {
+            it = elections_.erase(it);
+            continue;
+          }
+          if (w != claims.end() && lost_writers_.count(w->second.writer)) {
+            // The serving instance is gone before it was done: elect again among the rest.
+            const std::string lost = e.winner;
+            e.winner = elect(id, e.offered);
+            if (e.winner == instance_) {
+              spdlog::warn("{}: taking over request {} from {} (its participant was lost)", service_, id, lost);
+              ++taken_over_;
+              publish_claim(id, msg::CLAIM_SERVING);
+              enqueue(e.request);
+            }
+          } else if (w == claims.end() || w->second.state == msg::CLAIM_OFFER) {
+            // Nobody serves it yet: offers still arriving may change the winner. Elect again
+            // with what is known now, until someone says it serves: with every offer in, all
+            // instances agree, so no request is left unserved.
+            const std::string now_winner = elect(id, e.offered);
+            if (now_winner != e.winner) {
+              e.winner = now_winner;
+              if (e.winner == instance_) {
+                spdlog::info("{}: serving request {} (elected again as offers arrived)", service_, id);
+                publish_claim(id, msg::CLAIM_SERVING);
+                enqueue(e.request);
+              }
+            }
+          }
+        }
+        // An election nobody finishes (a client gone, claims lost) is dropped after an hour.
+        if (now - e.started > std::chrono::hours(1)) {
+          it = elections_.erase(it);
+          continue;
+        }
+        ++it;
+      }
+      while (!forget.empty() && forget.front().first < now) {
+        claims_.erase(forget.front().second);
+        forget.pop_front();
+      }
+    }
+    std::this_thread::sleep_for(10ms);
+  }
 }
 
 void RequestServer::on_data_available(dds::DataReader* reader) {
@@ -113,8 +281,16 @@ void RequestServer::on_data_available(dds::DataReader* reader) {
       seen_.erase(seen_order_.front());
       seen_order_.pop_front();
     }
-    queue_.push_back(std::move(r));
-    cv_.notify_one();
+    if (mode_ == ServeMode::kOneInstance) {
+      // Offer to serve it; the coordinator decides after the claim window.
+      const auto now = std::chrono::steady_clock::now();
+      const std::string id = r.request_id();
+      // The election compares the load exactly as offered: others see that figure.
+      const uint32_t offered = publish_claim(id, msg::CLAIM_OFFER);
+      elections_[id] = Election{std::move(r), now + kClaimWindow, now, false, "", offered};
+      continue;
+    }
+    enqueue(std::move(r));
   }
 }
 
@@ -143,6 +319,7 @@ void RequestServer::work() {
       if (stop_) return;
       r = std::move(queue_.front());
       queue_.pop_front();
+      ++running_;
     }
     msg::Reply reply;
     reply.request_id(r.request_id());
@@ -171,6 +348,12 @@ void RequestServer::work() {
     }
     if (reply.result_json().empty()) reply.result_json("{}");
     replies_->write(&reply);
+    std::lock_guard lock(mutex_);
+    --running_;
+    if (mode_ == ServeMode::kOneInstance) {
+      publish_claim(r.request_id(), msg::CLAIM_DONE);
+      elections_.erase(r.request_id());
+    }
   }
 }
 

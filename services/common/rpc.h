@@ -9,6 +9,8 @@
 #include <condition_variable>
 #include <deque>
 #include <functional>
+#include <map>
+#include <memory>
 #include <mutex>
 #include <set>
 #include <stdexcept>
@@ -60,17 +62,58 @@ class RequestContext {
 // thread, never in a DDS callback, so one slow request does not block discovery.
 using RequestHandler = std::function<HandlerResult(RequestContext&)>;
 
+// Who answers a request when several instances of a service share a partition.
+enum class ServeMode {
+  // Every instance answers (ingestd: each shard lists and serves its own runs).
+  kEveryInstance,
+  // One instance answers (the analysis services): on each request every instance offers
+  // a Claim with its load on modalab/<service>/claims, and after kClaimWindow the least
+  // loaded serves it (ties by a hash of request and instance, which spreads them); when the serving instance's
+  // participant is lost before it is done, the others elect again among themselves and one
+  // takes the request over. An instance alone on its partition serves at once.
+  kOneInstance,
+};
+
 class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
  public:
-  RequestServer(Participant& participant, const std::string& service, RequestHandler handler);
+  // How long instances collect each other's claims before deciding (a LAN delivers them in
+  // milliseconds; a claim later than this may make two instances serve).
+  static constexpr std::chrono::milliseconds kClaimWindow{250};
+
+  RequestServer(Participant& participant, const std::string& service, RequestHandler handler,
+                ServeMode mode = ServeMode::kEveryInstance);
   ~RequestServer() override;
   void on_data_available(eprosima::fastdds::dds::DataReader* reader) override;
   uint64_t served() const { return served_; }
   uint64_t failed() const { return failed_; }
+  // Requests another instance served (kOneInstance), and those this one took over.
+  uint64_t left_to_others() const { return left_to_others_; }
+  uint64_t taken_over() const { return taken_over_; }
+  const std::string& instance() const { return instance_; }
 
  private:
   class Context;
+  struct ClaimsListener;
+  // One request's election (kOneInstance).
+  struct Election {
+    msg::Request request;
+    std::chrono::steady_clock::time_point deadline, started;
+    bool decided = false;
+    std::string winner;
+    uint32_t offered = 0;  // the load this instance's offer said
+  };
+  struct ClaimSeen {
+    uint32_t load = 0;
+    msg::ClaimState state = msg::CLAIM_OFFER;
+    eprosima::fastrtps::rtps::InstanceHandle_t writer;
+  };
   void work();
+  void coordinate();  // the claims thread (kOneInstance)
+  uint32_t publish_claim(const std::string& request_id, msg::ClaimState state);  // the load claimed
+  // The winner among the live claimants of `request_id` (mutex_ held); `me_load` is this
+  // instance's own offer.
+  std::string elect(const std::string& request_id, uint32_t me_load) const;
+  void enqueue(msg::Request r);  // mutex_ held
   // Answers a request that is not queued (too large, or the queue full) at once.
   void refuse(const msg::Request& r, msg::ReplyStatus status, const std::string& why);
   // At most 100 refusals answered a second (listener thread only).
@@ -92,8 +135,22 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   std::set<std::string> seen_;
   std::deque<std::string> seen_order_;
   std::atomic<bool> stop_{false};
-  std::atomic<uint64_t> served_{0}, failed_{0};
+  std::atomic<uint64_t> served_{0}, failed_{0}, left_to_others_{0}, taken_over_{0};
   std::thread worker_;
+
+  // kOneInstance: the claims topic, elections by request id, the claims seen, the claim
+  // writers whose participant was lost.
+  ServeMode mode_;
+  std::string instance_;
+  eprosima::fastdds::dds::DataWriter* claims_writer_ = nullptr;
+  eprosima::fastdds::dds::DataReader* claims_reader_ = nullptr;
+  std::unique_ptr<ClaimsListener> claims_listener_;
+  std::map<std::string, Election> elections_;
+  std::map<std::string, std::map<std::string, ClaimSeen>> claims_;
+  std::set<eprosima::fastrtps::rtps::InstanceHandle_t> lost_writers_;
+  std::atomic<int> claim_writers_matched_{0};
+  std::atomic<uint32_t> running_{0};
+  std::thread coordinator_;
 };
 
 class RequestClient {

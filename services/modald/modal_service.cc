@@ -91,7 +91,7 @@ ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
     HandlerResult hr;
     hr.result_json = result.dump();
     return hr;
-  });
+  }, ServeMode::kOneInstance);
 }
 
 ModalService::~ModalService() = default;

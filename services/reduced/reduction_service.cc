@@ -527,7 +527,7 @@ ReductionService::ReductionService(Participant& p, const ReductionServiceOptions
     r.result_json = reduce_model(q, where);
     spdlog::info("served {} from {}", req.request_id(), req.client_id());
     return r;
-  });
+  }, ServeMode::kOneInstance);
 }
 
 ReductionService::~ReductionService() = default;

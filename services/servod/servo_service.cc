@@ -113,7 +113,7 @@ ServoService::ServoService(Participant& p, const ServoServiceOptions& o)
     }
     spdlog::info("served {} {} from {}", req.kind(), req.request_id(), req.client_id());
     return r;
-  });
+  }, ServeMode::kOneInstance);
 }
 
 ServoService::~ServoService() = default;

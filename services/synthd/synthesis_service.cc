@@ -276,7 +276,7 @@ SynthesisService::SynthesisService(Participant& p) {
                                     body.value("fbs", false));
     spdlog::info("served {} from {}", req.request_id(), req.client_id());
     return r;
-  });
+  }, ServeMode::kOneInstance);
 }
 
 SynthesisService::~SynthesisService() = default;

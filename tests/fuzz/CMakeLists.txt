@@ -12,8 +12,7 @@ set(fuzz_sources
   ${PROJECT_SOURCE_DIR}/core/io/csv_time_history.cc
   ${PROJECT_SOURCE_DIR}/core/io/text_file.cc
   ${PROJECT_SOURCE_DIR}/core/data/run.cc
-  ${PROJECT_SOURCE_DIR}/core/data/block_codec.cc
-  ${PROJECT_SOURCE_DIR}/core/io/recording.cc)
+  ${PROJECT_SOURCE_DIR}/core/data/block_codec.cc)
 set(fuzz_data ${PROJECT_SOURCE_DIR}/tests/data)
 set(corpus_uff ${fuzz_data}/fuzz/uff ${fuzz_data}/uff_two_channel_58.uff ${fuzz_data}/uff_modes_55.uff
   ${MODALAB_SHARED_DATA}/uff)
@@ -22,15 +21,22 @@ set(corpus_block_codec ${fuzz_data}/fuzz/block_codec)
 set(corpus_recording ${fuzz_data}/fuzz/recording ${MODALAB_SHARED_DATA}/video/data_small_cine.cine)
 set(sanitize -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 
+# The camera readers' harness builds recording.cc alone (fuzz_recording.cc stands in for
+# the OpenCV-backed readers it names).
+set(fuzz_sources_recording ${PROJECT_SOURCE_DIR}/core/io/recording.cc)
 foreach(h uff csv block_codec recording)
+  set(sources ${fuzz_sources})
+  if(h STREQUAL "recording")
+    set(sources ${fuzz_sources_recording})
+  endif()
   if(MODALAB_FUZZ)
     set(target fuzz_${h})
-    add_executable(${target} fuzz_${h}.cc ${fuzz_sources})
+    add_executable(${target} fuzz_${h}.cc ${sources})
     target_compile_options(${target} PRIVATE -fsanitize=fuzzer ${sanitize})
     target_link_options(${target} PRIVATE -fsanitize=fuzzer ${sanitize})
   else()
     set(target fuzz_${h}_replay)
-    add_executable(${target} fuzz_${h}.cc replay_main.cc ${fuzz_sources})
+    add_executable(${target} fuzz_${h}.cc replay_main.cc ${sources})
     target_compile_options(${target} PRIVATE ${sanitize})
     target_link_options(${target} PRIVATE ${sanitize})
     add_test(NAME fuzz_replay_${h} COMMAND ${target} ${corpus_${h}})

@@ -1,0 +1,134 @@
+// Analysis services scaled out (issue 17): several modalab-modald instances on one
+// partition serve each request exactly once (one reply, one stored result), share the
+// requests, and when the serving instance is killed with SIGKILL mid-request another takes
+// the request over and the client still gets exactly one reply.
+#include <nlohmann/json.hpp>
+
+#include <csignal>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include "lab_fixture.h"
+#include "services/common/dds.h"
+#include "services/common/rpc.h"
+#include "storage/sqlite_store.h"
+
+namespace modalab::testing {
+namespace {
+using nlohmann::json;
+
+class ScaleOut : public Lab {
+ protected:
+  void start_modald(int count) {
+    for (int i = 0; i < count; ++i) {
+      auto a = dds();
+      a.insert(a.end(), {"--store", store(), "--log-level", "debug"});
+      modald_.emplace_back(bin("modalab-modald"), a, path("modald" + std::to_string(i) + ".log"));
+    }
+  }
+  void TearDown() override {
+    for (auto& m : modald_) m.terminate();
+    modald_.clear();
+    Lab::TearDown();
+  }
+  std::size_t stored_fits() {
+    storage::SqliteStoreOptions o;
+    o.read_only = true;
+    o.create = false;
+    return storage::open_sqlite_store(store(), o)->list_results("fit").size();
+  }
+  std::vector<services::ChildProcess> modald_;
+};
+
+TEST_F(ScaleOut, ThreeInstancesServeThirtyRequestsFromThreeClientsEachOnce) {
+  start_ingest();
+  start_modald(3);
+  auto acq = dds();
+  acq.insert(acq.end(), {"simulate", "lumped3", "--run", "r1", "--seconds", "10", "--fs", "1024", "--quiet"});
+  ASSERT_EQ(run("modalab-acquire", acq), 0);
+  // Three clients, each one DDS participant sending ten requests one after the other.
+  std::mutex m;
+  std::vector<std::string> ids;
+  std::vector<std::thread> clients;
+  for (int c = 0; c < 3; ++c)
+    clients.emplace_back([&, c] {
+      services::DdsOptions o;
+      o.domain = domain_;
+      o.partition = partition_;
+      services::Participant p(o);
+      services::RequestClient client(p, "modal", "scale-out-client-" + std::to_string(c));
+      if (!client.wait_for_service(std::chrono::seconds(30))) {
+        std::lock_guard lock(m);
+        ADD_FAILURE() << "client " << c << ": " << client.matching_state();
+        return;
+      }
+      const json body{{"run_id", "r1"}, {"method", "ssi"}, {"band_hz", {10, 400}}};
+      for (int k = 0; k < 10; ++k) {
+        msg::Reply r;
+        try {
+          r = client.call("fit", body.dump(), std::chrono::seconds(120));
+        } catch (const std::exception& e) {
+          std::lock_guard lock(m);
+          ADD_FAILURE() << "client " << c << " request " << k << ": " << e.what();
+          ids.push_back("");
+          continue;
+        }
+        std::lock_guard lock(m);
+        EXPECT_EQ(r.status(), msg::REPLY_OK) << r.message();
+        ids.push_back(r.status() == msg::REPLY_OK ? json::parse(r.result_json()).value("result_id", "") : "");
+      }
+    });
+  for (auto& t : clients) t.join();
+  // One reply per request, each naming its own stored result; nothing stored twice.
+  const std::set<std::string> distinct(ids.begin(), ids.end());
+  EXPECT_EQ(ids.size(), 30u);
+  EXPECT_EQ(distinct.size(), 30u);
+  EXPECT_EQ(distinct.count(""), 0u);
+  EXPECT_EQ(stored_fits(), 30u);
+  // The requests were shared: every instance served some (its log may still hold the last
+  // lines in its buffer, so the count is the store's, above).
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NE(log_text("modald" + std::to_string(i) + ".log").find("stored as fit-"), std::string::npos)
+        << "instance " << i << " served none";
+}
+
+TEST_F(ScaleOut, AKilledServingInstanceIsTakenOverAndTheClientGetsOneReply) {
+  start_ingest();
+  start_modald(3);
+  auto acq = dds();
+  acq.insert(acq.end(), {"simulate", "synthetic:48", "--run", "wide", "--seconds", "60", "--fs", "2048", "--quiet"});
+  ASSERT_EQ(run("modalab-acquire", acq), 0);
+  // A fit that takes several seconds: SSI over 48 channels, 100 block rows, orders to 240.
+  auto a = dds();
+  a.insert(a.end(), {"fit", "run:wide", "--method", "ssi", "--order", "2:240", "--block-rows", "100", "--band", "10:400",
+                     "--json", "--timeout", "120"});
+  services::ChildProcess client(bin("modalab"), a, path("client.log"));
+  // Whoever serves it says so; kill that one.
+  int serving = -1;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (serving < 0 && std::chrono::steady_clock::now() < until) {
+    for (int i = 0; i < 3; ++i)
+      if (log_text("modald" + std::to_string(i) + ".log").find("serving request") != std::string::npos) serving = i;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_GE(serving, 0) << "no instance said it serves the request";
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  modald_[static_cast<std::size_t>(serving)].signal(SIGKILL);
+  modald_[static_cast<std::size_t>(serving)].wait(std::chrono::seconds(10));
+  const auto st = client.wait(std::chrono::seconds(180));
+  const std::string text = log_text("client.log");
+  ASSERT_EQ(st.value_or(-1), 0) << text;
+  const std::string line = last_json_line(text);
+  ASSERT_FALSE(line.empty()) << text;
+  EXPECT_EQ(json::parse(line)["result_id"], "fit-1");
+  EXPECT_EQ(stored_fits(), 1u);
+  int took_over = 0;
+  for (int i = 0; i < 3; ++i)
+    if (i != serving && log_text("modald" + std::to_string(i) + ".log").find("taking over request") != std::string::npos)
+      ++took_over;
+  EXPECT_EQ(took_over, 1);
+}
+
+}  // namespace
+}  // namespace modalab::testing
