@@ -119,6 +119,20 @@ RequestServer::~RequestServer() {
   participant_.remove(data_);
 }
 
+uint32_t RequestServer::queued() const {
+  std::lock_guard lock(mutex_);
+  std::size_t undecided = 0;
+  for (const auto& [id, e] : elections_) undecided += !e.decided;
+  return static_cast<uint32_t>(queue_.size() + undecided);
+}
+
+std::string RequestServer::status_json() const {
+  return "{\"requests_served\": " + std::to_string(served_) + ", \"requests_queued\": " + std::to_string(queued()) +
+         ", \"requests_running\": " + std::to_string(running_) + ", \"left_to_others\": " +
+         std::to_string(left_to_others_) + ", \"taken_over\": " + std::to_string(taken_over_) +
+         ", \"serve_mode\": \"" + (mode_ == ServeMode::kOneInstance ? "one-instance" : "every-instance") + "\"}";
+}
+
 uint32_t RequestServer::publish_claim(const std::string& request_id, msg::ClaimState state) {
   msg::Claim c;
   c.request_id(request_id);

@@ -90,6 +90,12 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   uint64_t left_to_others() const { return left_to_others_; }
   uint64_t taken_over() const { return taken_over_; }
   const std::string& instance() const { return instance_; }
+  // Requests waiting (queued or in an election) and running now: the load `modalab status` shows.
+  uint32_t queued() const;
+  uint32_t running() const { return running_; }
+  // The figures a service's status announces: {"requests_served", "requests_queued",
+  // "requests_running", "left_to_others", "taken_over", "serve_mode"} as JSON text.
+  std::string status_json() const;
 
  private:
   class Context;
@@ -126,7 +132,7 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   eprosima::fastdds::dds::DataWriter* progress_ = nullptr;
   eprosima::fastdds::dds::DataWriter* replies_ = nullptr;
   eprosima::fastdds::dds::DataWriter* data_ = nullptr;
-  std::mutex mutex_;
+  mutable std::mutex mutex_;
   std::condition_variable cv_;
   std::deque<msg::Request> queue_;
   // Request ids taken, so a re-delivered request runs once; the oldest are forgotten

@@ -45,9 +45,7 @@ int run_analysis_service(int argc, char** argv, const std::string& name,
     };
     std::unique_ptr<Service> owned = make();
     Service& service = *owned;
-    StatusPublisher status(participant, name, "service", [&] {
-      return nlohmann::json{{"requests_served", service.served()}}.dump();
-    });
+    StatusPublisher status(participant, name, "service", [&] { return service.status_json(); });
     status.set_state("ready");
     spdlog::info("ready on domain {} partition '{}'", flags.domain, flags.partition);
     while (!wait_for_stop(std::chrono::milliseconds(500))) {

@@ -96,5 +96,6 @@ ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
 
 ModalService::~ModalService() = default;
 uint64_t ModalService::served() const { return server_->served(); }
+std::string ModalService::status_json() const { return server_->status_json(); }
 
 }  // namespace modalab::services

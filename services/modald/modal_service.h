@@ -38,6 +38,7 @@ class ModalService {
   ModalService(Participant& participant, const ModalServiceOptions& options);
   ~ModalService();
   uint64_t served() const;
+  std::string status_json() const;  // RequestServer::status_json
 
  private:
   struct State;

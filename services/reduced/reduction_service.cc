@@ -532,5 +532,6 @@ ReductionService::ReductionService(Participant& p, const ReductionServiceOptions
 
 ReductionService::~ReductionService() = default;
 uint64_t ReductionService::served() const { return server_->served(); }
+std::string ReductionService::status_json() const { return server_->status_json(); }
 
 }  // namespace modalab::services

@@ -77,6 +77,7 @@ class ReductionService {
   ReductionService(Participant& participant, const ReductionServiceOptions& options);
   ~ReductionService();
   uint64_t served() const;
+  std::string status_json() const;  // RequestServer::status_json
 
  private:
   std::unique_ptr<RequestServer> server_;

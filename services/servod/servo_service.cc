@@ -118,5 +118,6 @@ ServoService::ServoService(Participant& p, const ServoServiceOptions& o)
 
 ServoService::~ServoService() = default;
 uint64_t ServoService::served() const { return server_->served(); }
+std::string ServoService::status_json() const { return server_->status_json(); }
 
 }  // namespace modalab::services

@@ -45,6 +45,7 @@ class ServoService {
   ServoService(Participant& participant, const ServoServiceOptions& options);
   ~ServoService();
   uint64_t served() const;
+  std::string status_json() const;  // RequestServer::status_json
 
  private:
   struct State;

@@ -281,5 +281,6 @@ SynthesisService::SynthesisService(Participant& p) {
 
 SynthesisService::~SynthesisService() = default;
 uint64_t SynthesisService::served() const { return server_->served(); }
+std::string SynthesisService::status_json() const { return server_->status_json(); }
 
 }  // namespace modalab::services

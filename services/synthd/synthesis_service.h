@@ -50,6 +50,7 @@ class SynthesisService {
   explicit SynthesisService(Participant& participant);
   ~SynthesisService();
   uint64_t served() const;
+  std::string status_json() const;  // RequestServer::status_json
 
  private:
   std::unique_ptr<RequestServer> server_;
