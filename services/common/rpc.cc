@@ -68,11 +68,14 @@ class RequestServer::Context : public RequestContext {
 // requests it was serving for another instance.
 struct RequestServer::ClaimsListener : public dds::DataReaderListener {
   explicit ClaimsListener(RequestServer& s) : server(s) {}
+  // DDS's discovery thread: it must not wait for the server's mutex_, which the
+  // coordinator holds while it calls into the same reader; the lost handles go through a
+  // lock of their own that nobody holds while calling DDS.
   void on_subscription_matched(dds::DataReader*, const dds::SubscriptionMatchedStatus& st) override {
     server.claim_writers_matched_ = st.current_count;
     if (st.current_count_change < 0) {
-      std::lock_guard lock(server.mutex_);
-      server.lost_writers_.insert(st.last_publication_handle);
+      std::lock_guard lock(server.lost_mutex_);
+      server.newly_lost_.push_back(st.last_publication_handle);
     }
   }
   RequestServer& server;
@@ -184,6 +187,11 @@ void RequestServer::coordinate() {
   while (!stop_) {
     {
       std::lock_guard lock(mutex_);
+      {
+        std::lock_guard lost(lost_mutex_);
+        lost_writers_.insert(newly_lost_.begin(), newly_lost_.end());
+        newly_lost_.clear();
+      }
       while (claims_reader_->take_next_sample(&c, &info) == ReturnCode_t::RETCODE_OK) {
         if (!info.valid_data) continue;
         ClaimSeen& seen = claims_[c.request_id()][c.instance()];

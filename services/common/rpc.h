@@ -16,6 +16,7 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "core/data/run.h"
 #include "idl/modalab.h"
@@ -154,6 +155,8 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   std::map<std::string, Election> elections_;
   std::map<std::string, std::map<std::string, ClaimSeen>> claims_;
   std::set<eprosima::fastrtps::rtps::InstanceHandle_t> lost_writers_;
+  std::mutex lost_mutex_;  // newly_lost_ only: the claims listener's, taken briefly
+  std::vector<eprosima::fastrtps::rtps::InstanceHandle_t> newly_lost_;
   std::atomic<int> claim_writers_matched_{0};
   std::atomic<uint32_t> running_{0};
   std::thread coordinator_;
