@@ -3,8 +3,10 @@
 // printf's %g does: 0.001, 1e+06, 12.5.
 #pragma once
 
+#include <cctype>
 #include <cstdio>
 #include <string>
+#include <string_view>
 
 namespace modalab::core::detail {
 
@@ -18,5 +20,12 @@ inline std::string number(double v, int significant = 6) {
 // back as given (a sample rate, a band limit: 51200, 0.0001953125).
 inline std::string num(double v) { return number(v); }
 inline std::string precise(double v) { return number(v, 10); }
+
+// `s` in lower case (ASCII): file extensions, header words, case-insensitive keywords.
+inline std::string lower(std::string_view s) {
+  std::string out(s);
+  for (char& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return out;
+}
 
 }  // namespace modalab::core::detail

@@ -11,6 +11,7 @@
 
 #include "core/data/limits.h"
 #include "core/io/text_file.h"
+#include "core/detail/format.h"
 #include "core/io/time_history.h"
 #include "core/io/time_history_internal.h"
 
@@ -28,11 +29,7 @@ std::string_view trim(std::string_view s) {
   return s.substr(b, e - b);
 }
 
-std::string lower(std::string_view s) {
-  std::string out(s);
-  for (char& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return out;
-}
+using detail::lower;
 
 struct Field {
   std::string text;

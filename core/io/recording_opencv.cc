@@ -19,10 +19,7 @@ namespace modalab::core::io {
 
 namespace {
 
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
-  return s;
-}
+using core::detail::lower;
 
 // Gray float pixels of `image` (8 or 16-bit, 1, 3 or 4 channels) into `frame`.
 void to_frame(const cv::Mat& image, Frame& frame) {
@@ -34,6 +31,25 @@ void to_frame(const cv::Mat& image, Frame& frame) {
   frame.pixels.resize(static_cast<std::size_t>(gray.cols) * gray.rows);
   cv::Mat out(gray.rows, gray.cols, CV_32F, frame.pixels.data());
   gray.convertTo(out, CV_32F);
+}
+
+// One image file read through ByteFile and decoded in memory; throws std::invalid_argument
+// with the reason alone (the caller names the file and frame).
+cv::Mat read_image(const std::string& file, const RecordingOptions& options) {
+  std::unique_ptr<ByteFile> bytes;
+  try {
+    bytes = options.open_file ? options.open_file(file) : open_byte_file(file);
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();  // "FILE: cannot open: REASON"
+    throw std::invalid_argument(what.rfind(file + ": ", 0) == 0 ? what.substr(file.size() + 2) : what);
+  }
+  std::vector<uchar> content(bytes->size());
+  std::string reason;
+  if (!content.empty() && !bytes->read_at(0, content.size(), reinterpret_cast<char*>(content.data()), reason))
+    throw std::invalid_argument("cannot read: " + reason);
+  cv::Mat image = cv::imdecode(content, cv::IMREAD_UNCHANGED);
+  if (image.empty()) throw std::invalid_argument("not an image OpenCV decodes (damaged or not PNG/TIFF)");
+  return image;
 }
 
 class ImageSequenceSource : public FrameSource {
@@ -51,18 +67,12 @@ class ImageSequenceSource : public FrameSource {
     auto fail = [&](const std::string& why) {
       return std::runtime_error(file + ": frame " + std::to_string(next_) + ": " + why);
     };
-    std::unique_ptr<ByteFile> bytes;
+    cv::Mat image;
     try {
-      bytes = options_.open_file ? options_.open_file(file) : open_byte_file(file);
+      image = read_image(file, options_);
     } catch (const std::invalid_argument& e) {
-      throw std::runtime_error(std::string(e.what()) + " (frame " + std::to_string(next_) + ")");
+      throw fail(e.what());
     }
-    std::vector<uchar> content(bytes->size());
-    std::string reason;
-    if (!content.empty() && !bytes->read_at(0, content.size(), reinterpret_cast<char*>(content.data()), reason))
-      throw fail(reason);
-    const cv::Mat image = cv::imdecode(content, cv::IMREAD_UNCHANGED);
-    if (image.empty()) throw fail("not an image OpenCV decodes (damaged or not PNG/TIFF)");
     if (image.cols != info_.width || image.rows != info_.height)
       throw fail("size " + std::to_string(image.cols) + " x " + std::to_string(image.rows) +
                  " differs from the first image's " + std::to_string(info_.width) + " x " +
@@ -158,13 +168,12 @@ std::unique_ptr<FrameSource> open_image_sequence(const std::string& source, cons
     throw std::invalid_argument(source + ": an image sequence has no frame rate: give --fps");
 
   // The first image fixes size and depth.
-  auto bytes = options.open_file ? options.open_file(files.front()) : open_byte_file(files.front());
-  std::vector<uchar> content(bytes->size());
-  std::string reason;
-  if (!content.empty() && !bytes->read_at(0, content.size(), reinterpret_cast<char*>(content.data()), reason))
-    throw std::invalid_argument(files.front() + ": cannot read: " + reason);
-  const cv::Mat image = cv::imdecode(content, cv::IMREAD_UNCHANGED);
-  if (image.empty()) throw std::invalid_argument(files.front() + ": not an image OpenCV decodes (PNG/TIFF)");
+  cv::Mat image;
+  try {
+    image = read_image(files.front(), options);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(files.front() + ": " + e.what());
+  }
   if (image.depth() != CV_8U && image.depth() != CV_16U)
     throw std::invalid_argument(files.front() + ": unsupported bit depth (8 or 16-bit integer images are read)");
 

@@ -1,6 +1,7 @@
 // Time histories to and from UFF 58/58b: one function-type-1 dataset per channel, with
 // the ChannelSpec fields that UFF has no record for kept as "modalab key=value" metadata
 // in ID records 4-5 (docs/formats.md, "UFF support").
+#include "core/detail/format.h"
 #include "core/io/time_history.h"
 
 #include <algorithm>
@@ -60,11 +61,7 @@ bool rotational(int direction) {
   return a >= 4 && a <= 6;
 }
 
-std::string lower(std::string_view s) {
-  std::string out(s);
-  for (char& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return out;
-}
+using detail::lower;
 
 ChannelKind kind_from_unit(std::string_view unit_label, int direction) {
   std::string u = lower(unit_label);
