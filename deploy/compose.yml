@@ -1,25 +1,28 @@
-# modalab in containers: a Discovery Server, the ingest service with its store on a
-# named volume, and an acquisition client streaming 30 s of the simulated lumped3 rig
-# (docs/deploy.md).
+# modalab in containers, the whole lab (docs/deploy.md): two redundant Discovery Servers,
+# two stands each with its ingest shard (partitions stand1, stand2, a store volume each),
+# every analysis service twice (partition lab: the instances share the requests, each
+# served once, and take over from one that dies), and an acquisition client per stand
+# streaming 30 s of the simulated lumped3 rig.
 #
 #   docker compose -f deploy/compose.yml up --build        (Ctrl-C stops it)
-#   docker compose -f deploy/compose.yml run --rm modalab runs
+#   docker compose -f deploy/compose.yml run --rm modalab runs --all
+#   docker compose -f deploy/compose.yml run --rm modalab fit run:stand1-demo --method ssi
+#   docker compose -f deploy/compose.yml run --rm modalab status
 #   docker compose -f deploy/compose.yml run --rm -v "$PWD:/out" modalab \
-#       export compose-demo --format csv -o /out/compose-demo.csv
-#   docker compose -f deploy/compose.yml down               (add -v to delete the store)
+#       export stand2-demo --format csv -o /out/stand2-demo.csv
+#   docker compose -f deploy/compose.yml down               (add -v to delete the stores)
 #
 # A bridge network carries no multicast between containers, so no participant uses
-# Simple discovery: each is a CLIENT of the `discovery` server (profile
-# deploy/qos/modalab-discovery-client.xml, UDPv4 only). That profile names the server
-# by the fixed address 172.28.77.10:11811 given here: change the subnet, the address
-# and the profile together.
+# Simple discovery: each is a CLIENT of both servers (profile
+# deploy/qos/modalab-discovery-client.xml, UDPv4 only), which it names by the fixed
+# addresses 172.28.77.10 and .11:11811 given here: change the subnet, the addresses and
+# the profile together. Either server alone keeps the lab discovering.
 
 name: modalab
 
 x-modalab-env: &modalab-env
   MODALAB_QOS: /usr/local/share/modalab/qos/modalab-discovery-client.xml
   MODALAB_DOMAIN: "${MODALAB_DOMAIN:-0}"
-  MODALAB_PARTITION: "${MODALAB_PARTITION:-}"
 
 x-modalab-image: &modalab-image
   image: modalab:${MODALAB_TAG:-latest}
@@ -29,58 +32,124 @@ x-modalab-image: &modalab-image
   # A minimal init as PID 1 forwards the stop signal and reaps children.
   init: true
 
+x-discovery: &discovery
+  <<: *modalab-image
+  # SIGINT is its clean shutdown; SIGTERM kills it without one.
+  stop_signal: SIGINT
+  restart: unless-stopped
+
+# An ingest shard: healthy once the service answers a client through the servers.
+x-ingest: &ingest
+  <<: *modalab-image
+  command: ["modalab-ingestd", "--store", "/var/lib/modalab/modalab.db"]
+  depends_on:
+    discovery: {condition: service_started}
+    discovery-2: {condition: service_started}
+  healthcheck:
+    test: ["CMD", "modalab", "runs", "--timeout", "5"]
+    interval: 5s
+    timeout: 10s
+    start_period: 10s
+    retries: 3
+  restart: unless-stopped
+  stop_grace_period: 20s
+  networks: [modalab]
+
+# An analysis service instance in partition lab, results in its own volume: healthy once
+# its status (published when it is ready) is seen over DDS from its own container.
+x-analysis: &analysis
+  <<: *modalab-image
+  environment:
+    <<: *modalab-env
+    MODALAB_PARTITION: lab
+  depends_on:
+    discovery: {condition: service_started}
+    discovery-2: {condition: service_started}
+  healthcheck:
+    test: ["CMD-SHELL", "modalab status --json --wait 3 | tr -d ' ' | grep -q \"\\\"host\\\":\\\"$$(hostname)\\\"\""]
+    interval: 10s
+    timeout: 10s
+    start_period: 10s
+    retries: 3
+  restart: unless-stopped
+  stop_grace_period: 20s
+  networks: [modalab]
+
+x-acquire: &acquire
+  <<: *modalab-image
+  # Exits 0 once its shard has stored every block (5 if none is acknowledged in 60 s).
+  restart: "no"
+  networks: [modalab]
+
 services:
   discovery:
-    <<: *modalab-image
+    <<: *discovery
     command: ["fast-discovery-server", "-i", "0", "-l", "172.28.77.10", "-p", "11811",
               "-x", "modalab_discovery_server@/usr/local/share/modalab/qos/modalab-discovery-client.xml"]
-    # SIGINT is its clean shutdown; SIGTERM kills it without one.
-    stop_signal: SIGINT
-    restart: unless-stopped
     networks:
       modalab:
         ipv4_address: 172.28.77.10
+  discovery-2:
+    <<: *discovery
+    command: ["fast-discovery-server", "-i", "1", "-l", "172.28.77.11", "-p", "11811",
+              "-x", "modalab_discovery_server@/usr/local/share/modalab/qos/modalab-discovery-client.xml"]
+    networks:
+      modalab:
+        ipv4_address: 172.28.77.11
 
-  ingestd:
-    <<: *modalab-image
-    hostname: ingestd
-    command: ["modalab-ingestd", "--store", "/var/lib/modalab/modalab.db"]
-    environment: *modalab-env
-    volumes:
-      - modalab-store:/var/lib/modalab
-    depends_on:
-      discovery:
-        condition: service_started
-    # Healthy once the service answers a client through the Discovery Server.
-    healthcheck:
-      test: ["CMD", "modalab", "runs", "--timeout", "5"]
-      interval: 5s
-      timeout: 10s
-      start_period: 10s
-      retries: 3
-    restart: unless-stopped
-    stop_grace_period: 20s
-    networks: [modalab]
+  ingestd-stand1:
+    <<: *ingest
+    hostname: ingestd-stand1
+    environment:
+      <<: *modalab-env
+      MODALAB_PARTITION: stand1
+    volumes: ["store-stand1:/var/lib/modalab"]
+  ingestd-stand2:
+    <<: *ingest
+    hostname: ingestd-stand2
+    environment:
+      <<: *modalab-env
+      MODALAB_PARTITION: stand2
+    volumes: ["store-stand2:/var/lib/modalab"]
 
-  acquire:
-    <<: *modalab-image
-    hostname: rig1
-    command: ["modalab-acquire", "simulate", "lumped3", "--run", "compose-demo",
+  modald-1: {<<: *analysis, hostname: modald-1, command: ["modalab-modald"], volumes: ["results-modald-1:/var/lib/modalab"]}
+  modald-2: {<<: *analysis, hostname: modald-2, command: ["modalab-modald"], volumes: ["results-modald-2:/var/lib/modalab"]}
+  synthd-1: {<<: *analysis, hostname: synthd-1, command: ["modalab-synthd"], volumes: ["results-synthd-1:/var/lib/modalab"]}
+  synthd-2: {<<: *analysis, hostname: synthd-2, command: ["modalab-synthd"], volumes: ["results-synthd-2:/var/lib/modalab"]}
+  reduced-1: {<<: *analysis, hostname: reduced-1, command: ["modalab-reduced"], volumes: ["results-reduced-1:/var/lib/modalab"]}
+  reduced-2: {<<: *analysis, hostname: reduced-2, command: ["modalab-reduced"], volumes: ["results-reduced-2:/var/lib/modalab"]}
+  servod-1: {<<: *analysis, hostname: servod-1, command: ["modalab-servod"], volumes: ["results-servod-1:/var/lib/modalab"]}
+  servod-2: {<<: *analysis, hostname: servod-2, command: ["modalab-servod"], volumes: ["results-servod-2:/var/lib/modalab"]}
+
+  acquire-stand1:
+    <<: *acquire
+    hostname: rig-stand1
+    command: ["modalab-acquire", "simulate", "lumped3", "--run", "stand1-demo",
               "--seconds", "30", "--fs", "2048", "--realtime", "--timeout", "60"]
-    environment: *modalab-env
+    environment:
+      <<: *modalab-env
+      MODALAB_PARTITION: stand1
     depends_on:
-      ingestd:
-        condition: service_healthy
-    # Exits 0 once ingestd has stored every block (5 if none is acknowledged in 60 s).
-    restart: "no"
-    networks: [modalab]
+      ingestd-stand1: {condition: service_healthy}
+  acquire-stand2:
+    <<: *acquire
+    hostname: rig-stand2
+    command: ["modalab-acquire", "simulate", "lumped3", "--run", "stand2-demo",
+              "--seconds", "30", "--fs", "2048", "--realtime", "--timeout", "60"]
+    environment:
+      <<: *modalab-env
+      MODALAB_PARTITION: stand2
+    depends_on:
+      ingestd-stand2: {condition: service_healthy}
 
-  # The lab CLI on the same network, for `docker compose run --rm modalab ...`.
+  # The lab CLI, in partition lab (the analysis services'); runs are found on any shard.
   modalab:
     <<: *modalab-image
     entrypoint: ["modalab"]
     command: ["status"]
-    environment: *modalab-env
+    environment:
+      <<: *modalab-env
+      MODALAB_PARTITION: lab
     profiles: [tools]
     networks: [modalab]
 
@@ -91,9 +160,18 @@ networks:
       config:
         - subnet: 172.28.77.0/24
           # Dynamic addresses from the upper half only, so no container can take the
-          # discovery server's fixed 172.28.77.10 before it starts.
+          # discovery servers' fixed 172.28.77.10 and .11 before they start.
           ip_range: 172.28.77.128/25
           gateway: 172.28.77.1
 
 volumes:
-  modalab-store:
+  store-stand1:
+  store-stand2:
+  results-modald-1:
+  results-modald-2:
+  results-synthd-1:
+  results-synthd-2:
+  results-reduced-1:
+  results-reduced-2:
+  results-servod-1:
+  results-servod-2:

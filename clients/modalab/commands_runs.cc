@@ -17,17 +17,24 @@
 #include "clients/modalab/commands.h"
 #include "services/common/dds.h"
 #include "services/common/rpc.h"
+#include "services/common/run_json.h"
 
 namespace modalab::clients {
 using nlohmann::json;
 using namespace services;
 
 namespace {
-void print_runs_table(const std::vector<RunListing>& runs) {
-  int w = 3, rw = 3;
+// A shard as the table shows it: partition@host ("(default)" for the default partition).
+std::string shard_label(const Shard& s) {
+  return (s.partition.empty() ? std::string("(default)") : s.partition) + "@" + s.host;
+}
+
+void print_runs_table(const std::vector<RunListing>& runs, bool with_shard) {
+  int w = 3, rw = 3, sw = 5;
   for (const auto& r : runs) {
     w = std::max(w, int(r.spec.run_id.size()));
     rw = std::max(rw, int(r.spec.rig.size()));
+    sw = std::max(sw, int(shard_label(r.shard).size()));
   }
   rw = std::min(rw, 24);
   // Secured labs: who described and wrote each run (the certificate subjects the ingest
@@ -40,10 +47,12 @@ void print_runs_table(const std::vector<RunListing>& runs) {
   const bool identities = std::any_of(runs.begin(), runs.end(), [](const RunListing& r) {
     return !r.described_by.empty() || !r.written_by.empty();
   });
+  if (with_shard) std::printf("%-*s  ", sw, "SHARD");
   std::printf("%-*s  %-*s  %-14s %-10s %5s %10s %9s %8s%s\n", w, "RUN", rw, "RIG", "COMPONENT",
               "TEST", "CH", "RATE Hz", "SECONDS", "BLOCKS", identities ? "  DESCRIBED BY / WRITTEN BY" : "");
   for (const auto& r : runs) {
     const double fs = r.spec.sample_rate_hz();
+    if (with_shard) std::printf("%-*s  ", sw, shard_label(r.shard).c_str());
     std::printf("%-*s  %-*s  %-14s %-10s %5zu %10.1f %9.2f %8llu", w, r.spec.run_id.c_str(), rw,
                 r.spec.rig.substr(0, size_t(rw)).c_str(), r.spec.component.substr(0, 14).c_str(),
                 r.spec.test_kind.substr(0, 10).c_str(), r.spec.channels.size(), fs,
@@ -56,35 +65,51 @@ void print_runs_table(const std::vector<RunListing>& runs) {
 }  // namespace
 
 void add_runs_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
-  sub = app.add_subcommand("runs", "list stored runs (from the ingest service, or --store FILE)");
+  sub = app.add_subcommand("runs",
+                           "list stored runs: of the ingest service in --partition, of every shard of the lab\n"
+                           "(--all: one ingest service per stand partition), or of a store file (--store)");
   auto json_out = std::make_shared<bool>(false);
+  auto all = std::make_shared<bool>(false);
   auto store = std::make_shared<std::string>();
   auto timeout = std::make_shared<double>(10);
   sub->add_flag("--json", *json_out, "one JSON document on stdout");
-  sub->add_option("--store", *store, "read this store file instead of asking the ingest service");
+  sub->add_flag("--all", *all,
+                "the runs of every ingest shard of the lab (every partition), each with its shard");
+  sub->add_option("--store", *store, "read this store file instead of asking the ingest service")->excludes("--all");
   sub->add_option("--timeout", *timeout, "seconds to wait for the ingest service")->capture_default_str();
-  fn = [&f, json_out, store, timeout] {
+  fn = [&f, json_out, all, store, timeout] {
     return guarded([&] {
       std::vector<RunListing> runs;
+      std::vector<Shard> shards;
+      size_t unanswered = 0;
       if (!store->empty()) {
         runs = list_runs_store(*store);
       } else {
         Participant p(dds_options(f));
-        runs = IngestClient(p, *timeout).list_runs();
+        IngestClient ingest(p, *timeout);
+        runs = *all ? ingest.list_runs_lab(&shards, &unanswered) : ingest.list_runs();
       }
+      if (unanswered)
+        spdlog::warn("{} ingest shard(s) found did not answer within {} s: their runs are not listed", unanswered,
+                     *timeout);
       if (*json_out) {
         json a = json::array();
-        for (auto& r : runs) {
-          json j = run_to_json(r.spec);
-          j["samples"] = r.samples;
-          j["blocks"] = r.blocks;
-          j["described_by"] = r.described_by;
-          j["written_by"] = r.written_by;
-          a.push_back(j);
+        for (auto& r : runs) a.push_back(listing_to_json(r));
+        json doc{{"runs", a}};
+        if (*all) {
+          json s = json::array();
+          for (const auto& x : shards) s.push_back(shard_to_json(x));
+          doc["shards"] = s;
+          doc["unanswered_shards"] = unanswered;
         }
-        std::cout << json{{"runs", a}}.dump(2) << std::endl;
+        std::cout << doc.dump(2) << std::endl;
       } else {
-        print_runs_table(runs);
+        if (*all) {
+          std::printf("%zu ingest shard(s):", shards.size());
+          for (const auto& x : shards) std::printf(" %s", shard_label(x).c_str());
+          std::printf("\n");
+        }
+        print_runs_table(runs, *all);
       }
       return int(kExitOk);
     });

@@ -13,10 +13,15 @@
     net.core.rmem_max / wmem_max). No shared memory: it needs one /dev/shm for both
     ends, and containers each have their own (with network_mode: host, Fast DDS would
     take two containers for one host and try SHM between them in vain).
-  - Discovery: CLIENT of the server with id 0 (GUID prefix 44.53.00.5f.45.50.52.4f.53.49.4d.41,
-    what `fast-discovery-server -i 0` uses) at 172.28.77.10:11811, the fixed address of
-    the `discovery` service in deploy/compose.yml. For another server, copy this file
-    and change <address> and <port> (the integration tests do that with sed). Fast DDS
+  - Discovery: CLIENT of two redundant servers, id 0 (GUID prefix
+    44.53.00.5f.45.50.52.4f.53.49.4d.41, what `fast-discovery-server -i 0` uses) at
+    172.28.77.10:11811 and id 1 (44.53.01...) at 172.28.77.11:11811, the fixed addresses
+    of the `discovery` and `discovery-2` services in deploy/compose.yml. Each server
+    learns of every participant from the participant itself, so either alone keeps the
+    lab discovering when the other dies (tests/integration/netns_lab_test.sh kills one).
+    With one server only, delete the second <RemoteServer> (a missing one costs a ping
+    a second). For other servers, copy this file and change <address> and <port> (the
+    integration tests do that with sed). Fast DDS
     2.9 also takes a host name there, but resolves it once, when the file is loaded,
     and refuses the whole file when it cannot: a fixed address depends neither on the
     server's container being up first nor on it keeping its address across restarts.
@@ -54,6 +59,16 @@
                   <locator>
                     <udpv4>
                       <address>172.28.77.10</address>
+                      <port>11811</port>
+                    </udpv4>
+                  </locator>
+                </metatrafficUnicastLocatorList>
+              </RemoteServer>
+              <RemoteServer prefix="44.53.01.5f.45.50.52.4f.53.49.4d.41">
+                <metatrafficUnicastLocatorList>
+                  <locator>
+                    <udpv4>
+                      <address>172.28.77.11</address>
                       <port>11811</port>
                     </udpv4>
                   </locator>

@@ -5,14 +5,18 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
+#include <fastdds/dds/topic/IContentFilter.hpp>
+#include <fastdds/dds/topic/IContentFilterFactory.hpp>
 #include <fastdds/rtps/common/InstanceHandle.h>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/publisher/qos/PublisherQos.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/subscriber/qos/SubscriberQos.hpp>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -87,12 +91,15 @@ class Participant::Identities : public dds::DomainParticipantListener {
       std::lock_guard lock(mutex);
       discovered.erase(info.info.m_guid.guidPrefix);
       subjects.erase(info.info.m_guid.guidPrefix);
+      announced.erase(info.info.m_guid.guidPrefix);
       return;
     }
     if (info.status != Status::DISCOVERED_PARTICIPANT && info.status != Status::CHANGED_QOS_PARTICIPANT) return;
     {
       std::lock_guard lock(mutex);
       discovered.insert(info.info.m_guid.guidPrefix);
+      const auto& ud = info.info.m_userData.data_vec();
+      if (auto a = parse_announcement(std::string(ud.begin(), ud.end()))) announced[info.info.m_guid.guidPrefix] = *a;
     }
     for (const auto& p : info.info.identity_token_.properties())
       if (p.name() == "dds.cert.sn") {
@@ -133,7 +140,19 @@ class Participant::Identities : public dds::DomainParticipantListener {
     for (auto it = rdns.rbegin(); it != rdns.rend(); ++it) out += (out.empty() ? "" : ",") + *it;
     return out;
   }
+  // What DdsOptions::service announces: {service, partition}.
+  static std::string announcement(const DdsOptions& o) {
+    return o.service.empty() ? "" : "modalab\nservice=" + o.service + "\npartition=" + o.partition;
+  }
+  static std::optional<std::pair<std::string, std::string>> parse_announcement(const std::string& text) {
+    const std::string head = "modalab\nservice=", mid = "\npartition=";
+    if (text.rfind(head, 0) != 0) return std::nullopt;
+    const size_t m = text.find(mid, head.size());
+    if (m == std::string::npos) return std::nullopt;
+    return std::pair{text.substr(head.size(), m - head.size()), text.substr(m + mid.size())};
+  }
   mutable std::mutex mutex;
+  std::map<eprosima::fastrtps::rtps::GuidPrefix_t, std::pair<std::string, std::string>> announced;
   std::map<eprosima::fastrtps::rtps::GuidPrefix_t, std::string> subjects;
   std::set<eprosima::fastrtps::rtps::GuidPrefix_t> refused;
   std::set<eprosima::fastrtps::rtps::GuidPrefix_t> discovered;
@@ -144,6 +163,14 @@ size_t Participant::discovered_participants() const {
   return identities_->discovered.size();
 }
 
+std::vector<std::string> Participant::discovered_service_partitions(const std::string& service) const {
+  std::lock_guard lock(identities_->mutex);
+  std::vector<std::string> out;
+  for (const auto& [guid, a] : identities_->announced)
+    if (a.first == service && identities_->discovered.count(guid)) out.push_back(a.second);
+  return out;
+}
+
 std::string Participant::subject_of(const eprosima::fastrtps::rtps::InstanceHandle_t& publication) const {
   if (!identities_ || !secured()) return "";  // unsecured, a peer's token proves nothing
   const auto guid = eprosima::fastrtps::rtps::iHandle2GUID(publication);
@@ -151,6 +178,48 @@ std::string Participant::subject_of(const eprosima::fastrtps::rtps::InstanceHand
   auto it = identities_->subjects.find(guid.guidPrefix);
   return it == identities_->subjects.end() ? "" : it->second;
 }
+
+// The filter of reader_for_client: a sample passes when its second string field (CDR,
+// after the 4-byte encapsulation header: uint32 length with the NUL, the bytes, padding
+// to 4) equals the reader's client id. Evaluated by the writer's participant for each
+// matched filtered reader, or by the reader's when the writer's does not know the class.
+class Participant::ClientFilterFactory : public dds::IContentFilterFactory {
+ public:
+  struct Filter : dds::IContentFilter {
+    std::string client_id;
+    bool evaluate(const SerializedPayload& payload, const FilterSampleInfo&, const GUID_t&) const override {
+      const uint8_t* d = payload.data;
+      const uint32_t n = payload.length;
+      if (n < 8) return true;  // not ours to judge: let the reader see it
+      const bool le = d[1] == 0x01 || d[1] == 0x03;
+      auto u32 = [&](uint32_t at) {
+        return le ? uint32_t(d[at]) | uint32_t(d[at + 1]) << 8 | uint32_t(d[at + 2]) << 16 | uint32_t(d[at + 3]) << 24
+                  : uint32_t(d[at + 3]) | uint32_t(d[at + 2]) << 8 | uint32_t(d[at + 1]) << 16 | uint32_t(d[at]) << 24;
+      };
+      uint32_t at = 4;  // the first string: request_id
+      const uint32_t len1 = u32(at);
+      at += 4 + len1;
+      at = 4 + ((at - 4 + 3) & ~3u);
+      if (uint64_t(at) + 4 > n) return true;
+      const uint32_t len2 = u32(at);
+      at += 4;
+      if (len2 == 0 || uint64_t(at) + len2 > n) return true;
+      return len2 - 1 == client_id.size() && std::memcmp(d + at, client_id.data(), client_id.size()) == 0;
+    }
+  };
+  ReturnCode_t create_content_filter(const char*, const char*, const eprosima::fastdds::dds::TopicDataType*, const char*,
+                                     const ParameterSeq& parameters, dds::IContentFilter*& filter) override {
+    if (parameters.length() != 1) return ReturnCode_t::RETCODE_BAD_PARAMETER;
+    auto* f = filter ? static_cast<Filter*>(filter) : new Filter();
+    f->client_id = parameters[0];
+    filter = f;
+    return ReturnCode_t::RETCODE_OK;
+  }
+  ReturnCode_t delete_content_filter(const char*, dds::IContentFilter* filter) override {
+    delete static_cast<Filter*>(filter);
+    return ReturnCode_t::RETCODE_OK;
+  }
+};
 
 namespace {
 std::once_flag g_profiles_once;
@@ -180,6 +249,7 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
                                   std::to_string(security::kMaxSecuredDomain) + " (the keystore's governance covers those)");
     const security::ParticipantIdentity id = security::load_identity(options.keystore, options.identity);
     role_ = id.role;
+    granted_partitions_ = id.partitions;
     if (!id.partitions.empty() && std::none_of(id.partitions.begin(), id.partitions.end(), [&](const std::string& p) {
           return ::fnmatch(p.c_str(), options.partition.c_str(), 0) == 0;
         }))
@@ -187,6 +257,8 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
     for (const auto& [name, value] : security::participant_properties(id))
       qos.properties().properties().emplace_back(name, value);
   }
+  if (const std::string a = Identities::announcement(options); !a.empty())
+    qos.user_data().data_vec(std::vector<eprosima::fastrtps::rtps::octet>(a.begin(), a.end()));
   identities_ = std::make_unique<Identities>();
   participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(), dds::StatusMask::none());
   if (!participant_)
@@ -194,6 +266,13 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
                              std::to_string(options.domain) + " with profile " +
                              "modalab_participant of " + g_loaded_profiles +
                              (options.keystore.empty() ? "" : " and the identity " + options.identity + " of " + options.keystore));
+  const auto& period = qos.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod;
+  discovery_horizon_ = std::chrono::steady_clock::now() + std::chrono::seconds(period.seconds) +
+                       std::chrono::nanoseconds(period.nanosec) + std::chrono::milliseconds(100);
+  client_filters_ = std::make_unique<ClientFilterFactory>();
+  if (participant_->register_content_filter_factory(kClientFilterClass, client_filters_.get()) !=
+      ReturnCode_t::RETCODE_OK)
+    throw std::runtime_error("Fast DDS refused the content filter " + std::string(kClientFilterClass));
   dds::PublisherQos pq = dds::PUBLISHER_QOS_DEFAULT;
   dds::SubscriberQos sq = dds::SUBSCRIBER_QOS_DEFAULT;
   if (!options.partition.empty()) {
@@ -208,6 +287,7 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
 Participant::~Participant() {
   if (!participant_) return;
   participant_->delete_contained_entities();
+  participant_->unregister_content_filter_factory(kClientFilterClass);
   dds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
 }
 
@@ -224,9 +304,33 @@ dds::Topic* Participant::topic_impl(const std::string& name,
   return t;
 }
 
+Participant::Scope Participant::scope(const std::vector<std::string>& partitions) {
+  if (partitions.empty()) return {publisher_, subscriber_};
+  std::lock_guard lock(mutex_);
+  Scope& s = scopes_[partitions];
+  if (!s.publisher) {
+    dds::PublisherQos pq = dds::PUBLISHER_QOS_DEFAULT;
+    dds::SubscriberQos sq = dds::SUBSCRIBER_QOS_DEFAULT;
+    if (partitions != std::vector<std::string>{""})  // {""}: the default partition, no names
+      for (const auto& p : partitions) {
+        pq.partition().push_back(p.c_str());
+        sq.partition().push_back(p.c_str());
+      }
+    s.publisher = participant_->create_publisher(pq);
+    s.subscriber = participant_->create_subscriber(sq);
+    if (!s.publisher || !s.subscriber) throw std::runtime_error("Fast DDS: no publisher/subscriber for other partitions");
+  }
+  return s;
+}
+
+std::vector<std::vector<std::string>> Participant::lab_scopes() const {
+  if (!granted_partitions_.empty()) return {granted_partitions_};
+  return {{"*"}, {""}};
+}
+
 dds::DataWriter* Participant::writer(dds::Topic* topic, const std::string& profile,
-                                     dds::DataWriterListener* l) {
-  dds::DataWriter* w = publisher_->create_datawriter_with_profile(topic, profile, l);
+                                     dds::DataWriterListener* l, const std::vector<std::string>& partitions) {
+  dds::DataWriter* w = scope(partitions).publisher->create_datawriter_with_profile(topic, profile, l);
   if (!w && secured()) throw std::invalid_argument(refused("publish", topic->get_name()));
   if (!w)
     throw std::runtime_error("Fast DDS could not create a writer on " + topic->get_name() +
@@ -235,8 +339,8 @@ dds::DataWriter* Participant::writer(dds::Topic* topic, const std::string& profi
 }
 
 dds::DataReader* Participant::reader(dds::Topic* topic, const std::string& profile,
-                                     dds::DataReaderListener* l) {
-  dds::DataReader* r = subscriber_->create_datareader_with_profile(topic, profile, l);
+                                     dds::DataReaderListener* l, const std::vector<std::string>& partitions) {
+  dds::DataReader* r = scope(partitions).subscriber->create_datareader_with_profile(topic, profile, l);
   if (!r && secured()) throw std::invalid_argument(refused("subscribe to", topic->get_name()));
   if (!r)
     throw std::runtime_error("Fast DDS could not create a reader on " + topic->get_name() +
@@ -256,11 +360,39 @@ std::string Participant::refused(const char* action, const std::string& what) co
          " (its permissions in " + options_.keystore + "/identities/" + options_.identity + "/permissions.xml)";
 }
 
+dds::DataReader* Participant::reader_for_client(dds::Topic* topic, const std::string& profile,
+                                                const std::string& client_id,
+                                                const std::vector<std::string>& partitions) {
+  dds::ContentFilteredTopic* cft = nullptr;
+  {
+    std::lock_guard lock(mutex_);
+    const std::string name = topic->get_name() + "|client|" + std::to_string(++filtered_count_);
+    cft = participant_->create_contentfilteredtopic(name, topic, "client_id = %0", {client_id}, kClientFilterClass);
+  }
+  if (!cft) throw std::runtime_error("Fast DDS could not filter " + topic->get_name() + " by client id");
+  dds::DataReader* r = scope(partitions).subscriber->create_datareader_with_profile(cft, profile);
+  if (!r) {
+    participant_->delete_contentfilteredtopic(cft);
+    if (secured()) throw std::invalid_argument(refused("subscribe to", topic->get_name()));
+    throw std::runtime_error("Fast DDS could not create a reader on " + topic->get_name() + " with profile " + profile);
+  }
+  std::lock_guard lock(mutex_);
+  filtered_[r] = cft;
+  return r;
+}
+
+// Through the entity's own publisher or subscriber: it may be in other partitions.
 void Participant::remove(dds::DataWriter* w) {
-  if (w) publisher_->delete_datawriter(w);
+  if (w) const_cast<dds::Publisher*>(w->get_publisher())->delete_datawriter(w);
 }
 void Participant::remove(dds::DataReader* r) {
-  if (r) subscriber_->delete_datareader(r);
+  if (!r) return;
+  const_cast<dds::Subscriber*>(r->get_subscriber())->delete_datareader(r);
+  std::lock_guard lock(mutex_);
+  if (auto it = filtered_.find(r); it != filtered_.end()) {
+    participant_->delete_contentfilteredtopic(it->second);
+    filtered_.erase(it);
+  }
 }
 
 }  // namespace modalab::services

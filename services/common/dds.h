@@ -8,13 +8,16 @@
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/ContentFilteredTopic.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
+#include <chrono>
 #include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <string>
+#include <vector>
 
 namespace modalab::services {
 
@@ -37,6 +40,10 @@ struct DdsOptions {
   // DDS Security (services/common/keystore.h): a lab keystore and the identity to join
   // with; keystore empty: unsecured (identity ignored).
   std::string keystore, identity;
+  // The service this process runs ("ingest"), announced with the partition in the
+  // participant's user data ("modalab\nservice=ingest\npartition=stand1"), so that a
+  // client knows which shards to wait for before discovery has matched their endpoints.
+  std::string service;
 };
 
 // --domain / --partition defaults: MODALAB_DOMAIN (else 0), MODALAB_PARTITION (else none).
@@ -65,24 +72,56 @@ class Participant {
   eprosima::fastdds::dds::Topic* topic(const std::string& name) {
     return topic_impl(name, [] { return eprosima::fastdds::dds::TypeSupport(new T()); });
   }
-  // Writer/reader with the named QoS profile of deploy/qos/modalab.xml.
+  // Writer/reader with the named QoS profile of deploy/qos/modalab.xml, in the
+  // participant's own partition, or in `partitions` when given ({""}: the default
+  // partition, an empty partition QoS) (a publisher and a
+  // subscriber per set of partitions, made on first use: how a client reaches the ingest
+  // shards of other stands, docs/dds.md "Ingest shards").
   eprosima::fastdds::dds::DataWriter* writer(eprosima::fastdds::dds::Topic* topic,
                                              const std::string& profile,
-                                             eprosima::fastdds::dds::DataWriterListener* l = nullptr);
+                                             eprosima::fastdds::dds::DataWriterListener* l = nullptr,
+                                             const std::vector<std::string>& partitions = {});
   eprosima::fastdds::dds::DataReader* reader(eprosima::fastdds::dds::Topic* topic,
                                              const std::string& profile,
-                                             eprosima::fastdds::dds::DataReaderListener* l = nullptr);
+                                             eprosima::fastdds::dds::DataReaderListener* l = nullptr,
+                                             const std::vector<std::string>& partitions = {});
+  // A reader of `topic` that receives only the samples whose second field, a string,
+  // equals `client_id` (the request/reply topics' client_id: a reply's bulk data goes to
+  // the client that asked, not to every client's reader). The filter runs in the writer's
+  // participant (every modalab participant registers it), so the others' samples are not
+  // even sent; a KEEP_ALL reader of an idle client can then never fill up and stall the
+  // writer for everyone.
+  eprosima::fastdds::dds::DataReader* reader_for_client(eprosima::fastdds::dds::Topic* topic, const std::string& profile,
+                                                        const std::string& client_id,
+                                                        const std::vector<std::string>& partitions = {});
   void remove(eprosima::fastdds::dds::DataWriter* w);
   void remove(eprosima::fastdds::dds::DataReader* r);
+  // The content filter class reader_for_client uses.
+  static constexpr const char* kClientFilterClass = "MODALAB_CLIENT_ID";
 
   eprosima::fastdds::dds::DomainParticipant* get() { return participant_; }
   const DdsOptions& options() const { return options_; }
+  // The partition sets that together reach every partition of the lab this participant
+  // may use: {{"*"}, {""}} (every named partition, and the default one, which "*" does
+  // not match in Fast DDS 2.9), or, for an identity confined to some partitions by its
+  // keystore grant, {those}, so that no lab-wide endpoint is one its permissions refuse.
+  // Two sets, not one {"*", ""}: through a Discovery Server an endpoint in both was
+  // matched by the client but not by the service in the default partition (measured), so
+  // requests went unanswered.
+  std::vector<std::vector<std::string>> lab_scopes() const;
   bool secured() const { return !options_.keystore.empty(); }
   // The certificate subject ("CN=stand1,O=lab") of the authenticated participant that
   // wrote a sample (SampleInfo::publication_handle); "" unsecured or not yet discovered.
   std::string subject_of(const eprosima::fastrtps::rtps::InstanceHandle_t& publication) const;
   // How many other participants are discovered now (secured: authenticated).
   size_t discovered_participants() const;
+  // When every participant that was alive when this one was made has announced itself to
+  // it: creation + the announcement period of the profile + 0.1 s. Before that, a
+  // lab-wide listing may miss some (SIMPLE discovery found ~1 in 10 only at their next
+  // announcement, 1 s later, on loopback).
+  std::chrono::steady_clock::time_point discovery_horizon() const { return discovery_horizon_; }
+  // The partitions of the discovered participants that announce `service`, one entry each.
+  std::vector<std::string> discovered_service_partitions(const std::string& service) const;
   // What to add when nobody answers: unsecured, that the lab may require --keystore;
   // secured, that the lab may not accept this identity. Starts with "; ".
   std::string unanswered_hint() const;
@@ -94,11 +133,23 @@ class Participant {
 
   DdsOptions options_;
   std::string role_;  // of the identity, when secured
+  std::vector<std::string> granted_partitions_;
+  std::chrono::steady_clock::time_point discovery_horizon_;  // of the identity; empty: every partition
   class Identities;   // the discovered participants and (secured) their subjects
   std::unique_ptr<Identities> identities_;
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
+  struct Scope {
+    eprosima::fastdds::dds::Publisher* publisher = nullptr;
+    eprosima::fastdds::dds::Subscriber* subscriber = nullptr;
+  };
+  Scope scope(const std::vector<std::string>& partitions);  // {} : the own one
+  std::map<std::vector<std::string>, Scope> scopes_;  // other partitions' publishers, subscribers
+  class ClientFilterFactory;
+  std::unique_ptr<ClientFilterFactory> client_filters_;
+  std::map<eprosima::fastdds::dds::DataReader*, eprosima::fastdds::dds::ContentFilteredTopic*> filtered_;
+  uint64_t filtered_count_ = 0;
   std::mutex mutex_;
   std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
 };

@@ -8,6 +8,7 @@
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include "idl/modalabPubSubTypes.h"
@@ -17,6 +18,26 @@
 namespace modalab::services {
 namespace dds = eprosima::fastdds::dds;
 using namespace std::chrono_literals;
+
+namespace {
+// The instance a request body addresses (kToInstanceKey), or "" for any.
+std::string addressed_to(const std::string& body) {
+  if (body.find(kToInstanceKey) == std::string::npos) return "";
+  const nlohmann::json j = nlohmann::json::parse(body, nullptr, false);
+  if (!j.is_object()) return "";
+  const auto it = j.find(kToInstanceKey);
+  return it != j.end() && it->is_string() ? it->get<std::string>() : "";
+}
+// "modalab-<service>@host:pid", and "/N" for the Nth server of that service in one
+// process (tests run several): instances are addressed and elected by it.
+std::string unique_instance(const std::string& service) {
+  static std::mutex m;
+  static std::map<std::string, int> made;
+  std::lock_guard lock(m);
+  const int n = ++made[service];
+  return instance_id("modalab-" + service) + (n > 1 ? "/" + std::to_string(n) : "");
+}
+}  // namespace
 
 const char* to_string(msg::ReplyStatus s) {
   switch (s) {
@@ -83,7 +104,7 @@ struct RequestServer::ClaimsListener : public dds::DataReaderListener {
 
 RequestServer::RequestServer(Participant& p, const std::string& service, RequestHandler handler, ServeMode mode)
     : participant_(p), service_(service), handler_(std::move(handler)), mode_(mode),
-      instance_(instance_id("modalab-" + service)) {
+      instance_(unique_instance(service)) {
   progress_ = p.writer(p.topic<msg::ProgressPubSubType>(progress_topic(service)), "request_writer");
   replies_ = p.writer(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "request_writer");
   data_ = p.writer(p.topic<msg::DataChunkPubSubType>(data_topic(service)), "bulk_writer");
@@ -288,6 +309,12 @@ void RequestServer::on_data_available(dds::DataReader* reader) {
       refuse(r, msg::REPLY_BAD_REQUEST, too_large);
       continue;
     }
+    // Addressed to one instance: the others leave it to that one.
+    const std::string to = addressed_to(r.body_json());
+    if (!to.empty() && to != instance_) {
+      ++left_to_others_;
+      continue;
+    }
     std::unique_lock lock(mutex_);
     if (seen_.count(r.request_id())) continue;
     if (queue_.size() >= core::data::kMaxQueuedRequests) {
@@ -303,7 +330,7 @@ void RequestServer::on_data_available(dds::DataReader* reader) {
       seen_.erase(seen_order_.front());
       seen_order_.pop_front();
     }
-    if (mode_ == ServeMode::kOneInstance) {
+    if (mode_ == ServeMode::kOneInstance && to.empty()) {
       // Offer to serve it; the coordinator decides after the claim window.
       const auto now = std::chrono::steady_clock::now();
       const std::string id = r.request_id();
@@ -379,12 +406,14 @@ void RequestServer::work() {
   }
 }
 
-RequestClient::RequestClient(Participant& p, const std::string& service, const std::string& client_id)
+RequestClient::RequestClient(Participant& p, const std::string& service, const std::string& client_id,
+                             const std::vector<std::string>& partitions)
     : participant_(p), service_(service), client_id_(client_id) {
-  progress_ = p.reader(p.topic<msg::ProgressPubSubType>(progress_topic(service)), "request_reader");
-  replies_ = p.reader(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "request_reader");
-  data_ = p.reader(p.topic<msg::DataChunkPubSubType>(data_topic(service)), "bulk_reader");
-  requests_ = p.writer(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_writer");
+  progress_ = p.reader(p.topic<msg::ProgressPubSubType>(progress_topic(service)), "request_reader", nullptr, partitions);
+  replies_ = p.reader(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "request_reader", nullptr, partitions);
+  // Only this client's chunks: another client's long reply must not fill this reader.
+  data_ = p.reader_for_client(p.topic<msg::DataChunkPubSubType>(data_topic(service)), "bulk_reader", client_id, partitions);
+  requests_ = p.writer(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_writer", nullptr, partitions);
 }
 
 RequestClient::~RequestClient() {
@@ -422,6 +451,62 @@ std::string RequestClient::matching_state() const {
 
 msg::Reply RequestClient::call(const std::string& kind, const std::string& body_json,
                                std::chrono::milliseconds timeout, const Callbacks& cb) {
+  return exchange(kind, body_json, timeout, cb, false, nullptr).front();
+}
+
+std::vector<msg::Reply> RequestClient::call_each(const std::vector<RequestClient*>& clients, const std::string& kind,
+                                                 const std::string& body_json, std::chrono::milliseconds timeout,
+                                                 std::chrono::milliseconds settle,
+                                                 const std::function<size_t()>& expected, size_t* unanswered) {
+  if (unanswered) *unanswered = 0;
+  if (clients.empty()) return {};
+  // Shards are discovered one by one: a participant that misses the others' first
+  // announcements finds them at their next one (a second later, measured), and their
+  // endpoints match after that. So: until the participant's discovery horizon, until
+  // the instances announced have matched, and until no new one turns up for `settle`.
+  const auto horizon = clients.front()->participant_.discovery_horizon();
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  auto matched_now = [&] {
+    std::vector<Matched> m;
+    for (auto* c : clients) m.push_back(c->matched());
+    return m;
+  };
+  auto instances = [](const std::vector<Matched>& m) {
+    size_t n = 0;
+    for (const auto& x : m) n += size_t(std::max(0, std::min(x.requests, x.replies)));
+    return n;
+  };
+  std::vector<Matched> last = matched_now();
+  auto stable_since = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() < end && !stop_requested()) {
+    const std::vector<Matched> m = matched_now();
+    for (size_t k = 0; k < m.size(); ++k)
+      if (m[k].requests != last[k].requests || m[k].replies != last[k].replies || m[k].data != last[k].data) {
+        stable_since = std::chrono::steady_clock::now();
+        break;
+      }
+    last = m;
+    const size_t want = std::max<size_t>(1, expected ? expected() : 0);
+    const auto now = std::chrono::steady_clock::now();
+    if (instances(m) >= want && now - stable_since >= settle && now >= horizon) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  std::vector<msg::Reply> replies;
+  for (size_t k = 0; k < clients.size(); ++k) {
+    if (last[k].requests <= 0 || last[k].replies <= 0) continue;
+    size_t missed = 0;
+    for (auto& r : clients[k]->exchange(kind, body_json, timeout, {}, true, &missed)) replies.push_back(std::move(r));
+    if (unanswered) *unanswered += missed;
+  }
+  if (replies.empty())
+    throw TimeoutError("no answer from " + clients.front()->service_ + " within " +
+                       std::to_string(timeout.count() / 1000.0) + " s");
+  return replies;
+}
+
+std::vector<msg::Reply> RequestClient::exchange(const std::string& kind, const std::string& body_json,
+                                                std::chrono::milliseconds timeout, const Callbacks& cb,
+                                                bool each, size_t* unanswered) {
   msg::Request r;
   r.request_id(client_id_ + "#" + std::to_string(++counter_) + "@" + std::to_string(now_ns()));
   r.client_id(client_id_);
@@ -431,11 +516,18 @@ msg::Reply RequestClient::call(const std::string& kind, const std::string& body_
     throw std::runtime_error("could not publish the request to " + service_);
   auto deadline = std::chrono::steady_clock::now() + timeout;
   msg::Progress p;
-  msg::Reply reply, got;
+  msg::Reply got;
   msg::DataChunk chunk;
   dds::SampleInfo info;
-  bool replied = false;
-  uint64_t chunks = 0;
+  std::vector<msg::Reply> replies;
+  std::set<dds::InstanceHandle_t> repliers;
+  uint64_t chunks = 0, chunks_announced = 0;
+  // The reply writers matched now: the instances a `each` exchange waits for.
+  auto matched_repliers = [&] {
+    dds::SubscriptionMatchedStatus st;
+    replies_->get_subscription_matched_status(st);
+    return size_t(std::max(0, st.current_count));
+  };
   for (;;) {
     bool any = false;
     while (data_->take_next_sample(&chunk, &info) == ReturnCode_t::RETCODE_OK) {
@@ -449,19 +541,28 @@ msg::Reply RequestClient::call(const std::string& kind, const std::string& body_
       any = true;
       if (cb.on_progress) cb.on_progress(p);
     }
-    while (!replied && replies_->take_next_sample(&got, &info) == ReturnCode_t::RETCODE_OK) {
+    while ((each || replies.empty()) && replies_->take_next_sample(&got, &info) == ReturnCode_t::RETCODE_OK) {
       if (!info.valid_data || got.request_id() != r.request_id()) continue;
-      reply = got;
-      replied = true;
+      if (!repliers.insert(info.publication_handle).second) continue;  // one reply per instance
+      chunks_announced += got.data_chunks();
+      replies.push_back(got);
       any = true;
     }
-    // Data is written before the reply but travels on its own topic: the reply says how
+    // Data is written before the reply but travels on its own topic: the replies say how
     // many chunks to expect.
-    if (replied && chunks >= reply.data_chunks()) return reply;
+    const bool data_complete = !replies.empty() && chunks >= chunks_announced;
+    if (data_complete && (!each || replies.size() >= matched_repliers())) {
+      if (unanswered) *unanswered = 0;
+      return replies;
+    }
     if (any) deadline = std::chrono::steady_clock::now() + timeout;
     if (std::chrono::steady_clock::now() > deadline) {
-      if (replied)
-        throw TimeoutError(service_ + " replied after " + std::to_string(reply.data_chunks()) +
+      if (each && data_complete) {  // the instances that did answer
+        if (unanswered) *unanswered = matched_repliers() - std::min(replies.size(), matched_repliers());
+        return replies;
+      }
+      if (!replies.empty())
+        throw TimeoutError(service_ + " replied after " + std::to_string(chunks_announced) +
                            " data chunks but only " + std::to_string(chunks) + " arrived");
       throw TimeoutError("no answer from " + service_ + " within " +
                          std::to_string(timeout.count() / 1000.0) + " s");

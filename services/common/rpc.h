@@ -162,9 +162,16 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   std::thread coordinator_;
 };
 
+// The body key that addresses a request to one instance (RequestServer::instance()): the
+// others leave it unanswered, and the addressed one serves it without an election.
+inline constexpr const char* kToInstanceKey = "to_instance";
+
 class RequestClient {
  public:
-  RequestClient(Participant& participant, const std::string& service, const std::string& client_id);
+  // The client's endpoints are in the participant's partition, or in `partitions` when
+  // given (Participant::lab_scopes() for every shard of the lab).
+  RequestClient(Participant& participant, const std::string& service, const std::string& client_id,
+                const std::vector<std::string>& partitions = {});
   ~RequestClient();
 
   // Waits until the service's request reader and reply writer are matched.
@@ -181,8 +188,24 @@ class RequestClient {
   // (progress and data reset it). Throws TimeoutError naming the service.
   msg::Reply call(const std::string& kind, const std::string& body_json,
                   std::chrono::milliseconds timeout, const Callbacks& callbacks = {});
+  // One request answered by every instance the clients reach (ingest shards; several
+  // clients when their partitions must be reached by separate endpoints, see
+  // Participant::lab_scopes): waits until the participant's discovery horizon, until the
+  // clients together have matched at least max(1, expected()) instances (those known from
+  // the participants' announcements; re-read as discovery goes on) and none more for
+  // `settle`, at most `timeout`; sends through each client that matched any; and returns
+  // one reply per instance, in arrival order. `unanswered` gets the number of matched
+  // instances that did not reply within `timeout` of silence.
+  static std::vector<msg::Reply> call_each(const std::vector<RequestClient*>& clients, const std::string& kind,
+                                           const std::string& body_json, std::chrono::milliseconds timeout,
+                                           std::chrono::milliseconds settle, const std::function<size_t()>& expected,
+                                           size_t* unanswered = nullptr);
 
  private:
+  // Sends `kind` and gathers replies: the first (each = false) or one per matched replier.
+  std::vector<msg::Reply> exchange(const std::string& kind, const std::string& body_json,
+                                   std::chrono::milliseconds timeout, const Callbacks& callbacks, bool each,
+                                   size_t* unanswered);
   // What the three endpoints have matched now (wait_for_service, matching_state).
   struct Matched {
     int32_t requests, replies, data;

@@ -57,4 +57,34 @@ core::data::RunSpec run_from_json(const json& j) {
   }
 }
 
+json shard_to_json(const Shard& s) {
+  return json{{"partition", s.partition}, {"instance", s.instance}, {"host", s.host}, {"store", s.store}};
+}
+
+Shard shard_from_json(const json& j) {
+  if (!j.is_object()) throw std::invalid_argument("run listing: \"shard\" is not an object");
+  return {j.value("partition", ""), j.value("instance", ""), j.value("host", ""), j.value("store", "")};
+}
+
+json listing_to_json(const RunListing& l) {
+  json j = run_to_json(l.spec);
+  j["samples"] = l.samples;
+  j["blocks"] = l.blocks;
+  j["described_by"] = l.described_by;
+  j["written_by"] = l.written_by;
+  if (!l.shard.instance.empty()) j["shard"] = shard_to_json(l.shard);
+  return j;
+}
+
+RunListing listing_from_json(const json& j) {
+  RunListing l;
+  l.spec = run_from_json(j);
+  l.samples = j.value("samples", uint64_t(0));
+  l.blocks = j.value("blocks", uint64_t(0));
+  l.described_by = j.value("described_by", std::vector<std::string>{});
+  l.written_by = j.value("written_by", std::vector<std::string>{});
+  if (j.contains("shard")) l.shard = shard_from_json(j.at("shard"));
+  return l;
+}
+
 }  // namespace modalab::services

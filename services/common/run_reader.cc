@@ -1,7 +1,11 @@
 #include "services/common/run_reader.h"
 
 #include <chrono>
+#include <fnmatch.h>
+#include <algorithm>
 #include <optional>
+#include <set>
+#include <spdlog/spdlog.h>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
@@ -31,42 +35,123 @@ void place(core::io::TimeHistory& th, const core::data::SampleBlock& b, uint64_t
 }  // namespace
 
 IngestClient::IngestClient(services::Participant& p, double timeout_s)
-    : participant_(p),
-      timeout_s_(timeout_s),
-      client_(std::make_unique<services::RequestClient>(p, "ingest", services::instance_id("modalab"))) {}
+    : participant_(p), timeout_s_(timeout_s), client_id_(services::instance_id("modalab")) {}
 
 IngestClient::~IngestClient() = default;
 
-void IngestClient::connect() {
-  if (connected_) return;
-  if (!client_->wait_for_service(ms(timeout_s_)))
-    throw services::TimeoutError("no ingest service answered within " +
-                                 std::to_string(int(timeout_s_)) + " s" + participant_.unanswered_hint());
-  connected_ = true;
+namespace {
+std::string no_service(double timeout_s, const std::string& where, const services::Participant& p) {
+  return "no ingest service answered within " + std::to_string(int(timeout_s)) + " s" + where + p.unanswered_hint();
+}
+std::string quoted(const std::string& partition) { return partition.empty() ? "the default partition" : "'" + partition + "'"; }
+}  // namespace
+
+RequestClient& IngestClient::client_in(const std::string& partition) {
+  auto& c = clients_[partition];
+  if (!c) {
+    const bool own = partition == participant_.options().partition;
+    // An id per client: each one's data reader receives only its own chunks (reader_for_client).
+    c = std::make_unique<RequestClient>(participant_, "ingest", own ? client_id_ : client_id_ + "/" + partition,
+                                        own ? std::vector<std::string>{} : std::vector<std::string>{partition});
+    if (!c->wait_for_service(ms(timeout_s_))) {
+      c.reset();
+      throw services::TimeoutError(no_service(timeout_s_, own ? "" : " in partition " + quoted(partition), participant_));
+    }
+  }
+  return *c;
 }
 
-std::vector<RunListing> IngestClient::list_runs() {
-  connect();
-  msg::Reply r = client_->call("list_runs", "{}", ms(timeout_s_));
+std::vector<RequestClient*> IngestClient::lab_clients() {
+  if (lab_.empty())
+    for (const auto& scope : participant_.lab_scopes())
+      lab_.push_back(std::make_unique<RequestClient>(participant_, "ingest",
+                                                     client_id_ + "/lab" + std::to_string(lab_.size()), scope));
+  std::vector<RequestClient*> out;
+  for (auto& c : lab_) out.push_back(c.get());
+  return out;
+}
+
+namespace {
+std::vector<RunListing> listings(const msg::Reply& r, bool with_shard) {
   if (r.status() != msg::REPLY_OK) throw std::runtime_error("ingest: " + r.message());
-  std::vector<RunListing> out;
   const json result = json::parse(r.result_json());  // keep it alive for the loop
-  for (const auto& j : result.at("runs"))
-    out.push_back({services::run_from_json(j), j.value("samples", uint64_t(0)), j.value("blocks", uint64_t(0)),
-                   j.value("described_by", std::vector<std::string>{}),
-                   j.value("written_by", std::vector<std::string>{})});
+  std::vector<RunListing> out;
+  for (const auto& j : result.at("runs")) {
+    out.push_back(listing_from_json(j));
+    if (with_shard && result.contains("shard")) out.back().shard = shard_from_json(result.at("shard"));
+  }
+  return out;
+}
+}  // namespace
+
+std::vector<RunListing> IngestClient::list_runs() {
+  return listings(client_in(participant_.options().partition).call("list_runs", "{}", ms(timeout_s_)), false);
+}
+
+std::vector<RunListing> IngestClient::list_runs_lab(std::vector<Shard>* shards, size_t* unanswered) {
+  // The ingest services announced in a partition the lab clients' endpoints match
+  // (Fast DDS: a pattern matches by fnmatch, "" only the default partition).
+  std::vector<std::string> patterns;
+  for (const auto& scope : participant_.lab_scopes()) patterns.insert(patterns.end(), scope.begin(), scope.end());
+  auto expected = [&] {
+    size_t n = 0;
+    for (const auto& p : participant_.discovered_service_partitions("ingest"))
+      n += std::any_of(patterns.begin(), patterns.end(), [&](const std::string& q) {
+        return q.empty() || p.empty() ? q == p : ::fnmatch(q.c_str(), p.c_str(), 0) == 0;
+      });
+    return n;
+  };
+  std::vector<msg::Reply> replies;
+  try {
+    replies = RequestClient::call_each(lab_clients(), "list_runs", "{}", ms(timeout_s_), ms(kShardSettle), expected,
+                                       unanswered);
+  } catch (const services::TimeoutError&) {
+    throw services::TimeoutError(no_service(timeout_s_, " in the lab", participant_));
+  }
+  std::vector<RunListing> out;
+  if (shards) shards->clear();
+  for (const auto& r : replies) {
+    if (r.status() != msg::REPLY_OK) {
+      spdlog::warn("an ingest shard did not list its runs: {}", r.message());
+      continue;
+    }
+    auto l = listings(r, true);
+    if (shards) shards->push_back(shard_from_json(json::parse(r.result_json()).value("shard", json::object())));
+    out.insert(out.end(), std::make_move_iterator(l.begin()), std::make_move_iterator(l.end()));
+  }
   return out;
 }
 
 core::io::TimeHistory IngestClient::read_run(const std::string& run_id, const ProgressFn& progress) {
-  // The run's size first, so the samples can be placed as they stream in.
-  std::optional<RunListing> listing;
-  for (auto& l : list_runs())
-    if (l.spec.run_id == run_id) listing = l;
-  if (!listing) throw std::invalid_argument("no run '" + run_id + "' in the ingest service's store");
+  // Which shard holds it, and the run's size, so the samples can be placed as they stream in.
+  std::vector<Shard> shards;
+  size_t unanswered = 0;
+  std::vector<RunListing> holders;
+  for (auto& l : list_runs_lab(&shards, &unanswered))
+    if (l.spec.run_id == run_id) holders.push_back(std::move(l));
+  const std::string own = participant_.options().partition;
+  if (holders.empty()) {
+    std::string where;
+    for (const auto& s : shards) where += (where.empty() ? "" : ", ") + quoted(s.partition) + " on " + s.host;
+    throw std::invalid_argument("no run '" + run_id + "' in the store of any ingest shard (" +
+                                std::to_string(shards.size()) + " answered: " + where + ")" +
+                                (unanswered ? "; " + std::to_string(unanswered) + " found did not answer" : ""));
+  }
+  // Replicas in one partition hold the same samples; shards of other partitions may hold
+  // another stand's run of that name.
+  std::set<std::string> partitions;
+  for (const auto& h : holders) partitions.insert(h.shard.partition);
+  const auto chosen = std::find_if(holders.begin(), holders.end(), [&](const RunListing& h) { return h.shard.partition == own; });
+  if (chosen == holders.end() && partitions.size() > 1) {
+    std::string names;
+    for (const auto& p : partitions) names += (names.empty() ? "" : ", ") + quoted(p);
+    throw std::invalid_argument("run '" + run_id + "' is stored in " + std::to_string(partitions.size()) +
+                                " partitions (" + names + "): choose one with --partition");
+  }
+  const RunListing& listing = chosen != holders.end() ? *chosen : holders.front();
   core::io::TimeHistory th;
-  th.spec = listing->spec;
-  th.samples.assign(th.spec.channels.size(), std::vector<float>(listing->samples));
+  th.spec = listing.spec;
+  th.samples.assign(th.spec.channels.size(), std::vector<float>(listing.samples));
   uint64_t received = 0;
   services::RequestClient::Callbacks cb;
   cb.on_data = [&](const msg::DataChunk& c) {
@@ -74,16 +159,17 @@ core::io::TimeHistory IngestClient::read_run(const std::string& run_id, const Pr
     if (b.channel_count != th.samples.size())
       throw std::runtime_error("run " + run_id + ": block with " + std::to_string(b.channel_count) +
                                " channels, the run has " + std::to_string(th.samples.size()));
-    place(th, b, 0, listing->samples);
+    place(th, b, 0, listing.samples);
     received += b.sample_count;
-    if (progress) progress(double(received) / double(std::max<uint64_t>(1, listing->samples)));
+    if (progress) progress(double(received) / double(std::max<uint64_t>(1, listing.samples)));
   };
-  msg::Reply r = client_->call("read_run", json{{"run_id", run_id}}.dump(), ms(timeout_s_), cb);
+  const json body{{"run_id", run_id}, {services::kToInstanceKey, listing.shard.instance}};
+  msg::Reply r = client_in(listing.shard.partition).call("read_run", body.dump(), ms(timeout_s_), cb);
   if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
   if (r.status() != msg::REPLY_OK) throw std::runtime_error("ingest: " + r.message());
-  if (received < listing->samples)
+  if (received < listing.samples)
     throw std::runtime_error("run " + run_id + ": received " + std::to_string(received) +
-                             " of " + std::to_string(listing->samples) + " samples");
+                             " of " + std::to_string(listing.samples) + " samples");
   return th;
 }
 
@@ -93,7 +179,7 @@ std::vector<RunListing> list_runs_store(const std::string& store) {
   o.create = false;
   auto s = storage::open_sqlite_store(store, o);
   std::vector<RunListing> out;
-  for (auto& r : s->list_runs()) out.push_back({r.spec, r.samples, r.blocks, r.described_by, r.written_by});
+  for (auto& r : s->list_runs()) out.push_back({r.spec, r.samples, r.blocks, r.described_by, r.written_by, {}});
   return out;
 }
 

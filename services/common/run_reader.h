@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -19,31 +20,40 @@ namespace modalab::services {
 class Participant;
 class RequestClient;
 
-struct RunListing {
-  core::data::RunSpec spec;
-  uint64_t samples = 0, blocks = 0;
-  std::vector<std::string> described_by, written_by;  // certificate subjects (secured labs)
-};
-
 // Progress callback: fraction 0..1.
 using ProgressFn = std::function<void(double)>;
 
-// The ingest service's "list_runs" and "read_run" requests (docs/dds.md). Methods throw
-// services::TimeoutError when the service does not answer within timeout_s and
+// The ingest service's "list_runs" and "read_run" requests (docs/dds.md). A lab has one
+// ingest service per stand partition (a shard); a run is read from whichever holds it.
+// Methods throw services::TimeoutError when no service answers within timeout_s and
 // std::invalid_argument when the run does not exist.
 class IngestClient {
  public:
   IngestClient(Participant& participant, double timeout_s);
   ~IngestClient();
+  // The runs of the ingest service(s) in this participant's partition.
   std::vector<RunListing> list_runs();
+  // The runs of every shard of the lab (Participant::lab_scopes()), each with its
+  // Shard; `shards` gets the shards that answered and `unanswered` how many were found but
+  // did not answer. Waits until every participant alive when this one was made has been
+  // discovered (Participant::discovery_horizon), for the ingest services announced
+  // (DdsOptions::service) to match, then kShardSettle for one more.
+  std::vector<RunListing> list_runs_lab(std::vector<Shard>* shards = nullptr, size_t* unanswered = nullptr);
+  static constexpr double kShardSettle = 0.1;  // s
+  // Run `run_id` from the shard that holds it: the one in this participant's partition
+  // when several do. Throws std::invalid_argument when none does, or when shards of
+  // several other partitions do (naming them: choose one with --partition).
   core::io::TimeHistory read_run(const std::string& run_id, const ProgressFn& progress = {});
 
  private:
-  void connect();
+  // The client in `partition` (this participant's own when equal), made and connected once.
+  RequestClient& client_in(const std::string& partition);
+  std::vector<RequestClient*> lab_clients();  // one per Participant::lab_scopes() set
   Participant& participant_;
   double timeout_s_;
-  std::unique_ptr<RequestClient> client_;
-  bool connected_ = false;
+  std::string client_id_;
+  std::map<std::string, std::unique_ptr<RequestClient>> clients_;  // by partition
+  std::vector<std::unique_ptr<RequestClient>> lab_;
 };
 std::vector<RunListing> list_runs_store(const std::string& store);
 // The JSON document of stored result `result_id` ("fit-3") of the store file, read-only.

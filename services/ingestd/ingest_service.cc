@@ -507,12 +507,7 @@ void IngestService::run() {
 
 namespace {
 json run_json(const storage::StoredRun& r) {
-  json j = run_to_json(r.spec);
-  j["samples"] = r.samples;
-  j["blocks"] = r.blocks;
-  j["described_by"] = r.described_by;
-  j["written_by"] = r.written_by;
-  return j;
+  return listing_to_json({r.spec, r.samples, r.blocks, r.described_by, r.written_by, {}});
 }
 }  // namespace
 
@@ -523,7 +518,9 @@ HandlerResult IngestService::serve(RequestContext& ctx) {
   if (req.kind() == "list_runs") {
     json runs = json::array();
     for (const auto& r : serve_store_->list_runs()) runs.push_back(run_json(r));
-    return {json{{"runs", runs}}.dump(), "ok"};
+    // Which shard this is, for a lab-wide listing (`modalab runs --all`).
+    const Shard shard{participant_.options().partition, server_->instance(), host_name(), options_.store.string()};
+    return {json{{"runs", runs}, {"shard", shard_to_json(shard)}}.dump(), "ok"};
   }
   if (req.kind() == "read_run") {
     const std::string id = body.value("run_id", "");

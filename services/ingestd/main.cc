@@ -36,7 +36,9 @@ int main(int argc, char** argv) {
   opt.store = flags.store;
   opt.fsync_every_commit = !no_fsync;
   try {
-    Participant participant(dds_options(flags));
+    DdsOptions dds = dds_options(flags);
+    dds.service = "ingest";  // announced: clients listing every shard wait for this one
+    Participant participant(dds);
     IngestService service(participant, opt);
     StatusPublisher status(participant, "modalab-ingestd", "service",
                            [&] { return service.detail_json(); });

@@ -20,3 +20,13 @@ foreach(_deploy_test discovery_server netns netns_partition)
     LABELS "integration;deploy" TIMEOUT 180 SKIP_RETURN_CODE 77
     FIXTURES_REQUIRED dds_shm)
 endforeach()
+
+# netns_lab: three hosts on a bridge, two Discovery Servers, one ingest shard and three
+#   modald (issue 17): a run fitted across hosts, 30 requests stored once each, a serving
+#   instance killed and taken over, one Discovery Server killed. Domain 54.
+add_test(NAME deploy.netns_lab
+  COMMAND ${MODALAB_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/netns_lab_test.sh
+    $<TARGET_FILE:modalab-ingestd> $<TARGET_FILE:modalab-acquire> $<TARGET_FILE:modalab>
+    ${PROJECT_SOURCE_DIR}/deploy/qos)
+set_tests_properties(deploy.netns_lab PROPERTIES
+  LABELS "integration;deploy" TIMEOUT 300 SKIP_RETURN_CODE 77 FIXTURES_REQUIRED dds_shm)

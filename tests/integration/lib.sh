@@ -144,15 +144,9 @@ lib_cleanup() {
   exit "$rc"
 }
 
-# client_profile ADDRESS PORT OUT: the shipped discovery-client profile ($QOS_DIR/
-# modalab-discovery-client.xml) aimed at the server at ADDRESS:PORT, written to OUT.
-client_profile() {
-  local src="$QOS_DIR/modalab-discovery-client.xml"
-  grep -q '<address>172.28.77.10</address>' "$src" && grep -q '<port>11811</port>' "$src" ||
-    fail "$src no longer names the server as 172.28.77.10:11811: update this test"
-  sed -e "s|<address>172.28.77.10</address>|<address>$1</address>|" \
-      -e "s|<port>11811</port>|<port>$2</port>|" "$src" >"$3"
-}
+# client_profile ADDRESS PORT OUT: the shipped discovery-client profile aimed at the one
+# server at ADDRESS:PORT, written to OUT.
+client_profile() { client_profile_servers "$3" "$1:$2"; }
 
 # check_runs_json RUN FILE: FILE, the output of `modalab runs --json`, lists exactly run
 # RUN, with 4 channels and 4096 samples at 2048 Hz (lumped3 for 2 s); fails otherwise.
@@ -251,4 +245,63 @@ start_lab_in_a() {
   grep -q "Participant Type: *SERVER" "$WORK/discovery.log" || fail "the server is not a SERVER"
   start ingestd TERM ip netns exec "$NS_A" "$INGESTD" "${dds[@]}" --store "$1"
   wait_for 15 "${pids[-1]}" "modalab-ingestd ready" grep -q "ready on domain" "$WORK/ingestd.log"
+}
+
+# make_lab_hosts N: N "hosts" on this machine: network namespaces $(ns 1)..$(ns N) at
+# $(host_addr K) = 10.78.0.K/24, each with lo and one veth end, the other ends on one
+# bridge in a namespace of its own (the "switch"). Exits 77 when not permitted, as
+# make_two_hosts. Register remove_lab_hosts with cleanup_on_exit first. Helpers: ns K,
+# host_addr K, host_bytes K rx|tx (bytes through host K's veth end).
+lab_hosts_namespaces=()
+LAB_SWITCH="modalab-sw-$$"
+ns() { echo "modalab-h$1-$$"; }
+host_addr() { echo "10.78.0.$1"; }
+host_bytes() { ip netns exec "$(ns "$1")" cat "/sys/class/net/mlh$1-$$/statistics/$2_bytes"; }
+remove_lab_hosts() {
+  local n
+  for n in "${lab_hosts_namespaces[@]}"; do ip netns del "$n" 2>/dev/null || log "could not delete netns $n"; done
+  lab_hosts_namespaces=()
+}
+make_lab_hosts() {
+  local err="$WORK/netns.err" k host_if switch_if
+  command -v ip >/dev/null || { log "SKIP: no ip command (Debian package iproute2)"; exit 77; }
+  ip netns add "$LAB_SWITCH" 2>"$err" || { log "SKIP: ip netns add is not permitted: $(head -n1 "$err")"; exit 77; }
+  lab_hosts_namespaces+=("$LAB_SWITCH")
+  ip netns exec "$LAB_SWITCH" true 2>"$err" || { log "SKIP: ip netns exec is not permitted: $(head -n1 "$err")"; exit 77; }
+  ip -n "$LAB_SWITCH" link add br0 type bridge 2>"$err" || { log "SKIP: no bridge: $(head -n1 "$err")"; exit 77; }
+  ip -n "$LAB_SWITCH" link set br0 up
+  for ((k = 1; k <= $1; k++)); do
+    ip netns add "$(ns "$k")"
+    lab_hosts_namespaces+=("$(ns "$k")")
+    host_if="mlh$k-$$" switch_if="mls$k-$$"  # at most 15 characters
+    ip link add "$host_if" type veth peer name "$switch_if" 2>"$err" || { log "SKIP: no veth pair: $(head -n1 "$err")"; exit 77; }
+    ip link set "$host_if" netns "$(ns "$k")"
+    ip link set "$switch_if" netns "$LAB_SWITCH"
+    ip -n "$LAB_SWITCH" link set "$switch_if" master br0 up
+    ip -n "$(ns "$k")" addr add "$(host_addr "$k")/24" dev "$host_if"
+    ip -n "$(ns "$k")" link set lo up
+    ip -n "$(ns "$k")" link set "$host_if" up
+  done
+  log "$1 hosts $(ns 1)..$(ns "$1") at $(host_addr 1)..$(host_addr "$1") on a bridge"
+}
+
+# client_profile_servers OUT ADDRESS:PORT [ADDRESS:PORT]: the shipped discovery-client
+# profile aimed at one server (id 0) or two (ids 0 and 1), written to OUT.
+client_profile_servers() {
+  local out=$1 src="$QOS_DIR/modalab-discovery-client.xml"
+  local a0=${2%:*} p0=${2##*:}
+  grep -q '<address>172.28.77.10</address>' "$src" && grep -q '<address>172.28.77.11</address>' "$src" ||
+    fail "$src no longer names the servers 172.28.77.10 and .11: update this test"
+  if [ $# -ge 3 ]; then
+    local a1=${3%:*} p1=${3##*:}
+    sed -e "s|<address>172.28.77.10</address>|<address>$a0</address>|" \
+        -e "s|<address>172.28.77.11</address>|<address>$a1</address>|" \
+        -e "/<address>$a0<\/address>/,/<port>/s|<port>11811</port>|<port>$p0</port>|" \
+        -e "/<address>$a1<\/address>/,/<port>/s|<port>11811</port>|<port>$p1</port>|" "$src" >"$out"
+  else
+    # Only server 0: the block of server 1 (prefix 44.53.01...) removed.
+    sed -e '/<RemoteServer prefix="44.53.01/,/<\/RemoteServer>/d' \
+        -e "s|<address>172.28.77.10</address>|<address>$a0</address>|" \
+        -e "s|<port>11811</port>|<port>$p0</port>|" "$src" >"$out"
+  fi
 }

@@ -8,6 +8,8 @@
 #include <atomic>
 #include <chrono>
 #include <map>
+#include <memory>
+#include <set>
 #include <thread>
 
 #include "core/data/limits.h"
@@ -125,6 +127,117 @@ TEST(RequestServerLimits, AnOversizedBodyAndAFloodBeyondTheQueueAreAnsweredAndTh
   EXPECT_EQ(client.replies_by_id.size(), flood + 1) << "every request answered";
   EXPECT_EQ(handled.load(), int(flood - 40)) << "every queued request served";
   for (const auto& [id, n] : client.answers) EXPECT_EQ(n, 1) << id << " answered " << n << " times";
+}
+
+// Shards (issue 17): one service in three partitions, a client whose endpoints are in all
+// three by a pattern. call_each gathers one reply from each; a request addressed to one
+// instance (kToInstanceKey) is served by that one alone and left by the others.
+TEST(RequestAddressing, CallEachGathersEveryShardAndAnAddressedRequestIsServedByItsInstanceAlone) {
+  const DdsOptions base = test_dds();
+  std::vector<std::unique_ptr<Participant>> sides;
+  std::vector<std::unique_ptr<RequestServer>> servers;
+  std::atomic<int> served[3] = {0, 0, 0};
+  for (int k = 0; k < 3; ++k) {
+    DdsOptions o = base;
+    o.partition = base.partition + "-" + char('a' + k);
+    sides.push_back(std::make_unique<Participant>(o));
+    servers.push_back(std::make_unique<RequestServer>(*sides.back(), "shards", [&served, k](RequestContext&) {
+      ++served[k];
+      return HandlerResult{"{\"shard\": " + std::to_string(k) + "}", "ok"};
+    }));
+  }
+  DdsOptions co = base;
+  co.partition = base.partition + "-client";  // in none of the three
+  Participant client_side(co);
+  RequestClient client(client_side, "shards", "addressing-client", {base.partition + "-?"});
+  ASSERT_TRUE(client.wait_for_service(20s)) << client.matching_state();
+
+  size_t unanswered = 99;
+  const auto replies = RequestClient::call_each({&client}, "work", "{}", 20s, 100ms, [] { return size_t(3); }, &unanswered);
+  std::set<std::string> from;
+  for (const auto& r : replies) {
+    EXPECT_EQ(r.status(), msg::REPLY_OK) << r.message();
+    from.insert(r.result_json());
+  }
+  EXPECT_EQ(from, (std::set<std::string>{"{\"shard\": 0}", "{\"shard\": 1}", "{\"shard\": 2}"}));
+  EXPECT_EQ(unanswered, 0u);
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(served[k].load(), 1) << "shard " << k;
+
+  // Addressed to the instance of partition -b: one reply, from it; the others leave it.
+  const std::string body = std::string("{\"") + kToInstanceKey + "\": \"" + servers[1]->instance() + "\"}";
+  const msg::Reply r = client.call("work", body, 20s);
+  EXPECT_EQ(r.status(), msg::REPLY_OK) << r.message();
+  EXPECT_EQ(r.result_json(), "{\"shard\": 1}");
+  std::this_thread::sleep_for(300ms);  // had another served it, it would have by now
+  EXPECT_EQ(served[0].load(), 1);
+  EXPECT_EQ(served[1].load(), 2);
+  EXPECT_EQ(served[2].load(), 1);
+  EXPECT_EQ(servers[0]->left_to_others(), 1u);
+  EXPECT_EQ(servers[2]->left_to_others(), 1u);
+  EXPECT_EQ(servers[1]->left_to_others(), 0u);
+}
+
+// A client in the participant's own partition does not reach a shard of another one:
+// the partition scope is what separates stands, not only a label in the replies.
+TEST(RequestAddressing, AClientInItsOwnPartitionDoesNotMatchAnotherPartitionsService) {
+  const DdsOptions base = test_dds();
+  DdsOptions so = base;
+  so.partition = base.partition + "-stand";
+  Participant server_side(so), client_side(base);
+  RequestServer server(server_side, "shards", [](RequestContext&) { return HandlerResult{}; });
+  RequestClient own(client_side, "shards", "own-client");
+  EXPECT_FALSE(own.wait_for_service(1500ms)) << own.matching_state();
+  RequestClient other(client_side, "shards", "other-client", {so.partition});
+  EXPECT_TRUE(other.wait_for_service(20s)) << other.matching_state();
+}
+
+// A reply's bulk data goes to the client that asked only (Participant::reader_for_client).
+// Before, every client's KEEP_ALL data reader (1024 deep) received every chunk, so an idle
+// client in some other process (a modald after its first remote read) filled up during
+// a longer reply and the reliable writer stalled for everyone: a 60 s, 48-channel run
+// (1205 chunks) could not be exported while such a client existed (measured).
+TEST(RequestBulkData, AReplyLongerThanAReadersHistoryReachesItsClientWhileAnotherClientIdles) {
+  const DdsOptions o = test_dds();
+  Participant server_side(o), client_side(o), idle_side(o);
+  constexpr int kChunks = 1500;  // beyond the bulk reader's 1024 samples
+  RequestServer server(server_side, "bulk", [](RequestContext& ctx) {
+    core::data::SampleBlock b;
+    b.run_id = "r";
+    b.channel_count = 1;
+    b.sample_count = 1;
+    b.sample_rate_hz = 1;
+    for (int i = 0; i < kChunks; ++i) {
+      b.first_sample = uint64_t(i);
+      b.samples = {float(i)};
+      ctx.data(b);
+    }
+    return HandlerResult{};
+  });
+  RequestClient idle(idle_side, "bulk", "idle-client");
+  RequestClient reader(client_side, "bulk", "reading-client");
+  ASSERT_TRUE(idle.wait_for_service(20s)) << idle.matching_state();
+  ASSERT_TRUE(reader.wait_for_service(20s)) << reader.matching_state();
+  int received = 0;
+  bool in_order = true;
+  RequestClient::Callbacks cb;
+  cb.on_data = [&](const msg::DataChunk& c) {
+    in_order = in_order && c.chunk() == uint64_t(received);
+    ++received;
+  };
+  const msg::Reply r = reader.call("read", "{}", 20s, cb);
+  EXPECT_EQ(r.status(), msg::REPLY_OK) << r.message();
+  EXPECT_EQ(r.data_chunks(), uint64_t(kChunks));
+  EXPECT_EQ(received, kChunks);
+  EXPECT_TRUE(in_order);
+  // The idle client was sent none of them: a request of its own gets exactly its own.
+  int idle_received = 0;
+  RequestClient::Callbacks idle_cb;
+  idle_cb.on_data = [&](const msg::DataChunk& c) {
+    EXPECT_EQ(c.client_id(), "idle-client");
+    ++idle_received;
+  };
+  EXPECT_EQ(idle.call("read", "{}", 20s, idle_cb).status(), msg::REPLY_OK);
+  EXPECT_EQ(idle_received, kChunks);
 }
 
 }  // namespace
