@@ -5,7 +5,8 @@
 //
 // The parent forks N processes at once; each creates one participant with the lab's
 // profile (services::Participant, deploy/qos/modalab.xml or MODALAB_QOS) and reports when
-// it was created and when it had discovered all N - 1 others (SIMPLE discovery; secured,
+// it was created and when it had discovered all N - 1 others (the discovery of the profile:
+// SIMPLE, or a Discovery Server's CLIENT with MODALAB_QOS, bench/discovery_scale.sh; secured,
 // Fast DDS reports a participant only after the PKI-DH handshake and the permissions
 // check). With --secure the parent first makes a keystore in a temporary folder with N
 // identities (modalab security init/add, the same code), each process joining as its own.
@@ -28,6 +29,7 @@
 #include <thread>
 #include <vector>
 
+#include "idl/modalabPubSubTypes.h"
 #include "services/common/dds.h"
 #include "services/common/keystore.h"
 
@@ -54,10 +56,17 @@ std::string identity_name(int i) {
   double created = -1, discovered = -1;
   try {
     services::Participant p(o);
+    // A status writer and reader, as every modalab process has: a Discovery Server tells
+    // a client only of the participants it shares a topic with.
+    auto* topic = p.topic<modalab::msg::ServiceStatusPubSubType>(services::kStatusTopic);
+    p.writer(topic, "state_writer");
+    p.reader(topic, "state_reader");
     created = ms_since(t0);
     const auto end = Clock::now() + std::chrono::milliseconds(int64_t(timeout_s * 1000));
     while (Clock::now() < end) {
-      if (p.discovered_participants() >= size_t(others)) {
+      // The others by their announcement: a Discovery Server is a participant too, and
+      // must not count as one of them.
+      if (p.discovered_service_partitions("bench-discovery").size() >= size_t(others)) {
         discovered = ms_since(t0);
         break;
       }
@@ -102,6 +111,7 @@ int main(int argc, char** argv) {
   services::DdsOptions o;
   o.domain = domain;
   o.partition = partition;
+  o.service = "bench-discovery";
   fs::path keystore;
   double keystore_s = 0;
   if (secure) {
@@ -189,7 +199,7 @@ int main(int argc, char** argv) {
                      .dump()
               << std::endl;
   } else {
-    std::printf("%d participants, %s, one per process, SIMPLE discovery on domain %d\n", n,
+    std::printf("%d participants, %s, one per process, on domain %d\n", n,
                 secure ? "secured (PKI-DH, permissions, AES-GCM)" : "unsecured", domain);
     if (secure) std::printf("  keystore of %d identities made in %.1f s\n", n, keystore_s);
     std::printf("  participant created         median %8.1f ms   max %8.1f ms\n", median(created), max_created);
