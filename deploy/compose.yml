@@ -55,10 +55,13 @@ x-ingest: &ingest
   stop_grace_period: 20s
   networks: [modalab]
 
-# An analysis service instance in partition lab, results in its own volume: healthy once
-# its status (published when it is ready) is seen over DDS from its own container.
+# An analysis service instance in partition lab: healthy once its status (published when
+# it is ready) is seen over DDS from its own container. All of them share one results
+# store (volume `results`, as `modalab up` shares one file): result ids are unique across
+# the instances, and `modalab reduce fit:ID` finds a fit whichever modald stored it.
 x-analysis: &analysis
   <<: *modalab-image
+  volumes: ["results:/var/lib/modalab"]
   environment:
     <<: *modalab-env
     MODALAB_PARTITION: lab
@@ -112,14 +115,14 @@ services:
       MODALAB_PARTITION: stand2
     volumes: ["store-stand2:/var/lib/modalab"]
 
-  modald-1: {<<: *analysis, hostname: modald-1, command: ["modalab-modald"], volumes: ["results-modald-1:/var/lib/modalab"]}
-  modald-2: {<<: *analysis, hostname: modald-2, command: ["modalab-modald"], volumes: ["results-modald-2:/var/lib/modalab"]}
-  synthd-1: {<<: *analysis, hostname: synthd-1, command: ["modalab-synthd"], volumes: ["results-synthd-1:/var/lib/modalab"]}
-  synthd-2: {<<: *analysis, hostname: synthd-2, command: ["modalab-synthd"], volumes: ["results-synthd-2:/var/lib/modalab"]}
-  reduced-1: {<<: *analysis, hostname: reduced-1, command: ["modalab-reduced"], volumes: ["results-reduced-1:/var/lib/modalab"]}
-  reduced-2: {<<: *analysis, hostname: reduced-2, command: ["modalab-reduced"], volumes: ["results-reduced-2:/var/lib/modalab"]}
-  servod-1: {<<: *analysis, hostname: servod-1, command: ["modalab-servod"], volumes: ["results-servod-1:/var/lib/modalab"]}
-  servod-2: {<<: *analysis, hostname: servod-2, command: ["modalab-servod"], volumes: ["results-servod-2:/var/lib/modalab"]}
+  modald-1: {<<: *analysis, hostname: modald-1, command: ["modalab-modald"]}
+  modald-2: {<<: *analysis, hostname: modald-2, command: ["modalab-modald"]}
+  synthd-1: {<<: *analysis, hostname: synthd-1, command: ["modalab-synthd"]}
+  synthd-2: {<<: *analysis, hostname: synthd-2, command: ["modalab-synthd"]}
+  reduced-1: {<<: *analysis, hostname: reduced-1, command: ["modalab-reduced"]}
+  reduced-2: {<<: *analysis, hostname: reduced-2, command: ["modalab-reduced"]}
+  servod-1: {<<: *analysis, hostname: servod-1, command: ["modalab-servod"]}
+  servod-2: {<<: *analysis, hostname: servod-2, command: ["modalab-servod"]}
 
   acquire-stand1:
     <<: *acquire
@@ -167,11 +170,4 @@ networks:
 volumes:
   store-stand1:
   store-stand2:
-  results-modald-1:
-  results-modald-2:
-  results-synthd-1:
-  results-synthd-2:
-  results-reduced-1:
-  results-reduced-2:
-  results-servod-1:
-  results-servod-2:
+  results:
