@@ -125,17 +125,12 @@ std::optional<std::string> xml_field(const std::string& xml, const char* path) {
   return trim(xml.substr(begin, end - begin));
 }
 
-class PhotronSource : public FrameSource {
+class PhotronSource : public detail::IndexedFrameSource {
  public:
   PhotronSource(RecordingInfo info, std::unique_ptr<ByteFile> raw, std::string raw_path, int value_shift)
-      : info_(std::move(info)), raw_(std::move(raw)), raw_path_(std::move(raw_path)), shift_(value_shift) {
+      : IndexedFrameSource(std::move(info)), raw_(std::move(raw)), raw_path_(std::move(raw_path)), shift_(value_shift) {
     frame_bytes_ = static_cast<std::uint64_t>(info_.width) * info_.height * info_.stored_bits / 8;
     buffer_.resize(frame_bytes_);
-  }
-  const RecordingInfo& info() const override { return info_; }
-  void seek(std::int64_t index) override {
-    detail::check_seek(info_, index);
-    next_ = index;
   }
   bool next(Frame& frame) override {
     if (next_ >= info_.frame_count) return false;
@@ -166,13 +161,11 @@ class PhotronSource : public FrameSource {
   }
 
  private:
-  RecordingInfo info_;
   std::unique_ptr<ByteFile> raw_;
   std::string raw_path_;
   int shift_;
   std::uint64_t frame_bytes_ = 0;
   std::vector<unsigned char> buffer_;
-  std::int64_t next_ = 0;
 };
 
 // ---------------------------------------------------------------- Phantom .cine
@@ -195,20 +188,15 @@ constexpr std::uint32_t kBiRgb = 0, kBiPacked10 = 256, kBiPacked12L = 1024;
 constexpr std::size_t kSetupLength = 142, kSetupFrameRate16 = 0, kSetupFrameRate = 768,
                       kSetupRealBpp = 896, kSetupBlackLevel = 5732, kSetupWhiteLevel = 5736;
 
-class CineSource : public FrameSource {
+class CineSource : public detail::IndexedFrameSource {
  public:
   CineSource(RecordingInfo info, std::unique_ptr<ByteFile> file, std::vector<std::int64_t> offsets,
              std::uint32_t compression, bool bottom_up)
-      : info_(std::move(info)), file_(std::move(file)), offsets_(std::move(offsets)),
+      : IndexedFrameSource(std::move(info)), file_(std::move(file)), offsets_(std::move(offsets)),
         compression_(compression), bottom_up_(bottom_up) {
     const std::uint64_t pixels = static_cast<std::uint64_t>(info_.width) * info_.height;
     image_bytes_ = compression_ == kBiRgb ? pixels * (info_.stored_bits / 8) : pixels * info_.stored_bits / 8;
     buffer_.resize(image_bytes_);
-  }
-  const RecordingInfo& info() const override { return info_; }
-  void seek(std::int64_t index) override {
-    detail::check_seek(info_, index);
-    next_ = index;
   }
   bool next(Frame& frame) override {
     if (next_ >= info_.frame_count) return false;
@@ -262,14 +250,12 @@ class CineSource : public FrameSource {
   }
 
  private:
-  RecordingInfo info_;
   std::unique_ptr<ByteFile> file_;
   std::vector<std::int64_t> offsets_;
   std::uint32_t compression_;
   bool bottom_up_;
   std::uint64_t image_bytes_ = 0;
   std::vector<unsigned char> buffer_;
-  std::int64_t next_ = 0;
 };
 
 }  // namespace
@@ -304,10 +290,11 @@ void RecordingOptions::validate() const {
 
 namespace detail {
 
-void check_seek(const RecordingInfo& info, std::int64_t index) {
-  if (index < 0 || (info.frame_count >= 0 && index > info.frame_count))
-    throw std::out_of_range(info.source + ": frame " + std::to_string(index) + " is beyond the " +
-                            std::to_string(info.frame_count) + " frames");
+void IndexedFrameSource::seek(std::int64_t index) {
+  if (index < 0 || (info_.frame_count >= 0 && index > info_.frame_count))
+    throw std::out_of_range(info_.source + ": frame " + std::to_string(index) + " is beyond the " +
+                            std::to_string(info_.frame_count) + " frames");
+  next_ = index;
 }
 
 std::unique_ptr<FrameSource> open_photron(const std::string& header_path, const RecordingOptions& options) {

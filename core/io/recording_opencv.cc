@@ -52,15 +52,10 @@ cv::Mat read_image(const std::string& file, const RecordingOptions& options) {
   return image;
 }
 
-class ImageSequenceSource : public FrameSource {
+class ImageSequenceSource : public detail::IndexedFrameSource {
  public:
   ImageSequenceSource(RecordingInfo info, std::vector<std::string> files, RecordingOptions options, int depth)
-      : info_(std::move(info)), files_(std::move(files)), options_(std::move(options)), depth_(depth) {}
-  const RecordingInfo& info() const override { return info_; }
-  void seek(std::int64_t index) override {
-    detail::check_seek(info_, index);
-    next_ = index;
-  }
+      : IndexedFrameSource(std::move(info)), files_(std::move(files)), options_(std::move(options)), depth_(depth) {}
   bool next(Frame& frame) override {
     if (next_ >= info_.frame_count) return false;
     const std::string& file = files_[static_cast<std::size_t>(next_)];
@@ -85,24 +80,20 @@ class ImageSequenceSource : public FrameSource {
   }
 
  private:
-  RecordingInfo info_;
   std::vector<std::string> files_;
   RecordingOptions options_;
   int depth_;
-  std::int64_t next_ = 0;
 };
 
-class CaptureSource : public FrameSource {
+class CaptureSource : public detail::IndexedFrameSource {
  public:
   CaptureSource(RecordingInfo info, std::unique_ptr<cv::VideoCapture> capture)
-      : info_(std::move(info)), capture_(std::move(capture)) {}
-  const RecordingInfo& info() const override { return info_; }
+      : IndexedFrameSource(std::move(info)), capture_(std::move(capture)) {}
   void seek(std::int64_t index) override {
     if (info_.format == RecordingFormat::kLiveCamera)
       throw std::logic_error(info_.source + ": a live camera cannot seek");
-    detail::check_seek(info_, index);
+    IndexedFrameSource::seek(index);
     capture_->set(cv::CAP_PROP_POS_FRAMES, static_cast<double>(index));
-    next_ = index;
   }
   bool next(Frame& frame) override {
     if (!capture_->read(image_) || image_.empty()) return false;
@@ -117,10 +108,8 @@ class CaptureSource : public FrameSource {
   }
 
  private:
-  RecordingInfo info_;
   std::unique_ptr<cv::VideoCapture> capture_;
   cv::Mat image_;
-  std::int64_t next_ = 0;
 };
 
 bool is_image_file(const std::filesystem::path& p) {
