@@ -32,13 +32,12 @@ in_ns ip link set lo multicast on
 in_ns ip route add 224.0.0.0/4 dev lo  # SIMPLE's multicast announcements stay on lo
 unset FASTRTPS_DEFAULT_PROFILES_FILE FASTDDS_DEFAULT_PROFILES_FILE ROS_DISCOVERY_SERVER MODALAB_QOS
 
-# The client profile aimed at one server (127.0.0.1:11814) or two (and :11815).
-client="$ROOT/deploy/qos/modalab-discovery-client.xml"
-sed -e '/<RemoteServer prefix="44.53.01/,/<\/RemoteServer>/d' -e 's|172.28.77.10|127.0.0.1|' \
-    -e 's|<port>11811</port>|<port>11814</port>|' "$client" >"$WORK/one-server.xml"
-sed -e 's|172.28.77.10|127.0.0.1|' -e 's|172.28.77.11|127.0.0.1|' "$client" |
-  awk '/<RemoteServer prefix="44.53.00/ {s = 11814} /<RemoteServer prefix="44.53.01/ {s = 11815}
-       /<port>11811<\/port>/ && s { sub(/11811/, s) } { print }' >"$WORK/two-servers.xml"
+# The client profile aimed at one server (127.0.0.1:11814) or two (and :11815), made as
+# the integration tests make theirs (tests/integration/lib.sh).
+QOS_DIR="$ROOT/deploy/qos"
+source "$ROOT/tests/integration/lib.sh"
+client_profile_servers "$WORK/one-server.xml" 127.0.0.1:11814
+client_profile_servers "$WORK/two-servers.xml" 127.0.0.1:11814 127.0.0.1:11815
 
 lo_tx() { in_ns cat /sys/class/net/lo/statistics/tx_bytes /sys/class/net/lo/statistics/tx_packets | tr '\n' ' '; }
 start_server() {  # ID PORT PROFILE

@@ -29,7 +29,7 @@ void add_dds_flags(CLI::App& app, CommonFlags& f) {
                  "the keystore identity to join as (env MODALAB_IDENTITY); ignored without --keystore");
 }
 
-DdsOptions dds_options(const CommonFlags& f) { return {f.domain, f.partition, "", f.keystore, f.identity}; }
+DdsOptions dds_options(const CommonFlags& f) { return {f.domain, f.partition, "", f.keystore, f.identity, ""}; }
 
 std::vector<std::string> dds_arguments(const CommonFlags& f, const std::string& identity) {
   std::vector<std::string> a = {"--domain", std::to_string(f.domain)};

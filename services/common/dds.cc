@@ -185,25 +185,25 @@ std::string Participant::subject_of(const eprosima::fastrtps::rtps::InstanceHand
 // matched filtered reader, or by the reader's when the writer's does not know the class.
 class Participant::ClientFilterFactory : public dds::IContentFilterFactory {
  public:
-  struct Filter : dds::IContentFilter {
+  struct Filter final : dds::IContentFilter {  // final: deleted as itself (the interface has no virtual destructor)
     std::string client_id;
     bool evaluate(const SerializedPayload& payload, const FilterSampleInfo&, const GUID_t&) const override {
       const uint8_t* d = payload.data;
       const uint32_t n = payload.length;
       if (n < 8) return true;  // not ours to judge: let the reader see it
       const bool le = d[1] == 0x01 || d[1] == 0x03;
-      auto u32 = [&](uint32_t at) {
+      auto u32 = [&](uint64_t at) {
         return le ? uint32_t(d[at]) | uint32_t(d[at + 1]) << 8 | uint32_t(d[at + 2]) << 16 | uint32_t(d[at + 3]) << 24
                   : uint32_t(d[at + 3]) | uint32_t(d[at + 2]) << 8 | uint32_t(d[at + 1]) << 16 | uint32_t(d[at]) << 24;
       };
-      uint32_t at = 4;  // the first string: request_id
-      const uint32_t len1 = u32(at);
-      at += 4 + len1;
-      at = 4 + ((at - 4 + 3) & ~3u);
-      if (uint64_t(at) + 4 > n) return true;
+      // 64-bit offsets: a length field near 2^32 must not wrap around into the payload.
+      uint64_t at = 4;  // the first string: request_id
+      at += 4 + uint64_t(u32(at));
+      at = 4 + ((at - 4 + 3) & ~uint64_t(3));
+      if (at + 4 > n) return true;
       const uint32_t len2 = u32(at);
       at += 4;
-      if (len2 == 0 || uint64_t(at) + len2 > n) return true;
+      if (len2 == 0 || at + len2 > n) return true;
       return len2 - 1 == client_id.size() && std::memcmp(d + at, client_id.data(), client_id.size()) == 0;
     }
   };
@@ -328,6 +328,14 @@ std::vector<std::vector<std::string>> Participant::lab_scopes() const {
   return {{"*"}, {""}};
 }
 
+bool Participant::lab_reaches(const std::string& partition) const {
+  for (const auto& scope : lab_scopes())
+    for (const auto& q : scope)  // Fast DDS: a pattern matches by fnmatch, "" only the default partition
+      if (q.empty() || partition.empty() ? q == partition : ::fnmatch(q.c_str(), partition.c_str(), 0) == 0)
+        return true;
+  return false;
+}
+
 dds::DataWriter* Participant::writer(dds::Topic* topic, const std::string& profile,
                                      dds::DataWriterListener* l, const std::vector<std::string>& partitions) {
   dds::DataWriter* w = scope(partitions).publisher->create_datawriter_with_profile(topic, profile, l);
@@ -340,11 +348,16 @@ dds::DataWriter* Participant::writer(dds::Topic* topic, const std::string& profi
 
 dds::DataReader* Participant::reader(dds::Topic* topic, const std::string& profile,
                                      dds::DataReaderListener* l, const std::vector<std::string>& partitions) {
+  return make_reader(topic, topic->get_name(), profile, l, partitions);
+}
+
+dds::DataReader* Participant::make_reader(dds::TopicDescription* topic, const std::string& topic_name,
+                                          const std::string& profile, dds::DataReaderListener* l,
+                                          const std::vector<std::string>& partitions) {
   dds::DataReader* r = scope(partitions).subscriber->create_datareader_with_profile(topic, profile, l);
-  if (!r && secured()) throw std::invalid_argument(refused("subscribe to", topic->get_name()));
+  if (!r && secured()) throw std::invalid_argument(refused("subscribe to", topic_name));
   if (!r)
-    throw std::runtime_error("Fast DDS could not create a reader on " + topic->get_name() +
-                             " with profile " + profile);
+    throw std::runtime_error("Fast DDS could not create a reader on " + topic_name + " with profile " + profile);
   return r;
 }
 
@@ -370,11 +383,12 @@ dds::DataReader* Participant::reader_for_client(dds::Topic* topic, const std::st
     cft = participant_->create_contentfilteredtopic(name, topic, "client_id = %0", {client_id}, kClientFilterClass);
   }
   if (!cft) throw std::runtime_error("Fast DDS could not filter " + topic->get_name() + " by client id");
-  dds::DataReader* r = scope(partitions).subscriber->create_datareader_with_profile(cft, profile);
-  if (!r) {
+  dds::DataReader* r = nullptr;
+  try {
+    r = make_reader(cft, topic->get_name(), profile, nullptr, partitions);
+  } catch (...) {
     participant_->delete_contentfilteredtopic(cft);
-    if (secured()) throw std::invalid_argument(refused("subscribe to", topic->get_name()));
-    throw std::runtime_error("Fast DDS could not create a reader on " + topic->get_name() + " with profile " + profile);
+    throw;
   }
   std::lock_guard lock(mutex_);
   filtered_[r] = cft;

@@ -109,6 +109,8 @@ class Participant {
   // matched by the client but not by the service in the default partition (measured), so
   // requests went unanswered.
   std::vector<std::vector<std::string>> lab_scopes() const;
+  // Whether an endpoint in `partition` is reached by the lab_scopes() endpoints.
+  bool lab_reaches(const std::string& partition) const;
   bool secured() const { return !options_.keystore.empty(); }
   // The certificate subject ("CN=stand1,O=lab") of the authenticated participant that
   // wrote a sample (SampleInfo::publication_handle); "" unsecured or not yet discovered.
@@ -128,6 +130,12 @@ class Participant {
 
  private:
   std::string refused(const char* action, const std::string& topic) const;
+  // reader() and reader_for_client(): `topic_name` for messages (a filtered topic's own
+  // name is an internal one).
+  eprosima::fastdds::dds::DataReader* make_reader(eprosima::fastdds::dds::TopicDescription* topic,
+                                                  const std::string& topic_name, const std::string& profile,
+                                                  eprosima::fastdds::dds::DataReaderListener* l,
+                                                  const std::vector<std::string>& partitions);
   eprosima::fastdds::dds::Topic* topic_impl(
       const std::string& name, const std::function<eprosima::fastdds::dds::TypeSupport()>& make);
 

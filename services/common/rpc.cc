@@ -172,6 +172,11 @@ void RequestServer::enqueue(msg::Request r) {
   cv_.notify_one();
 }
 
+void RequestServer::serve(const std::string& request_id, const Election& e) {
+  publish_claim(request_id, msg::CLAIM_SERVING);
+  enqueue(e.request);
+}
+
 namespace {
 // Ties between equally loaded instances go by a hash of (request, instance), the same in
 // every process (FNV-1a), so requests arriving together spread over the instances.
@@ -236,8 +241,7 @@ void RequestServer::coordinate() {
           const std::size_t offers = claims_.count(id) ? claims_[id].size() : 0;
           if (e.winner == instance_) {
             if (!alone) spdlog::info("{}: serving request {} ({} instances offered)", service_, id, offers);
-            publish_claim(id, msg::CLAIM_SERVING);
-            enqueue(e.request);
+            serve(id, e);
           } else {
             spdlog::debug("{}: request {} is served by {}", service_, id, e.winner);
             ++left_to_others_;
@@ -256,8 +260,7 @@ void RequestServer::coordinate() {
             if (e.winner == instance_) {
               spdlog::warn("{}: taking over request {} from {} (its participant was lost)", service_, id, lost);
               ++taken_over_;
-              publish_claim(id, msg::CLAIM_SERVING);
-              enqueue(e.request);
+              serve(id, e);
             }
           } else if (w == claims.end() || w->second.state == msg::CLAIM_OFFER) {
             // Nobody serves it yet: offers still arriving may change the winner. Elect again
@@ -268,8 +271,7 @@ void RequestServer::coordinate() {
               e.winner = now_winner;
               if (e.winner == instance_) {
                 spdlog::info("{}: serving request {} (elected again as offers arrived)", service_, id);
-                publish_claim(id, msg::CLAIM_SERVING);
-                enqueue(e.request);
+                serve(id, e);
               }
             }
           }
@@ -480,11 +482,7 @@ std::vector<msg::Reply> RequestClient::call_each(const std::vector<RequestClient
   auto stable_since = std::chrono::steady_clock::now();
   while (std::chrono::steady_clock::now() < end && !stop_requested()) {
     const std::vector<Matched> m = matched_now();
-    for (size_t k = 0; k < m.size(); ++k)
-      if (m[k].requests != last[k].requests || m[k].replies != last[k].replies || m[k].data != last[k].data) {
-        stable_since = std::chrono::steady_clock::now();
-        break;
-      }
+    if (m != last) stable_since = std::chrono::steady_clock::now();
     last = m;
     const size_t want = std::max<size_t>(1, expected ? expected() : 0);
     const auto now = std::chrono::steady_clock::now();

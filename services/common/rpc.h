@@ -121,6 +121,8 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   // instance's own offer.
   std::string elect(const std::string& request_id, uint32_t me_load) const;
   void enqueue(msg::Request r);  // mutex_ held
+  // This instance serves an election's request (mutex_ held): CLAIM_SERVING, then queued.
+  void serve(const std::string& request_id, const Election& e);
   // Answers a request that is not queued (too large, or the queue full) at once.
   void refuse(const msg::Request& r, msg::ReplyStatus status, const std::string& why);
   // At most 100 refusals answered a second (listener thread only).
@@ -209,6 +211,7 @@ class RequestClient {
   // What the three endpoints have matched now (wait_for_service, matching_state).
   struct Matched {
     int32_t requests, replies, data;
+    bool operator==(const Matched&) const = default;
   };
   Matched matched() const;
 

@@ -1,9 +1,7 @@
 #include "services/common/run_reader.h"
 
 #include <chrono>
-#include <fnmatch.h>
 #include <algorithm>
-#include <optional>
 #include <set>
 #include <spdlog/spdlog.h>
 #include <nlohmann/json.hpp>
@@ -72,34 +70,30 @@ std::vector<RequestClient*> IngestClient::lab_clients() {
 }
 
 namespace {
-std::vector<RunListing> listings(const msg::Reply& r, bool with_shard) {
+// The runs of a list_runs reply; with `shard`, also which shard answered, given to each run.
+std::vector<RunListing> listings(const msg::Reply& r, Shard* shard = nullptr) {
   if (r.status() != msg::REPLY_OK) throw std::runtime_error("ingest: " + r.message());
   const json result = json::parse(r.result_json());  // keep it alive for the loop
+  if (shard) *shard = shard_from_json(result.value("shard", json::object()));
   std::vector<RunListing> out;
   for (const auto& j : result.at("runs")) {
     out.push_back(listing_from_json(j));
-    if (with_shard && result.contains("shard")) out.back().shard = shard_from_json(result.at("shard"));
+    if (shard) out.back().shard = *shard;
   }
   return out;
 }
 }  // namespace
 
 std::vector<RunListing> IngestClient::list_runs() {
-  return listings(client_in(participant_.options().partition).call("list_runs", "{}", ms(timeout_s_)), false);
+  return listings(client_in(participant_.options().partition).call("list_runs", "{}", ms(timeout_s_)));
 }
 
 std::vector<RunListing> IngestClient::list_runs_lab(std::vector<Shard>* shards, size_t* unanswered) {
-  // The ingest services announced in a partition the lab clients' endpoints match
-  // (Fast DDS: a pattern matches by fnmatch, "" only the default partition).
-  std::vector<std::string> patterns;
-  for (const auto& scope : participant_.lab_scopes()) patterns.insert(patterns.end(), scope.begin(), scope.end());
+  // The ingest services announced in a partition the lab clients' endpoints reach.
   auto expected = [&] {
-    size_t n = 0;
-    for (const auto& p : participant_.discovered_service_partitions("ingest"))
-      n += std::any_of(patterns.begin(), patterns.end(), [&](const std::string& q) {
-        return q.empty() || p.empty() ? q == p : ::fnmatch(q.c_str(), p.c_str(), 0) == 0;
-      });
-    return n;
+    const auto announced = participant_.discovered_service_partitions("ingest");
+    return size_t(std::count_if(announced.begin(), announced.end(),
+                                [&](const std::string& p) { return participant_.lab_reaches(p); }));
   };
   std::vector<msg::Reply> replies;
   try {
@@ -115,8 +109,9 @@ std::vector<RunListing> IngestClient::list_runs_lab(std::vector<Shard>* shards, 
       spdlog::warn("an ingest shard did not list its runs: {}", r.message());
       continue;
     }
-    auto l = listings(r, true);
-    if (shards) shards->push_back(shard_from_json(json::parse(r.result_json()).value("shard", json::object())));
+    Shard shard;
+    auto l = listings(r, &shard);
+    if (shards) shards->push_back(shard);
     out.insert(out.end(), std::make_move_iterator(l.begin()), std::make_move_iterator(l.end()));
   }
   return out;

@@ -286,22 +286,19 @@ make_lab_hosts() {
 }
 
 # client_profile_servers OUT ADDRESS:PORT [ADDRESS:PORT]: the shipped discovery-client
-# profile aimed at one server (id 0) or two (ids 0 and 1), written to OUT.
+# profile aimed at one server (id 0) or two (ids 0 and 1), written to OUT. Each server's
+# address and port are replaced inside its own <RemoteServer> block (by its GUID prefix),
+# so two servers may share an address on different ports.
 client_profile_servers() {
   local out=$1 src="$QOS_DIR/modalab-discovery-client.xml"
-  local a0=${2%:*} p0=${2##*:}
+  local a0=${2%:*} p0=${2##*:} a1="" p1=""
   grep -q '<address>172.28.77.10</address>' "$src" && grep -q '<address>172.28.77.11</address>' "$src" ||
     fail "$src no longer names the servers 172.28.77.10 and .11: update this test"
+  local second='/<RemoteServer prefix="44.53.01/,/<\/RemoteServer>/d'  # only server 0: block 1 removed
   if [ $# -ge 3 ]; then
-    local a1=${3%:*} p1=${3##*:}
-    sed -e "s|<address>172.28.77.10</address>|<address>$a0</address>|" \
-        -e "s|<address>172.28.77.11</address>|<address>$a1</address>|" \
-        -e "/<address>$a0<\/address>/,/<port>/s|<port>11811</port>|<port>$p0</port>|" \
-        -e "/<address>$a1<\/address>/,/<port>/s|<port>11811</port>|<port>$p1</port>|" "$src" >"$out"
-  else
-    # Only server 0: the block of server 1 (prefix 44.53.01...) removed.
-    sed -e '/<RemoteServer prefix="44.53.01/,/<\/RemoteServer>/d' \
-        -e "s|<address>172.28.77.10</address>|<address>$a0</address>|" \
-        -e "s|<port>11811</port>|<port>$p0</port>|" "$src" >"$out"
+    a1=${3%:*} p1=${3##*:}
+    second="/<RemoteServer prefix=\"44.53.01/,/<\\/RemoteServer>/{s|<address>172.28.77.11</address>|<address>$a1</address>|;s|<port>11811</port>|<port>$p1</port>|}"
   fi
+  sed -e "/<RemoteServer prefix=\"44.53.00/,/<\\/RemoteServer>/{s|<address>172.28.77.10</address>|<address>$a0</address>|;s|<port>11811</port>|<port>$p0</port>|}" \
+      -e "$second" "$src" >"$out"
 }

@@ -32,6 +32,15 @@ class ScaleOut : public Lab {
     modald_.clear();
     Lab::TearDown();
   }
+  // The lab of both tests: ingestd, three modald on its store, and run `run_id` of `rig`.
+  void start_lab_with_run(const std::string& rig, const std::string& run_id, const std::string& seconds,
+                          const std::string& fs) {
+    start_ingest();
+    start_modald(3);
+    auto acq = dds();
+    acq.insert(acq.end(), {"simulate", rig, "--run", run_id, "--seconds", seconds, "--fs", fs, "--quiet"});
+    ASSERT_EQ(run("modalab-acquire", acq), 0);
+  }
   std::size_t stored_fits() {
     storage::SqliteStoreOptions o;
     o.read_only = true;
@@ -42,11 +51,7 @@ class ScaleOut : public Lab {
 };
 
 TEST_F(ScaleOut, ThreeInstancesServeThirtyRequestsFromThreeClientsEachOnce) {
-  start_ingest();
-  start_modald(3);
-  auto acq = dds();
-  acq.insert(acq.end(), {"simulate", "lumped3", "--run", "r1", "--seconds", "10", "--fs", "1024", "--quiet"});
-  ASSERT_EQ(run("modalab-acquire", acq), 0);
+  ASSERT_NO_FATAL_FAILURE(start_lab_with_run("lumped3", "r1", "10", "1024"));
   // Three clients, each one DDS participant sending ten requests one after the other.
   std::mutex m;
   std::vector<std::string> ids;
@@ -94,11 +99,7 @@ TEST_F(ScaleOut, ThreeInstancesServeThirtyRequestsFromThreeClientsEachOnce) {
 }
 
 TEST_F(ScaleOut, AKilledServingInstanceIsTakenOverAndTheClientGetsOneReply) {
-  start_ingest();
-  start_modald(3);
-  auto acq = dds();
-  acq.insert(acq.end(), {"simulate", "synthetic:48", "--run", "wide", "--seconds", "60", "--fs", "2048", "--quiet"});
-  ASSERT_EQ(run("modalab-acquire", acq), 0);
+  ASSERT_NO_FATAL_FAILURE(start_lab_with_run("synthetic:48", "wide", "60", "2048"));
   // A fit that takes several seconds: SSI over 48 channels, 100 block rows, orders to 240.
   auto a = dds();
   a.insert(a.end(), {"fit", "run:wide", "--method", "ssi", "--order", "2:240", "--block-rows", "100", "--band", "10:400",

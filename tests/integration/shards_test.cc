@@ -25,13 +25,10 @@ class Shards : public Lab {
     a.insert(a.end(), {"--store", shard_store(s), "--log-level", "debug"});
     shards_.emplace_back(bin("modalab-ingestd"), a, path(std::string("ingestd-") + s + ".log"));
   }
-  void acquire(char s, const std::string& run, const std::string& seconds) {
+  void acquire(char s, const std::string& run_id, const std::string& seconds) {
     auto a = in(s);
-    a.insert(a.end(), {"simulate", "lumped3", "--run", run, "--seconds", seconds, "--fs", "1024", "--quiet"});
-    ASSERT_EQ(run_binary("modalab-acquire", a), 0) << run << " into " << stand(s);
-  }
-  int run_binary(const std::string& program, const std::vector<std::string>& args, std::string* out = nullptr) {
-    return run(program, args, out);
+    a.insert(a.end(), {"simulate", "lumped3", "--run", run_id, "--seconds", seconds, "--fs", "1024", "--quiet"});
+    ASSERT_EQ(run("modalab-acquire", a), 0) << run_id << " into " << stand(s);
   }
   // The JSON document a `--json` command printed over several lines (json.dump(2)).
   static json document(const std::string& text) {
@@ -67,16 +64,16 @@ class Shards : public Lab {
 TEST_F(Shards, RunsAllListsEveryShardAndARunIsReadFromTheShardThatHoldsIt) {
   start_shard('a');
   start_shard('b');
-  acquire('a', "only-a", "2");
-  acquire('b', "only-b", "3");
-  acquire('a', "both", "1");
-  acquire('b', "both", "2");
+  ASSERT_NO_FATAL_FAILURE(acquire('a', "only-a", "2"));
+  ASSERT_NO_FATAL_FAILURE(acquire('b', "only-b", "3"));
+  ASSERT_NO_FATAL_FAILURE(acquire('a', "both", "1"));
+  ASSERT_NO_FATAL_FAILURE(acquire('b', "both", "2"));
 
   // Lab-wide, from a partition with no shard of its own.
   std::string out;
   auto a = in('c');
   a.insert(a.end(), {"runs", "--all", "--json"});
-  ASSERT_EQ(run_binary("modalab", a, &out), 0) << out;
+  ASSERT_EQ(run("modalab", a, &out), 0) << out;
   const json doc = document(out);
   ASSERT_TRUE(doc.is_object()) << out;
   // Shards of other tests on the same domain id may show too: only this test's count.
@@ -101,7 +98,7 @@ TEST_F(Shards, RunsAllListsEveryShardAndARunIsReadFromTheShardThatHoldsIt) {
   // Without --all: the own partition's shard only, as before.
   a = in('a');
   a.insert(a.end(), {"runs", "--json"});
-  ASSERT_EQ(run_binary("modalab", a, &out), 0) << out;
+  ASSERT_EQ(run("modalab", a, &out), 0) << out;
   std::set<std::string> own;
   const json own_doc = document(out);
   for (const auto& r : own_doc.at("runs")) {
@@ -114,8 +111,8 @@ TEST_F(Shards, RunsAllListsEveryShardAndARunIsReadFromTheShardThatHoldsIt) {
   // as read straight from b's store file.
   a = in('a');
   a.insert(a.end(), {"export", "only-b", "--format", "csv", "-o", path("over-dds.csv")});
-  ASSERT_EQ(run_binary("modalab", a, &out), 0) << out;
-  ASSERT_EQ(run_binary("modalab", {"export", "only-b", "--store", shard_store('b'), "--format", "csv", "-o",
+  ASSERT_EQ(run("modalab", a, &out), 0) << out;
+  ASSERT_EQ(run("modalab", {"export", "only-b", "--store", shard_store('b'), "--format", "csv", "-o",
                                    path("from-file.csv")}, &out), 0) << out;
   EXPECT_EQ(csv_rows(path("over-dds.csv")), 3072u);
   EXPECT_EQ(log_text("over-dds.csv"), log_text("from-file.csv"));
@@ -123,11 +120,11 @@ TEST_F(Shards, RunsAllListsEveryShardAndARunIsReadFromTheShardThatHoldsIt) {
   // "both" from stand b: b's own (2 s); from c, which holds neither: refused, naming both.
   a = in('b');
   a.insert(a.end(), {"export", "both", "--format", "csv", "-o", path("both-b.csv")});
-  ASSERT_EQ(run_binary("modalab", a, &out), 0) << out;
+  ASSERT_EQ(run("modalab", a, &out), 0) << out;
   EXPECT_EQ(csv_rows(path("both-b.csv")), 2048u);
   a = in('c');
   a.insert(a.end(), {"export", "both", "--format", "csv", "-o", path("both-c.csv")});
-  EXPECT_EQ(run_binary("modalab", a, &out), 3) << out;
+  EXPECT_EQ(run("modalab", a, &out), 3) << out;
   EXPECT_NE(out.find("run 'both' is stored in 2 partitions ('" + stand('a') + "', '" + stand('b') +
                      "'): choose one with --partition"), std::string::npos) << out;
   EXPECT_FALSE(std::filesystem::exists(path("both-c.csv")));
@@ -135,13 +132,13 @@ TEST_F(Shards, RunsAllListsEveryShardAndARunIsReadFromTheShardThatHoldsIt) {
   // A run no shard holds: exit 3, saying how many shards answered.
   a = in('c');
   a.insert(a.end(), {"export", "nowhere", "--format", "csv", "-o", path("nowhere.csv")});
-  EXPECT_EQ(run_binary("modalab", a, &out), 3) << out;
+  EXPECT_EQ(run("modalab", a, &out), 3) << out;
   EXPECT_NE(out.find("no run 'nowhere' in the store of any ingest shard"), std::string::npos) << out;
 }
 
 TEST_F(Shards, AnAnalysisServiceFitsARunStoredOnAnotherStandsShard) {
   start_shard('b');
-  acquire('b', "far", "10");
+  ASSERT_NO_FATAL_FAILURE(acquire('b', "far", "10"));
   // modald in stand a's partition, whose own store and shard (none) lack the run.
   auto m = in('a');
   m.insert(m.end(), {"--store", store(), "--log-level", "debug"});
@@ -149,13 +146,13 @@ TEST_F(Shards, AnAnalysisServiceFitsARunStoredOnAnotherStandsShard) {
   std::string out;
   auto a = in('a');
   a.insert(a.end(), {"fit", "run:far", "--method", "ssi", "--band", "10:400", "--json", "--timeout", "60"});
-  ASSERT_EQ(run_binary("modalab", a, &out), 0) << out;
+  ASSERT_EQ(run("modalab", a, &out), 0) << out;
   const json fit = json::parse(last_json_line(out));
   // lumped3: three modes in the band (core/sim rig, docs/demo.md); the fit is stored in
   // modald's store, the run stays where it was.
   EXPECT_EQ(fit.at("modes").size(), 3u) << fit.dump();
   EXPECT_EQ(fit.at("result_id"), "fit-1");
-  ASSERT_EQ(run_binary("modalab", {"runs", "--store", store(), "--json"}, &out), 0) << out;
+  ASSERT_EQ(run("modalab", {"runs", "--store", store(), "--json"}, &out), 0) << out;
   EXPECT_TRUE(document(out).at("runs").empty()) << out;
   modald.terminate();
 }
