@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(modalab VERSION 0.11.0 LANGUAGES C CXX)
+project(modalab VERSION 0.12.0 LANGUAGES C CXX)
 
 # modalab: a DDS data service for structural-dynamics test labs. See ../shared/DESIGN.md
 # (architecture) and docs/ (formats). Dependency direction: core -> Eigen/LAPACK;
@@ -31,6 +31,7 @@ find_package(fastrtps 2.9 REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 find_package(SQLite3 REQUIRED)
+find_package(ZLIB REQUIRED)  # its CRC-32 (core/data/block_codec.cc)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)

@@ -26,6 +26,7 @@ add_library(modalab_core
   io/text_file.cc
   io/time_history.cc
   io/csv_time_history.cc
+  io/sample_source.cc
   modal/modal_model.cc
   modal/plscf.cc
   modal/lsfd.cc
@@ -60,6 +61,8 @@ find_path(FFTW3_INCLUDE_DIR fftw3.h REQUIRED)
 find_library(FFTW3_LIBRARY fftw3 REQUIRED)
 target_include_directories(modalab_core PRIVATE ${FFTW3_INCLUDE_DIR})
 target_link_libraries(modalab_core PRIVATE ${FFTW3_LIBRARY})
+# zlib's CRC-32 for the block codec (core/data/block_codec.cc).
+target_link_libraries(modalab_core PRIVATE ZLIB::ZLIB)
 # Ceres for parameter identification (core/synthesis joint stiffness, core/control
 # traction-drive joint).
 find_package(Ceres REQUIRED)

@@ -9,7 +9,7 @@ packages=(
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
   libeigen3-dev liblapacke-dev libopenblas-dev libfftw3-dev
   libopencv-dev
-  libsqlite3-dev sqlite3
+  libsqlite3-dev sqlite3 zlib1g-dev
   libssl-dev openssl
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
   libceres-dev

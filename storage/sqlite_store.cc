@@ -29,8 +29,22 @@
 #include <utility>
 
 #include "core/data/block_codec.h"
+#include "core/detail/format.h"
 
 namespace modalab::storage {
+
+PreparedBlock prepare_block(const core::data::SampleBlock& checked) {
+  PreparedBlock p;
+  p.blob = core::data::encode_block_samples(checked.channel_count, checked.sample_count, checked.samples);
+  p.block.run_id = checked.run_id;
+  p.block.source = checked.source;
+  p.block.sequence = checked.sequence;
+  p.block.first_sample = checked.first_sample;
+  p.block.sample_count = checked.sample_count;
+  p.block.channel_count = checked.channel_count;
+  p.block.sample_rate_hz = checked.sample_rate_hz;
+  return p;
+}
 
 std::string_view to_string(StoreError::Kind kind) {
   switch (kind) {
@@ -274,6 +288,8 @@ class SqliteStore final : public Store {
   // Rows of `results`: every kind when kind is empty, else one kind, one number when >= 0.
   std::vector<StoredResult> read_results(const std::string& kind, int64_t number);
   PutResult put_blocks(std::span<const SampleBlock> blocks) override;
+  PutResult put_prepared_blocks(std::span<const PreparedBlock> blocks) override;
+  CheckpointResult checkpoint() override;
   int64_t stored_through(const std::string& run_id, const std::string& source) override;
   std::vector<Gap> gaps(const std::string& run_id, const std::string& source) override;
   std::vector<std::string> sources(const std::string& run_id) override;
@@ -655,6 +671,8 @@ void SqliteStore::apply_pragmas() {
   exec("PRAGMA cache_size = -32768");
   // Truncate the WAL back to 64 MiB after checkpoints so it does not keep its peak size.
   exec("PRAGMA journal_size_limit = 67108864");
+  if (!options_.read_only && !options_.checkpoint_on_commit)
+    sqlite3_wal_autocheckpoint(db_, kCommitCheckpointBacklogPages);
 }
 
 std::optional<RunSpec> SqliteStore::load_run(const std::string& run_id) {
@@ -932,6 +950,16 @@ std::vector<StoredResult> SqliteStore::read_results(const std::string& kind, int
   });
 }
 
+CheckpointResult SqliteStore::checkpoint() {
+  Doing doing(this, "checkpointing the write-ahead log");
+  require_writable("checkpoint");
+  CheckpointResult r;
+  const int rc = sqlite3_wal_checkpoint_v2(db_, nullptr, SQLITE_CHECKPOINT_PASSIVE, &r.log_frames, &r.checkpointed_frames);
+  if (rc == SQLITE_BUSY || rc == SQLITE_LOCKED) return {};  // another connection checkpoints
+  if (rc != SQLITE_OK) fail(rc);
+  return r;
+}
+
 std::vector<StoredResult> SqliteStore::list_results(const std::string& kind) {
   Doing doing(this, "listing " + (kind.empty() ? std::string("the") : kind) + " results");
   return read_results(kind, -1);
@@ -948,33 +976,53 @@ std::optional<StoredResult> SqliteStore::find_result(const std::string& result_i
 
 PutResult SqliteStore::put_blocks(std::span<const SampleBlock> blocks) {
   if (blocks.empty()) return {};
+  // Check everything before taking the write lock; then store as prepared blocks.
+  std::vector<PreparedBlock> prepared;
+  prepared.reserve(blocks.size());
+  for (const SampleBlock& b : blocks) {
+    const RunSpec* run = run_spec(b.run_id);
+    if (!run)
+      fail(Kind::kNotFound, file_ + ": " + block_name(b.run_id, b.source, b.sequence) + ": unknown run " + b.run_id +
+                                " (store the run first); nothing of this batch was stored");
+    const std::string why = core::data::check_block(*run, b);
+    if (!why.empty()) fail(Kind::kInvalid, file_ + ": " + why + "; nothing of this batch was stored");
+    prepared.push_back(prepare_block(b));
+  }
+  return put_prepared_blocks(prepared);
+}
+
+PutResult SqliteStore::put_prepared_blocks(std::span<const PreparedBlock> prepared) {
+  if (prepared.empty()) return {};
   std::set<std::string> run_ids;
-  for (const SampleBlock& b : blocks) run_ids.insert(b.run_id);
+  for (const PreparedBlock& p : prepared) run_ids.insert(p.block.run_id);
   std::string of_runs = "run " + *run_ids.begin();
   if (run_ids.size() > 1) of_runs = std::to_string(run_ids.size()) + " runs (" + of_runs + ", ...)";
-  const std::string what = "storing " + std::to_string(blocks.size()) + " block" +
-                           (blocks.size() == 1 ? "" : "s") + " of " + of_runs;
+  const std::string what = "storing " + std::to_string(prepared.size()) + " block" +
+                           (prepared.size() == 1 ? "" : "s") + " of " + of_runs;
   const std::string nothing = "; nothing of this batch was stored";
   Doing doing(this, what, nothing);
-  require_writable("store " + std::to_string(blocks.size()) + " blocks of " + of_runs);
+  require_writable("store " + std::to_string(prepared.size()) + " blocks of " + of_runs);
 
-  // Check everything before taking the write lock.
-  std::vector<std::vector<uint8_t>> blobs;
-  blobs.reserve(blocks.size());
+  // Check the headers before taking the write lock (the samples were checked when prepared).
   std::map<std::string, uint32_t> max_samples;  // per run
-  for (const SampleBlock& b : blocks) {
+  for (const PreparedBlock& p : prepared) {
+    const SampleBlock& b = p.block;
     const RunSpec* run = run_spec(b.run_id);
     if (!run)
       fail(Kind::kNotFound, file_ + ": " + block_name(b.run_id, b.source, b.sequence) +
                                 ": unknown run " + b.run_id + " (store the run first)" + nothing);
-    std::string why = core::data::check_block(*run, b);
+    std::string why;
+    if (b.channel_count != run->channels.size() || b.sample_rate_hz != run->sample_rate_hz() || b.sample_count == 0)
+      why = block_name(b.run_id, b.source, b.sequence) + ": " + std::to_string(b.channel_count) + " channels of " +
+            std::to_string(b.sample_count) + " samples at " + core::detail::precise(b.sample_rate_hz) +
+            " Hz do not fit the run (" + std::to_string(run->channels.size()) + " channels at " +
+            core::detail::precise(run->sample_rate_hz()) + " Hz)";
     if (why.empty() && b.sequence > kMaxInt64)
       why = block_name(b.run_id, b.source, b.sequence) + ": sequence exceeds 2^63-1";
     if (why.empty() && b.first_sample > kMaxInt64 - b.sample_count)
       why = block_name(b.run_id, b.source, b.sequence) + ": first_sample " +
             std::to_string(b.first_sample) + " exceeds 2^63-1";
     if (!why.empty()) fail(Kind::kInvalid, file_ + ": " + why + nothing);
-    blobs.push_back(core::data::encode_block_samples(b.channel_count, b.sample_count, b.samples));
     uint32_t& m = max_samples[b.run_id];
     m = std::max(m, b.sample_count);
   }
@@ -989,9 +1037,9 @@ PutResult SqliteStore::put_blocks(std::span<const SampleBlock> blocks) {
     sqlite3_stmt* insert = stmt(
         "INSERT INTO blocks(run_id, source, sequence, first_sample, sample_count, blob) "
         "VALUES(?1, ?2, ?3, ?4, ?5, ?6)");
-    for (size_t i = 0; i < blocks.size(); ++i) {
-      const SampleBlock& b = blocks[i];
-      const std::vector<uint8_t>& blob = blobs[i];
+    for (size_t i = 0; i < prepared.size(); ++i) {
+      const SampleBlock& b = prepared[i].block;
+      const std::vector<uint8_t>& blob = prepared[i].blob;
       {
         Use s(find);
         bind_text(s, 1, b.run_id);

@@ -22,6 +22,12 @@ struct SqliteStoreOptions {
   // false: synchronous=NORMAL, committed batches survive a crash of the process but the
   // last ones may be lost on power loss or an OS crash (the store stays consistent).
   bool fsync_every_commit = true;
+  // Who moves committed pages from FILE-wal into the file. true: this connection's own
+  // commits, once the WAL holds 1000 pages (64 MiB; SQLite's default), the committing
+  // thread waiting for it. false: another connection's Store::checkpoint() on a thread of
+  // its own; this connection's commits checkpoint only once the WAL has reached
+  // kCommitCheckpointBacklogPages, so the WAL stays bounded when the background falls behind.
+  bool checkpoint_on_commit = true;
   // Create the file (and the schema) when it does not exist; false: kNotFound instead.
   bool create = true;
   // Writable opens first read FILE-wal's frames (storage/sqlite_salvage.h, check_wal) and
@@ -41,6 +47,10 @@ struct SqliteStoreOptions {
 //   kIo       the file cannot be opened for another reason
 std::unique_ptr<Store> open_sqlite_store(const std::filesystem::path& file,
                                          const SqliteStoreOptions& options = {});
+
+// With checkpoint_on_commit false: the WAL size (64 KiB pages, 256 MiB) at which a commit
+// checkpoints after all.
+inline constexpr int kCommitCheckpointBacklogPages = 4096;
 
 // The schema version this build writes and reads (PRAGMA user_version).
 inline constexpr int kSqliteSchemaVersion = 3;

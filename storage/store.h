@@ -62,6 +62,25 @@ struct Gap {
   bool operator==(const Gap&) const = default;
 };
 
+// A block checked against its run (core::data::check_block) and encoded as the store
+// keeps it (core::data::encode_block_samples: the blob with its CRC), so that the thread
+// that commits does neither: the ingest service prepares each block on the thread that
+// takes it. `block` keeps the header fields; its samples are in `blob` only.
+struct PreparedBlock {
+  core::data::SampleBlock block;  // samples empty
+  std::vector<uint8_t> blob;
+};
+// Encodes a block that check_block passed against its run (the caller's check: this one
+// does not look at the samples' values). Throws core::data::BlockCodecError when the
+// samples do not match the declared counts.
+PreparedBlock prepare_block(const core::data::SampleBlock& checked);
+
+// What a checkpoint did: frames in the write-ahead log and how many of them are now in the
+// main file (equal: the log may start over).
+struct CheckpointResult {
+  int log_frames = 0, checkpointed_frames = 0;
+};
+
 struct PutResult {
   size_t stored = 0;      // blocks newly stored by this call
   size_t duplicates = 0;  // blocks already stored with identical content (skipped)
@@ -113,6 +132,17 @@ class Store {
   // (and nothing of the batch is stored). kDiskFull / kIo / kBusy / kReadOnly: nothing of
   // the batch was stored, what was committed before is intact, and the store stays usable.
   virtual PutResult put_blocks(std::span<const core::data::SampleBlock> blocks) = 0;
+  // The same for prepared blocks (prepare_block): the run must be stored and each block
+  // belong to it with its channel count and sample rate, but neither the samples' values
+  // nor the encoding are looked at again. Throws as put_blocks.
+  virtual PutResult put_prepared_blocks(std::span<const PreparedBlock> blocks) = 0;
+
+  // Moves committed writes from a write-ahead log into the main file without waiting for
+  // readers or the writer (SQLite: wal_checkpoint(PASSIVE)); for a writer whose own
+  // commits leave it to a background thread (SqliteStoreOptions::checkpoint_on_commit).
+  // Another connection holding the checkpoint is not an error. Throws kReadOnly on a
+  // read-only store, and kIo/kCorrupt when the file cannot be written.
+  virtual CheckpointResult checkpoint() = 0;
 
   // Highest N such that sequences 0..N of (run, source) are all stored; -1 if none
   // (also for a source that never sent anything). Throws kNotFound for an unknown run.

@@ -275,7 +275,8 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
         } else {
           const core::io::TimeHistory th =
               uff ? core::io::time_history_from_uff(*uff, file) : core::io::read_time_history(file);
-          report = fit_request(th, options, th.spec.run_id, !a->plot.empty(), progress);
+          core::io::TimeHistorySource samples(th);
+          report = fit_request(samples, options, th.spec.run_id, !a->plot.empty(), progress);
         }
         report["source"] = a->source;
       }

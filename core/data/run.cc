@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <bit>
 #include <cmath>
 #include <set>
 #include <sstream>
@@ -146,6 +147,11 @@ std::string check_block(const RunSpec& run, const SampleBlock& block) {
         << run.sample_rate_hz() << " Hz";
     return msg.str();
   }
+  // Inf and NaN have the all-ones exponent: one branch-free pass over the bits (the ingest
+  // path checks every sample it receives), then the search that names the sample.
+  uint32_t non_finite = 0;
+  for (float v : block.samples) non_finite |= uint32_t((std::bit_cast<uint32_t>(v) & 0x7F800000u) == 0x7F800000u);
+  if (non_finite == 0) return {};
   for (uint32_t c = 0; c < block.channel_count; ++c)
     for (uint32_t i = 0; i < block.sample_count; ++i)
       if (!std::isfinite(block.at(c, i))) {

@@ -11,6 +11,7 @@
 
 #include <cmath>
 #include <complex>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -56,52 +57,6 @@ Eigen::VectorXd checked_means(const Eigen::Ref<const Eigen::Matrix<Scalar, -1, -
 }
 
 template <typename Scalar>
-void correlate_fft(const Eigen::Ref<const Eigen::Matrix<Scalar, -1, -1>>& y,
-                   const Eigen::VectorXd& mean, const std::vector<int>& refs, int K, int M,
-                   std::vector<Eigen::MatrixXd>& lags) {
-  const long N = y.rows();
-  const int p = int(y.cols()), r = int(refs.size());
-  const int L = M - K;  // reference samples per segment; the response part has L + K
-  const int bins = M / 2 + 1;
-  Eigen::FFT<double> fft;
-  fft.SetFlag(Eigen::FFT<double>::HalfSpectrum);
-  std::vector<double> segment(static_cast<size_t>(M));
-  Eigen::MatrixXcd fy(bins, p), fr(bins, r);
-  // Accumulated cross spectra Σ_segments Y_i(f) conj(Ref_j(f)), column i + p·j.
-  Eigen::MatrixXcd cross = Eigen::MatrixXcd::Zero(bins, Eigen::Index(p) * r);
-  auto load = [&](int c, long t0, long count) {
-    const Scalar* src = y.col(c).data() + t0;
-    const double m = mean(c);
-    for (long n = 0; n < count; ++n) segment[size_t(n)] = double(src[n]) - m;
-    for (long n = count; n < M; ++n) segment[size_t(n)] = 0;
-  };
-  for (long t0 = 0; t0 < N; t0 += L) {
-    const long response_count = std::min<long>(L + K, N - t0);
-    const long reference_count = std::min<long>(L, N - t0);
-    for (int c = 0; c < p; ++c) {
-      load(c, t0, response_count);
-      fft.fwd(fy.col(c).data(), segment.data(), M);
-    }
-    for (int j = 0; j < r; ++j) {
-      load(refs[size_t(j)], t0, reference_count);
-      fft.fwd(fr.col(j).data(), segment.data(), M);
-    }
-    for (int j = 0; j < r; ++j) {
-      const auto conj_ref = fr.col(j).conjugate();
-      for (int i = 0; i < p; ++i)
-        cross.col(i + Eigen::Index(p) * j).array() += fy.col(i).array() * conj_ref.array();
-    }
-  }
-  // Inverse: c[k] = Σ_t y_i(t+k) y_j(t) for k = 0..K (lags K+1.. hold wrapped negative lags).
-  std::vector<double> c(static_cast<size_t>(M));
-  for (int j = 0; j < r; ++j)
-    for (int i = 0; i < p; ++i) {
-      fft.inv(c.data(), cross.col(i + Eigen::Index(p) * j).data(), M);
-      for (int k = 0; k <= K; ++k) lags[size_t(k)](i, j) = c[size_t(k)] / double(N - k);
-    }
-}
-
-template <typename Scalar>
 void correlate_direct(const Eigen::Ref<const Eigen::Matrix<Scalar, -1, -1>>& y,
                       const Eigen::VectorXd& mean, const std::vector<int>& refs, int K,
                       std::vector<Eigen::MatrixXd>& lags) {
@@ -119,6 +74,13 @@ template <typename Scalar>
 OutputCorrelations correlate(const Eigen::Ref<const Eigen::Matrix<Scalar, -1, -1>>& y,
                              const CorrelationOptions& options) {
   options.validate(int(y.cols()), long(y.rows()));
+  if (options.method == CorrelationMethod::kFft) {
+    CorrelationAccumulator accumulator(int(y.cols()), options);
+    std::vector<const Scalar*> columns;
+    for (Eigen::Index c = 0; c < y.cols(); ++c) columns.push_back(y.col(c).data());
+    accumulator.add(columns, long(y.rows()));
+    return accumulator.result();
+  }
   OutputCorrelations out;
   out.reference_channels = resolved_references(options, int(y.cols()));
   out.samples = long(y.rows());
@@ -128,15 +90,185 @@ OutputCorrelations correlate(const Eigen::Ref<const Eigen::Matrix<Scalar, -1, -1
   if (options.method == CorrelationMethod::kDirect) {
     correlate_direct<Scalar>(y, out.channel_mean, out.reference_channels, K, out.lags);
     out.method = "direct";
-  } else {
-    const int M = options.fft_length > 0 ? options.fft_length : automatic_fft_length(K);
-    correlate_fft<Scalar>(y, out.channel_mean, out.reference_channels, K, M, out.lags);
-    out.method = "fft " + std::to_string(M);
   }
   return out;
 }
 
 }  // namespace
+
+struct CorrelationAccumulator::State {
+  int p = 0, r = 0, K = 0, M = 0, L = 0, bins = 0;
+  std::vector<int> refs;
+  bool remove_mean = true;
+  Eigen::FFT<double> fft;
+  std::vector<double> segment;
+  Eigen::MatrixXcd fy, fr;
+  // Accumulated cross spectra Σ_segments Y_i(f) conj(Ref_j(f)), column i + p·j.
+  Eigen::MatrixXcd cross;
+  bool shifted = false;
+  Eigen::VectorXd shift;  // subtracted from every sample: the first piece's means (or 0)
+  Eigen::VectorXd sum;    // Σ of the shifted samples, per channel
+  std::vector<std::vector<double>> head;     // the first K shifted samples, per channel
+  std::vector<std::vector<double>> pending;  // shifted samples [pending_first, seen)
+  long pending_first = 0, seen = 0, next = 0;  // next: the next segment's first sample
+  bool done = false;
+
+  // Shifted sample g of channel c, kept or in the piece `x` that starts at sample `seen`.
+  template <typename Scalar>
+  double at(const std::vector<const Scalar*>& x, int c, long g) const {
+    return g < seen ? pending[size_t(c)][size_t(g - pending_first)] : double(x[size_t(c)][g - seen]) - shift(c);
+  }
+  // Transforms the segment at t0: responses [t0, t0 + min(L + K, end - t0)), references
+  // [t0, t0 + min(L, end - t0)), zero-padded to M (the FFT length is L + K: no wrap).
+  template <typename Scalar>
+  void segment_at(const std::vector<const Scalar*>& x, long t0, long end) {
+    const long response_count = std::min<long>(L + K, end - t0), reference_count = std::min<long>(L, end - t0);
+    auto load = [&](int c, long count) {
+      for (long n = 0; n < count; ++n) segment[size_t(n)] = at(x, c, t0 + n);
+      for (long n = count; n < M; ++n) segment[size_t(n)] = 0;
+    };
+    for (int c = 0; c < p; ++c) {
+      load(c, response_count);
+      fft.fwd(fy.col(c).data(), segment.data(), M);
+    }
+    for (int j = 0; j < r; ++j) {
+      load(refs[size_t(j)], reference_count);
+      fft.fwd(fr.col(j).data(), segment.data(), M);
+    }
+    for (int j = 0; j < r; ++j) {
+      const auto conj_ref = fr.col(j).conjugate();
+      for (int i = 0; i < p; ++i) cross.col(i + Eigen::Index(p) * j).array() += fy.col(i).array() * conj_ref.array();
+    }
+  }
+
+  template <typename Scalar>
+  void add(const std::vector<const Scalar*>& x, long n) {
+    if (done) throw std::logic_error("correlations: add() after result()");
+    if (int(x.size()) != p)
+      throw std::invalid_argument("correlations: a piece of " + std::to_string(x.size()) + " channels, " +
+                                  std::to_string(p) + " expected");
+    if (n <= 0) return;
+    // Finite samples, and the shift from the first piece.
+    for (int c = 0; c < p; ++c) {
+      double total = 0;
+      for (long t = 0; t < n; ++t) total += double(x[size_t(c)][t]);
+      if (!std::isfinite(total)) {
+        for (long t = 0; t < n; ++t)
+          if (!std::isfinite(double(x[size_t(c)][t])))
+            throw std::invalid_argument("correlations: channel " + std::to_string(c) + " sample " +
+                                        std::to_string(seen + t) + " is not finite (" +
+                                        std::to_string(double(x[size_t(c)][t])) + ")");
+        throw std::invalid_argument("correlations: channel " + std::to_string(c) + " overflows double precision");
+      }
+      if (!shifted) shift(c) = remove_mean ? total / double(n) : 0.0;
+    }
+    shifted = true;
+    for (int c = 0; c < p; ++c) {
+      auto& h = head[size_t(c)];
+      for (long t = 0; t < n; ++t) {
+        const double v = double(x[size_t(c)][t]) - shift(c);
+        sum(c) += v;
+        if (long(h.size()) < K) h.push_back(v);
+      }
+    }
+    const long end = seen + n;
+    for (; next + L + K <= end; next += L) segment_at(x, next, end);
+    // Keep what later segments need: samples [next, end).
+    for (int c = 0; c < p; ++c) {
+      std::vector<double> kept(size_t(end - next));
+      for (long g = next; g < end; ++g) kept[size_t(g - next)] = at(x, c, g);
+      pending[size_t(c)] = std::move(kept);
+    }
+    pending_first = next;
+    seen = end;
+  }
+};
+
+CorrelationAccumulator::CorrelationAccumulator(int channels, const CorrelationOptions& options)
+    : state_(std::make_unique<State>()) {
+  options.validate(channels, std::numeric_limits<long>::max());
+  if (options.method != CorrelationMethod::kFft)
+    throw std::invalid_argument("correlations: a piece-by-piece estimate needs method kFft (kDirect needs the whole record)");
+  State& s = *state_;
+  s.p = channels;
+  s.refs = resolved_references(options, channels);
+  s.r = int(s.refs.size());
+  s.K = options.max_lag;
+  s.M = options.fft_length > 0 ? options.fft_length : automatic_fft_length(s.K);
+  s.L = s.M - s.K;  // reference samples per segment; the response part has L + K
+  s.bins = s.M / 2 + 1;
+  s.remove_mean = options.remove_mean;
+  s.fft.SetFlag(Eigen::FFT<double>::HalfSpectrum);
+  s.segment.resize(size_t(s.M));
+  s.fy.resize(s.bins, s.p);
+  s.fr.resize(s.bins, s.r);
+  s.cross = Eigen::MatrixXcd::Zero(s.bins, Eigen::Index(s.p) * s.r);
+  s.shift = Eigen::VectorXd::Zero(s.p);
+  s.sum = Eigen::VectorXd::Zero(s.p);
+  s.head.resize(size_t(s.p));
+  s.pending.resize(size_t(s.p));
+}
+
+CorrelationAccumulator::~CorrelationAccumulator() = default;
+CorrelationAccumulator::CorrelationAccumulator(CorrelationAccumulator&&) noexcept = default;
+CorrelationAccumulator& CorrelationAccumulator::operator=(CorrelationAccumulator&&) noexcept = default;
+
+void CorrelationAccumulator::add(const std::vector<const float*>& channels, long samples) {
+  state_->add(channels, samples);
+}
+void CorrelationAccumulator::add(const std::vector<const double*>& channels, long samples) {
+  state_->add(channels, samples);
+}
+long CorrelationAccumulator::samples() const { return state_->seen; }
+
+OutputCorrelations CorrelationAccumulator::result() {
+  State& s = *state_;
+  if (s.done) throw std::logic_error("correlations: result() twice");
+  const long N = s.seen;
+  const int K = s.K, p = s.p, r = s.r;
+  if (K >= N)
+    throw std::invalid_argument("correlations: max_lag " + std::to_string(K) + " needs more than " + std::to_string(K) +
+                                " samples, the records have " + std::to_string(N));
+  // The last K shifted samples of every channel are pending (N - pending_first >= K).
+  Eigen::MatrixXd tail(K + 1, p);  // tail(k, c) = Σ of channel c's last k shifted samples
+  for (int c = 0; c < p; ++c) {
+    tail(0, c) = 0;
+    for (int k = 1; k <= K; ++k) tail(k, c) = tail(k - 1, c) + s.pending[size_t(c)][size_t(N - k - s.pending_first)];
+  }
+  const std::vector<const double*> none(size_t(p), nullptr);  // every sample is pending now
+  for (; s.next < N; s.next += s.L) s.segment_at(none, s.next, N);
+  s.done = true;
+
+  OutputCorrelations out;
+  out.reference_channels = s.refs;
+  out.samples = N;
+  out.method = "fft " + std::to_string(s.M);
+  // δ: the mean left in the shifted samples (0 without mean removal, where nothing was shifted).
+  const Eigen::VectorXd delta = s.remove_mean ? Eigen::VectorXd(s.sum / double(N)) : Eigen::VectorXd::Zero(p);
+  out.channel_mean = s.remove_mean ? Eigen::VectorXd(s.shift + delta) : Eigen::VectorXd::Zero(p);
+  Eigen::MatrixXd head(K + 1, p);  // head(k, c) = Σ of channel c's first k shifted samples
+  for (int c = 0; c < p; ++c) {
+    head(0, c) = 0;
+    for (int k = 1; k <= K; ++k) head(k, c) = head(k - 1, c) + s.head[size_t(c)][size_t(k - 1)];
+  }
+  out.lags.assign(size_t(K) + 1, Eigen::MatrixXd(p, r));
+  // Inverse: c[k] = Σ_t a_i(t+k) b_j(t) for k = 0..K (lags K+1.. hold wrapped negative lags),
+  // a, b the shifted samples; then Σ_{t<N-k} (a_i(t+k) - δ_i)(b_j(t) - δ_j)
+  //   = c[k] - δ_j (Σa_i - head_i(k)) - δ_i (Σb_j - tail_j(k)) + (N - k) δ_i δ_j.
+  std::vector<double> c(static_cast<size_t>(s.M));
+  for (int j = 0; j < r; ++j) {
+    const int q = s.refs[size_t(j)];
+    for (int i = 0; i < p; ++i) {
+      s.fft.inv(c.data(), s.cross.col(i + Eigen::Index(p) * j).data(), s.M);
+      for (int k = 0; k <= K; ++k) {
+        const double centred = c[size_t(k)] - delta(q) * (s.sum(i) - head(k, i)) -
+                               delta(i) * (s.sum(q) - tail(k, q)) + double(N - k) * delta(i) * delta(q);
+        out.lags[size_t(k)](i, j) = centred / double(N - k);
+      }
+    }
+  }
+  return out;
+}
 
 void CorrelationOptions::validate(int channels, long samples) const {
   if (channels < 1) throw std::invalid_argument("correlations: no channels");

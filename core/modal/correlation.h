@@ -3,6 +3,7 @@
 // (era.h). R_k = E[y(t+k) y_ref(t)ᵀ], k = 0..K, estimated without bias.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -57,6 +58,39 @@ OutputCorrelations output_correlations(const Eigen::Ref<const Eigen::MatrixXf>& 
                                        const CorrelationOptions& options);
 OutputCorrelations output_correlations(const Eigen::Ref<const Eigen::MatrixXd>& samples,
                                        const CorrelationOptions& options);
+
+// Output correlations by the kFft method fed piece by piece, for records longer than
+// memory: the channels' samples arrive in consecutive pieces of any length; each FFT
+// segment is transformed once its last response sample has arrived, and only the samples
+// the next segments still need are kept (fewer than fft_length per channel). The means are
+// removed exactly at the end: the samples are shifted by the first piece's means while
+// streaming (so the sums keep double precision whatever the offset), and the remaining
+// offset is taken out of every lag from running sums and the first and last K samples.
+// output_correlations(kFft) is one add() of the whole record: the result does not depend
+// on how the samples were cut into pieces, beyond rounding.
+class CorrelationAccumulator {
+ public:
+  // `channels`: the channel count of every piece. Throws std::invalid_argument naming the
+  // field: options.validate(channels, any length) fails, or options.method is not kFft.
+  CorrelationAccumulator(int channels, const CorrelationOptions& options);
+  ~CorrelationAccumulator();
+  CorrelationAccumulator(CorrelationAccumulator&&) noexcept;
+  CorrelationAccumulator& operator=(CorrelationAccumulator&&) noexcept;
+
+  // The next `samples` samples of every channel: channels[c] points at channel c's. Throws
+  // std::invalid_argument for a wrong channel count, or naming the channel and the sample
+  // (counted from the first add) of a non-finite value.
+  void add(const std::vector<const float*>& channels, long samples);
+  void add(const std::vector<const double*>& channels, long samples);
+  long samples() const;  // added so far, per channel
+  // The correlations of everything added. Throws std::invalid_argument when max_lag is
+  // not below the samples added.
+  OutputCorrelations result();
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
 
 // The chosen channels of a time history as a samples × channels matrix (empty `channels`:
 // all). Throws std::invalid_argument for a channel index out of range or channels of

@@ -12,6 +12,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/io/sample_source.h"
 #include "core/modal/correlation.h"
 #include "core/modal/era.h"
 #include "core/modal/frf_synthesis.h"
@@ -39,64 +40,106 @@ bool is_response(ChannelKind k) {
          k == ChannelKind::kDisplacement;
 }
 
-// The requested time window and channels of `h`, checked for finite samples.
-io::TimeHistory prepare(const io::TimeHistory& h, const FitOptions& o, const std::string& run) {
-  const double fs = h.spec.sample_rate_hz();
-  const long n = long(h.sample_count());
-  const long first = long(std::llround(o.start_s * fs));
-  const long count = o.duration_s > 0 ? long(std::llround(o.duration_s * fs)) : n - first;
-  if (first >= n || count <= 0 || first + count > n)
-    throw std::invalid_argument("time window " + num(o.start_s) + " s + " + num(o.duration_s) +
-                                " s lies outside the " + num(double(n) / fs) + " s" + of_run(run));
-  io::TimeHistory out;
-  out.spec = h.spec;
-  out.spec.channels.clear();
-  std::vector<int> chans = o.channels;
-  if (chans.empty()) {
-    chans.resize(h.spec.channels.size());
-    std::iota(chans.begin(), chans.end(), 0);
+// The requested time window and channels of a run, as a source whose every read is checked
+// for finite samples (naming the run's channel and its sample index in the run).
+class FitWindow : public io::SampleSource {
+ public:
+  FitWindow(io::SampleSource& run, const FitOptions& o, const std::string& run_name) : run_(run), name_(run_name) {
+    const double fs = run.spec().sample_rate_hz();
+    const long n = long(run.sample_count());
+    first_ = long(std::llround(o.start_s * fs));
+    count_ = o.duration_s > 0 ? long(std::llround(o.duration_s * fs)) : n - first_;
+    if (first_ >= n || count_ <= 0 || first_ + count_ > n)
+      throw std::invalid_argument("time window " + num(o.start_s) + " s + " + num(o.duration_s) +
+                                  " s lies outside the " + num(double(n) / fs) + " s" + of_run(run_name));
+    spec_ = run.spec();
+    spec_.channels.clear();
+    channels_ = o.channels;
+    if (channels_.empty()) {
+      channels_.resize(run.spec().channels.size());
+      std::iota(channels_.begin(), channels_.end(), 0);
+    }
+    for (int c : channels_) {
+      if (c < 0 || size_t(c) >= run.spec().channels.size())
+        throw std::invalid_argument("channel " + std::to_string(c) + " does not exist" + of_run(run_name) +
+                                    " (it has " + std::to_string(run.spec().channels.size()) + ")");
+      spec_.channels.push_back(run.spec().channels[size_t(c)]);
+    }
   }
-  for (int c : chans) {
-    if (c < 0 || size_t(c) >= h.spec.channels.size())
-      throw std::invalid_argument("channel " + std::to_string(c) + " does not exist" + of_run(run) +
-                                  " (it has " + std::to_string(h.spec.channels.size()) + ")");
-    const auto& src = h.samples[size_t(c)];
-    for (long i = first; i < first + count; ++i)
-      if (!std::isfinite(src[size_t(i)]))
-        throw std::invalid_argument("channel " + std::to_string(c) + " ('" + h.spec.channels[size_t(c)].name +
-                                    "')" + of_run(run) + " has a non-finite sample at " +
-                                    std::to_string(i));
-    out.spec.channels.push_back(h.spec.channels[size_t(c)]);
-    out.samples.emplace_back(src.begin() + first, src.begin() + first + count);
+  const data::RunSpec& spec() const override { return spec_; }
+  uint64_t sample_count() const override { return uint64_t(count_); }
+  uint64_t piece_bytes() const override { return run_.piece_bytes(); }
+  void read(uint64_t first, uint64_t count, std::span<const int> channels,
+            std::vector<std::vector<float>>& out) override {
+    check_read(first, count, channels);
+    std::vector<int> in_run;
+    for (int c : channels) in_run.push_back(channels_[size_t(c)]);
+    run_.read(uint64_t(first_) + first, count, in_run, out);
+    for (size_t j = 0; j < channels.size(); ++j)
+      for (size_t i = 0; i < out[j].size(); ++i)
+        if (!std::isfinite(out[j][i]))
+          throw std::invalid_argument("channel " + std::to_string(in_run[j]) + " ('" +
+                                      spec_.channels[size_t(channels[j])].name + "')" + of_run(name_) +
+                                      " has a non-finite sample at " +
+                                      std::to_string(uint64_t(first_) + first + i));
   }
-  return out;
+
+ private:
+  io::SampleSource& run_;
+  std::string name_;
+  data::RunSpec spec_;
+  std::vector<int> channels_;  // the run's channel behind each of this window's
+  long first_ = 0, count_ = 0;
+};
+
+// Samples per channel a pass over the window reads at a time (io::piece_samples).
+uint64_t piece_for(const io::SampleSource& h, const std::vector<int>& channels) {
+  return io::piece_samples(h, channels.size());
 }
 
 Dof dof_of(const data::ChannelSpec& c) { return {c.node, c.direction}; }
 
-// Impact hits of a force channel: rising crossings of half its peak, at least 20 ms apart.
-std::vector<long> find_hits(const std::vector<float>& f, double fs) {
-  float peak = 0;
-  for (float v : f) peak = std::max(peak, std::abs(v));
-  std::vector<long> hits;
-  if (peak <= 0) return hits;
-  const long dead = std::max(1L, long(0.02 * fs));
-  for (size_t i = 1; i < f.size(); ++i)
-    if (std::abs(f[i]) >= 0.5f * peak && std::abs(f[i - 1]) < 0.5f * peak &&
-        (hits.empty() || long(i) - hits.back() > dead))
-      hits.push_back(long(i));
-  return hits;
+struct ChannelPeaks {
+  std::vector<float> peak;   // max |x| per channel
+  std::vector<double> rms;
+};
+// Peak and RMS of `channels` of the window, one pass.
+ChannelPeaks peaks(io::SampleSource& h, const std::vector<int>& channels) {
+  ChannelPeaks out{std::vector<float>(channels.size(), 0.0f), std::vector<double>(channels.size(), 0.0)};
+  io::for_each_piece(h, 0, h.sample_count(), channels, piece_for(h, channels),
+                     [&](uint64_t, const std::vector<std::vector<float>>& x) {
+                       for (size_t j = 0; j < x.size(); ++j)
+                         for (float v : x[j]) {
+                           out.peak[j] = std::max(out.peak[j], std::abs(v));
+                           out.rms[j] += double(v) * v;
+                         }
+                     });
+  for (double& v : out.rms) v = std::sqrt(v / double(std::max<uint64_t>(1, h.sample_count())));
+  return out;
 }
 
 // Crest factor peak/RMS: an impulsive force (a hammer) has a large one (> 8), random ~4.
-double crest_factor(const std::vector<float>& f) {
-  double peak = 0, ms = 0;
-  for (float v : f) {
-    peak = std::max(peak, std::abs(double(v)));
-    ms += double(v) * v;
-  }
-  ms /= std::max<size_t>(1, f.size());
-  return ms > 0 ? peak / std::sqrt(ms) : 0;
+double crest_factor(float peak, double rms) { return rms > 0 ? peak / rms : 0; }
+
+// Impact hits of force channel `c` (peak `peak`): rising crossings of half its peak, at
+// least 20 ms apart.
+std::vector<long> find_hits(io::SampleSource& h, int c, float peak, double fs) {
+  std::vector<long> hits;
+  if (peak <= 0) return hits;
+  const long dead = std::max(1L, long(0.02 * fs));
+  float previous = 0;
+  io::for_each_piece(h, 0, h.sample_count(), std::vector<int>{c}, piece_for(h, {c}),
+                     [&](uint64_t first, const std::vector<std::vector<float>>& x) {
+                       for (size_t k = 0; k < x[0].size(); ++k) {
+                         const long i = long(first + k);
+                         const float v = x[0][k];
+                         if (i > 0 && std::abs(v) >= 0.5f * peak && std::abs(previous) < 0.5f * peak &&
+                             (hits.empty() || i - hits.back() > dead))
+                           hits.push_back(i);
+                         previous = v;
+                       }
+                     });
+  return hits;
 }
 
 long auto_segment(long samples) {
@@ -119,16 +162,22 @@ Eigen::VectorXd cmif(const signal::FrfSet& f) {
   return out;
 }
 
-// Sum of the responses' auto spectra (PSD) over the band, the indicator of output-only fits.
-void psd_indicator(const io::TimeHistory& h, const std::vector<int>& responses, double fs,
-                   const std::array<double, 2>& band, FitResult& r) {
+// The Welch accumulator behind the indicator of output-only fits, fed pieces of the
+// responses alone (piece channel j = response j).
+signal::WelchAccumulator psd_accumulator(long samples, size_t responses, double fs) {
   signal::WelchOptions w;
-  w.segment_length = std::min<long>(auto_segment(long(h.sample_count())), long(h.sample_count()));
-  std::vector<std::vector<float>> chans;
-  for (int c : responses) chans.push_back(h.samples[size_t(c)]);
-  std::vector<Eigen::Index> idx(chans.size());
+  w.segment_length = std::min<long>(auto_segment(samples), samples);
+  std::vector<Eigen::Index> idx(responses);
   std::iota(idx.begin(), idx.end(), 0);
-  const signal::WelchResult s = signal::welch_spectra(signal::ChannelSamples(chans), fs, idx, {0}, w);
+  return signal::WelchAccumulator(Eigen::Index(responses), fs, idx, {0}, w);
+}
+void add_piece(signal::WelchAccumulator& a, const std::vector<std::vector<float>>& x) {
+  a.add(signal::ChannelSamples(x));
+}
+
+// Sum of the responses' auto spectra (PSD) over the band, the indicator of output-only fits.
+void psd_indicator(const signal::WelchAccumulator& accumulator, const std::array<double, 2>& band, FitResult& r) {
+  const signal::WelchResult s = accumulator.result();
   std::vector<double> f, v;
   for (Eigen::Index k = 0; k < s.frequency_hz.size(); ++k) {
     if (s.frequency_hz(k) < band[0] || s.frequency_hz(k) > band[1]) continue;
@@ -139,6 +188,14 @@ void psd_indicator(const io::TimeHistory& h, const std::vector<int>& responses, 
   r.indicator = Eigen::Map<Eigen::VectorXd>(v.data(), Eigen::Index(v.size()));
   r.indicator_name = "sum of the response auto spectra";
   r.averages = s.averages;
+}
+// The same in a pass of its own over the responses of the window.
+void psd_indicator(io::SampleSource& h, const std::vector<int>& responses, double fs,
+                   const std::array<double, 2>& band, FitResult& r) {
+  signal::WelchAccumulator a = psd_accumulator(long(h.sample_count()), responses.size(), fs);
+  io::for_each_piece(h, 0, h.sample_count(), responses, piece_for(h, responses),
+                     [&](uint64_t, const std::vector<std::vector<float>>& x) { add_piece(a, x); });
+  psd_indicator(a, band, r);
 }
 
 // Impulse responses (Markov parameters) of FRFs on the full grid 0..Nyquist by the inverse
@@ -287,47 +344,49 @@ void FitOptions::validate(double fs, const std::string& run) const {
   selection.validate();
 }
 
-FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const std::string& run,
+FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::string& run,
                     const FitProgress& progress) {
   const auto t_all = Clock::now();
   auto report = [&](double f, const std::string& stage) {
     if (progress) progress(f, stage);
   };
-  if (history.spec.channels.empty() || history.sample_count() == 0)
+  if (source.spec().channels.empty() || source.sample_count() == 0)
     throw std::invalid_argument("no samples to fit" + of_run(run));
-  const double fs = history.spec.sample_rate_hz();
+  const double fs = source.spec().sample_rate_hz();
   o.validate(fs, run);
-  const io::TimeHistory h = prepare(history, o, run);
+  FitWindow h(source, o, run);
   FitResult r;
   r.method = o.method;
   r.sample_rate_hz = fs;
   r.samples_used = long(h.sample_count());
   r.band_hz = {o.band_hz[0], o.band_hz[1] > 0 ? o.band_hz[1] : 0.4 * fs};
   std::vector<int> refs, resp;
-  for (size_t c = 0; c < h.spec.channels.size(); ++c) {
-    if (h.spec.channels[c].kind == ChannelKind::kForce) refs.push_back(int(c));
-    else if (is_response(h.spec.channels[c].kind)) resp.push_back(int(c));
+  for (size_t c = 0; c < h.spec().channels.size(); ++c) {
+    if (h.spec().channels[c].kind == ChannelKind::kForce) refs.push_back(int(c));
+    else if (is_response(h.spec().channels[c].kind)) resp.push_back(int(c));
   }
   if (resp.empty()) throw std::invalid_argument("no acceleration, velocity or displacement channel" + of_run(run));
   for (int c : resp) r.response_channels.push_back(int(o.channels.empty() ? c : o.channels[size_t(c)]));
   std::vector<Dof> resp_dofs, ref_dofs;
-  for (int c : resp) resp_dofs.push_back(dof_of(h.spec.channels[size_t(c)]));
-  for (int c : refs) ref_dofs.push_back(dof_of(h.spec.channels[size_t(c)]));
+  for (int c : resp) resp_dofs.push_back(dof_of(h.spec().channels[size_t(c)]));
+  for (int c : refs) ref_dofs.push_back(dof_of(h.spec().channels[size_t(c)]));
 
   // What the state-space methods (SSI-COV, ERA) share after their sweep: their warnings,
   // the stabilization and selection, and the summed auto spectra as the indicator.
   auto select_from_sweep = [&](const PoleSweep& sweep, const std::vector<std::string>& warnings,
                                Clock::time_point t_identification, const std::vector<Dof>& references,
-                               const std::string& method, int numerical_rank) {
+                               const std::string& method, int numerical_rank,
+                               const signal::WelchAccumulator* psd = nullptr) {
     r.warnings.insert(r.warnings.end(), warnings.begin(), warnings.end());
     r.seconds.identification = seconds_since(t_identification);
     report(0.6, "stabilization and selection");
     const auto t = Clock::now();
     select(sweep, o, resp_dofs, references, fs, method, r, numerical_rank);
     r.seconds.selection = seconds_since(t);
-    psd_indicator(h, resp, fs, r.band_hz, r);
+    if (psd) psd_indicator(*psd, r.band_hz, r);
+    else psd_indicator(h, resp, fs, r.band_hz, r);
   };
-  const std::string& test_kind = o.test_kind.empty() ? h.spec.test_kind : o.test_kind;
+  const std::string& test_kind = o.test_kind.empty() ? h.spec().test_kind : o.test_kind;
   // A response-only record fitted by ERA is a free decay unless its kind says otherwise
   // (UFF files do not say; a random, sine or ambient test without force needs SSI).
   const bool forced_kind = test_kind == "random" || test_kind == "impact" || test_kind == "sine" || test_kind == "ambient";
@@ -335,8 +394,15 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
   if (free_decay && test_kind != "free_decay")
     r.warnings.push_back("no force channel" + of_run(run) + ": fitted as a free decay from the release on (test kind '" +
                          (test_kind.empty() ? std::string("unknown") : test_kind) + "'; say --test-kind to change it)");
+  // The first force channel's peak: an impact test's hits, and its crest factor says
+  // impact when the test kind does not.
+  const ChannelPeaks force = !refs.empty() && !free_decay ? peaks(h, {refs[0]}) : ChannelPeaks{};
   const bool impact = !refs.empty() && !free_decay &&
-                      (test_kind == "impact" || crest_factor(h.samples[size_t(refs[0])]) > 8);
+                      (test_kind == "impact" || crest_factor(force.peak[0], force.rms[0]) > 8);
+  // Progress of a pass over the samples, within [from, to] of the whole fit.
+  auto reading = [&](double from, double to, const std::string& stage) {
+    return [=, &report](double f) { report(from + (to - from) * f, stage); };
+  };
   if (o.method == FitMethod::kPolymax || (o.method == FitMethod::kEra && !free_decay)) {
     if (refs.empty())
       throw std::invalid_argument(std::string(o.method == FitMethod::kPolymax ? "polymax" : "era on FRFs") +
@@ -357,7 +423,7 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
     if (impact) {
       // One segment per hit: from just before a hit to just before the next, rectangular
       // windows (the responses decay within the segment).
-      const std::vector<long> hits = find_hits(h.samples[size_t(refs[0])], fs);
+      const std::vector<long> hits = find_hits(h, refs[0], force.peak[0], fs);
       long spacing = long(h.sample_count());
       if (hits.size() >= 2) {
         std::vector<long> d;
@@ -384,10 +450,8 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
       fo.min_frequency_hz = r.band_hz[0];
       fo.max_frequency_hz = r.band_hz[1];
     }
-    io::TimeHistory trimmed = h;
-    if (first > 0)
-      for (auto& s : trimmed.samples) s.erase(s.begin(), s.begin() + first);
-    const signal::FrfEstimate est = signal::estimate_frf_run(trimmed, fo);
+    const signal::FrfEstimate est =
+        signal::estimate_frf_run(h, fo, uint64_t(first), 0, reading(0.05, 0.25, "estimating FRFs (H1)"));
     r.averages = est.averages;
     if (!impact && est.averages < 4)
       throw std::invalid_argument("only " + std::to_string(est.averages) + " averages" + of_run(run) +
@@ -423,7 +487,8 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
         report(0.05, "re-estimating FRFs with segments of " + std::to_string(seg) + " samples");
         const auto t2 = Clock::now();
         fo.welch.segment_length = seg;
-        const signal::FrfEstimate finer = signal::estimate_frf_run(trimmed, fo);
+        const signal::FrfEstimate finer = signal::estimate_frf_run(
+            h, fo, uint64_t(first), 0, reading(0.05, 0.25, "re-estimating FRFs with segments of " + std::to_string(seg)));
         const double estimation = r.seconds.estimation + seconds_since(t2);
         std::ostringstream why;
         why.precision(3);
@@ -475,31 +540,65 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
     so.min_order = o.min_order > 0 ? o.min_order : 2;
     so.max_order = o.max_order > 0 ? o.max_order : std::min(80, so.block_rows * int(resp.size()));
     r.orders = {so.min_order, so.max_order};
-    const Eigen::MatrixXf y = samples_matrix(h, resp);
-    const SsiCovResult sr = ssi_cov(y, fs, so);
-    select_from_sweep(sr.sweep, sr.warnings, t1, {}, "ssi-cov", sr.numerical_rank);
+    // One pass: the correlations and the indicator's spectra, piece by piece.
+    const long n = long(h.sample_count());
+    check_ssi_cov_data(so, n, int(resp.size()), int(resp.size()));
+    CorrelationOptions co;
+    co.max_lag = 2 * so.block_rows - 1;
+    co.reference_channels = so.reference_channels;
+    co.remove_mean = so.remove_mean;
+    co.method = so.correlation_method;
+    co.validate(int(resp.size()), n);
+    CorrelationAccumulator correlations(int(resp.size()), co);
+    signal::WelchAccumulator psd = psd_accumulator(n, resp.size(), fs);
+    std::vector<const float*> columns(resp.size());
+    io::for_each_piece(
+        h, 0, uint64_t(n), resp, piece_for(h, resp),
+        [&](uint64_t, const std::vector<std::vector<float>>& x) {
+          for (size_t j = 0; j < x.size(); ++j) columns[j] = x[j].data();
+          correlations.add(columns, long(x[0].size()));
+          add_piece(psd, x);
+        },
+        reading(0.05, 0.3, "output correlations"));
+    const double t_correlations = seconds_since(t1);
+    SsiCovResult sr = ssi_cov(correlations.result(), fs, so);
+    sr.seconds.correlations = t_correlations;
+    select_from_sweep(sr.sweep, sr.warnings, t1, {}, "ssi-cov", sr.numerical_rank, &psd);
   } else {
     // ERA on a free decay: the records from the release on.
     report(0.05, "ERA on the free decay");
     const auto t1 = Clock::now();
     // The release: the first sample where a response reaches half its peak.
-    long release = long(h.sample_count());
-    for (int c : resp) {
-      const auto& s = h.samples[size_t(c)];
-      float peak = 0;
-      for (float v : s) peak = std::max(peak, std::abs(v));
-      for (size_t i = 0; i < s.size(); ++i)
-        if (std::abs(s[i]) >= 0.5f * peak) {
-          release = std::min(release, long(i));
-          break;
-        }
+    const long n = long(h.sample_count());
+    const ChannelPeaks response = peaks(h, resp);
+    long release = n;
+    {
+      std::vector<std::vector<float>> x;
+      const uint64_t piece = piece_for(h, resp);
+      std::vector<bool> found(resp.size(), false);
+      for (uint64_t pos = 0; pos < uint64_t(n) && std::count(found.begin(), found.end(), false) > 0; pos += piece) {
+        h.read(pos, std::min<uint64_t>(piece, uint64_t(n) - pos), resp, x);
+        for (size_t j = 0; j < resp.size(); ++j)
+          for (size_t i = 0; i < x[j].size() && !found[j]; ++i)
+            if (std::abs(x[j][i]) >= 0.5f * response.peak[j]) {
+              release = std::min(release, long(pos + i));
+              found[j] = true;
+            }
+      }
     }
     release = std::max(0L, release - 1);
-    Eigen::MatrixXd rec(long(h.sample_count()) - release, long(resp.size()));
-    for (size_t j = 0; j < resp.size(); ++j)
-      for (long i = release; i < long(h.sample_count()); ++i) rec(i - release, long(j)) = h.samples[size_t(resp[j])][size_t(i)];
     EraOptions eo;
     eo.block_rows = o.block_rows > 0 ? o.block_rows : 40;
+    // ERA reads Markov parameters first_sample .. first_sample + rows + columns (columns at
+    // most 4 × rows): the decay beyond is not read, so not kept.
+    const long rows = std::min(n - release, long(eo.first_sample) + 5L * eo.block_rows + 2);
+    Eigen::MatrixXd rec(rows, long(resp.size()));
+    {
+      std::vector<std::vector<float>> x;
+      h.read(uint64_t(release), uint64_t(rows), resp, x);
+      for (size_t j = 0; j < resp.size(); ++j)
+        for (long i = 0; i < rows; ++i) rec(i, long(j)) = x[j][size_t(i)];
+    }
     eo.block_columns = std::max(1, int(std::min<long>(4 * eo.block_rows, (rec.rows() - eo.block_rows - 2))));
     eo.min_order = o.min_order > 0 ? o.min_order : 2;
     eo.max_order = o.max_order > 0 ? o.max_order : std::min(80, eo.block_rows * int(resp.size()));
@@ -515,6 +614,14 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const s
   r.seconds.total = seconds_since(t_all);
   report(1.0, "done");
   return r;
+}
+
+FitResult fit_modes(const io::TimeHistory& history, const FitOptions& o, const std::string& run,
+                    const FitProgress& progress) {
+  if (history.spec.channels.empty() || history.sample_count() == 0)
+    throw std::invalid_argument("no samples to fit" + of_run(run));
+  io::TimeHistorySource source(history);
+  return fit_modes(source, o, run, progress);
 }
 
 FitResult fit_frfs(const signal::FrfSet& frf, const FitOptions& o, const std::string& source,

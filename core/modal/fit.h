@@ -14,6 +14,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/io/sample_source.h"
 #include "core/io/time_history.h"
 #include "core/modal/modal_model.h"
 #include "core/modal/stabilization.h"
@@ -133,6 +134,18 @@ struct FitResult {
 // poor fit) are warnings in the result, not exceptions.
 FitResult fit_modes(const io::TimeHistory& history, const FitOptions& options,
                     const std::string& run = "", const FitProgress& progress = {});
+// The same for a run read piece by piece from `source` (a store file, the ingest service),
+// for runs larger than memory: every estimate streams (FRFs and the indicator's spectra
+// by Welch segments, SSI-COV's correlations by FFT segments, an impact test's hits and a
+// free decay's release by one channel pass); only a free decay's first 5 × block_rows
+// samples after the release are held. Memory: a few pieces of ~16 MB
+// (io::piece_samples) plus the estimates, whatever the run's length. The samples are read
+// once per estimate: pLSCF's automatic segment lengthening reads them again per pass (up
+// to 4), an impact test's hits and the force's crest factor one more channel. The same
+// result as the TimeHistory overload on the same samples, and the same throws, plus what
+// the source's read() throws.
+FitResult fit_modes(io::SampleSource& source, const FitOptions& options, const std::string& run = "",
+                    const FitProgress& progress = {});
 
 // pLSCF + LSFD on measured FRFs (e.g. a UFF 58 file of function type 4): the same path as
 // fit_modes' polymax after its H1 estimate. The band defaults to the FRFs' grid; the

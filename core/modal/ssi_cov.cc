@@ -164,18 +164,14 @@ template <typename Matrix>
 SsiCovResult identify_samples(const Matrix& samples, double fs, const SsiCovOptions& o) {
   o.validate();
   const int i = o.block_rows;
-  if (samples.rows() < 40L * i)
-    throw std::invalid_argument("ssi-cov: " + std::to_string(samples.rows()) +
-                                " samples are too few for block_rows " + str(i) + ": need at least " +
-                                std::to_string(40L * i) + " (20 × the 2i lags)");
+  const int refs = o.reference_channels.empty() ? int(samples.cols()) : int(o.reference_channels.size());
+  check_ssi_cov_data(o, long(samples.rows()), int(samples.cols()), refs);  // before the costly correlations
   CorrelationOptions co;
   co.max_lag = 2 * i - 1;
   co.reference_channels = o.reference_channels;
   co.remove_mean = o.remove_mean;
   co.method = o.correlation_method;
   co.validate(int(samples.cols()), long(samples.rows()));
-  const int refs = o.reference_channels.empty() ? int(samples.cols()) : int(o.reference_channels.size());
-  check_limits(o, int(samples.cols()), refs);  // before the costly correlations
   const auto t0 = Clock::now();
   const OutputCorrelations corr = output_correlations(samples, co);
   const double t_corr = seconds_since(t0);
@@ -192,6 +188,15 @@ void SsiCovOptions::validate() const {
   if (max_order < min_order)
     throw std::invalid_argument("ssi-cov: max_order " + str(max_order) + " is below min_order " + str(min_order));
   if (order_step < 1) throw std::invalid_argument("ssi-cov: order_step must be >= 1, is " + str(order_step));
+}
+
+void check_ssi_cov_data(const SsiCovOptions& o, long samples, int channels, int references) {
+  o.validate();
+  const int i = o.block_rows;
+  if (samples < 40L * i)
+    throw std::invalid_argument("ssi-cov: " + std::to_string(samples) + " samples are too few for block_rows " + str(i) +
+                                ": need at least " + std::to_string(40L * i) + " (20 × the 2i lags)");
+  check_limits(o, channels, references);
 }
 
 SsiCovResult ssi_cov(const Eigen::Ref<const Eigen::MatrixXf>& samples, double fs, const SsiCovOptions& o) {

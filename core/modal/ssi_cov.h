@@ -78,6 +78,11 @@ SsiCovResult ssi_cov(const Eigen::Ref<const Eigen::MatrixXf>& samples, double sa
                      const SsiCovOptions& options);
 SsiCovResult ssi_cov(const Eigen::Ref<const Eigen::MatrixXd>& samples, double sample_rate_hz,
                      const SsiCovOptions& options);
+// The data-dependent limits ssi_cov checks before it forms correlations, for a caller that
+// forms them itself (piece by piece, CorrelationAccumulator): at least 40 · block_rows
+// samples, and max_order within min(block_rows · references, (block_rows - 1) · channels).
+// Throws std::invalid_argument as ssi_cov does.
+void check_ssi_cov_data(const SsiCovOptions& options, long samples, int channels, int references);
 // The same from precomputed correlations (lags 0..≥2i-1; options.reference_channels and
 // remove_mean are ignored: the correlations' own references are used). Same throws.
 SsiCovResult ssi_cov(const OutputCorrelations& correlations, double sample_rate_hz,

@@ -6,9 +6,11 @@
 // the square form of Bendat and Piersol section 7.3.
 #include "core/signal/frf.h"
 #include "core/detail/check.h"
+#include "core/io/sample_source.h"
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
@@ -73,7 +75,11 @@ HermitianInverse hermitian_inverse(const Eigen::MatrixXcd& s, double threshold) 
 
 // The estimation behind both entries. `measured` is the type of each response; `label`
 // names the data in messages ("run r17", "the data").
-FrfEstimate estimate(const ChannelSamples& x, double fs, const FrfOptions& o,
+// `spectra(rows, cols, windows)` gives the Welch spectra of those pairs of the data's
+// `channels` channels: at once from samples in memory, or streamed from a source.
+using SpectraFn = std::function<WelchResult(const std::vector<Index>&, const std::vector<Index>&,
+                                            const std::vector<std::optional<WindowOptions>>&)>;
+FrfEstimate estimate(Index channels, const SpectraFn& spectra, double fs, const FrfOptions& o,
                      const std::vector<FrfType>& measured, FrfType target,
                      const std::string& label) {
   o.validate();
@@ -83,11 +89,11 @@ FrfEstimate estimate(const ChannelSamples& x, double fs, const FrfOptions& o,
   if (resps.empty()) throw std::invalid_argument("FrfOptions::response_channels is empty");
   for (const auto* v : {&refs, &resps})
     for (Index c : *v)
-      if (c >= x.channels())
+      if (c >= channels)
         throw std::invalid_argument(
             "FrfOptions::" + std::string(v == &refs ? "reference_channels" : "response_channels") +
             " names channel " + std::to_string(c) + " of " + label + ", which has " +
-            std::to_string(x.channels()) + " channels");
+            std::to_string(channels) + " channels");
   const Index r = Index(refs.size()), no = Index(resps.size());
   const bool square_h2 = o.estimator == FrfEstimator::kH2 && r > 1;
   if (square_h2 && no != r)
@@ -109,10 +115,10 @@ FrfEstimate estimate(const ChannelSamples& x, double fs, const FrfOptions& o,
   if (square_h2) rows = cols;
   std::vector<std::optional<WindowOptions>> windows;
   if (o.reference_window) {
-    windows.resize(size_t(x.channels()));
+    windows.resize(size_t(channels));
     for (Index c : refs) windows[size_t(c)] = *o.reference_window;
   }
-  const WelchResult w = welch_spectra(x, fs, rows, cols, o.welch, windows);
+  const WelchResult w = spectra(rows, cols, windows);
   const Index nr = Index(rows.size());
   auto G = [&](Index line, Index a, Index b) { return w.cross(line, a + nr * b); };
 
@@ -304,17 +310,25 @@ FrfEstimate estimate_frf_from_channels(const ChannelSamples& samples, double sam
                                        const FrfOptions& options, FrfType measured_type) {
   order(measured_type);
   const std::vector<FrfType> measured(options.response_channels.size(), measured_type);
-  return estimate(samples, sample_rate_hz, options, measured,
+  const SpectraFn spectra = [&](const std::vector<Index>& rows, const std::vector<Index>& cols,
+                                const std::vector<std::optional<WindowOptions>>& windows) {
+    return welch_spectra(samples, sample_rate_hz, rows, cols, options.welch, windows);
+  };
+  return estimate(samples.channels(), spectra, sample_rate_hz, options, measured,
                   options.frf_type.value_or(measured_type), "the data");
 }
 
-FrfEstimate estimate_frf_run(const io::TimeHistory& history, const FrfOptions& options) {
-  const auto& spec = history.spec;
-  const std::string label = "run " + (spec.run_id.empty() ? std::string("(unnamed)") : spec.run_id);
+namespace {
+
+std::string run_label(const data::RunSpec& spec) {
+  return "run " + (spec.run_id.empty() ? std::string("(unnamed)") : spec.run_id);
+}
+
+// The run-level part of estimate_frf_run: channels by kind, the measured types, the DOFs;
+// `spectra` gives the Welch spectra of the run's channels. Messages name the run.
+FrfEstimate estimate_run(const data::RunSpec& spec, const FrfOptions& options, const SpectraFn& spectra) {
+  const std::string label = run_label(spec);
   try {
-    if (history.samples.size() != spec.channels.size())
-      throw std::invalid_argument(std::to_string(history.samples.size()) + " sample vectors for " +
-                                  std::to_string(spec.channels.size()) + " channels");
     const double fs = spec.sample_rate_hz();
     for (const auto& ch : spec.channels)
       if (ch.sample_rate_hz != fs)
@@ -373,7 +387,7 @@ FrfEstimate estimate_frf_run(const io::TimeHistory& history, const FrfOptions& o
               " channel; FRF responses are acceleration, velocity or displacement");
       }
     }
-    FrfEstimate e = estimate(ChannelSamples(history.samples), fs, o, measured,
+    FrfEstimate e = estimate(Index(spec.channels.size()), spectra, fs, o, measured,
                              o.frf_type.value_or(measured[0]), label);
     for (size_t k = 0; k < o.response_channels.size(); ++k) {
       const auto& ch = spec.channels[size_t(o.response_channels[k])];
@@ -389,6 +403,46 @@ FrfEstimate estimate_frf_run(const io::TimeHistory& history, const FrfOptions& o
     if (what.find(label) != std::string::npos) throw;
     throw std::invalid_argument(label + ": " + what);
   }
+}
+
+}  // namespace
+
+FrfEstimate estimate_frf_run(const io::TimeHistory& history, const FrfOptions& options) {
+  const auto& spec = history.spec;
+  if (history.samples.size() != spec.channels.size())
+    throw std::invalid_argument(run_label(spec) + ": " + std::to_string(history.samples.size()) +
+                                " sample vectors for " + std::to_string(spec.channels.size()) + " channels");
+  const SpectraFn spectra = [&](const std::vector<Index>& rows, const std::vector<Index>& cols,
+                                const std::vector<std::optional<WindowOptions>>& windows) {
+    return welch_spectra(ChannelSamples(history.samples), spec.sample_rate_hz(), rows, cols, options.welch, windows);
+  };
+  return estimate_run(spec, options, spectra);
+}
+
+FrfEstimate estimate_frf_run(io::SampleSource& source, const FrfOptions& options, uint64_t first, uint64_t count,
+                             const std::function<void(double)>& progress) {
+  const auto& spec = source.spec();
+  if (count == 0) count = source.sample_count() - std::min(first, source.sample_count());
+  const SpectraFn spectra = [&](const std::vector<Index>& rows, const std::vector<Index>& cols,
+                                const std::vector<std::optional<WindowOptions>>& windows) {
+    WelchAccumulator accumulator(Index(spec.channels.size()), spec.sample_rate_hz(), rows, cols, options.welch,
+                                 windows);
+    // Only the channels of the pairs are read; the others stay null in the piece.
+    std::vector<int> read;
+    for (const auto* list : {&rows, &cols})
+      for (Index c : *list)
+        if (std::find(read.begin(), read.end(), int(c)) == read.end()) read.push_back(int(c));
+    std::vector<const float*> pointers(spec.channels.size(), nullptr);
+    io::for_each_piece(
+        source, first, count, read, io::piece_samples(source, read.size()),
+        [&](uint64_t, const std::vector<std::vector<float>>& piece) {
+          for (size_t j = 0; j < read.size(); ++j) pointers[size_t(read[j])] = piece[j].data();
+          accumulator.add(ChannelSamples(pointers, Index(piece.empty() ? 0 : piece[0].size())));
+        },
+        progress);
+    return accumulator.result();
+  };
+  return estimate_run(spec, options, spectra);
 }
 
 FrfSet estimate_frf(const io::TimeHistory& history, const FrfOptions& options) {

@@ -5,11 +5,17 @@
 
 #include <Eigen/Dense>
 #include <complex>
+#include <cstdint>
+#include <functional>
 #include <optional>
 #include <string_view>
 #include <vector>
 
 #include "core/io/time_history.h"
+
+namespace modalab::core::io {
+class SampleSource;
+}
 #include "core/signal/frf_set.h"
 #include "core/signal/spectra.h"
 #include "core/signal/window.h"
@@ -112,6 +118,15 @@ FrfEstimate estimate_frf_from_channels(const ChannelSamples& samples, double sam
 // response that is not acceleration/velocity/displacement, samples and channels that do not
 // match, and every error of estimate_frf_from_channels.
 FrfEstimate estimate_frf_run(const io::TimeHistory& history, const FrfOptions& options);
+
+// The same for a run read piece by piece from `source` (a store, the ingest service):
+// samples [first, first + count) (count 0: to the end), each Welch segment transformed as
+// it arrives, so memory stays a few pieces of the channels used whatever the run's length
+// (io::piece_samples); `progress` gets the fraction read. The same result as the
+// TimeHistory overload on the same samples, and the same throws, plus what the source's
+// read() throws.
+FrfEstimate estimate_frf_run(io::SampleSource& source, const FrfOptions& options, uint64_t first = 0,
+                             uint64_t count = 0, const std::function<void(double)>& progress = {});
 
 // estimate_frf_run(history, options).frf.
 FrfSet estimate_frf(const io::TimeHistory& history, const FrfOptions& options);

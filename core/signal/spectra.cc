@@ -64,6 +64,9 @@ ChannelSamples::ChannelSamples(const std::vector<std::vector<float>>& channels) 
 ChannelSamples::ChannelSamples(const Eigen::Ref<const RowMajorMatrixXf>& channels)
     : ChannelSamples(channels.data(), channels.rows(), channels.cols(), channels.outerStride()) {}
 
+ChannelSamples::ChannelSamples(std::vector<const float*> channels, Eigen::Index samples)
+    : data_(std::move(channels)), samples_(samples) {}
+
 ChannelSamples::ChannelSamples(const float* data, Eigen::Index count, Eigen::Index samples,
                                Eigen::Index stride)
     : samples_(samples) {
@@ -92,10 +95,29 @@ Eigen::Index WelchResult::auto_index(Eigen::Index c) const {
   return it == channels.end() ? -1 : Eigen::Index(it - channels.begin());
 }
 
-WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
-                          const std::vector<Eigen::Index>& rows,
-                          const std::vector<Eigen::Index>& cols, const WelchOptions& options,
-                          const std::vector<std::optional<WindowOptions>>& channel_windows) {
+struct WelchAccumulator::State {
+  Eigen::Index channels = 0;  // of every piece
+  double fs = 0;
+  WelchOptions options;
+  WelchResult r;  // the fields that do not depend on the data, and the running sums
+  Eigen::VectorXd common;
+  std::vector<Eigen::VectorXd> own;  // per used channel, empty when the common one applies
+  std::vector<std::pair<Eigen::Index, Eigen::Index>> pairs;  // (row, col) positions in r.channels
+  Eigen::Index n = 0, lines = 0, ld = 0;
+  FftwBuffer<double> in;
+  FftwBuffer<fftw_complex> spectra;
+  fftw_plan plan = nullptr;
+  // Samples [pending_first, seen) of every used channel: what the next segment needs of
+  // the pieces already added.
+  std::vector<std::vector<float>> pending;
+  Eigen::Index pending_first = 0, seen = 0, next = 0;  // next: the next segment's first sample
+};
+
+WelchAccumulator::WelchAccumulator(Eigen::Index channels, double sample_rate_hz,
+                                   const std::vector<Eigen::Index>& rows,
+                                   const std::vector<Eigen::Index>& cols, const WelchOptions& options,
+                                   const std::vector<std::optional<WindowOptions>>& channel_windows)
+    : state_(std::make_unique<State>()) {
   options.validate();
   if (!std::isfinite(sample_rate_hz) || sample_rate_hz <= 0)
     throw std::invalid_argument("welch_spectra: sample_rate_hz = " + precise(sample_rate_hz) +
@@ -106,21 +128,20 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
                                 std::to_string(cols.size()) + ")");
   for (const auto* list : {&rows, &cols})
     for (Eigen::Index c : *list)
-      if (c < 0 || c >= x.channels())
+      if (c < 0 || c >= channels)
         throw std::invalid_argument("welch_spectra: channel index " + std::to_string(c) +
-                                    " is not one of the " + std::to_string(x.channels()) +
+                                    " is not one of the " + std::to_string(channels) +
                                     " channels");
-  if (!channel_windows.empty() && Eigen::Index(channel_windows.size()) != x.channels())
+  if (!channel_windows.empty() && Eigen::Index(channel_windows.size()) != channels)
     throw std::invalid_argument("welch_spectra: " + std::to_string(channel_windows.size()) +
-                                " channel windows for " + std::to_string(x.channels()) +
+                                " channel windows for " + std::to_string(channels) +
                                 " channels");
-  const Eigen::Index n = options.segment_length;
-  const Eigen::Index length = x.samples();
-  if (n > length)
-    throw std::invalid_argument("WelchOptions::segment_length = " + std::to_string(n) +
-                                ": longer than the data (" + std::to_string(length) + " samples)");
-
-  WelchResult r;
+  State& s = *state_;
+  s.channels = channels;
+  s.fs = sample_rate_hz;
+  s.options = options;
+  WelchResult& r = s.r;
+  const Eigen::Index n = s.n = options.segment_length;
   r.rows = rows;
   r.cols = cols;
   for (const auto* list : {&rows, &cols})
@@ -130,81 +151,130 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
   const Eigen::Index used = Eigen::Index(r.channels.size());
 
   // Windows: the common one, and any per-channel replacement.
-  const Eigen::VectorXd common = make_window(options.window, n, sample_rate_hz);
-  r.window = window_scaling(common);
-  std::vector<Eigen::VectorXd> own;  // per used channel, empty when the common one applies
-  own.resize(size_t(used));
+  s.common = make_window(options.window, n, sample_rate_hz);
+  r.window = window_scaling(s.common);
+  s.own.resize(size_t(used));
   if (!channel_windows.empty())
     for (Eigen::Index u = 0; u < used; ++u)
       if (const auto& w = channel_windows[size_t(r.channels[size_t(u)])])
-        own[size_t(u)] = make_window(*w, n, sample_rate_hz);
+        s.own[size_t(u)] = make_window(*w, n, sample_rate_hz);
 
-  const Eigen::Index lines = n / 2 + 1;
+  s.lines = n / 2 + 1;
   r.step = std::max<Eigen::Index>(1, n - Eigen::Index(std::llround(options.overlap * double(n))));
-  r.averages = int(1 + (length - n) / r.step);
   r.segment_length = n;
   r.effective_overlap = 1.0 - double(r.step) / double(n);
   r.frequency_resolution_hz = sample_rate_hz / double(n);
   r.enbw_hz = r.window.enbw_hz(sample_rate_hz);
-  r.samples_used = Eigen::Index(r.averages - 1) * r.step + n;
   r.frequency_hz =
-      Eigen::VectorXd::LinSpaced(lines, 0, double(lines - 1)) * r.frequency_resolution_hz;
+      Eigen::VectorXd::LinSpaced(s.lines, 0, double(s.lines - 1)) * r.frequency_resolution_hz;
 
   // Spectra of one segment of every used channel, one column each; columns start on
   // 64-byte boundaries (ld a multiple of 4 complex) so every column has the alignment of
   // the planning arrays.
-  const Eigen::Index ld = (lines + 3) / 4 * 4;
-  FftwBuffer<double> in(fftw_alloc_real(size_t(n)));
-  FftwBuffer<fftw_complex> spectra(fftw_alloc_complex(size_t(ld * used)));
-  if (!in || !spectra) throw std::bad_alloc();
-  auto* spectra_data = reinterpret_cast<std::complex<double>*>(spectra.get());
-  Eigen::Map<const Eigen::MatrixXcd, 0, Eigen::OuterStride<>> S(spectra_data, lines, used,
-                                                                Eigen::OuterStride<>(ld));
-  const fftw_plan plan = r2c_plan(int(n));
+  s.ld = (s.lines + 3) / 4 * 4;
+  s.in.reset(fftw_alloc_real(size_t(n)));
+  s.spectra.reset(fftw_alloc_complex(size_t(s.ld * used)));
+  if (!s.in || !s.spectra) throw std::bad_alloc();
+  s.plan = r2c_plan(int(n));
 
-  std::vector<std::pair<Eigen::Index, Eigen::Index>> pairs;  // (row, col) positions in `channels`
   for (Eigen::Index c : cols)
-    for (Eigen::Index rr : rows) pairs.emplace_back(r.auto_index(rr), r.auto_index(c));
-  r.cross = Eigen::MatrixXcd::Zero(lines, Eigen::Index(pairs.size()));
-  r.auto_spectra = Eigen::MatrixXd::Zero(lines, used);
+    for (Eigen::Index rr : rows) s.pairs.emplace_back(r.auto_index(rr), r.auto_index(c));
+  r.cross = Eigen::MatrixXcd::Zero(s.lines, Eigen::Index(s.pairs.size()));
+  r.auto_spectra = Eigen::MatrixXd::Zero(s.lines, used);
+  s.pending.resize(size_t(used));
+}
 
-  for (int k = 0; k < r.averages; ++k) {
-    const Eigen::Index start = Eigen::Index(k) * r.step;
+WelchAccumulator::~WelchAccumulator() = default;
+WelchAccumulator::WelchAccumulator(WelchAccumulator&&) noexcept = default;
+WelchAccumulator& WelchAccumulator::operator=(WelchAccumulator&&) noexcept = default;
+
+Eigen::Index WelchAccumulator::samples() const { return state_->seen; }
+int WelchAccumulator::segments() const { return state_->r.averages; }
+
+void WelchAccumulator::add(const ChannelSamples& x) {
+  State& s = *state_;
+  WelchResult& r = s.r;
+  if (x.channels() != s.channels)
+    throw std::invalid_argument("welch_spectra: a piece of " + std::to_string(x.channels()) + " channels, " +
+                                std::to_string(s.channels) + " expected");
+  const Eigen::Index n = s.n, used = Eigen::Index(r.channels.size()), length = x.samples();
+  const Eigen::Index end = s.seen + length;
+  // Sample g (counted from the first add) of used channel u: kept from earlier pieces, or in x.
+  auto at = [&](Eigen::Index u, Eigen::Index g) {
+    return g < s.seen ? s.pending[size_t(u)][size_t(g - s.pending_first)]
+                      : x.channel(r.channels[size_t(u)])[g - s.seen];
+  };
+  Eigen::Map<const Eigen::MatrixXcd, 0, Eigen::OuterStride<>> S(
+      reinterpret_cast<const std::complex<double>*>(s.spectra.get()), s.lines, used, Eigen::OuterStride<>(s.ld));
+  for (; s.next + n <= end; s.next += r.step) {
+    const Eigen::Index start = s.next;
     for (Eigen::Index u = 0; u < used; ++u) {
-      const float* p = x.channel(r.channels[size_t(u)]) + start;
-      const double* w = own[size_t(u)].size() ? own[size_t(u)].data() : common.data();
-      double* b = in.get();
-      for (Eigen::Index i = 0; i < n; ++i) b[i] = w[i] * double(p[i]);
-      fftw_complex* out = spectra.get() + u * ld;
-      fftw_execute_dft_r2c(plan, b, out);
+      const double* w = s.own[size_t(u)].size() ? s.own[size_t(u)].data() : s.common.data();
+      double* b = s.in.get();
+      // The part of the segment kept from earlier pieces, then the part in x.
+      Eigen::Index i = 0;
+      for (; i < n && start + i < s.seen; ++i) b[i] = w[i] * double(at(u, start + i));
+      if (i < n) {
+        const float* p = x.channel(r.channels[size_t(u)]) + (start + i - s.seen);
+        for (Eigen::Index k = 0; i < n; ++i, ++k) b[i] = w[i] * double(p[k]);
+      }
+      fftw_complex* out = s.spectra.get() + u * s.ld;
+      fftw_execute_dft_r2c(s.plan, b, out);
       // A NaN or Inf sample makes the 0 Hz bin (Σ w x, with 0 · Inf = NaN) non-finite: one
       // test per segment instead of one per sample. Then find the sample to name it.
       if (!std::isfinite(out[0][0])) {
-        for (Eigen::Index i = 0; i < n; ++i)
-          if (!std::isfinite(p[i]))
+        for (Eigen::Index k = 0; k < n; ++k)
+          if (!std::isfinite(at(u, start + k)))
             throw std::invalid_argument("channel " + std::to_string(r.channels[size_t(u)]) +
-                                        ": sample " + std::to_string(start + i) + " is " +
-                                        precise(double(p[i])));
+                                        ": sample " + std::to_string(start + k) + " is " +
+                                        precise(double(at(u, start + k))));
         throw std::invalid_argument("channel " + std::to_string(r.channels[size_t(u)]) +
                                     ": spectrum of the segment at sample " + std::to_string(start) +
                                     " is not finite");
       }
     }
-    for (size_t q = 0; q < pairs.size(); ++q)
+    for (size_t q = 0; q < s.pairs.size(); ++q)
       r.cross.col(Eigen::Index(q)).noalias() +=
-          S.col(pairs[q].first).conjugate().cwiseProduct(S.col(pairs[q].second));
+          S.col(s.pairs[q].first).conjugate().cwiseProduct(S.col(s.pairs[q].second));
     for (Eigen::Index u = 0; u < used; ++u) r.auto_spectra.col(u) += S.col(u).cwiseAbs2();
+    ++r.averages;
   }
+  // Keep what the next segment needs: samples [next, end), fewer than n.
+  const Eigen::Index keep_first = std::min(s.next, end);
+  for (Eigen::Index u = 0; u < used; ++u) {
+    std::vector<float> kept(size_t(end - keep_first));
+    for (Eigen::Index g = keep_first; g < end; ++g) kept[size_t(g - keep_first)] = at(u, g);
+    s.pending[size_t(u)] = std::move(kept);
+  }
+  s.pending_first = keep_first;
+  s.seen = end;
+}
 
+WelchResult WelchAccumulator::result() const {
+  const State& s = *state_;
+  if (s.r.averages == 0)
+    throw std::invalid_argument("WelchOptions::segment_length = " + std::to_string(s.n) +
+                                ": longer than the data (" + std::to_string(s.seen) + " samples)");
+  WelchResult r = s.r;
+  r.samples_used = Eigen::Index(r.averages - 1) * r.step + s.n;
   // One-sided density: 2 / (fs S2 K), except the 0 Hz line and (N even) the Nyquist line,
   // which have no negative-frequency twin.
   Eigen::VectorXd scale = Eigen::VectorXd::Constant(
-      lines, 2.0 / (sample_rate_hz * r.window.sum_squares * double(r.averages)));
+      s.lines, 2.0 / (s.fs * r.window.sum_squares * double(r.averages)));
   scale(0) *= 0.5;
-  if (n % 2 == 0) scale(lines - 1) *= 0.5;
+  if (s.n % 2 == 0) scale(s.lines - 1) *= 0.5;
   r.cross = scale.asDiagonal() * r.cross;
   r.auto_spectra = scale.asDiagonal() * r.auto_spectra;
   return r;
+}
+
+WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
+                          const std::vector<Eigen::Index>& rows,
+                          const std::vector<Eigen::Index>& cols, const WelchOptions& options,
+                          const std::vector<std::optional<WindowOptions>>& channel_windows) {
+  WelchAccumulator accumulator(x.channels(), sample_rate_hz, rows, cols, options, channel_windows);
+  accumulator.add(x);
+  return accumulator.result();
 }
 
 WelchResult welch_psd(const std::vector<float>& x, double sample_rate_hz,

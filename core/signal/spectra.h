@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -21,6 +22,9 @@ class ChannelSamples {
   // One row per channel (the layout of data::SampleBlock::samples mapped with
   // Eigen::Map<const RowMajorMatrixXf>(p, channels, samples)).
   ChannelSamples(const Eigen::Ref<const RowMajorMatrixXf>& channels);  // NOLINT
+  // Channel c at channels[c], `samples` each; a null pointer for a channel that is never
+  // read (not among the rows and columns asked for).
+  ChannelSamples(std::vector<const float*> channels, Eigen::Index samples);
   // `count` channels of `samples` each at data + c * stride.
   ChannelSamples(const float* data, Eigen::Index count, Eigen::Index samples, Eigen::Index stride);
 
@@ -93,6 +97,37 @@ WelchResult welch_spectra(const ChannelSamples& x, double sample_rate_hz,
                           const std::vector<Eigen::Index>& rows,
                           const std::vector<Eigen::Index>& cols, const WelchOptions& options,
                           const std::vector<std::optional<WindowOptions>>& channel_windows = {});
+
+// Welch's method fed piece by piece, for records longer than memory: the channels' samples
+// arrive in consecutive pieces of any length; each segment is transformed as soon as its
+// last sample has arrived, and only the samples of the next unfinished segment are kept
+// (fewer than segment_length per channel). welch_spectra is one add() of all the data, and
+// the result does not depend on how the samples were cut into pieces.
+class WelchAccumulator {
+ public:
+  // `channels`: the channel count of every piece; the rest as welch_spectra. Throws what
+  // welch_spectra throws for the options, the sample rate, the indices and the windows.
+  WelchAccumulator(Eigen::Index channels, double sample_rate_hz, const std::vector<Eigen::Index>& rows,
+                   const std::vector<Eigen::Index>& cols, const WelchOptions& options,
+                   const std::vector<std::optional<WindowOptions>>& channel_windows = {});
+  ~WelchAccumulator();
+  WelchAccumulator(WelchAccumulator&&) noexcept;
+  WelchAccumulator& operator=(WelchAccumulator&&) noexcept;
+
+  // The next samples of every channel (x.channels() as constructed, else
+  // std::invalid_argument). A NaN or Inf sample inside a segment throws
+  // std::invalid_argument naming the channel and the sample, counted from the first add().
+  void add(const ChannelSamples& x);
+  Eigen::Index samples() const;  // added so far, per channel
+  int segments() const;          // transformed so far
+  // The averaged spectra of the segments so far. Throws std::invalid_argument when fewer
+  // samples than one segment were added.
+  WelchResult result() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
 
 // One-sided PSD (unit²/Hz) of one channel: welch_spectra with rows = cols = {0}.
 // Same preconditions and throws.

@@ -145,6 +145,11 @@
         <durability><kind>VOLATILE</kind></durability>
         <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
       </qos>
+      <!-- A writer whose 128 samples are all unacknowledged blocks until the reader's
+           ACKNACK, which the reader sends on a heartbeat: at Fast DDS' 3 s default a reply
+           of thousands of chunks stalled seconds at a time (measured: a 118 MB export in
+           10.9-26.3 s; with 50 ms, 3.8-4.0 s, and 10 ms is no faster). -->
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_writer>
     <data_reader profile_name="bulk_reader">

@@ -117,7 +117,7 @@ std::vector<RunListing> IngestClient::list_runs_lab(std::vector<Shard>* shards, 
   return out;
 }
 
-core::io::TimeHistory IngestClient::read_run(const std::string& run_id, const ProgressFn& progress) {
+RunListing IngestClient::locate(const std::string& run_id) {
   // Which shard holds it, and the run's size, so the samples can be placed as they stream in.
   std::vector<Shard> shards;
   size_t unanswered = 0;
@@ -143,29 +143,151 @@ core::io::TimeHistory IngestClient::read_run(const std::string& run_id, const Pr
     throw std::invalid_argument("run '" + run_id + "' is stored in " + std::to_string(partitions.size()) +
                                 " partitions (" + names + "): choose one with --partition");
   }
-  const RunListing& listing = chosen != holders.end() ? *chosen : holders.front();
+  return chosen != holders.end() ? *chosen : holders.front();
+}
+
+void IngestClient::read_range(const RunListing& listing, uint64_t first, uint64_t count,
+                              const std::function<void(const core::data::SampleBlock&)>& on_block) {
+  const std::string& run_id = listing.spec.run_id;
+  services::RequestClient::Callbacks cb;
+  cb.on_data = [&](const msg::DataChunk& c) {
+    core::data::SampleBlock b = services::from_msg(c.block());
+    if (b.channel_count != listing.spec.channels.size())
+      throw std::runtime_error("run " + run_id + ": block with " + std::to_string(b.channel_count) +
+                               " channels, the run has " + std::to_string(listing.spec.channels.size()));
+    on_block(b);
+  };
+  const json body{{"run_id", run_id},
+                  {"first_sample", first},
+                  {"sample_count", count},
+                  {services::kToInstanceKey, listing.shard.instance}};
+  msg::Reply r = client_in(listing.shard.partition).call("read_run", body.dump(), ms(timeout_s_), cb);
+  if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
+  if (r.status() != msg::REPLY_OK) throw std::runtime_error("ingest: " + r.message());
+}
+
+core::io::TimeHistory IngestClient::read_run(const std::string& run_id, const ProgressFn& progress) {
+  const RunListing listing = locate(run_id);
   core::io::TimeHistory th;
   th.spec = listing.spec;
   th.samples.assign(th.spec.channels.size(), std::vector<float>(listing.samples));
   uint64_t received = 0;
-  services::RequestClient::Callbacks cb;
-  cb.on_data = [&](const msg::DataChunk& c) {
-    core::data::SampleBlock b = services::from_msg(c.block());
-    if (b.channel_count != th.samples.size())
-      throw std::runtime_error("run " + run_id + ": block with " + std::to_string(b.channel_count) +
-                               " channels, the run has " + std::to_string(th.samples.size()));
+  read_range(listing, 0, listing.samples, [&](const core::data::SampleBlock& b) {
     place(th, b, 0, listing.samples);
     received += b.sample_count;
     if (progress) progress(double(received) / double(std::max<uint64_t>(1, listing.samples)));
-  };
-  const json body{{"run_id", run_id}, {services::kToInstanceKey, listing.shard.instance}};
-  msg::Reply r = client_in(listing.shard.partition).call("read_run", body.dump(), ms(timeout_s_), cb);
-  if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
-  if (r.status() != msg::REPLY_OK) throw std::runtime_error("ingest: " + r.message());
+  });
   if (received < listing.samples)
     throw std::runtime_error("run " + run_id + ": received " + std::to_string(received) +
                              " of " + std::to_string(listing.samples) + " samples");
   return th;
+}
+
+namespace {
+
+// Fills samples [first, first + count) of `channels` (out[j] of channels[j]) from the
+// blocks overlapping them, given in order of first_sample as the store and the ingest
+// service give them: a block of another source holding samples already filled is skipped,
+// a hole between blocks is an error naming the run and the sample.
+class RangeFiller {
+ public:
+  RangeFiller(const std::string& run_id, uint64_t first, uint64_t count, std::span<const int> channels,
+              std::vector<std::vector<float>>& out)
+      : run_id_(run_id), first_(first), end_(first + count), next_(first), channels_(channels), out_(out) {
+    out.resize(channels.size());
+    for (auto& o : out) o.resize(count);
+  }
+  void add(const core::data::SampleBlock& b) {
+    const uint64_t block_end = b.first_sample + b.sample_count;
+    if (block_end <= next_ || next_ >= end_) return;
+    if (b.first_sample > next_) hole(b.first_sample);
+    const uint64_t to = std::min(block_end, end_);
+    for (size_t j = 0; j < channels_.size(); ++j) {
+      float* o = out_[j].data() + (next_ - first_);
+      const auto c = uint32_t(channels_[j]);
+      for (uint64_t k = next_; k < to; ++k) *o++ = b.at(c, uint32_t(k - b.first_sample));
+    }
+    next_ = to;
+  }
+  void finish() const {
+    if (next_ < end_) hole(end_);
+  }
+
+ private:
+  [[noreturn]] void hole(uint64_t until) const {
+    throw std::runtime_error("run " + run_id_ + ": samples " + std::to_string(next_) + " to " +
+                             std::to_string(until - 1) + " did not arrive");
+  }
+  const std::string& run_id_;
+  uint64_t first_, end_, next_;
+  std::span<const int> channels_;
+  std::vector<std::vector<float>>& out_;
+};
+
+// A stored run read as the blocks overlapping each range: a store's or an ingest shard's.
+class BlockRunSource : public core::io::SampleSource {
+ public:
+  BlockRunSource(core::data::RunSpec spec, uint64_t samples) : spec_(std::move(spec)), samples_(samples) {}
+  const core::data::RunSpec& spec() const final { return spec_; }
+  uint64_t sample_count() const final { return samples_; }
+  void read(uint64_t first, uint64_t count, std::span<const int> channels,
+            std::vector<std::vector<float>>& out) final {
+    check_read(first, count, channels);
+    RangeFiller fill(spec_.run_id, first, count, channels, out);
+    if (count == 0) return;
+    blocks(first, count, [&](const core::data::SampleBlock& b) { fill.add(b); });
+    fill.finish();
+  }
+
+ protected:
+  // Every block overlapping samples [first, first + count), in order of first_sample.
+  virtual void blocks(uint64_t first, uint64_t count,
+                      const std::function<void(const core::data::SampleBlock&)>& each) = 0;
+
+ private:
+  core::data::RunSpec spec_;
+  uint64_t samples_;
+};
+
+class StoreRunSource : public BlockRunSource {
+ public:
+  StoreRunSource(storage::Store& store, const storage::StoredRun& run)
+      : BlockRunSource(run.spec, run.samples), store_(store) {}
+
+ private:
+  void blocks(uint64_t first, uint64_t count,
+              const std::function<void(const core::data::SampleBlock&)>& each) override {
+    for (const auto& b : store_.read_blocks(spec().run_id, first, count)) each(b);
+  }
+  storage::Store& store_;
+};
+
+// The ingest service's run, one "read_run" request per piece.
+class IngestRunSource : public BlockRunSource {
+ public:
+  IngestRunSource(IngestClient& client, RunListing listing)
+      : BlockRunSource(listing.spec, listing.samples), client_(client), listing_(std::move(listing)) {}
+
+ private:
+  void blocks(uint64_t first, uint64_t count,
+              const std::function<void(const core::data::SampleBlock&)>& each) override {
+    client_.read_range(listing_, first, count, each);
+  }
+  IngestClient& client_;
+  RunListing listing_;
+};
+
+}  // namespace
+
+std::unique_ptr<core::io::SampleSource> IngestClient::open_run(const std::string& run_id) {
+  return std::make_unique<IngestRunSource>(*this, locate(run_id));
+}
+
+std::unique_ptr<core::io::SampleSource> open_run_store(storage::Store& store, const std::string& run_id,
+                                                       const std::string& store_name) {
+  auto run = store.find_run(run_id);
+  if (!run) throw std::invalid_argument("no run '" + run_id + "' in " + store_name);
+  return std::make_unique<StoreRunSource>(store, *run);
 }
 
 std::vector<RunListing> list_runs_store(const std::string& store) {
@@ -185,6 +307,12 @@ AnalysisRunSource::AnalysisRunSource(Participant& participant, const AnalysisSer
 }
 
 AnalysisRunSource::~AnalysisRunSource() = default;
+
+std::unique_ptr<core::io::SampleSource> AnalysisRunSource::open(const std::string& run_id) {
+  if (store_->find_run(run_id)) return open_run_store(*store_, run_id, store_path_);
+  if (!ingest_) ingest_ = std::make_unique<IngestClient>(participant_, ingest_timeout_s_);
+  return ingest_->open_run(run_id);
+}
 
 core::io::TimeHistory AnalysisRunSource::read(const std::string& run_id, const ProgressFn& progress) {
   if (store_->find_run(run_id)) return read_run_store(store_path_, run_id, progress);

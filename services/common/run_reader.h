@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/io/sample_source.h"
 #include "core/io/time_history.h"
 #include "services/common/run_json.h"
 
@@ -44,6 +45,17 @@ class IngestClient {
   // when several do. Throws std::invalid_argument when none does, or when shards of
   // several other partitions do (naming them: choose one with --partition).
   core::io::TimeHistory read_run(const std::string& run_id, const ProgressFn& progress = {});
+  // The same run as a source read range by range (a "read_run" request with first_sample
+  // and sample_count per piece, addressed to the shard found here once): for analyses of
+  // runs larger than memory. The source refers to this client, which must outlive it.
+  // Throws as read_run.
+  std::unique_ptr<core::io::SampleSource> open_run(const std::string& run_id);
+  // The listing of `run_id` by the shard read_run reads it from (throws as read_run).
+  RunListing locate(const std::string& run_id);
+  // Samples [first, first + count) of the run of `listing` (from locate): every block
+  // overlapping them, to `on_block` in order as it arrives. Throws as read_run.
+  void read_range(const RunListing& listing, uint64_t first, uint64_t count,
+                  const std::function<void(const core::data::SampleBlock&)>& on_block);
 
  private:
   // The client in `partition` (this participant's own when equal), made and connected once.
@@ -61,6 +73,11 @@ std::vector<RunListing> list_runs_store(const std::string& store);
 std::string read_result_store(const std::string& store, const std::string& result_id);
 core::io::TimeHistory read_run_store(const std::string& store, const std::string& run_id,
                                      const ProgressFn& progress = {});
+// Run `run_id` of an open store as a source read range by range (Store::read_blocks per
+// piece). The source refers to `store`, which must outlive it. Throws
+// std::invalid_argument naming the run and the store when it has no such run.
+std::unique_ptr<core::io::SampleSource> open_run_store(storage::Store& store, const std::string& run_id,
+                                                       const std::string& store_name);
 
 // Where an analysis service (modald, servod) gets a run: from its own store file when the
 // run was recorded there, else from the ingest service over DDS (DESIGN.md, data path step
@@ -80,6 +97,10 @@ class AnalysisRunSource {
   // Throws std::invalid_argument when no store and no ingest service has the run, and
   // services::TimeoutError when the ingest service does not answer.
   core::io::TimeHistory read(const std::string& run_id, const ProgressFn& progress = {});
+  // The same run as a source read range by range, for analyses that stream it
+  // (core::modal::fit_modes): memory stays a piece whatever the run's length. The source
+  // refers to this object, which must outlive it. Throws as read().
+  std::unique_ptr<core::io::SampleSource> open(const std::string& run_id);
   storage::Store& store() { return *store_; }
 
  private:

@@ -100,8 +100,13 @@ IngestService::IngestService(Participant& p, const IngestOptions& o)
   // stores run descriptions (rare, and waits for the writer's lock up to busy_timeout),
   // the store writer stores blocks. Reads see every commit of either (WAL).
   store_ = storage::open_sqlite_store(o.store, so);
-  commit_store_ = storage::open_sqlite_store(o.store, so);
   serve_store_ = storage::open_sqlite_store(o.store, so);
+  checkpoint_store_ = storage::open_sqlite_store(o.store, so);
+  // The writer's commits leave checkpoints to the checkpointer thread (its own connection):
+  // a checkpoint copies the WAL's 64 MiB into the file, and the commit waiting for it held
+  // every acknowledgement back meanwhile.
+  so.checkpoint_on_commit = false;
+  commit_store_ = storage::open_sqlite_store(o.store, so);
   for (const auto& r : store_->list_runs()) runs_known_[r.spec.run_id] = r.spec;
   acks_ = p.writer(p.topic<msg::IngestAckPubSubType>(kAcksTopic), "state_writer");
   runs_ = p.reader(p.topic<msg::RunSpecPubSubType>(kRunsTopic), "state_reader");
@@ -304,6 +309,14 @@ void IngestService::take_batch() {
     if (!info.valid_data) continue;
     const auto taken = Clock::now();
     core::data::SampleBlock b = take_from_msg(m);
+    // Its samples go back to `m` when this block is done with (encoded or refused): the
+    // next take deserialises into a buffer of the right size instead of a new one, which
+    // it would zero-fill first.
+    struct GiveBack {
+      std::vector<float>& to;
+      std::vector<float>& from;
+      ~GiveBack() { to.swap(from); }
+    } give_back{m.samples(), b.samples};
     const Key key{b.run_id, b.source};
     auto run = runs_known_.find(b.run_id);
     if (run == runs_known_.end()) {
@@ -335,7 +348,9 @@ void IngestService::take_batch() {
     batch.sent_ns.push_back(m.sent_time_ns());
     batch.taken.push_back(taken);
     batch.bytes += b.samples.size() * sizeof(float);
-    batch.blocks.push_back(std::move(b));
+    // Encoded (and its CRC computed) here, not on the store writer's thread, which then
+    // only inserts and commits.
+    batch.blocks.push_back(storage::prepare_block(b));
   }
   if (batch.blocks.empty()) return;
   const size_t n = batch.blocks.size();
@@ -437,7 +452,7 @@ void IngestService::store_writer() {
 void IngestService::commit(Batch& batch) {
   storage::PutResult r;
   try {
-    r = commit_store_->put_blocks(batch.blocks);
+    r = commit_store_->put_prepared_blocks(batch.blocks);
   } catch (const std::exception& e) {
     // Nothing of this batch is stored; the client keeps its blocks and re-sends them.
     // Batches already queued behind it are still tried: each stands or falls alone, and
@@ -466,16 +481,50 @@ void IngestService::commit(Batch& batch) {
     receive_latency_.add(std::chrono::duration<double, std::milli>(now_steady - t).count());
   // Only now: an ack promises that its blocks survive a kill -9 (docs/storage.md).
   for (const Key& key : batch.keys) publish_ack(commit_store_.get(), key, msg::ACK_OK, "");
+  {
+    std::lock_guard lock(checkpoint_mutex_);
+    ++commits_since_checkpoint_;
+  }
+  checkpoint_cv_.notify_one();
+}
+
+void IngestService::checkpointer() {
+  auto last_failure = Clock::now() - std::chrono::seconds(60);
+  for (;;) {
+    {
+      std::unique_lock lock(checkpoint_mutex_);
+      checkpoint_cv_.wait(lock, [&] { return commits_since_checkpoint_ > 0 || checkpointer_stop_; });
+      if (checkpointer_stop_) return;
+      commits_since_checkpoint_ = 0;
+    }
+    try {
+      checkpoint_store_->checkpoint();
+    } catch (const std::exception& e) {
+      // The commits go on (the WAL grows until a commit checkpoints, docs/storage.md);
+      // a store that cannot be written fails them, and says so, anyway.
+      if (Clock::now() - last_failure > std::chrono::seconds(10)) spdlog::warn("checkpoint: {}", e.what());
+      last_failure = Clock::now();
+    }
+  }
 }
 
 void IngestService::stop_writer() {
-  if (!writer_.joinable()) return;
-  {
-    std::lock_guard lock(queue_mutex_);
-    writer_stop_ = true;
+  if (writer_.joinable()) {
+    {
+      std::lock_guard lock(queue_mutex_);
+      writer_stop_ = true;
+    }
+    queue_cv_.notify_all();
+    writer_.join();
   }
-  queue_cv_.notify_all();
-  writer_.join();
+  if (checkpointer_.joinable()) {
+    {
+      std::lock_guard lock(checkpoint_mutex_);
+      checkpointer_stop_ = true;
+    }
+    checkpoint_cv_.notify_all();
+    checkpointer_.join();
+  }
 }
 
 void IngestService::run() {
@@ -484,6 +533,11 @@ void IngestService::run() {
     writer_stop_ = false;
   }
   writer_ = std::thread([this] { store_writer(); });
+  {
+    std::lock_guard lock(checkpoint_mutex_);
+    checkpointer_stop_ = false;
+  }
+  checkpointer_ = std::thread([this] { checkpointer(); });
   auto last_desc = Clock::now() - std::chrono::seconds(1);
   while (!stopping()) {
     if (Clock::now() - last_desc > std::chrono::milliseconds(100)) {

@@ -105,7 +105,7 @@ class IngestService {
   };
   // Checked blocks on their way to one store transaction.
   struct Batch {
-    std::vector<core::data::SampleBlock> blocks;
+    std::vector<storage::PreparedBlock> blocks;  // checked and encoded on the take thread
     std::vector<int64_t> sent_ns;  // publication times (client, CLOCK_REALTIME)
     std::vector<std::chrono::steady_clock::time_point> taken;  // take times
     std::set<Key> keys;            // (run, source) pairs to acknowledge after the commit
@@ -130,6 +130,7 @@ class IngestService {
   std::unique_ptr<storage::Store> store_;         // take thread: descriptions, rejections
   std::unique_ptr<storage::Store> commit_store_;  // store-writer thread: blocks, their acks
   std::unique_ptr<storage::Store> serve_store_;   // reader connection (request thread)
+  std::unique_ptr<storage::Store> checkpoint_store_;  // checkpointer thread
   std::unique_ptr<RequestServer> server_;
   eprosima::fastdds::dds::DataReader* runs_ = nullptr;
   eprosima::fastdds::dds::DataReader* channels_ = nullptr;
@@ -168,6 +169,14 @@ class IngestService {
   size_t pending_bytes_ = 0;  // queue_ + the batch being committed
   bool writer_stop_ = false;  // commit what is queued, then end
   std::thread writer_;
+  // The checkpointer: moves committed pages from the WAL into the store file on its own
+  // connection after each commit, so the writer's commits never wait for it (docs/storage.md).
+  void checkpointer();
+  std::mutex checkpoint_mutex_;
+  std::condition_variable checkpoint_cv_;
+  uint64_t commits_since_checkpoint_ = 0;
+  bool checkpointer_stop_ = false;
+  std::thread checkpointer_;
   struct PendingDescriptions;
   std::unique_ptr<PendingDescriptions> pending_;
   void record_identity(const std::string& run, const std::string& subject, bool wrote);

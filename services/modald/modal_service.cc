@@ -50,9 +50,9 @@ core::modal::FitOptions fit_options_from_json(const json& b) {
   return o;
 }
 
-json fit_request(const core::io::TimeHistory& history, const modal::FitOptions& options,
+json fit_request(core::io::SampleSource& samples, const modal::FitOptions& options,
                  const std::string& run, bool include_frfs, const modal::FitProgress& progress) {
-  const modal::FitResult r = modal::fit_modes(history, options, run, progress);
+  const modal::FitResult r = modal::fit_modes(samples, options, run, progress);
   json out = modal::fit_result_json(r, include_frfs);
   if (!run.empty()) out["run_id"] = run;
   return out;
@@ -74,11 +74,12 @@ ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
     const std::string run = body.value("run_id", "");
     if (run.empty()) throw std::invalid_argument("fit request: 'run_id' is missing");
     const modal::FitOptions options = fit_options_from_json(body);
-    ctx.progress(0, "reading run " + run);
-    const core::io::TimeHistory history =
-        state_->runs.read(run, [&](double f) { ctx.progress(float(0.2 * f), "reading run " + run); });
-    json result = fit_request(history, options, run, body.value("include_frfs", false),
-                              [&](double f, const std::string& stage) { ctx.progress(float(0.2 + 0.75 * f), stage); });
+    ctx.progress(0, "finding run " + run);
+    // Streamed piece by piece from the store or the ingest shard: a run larger than this
+    // host's memory fits too.
+    const auto samples = state_->runs.open(run);
+    json result = fit_request(*samples, options, run, body.value("include_frfs", false),
+                              [&](double f, const std::string& stage) { ctx.progress(float(0.05 + 0.9 * f), stage); });
     storage::StoredResult stored;
     stored.kind = "fit";
     stored.source = "run:" + run;

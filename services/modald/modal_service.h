@@ -24,9 +24,10 @@ class RequestServer;
 // The options of a fit request body; throws std::invalid_argument naming the key.
 core::modal::FitOptions fit_options_from_json(const nlohmann::json& body);
 
-// Fits `history` and returns the result JSON (with the FRFs when include_frfs).
-// Throws std::invalid_argument for a bad request (the message names run, field, value).
-nlohmann::json fit_request(const core::io::TimeHistory& history, const core::modal::FitOptions& options,
+// Fits the run `samples` streams (core::modal::fit_modes) and returns the result JSON
+// (with the FRFs when include_frfs). Throws std::invalid_argument for a bad request (the
+// message names run, field, value).
+nlohmann::json fit_request(core::io::SampleSource& samples, const core::modal::FitOptions& options,
                            const std::string& run, bool include_frfs,
                            const core::modal::FitProgress& progress = {});
 

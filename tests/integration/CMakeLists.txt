@@ -3,7 +3,7 @@
 add_executable(integration_test data_path_test.cc ingest_protocol_test.cc cli_test.cc
   servo_test.cc reduce_test.cc fit_test.cc synth_test.cc bad_input_test.cc security_test.cc camera_test.cc
   scale_out_test.cc shards_test.cc)
-target_link_libraries(integration_test PRIVATE modalab_services_common modalab_storage modalab_camera
+target_link_libraries(integration_test PRIVATE modalab_services_common modalab_storage modalab_camera SQLite::SQLite3
   GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)
 target_compile_definitions(integration_test PRIVATE MODALAB_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
   MODALAB_SHARED_DATA="${MODALAB_SHARED_DATA}" MODALAB_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -1,6 +1,7 @@
 // The data path as separate processes on loopback (DESIGN.md "The data path"):
 // modalab-acquire -> modalab-ingestd -> store -> modalab export, with crashes.
 #include <signal.h>
+#include <sqlite3.h>
 
 #include <cstring>
 #include <fstream>
@@ -356,11 +357,18 @@ TEST_F(DataPath, ADamagedWalIsRefusedAtOpenAndTheRecoveredStoreTakesTheRunAgain)
   auto a = dds();
   a.insert(a.end(), {"replay", path("input.uff"), "--run", "wal1", "--realtime", "--source", "stand-pc"});
   {
+    // A reader holding one snapshot all along (an export or an analysis reading while the
+    // stand records): no checkpoint passes it, so the WAL keeps every frame of the stream
+    // (without it ingestd's checkpointer keeps the WAL a commit or two long).
+    sqlite3* reader = nullptr;
+    ASSERT_EQ(sqlite3_open_v2(store().c_str(), &reader, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(reader, "BEGIN; SELECT count(*) FROM runs;", nullptr, nullptr, nullptr), SQLITE_OK);
     services::ChildProcess acquire(bin("modalab-acquire"), a, path("acquire-1.log"));
     std::this_thread::sleep_for(4s);
     kill_ingest();
     acquire.signal(SIGKILL);
     acquire.wait(10s);
+    sqlite3_close(reader);  // read-only: closing it checkpoints nothing
   }
   // Flip one byte of the page image in a frame three quarters into the WAL.
   const std::string wal = store() + "-wal";

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 
 #include "core/io/uff.h"
 #include "core/modal/uff_modes.h"
@@ -115,6 +116,61 @@ TEST_F(FitService, RemoteFitOfAStreamedRunEqualsTheOfflineFitAndFindsTheRigsMode
   ASSERT_TRUE(stored.has_value());
   EXPECT_EQ(stored->source, "run:shaker1");
   EXPECT_EQ(json::parse(stored->json)["modes"].size(), exact.size());
+}
+
+// The peak resident memory (bytes) of a running process, VmHWM of /proc/PID/status.
+uint64_t peak_rss_bytes(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::stoull(line.substr(6)) * 1024;
+  return 0;
+}
+
+// A run fitted by a modald that does not hold it (a store of its own): the samples come
+// from the shard over DDS, one "read_run" range per piece, and every estimate streams, so
+// what the fit adds to the service's memory is a piece (16 MB), the reader's history of
+// chunks and the estimates, whatever the run's length. (Before, modald held the whole run,
+// then the fit's copy of its window: twice the run.) The modes are the chain's.
+TEST_F(FitService, ARunFarLargerThanTheServicesMemoryIsFittedPieceByPiece) {
+  start_ingest();
+  auto a = dds();
+  a.insert(a.end(), {"--store", path("modald.db"), "--log-level", "debug"});
+  modald_.emplace(bin("modalab-modald"), a, path("modald.log"));
+  // lumped3 at 4096 Hz for 6400 s: 4 channels × 26.2 M samples × 4 bytes = 419 MB.
+  const double seconds = 6400, fs = 4096;
+  const uint64_t run_bytes = uint64_t(seconds * fs) * 4 * 4;
+  auto acq = dds();
+  acq.insert(acq.end(), {"simulate", "lumped3", "--run", "long", "--seconds", "6400", "--fs", "4096", "--noise", "2",
+                         "--quiet"});
+  ASSERT_EQ(run("modalab-acquire", acq, nullptr, std::chrono::seconds(300)), 0);
+  const uint64_t idle = peak_rss_bytes(modald_->pid());  // started seconds ago, idle since
+  ASSERT_GT(idle, 0u);
+  // A given segment (0.0625 Hz lines: 10 or more per half-power band of the chain's modes)
+  // keeps it to two passes: the force's crest factor, then the FRFs.
+  std::string text;
+  const json r =
+      fit({"run:long", "--method", "polymax", "--band", "10:400", "--segment", "65536", "--timeout", "300"}, 0, &text);
+  ASSERT_TRUE(r.contains("modes")) << text;
+  EXPECT_EQ(r["samples_used"].get<uint64_t>(), uint64_t(seconds * fs));
+  const uint64_t peak = peak_rss_bytes(modald_->pid());
+  std::printf("modald peak RSS: %.0f MB idle, %.0f MB after fitting a run of %.0f MB\n", idle / 1e6, peak / 1e6,
+              run_bytes / 1e6);
+  // Measured: +45 MB for runs of 118 MB and more (a 16 MB piece, up to 20 MB of chunks in
+  // the reader's history, ~10 MB of spectra); a quarter of this run is twice that.
+  EXPECT_LT(peak - idle, run_bytes / 4) << "modald's peak RSS grew from " << idle / 1e6 << " to " << peak / 1e6
+                                        << " MB fitting a run of " << run_bytes / 1e6 << " MB";
+  const auto exact = exact_modes();
+  ASSERT_EQ(r["modes"].size(), exact.size()) << r["modes"].dump();
+  for (size_t k = 0; k < exact.size(); ++k) {
+    const double f = r["modes"][k]["frequency_hz"], z = r["modes"][k]["damping_ratio"];
+    EXPECT_NEAR(f, exact[k].first, 0.005 * exact[k].first) << "mode " << k + 1;
+    EXPECT_NEAR(z, exact[k].second, 0.10 * exact[k].second) << "mode " << k + 1;
+  }
+  // The samples crossed over DDS: the run is not in modald's store, its result is.
+  auto st = storage::open_sqlite_store(path("modald.db"), {});
+  EXPECT_FALSE(st->find_run("long").has_value());
+  EXPECT_TRUE(st->find_result(r["result_id"].get<std::string>()).has_value());
 }
 
 TEST_F(FitService, BadRequestsNameTheProblemAndTheServiceKeepsServing) {

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/io/sample_source.h"
 #include "core/io/uff.h"
 #include "core/modal/fit.h"
 #include "core/modal/uff_modes.h"
@@ -98,6 +99,60 @@ TEST(FitModes, SsiOnRandomResponsesAndTheUff55RoundTrip) {
   EXPECT_EQ(j["method"], "ssi");
   EXPECT_EQ(j["modes"].size(), 3u);
   EXPECT_EQ(j["modes"][0]["shape"].size(), 3u);
+}
+
+// A source that counts what a fit reads: the most samples it held at once, and how often
+// it read the run (in samples per channel).
+class CountingSource : public io::TimeHistorySource {
+ public:
+  CountingSource(const io::TimeHistory& h, uint64_t piece_bytes) : io::TimeHistorySource(h, piece_bytes) {}
+  void read(uint64_t first, uint64_t count, std::span<const int> channels,
+            std::vector<std::vector<float>>& out) override {
+    io::TimeHistorySource::read(first, count, channels, out);
+    largest_bytes = std::max(largest_bytes, count * channels.size() * sizeof(float));
+    samples_read += count * channels.size();
+  }
+  uint64_t largest_bytes = 0, samples_read = 0;
+};
+
+// Every method fits a run streamed in small pieces as it fits the run in memory (16 MB
+// pieces, one here): the estimates do not depend on the cut, and no read holds more than a
+// piece, or a free decay's window for ERA (first_sample + 5 × 40 + 2 = 203 samples).
+TEST(FitModes, EveryMethodFitsARunStreamedInSmallPiecesAsTheRunInMemory) {
+  struct Case {
+    std::string rig;
+    modal::FitMethod method;
+    double seconds, fs, noise;
+  };
+  for (const Case& c : {Case{"lumped3", modal::FitMethod::kPolymax, 40, 1024, 2},
+                        Case{"impact3", modal::FitMethod::kPolymax, 20, 2048, 1},
+                        Case{"lumped3", modal::FitMethod::kSsiCov, 60, 1024, 2},
+                        Case{"lumped3", modal::FitMethod::kEra, 40, 1024, 2},
+                        Case{"decay3", modal::FitMethod::kEra, 4, 2048, 0}}) {
+    SCOPED_TRACE(c.rig + " " + modal::to_string(c.method));
+    const io::TimeHistory h = simulate(c.rig, c.seconds, c.fs, c.noise);
+    modal::FitOptions o;
+    o.method = c.method;
+    o.band_hz = {10, 400};
+    const auto memory = modal::fit_modes(h, o, "r");
+    const uint64_t piece_bytes = 4096;  // 256 samples of 4 channels
+    CountingSource source(h, piece_bytes);
+    const auto streamed = modal::fit_modes(source, o, "r");
+    ASSERT_EQ(streamed.model.modes.size(), memory.model.modes.size());
+    ASSERT_FALSE(memory.model.modes.empty());
+    for (size_t k = 0; k < memory.model.modes.size(); ++k) {
+      // SSI's correlations are summed in another order (and its means removed after the
+      // sums): rounding of 1e-16 relative moves a pole by far less than 1e-9.
+      EXPECT_NEAR(streamed.model.modes[k].frequency_hz, memory.model.modes[k].frequency_hz,
+                  1e-9 * memory.model.modes[k].frequency_hz);
+      EXPECT_NEAR(streamed.model.modes[k].damping_ratio, memory.model.modes[k].damping_ratio,
+                  1e-7 * memory.model.modes[k].damping_ratio);
+    }
+    EXPECT_EQ(streamed.averages, memory.averages);
+    EXPECT_EQ(streamed.segment_length, memory.segment_length);
+    EXPECT_LE(source.largest_bytes, std::max<uint64_t>(piece_bytes, 203 * 3 * 4));
+    EXPECT_GE(source.samples_read, h.sample_count());  // the run was read, in pieces
+  }
 }
 
 TEST(FitFrfs, PolymaxOnExactFrfsRecoversTheModesAndRefusesOtherMethods) {

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "core/control/state_space.h"
+#include "core/io/sample_source.h"
 #include "core/io/time_history.h"
 #include "core/signal/frf.h"
 #include "core/signal/spectra.h"
@@ -384,6 +385,94 @@ TEST(SignalSpectra, EigenRowMajorInputMatchesVectors) {
   const WelchResult b = welch_spectra(v, 1000, {0, 2}, {1}, o);
   EXPECT_EQ(a.cross, b.cross);
   EXPECT_EQ(a.channels, (std::vector<Index>{0, 2, 1}));
+}
+
+// Welch fed piece by piece: the segments are the same whatever the cut, so the sums are
+// the same; pieces of 1 sample, of none, shorter and longer than a segment, and one piece
+// holding a segment's end and the next one's start.
+TEST(SignalSpectra, PiecesOfAnyLengthGiveTheWholeRecordsSpectra) {
+  std::mt19937 rng(11);
+  std::normal_distribution<float> g;
+  const Index n = 20000;
+  std::vector<std::vector<float>> x(3, std::vector<float>(size_t(n)));
+  for (auto& c : x)
+    for (auto& v : c) v = g(rng);
+  const WelchOptions o{.segment_length = 1024, .overlap = 0.66};
+  std::vector<std::optional<WindowOptions>> windows(3);
+  windows[1] = WindowOptions{.type = WindowType::kFlatTop};
+  const WelchResult whole = welch_spectra(x, 512, {0, 1}, {2, 0}, o, windows);
+  WelchAccumulator accumulator(3, 512, {0, 1}, {2, 0}, o, windows);
+  const std::vector<Index> cuts{1, 0, 7, 1023, 1024, 3000, 1, 5000};
+  Index at = 0;
+  for (size_t k = 0; at < n; ++k) {
+    const Index len = std::min(n - at, k < cuts.size() ? cuts[k] : Index(2500));
+    accumulator.add(ChannelSamples({x[0].data() + at, x[1].data() + at, x[2].data() + at}, len));
+    at += len;
+  }
+  EXPECT_EQ(accumulator.samples(), n);
+  const WelchResult pieces = accumulator.result();
+  EXPECT_EQ(pieces.averages, whole.averages);
+  EXPECT_EQ(pieces.samples_used, whole.samples_used);
+  // The same products summed in the same order: equal to rounding (in practice exactly).
+  EXPECT_LE((pieces.cross - whole.cross).cwiseAbs().maxCoeff(), 1e-15 * whole.cross.cwiseAbs().maxCoeff());
+  EXPECT_LE((pieces.auto_spectra - whole.auto_spectra).cwiseAbs().maxCoeff(),
+            1e-15 * whole.auto_spectra.maxCoeff());
+  // The definition by hand at one line: G_ab = 2/(fs S2 K) Σ_segments conj(X_a) X_b.
+  const Eigen::VectorXd w = make_window(o.window, o.segment_length, 512);
+  const Eigen::VectorXd w1 = make_window(*windows[1], o.segment_length, 512);  // channel 1's own
+  const Index line = 37;
+  std::complex<double> sum = 0;
+  for (int seg = 0; seg < whole.averages; ++seg) {
+    std::complex<double> xa = 0, xb = 0;
+    for (Index i = 0; i < o.segment_length; ++i) {
+      const std::complex<double> e = std::polar(1.0, -2 * std::numbers::pi * double(line * i) / double(o.segment_length));
+      xa += w1(i) * double(x[1][size_t(seg * whole.step + i)]) * e;
+      xb += w(i) * double(x[0][size_t(seg * whole.step + i)]) * e;
+    }
+    sum += std::conj(xa) * xb;
+  }
+  const std::complex<double> g10 = 2.0 * sum / (512 * whole.window.sum_squares * double(whole.averages));
+  // (1, 0): row 1 (channel 1), column 1 (channel 0) of rows {0, 1} × cols {2, 0}.
+  EXPECT_LT(std::abs(pieces.cross(line, 1 + 2 * 1) - g10), 1e-9 * std::abs(g10));
+  // A NaN in a later piece is named by its sample counted from the first piece.
+  WelchAccumulator bad(1, 512, {0}, {0}, o);
+  std::vector<float> first(3000, 1.0f), second(3000, 1.0f);
+  second[5] = std::numeric_limits<float>::quiet_NaN();
+  bad.add(ChannelSamples({first.data()}, 3000));
+  EXPECT_NE(thrown_message([&] { bad.add(ChannelSamples({second.data()}, 3000)); }).find("channel 0: sample 3005 is nan"),
+            std::string::npos);
+  WelchAccumulator short_one(1, 512, {0}, {0}, o);
+  short_one.add(ChannelSamples({first.data()}, 1000));
+  EXPECT_NE(thrown_message([&] { short_one.result(); }).find("longer than the data (1000 samples)"), std::string::npos);
+  EXPECT_NE(thrown_message([&] { short_one.add(ChannelSamples({first.data(), first.data()}, 10)); })
+                .find("a piece of 2 channels, 1 expected"),
+            std::string::npos);
+}
+
+// An FRF estimate streamed from a source in small pieces equals the one of the run in memory.
+TEST(SignalFrf, AStreamedRunGivesTheFrfsOfTheRunInMemory) {
+  sim::RigOptions ro;
+  ro.sample_rate_hz = 1024;
+  ro.noise_percent = 2;
+  const io::TimeHistory h = sim::record_time_history(*sim::make_rig("lumped3", ro), 30);
+  FrfOptions o;
+  o.welch.segment_length = 2048;
+  o.max_frequency_hz = 300;
+  const FrfEstimate memory = estimate_frf_run(h, o);
+  io::TimeHistorySource source(h, 4 * 4 * 300);  // 300 samples of 4 channels: 7 per segment
+  std::vector<double> progress;
+  const FrfEstimate streamed = estimate_frf_run(source, o, 0, 0, [&](double f) { progress.push_back(f); });
+  EXPECT_EQ(streamed.averages, memory.averages);
+  EXPECT_LE((streamed.frf.data - memory.frf.data).cwiseAbs().maxCoeff(), 1e-14 * memory.frf.data.cwiseAbs().maxCoeff());
+  EXPECT_EQ(streamed.frf.outputs, memory.frf.outputs);
+  EXPECT_GT(progress.size(), 10u);
+  EXPECT_DOUBLE_EQ(progress.back(), 1.0);
+  // From sample 5000 on: the estimate of the run's tail.
+  io::TimeHistory tail = h;
+  for (auto& c : tail.samples) c.erase(c.begin(), c.begin() + 5000);
+  const FrfEstimate from = estimate_frf_run(source, o, 5000);
+  EXPECT_LE((from.frf.data - estimate_frf_run(tail, o).frf.data).cwiseAbs().maxCoeff(),
+            1e-14 * memory.frf.data.cwiseAbs().maxCoeff());
 }
 
 // ---------------------------------------------------------------------------------------

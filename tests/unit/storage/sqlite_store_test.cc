@@ -4,6 +4,8 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <filesystem>
 #include <sqlite3.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -365,6 +367,88 @@ TEST_F(SqliteStoreTest, BadBlocksAreRejectedWithNothingOfTheBatchStored) {
   // And the good part goes in once fixed.
   EXPECT_EQ(store->put_blocks(make_blocks(run, 2, 5)).stored, 5u);
   EXPECT_EQ(store->stored_through("r1", "acq-1"), 6);
+}
+
+// Prepared blocks (checked and encoded by the caller, as the ingest take thread does) are
+// stored and read back like put_blocks' own; a header that does not fit the run or an
+// unknown run is still refused, nothing of the batch stored.
+TEST_F(SqliteStoreTest, PreparedBlocksStoreAsTheirBlocksAndWrongHeadersAreRefused) {
+  auto store = open();
+  RunSpec run = make_run("r1", 3);
+  store->put_run(run);
+  const auto blocks = make_blocks(run, 0, 4);
+  std::vector<PreparedBlock> prepared;
+  for (const auto& b : blocks) {
+    ASSERT_EQ(core::data::check_block(run, b), "");
+    prepared.push_back(prepare_block(b));
+    EXPECT_TRUE(prepared.back().block.samples.empty());
+    EXPECT_EQ(prepared.back().blob, core::data::encode_block_samples(b.channel_count, b.sample_count, b.samples));
+  }
+  EXPECT_EQ(store->put_prepared_blocks(prepared).stored, 4u);
+  EXPECT_EQ(store->put_prepared_blocks(prepared).duplicates, 4u);  // the same content again
+  const auto back = store->read_blocks("r1", 0, 4 * 256);
+  ASSERT_EQ(back.size(), 4u);
+  for (size_t i = 0; i < 4; ++i) expect_same_block(back[i], blocks[i]);
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), 3);
+
+  auto more = make_blocks(run, 4, 2);
+  std::vector<PreparedBlock> bad{prepare_block(more[0]), prepare_block(more[1])};
+  bad[1].block.channel_count = 2;
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { store->put_prepared_blocks(bad); }, &msg), Kind::kInvalid);
+  EXPECT_THAT(msg, HasSubstr("run r1 block 5 from acq-1: 2 channels of 256 samples at 2560 Hz do not fit the run "
+                             "(3 channels at 2560 Hz)"));
+  EXPECT_THAT(msg, HasSubstr("nothing of this batch was stored"));
+  bad[1] = prepare_block(more[1]);
+  bad[1].block.run_id = "r9";
+  EXPECT_EQ(error_kind([&] { store->put_prepared_blocks(bad); }, &msg), Kind::kNotFound);
+  EXPECT_THAT(msg, HasSubstr("unknown run r9"));
+  EXPECT_EQ(store->stored_through("r1", "acq-1"), 3);
+  SampleBlock short_one = more[0];
+  short_one.samples.pop_back();
+  EXPECT_THROW(prepare_block(short_one), core::data::BlockCodecError);
+}
+
+// A writer that leaves checkpoints to another connection: its commits do not move the WAL
+// into the file (the WAL grows with them), another connection's checkpoint() does, and then
+// the writer's next commit starts the WAL over; with nobody checkpointing, the commits
+// themselves checkpoint once the WAL reaches kCommitCheckpointBacklogPages, so it stays
+// bounded. The WAL's size on disk says which happened.
+TEST_F(SqliteStoreTest, CheckpointsLeftToAnotherConnectionKeepTheWalBounded) {
+  SqliteStoreOptions writer_options;
+  writer_options.checkpoint_on_commit = false;
+  writer_options.fsync_every_commit = false;  // the WAL's bookkeeping is what is tested
+  auto writer = open(writer_options);
+  auto checkpointer = open();
+  RunSpec run = make_run("r1", 64);
+  writer->put_run(run);
+  const std::string wal = path().string() + "-wal";
+  auto wal_bytes = [&] { return std::filesystem::exists(wal) ? std::filesystem::file_size(wal) : 0; };
+  // 256 samples × 64 channels × 4 bytes = 64 KiB per block (2 pages with the header); a
+  // commit of 8 writes about 21 pages (the blobs, the tables' and indexes' pages).
+  uint64_t sequence = 0;
+  auto commit_blocks = [&](int commits) {
+    for (int i = 0; i < commits; ++i, sequence += 8) writer->put_blocks(make_blocks(run, sequence, 8));
+  };
+  commit_blocks(150);  // ~3150 pages: past SQLite's default of 1000, below the backlog limit
+  const auto grown = wal_bytes();
+  EXPECT_GT(grown, uint64_t(2000) * 65536) << "the writer's commits checkpointed";
+  const CheckpointResult c = checkpointer->checkpoint();
+  EXPECT_GT(c.log_frames, 2000);
+  EXPECT_EQ(c.checkpointed_frames, c.log_frames);  // nobody was reading or writing
+  commit_blocks(1);  // starts the WAL over, truncated to journal_size_limit (64 MiB)
+  EXPECT_LE(wal_bytes(), uint64_t(64) << 20);
+  // Nobody checkpoints: the commits do at the backlog limit; the WAL never holds much more.
+  uint64_t largest = 0;
+  for (int i = 0; i < 400; ++i) {
+    commit_blocks(1);
+    largest = std::max<uint64_t>(largest, wal_bytes());
+  }
+  EXPECT_LT(largest, uint64_t(kCommitCheckpointBacklogPages + 64) * 65536 + (64 << 20));
+  EXPECT_EQ(writer->find_run("r1")->blocks, sequence);  // and every block is there
+  SqliteStoreOptions read_only;
+  read_only.read_only = true;
+  EXPECT_EQ(error_kind([&] { open(read_only)->checkpoint(); }), Kind::kReadOnly);
 }
 
 TEST_F(SqliteStoreTest, ReadOnlyOption) {
