@@ -137,6 +137,34 @@ TEST(Rig, TractionDriveEncodersAreQuantised) {
   }
 }
 
+// The throughput rig's channels are what its help says: channel c is sin(2π(10 + c)t)
+// + 0.5 sin(2π(100 + 3c)t) plus uniform noise within ±1e-3, the phase exact at every
+// block's start (generated in blocks of any length, the same samples), for hours of run.
+TEST(Rig, SyntheticChannelsAreTheirTwoSinesWithinTheNoise) {
+  sim::RigOptions o;
+  o.sample_rate_hz = 51200;
+  auto rig = sim::make_rig("synthetic:8", o);
+  std::vector<float> block;
+  uint64_t k = 0;
+  double worst = 0;
+  for (uint32_t n : {1u, 511u, 51200u, 7u, 102400u}) {
+    rig->generate(n, block);
+    ASSERT_EQ(block.size(), 8u * n);
+    for (uint32_t c = 0; c < 8; ++c)
+      for (uint32_t i = 0; i < n; ++i) {
+        const double t = double(k + i) / o.sample_rate_hz;
+        const double exact = std::sin(2 * std::numbers::pi * (10.0 + c) * t) +
+                             0.5 * std::sin(2 * std::numbers::pi * (100.0 + 3 * c) * t);
+        worst = std::max(worst, std::abs(double(block[size_t(c) * n + i]) - exact));
+      }
+    k += n;
+  }
+  // The noise (1e-3), float rounding of values up to 1.5 (1e-7) and the rotation's
+  // rounding over a block of 102 400 steps (~1e-11).
+  EXPECT_LT(worst, 1e-3 + 1e-6);
+  EXPECT_GT(worst, 0.5e-3);  // the noise is there
+}
+
 TEST(Rig, BadRigsAreNamed) {
   sim::RigOptions o;
   try {
