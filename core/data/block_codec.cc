@@ -29,6 +29,7 @@ uint32_t crc32(std::span<const uint8_t> bytes, uint32_t crc) {
   // zlib's: the same IEEE CRC-32, braided, 5.8 GB/s here against 2.1 GB/s for the
   // slicing-by-8 tables this replaced (8 MiB buffers), and the store writes and reads
   // every block through it.
+  if (bytes.empty()) return crc;  // zlib answers 0 for a null buffer, whatever crc
   return uint32_t(::crc32_z(crc, bytes.data(), bytes.size()));
 }
 
@@ -43,10 +44,10 @@ std::vector<uint8_t> encode_block_samples(uint32_t channel_count, uint32_t sampl
   put_u32(header + 4, channel_count);
   put_u32(header + 8, sample_count);
   put_u32(header + 12, crc32({payload, samples.size_bytes()}));
-  // Reserved and appended, not sized and overwritten: no zero fill of a blob of megabytes.
-  std::vector<uint8_t> out;
+  // The header, then the payload appended into reserved room: no zero fill of a blob of
+  // megabytes before it is overwritten.
+  std::vector<uint8_t> out(header, header + kHeader);
   out.reserve(kHeader + samples.size_bytes());
-  out.insert(out.end(), header, header + kHeader);
   out.insert(out.end(), payload, payload + samples.size_bytes());
   return out;
 }

@@ -394,10 +394,11 @@ FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::st
   if (free_decay && test_kind != "free_decay")
     r.warnings.push_back("no force channel" + of_run(run) + ": fitted as a free decay from the release on (test kind '" +
                          (test_kind.empty() ? std::string("unknown") : test_kind) + "'; say --test-kind to change it)");
-  // The first force channel's peak: an impact test's hits, and its crest factor says
-  // impact when the test kind does not.
-  const ChannelPeaks force = !refs.empty() && !free_decay ? peaks(h, {refs[0]}) : ChannelPeaks{};
-  const bool impact = !refs.empty() && !free_decay &&
+  // The first force channel's peak, for the FRF methods: an impact test's hits, and its
+  // crest factor says impact when the test kind does not (one pass over that channel).
+  const bool from_frfs = o.method != FitMethod::kSsiCov && !free_decay;
+  const ChannelPeaks force = from_frfs && !refs.empty() ? peaks(h, {refs[0]}) : ChannelPeaks{};
+  const bool impact = from_frfs && !refs.empty() &&
                       (test_kind == "impact" || crest_factor(force.peak[0], force.rms[0]) > 8);
   // Progress of a pass over the samples, within [from, to] of the whole fit.
   auto reading = [&](double from, double to, const std::string& stage) {

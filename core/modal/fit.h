@@ -130,8 +130,8 @@ struct FitResult {
 // Throws std::invalid_argument naming the run, the field or the value for bad requests: a
 // band above Nyquist, orders above what the data supports, too few samples for the
 // segment (fewer than 4 averages), no force channel for pLSCF, a singular force spectrum,
-// non-finite samples, an unknown channel. Numerical outcomes (no stable pole found, a
-// poor fit) are warnings in the result, not exceptions.
+// a non-finite sample in a channel the method reads, an unknown channel. Numerical
+// outcomes (no stable pole found, a poor fit) are warnings in the result, not exceptions.
 FitResult fit_modes(const io::TimeHistory& history, const FitOptions& options,
                     const std::string& run = "", const FitProgress& progress = {});
 // The same for a run read piece by piece from `source` (a store file, the ingest service),
@@ -143,7 +143,9 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& options,
 // once per estimate: pLSCF's automatic segment lengthening reads them again per pass (up
 // to 4), an impact test's hits and the force's crest factor one more channel. The same
 // result as the TimeHistory overload on the same samples, and the same throws, plus what
-// the source's read() throws.
+// the source's read() throws. (Either overload refuses a non-finite sample in a channel the
+// method reads; one in a channel it does not read, a second force channel for SSI-COV,
+// say, does not affect the fit and is not looked at.)
 FitResult fit_modes(io::SampleSource& source, const FitOptions& options, const std::string& run = "",
                     const FitProgress& progress = {});
 

@@ -422,11 +422,15 @@ FrfEstimate estimate_frf_run(const io::TimeHistory& history, const FrfOptions& o
 FrfEstimate estimate_frf_run(io::SampleSource& source, const FrfOptions& options, uint64_t first, uint64_t count,
                              const std::function<void(double)>& progress) {
   const auto& spec = source.spec();
-  if (count == 0) count = source.sample_count() - std::min(first, source.sample_count());
+  if (first > source.sample_count())
+    throw std::invalid_argument(run_label(spec) + ": the FRFs from sample " + std::to_string(first) +
+                                " lie beyond its " + std::to_string(source.sample_count()) + " samples");
+  if (count == 0) count = source.sample_count() - first;
   const SpectraFn spectra = [&](const std::vector<Index>& rows, const std::vector<Index>& cols,
                                 const std::vector<std::optional<WindowOptions>>& windows) {
     WelchAccumulator accumulator(Index(spec.channels.size()), spec.sample_rate_hz(), rows, cols, options.welch,
                                  windows);
+    accumulator.count_samples_from(Index(first));
     // Only the channels of the pairs are read; the others stay null in the piece.
     std::vector<int> read;
     for (const auto* list : {&rows, &cols})

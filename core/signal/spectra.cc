@@ -111,6 +111,7 @@ struct WelchAccumulator::State {
   // the pieces already added.
   std::vector<std::vector<float>> pending;
   Eigen::Index pending_first = 0, seen = 0, next = 0;  // next: the next segment's first sample
+  Eigen::Index message_offset = 0;  // added to sample indices in messages
 };
 
 WelchAccumulator::WelchAccumulator(Eigen::Index channels, double sample_rate_hz,
@@ -189,6 +190,7 @@ WelchAccumulator::WelchAccumulator(WelchAccumulator&&) noexcept = default;
 WelchAccumulator& WelchAccumulator::operator=(WelchAccumulator&&) noexcept = default;
 
 Eigen::Index WelchAccumulator::samples() const { return state_->seen; }
+void WelchAccumulator::count_samples_from(Eigen::Index first) { state_->message_offset = first; }
 int WelchAccumulator::segments() const { return state_->r.averages; }
 
 void WelchAccumulator::add(const ChannelSamples& x) {
@@ -226,11 +228,11 @@ void WelchAccumulator::add(const ChannelSamples& x) {
         for (Eigen::Index k = 0; k < n; ++k)
           if (!std::isfinite(at(u, start + k)))
             throw std::invalid_argument("channel " + std::to_string(r.channels[size_t(u)]) +
-                                        ": sample " + std::to_string(start + k) + " is " +
+                                        ": sample " + std::to_string(s.message_offset + start + k) + " is " +
                                         precise(double(at(u, start + k))));
         throw std::invalid_argument("channel " + std::to_string(r.channels[size_t(u)]) +
-                                    ": spectrum of the segment at sample " + std::to_string(start) +
-                                    " is not finite");
+                                    ": spectrum of the segment at sample " +
+                                    std::to_string(s.message_offset + start) + " is not finite");
       }
     }
     for (size_t q = 0; q < s.pairs.size(); ++q)

@@ -118,6 +118,9 @@ class WelchAccumulator {
   // std::invalid_argument). A NaN or Inf sample inside a segment throws
   // std::invalid_argument naming the channel and the sample, counted from the first add().
   void add(const ChannelSamples& x);
+  // Messages count samples from `first` (the index in its record of the first sample
+  // added) instead of 0. Call before the first add().
+  void count_samples_from(Eigen::Index first);
   Eigen::Index samples() const;  // added so far, per channel
   int segments() const;          // transformed so far
   // The averaged spectra of the segments so far. Throws std::invalid_argument when fewer

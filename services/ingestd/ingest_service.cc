@@ -502,8 +502,10 @@ void IngestService::checkpointer() {
     } catch (const std::exception& e) {
       // The commits go on (the WAL grows until a commit checkpoints, docs/storage.md);
       // a store that cannot be written fails them, and says so, anyway.
-      if (Clock::now() - last_failure > std::chrono::seconds(10)) spdlog::warn("checkpoint: {}", e.what());
-      last_failure = Clock::now();
+      if (Clock::now() - last_failure > std::chrono::seconds(10)) {
+        spdlog::warn("checkpoint: {}", e.what());
+        last_failure = Clock::now();
+      }
     }
   }
 }

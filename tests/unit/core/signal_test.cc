@@ -473,6 +473,14 @@ TEST(SignalFrf, AStreamedRunGivesTheFrfsOfTheRunInMemory) {
   const FrfEstimate from = estimate_frf_run(source, o, 5000);
   EXPECT_LE((from.frf.data - estimate_frf_run(tail, o).frf.data).cwiseAbs().maxCoeff(),
             1e-14 * memory.frf.data.cwiseAbs().maxCoeff());
+  // Messages count samples in the run, wherever the estimate starts.
+  io::TimeHistory bad = h;
+  bad.samples[1][9000] = std::numeric_limits<float>::quiet_NaN();
+  io::TimeHistorySource bad_source(bad, 4 * 4 * 300);
+  EXPECT_NE(thrown_message([&] { estimate_frf_run(bad_source, o, 5000); }).find("sample 9000 is nan"),
+            std::string::npos);
+  EXPECT_NE(thrown_message([&] { estimate_frf_run(bad_source, o, h.sample_count() + 1); }).find("lie beyond its"),
+            std::string::npos);
 }
 
 // ---------------------------------------------------------------------------------------
