@@ -14,6 +14,7 @@
 #include <thread>
 #include <vector>
 
+#include "../support/test_domain.h"
 #include "services/common/child_process.h"
 
 namespace modalab::testing {
@@ -27,14 +28,17 @@ class Lab : public ::testing::Test {
            ("modalab-it-" + std::to_string(getpid()) + "-" + info->name());
     std::filesystem::remove_all(dir_);
     std::filesystem::create_directories(dir_);
-    // Domain ids 60..159 by test-name hash and pid, and a partition of its own.
-    domain_ = 60 + int((std::hash<std::string>{}(name_) + unsigned(getpid())) % 100);
+    // A domain id of 60..159 no other test holds now (tried from the test-name hash and
+    // pid), and a partition of its own.
+    domain_lock_.emplace(60, 100, unsigned(std::hash<std::string>{}(name_) + unsigned(getpid())));
+    domain_ = domain_lock_->id();
     partition_ = "it-" + std::to_string(getpid()) + "-" + info->name();
   }
   void TearDown() override {
     ingest_.reset();
     if (!HasFailure()) std::filesystem::remove_all(dir_);
     else std::cerr << "test files kept in " << dir_ << "\n";
+    domain_lock_.reset();
   }
 
   static std::string bin(const std::string& name) { return std::string(MODALAB_BIN_DIR) + "/" + name; }
@@ -114,6 +118,7 @@ class Lab : public ::testing::Test {
   int domain_ = 0;
   std::string partition_;
   std::optional<services::ChildProcess> ingest_;
+  std::optional<TestDomain> domain_lock_;
   int runs_ = 0;
 };
 

@@ -12,6 +12,7 @@
 #include <set>
 #include <thread>
 
+#include "../../support/test_domain.h"
 #include "core/data/limits.h"
 #include "idl/modalabPubSubTypes.h"
 #include "services/common/dds.h"
@@ -26,7 +27,9 @@ namespace {
 
 DdsOptions test_dds() {
   DdsOptions o;
-  o.domain = 160 + int(::getpid() % 40);
+  // 160..199, one no other test process holds (held until this process ends).
+  static const modalab::testing::TestDomain domain(160, 40, unsigned(::getpid()));
+  o.domain = domain.id();
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   o.partition = std::string("rpc-") + std::to_string(::getpid()) + "-" + info->name();
   return o;
