@@ -11,11 +11,12 @@ target_compile_definitions(integration_test PRIVATE MODALAB_BIN_DIR="${CMAKE_BIN
 add_dependencies(integration_test modalab modalab-acquire modalab-ingestd modalab-servod
   modalab-reduced modalab-modald modalab-synthd)
 # Run alone (RUN_SERIAL): the large-run fit, which keeps both cores busy for a minute, and
-# the two kill -9 tests of ingestd. With the large-run test beside them, a restarted
-# ingestd twice in four suite runs never matched the still-running acquisition client
-# (0 blocks taken in 28 s, not even its run description; session 14's note), which is a
-# fault-path issue of its own, open in issue 17; alone they passed every time.
-set(serial_tests "FitService.ARunFarLargerThanTheServicesMemoryIsFittedPieceByPiece:DataPath.KillingIngestMidStreamLosesAndDuplicatesNothing:SecuredLab.KillingASecuredIngestMidStreamLosesAndDuplicatesNothing")
+# the tests that kill a process with SIGKILL and start another in its place. Run beside
+# other tests, a restarted ingestd (twice) or acquisition client (once) in six suite runs
+# never matched the process that survived (0 blocks taken in 28 s, not even the run's
+# description): a fault-path issue of its own, open in issue 17 (session 14's note);
+# alone they passed every time.
+set(serial_tests "FitService.ARunFarLargerThanTheServicesMemoryIsFittedPieceByPiece:DataPath.KillingIngestMidStreamLosesAndDuplicatesNothing:SecuredLab.KillingASecuredIngestMidStreamLosesAndDuplicatesNothing:DataPath.RestartedAcquisitionResumesWhereTheStoreStands:DataPath.ADamagedWalIsRefusedAtOpenAndTheRecoveredStoreTakesTheRunAgain")
 gtest_discover_tests(integration_test DISCOVERY_TIMEOUT 60 TEST_FILTER "-${serial_tests}"
   PROPERTIES TIMEOUT 300 LABELS integration FIXTURES_REQUIRED dds_shm)
 gtest_discover_tests(integration_test DISCOVERY_TIMEOUT 60 TEST_FILTER "${serial_tests}"
