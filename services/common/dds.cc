@@ -1,6 +1,8 @@
 #include "services/common/dds.h"
 
+#include <fcntl.h>
 #include <fnmatch.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -12,6 +14,7 @@
 #include <fastdds/dds/topic/IContentFilter.hpp>
 #include <fastdds/dds/topic/IContentFilterFactory.hpp>
 #include <fastdds/rtps/common/InstanceHandle.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/publisher/qos/PublisherQos.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
@@ -224,6 +227,61 @@ class Participant::ClientFilterFactory : public dds::IContentFilterFactory {
 namespace {
 std::once_flag g_profiles_once;
 std::string g_loaded_profiles;
+
+// Fast DDS 2.9.1 gives a new participant the lowest participant id whose ports are free,
+// and with it that id's shared-memory ports (/dev/shm/fastrtps_port<N>). A port whose
+// listener was killed (SIGKILL, a crash) still has its lock file, unlocked; the new
+// participant takes it for abandoned, removes the segment and creates another of the
+// same name, while every process that wrote to the killed one keeps the removed segment
+// mapped and goes on writing into it: the restarted process is discovered (multicast)
+// but never receives a sample, an acknowledgement or a discovery reply. (The survivors
+// notice only when the killed listener was idle when it died; eProsima/Fast-DDS#4728
+// fixed it after 2.9.) So a participant here takes the first id none of whose two
+// unicast ports has a lock file: a live participant's (Fast DDS would move on anyway) or
+// a killed one's (left alone for `fastdds shm clean`, which removes it when no process
+// has it mapped, e.g. after a reboot). Returns -1 (Fast DDS chooses) when the profile
+// sets an id, uses no shared memory, or every id of the domain has one.
+int participant_id_clear_of_killed_ports(const dds::DomainParticipantQos& qos, int domain) {
+  if (qos.wire_protocol().participant_id >= 0) return -1;
+  bool shm = qos.transport().use_builtin_transports;
+  for (const auto& t : qos.transport().user_transports)
+    shm = shm || std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(t) != nullptr;
+  if (!shm) return -1;
+  const auto& port = qos.wire_protocol().port;
+  const uint32_t domain_base = port.portBase + port.domainIDGain * uint32_t(domain);
+  auto lock_file = [](uint32_t n) { return "/dev/shm/fastrtps_port" + std::to_string(n) + "_el"; };
+  for (uint32_t id = 0;; ++id) {
+    const uint32_t meta = domain_base + port.offsetd1 + port.participantIDGain * id;
+    const uint32_t user = domain_base + port.offsetd3 + port.participantIDGain * id;
+    // Stay within the domain's own port range (the next domain's starts there).
+    if (std::max(meta, user) >= domain_base + port.domainIDGain || std::max(meta, user) > 65535) return -1;
+    if (::access(lock_file(meta).c_str(), F_OK) != 0 && ::access(lock_file(user).c_str(), F_OK) != 0)
+      return int(id);
+  }
+}
+
+// Held while a participant's id is chosen and its ports opened, so two modalab processes
+// starting at once on one host do not choose the same id (the second would then be moved
+// by Fast DDS onto the next ports, which may be a killed process's). Released at the end
+// of the scope; no lock (an unwritable /dev/shm) only loses that guarantee.
+class HostParticipantLock {
+ public:
+  HostParticipantLock() {
+    fd_ = ::open("/dev/shm/modalab_participant_ids.lock", O_CREAT | O_RDWR | O_CLOEXEC, 0666);
+    if (fd_ >= 0 && ::flock(fd_, LOCK_EX) != 0) {
+      ::close(fd_);
+      fd_ = -1;
+    }
+  }
+  ~HostParticipantLock() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  HostParticipantLock(const HostParticipantLock&) = delete;
+  HostParticipantLock& operator=(const HostParticipantLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
 }  // namespace
 
 Participant::Participant(const DdsOptions& options) : options_(options) {
@@ -260,7 +318,16 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
   if (const std::string a = Identities::announcement(options); !a.empty())
     qos.user_data().data_vec(std::vector<eprosima::fastrtps::rtps::octet>(a.begin(), a.end()));
   identities_ = std::make_unique<Identities>();
-  participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(), dds::StatusMask::none());
+  {
+    HostParticipantLock host_lock;
+    if (const int id = participant_id_clear_of_killed_ports(qos, options.domain); id >= 0) {
+      qos.wire_protocol().participant_id = id;
+      participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(), dds::StatusMask::none());
+      qos.wire_protocol().participant_id = -1;  // refused (another process's id?): Fast DDS chooses
+    }
+    if (!participant_)
+      participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(), dds::StatusMask::none());
+  }
   if (!participant_)
     throw std::runtime_error("Fast DDS could not create a participant on domain " +
                              std::to_string(options.domain) + " with profile " +

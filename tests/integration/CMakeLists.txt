@@ -2,21 +2,23 @@
 # its own domain id, partition and temporary store.
 add_executable(integration_test data_path_test.cc ingest_protocol_test.cc cli_test.cc
   servo_test.cc reduce_test.cc fit_test.cc synth_test.cc bad_input_test.cc security_test.cc camera_test.cc
-  scale_out_test.cc shards_test.cc)
+  scale_out_test.cc shards_test.cc participant_restart_test.cc)
 target_link_libraries(integration_test PRIVATE modalab_services_common modalab_storage modalab_camera SQLite::SQLite3
   GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)
 target_compile_definitions(integration_test PRIVATE MODALAB_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
   MODALAB_SHARED_DATA="${MODALAB_SHARED_DATA}" MODALAB_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   MODALAB_VERSION="${MODALAB_VERSION}")
 add_dependencies(integration_test modalab modalab-acquire modalab-ingestd modalab-servod
-  modalab-reduced modalab-modald modalab-synthd)
-# Run alone (RUN_SERIAL): the large-run fit, which keeps both cores busy for a minute, and
-# the tests that kill a process with SIGKILL and start another in its place. Run beside
-# other tests, a restarted ingestd (twice) or acquisition client (once) in six suite runs
-# never matched the process that survived (0 blocks taken in 28 s, not even the run's
-# description): a fault-path issue of its own, open in issue 17 (session 14's note);
-# alone they passed every time.
-set(serial_tests "FitService.ARunFarLargerThanTheServicesMemoryIsFittedPieceByPiece:DataPath.KillingIngestMidStreamLosesAndDuplicatesNothing:SecuredLab.KillingASecuredIngestMidStreamLosesAndDuplicatesNothing:DataPath.RestartedAcquisitionResumesWhereTheStoreStands:DataPath.ADamagedWalIsRefusedAtOpenAndTheRecoveredStoreTakesTheRunAgain")
+  modalab-reduced modalab-modald modalab-synthd dds_peer)
+
+# One end of a reliable sample stream, for participant_restart_test.cc.
+add_executable(dds_peer dds_peer.cc)
+target_link_libraries(dds_peer PRIVATE modalab_services_common)
+# Run alone (RUN_SERIAL): the large-run fit, which keeps both cores busy for a minute.
+# (The tests that kill a process and start another ran alone too, until session 15 found
+# why a restarted process was sometimes never reached beside other tests: Fast DDS 2.9.1
+# reused the killed one's shared-memory ports, participant_restart_test.cc.)
+set(serial_tests "FitService.ARunFarLargerThanTheServicesMemoryIsFittedPieceByPiece")
 gtest_discover_tests(integration_test DISCOVERY_TIMEOUT 60 TEST_FILTER "-${serial_tests}"
   PROPERTIES TIMEOUT 300 LABELS integration FIXTURES_REQUIRED dds_shm)
 gtest_discover_tests(integration_test DISCOVERY_TIMEOUT 60 TEST_FILTER "${serial_tests}"

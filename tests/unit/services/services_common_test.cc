@@ -10,9 +10,14 @@
 #include <cstdio>
 #include <cstring>
 #include <opencv2/imgcodecs.hpp>
+#include <filesystem>
+#include <fstream>
+
+#include "../../support/test_domain.h"
 
 #include "services/common/cli.h"
 #include "services/common/convert.h"
+#include "services/common/dds.h"
 #include "services/common/plot.h"
 #include "services/common/process.h"
 #include "services/common/run_json.h"
@@ -283,4 +288,38 @@ TEST(Cli, UsageErrorsExitTwoAndHelpExitsZero) {
   CLI::App app3{"t"};
   const char* ok[] = {"t"};
   EXPECT_EQ(parse_command_line(app3, 1, const_cast<char**>(ok)), std::nullopt);
+}
+
+// A killed process's shared-memory port keeps its lock file ("_el", unlocked); a new
+// participant must not take that participant id (services/common/dds.cc says why, and
+// tests/integration/participant_restart_test.cc shows what goes wrong when it does). Here
+// the lock files of ids 0 and 1 of a domain are left as a kill leaves them.
+TEST(Participant, TakesNoIdWhosePortsAKilledProcessLeft) {
+  const modalab::testing::TestDomain domain(160, 40, unsigned(getpid()));
+  const int d = domain.id();
+  // Fast DDS's default port mapping: metatraffic unicast 7400 + 250 d + 10 + 2 id, user
+  // unicast 7400 + 250 d + 11 + 2 id.
+  auto lock_file = [&](int id, int offset) {
+    return "/dev/shm/fastrtps_port" + std::to_string(7400 + 250 * d + offset + 2 * id) + "_el";
+  };
+  const std::vector<std::string> left = {lock_file(0, 10), lock_file(0, 11), lock_file(1, 11)};
+  for (const auto& f : left) {
+    ASSERT_FALSE(std::filesystem::exists(f)) << f << " exists: domain " << d << " is in use";
+    std::ofstream(f).put('\0');
+  }
+  modalab::services::DdsOptions o;
+  o.domain = d;
+  int first_id = -1;
+  {
+    modalab::services::Participant p(o);
+    first_id = p.get()->get_qos().wire_protocol().participant_id;
+    // A second participant of the process takes the next id: the first one's ports are live.
+    modalab::services::Participant q(o);
+    EXPECT_EQ(q.get()->get_qos().wire_protocol().participant_id, 3);
+  }
+  for (const auto& f : left) std::filesystem::remove(f);
+  EXPECT_EQ(first_id, 2) << "ids 0 and 1 have a killed process's port each";
+  // With the lock files gone, id 0 is taken again.
+  modalab::services::Participant r(o);
+  EXPECT_EQ(r.get()->get_qos().wire_protocol().participant_id, 0);
 }
