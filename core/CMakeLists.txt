@@ -10,6 +10,7 @@ add_library(modalab_core
   reduction/modal.cc
   reduction/resonance_indices.cc
   reduction/channel_dynamics.cc
+  reduction/reduce.cc
   control/state_space.cc
   control/traction_drive.cc
   control/structure.cc

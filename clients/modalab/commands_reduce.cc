@@ -13,8 +13,6 @@
 
 #include "clients/modalab/commands.h"
 #include "core/io/text_file.h"
-#include "core/io/uff.h"
-#include "core/modal/uff_modes.h"
 #include "core/reduction/resonance_indices.h"
 #include "services/common/dds.h"
 #include "services/common/plot.h"
@@ -238,16 +236,15 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
           // service computes from are the ones the local path reads (JSON keeps doubles
           // exactly).
           const std::string text = read_text(a->model, "MODEL");
-          const size_t first = text.find_first_not_of(" \t\r\n");
-          if (first != std::string::npos && text[first] == '{') {
+          if (core::reduction::is_state_space_json(text)) {
             a->q.model_json = text;
           } else {
-            const core::io::UffFile uff = core::io::read_uff(a->model);
-            if (!uff.modes.empty()) {
-              a->q.modes_json = core::reduction::modal_model_to_json(core::modal::modal_model_from_uff(uff, a->model)).dump();
+            const core::reduction::ReductionInput in = core::reduction::read_reduction_input(a->model);
+            if (in.kind == core::reduction::ReductionInput::Kind::kModes) {
+              a->q.modes_json = core::reduction::modal_model_to_json(in.modes).dump();
               a->q.modes_source = a->model;
             } else {
-              a->q.frfs_json = core::reduction::frf_set_to_json(core::reduction::frf_set_from_uff(uff, a->model)).dump();
+              a->q.frfs_json = core::reduction::frf_set_to_json(in.frfs).dump();
               a->q.frfs_source = a->model;
             }
           }

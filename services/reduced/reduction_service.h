@@ -10,9 +10,11 @@
 
 #include <nlohmann/json.hpp>
 
-#include "services/common/dds.h"
+#include "core/reduction/reduce.h"
 
 namespace modalab::services {
+
+class Participant;  // services/common/dds.h (for .cc files only)
 
 class RequestServer;
 
@@ -59,10 +61,18 @@ struct ReduceRequest {
 nlohmann::json reduce_request_body(const ReduceRequest& request);
 ReduceRequest reduce_request_from_body(const nlohmann::json& body, const std::string& where);
 
-// Throws std::invalid_argument for a bad model (the message says what is wrong: non-square
-// A, a dimension mismatch, NaN, an order the model cannot have, a mode without modal mass,
-// an actuator/sensor DOF not in the modes, a UFF file with neither modes nor FRFs, a bad
-// actuator/sensor channel model) and core::io::UffError for an unreadable universal file.
+// The request parsed once into core::reduction's typed call: its options (method and
+// output names checked, channel models parsed and validated) and its input (the JSON it
+// carries, or model_file read by core::reduction::read_reduction_input). Both throw
+// std::invalid_argument naming the field, and reduction_input core::io::UffError for an
+// unreadable universal file.
+core::reduction::ReductionOptions reduction_options(const ReduceRequest& request);
+core::reduction::ReductionInput reduction_input(const ReduceRequest& request, const std::string& where);
+
+// core::reduction::reduce of the request, as the `reduce` JSON text of CONTRACT.md. Throws
+// what the three calls throw (a bad model: non-square A, a dimension mismatch, NaN, an
+// order the model cannot have, a mode without modal mass, an actuator/sensor DOF not in
+// the modes, a UFF file with neither modes nor FRFs, a bad actuator/sensor channel model).
 std::string reduce_model(const ReduceRequest& request, const std::string& where);
 
 // What modalab-reduced is started with: run_analysis_service fills `store` from --store,

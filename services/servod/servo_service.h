@@ -14,10 +14,11 @@
 #include <nlohmann/json.hpp>
 
 #include "core/io/time_history.h"
-#include "services/common/dds.h"
 #include "services/common/run_reader.h"
 
 namespace modalab::services {
+
+class Participant;  // services/common/dds.h (for .cc files only)
 
 class RequestServer;
 

@@ -9,9 +9,10 @@
 #include <memory>
 #include <string>
 
-#include "services/common/dds.h"
 
 namespace modalab::services {
+
+class Participant;  // services/common/dds.h (for .cc files only)
 
 class RequestServer;
 

@@ -3,7 +3,8 @@ modalab_unit_test(core_io_test SOURCES io_uff_test.cc io_time_history_test.cc io
 modalab_unit_test(core_control_test SOURCES control_test.cc sim_rig_test.cc LIBS modalab_core)
 modalab_unit_test(core_linalg_test SOURCES linalg_test.cc LIBS modalab_core)
 modalab_unit_test(core_servo_test SOURCES control_structure_test.cc control_care_test.cc control_dare_test.cc control_lqg_test.cc control_response_test.cc control_identification_test.cc LIBS modalab_core)
-modalab_unit_test(core_reduction_test SOURCES reduction_lyapunov_test.cc reduction_balanced_test.cc reduction_modal_test.cc LIBS modalab_core)
+modalab_unit_test(core_reduction_test SOURCES reduction_lyapunov_test.cc reduction_balanced_test.cc reduction_modal_test.cc
+  reduction_reduce_test.cc LIBS modalab_core)
 modalab_unit_test(core_modal_test SOURCES modal_metrics_test.cc LIBS modalab_core)
 modalab_unit_test(core_synthesis_test SOURCES synthesis_test.cc LIBS modalab_core GTest::gmock)
 modalab_unit_test(core_signal_test SOURCES signal_test.cc LIBS modalab_core)

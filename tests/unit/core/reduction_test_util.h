@@ -1,6 +1,6 @@
 // Models and checks shared by the core/reduction tests, one test file per source file:
 // reduction_lyapunov_test.cc (lyapunov.h), reduction_balanced_test.cc (balanced.h),
-// reduction_modal_test.cc (modal.h).
+// reduction_modal_test.cc (modal.h), reduction_reduce_test.cc (reduce.h).
 #pragma once
 
 #include <algorithm>
