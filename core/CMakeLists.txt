@@ -34,6 +34,7 @@ add_library(modalab_core
   modal/frf_synthesis.cc
   modal/uff_modes.cc
   synthesis/surface_fit.cc
+  synthesis/spec_synthesis.cc
   synthesis/joint_element.cc
   synthesis/rigid_body.cc
   synthesis/residual_flexibility.cc

@@ -24,7 +24,7 @@
 #include "services/common/run_reader.h"
 #include "services/reduced/reduction_service.h"
 #include "services/servod/servo_service.h"
-#include "services/synthd/synthesis_service.h"
+#include "core/synthesis/spec_synthesis.h"
 
 namespace modalab::clients {
 namespace fs = std::filesystem;
@@ -225,17 +225,17 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
                   " (modalab synth)\n\n");
       {
         const auto paddle = core::sim::write_paddle_case(dir / "paddle");
-        const nlohmann::json report = nlohmann::json::parse(
-            synthesize_spec(core::io::read_text_file(paddle.spec, "the demo's synthesis spec"),
-                            paddle.spec.parent_path(), paddle.spec.string()));
+        auto synthesize = [](const std::filesystem::path& spec) {
+          return core::synthesis::spec_synthesis_json(core::synthesis::synthesize_spec_text(
+              core::io::read_text_file(spec, "the demo's synthesis spec"), spec.parent_path(), spec.string(), {}));
+        };
+        const nlohmann::json report = synthesize(paddle.spec);
         print_synth_report(report);
         write_synth_plots(report, (dir / "paddle").string());
         std::printf(
             "\n   joint stiffness from the A + B test: the hinges' EIy stated twice too stiff,"
             " identified back (spec_ab_identify.json)\n");
-        print_synth_report(nlohmann::json::parse(synthesize_spec(
-            core::io::read_text_file(paddle.spec_ab_identify, "the demo's synthesis spec"),
-            paddle.spec_ab_identify.parent_path(), paddle.spec_ab_identify.string())));
+        print_synth_report(synthesize(paddle.spec_ab_identify));
         std::printf("\n   component tests, specs and plots: %s/paddle/\n", dir.c_str());
       }
       std::printf("\n6. model reduction of the identified modes (the impact fit as UFF 55, force and sensor at\n"

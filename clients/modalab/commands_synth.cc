@@ -21,7 +21,7 @@
 #include "services/common/plot.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
-#include "services/synthd/synthesis_service.h"
+#include "core/synthesis/spec_synthesis.h"
 
 namespace modalab::clients {
 using nlohmann::json;
@@ -422,23 +422,22 @@ void add_synth_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
       // Relative file names in the spec are relative to its folder, absolute for the service.
       const std::filesystem::path base =
           std::filesystem::absolute(std::filesystem::path(a->spec)).parent_path();
-      std::string result;
+      json report;
       if (a->remote) {
         const json spec = json::parse(spec_text, nullptr, false);
         if (spec.is_discarded() || !spec.is_object())
           throw std::invalid_argument(a->spec + ": the spec is not a JSON object");
         const json body{{"spec", spec}, {"base_dir", base.string()}, {"where", a->spec}, {"fbs", a->fbs}};
-        result = call_service(f, "synth", "synthesis service (modalab-synthd)", "synth", body.dump(), a->timeout,
-                              !a->json);
+        report = json::parse(call_service(f, "synth", "synthesis service (modalab-synthd)", "synth", body.dump(),
+                                          a->timeout, !a->json));
       } else {
-        result = synthesize_spec(
-            spec_text, base, a->spec,
-            [&](float fr, const std::string& s) {
+        core::synthesis::SpecSynthesisOptions options;
+        options.fbs = a->fbs;
+        report = core::synthesis::spec_synthesis_json(
+            core::synthesis::synthesize_spec_text(spec_text, base, a->spec, options, [&](float fr, const std::string& s) {
               if (!a->json) spdlog::info("{:3.0f} % {}", 100 * fr, s);
-            },
-            a->fbs);
+            }));
       }
-      const json report = json::parse(result);
       if (!a->plot.empty()) write_synth_plots(report, a->plot);
       if (a->json)
         std::cout << report.dump() << std::endl;

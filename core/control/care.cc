@@ -1,4 +1,5 @@
-// CARE by structure-preserving doubling (E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, "A
+// CARE by Newton-Kleinman through the inputs' n·m unknowns on a structure in modal
+// coordinates (solve_by_modal_newton says how), else by structure-preserving doubling (E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, "A
 // structure-preserving doubling algorithm for continuous-time algebraic Riccati equations",
 // Linear Algebra Appl. 396, 2005), whose description we follow: with A_γ = A − γI and
 // K = A_γᵀ + Q A_γ⁻¹ G, start from
@@ -39,6 +40,11 @@ namespace modalab::core::control {
 namespace {
 
 constexpr double kEps = std::numeric_limits<double>::epsilon();
+// kModalNewton's reach. Its ~19 steps cost one LU of n·m unknowns each, (2/3)(n·m)³, against
+// the doubling's ~17 steps of ~17 n³: less for m ≤ 2 only (modal n = 2000: m = 2 11.8 s
+// against 25.5 s; m = 3 would take ~34 s). It keeps a 4×4 inverse per pair of modes,
+// (n/2)²·128 bytes, and the n·m × n·m system: 0.7 GB at n = 3000.
+constexpr Eigen::Index kModalNewtonMaxInputs = 2, kModalNewtonMaxStates = 3000;
 
 std::string format_eigenvalues(const Eigen::VectorXcd& v) {
   std::ostringstream s;
@@ -470,8 +476,12 @@ Residual residual_of(const Eigen::MatrixXd& A, const Prepared& p, const Eigen::M
 }  // namespace
 
 void CareOptions::validate() const {
-  if (method != CareMethod::kDoubling && method != CareMethod::kSchur)
-    throw std::invalid_argument("CareOptions: method is neither kDoubling nor kSchur");
+  if (method != CareMethod::kAuto && method != CareMethod::kModalNewton && method != CareMethod::kDoubling &&
+      method != CareMethod::kSchur)
+    throw std::invalid_argument("CareOptions: method is not kAuto, kModalNewton, kDoubling or kSchur");
+  if (max_modal_newton_steps < 1 || max_modal_newton_steps > 1000)
+    throw std::invalid_argument("CareOptions: max_modal_newton_steps must be in [1, 1000], is " +
+                                std::to_string(max_modal_newton_steps));
   if (max_doubling_steps < 1 || max_doubling_steps > 1000)
     throw std::invalid_argument("CareOptions: max_doubling_steps must be in [1, 1000], is " +
                                 std::to_string(max_doubling_steps));
@@ -590,6 +600,229 @@ Eigen::MatrixXd solve_by_hamiltonian_schur(const Eigen::MatrixXd& A, const Prepa
   return X;
 }
 
+// A structure in real modal coordinates: A block diagonal with 1×1 and 2×2 blocks (a
+// 2×2 block where A(i, i+1) or A(i+1, i) is nonzero). The blocks' first rows, with n at
+// the end; empty when A has a nonzero entry outside them.
+std::vector<Eigen::Index> modal_block_starts(const Eigen::MatrixXd& A) {
+  const Eigen::Index n = A.rows();
+  std::vector<Eigen::Index> starts, block_of(size_t(n), 0);
+  for (Eigen::Index i = 0; i < n;) {
+    const Eigen::Index size = i + 1 < n && (A(i, i + 1) != 0.0 || A(i + 1, i) != 0.0) ? 2 : 1;
+    for (Eigen::Index k = i; k < i + size; ++k) block_of[size_t(k)] = Eigen::Index(starts.size());
+    starts.push_back(i);
+    i += size;
+  }
+  for (Eigen::Index j = 0; j < n; ++j)
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (A(i, j) != 0.0 && block_of[size_t(i)] != block_of[size_t(j)]) return {};
+  starts.push_back(n);
+  return starts;
+}
+
+// Whether every eigenvalue of a block-diagonal A (blocks at `starts`) has Re λ < −delta.
+bool modal_blocks_stable(const Eigen::MatrixXd& A, const std::vector<Eigen::Index>& starts, double delta) {
+  for (size_t b = 0; b + 1 < starts.size(); ++b) {
+    const Eigen::Index i = starts[b];
+    if (starts[b + 1] - i == 1) {
+      if (!(A(i, i) < -delta)) return false;
+      continue;
+    }
+    const double tr = A(i, i) + A(i + 1, i + 1);
+    const double det = A(i, i) * A(i + 1, i + 1) - A(i, i + 1) * A(i + 1, i);
+    const double disc = tr * tr / 4 - det;
+    const double right = disc < 0 ? tr / 2 : tr / 2 + std::sqrt(disc);
+    if (!(right < -delta)) return false;
+  }
+  return true;
+}
+
+// L(X) = AᵀX + XA for a block-diagonal A, inverted block by block: X_IJ solves the small
+// Sylvester equation A_Iᵀ X_IJ + X_IJ A_J = C_IJ (at most 4 unknowns, vec(X_IJ) column-
+// major; the Kronecker matrix I ⊗ A_Iᵀ + A_Jᵀ ⊗ I inverted once per pair of blocks).
+class ModalLyapunov {
+ public:
+  ModalLyapunov(const Eigen::MatrixXd& A, std::vector<Eigen::Index> starts)
+      : starts_(std::move(starts)), blocks_(starts_.size() - 1), inverse_(blocks_ * blocks_) {
+    for (size_t J = 0; J < blocks_; ++J)
+      for (size_t I = 0; I < blocks_; ++I) {
+        const Eigen::Index p = size(I), q = size(J), oi = start(I), oj = start(J);
+        Eigen::MatrixXd K = Eigen::MatrixXd::Zero(p * q, p * q);
+        for (Eigen::Index l = 0; l < q; ++l)
+          for (Eigen::Index k = 0; k < p; ++k)
+            for (Eigen::Index l2 = 0; l2 < q; ++l2)
+              for (Eigen::Index k2 = 0; k2 < p; ++k2)
+                K(k + p * l, k2 + p * l2) = (l == l2 ? A(oi + k2, oi + k) : 0.0) + (k == k2 ? A(oj + l2, oj + l) : 0.0);
+        Eigen::Matrix4d inv = Eigen::Matrix4d::Zero();
+        inv.topLeftCorner(p * q, p * q) = K.inverse();
+        inverse_[J * blocks_ + I] = inv;
+      }
+  }
+  size_t blocks() const { return blocks_; }
+  Eigen::Index start(size_t b) const { return starts_[b]; }
+  Eigen::Index size(size_t b) const { return starts_[b + 1] - starts_[b]; }
+  // vec(X_IJ) of vec(C_IJ) (both padded to 4).
+  Eigen::Vector4d solve(size_t I, size_t J, const Eigen::Vector4d& c) const { return inverse_[J * blocks_ + I] * c; }
+
+ private:
+  std::vector<Eigen::Index> starts_;
+  size_t blocks_;
+  std::vector<Eigen::Matrix4d> inverse_;  // [J * blocks + I]
+};
+
+// Newton-Kleinman for a structure in modal coordinates with few inputs (kModalNewton in
+// care.h). With B̂ = Mᵀ (G = B̂B̂ᵀ) and Z = X B̂ (n×m), the step's Lyapunov equation
+//   (A − B̂Z_kᵀ)ᵀX + X(A − B̂Z_kᵀ) = −Q − Z_kZ_kᵀ
+// reads L(X) = −Q − Z_kZ_kᵀ + Z_kZᵀ + ZZ_kᵀ with L(X) = AᵀX + XA, which a block-diagonal A
+// inverts block by block (ModalLyapunov). Multiplied by B̂ it is the n·m-unknown linear
+// system (I − T_k) Z = L⁻¹(−Q − Z_kZ_kᵀ) B̂, T_k(Z) = L⁻¹(Z_kZᵀ + ZZ_kᵀ) B̂ (the
+// Sherman-Morrison-Woodbury form of the closed loop's Lyapunov operator): each step one
+// dense LU of n·m unknowns, O(n²m²) to form, instead of an n×n Lyapunov solve. From
+// Z_0 = 0 (A stable, so K = 0 stabilises) the iterates converge monotonically to the
+// stabilising solution, quadratically near it; X itself is formed once, at the end.
+Eigen::MatrixXd solve_by_modal_newton(const Eigen::MatrixXd& A, const Prepared& p, const Eigen::MatrixXd& Q,
+                                      std::vector<Eigen::Index> starts, double na, double ng, double nq,
+                                      const CareOptions& options, CareResult& res) {
+  auto t = std::chrono::steady_clock::now();
+  const Eigen::Index n = A.rows(), m = p.M.rows(), nm = n * m;
+  const Eigen::MatrixXd Bh = p.M.transpose();
+  const ModalLyapunov L(A, std::move(starts));
+  const size_t nb = L.blocks();
+  // Σ_J X_IJ B̂_J for X = L⁻¹(C) with C_IJ(k, l) = c(I, J, k, l), added into `out` (n×m).
+  auto add_solution_times_b = [&](auto&& c, Eigen::MatrixXd& out) {
+    for (size_t J = 0; J < nb; ++J)
+      for (size_t I = 0; I < nb; ++I) {
+        const Eigen::Index pi = L.size(I), qj = L.size(J), oi = L.start(I), oj = L.start(J);
+        Eigen::Vector4d v = Eigen::Vector4d::Zero();
+        for (Eigen::Index l = 0; l < qj; ++l)
+          for (Eigen::Index k = 0; k < pi; ++k) v(k + pi * l) = c(oi + k, oj + l);
+        const Eigen::Vector4d x = L.solve(I, J, v);
+        for (Eigen::Index b = 0; b < m; ++b)
+          for (Eigen::Index k = 0; k < pi; ++k) {
+            double sum = 0;
+            for (Eigen::Index l = 0; l < qj; ++l) sum += x(k + pi * l) * Bh(oj + l, b);
+            out(oi + k, b) += sum;
+          }
+      }
+  };
+  Eigen::MatrixXd Z = Eigen::MatrixXd::Zero(n, m), Zprev = Z;  // Z = X B̂
+  // One n·m × n·m buffer for every step's I − T_k, factored in place: a new one per step
+  // cost its first-touch page faults (0.15 s a step at n·m = 4000 here).
+  Eigen::MatrixXd T(nm, nm);
+  std::vector<lapack_int> pivots(static_cast<size_t>(nm));
+  std::string failure;
+  int steps = 0;
+  double last_change = INFINITY;
+  for (;;) {
+    if (steps == options.max_modal_newton_steps) {
+      failure = "no convergence in " + std::to_string(steps) + " modal Newton steps";
+      break;
+    }
+    // I − T_k column by column: Z = e_j e_aᵀ gives L⁻¹(z e_jᵀ + e_j zᵀ), z = Z_k(:, a),
+    // nonzero only in block row and column J of j: X_IJ for every I, and X_JI = X_IJᵀ.
+    std::vector<double> row_j(size_t(2 * m));
+    for (Eigen::Index a = 0; a < m; ++a)
+      for (size_t J = 0; J < nb; ++J)
+        for (Eigen::Index jj = 0; jj < L.size(J); ++jj) {
+          const Eigen::Index qj = L.size(J), oj = L.start(J), col = oj + jj + n * a;
+          double* column = T.col(col).data();
+          std::fill(row_j.begin(), row_j.end(), 0.0);
+          for (size_t I = 0; I < nb; ++I) {
+            const Eigen::Index pi = L.size(I), oi = L.start(I);
+            Eigen::Vector4d v = Eigen::Vector4d::Zero();
+            for (Eigen::Index k = 0; k < pi; ++k) v(k + pi * jj) = Z(oi + k, a);
+            if (I == J)
+              for (Eigen::Index l = 0; l < qj; ++l) v(jj + pi * l) += Z(oj + l, a);
+            const Eigen::Vector4d x = L.solve(I, J, v);
+            for (Eigen::Index b = 0; b < m; ++b) {
+              for (Eigen::Index k = 0; k < pi; ++k) {
+                double sum = 0;  // (X_IJ B̂_J)(k, b)
+                for (Eigen::Index l = 0; l < qj; ++l) sum += x(k + pi * l) * Bh(oj + l, b);
+                if (I != J) column[oi + k + n * b] = -sum;
+                else row_j[size_t(k + 2 * b)] += sum;
+              }
+              if (I != J)
+                for (Eigen::Index l = 0; l < qj; ++l) {
+                  double sum = 0;  // (X_IJᵀ B̂_I)(l, b)
+                  for (Eigen::Index k = 0; k < pi; ++k) sum += x(k + pi * l) * Bh(oi + k, b);
+                  row_j[size_t(l + 2 * b)] += sum;
+                }
+            }
+          }
+          for (Eigen::Index b = 0; b < m; ++b)
+            for (Eigen::Index l = 0; l < qj; ++l) column[oj + l + n * b] = -row_j[size_t(l + 2 * b)];
+          column[col] += 1.0;
+        }
+    Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(n, m);
+    add_solution_times_b([&](Eigen::Index i, Eigen::Index j) { return -Q(i, j) - Z.row(i).dot(Z.row(j)); }, rhs);
+    const double tnorm = T.cwiseAbs().colwise().sum().maxCoeff();
+    double rcond = 0;
+    const lapack_int info = LAPACKE_dgetrf(LAPACK_COL_MAJOR, lapack_int(nm), lapack_int(nm), T.data(),
+                                           lapack_int(nm), pivots.data());
+    if (info == 0 && std::isfinite(tnorm) &&
+        LAPACKE_dgecon(LAPACK_COL_MAJOR, '1', lapack_int(nm), T.data(), lapack_int(nm), tnorm, &rcond) != 0)
+      rcond = 0;
+    if (!(rcond > kEps)) {
+      failure = "a modal Newton step's system is singular (rcond " + detail::num(rcond) + ")";
+      break;
+    }
+    Eigen::MatrixXd Znk = rhs;
+    if (LAPACKE_dgetrs(LAPACK_COL_MAJOR, 'N', lapack_int(nm), 1, T.data(), lapack_int(nm), pivots.data(),
+                       Znk.data(), lapack_int(nm)) != 0)
+      throw std::runtime_error("LAPACK dgetrs: invalid argument");
+    if (!Znk.allFinite()) {
+      failure = "a modal Newton step produced Inf or NaN";
+      break;
+    }
+    Zprev = Z;
+    Z = Znk;
+    ++steps;
+    // Done at the tolerance, or one step after the change fell below 1e-8: quadratic
+    // convergence takes that step to rounding level. (From Z = 0 the first ~10 steps only
+    // halve X on a lightly damped structure; an exact line search on the residual
+    // (Benner & Byers 1998) was tried and took as many: its minimum lies at tiny steps.)
+    const double change = (Z - Zprev).norm() / std::max(Z.norm(), 1e-300);
+    if (change <= options.doubling_tolerance || last_change < 1e-8) break;
+    last_change = change;
+  }
+  res.modal_newton_steps = steps;
+  res.seconds.modal_newton = detail::seconds_since(t);
+  if (!failure.empty()) {
+    res.fallback = failure;
+    return {};
+  }
+  // The last step's X: L⁻¹(−Q − Z_kZ_kᵀ + Z_kZ_{k+1}ᵀ + Z_{k+1}Z_kᵀ), block by block.
+  t = std::chrono::steady_clock::now();
+  Eigen::MatrixXd X(n, n);
+  for (size_t J = 0; J < nb; ++J)
+    for (size_t I = 0; I <= J; ++I) {
+      const Eigen::Index pi = L.size(I), qj = L.size(J), oi = L.start(I), oj = L.start(J);
+      Eigen::Vector4d v = Eigen::Vector4d::Zero();
+      for (Eigen::Index l = 0; l < qj; ++l)
+        for (Eigen::Index k = 0; k < pi; ++k)
+          v(k + pi * l) = -Q(oi + k, oj + l) - Zprev.row(oi + k).dot(Zprev.row(oj + l)) +
+                          Zprev.row(oi + k).dot(Z.row(oj + l)) + Z.row(oi + k).dot(Zprev.row(oj + l));
+      const Eigen::Vector4d x = L.solve(I, J, v);
+      for (Eigen::Index l = 0; l < qj; ++l)
+        for (Eigen::Index k = 0; k < pi; ++k) X(oi + k, oj + l) = X(oj + l, oi + k) = x(k + pi * l);
+    }
+  res.symmetry_error = 0;  // formed symmetric
+  const Residual r = residual_of(A, p, Q, X, na, ng, nq);
+  res.schur_residual = r.normalised;
+  res.residual = r.normalised;  // Newton-Kleinman to convergence: no refinement after it
+  res.seconds.solve_x = detail::seconds_since(t);
+  t = std::chrono::steady_clock::now();
+  res.closed_loop_eigenvalues = eigenvalues(closed_loop_matrix(A, p, X));
+  res.seconds.closed_loop_eigenvalues = detail::seconds_since(t);
+  const double right = res.closed_loop_eigenvalues.size() ? res.closed_loop_eigenvalues.real().maxCoeff() : -1.0;
+  if (!(right < 0)) {
+    res.fallback = "the modal Newton solution is not stabilising (closed-loop eigenvalue with real part " +
+                   detail::num(right) + ")";
+    return {};
+  }
+  res.method = CareMethod::kModalNewton;
+  return X;
+}
+
 // Structure-preserving doubling for X̃ = X/ρ, then Newton refinement with the real Schur
 // form of A − G X (whose eigenvalues are the closed loop's). Returns an empty matrix and
 // sets res.fallback when doubling fails or its X is not stabilising.
@@ -681,7 +914,7 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
       check_stabilisable_and_detectable(A, B, weight, delta, options.structure, nm,
                                         std::move(s));
     };
-    if (unstable_modes && options.method == CareMethod::kDoubling)
+    if (unstable_modes && options.method != CareMethod::kSchur)
       pending_checks = std::async(std::launch::async, std::move(verify));
     else
       verify();
@@ -698,7 +931,25 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
     pending_checks.get();  // rethrows the refusal
     res.seconds.checks += detail::seconds_since(t_wait);
   };
-  if (options.method == CareMethod::kDoubling)
+  bool doubling = options.method == CareMethod::kDoubling || options.method == CareMethod::kAuto;
+  if (options.method == CareMethod::kAuto || options.method == CareMethod::kModalNewton) {
+    std::vector<Eigen::Index> blocks = modal_block_starts(A);
+    // Strictly stable is what K = 0 needs to stabilise; a nearly marginal mode only slows
+    // the first steps (the final residual and stability checks stand guard).
+    const bool modal = !blocks.empty() && modal_blocks_stable(A, blocks, 0.0);
+    const bool small = B.cols() <= kModalNewtonMaxInputs && n <= kModalNewtonMaxStates;
+    if (modal && small) {
+      join_checks();
+      X = solve_by_modal_newton(A, p, Q, std::move(blocks), na, ng, nq, options, res);
+      doubling = X.size() == 0;
+    } else if (options.method == CareMethod::kModalNewton) {
+      res.fallback = !modal ? "A is not a stable structure in modal coordinates (block diagonal, 1×1/2×2 blocks)"
+                            : "more than " + std::to_string(kModalNewtonMaxInputs) + " inputs or " +
+                                  std::to_string(kModalNewtonMaxStates) + " states for the modal Newton method";
+      doubling = true;
+    }
+  }
+  if (doubling && X.size() == 0)
     X = solve_by_doubling(A, p, Q, rho, na, ng, nq, p.norm2_G(), weight.norm2(),
                           eigenvalues_of_a, options, res, join_checks);
   join_checks();

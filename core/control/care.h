@@ -26,6 +26,18 @@ struct CareNames {
 
 // How solve_care finds the stabilising solution before the Newton refinement.
 enum class CareMethod {
+  // kModalNewton when it applies (A a stable structure in modal coordinates, at most 2
+  // inputs, at most 3000 states), else kDoubling. Never reported as the method used.
+  kAuto,
+  // Newton-Kleinman from K = 0 on a structure in real modal coordinates (A block diagonal
+  // with 1×1 and 2×2 blocks, every eigenvalue Re λ < 0) with few inputs: each step's
+  // Lyapunov equation for the closed loop A − G X_k is solved through the n·m unknowns
+  // Z = X B R^{-1/2} (Sherman-Morrison-Woodbury on AᵀX + XA, which the blocks invert in
+  // O(n²)): one LU of n·m unknowns per step instead of the doubling's n×n products
+  // (modal n = 2000, m = 2: docs/servo.md). Converges quadratically to the stabilising
+  // solution and needs no refinement after it. Falls back to kDoubling when A is not such
+  // a structure or a step fails.
+  kModalNewton,
   // Structure-preserving doubling (SDA; Chu, Fan & Lin, Linear Algebra Appl. 396, 2005):
   // a Cayley transform of the Hamiltonian, then doubling steps of n×n matrix products and
   // one LU each (level 3, what two cores run well), converging quadratically. Falls back
@@ -36,7 +48,10 @@ enum class CareMethod {
 };
 
 struct CareOptions {
-  CareMethod method = CareMethod::kDoubling;
+  CareMethod method = CareMethod::kAuto;
+  // kModalNewton: at most this many Newton steps (it stops at doubling_tolerance's
+  // relative change of Z = X B R^{-1/2}, or where the change stops falling below 1e-8).
+  int max_modal_newton_steps = 60;
   // Doubling: at most this many steps, done when ‖X_{k+1} − X_k‖_F ≤ doubling_tolerance·
   // ‖X_{k+1}‖_F (quadratic convergence: the step after 1e-8 is at rounding level).
   int max_doubling_steps = 60;
@@ -84,7 +99,9 @@ struct CareResult {
   double schur_residual = 0;
   int refinement_steps = 0;       // Newton steps taken and kept
   CareMethod method = CareMethod::kSchur;  // the one that gave X (after any fallback)
-  std::string fallback;           // why doubling fell back to kSchur; empty when it did not
+  std::string fallback;           // why a method fell back (modal Newton to doubling, doubling
+                                  // to kSchur); empty when none did
+  int modal_newton_steps = 0;     // Newton steps of kModalNewton
   int doubling_steps = 0;         // doubling steps taken (0 for kSchur)
   double doubling_shift = 0;      // γ of the Cayley transform (1/s)
   double u11_rcond = 0;           // kSchur: reciprocal condition estimate of U11 in X = U21 U11⁻¹
@@ -97,6 +114,7 @@ struct CareResult {
     double checks = 0;             // stabilisability and detectability (one Schur form of A);
                                    // with doubling, the staircase runs beside it: only the
                                    // wait for it after the doubling counts here
+    double modal_newton = 0;       // the Newton steps (kModalNewton)
     double doubling = 0;           // the doubling steps (kDoubling)
     double hamiltonian_schur = 0;  // ordered real Schur form of the 2n×2n Hamiltonian (kSchur)
     double solve_x = 0;            // X from the invariant subspace and its residual
@@ -106,7 +124,9 @@ struct CareResult {
   } seconds;
 };
 
-// Stabilising solution of the CARE, by structure-preserving doubling (default) or Laub's
+// Stabilising solution of the CARE, by modal Newton-Kleinman for a stable structure in
+// modal coordinates with one or two inputs, else structure-preserving doubling (kAuto, the
+// default), or Laub's
 // Schur method on the Hamiltonian H = [A −G; −Q −Aᵀ] (ordered real Schur form with the n
 // stable eigenvalues leading, LAPACK dgees/dtrsen, X = U21 U11⁻¹ by an LU solve),
 // symmetrised, then Newton-Kleinman refinement. Preconditions: A n×n, B n×m, Q n×n symmetric positive semidefinite, R m×m

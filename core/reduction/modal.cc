@@ -35,6 +35,10 @@
 // CostConvention offers both: kNotePerState (σ = γ√Δ = ‖G_i‖₂/√2) and kModeH2 (‖G_i‖₂).
 #include "core/reduction/modal.h"
 
+#include "core/detail/format.h"
+
+#include <lapacke.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -111,25 +115,93 @@ std::vector<ModalBlock> modal_blocks(const Matrix& A, double relative_tolerance)
   return blocks;
 }
 
+namespace {
+// The 2×2 block's natural frequency |λ| (√det for a complex pair), or the 1×1 block's |a|.
+double block_frequency(const Matrix& A, Index i, Index size) {
+  return size == 1 ? std::abs(A(i, i)) : std::sqrt(std::abs(A.block(i, i, 2, 2).determinant()));
+}
+}  // namespace
+
 StateSpace modal_form(const StateSpace& sys) {
   sys.validate_continuous("modal_form");
   StateSpace r = sys;
   r.states.clear();
-  if (sys.n() == 0) return r;
-  Eigen::EigenSolver<Matrix> es(sys.A);
-  if (es.info() != Eigen::Success)
-    throw std::runtime_error("modal_form: the eigenvalue iteration did not converge");
-  const Matrix V = es.pseudoEigenvectors();
-  const Eigen::VectorXd sv = Eigen::JacobiSVD<Matrix>(V).singularValues();
-  const double cond = sv(0) / sv(sv.size() - 1);
-  if (!(cond < 1e10))
-    throw std::invalid_argument(
-        "modal_form: A is defective or nearly so (eigenvector condition number " +
-        std::to_string(cond) + "), e.g. rigid-body Jordan blocks: give the modal model directly");
-  const Eigen::PartialPivLU<Matrix> lu(V);
-  r.A = es.pseudoEigenvalueMatrix();
-  r.B = lu.solve(sys.B);
-  r.C = sys.C * V;
+  const Index n = sys.n();
+  if (n == 0) return r;
+  // Already modal (test data, modal_state_space): block diagonal with 1×1 blocks and 2×2
+  // blocks of complex pairs. Kept as it is: no eigendecomposition.
+  std::vector<std::pair<Index, Index>> blocks;  // (first state, size)
+  std::vector<size_t> owner(static_cast<size_t>(n));
+  bool modal = true;
+  for (Index i = 0; i < n;) {
+    const Index size = i + 1 < n && (sys.A(i, i + 1) != 0.0 || sys.A(i + 1, i) != 0.0) ? 2 : 1;
+    if (size == 2) {
+      const auto b = sys.A.block(i, i, 2, 2);
+      modal = modal && b.trace() * b.trace() / 4 - b.determinant() < 0;  // a complex pair
+    }
+    for (Index k = i; k < i + size; ++k) owner[size_t(k)] = blocks.size();
+    blocks.emplace_back(i, size);
+    i += size;
+  }
+  for (Index c = 0; c < n && modal; ++c)
+    for (Index q = 0; q < n; ++q)
+      if (sys.A(q, c) != 0.0 && owner[size_t(q)] != owner[size_t(c)]) {
+        modal = false;
+        break;
+      }
+  if (!modal) {
+    // LAPACK's dgeev (Hessenberg form and eigenvectors through OpenBLAS: n = 1000 in about
+    // a second, where Eigen's single-threaded EigenSolver and a JacobiSVD for the
+    // condition number took 12 s). Complex pairs come as V(:, j) ± i V(:, j+1) for
+    // λ = wr ± i wi: A [u v] = [u v] [wr wi; −wi wr].
+    Matrix a = sys.A, V(n, n);
+    Eigen::VectorXd wr(n), wi(n);
+    const lapack_int info = LAPACKE_dgeev(LAPACK_COL_MAJOR, 'N', 'V', lapack_int(n), a.data(), lapack_int(n),
+                                          wr.data(), wi.data(), nullptr, 1, V.data(), lapack_int(n));
+    if (info != 0) throw std::runtime_error("modal_form: the eigenvalue iteration did not converge");
+    Matrix lu = V;
+    std::vector<lapack_int> piv(static_cast<size_t>(n));
+    const double vnorm = V.cwiseAbs().colwise().sum().maxCoeff();
+    double rcond = 0;
+    if (LAPACKE_dgetrf(LAPACK_COL_MAJOR, lapack_int(n), lapack_int(n), lu.data(), lapack_int(n), piv.data()) != 0 ||
+        LAPACKE_dgecon(LAPACK_COL_MAJOR, '1', lapack_int(n), lu.data(), lapack_int(n), vnorm, &rcond) != 0)
+      rcond = 0;
+    if (!(rcond > 1e-10))
+      throw std::invalid_argument(
+          "modal_form: A is defective or nearly so (eigenvector condition number " +
+          (rcond > 0 ? detail::number(1 / rcond) : std::string("infinite")) +
+          ", 1-norm estimate), e.g. rigid-body Jordan blocks: give the modal model directly");
+    r.A = Matrix::Zero(n, n);
+    blocks.clear();
+    for (Index j = 0; j < n;) {
+      if (wi(j) != 0.0 && j + 1 < n) {
+        r.A.block(j, j, 2, 2) << wr(j), wi(j), -wi(j), wr(j);
+        blocks.emplace_back(j, 2);
+        j += 2;
+      } else {
+        r.A(j, j) = wr(j);
+        blocks.emplace_back(j, 1);
+        j += 1;
+      }
+    }
+    r.B = sys.B;
+    if (r.B.cols() > 0 &&
+        LAPACKE_dgetrs(LAPACK_COL_MAJOR, 'N', lapack_int(n), lapack_int(r.B.cols()), lu.data(), lapack_int(n),
+                       piv.data(), r.B.data(), lapack_int(n)) != 0)
+      throw std::runtime_error("modal_form: LAPACK dgetrs: invalid argument");
+    r.C = sys.C * V;
+  }
+  // The blocks in ascending natural frequency (a stable sort: equal ones keep their order),
+  // so every report lists the modes from the lowest up whatever order the solver found them in.
+  std::stable_sort(blocks.begin(), blocks.end(), [&](const auto& x, const auto& y) {
+    return block_frequency(r.A, x.first, x.second) < block_frequency(r.A, y.first, y.second);
+  });
+  std::vector<Index> order;
+  for (const auto& [first, size] : blocks)
+    for (Index k = 0; k < size; ++k) order.push_back(first + k);
+  r.A = Matrix(r.A(order, order));
+  r.B = Matrix(r.B(order, Eigen::all));
+  r.C = Matrix(r.C(Eigen::all, order));
   return r;
 }
 

@@ -32,10 +32,12 @@ struct ModalBlock {
 // std::invalid_argument naming the entry (also for a non-square or non-finite A).
 std::vector<ModalBlock> modal_blocks(const Matrix& A, double relative_tolerance = 1e-12);
 
-// Real modal form (block diagonal, 2×2 blocks [σ ω; −ω σ] for complex pairs) by Eigen's
-// real pseudo-eigendecomposition. Throws std::invalid_argument when A is defective or
-// nearly so (eigenvector condition number > 1e10; rigid-body Jordan blocks are): build the
-// modal model directly then.
+// Real modal form: A block diagonal, the blocks in ascending natural frequency. A model
+// already so (1×1 blocks and 2×2 blocks of complex pairs, e.g. modal_state_space's) keeps
+// its blocks as they are; any other gets 2×2 blocks [σ ω; −ω σ] for its complex pairs from
+// LAPACK's real eigendecomposition (dgeev). Throws std::invalid_argument when A is
+// defective or nearly so (eigenvector condition number > 1e10, LAPACK's 1-norm estimate;
+// rigid-body Jordan blocks are): build the modal model directly then.
 StateSpace modal_form(const StateSpace& sys);
 
 struct ModalCostOptions {

@@ -6,7 +6,7 @@ modalab_unit_test(core_servo_test SOURCES control_structure_test.cc control_care
 modalab_unit_test(core_reduction_test SOURCES reduction_lyapunov_test.cc reduction_balanced_test.cc reduction_modal_test.cc
   reduction_reduce_test.cc LIBS modalab_core)
 modalab_unit_test(core_modal_test SOURCES modal_metrics_test.cc LIBS modalab_core)
-modalab_unit_test(core_synthesis_test SOURCES synthesis_test.cc LIBS modalab_core GTest::gmock)
+modalab_unit_test(core_synthesis_test SOURCES synthesis_test.cc synthesis_spec_synthesis_test.cc LIBS modalab_core GTest::gmock)
 modalab_unit_test(core_signal_test SOURCES signal_test.cc LIBS modalab_core)
 modalab_unit_test(core_modal_ssi_test SOURCES modal_ssi_test.cc modal_stabilization_test.cc LIBS modalab_core)
 modalab_unit_test(core_modal_plscf_test SOURCES modal_plscf_test.cc LIBS modalab_core)

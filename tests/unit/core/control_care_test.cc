@@ -319,9 +319,10 @@ std::vector<CareCase> doubling_cases() {
 TEST(CareDoubling, AgreesWithTheSchurMethodAndSolvesTheEquation) {
   for (const CareCase& c : doubling_cases()) {
     SCOPED_TRACE(c.name);
-    CareOptions schur;
+    CareOptions schur, doubling;
     schur.method = CareMethod::kSchur;
-    const CareResult d = solve_care(c.A, c.B, c.Q, c.R);
+    doubling.method = CareMethod::kDoubling;
+    const CareResult d = solve_care(c.A, c.B, c.Q, c.R, doubling);
     const CareResult s = solve_care(c.A, c.B, c.Q, c.R, schur);
     ASSERT_EQ(d.method, CareMethod::kDoubling) << d.fallback;
     EXPECT_TRUE(d.fallback.empty());
@@ -368,4 +369,105 @@ TEST(CareDoubling, BadOptionsAreRefused) {
   EXPECT_THROW(solve_care(c.A, c.B, c.Q, c.R, o), std::invalid_argument);
   o.doubling_tolerance = std::nan("");
   EXPECT_THROW(solve_care(c.A, c.B, c.Q, c.R, o), std::invalid_argument);
+}
+
+namespace {
+// A lightly damped structure in modal coordinates: modes ω_k = k rad/s, ζ = 0.005, blocks
+// [0 1; −ω² −2ζω] (1×1 blocks −1 after them: first-order lags), m random inputs.
+CareCase modal_structure(const std::string& name, int modes, int lags, int m, unsigned seed) {
+  std::mt19937 g(seed);
+  std::normal_distribution<double> nd;
+  const int n = 2 * modes + lags;
+  CareCase c{name, Eigen::MatrixXd::Zero(n, n), Eigen::MatrixXd(n, m), Eigen::MatrixXd::Identity(n, n),
+             Eigen::MatrixXd::Identity(m, m)};
+  for (int k = 0; k < modes; ++k) {
+    const double w = k + 1.0;
+    c.A.block(2 * k, 2 * k, 2, 2) << 0, 1, -w * w, -2 * 0.005 * w;
+  }
+  for (int k = 0; k < lags; ++k) c.A(2 * modes + k, 2 * modes + k) = -1.0 - k;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < m; ++j) c.B(i, j) = nd(g);
+  return c;
+}
+}  // namespace
+
+// kModalNewton (chosen by the default kAuto for these): the defining equation written
+// here, X symmetric positive semidefinite and stabilising, and the same X as Laub's Schur
+// method, on structures with one to three inputs, lags among the modes, a dense state
+// weight and a non-identity R.
+TEST(CareModalNewton, SolvesTheEquationAsTheSchurMethodDoes) {
+  std::vector<CareCase> cases = {modal_structure("30 modes, m = 2", 30, 0, 2, 11),
+                                 modal_structure("25 modes and 3 lags, m = 1", 25, 3, 1, 12),
+                                 modal_structure("40 modes, m = 2", 40, 0, 2, 13)};
+  {
+    CareCase c = modal_structure("20 modes, dense Q, R = diag(2, 0.5)", 20, 1, 2, 14);
+    std::mt19937 g(15);
+    std::normal_distribution<double> nd;
+    Eigen::MatrixXd F(c.A.rows(), c.A.rows());
+    for (Eigen::Index i = 0; i < F.rows(); ++i)
+      for (Eigen::Index j = 0; j < F.cols(); ++j) F(i, j) = nd(g);
+    c.Q = F.transpose() * F / double(F.rows());
+    c.R = Eigen::Vector2d(2.0, 0.5).asDiagonal();
+    cases.push_back(c);
+  }
+  for (const CareCase& c : cases) {
+    SCOPED_TRACE(c.name);
+    CareOptions schur;
+    schur.method = CareMethod::kSchur;
+    const CareResult r = solve_care(c.A, c.B, c.Q, c.R);
+    const CareResult s = solve_care(c.A, c.B, c.Q, c.R, schur);
+    ASSERT_EQ(r.method, CareMethod::kModalNewton) << r.fallback;
+    EXPECT_TRUE(r.fallback.empty()) << r.fallback;
+    EXPECT_GT(r.modal_newton_steps, 1);
+    // AᵀX + XA − X B R⁻¹ Bᵀ X + Q = 0, normalised as the bar (≤ 1e-12).
+    const Eigen::MatrixXd G = c.B * c.R.llt().solve(c.B.transpose());
+    const Eigen::MatrixXd residual = c.A.transpose() * r.X + r.X * c.A - r.X * G * r.X + c.Q;
+    EXPECT_LE(residual.norm() / (c.Q.norm() + 2 * c.A.norm() * r.X.norm() + r.X.squaredNorm() * G.norm()), 1e-12);
+    EXPECT_EQ((r.X - r.X.transpose()).norm(), 0.0);
+    const Eigen::VectorXd ev =
+        Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(r.X, Eigen::EigenvaluesOnly).eigenvalues();
+    EXPECT_GE(ev(0), -1e-10 * ev.cwiseAbs().maxCoeff());
+    const Eigen::VectorXcd cl = Eigen::EigenSolver<Eigen::MatrixXd>(c.A - G * r.X, false).eigenvalues();
+    EXPECT_LT(cl.real().maxCoeff(), 0);
+    EXPECT_LT(r.max_closed_loop_real, 0);
+    // The stabilising solution is unique: both methods find it, to its conditioning.
+    EXPECT_LE((r.X - s.X).norm(), 1e-9 * s.X.norm());
+    std::cout << "  " << c.name << ": " << r.modal_newton_steps << " Newton steps, residual " << r.residual
+              << ", |X_n - X_s|/|X| " << (r.X - s.X).norm() / s.X.norm() << "\n";
+  }
+}
+
+TEST(CareModalNewton, AnythingElseGoesToTheDoublingAndSaysWhy) {
+  CareOptions o;
+  o.method = CareMethod::kModalNewton;
+  // A coupled (not block-diagonal) A.
+  CareCase c = modal_structure("coupled", 10, 0, 2, 21);
+  c.A(0, 5) = 0.1;
+  CareResult r = solve_care(c.A, c.B, c.Q, c.R, o);
+  EXPECT_EQ(r.method, CareMethod::kDoubling);
+  EXPECT_NE(r.fallback.find("not a stable structure in modal coordinates"), std::string::npos) << r.fallback;
+  EXPECT_LE(defining_residual(c.A, c.B, c.Q, c.R, r.X), 1e-12);
+  // A rigid-body mode (K = 0 does not stabilise): kAuto takes the doubling, silently.
+  CareCase rigid = modal_structure("rigid", 10, 0, 2, 22);
+  rigid.A.block(0, 0, 2, 2) << 0, 1, 0, 0;
+  r = solve_care(rigid.A, rigid.B, rigid.Q, rigid.R);
+  EXPECT_EQ(r.method, CareMethod::kDoubling);
+  EXPECT_TRUE(r.fallback.empty()) << r.fallback;
+  EXPECT_LE(defining_residual(rigid.A, rigid.B, rigid.Q, rigid.R, r.X), 1e-12);
+  // Three inputs: beyond its reach (the doubling is faster there).
+  CareCase wide = modal_structure("m = 3", 10, 0, 3, 23);
+  r = solve_care(wide.A, wide.B, wide.Q, wide.R, o);
+  EXPECT_EQ(r.method, CareMethod::kDoubling);
+  EXPECT_NE(r.fallback.find("more than 2 inputs"), std::string::npos) << r.fallback;
+  // One Newton step allowed: no convergence, and the doubling takes over.
+  CareOptions one;
+  one.max_modal_newton_steps = 1;
+  const CareCase m2 = modal_structure("one step", 10, 0, 2, 24);
+  r = solve_care(m2.A, m2.B, m2.Q, m2.R, one);
+  EXPECT_EQ(r.method, CareMethod::kDoubling);
+  EXPECT_NE(r.fallback.find("no convergence in 1 modal Newton steps"), std::string::npos) << r.fallback;
+  EXPECT_LE(defining_residual(m2.A, m2.B, m2.Q, m2.R, r.X), 1e-12);
+  CareOptions bad;
+  bad.max_modal_newton_steps = 0;
+  EXPECT_THROW(solve_care(m2.A, m2.B, m2.Q, m2.R, bad), std::invalid_argument);
 }

@@ -83,9 +83,28 @@ TEST(ModalCosts, ModalFormOfADenseModel) {
   StateSpace m = modal_model(6, 0.02, 1, 1, rng);
   const StateSpace dense = similarity(m, random_orthogonal(12, rng));
   const StateSpace mf = modal_form(dense);
-  EXPECT_NO_THROW(modal_blocks(mf.A));
+  std::vector<ModalBlock> blocks;
+  ASSERT_NO_THROW(blocks = modal_blocks(mf.A));
+  // The same transfer function (a similarity), at and between the modes.
   const FrequencyResponse a(dense), b(mf);
-  EXPECT_LE((a(2.0) - b(2.0)).norm(), 1e-10 * a(2.0).norm());
+  for (double w : {0.3, 2.0, 3.7, 11.0, 40.0}) EXPECT_LE((a(w) - b(w)).norm(), 1e-10 * a(w).norm()) << w;
+  // The blocks in ascending natural frequency, each the [σ ω; −ω σ] of its complex pair.
+  ASSERT_EQ(blocks.size(), 6u);
+  double last = 0;
+  for (const ModalBlock& blk : blocks) {
+    ASSERT_EQ(blk.size, 2);
+    const auto B2 = mf.A.block(blk.first, blk.first, 2, 2);
+    EXPECT_EQ(B2(0, 0), B2(1, 1));
+    EXPECT_EQ(B2(0, 1), -B2(1, 0));
+    const double w = std::sqrt(B2.determinant());
+    EXPECT_GE(w, last);
+    last = w;
+  }
+  // A model already modal keeps its blocks as they are (no eigendecomposition), ordered.
+  const StateSpace kept = modal_form(m);
+  EXPECT_EQ(kept.A, m.A);
+  EXPECT_EQ(kept.B, m.B);
+  EXPECT_EQ(kept.C, m.C);
   StateSpace rigid = m;
   rigid.A.topLeftCorner(2, 2) << 0, 1, 0, 0;
   EXPECT_THROW(modal_form(rigid), std::invalid_argument);
