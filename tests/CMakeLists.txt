@@ -36,3 +36,8 @@ if(MODALAB_WITH_SERVICES)
   add_subdirectory(unit/services)
   add_subdirectory(integration)
 endif()
+
+# core's layers (docs/architecture.md): each folder includes only the folders below it.
+find_program(MODALAB_LAYERING_BASH bash REQUIRED)
+add_test(NAME core_layering COMMAND ${MODALAB_LAYERING_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/layering_test.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(core_layering PROPERTIES LABELS unit TIMEOUT 60)

@@ -13,15 +13,13 @@
 
 #include <Eigen/Dense>
 
+#include "core/data/dof.h"
+
 namespace modalab::core::modal {
 
 // A measurement degree of freedom: node id and direction code as in UFF record 6
 // (1..3 +X..+Z, 4..6 +RX..+RZ, negative for the opposite sense; 0 scalar).
-struct Dof {
-  int32_t node = 0;
-  int32_t direction = 0;
-  bool operator==(const Dof&) const = default;
-};
+using data::Dof;  // core/data/dof.h
 
 // Continuous-time pole λ (rad/s) of an under-damped mode: λ = -ζω + jω√(1-ζ²).
 // Natural frequency ω = |λ| (rad/s), damping ratio ζ = -Re λ / |λ|.

@@ -144,8 +144,8 @@ FrfEstimate estimate(Index channels, const SpectraFn& spectra, double fs, const 
   FrfSet& f = e.frf;
   const Index lines = Index(band.size());
   f.frequency_hz.resize(lines);
-  f.outputs.assign(size_t(no), modal::Dof{});
-  f.inputs.assign(size_t(r), modal::Dof{});
+  f.outputs.assign(size_t(no), core::data::Dof{});
+  f.inputs.assign(size_t(r), core::data::Dof{});
   f.type = target;
   f.averages = w.averages;
   f.data.resize(lines, no * r);
@@ -391,11 +391,11 @@ FrfEstimate estimate_run(const data::RunSpec& spec, const FrfOptions& options, c
                              o.frf_type.value_or(measured[0]), label);
     for (size_t k = 0; k < o.response_channels.size(); ++k) {
       const auto& ch = spec.channels[size_t(o.response_channels[k])];
-      e.frf.outputs[k] = modal::Dof{ch.node, ch.direction};
+      e.frf.outputs[k] = core::data::Dof{ch.node, ch.direction};
     }
     for (size_t i = 0; i < o.reference_channels.size(); ++i) {
       const auto& ch = spec.channels[size_t(o.reference_channels[i])];
-      e.frf.inputs[i] = modal::Dof{ch.node, ch.direction};
+      e.frf.inputs[i] = core::data::Dof{ch.node, ch.direction};
     }
     return e;
   } catch (const std::invalid_argument& e) {

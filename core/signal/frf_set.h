@@ -7,7 +7,7 @@
 
 #include <Eigen/Dense>
 
-#include "core/modal/modal_model.h"
+#include "core/data/dof.h"
 
 namespace modalab::core::signal {
 
@@ -20,8 +20,8 @@ enum class FrfType {
 
 struct FrfSet {
   Eigen::VectorXd frequency_hz;          // ascending, lines
-  std::vector<modal::Dof> outputs;       // response DOFs
-  std::vector<modal::Dof> inputs;        // reference (force) DOFs
+  std::vector<core::data::Dof> outputs;  // response DOFs
+  std::vector<core::data::Dof> inputs;   // reference (force) DOFs
   FrfType type = FrfType::kAccelerance;
   // H(line, o + outputs.size() * i): response o per unit force at input i.
   Eigen::MatrixXcd data;

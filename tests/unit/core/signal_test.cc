@@ -511,8 +511,8 @@ TEST(SignalFrf, BurstRandomSisoEqualsExactDiscreteFrf) {
     ASSERT_EQ(f.outputs.size(), 3u);
     ASSERT_EQ(f.inputs.size(), 1u);
     EXPECT_EQ(f.type, FrfType::kAccelerance);
-    EXPECT_EQ(f.outputs[1], (modal::Dof{2, 3}));
-    EXPECT_EQ(f.inputs[0], (modal::Dof{100, -3}));
+    EXPECT_EQ(f.outputs[1], (data::Dof{2, 3}));
+    EXPECT_EQ(f.inputs[0], (data::Dof{100, -3}));
     EXPECT_EQ(f.averages, segments);
     EXPECT_EQ(e.reference_channels, (std::vector<Index>{3}));
     EXPECT_NEAR(f.frequency_hz(0), 1.0, 1e-12);
