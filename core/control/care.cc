@@ -42,9 +42,11 @@ namespace {
 constexpr double kEps = std::numeric_limits<double>::epsilon();
 // kModalNewton's reach. Its ~19 steps cost one LU of n·m unknowns each, (2/3)(n·m)³, against
 // the doubling's ~17 steps of ~17 n³: less for m ≤ 2 only (modal n = 2000: m = 2 11.8 s
-// against 25.5 s; m = 3 would take ~34 s). It keeps a 4×4 inverse per pair of modes,
-// (n/2)²·128 bytes, and the n·m × n·m system: 0.7 GB at n = 3000.
-constexpr Eigen::Index kModalNewtonMaxInputs = 2, kModalNewtonMaxStates = 3000;
+// against 25.5 s; m = 3 would take ~34 s). It keeps a 4×4 inverse per pair of blocks,
+// 128 bytes each (1500 blocks: 0.29 GB), and the n·m × n·m system (n·m = 6000: 0.29 GB).
+constexpr Eigen::Index kModalNewtonMaxInputs = 2, kModalNewtonMaxBlocks = 1500;
+// The normalised residual above which its X is not taken (the doubling solves instead).
+constexpr double kModalNewtonResidual = 1e-12;
 
 std::string format_eigenvalues(const Eigen::VectorXcd& v) {
   std::ostringstream s;
@@ -646,7 +648,8 @@ class ModalLyapunov {
     for (size_t J = 0; J < blocks_; ++J)
       for (size_t I = 0; I < blocks_; ++I) {
         const Eigen::Index p = size(I), q = size(J), oi = start(I), oj = start(J);
-        Eigen::MatrixXd K = Eigen::MatrixXd::Zero(p * q, p * q);
+        Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 4, 4> K(p * q, p * q);  // no heap
+        K.setZero();
         for (Eigen::Index l = 0; l < q; ++l)
           for (Eigen::Index k = 0; k < p; ++k)
             for (Eigen::Index l2 = 0; l2 < q; ++l2)
@@ -810,6 +813,14 @@ Eigen::MatrixXd solve_by_modal_newton(const Eigen::MatrixXd& A, const Prepared& 
   res.schur_residual = r.normalised;
   res.residual = r.normalised;  // Newton-Kleinman to convergence: no refinement after it
   res.seconds.solve_x = detail::seconds_since(t);
+  // A step stops the iteration once the change fell below 1e-8, which quadratic
+  // convergence makes rounding level; a linearly converging run (an ill-conditioned
+  // system, a nearly marginal mode) would stop short, so its residual decides.
+  if (!(r.normalised <= kModalNewtonResidual)) {
+    res.fallback = "the modal Newton solution's normalised residual is " + detail::num(r.normalised) + " (above " +
+                   detail::num(kModalNewtonResidual) + ")";
+    return {};
+  }
   t = std::chrono::steady_clock::now();
   res.closed_loop_eigenvalues = eigenvalues(closed_loop_matrix(A, p, X));
   res.seconds.closed_loop_eigenvalues = detail::seconds_since(t);
@@ -850,8 +861,10 @@ Eigen::MatrixXd solve_by_doubling(const Eigen::MatrixXd& A, const Prepared& p,
   }
   res.seconds.doubling = detail::seconds_since(t);
   join_checks();
+  // After a modal Newton fallback its reason stays first.
+  auto fall_back = [&res](const std::string& why) { res.fallback += (res.fallback.empty() ? "" : "; then ") + why; };
   if (X.size() == 0) {
-    res.fallback = failure;
+    fall_back(failure);
     return {};
   }
   t = std::chrono::steady_clock::now();
@@ -871,7 +884,7 @@ Eigen::MatrixXd solve_by_doubling(const Eigen::MatrixXd& A, const Prepared& p,
     m.precision(6);
     m << "the doubling solution is not stabilising (closed-loop eigenvalue with real part "
       << right << ")";
-    res.fallback = m.str();
+    fall_back(m.str());
     return {};
   }
   t = std::chrono::steady_clock::now();
@@ -934,10 +947,10 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   bool doubling = options.method == CareMethod::kDoubling || options.method == CareMethod::kAuto;
   if (options.method == CareMethod::kAuto || options.method == CareMethod::kModalNewton) {
     std::vector<Eigen::Index> blocks = modal_block_starts(A);
-    // Strictly stable is what K = 0 needs to stabilise; a nearly marginal mode only slows
-    // the first steps (the final residual and stability checks stand guard).
+    // Strictly stable is what K = 0 needs to stabilise; a nearly marginal mode may slow or
+    // spoil the iteration, which the final residual bar and stability check catch.
     const bool modal = !blocks.empty() && modal_blocks_stable(A, blocks, 0.0);
-    const bool small = B.cols() <= kModalNewtonMaxInputs && n <= kModalNewtonMaxStates;
+    const bool small = B.cols() <= kModalNewtonMaxInputs && Eigen::Index(blocks.size()) - 1 <= kModalNewtonMaxBlocks;
     if (modal && small) {
       join_checks();
       X = solve_by_modal_newton(A, p, Q, std::move(blocks), na, ng, nq, options, res);
@@ -945,7 +958,7 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
     } else if (options.method == CareMethod::kModalNewton) {
       res.fallback = !modal ? "A is not a stable structure in modal coordinates (block diagonal, 1×1/2×2 blocks)"
                             : "more than " + std::to_string(kModalNewtonMaxInputs) + " inputs or " +
-                                  std::to_string(kModalNewtonMaxStates) + " states for the modal Newton method";
+                                  std::to_string(kModalNewtonMaxBlocks) + " modal blocks for the modal Newton method";
       doubling = true;
     }
   }

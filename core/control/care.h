@@ -27,16 +27,16 @@ struct CareNames {
 // How solve_care finds the stabilising solution before the Newton refinement.
 enum class CareMethod {
   // kModalNewton when it applies (A a stable structure in modal coordinates, at most 2
-  // inputs, at most 3000 states), else kDoubling. Never reported as the method used.
+  // inputs, at most 1500 modal blocks), else kDoubling. Never reported as the method used.
   kAuto,
   // Newton-Kleinman from K = 0 on a structure in real modal coordinates (A block diagonal
   // with 1×1 and 2×2 blocks, every eigenvalue Re λ < 0) with few inputs: each step's
   // Lyapunov equation for the closed loop A − G X_k is solved through the n·m unknowns
-  // Z = X B R^{-1/2} (Sherman-Morrison-Woodbury on AᵀX + XA, which the blocks invert in
+  // Z = X B L⁻ᵀ, R = L Lᵀ (Sherman-Morrison-Woodbury on AᵀX + XA, which the blocks invert in
   // O(n²)): one LU of n·m unknowns per step instead of the doubling's n×n products
   // (modal n = 2000, m = 2: docs/servo.md). Converges quadratically to the stabilising
   // solution and needs no refinement after it. Falls back to kDoubling when A is not such
-  // a structure or a step fails.
+  // a structure, a step fails, or the normalised residual of its X is above 1e-12.
   kModalNewton,
   // Structure-preserving doubling (SDA; Chu, Fan & Lin, Linear Algebra Appl. 396, 2005):
   // a Cayley transform of the Hamiltonian, then doubling steps of n×n matrix products and
@@ -50,7 +50,7 @@ enum class CareMethod {
 struct CareOptions {
   CareMethod method = CareMethod::kAuto;
   // kModalNewton: at most this many Newton steps (it stops at doubling_tolerance's
-  // relative change of Z = X B R^{-1/2}, or where the change stops falling below 1e-8).
+  // relative change of Z = X B L⁻ᵀ, or one step after the change fell below 1e-8).
   int max_modal_newton_steps = 60;
   // Doubling: at most this many steps, done when ‖X_{k+1} − X_k‖_F ≤ doubling_tolerance·
   // ‖X_{k+1}‖_F (quadratic convergence: the step after 1e-8 is at rounding level).

@@ -3,9 +3,11 @@
 #include <fcntl.h>
 #include <fnmatch.h>
 #include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -267,11 +269,19 @@ int participant_id_clear_of_killed_ports(const dds::DomainParticipantQos& qos, i
 class HostParticipantLock {
  public:
   HostParticipantLock() {
-    fd_ = ::open("/dev/shm/modalab_participant_ids.lock", O_CREAT | O_RDWR | O_CLOEXEC, 0666);
-    if (fd_ >= 0 && ::flock(fd_, LOCK_EX) != 0) {
+    // Read-only is enough for flock, and lets another user's processes lock a file this
+    // user created (made 0666 at creation, whatever the umask).
+    const char* path = "/dev/shm/modalab_participant_ids.lock";
+    fd_ = ::open(path, O_RDONLY | O_CLOEXEC);
+    if (fd_ < 0 && (fd_ = ::open(path, O_CREAT | O_RDONLY | O_CLOEXEC, 0666)) >= 0) ::fchmod(fd_, 0666);
+    int rc = -1;
+    while (fd_ >= 0 && (rc = ::flock(fd_, LOCK_EX)) != 0 && errno == EINTR) {
+    }
+    if (fd_ >= 0 && rc != 0) {
       ::close(fd_);
       fd_ = -1;
     }
+    if (fd_ < 0) spdlog::debug("no host-wide participant id lock ({}): ids chosen unlocked", path);
   }
   ~HostParticipantLock() {
     if (fd_ >= 0) ::close(fd_);

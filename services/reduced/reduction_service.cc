@@ -139,6 +139,7 @@ ReduceRequest reduce_request_from_body(const nlohmann::json& b, const std::strin
 }
 
 std::string reduce_model(const ReduceRequest& q, const std::string& where) {
+  q.validate();
   const red::ReductionOptions options = reduction_options(q);
   return red::reduction_report_json(red::reduce(reduction_input(q, where), options)).dump();
 }

@@ -393,7 +393,7 @@ CareCase modal_structure(const std::string& name, int modes, int lags, int m, un
 
 // kModalNewton (chosen by the default kAuto for these): the defining equation written
 // here, X symmetric positive semidefinite and stabilising, and the same X as Laub's Schur
-// method, on structures with one to three inputs, lags among the modes, a dense state
+// method, on structures with one or two inputs, lags among the modes, a dense state
 // weight and a non-identity R.
 TEST(CareModalNewton, SolvesTheEquationAsTheSchurMethodDoes) {
   std::vector<CareCase> cases = {modal_structure("30 modes, m = 2", 30, 0, 2, 11),

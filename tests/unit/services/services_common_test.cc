@@ -303,9 +303,17 @@ TEST(Participant, TakesNoIdWhosePortsAKilledProcessLeft) {
     return "/dev/shm/fastrtps_port" + std::to_string(7400 + 250 * d + offset + 2 * id) + "_el";
   };
   const std::vector<std::string> left = {lock_file(0, 10), lock_file(0, 11), lock_file(1, 11)};
+  // Removed however the test ends: left behind, they would keep those ids taken.
+  struct Remove {
+    std::vector<std::string> files;
+    ~Remove() {
+      for (const auto& f : files) std::filesystem::remove(f);
+    }
+  } cleanup;
   for (const auto& f : left) {
     ASSERT_FALSE(std::filesystem::exists(f)) << f << " exists: domain " << d << " is in use";
     std::ofstream(f).put('\0');
+    cleanup.files.push_back(f);
   }
   modalab::services::DdsOptions o;
   o.domain = d;
@@ -317,7 +325,8 @@ TEST(Participant, TakesNoIdWhosePortsAKilledProcessLeft) {
     modalab::services::Participant q(o);
     EXPECT_EQ(q.get()->get_qos().wire_protocol().participant_id, 3);
   }
-  for (const auto& f : left) std::filesystem::remove(f);
+  for (const auto& f : cleanup.files) std::filesystem::remove(f);
+  cleanup.files.clear();
   EXPECT_EQ(first_id, 2) << "ids 0 and 1 have a killed process's port each";
   // With the lock files gone, id 0 is taken again.
   modalab::services::Participant r(o);
