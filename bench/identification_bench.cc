@@ -11,7 +11,7 @@
 #include <cstdlib>
 
 #include "bench/bench_args.h"
-#include "core/control/joint_identification.h"
+#include "core/control/traction_drive_identification.h"
 #include "core/sim/rig.h"
 
 using namespace modalab::core;

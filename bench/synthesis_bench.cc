@@ -15,7 +15,7 @@
 
 #include "bench/bench_args.h"
 #include "core/sim/paddle.h"
-#include "core/synthesis/joint_identification.h"
+#include "core/synthesis/joint_stiffness_identification.h"
 #include "core/synthesis/synthesis.h"
 
 using namespace modalab::core;

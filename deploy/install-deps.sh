@@ -5,7 +5,7 @@
 set -euo pipefail
 
 packages=(
-  build-essential cmake ninja-build ccache pkg-config git
+  build-essential cmake ninja-build ccache pkg-config git clang-format
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
   libeigen3-dev liblapacke-dev libopenblas-dev libfftw3-dev
   libopencv-dev

@@ -4,9 +4,10 @@
 #include <stdexcept>
 
 #include "clients/acquire/streamer.h"
+#include "core/detail/format.h"
 #include "core/io/time_history.h"
-#include "core/io/uff.h"
 #include "core/sim/rig.h"
+#include "core/modal/test_file.h"
 
 namespace modalab::clients {
 namespace {
@@ -43,23 +44,14 @@ class RigSource : public BlockSource {
   uint64_t total_;
 };
 
-bool ends_with(std::string s, const std::string& suffix) {
-  std::transform(s.begin(), s.end(), s.begin(), ::tolower);
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
 }  // namespace
 
 std::unique_ptr<BlockSource> open_file_source(const std::string& file, const std::string& run_id,
                                               const std::string& test_kind) {
   if (!test_kind.empty()) core::data::validate_test_kind(test_kind, "--test-kind");
   if (!std::filesystem::exists(file)) throw std::invalid_argument(file + ": no such file");
-  core::io::TimeHistory th;
-  if (ends_with(file, ".csv")) {
-    th = core::io::read_csv_time_history(file);
-  } else {
-    th = core::io::time_history_from_uff(core::io::read_uff(file), file);
-  }
+  core::io::TimeHistory th =
+      core::modal::load_test_file(file, {core::modal::TestFile::Kind::kTimeHistory}).time_history;
   if (th.samples.empty() || th.samples[0].empty())
     throw std::invalid_argument(file + ": no time-history samples (UFF 58 function type 1 or CSV)");
   th.spec.run_id = run_id;
@@ -74,7 +66,7 @@ std::unique_ptr<BlockSource> open_file_source(const std::string& file, const std
 std::unique_ptr<BlockSource> open_rig_source(const std::string& rig, double seconds, double fs,
                                              double noise_percent, uint64_t seed) {
   if (!(seconds > 0) || !std::isfinite(seconds))
-    throw std::invalid_argument("--seconds must be positive, is " + std::to_string(seconds));
+    throw std::invalid_argument("--seconds must be positive, is " + core::detail::precise(seconds));
   core::sim::RigOptions o;
   o.sample_rate_hz = fs;
   o.noise_percent = noise_percent;

@@ -17,13 +17,13 @@
 #include "core/io/time_history.h"
 #include "core/io/uff.h"
 #include "core/modal/uff_modes.h"
-#include "core/reduction/resonance_indices.h"
 #include "services/common/dds.h"
 #include "services/common/plot.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
 #include "services/common/run_reader.h"
 #include "services/modald/modal_service.h"
+#include "core/modal/test_file.h"
 
 namespace modalab::clients {
 using nlohmann::json;
@@ -163,7 +163,7 @@ void write_fit_plots(const json& r, const std::string& dir, const std::string& p
 
 // The fit JSON's modes as UFF 55 (with the run's nodes unknown: no dataset 15).
 void write_fit_modes_uff(const json& r, const std::string& file, bool real_normal) {
-  core::modal::ModalModel m = core::reduction::modal_model_from_json(r, "the fit report");
+  core::modal::ModalModel m = core::modal::modal_model_from_json(r, "the fit report");
   if (real_normal)
     for (core::modal::Mode& mode : m.modes) {
       // The nearest real normal mode: the shape turned onto its best real line (the
@@ -262,21 +262,15 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
         auto progress = [&](double fr, const std::string& stage) {
           if (!a->json) spdlog::info("{:3.0f} % {}", 100 * fr, stage);
         };
-        const std::filesystem::path file(a->source);
-        std::optional<core::io::UffFile> uff;
-        if (file.extension() != ".csv") uff = core::io::read_uff(file);
-        const bool frfs = uff && std::any_of(uff->functions.begin(), uff->functions.end(),
-                                             [](const auto& fn) { return fn.function_type == 4; });
-        if (frfs) {
+        using Kind = core::modal::TestFile::Kind;
+        const core::modal::TestFile file = core::modal::load_test_file(a->source, {Kind::kFrfs, Kind::kTimeHistory});
+        if (file.kind == Kind::kFrfs) {
           // Measured FRFs (UFF 58 function type 4): pLSCF + LSFD straight on them.
-          const auto result = core::modal::fit_frfs(core::reduction::frf_set_from_uff(*uff, file), options,
-                                                    a->source, progress);
+          const auto result = core::modal::fit_frfs(file.frfs, options, a->source, progress);
           report = core::modal::fit_result_json(result, !a->plot.empty());
         } else {
-          const core::io::TimeHistory th =
-              uff ? core::io::time_history_from_uff(*uff, file) : core::io::read_time_history(file);
-          core::io::TimeHistorySource samples(th);
-          report = fit_request(samples, options, th.spec.run_id, !a->plot.empty(), progress);
+          core::io::TimeHistorySource samples(file.time_history);
+          report = fit_request(samples, options, file.time_history.spec.run_id, !a->plot.empty(), progress);
         }
         report["source"] = a->source;
       }

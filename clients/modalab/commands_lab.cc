@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "clients/modalab/camera_plot.h"
+#include "core/detail/format.h"
 #include "clients/modalab/commands.h"
 #include "services/common/keystore.h"
 #include "core/io/text_file.h"
@@ -161,8 +162,8 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
                   tests.size());
       for (const auto& t : tests) {
         auto a = args;
-        a.insert(a.end(), {"simulate", t.rig, "--run", t.run, "--seconds", std::to_string(t.seconds),
-                           "--fs", std::to_string(t.fs), "--noise", std::to_string(t.noise)});
+        a.insert(a.end(), {"simulate", t.rig, "--run", t.run, "--seconds", core::detail::precise(t.seconds),
+                           "--fs", core::detail::precise(t.fs), "--noise", core::detail::precise(t.noise)});
         const auto t0 = std::chrono::steady_clock::now();
         ChildProcess acq(sibling("modalab-acquire"), a, (dir / ("acquire-" + t.run + ".log")).string());
         auto st = acq.wait(std::chrono::minutes(5));
@@ -276,7 +277,7 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
         std::string note_units = spec;
         const double r_si = 0.05 / (7.0615518e-3 * 7.0615518e-3);
         note_units.replace(note_units.find("[0.05, 0.05]"), 12,
-                           "[" + std::to_string(r_si) + ", " + std::to_string(r_si) + "]");
+                           "[" + core::detail::precise(r_si) + ", " + core::detail::precise(r_si) + "]");
         const auto r2 = nlohmann::json::parse(analyse_servo_spec(note_units, "demo servo spec"));
         std::printf("\n   with the note's torque unit (oz·in; R_u = 0.05 per (oz·in)^2 = %.1f per (N·m)^2),\n"
                     "   closed-loop eigenvalues, 1/s:\n", r_si);

@@ -241,10 +241,10 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
           } else {
             const core::reduction::ReductionInput in = core::reduction::read_reduction_input(a->model);
             if (in.kind == core::reduction::ReductionInput::Kind::kModes) {
-              a->q.modes_json = core::reduction::modal_model_to_json(in.modes).dump();
+              a->q.modes_json = core::modal::modal_model_to_json(in.modes).dump();
               a->q.modes_source = a->model;
             } else {
-              a->q.frfs_json = core::reduction::frf_set_to_json(in.frfs).dump();
+              a->q.frfs_json = core::signal::frf_set_to_json(in.frfs).dump();
               a->q.frfs_source = a->model;
             }
           }

@@ -11,13 +11,12 @@
 #include "clients/modalab/camera_plot.h"
 #include "core/detail/format.h"
 #include "core/io/uff.h"
-#include "core/modal/uff_modes.h"
-#include "core/reduction/resonance_indices.h"
 #include "services/common/run_reader.h"
 #include "clients/modalab/commands.h"
 #include "services/common/dds.h"
 #include "services/common/rpc.h"
 #include "services/common/run_json.h"
+#include "core/modal/test_file.h"
 
 namespace modalab::clients {
 using nlohmann::json;
@@ -174,8 +173,8 @@ void add_export_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
           throw std::invalid_argument("run " + a->run + " is not a camera run (modalab-acquire video): no mode video");
         json modes;
         if (!a->modes.empty()) {
-          modes = json::parse(core::reduction::modal_model_to_json(
-              core::modal::modal_model_from_uff(core::io::read_uff(a->modes), a->modes)).dump())["modes"];
+          modes = json::parse(core::modal::modal_model_to_json(
+              core::modal::load_test_file(a->modes, {core::modal::TestFile::Kind::kModes}).modes).dump())["modes"];
         } else {
           if (a->store.empty()) throw std::invalid_argument("--fit needs --store PATH (the store the fit is in)");
           const std::string id = a->fit.find_first_not_of("0123456789") == std::string::npos ? "fit-" + a->fit : a->fit;

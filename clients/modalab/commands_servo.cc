@@ -19,6 +19,7 @@
 #include "services/common/process.h"
 #include "services/common/rpc.h"
 #include "services/servod/servo_service.h"
+#include "core/modal/test_file.h"
 
 namespace modalab::clients {
 using nlohmann::json;
@@ -245,7 +246,8 @@ void add_servo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
           body["run_id"] = source.substr(4);
           report = json::parse(ask_service("identify", body.dump()));
         } else {
-          const core::io::TimeHistory th = core::io::read_time_history(source);
+          const core::io::TimeHistory th =
+              core::modal::load_test_file(source, {core::modal::TestFile::Kind::kTimeHistory}).time_history;
           report = identify_joint_json(th, source, body);
         }
         if (a->json) std::cout << report.dump() << std::endl;

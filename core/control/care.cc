@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "core/detail/check.h"
+#include "core/linalg/diagonal_blocks.h"
 #include "core/linalg/schur.h"
 
 namespace modalab::core::control {
@@ -602,22 +603,15 @@ Eigen::MatrixXd solve_by_hamiltonian_schur(const Eigen::MatrixXd& A, const Prepa
   return X;
 }
 
-// A structure in real modal coordinates: A block diagonal with 1×1 and 2×2 blocks (a
-// 2×2 block where A(i, i+1) or A(i+1, i) is nonzero). The blocks' first rows, with n at
-// the end; empty when A has a nonzero entry outside them.
+// A structure in real modal coordinates: A block diagonal with 1×1 and 2×2 blocks
+// (linalg::diagonal_blocks). The blocks' first rows, with n at the end; empty when A has a
+// nonzero entry outside them.
 std::vector<Eigen::Index> modal_block_starts(const Eigen::MatrixXd& A) {
-  const Eigen::Index n = A.rows();
-  std::vector<Eigen::Index> starts, block_of(size_t(n), 0);
-  for (Eigen::Index i = 0; i < n;) {
-    const Eigen::Index size = i + 1 < n && (A(i, i + 1) != 0.0 || A(i + 1, i) != 0.0) ? 2 : 1;
-    for (Eigen::Index k = i; k < i + size; ++k) block_of[size_t(k)] = Eigen::Index(starts.size());
-    starts.push_back(i);
-    i += size;
-  }
-  for (Eigen::Index j = 0; j < n; ++j)
-    for (Eigen::Index i = 0; i < n; ++i)
-      if (A(i, j) != 0.0 && block_of[size_t(i)] != block_of[size_t(j)]) return {};
-  starts.push_back(n);
+  const linalg::DiagonalBlocks d = linalg::diagonal_blocks(A);
+  if (d.coupling) return {};
+  std::vector<Eigen::Index> starts;
+  for (const linalg::DiagonalBlock& b : d.blocks) starts.push_back(b.first);
+  starts.push_back(A.rows());
   return starts;
 }
 

@@ -3,7 +3,7 @@
 // P is the steady-state covariance of the one-step prediction error of
 // x_{k+1} = A x_k + w_k, y_k = C x_k + v_k with cov(w) = Q, cov(v) = R (units of the state
 // squared), and K = A P Cᵀ (C P Cᵀ + R)⁻¹ the predictor's gain. The joint identification
-// (joint_identification.h) solves it once per likelihood evaluation.
+// (traction_drive_identification.h) solves it once per likelihood evaluation.
 #pragma once
 
 #include <Eigen/Dense>

@@ -3,6 +3,8 @@
 // unit torque steps (open loop), Fig. 3a/3b (roll step, closed and open loop).
 #include "core/control/response.h"
 
+#include "core/detail/format.h"
+
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <cmath>
@@ -44,10 +46,10 @@ void check_model(const StateSpace& sys, const char* what) {
 
 void ResponseOptions::validate() const {
   if (!(dt > 0) || !std::isfinite(dt))
-    throw std::invalid_argument("ResponseOptions: dt must be positive, is " + std::to_string(dt));
+    throw std::invalid_argument("ResponseOptions: dt must be positive, is " + detail::number(dt));
   if (!(duration >= dt) || !std::isfinite(duration))
     throw std::invalid_argument("ResponseOptions: duration must be >= dt, is " +
-                                std::to_string(duration));
+                                detail::number(duration));
   if (duration / dt > 1e8)
     throw std::invalid_argument("ResponseOptions: duration/dt exceeds 1e8 samples");
 }
@@ -162,7 +164,7 @@ StepInfo step_info(const StateSpace& sys, int input, int output, const ResponseO
     const double re = Eigen::EigenSolver<Eigen::MatrixXd>(sys.A, false).eigenvalues().real().maxCoeff();
     if (!(re < 0))
       throw std::invalid_argument("step_info: the model is not asymptotically stable (max Re λ = " +
-                                  std::to_string(re) + " 1/s): the step has no steady state");
+                                  detail::number(re) + " 1/s): the step has no steady state");
   }
   const double yss = dc_gain(sys)(output, input);
   Eigen::VectorXd u = Eigen::VectorXd::Zero(sys.m());

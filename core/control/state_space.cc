@@ -1,5 +1,7 @@
 #include "core/control/state_space.h"
 
+#include "core/detail/format.h"
+
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -47,7 +49,7 @@ void StateSpace::validate() const {
 void StateSpace::validate_continuous(const std::string& who) const {
   validate();
   if (dt != 0)
-    throw std::invalid_argument(who + ": the model is discrete (dt = " + std::to_string(dt) + " s); " + who +
+    throw std::invalid_argument(who + ": the model is discrete (dt = " + detail::number(dt) + " s); " + who +
                                 " takes continuous models only");
 }
 
@@ -56,7 +58,7 @@ StateSpace discretize_zoh(const StateSpace& sys, double dt) {
   if (sys.dt != 0) throw std::invalid_argument("discretize_zoh: the model is already discrete");
   if (!(dt > 0) || !std::isfinite(dt))
     throw std::invalid_argument("discretize_zoh: sample time must be positive, is " +
-                                std::to_string(dt));
+                                detail::number(dt));
   const Eigen::Index n = sys.n(), m = sys.m();
   Eigen::MatrixXd M = Eigen::MatrixXd::Zero(n + m, n + m);
   M.topLeftCorner(n, n) = sys.A * dt;

@@ -6,6 +6,8 @@
 // that tests/unit/core/control_structure_test.cc reproduces.
 #include "core/control/structure.h"
 
+#include "core/detail/format.h"
+
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <algorithm>
@@ -27,7 +29,7 @@ void StructureOptions::validate() const {
   auto in_unit = [](double v, const char* name) {
     if (!std::isfinite(v) || v < 0 || v >= 1)
       throw std::invalid_argument(std::string("StructureOptions: ") + name +
-                                  " must be in [0, 1), is " + std::to_string(v));
+                                  " must be in [0, 1), is " + detail::number(v));
   };
   in_unit(rank_tolerance, "rank_tolerance");
   in_unit(pbh_tolerance, "pbh_tolerance");

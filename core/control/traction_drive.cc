@@ -2,6 +2,8 @@
 // inertias Eqs. 3-6, equations of motion Eqs. 7-10, outputs Eqs. 11-14.
 #include "core/control/traction_drive.h"
 
+#include "core/detail/format.h"
+
 #include <cmath>
 #include <stdexcept>
 
@@ -11,13 +13,13 @@ namespace {
 void positive(double v, const char* name) {
   if (!(v > 0) || !std::isfinite(v))
     throw std::invalid_argument(std::string("traction drive: ") + name + " must be positive, is " +
-                                std::to_string(v));
+                                detail::number(v));
 }
 
 void nonneg(double v, const char* name) {
   if (!(v >= 0) || !std::isfinite(v))
     throw std::invalid_argument(std::string("traction drive: ") + name + " must be >= 0, is " +
-                                std::to_string(v));
+                                detail::number(v));
 }
 
 }  // namespace

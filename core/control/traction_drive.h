@@ -25,7 +25,7 @@ struct TractionDriveParameters {
 // The combinations of TractionDriveParameters that Eqs. 7-14 actually contain: the model
 // depends on the individual inertias and damping constants only through these (with the
 // gear ratios), so they are all a test of the joint can determine (core/control/
-// joint_identification.h, docs/servo.md "Identification from a joint test").
+// traction_drive_identification.h, docs/servo.md "Identification from a joint test").
 // Roll and pitch are the diagonal of Eqs. 9-10: Jroll = J2eq − J3eq, Jpitch = J2eq + J3eq
 // (kg·m²), broll = b2eq − b3eq, bpitch = b2eq + b3eq (N·m·s/rad).
 struct TractionDriveEquivalent {

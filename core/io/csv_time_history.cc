@@ -367,7 +367,7 @@ void write_csv_time_history(const std::filesystem::path& path, const TimeHistory
   if (chans.empty()) throw std::invalid_argument(file + ": time history has no channel");
   const double fs = chans[0].sample_rate_hz;
   if (!(fs > 0) || !std::isfinite(fs))
-    throw std::invalid_argument(file + ": sample rate " + std::to_string(fs) +
+    throw std::invalid_argument(file + ": sample rate " + detail::number(fs) +
                                 " Hz is not positive");
   const size_t n = history.samples[0].size();
   for (size_t c = 0; c < chans.size(); ++c) {

@@ -41,4 +41,23 @@ nlohmann::ordered_json matrix_to_json(const Eigen::MatrixXd& M) {
   return rows;
 }
 
+const nlohmann::json& json_member(const nlohmann::json& j, const char* key, const std::string& where) {
+  if (!j.is_object() || !j.contains(key)) throw std::invalid_argument(where + ": '" + key + "' is missing");
+  return j[key];
+}
+double json_number(const nlohmann::json& j, const char* key, const std::string& where) {
+  const nlohmann::json& v = json_member(j, key, where);
+  if (!v.is_number()) throw std::invalid_argument(where + ": '" + key + "' is not a number");
+  return v.get<double>();
+}
+std::vector<double> json_numbers(const nlohmann::json& v, const std::string& where) {
+  if (!v.is_array()) throw std::invalid_argument(where + " is not an array of numbers");
+  std::vector<double> out;
+  for (size_t k = 0; k < v.size(); ++k) {
+    if (!v[k].is_number()) throw std::invalid_argument(where + "[" + std::to_string(k) + "] is not a number");
+    out.push_back(v[k].get<double>());
+  }
+  return out;
+}
+
 }  // namespace modalab::core::io

@@ -1,10 +1,11 @@
-// A dense matrix from JSON rows ([[...], [...]]), as the rig file, the servo spec and the
+// Values read from JSON with errors that name the key. A dense matrix from JSON rows ([[...], [...]]), as the rig file, the servo spec and the
 // state-space model JSON of CONTRACT.md write it.
 #pragma once
 
 #include <Eigen/Dense>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 namespace modalab::core::io {
 
@@ -12,6 +13,13 @@ namespace modalab::core::io {
 // fault: a missing key, rows of unequal length, a non-number.
 Eigen::MatrixXd matrix_from_json(const nlohmann::json& object, const std::string& where,
                                  const char* key);
+
+// The member `key` of object `j`; throws std::invalid_argument "<where>: 'key' is missing".
+const nlohmann::json& json_member(const nlohmann::json& j, const char* key, const std::string& where);
+// The number `key` of object `j`; throws "<where>: 'key' is missing" / "... is not a number".
+double json_number(const nlohmann::json& j, const char* key, const std::string& where);
+// An array of numbers; throws "<where> is not an array of numbers" / "<where>[k] is not a number".
+std::vector<double> json_numbers(const nlohmann::json& v, const std::string& where);
 
 // The rows of M as JSON ([[...], [...]]), the inverse of matrix_from_json.
 nlohmann::ordered_json matrix_to_json(const Eigen::MatrixXd& M);

@@ -281,7 +281,7 @@ UffFile uff_from_time_history(const TimeHistory& history) {
                                   " samples, channel 0 has " +
                                   std::to_string(history.samples[0].size()));
     if (!(ch.sample_rate_hz > 0) || !std::isfinite(ch.sample_rate_hz))
-      throw std::invalid_argument(what + ": sample rate " + std::to_string(ch.sample_rate_hz) +
+      throw std::invalid_argument(what + ": sample rate " + detail::number(ch.sample_rate_hz) +
                                   " Hz is not positive");
     if (ch.sample_rate_hz != channels[0].sample_rate_hz)
       throw std::invalid_argument(what + ": sample rate " + internal::shortest(ch.sample_rate_hz) +
@@ -349,12 +349,6 @@ void write_uff_time_history(const std::filesystem::path& file, const TimeHistory
   UffWriteOptions options;
   options.binary58 = binary58;
   write_uff(file, uff_from_time_history(history), options);
-}
-
-TimeHistory read_time_history(const std::filesystem::path& file) {
-  std::string ext = lower(file.extension().string());
-  if (ext == ".csv") return read_csv_time_history(file);
-  return read_uff_time_history(file);
 }
 
 }  // namespace modalab::core::io

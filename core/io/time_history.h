@@ -94,7 +94,5 @@ TimeHistory read_csv_time_history(const std::filesystem::path& file);
 // CsvError when the file cannot be written.
 void write_csv_time_history(const std::filesystem::path& file, const TimeHistory& history);
 
-// read_csv_time_history for a ".csv" extension (any case), else read_uff_time_history.
-TimeHistory read_time_history(const std::filesystem::path& file);
 
 }  // namespace modalab::core::io

@@ -9,6 +9,8 @@
 // the first one by μ^{i-1} (μ^{j-1}); a noise mode does not.
 #include "core/modal/era.h"
 
+#include "core/detail/format.h"
+
 #include <lapacke.h>
 
 #include <algorithm>
@@ -61,7 +63,7 @@ void EraOptions::validate() const {
 EraResult era(const std::vector<Eigen::MatrixXd>& markov, double fs, const EraOptions& o) {
   o.validate();
   if (!(fs > 0) || !std::isfinite(fs))
-    throw std::invalid_argument("era: sample rate must be positive, is " + std::to_string(fs) + " Hz");
+    throw std::invalid_argument("era: sample rate must be positive, is " + detail::number(fs) + " Hz");
   if (markov.size() < 2) throw std::invalid_argument("era: need at least 2 Markov parameters, have " + str(long(markov.size())));
   const long p = markov[0].rows(), r = markov[0].cols();
   if (p < 1 || r < 1) throw std::invalid_argument("era: Markov parameters are empty");

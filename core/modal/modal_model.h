@@ -12,6 +12,7 @@
 #include <vector>
 
 #include <Eigen/Dense>
+#include <nlohmann/json_fwd.hpp>
 
 #include "core/data/dof.h"
 
@@ -105,5 +106,16 @@ double mpd(const Eigen::VectorXcd& shape);
 // The shape rotated so its largest component is real positive, divided by that component's
 // magnitude (largest component becomes 1).
 Eigen::VectorXcd normalize_shape(const Eigen::VectorXcd& shape);
+
+// The modes of a `fit` result JSON (CONTRACT.md: {"modes": [{"frequency_hz", "damping_ratio",
+// "shape": [{"node", "direction", "re", "im"}], "mass_normalised"?, "modal_mass"?, "pole"?}]}),
+// as modalab-modald stores it, as a modal model. Every mode must list the same DOFs in the
+// same order (the first mode's). Throws std::invalid_argument "<where>: modes[k] ..." naming
+// the key at fault: no "modes" array or an empty one, a missing or non-numeric
+// frequency_hz/damping_ratio, a shape entry without node/direction/re/im, DOFs differing
+// from the first mode's, a non-positive modal_mass.
+ModalModel modal_model_from_json(const nlohmann::json& result, const std::string& where);
+// The inverse for the keys above ({"method", "modes": [...]}); exact for doubles.
+nlohmann::json modal_model_to_json(const ModalModel& model);
 
 }  // namespace modalab::core::modal

@@ -11,6 +11,8 @@
 // order instead of a QR per order.
 #include "core/modal/ssi_cov.h"
 
+#include "core/detail/format.h"
+
 #include <cblas.h>
 #include <lapacke.h>
 
@@ -94,7 +96,7 @@ void check_limits(const SsiCovOptions& o, int channels, int references) {
 SsiCovResult identify(const OutputCorrelations& corr, double fs, const SsiCovOptions& o) {
   o.validate();
   if (!(fs > 0) || !std::isfinite(fs))
-    throw std::invalid_argument("ssi-cov: sample rate must be positive, is " + std::to_string(fs) + " Hz");
+    throw std::invalid_argument("ssi-cov: sample rate must be positive, is " + detail::number(fs) + " Hz");
   const int i = o.block_rows;
   if (int(corr.lags.size()) < 2 * i)
     throw std::invalid_argument("ssi-cov: block_rows " + str(i) + " needs lags 1.." + str(2 * i - 1) +

@@ -25,6 +25,8 @@
 // T̃ᵀ Y + Y T̃ + (FᵀP)ᵀ(FᵀP) = 0, and X = (P Rᵀ P)(P Rᵀ P)ᵀ with P Rᵀ P upper triangular.
 #include "core/reduction/lyapunov.h"
 
+#include "core/detail/format.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -143,7 +145,7 @@ Matrix hammarling_observability(const Matrix& T, const Matrix& G) {
     if (k == 1) {
       const double lambda = A11(0, 0);
       if (!(lambda < 0))
-        throw std::invalid_argument("Hammarling: eigenvalue " + std::to_string(lambda) +
+        throw std::invalid_argument("Hammarling: eigenvalue " + detail::number(lambda) +
                                     " is not in the open left half-plane");
       const double s = std::sqrt(-2 * lambda), beta = B11(0, 0);
       R11(0, 0) = std::abs(beta) / s;
@@ -153,7 +155,7 @@ Matrix hammarling_observability(const Matrix& T, const Matrix& G) {
       const double re = 0.5 * (A11(0, 0) + A11(1, 1));
       if (!(re < 0))
         throw std::invalid_argument("Hammarling: complex pair with real part " +
-                                    std::to_string(re) + " is not in the open left half-plane");
+                                    detail::number(re) + " is not in the open left half-plane");
       block_2x2(A11, B11, R11, M, S);
     }
     R.block(j, j, k, k) = R11;

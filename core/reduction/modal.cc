@@ -36,6 +36,7 @@
 #include "core/reduction/modal.h"
 
 #include "core/detail/format.h"
+#include "core/linalg/diagonal_blocks.h"
 
 #include <lapacke.h>
 
@@ -96,22 +97,16 @@ std::vector<ModalBlock> modal_blocks(const Matrix& A, double relative_tolerance)
   if (!A.allFinite()) throw std::invalid_argument("modal model: A has NaN or Inf entries");
   const Index n = A.rows();
   const double thr = relative_tolerance * (n ? A.cwiseAbs().maxCoeff() : 0.0);
-  std::vector<ModalBlock> blocks;
-  std::vector<int> owner(static_cast<size_t>(n), 0);
-  for (Index i = 0; i < n;) {
-    const int k = (i + 1 < n && (std::abs(A(i + 1, i)) > thr || std::abs(A(i, i + 1)) > thr)) ? 2 : 1;
-    for (int q = 0; q < k; ++q) owner[size_t(i + q)] = int(blocks.size());
-    blocks.push_back({int(i), k});
-    i += k;
+  const linalg::DiagonalBlocks d = linalg::diagonal_blocks(A, thr);
+  if (d.coupling) {
+    const auto [r, c] = *d.coupling;
+    std::ostringstream s;
+    s << "modal model: A is not block diagonal with 1x1/2x2 blocks: A(" << r << "," << c << ") = " << A(r, c)
+      << " couples states " << r << " and " << c;
+    throw std::invalid_argument(s.str());
   }
-  for (Index c = 0; c < n; ++c)
-    for (Index r = 0; r < n; ++r)
-      if (owner[size_t(r)] != owner[size_t(c)] && std::abs(A(r, c)) > thr) {
-        std::ostringstream s;
-        s << "modal model: A is not block diagonal with 1x1/2x2 blocks: A(" << r << "," << c
-          << ") = " << A(r, c) << " couples states " << r << " and " << c;
-        throw std::invalid_argument(s.str());
-      }
+  std::vector<ModalBlock> blocks;
+  for (const linalg::DiagonalBlock& b : d.blocks) blocks.push_back({int(b.first), int(b.size)});
   return blocks;
 }
 
@@ -130,25 +125,15 @@ StateSpace modal_form(const StateSpace& sys) {
   if (n == 0) return r;
   // Already modal (test data, modal_state_space): block diagonal with 1×1 blocks and 2×2
   // blocks of complex pairs. Kept as it is: no eigendecomposition.
-  std::vector<std::pair<Index, Index>> blocks;  // (first state, size)
-  std::vector<size_t> owner(static_cast<size_t>(n));
-  bool modal = true;
-  for (Index i = 0; i < n;) {
-    const Index size = i + 1 < n && (sys.A(i, i + 1) != 0.0 || sys.A(i + 1, i) != 0.0) ? 2 : 1;
-    if (size == 2) {
-      const auto b = sys.A.block(i, i, 2, 2);
-      modal = modal && b.trace() * b.trace() / 4 - b.determinant() < 0;  // a complex pair
+  const linalg::DiagonalBlocks d = linalg::diagonal_blocks(sys.A);
+  bool modal = !d.coupling;
+  for (const linalg::DiagonalBlock& b : d.blocks)
+    if (b.size == 2) {
+      const auto B2 = sys.A.block(b.first, b.first, 2, 2);
+      modal = modal && B2.trace() * B2.trace() / 4 - B2.determinant() < 0;  // a complex pair
     }
-    for (Index k = i; k < i + size; ++k) owner[size_t(k)] = blocks.size();
-    blocks.emplace_back(i, size);
-    i += size;
-  }
-  for (Index c = 0; c < n && modal; ++c)
-    for (Index q = 0; q < n; ++q)
-      if (sys.A(q, c) != 0.0 && owner[size_t(q)] != owner[size_t(c)]) {
-        modal = false;
-        break;
-      }
+  std::vector<std::pair<Index, Index>> blocks;  // (first state, size)
+  for (const linalg::DiagonalBlock& b : d.blocks) blocks.emplace_back(b.first, b.size);
   if (!modal) {
     // LAPACK's dgeev (Hessenberg form and eigenvectors through OpenBLAS: n = 1000 in about
     // a second, where Eigen's single-threaded EigenSolver and a JacobiSVD for the

@@ -9,7 +9,7 @@
 #include "core/io/json_matrix.h"
 #include "core/io/text_file.h"
 #include "core/io/uff.h"
-#include "core/modal/uff_modes.h"
+#include "core/modal/test_file.h"
 
 namespace modalab::core::reduction {
 
@@ -267,19 +267,11 @@ ReductionInput read_reduction_input(const std::string& path) {
     in.system = state_space_from_json_text(text, path);
     return in;
   }
-  const io::UffFile uff = io::read_uff(path);
-  if (!uff.modes.empty()) {
-    in.kind = ReductionInput::Kind::kModes;
-    in.modes = modal::modal_model_from_uff(uff, path);
-    return in;
-  }
-  bool frfs = false;
-  for (const auto& f : uff.functions) frfs = frfs || f.function_type == 4;
-  if (!frfs)
-    throw std::invalid_argument(path + ": a universal file model needs datasets 55 (modes) or 58 with function type "
-                                "4 (FRFs); this one has neither");
-  in.kind = ReductionInput::Kind::kFrfs;
-  in.frfs = frf_set_from_uff(uff, path);
+  using Kind = modal::TestFile::Kind;
+  modal::TestFile file = modal::load_test_file(path, {Kind::kModes, Kind::kFrfs});
+  in.kind = file.kind == Kind::kModes ? ReductionInput::Kind::kModes : ReductionInput::Kind::kFrfs;
+  in.modes = std::move(file.modes);
+  in.frfs = std::move(file.frfs);
   return in;
 }
 
@@ -302,8 +294,8 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
   if (in.kind == ReductionInput::Kind::kModes) {
     if (o.actuator.empty() || o.sensor.empty())
       throw std::invalid_argument(in.name + ": modes need --actuator NODE:DIR and --sensor NODE:DIR");
-    r.actuator = parse_dof(o.actuator, "--actuator");
-    r.sensor = parse_dof(o.sensor, "--sensor");
+    r.actuator = data::parse_dof(o.actuator, "--actuator");
+    r.sensor = data::parse_dof(o.sensor, "--sensor");
     r.output = o.output;
     try {
       sys = modal_state_space(in.modes, *r.actuator, *r.sensor, o.output);
@@ -371,8 +363,8 @@ nlohmann::ordered_json reduction_report_json(const ReductionReport& r) {
   out["source"] = r.source;
   if (!r.fit_result.empty()) out["fit_result"] = r.fit_result;
   if (r.actuator) {
-    out["actuator"] = dof_string(*r.actuator);
-    out["sensor"] = dof_string(*r.sensor);
+    out["actuator"] = data::dof_string(*r.actuator);
+    out["sensor"] = data::dof_string(*r.sensor);
     out["output_quantity"] = to_string(r.output);
     out["modes"] = r.mode_count;
   }

@@ -34,9 +34,9 @@ std::pair<size_t, double> find_dof(const modal::ModalModel& model, const modal::
       return {k, (d.direction < 0) == (dof.direction < 0) ? 1.0 : -1.0};
   }
   std::string some;
-  for (size_t k = 0; k < model.dofs.size() && k < 6; ++k) some += (k ? ", " : "") + dof_string(model.dofs[k]);
+  for (size_t k = 0; k < model.dofs.size() && k < 6; ++k) some += (k ? ", " : "") + data::dof_string(model.dofs[k]);
   if (model.dofs.size() > 6) some += ", ...";
-  throw std::invalid_argument(role + " DOF " + dof_string(dof) + " is not in the modal model (" +
+  throw std::invalid_argument(role + " DOF " + data::dof_string(dof) + " is not in the modal model (" +
                               std::to_string(model.dofs.size()) + " DOFs: " + some + ")");
 }
 }  // namespace
@@ -57,46 +57,6 @@ OutputQuantity output_quantity_from_string(const std::string& text) {
   throw std::invalid_argument("output quantity '" + text + "' is not displacement, velocity or acceleration");
 }
 
-modal::Dof parse_dof(const std::string& text, const std::string& field) {
-  const auto bad = [&](const std::string& why) {
-    return std::invalid_argument(field + " '" + text + "' is not NODE:DIR (" + why +
-                                 "; DIR 1..6, X, Y, Z, RX, RY, RZ, optionally signed, e.g. 12:+Z)");
-  };
-  const size_t colon = text.find(':');
-  if (colon == std::string::npos) throw bad("no ':'");
-  modal::Dof dof;
-  try {
-    size_t used = 0;
-    const long node = std::stol(text.substr(0, colon), &used);
-    if (used != colon || node < 0 || node > 2147483647L) throw bad("bad node number");
-    dof.node = int32_t(node);
-  } catch (const std::logic_error&) {
-    throw bad("bad node number");
-  }
-  std::string d = text.substr(colon + 1);
-  int sign = 1;
-  if (!d.empty() && (d[0] == '+' || d[0] == '-')) {
-    sign = d[0] == '-' ? -1 : 1;
-    d.erase(0, 1);
-  }
-  for (char& c : d) c = char(std::toupper(static_cast<unsigned char>(c)));
-  static const char* names[] = {"X", "Y", "Z", "RX", "RY", "RZ"};
-  int dir = 0;
-  for (int k = 0; k < 6; ++k)
-    if (d == names[k] || d == std::to_string(k + 1)) dir = k + 1;
-  if (dir == 0) throw bad("bad direction");
-  dof.direction = sign * dir;
-  return dof;
-}
-
-std::string dof_string(const modal::Dof& dof) {
-  static const char* names[] = {"X", "Y", "Z", "RX", "RY", "RZ"};
-  const int a = std::abs(dof.direction);
-  std::string s = std::to_string(dof.node) + ":";
-  if (a >= 1 && a <= 6) return s + (dof.direction < 0 ? "-" : "+") + names[a - 1];
-  return s + std::to_string(dof.direction);
-}
-
 control::StateSpace modal_state_space(const modal::ModalModel& model, const modal::Dof& actuator,
                                       const modal::Dof& sensor, OutputQuantity output) {
   if (model.modes.empty()) throw std::invalid_argument("the modal model has no modes");
@@ -108,8 +68,8 @@ control::StateSpace modal_state_space(const modal::ModalModel& model, const moda
   sys.B = Eigen::MatrixXd::Zero(2 * N, 1);
   sys.C = Eigen::MatrixXd::Zero(1, 2 * N);
   sys.D = Eigen::MatrixXd::Zero(1, 1);
-  sys.inputs = {"force " + dof_string(actuator)};
-  sys.outputs = {std::string(to_string(output)) + " " + dof_string(sensor)};
+  sys.inputs = {"force " + data::dof_string(actuator)};
+  sys.outputs = {std::string(to_string(output)) + " " + data::dof_string(sensor)};
   for (Eigen::Index r = 0; r < N; ++r) {
     const modal::Mode& m = model.modes[size_t(r)];
     const std::string name = mode_name(model, size_t(r));
@@ -155,90 +115,6 @@ control::StateSpace modal_state_space(const modal::ModalModel& model, const moda
   }
   sys.validate();
   return sys;
-}
-
-signal::FrfSet frf_set_from_uff(const io::UffFile& uff, const std::filesystem::path& file_for_errors) {
-  const std::string file = file_for_errors.string();
-  std::vector<const io::UffFunction*> frfs;
-  for (const io::UffFunction& f : uff.functions)
-    if (f.function_type == 4) frfs.push_back(&f);
-  if (frfs.empty()) {
-    std::string types;
-    for (const io::UffFunction& f : uff.functions) types += " " + std::to_string(f.function_type);
-    throw std::invalid_argument(file + ": no FRF (dataset 58 with function type 4)" +
-                                (types.empty() ? std::string(" and no dataset 58 at all") : "; function types:" + types));
-  }
-  const auto where = [&](const io::UffFunction& f) {
-    return file + ": dataset #" + std::to_string(f.dataset_ordinal) + " (FRF " + std::to_string(f.response_node) +
-           ":" + std::to_string(f.response_direction) + " / " + std::to_string(f.reference_node) + ":" +
-           std::to_string(f.reference_direction) + ")";
-  };
-  const io::UffFunction& first = *frfs.front();
-  const size_t lines = first.size();
-  if (lines < 3) throw std::invalid_argument(where(first) + ": fewer than 3 frequency lines");
-  signal::FrfSet out;
-  out.frequency_hz.resize(Eigen::Index(lines));
-  for (size_t k = 0; k < lines; ++k)
-    out.frequency_hz(Eigen::Index(k)) = first.even ? first.x_start + double(k) * first.dx : first.x.at(k);
-  switch (first.ordinate.spec_data_type) {
-    case 8: out.type = signal::FrfType::kReceptance; break;
-    case 11: out.type = signal::FrfType::kMobility; break;
-    case 12: out.type = signal::FrfType::kAccelerance; break;
-    default:
-      throw std::invalid_argument(where(first) + ": ordinate specific data type (record 9) " +
-                                  std::to_string(first.ordinate.spec_data_type) +
-                                  " is not displacement (8), velocity (11) or acceleration (12)");
-  }
-  auto index_of = [](std::vector<modal::Dof>& v, modal::Dof d) {
-    for (size_t k = 0; k < v.size(); ++k)
-      if (v[k] == d) return k;
-    v.push_back(d);
-    return v.size() - 1;
-  };
-  std::vector<std::pair<size_t, size_t>> pairs;
-  for (const io::UffFunction* f : frfs) {
-    if (!f->is_complex()) throw std::invalid_argument(where(*f) + ": real ordinates; an FRF must be complex");
-    if (f->size() != lines) throw std::invalid_argument(where(*f) + ": " + std::to_string(f->size()) +
-                                                        " lines, the first FRF has " + std::to_string(lines));
-    for (size_t k = 0; k < lines; ++k) {
-      const double x = f->even ? f->x_start + double(k) * f->dx : f->x.at(k);
-      const double ref = out.frequency_hz(Eigen::Index(k));
-      if (std::abs(x - ref) > 1e-9 * std::max(std::abs(ref), std::abs(out.frequency_hz(Eigen::Index(lines - 1)))))
-        throw std::invalid_argument(where(*f) + ": frequency grid differs from the first FRF's at line " +
-                                    std::to_string(k + 1) + " (" + fmt(x) + " vs " + fmt(ref) + " Hz)");
-    }
-    if (f->ordinate.spec_data_type != first.ordinate.spec_data_type)
-      throw std::invalid_argument(where(*f) + ": ordinate type " + std::to_string(f->ordinate.spec_data_type) +
-                                  " differs from the first FRF's " + std::to_string(first.ordinate.spec_data_type));
-    const size_t o = index_of(out.outputs, {f->response_node, f->response_direction});
-    const size_t i = index_of(out.inputs, {f->reference_node, f->reference_direction});
-    for (const auto& p : pairs)
-      if (p == std::make_pair(o, i)) throw std::invalid_argument(where(*f) + ": this response/reference pair appears twice");
-    pairs.emplace_back(o, i);
-  }
-  for (Eigen::Index k = 1; k < out.frequency_hz.size(); ++k)
-    if (!(out.frequency_hz(k) > out.frequency_hz(k - 1)))
-      throw std::invalid_argument(where(first) + ": frequencies are not ascending at line " + std::to_string(k + 1));
-  const size_t no = out.outputs.size(), ni = out.inputs.size();
-  if (pairs.size() != no * ni) {
-    for (size_t i = 0; i < ni; ++i)
-      for (size_t o = 0; o < no; ++o)
-        if (std::find(pairs.begin(), pairs.end(), std::make_pair(o, i)) == pairs.end())
-          throw std::invalid_argument(file + ": the FRF matrix is incomplete: no FRF of response " +
-                                      dof_string(out.outputs[o]) + " to reference " + dof_string(out.inputs[i]));
-  }
-  out.data.resize(Eigen::Index(lines), Eigen::Index(no * ni));
-  for (size_t c = 0; c < frfs.size(); ++c) {
-    const io::UffFunction& f = *frfs[c];
-    const Eigen::Index col = out.column(Eigen::Index(pairs[c].first), Eigen::Index(pairs[c].second));
-    for (size_t k = 0; k < lines; ++k) {
-      const std::complex<double> v(f.re[k], f.im[k]);
-      if (!std::isfinite(v.real()) || !std::isfinite(v.imag()))
-        throw std::invalid_argument(where(f) + ": value at line " + std::to_string(k + 1) + " is not finite");
-      out.data(Eigen::Index(k), col) = v;
-    }
-  }
-  return out;
 }
 
 void ResonanceSearchOptions::validate() const {
@@ -444,156 +320,6 @@ std::vector<double> log_frequency_grid_hz(const control::StateSpace& sys, int po
   std::vector<double> out(static_cast<size_t>(points));
   for (int k = 0; k < points; ++k) out[size_t(k)] = std::pow(10.0, a + (b - a) * k / (points - 1));
   return out;
-}
-
-namespace {
-const nlohmann::json& member(const nlohmann::json& j, const char* key, const std::string& where) {
-  if (!j.is_object() || !j.contains(key)) throw std::invalid_argument(where + ": '" + key + "' is missing");
-  return j[key];
-}
-double number(const nlohmann::json& j, const char* key, const std::string& where) {
-  const nlohmann::json& v = member(j, key, where);
-  if (!v.is_number()) throw std::invalid_argument(where + ": '" + key + "' is not a number");
-  return v.get<double>();
-}
-std::vector<double> numbers(const nlohmann::json& v, const std::string& where) {
-  if (!v.is_array()) throw std::invalid_argument(where + " is not an array of numbers");
-  std::vector<double> out;
-  for (size_t k = 0; k < v.size(); ++k) {
-    if (!v[k].is_number()) throw std::invalid_argument(where + "[" + std::to_string(k) + "] is not a number");
-    out.push_back(v[k].get<double>());
-  }
-  return out;
-}
-modal::Dof dof_from_json(const nlohmann::json& j, const std::string& where) {
-  const nlohmann::json& n = member(j, "node", where);
-  const nlohmann::json& d = member(j, "direction", where);
-  if (!n.is_number_integer() || !d.is_number_integer())
-    throw std::invalid_argument(where + ": 'node' and 'direction' must be integers");
-  return {n.get<int32_t>(), d.get<int32_t>()};
-}
-nlohmann::json dof_to_json(const modal::Dof& d) { return {{"node", d.node}, {"direction", d.direction}}; }
-}  // namespace
-
-modal::ModalModel modal_model_from_json(const nlohmann::json& result, const std::string& where) {
-  const nlohmann::json& modes = member(result, "modes", where);
-  if (!modes.is_array() || modes.empty()) throw std::invalid_argument(where + ": 'modes' must be a non-empty array");
-  modal::ModalModel m;
-  m.method = result.is_object() && result.contains("method") && result["method"].is_string()
-                 ? result["method"].get<std::string>()
-                 : "json";
-  for (size_t r = 0; r < modes.size(); ++r) {
-    const std::string at = where + ": modes[" + std::to_string(r) + "]";
-    const nlohmann::json& jm = modes[r];
-    modal::Mode mode;
-    mode.frequency_hz = number(jm, "frequency_hz", at);
-    mode.damping_ratio = number(jm, "damping_ratio", at);
-    if (jm.contains("pole") && jm["pole"].is_object())
-      mode.pole = {number(jm["pole"], "re", at + " pole"), number(jm["pole"], "im", at + " pole")};
-    else
-      mode.pole = modal::pole_from(mode.frequency_hz, std::clamp(mode.damping_ratio, 0.0, 0.999999));
-    if (jm.contains("mass_normalised")) {
-      if (!jm["mass_normalised"].is_boolean()) throw std::invalid_argument(at + ": 'mass_normalised' is not true/false");
-      mode.mass_normalised = jm["mass_normalised"].get<bool>();
-    }
-    if (jm.contains("modal_mass") && !jm["modal_mass"].is_null()) {
-      mode.modal_mass = number(jm, "modal_mass", at);
-      if (!(*mode.modal_mass > 0) || !std::isfinite(*mode.modal_mass))
-        throw std::invalid_argument(at + ": modal_mass " + fmt(*mode.modal_mass) + " kg is not positive");
-    }
-    const nlohmann::json& shape = member(jm, "shape", at);
-    if (!shape.is_array() || shape.empty()) throw std::invalid_argument(at + ": 'shape' must be a non-empty array");
-    if (r > 0 && shape.size() != m.dofs.size())
-      throw std::invalid_argument(at + ": shape has " + std::to_string(shape.size()) + " DOFs, modes[0] " +
-                                  std::to_string(m.dofs.size()));
-    mode.shape.resize(Eigen::Index(shape.size()));
-    for (size_t k = 0; k < shape.size(); ++k) {
-      const std::string sk = at + " shape[" + std::to_string(k) + "]";
-      const modal::Dof d = dof_from_json(shape[k], sk);
-      if (r == 0) m.dofs.push_back(d);
-      else if (!(m.dofs[k] == d))
-        throw std::invalid_argument(sk + ": DOF " + dof_string(d) + " differs from modes[0]'s " + dof_string(m.dofs[k]));
-      mode.shape(Eigen::Index(k)) = {number(shape[k], "re", sk), number(shape[k], "im", sk)};
-    }
-    m.modes.push_back(std::move(mode));
-  }
-  return m;
-}
-
-nlohmann::json modal_model_to_json(const modal::ModalModel& model) {
-  nlohmann::json modes = nlohmann::json::array();
-  for (const modal::Mode& m : model.modes) {
-    nlohmann::json shape = nlohmann::json::array();
-    for (Eigen::Index k = 0; k < m.shape.size() && size_t(k) < model.dofs.size(); ++k) {
-      nlohmann::json e = dof_to_json(model.dofs[size_t(k)]);
-      e["re"] = m.shape(k).real();
-      e["im"] = m.shape(k).imag();
-      shape.push_back(e);
-    }
-    nlohmann::json jm{{"frequency_hz", m.frequency_hz},
-                      {"damping_ratio", m.damping_ratio},
-                      {"pole", {{"re", m.pole.real()}, {"im", m.pole.imag()}}},
-                      {"mass_normalised", m.mass_normalised},
-                      {"shape", shape}};
-    if (m.modal_mass) jm["modal_mass"] = *m.modal_mass;
-    modes.push_back(jm);
-  }
-  return {{"method", model.method}, {"modes", modes}};
-}
-
-nlohmann::json frf_set_to_json(const signal::FrfSet& frfs) {
-  nlohmann::json outs = nlohmann::json::array(), ins = nlohmann::json::array(), re = nlohmann::json::array(),
-                 im = nlohmann::json::array();
-  for (const auto& d : frfs.outputs) outs.push_back(dof_to_json(d));
-  for (const auto& d : frfs.inputs) ins.push_back(dof_to_json(d));
-  for (Eigen::Index c = 0; c < frfs.data.cols(); ++c) {
-    std::vector<double> r(size_t(frfs.lines())), i(size_t(frfs.lines()));
-    for (Eigen::Index k = 0; k < frfs.lines(); ++k) r[size_t(k)] = frfs.data(k, c).real(), i[size_t(k)] = frfs.data(k, c).imag();
-    re.push_back(r);
-    im.push_back(i);
-  }
-  const char* type = frfs.type == signal::FrfType::kReceptance ? "receptance"
-                     : frfs.type == signal::FrfType::kMobility ? "mobility"
-                                                               : "accelerance";
-  return {{"type", type},
-          {"frequency_hz", std::vector<double>(frfs.frequency_hz.data(), frfs.frequency_hz.data() + frfs.lines())},
-          {"outputs", outs},
-          {"inputs", ins},
-          {"re", re},
-          {"im", im}};
-}
-
-signal::FrfSet frf_set_from_json(const nlohmann::json& j, const std::string& where) {
-  signal::FrfSet s;
-  const nlohmann::json& type = member(j, "type", where);
-  const std::string t = type.is_string() ? type.get<std::string>() : "";
-  if (t == "receptance") s.type = signal::FrfType::kReceptance;
-  else if (t == "mobility") s.type = signal::FrfType::kMobility;
-  else if (t == "accelerance") s.type = signal::FrfType::kAccelerance;
-  else throw std::invalid_argument(where + ": 'type' must be receptance, mobility or accelerance");
-  const std::vector<double> f = numbers(member(j, "frequency_hz", where), where + ": frequency_hz");
-  s.frequency_hz = Eigen::Map<const Eigen::VectorXd>(f.data(), Eigen::Index(f.size()));
-  for (const char* key : {"outputs", "inputs"}) {
-    const nlohmann::json& v = member(j, key, where);
-    if (!v.is_array() || v.empty()) throw std::invalid_argument(where + ": '" + key + "' must be a non-empty array");
-    for (size_t k = 0; k < v.size(); ++k)
-      (std::string(key) == "outputs" ? s.outputs : s.inputs)
-          .push_back(dof_from_json(v[k], where + ": " + key + "[" + std::to_string(k) + "]"));
-  }
-  const nlohmann::json &re = member(j, "re", where), &im = member(j, "im", where);
-  const size_t cols = s.outputs.size() * s.inputs.size();
-  if (!re.is_array() || !im.is_array() || re.size() != cols || im.size() != cols)
-    throw std::invalid_argument(where + ": 're' and 'im' need " + std::to_string(cols) + " columns (outputs x inputs)");
-  s.data.resize(Eigen::Index(f.size()), Eigen::Index(cols));
-  for (size_t c = 0; c < cols; ++c) {
-    const std::vector<double> r = numbers(re[c], where + ": re[" + std::to_string(c) + "]");
-    const std::vector<double> i = numbers(im[c], where + ": im[" + std::to_string(c) + "]");
-    if (r.size() != f.size() || i.size() != f.size())
-      throw std::invalid_argument(where + ": column " + std::to_string(c) + " has " + std::to_string(r.size()) +
-                                  " lines, the grid " + std::to_string(f.size()));
-    for (size_t k = 0; k < f.size(); ++k) s.data(Eigen::Index(k), Eigen::Index(c)) = {r[k], i[k]};
-  }
-  return s;
 }
 
 }  // namespace modalab::core::reduction

@@ -12,8 +12,6 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "core/control/state_space.h"
 #include "core/io/uff.h"
 #include "core/modal/modal_model.h"
@@ -27,11 +25,6 @@ enum class OutputQuantity { kDisplacement, kVelocity, kAcceleration };
 const char* to_string(OutputQuantity q);  // "displacement", "velocity", "acceleration"
 // Accepts those three names; throws std::invalid_argument naming the text.
 OutputQuantity output_quantity_from_string(const std::string& text);
-
-// A DOF written "NODE:DIR": DIR is 1..6, X, Y, Z, RX, RY, RZ, optionally signed ("-Z",
-// "+3"). `field` names the option in errors ("--actuator '12' is not NODE:DIR ...").
-modal::Dof parse_dof(const std::string& text, const std::string& field);
-std::string dof_string(const modal::Dof& dof);  // "12:+Z"
 
 // The single-input single-output modal state-space model of real normal modes r = 1..N:
 //   ẍ_r + 2ζ_r ω_r ẋ_r + ω_r² x_r = ψ_r(actuator)·u / m_r,
@@ -51,19 +44,6 @@ std::string dof_string(const modal::Dof& dof);  // "12:+Z"
 // DOF not among the model's DOFs (the message lists a few that are).
 control::StateSpace modal_state_space(const modal::ModalModel& model, const modal::Dof& actuator,
                                       const modal::Dof& sensor, OutputQuantity output);
-
-// Measured FRFs from a universal file: every dataset 58/58b with function type 4. Outputs
-// are the response DOFs (record 6) in first-seen order, inputs the reference DOFs; every
-// (output, input) pair must be present exactly once. The FRF type comes from the ordinate
-// specific data type (record 9): 8 displacement → receptance, 11 velocity → mobility,
-// 12 acceleration → accelerance. Values are taken as written (the file's units, SI assumed;
-// dataset 164 factors are not applied). averages = 0, no coherence.
-// Throws std::invalid_argument naming `file_for_errors` and the dataset (1-based ordinal)
-// when: there is no function type 4; an FRF is real (needs complex ordinates); its
-// abscissa grid differs from the first FRF's (size, start, spacing to 1e-9 relative);
-// its ordinate type is none of 8, 11, 12 or differs from the first; a pair is duplicated
-// or missing; a value is not finite.
-signal::FrfSet frf_set_from_uff(const io::UffFile& uff, const std::filesystem::path& file_for_errors);
 
 struct ResonanceSearchOptions {
   // Search band, Hz; {0, 0}: the whole grid.
@@ -128,27 +108,5 @@ std::vector<double> response_norm(const control::StateSpace& sys, const std::vec
 // eigenvalues with |λ| > 0 (rad/s → Hz). Throws std::invalid_argument for points < 2 or a
 // model with no non-zero eigenvalue.
 std::vector<double> log_frequency_grid_hz(const control::StateSpace& sys, int points);
-
-// ---- Modal models and FRFs as JSON (stored fits, `modalab reduce --remote`) ---------------
-
-// The modes of a `fit` result JSON (CONTRACT.md: {"modes": [{"frequency_hz", "damping_ratio",
-// "shape": [{"node", "direction", "re", "im"}], "mass_normalised"?, "modal_mass"?, "pole"?}]}),
-// as modalab-modald stores it, as a modal model. Every mode must list the same DOFs in the
-// same order (the first mode's). Throws std::invalid_argument "<where>: modes[k] ..." naming
-// the key at fault: no "modes" array or an empty one, a missing or non-numeric
-// frequency_hz/damping_ratio, a shape entry without node/direction/re/im, DOFs differing
-// from the first mode's, a non-positive modal_mass.
-modal::ModalModel modal_model_from_json(const nlohmann::json& result, const std::string& where);
-// The inverse for the keys above ({"method", "modes": [...]}); exact for doubles.
-nlohmann::json modal_model_to_json(const modal::ModalModel& model);
-
-// An FRF set as JSON: {"type": "receptance"|"mobility"|"accelerance", "frequency_hz": [...],
-// "outputs": [{"node", "direction"}], "inputs": [...], "re": [[column]...], "im": [...]}
-// with one column per (output, input) pair in FrfSet::column order. Exact for doubles.
-nlohmann::json frf_set_to_json(const signal::FrfSet& frfs);
-// Throws std::invalid_argument "<where>: ..." naming the key: a missing key, an unknown
-// type, a column count other than outputs × inputs, a column length other than the grid's,
-// a non-number.
-signal::FrfSet frf_set_from_json(const nlohmann::json& j, const std::string& where);
 
 }  // namespace modalab::core::reduction

@@ -423,7 +423,7 @@ std::vector<std::string> builtin_rigs() {
 io::TimeHistory record_time_history(Rig& rig, double seconds) {
   if (!(seconds > 0) || !std::isfinite(seconds))
     throw std::invalid_argument("record_time_history: seconds must be positive, got " +
-                                std::to_string(seconds));
+                                detail::number(seconds));
   const double fs = rig.spec().sample_rate_hz();
   const auto n = uint32_t(std::lround(seconds * fs));
   std::vector<float> all;

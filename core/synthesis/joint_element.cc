@@ -3,6 +3,8 @@
 // deformation) and coincident-point springs, for the joints of journal note 1.
 #include "core/synthesis/joint_element.h"
 
+#include "core/detail/format.h"
+
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -12,7 +14,7 @@ namespace {
 
 void check_stiffness(double v, const char* name) {
   if (!std::isfinite(v) || v < 0)
-    throw std::invalid_argument(std::string(name) + " = " + std::to_string(v) +
+    throw std::invalid_argument(std::string(name) + " = " + detail::number(v) +
                                 " must be finite and >= 0");
 }
 
@@ -30,7 +32,7 @@ Matrix12d beam_stiffness_local(double EA, double EIy, double EIz, double GJ, dou
   check_stiffness(EIz, "EIz");
   check_stiffness(GJ, "GJ");
   if (!std::isfinite(length) || length <= 0)
-    throw std::invalid_argument("beam length " + std::to_string(length) + " m must be > 0");
+    throw std::invalid_argument("beam length " + detail::number(length) + " m must be > 0");
   const double L = length, L2 = L * L, L3 = L2 * L;
   Matrix12d k = Matrix12d::Zero();
   auto set = [&](int i, int j, double v) { k(i, j) = v, k(j, i) = v; };

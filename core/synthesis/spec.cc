@@ -8,6 +8,7 @@
 
 #include "core/io/text_file.h"
 #include "core/io/uff.h"
+#include "core/modal/test_file.h"
 #include "core/modal/uff_modes.h"
 
 namespace modalab::core::synthesis {
@@ -275,10 +276,9 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
   if (root.contains("test")) {
     if (!root["test"].is_string()) throw std::invalid_argument(where + ": \"test\" is not a file name");
     spec.test_file = resolve(base_dir, root["test"].get<std::string>());
-    const io::UffFile t = read_for(spec.test_file, where, "test");
     try {
-      spec.test = modal::modal_model_from_uff(t, spec.test_file);
-    } catch (const std::invalid_argument& e) {
+      spec.test = modal::load_test_file(spec.test_file, {modal::TestFile::Kind::kModes}).modes;
+    } catch (const std::exception& e) {
       bad(where, "test", e.what());
     }
   }

@@ -9,7 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/modal/modal_model.h"
-#include "core/synthesis/joint_identification.h"
+#include "core/synthesis/joint_stiffness_identification.h"
 #include "core/synthesis/synthesis.h"
 
 namespace modalab::core::synthesis {

@@ -16,7 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/synthesis/fbs.h"
-#include "core/synthesis/joint_identification.h"
+#include "core/synthesis/joint_stiffness_identification.h"
 #include "core/synthesis/spec.h"
 #include "core/synthesis/synthesis.h"
 

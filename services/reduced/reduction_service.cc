@@ -11,6 +11,8 @@
 #include "core/reduction/reduce.h"
 #include "core/reduction/resonance_indices.h"
 #include "services/common/rpc.h"
+#include "core/modal/modal_model.h"
+#include "core/signal/frf_set.h"
 #include "storage/sqlite_store.h"
 
 namespace modalab::services {
@@ -50,11 +52,11 @@ red::ReductionInput reduction_input(const ReduceRequest& q, const std::string& w
   if (!q.frfs_json.empty()) {
     in.kind = red::ReductionInput::Kind::kFrfs;
     in.name = q.frfs_source.empty() ? "frfs" : q.frfs_source;
-    in.frfs = red::frf_set_from_json(nlohmann::json::parse(q.frfs_json), in.name);
+    in.frfs = core::signal::frf_set_from_json(nlohmann::json::parse(q.frfs_json), in.name);
   } else if (!q.modes_json.empty()) {
     in.kind = red::ReductionInput::Kind::kModes;
     in.name = q.modes_source.empty() ? "modes" : q.modes_source;
-    in.modes = red::modal_model_from_json(nlohmann::json::parse(q.modes_json), in.name);
+    in.modes = core::modal::modal_model_from_json(nlohmann::json::parse(q.modes_json), in.name);
     in.fit_result = q.fit_result;
   } else if (!q.model_json.empty()) {
     in.kind = red::ReductionInput::Kind::kStateSpace;

@@ -23,11 +23,11 @@ struct ReduceRequest {
   // When model_json is empty: a file holding that JSON, or a universal file with datasets
   // 55 (modes: needs actuator and sensor) or 58 with function type 4 (FRFs).
   std::string model_file;
-  // Or a modal model as the `fit` JSON's modes ({"modes": [...]}, core::reduction::
+  // Or a modal model as the `fit` JSON's modes ({"modes": [...]}, core::modal::
   // modal_model_from_json): a stored fit, or UFF 55 modes parsed by the client (--remote).
   // modes_source names it in errors (the file name, or "fit-3").
   std::string modes_json, modes_source;
-  // Or measured FRFs as core::reduction::frf_set_to_json writes them (UFF 58 parsed by the
+  // Or measured FRFs as core::signal::frf_set_to_json writes them (UFF 58 parsed by the
   // client for --remote); frfs_source names them ("uff58").
   std::string frfs_json, frfs_source;
   // The service only: a stored result "fit-N" of modalab-modald, read from the service's

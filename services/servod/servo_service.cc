@@ -2,7 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
-#include "core/control/joint_identification.h"
+#include "core/control/traction_drive_identification.h"
 #include "core/control/servo_analysis.h"
 #include "services/common/rpc.h"
 #include "services/common/run_reader.h"

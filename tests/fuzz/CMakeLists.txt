@@ -57,7 +57,10 @@ set(fuzz_json_sources
   ${PROJECT_SOURCE_DIR}/core/synthesis/spec.cc
   ${PROJECT_SOURCE_DIR}/core/reduction/channel_dynamics.cc
   ${PROJECT_SOURCE_DIR}/core/reduction/resonance_indices.cc
-  ${PROJECT_SOURCE_DIR}/core/io/json_matrix.cc)
+  ${PROJECT_SOURCE_DIR}/core/io/json_matrix.cc
+  ${PROJECT_SOURCE_DIR}/core/data/dof.cc
+  ${PROJECT_SOURCE_DIR}/core/signal/frf_set.cc
+  ${PROJECT_SOURCE_DIR}/core/modal/modal_model.cc)
 if(MODALAB_FUZZ)
   set(target fuzz_json)
   add_executable(${target} fuzz_json.cc ${fuzz_json_sources})

@@ -11,6 +11,8 @@
 #include "core/reduction/channel_dynamics.h"
 #include "core/reduction/resonance_indices.h"
 #include "core/synthesis/spec.h"
+#include "core/modal/modal_model.h"
+#include "core/signal/frf_set.h"
 #include "fuzz_input.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -28,8 +30,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         // request; what reaches these readers is JSON.
         const auto j = nlohmann::json::parse(text, nullptr, false);
         if (j.is_discarded()) return;
-        if (data[0] % 5 == 3) reduction::modal_model_from_json(j, "modes_json");
-        else reduction::frf_set_from_json(j, "frfs_json");
+        if (data[0] % 5 == 3) modal::modal_model_from_json(j, "modes_json");
+        else signal::frf_set_from_json(j, "frfs_json");
         break;
       }
     }

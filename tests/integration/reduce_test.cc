@@ -279,7 +279,7 @@ TEST_F(Reduce, StoredFitResultThroughTheService) {
     storage::StoredResult fit;
     fit.kind = "fit";
     fit.source = "test";
-    fit.json = core::reduction::modal_model_to_json(m).dump();
+    fit.json = core::modal::modal_model_to_json(m).dump();
     ASSERT_EQ(st->put_result(fit), "fit-1");
     storage::StoredResult other;
     other.kind = "synth";

@@ -1,16 +1,19 @@
-modalab_unit_test(core_data_test SOURCES data_run_test.cc data_block_codec_test.cc LIBS modalab_core)
-modalab_unit_test(core_io_test SOURCES io_uff_test.cc io_time_history_test.cc io_sample_source_test.cc LIBS modalab_core)
+modalab_unit_test(core_data_test SOURCES data_run_test.cc data_block_codec_test.cc data_dof_test.cc LIBS modalab_core_data)
+modalab_unit_test(core_io_test SOURCES io_uff_test.cc io_time_history_test.cc io_sample_source_test.cc LIBS modalab_core_io)
 modalab_unit_test(core_control_test SOURCES control_test.cc sim_rig_test.cc LIBS modalab_core)
-modalab_unit_test(core_linalg_test SOURCES linalg_test.cc LIBS modalab_core)
-modalab_unit_test(core_servo_test SOURCES control_structure_test.cc control_care_test.cc control_dare_test.cc control_lqg_test.cc control_response_test.cc control_identification_test.cc LIBS modalab_core)
+modalab_unit_test(core_linalg_test SOURCES linalg_test.cc LIBS modalab_core_linalg)
+modalab_unit_test(core_servo_test SOURCES control_structure_test.cc control_care_test.cc control_dare_test.cc control_lqg_test.cc control_response_test.cc control_traction_drive_identification_test.cc LIBS modalab_core)
 modalab_unit_test(core_reduction_test SOURCES reduction_lyapunov_test.cc reduction_balanced_test.cc reduction_modal_test.cc
   reduction_reduce_test.cc LIBS modalab_core)
-modalab_unit_test(core_modal_test SOURCES modal_metrics_test.cc LIBS modalab_core)
-modalab_unit_test(core_synthesis_test SOURCES synthesis_test.cc synthesis_spec_synthesis_test.cc LIBS modalab_core GTest::gmock)
-modalab_unit_test(core_signal_test SOURCES signal_test.cc LIBS modalab_core)
-modalab_unit_test(core_modal_ssi_test SOURCES modal_ssi_test.cc modal_stabilization_test.cc LIBS modalab_core)
+modalab_unit_test(core_modal_test SOURCES modal_model_test.cc modal_test_file_test.cc LIBS modalab_core_modal)
+modalab_unit_test(core_synthesis_test SOURCES synthesis_surface_fit_test.cc synthesis_joint_element_test.cc
+  synthesis_rigid_body_test.cc modal_uff_modes_test.cc synthesis_synthesis_test.cc
+  synthesis_joint_stiffness_identification_test.cc synthesis_spec_test.cc synthesis_residual_flexibility_test.cc
+  synthesis_fbs_test.cc synthesis_spec_synthesis_test.cc LIBS modalab_core GTest::gmock)
+modalab_unit_test(core_signal_test SOURCES signal_test.cc signal_frf_set_test.cc LIBS modalab_core)
+modalab_unit_test(core_modal_ssi_test SOURCES modal_correlation_test.cc modal_ssi_cov_test.cc modal_era_test.cc modal_stabilization_test.cc LIBS modalab_core)
 modalab_unit_test(core_modal_plscf_test SOURCES modal_plscf_test.cc LIBS modalab_core)
 modalab_unit_test(core_reduction_indices_test SOURCES reduction_resonance_indices_test.cc LIBS modalab_core)
 modalab_unit_test(core_modal_fit_test SOURCES modal_fit_test.cc modal_fit_held_out_test.cc LIBS modalab_core)
-modalab_unit_test(core_camera_test SOURCES io_recording_test.cc video_tracking_test.cc video_magnify_test.cc LIBS modalab_camera opencv_core opencv_imgcodecs opencv_videoio)
+modalab_unit_test(core_camera_test SOURCES io_recording_test.cc video_tracking_test.cc video_magnify_test.cc LIBS modalab_camera modalab_core opencv_core opencv_imgcodecs opencv_videoio)
 target_include_directories(core_camera_test SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

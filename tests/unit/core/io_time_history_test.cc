@@ -272,7 +272,7 @@ TEST(TimeHistoryCsv, EveryFieldRoundTrips) {
     EXPECT_EQ(back.spec.start_time_ns, th.spec.start_time_ns);
     // And on through UFF.
     write_uff_time_history(dir / "th.uff", back, true);
-    expect_same_history(th, read_time_history(dir / "th.uff"));
+    expect_same_history(th, read_uff_time_history(dir / "th.uff"));
   }
 }
 
@@ -284,7 +284,7 @@ TEST(TimeHistoryCsv, PlainCsvWithHeaderOnly) {
        "0.000488281,1.5,2.5,3.5,4.5,5.5,6.5\r\n"
        "0.000976563,-1,-2,-3,-4,-5,-6\r\n"
        "0.001464844,0,0,0,0,0,1e-3\r\n");
-  TimeHistory th = read_time_history(dir / "p.csv");
+  TimeHistory th = read_csv_time_history(dir / "p.csv");
   ASSERT_EQ(th.spec.channels.size(), 6u);
   const auto& c = th.spec.channels;
   EXPECT_EQ(c[0].name, "acc_x");

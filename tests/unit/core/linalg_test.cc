@@ -1,10 +1,11 @@
-// LAPACK-backed Schur and Sylvester: defining equations and ordering.
+// LAPACK-backed Schur and Sylvester: defining equations and ordering; the block-diagonal scan.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <random>
 
+#include "core/linalg/diagonal_blocks.h"
 #include "core/linalg/schur.h"
 
 using namespace modalab::core::linalg;
@@ -143,4 +144,43 @@ TEST(Sylvester, RefusesBadShapesAndSingularEquations) {
   bad(0, 0) = NAN;
   EXPECT_THROW(real_schur(bad), std::invalid_argument);
   EXPECT_THROW(real_schur(Matrix::Ones(2, 3)), std::invalid_argument);
+}
+
+// The block-diagonal scan: a modal-coordinates A (1×1 and 2×2 blocks) is found block by
+// block; any entry outside the blocks above the threshold is reported where it is, the
+// first in column order; an entry at or below the threshold neither starts a 2×2 block
+// nor couples two.
+TEST(DiagonalBlocks, FindsTheModalBlocksAndTheFirstCouplingEntry) {
+  Matrix A = Matrix::Zero(6, 6);
+  A(0, 0) = -1;                                                      // a real mode
+  A(1, 1) = -0.2, A(1, 2) = 10, A(2, 1) = -10, A(2, 2) = -0.2;      // a complex pair
+  A(3, 3) = -3;                                                      // a real mode
+  A(4, 4) = -0.1, A(4, 5) = 5, A(5, 4) = -5, A(5, 5) = -0.1;        // another pair
+  DiagonalBlocks d = diagonal_blocks(A);
+  EXPECT_FALSE(d.coupling);
+  ASSERT_EQ(d.blocks.size(), 4u);
+  const Eigen::Index first[] = {0, 1, 3, 4}, size[] = {1, 2, 1, 2};
+  for (size_t b = 0; b < 4; ++b) {
+    EXPECT_EQ(d.blocks[b].first, first[b]);
+    EXPECT_EQ(d.blocks[b].size, size[b]);
+  }
+  // Couplings at (5, 0) and (0, 3): column order finds (5, 0) first.
+  Matrix C = A;
+  C(0, 3) = 1e-3;
+  C(5, 0) = 2e-3;
+  d = diagonal_blocks(C);
+  ASSERT_TRUE(d.coupling);
+  EXPECT_EQ(*d.coupling, (std::pair<Eigen::Index, Eigen::Index>{5, 0}));
+  // At or below the threshold: ignored; a block's off-diagonal at or below it is two 1×1.
+  d = diagonal_blocks(C, 2e-3);
+  EXPECT_FALSE(d.coupling);
+  Matrix W = A;
+  W(4, 5) = W(5, 4) = 1e-9;
+  d = diagonal_blocks(W, 1e-9);
+  EXPECT_FALSE(d.coupling);
+  EXPECT_EQ(d.blocks.size(), 5u);
+  // A dense matrix: the first 2×2 block is coupled to the rest at once.
+  d = diagonal_blocks(random_matrix(5, 1));
+  ASSERT_TRUE(d.coupling);
+  EXPECT_TRUE(diagonal_blocks(Matrix(0, 0)).blocks.empty());
 }

@@ -122,7 +122,7 @@ signal::FrfSet frfs_through_uff(const control::StateSpace& sys, double df, doubl
   uff.functions.push_back(fn);
   const auto file = std::filesystem::temp_directory_path() / ("reduction_frf_" + std::to_string(::getpid()) + ".uff");
   io::write_uff(file, uff);
-  const signal::FrfSet set = frf_set_from_uff(io::read_uff(file), file);
+  const signal::FrfSet set = signal::frf_set_from_uff(io::read_uff(file), file);
   std::filesystem::remove(file);
   return set;
 }
@@ -201,32 +201,7 @@ TEST(TestDataBadInput, ErrorsNameTheModeTheDofOrTheFile) {
   EXPECT_NE(msg([&] { modal_state_space(undamped, {1, 3}, {2, 3}, OutputQuantity::kVelocity); }).find("mode 3 (47 Hz): damping ratio 0"),
             std::string::npos);
   EXPECT_NE(msg([&] { modal_state_space({}, {1, 3}, {2, 3}, OutputQuantity::kVelocity); }).find("no modes"), std::string::npos);
-  EXPECT_NE(msg([] { parse_dof("12", "--sensor"); }).find("--sensor '12' is not NODE:DIR"), std::string::npos);
-  EXPECT_NE(msg([] { parse_dof("12:W", "--sensor"); }).find("bad direction"), std::string::npos);
-  EXPECT_EQ(parse_dof("12:-rz", "--a"), (modal::Dof{12, -6}));
-  EXPECT_EQ(parse_dof("4:2", "--a"), (modal::Dof{4, 2}));
   EXPECT_NE(msg([] { output_quantity_from_string("jerk"); }).find("'jerk'"), std::string::npos);
-
-  io::UffFile none;
-  EXPECT_NE(msg([&] { frf_set_from_uff(none, "x.uff"); }).find("x.uff: no FRF"), std::string::npos);
-  // Two outputs, one input, but only one FRF per output for a second input: incomplete.
-  io::UffFile partial;
-  io::UffFunction fn;
-  fn.function_type = 4;
-  fn.ordinate_precision = 6;
-  fn.ordinate.spec_data_type = 12;
-  fn.dx = 1;
-  fn.re = {1, 2, 3, 4};
-  fn.im = {0, 0, 0, 0};
-  fn.response_node = 1;
-  fn.reference_node = 10;
-  partial.functions.push_back(fn);
-  fn.response_node = 2;
-  fn.reference_node = 11;
-  partial.functions.push_back(fn);
-  EXPECT_NE(msg([&] { frf_set_from_uff(partial, "p.uff"); }).find("p.uff: the FRF matrix is incomplete"), std::string::npos);
-  partial.functions[1].ordinate.spec_data_type = 13;
-  EXPECT_NE(msg([&] { frf_set_from_uff(partial, "p.uff"); }).find("ordinate type 13"), std::string::npos);
 
   const control::StateSpace sys = modal_state_space(m, {1, 3}, {3, 3}, OutputQuantity::kVelocity);
   const signal::FrfSet frf = frfs_through_uff(sys, 0.05, 60, 11);

@@ -6,7 +6,7 @@
 // is a small dense eigenproblem, so automatic derivatives through it would buy little).
 // Uncertainty: Cov(log f) = (JᵀJ)⁻¹ (a priori, sigmas as standard deviations) or
 // s² (JᵀJ)⁻¹ with s² = 2·cost/(m - n) (a posteriori); std(f) = f · std(log f).
-#include "core/synthesis/joint_identification.h"
+#include "core/synthesis/joint_stiffness_identification.h"
 
 #include <ceres/ceres.h>
 

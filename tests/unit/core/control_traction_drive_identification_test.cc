@@ -1,4 +1,4 @@
-// Grey-box identification of the traction-drive joint (core/control/joint_identification.h)
+// Grey-box identification of the traction-drive joint (core/control/traction_drive_identification.h)
 // from runs of the simulated rig (core/sim/rig.h, "traction-drive"): the rig is ZOH-exact,
 // so a correct model reproduces its noise-free samples to their float32 rounding.
 #include <gtest/gtest.h>
@@ -9,7 +9,7 @@
 #include <iostream>
 #include <numbers>
 
-#include "core/control/joint_identification.h"
+#include "core/control/traction_drive_identification.h"
 #include "core/sim/rig.h"
 
 using namespace modalab::core;

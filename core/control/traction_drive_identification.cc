@@ -19,7 +19,7 @@
 // mirror point and Levenberg-Marquardt crawls, measured: 40-55 iterations instead of 11);
 // the log-det blocks, which Ceres linearises as √ρ'·∂f, add the other half exactly for a
 // level that dominates its channel's innovations.
-#include "core/control/joint_identification.h"
+#include "core/control/traction_drive_identification.h"
 
 #include "core/control/dare.h"
 
@@ -170,6 +170,7 @@ class Evaluator {
   Index n() const { return angles_ ? 8 : 6; }
   Index m() const { return Y_.rows(); }
   int noise_parameters() const { return int(reference_.size()); }
+  double noise_reference(Index i) const { return reference_(i); }
   Index samples() const { return Y_.cols(); }
 
   // Standard deviations in the signals' units, [Tm1, Tm2, outputs...].
@@ -620,35 +621,21 @@ const IdentifiedValue& JointIdentificationResult::value(const std::string& name)
   throw std::out_of_range("joint identification: no value '" + name + "'");
 }
 
-JointIdentificationResult identify_traction_drive(const JointTestData& data,
-                                                  const JointIdentificationOptions& options) {
-  const auto t0 = std::chrono::steady_clock::now();
-  options.validate();
-  data.validate();
-  const std::string where =
-      "identify_traction_drive" + (data.run.empty() ? std::string() : " (" + data.run + ")") + ": ";
-  const bool angles = options.use_encoders;
-  MODALAB_REQUIRE(!angles || data.has_encoders(), where + "use_encoders, but the run has no encoders");
-  const TractionDriveEquivalent start =
-      options.start ? *options.start : equivalent_parameters(TractionDriveParameters{});
-  const double dt = 1.0 / data.sample_rate_hz;
-  const Eigen::VectorXcd start_eigenvalues = sorted_eigenvalues(equivalent_traction_drive_model(start).A);
-  {
-    const double wmax = start_eigenvalues.cwiseAbs().maxCoeff();
-    MODALAB_REQUIRE(wmax * dt < std::numbers::pi,
-                    where + "sample rate " + detail::precise(data.sample_rate_hz) +
-                        " Hz is below twice the start model's highest natural frequency (" +
-                        num(wmax / (2 * std::numbers::pi)) + " Hz)");
-  }
+namespace {
 
-  // Outputs: T1, T2, θ̇1, θ̇2 (, θ1, θ2, ψ, φ); groups: roller torque, tacho, encoder.
-  const Index N = data.samples(), m = angles ? 8 : 4;
-  MatrixXd Y(m, N);
+// The output matrix [T1, T2, θ̇1, θ̇2 (, θ1, θ2, ψ, φ)] of a run.
+MatrixXd outputs_of(const JointTestData& data, bool angles) {
+  MatrixXd Y(angles ? 8 : 4, data.samples());
   Y.topRows(2) = data.roller_torque;
   Y.middleRows(2, 2) = data.tacho;
   if (angles) Y.bottomRows(4) = data.encoder;
-  const int groups = angles ? 3 : 2;
-  // Noise references: each channel's RMS (an encoder's: its quantisation q/√12, when known).
+  return Y;
+}
+
+// Noise references [Tm1, Tm2, outputs...]: each channel's RMS (an encoder's: its
+// quantisation q/√12, when known). Throws naming a channel that is zero throughout.
+VectorXd noise_references(const JointTestData& data, const MatrixXd& Y, bool angles, const std::string& where) {
+  const Index m = Y.rows();
   VectorXd reference(2 + m);
   static const char* const kChannel[10] = {"Tm1", "Tm2", "T1", "T2", "theta1 tacho", "theta2 tacho",
                                            "theta1 encoder", "theta2 encoder", "psi encoder", "phi encoder"};
@@ -659,206 +646,37 @@ JointIdentificationResult identify_traction_drive(const JointTestData& data,
       reference(6 + i) = 2 * std::numbers::pi / data.counts_per_rev[size_t(i)] / std::sqrt(12.0);
   for (Index i = 0; i < reference.size(); ++i)
     MODALAB_REQUIRE(reference(i) > 0, where + kChannel[i] + " is zero throughout: the run excites nothing");
-  const Evaluator ev(data.motor_torque, Y, dt, angles, start, reference);
-  const Index n = ev.n();
-  const int k = ev.noise_parameters();
-  const Index rows = m * N, cols = kParameters + k + n;
-  const double log_min = std::log(kNoiseMin), log_max = std::log(kNoiseMax);
-  const bool torque_noise_given = options.motor_torque_noise_std >= 0;
-  std::array<double, 2> given_torque_noise{0, 0};
-  for (int i = 0; i < 2; ++i)
-    given_torque_noise[size_t(i)] =
-        torque_noise_given ? std::max(std::log(options.motor_torque_noise_std / reference(i)), log_min) : 0.0;
+  return reference;
+}
 
-  // The search state. Round 0's noise: sensors at 1 % of their RMS (encoders at their
-  // quantisation) against a motor-torque noise of start_process_noise × the torques' RMS.
-  std::array<double, kParameters> x = to_log(start);
-  const std::array<double, kParameters> x_start = x;
-  std::vector<double> noise(size_t(k), std::log(1e-2));
-  noise[0] = noise[1] = std::log(options.start_process_noise);
-  for (Index i = 0; angles && i < 4; ++i)
-    if (data.counts_per_rev[size_t(i)] > 0) noise[size_t(6 + i)] = 0.0;
-  VectorXd x0 = VectorXd::Zero(n);
+// One identification: the run's evaluator and the search state (log-parameters x, log
+// noise levels, initial state x0), and the steps identify_traction_drive takes on them:
+// a robust round 0, then maximum-likelihood rounds with the motor-torque noise given,
+// estimated or tested against none, then the covariance and the report.
+class TractionDriveIdentification {
+ public:
+  TractionDriveIdentification(const JointTestData& data, const JointIdentificationOptions& options,
+                              const std::string& where)
+      : data_(data), options_(options), where_(where), angles_(options.use_encoders),
+        start_(options.start ? *options.start : equivalent_parameters(TractionDriveParameters{})),
+        ev_(data.motor_torque, outputs_of(data, angles_), 1.0 / data.sample_rate_hz, angles_, start_,
+            noise_references(data, outputs_of(data, angles_), angles_, where)),
+        N_(ev_.samples()), m_(ev_.m()), n_(ev_.n()), k_(ev_.noise_parameters()), rows_(m_ * N_),
+        cols_(kParameters + k_ + n_), log_min_(std::log(kNoiseMin)), log_max_(std::log(kNoiseMax)),
+        x_(to_log(start_)), x_start_(x_), noise_(size_t(k_), std::log(1e-2)), x0_(VectorXd::Zero(n_)),
+        cache_(ev_, x_.data(), noise_.data()), innovation_cost_(ev_, cache_) {
+    // Round 0's noise: sensors at 1 % of their RMS (encoders at their quantisation)
+    // against a motor-torque noise of start_process_noise × the torques' RMS.
+    noise_[0] = noise_[1] = std::log(options.start_process_noise);
+    for (Index i = 0; angles_ && i < 4; ++i)
+      if (data.counts_per_rev[size_t(i)] > 0) noise_[size_t(6 + i)] = 0.0;
+    for (Index i = 0; i < m_; ++i) logdet_costs_.push_back(std::make_unique<LogDetCost>(ev_, cache_, i));
+    out_.start = start_;
+  }
 
-  PredictorCache cache(ev, x.data(), noise.data());
-  InnovationCost innovation_cost(ev, cache);
-  std::vector<std::unique_ptr<LogDetCost>> logdet_costs;
-  for (Index i = 0; i < m; ++i) logdet_costs.push_back(std::make_unique<LogDetCost>(ev, cache, i));
+  JointIdentificationResult run(const Eigen::VectorXcd& start_eigenvalues);
 
-  JointIdentificationResult out;
-  out.start = start;
-
-  // The initial state at the current parameters: the residuals are linear in it.
-  auto fit_initial_state = [&] {
-    Predictor p;
-    MODALAB_REQUIRE(ev.predictor(x.data(), noise.data(), p),
-                    where + "no steady-state Kalman predictor at the current parameters");
-    VectorXd r(rows);
-    ev.residuals(p, VectorXd::Zero(n), r.data());
-    RowMajorMatrix Jx(rows, n);
-    ev.state_jacobian(p, Jx.data());
-    x0 = Jx.colPivHouseholderQr().solve(-r);
-  };
-
-  // The negative log-likelihood (constants dropped) at the current state.
-  auto negative_log_likelihood = [&] {
-    Predictor p;
-    MODALAB_REQUIRE(ev.predictor(x.data(), noise.data(), p), where + "the model failed at the solution");
-    VectorXd r(rows);
-    ev.residuals(p, x0, r.data());
-    return 0.5 * r.squaredNorm() + 0.5 * double(N) * p.logdet;
-  };
-
-  // One Levenberg-Marquardt solve from the current state. robust: round 0 (noise levels
-  // and damping held, no log-det blocks). held_torque: the torque noise stays as it is.
-  auto solve = [&](bool robust, bool held_torque, double torque_floor) {
-    fit_initial_state();
-    ceres::Problem::Options po;
-    po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-    po.evaluation_callback = &cache;
-    ceres::Problem problem(po);
-    std::vector<bool> skipped(size_t(kParameters + k), false);
-    problem.AddResidualBlock(&innovation_cost, nullptr, x.data(), noise.data(), x0.data());
-    if (robust) {
-      // The damping constants are held too: a predictor that follows the measurements sees
-      // the slow decays (time constants 13-40 s) only through one-step predictions and
-      // would let them wander; the frequencies and the inertia ratios it pins down well.
-      problem.SetParameterBlockConstant(noise.data());
-      problem.SetManifold(x.data(), new ceres::SubsetManifold(kParameters, {3, 4, 5}));
-      for (int j : {3, 4, 5}) skipped[size_t(j)] = true;
-      for (int j = 0; j < k; ++j) skipped[size_t(kParameters + j)] = true;
-    } else {
-      // Room for every noise level to fall to kNoiseMin/kNoiseMax of its start.
-      const double offset = 2 * (log_max - log_min);
-      Predictor p;
-      MODALAB_REQUIRE(ev.predictor(x.data(), noise.data(), p),
-                      where + "no steady-state Kalman predictor at the current parameters");
-      for (Index i = 0; i < m; ++i)
-        problem.AddResidualBlock(logdet_costs[size_t(i)].get(), new LogLoss(double(N), p.Ldiag(i) * p.Ldiag(i), offset),
-                                 x.data(), noise.data());
-      for (int i = 0; i < 2; ++i) noise[size_t(i)] = std::clamp(noise[size_t(i)], torque_floor, log_max);
-      for (int i = 0; i < k; ++i) {
-        problem.SetParameterLowerBound(noise.data(), i, i < 2 ? torque_floor : log_min);
-        problem.SetParameterUpperBound(noise.data(), i, log_max);
-      }
-      // Active set: a noise level that a previous round left at its floor is held there
-      // (the run cannot tell it from zero). Left free against an active bound, every
-      // Gauss-Newton step would move the parameters for a noise change the bound then
-      // clips, and Levenberg-Marquardt would crawl.
-      std::vector<int> held;
-      for (int i = 0; i < k; ++i)
-        if ((i < 2 && held_torque) || noise[size_t(i)] <= (i < 2 ? torque_floor : log_min) + 1e-6)
-          held.push_back(i);
-      if (Index(held.size()) == k) problem.SetParameterBlockConstant(noise.data());
-      else if (!held.empty()) problem.SetManifold(noise.data(), new ceres::SubsetManifold(k, held));
-      for (int j : held) skipped[size_t(kParameters + j)] = true;
-    }
-    for (int i = 0; i < kParameters; ++i) {
-      problem.SetParameterLowerBound(x.data(), i, x_start[size_t(i)] - std::log(kMaxFactor));
-      problem.SetParameterUpperBound(x.data(), i, x_start[size_t(i)] + std::log(kMaxFactor));
-    }
-    cache.set_skipped(skipped);
-    ceres::Solver::Options so;
-    // Normal equations: the Jacobian is tall (m·N rows, ~20 columns) and its scaled
-    // condition number ~1e4, far from what squaring it could hurt.
-    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-    so.max_num_iterations = options.max_iterations;
-    so.function_tolerance = 1e-10;
-    so.gradient_tolerance = 1e-14;
-    so.parameter_tolerance = 1e-10;
-    // The bounds are a safety net, not active at the solution: no projected line search
-    // (it would evaluate the Jacobian a second time per iteration).
-    so.max_num_line_search_step_size_iterations = 0;
-    so.logging_type = ceres::SILENT;
-    so.minimizer_progress_to_stdout = false;
-    ceres::Solver::Summary summary;
-    ceres::Solve(so, &problem, &summary);
-    if (out.summary.rounds == 0) out.summary.initial_cost = summary.initial_cost;
-    out.summary.final_cost = summary.final_cost;
-    out.summary.iterations += int(summary.iterations.size()) - 1;
-    out.summary.round_iterations.push_back(int(summary.iterations.size()) - 1);
-    out.summary.termination = summary.message;
-    out.summary.converged = summary.termination_type == ceres::CONVERGENCE;
-    out.summary.rounds += 1;
-    out.summary.residuals = long(rows);
-  };
-
-  // Gauss-Newton covariance of the log-parameters at the current state, (JᵀJ)⁻¹ s² with
-  // s² = Σr²/(rows − free columns) of the whitened innovations; J also has the log-det
-  // blocks' rows (√ρ'·∂f, as Ceres linearises them). The noise levels and the initial
-  // state are marginalised (the log-parameter block of the inverse); a noise level held or
-  // at its floor (one the run cannot tell from zero: its column vanishes) is not.
-  Eigen::Matrix<double, kParameters, kParameters> cov;
-  auto covariance = [&](bool held_torque, double torque_floor) {
-    cache.set_skipped(std::vector<bool>(size_t(kParameters + k), false));
-    VectorXd r(rows);
-    MatrixXd J(rows + m, cols);
-    {
-      RowMajorMatrix Jp(rows, kParameters), Js(rows, k), Jx(rows, n);
-      double* jac[3] = {Jp.data(), Js.data(), Jx.data()};
-      const double* params[3] = {x.data(), noise.data(), x0.data()};
-      MODALAB_REQUIRE(innovation_cost.Evaluate(params, r.data(), jac),
-                      where + "the model failed at the solution");
-      J.topRows(rows) << Jp, Js, Jx;
-      for (Index i = 0; i < m; ++i) {
-        double f = 0;
-        RowMajorMatrix fp(1, kParameters), fs(1, k);
-        double* fjac[2] = {fp.data(), fs.data()};
-        MODALAB_REQUIRE(logdet_costs[size_t(i)]->Evaluate(params, &f, fjac),
-                        where + "the model failed at the solution");
-        J.row(rows + i) << std::sqrt(double(N)) / f * fp, std::sqrt(double(N)) / f * fs,
-            MatrixXd::Zero(1, n);
-      }
-    }
-    std::vector<Index> free_columns;
-    for (Index j = 0; j < cols; ++j) {
-      const Index s = j - kParameters;
-      const bool noise_column = s >= 0 && s < k;
-      const bool held = noise_column && ((s < 2 && held_torque) ||
-                                         noise[size_t(s)] <= (s < 2 ? torque_floor : log_min) + 1e-6);
-      if (!held) free_columns.push_back(j);
-    }
-    const Index nf = Index(free_columns.size());
-    MatrixXd Jf(J.rows(), nf);
-    for (Index j = 0; j < nf; ++j) Jf.col(j) = J.col(free_columns[size_t(j)]);
-    const VectorXd d = Jf.colwise().norm().cwiseMax(1e-300).cwiseInverse().transpose();
-    const MatrixXd F = d.asDiagonal() * (Jf.transpose() * Jf) * d.asDiagonal();
-    Eigen::SelfAdjointEigenSolver<MatrixXd> es(F);
-    const VectorXd lam = es.eigenvalues();
-    const double s2 = r.squaredNorm() / double(rows - nf);
-    if (lam(0) > 1e-15 * lam(nf - 1)) {
-      const MatrixXd inv = es.eigenvectors() * lam.cwiseInverse().asDiagonal() * es.eigenvectors().transpose();
-      cov = s2 * d.head(kParameters).asDiagonal() * inv.topLeftCorner(kParameters, kParameters) *
-            d.head(kParameters).asDiagonal();
-    } else {
-      cov.setConstant(INFINITY);
-    }
-    const VectorXd dp = d.head(kParameters);
-    const MatrixXd Fp = dp.asDiagonal() * (J.leftCols(kParameters).transpose() * J.leftCols(kParameters)) *
-                        dp.asDiagonal();
-    const VectorXd lp = Eigen::SelfAdjointEigenSolver<MatrixXd>(Fp).eigenvalues();
-    out.jacobian_condition = lp(0) > 0 ? std::sqrt(lp(kParameters - 1) / lp(0)) : INFINITY;
-  };
-
-  // Round 0, robust.
-  solve(true, false, log_min);
-
-  // Maximum-likelihood rounds from the current state until the parameters stop moving
-  // (at least `min_rounds`), the torque noise held or above `torque_floor`.
-  auto refine = [&](int min_rounds, bool held_torque, double torque_floor) {
-    std::array<double, kParameters> previous = x;
-    for (int round = 1; round <= min_rounds || out.summary.rounds < options.max_rounds; ++round) {
-      solve(false, held_torque, torque_floor);
-      covariance(held_torque, torque_floor);
-      double moved = 0;
-      for (int i = 0; i < kParameters; ++i) {
-        const double sd = std::sqrt(cov(i, i)), step = std::abs(x[size_t(i)] - previous[size_t(i)]);
-        moved = std::max(moved, std::isfinite(sd) && sd > 0 ? step / sd : step > 0 ? INFINITY : 0.0);
-      }
-      previous = x;
-      if (round >= min_rounds && moved <= options.round_tolerance) break;
-    }
-  };
+ private:
   struct State {
     std::array<double, kParameters> x;
     std::vector<double> noise;
@@ -866,53 +684,253 @@ JointIdentificationResult identify_traction_drive(const JointTestData& data,
     bool converged;
     std::string termination;
   };
-  auto save = [&] { return State{x, noise, x0, out.summary.converged, out.summary.termination}; };
-  auto restore = [&](const State& st) {
-    x = st.x;
-    noise = st.noise;
-    x0 = st.x0;
-    out.summary.converged = st.converged;
-    out.summary.termination = st.termination;
-  };
 
-  double torque_floor = log_min;
-  bool held_torque = torque_noise_given;
-  if (torque_noise_given) {
-    noise[0] = given_torque_noise[0];
-    noise[1] = given_torque_noise[1];
-    torque_floor = std::min(noise[0], noise[1]);
-    out.summary.motor_torque_noise = "given";
+  void fit_initial_state();
+  double negative_log_likelihood();
+  void solve(bool robust, bool held_torque, double torque_floor);
+  void covariance(bool held_torque, double torque_floor);
+  void refine(int min_rounds, bool held_torque, double torque_floor);
+  State save() const { return State{x_, noise_, x0_, out_.summary.converged, out_.summary.termination}; }
+  void restore(const State& st) {
+    x_ = st.x;
+    noise_ = st.noise;
+    x0_ = st.x0;
+    out_.summary.converged = st.converged;
+    out_.summary.termination = st.termination;
+  }
+  // A noise level at its floor (the run cannot tell it from zero), or the torque noise held.
+  bool held_noise(Index i, bool held_torque, double torque_floor) const {
+    return (i < 2 && held_torque) || noise_[size_t(i)] <= (i < 2 ? torque_floor : log_min_) + 1e-6;
+  }
+  void report(const Eigen::VectorXcd& start_eigenvalues);
+
+  const JointTestData& data_;
+  const JointIdentificationOptions& options_;
+  const std::string where_;
+  const bool angles_;
+  const TractionDriveEquivalent start_;
+  const Evaluator ev_;
+  const Index N_, m_, n_;
+  const int k_;
+  const Index rows_, cols_;
+  const double log_min_, log_max_;
+  std::array<double, kParameters> x_;
+  const std::array<double, kParameters> x_start_;
+  std::vector<double> noise_;
+  VectorXd x0_;
+  PredictorCache cache_;  // points at x_ and noise_
+  InnovationCost innovation_cost_;
+  std::vector<std::unique_ptr<LogDetCost>> logdet_costs_;
+  // Gauss-Newton covariance of the log-parameters (covariance()).
+  Eigen::Matrix<double, kParameters, kParameters> cov_;
+  JointIdentificationResult out_;
+};
+
+// The initial state at the current parameters: the residuals are linear in it.
+void TractionDriveIdentification::fit_initial_state() {
+  Predictor p;
+  MODALAB_REQUIRE(ev_.predictor(x_.data(), noise_.data(), p),
+                  where_ + "no steady-state Kalman predictor at the current parameters");
+  VectorXd r(rows_);
+  ev_.residuals(p, VectorXd::Zero(n_), r.data());
+  RowMajorMatrix Jx(rows_, n_);
+  ev_.state_jacobian(p, Jx.data());
+  x0_ = Jx.colPivHouseholderQr().solve(-r);
+}
+
+// The negative log-likelihood (constants dropped) at the current state.
+double TractionDriveIdentification::negative_log_likelihood() {
+  Predictor p;
+  MODALAB_REQUIRE(ev_.predictor(x_.data(), noise_.data(), p), where_ + "the model failed at the solution");
+  VectorXd r(rows_);
+  ev_.residuals(p, x0_, r.data());
+  return 0.5 * r.squaredNorm() + 0.5 * double(N_) * p.logdet;
+}
+
+// One Levenberg-Marquardt solve from the current state. robust: round 0 (noise levels and
+// damping held, no log-det blocks). held_torque: the torque noise stays as it is.
+void TractionDriveIdentification::solve(bool robust, bool held_torque, double torque_floor) {
+  fit_initial_state();
+  ceres::Problem::Options po;
+  po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  po.evaluation_callback = &cache_;
+  ceres::Problem problem(po);
+  std::vector<bool> skipped(size_t(kParameters + k_), false);
+  problem.AddResidualBlock(&innovation_cost_, nullptr, x_.data(), noise_.data(), x0_.data());
+  if (robust) {
+    // The damping constants are held too: a predictor that follows the measurements sees
+    // the slow decays (time constants 13-40 s) only through one-step predictions and
+    // would let them wander; the frequencies and the inertia ratios it pins down well.
+    problem.SetParameterBlockConstant(noise_.data());
+    problem.SetManifold(x_.data(), new ceres::SubsetManifold(kParameters, {3, 4, 5}));
+    for (int j : {3, 4, 5}) skipped[size_t(j)] = true;
+    for (int j = 0; j < k_; ++j) skipped[size_t(kParameters + j)] = true;
+  } else {
+    // Room for every noise level to fall to kNoiseMin/kNoiseMax of its start.
+    const double offset = 2 * (log_max_ - log_min_);
+    Predictor p;
+    MODALAB_REQUIRE(ev_.predictor(x_.data(), noise_.data(), p),
+                    where_ + "no steady-state Kalman predictor at the current parameters");
+    for (Index i = 0; i < m_; ++i)
+      problem.AddResidualBlock(logdet_costs_[size_t(i)].get(), new LogLoss(double(N_), p.Ldiag(i) * p.Ldiag(i), offset),
+                               x_.data(), noise_.data());
+    for (int i = 0; i < 2; ++i) noise_[size_t(i)] = std::clamp(noise_[size_t(i)], torque_floor, log_max_);
+    for (int i = 0; i < k_; ++i) {
+      problem.SetParameterLowerBound(noise_.data(), i, i < 2 ? torque_floor : log_min_);
+      problem.SetParameterUpperBound(noise_.data(), i, log_max_);
+    }
+    // Active set: a noise level that a previous round left at its floor is held there
+    // (the run cannot tell it from zero). Left free against an active bound, every
+    // Gauss-Newton step would move the parameters for a noise change the bound then
+    // clips, and Levenberg-Marquardt would crawl.
+    std::vector<int> held;
+    for (int i = 0; i < k_; ++i)
+      if (held_noise(i, held_torque, torque_floor)) held.push_back(i);
+    if (Index(held.size()) == k_) problem.SetParameterBlockConstant(noise_.data());
+    else if (!held.empty()) problem.SetManifold(noise_.data(), new ceres::SubsetManifold(k_, held));
+    for (int j : held) skipped[size_t(kParameters + j)] = true;
+  }
+  for (int i = 0; i < kParameters; ++i) {
+    problem.SetParameterLowerBound(x_.data(), i, x_start_[size_t(i)] - std::log(kMaxFactor));
+    problem.SetParameterUpperBound(x_.data(), i, x_start_[size_t(i)] + std::log(kMaxFactor));
+  }
+  cache_.set_skipped(skipped);
+  ceres::Solver::Options so;
+  // Normal equations: the Jacobian is tall (m·N rows, ~20 columns) and its scaled
+  // condition number ~1e4, far from what squaring it could hurt.
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  so.max_num_iterations = options_.max_iterations;
+  so.function_tolerance = 1e-10;
+  so.gradient_tolerance = 1e-14;
+  so.parameter_tolerance = 1e-10;
+  // The bounds are a safety net, not active at the solution: no projected line search
+  // (it would evaluate the Jacobian a second time per iteration).
+  so.max_num_line_search_step_size_iterations = 0;
+  so.logging_type = ceres::SILENT;
+  so.minimizer_progress_to_stdout = false;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  JointIdentificationSummary& s = out_.summary;
+  if (s.rounds == 0) s.initial_cost = summary.initial_cost;
+  s.final_cost = summary.final_cost;
+  s.iterations += int(summary.iterations.size()) - 1;
+  s.round_iterations.push_back(int(summary.iterations.size()) - 1);
+  s.termination = summary.message;
+  s.converged = summary.termination_type == ceres::CONVERGENCE;
+  s.rounds += 1;
+  s.residuals = long(rows_);
+}
+
+// Gauss-Newton covariance of the log-parameters at the current state, (JᵀJ)⁻¹ s² with
+// s² = Σr²/(rows − free columns) of the whitened innovations; J also has the log-det
+// blocks' rows (√ρ'·∂f, as Ceres linearises them). The noise levels and the initial state
+// are marginalised (the log-parameter block of the inverse); a noise level held or at its
+// floor (one the run cannot tell from zero: its column vanishes) is not.
+void TractionDriveIdentification::covariance(bool held_torque, double torque_floor) {
+  cache_.set_skipped(std::vector<bool>(size_t(kParameters + k_), false));
+  VectorXd r(rows_);
+  MatrixXd J(rows_ + m_, cols_);
+  {
+    RowMajorMatrix Jp(rows_, kParameters), Js(rows_, k_), Jx(rows_, n_);
+    double* jac[3] = {Jp.data(), Js.data(), Jx.data()};
+    const double* params[3] = {x_.data(), noise_.data(), x0_.data()};
+    MODALAB_REQUIRE(innovation_cost_.Evaluate(params, r.data(), jac), where_ + "the model failed at the solution");
+    J.topRows(rows_) << Jp, Js, Jx;
+    for (Index i = 0; i < m_; ++i) {
+      double f = 0;
+      RowMajorMatrix fp(1, kParameters), fs(1, k_);
+      double* fjac[2] = {fp.data(), fs.data()};
+      MODALAB_REQUIRE(logdet_costs_[size_t(i)]->Evaluate(params, &f, fjac),
+                      where_ + "the model failed at the solution");
+      J.row(rows_ + i) << std::sqrt(double(N_)) / f * fp, std::sqrt(double(N_)) / f * fs, MatrixXd::Zero(1, n_);
+    }
+  }
+  std::vector<Index> free_columns;
+  for (Index j = 0; j < cols_; ++j) {
+    const Index s = j - kParameters;
+    const bool noise_column = s >= 0 && s < k_;
+    if (!(noise_column && held_noise(s, held_torque, torque_floor))) free_columns.push_back(j);
+  }
+  const Index nf = Index(free_columns.size());
+  MatrixXd Jf(J.rows(), nf);
+  for (Index j = 0; j < nf; ++j) Jf.col(j) = J.col(free_columns[size_t(j)]);
+  const VectorXd d = Jf.colwise().norm().cwiseMax(1e-300).cwiseInverse().transpose();
+  const MatrixXd F = d.asDiagonal() * (Jf.transpose() * Jf) * d.asDiagonal();
+  Eigen::SelfAdjointEigenSolver<MatrixXd> es(F);
+  const VectorXd lam = es.eigenvalues();
+  const double s2 = r.squaredNorm() / double(rows_ - nf);
+  if (lam(0) > 1e-15 * lam(nf - 1)) {
+    const MatrixXd inv = es.eigenvectors() * lam.cwiseInverse().asDiagonal() * es.eigenvectors().transpose();
+    cov_ = s2 * d.head(kParameters).asDiagonal() * inv.topLeftCorner(kParameters, kParameters) *
+           d.head(kParameters).asDiagonal();
+  } else {
+    cov_.setConstant(INFINITY);
+  }
+  const VectorXd dp = d.head(kParameters);
+  const MatrixXd Fp = dp.asDiagonal() * (J.leftCols(kParameters).transpose() * J.leftCols(kParameters)) *
+                      dp.asDiagonal();
+  const VectorXd lp = Eigen::SelfAdjointEigenSolver<MatrixXd>(Fp).eigenvalues();
+  out_.jacobian_condition = lp(0) > 0 ? std::sqrt(lp(kParameters - 1) / lp(0)) : INFINITY;
+}
+
+// Maximum-likelihood rounds from the current state until the parameters stop moving (at
+// least `min_rounds`), the torque noise held or above `torque_floor`.
+void TractionDriveIdentification::refine(int min_rounds, bool held_torque, double torque_floor) {
+  std::array<double, kParameters> previous = x_;
+  for (int round = 1; round <= min_rounds || out_.summary.rounds < options_.max_rounds; ++round) {
+    solve(false, held_torque, torque_floor);
+    covariance(held_torque, torque_floor);
+    double moved = 0;
+    for (int i = 0; i < kParameters; ++i) {
+      const double sd = std::sqrt(cov_(i, i)), step = std::abs(x_[size_t(i)] - previous[size_t(i)]);
+      moved = std::max(moved, std::isfinite(sd) && sd > 0 ? step / sd : step > 0 ? INFINITY : 0.0);
+    }
+    previous = x_;
+    if (round >= min_rounds && moved <= options_.round_tolerance) break;
+  }
+}
+
+JointIdentificationResult TractionDriveIdentification::run(const Eigen::VectorXcd& start_eigenvalues) {
+  // Round 0, robust.
+  solve(true, false, log_min_);
+
+  double torque_floor = log_min_;
+  bool held_torque = options_.motor_torque_noise_std >= 0;
+  if (held_torque) {
+    for (int i = 0; i < 2; ++i)
+      noise_[size_t(i)] = std::max(std::log(options_.motor_torque_noise_std / ev_.noise_reference(i)), log_min_);
+    torque_floor = std::min(noise_[0], noise_[1]);
+    out_.summary.motor_torque_noise = "given";
     refine(2, true, torque_floor);
   } else {
     // Round 1 keeps the torque noise above 1/100 of round 0's (0.1 % of the torques' RMS
     // by default): with little torque noise the predictor tends to output error, whose
     // likelihood has local minima (Monte Carlo: about one run in twenty lands in one when
     // the noise may fall from round 0's level straight to zero).
-    out.summary.motor_torque_noise = "estimated";
-    const double round1_floor = std::log(options.start_process_noise * 1e-2);
+    out_.summary.motor_torque_noise = "estimated";
+    const double round1_floor = std::log(options_.start_process_noise * 1e-2);
     solve(false, false, round1_floor);
-    if (noise[0] <= round1_floor + 1e-6 && noise[1] <= round1_floor + 1e-6) {
-      // The run wants less torque noise than that: none. Letting it
-      // fall freely instead would leave the parameters wandering along the flat valley its
-      // likelihood has near zero (and, in about one run in twenty, into a local minimum of
-      // the output-error-like criterion); a known small level can be given instead.
-      noise[0] = noise[1] = log_min;
+    if (noise_[0] <= round1_floor + 1e-6 && noise_[1] <= round1_floor + 1e-6) {
+      // The run wants less torque noise than that: none. Letting it fall freely instead
+      // would leave the parameters wandering along the flat valley its likelihood has near
+      // zero (and, in about one run in twenty, into a local minimum of the
+      // output-error-like criterion); a known small level can be given instead.
+      noise_[0] = noise_[1] = log_min_;
       held_torque = true;
-      out.summary.motor_torque_noise =
-          "none (below " + num(100 * std::exp(round1_floor)) + " % of the torques' RMS)";
-      refine(1, true, log_min);
+      out_.summary.motor_torque_noise = "none (below " + num(100 * std::exp(round1_floor)) + " % of the torques' RMS)";
+      refine(1, true, log_min_);
     } else {
-      refine(2, false, log_min);
+      refine(2, false, log_min_);
       // Estimated but small: keep it only if the likelihood ratio rejects none (χ²₂ at
       // 5 %: ΔNLL > 3.0), for the same reason.
-      if (noise[0] < round1_floor && noise[1] < round1_floor) {
+      if (noise_[0] < round1_floor && noise_[1] < round1_floor) {
         const State estimated = save();
         const double nll_estimated = negative_log_likelihood();
-        noise[0] = noise[1] = log_min;
-        refine(1, true, log_min);
+        noise_[0] = noise_[1] = log_min_;
+        refine(1, true, log_min_);
         if (negative_log_likelihood() - nll_estimated < 3.0) {
           held_torque = true;
-          out.summary.motor_torque_noise = "none (likelihood-ratio test)";
+          out_.summary.motor_torque_noise = "none (likelihood-ratio test)";
         } else {
           restore(estimated);
         }
@@ -920,76 +938,99 @@ JointIdentificationResult identify_traction_drive(const JointTestData& data,
     }
   }
   covariance(held_torque, torque_floor);
+  report(start_eigenvalues);
+  return std::move(out_);
+}
 
-  // Results.
-  out.parameters = from_log(x.data(), start);
-  out.covariance_log = cov;
+// The result: parameters with uncertainties and correlations, derived values, residuals
+// per output group, whiteness, the model and its eigenvalues, warnings.
+void TractionDriveIdentification::report(const Eigen::VectorXcd& start_eigenvalues) {
+  JointIdentificationResult& out = out_;
+  out.parameters = from_log(x_.data(), start_);
+  out.covariance_log = cov_;
   for (int i = 0; i < kParameters; ++i)
-    for (int j = 0; j < kParameters; ++j)
-      out.correlation(i, j) = cov(i, j) / std::sqrt(cov(i, i) * cov(j, j));
+    for (int j = 0; j < kParameters; ++j) out.correlation(i, j) = cov_(i, j) / std::sqrt(cov_(i, i) * cov_(j, j));
   for (int i = 0; i < kParameters; ++i) {
     const double v = value_of(out.parameters, i);
-    out.values.push_back({kNames[i], kUnits[i], v, v * std::sqrt(cov(i, i)), value_of(start, i)});
+    out.values.push_back({kNames[i], kUnits[i], v, v * std::sqrt(cov_(i, i)), value_of(start_, i)});
   }
   // Derived: half sums and differences of roll and pitch; Cov(v) = diag(v) Cov(log v) diag(v).
-  auto derived = [&](const char* name, const char* unit, int a, int b, double sign, double value,
-                     double start_value) {
+  const auto derived = [&](const char* name, const char* unit, int a, int b, double sign, double value,
+                           double start_value) {
     const double va = value_of(out.parameters, a), vb = value_of(out.parameters, b);
-    const double var = 0.25 * (va * va * cov(a, a) + vb * vb * cov(b, b) + 2 * sign * va * vb * cov(a, b));
+    const double var = 0.25 * (va * va * cov_(a, a) + vb * vb * cov_(b, b) + 2 * sign * va * vb * cov_(a, b));
     out.values.push_back({name, unit, value, std::sqrt(std::max(0.0, var)), start_value});
   };
   const TractionDriveEquivalent& e = out.parameters;
-  derived("J2eq", "kg*m^2", 1, 2, +1, e.J2eq(), start.J2eq());
-  derived("J3eq", "kg*m^2", 2, 1, -1, e.J3eq(), start.J3eq());
-  derived("b2eq", "N*m*s/rad", 4, 5, +1, e.b2eq(), start.b2eq());
-  derived("b3eq", "N*m*s/rad", 5, 4, -1, e.b3eq(), start.b3eq());
+  derived("J2eq", "kg*m^2", 1, 2, +1, e.J2eq(), start_.J2eq());
+  derived("J3eq", "kg*m^2", 2, 1, -1, e.J3eq(), start_.J3eq());
+  derived("b2eq", "N*m*s/rad", 4, 5, +1, e.b2eq(), start_.b2eq());
+  derived("b3eq", "N*m*s/rad", 5, 4, -1, e.b3eq(), start_.b3eq());
 
-  {
-    Predictor p;
-    MODALAB_REQUIRE(ev.predictor(x.data(), noise.data(), p), where + "the model failed at the solution");
-    MatrixXd E;
-    ev.innovations(p, x0, E);
-    const VectorXd sd = ev.noise_std(noise.data());
-    const char* names[3] = {"roller torque", "tacho", "encoder"};
-    const char* units[3] = {"N*m", "rad/s", "rad"};
-    for (int g = 0; g < groups; ++g) {
-      const Index first = g == 0 ? 0 : g == 1 ? 2 : 4, count = g == 2 ? 4 : 2;
-      out.residuals.push_back({names[g], units[g], rms(E.middleRows(first, count)),
-                               std::sqrt(sd.segment(2 + first, count).squaredNorm() / double(count))});
-    }
-    const bool none = noise[0] <= log_min + 1e-6 && noise[1] <= log_min + 1e-6;
-    out.summary.motor_torque_noise_std = none ? 0.0 : std::sqrt(0.5 * sd.head(2).squaredNorm());
-    // Whiteness: the largest normalised autocorrelation of the whitened innovations at
-    // lags 1-10 (about 1/√N for a model that fits).
-    const MatrixXd w = p.W * E;
-    double worst = 0;
-    for (Index i = 0; i < m; ++i) {
-      const double c0 = w.row(i).squaredNorm();
-      for (Index lag = 1; lag <= 10; ++lag)
-        worst = std::max(worst, std::abs(w.row(i).head(N - lag).dot(w.row(i).tail(N - lag))) / c0);
-    }
-    out.summary.innovation_autocorrelation = worst;
+  Predictor p;
+  MODALAB_REQUIRE(ev_.predictor(x_.data(), noise_.data(), p), where_ + "the model failed at the solution");
+  MatrixXd E;
+  ev_.innovations(p, x0_, E);
+  const VectorXd sd = ev_.noise_std(noise_.data());
+  const char* names[3] = {"roller torque", "tacho", "encoder"};
+  const char* units[3] = {"N*m", "rad/s", "rad"};
+  const int groups = angles_ ? 3 : 2;
+  for (int g = 0; g < groups; ++g) {
+    const Index first = g == 0 ? 0 : g == 1 ? 2 : 4, count = g == 2 ? 4 : 2;
+    out.residuals.push_back({names[g], units[g], rms(E.middleRows(first, count)),
+                             std::sqrt(sd.segment(2 + first, count).squaredNorm() / double(count))});
   }
-  out.initial_state = x0;
+  const bool none = noise_[0] <= log_min_ + 1e-6 && noise_[1] <= log_min_ + 1e-6;
+  out.summary.motor_torque_noise_std = none ? 0.0 : std::sqrt(0.5 * sd.head(2).squaredNorm());
+  // Whiteness: the largest normalised autocorrelation of the whitened innovations at lags
+  // 1-10 (about 1/√N for a model that fits).
+  const MatrixXd w = p.W * E;
+  double worst = 0;
+  for (Index i = 0; i < m_; ++i) {
+    const double c0 = w.row(i).squaredNorm();
+    for (Index lag = 1; lag <= 10; ++lag)
+      worst = std::max(worst, std::abs(w.row(i).head(N_ - lag).dot(w.row(i).tail(N_ - lag))) / c0);
+  }
+  out.summary.innovation_autocorrelation = worst;
+  out.initial_state = x0_;
   out.model = equivalent_traction_drive_model(out.parameters);
   out.eigenvalues = sorted_eigenvalues(out.model.A);
   out.start_eigenvalues = start_eigenvalues;
 
-  if (!out.summary.converged)
-    out.warnings.push_back("the last round did not converge: " + out.summary.termination);
+  if (!out.summary.converged) out.warnings.push_back("the last round did not converge: " + out.summary.termination);
   for (int i = 0; i < kParameters; ++i) {
     const IdentifiedValue& v = out.values[size_t(i)];
     if (!(v.std <= 0.5 * v.value))
-      out.warnings.push_back("the run hardly determines " + v.name + " (standard uncertainty " +
-                             num(v.std) + " " + v.unit + " for " + num(v.value) + ")");
-    if (std::abs(x[size_t(i)] - x_start[size_t(i)]) >= std::log(kMaxFactor) * (1 - 1e-9))
-      out.warnings.push_back(v.name + " ended at its bound, a factor " + num(kMaxFactor) +
-                             " from the start");
+      out.warnings.push_back("the run hardly determines " + v.name + " (standard uncertainty " + num(v.std) + " " +
+                             v.unit + " for " + num(v.value) + ")");
+    if (std::abs(x_[size_t(i)] - x_start_[size_t(i)]) >= std::log(kMaxFactor) * (1 - 1e-9))
+      out.warnings.push_back(v.name + " ended at its bound, a factor " + num(kMaxFactor) + " from the start");
   }
   if (out.summary.innovation_autocorrelation > 0.1)
     out.warnings.push_back("the innovations are not white (autocorrelation " +
                            num(out.summary.innovation_autocorrelation) +
                            " at lags 1-10): the model does not fit this run well");
+}
+
+}  // namespace
+
+JointIdentificationResult identify_traction_drive(const JointTestData& data,
+                                                  const JointIdentificationOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  options.validate();
+  data.validate();
+  const std::string where =
+      "identify_traction_drive" + (data.run.empty() ? std::string() : " (" + data.run + ")") + ": ";
+  MODALAB_REQUIRE(!options.use_encoders || data.has_encoders(), where + "use_encoders, but the run has no encoders");
+  const TractionDriveEquivalent start =
+      options.start ? *options.start : equivalent_parameters(TractionDriveParameters{});
+  const Eigen::VectorXcd start_eigenvalues = sorted_eigenvalues(equivalent_traction_drive_model(start).A);
+  const double wmax = start_eigenvalues.cwiseAbs().maxCoeff();
+  MODALAB_REQUIRE(wmax * (1.0 / data.sample_rate_hz) < std::numbers::pi,
+                  where + "sample rate " + detail::precise(data.sample_rate_hz) +
+                      " Hz is below twice the start model's highest natural frequency (" +
+                      num(wmax / (2 * std::numbers::pi)) + " Hz)");
+  JointIdentificationResult out = TractionDriveIdentification(data, options, where).run(start_eigenvalues);
   out.summary.seconds = detail::seconds_since(t0);
   return out;
 }

@@ -1,0 +1,79 @@
+#include "core/modal/test_file.h"
+
+#include <algorithm>
+#include <cctype>
+#include <optional>
+#include <stdexcept>
+#include <string>
+
+#include "core/io/uff.h"
+#include "core/modal/uff_modes.h"
+
+namespace modalab::core::modal {
+
+const char* to_string(TestFile::Kind kind) {
+  switch (kind) {
+    case TestFile::Kind::kModes: return "modes";
+    case TestFile::Kind::kFrfs: return "FRFs";
+    case TestFile::Kind::kTimeHistory: return "time history";
+  }
+  return "?";
+}
+
+namespace {
+bool is_csv(const std::filesystem::path& file) {
+  std::string ext = file.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  return ext == ".csv";
+}
+}  // namespace
+
+TestFile load_test_file(const std::filesystem::path& file, std::initializer_list<TestFile::Kind> accepted) {
+  using Kind = TestFile::Kind;
+  if (accepted.size() == 0) throw std::invalid_argument("load_test_file: no kind of file accepted");
+  const auto accepts = [&](Kind k) { return std::find(accepted.begin(), accepted.end(), k) != accepted.end(); };
+  TestFile out;
+  out.path = file;
+  if (is_csv(file)) {
+    if (!accepts(Kind::kTimeHistory))
+      throw std::invalid_argument(file.string() + ": a CSV file is a time history; " + to_string(*accepted.begin()) +
+                                  " are needed here (a universal file)");
+    out.kind = Kind::kTimeHistory;
+    out.time_history = io::read_csv_time_history(file);
+    return out;
+  }
+  const io::UffFile uff = io::read_uff(file);
+  const bool has_frfs = std::any_of(uff.functions.begin(), uff.functions.end(),
+                                    [](const io::UffFunction& f) { return f.function_type == 4; });
+  const bool has_time = std::any_of(uff.functions.begin(), uff.functions.end(),
+                                    [](const io::UffFunction& f) { return f.function_type == 1; });
+  std::optional<Kind> kind;
+  for (Kind k : {Kind::kModes, Kind::kFrfs, Kind::kTimeHistory})
+    if (!kind && accepts(k) &&
+        ((k == Kind::kModes && !uff.modes.empty()) || (k == Kind::kFrfs && has_frfs) ||
+         (k == Kind::kTimeHistory && (has_time || accepted.size() == 1))))
+      kind = k;
+  if (!kind && accepted.size() == 1) kind = *accepted.begin();  // its reader says what is missing
+  if (!kind) {
+    std::string needed, types;
+    for (Kind k : {Kind::kModes, Kind::kFrfs, Kind::kTimeHistory})
+      if (accepts(k))
+        needed += std::string(needed.empty() ? "" : " or ") +
+                  (k == Kind::kModes ? "datasets 55 (modes)"
+                   : k == Kind::kFrfs ? "58 with function type 4 (FRFs)"
+                                      : "58 with function type 1 (a time history)");
+    for (const io::UffFunction& f : uff.functions) types += " " + std::to_string(f.function_type);
+    throw std::invalid_argument(file.string() + ": a universal file with " + needed + " is needed; this one has " +
+                                (accepted.size() == 2 ? "neither" : "none") +
+                                (types.empty() ? " (no dataset 58 at all)" : " (function types present:" + types + ")"));
+  }
+  out.kind = *kind;
+  switch (*kind) {
+    case Kind::kModes: out.modes = modal_model_from_uff(uff, file); break;
+    case Kind::kFrfs: out.frfs = signal::frf_set_from_uff(uff, file); break;
+    case Kind::kTimeHistory: out.time_history = io::time_history_from_uff(uff, file); break;
+  }
+  return out;
+}
+
+}  // namespace modalab::core::modal
