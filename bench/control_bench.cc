@@ -86,9 +86,9 @@ int main(int argc, char** argv) {
                          modalab::bench::positive_integer("bench_control", "N", argv[i]));
   }
   if (cases.empty()) cases = {{"dense", 100}, {"dense", 400}, {"dense", 1000}};
-  std::printf("%6s %6s %5s %9s | %8s %8s %9s %6s %9s %6s %10s %8s %8s %9s | %9s %9s %6s\n", "kind", "n",
-              "m", "lqr s", "weights", "checks", "m.Newton", "steps", "doubling", "steps", "Ham.Schur", "X",
-              "Newton", "eig(A-BK)", "residual", "before", "Newton");
+  std::printf("%6s %6s %5s %9s | %8s %8s %9s %6s %9s %6s %10s %8s %8s %9s | %9s %9s %6s\n", "kind",
+              "n", "m", "lqr s", "weights", "checks", "m.Newton", "steps", "doubling", "steps",
+              "Ham.Schur", "X", "Newton", "eig(A-BK)", "residual", "before", "Newton");
   for (const auto& [kind, n] : cases) {
     const Problem p = kind == "modal" ? modal_problem(n) : dense_problem(n);
     const std::string tag = kind + "-" + std::to_string(n);
@@ -103,10 +103,11 @@ int main(int argc, char** argv) {
     }
     const CareResult::Seconds& s = c.seconds;
     std::printf(
-        "%6s %6d %5d %9.3f | %8.3f %8.3f %9.3f %6d %9.3f %6d %10.3f %8.3f %8.3f %9.3f | %9.2e %9.2e %6d%s\n",
-        kind.c_str(), n, int(p.B.cols()), s.total, s.weights, s.checks, s.modal_newton, c.modal_newton_steps,
-        s.doubling, c.doubling_steps, s.hamiltonian_schur, s.solve_x, s.refinement,
-        s.closed_loop_eigenvalues, c.residual, c.schur_residual, c.refinement_steps,
+        "%6s %6d %5d %9.3f | %8.3f %8.3f %9.3f %6d %9.3f %6d %10.3f %8.3f %8.3f %9.3f | %9.2e "
+        "%9.2e %6d%s\n",
+        kind.c_str(), n, int(p.B.cols()), s.total, s.weights, s.checks, s.modal_newton,
+        c.modal_newton_steps, s.doubling, c.doubling_steps, s.hamiltonian_schur, s.solve_x,
+        s.refinement, s.closed_loop_eigenvalues, c.residual, c.schur_residual, c.refinement_steps,
         c.fallback.empty() ? "" : ("  fell back: " + c.fallback).c_str());
     std::fflush(stdout);
     modalab::bench::record_timing(peer_dir, "care " + kind + " " + std::to_string(n), s.total);

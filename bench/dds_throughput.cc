@@ -95,8 +95,8 @@ int run_pub(services::Participant& p, const Options& o) {
   uint64_t seq = 0, write_refused = 0;
   const double cpu0 = cpu_seconds();
   const auto t0 = Clock::now();
-  const auto until = t0 + std::chrono::duration_cast<Clock::duration>(
-                              std::chrono::duration<double>(o.seconds));
+  const auto until =
+      t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.seconds));
   double max_behind_s = 0;
   while (!services::stop_requested()) {
     auto now = Clock::now();
@@ -127,9 +127,8 @@ int run_pub(services::Participant& p, const Options& o) {
   end.sent_time_ns(services::now_ns());
   while (!w->write(&end) && !services::stop_requested()) {
   }
-  const bool acked =
-      w->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(int32_t(o.timeout), 0)) ==
-      ReturnCode_t::RETCODE_OK;
+  const bool acked = w->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(
+                         int32_t(o.timeout), 0)) == ReturnCode_t::RETCODE_OK;
   const auto t_acked = Clock::now();
   const double cpu = cpu_seconds() - cpu0;
   const double wall = seconds(t_acked - t0);
@@ -191,11 +190,13 @@ int run_sub(services::Participant& p, const Options& o) {
     t_last = now;
     latency_ms.push_back(float(double(services::now_ns() - b.sent_time_ns()) / 1e6));
     const uint64_t s = b.sequence_number();
-    if (s == expected) ++expected;
+    if (s == expected)
+      ++expected;
     else if (s > expected) {
       missing += s - expected;
       expected = s + 1;
-    } else ++out_of_order;  // a duplicate or a late block: reliable KEEP_ALL should never
+    } else
+      ++out_of_order;  // a duplicate or a late block: reliable KEEP_ALL should never
     ++blocks;
     bytes += b.samples().size() * sizeof(float);
   }

@@ -51,8 +51,9 @@ std::string identity_name(int i) {
 
 // One process: its participant, then "CREATED_MS DISCOVERED_MS\n" on `report` (-1 when
 // not all were found in time), then it stays until the parent closes `hold`.
-[[noreturn]] void participant_process(const services::DdsOptions& o, int others, Clock::time_point t0,
-                                      double timeout_s, int report, int hold) {
+[[noreturn]] void participant_process(const services::DdsOptions& o, int others,
+                                      Clock::time_point t0, double timeout_s, int report,
+                                      int hold) {
   double created = -1, discovered = -1;
   try {
     services::Participant p(o);
@@ -94,17 +95,20 @@ double median(std::vector<double> v) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"bench_discovery: time for N participants (one per process) to discover, and secured to "
-               "authenticate, each other"};
+  CLI::App app{
+      "bench_discovery: time for N participants (one per process) to discover, and secured to "
+      "authenticate, each other"};
   int n = 20, domain = 211;
   bool secure = false, json_out = false;
   double timeout_s = 120;
   std::string partition = "bench-discovery";
   app.add_option("--participants", n, "processes, one participant each")->check(CLI::Range(2, 200));
-  app.add_flag("--secure", secure, "DDS Security: a keystore of N identities, each process its own");
+  app.add_flag("--secure", secure,
+               "DDS Security: a keystore of N identities, each process its own");
   app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 230));
   app.add_option("--partition", partition, "partition");
-  app.add_option("--timeout", timeout_s, "seconds each process waits for the others")->check(CLI::PositiveNumber);
+  app.add_option("--timeout", timeout_s, "seconds each process waits for the others")
+      ->check(CLI::PositiveNumber);
   app.add_flag("--json", json_out, "one JSON line instead of the table");
   CLI11_PARSE(app, argc, argv);
 
@@ -126,7 +130,8 @@ int main(int argc, char** argv) {
     ko.lab = "bench-lab";
     services::security::init_keystore(keystore, ko);
     for (int i = 0; i < n; ++i)
-      services::security::add_identity(keystore, identity_name(i), services::security::Role::kOperator, {});
+      services::security::add_identity(keystore, identity_name(i),
+                                       services::security::Role::kOperator, {});
     keystore_s = ms_since(t) / 1000;
     o.keystore = keystore.string();
   }
@@ -170,8 +175,10 @@ int main(int argc, char** argv) {
       std::sscanf(buffer.substr(0, nl).c_str(), "%lf %lf", &c, &d);
       buffer.erase(0, nl + 1);
       created.push_back(c);
-      if (d >= 0) discovered.push_back(d);
-      else ++missing;
+      if (d >= 0)
+        discovered.push_back(d);
+      else
+        ++missing;
     }
   }
   const double all_ms = ms_since(t0);
@@ -181,18 +188,22 @@ int main(int argc, char** argv) {
     int status = 0;
     rusage ru{};
     ::wait4(pid, &status, 0, &ru);
-    cpu_s += double(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) + double(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) / 1e6;
+    cpu_s += double(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+             double(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) / 1e6;
   }
   if (secure) fs::remove_all(keystore.parent_path());
 
-  const double max_discovered = discovered.empty() ? -1 : *std::max_element(discovered.begin(), discovered.end());
-  const double max_created = created.empty() ? -1 : *std::max_element(created.begin(), created.end());
+  const double max_discovered =
+      discovered.empty() ? -1 : *std::max_element(discovered.begin(), discovered.end());
+  const double max_created =
+      created.empty() ? -1 : *std::max_element(created.begin(), created.end());
   if (json_out) {
     std::cout << nlohmann::json{{"participants", n},
                                 {"secured", secure},
                                 {"keystore_s", keystore_s},
                                 {"created_ms", {{"median", median(created)}, {"max", max_created}}},
-                                {"discovered_all_ms", {{"median", median(discovered)}, {"max", max_discovered}}},
+                                {"discovered_all_ms",
+                                 {{"median", median(discovered)}, {"max", max_discovered}}},
                                 {"incomplete", missing},
                                 {"cpu_s", cpu_s},
                                 {"wall_ms", all_ms}}
@@ -202,10 +213,13 @@ int main(int argc, char** argv) {
     std::printf("%d participants, %s, one per process, on domain %d\n", n,
                 secure ? "secured (PKI-DH, permissions, AES-GCM)" : "unsecured", domain);
     if (secure) std::printf("  keystore of %d identities made in %.1f s\n", n, keystore_s);
-    std::printf("  participant created         median %8.1f ms   max %8.1f ms\n", median(created), max_created);
-    std::printf("  all %2d others discovered    median %8.1f ms   max %8.1f ms%s\n", n - 1, median(discovered),
-                max_discovered, missing ? "   (some never)" : "");
-    if (missing) std::printf("  %d of %d processes did not discover all others in %.0f s\n", missing, n, timeout_s);
+    std::printf("  participant created         median %8.1f ms   max %8.1f ms\n", median(created),
+                max_created);
+    std::printf("  all %2d others discovered    median %8.1f ms   max %8.1f ms%s\n", n - 1,
+                median(discovered), max_discovered, missing ? "   (some never)" : "");
+    if (missing)
+      std::printf("  %d of %d processes did not discover all others in %.0f s\n", missing, n,
+                  timeout_s);
     std::printf("  CPU of all processes        %.2f s\n", cpu_s);
   }
   return missing ? 1 : 0;

@@ -31,8 +31,8 @@ int main(int argc, char** argv) {
   for (double noise : {0.0, 1.0, 2.0}) {
     sim::RigOptions ro;
     ro.noise_percent = noise;
-    const control::JointTestData d =
-        control::joint_test_data(sim::record_time_history(*sim::make_rig("traction-drive", ro), seconds));
+    const control::JointTestData d = control::joint_test_data(
+        sim::record_time_history(*sim::make_rig("traction-drive", ro), seconds));
     control::JointIdentificationOptions o;
     o.start = start;
     const auto t0 = std::chrono::steady_clock::now();
@@ -42,8 +42,8 @@ int main(int argc, char** argv) {
     auto pct = [](double a, double b) { return 100 * std::abs(a / b - 1); };
     const double stiff = std::max({pct(e.J1eq, truth.J1eq), pct(e.Jroll, truth.Jroll),
                                    pct(e.Jpitch, truth.Jpitch), pct(e.K, truth.K)});
-    const double damp = std::max({pct(e.b1eq, truth.b1eq), pct(e.broll, truth.broll),
-                                  pct(e.bpitch, truth.bpitch)});
+    const double damp =
+        std::max({pct(e.b1eq, truth.b1eq), pct(e.broll, truth.broll), pct(e.bpitch, truth.bpitch)});
     std::printf("%8.1f %8.1f %10.3f %7d %11d %12.3f %12.3f\n", noise, seconds, s, r.summary.rounds,
                 r.summary.iterations, stiff, damp);
     std::fflush(stdout);

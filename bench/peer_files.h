@@ -7,7 +7,6 @@
 #pragma once
 
 #include <Eigen/Dense>
-
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>

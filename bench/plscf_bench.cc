@@ -6,12 +6,12 @@
 // companion matrix of an order is n·m square (m references). Prints; never part of the
 // test run. Run single-threaded: OPENBLAS_NUM_THREADS=1 (Eigen itself is single-threaded).
 //   plscf_bench [repeats]    (default 3: the best of three runs is printed)
-#include <numbers>
 #include <chrono>
 #include <cmath>
 #include <complex>
 #include <cstdio>
 #include <cstdlib>
+#include <numbers>
 #include <random>
 #include <vector>
 
@@ -61,7 +61,8 @@ signal::FrfSet synthetic(int outputs, int inputs, int lines, unsigned seed = 1) 
     }
   }
   for (Eigen::Index c = 0; c < frf.data.cols(); ++c)
-    for (int k = 0; k < lines; ++k) frf.data(k, c) *= 1.0 + 0.01 * cd(g(rng), g(rng)) / std::sqrt(2.0);
+    for (int k = 0; k < lines; ++k)
+      frf.data(k, c) *= 1.0 + 0.01 * cd(g(rng), g(rng)) / std::sqrt(2.0);
   return frf;
 }
 
@@ -82,7 +83,8 @@ Run best_of(const signal::FrfSet& frf, const modal::PlscfOptions& o, int repeats
   return best;
 }
 
-void print_row(const char* label, const signal::FrfSet& frf, const modal::PlscfOptions& o, int repeats) {
+void print_row(const char* label, const signal::FrfSet& frf, const modal::PlscfOptions& o,
+               int repeats) {
   const Run r = best_of(frf, o, repeats);
   size_t poles = 0;
   for (const auto& op : r.result.sweep) poles += op.poles.size();
@@ -104,8 +106,10 @@ int main(int argc, char** argv) {
   const int repeats =
       argc > 1 ? modalab::bench::positive_integer("bench_plscf", "REPEATS", argv[1]) : 3;
   const char* threads = std::getenv("OPENBLAS_NUM_THREADS");
-  std::printf("pLSCF bench (OPENBLAS_NUM_THREADS=%s; best of %d)\n", threads ? threads : "unset", repeats);
-  std::printf("order = polynomial order n of the denominator; companion n*m; orders min-max/step\n");
+  std::printf("pLSCF bench (OPENBLAS_NUM_THREADS=%s; best of %d)\n", threads ? threads : "unset",
+              repeats);
+  std::printf(
+      "order = polynomial order n of the denominator; companion n*m; orders min-max/step\n");
   std::printf("%-22s %6s %5s %4s %6s %-10s %8s %8s %8s %8s %8s %8s %5s\n", "case", "lines", "outs",
               "refs", "n_max", "orders", "sums_s", "reduce_s", "denom_s", "poles_s", "total_s",
               "poles", "comp");
@@ -119,11 +123,12 @@ int main(int argc, char** argv) {
   print_row("reference 50x1", ref, o, repeats);
   std::printf("  -> %.3f s end to end; goal 0.45 s; sdypy-EMA ~4.5 s: %.1fx faster\n",
               main_run.total, 4.5 / main_run.total);
-  std::printf("  numerics: R condition %.3g, rank %d of %d, M condition estimate %.3g, "
-              "min-norm orders %zu\n",
-              main_run.result.numerator_condition, main_run.result.numerator_rank,
-              main_run.result.numerator_order + 1, main_run.result.reduced_condition_estimate,
-              main_run.result.minimum_norm_orders.size());
+  std::printf(
+      "  numerics: R condition %.3g, rank %d of %d, M condition estimate %.3g, "
+      "min-norm orders %zu\n",
+      main_run.result.numerator_condition, main_run.result.numerator_rank,
+      main_run.result.numerator_order + 1, main_run.result.reduced_condition_estimate,
+      main_run.result.minimum_norm_orders.size());
 
   std::printf("scaling with lines (50x1, n 2-240/2):\n");
   for (int lines : {2500, 5000, 20000}) print_row("  lines", synthetic(50, 1, lines), o, repeats);

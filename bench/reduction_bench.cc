@@ -96,8 +96,8 @@ int main(int argc, char** argv) {
     std::printf("%s\n", rotate ? "A = Qᵀ·blockdiag·Q (orthogonal similarity: fully dense A)"
                                : "A = blockdiag([0 1; -w² -2ζw]) stored dense (modal coordinates)");
     std::printf("%6s %8s | %8s %9s %8s %8s %9s %7s | %9s %8s %10s %9s\n", "n", "gramians",
-                "schur s", "gram. s", "prod. s", "svd s", "hsv s", "/floor", "bt20 s",
-                "/floor", "bt20+err s", "err evals");
+                "schur s", "gram. s", "prod. s", "svd s", "hsv s", "/floor", "bt20 s", "/floor",
+                "bt20+err s", "err evals");
     for (int n : sizes) {
       const StateSpace s = dense_modal(n, 0.005, 1, rotate);
       if (!peer_dir.empty())
@@ -120,8 +120,8 @@ int main(int argc, char** argv) {
       const ReductionSeconds &hs = h.seconds, &bs = b.seconds;
       const double t_hsv = hs.total, t_bt = bs.total;
       std::printf("%6d %8s | %8.3f %9.3f %8.3f %8.3f %9.3f %7.2f | %9.3f %8.2f %10.3f %9d\n", n,
-                  method_name(h.gramian_method), hs.schur, hs.gramians, hs.product, hs.svd,
-                  t_hsv, t_hsv / (hs.schur + hs.svd), t_bt, t_bt / (bs.schur + bs.svd), t_bte,
+                  method_name(h.gramian_method), hs.schur, hs.gramians, hs.product, hs.svd, t_hsv,
+                  t_hsv / (hs.schur + hs.svd), t_bt, t_bt / (bs.schur + bs.svd), t_bte,
                   r.frequencies_evaluated);
       std::printf("    sigma_1 %.6g  sigma_20 %.6g  sigma_21 %.6g  bound %.3g  hinf %.3g\n",
                   h.hsv(0), h.hsv(19), h.hsv(20), r.error_bound, r.hinf_error);

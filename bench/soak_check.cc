@@ -7,15 +7,15 @@
 // Usage: bench_soak_check STORE RUN RIG FS SECONDS SEED [--block-ms 50] [--delete]
 //        bench_soak_check --stats STORE
 // Prints one JSON line; exit 0 bit-exact, 1 not (the first difference named), 2 usage.
+#include <sqlite3.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
-#include <sqlite3.h>
 
 #include "bench/bench_args.h"
 #include "core/sim/rig.h"
@@ -40,23 +40,26 @@ int print_stats(const std::string& file) {
     sqlite3_finalize(s);
     return v;
   };
-  nlohmann::json j{{"page_size", one("PRAGMA page_size")},
-                   {"pages", one("PRAGMA page_count")},
-                   {"free_pages", one("PRAGMA freelist_count")},
-                   {"runs", one("SELECT count(*) FROM runs")},
-                   {"data_bytes", one("SELECT COALESCE(sum(r.contiguous_samples * c.n * 4), 0) FROM runs r JOIN "
-                                      "(SELECT run_id, count(*) AS n FROM channels GROUP BY run_id) c USING (run_id)")}};
+  nlohmann::json j{
+      {"page_size", one("PRAGMA page_size")},
+      {"pages", one("PRAGMA page_count")},
+      {"free_pages", one("PRAGMA freelist_count")},
+      {"runs", one("SELECT count(*) FROM runs")},
+      {"data_bytes",
+       one("SELECT COALESCE(sum(r.contiguous_samples * c.n * 4), 0) FROM runs r JOIN "
+           "(SELECT run_id, count(*) AS n FROM channels GROUP BY run_id) c USING (run_id)")}};
   sqlite3_close_v2(db);
   std::printf("%s\n", j.dump().c_str());
   return 0;
 }
 
 int main(int argc, char** argv) {
-  bench::handle_help(argc, argv,
-                     "bench_soak_check STORE RUN RIG FS SECONDS SEED [--block-ms 50] [--delete]\n"
-                     "  compares the run RUN in STORE with RIG (modalab-acquire simulate's generator) at\n"
-                     "  FS Hz for SECONDS with SEED, block by block; --delete deletes the run afterwards.\n"
-                     "  One JSON line; exit 0 bit-exact, 1 not, 2 usage.\n");
+  bench::handle_help(
+      argc, argv,
+      "bench_soak_check STORE RUN RIG FS SECONDS SEED [--block-ms 50] [--delete]\n"
+      "  compares the run RUN in STORE with RIG (modalab-acquire simulate's generator) at\n"
+      "  FS Hz for SECONDS with SEED, block by block; --delete deletes the run afterwards.\n"
+      "  One JSON line; exit 0 bit-exact, 1 not, 2 usage.\n");
   if (argc == 3 && std::strcmp(argv[1], "--stats") == 0) return print_stats(argv[2]);
   if (argc < 7) {
     std::fprintf(stderr, "bench_soak_check: STORE RUN RIG FS SECONDS SEED expected (--help)\n");
@@ -69,7 +72,8 @@ int main(int argc, char** argv) {
   double block_ms = 50;
   bool remove = false;
   for (int i = 7; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--delete") == 0) remove = true;
+    if (std::strcmp(argv[i], "--delete") == 0)
+      remove = true;
     else if (std::strcmp(argv[i], "--block-ms") == 0 && i + 1 < argc)
       block_ms = bench::positive_number("bench_soak_check", "--block-ms", argv[++i]);
     else {
@@ -95,8 +99,8 @@ int main(int argc, char** argv) {
     if (!run) throw std::runtime_error("no run " + run_id + " in " + store_file);
     out["samples"] = run->samples;
     if (run->samples != total)
-      difference = "the store holds " + std::to_string(run->samples) + " samples per channel, the rig made " +
-                   std::to_string(total);
+      difference = "the store holds " + std::to_string(run->samples) +
+                   " samples per channel, the rig made " + std::to_string(total);
     std::vector<float> want;
     for (uint64_t first = 0; first < total && difference.empty(); first += per_block) {
       const uint32_t n = uint32_t(std::min<uint64_t>(per_block, total - first));

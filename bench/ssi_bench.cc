@@ -27,7 +27,9 @@ namespace control = modalab::core::control;
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
 
 // A chain of `n` masses (1 kg + 5 %/mass, 400 kN/m springs, 8 N·s/m dashpots, one extra
 // dashpot at the free end), white forces at every mass, accelerations out: 16 channels
@@ -72,7 +74,8 @@ Eigen::MatrixXf simulate(const control::StateSpace& d, long samples, uint64_t se
     if (t >= 0) {
       y.noalias() = d.C * x;
       y.noalias() += d.D * u;
-      for (long c = 0; c < d.p(); ++c) out(t, c) = float(y(c) + 0.05 * g(rng));  // a little sensor noise
+      for (long c = 0; c < d.p(); ++c)
+        out(t, c) = float(y(c) + 0.05 * g(rng));  // a little sensor noise
     }
     x = d.A * x + d.B * u;
   }
@@ -116,8 +119,9 @@ Run run(const Eigen::MatrixXf& y, double fs, int block_rows, int max_order) {
 
 void print_row(const char* label, const Run& r) {
   const auto& s = r.ssi.seconds;
-  std::printf("%-28s %8.3f %8.3f %8.3f %8.3f %8.3f | %8.3f s  cpu %6.3f s  %3zu modes\n", label, s.correlations,
-              s.toeplitz, s.svd, s.orders, r.stabilization_s, r.total_s, r.total_cpu_s, r.modes);
+  std::printf("%-28s %8.3f %8.3f %8.3f %8.3f %8.3f | %8.3f s  cpu %6.3f s  %3zu modes\n", label,
+              s.correlations, s.toeplitz, s.svd, s.orders, r.stabilization_s, r.total_s,
+              r.total_cpu_s, r.modes);
 }
 
 }  // namespace
@@ -136,11 +140,13 @@ int main(int argc, char** argv) {
   }
   const bool quick = argc > 1 && std::string(argv[1]) == "--quick";
   const double fs = 1024;
-  std::printf("SSI-COV end to end, single thread (OPENBLAS_NUM_THREADS=%s)\n", std::getenv("OPENBLAS_NUM_THREADS"));
+  std::printf("SSI-COV end to end, single thread (OPENBLAS_NUM_THREADS=%s)\n",
+              std::getenv("OPENBLAS_NUM_THREADS"));
   const auto ts = Clock::now();
   const Eigen::MatrixXf y = simulate(chain_model(16, fs), 360000, 1);
   std::printf("(simulating 16 channels × 360000 samples took %.2f s, not counted)\n\n", since(ts));
-  std::printf("%-28s %8s %8s %8s %8s %8s | %8s\n", "case", "corr", "toeplitz", "svd", "orders", "stab", "total");
+  std::printf("%-28s %8s %8s %8s %8s %8s | %8s\n", "case", "corr", "toeplitz", "svd", "orders",
+              "stab", "total");
 
   Run best;
   for (int rep = 0; rep < 3; ++rep) {  // best of 3: the machine is shared
@@ -148,10 +154,12 @@ int main(int argc, char** argv) {
     if (rep == 0 || r.total_s < best.total_s) best = r;
   }
   print_row("16 ch, 360000, i=40, n<=100", best);
-  std::printf("  goal 0.5 s: wall %s, cpu %s; pyOMA2 2.3-14 s for this case: %.0f-%.0f× faster (wall)\n",
-              best.total_s < 0.5 ? "met" : "NOT met", best.total_cpu_s < 0.5 ? "met" : "NOT met",
-              2.3 / best.total_s, 14 / best.total_s);
-  std::printf("  load average now: see uptime; wall figures include waiting for the shared cores\n");
+  std::printf(
+      "  goal 0.5 s: wall %s, cpu %s; pyOMA2 2.3-14 s for this case: %.0f-%.0f× faster (wall)\n",
+      best.total_s < 0.5 ? "met" : "NOT met", best.total_cpu_s < 0.5 ? "met" : "NOT met",
+      2.3 / best.total_s, 14 / best.total_s);
+  std::printf(
+      "  load average now: see uptime; wall figures include waiting for the shared cores\n");
   std::printf("  Toeplitz %ld×%ld, numerical rank %d, %zu orders\n\n", long(16 * 40), long(16 * 40),
               best.ssi.numerical_rank, best.ssi.sweep.size());
   if (quick) return 0;

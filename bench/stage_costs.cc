@@ -47,8 +47,7 @@ double cpu_now() {
   return double(ts.tv_sec) + double(ts.tv_nsec) / 1e9;
 }
 double wall_now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
-      .count();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
 struct Row {
@@ -86,7 +85,8 @@ int main(int argc, char** argv) {
   auto measure = [&](const char* side, const char* stage, auto&& body) {
     const double c0 = cpu_now(), w0 = wall_now();
     for (uint32_t k = 0; k < blocks; ++k) body(k);
-    rows.push_back({side, stage, (cpu_now() - c0) * 1e3 / blocks, (wall_now() - w0) * 1e3 / blocks});
+    rows.push_back(
+        {side, stage, (cpu_now() - c0) * 1e3 / blocks, (wall_now() - w0) * 1e3 / blocks});
   };
 
   std::vector<float> buf;
@@ -131,9 +131,8 @@ int main(int argc, char** argv) {
     converted.push_back(modalab::services::from_msg(back));
   }
   size_t bad = 0;
-  measure("ingestd", "check_block", [&](uint32_t k) {
-    bad += !data::check_block(spec, converted[k]).empty();
-  });
+  measure("ingestd", "check_block",
+          [&](uint32_t k) { bad += !data::check_block(spec, converted[k]).empty(); });
   if (bad) std::cerr << "bench_stage_costs: check_block refused " << bad << " blocks\n";
   measure("store", "encode", [&](uint32_t k) {
     auto blob = data::encode_block_samples(channels, samples, converted[k].samples);
@@ -168,19 +167,27 @@ int main(int argc, char** argv) {
 
   const double rate_per_channel = fs * 4;  // bytes/s of one channel
   if (!json_out) {
-    std::printf("# bench_stage_costs: blocks of %u ch x %u samples = %.0f KiB, %u blocks per stage, batch %u, store in %s\n",
-                channels, samples, block_bytes / 1024, blocks, batch, dir.c_str());
-    std::printf("%-8s %-20s %10s %10s %10s %14s\n", "side", "stage", "cpu ms/blk", "wall ms", "MB/s cpu",
-                "ch/core");
+    std::printf(
+        "# bench_stage_costs: blocks of %u ch x %u samples = %.0f KiB, %u blocks per stage, batch "
+        "%u, store in %s\n",
+        channels, samples, block_bytes / 1024, blocks, batch, dir.c_str());
+    std::printf("%-8s %-20s %10s %10s %10s %14s\n", "side", "stage", "cpu ms/blk", "wall ms",
+                "MB/s cpu", "ch/core");
   }
   for (const auto& r : rows) {
     const double mbps = block_bytes / 1e6 / (r.cpu_ms / 1e3);
     const double ch = block_bytes / (r.cpu_ms / 1e3) / rate_per_channel;
     if (json_out) {
-      std::cout << json{{"bench", "stage_costs"}, {"side", r.side}, {"stage", r.stage},
-                        {"channels", channels}, {"samples", samples}, {"batch", batch},
-                        {"block_kib", block_bytes / 1024}, {"cpu_ms_per_block", r.cpu_ms},
-                        {"wall_ms_per_block", r.wall_ms}, {"mb_per_s_per_core", mbps},
+      std::cout << json{{"bench", "stage_costs"},
+                        {"side", r.side},
+                        {"stage", r.stage},
+                        {"channels", channels},
+                        {"samples", samples},
+                        {"batch", batch},
+                        {"block_kib", block_bytes / 1024},
+                        {"cpu_ms_per_block", r.cpu_ms},
+                        {"wall_ms_per_block", r.wall_ms},
+                        {"mb_per_s_per_core", mbps},
                         {"channels_per_core", ch},
                         {"wall_mb_per_s", block_bytes / 1e6 / (r.wall_ms / 1e3)}}
                        .dump()

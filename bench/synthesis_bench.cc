@@ -5,11 +5,11 @@
 // the joint identification of the paddle's A + B case (hinges' EIy stated 2x too stiff).
 // Prints; never part of the test run.
 //   synthesis_bench [modes nodes]   (default 30 200)
-#include <numbers>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <numbers>
 #include <random>
 #include <vector>
 
@@ -55,7 +55,8 @@ Component make_component(int index, int modes, int nodes, std::mt19937& rng) {
     mode.shape.resize(static_cast<Eigen::Index>(pts.size()));
     for (size_t k = 0; k < pts.size(); ++k)
       mode.shape(static_cast<Eigen::Index>(k)) =
-          std::sin(p * std::numbers::pi * (pts[k].x() - x0 + 0.1) / 1.2) * std::cos(q * std::numbers::pi * (pts[k].y() + 0.4) / 0.8);
+          std::sin(p * std::numbers::pi * (pts[k].x() - x0 + 0.1) / 1.2) *
+          std::cos(q * std::numbers::pi * (pts[k].y() + 0.4) / 0.8);
     c.modes.modes.push_back(mode);
   }
   std::sort(c.modes.modes.begin(), c.modes.modes.end(),
@@ -121,8 +122,8 @@ int main(int argc, char** argv) {
       argc > 1 ? modalab::bench::positive_integer("bench_synthesis", "MODES", argv[1]) : 30;
   const int nodes =
       argc > 2 ? modalab::bench::positive_integer("bench_synthesis", "NODES", argv[2]) : 200;
-  std::printf("component mode synthesis, %d modes and %d nodes per component (best of 3)\n",
-              modes, nodes);
+  std::printf("component mode synthesis, %d modes and %d nodes per component (best of 3)\n", modes,
+              nodes);
   std::printf("%11s %12s %12s %12s %12s\n", "components", "coordinates", "prepare s", "solve s",
               "total s");
   double previous = 0;
@@ -157,10 +158,10 @@ int main(int argc, char** argv) {
     r = identify_joint_stiffness(comps, hinges, ab_test, io);
     best = std::min(best, seconds_since(t0));
   }
-  std::printf("\njoint identification, paddle A + B (%zu coordinates, %d residuals): %.3f s, "
-              "%d iterations, EIy %.3f N m^2 (true %.3f), factor %.4f +- %.4f\n",
-              r.synthesis.coordinates.size(), r.residuals, best, r.iterations,
-              r.joints[0].beam->EIy, paddle.hinge.EIy, r.parameters[0].factor,
-              r.parameters[0].factor_std);
+  std::printf(
+      "\njoint identification, paddle A + B (%zu coordinates, %d residuals): %.3f s, "
+      "%d iterations, EIy %.3f N m^2 (true %.3f), factor %.4f +- %.4f\n",
+      r.synthesis.coordinates.size(), r.residuals, best, r.iterations, r.joints[0].beam->EIy,
+      paddle.hinge.EIy, r.parameters[0].factor, r.parameters[0].factor_std);
   return 0;
 }

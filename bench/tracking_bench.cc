@@ -32,12 +32,18 @@ int main(int argc, char** argv) {
       }
       return argv[++i];
     };
-    if (a == "--points") points_wanted = std::stoi(value());
-    else if (a == "--frames") frames = std::stoi(value());
-    else if (a == "--subset") subset = std::stoi(value());
-    else if (a == "--peer-dir") peer_dir = value();
+    if (a == "--points")
+      points_wanted = std::stoi(value());
+    else if (a == "--frames")
+      frames = std::stoi(value());
+    else if (a == "--subset")
+      subset = std::stoi(value());
+    else if (a == "--peer-dir")
+      peer_dir = value();
     else {
-      std::fprintf(stderr, "usage: bench_tracking [--points N] [--frames N] [--subset PX] [--peer-dir DIR]\n");
+      std::fprintf(
+          stderr,
+          "usage: bench_tracking [--points N] [--frames N] [--subset PX] [--peer-dir DIR]\n");
       return 2;
     }
   }
@@ -46,7 +52,8 @@ int main(int argc, char** argv) {
   const int width = per_row * 24 + 40, height = rows * 24 + 40;
   const double fs = 2000, f1 = 37, amplitude = 0.6;
   std::vector<video::ImagePoint> points;
-  for (int k = 0; k < points_wanted; ++k) points.push_back({32.0 + 24 * (k % per_row), 32.0 + 24 * (k / per_row)});
+  for (int k = 0; k < points_wanted; ++k)
+    points.push_back({32.0 + 24 * (k % per_row), 32.0 + 24 * (k / per_row)});
   auto shape = [&](double x) { return std::sin(std::numbers::pi * x / width); };
   auto motion = [&](int k, double x, double& dx, double& dy) {
     const double q = amplitude * std::sin(2 * std::numbers::pi * f1 * k / fs);
@@ -54,7 +61,8 @@ int main(int argc, char** argv) {
     dy = q * shape(x);
   };
 
-  std::printf("rendering %d frames of %d x %d (speckles, 12-bit, noise 8 counts RMS) ...\n", frames + 1, width, height);
+  std::printf("rendering %d frames of %d x %d (speckles, 12-bit, noise 8 counts RMS) ...\n",
+              frames + 1, width, height);
   const auto t0 = std::chrono::steady_clock::now();
   const auto image = t::speckle_image(width, height, 0.05, 1);
   std::mt19937 rng(2);
@@ -62,8 +70,10 @@ int main(int argc, char** argv) {
   recording.reserve(frames + 1);
   for (int k = 0; k <= frames; ++k)
     recording.push_back(t::render(
-        image, [&](double x, double y, double& dx, double& dy) { motion(k, x, dx, dy); }, 8, 12, rng));
-  std::printf("  %.1f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        image, [&](double x, double y, double& dx, double& dy) { motion(k, x, dx, dy); }, 8, 12,
+        rng));
+  std::printf("  %.1f s\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
 
   if (!peer_dir.empty()) {
     std::filesystem::create_directories(peer_dir);
@@ -90,13 +100,15 @@ int main(int argc, char** argv) {
       truth << "\n";
     }
     std::ofstream(peer_dir + "/subset.txt") << subset << "\n";
-    std::printf("peer files in %s (recording.cih/.mraw, points.csv, truth.csv)\n", peer_dir.c_str());
+    std::printf("peer files in %s (recording.cih/.mraw, points.csv, truth.csv)\n",
+                peer_dir.c_str());
   }
 
-  std::printf("\n%-4s %7s %7s %12s %14s %10s %10s\n", "meth", "points", "frames", "seconds", "point-frames/s",
-              "RMS px", "iter/pt");
-  for (video::TrackingMethod m : {video::TrackingMethod::kLucasKanade, video::TrackingMethod::kSimplifiedOpticalFlow,
-                                  video::TrackingMethod::kTemplateMatching}) {
+  std::printf("\n%-4s %7s %7s %12s %14s %10s %10s\n", "meth", "points", "frames", "seconds",
+              "point-frames/s", "RMS px", "iter/pt");
+  for (video::TrackingMethod m :
+       {video::TrackingMethod::kLucasKanade, video::TrackingMethod::kSimplifiedOpticalFlow,
+        video::TrackingMethod::kTemplateMatching}) {
     video::TrackingOptions o;
     o.method = m;
     o.subset_px = subset;
@@ -118,11 +130,13 @@ int main(int argc, char** argv) {
       }
     }
     const auto& s = tracker.summary();
-    std::printf("%-4s %7zu %7d %12.3f %14.0f %10.4f %10.2f%s\n", video::to_string(m), points.size(), frames, s.seconds,
-                s.point_frames / s.seconds, std::sqrt(sum / std::max(1L, n)), s.mean_iterations,
-                lost ? ("  lost " + std::to_string(lost)).c_str() : "");
+    std::printf("%-4s %7zu %7d %12.3f %14.0f %10.4f %10.2f%s\n", video::to_string(m), points.size(),
+                frames, s.seconds, s.point_frames / s.seconds, std::sqrt(sum / std::max(1L, n)),
+                s.mean_iterations, lost ? ("  lost " + std::to_string(lost)).c_str() : "");
   }
   const double goal = 64 * fs;
-  std::printf("\ngoal: 64 points of a 2000 fps recording in real time on one core = %.0f point-frames/s\n", goal);
+  std::printf(
+      "\ngoal: 64 points of a 2000 fps recording in real time on one core = %.0f point-frames/s\n",
+      goal);
   return 0;
 }

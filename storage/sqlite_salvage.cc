@@ -12,8 +12,8 @@
 #include <fstream>
 #include <limits>
 #include <map>
-#include <optional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <stdexcept>
 
@@ -29,14 +29,20 @@ using core::data::SampleBlock;
 constexpr size_t kProblemsKept = 10;  // per run, and for the store
 
 void note(std::vector<std::string>& problems, std::string what) {
-  if (problems.size() < kProblemsKept) problems.push_back(std::move(what));
-  else if (problems.size() == kProblemsKept) problems.push_back("... (more not listed)");
+  if (problems.size() < kProblemsKept)
+    problems.push_back(std::move(what));
+  else if (problems.size() == kProblemsKept)
+    problems.push_back("... (more not listed)");
 }
 
 // ---- the WAL, frame by frame -------------------------------------------------------
 
-uint32_t le32(const uint8_t* p) { return uint32_t(p[3]) << 24 | uint32_t(p[2]) << 16 | uint32_t(p[1]) << 8 | p[0]; }
-uint32_t be32(const uint8_t* p) { return uint32_t(p[0]) << 24 | uint32_t(p[1]) << 16 | uint32_t(p[2]) << 8 | p[3]; }
+uint32_t le32(const uint8_t* p) {
+  return uint32_t(p[3]) << 24 | uint32_t(p[2]) << 16 | uint32_t(p[1]) << 8 | p[0];
+}
+uint32_t be32(const uint8_t* p) {
+  return uint32_t(p[0]) << 24 | uint32_t(p[1]) << 16 | uint32_t(p[2]) << 8 | p[3];
+}
 
 // SQLite's WAL checksum: over 32-bit words of `n` bytes (n % 8 == 0), continuing s.
 void wal_checksum(bool big_endian, const uint8_t* p, size_t n, uint32_t s[2]) {
@@ -89,7 +95,8 @@ class Stmt {
 // ORDER BY rowid), stepping over rows SQLite cannot read: on an error the scan restarts
 // after rowid + 1, + 2, + 4, ... until it reads a row again or the table ends.
 template <class F>
-void scan_rows(sqlite3* db, const std::string& table, const char* sql, std::vector<std::string>& problems, F&& row) {
+void scan_rows(sqlite3* db, const std::string& table, const char* sql,
+               std::vector<std::string>& problems, F&& row) {
   int64_t after = 0;
   for (;;) {
     Stmt s(db, sql);
@@ -120,7 +127,8 @@ void scan_rows(sqlite3* db, const std::string& table, const char* sql, std::vect
     for (int64_t k = 1; k < (int64_t(1) << 40) && !resumed; k *= 2) {
       const int prc = probe(after + k, next);
       if (prc == SQLITE_DONE) {
-        note(problems, "table " + table + ": rows after rowid " + std::to_string(after) + " cannot be read (" + why + ")");
+        note(problems, "table " + table + ": rows after rowid " + std::to_string(after) +
+                           " cannot be read (" + why + ")");
         return;
       }
       if (prc != SQLITE_ROW) {
@@ -137,8 +145,8 @@ void scan_rows(sqlite3* db, const std::string& table, const char* sql, std::vect
           lo = mid;
         }
       }
-      note(problems, "table " + table + ": rows " + std::to_string(after + 1) + ".." + std::to_string(next - 1) +
-                         " cannot be read (" + why + ")");
+      note(problems, "table " + table + ": rows " + std::to_string(after + 1) + ".." +
+                         std::to_string(next - 1) + " cannot be read (" + why + ")");
       after = next - 1;
       resumed = true;
     }
@@ -152,7 +160,8 @@ struct BlockRow {
   uint64_t sequence, first_sample, sample_count;
 };
 
-SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::filesystem::path& output_file,
+SalvageReport salvage(const std::filesystem::path& file, Store* out,
+                      const std::filesystem::path& output_file,
                       const std::function<void(double)>& progress) {
   SalvageReport rep;
   rep.file = file.string();
@@ -181,13 +190,15 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
     int rc;
     while (s.ok() && (rc = sqlite3_step(s)) == SQLITE_ROW)
       if (column_text(s, 0) != "ok") rep.integrity.push_back(column_text(s, 0));
-    if (!s.ok() || rc != SQLITE_DONE) rep.integrity.push_back(std::string("integrity check stopped: ") + sqlite3_errmsg(raw.get()));
+    if (!s.ok() || rc != SQLITE_DONE)
+      rep.integrity.push_back(std::string("integrity check stopped: ") + sqlite3_errmsg(raw.get()));
   }
 
   // Runs: their ids by rowid, their descriptions through the Store.
   std::map<std::string, RunSalvage> runs;
   std::map<std::string, core::data::RunSpec> specs;
-  scan_rows(raw.get(), "runs", "SELECT rowid, run_id FROM runs WHERE rowid > ?1 ORDER BY rowid", rep.problems,
+  scan_rows(raw.get(), "runs", "SELECT rowid, run_id FROM runs WHERE rowid > ?1 ORDER BY rowid",
+            rep.problems,
             [&](sqlite3_stmt* s) { runs[column_text(s, 1)].run_id = column_text(s, 1); });
   std::map<std::pair<std::string, std::string>, int64_t> through;  // the store's own stored_through
   for (auto& [id, r] : runs) {
@@ -213,18 +224,21 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
   // Blocks: the small columns of every row first (they live on the rows' leaf pages),
   // then each blob by rowid, so that a damaged blob names its block.
   std::vector<BlockRow> rows;
-  scan_rows(raw.get(), "blocks",
-            "SELECT rowid, run_id, source, sequence, first_sample, sample_count FROM blocks "
-            "WHERE rowid > ?1 ORDER BY rowid",
-            rep.problems, [&](sqlite3_stmt* s) {
-              rows.push_back({sqlite3_column_int64(s, 0), column_text(s, 1), column_text(s, 2), uint64_t(sqlite3_column_int64(s, 3)),
-                              uint64_t(sqlite3_column_int64(s, 4)), uint64_t(sqlite3_column_int64(s, 5))});
-            });
+  scan_rows(
+      raw.get(), "blocks",
+      "SELECT rowid, run_id, source, sequence, first_sample, sample_count FROM blocks "
+      "WHERE rowid > ?1 ORDER BY rowid",
+      rep.problems, [&](sqlite3_stmt* s) {
+        rows.push_back({sqlite3_column_int64(s, 0), column_text(s, 1), column_text(s, 2),
+                        uint64_t(sqlite3_column_int64(s, 3)), uint64_t(sqlite3_column_int64(s, 4)),
+                        uint64_t(sqlite3_column_int64(s, 5))});
+      });
   std::stable_sort(rows.begin(), rows.end(), [](const BlockRow& a, const BlockRow& b) {
     return std::tie(a.run, a.source, a.sequence) < std::tie(b.run, b.source, b.sequence);
   });
   std::map<std::pair<std::string, std::string>, std::set<uint64_t>> seen;  // intact or damaged
-  std::map<std::string, std::vector<std::pair<uint64_t, uint64_t>>> covered;  // intact sample ranges
+  std::map<std::string, std::vector<std::pair<uint64_t, uint64_t>>>
+      covered;  // intact sample ranges
   std::vector<SampleBlock> batch;
   size_t batch_bytes = 0;
   auto flush = [&] {
@@ -243,7 +257,8 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
       note(r.problems, "run " + row.run + ": blocks are stored but the run's row cannot be read");
     }
     seen[{row.run, row.source}].insert(row.sequence);
-    const std::string name = "run " + row.run + " block " + std::to_string(row.sequence) + " from " + row.source;
+    const std::string name =
+        "run " + row.run + " block " + std::to_string(row.sequence) + " from " + row.source;
     auto spec = specs.find(row.run);
     if (spec == specs.end()) {
       ++r.blocks_damaged;
@@ -266,8 +281,8 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
         core::data::decode_block_samples({data, size_t(sqlite3_column_bytes(blob, 0))}, b, name);
         why = core::data::check_block(spec->second, b);
         if (why.empty() && b.sample_count != row.sample_count)
-          why = name + ": the blob holds " + std::to_string(b.sample_count) + " samples, the row says " +
-                std::to_string(row.sample_count);
+          why = name + ": the blob holds " + std::to_string(b.sample_count) +
+                " samples, the row says " + std::to_string(row.sample_count);
       } catch (const std::exception& e) {
         why = e.what();
       }
@@ -293,11 +308,13 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
     // Only what the store said it held contiguously (0..stored_through) is owed; a gap
     // above it is a stream's own (blocks never received), which gaps() reports.
     const uint64_t top = uint64_t(th + 1);
-    const uint64_t missing = top - std::min<uint64_t>(top, uint64_t(std::distance(got.begin(), got.lower_bound(top))));
+    const uint64_t missing =
+        top - std::min<uint64_t>(top, uint64_t(std::distance(got.begin(), got.lower_bound(top))));
     if (missing) {
       runs[key.first].blocks_missing += missing;
-      note(runs[key.first].problems, "run " + key.first + ": " + std::to_string(missing) + " blocks from " +
-                                         key.second + " below sequence " + std::to_string(top) + " are not in the store");
+      note(runs[key.first].problems, "run " + key.first + ": " + std::to_string(missing) +
+                                         " blocks from " + key.second + " below sequence " +
+                                         std::to_string(top) + " are not in the store");
     }
   }
   for (auto& [id, ranges] : covered) {
@@ -319,14 +336,17 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
   };
   std::vector<Result> results;
   scan_rows(raw.get(), "results",
-            "SELECT rowid, kind, number, source, created_ns, crc32, json FROM results WHERE rowid > ?1 ORDER BY rowid",
+            "SELECT rowid, kind, number, source, created_ns, crc32, json FROM results WHERE rowid "
+            "> ?1 ORDER BY rowid",
             rep.problems, [&](sqlite3_stmt* s) {
-              Result x{column_text(s, 1), column_text(s, 3), column_text(s, 6), sqlite3_column_int64(s, 2), sqlite3_column_int64(s, 4),
-                       uint32_t(sqlite3_column_int64(s, 5))};
+              Result x{column_text(s, 1),          column_text(s, 3),
+                       column_text(s, 6),          sqlite3_column_int64(s, 2),
+                       sqlite3_column_int64(s, 4), uint32_t(sqlite3_column_int64(s, 5))};
               const auto* p = reinterpret_cast<const uint8_t*>(x.json.data());
               if (core::data::crc32({p, x.json.size()}) != x.crc) {
                 ++rep.results_damaged;
-                note(rep.problems, "result " + x.kind + "-" + std::to_string(x.number) + ": CRC mismatch (damaged)");
+                note(rep.problems, "result " + x.kind + "-" + std::to_string(x.number) +
+                                       ": CRC mismatch (damaged)");
                 return;
               }
               ++rep.results_intact;
@@ -343,9 +363,12 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
     if (sqlite3_open_v2(output_file.c_str(), &db, SQLITE_OPEN_READWRITE, nullptr) != SQLITE_OK)
       fail(db ? sqlite3_errmsg(db) : "open");
     sqlite3_busy_timeout(db, 5000);
-    if (sqlite3_exec(db, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr) != SQLITE_OK) fail(sqlite3_errmsg(db));
+    if (sqlite3_exec(db, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr) != SQLITE_OK)
+      fail(sqlite3_errmsg(db));
     {
-      Stmt ins(db, "INSERT INTO results(kind, number, source, created_ns, crc32, json) VALUES(?1, ?2, ?3, ?4, ?5, ?6)");
+      Stmt ins(db,
+               "INSERT INTO results(kind, number, source, created_ns, crc32, json) VALUES(?1, ?2, "
+               "?3, ?4, ?5, ?6)");
       if (!ins.ok()) fail(sqlite3_errmsg(db));
       for (const auto& x : results) {
         sqlite3_reset(ins);
@@ -358,7 +381,8 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out, const std::
         if (sqlite3_step(ins) != SQLITE_DONE) fail(sqlite3_errmsg(db));
       }
     }
-    if (sqlite3_exec(db, "COMMIT", nullptr, nullptr, nullptr) != SQLITE_OK) fail(sqlite3_errmsg(db));
+    if (sqlite3_exec(db, "COMMIT", nullptr, nullptr, nullptr) != SQLITE_OK)
+      fail(sqlite3_errmsg(db));
     sqlite3_close_v2(db);
   }
   if (progress) progress(1.0);
@@ -376,7 +400,8 @@ WalCheck check_wal(const std::filesystem::path& store_file) {
     return w;
   }
   uint8_t hdr[32];
-  if (!f.read(reinterpret_cast<char*>(hdr), sizeof hdr)) return w;  // empty or torn header: nothing in it
+  if (!f.read(reinterpret_cast<char*>(hdr), sizeof hdr))
+    return w;  // empty or torn header: nothing in it
   w.present = true;
   const uint32_t magic = be32(hdr);
   w.page_size = be32(hdr + 8);  // stored as is (65536 too), unlike the database header
@@ -429,16 +454,19 @@ WalCheck check_wal(const std::filesystem::path& store_file) {
   if (w.commits_lost) w.first_bad_frame = chain_end;
   if (w.commits_lost && w.header_damaged)
     w.problem = wal.string() + ": its header is damaged, so SQLite ignores it: the " +
-                std::to_string(w.commits_lost) + " commits in it (the store's last writes) cannot be read";
+                std::to_string(w.commits_lost) +
+                " commits in it (the store's last writes) cannot be read";
   else if (w.commits_lost)
-    w.problem = wal.string() + ": frame " + std::to_string(w.first_bad_frame) + " of " + std::to_string(w.frames) +
-                " is damaged, and SQLite reads no further: the " + std::to_string(w.commits_lost) +
+    w.problem = wal.string() + ": frame " + std::to_string(w.first_bad_frame) + " of " +
+                std::to_string(w.frames) + " is damaged, and SQLite reads no further: the " +
+                std::to_string(w.commits_lost) +
                 " commits after it (the store's last writes) are in the file but cannot be read";
   return w;
 }
 
 bool SalvageReport::intact() const {
-  if (!open_error.empty() || !wal.problem.empty() || !integrity.empty() || results_damaged || !problems.empty())
+  if (!open_error.empty() || !wal.problem.empty() || !integrity.empty() || results_damaged ||
+      !problems.empty())
     return false;
   for (const auto& r : runs)
     if (!r.whole()) return false;
@@ -449,9 +477,12 @@ std::string SalvageReport::to_json() const {
   nlohmann::json j{{"file", file}, {"intact", intact()}};
   if (!output.empty()) j["output"] = output;
   if (!open_error.empty()) j["open_error"] = open_error;
-  j["wal"] = {{"present", wal.present},       {"frames", wal.frames},
-              {"valid_frames", wal.valid_frames}, {"first_bad_frame", wal.first_bad_frame},
-              {"commits_lost", wal.commits_lost}, {"header_damaged", wal.header_damaged},
+  j["wal"] = {{"present", wal.present},
+              {"frames", wal.frames},
+              {"valid_frames", wal.valid_frames},
+              {"first_bad_frame", wal.first_bad_frame},
+              {"commits_lost", wal.commits_lost},
+              {"header_damaged", wal.header_damaged},
               {"problem", wal.problem}};
   j["integrity"] = integrity;
   j["runs"] = nlohmann::json::array();
@@ -471,17 +502,21 @@ std::string SalvageReport::to_json() const {
   return j.dump();
 }
 
-SalvageReport check_sqlite_store(const std::filesystem::path& store_file, const std::function<void(double)>& progress) {
+SalvageReport check_sqlite_store(const std::filesystem::path& store_file,
+                                 const std::function<void(double)>& progress) {
   return salvage(store_file, nullptr, {}, progress);
 }
 
-SalvageReport recover_sqlite_store(const std::filesystem::path& store_file, const std::filesystem::path& output,
+SalvageReport recover_sqlite_store(const std::filesystem::path& store_file,
+                                   const std::filesystem::path& output,
                                    const std::function<void(double)>& progress) {
   if (std::filesystem::exists(output))
-    throw std::invalid_argument(output.string() + " exists: recover writes a new store and never overwrites one");
+    throw std::invalid_argument(output.string() +
+                                " exists: recover writes a new store and never overwrites one");
   const auto dir = std::filesystem::absolute(output).parent_path();
   if (!std::filesystem::is_directory(dir))
-    throw std::invalid_argument(output.string() + ": no directory " + dir.string() + " to write the new store in");
+    throw std::invalid_argument(output.string() + ": no directory " + dir.string() +
+                                " to write the new store in");
   if (std::filesystem::exists(store_file) &&
       std::filesystem::equivalent(std::filesystem::absolute(store_file).parent_path(), dir) &&
       store_file.filename() == output.filename())
@@ -493,7 +528,8 @@ SalvageReport recover_sqlite_store(const std::filesystem::path& store_file, cons
   auto remove_output = [&] {
     out.reset();
     std::error_code ec;
-    for (const char* tail : {"", "-wal", "-shm"}) std::filesystem::remove(output.string() + tail, ec);
+    for (const char* tail : {"", "-wal", "-shm"})
+      std::filesystem::remove(output.string() + tail, ec);
   };
   SalvageReport rep;
   try {

@@ -5,18 +5,14 @@
 // cached prepared statements that are reset right after use, so no read snapshot stays
 // open between calls (a held snapshot would stop WAL checkpoints and hide new blocks).
 #include "storage/sqlite_store.h"
-#include "storage/sqlite_salvage.h"
-#include "storage/sqlite_text.h"
 
 #include <fcntl.h>
-#include <unistd.h>
-
-#include <cerrno>
-
 #include <sqlite3.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cstring>
 #include <limits>
@@ -30,12 +26,15 @@
 
 #include "core/data/block_codec.h"
 #include "core/detail/format.h"
+#include "storage/sqlite_salvage.h"
+#include "storage/sqlite_text.h"
 
 namespace modalab::storage {
 
 PreparedBlock prepare_block(const core::data::SampleBlock& checked) {
   PreparedBlock p;
-  p.blob = core::data::encode_block_samples(checked.channel_count, checked.sample_count, checked.samples);
+  p.blob = core::data::encode_block_samples(checked.channel_count, checked.sample_count,
+                                            checked.samples);
   p.block.run_id = checked.run_id;
   p.block.source = checked.source;
   p.block.sequence = checked.sequence;
@@ -182,9 +181,10 @@ Kind kind_of(int rc) {
 int probe_write_error(const std::string& file) {
   static std::atomic<uint64_t> calls{0};
   for (int attempt = 0; attempt < 4; ++attempt) {
-    const std::string probe = file + ".write-probe-" + std::to_string(::getpid()) + "-" +
-                              std::to_string(std::hash<std::thread::id>{}(std::this_thread::get_id()) % 100000) +
-                              "-" + std::to_string(calls++);
+    const std::string probe =
+        file + ".write-probe-" + std::to_string(::getpid()) + "-" +
+        std::to_string(std::hash<std::thread::id>{}(std::this_thread::get_id()) % 100000) + "-" +
+        std::to_string(calls++);
     const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
     if (fd < 0 && errno == EEXIST) continue;  // a leftover of an earlier process: another name
     if (fd < 0) return errno;
@@ -427,7 +427,9 @@ SqliteStore::SqliteStore(const std::filesystem::path& file, const SqliteStoreOpt
 // Reads FILE-wal holding the write lock (so that no writer restarts or appends to it
 // meanwhile) and refuses a WAL that lost commits (storage/sqlite_salvage.h).
 void SqliteStore::refuse_damaged_wal() {
-  if (options_.read_only || !options_.refuse_damaged_wal || !std::filesystem::exists(file_ + "-wal")) return;
+  if (options_.read_only || !options_.refuse_damaged_wal ||
+      !std::filesystem::exists(file_ + "-wal"))
+    return;
   exec("BEGIN IMMEDIATE");
   WalCheck wal;
   std::string unreadable;
@@ -440,9 +442,10 @@ void SqliteStore::refuse_damaged_wal() {
   if (!unreadable.empty()) fail(Kind::kIo, unreadable);
   if (wal.problem.empty()) return;
   keep_wal_ = true;
-  fail(Kind::kCorrupt, wal.problem + "; not opened for writing, which would discard them: `modalab store check " +
-                           file_ + "` says what is intact, `modalab store recover " + file_ +
-                           " -o NEW.db` copies it into a new store");
+  fail(Kind::kCorrupt,
+       wal.problem + "; not opened for writing, which would discard them: `modalab store check " +
+           file_ + "` says what is intact, `modalab store recover " + file_ +
+           " -o NEW.db` copies it into a new store");
 }
 
 void SqliteStore::close() {
@@ -793,16 +796,21 @@ std::optional<StoredRun> SqliteStore::stored_run(const std::string& run_id) {
   r.complete = sqlite3_column_int(s, 2) != 0;
   r.created_ns = sqlite3_column_int64(s, 3);
   if (query_int("PRAGMA user_version") >= 3) {
-    Use q(stmt("SELECT wrote, subject FROM run_identities WHERE run_id = ?1 ORDER BY wrote, subject"));
+    Use q(stmt(
+        "SELECT wrote, subject FROM run_identities WHERE run_id = ?1 ORDER BY wrote, subject"));
     bind_text(q, 1, run_id);
-    while (step(q) == SQLITE_ROW) (sqlite3_column_int(q, 0) ? r.written_by : r.described_by).push_back(column_text(q, 1));
+    while (step(q) == SQLITE_ROW)
+      (sqlite3_column_int(q, 0) ? r.written_by : r.described_by).push_back(column_text(q, 1));
   }
   return r;
 }
 
-void SqliteStore::add_run_identity(const std::string& run_id, const std::string& subject, bool wrote) {
-  Doing doing(this, "recording who " + std::string(wrote ? "wrote" : "described") + " run " + run_id);
-  if (subject.empty()) fail(Kind::kInvalid, file_ + ": an empty certificate subject for run " + run_id);
+void SqliteStore::add_run_identity(const std::string& run_id, const std::string& subject,
+                                   bool wrote) {
+  Doing doing(this,
+              "recording who " + std::string(wrote ? "wrote" : "described") + " run " + run_id);
+  if (subject.empty())
+    fail(Kind::kInvalid, file_ + ": an empty certificate subject for run " + run_id);
   require_writable("record an identity of run " + run_id);
   write_transaction([&] {
     require_run(run_id);
@@ -851,7 +859,9 @@ void SqliteStore::delete_run(const std::string& run_id) {
   require_run(run_id);
   for (;;) {
     const int deleted = write_transaction([&] {
-      Use s(stmt("DELETE FROM blocks WHERE rowid IN (SELECT rowid FROM blocks WHERE run_id = ?1 LIMIT 256)"));
+      Use s(
+          stmt("DELETE FROM blocks WHERE rowid IN (SELECT rowid FROM blocks WHERE run_id = ?1 "
+               "LIMIT 256)"));
       bind_text(s, 1, run_id);
       step(s);
       return sqlite3_changes(db_);
@@ -859,8 +869,9 @@ void SqliteStore::delete_run(const std::string& run_id) {
     if (deleted == 0) break;
   }
   write_transaction([&] {
-    for (const char* sql : {"DELETE FROM streams WHERE run_id = ?1", "DELETE FROM run_identities WHERE run_id = ?1",
-                            "DELETE FROM channels WHERE run_id = ?1", "DELETE FROM runs WHERE run_id = ?1"}) {
+    for (const char* sql :
+         {"DELETE FROM streams WHERE run_id = ?1", "DELETE FROM run_identities WHERE run_id = ?1",
+          "DELETE FROM channels WHERE run_id = ?1", "DELETE FROM runs WHERE run_id = ?1"}) {
       Use s(stmt(sql));
       bind_text(s, 1, run_id);
       step(s);
@@ -871,8 +882,7 @@ void SqliteStore::delete_run(const std::string& run_id) {
 
 namespace {
 uint32_t text_crc(const std::string& text) {
-  return core::data::crc32(
-      std::span(reinterpret_cast<const uint8_t*>(text.data()), text.size()));
+  return core::data::crc32(std::span(reinterpret_cast<const uint8_t*>(text.data()), text.size()));
 }
 bool valid_result_kind(const std::string& kind) {
   if (kind.empty() || kind.size() > 16) return false;
@@ -887,7 +897,8 @@ std::string SqliteStore::put_result(const StoredResult& result) {
               "; the result was not stored");
   if (!valid_result_kind(result.kind))
     fail(Kind::kInvalid, file_ + ": result kind '" + result.kind + "' is not [a-z]{1,16}");
-  if (result.json.empty()) fail(Kind::kInvalid, file_ + ": the " + result.kind + " result is empty");
+  if (result.json.empty())
+    fail(Kind::kInvalid, file_ + ": the " + result.kind + " result is empty");
   require_writable("store a " + result.kind + " result");
   return write_transaction([&] {
     int64_t number = 1;
@@ -896,8 +907,9 @@ std::string SqliteStore::put_result(const StoredResult& result) {
       bind_text(s, 1, result.kind);
       if (step(s) == SQLITE_ROW) number = sqlite3_column_int64(s, 0);
     }
-    Use s(stmt("INSERT INTO results(kind, number, source, created_ns, crc32, json) "
-               "VALUES(?1, ?2, ?3, ?4, ?5, ?6)"));
+    Use s(
+        stmt("INSERT INTO results(kind, number, source, created_ns, crc32, json) "
+             "VALUES(?1, ?2, ?3, ?4, ?5, ?6)"));
     bind_text(s, 1, result.kind);
     sqlite3_bind_int64(s, 2, number);
     bind_text(s, 3, result.source);
@@ -927,12 +939,12 @@ std::vector<StoredResult> SqliteStore::read_results(const std::string& kind, int
   if (query_int("PRAGMA user_version") < 2) return {};  // a read-only version-1 store
   return read_transaction([&] {
     std::vector<StoredResult> out;
-    Use s(stmt(kind.empty()    ? "SELECT kind, number, source, created_ns, crc32, json FROM results "
-                                 "ORDER BY created_ns, kind, number"
-               : number < 0    ? "SELECT kind, number, source, created_ns, crc32, json FROM results "
-                                 "WHERE kind = ?1 ORDER BY number"
-                               : "SELECT kind, number, source, created_ns, crc32, json FROM results "
-                                 "WHERE kind = ?1 AND number = ?2"));
+    Use s(stmt(kind.empty() ? "SELECT kind, number, source, created_ns, crc32, json FROM results "
+                              "ORDER BY created_ns, kind, number"
+               : number < 0 ? "SELECT kind, number, source, created_ns, crc32, json FROM results "
+                              "WHERE kind = ?1 ORDER BY number"
+                            : "SELECT kind, number, source, created_ns, crc32, json FROM results "
+                              "WHERE kind = ?1 AND number = ?2"));
     if (!kind.empty()) bind_text(s, 1, kind);
     if (number >= 0) sqlite3_bind_int64(s, 2, number);
     while (step(s) == SQLITE_ROW) {
@@ -954,7 +966,8 @@ CheckpointResult SqliteStore::checkpoint() {
   Doing doing(this, "checkpointing the write-ahead log");
   require_writable("checkpoint");
   CheckpointResult r;
-  const int rc = sqlite3_wal_checkpoint_v2(db_, nullptr, SQLITE_CHECKPOINT_PASSIVE, &r.log_frames, &r.checkpointed_frames);
+  const int rc = sqlite3_wal_checkpoint_v2(db_, nullptr, SQLITE_CHECKPOINT_PASSIVE, &r.log_frames,
+                                           &r.checkpointed_frames);
   if (rc == SQLITE_BUSY || rc == SQLITE_LOCKED) return {};  // another connection checkpoints
   if (rc != SQLITE_OK) fail(rc);
   return r;
@@ -982,10 +995,12 @@ PutResult SqliteStore::put_blocks(std::span<const SampleBlock> blocks) {
   for (const SampleBlock& b : blocks) {
     const RunSpec* run = run_spec(b.run_id);
     if (!run)
-      fail(Kind::kNotFound, file_ + ": " + block_name(b.run_id, b.source, b.sequence) + ": unknown run " + b.run_id +
+      fail(Kind::kNotFound, file_ + ": " + block_name(b.run_id, b.source, b.sequence) +
+                                ": unknown run " + b.run_id +
                                 " (store the run first); nothing of this batch was stored");
     const std::string why = core::data::check_block(*run, b);
-    if (!why.empty()) fail(Kind::kInvalid, file_ + ": " + why + "; nothing of this batch was stored");
+    if (!why.empty())
+      fail(Kind::kInvalid, file_ + ": " + why + "; nothing of this batch was stored");
     prepared.push_back(prepare_block(b));
   }
   return put_prepared_blocks(prepared);
@@ -1012,10 +1027,12 @@ PutResult SqliteStore::put_prepared_blocks(std::span<const PreparedBlock> prepar
       fail(Kind::kNotFound, file_ + ": " + block_name(b.run_id, b.source, b.sequence) +
                                 ": unknown run " + b.run_id + " (store the run first)" + nothing);
     std::string why;
-    if (b.channel_count != run->channels.size() || b.sample_rate_hz != run->sample_rate_hz() || b.sample_count == 0)
-      why = block_name(b.run_id, b.source, b.sequence) + ": " + std::to_string(b.channel_count) + " channels of " +
-            std::to_string(b.sample_count) + " samples at " + core::detail::precise(b.sample_rate_hz) +
-            " Hz do not fit the run (" + std::to_string(run->channels.size()) + " channels at " +
+    if (b.channel_count != run->channels.size() || b.sample_rate_hz != run->sample_rate_hz() ||
+        b.sample_count == 0)
+      why = block_name(b.run_id, b.source, b.sequence) + ": " + std::to_string(b.channel_count) +
+            " channels of " + std::to_string(b.sample_count) + " samples at " +
+            core::detail::precise(b.sample_rate_hz) + " Hz do not fit the run (" +
+            std::to_string(run->channels.size()) + " channels at " +
             core::detail::precise(run->sample_rate_hz()) + " Hz)";
     if (why.empty() && b.sequence > kMaxInt64)
       why = block_name(b.run_id, b.source, b.sequence) + ": sequence exceeds 2^63-1";

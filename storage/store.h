@@ -89,11 +89,11 @@ struct PutResult {
 // An analysis result (a fit, a synthesis, a reduction, a servo evaluation) as the
 // service that computed it published it: a JSON document, kept with what it came from.
 struct StoredResult {
-  std::string result_id;  // "<kind>-<n>", assigned by put_result
-  std::string kind;       // "fit", "synth", "reduce", "servo", "joint" ([a-z]{1,16})
-  std::string source;     // what it was computed from: "run:ID", a file name, a spec
-  std::string json;       // the result document (the CONTRACT's JSON for its kind)
-  int64_t created_ns = 0; // UTC ns since the Unix epoch
+  std::string result_id;   // "<kind>-<n>", assigned by put_result
+  std::string kind;        // "fit", "synth", "reduce", "servo", "joint" ([a-z]{1,16})
+  std::string source;      // what it was computed from: "run:ID", a file name, a spec
+  std::string json;        // the result document (the CONTRACT's JSON for its kind)
+  int64_t created_ns = 0;  // UTC ns since the Unix epoch
 };
 
 class Store {
@@ -114,7 +114,8 @@ class Store {
   // Records that the authenticated participant `subject` described the run (`wrote`
   // false) or wrote blocks of it (true); recording it again changes nothing. Throws
   // StoreError: kNotFound for an unknown run, kInvalid for an empty subject.
-  virtual void add_run_identity(const std::string& run_id, const std::string& subject, bool wrote) = 0;
+  virtual void add_run_identity(const std::string& run_id, const std::string& subject,
+                                bool wrote) = 0;
 
   // Deletes a run and everything of it (channels, streams, blocks, identities); its
   // results stay (they name it only as their source). The blocks go in transactions of

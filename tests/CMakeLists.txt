@@ -41,3 +41,6 @@ endif()
 find_program(MODALAB_LAYERING_BASH bash REQUIRED)
 add_test(NAME core_layering COMMAND ${MODALAB_LAYERING_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/layering_test.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(core_layering PROPERTIES LABELS unit TIMEOUT 60)
+# Every C++ source as clang-format writes it (.clang-format; deploy/install-deps.sh installs it).
+add_test(NAME source_format COMMAND ${MODALAB_LAYERING_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/format_test.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(source_format PROPERTIES LABELS unit TIMEOUT 300)

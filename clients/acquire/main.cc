@@ -41,7 +41,8 @@ int main(int argc, char** argv) {
   so.source_id = host_name();
   bool json_out = false, quiet = false;
   auto common = [&](CLI::App* c) {
-    c->add_option("--run", so.run_id, "run id to record under (letters, digits, . _ -)")->required();
+    c->add_option("--run", so.run_id, "run id to record under (letters, digits, . _ -)")
+        ->required();
     c->add_flag("--realtime", so.realtime, "pace the blocks at the sample rate");
     c->add_option("--block-ms", so.block_ms, "milliseconds of samples per block (10..100)")
         ->capture_default_str();
@@ -58,9 +59,11 @@ int main(int argc, char** argv) {
   std::string file, test_kind;
   auto* replay = app.add_subcommand("replay", "stream a UFF 58/58b or CSV time-history file");
   replay->add_option("FILE", file, "UFF (.uff/.unv) or CSV (.csv) time histories")->required();
-  replay->add_option("--test-kind", test_kind,
-                     "what the test was, stored with the run (a UFF file cannot say; default the\n"
-                     "CSV header's test_kind, else replay): free_decay lets era fit it from the release")
+  replay
+      ->add_option(
+          "--test-kind", test_kind,
+          "what the test was, stored with the run (a UFF file cannot say; default the\n"
+          "CSV header's test_kind, else replay): free_decay lets era fit it from the release")
       ->check(CLI::IsMember(core::data::known_test_kinds()));
   common(replay);
   std::string rig;
@@ -82,23 +85,33 @@ int main(int argc, char** argv) {
       "point (node = its index, +X to the right, +Y downward), relative to the first frame,\n"
       "in pixels (mm with --scale or the header's scale); lost points are reported and hold\n"
       "their last tracked value");
-  video->add_option("SOURCE", video_request.source,
-                    "Photron .cih/.cihx (+ .mraw), Phantom .cine, an image pattern (img_%05d.png) or folder\n"
-                    "of PNG/TIFF (--fps required), or a video file (AVI, MP4)");
-  video->add_option("--device", video_request.device, "a live camera (OpenCV index) instead of SOURCE");
-  video->add_option("--points", video_request.points, "the points, \"X,Y;X,Y;...\" (px, x right, y down)");
+  video->add_option(
+      "SOURCE", video_request.source,
+      "Photron .cih/.cihx (+ .mraw), Phantom .cine, an image pattern (img_%05d.png) or folder\n"
+      "of PNG/TIFF (--fps required), or a video file (AVI, MP4)");
+  video->add_option("--device", video_request.device,
+                    "a live camera (OpenCV index) instead of SOURCE");
+  video->add_option("--points", video_request.points,
+                    "the points, \"X,Y;X,Y;...\" (px, x right, y down)");
   video->add_option("--grid", video_request.grid, "points on a grid: X0,Y0,X1,Y1,STEP (px)");
   video->add_option("--features", video_request.features,
                     "the N strongest corners (Shi-Tomasi) in a region: X0,Y0,X1,Y1,N");
-  video->add_option("--method", video_request.method,
-                    "lk: Lucas-Kanade, sub-pixel (default); sof: simplified optical flow, motions\n"
-                    "well below a pixel, fastest; ncc: correlation search, large motions")
+  video
+      ->add_option("--method", video_request.method,
+                   "lk: Lucas-Kanade, sub-pixel (default); sof: simplified optical flow, motions\n"
+                   "well below a pixel, fastest; ncc: correlation search, large motions")
       ->check(CLI::IsMember({"lk", "sof", "ncc"}));
-  video->add_option("--subset", video_request.subset_px, "subset size, px (odd)")->capture_default_str();
-  video->add_option("--scale", video_request.scale_mm_per_px, "mm per pixel (default: the header's, else pixels)");
-  video->add_option("--fps", video_request.fps, "frame rate, Hz (image sequences; overrides a video's)");
-  video->add_option("--frames", video_request.frames, "FIRST:LAST frames (0-based, inclusive; default all)");
-  video->add_option("--test-kind", video_request.test_kind, "what the test was (default ambient): free_decay, ...")
+  video->add_option("--subset", video_request.subset_px, "subset size, px (odd)")
+      ->capture_default_str();
+  video->add_option("--scale", video_request.scale_mm_per_px,
+                    "mm per pixel (default: the header's, else pixels)");
+  video->add_option("--fps", video_request.fps,
+                    "frame rate, Hz (image sequences; overrides a video's)");
+  video->add_option("--frames", video_request.frames,
+                    "FIRST:LAST frames (0-based, inclusive; default all)");
+  video
+      ->add_option("--test-kind", video_request.test_kind,
+                   "what the test was (default ambient): free_decay, ...")
       ->check(CLI::IsMember(core::data::known_test_kinds()));
   common(video);
   app.set_version_flag("--version", version());
@@ -134,22 +147,34 @@ int main(int argc, char** argv) {
     status.set_state("busy");
     clients::StreamSummary s = clients::stream_run(participant, *source, so);
     if (json_out) {
-      nlohmann::json j{{"run_id", so.run_id},       {"source", so.source_id},
-                       {"exit_code", s.exit_code},  {"message", s.message},
-                       {"blocks_sent", s.blocks},   {"samples", s.samples},
-                       {"resent", s.resent},        {"skipped_on_resume", s.skipped_on_resume},
-                       {"duplicates_at_ingest", s.duplicates_at_ingest},
-                       {"stored_through", s.stored_through},
-                       {"seconds", s.seconds},      {"megabytes", s.megabytes},
-                       {"max_pending", s.max_pending}, {"max_lag_s", s.max_lag_s},
-                       {"window_full", s.window_full},
-                       {"block_samples", std::lround(source->spec().sample_rate_hz() * so.block_ms / 1000)}};
+      nlohmann::json j{
+          {"run_id", so.run_id},
+          {"source", so.source_id},
+          {"exit_code", s.exit_code},
+          {"message", s.message},
+          {"blocks_sent", s.blocks},
+          {"samples", s.samples},
+          {"resent", s.resent},
+          {"skipped_on_resume", s.skipped_on_resume},
+          {"duplicates_at_ingest", s.duplicates_at_ingest},
+          {"stored_through", s.stored_through},
+          {"seconds", s.seconds},
+          {"megabytes", s.megabytes},
+          {"max_pending", s.max_pending},
+          {"max_lag_s", s.max_lag_s},
+          {"window_full", s.window_full},
+          {"block_samples", std::lround(source->spec().sample_rate_hz() * so.block_ms / 1000)}};
       if (camera) {
         nlohmann::json points = nlohmann::json::array();
         for (const auto& p : camera->reports())
-          points.push_back({{"x", p.x}, {"y", p.y}, {"lost_frames", p.lost_frames},
-                            {"first_lost_frame", p.first_lost}, {"min_quality", p.min_quality}});
-        j["tracking"] = {{"method", camera->method()}, {"seconds", camera->tracking_seconds()}, {"points", points}};
+          points.push_back({{"x", p.x},
+                            {"y", p.y},
+                            {"lost_frames", p.lost_frames},
+                            {"first_lost_frame", p.first_lost},
+                            {"min_quality", p.min_quality}});
+        j["tracking"] = {{"method", camera->method()},
+                         {"seconds", camera->tracking_seconds()},
+                         {"points", points}};
       }
       std::cout << j.dump() << std::endl;
     }
@@ -160,11 +185,14 @@ int main(int argc, char** argv) {
         lost_frames += p.lost_frames;
       }
       if (lost_points > 0)
-        spdlog::warn("{} of {} points were lost in {} point-frames in all (--json lists them per point)",
-                     lost_points, camera->reports().size(), lost_frames);
+        spdlog::warn(
+            "{} of {} points were lost in {} point-frames in all (--json lists them per point)",
+            lost_points, camera->reports().size(), lost_frames);
     }
-    if (s.exit_code == 0) spdlog::info("{}", s.message);
-    else spdlog::error("{}", s.message);
+    if (s.exit_code == 0)
+      spdlog::info("{}", s.message);
+    else
+      spdlog::error("{}", s.message);
     watchdog.finishing(s.exit_code);  // deleting the DDS entities must not hang either
     return s.exit_code;
   } catch (const std::invalid_argument& e) {

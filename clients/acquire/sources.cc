@@ -6,8 +6,8 @@
 #include "clients/acquire/streamer.h"
 #include "core/detail/format.h"
 #include "core/io/time_history.h"
-#include "core/sim/rig.h"
 #include "core/modal/test_file.h"
+#include "core/sim/rig.h"
 
 namespace modalab::clients {
 namespace {
@@ -34,7 +34,8 @@ class FileSource : public BlockSource {
 
 class RigSource : public BlockSource {
  public:
-  RigSource(std::unique_ptr<core::sim::Rig> rig, uint64_t total) : rig_(std::move(rig)), total_(total) {}
+  RigSource(std::unique_ptr<core::sim::Rig> rig, uint64_t total)
+      : rig_(std::move(rig)), total_(total) {}
   const core::data::RunSpec& spec() const override { return rig_->spec(); }
   uint64_t total_samples() const override { return total_; }
   void next(uint32_t n, std::vector<float>& out) override { rig_->generate(n, out); }

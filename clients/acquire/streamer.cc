@@ -57,8 +57,10 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
   const uint32_t nch = uint32_t(spec.channels.size());
 
   auto* runs = p.writer(p.topic<msg::RunSpecPubSubType>(services::kRunsTopic), "state_writer");
-  auto* chans = p.writer(p.topic<msg::ChannelSpecPubSubType>(services::kChannelsTopic), "state_writer");
-  auto* samples = p.writer(p.topic<msg::SampleBlockPubSubType>(services::kSamplesTopic), "samples_writer");
+  auto* chans =
+      p.writer(p.topic<msg::ChannelSpecPubSubType>(services::kChannelsTopic), "state_writer");
+  auto* samples =
+      p.writer(p.topic<msg::SampleBlockPubSubType>(services::kSamplesTopic), "samples_writer");
   auto* acks = p.reader(p.topic<msg::IngestAckPubSubType>(services::kAcksTopic), "state_reader");
   struct Cleanup {
     services::Participant& p;
@@ -161,14 +163,16 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
   while (!acked_once) {
     beat();
     if (services::stop_requested()) return fail(services::kExitTimeout, "interrupted");
-    if (int rc = handle_acks()) return fail(rc, "run " + spec.run_id + " refused by ingest: " + sum.message);
+    if (int rc = handle_acks())
+      return fail(rc, "run " + spec.run_id + " refused by ingest: " + sum.message);
     if (acked_once) break;
     if (seconds_since(last_ack) > o.timeout_s)
-      return fail(services::kExitTimeout,
-                  "no ingest service acknowledged run " + spec.run_id + " within " +
-                      std::to_string(int(o.timeout_s)) + " s (is modalab-ingestd running on domain " +
-                      std::to_string(p.options().domain) + ", partition '" + p.options().partition + "'?" +
-                      p.unanswered_hint() + ")");
+      return fail(services::kExitTimeout, "no ingest service acknowledged run " + spec.run_id +
+                                              " within " + std::to_string(int(o.timeout_s)) +
+                                              " s (is modalab-ingestd running on domain " +
+                                              std::to_string(p.options().domain) + ", partition '" +
+                                              p.options().partition + "'?" + p.unanswered_hint() +
+                                              ")");
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   // The samples topic is VOLATILE: wait until the ingest's reader has matched our writer,
@@ -211,8 +215,9 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
       const uint32_t n = uint32_t(std::min<uint64_t>(per_block, total - first));
       if (o.realtime) {
         // Block k is complete (its last sample acquired) at t0 + (k+1) * block time.
-        const auto due = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
-                                  double(first + n - first_block_sent * per_block) / fs));
+        const auto due =
+            t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
+                     double(first + n - first_block_sent * per_block) / fs));
         const auto now = Clock::now();
         if (now < due) break;
         sum.max_lag_s = std::max(sum.max_lag_s, std::chrono::duration<double>(now - due).count());
@@ -252,10 +257,12 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
     if (resend_after > o.resend_after_s && stored_through > last_through_seen &&
         seconds_since(last_stall_resend) > resend_after)
       resend_after = o.resend_after_s;
-    const bool stalled = !pending.empty() && pending.front().sent && seconds_since(last_progress) > resend_after;
+    const bool stalled =
+        !pending.empty() && pending.front().sent && seconds_since(last_progress) > resend_after;
     if (stalled || resend_now) {
       spdlog::info("{}: re-sending {} blocks from {}",
-                   resend_now ? std::string("ingest lost a batch") : fmt::format("no progress for {:.1f} s", resend_after),
+                   resend_now ? std::string("ingest lost a batch")
+                              : fmt::format("no progress for {:.1f} s", resend_after),
                    pending.size(), pending.empty() ? 0 : pending.front().block.sequence_number());
       for (auto& pb : pending) {
         if (pb.sent) ++sum.resent;
@@ -272,7 +279,8 @@ StreamSummary stream_run(services::Participant& p, BlockSource& src, const Strea
       return fail(services::kExitTimeout,
                   "no acknowledgement for " + std::to_string(int(o.timeout_s)) + " s; " +
                       std::to_string(pending.size()) + " blocks from " +
-                      (pending.empty() ? std::string("-") : std::to_string(pending.front().block.sequence_number())) +
+                      (pending.empty() ? std::string("-")
+                                       : std::to_string(pending.front().block.sequence_number())) +
                       " not acknowledged as stored");
     if (o.progress && seconds_since(last_print) >= 1.0) {
       last_print = Clock::now();

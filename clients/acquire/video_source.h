@@ -14,11 +14,11 @@
 namespace modalab::clients {
 
 struct VideoRequest {
-  std::string source;   // recording path or pattern; empty with device >= 0
-  int device = -1;      // live camera index
-  std::string points;   // "X,Y;X,Y;..." (px)
-  std::string grid;     // "X0,Y0,X1,Y1,STEP"
-  std::string features; // "X0,Y0,X1,Y1,N"
+  std::string source;    // recording path or pattern; empty with device >= 0
+  int device = -1;       // live camera index
+  std::string points;    // "X,Y;X,Y;..." (px)
+  std::string grid;      // "X0,Y0,X1,Y1,STEP"
+  std::string features;  // "X0,Y0,X1,Y1,N"
   std::string method = "lk";
   int subset_px = 21;
   double scale_mm_per_px = 0;  // 0: the header's scale, else pixels
@@ -30,7 +30,7 @@ struct VideoRequest {
 // Per point, how tracking went (the streamed samples of a lost frame hold the point's last
 // good displacement; these figures say where).
 struct PointReport {
-  double x = 0, y = 0;          // reference position, px
+  double x = 0, y = 0;  // reference position, px
   std::int64_t lost_frames = 0;
   std::int64_t first_lost = -1;  // frame index of the first lost frame
   float min_quality = 1;

@@ -13,9 +13,10 @@
 namespace modalab::clients {
 
 Commands::Commands(CLI::App& app, services::CommonFlags& flags) : flags_(flags) {
-  for (auto add : {add_up_command, add_demo_command, add_status_command, add_runs_command,
-                   add_echo_command, add_export_command, add_fit_command, add_servo_command,
-                   add_reduce_command, add_synth_command, add_security_command, add_store_command}) {
+  for (auto add :
+       {add_up_command, add_demo_command, add_status_command, add_runs_command, add_echo_command,
+        add_export_command, add_fit_command, add_servo_command, add_reduce_command,
+        add_synth_command, add_security_command, add_store_command}) {
     Entry e{nullptr, {}};
     add(app, flags, e.fn, e.sub);
     entries_.push_back(std::move(e));

@@ -1,10 +1,9 @@
 #pragma once
 
 #include <functional>
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json_fwd.hpp>
 
 #include "services/common/cli.h"
 
@@ -48,14 +47,17 @@ void write_servo_plots(const nlohmann::json& report, const std::string& dir);
 // The `fit` report as a table on stdout; its PNGs (<prefix>stabilization.png,
 // <prefix>frf-fit.png when the report has "frfs", <prefix>automac.png) in `dir`.
 void print_fit_report(const nlohmann::json& report);
-void write_fit_plots(const nlohmann::json& report, const std::string& dir, const std::string& prefix);
-// The `reduce` report's PNGs in `dir`: reduce-hsv.png (note 3's Fig. 3) and reduce-frf.png (needs "frequency_response" and a model).
+void write_fit_plots(const nlohmann::json& report, const std::string& dir,
+                     const std::string& prefix);
+// The `reduce` report's PNGs in `dir`: reduce-hsv.png (note 3's Fig. 3) and reduce-frf.png (needs
+// "frequency_response" and a model).
 void write_reduce_plots(const nlohmann::json& report, const std::string& dir);
 void print_reduce_report(const nlohmann::json& report);
 // The fit report's modes as a UFF 55 file (what `modalab fit --uff55` writes); with
 // real_normal, each complex shape as its nearest real normal mode (UFF 55 analysis type 2,
 // what model reduction from modes needs).
-void write_fit_modes_uff(const nlohmann::json& report, const std::string& file, bool real_normal = false);
+void write_fit_modes_uff(const nlohmann::json& report, const std::string& file,
+                         bool real_normal = false);
 
 // The `synth` report (CONTRACT.md JSON) as the comparison table (mode, name, synthesis Hz,
 // test Hz, error %, MAC), polynomial orders and warnings on stdout; its PNGs in `dir`
@@ -65,17 +67,29 @@ void print_synth_report(const nlohmann::json& report);
 void write_synth_plots(const nlohmann::json& report, const std::string& dir);
 
 // Each subcommand adds itself (commands_*.cc).
-void add_runs_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
-void add_export_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
-void add_echo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
-void add_status_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
-void add_up_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
-void add_servo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
-void add_reduce_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
-void add_fit_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
-void add_demo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
-void add_synth_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
-void add_security_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
-void add_store_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn, CLI::App*& sub);
+void add_runs_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                      CLI::App*& sub);
+void add_export_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                        CLI::App*& sub);
+void add_echo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                      CLI::App*& sub);
+void add_status_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                        CLI::App*& sub);
+void add_up_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                    CLI::App*& sub);
+void add_servo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                       CLI::App*& sub);
+void add_reduce_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                        CLI::App*& sub);
+void add_fit_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                     CLI::App*& sub);
+void add_demo_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                      CLI::App*& sub);
+void add_synth_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                       CLI::App*& sub);
+void add_security_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                          CLI::App*& sub);
+void add_store_command(CLI::App& app, services::CommonFlags& f, std::function<int()>& fn,
+                       CLI::App*& sub);
 
 }  // namespace modalab::clients

@@ -6,16 +6,17 @@
 
 #include <algorithm>
 #include <cmath>
-#include <optional>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "clients/modalab/camera_plot.h"
 #include "clients/modalab/commands.h"
 #include "core/io/time_history.h"
 #include "core/io/uff.h"
+#include "core/modal/test_file.h"
 #include "core/modal/uff_modes.h"
 #include "services/common/dds.h"
 #include "services/common/plot.h"
@@ -23,7 +24,6 @@
 #include "services/common/rpc.h"
 #include "services/common/run_reader.h"
 #include "services/modald/modal_service.h"
-#include "core/modal/test_file.h"
 
 namespace modalab::clients {
 using nlohmann::json;
@@ -32,7 +32,8 @@ using namespace services;
 namespace {
 
 std::string dof_name(const json& s) {
-  return std::to_string(s["node"].get<int>()) + core::data::direction_to_string(s["direction"].get<int>());
+  return std::to_string(s["node"].get<int>()) +
+         core::data::direction_to_string(s["direction"].get<int>());
 }
 
 }  // namespace
@@ -41,34 +42,44 @@ void print_fit_report(const json& r) {
   std::printf("Modal fit (%s) of %s: band %.4g-%.4g Hz, orders %d-%d, %ld samples at %g Hz",
               r["method"].get<std::string>().c_str(),
               r.contains("run_id") ? ("run " + r["run_id"].get<std::string>()).c_str() : "the file",
-              r["band_hz"][0].get<double>(), r["band_hz"][1].get<double>(), r["orders"][0].get<int>(),
-              r["orders"][1].get<int>(), r["samples_used"].get<long>(), r["sample_rate_hz"].get<double>());
+              r["band_hz"][0].get<double>(), r["band_hz"][1].get<double>(),
+              r["orders"][0].get<int>(), r["orders"][1].get<int>(), r["samples_used"].get<long>(),
+              r["sample_rate_hz"].get<double>());
   if (r["averages"].get<int>() > 0) std::printf(", %d averages", r["averages"].get<int>());
   const bool lines = r.contains("segment") && !r["segment"]["frequency_resolution_hz"].is_null();
   if (lines)
-    std::printf("\nSegments of %ld samples, lines every %.4g Hz (%s)", r["segment"]["length"].get<long>(),
-                r["segment"]["frequency_resolution_hz"].get<double>(), r["segment"]["reason"].get<std::string>().c_str());
-  std::printf("\n\n  %4s %11s %10s %10s %7s %8s %12s %7s%s\n", "MODE", "Hz", "DAMPING %", "+-Hz", "MPC", "MPD deg",
-              "+-DAMPING %", "POLES", lines ? "  LINES" : "");
+    std::printf("\nSegments of %ld samples, lines every %.4g Hz (%s)",
+                r["segment"]["length"].get<long>(),
+                r["segment"]["frequency_resolution_hz"].get<double>(),
+                r["segment"]["reason"].get<std::string>().c_str());
+  std::printf("\n\n  %4s %11s %10s %10s %7s %8s %12s %7s%s\n", "MODE", "Hz", "DAMPING %", "+-Hz",
+              "MPC", "MPD deg", "+-DAMPING %", "POLES", lines ? "  LINES" : "");
   for (const auto& m : r["modes"]) {
-    auto val = [&](const char* k) { return !m.contains(k) || m[k].is_null() ? NAN : m[k].get<double>(); };
-    std::printf("  %4d %11.4f %10.4f %10.4f %7.4f %8.3f %12.4f %7d", m["mode"].get<int>(), val("frequency_hz"),
-                100 * val("damping_ratio"), val("frequency_std_hz"), val("mpc"), val("mpd"), 100 * val("damping_std"),
-                m["cluster_size"].get<int>());
+    auto val = [&](const char* k) {
+      return !m.contains(k) || m[k].is_null() ? NAN : m[k].get<double>();
+    };
+    std::printf("  %4d %11.4f %10.4f %10.4f %7.4f %8.3f %12.4f %7d", m["mode"].get<int>(),
+                val("frequency_hz"), 100 * val("damping_ratio"), val("frequency_std_hz"),
+                val("mpc"), val("mpd"), 100 * val("damping_std"), m["cluster_size"].get<int>());
     if (lines) std::printf(" %6.1f", val("half_power_lines"));
     std::printf("\n");
   }
   if (r["modes"].empty()) std::printf("  (no modes found)\n");
   if (!r["fit_error_percent"].is_null())
-    std::printf("\nSynthesized vs measured FRFs: %.3g %% error (Frobenius, in band), mean FRAC %.4f\n",
-                r["fit_error_percent"].get<double>(), r["mean_frac"].get<double>());
-  std::printf("Uncertainty (+-) is one standard deviation of the cluster of stable poles the mode was\n"
-              "selected from (POLES of them, over the model orders).\n");
+    std::printf(
+        "\nSynthesized vs measured FRFs: %.3g %% error (Frobenius, in band), mean FRAC %.4f\n",
+        r["fit_error_percent"].get<double>(), r["mean_frac"].get<double>());
+  std::printf(
+      "Uncertainty (+-) is one standard deviation of the cluster of stable poles the mode was\n"
+      "selected from (POLES of them, over the model orders).\n");
   if (lines)
-    std::printf("LINES: frequency lines across the mode's half-power band 2*zeta*f; below %.0f, window\n"
-                "leakage biases the damping high.\n", core::modal::kMinHalfPowerLines);
+    std::printf(
+        "LINES: frequency lines across the mode's half-power band 2*zeta*f; below %.0f, window\n"
+        "leakage biases the damping high.\n",
+        core::modal::kMinHalfPowerLines);
   for (const auto& w : r["warnings"]) std::printf("warning: %s\n", w.get<std::string>().c_str());
-  if (r.contains("result_id")) std::printf("Stored as %s.\n", r["result_id"].get<std::string>().c_str());
+  if (r.contains("result_id"))
+    std::printf("Stored as %s.\n", r["result_id"].get<std::string>().c_str());
 }
 
 void write_fit_plots(const json& r, const std::string& dir, const std::string& prefix) {
@@ -134,8 +145,10 @@ void write_fit_plots(const json& r, const std::string& dir, const std::string& p
     if (!panels.empty()) {
       panels.back().xlabel = "frequency, Hz";
       FigureOptions ff;
-      ff.title = "FRF fit: " + (r["fit_error_percent"].is_null() ? std::string("-")
-                                                                  : std::to_string(r["fit_error_percent"].get<double>())) +
+      ff.title = "FRF fit: " +
+                 (r["fit_error_percent"].is_null()
+                      ? std::string("-")
+                      : std::to_string(r["fit_error_percent"].get<double>())) +
                  " % error";
       write_png(dir + "/" + prefix + "frf-fit.png", panels, ff);
     }
@@ -147,7 +160,8 @@ void write_fit_plots(const json& r, const std::string& dir, const std::string& p
     std::vector<std::string> labels;
     for (size_t k = 0; k < modes.size(); ++k) {
       for (size_t i = 0; i < modes[k]["shape"].size(); ++i)
-        phi(long(i), long(k)) = {modes[k]["shape"][i]["re"].get<double>(), modes[k]["shape"][i]["im"].get<double>()};
+        phi(long(i), long(k)) = {modes[k]["shape"][i]["re"].get<double>(),
+                                 modes[k]["shape"][i]["im"].get<double>()};
       char buf[32];
       std::snprintf(buf, sizeof buf, "%.1f", modes[k]["frequency_hz"].get<double>());
       labels.push_back(buf);
@@ -156,8 +170,8 @@ void write_fit_plots(const json& r, const std::string& dir, const std::string& p
     std::vector<std::vector<double>> v(size_t(mac.rows()), std::vector<double>(size_t(mac.cols())));
     for (long i = 0; i < mac.rows(); ++i)
       for (long j = 0; j < mac.cols(); ++j) v[size_t(i)][size_t(j)] = mac(i, j);
-    write_matrix_png(dir + "/" + prefix + "automac.png", v, labels, labels, "AutoMAC of the identified modes",
-                     "Hz", "Hz");
+    write_matrix_png(dir + "/" + prefix + "automac.png", v, labels, labels,
+                     "AutoMAC of the identified modes", "Hz", "Hz");
   }
 }
 
@@ -173,7 +187,8 @@ void write_fit_modes_uff(const json& r, const std::string& file, bool real_norma
         const Eigen::Vector2d v(mode.shape(i).real(), mode.shape(i).imag());
         c += v * v.transpose();
       }
-      const Eigen::Vector2d d = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(c).eigenvectors().col(1);
+      const Eigen::Vector2d d =
+          Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(c).eigenvectors().col(1);
       const std::complex<double> turn = std::conj(std::complex<double>(d(0), d(1)));
       for (Eigen::Index i = 0; i < mode.shape.size(); ++i) {
         const std::complex<double> z = mode.shape(i) * turn;
@@ -186,7 +201,8 @@ void write_fit_modes_uff(const json& r, const std::string& file, bool real_norma
 void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
   sub = app.add_subcommand(
       "fit",
-      "identify vibration modes: of a time-history file (UFF 58/58b or CSV) or an FRF file (UFF 58,\n"
+      "identify vibration modes: of a time-history file (UFF 58/58b or CSV) or an FRF file (UFF "
+      "58,\n"
       "function type 4: polymax) in this process, or\n"
       "of a stored run (run:ID) by modalab-modald. Methods: polymax (pLSCF + LSFD, needs a force\n"
       "channel), ssi (SSI-COV, output-only), era (free decay, or the FRFs' impulse responses).\n"
@@ -203,27 +219,35 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
     bool json = false;
   };
   auto a = std::make_shared<Args>();
-  sub->add_option("SOURCE", a->source, "a UFF 58/58b or CSV time-history file, a UFF 58 FRF file, or run:ID (a stored run)")->required();
+  sub->add_option(
+         "SOURCE", a->source,
+         "a UFF 58/58b or CSV time-history file, a UFF 58 FRF file, or run:ID (a stored run)")
+      ->required();
   sub->add_option("--method", a->method, "polymax, ssi or era")
       ->check(CLI::IsMember({"polymax", "plscf", "ssi", "ssi-cov", "era"}))
       ->capture_default_str();
-  sub->add_option("--band", a->band, "F1:F2, the analysis band in Hz (default 0 to 0.4 x sample rate)");
-  sub->add_option("--order", a->order, "N1:N2, the model orders swept (default polymax 2:40, ssi/era 2:80)");
-  sub->add_option("--frequencies", a->frequencies, "select the stable poles nearest these Hz instead of automatically");
+  sub->add_option("--band", a->band,
+                  "F1:F2, the analysis band in Hz (default 0 to 0.4 x sample rate)");
+  sub->add_option("--order", a->order,
+                  "N1:N2, the model orders swept (default polymax 2:40, ssi/era 2:80)");
+  sub->add_option("--frequencies", a->frequencies,
+                  "select the stable poles nearest these Hz instead of automatically");
   sub->add_option("--channels", a->channels, "channel indices to use (default all)");
   sub->add_option("--start", a->start, "start of the time window, s");
   sub->add_option("--duration", a->duration, "length of the time window, s (default to the end)");
   sub->add_option("--segment", a->segment, "Welch segment length in samples (default automatic)");
   sub->add_option("--block-rows", a->block_rows, "SSI/ERA block rows (default 40)");
-  sub->add_option("--test-kind", a->test_kind,
-                  "what the test was, overriding the run's (a UFF file cannot say): free_decay makes era\n"
-                  "fit the decay from the release on (the default for era on responses only), impact\n"
-                  "makes polymax segment per hit")
+  sub->add_option(
+         "--test-kind", a->test_kind,
+         "what the test was, overriding the run's (a UFF file cannot say): free_decay makes era\n"
+         "fit the decay from the release on (the default for era on responses only), impact\n"
+         "makes polymax segment per hit")
       ->check(CLI::IsMember(core::data::known_test_kinds()));
   sub->add_option("--plot", a->plot, "write stabilization, FRF-fit and AutoMAC PNGs into DIR");
   sub->add_option("--uff55", a->uff55, "write the modes as UFF 55 into FILE");
   sub->add_flag("--json", a->json, "one JSON document on stdout (the fit JSON of CONTRACT.md)");
-  sub->add_option("--timeout", a->timeout, "seconds of silence from modalab-modald (run:ID)")->capture_default_str();
+  sub->add_option("--timeout", a->timeout, "seconds of silence from modalab-modald (run:ID)")
+      ->capture_default_str();
   fn = [&f, a] {
     return guarded([&] {
       json body{{"method", a->method}, {"include_frfs", !a->plot.empty()}};
@@ -234,7 +258,8 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
         try {
           return std::pair(std::stod(text.substr(0, colon)), std::stod(text.substr(colon + 1)));
         } catch (const std::exception&) {
-          throw std::invalid_argument(std::string(what) + " '" + text + "' must be two numbers A:B");
+          throw std::invalid_argument(std::string(what) + " '" + text +
+                                      "' must be two numbers A:B");
         }
       };
       if (!a->band.empty()) {
@@ -256,21 +281,24 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
       json report;
       if (a->source.rfind("run:", 0) == 0) {
         body["run_id"] = a->source.substr(4);
-        report = json::parse(call_service(f, "modal", "modal identification service (modalab-modald)", "fit",
-                                          body.dump(), a->timeout, !a->json));
+        report =
+            json::parse(call_service(f, "modal", "modal identification service (modalab-modald)",
+                                     "fit", body.dump(), a->timeout, !a->json));
       } else {
         auto progress = [&](double fr, const std::string& stage) {
           if (!a->json) spdlog::info("{:3.0f} % {}", 100 * fr, stage);
         };
         using Kind = core::modal::TestFile::Kind;
-        const core::modal::TestFile file = core::modal::load_test_file(a->source, {Kind::kFrfs, Kind::kTimeHistory});
+        const core::modal::TestFile file =
+            core::modal::load_test_file(a->source, {Kind::kFrfs, Kind::kTimeHistory});
         if (file.kind == Kind::kFrfs) {
           // Measured FRFs (UFF 58 function type 4): pLSCF + LSFD straight on them.
           const auto result = core::modal::fit_frfs(file.frfs, options, a->source, progress);
           report = core::modal::fit_result_json(result, !a->plot.empty());
         } else {
           core::io::TimeHistorySource samples(file.time_history);
-          report = fit_request(samples, options, file.time_history.spec.run_id, !a->plot.empty(), progress);
+          report = fit_request(samples, options, file.time_history.spec.run_id, !a->plot.empty(),
+                               progress);
         }
         report["source"] = a->source;
       }
@@ -288,8 +316,10 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
       }
       if (!a->uff55.empty()) write_fit_modes_uff(report, a->uff55);
       report.erase("frfs");
-      if (a->json) std::cout << report.dump() << std::endl;
-      else print_fit_report(report);
+      if (a->json)
+        std::cout << report.dump() << std::endl;
+      else
+        print_fit_report(report);
       return int(kExitOk);
     });
   };

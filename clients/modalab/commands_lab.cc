@@ -12,20 +12,20 @@
 #include <thread>
 
 #include "clients/modalab/camera_plot.h"
-#include "core/detail/format.h"
 #include "clients/modalab/commands.h"
-#include "services/common/keystore.h"
+#include "core/detail/format.h"
 #include "core/io/text_file.h"
 #include "core/sim/camera.h"
 #include "core/sim/paddle.h"
+#include "core/synthesis/spec_synthesis.h"
 #include "services/common/child_process.h"
 #include "services/common/dds.h"
+#include "services/common/keystore.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
 #include "services/common/run_reader.h"
 #include "services/reduced/reduction_service.h"
 #include "services/servod/servo_service.h"
-#include "core/synthesis/spec_synthesis.h"
 
 namespace modalab::clients {
 namespace fs = std::filesystem;
@@ -46,10 +46,11 @@ std::string sibling(const std::string& name) {
 }  // namespace
 
 void add_up_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
-  sub = app.add_subcommand("up",
-                           "start every modalab service on this machine; Ctrl-C stops them.\n"
-                           "With --keystore DIR each service joins the secured lab as its identity of DIR\n"
-                           "(ingestd, modald, synthd, reduced, servod: modalab security init makes them).");
+  sub = app.add_subcommand(
+      "up",
+      "start every modalab service on this machine; Ctrl-C stops them.\n"
+      "With --keystore DIR each service joins the secured lab as its identity of DIR\n"
+      "(ingestd, modald, synthd, reduced, servod: modalab security init makes them).");
   auto store = std::make_shared<std::string>();
   {
     const char* s = std::getenv("MODALAB_STORE");
@@ -103,9 +104,11 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
   auto secure = std::make_shared<bool>(false);
   sub->add_option("--out", *out, "output folder")->capture_default_str();
   sub->add_option("--seconds", *seconds, "length of each simulated test, s")->capture_default_str();
-  sub->add_flag("--secure", *secure,
-                "run the lab secured (DDS Security): a keystore in OUT/keystore (modalab security init),\n"
-                "every service as its identity, the tests streamed by a 'stand' (acquire), the rest as 'operator'");
+  sub->add_flag(
+      "--secure", *secure,
+      "run the lab secured (DDS Security): a keystore in OUT/keystore (modalab security init),\n"
+      "every service as its identity, the tests streamed by a 'stand' (acquire), the rest as "
+      "'operator'");
   fn = [&f, out, seconds, secure] {
     return guarded([&] {
       fs::create_directories(*out);
@@ -130,8 +133,10 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
         security::init_keystore(keystore, ko);
         security::add_identity(keystore, "stand", security::Role::kAcquire, {partition});
         lab.keystore = keystore.string();
-        std::printf("secured: keystore %s (identities ingestd, modald, servod, stand, operator; AES-GCM)\n\n",
-                    keystore.c_str());
+        std::printf(
+            "secured: keystore %s (identities ingestd, modald, servod, stand, operator; "
+            "AES-GCM)\n\n",
+            keystore.c_str());
       }
       auto args_as = [&](const std::string& identity, bool with_store) {
         auto a = dds_arguments(lab, identity);
@@ -139,11 +144,14 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
         return a;
       };
       const auto args = args_as("stand", false);
-      ChildProcess ingest(sibling("modalab-ingestd"), args_as("ingestd", true), (dir / "ingestd.log").string());
+      ChildProcess ingest(sibling("modalab-ingestd"), args_as("ingestd", true),
+                          (dir / "ingestd.log").string());
       // The modal service reads the runs from the same store and stores its results there.
-      ChildProcess modald(sibling("modalab-modald"), args_as("modald", true), (dir / "modald.log").string());
+      ChildProcess modald(sibling("modalab-modald"), args_as("modald", true),
+                          (dir / "modald.log").string());
       // The servo service identifies the joint from its streamed run (step 7), the same way.
-      ChildProcess servod(sibling("modalab-servod"), args_as("servod", true), (dir / "servod.log").string());
+      ChildProcess servod(sibling("modalab-servod"), args_as("servod", true),
+                          (dir / "servod.log").string());
       lab.identity = "operator";  // what this process joins as
 
       struct Test {
@@ -154,7 +162,8 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       const std::vector<Test> tests = {
           {"demo-lumped3-random", "lumped3", *seconds, 2048, 2, "3-mass structure, shaker random"},
           {"demo-impact3-hammer", "impact3", *seconds, 2048, 1, "3-mass structure, impact hammer"},
-          {"demo-decay3-release", "decay3", std::min(*seconds, 4.0), 2048, 1, "3-mass structure, free decay"},
+          {"demo-decay3-release", "decay3", std::min(*seconds, 4.0), 2048, 1,
+           "3-mass structure, free decay"},
           {"demo-traction-drive", "traction-drive", std::min(*seconds, 10.0), 2048, 1,
            "traction-drive joint, random motor torques"},
       };
@@ -162,12 +171,15 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
                   tests.size());
       for (const auto& t : tests) {
         auto a = args;
-        a.insert(a.end(), {"simulate", t.rig, "--run", t.run, "--seconds", core::detail::precise(t.seconds),
-                           "--fs", core::detail::precise(t.fs), "--noise", core::detail::precise(t.noise)});
+        a.insert(a.end(),
+                 {"simulate", t.rig, "--run", t.run, "--seconds", core::detail::precise(t.seconds),
+                  "--fs", core::detail::precise(t.fs), "--noise", core::detail::precise(t.noise)});
         const auto t0 = std::chrono::steady_clock::now();
-        ChildProcess acq(sibling("modalab-acquire"), a, (dir / ("acquire-" + t.run + ".log")).string());
+        ChildProcess acq(sibling("modalab-acquire"), a,
+                         (dir / ("acquire-" + t.run + ".log")).string());
         auto st = acq.wait(std::chrono::minutes(5));
-        const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const double el =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         if (!st || *st != 0) {
           std::printf("   %-22s FAILED (status %d), see %s\n", t.run.c_str(), st.value_or(-1),
                       (dir / ("acquire-" + t.run + ".log")).c_str());
@@ -179,16 +191,17 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       Participant p(dds_options(lab));
       IngestClient ingest_client(p, 30);
       auto runs = ingest_client.list_runs();
-      std::printf("   %-22s %-15s %4s %8s %8s %7s\n", "RUN", "RIG", "CH", "RATE Hz", "SECONDS", "BLOCKS");
+      std::printf("   %-22s %-15s %4s %8s %8s %7s\n", "RUN", "RIG", "CH", "RATE Hz", "SECONDS",
+                  "BLOCKS");
       for (const auto& r : runs)
-        std::printf("   %-22s %-15s %4zu %8.0f %8.2f %7llu\n", r.spec.run_id.c_str(), r.spec.rig.c_str(),
-                    r.spec.channels.size(), r.spec.sample_rate_hz(),
+        std::printf("   %-22s %-15s %4zu %8.0f %8.2f %7llu\n", r.spec.run_id.c_str(),
+                    r.spec.rig.c_str(), r.spec.channels.size(), r.spec.sample_rate_hz(),
                     double(r.samples) / r.spec.sample_rate_hz(), (unsigned long long)r.blocks);
       std::printf("\n3. exported over DDS (modalab export)\n");
       for (const auto& t : tests) {
         auto th = ingest_client.read_run(t.run);
-        for (auto [fmt, ext] : {std::pair{"uff58b", ".uff"}, std::pair{"csv", ".csv"},
-                                std::pair{"png", ".png"}}) {
+        for (auto [fmt, ext] :
+             {std::pair{"uff58b", ".uff"}, std::pair{"csv", ".csv"}, std::pair{"png", ".png"}}) {
           const fs::path file = dir / (t.run + ext);
           write_time_history(th, fmt, file.string());
           std::printf("   %-22s %-7s %s (%.1f MB)\n", t.run.c_str(), fmt, file.c_str(),
@@ -199,15 +212,19 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       {
         RequestClient modal(p, "modal", instance_id("modalab-demo"));
         if (!modal.wait_for_service(std::chrono::seconds(30)))
-          throw TimeoutError("modalab-modald did not come up within 30 s (see " + (dir / "modald.log").string() + ")");
+          throw TimeoutError("modalab-modald did not come up within 30 s (see " +
+                             (dir / "modald.log").string() + ")");
         struct Fit {
           std::string run, method, why;
         };
-        for (const Fit& fit : {Fit{"demo-lumped3-random", "polymax", "shaker random, force measured"},
-                               Fit{"demo-lumped3-random", "ssi", "the same run, output-only"},
-                               Fit{"demo-impact3-hammer", "polymax", "impact hammer"},
-                               Fit{"demo-decay3-release", "era", "free decay"}}) {
-          nlohmann::json body{{"run_id", fit.run}, {"method", fit.method}, {"band_hz", {10, 400}},
+        for (const Fit& fit :
+             {Fit{"demo-lumped3-random", "polymax", "shaker random, force measured"},
+              Fit{"demo-lumped3-random", "ssi", "the same run, output-only"},
+              Fit{"demo-impact3-hammer", "polymax", "impact hammer"},
+              Fit{"demo-decay3-release", "era", "free decay"}}) {
+          nlohmann::json body{{"run_id", fit.run},
+                              {"method", fit.method},
+                              {"band_hz", {10, 400}},
                               {"include_frfs", true}};
           msg::Reply r = modal.call("fit", body.dump(), std::chrono::seconds(120));
           std::printf("\n   %s, %s (%s):\n", fit.run.c_str(), fit.method.c_str(), fit.why.c_str());
@@ -218,17 +235,21 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
           const nlohmann::json report = nlohmann::json::parse(r.result_json());
           print_fit_report(report);
           write_fit_plots(report, dir.string(), fit.run + "-" + fit.method + "-");
-          if (fit.run == "demo-impact3-hammer") write_fit_modes_uff(report, (dir / "impact3-modes.uff").string(), true);
+          if (fit.run == "demo-impact3-hammer")
+            write_fit_modes_uff(report, (dir / "impact3-modes.uff").string(), true);
         }
-        std::printf("\n   plots: %s/<run>-<method>-stabilization.png, -frf-fit.png, -automac.png\n", dir.c_str());
+        std::printf("\n   plots: %s/<run>-<method>-stabilization.png, -frf-fit.png, -automac.png\n",
+                    dir.c_str());
       }
-      std::printf("\n5. component mode synthesis: the paddle of journal note 1 from its component tests"
-                  " (modalab synth)\n\n");
+      std::printf(
+          "\n5. component mode synthesis: the paddle of journal note 1 from its component tests"
+          " (modalab synth)\n\n");
       {
         const auto paddle = core::sim::write_paddle_case(dir / "paddle");
         auto synthesize = [](const std::filesystem::path& spec) {
           return core::synthesis::spec_synthesis_json(core::synthesis::synthesize_spec_text(
-              core::io::read_text_file(spec, "the demo's synthesis spec"), spec.parent_path(), spec.string(), {}));
+              core::io::read_text_file(spec, "the demo's synthesis spec"), spec.parent_path(),
+              spec.string(), {}));
         };
         const nlohmann::json report = synthesize(paddle.spec);
         print_synth_report(report);
@@ -239,8 +260,10 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
         print_synth_report(synthesize(paddle.spec_ab_identify));
         std::printf("\n   component tests, specs and plots: %s/paddle/\n", dir.c_str());
       }
-      std::printf("\n6. model reduction of the identified modes (the impact fit as UFF 55, force and sensor at\n"
-                  "   node 3 +Z; journal note 3) (modalab reduce)\n\n");
+      std::printf(
+          "\n6. model reduction of the identified modes (the impact fit as UFF 55, force and "
+          "sensor at\n"
+          "   node 3 +Z; journal note 3) (modalab reduce)\n\n");
       {
         ReduceRequest q;
         q.model_file = (dir / "impact3-modes.uff").string();
@@ -253,9 +276,11 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
         const nlohmann::json report = nlohmann::json::parse(reduce_model(q, q.model_file));
         print_reduce_report(report);
         write_reduce_plots(report, dir.string());
-        std::printf("\n   plots: %s/reduce-hsv.png (the note's Fig. 3), reduce-frf.png\n", dir.c_str());
+        std::printf("\n   plots: %s/reduce-hsv.png (the note's Fig. 3), reduce-frf.png\n",
+                    dir.c_str());
       }
-      std::printf("\n7. servo joint: the traction-drive joint of journal note 2 (modalab servo)\n\n");
+      std::printf(
+          "\n7. servo joint: the traction-drive joint of journal note 2 (modalab servo)\n\n");
       // The note's parameters and LQR weights; modalab-servod answers the same request.
       const std::string spec = R"({"model": "traction-drive", "parameters": {
           "J1": 0.28e-3, "J2": 0.49e-3, "J3": 0.21e-3, "J4": 0.70e-3, "J51": 5.6e-3,
@@ -266,7 +291,8 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
                      "V": [9.5748e-11, 9.5748e-11]}})";
       // Kalman weights: the rig's 0.01 N·m RMS disturbance torques held over 1/2048 s
       // samples, (0.01)²/2048 (N·m)²·s, and 4096-count encoders, (2π/4096)²/12/2048 rad²·s.
-      const nlohmann::json report = nlohmann::json::parse(analyse_servo_spec(spec, "demo servo spec"));
+      const nlohmann::json report =
+          nlohmann::json::parse(analyse_servo_spec(spec, "demo servo spec"));
       print_servo_report(report);
       write_servo_plots(report, dir.string());
       std::ofstream(dir / "servo-report.json") << report.dump(2) << "\n";
@@ -276,19 +302,25 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       {
         std::string note_units = spec;
         const double r_si = 0.05 / (7.0615518e-3 * 7.0615518e-3);
-        note_units.replace(note_units.find("[0.05, 0.05]"), 12,
-                           "[" + core::detail::precise(r_si) + ", " + core::detail::precise(r_si) + "]");
+        note_units.replace(
+            note_units.find("[0.05, 0.05]"), 12,
+            "[" + core::detail::precise(r_si) + ", " + core::detail::precise(r_si) + "]");
         const auto r2 = nlohmann::json::parse(analyse_servo_spec(note_units, "demo servo spec"));
-        std::printf("\n   with the note's torque unit (oz·in; R_u = 0.05 per (oz·in)^2 = %.1f per (N·m)^2),\n"
-                    "   closed-loop eigenvalues, 1/s:\n", r_si);
+        std::printf(
+            "\n   with the note's torque unit (oz·in; R_u = 0.05 per (oz·in)^2 = %.1f per "
+            "(N·m)^2),\n"
+            "   closed-loop eigenvalues, 1/s:\n",
+            r_si);
         for (const auto& z : r2["lqr"]["closed_loop_eigenvalues"])
           if (z["im"].get<double>() >= 0)
             std::printf("     %10.4f ± j%.4f\n", z["re"].get<double>(), z["im"].get<double>());
       }
       std::printf("\n   plots: %s/servo-step-responses.png, servo-eigenvalues.png\n", dir.c_str());
 
-      std::printf("\n8. the joint identified from its streamed test by modalab-servod (modalab servo run:%s)\n\n",
-                  "demo-traction-drive");
+      std::printf(
+          "\n8. the joint identified from its streamed test by modalab-servod (modalab servo "
+          "run:%s)\n\n",
+          "demo-traction-drive");
       {
         const CommonFlags& demo_flags = lab;
         const nlohmann::json id = nlohmann::json::parse(
@@ -298,29 +330,36 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
         std::ofstream(dir / "servo-identification.json") << id.dump(2) << "\n";
       }
 
-      std::printf("\n9. a camera measurement: a speckled cantilever filmed at 1000 fps (rendered, 12-bit, noisy),\n"
-                  "   tracked and streamed by modalab-acquire video, fitted by modalab-modald (era)\n\n");
+      std::printf(
+          "\n9. a camera measurement: a speckled cantilever filmed at 1000 fps (rendered, 12-bit, "
+          "noisy),\n"
+          "   tracked and streamed by modalab-acquire video, fitted by modalab-modald (era)\n\n");
       {
         core::sim::CantileverCameraOptions co;
         fs::create_directories(dir / "camera");
         const std::string cih = (dir / "camera" / "cantilever.cih").string();
         const auto t0 = std::chrono::steady_clock::now();
         const auto recording = core::sim::write_cantilever_recording(cih, co);
-        std::printf("   recording %s: %d x %d px, %d frames (%.1f s to render)\n", cih.c_str(), co.width, co.height,
-                    co.frames, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        std::printf("   recording %s: %d x %d px, %d frames (%.1f s to render)\n", cih.c_str(),
+                    co.width, co.height, co.frames,
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
         auto a = args;
-        a.insert(a.end(), {"video", cih, "--run", "demo-camera-cantilever", "--grid", recording.grid, "--test-kind",
-                           "free_decay"});
-        ChildProcess acq(sibling("modalab-acquire"), a, (dir / "acquire-demo-camera-cantilever.log").string());
+        a.insert(a.end(), {"video", cih, "--run", "demo-camera-cantilever", "--grid",
+                           recording.grid, "--test-kind", "free_decay"});
+        ChildProcess acq(sibling("modalab-acquire"), a,
+                         (dir / "acquire-demo-camera-cantilever.log").string());
         const auto st = acq.wait(std::chrono::minutes(5));
         if (!st || *st != 0) {
           std::printf("   acquire video FAILED (status %d), see %s\n", st.value_or(-1),
                       (dir / "acquire-demo-camera-cantilever.log").c_str());
           return int(kExitAnalysisFailed);
         }
-        std::printf("   demo-camera-cantilever: 10 points tracked (Lucas-Kanade, 21 px subsets) -> 20 channels stored\n");
+        std::printf(
+            "   demo-camera-cantilever: 10 points tracked (Lucas-Kanade, 21 px subsets) -> 20 "
+            "channels stored\n");
         RequestClient modal(p, "modal", instance_id("modalab-demo"));
-        nlohmann::json body{{"run_id", "demo-camera-cantilever"}, {"method", "era"}, {"band_hz", {5, 300}}};
+        nlohmann::json body{
+            {"run_id", "demo-camera-cantilever"}, {"method", "era"}, {"band_hz", {5, 300}}};
         msg::Reply r = modal.call("fit", body.dump(), std::chrono::seconds(120));
         if (r.status() != msg::REPLY_OK) {
           std::printf("   FAILED: %s\n", r.message().c_str());
@@ -332,23 +371,29 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
           const double exact = recording.frequencies_hz[m];
           double best = 0;
           for (const auto& mode : report["modes"])
-            if (best == 0 || std::abs(mode["frequency_hz"].get<double>() - exact) < std::abs(best - exact))
+            if (best == 0 ||
+                std::abs(mode["frequency_hz"].get<double>() - exact) < std::abs(best - exact))
               best = mode["frequency_hz"].get<double>();
-          std::printf("   %-6zu %12.3f %12.3f %9.3f\n", m + 1, exact, best, 100 * (best - exact) / exact);
+          std::printf("   %-6zu %12.3f %12.3f %9.3f\n", m + 1, exact, best,
+                      100 * (best - exact) / exact);
         }
         for (const auto& run : ingest_client.list_runs())
           if (run.spec.run_id == "demo-camera-cantilever")
             if (const auto geometry = camera_geometry(run.spec))
               write_camera_mode_plots(report, *geometry, dir.string(), "demo-camera-cantilever-");
-        std::printf("\n   plots: %s/demo-camera-cantilever-camera-mode-<K>.png (the shapes over the first frame)\n",
-                    dir.c_str());
+        std::printf(
+            "\n   plots: %s/demo-camera-cantilever-camera-mode-<K>.png (the shapes over the first "
+            "frame)\n",
+            dir.c_str());
       }
 
       const int st_servo = servod.terminate();
       const int st_modal = modald.terminate();
       const int st = ingest.terminate();
-      std::printf("\nmodalab-servod, modalab-modald and modalab-ingestd stopped (status %d, %d, %d). Logs and files in %s\n",
-                  st_servo, st_modal, st, dir.c_str());
+      std::printf(
+          "\nmodalab-servod, modalab-modald and modalab-ingestd stopped (status %d, %d, %d). Logs "
+          "and files in %s\n",
+          st_servo, st_modal, st, dir.c_str());
       return st == 0 && st_modal == 0 && st_servo == 0 ? int(kExitOk) : int(kExitAnalysisFailed);
     });
   };

@@ -32,28 +32,33 @@ static void print_channel_dynamics(const json& c) {
     for (const auto& d : m) s += (s.empty() ? "" : "; ") + d.get<std::string>();
     return s;
   };
-  std::printf("\nActuator and sensor dynamics removed (actuator: %s; sensor: %s)\n", models(c["actuator_model"]).c_str(),
-              models(c["sensor_model"]).c_str());
-  std::printf("  %4s %10s | %12s %12s %5s | %12s %12s %5s\n", "MODE", "Hz", "JOINT GAMMA", "JOINT COST", "RANK",
-              "STRUCT GAMMA", "STRUCT COST", "RANK");
+  std::printf("\nActuator and sensor dynamics removed (actuator: %s; sensor: %s)\n",
+              models(c["actuator_model"]).c_str(), models(c["sensor_model"]).c_str());
+  std::printf("  %4s %10s | %12s %12s %5s | %12s %12s %5s\n", "MODE", "Hz", "JOINT GAMMA",
+              "JOINT COST", "RANK", "STRUCT GAMMA", "STRUCT COST", "RANK");
   for (const auto& m : c["modes"]) {
     const json& j = m["joint"];
     const json& s = m["structure"];
     if (j.is_null())
-      std::printf("  %4d %10.4f | %12s %12s %5s |", m["mode"].get<int>(), m["frequency_hz"].get<double>(), "-", "-", "-");
+      std::printf("  %4d %10.4f | %12s %12s %5s |", m["mode"].get<int>(),
+                  m["frequency_hz"].get<double>(), "-", "-", "-");
     else
-      std::printf("  %4d %10.4f | %12.6g %12.6g %5d |", m["mode"].get<int>(), m["frequency_hz"].get<double>(),
-                  j["hsv"].get<double>(), j["cost"].get<double>(), m["rank_joint"].get<int>());
-    std::printf(" %12.6g %12.6g %5d\n", s["hsv"].get<double>(), s["cost"].get<double>(), m["rank_structure"].get<int>());
+      std::printf("  %4d %10.4f | %12.6g %12.6g %5d |", m["mode"].get<int>(),
+                  m["frequency_hz"].get<double>(), j["hsv"].get<double>(), j["cost"].get<double>(),
+                  m["rank_joint"].get<int>());
+    std::printf(" %12.6g %12.6g %5d\n", s["hsv"].get<double>(), s["cost"].get<double>(),
+                m["rank_structure"].get<int>());
   }
   std::printf("  ranking by %s %s\n", c["ranking"].get<std::string>().c_str(),
-              c["ranking_changed"].get<bool>() ? "CHANGES when the actuator/sensor dynamics are removed"
-                                               : "is the same with and without the actuator/sensor dynamics");
+              c["ranking_changed"].get<bool>()
+                  ? "CHANGES when the actuator/sensor dynamics are removed"
+                  : "is the same with and without the actuator/sensor dynamics");
   if (c["joint_hankel_singular_values"].is_array()) {
     const auto& h = c["joint_hankel_singular_values"];
     std::printf("  exact HSVs of the series connection S*G*A (%zu stable states):\n", h.size());
     for (size_t i = 0; i < h.size(); ++i)
-      std::printf("%s%11.5g%s", i % 7 == 0 ? "  " : " ", h[i].get<double>(), (i % 7 == 6 || i + 1 == h.size()) ? "\n" : "");
+      std::printf("%s%11.5g%s", i % 7 == 0 ? "  " : " ", h[i].get<double>(),
+                  (i % 7 == 6 || i + 1 == h.size()) ? "\n" : "");
   }
 }
 
@@ -61,49 +66,60 @@ void print_reduce_report(const json& r) {
   const auto& hsv = r["hankel_singular_values"];
   const auto& res = r["resonance_indices"];
   if (r["states"].is_null()) {
-    std::printf("Measured FRFs: %d inputs, %d outputs; method %s\n", r["inputs"].get<int>(), r["outputs"].get<int>(),
-                r["method"].get<std::string>().c_str());
+    std::printf("Measured FRFs: %d inputs, %d outputs; method %s\n", r["inputs"].get<int>(),
+                r["outputs"].get<int>(), r["method"].get<std::string>().c_str());
   } else {
     std::printf("Model: %d states, %d inputs, %d outputs; method %s\n", r["states"].get<int>(),
-                r["inputs"].get<int>(), r["outputs"].get<int>(), r["method"].get<std::string>().c_str());
+                r["inputs"].get<int>(), r["outputs"].get<int>(),
+                r["method"].get<std::string>().c_str());
     if (r.value("source", "") == "uff55" || r.value("source", "") == "fit")
       std::printf("  from %d %s modes, force at %s, %s at %s\n", r["modes"].get<int>(),
                   r.value("source", "") == "fit" ? r.value("fit_result", "fit").c_str() : "UFF 55",
-                  r["actuator"].get<std::string>().c_str(), r["output_quantity"].get<std::string>().c_str(),
+                  r["actuator"].get<std::string>().c_str(),
+                  r["output_quantity"].get<std::string>().c_str(),
                   r["sensor"].get<std::string>().c_str());
-    std::printf("\nHankel singular values, exact (square-root method), %zu stable states:\n", hsv.size());
+    std::printf("\nHankel singular values, exact (square-root method), %zu stable states:\n",
+                hsv.size());
     for (size_t i = 0; i < hsv.size(); ++i)
       std::printf("%s%11.5g%s", i % 7 == 0 ? "  " : " ", hsv[i].get<double>(),
                   (i % 7 == 6 || i + 1 == hsv.size()) ? "\n" : "");
   }
-  std::printf("\nFrom the resonances, as journal note 3 reads them off test data (one index per\n"
-              "mode; gamma = 0.5 |H(jw)| (Eq. 2), cost = gamma sqrt(2 zeta w) (Eq. 4)):\n");
+  std::printf(
+      "\nFrom the resonances, as journal note 3 reads them off test data (one index per\n"
+      "mode; gamma = 0.5 |H(jw)| (Eq. 2), cost = gamma sqrt(2 zeta w) (Eq. 4)):\n");
   std::printf("  %4s %10s %9s %14s %14s %14s\n", "MODE", "Hz", "ZETA", "|H(jw)|", "GAMMA", "COST");
   for (size_t i = 0; i < res.size(); ++i)
-    std::printf("  %4zu %10.4f %9.5f %14.6g %14.6g %14.6g\n", i + 1, res[i]["frequency_hz"].get<double>(),
-                res[i]["damping_ratio"].get<double>(), res[i]["peak_norm"].get<double>(),
-                res[i]["hsv"].get<double>(), res[i]["cost"].get<double>());
+    std::printf("  %4zu %10.4f %9.5f %14.6g %14.6g %14.6g\n", i + 1,
+                res[i]["frequency_hz"].get<double>(), res[i]["damping_ratio"].get<double>(),
+                res[i]["peak_norm"].get<double>(), res[i]["hsv"].get<double>(),
+                res[i]["cost"].get<double>());
   if (r.contains("rejected_peaks") && !r["rejected_peaks"].empty()) {
     std::printf("  Peaks of |H| not taken as resonances:\n");
     for (const auto& p : r["rejected_peaks"])
-      std::printf("  %10.4f Hz  |H| %.4g, apparent zeta %.4f: %s\n", p["frequency_hz"].get<double>(),
-                  p["peak_norm"].get<double>(), p["apparent_damping_ratio"].get<double>(),
+      std::printf("  %10.4f Hz  |H| %.4g, apparent zeta %.4f: %s\n",
+                  p["frequency_hz"].get<double>(), p["peak_norm"].get<double>(),
+                  p["apparent_damping_ratio"].get<double>(),
                   p["reason"].get<std::string>().c_str());
   }
   if (r["unstable_states_kept"].get<int>() > 0)
-    std::printf("  (%d rigid-body/unstable states kept unreduced)\n", r["unstable_states_kept"].get<int>());
+    std::printf("  (%d rigid-body/unstable states kept unreduced)\n",
+                r["unstable_states_kept"].get<int>());
   if (r.contains("channel_dynamics")) print_channel_dynamics(r["channel_dynamics"]);
-  auto show = [](const json& v) { return v.is_null() ? std::string("-") : std::to_string(v.get<double>()); };
+  auto show = [](const json& v) {
+    return v.is_null() ? std::string("-") : std::to_string(v.get<double>());
+  };
   if (r["model"].is_null()) {
     std::string kept;
     for (const auto& k : r["kept_modes"]) kept += " " + std::to_string(k.get<int>());
-    std::printf("\nKeep %d states: modes%s (bound from the resonance HSVs %s)\n%s\n", r["order"].get<int>(),
-                kept.c_str(), show(r["error_bound"]).c_str(), r["note"].get<std::string>().c_str());
+    std::printf("\nKeep %d states: modes%s (bound from the resonance HSVs %s)\n%s\n",
+                r["order"].get<int>(), kept.c_str(), show(r["error_bound"]).c_str(),
+                r["note"].get<std::string>().c_str());
     return;
   }
   std::printf("\nReduced to %d states: a-priori bound %s, H-infinity error on the grid %s",
               r["order"].get<int>(), show(r["error_bound"]).c_str(), show(r["hinf_error"]).c_str());
-  if (!r["hinf_frequency_hz"].is_null()) std::printf(" (at %.4g Hz)", r["hinf_frequency_hz"].get<double>());
+  if (!r["hinf_frequency_hz"].is_null())
+    std::printf(" (at %.4g Hz)", r["hinf_frequency_hz"].get<double>());
   std::printf("\n");
 }
 
@@ -112,7 +128,8 @@ void write_reduce_plots(const json& r, const std::string& dir) {
   // The note's Fig. 3: HSV against the state number nr, exact and from the resonances
   // (each mode's γ counted for both of its states), sorted descending.
   Panel p;
-  p.title = "Hankel singular values: exact (square-root method) vs from the resonances (note 3, Eq. 2)";
+  p.title =
+      "Hankel singular values: exact (square-root method) vs from the resonances (note 3, Eq. 2)";
   p.xlabel = "state number nr";
   p.ylabel = "HSV";
   p.log_y = true;
@@ -150,7 +167,8 @@ void write_reduce_plots(const json& r, const std::string& dir) {
   const json& fr = r["frequency_response"];
   const auto f = fr["frequency_hz"].get<std::vector<double>>();
   Panel q;
-  q.title = "largest singular value of G(jw): full vs reduced (" + std::to_string(r["order"].get<int>()) + " states)";
+  q.title = "largest singular value of G(jw): full vs reduced (" +
+            std::to_string(r["order"].get<int>()) + " states)";
   q.xlabel = "frequency, Hz";
   q.ylabel = "|G|";
   q.log_y = true;
@@ -163,9 +181,10 @@ void write_reduce_plots(const json& r, const std::string& dir) {
 
 void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
   sub = app.add_subcommand(
-      "reduce", "reduce a state-space model (JSON per CONTRACT.md), UFF 55 modes with --actuator/--sensor,\n"
-                "or UFF 58 FRFs: Hankel singular values, component costs, the test-data indices of journal\n"
-                "note 3, and a truncated model");
+      "reduce",
+      "reduce a state-space model (JSON per CONTRACT.md), UFF 55 modes with --actuator/--sensor,\n"
+      "or UFF 58 FRFs: Hankel singular values, component costs, the test-data indices of journal\n"
+      "note 3, and a truncated model");
   struct Args {
     std::string model, plot, band, actuator_model, sensor_model;
     ReduceRequest q;
@@ -174,29 +193,36 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
   };
   auto a = std::make_shared<Args>();
   sub->add_option("MODEL", a->model,
-                  "state-space model JSON file {\"A\", \"B\", \"C\", \"D\"}, UFF 55 modes, UFF 58 FRFs, or fit:N (a\n"
-                  "fit stored by modalab-modald, read by modalab-reduced from its store; needs --actuator/--sensor)")
+                  "state-space model JSON file {\"A\", \"B\", \"C\", \"D\"}, UFF 55 modes, UFF 58 "
+                  "FRFs, or fit:N (a\n"
+                  "fit stored by modalab-modald, read by modalab-reduced from its store; needs "
+                  "--actuator/--sensor)")
       ->required();
-  sub->add_option("--actuator", a->q.actuator, "UFF 55: force input DOF NODE:DIR (DIR 1..6 or X..RZ, e.g. 12:+Z)");
+  sub->add_option("--actuator", a->q.actuator,
+                  "UFF 55: force input DOF NODE:DIR (DIR 1..6 or X..RZ, e.g. 12:+Z)");
   sub->add_option("--sensor", a->q.sensor, "UFF 55: sensor DOF NODE:DIR");
   sub->add_option("--output", a->q.output, "UFF 55: what the sensor measures")
       ->check(CLI::IsMember({"displacement", "velocity", "acceleration"}))
       ->capture_default_str();
   sub->add_option("--band", a->band, "UFF 58: resonance search band F1:F2 (Hz)");
   sub->add_option("--actuator-model", a->actuator_model,
-                  "actuator dynamics JSON {\"num\", \"den\"} or {\"A\", \"B\", \"C\", \"D\"} (or {\"channels\": [...]}):\n"
+                  "actuator dynamics JSON {\"num\", \"den\"} or {\"A\", \"B\", \"C\", \"D\"} (or "
+                  "{\"channels\": [...]}):\n"
                   "report the structure's own indices beside the joint ones (docs/reduction.md)");
   sub->add_option("--sensor-model", a->sensor_model, "sensor dynamics JSON, as --actuator-model");
   sub->add_option("--plot", a->plot, "write reduce-hsv.png and reduce-frf.png into DIR");
   auto* order = sub->add_option("--order", a->q.order, "states to keep");
-  sub->add_option("--tolerance", a->q.tolerance, "keep the fewest states with a-priori H-infinity bound <= E")
+  sub->add_option("--tolerance", a->q.tolerance,
+                  "keep the fewest states with a-priori H-infinity bound <= E")
       ->excludes(order);
-  sub->add_option("--method", a->q.method, "balanced, balancing-free, cost (modal, by component cost) or modal (by HSV)")
+  sub->add_option("--method", a->q.method,
+                  "balanced, balancing-free, cost (modal, by component cost) or modal (by HSV)")
       ->check(CLI::IsMember({"balanced", "balancing-free", "cost", "modal"}))
       ->capture_default_str();
   sub->add_flag("--json", a->json, "one JSON document on stdout");
   sub->add_flag("--remote", a->remote, "ask modalab-reduced instead of computing here");
-  sub->add_option("--timeout", a->timeout, "seconds of silence from modalab-reduced")->capture_default_str();
+  sub->add_option("--timeout", a->timeout, "seconds of silence from modalab-reduced")
+      ->capture_default_str();
   fn = [&f, a] {
     return guarded([&] {
       if (!a->band.empty()) {
@@ -227,7 +253,9 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
         if (stored_fit) {
           // fit:N is the stored result fit-N; fit:ID names a result id in full.
           const std::string n = a->model.substr(4);
-          if (n.empty()) throw std::invalid_argument("MODEL '" + a->model + "' is not fit:N (the stored result fit-N)");
+          if (n.empty())
+            throw std::invalid_argument("MODEL '" + a->model +
+                                        "' is not fit:N (the stored result fit-N)");
           a->q.fit_result = n.find_first_not_of("0123456789") == std::string::npos ? "fit-" + n : n;
         } else {
           // The client reads the file and sends its content as data: state-space JSON as
@@ -239,7 +267,8 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
           if (core::reduction::is_state_space_json(text)) {
             a->q.model_json = text;
           } else {
-            const core::reduction::ReductionInput in = core::reduction::read_reduction_input(a->model);
+            const core::reduction::ReductionInput in =
+                core::reduction::read_reduction_input(a->model);
             if (in.kind == core::reduction::ReductionInput::Kind::kModes) {
               a->q.modes_json = core::modal::modal_model_to_json(in.modes).dump();
               a->q.modes_source = a->model;
@@ -258,8 +287,10 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
       }
       const json report = json::parse(result);
       if (!a->plot.empty()) write_reduce_plots(report, a->plot);
-      if (a->json) std::cout << report.dump() << std::endl;
-      else print_reduce_report(report);
+      if (a->json)
+        std::cout << report.dump() << std::endl;
+      else
+        print_reduce_report(report);
       return int(kExitOk);
     });
   };

@@ -1,7 +1,6 @@
 // modalab servo SPEC.json: the servo-joint evaluation (journal note 2), in this process or
 // by modalab-servod (--remote). Both give the same `servo` JSON; tables and plots are
 // rendered from it.
-#include <numbers>
 #include <spdlog/spdlog.h>
 
 #include <cmath>
@@ -10,16 +9,17 @@
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <sstream>
 
 #include "clients/modalab/commands.h"
 #include "core/io/text_file.h"
+#include "core/modal/test_file.h"
 #include "services/common/dds.h"
 #include "services/common/plot.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
 #include "services/servod/servo_service.h"
-#include "core/modal/test_file.h"
 
 namespace modalab::clients {
 using nlohmann::json;
@@ -46,8 +46,10 @@ void print_eigenvalues(const json& list, const char* indent) {
 // Rise, overshoot and settling per output of a closed-loop step (`info_key` in "step").
 void print_step_table(const json& s, const char* info_key, const std::string& title) {
   std::printf("\n%s of input (", title.c_str());
-  for (size_t i = 0; i < s["input"].size(); ++i) std::printf(i ? ", %g" : "%g", s["input"][i].get<double>());
-  std::printf(")\n  %-8s %14s %10s %12s %11s\n", "OUTPUT", "STEADY STATE", "RISE s", "OVERSHOOT %", "SETTLING s");
+  for (size_t i = 0; i < s["input"].size(); ++i)
+    std::printf(i ? ", %g" : "%g", s["input"][i].get<double>());
+  std::printf(")\n  %-8s %14s %10s %12s %11s\n", "OUTPUT", "STEADY STATE", "RISE s", "OVERSHOOT %",
+              "SETTLING s");
   for (size_t k = 0; k < s["outputs"].size(); ++k) {
     const json& i = s[info_key][k];
     const std::string name = s["outputs"][k];
@@ -56,8 +58,9 @@ void print_step_table(const json& s, const char* info_key, const std::string& ti
       continue;
     }
     auto num = [](const json& v) { return v.is_null() ? NAN : v.get<double>(); };
-    std::printf("  %-8s %14.6g %10.4f %12.2f %11.4f\n", name.c_str(), i["steady_state"].get<double>(),
-                num(i["rise_time_s"]), i["overshoot_percent"].get<double>(), num(i["settling_time_s"]));
+    std::printf("  %-8s %14.6g %10.4f %12.2f %11.4f\n", name.c_str(),
+                i["steady_state"].get<double>(), num(i["rise_time_s"]),
+                i["overshoot_percent"].get<double>(), num(i["settling_time_s"]));
   }
 }
 
@@ -69,8 +72,9 @@ void print_servo_report(const json& r) {
   std::printf("\nOpen-loop eigenvalues, 1/s (conjugates once)\n");
   print_eigenvalues(r["eigenvalues"], "  ");
   const size_t n = r["eigenvalues"].size();
-  std::printf("\nControllable: %s (%d of %zu states)\n", r["controllable"].get<bool>() ? "yes" : "no",
-              r["controllable_dimension"].get<int>(), n);
+  std::printf("\nControllable: %s (%d of %zu states)\n",
+              r["controllable"].get<bool>() ? "yes" : "no", r["controllable_dimension"].get<int>(),
+              n);
   std::printf("\nObservability by measured outputs\n  %-28s %s\n", "OUTPUTS", "OBSERVABLE STATES");
   for (const auto& o : r["observability"]) {
     std::string names;
@@ -79,7 +83,8 @@ void print_servo_report(const json& r) {
   }
   if (r.contains("lqr")) {
     const json& l = r["lqr"];
-    std::printf("\nLQR, Riccati residual %.1e\n  gain K (u = -K x):\n", l["residual"].get<double>());
+    std::printf("\nLQR, Riccati residual %.1e\n  gain K (u = -K x):\n",
+                l["residual"].get<double>());
     for (const auto& row : l["gain"]) {
       std::printf("   ");
       for (const auto& v : row) std::printf(" %11.4g", v.get<double>());
@@ -93,8 +98,10 @@ void print_servo_report(const json& r) {
     const json& k = r["kalman"];
     std::string names;
     for (const auto& x : k["outputs"]) names += (names.empty() ? "" : ", ") + x.get<std::string>();
-    std::printf("\nKalman observer from %s, Riccati residual %.1e\n  observer eigenvalues (A - L C), 1/s:\n",
-                names.c_str(), k["residual"].get<double>());
+    std::printf(
+        "\nKalman observer from %s, Riccati residual %.1e\n  observer eigenvalues (A - L C), "
+        "1/s:\n",
+        names.c_str(), k["residual"].get<double>());
     print_eigenvalues(k["observer_eigenvalues"], "    ");
     if (r.contains("lqg")) {
       std::printf("  LQG closed loop (u = -K x_hat): the LQR eigenvalues and the observer's\n");
@@ -115,8 +122,10 @@ void write_servo_plots(const json& r, const std::string& dir) {
     const bool closed = std::string(which) == "closed_loop";
     for (size_t k = 0; k < s["outputs"].size(); ++k) {
       Panel p;
-      p.title = std::string(closed ? "LQR closed loop: " : "open loop: ") + s["outputs"][k].get<std::string>();
-      p.series.push_back({t, s[which][k].get<std::vector<double>>(), closed ? "LQR" : "", closed ? 3 : 0});
+      p.title = std::string(closed ? "LQR closed loop: " : "open loop: ") +
+                s["outputs"][k].get<std::string>();
+      p.series.push_back(
+          {t, s[which][k].get<std::vector<double>>(), closed ? "LQR" : "", closed ? 3 : 0});
       if (closed && s.contains("lqg")) {
         p.title = "closed loop: " + s["outputs"][k].get<std::string>();
         p.series.push_back({t, s["lqg"][k].get<std::vector<double>>(), "LQG (observer)", 1});
@@ -198,8 +207,8 @@ void print_identification_report(const json& r) {
                 g["innovation_rms"].get<double>(), g["unit"].get<std::string>().c_str(),
                 g["noise_std"].get<double>());
   std::printf("\n  %s after %d iterations in %d rounds, %.2f s; innovation autocorrelation %.3f\n",
-              s["converged"].get<bool>() ? "converged" : "NOT converged", s["iterations"].get<int>(),
-              s["rounds"].get<int>(), s["seconds"].get<double>(),
+              s["converged"].get<bool>() ? "converged" : "NOT converged",
+              s["iterations"].get<int>(), s["rounds"].get<int>(), s["seconds"].get<double>(),
               s["innovation_autocorrelation"].get<double>());
   for (const auto& w : r["warnings"]) std::printf("  warning: %s\n", w.get<std::string>().c_str());
   if (r.contains("result_id"))
@@ -224,12 +233,16 @@ void add_servo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
     double timeout = 30;
   };
   auto a = std::make_shared<Args>();
-  sub->add_option("SOURCE", a->spec, "servo spec JSON file, run:ID, or a joint test file (.uff/.csv)")->required();
+  sub->add_option("SOURCE", a->spec,
+                  "servo spec JSON file, run:ID, or a joint test file (.uff/.csv)")
+      ->required();
   sub->add_flag("--json", a->json, "one JSON document on stdout");
   sub->add_option("--plot", a->plot, "write step-response and eigenvalue PNGs into DIR (specs)");
-  sub->add_flag("--remote", a->remote, "ask modalab-servod instead of analysing here (specs; run:ID always is)");
+  sub->add_flag("--remote", a->remote,
+                "ask modalab-servod instead of analysing here (specs; run:ID always is)");
   sub->add_flag("--encoders", a->encoders, "identification: use the encoder angles as outputs too");
-  sub->add_option("--timeout", a->timeout, "seconds to wait for modalab-servod")->capture_default_str();
+  sub->add_option("--timeout", a->timeout, "seconds to wait for modalab-servod")
+      ->capture_default_str();
   fn = [&f, a] {
     return guarded([&] {
       const std::string& source = a->spec;
@@ -237,7 +250,8 @@ void add_servo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
       const std::string ext = std::filesystem::path(source).extension().string();
       const bool test_file = ext == ".uff" || ext == ".unv" || ext == ".uff58" || ext == ".csv";
       auto ask_service = [&](const std::string& kind, const std::string& body) {
-        return call_service(f, "servo", "servo service (modalab-servod)", kind, body, a->timeout, !a->json);
+        return call_service(f, "servo", "servo service (modalab-servod)", kind, body, a->timeout,
+                            !a->json);
       };
       if (run || test_file) {
         json body = {{"use_encoders", a->encoders}};
@@ -247,11 +261,14 @@ void add_servo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
           report = json::parse(ask_service("identify", body.dump()));
         } else {
           const core::io::TimeHistory th =
-              core::modal::load_test_file(source, {core::modal::TestFile::Kind::kTimeHistory}).time_history;
+              core::modal::load_test_file(source, {core::modal::TestFile::Kind::kTimeHistory})
+                  .time_history;
           report = identify_joint_json(th, source, body);
         }
-        if (a->json) std::cout << report.dump() << std::endl;
-        else print_identification_report(report);
+        if (a->json)
+          std::cout << report.dump() << std::endl;
+        else
+          print_identification_report(report);
         return int(kExitOk);
       }
       const std::string spec = core::io::read_text_file(source, "the servo spec");
@@ -259,8 +276,10 @@ void add_servo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
           a->remote ? ask_service("analyse", spec) : analyse_servo_spec(spec, source);
       const json report = json::parse(result);
       if (!a->plot.empty()) write_servo_plots(report, a->plot);
-      if (a->json) std::cout << report.dump() << std::endl;
-      else print_servo_report(report);
+      if (a->json)
+        std::cout << report.dump() << std::endl;
+      else
+        print_servo_report(report);
       return int(kExitOk);
     });
   };

@@ -1,7 +1,6 @@
 // modalab synth SPEC.json: component mode synthesis (journal note 1), in this process or by
 // modalab-synthd (--remote). Both give the same `synth` JSON; the comparison table and the
 // plots are rendered from it.
-#include <numbers>
 #include <spdlog/spdlog.h>
 
 #include <Eigen/Dense>
@@ -13,15 +12,16 @@
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <sstream>
 
 #include "clients/modalab/commands.h"
 #include "core/io/text_file.h"
+#include "core/synthesis/spec_synthesis.h"
 #include "services/common/dds.h"
 #include "services/common/plot.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
-#include "core/synthesis/spec_synthesis.h"
 
 namespace modalab::clients {
 using nlohmann::json;
@@ -40,14 +40,18 @@ void print_synth_report(const json& r) {
     for (const auto& c : r["components"]) {
       std::printf("  %-8s %-11s %2d elastic + %d rigid modes, %d measured DOFs\n",
                   c["name"].get<std::string>().c_str(), c["boundary"].get<std::string>().c_str(),
-                  c["elastic_modes"].get<int>(), c["rigid_modes"].get<int>(), c.value("measured_dofs", 0));
+                  c["elastic_modes"].get<int>(), c["rigid_modes"].get<int>(),
+                  c.value("measured_dofs", 0));
       for (const auto& f : c["fits"])
-        std::printf("           joint %-6s end %s: order %d (x^%d, y^%d); condition %.3g, worst residual %.2f %%\n"
-                    "             (%s)\n",
-                    f["joint"].get<std::string>().c_str(), f["end"].get<std::string>().c_str(),
-                    f["order"].get<int>(), f.value("degree_x", f["order"].get<int>()),
-                    f.value("degree_y", f["order"].get<int>()), f["condition_number"].get<double>(),
-                    100 * f["max_relative_residual"].get<double>(), f["order_reason"].get<std::string>().c_str());
+        std::printf(
+            "           joint %-6s end %s: order %d (x^%d, y^%d); condition %.3g, worst residual "
+            "%.2f %%\n"
+            "             (%s)\n",
+            f["joint"].get<std::string>().c_str(), f["end"].get<std::string>().c_str(),
+            f["order"].get<int>(), f.value("degree_x", f["order"].get<int>()),
+            f.value("degree_y", f["order"].get<int>()), f["condition_number"].get<double>(),
+            100 * f["max_relative_residual"].get<double>(),
+            f["order_reason"].get<std::string>().c_str());
       if (c.contains("residual_flexibility"))
         std::printf("           residual flexibility (%s): up to %.3g m/N, %.3g rad/(N·m)%s\n",
                     c["residual_flexibility"].value("source", std::string()).c_str(),
@@ -58,20 +62,22 @@ void print_synth_report(const json& r) {
   }
   if (r.contains("identification")) {
     const json& id = r["identification"];
-    std::printf("\nJoint stiffness identified from the test (%s after %d iterations; cost %.4g -> %.4g; "
-                "Jacobian condition %.3g):\n",
-                id["converged"].get<bool>() ? "converged" : "NOT converged", id["iterations"].get<int>(),
-                num(id["initial_cost"]), num(id["final_cost"]), num(id["jacobian_condition"]));
+    std::printf(
+        "\nJoint stiffness identified from the test (%s after %d iterations; cost %.4g -> %.4g; "
+        "Jacobian condition %.3g):\n",
+        id["converged"].get<bool>() ? "converged" : "NOT converged", id["iterations"].get<int>(),
+        num(id["initial_cost"]), num(id["final_cost"]), num(id["jacobian_condition"]));
     std::printf("  %-28s %12s %12s %9s\n", "PARAMETER", "FACTOR", "1-SIGMA", "SIGMA %");
     for (const auto& p : id["parameters"])
-      std::printf("  %-28s %12.5g %12.3g %9.2f\n", p["label"].get<std::string>().c_str(), num(p["factor"]),
-                  num(p["factor_std"]), 100 * num(p["relative_std"]));
+      std::printf("  %-28s %12.5g %12.3g %9.2f\n", p["label"].get<std::string>().c_str(),
+                  num(p["factor"]), num(p["factor_std"]), 100 * num(p["relative_std"]));
     for (const auto& j : id["joints"]) {
       std::printf("  joint %-6s", j["name"].get<std::string>().c_str());
       int changed = 0;
       for (auto it = j["identified"].begin(); it != j["identified"].end(); ++it)
         if (num(j["given"][it.key()]) != num(it.value())) {
-          std::printf("  %s %.5g (given %.5g)", it.key().c_str(), num(it.value()), num(j["given"][it.key()]));
+          std::printf("  %s %.5g (given %.5g)", it.key().c_str(), num(it.value()),
+                      num(j["given"][it.key()]));
           ++changed;
         }
       std::printf("%s\n", changed ? "" : "  unchanged");
@@ -80,22 +86,27 @@ void print_synth_report(const json& r) {
     auto worst_error = [](const json& rows) {
       double w = 0;
       for (const auto& c : rows)
-        if (c["error_percent"].is_number()) w = std::max(w, std::abs(c["error_percent"].get<double>()));
+        if (c["error_percent"].is_number())
+          w = std::max(w, std::abs(c["error_percent"].get<double>()));
       return w;
     };
     if (r.contains("comparison"))
-      std::printf("  worst frequency error of the paired test modes: %.2f %% at the given joints, "
-                  "%.2f %% at the identified ones\n",
-                  worst_error(id["initial_comparison"]), worst_error(r["comparison"]));
-    for (const auto& w : id["warnings"]) std::printf("  warning: %s\n", w.get<std::string>().c_str());
+      std::printf(
+          "  worst frequency error of the paired test modes: %.2f %% at the given joints, "
+          "%.2f %% at the identified ones\n",
+          worst_error(id["initial_comparison"]), worst_error(r["comparison"]));
+    for (const auto& w : id["warnings"])
+      std::printf("  warning: %s\n", w.get<std::string>().c_str());
     std::printf("  The comparison below is at the identified joints.\n");
   }
   if (r.contains("comparison")) {
-    std::printf("\nSynthesis against the test %s (pairs by MAC):\n", r.value("test", std::string()).c_str());
+    std::printf("\nSynthesis against the test %s (pairs by MAC):\n",
+                r.value("test", std::string()).c_str());
     // With a residual flexibility applied the rows also say what it did (uncorrected_*).
-    const bool corrected = !r["comparison"].empty() && r["comparison"][0].contains("uncorrected_error_percent");
-    std::printf("  %4s  %-18s %12s %10s %9s %6s%s\n", "MODE", "NAME", "SYNTHESIS Hz", "TEST Hz", "ERROR %", "MAC",
-                corrected ? "   WITHOUT RESIDUAL: Hz  ERROR %" : "");
+    const bool corrected =
+        !r["comparison"].empty() && r["comparison"][0].contains("uncorrected_error_percent");
+    std::printf("  %4s  %-18s %12s %10s %9s %6s%s\n", "MODE", "NAME", "SYNTHESIS Hz", "TEST Hz",
+                "ERROR %", "MAC", corrected ? "   WITHOUT RESIDUAL: Hz  ERROR %" : "");
     for (const auto& c : r["comparison"]) {
       const std::string name = c.value("name", std::string());
       std::string extra;
@@ -107,11 +118,12 @@ void print_synth_report(const json& r) {
       }
       if (c["synthesis_hz"].is_null())
         std::printf("  %4d  %-18s %12s %10.3f %9s %6.3f  (no synthesized mode pairs)\n",
-                    c["test_mode"].get<int>(), name.c_str(), "-", num(c["test_hz"]), "-", num(c["mac"]));
+                    c["test_mode"].get<int>(), name.c_str(), "-", num(c["test_hz"]), "-",
+                    num(c["mac"]));
       else
-        std::printf("  %4d  %-18s %12.3f %10.3f %+9.2f %6.3f%s\n", c["test_mode"].get<int>(), name.c_str(),
-                    num(c["synthesis_hz"]), num(c["test_hz"]), num(c["error_percent"]), num(c["mac"]),
-                    extra.c_str());
+        std::printf("  %4d  %-18s %12.3f %10.3f %+9.2f %6.3f%s\n", c["test_mode"].get<int>(),
+                    name.c_str(), num(c["synthesis_hz"]), num(c["test_hz"]),
+                    num(c["error_percent"]), num(c["mac"]), extra.c_str());
     }
   } else {
     std::printf("\nSynthesized modes (the spec names no test):\n  %4s %12s\n", "MODE", "Hz");
@@ -120,16 +132,20 @@ void print_synth_report(const json& r) {
   }
   if (r.contains("fbs")) {
     const json& fb = r["fbs"];
-    std::printf("\nLM-FBS of the components' FRFs (from their modes): %d lines, %.3f to %.3f Hz, "
-                "condition up to %.3g\n",
-                fb.value("lines", 0), num(fb["band_hz"][0]), num(fb["band_hz"][1]), num(fb["max_condition"]));
+    std::printf(
+        "\nLM-FBS of the components' FRFs (from their modes): %d lines, %.3f to %.3f Hz, "
+        "condition up to %.3g\n",
+        fb.value("lines", 0), num(fb["band_hz"][0]), num(fb["band_hz"][1]),
+        num(fb["max_condition"]));
     if (r.contains("comparison")) {
-      std::printf("  %4s  %-18s %12s %10s %10s %9s\n", "MODE", "NAME", "SYNTHESIS Hz", "FBS Hz", "TEST Hz", "FBS ERR %");
+      std::printf("  %4s  %-18s %12s %10s %10s %9s\n", "MODE", "NAME", "SYNTHESIS Hz", "FBS Hz",
+                  "TEST Hz", "FBS ERR %");
       for (const auto& c : r["comparison"]) {
         if (c["synthesis_hz"].is_null() || !c.contains("fbs_hz") || c["fbs_hz"].is_null()) continue;
         std::printf("  %4d  %-18s %12.3f %10.3f %10.3f %+9.2f\n", c["test_mode"].get<int>(),
-                    c.value("name", std::string()).c_str(), num(c["synthesis_hz"]), num(c["fbs_hz"]),
-                    num(c["test_hz"]), 100 * (num(c["fbs_hz"]) - num(c["test_hz"])) / num(c["test_hz"]));
+                    c.value("name", std::string()).c_str(), num(c["synthesis_hz"]),
+                    num(c["fbs_hz"]), num(c["test_hz"]),
+                    100 * (num(c["fbs_hz"]) - num(c["test_hz"])) / num(c["test_hz"]));
       }
     } else {
       std::printf("  peaks (Hz):");
@@ -215,8 +231,10 @@ std::vector<Panel> mode_panels(const json& r, const std::vector<int>& which,
     panels.push_back(panel);
   }
   if (!panels.empty())
-    panels.back().xlabel = std::string(1, axis[along]) + " of the measured node, m (each line a row of nodes "
-                           "at equal " + axis[across] + ", per component)";
+    panels.back().xlabel = std::string(1, axis[along]) +
+                           " of the measured node, m (each line a row of nodes "
+                           "at equal " +
+                           axis[across] + ", per component)";
   return panels;
 }
 
@@ -240,7 +258,8 @@ std::vector<Panel> trace_line_panels(const json& r, const std::vector<int>& whic
   int order[3] = {0, 1, 2};
   std::sort(order, order + 3, [&](int a, int b) { return ext(a) > ext(b); });
   const int right = order[0], depth = order[1], up = order[2];
-  const double c30 = 0.5 * std::cos(std::numbers::pi / 6), s30 = 0.5 * std::sin(std::numbers::pi / 6);
+  const double c30 = 0.5 * std::cos(std::numbers::pi / 6),
+               s30 = 0.5 * std::sin(std::numbers::pi / 6);
   auto project = [&](const Eigen::Vector3d& x) {
     return std::pair<double, double>{x(right) + c30 * x(depth), x(up) + s30 * x(depth)};
   };
@@ -274,9 +293,11 @@ std::vector<Panel> trace_line_panels(const json& r, const std::vector<int>& whic
       rest.color = 7;
       moved.color = colour[comp];
       for (const auto& pt : t["points"]) {
-        const Eigen::Vector3d x(pt["x"].get<double>(), pt["y"].get<double>(), pt["z"].get<double>());
+        const Eigen::Vector3d x(pt["x"].get<double>(), pt["y"].get<double>(),
+                                pt["z"].get<double>());
         const auto it = disp.find({comp, pt["node"].get<int>()});
-        const Eigen::Vector3d u = it == disp.end() ? Eigen::Vector3d::Zero() : Eigen::Vector3d(scale * it->second);
+        const Eigen::Vector3d u =
+            it == disp.end() ? Eigen::Vector3d::Zero() : Eigen::Vector3d(scale * it->second);
         const auto [x0, y0] = project(x);
         const auto [x1, y1] = project(x + u);
         rest.x.push_back(x0);
@@ -304,8 +325,10 @@ void write_synth_plots(const json& r, const std::string& dir) {
   // The comparison table as a picture: frequencies, error and MAC per test mode.
   std::vector<Panel> panels;
   if (r.contains("comparison")) {
-    Series test{{}, {}, "test", 0, true, Marker::kCircle}, synth{{}, {}, "synthesis", 3, true, Marker::kCross};
-    Series err{{}, {}, "error %", 3, true, Marker::kSquare}, mac{{}, {}, "MAC", 2, true, Marker::kSquare};
+    Series test{{}, {}, "test", 0, true, Marker::kCircle},
+        synth{{}, {}, "synthesis", 3, true, Marker::kCross};
+    Series err{{}, {}, "error %", 3, true, Marker::kSquare},
+        mac{{}, {}, "MAC", 2, true, Marker::kSquare};
     for (const auto& c : r["comparison"]) {
       const double m = c["test_mode"].get<int>();
       test.x.push_back(m);
@@ -350,8 +373,8 @@ void write_synth_plots(const json& r, const std::string& dir) {
       std::snprintf(buf, sizeof buf, "S%zu %.2f", k + 1, mm["synthesis_hz"][k].get<double>());
       cols.push_back(buf);
     }
-    write_matrix_png(dir + "/synth-mac.png", mm["values"].get<std::vector<std::vector<double>>>(), rows, cols,
-                     "MAC: test modes vs synthesized modes (Hz)", "test", "synthesis");
+    write_matrix_png(dir + "/synth-mac.png", mm["values"].get<std::vector<std::vector<double>>>(),
+                     rows, cols, "MAC: test modes vs synthesized modes (Hz)", "test", "synthesis");
   }
 
   // Mode shapes: the paired modes in test order, else the first eight.
@@ -364,19 +387,21 @@ void write_synth_plots(const json& r, const std::string& dir) {
       const int k = c["synthesis_mode"].get<int>() - 1;
       which.push_back(k);
       std::snprintf(buf, sizeof buf, "synthesis mode %d, %.3f Hz: test %s %.3f Hz, MAC %.3f", k + 1,
-                    num(c["synthesis_hz"]), c.value("name", std::string()).c_str(), num(c["test_hz"]),
-                    num(c["mac"]));
+                    num(c["synthesis_hz"]), c.value("name", std::string()).c_str(),
+                    num(c["test_hz"]), num(c["mac"]));
       titles.push_back(buf);
     }
   } else {
     for (int k = 0; k < std::min<int>(8, int(r["modes"].size())); ++k) {
       which.push_back(k);
-      std::snprintf(buf, sizeof buf, "synthesis mode %d, %.3f Hz", k + 1, r["modes"][k]["frequency_hz"].get<double>());
+      std::snprintf(buf, sizeof buf, "synthesis mode %d, %.3f Hz", k + 1,
+                    r["modes"][k]["frequency_hz"].get<double>());
       titles.push_back(buf);
     }
   }
   if (r.contains("geometry")) {
-    auto figure = [&](const std::vector<Panel>& panels, const char* file, const char* title, int height) {
+    auto figure = [&](const std::vector<Panel>& panels, const char* file, const char* title,
+                      int height) {
       if (panels.empty()) return;
       FigureOptions o;
       o.title = title;
@@ -386,7 +411,8 @@ void write_synth_plots(const json& r, const std::string& dir) {
     figure(mode_panels(r, which, titles), "synth-modes.png",
            "synthesized mode shapes at the measured nodes (M-normalised, measured axis)", 180);
     figure(trace_line_panels(r, which, titles), "synth-geometry.png",
-           "synthesized mode shapes on the geometry's trace lines (oblique view, exaggerated)", 260);
+           "synthesized mode shapes on the geometry's trace lines (oblique view, exaggerated)",
+           260);
   }
 }
 
@@ -406,16 +432,19 @@ void add_synth_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
     double timeout = 60;
   };
   auto a = std::make_shared<Args>();
-  sub->add_option("SPEC", a->spec, "synthesis spec JSON file (its UFF file names relative to its folder)")
+  sub->add_option("SPEC", a->spec,
+                  "synthesis spec JSON file (its UFF file names relative to its folder)")
       ->required();
   sub->add_flag("--json", a->json, "one JSON document on stdout");
   sub->add_option("--plot", a->plot,
-                  "write synth-comparison.png, synth-mac.png, synth-modes.png and (with trace lines) synth-geometry.png into DIR");
+                  "write synth-comparison.png, synth-mac.png, synth-modes.png and (with trace "
+                  "lines) synth-geometry.png into DIR");
   sub->add_flag("--remote", a->remote, "ask modalab-synthd instead of synthesizing here");
   sub->add_flag("--fbs", a->fbs,
                 "also couple the components' FRFs (synthesised from their modes) by LM-FBS and "
                 "compare the peaks (docs/synthesis.md)");
-  sub->add_option("--timeout", a->timeout, "seconds of silence from modalab-synthd")->capture_default_str();
+  sub->add_option("--timeout", a->timeout, "seconds of silence from modalab-synthd")
+      ->capture_default_str();
   fn = [&f, a] {
     return guarded([&] {
       const std::string spec_text = core::io::read_text_file(a->spec, "the synthesis spec");
@@ -427,14 +456,15 @@ void add_synth_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
         const json spec = json::parse(spec_text, nullptr, false);
         if (spec.is_discarded() || !spec.is_object())
           throw std::invalid_argument(a->spec + ": the spec is not a JSON object");
-        const json body{{"spec", spec}, {"base_dir", base.string()}, {"where", a->spec}, {"fbs", a->fbs}};
-        report = json::parse(call_service(f, "synth", "synthesis service (modalab-synthd)", "synth", body.dump(),
-                                          a->timeout, !a->json));
+        const json body{
+            {"spec", spec}, {"base_dir", base.string()}, {"where", a->spec}, {"fbs", a->fbs}};
+        report = json::parse(call_service(f, "synth", "synthesis service (modalab-synthd)", "synth",
+                                          body.dump(), a->timeout, !a->json));
       } else {
         core::synthesis::SpecSynthesisOptions options;
         options.fbs = a->fbs;
-        report = core::synthesis::spec_synthesis_json(
-            core::synthesis::synthesize_spec_text(spec_text, base, a->spec, options, [&](float fr, const std::string& s) {
+        report = core::synthesis::spec_synthesis_json(core::synthesis::synthesize_spec_text(
+            spec_text, base, a->spec, options, [&](float fr, const std::string& s) {
               if (!a->json) spdlog::info("{:3.0f} % {}", 100 * fr, s);
             }));
       }

@@ -26,62 +26,94 @@ namespace dds = eprosima::fastdds::dds;
 namespace {
 
 json to_json(const msg::RunSpec& m) {
-  return {{"run_id", m.run_id()}, {"rig", m.rig()}, {"component", m.component_name()},
-          {"test_kind", m.test_kind()}, {"source", m.source()}, {"description", m.description()},
-          {"start_time_ns", m.start_time_ns()}, {"channel_count", m.channel_count()}};
+  return {{"run_id", m.run_id()},
+          {"rig", m.rig()},
+          {"component", m.component_name()},
+          {"test_kind", m.test_kind()},
+          {"source", m.source()},
+          {"description", m.description()},
+          {"start_time_ns", m.start_time_ns()},
+          {"channel_count", m.channel_count()}};
 }
 json to_json(const msg::ChannelSpec& m) {
-  return {{"run_id", m.run_id()}, {"index", m.index()}, {"name", m.name()},
+  return {{"run_id", m.run_id()},
+          {"index", m.index()},
+          {"name", m.name()},
           {"kind", core::data::to_string(static_cast<core::data::ChannelKind>(m.kind()))},
-          {"node", m.node()}, {"direction", core::data::direction_to_string(m.direction())},
-          {"unit", m.unit()}, {"sensitivity", m.sensitivity()},
-          {"sample_rate_hz", m.sample_rate_hz()}, {"counts_per_rev", m.counts_per_rev()}};
+          {"node", m.node()},
+          {"direction", core::data::direction_to_string(m.direction())},
+          {"unit", m.unit()},
+          {"sensitivity", m.sensitivity()},
+          {"sample_rate_hz", m.sample_rate_hz()},
+          {"counts_per_rev", m.counts_per_rev()}};
 }
 bool g_with_samples = false;
 json to_json(const msg::SampleBlock& m) {
-  json j{{"run_id", m.run_id()}, {"source", m.source()}, {"sequence", m.sequence_number()},
-         {"first_sample", m.first_sample()}, {"channel_count", m.channel_count()},
-         {"sample_count", m.sample_count()}, {"sample_rate_hz", m.sample_rate_hz()},
+  json j{{"run_id", m.run_id()},
+         {"source", m.source()},
+         {"sequence", m.sequence_number()},
+         {"first_sample", m.first_sample()},
+         {"channel_count", m.channel_count()},
+         {"sample_count", m.sample_count()},
+         {"sample_rate_hz", m.sample_rate_hz()},
          {"latency_ms", m.sent_time_ns() ? double(now_ns() - m.sent_time_ns()) / 1e6 : 0.0}};
   if (g_with_samples) j["samples"] = m.samples();
   return j;
 }
 const char* ack_status(msg::AckStatus s) {
   switch (s) {
-    case msg::ACK_OK: return "ok";
-    case msg::ACK_REJECTED: return "rejected";
-    case msg::ACK_UNKNOWN_RUN: return "unknown_run";
-    case msg::ACK_STORE_ERROR: return "store_error";
+    case msg::ACK_OK:
+      return "ok";
+    case msg::ACK_REJECTED:
+      return "rejected";
+    case msg::ACK_UNKNOWN_RUN:
+      return "unknown_run";
+    case msg::ACK_STORE_ERROR:
+      return "store_error";
   }
   return "?";
 }
 json to_json(const msg::IngestAck& m) {
-  return {{"run_id", m.run_id()}, {"source", m.source()}, {"stored_through", m.stored_through()},
-          {"blocks_stored", m.blocks_stored()}, {"duplicates", m.duplicates()},
-          {"status", ack_status(m.status())}, {"rejected_sequence", m.rejected_sequence()},
-          {"message", m.message()}, {"ingest_id", m.ingest_id()}};
+  return {{"run_id", m.run_id()},
+          {"source", m.source()},
+          {"stored_through", m.stored_through()},
+          {"blocks_stored", m.blocks_stored()},
+          {"duplicates", m.duplicates()},
+          {"status", ack_status(m.status())},
+          {"rejected_sequence", m.rejected_sequence()},
+          {"message", m.message()},
+          {"ingest_id", m.ingest_id()}};
 }
 json parse_or_text(const std::string& s) {
   json j = json::parse(s, nullptr, false);
   return j.is_discarded() ? json(s) : j;
 }
 json to_json(const msg::ServiceStatus& m) {
-  return {{"instance", m.instance()}, {"name", m.name()}, {"role", m.role()},
-          {"version", m.version()}, {"host", m.host()}, {"pid", m.pid()}, {"state", m.state()},
-          {"uptime_ms", m.uptime_ms()}, {"detail", parse_or_text(m.detail())}};
+  return {{"instance", m.instance()},
+          {"name", m.name()},
+          {"role", m.role()},
+          {"version", m.version()},
+          {"host", m.host()},
+          {"pid", m.pid()},
+          {"state", m.state()},
+          {"uptime_ms", m.uptime_ms()},
+          {"detail", parse_or_text(m.detail())}};
 }
 json to_json(const msg::Request& m) {
-  return {{"request_id", m.request_id()}, {"client_id", m.client_id()}, {"kind", m.kind()},
+  return {{"request_id", m.request_id()},
+          {"client_id", m.client_id()},
+          {"kind", m.kind()},
           {"body", parse_or_text(m.body_json())}};
 }
 json to_json(const msg::Progress& m) {
   return {{"request_id", m.request_id()}, {"client_id", m.client_id()}, {"service", m.service()},
-          {"fraction", m.fraction()}, {"stage", m.stage()}, {"message", m.message()}};
+          {"fraction", m.fraction()},     {"stage", m.stage()},         {"message", m.message()}};
 }
 json to_json(const msg::Reply& m) {
-  return {{"request_id", m.request_id()}, {"client_id", m.client_id()}, {"service", m.service()},
-          {"status", to_string(m.status())}, {"message", m.message()},
-          {"result", parse_or_text(m.result_json())}, {"data_chunks", m.data_chunks()}};
+  return {{"request_id", m.request_id()},  {"client_id", m.client_id()},
+          {"service", m.service()},        {"status", to_string(m.status())},
+          {"message", m.message()},        {"result", parse_or_text(m.result_json())},
+          {"data_chunks", m.data_chunks()}};
 }
 json to_json(const msg::DataChunk& m) {
   json j = to_json(m.block());
@@ -110,7 +142,8 @@ int echo_topic(Participant& p, const std::string& name, const std::string& profi
   T m;
   dds::SampleInfo info;
   int seen = 0;
-  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(int64_t(seconds * 1000));
+  const auto end =
+      std::chrono::steady_clock::now() + std::chrono::milliseconds(int64_t(seconds * 1000));
   while (!stop_requested() && (count <= 0 || seen < count)) {
     if (seconds > 0 && std::chrono::steady_clock::now() > end) break;
     if (r->take_next_sample(&m, &info) != ReturnCode_t::RETCODE_OK) {
@@ -152,18 +185,36 @@ void add_echo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       g_with_samples = a->samples;
       Participant p(dds_options(f));
       const std::string full = "modalab/" + t;
-      if (t == "runs") return echo_topic<msg::RunSpecPubSubType, msg::RunSpec>(p, full, "state_reader", a->count, a->json, a->seconds);
-      if (t == "channels") return echo_topic<msg::ChannelSpecPubSubType, msg::ChannelSpec>(p, full, "state_reader", a->count, a->json, a->seconds);
-      if (t == "samples") return echo_topic<msg::SampleBlockPubSubType, msg::SampleBlock>(p, full, "samples_reader", a->count, a->json, a->seconds);
-      if (t == "acks") return echo_topic<msg::IngestAckPubSubType, msg::IngestAck>(p, full, "state_reader", a->count, a->json, a->seconds);
-      if (t == "status") return echo_topic<msg::ServiceStatusPubSubType, msg::ServiceStatus>(p, full, "state_reader", a->count, a->json, a->seconds);
+      if (t == "runs")
+        return echo_topic<msg::RunSpecPubSubType, msg::RunSpec>(p, full, "state_reader", a->count,
+                                                                a->json, a->seconds);
+      if (t == "channels")
+        return echo_topic<msg::ChannelSpecPubSubType, msg::ChannelSpec>(
+            p, full, "state_reader", a->count, a->json, a->seconds);
+      if (t == "samples")
+        return echo_topic<msg::SampleBlockPubSubType, msg::SampleBlock>(
+            p, full, "samples_reader", a->count, a->json, a->seconds);
+      if (t == "acks")
+        return echo_topic<msg::IngestAckPubSubType, msg::IngestAck>(p, full, "state_reader",
+                                                                    a->count, a->json, a->seconds);
+      if (t == "status")
+        return echo_topic<msg::ServiceStatusPubSubType, msg::ServiceStatus>(
+            p, full, "state_reader", a->count, a->json, a->seconds);
       auto slash = t.find('/');
       if (slash != std::string::npos) {
         const std::string kind = t.substr(slash + 1);
-        if (kind == "request") return echo_topic<msg::RequestPubSubType, msg::Request>(p, full, "request_reader", a->count, a->json, a->seconds);
-        if (kind == "progress") return echo_topic<msg::ProgressPubSubType, msg::Progress>(p, full, "request_reader", a->count, a->json, a->seconds);
-        if (kind == "reply") return echo_topic<msg::ReplyPubSubType, msg::Reply>(p, full, "request_reader", a->count, a->json, a->seconds);
-        if (kind == "data") return echo_topic<msg::DataChunkPubSubType, msg::DataChunk>(p, full, "bulk_reader", a->count, a->json, a->seconds);
+        if (kind == "request")
+          return echo_topic<msg::RequestPubSubType, msg::Request>(p, full, "request_reader",
+                                                                  a->count, a->json, a->seconds);
+        if (kind == "progress")
+          return echo_topic<msg::ProgressPubSubType, msg::Progress>(p, full, "request_reader",
+                                                                    a->count, a->json, a->seconds);
+        if (kind == "reply")
+          return echo_topic<msg::ReplyPubSubType, msg::Reply>(p, full, "request_reader", a->count,
+                                                              a->json, a->seconds);
+        if (kind == "data")
+          return echo_topic<msg::DataChunkPubSubType, msg::DataChunk>(
+              p, full, "bulk_reader", a->count, a->json, a->seconds);
       }
       throw std::invalid_argument("unknown topic '" + a->topic +
                                   "': use runs, channels, samples, acks, status or "
@@ -173,7 +224,8 @@ void add_echo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
 }
 
 void add_status_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
-  sub = app.add_subcommand("status", "services and clients seen on the domain, with versions and hosts");
+  sub = app.add_subcommand("status",
+                           "services and clients seen on the domain, with versions and hosts");
   auto wait_s = std::make_shared<double>(2.5);
   auto json_out = std::make_shared<bool>(false);
   sub->add_option("--wait", *wait_s, "seconds to listen")->capture_default_str();
@@ -184,7 +236,8 @@ void add_status_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
       auto* r = p.reader(p.topic<msg::ServiceStatusPubSubType>(kStatusTopic), "state_reader");
       std::map<std::string, msg::ServiceStatus> seen;
       std::map<std::string, std::string> identity;  // by instance: the subject its handshake proved
-      const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(int64_t(*wait_s * 1000));
+      const auto end =
+          std::chrono::steady_clock::now() + std::chrono::milliseconds(int64_t(*wait_s * 1000));
       msg::ServiceStatus m;
       dds::SampleInfo info;
       while (std::chrono::steady_clock::now() < end && !stop_requested()) {
@@ -192,11 +245,13 @@ void add_status_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
           if (info.valid_data) {
             seen[m.instance()] = m;
             identity[m.instance()] = p.subject_of(info.publication_handle);
-          }
-          else if (info.instance_state != dds::ALIVE_INSTANCE_STATE) {
+          } else if (info.instance_state != dds::ALIVE_INSTANCE_STATE) {
             // disposed: the process said it stopped
             for (auto it = seen.begin(); it != seen.end(); ++it)
-              if (it->second.state() == "stopping") { seen.erase(it); break; }
+              if (it->second.state() == "stopping") {
+                seen.erase(it);
+                break;
+              }
           }
         }
         std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -214,8 +269,8 @@ void add_status_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
       }
       // Secured, a column with the certificate subject each process authenticated as.
       const bool secured = p.secured();
-      std::printf("%-18s %-8s %-9s %-8s %-16s %7s %9s  ", "NAME", "ROLE", "STATE", "VERSION", "HOST", "PID",
-                  "UPTIME s");
+      std::printf("%-18s %-8s %-9s %-8s %-16s %7s %9s  ", "NAME", "ROLE", "STATE", "VERSION",
+                  "HOST", "PID", "UPTIME s");
       if (secured) std::printf("%-26s ", "IDENTITY");
       std::printf("DETAIL\n");
       for (auto& [k, s] : seen) {

@@ -1,8 +1,8 @@
 // CARE by Newton-Kleinman through the inputs' n·m unknowns on a structure in modal
-// coordinates (solve_by_modal_newton says how), else by structure-preserving doubling (E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, "A
-// structure-preserving doubling algorithm for continuous-time algebraic Riccati equations",
-// Linear Algebra Appl. 396, 2005), whose description we follow: with A_γ = A − γI and
-// K = A_γᵀ + Q A_γ⁻¹ G, start from
+// coordinates (solve_by_modal_newton says how), else by structure-preserving doubling (E. K.-W.
+// Chu, H.-Y. Fan, W.-W. Lin, "A structure-preserving doubling algorithm for continuous-time
+// algebraic Riccati equations", Linear Algebra Appl. 396, 2005), whose description we follow: with
+// A_γ = A − γI and K = A_γᵀ + Q A_γ⁻¹ G, start from
 //   E₀ = I + 2γ K⁻ᵀ,  G₀ = 2γ A_γ⁻¹ G K⁻¹,  H₀ = 2γ K⁻¹ Q A_γ⁻¹,
 // and double: with W = I + G_k H_k,
 //   E_{k+1} = E_k W⁻¹ E_k,  G_{k+1} = G_k + E_k W⁻¹ G_k E_kᵀ,  H_{k+1} = H_k + E_kᵀ H_k W⁻¹ E_k;
@@ -67,8 +67,8 @@ Eigen::VectorXcd eigenvalues(Eigen::MatrixXd M) {
   const lapack_int n = lapack_int(M.rows());
   Eigen::VectorXd wr(n), wi(n);
   if (n == 0) return {};
-  lapack_int info = LAPACKE_dgeev(LAPACK_COL_MAJOR, 'N', 'N', n, M.data(), n, wr.data(),
-                                  wi.data(), nullptr, 1, nullptr, 1);
+  lapack_int info = LAPACKE_dgeev(LAPACK_COL_MAJOR, 'N', 'N', n, M.data(), n, wr.data(), wi.data(),
+                                  nullptr, 1, nullptr, 1);
   if (info != 0) throw std::runtime_error("LAPACK dgeev failed, info " + std::to_string(info));
   Eigen::VectorXcd e(n);
   for (lapack_int i = 0; i < n; ++i) e(i) = {wr(i), wi(i)};
@@ -93,7 +93,7 @@ class FrozenNewtonOperator {
     double scale = 1;
     const linalg::Matrix Y = linalg::solve_quasi_triangular_sylvester(
         T_, T_, Ct, +1, /*transA=*/true, /*transB=*/false, &scale);
-    const Eigen::MatrixXd Z = lu_wt_.solve(Y / scale);       // W⁻ᵀ Y
+    const Eigen::MatrixXd Z = lu_wt_.solve(Y / scale);            // W⁻ᵀ Y
     Eigen::MatrixXd D = lu_wt_.solve(Z.transpose()).transpose();  // W⁻ᵀ Y W⁻¹
     return (0.5 * (D + D.transpose())).eval();
   }
@@ -114,9 +114,9 @@ void gemm(bool ta, bool tb, double alpha, const Eigen::MatrixXd& a, const Eigen:
   const Eigen::Index n = tb ? b.rows() : b.cols();
   if (beta == 0) c.resize(m, n);
   if (m == 0 || n == 0) return;
-  cblas_dgemm(CblasColMajor, ta ? CblasTrans : CblasNoTrans, tb ? CblasTrans : CblasNoTrans,
-              int(m), int(n), int(k), alpha, a.data(), int(a.rows()), b.data(), int(b.rows()),
-              beta, c.data(), int(c.rows()));
+  cblas_dgemm(CblasColMajor, ta ? CblasTrans : CblasNoTrans, tb ? CblasTrans : CblasNoTrans, int(m),
+              int(n), int(k), alpha, a.data(), int(a.rows()), b.data(), int(b.rows()), beta,
+              c.data(), int(c.rows()));
 }
 
 // LU with partial pivoting (dgetrf) and its reciprocal 1-norm condition estimate (dgecon).
@@ -134,8 +134,8 @@ class DenseLu {
   // op(A)⁻¹·b.
   Eigen::MatrixXd solve(Eigen::MatrixXd b, bool transpose = false) const {
     const lapack_int n = lapack_int(lu_.rows());
-    if (LAPACKE_dgetrs(LAPACK_COL_MAJOR, transpose ? 'T' : 'N', n, lapack_int(b.cols()),
-                       lu_.data(), n, piv_.data(), b.data(), n) != 0)
+    if (LAPACKE_dgetrs(LAPACK_COL_MAJOR, transpose ? 'T' : 'N', n, lapack_int(b.cols()), lu_.data(),
+                       n, piv_.data(), b.data(), n) != 0)
       throw std::runtime_error("LAPACK dgetrs: invalid argument");
     return b;
   }
@@ -158,8 +158,8 @@ Eigen::MatrixXd structured_doubling(const Eigen::MatrixXd& A, const Eigen::Matri
     if (lu.rcond() > kEps) return false;
     std::ostringstream m;
     m.precision(3);
-    m << name << " is singular to working precision (rcond " << lu.rcond() << ", shift "
-      << gamma << ")";
+    m << name << " is singular to working precision (rcond " << lu.rcond() << ", shift " << gamma
+      << ")";
     failure = m.str();
     return true;
   };
@@ -170,22 +170,22 @@ Eigen::MatrixXd structured_doubling(const Eigen::MatrixXd& A, const Eigen::Matri
   gemm(false, false, 1.0, Q, AiG, 1.0, K);  // A_γᵀ + Q A_γ⁻¹ G
   const DenseLu lu_k(K);
   if (singular(lu_k, "the Cayley transform's K")) return {};
-  Eigen::MatrixXd E = I + 2 * gamma * lu_k.solve(I, true);                    // I + 2γ K⁻ᵀ
+  Eigen::MatrixXd E = I + 2 * gamma * lu_k.solve(I, true);  // I + 2γ K⁻ᵀ
   Eigen::MatrixXd Gk = 2 * gamma * lu_k.solve(AiG.transpose(), true).transpose();  // 2γ A_γ⁻¹G K⁻¹
-  Eigen::MatrixXd Hk = 2 * gamma * lu_k.solve(lu_a.solve(Q, true).transpose());    // 2γ K⁻¹ Q A_γ⁻¹
+  Eigen::MatrixXd Hk = 2 * gamma * lu_k.solve(lu_a.solve(Q, true).transpose());  // 2γ K⁻¹ Q A_γ⁻¹
   Eigen::MatrixXd W, Y1, Y2, T, En;
   for (steps = 1; steps <= max_steps; ++steps) {
     W = I;
     gemm(false, false, 1.0, Gk, Hk, 1.0, W);  // I + G_k H_k
     const DenseLu lu_w(W);
     if (singular(lu_w, "I + G_k H_k")) return {};
-    Y1 = lu_w.solve(E);   // W⁻¹ E_k
-    Y2 = lu_w.solve(Gk);  // W⁻¹ G_k
+    Y1 = lu_w.solve(E);                       // W⁻¹ E_k
+    Y2 = lu_w.solve(Gk);                      // W⁻¹ G_k
     gemm(false, false, 1.0, E, Y1, 0.0, En);  // E_k W⁻¹ E_k
     gemm(false, true, 1.0, Y2, E, 0.0, T);
-    gemm(false, false, 1.0, E, T, 1.0, Gk);   // G_k + E_k W⁻¹ G_k E_kᵀ
+    gemm(false, false, 1.0, E, T, 1.0, Gk);  // G_k + E_k W⁻¹ G_k E_kᵀ
     gemm(false, false, 1.0, Hk, Y1, 0.0, T);
-    gemm(true, false, 1.0, E, T, 0.0, Y2);    // the change of H: E_kᵀ H_k W⁻¹ E_k
+    gemm(true, false, 1.0, E, T, 0.0, Y2);  // the change of H: E_kᵀ H_k W⁻¹ E_k
     Hk += Y2;
     Gk = (0.5 * (Gk + Gk.transpose())).eval();
     Hk = (0.5 * (Hk + Hk.transpose())).eval();
@@ -247,8 +247,8 @@ Eigen::MatrixXd newton_correction(const linalg::RealSchur& closed_loop, const Ei
 }
 
 struct Prepared {
-  Eigen::MatrixXd M;      // L⁻¹ Bᵀ with R = L Lᵀ: G = Mᵀ M
-  Eigen::MatrixXd G;      // B R⁻¹ Bᵀ
+  Eigen::MatrixXd M;  // L⁻¹ Bᵀ with R = L Lᵀ: G = Mᵀ M
+  Eigen::MatrixXd G;  // B R⁻¹ Bᵀ
   Eigen::LLT<Eigen::MatrixXd> llt;
   // ‖G‖₂ = λmax(M Mᵀ), from the m×m Gram matrix.
   double norm2_G() const {
@@ -297,8 +297,8 @@ Prepared prepare(const Eigen::MatrixXd& B, const Eigen::MatrixXd& R, const CareN
   const double lmax = es.eigenvalues().size() ? es.eigenvalues().cwiseAbs().maxCoeff() : 0;
   if (!(lmin > double(R.rows()) * kEps * lmax) || !(lmax > 0)) {
     std::ostringstream s;
-    s << what << " is not positive definite (smallest eigenvalue " << lmin
-      << ", largest " << lmax << ")";
+    s << what << " is not positive definite (smallest eigenvalue " << lmin << ", largest " << lmax
+      << ")";
     throw std::invalid_argument(s.str());
   }
   Prepared p;
@@ -411,8 +411,8 @@ void check_stabilisable_and_detectable(const Eigen::MatrixXd& A, const Eigen::Ma
   const Eigen::Index n = A.rows();
   const Eigen::Index nu = n - s.selected;
   if (nu == 0) return;
-  auto refuse = [&](const StructureResult& r, const std::string& pair,
-                    const std::string& property, const std::string& mode_word) {
+  auto refuse = [&](const StructureResult& r, const std::string& pair, const std::string& property,
+                    const std::string& mode_word) {
     bool pbh_fail = false;
     for (const PbhMargin& pm : r.pbh) pbh_fail = pbh_fail || !pm.controllable;
     if (r.complete() && !pbh_fail) return;
@@ -425,8 +425,9 @@ void check_stabilisable_and_detectable(const Eigen::MatrixXd& A, const Eigen::Ma
     } else {
       m << "PBH finds unstable mode(s) " << mode_word << ":";
       for (const PbhMargin& pm : r.pbh)
-        if (!pm.controllable) m << " " << pm.eigenvalue.real() << "±j" << pm.eigenvalue.imag()
-                                << " (margin " << pm.margin << ")";
+        if (!pm.controllable)
+          m << " " << pm.eigenvalue.real() << "±j" << pm.eigenvalue.imag() << " (margin "
+            << pm.margin << ")";
     }
     throw std::invalid_argument(m.str());
   };
@@ -479,9 +480,10 @@ Residual residual_of(const Eigen::MatrixXd& A, const Prepared& p, const Eigen::M
 }  // namespace
 
 void CareOptions::validate() const {
-  if (method != CareMethod::kAuto && method != CareMethod::kModalNewton && method != CareMethod::kDoubling &&
-      method != CareMethod::kSchur)
-    throw std::invalid_argument("CareOptions: method is not kAuto, kModalNewton, kDoubling or kSchur");
+  if (method != CareMethod::kAuto && method != CareMethod::kModalNewton &&
+      method != CareMethod::kDoubling && method != CareMethod::kSchur)
+    throw std::invalid_argument(
+        "CareOptions: method is not kAuto, kModalNewton, kDoubling or kSchur");
   if (max_modal_newton_steps < 1 || max_modal_newton_steps > 1000)
     throw std::invalid_argument("CareOptions: max_modal_newton_steps must be in [1, 1000], is " +
                                 std::to_string(max_modal_newton_steps));
@@ -501,9 +503,8 @@ void CareOptions::validate() const {
   structure.validate();
 }
 
-double care_residual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
-                     const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
-                     const Eigen::MatrixXd& X) {
+double care_residual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& Q,
+                     const Eigen::MatrixXd& R, const Eigen::MatrixXd& X) {
   CareNames nm;
   nm.equation = "care_residual";
   check_shapes(A, B, Q, R, nm);
@@ -592,8 +593,9 @@ Eigen::MatrixXd solve_by_hamiltonian_schur(const Eigen::MatrixXd& A, const Prepa
   t = std::chrono::steady_clock::now();
   const linalg::Matrix T11 = s.T.topLeftCorner(n, n);
   const FrozenNewtonOperator newton(T11, U11, lu);
-  refine(A, p, Q, na, ng, nq, options, [&](const Eigen::MatrixXd& C) { return newton.solve(C); },
-         X, r, res);
+  refine(
+      A, p, Q, na, ng, nq, options, [&](const Eigen::MatrixXd& C) { return newton.solve(C); }, X, r,
+      res);
   res.seconds.refinement = detail::seconds_since(t);
   t = std::chrono::steady_clock::now();
   // Of the refined X, by dgeev (the Hamiltonian's stable eigenvalues belong to the Schur X).
@@ -616,7 +618,8 @@ std::vector<Eigen::Index> modal_block_starts(const Eigen::MatrixXd& A) {
 }
 
 // Whether every eigenvalue of a block-diagonal A (blocks at `starts`) has Re λ < −delta.
-bool modal_blocks_stable(const Eigen::MatrixXd& A, const std::vector<Eigen::Index>& starts, double delta) {
+bool modal_blocks_stable(const Eigen::MatrixXd& A, const std::vector<Eigen::Index>& starts,
+                         double delta) {
   for (size_t b = 0; b + 1 < starts.size(); ++b) {
     const Eigen::Index i = starts[b];
     if (starts[b + 1] - i == 1) {
@@ -648,7 +651,8 @@ class ModalLyapunov {
           for (Eigen::Index k = 0; k < p; ++k)
             for (Eigen::Index l2 = 0; l2 < q; ++l2)
               for (Eigen::Index k2 = 0; k2 < p; ++k2)
-                K(k + p * l, k2 + p * l2) = (l == l2 ? A(oi + k2, oi + k) : 0.0) + (k == k2 ? A(oj + l2, oj + l) : 0.0);
+                K(k + p * l, k2 + p * l2) =
+                    (l == l2 ? A(oi + k2, oi + k) : 0.0) + (k == k2 ? A(oj + l2, oj + l) : 0.0);
         Eigen::Matrix4d inv = Eigen::Matrix4d::Zero();
         inv.topLeftCorner(p * q, p * q) = K.inverse();
         inverse_[J * blocks_ + I] = inv;
@@ -658,7 +662,9 @@ class ModalLyapunov {
   Eigen::Index start(size_t b) const { return starts_[b]; }
   Eigen::Index size(size_t b) const { return starts_[b + 1] - starts_[b]; }
   // vec(X_IJ) of vec(C_IJ) (both padded to 4).
-  Eigen::Vector4d solve(size_t I, size_t J, const Eigen::Vector4d& c) const { return inverse_[J * blocks_ + I] * c; }
+  Eigen::Vector4d solve(size_t I, size_t J, const Eigen::Vector4d& c) const {
+    return inverse_[J * blocks_ + I] * c;
+  }
 
  private:
   std::vector<Eigen::Index> starts_;
@@ -676,9 +682,10 @@ class ModalLyapunov {
 // dense LU of n·m unknowns, O(n²m²) to form, instead of an n×n Lyapunov solve. From
 // Z_0 = 0 (A stable, so K = 0 stabilises) the iterates converge monotonically to the
 // stabilising solution, quadratically near it; X itself is formed once, at the end.
-Eigen::MatrixXd solve_by_modal_newton(const Eigen::MatrixXd& A, const Prepared& p, const Eigen::MatrixXd& Q,
-                                      std::vector<Eigen::Index> starts, double na, double ng, double nq,
-                                      const CareOptions& options, CareResult& res) {
+Eigen::MatrixXd solve_by_modal_newton(const Eigen::MatrixXd& A, const Prepared& p,
+                                      const Eigen::MatrixXd& Q, std::vector<Eigen::Index> starts,
+                                      double na, double ng, double nq, const CareOptions& options,
+                                      CareResult& res) {
   auto t = std::chrono::steady_clock::now();
   const Eigen::Index n = A.rows(), m = p.M.rows(), nm = n * m;
   const Eigen::MatrixXd Bh = p.M.transpose();
@@ -734,8 +741,10 @@ Eigen::MatrixXd solve_by_modal_newton(const Eigen::MatrixXd& A, const Prepared& 
               for (Eigen::Index k = 0; k < pi; ++k) {
                 double sum = 0;  // (X_IJ B̂_J)(k, b)
                 for (Eigen::Index l = 0; l < qj; ++l) sum += x(k + pi * l) * Bh(oj + l, b);
-                if (I != J) column[oi + k + n * b] = -sum;
-                else row_j[size_t(k + 2 * b)] += sum;
+                if (I != J)
+                  column[oi + k + n * b] = -sum;
+                else
+                  row_j[size_t(k + 2 * b)] += sum;
               }
               if (I != J)
                 for (Eigen::Index l = 0; l < qj; ++l) {
@@ -746,25 +755,28 @@ Eigen::MatrixXd solve_by_modal_newton(const Eigen::MatrixXd& A, const Prepared& 
             }
           }
           for (Eigen::Index b = 0; b < m; ++b)
-            for (Eigen::Index l = 0; l < qj; ++l) column[oj + l + n * b] = -row_j[size_t(l + 2 * b)];
+            for (Eigen::Index l = 0; l < qj; ++l)
+              column[oj + l + n * b] = -row_j[size_t(l + 2 * b)];
           column[col] += 1.0;
         }
     Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(n, m);
-    add_solution_times_b([&](Eigen::Index i, Eigen::Index j) { return -Q(i, j) - Z.row(i).dot(Z.row(j)); }, rhs);
+    add_solution_times_b(
+        [&](Eigen::Index i, Eigen::Index j) { return -Q(i, j) - Z.row(i).dot(Z.row(j)); }, rhs);
     const double tnorm = T.cwiseAbs().colwise().sum().maxCoeff();
     double rcond = 0;
-    const lapack_int info = LAPACKE_dgetrf(LAPACK_COL_MAJOR, lapack_int(nm), lapack_int(nm), T.data(),
-                                           lapack_int(nm), pivots.data());
+    const lapack_int info = LAPACKE_dgetrf(LAPACK_COL_MAJOR, lapack_int(nm), lapack_int(nm),
+                                           T.data(), lapack_int(nm), pivots.data());
     if (info == 0 && std::isfinite(tnorm) &&
-        LAPACKE_dgecon(LAPACK_COL_MAJOR, '1', lapack_int(nm), T.data(), lapack_int(nm), tnorm, &rcond) != 0)
+        LAPACKE_dgecon(LAPACK_COL_MAJOR, '1', lapack_int(nm), T.data(), lapack_int(nm), tnorm,
+                       &rcond) != 0)
       rcond = 0;
     if (!(rcond > kEps)) {
       failure = "a modal Newton step's system is singular (rcond " + detail::num(rcond) + ")";
       break;
     }
     Eigen::MatrixXd Znk = rhs;
-    if (LAPACKE_dgetrs(LAPACK_COL_MAJOR, 'N', lapack_int(nm), 1, T.data(), lapack_int(nm), pivots.data(),
-                       Znk.data(), lapack_int(nm)) != 0)
+    if (LAPACKE_dgetrs(LAPACK_COL_MAJOR, 'N', lapack_int(nm), 1, T.data(), lapack_int(nm),
+                       pivots.data(), Znk.data(), lapack_int(nm)) != 0)
       throw std::runtime_error("LAPACK dgetrs: invalid argument");
     if (!Znk.allFinite()) {
       failure = "a modal Newton step produced Inf or NaN";
@@ -797,7 +809,8 @@ Eigen::MatrixXd solve_by_modal_newton(const Eigen::MatrixXd& A, const Prepared& 
       for (Eigen::Index l = 0; l < qj; ++l)
         for (Eigen::Index k = 0; k < pi; ++k)
           v(k + pi * l) = -Q(oi + k, oj + l) - Zprev.row(oi + k).dot(Zprev.row(oj + l)) +
-                          Zprev.row(oi + k).dot(Z.row(oj + l)) + Z.row(oi + k).dot(Zprev.row(oj + l));
+                          Zprev.row(oi + k).dot(Z.row(oj + l)) +
+                          Z.row(oi + k).dot(Zprev.row(oj + l));
       const Eigen::Vector4d x = L.solve(I, J, v);
       for (Eigen::Index l = 0; l < qj; ++l)
         for (Eigen::Index k = 0; k < pi; ++k) X(oi + k, oj + l) = X(oj + l, oi + k) = x(k + pi * l);
@@ -811,17 +824,19 @@ Eigen::MatrixXd solve_by_modal_newton(const Eigen::MatrixXd& A, const Prepared& 
   // convergence makes rounding level; a linearly converging run (an ill-conditioned
   // system, a nearly marginal mode) would stop short, so its residual decides.
   if (!(r.normalised <= kModalNewtonResidual)) {
-    res.fallback = "the modal Newton solution's normalised residual is " + detail::num(r.normalised) + " (above " +
-                   detail::num(kModalNewtonResidual) + ")";
+    res.fallback = "the modal Newton solution's normalised residual is " +
+                   detail::num(r.normalised) + " (above " + detail::num(kModalNewtonResidual) + ")";
     return {};
   }
   t = std::chrono::steady_clock::now();
   res.closed_loop_eigenvalues = eigenvalues(closed_loop_matrix(A, p, X));
   res.seconds.closed_loop_eigenvalues = detail::seconds_since(t);
-  const double right = res.closed_loop_eigenvalues.size() ? res.closed_loop_eigenvalues.real().maxCoeff() : -1.0;
+  const double right =
+      res.closed_loop_eigenvalues.size() ? res.closed_loop_eigenvalues.real().maxCoeff() : -1.0;
   if (!(right < 0)) {
-    res.fallback = "the modal Newton solution is not stabilising (closed-loop eigenvalue with real part " +
-                   detail::num(right) + ")";
+    res.fallback =
+        "the modal Newton solution is not stabilising (closed-loop eigenvalue with real part " +
+        detail::num(right) + ")";
     return {};
   }
   res.method = CareMethod::kModalNewton;
@@ -846,9 +861,8 @@ Eigen::MatrixXd solve_by_doubling(const Eigen::MatrixXd& A, const Prepared& p,
   std::string failure;
   Eigen::MatrixXd X;
   try {
-    X = structured_doubling(A, rho * p.G, Q / rho, res.doubling_shift,
-                            options.max_doubling_steps, options.doubling_tolerance,
-                            res.doubling_steps, failure);
+    X = structured_doubling(A, rho * p.G, Q / rho, res.doubling_shift, options.max_doubling_steps,
+                            options.doubling_tolerance, res.doubling_steps, failure);
   } catch (...) {
     join_checks();
     throw;
@@ -856,7 +870,9 @@ Eigen::MatrixXd solve_by_doubling(const Eigen::MatrixXd& A, const Prepared& p,
   res.seconds.doubling = detail::seconds_since(t);
   join_checks();
   // After a modal Newton fallback its reason stays first.
-  auto fall_back = [&res](const std::string& why) { res.fallback += (res.fallback.empty() ? "" : "; then ") + why; };
+  auto fall_back = [&res](const std::string& why) {
+    res.fallback += (res.fallback.empty() ? "" : "; then ") + why;
+  };
   if (X.size() == 0) {
     fall_back(failure);
     return {};
@@ -876,14 +892,15 @@ Eigen::MatrixXd solve_by_doubling(const Eigen::MatrixXd& A, const Prepared& p,
   if (!(right < 0)) {
     std::ostringstream m;
     m.precision(6);
-    m << "the doubling solution is not stabilising (closed-loop eigenvalue with real part "
-      << right << ")";
+    m << "the doubling solution is not stabilising (closed-loop eigenvalue with real part " << right
+      << ")";
     fall_back(m.str());
     return {};
   }
   t = std::chrono::steady_clock::now();
-  refine(A, p, Q, na, ng, nq, options,
-         [&](const Eigen::MatrixXd& C) { return newton_correction(cl, C); }, X, r, res);
+  refine(
+      A, p, Q, na, ng, nq, options,
+      [&](const Eigen::MatrixXd& C) { return newton_correction(cl, C); }, X, r, res);
   res.seconds.refinement = detail::seconds_since(t);
   res.method = CareMethod::kDoubling;
   return X;
@@ -891,9 +908,8 @@ Eigen::MatrixXd solve_by_doubling(const Eigen::MatrixXd& A, const Prepared& p,
 
 }  // namespace
 
-CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
-                      const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
-                      const CareOptions& options) {
+CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& Q,
+                      const Eigen::MatrixXd& R, const CareOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
   options.validate();
   const CareNames& nm = options.names;
@@ -918,8 +934,7 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
     eigenvalues_of_a = s.eigenvalues;
     const bool unstable_modes = s.selected < n;
     auto verify = [&A, &B, &weight, delta, &options, &nm, s = std::move(s)]() mutable {
-      check_stabilisable_and_detectable(A, B, weight, delta, options.structure, nm,
-                                        std::move(s));
+      check_stabilisable_and_detectable(A, B, weight, delta, options.structure, nm, std::move(s));
     };
     if (unstable_modes && options.method != CareMethod::kSchur)
       pending_checks = std::async(std::launch::async, std::move(verify));
@@ -944,21 +959,25 @@ CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
     // Strictly stable is what K = 0 needs to stabilise; a nearly marginal mode may slow or
     // spoil the iteration, which the final residual bar and stability check catch.
     const bool modal = !blocks.empty() && modal_blocks_stable(A, blocks, 0.0);
-    const bool small = B.cols() <= kModalNewtonMaxInputs && Eigen::Index(blocks.size()) - 1 <= kModalNewtonMaxBlocks;
+    const bool small = B.cols() <= kModalNewtonMaxInputs &&
+                       Eigen::Index(blocks.size()) - 1 <= kModalNewtonMaxBlocks;
     if (modal && small) {
       join_checks();
       X = solve_by_modal_newton(A, p, Q, std::move(blocks), na, ng, nq, options, res);
       doubling = X.size() == 0;
     } else if (options.method == CareMethod::kModalNewton) {
-      res.fallback = !modal ? "A is not a stable structure in modal coordinates (block diagonal, 1×1/2×2 blocks)"
-                            : "more than " + std::to_string(kModalNewtonMaxInputs) + " inputs or " +
-                                  std::to_string(kModalNewtonMaxBlocks) + " modal blocks for the modal Newton method";
+      res.fallback =
+          !modal
+              ? "A is not a stable structure in modal coordinates (block diagonal, 1×1/2×2 blocks)"
+              : "more than " + std::to_string(kModalNewtonMaxInputs) + " inputs or " +
+                    std::to_string(kModalNewtonMaxBlocks) +
+                    " modal blocks for the modal Newton method";
       doubling = true;
     }
   }
   if (doubling && X.size() == 0)
-    X = solve_by_doubling(A, p, Q, rho, na, ng, nq, p.norm2_G(), weight.norm2(),
-                          eigenvalues_of_a, options, res, join_checks);
+    X = solve_by_doubling(A, p, Q, rho, na, ng, nq, p.norm2_G(), weight.norm2(), eigenvalues_of_a,
+                          options, res, join_checks);
   join_checks();
   if (X.size() == 0) X = solve_by_hamiltonian_schur(A, p, Q, rho, na, ng, nq, options, res);
   res.max_closed_loop_real = res.closed_loop_eigenvalues.real().maxCoeff();

@@ -97,15 +97,15 @@ struct CareResult {
   // after refinement, and of the solution before it (Schur or doubling; the name stays).
   double residual = 0;
   double schur_residual = 0;
-  int refinement_steps = 0;       // Newton steps taken and kept
+  int refinement_steps = 0;                // Newton steps taken and kept
   CareMethod method = CareMethod::kSchur;  // the one that gave X (after any fallback)
-  std::string fallback;           // why a method fell back (modal Newton to doubling, doubling
-                                  // to kSchur); empty when none did
-  int modal_newton_steps = 0;     // Newton steps of kModalNewton
-  int doubling_steps = 0;         // doubling steps taken (0 for kSchur)
-  double doubling_shift = 0;      // γ of the Cayley transform (1/s)
-  double u11_rcond = 0;           // kSchur: reciprocal condition estimate of U11 in X = U21 U11⁻¹
-  double symmetry_error = 0;      // ‖X − Xᵀ‖/‖X‖ before symmetrising
+  std::string fallback;        // why a method fell back (modal Newton to doubling, doubling
+                               // to kSchur); empty when none did
+  int modal_newton_steps = 0;  // Newton steps of kModalNewton
+  int doubling_steps = 0;      // doubling steps taken (0 for kSchur)
+  double doubling_shift = 0;   // γ of the Cayley transform (1/s)
+  double u11_rcond = 0;        // kSchur: reciprocal condition estimate of U11 in X = U21 U11⁻¹
+  double symmetry_error = 0;   // ‖X − Xᵀ‖/‖X‖ before symmetrising
   Eigen::VectorXcd closed_loop_eigenvalues;  // eigenvalues of A − G X (1/s), all Re < 0
   double max_closed_loop_real = 0;           // largest real part of those (1/s)
   // Wall-clock seconds per stage (bench/control_bench.cc prints them).
@@ -120,7 +120,7 @@ struct CareResult {
     double solve_x = 0;            // X from the invariant subspace and its residual
     double refinement = 0;         // Newton steps (kDoubling: with the Schur form of A − G X)
     double closed_loop_eigenvalues = 0;
-    double total = 0;              // all of solve_care
+    double total = 0;  // all of solve_care
   } seconds;
 };
 
@@ -129,16 +129,16 @@ struct CareResult {
 // default), or Laub's
 // Schur method on the Hamiltonian H = [A −G; −Q −Aᵀ] (ordered real Schur form with the n
 // stable eigenvalues leading, LAPACK dgees/dtrsen, X = U21 U11⁻¹ by an LU solve),
-// symmetrised, then Newton-Kleinman refinement. Preconditions: A n×n, B n×m, Q n×n symmetric positive semidefinite, R m×m
-// symmetric positive definite, all finite; (A, B) stabilisable, (A, Q^{1/2}) detectable.
-// Throws std::invalid_argument naming what fails (a shape, "R is not positive definite",
+// symmetrised, then Newton-Kleinman refinement. Preconditions: A n×n, B n×m, Q n×n symmetric
+// positive semidefinite, R m×m symmetric positive definite, all finite; (A, B) stabilisable, (A,
+// Q^{1/2}) detectable. Throws std::invalid_argument naming what fails (a shape, "R is not positive
+// definite",
 // "(A, B) is not stabilisable: eigenvalue ... is uncontrollable", "(A, Q^{1/2}) is not
 // detectable: ..."), and std::runtime_error when the Hamiltonian does not split into n
 // stable and n anti-stable eigenvalues (eigenvalues on the imaginary axis) or U11 is
 // singular.
-CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
-                      const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
-                      const CareOptions& options = {});
+CareResult solve_care(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& Q,
+                      const Eigen::MatrixXd& R, const CareOptions& options = {});
 
 struct LqrOptions {
   CareOptions care;
@@ -149,8 +149,8 @@ struct LqrResult {
   Eigen::MatrixXd K;  // m×n state-feedback gain, u = −K x (input units per state unit)
   Eigen::MatrixXd S;  // n×n Riccati solution X: the optimal cost is x0ᵀ S x0
   Eigen::VectorXcd closed_loop_eigenvalues;  // of A − B K (1/s)
-  double residual = 0;          // normalised CARE residual, see CareResult
-  double schur_residual = 0;    // before Newton refinement
+  double residual = 0;                       // normalised CARE residual, see CareResult
+  double schur_residual = 0;                 // before Newton refinement
   int refinement_steps = 0;
   double u11_rcond = 0;
 };
@@ -165,8 +165,7 @@ LqrResult lqr(const StateSpace& sys, const Eigen::MatrixXd& Q, const Eigen::Matr
 
 // Normalised CARE residual of a candidate X (see CareResult::residual). Shapes as in
 // solve_care; R must be positive definite (throws std::invalid_argument otherwise).
-double care_residual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
-                     const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
-                     const Eigen::MatrixXd& X);
+double care_residual(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& Q,
+                     const Eigen::MatrixXd& R, const Eigen::MatrixXd& X);
 
 }  // namespace modalab::core::control

@@ -1,7 +1,6 @@
 #include "core/control/dare.h"
 
 #include <Eigen/Eigenvalues>
-
 #include <algorithm>
 #include <sstream>
 #include <stdexcept>
@@ -25,8 +24,8 @@ DareResult solve_filter_dare(const Eigen::MatrixXd& A, const Eigen::MatrixXd& C,
   auto shape = [](const Eigen::MatrixXd& M, const char* name, Eigen::Index r, Eigen::Index c) {
     if (M.rows() != r || M.cols() != c) {
       std::ostringstream m;
-      m << "DARE: " << name << " is " << M.rows() << "x" << M.cols() << ", expected " << r
-        << "x" << c;
+      m << "DARE: " << name << " is " << M.rows() << "x" << M.cols() << ", expected " << r << "x"
+        << c;
       throw std::invalid_argument(m.str());
     }
     if (!M.allFinite())
@@ -63,10 +62,13 @@ DareResult solve_filter_dare(const Eigen::MatrixXd& A, const Eigen::MatrixXd& C,
       // Q = 0): only a predictor A − K C inside the unit circle makes P the stabilising
       // solution.
       const Eigen::MatrixXd S = C * H * C.transpose() + R;
-      const Eigen::MatrixXd K = (A * H * C.transpose()) * S.ldlt().solve(Eigen::MatrixXd::Identity(p, p));
-      const double radius =
-          n ? Eigen::EigenSolver<Eigen::MatrixXd>(A - K * C, false).eigenvalues().cwiseAbs().maxCoeff()
-            : 0.0;
+      const Eigen::MatrixXd K =
+          (A * H * C.transpose()) * S.ldlt().solve(Eigen::MatrixXd::Identity(p, p));
+      const double radius = n ? Eigen::EigenSolver<Eigen::MatrixXd>(A - K * C, false)
+                                    .eigenvalues()
+                                    .cwiseAbs()
+                                    .maxCoeff()
+                              : 0.0;
       res.converged = radius < 1;
       res.P = std::move(H);
       return res;

@@ -41,8 +41,8 @@ KalmanResult kalman_filter(const StateSpace& sys, const Eigen::MatrixXd& W,
   care.names.q_property = "stabilisable";
   care.names.q_mode = "not excited by the process noise";
   const Eigen::MatrixXd BWBt = sys.B * (0.5 * (W + W.transpose())) * sys.B.transpose();
-  CareResult c = solve_care(sys.A.transpose(), sys.C.transpose(), 0.5 * (BWBt + BWBt.transpose()),
-                            V, care);
+  CareResult c =
+      solve_care(sys.A.transpose(), sys.C.transpose(), 0.5 * (BWBt + BWBt.transpose()), V, care);
   KalmanResult r;
   // L = P Cᵀ V⁻¹ = (V⁻¹ C P)ᵀ by the Cholesky factor of V (positive definite: checked).
   Eigen::LLT<Eigen::MatrixXd> llt(0.5 * (V + V.transpose()));

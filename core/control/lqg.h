@@ -23,8 +23,8 @@ struct KalmanResult {
   Eigen::MatrixXd L;  // n×p observer gain (state units per output unit)
   Eigen::MatrixXd P;  // steady-state estimation-error covariance (state units²), PSD
   Eigen::VectorXcd observer_eigenvalues;  // of A − L C (1/s), all Re < 0
-  double residual = 0;        // normalised residual of the filter Riccati equation
-  double schur_residual = 0;  // before Newton refinement
+  double residual = 0;                    // normalised residual of the filter Riccati equation
+  double schur_residual = 0;              // before Newton refinement
   int refinement_steps = 0;
 };
 

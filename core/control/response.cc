@@ -3,13 +3,13 @@
 // unit torque steps (open loop), Fig. 3a/3b (roll step, closed and open loop).
 #include "core/control/response.h"
 
-#include "core/detail/format.h"
-
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/format.h"
 
 namespace modalab::core::control {
 namespace {
@@ -161,7 +161,8 @@ StepInfo step_info(const StateSpace& sys, int input, int output, const ResponseO
                                 std::to_string(sys.m()) + " inputs, " + std::to_string(sys.p()) +
                                 " outputs)");
   if (sys.n() > 0) {
-    const double re = Eigen::EigenSolver<Eigen::MatrixXd>(sys.A, false).eigenvalues().real().maxCoeff();
+    const double re =
+        Eigen::EigenSolver<Eigen::MatrixXd>(sys.A, false).eigenvalues().real().maxCoeff();
     if (!(re < 0))
       throw std::invalid_argument("step_info: the model is not asymptotically stable (max Re λ = " +
                                   detail::number(re) + " 1/s): the step has no steady state");
@@ -177,8 +178,8 @@ StateSpace state_feedback(const StateSpace& sys, const Eigen::MatrixXd& K) {
   sys.validate();
   if (K.rows() != sys.m() || K.cols() != sys.n())
     throw std::invalid_argument("state_feedback: K is " + std::to_string(K.rows()) + "x" +
-                                std::to_string(K.cols()) + ", expected " +
-                                std::to_string(sys.m()) + "x" + std::to_string(sys.n()));
+                                std::to_string(K.cols()) + ", expected " + std::to_string(sys.m()) +
+                                "x" + std::to_string(sys.n()));
   StateSpace c = sys;
   c.A = sys.A - sys.B * K;
   c.C = sys.C - sys.D * K;

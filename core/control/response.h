@@ -49,12 +49,12 @@ struct StepInfoOptions {
 // Figures of a step response of one channel (SISO) toward steady_state y_ss (y(0) taken
 // as the initial value). Crossing times are linearly interpolated between samples.
 struct StepInfo {
-  double initial = 0, steady_state = 0;   // output units
-  double peak = 0, peak_time = 0;         // largest excursion toward/past y_ss; s
-  double overshoot_percent = 0;           // (peak − y_ss)/(y_ss − y0)·100, >= 0
-  double rise_time = NAN;                 // s, 10 % → 90 % of the step; NaN if never reached
-  double settling_time = NAN;             // s, last entry into the band; NaN if not settled
-  bool settled = false;                   // inside the band at the last sample
+  double initial = 0, steady_state = 0;  // output units
+  double peak = 0, peak_time = 0;        // largest excursion toward/past y_ss; s
+  double overshoot_percent = 0;          // (peak − y_ss)/(y_ss − y0)·100, >= 0
+  double rise_time = NAN;                // s, 10 % → 90 % of the step; NaN if never reached
+  double settling_time = NAN;            // s, last entry into the band; NaN if not settled
+  bool settled = false;                  // inside the band at the last sample
 };
 
 // From samples: t ascending (s), y the channel, steady_state the final value (e.g. from
@@ -66,8 +66,8 @@ StepInfo step_info(const Eigen::VectorXd& t, const Eigen::VectorXd& y, double st
 // Unit step on `input`, figures of `output`; y_ss from the DC gain. Throws
 // std::invalid_argument for bad indices, and when A is not Hurwitz (max Re λ >= 0: the
 // step has no steady state, e.g. the open-loop traction drive whose angles ramp).
-StepInfo step_info(const StateSpace& sys, int input, int output,
-                   const ResponseOptions& options, const StepInfoOptions& info_options = {});
+StepInfo step_info(const StateSpace& sys, int input, int output, const ResponseOptions& options,
+                   const StepInfoOptions& info_options = {});
 
 // Steady-state gain D − C A⁻¹ B (LU solve). Throws std::invalid_argument when A is
 // singular (rcond < 1e-14: free integrators).

@@ -6,9 +6,9 @@
 #include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 
 #include "core/io/json_matrix.h"
-#include <stdexcept>
 
 namespace modalab::core::control {
 namespace {
@@ -17,8 +17,7 @@ using json = nlohmann::ordered_json;
 Eigen::VectorXcd sorted(const Eigen::VectorXcd& v) {
   std::vector<std::complex<double>> e(v.data(), v.data() + v.size());
   std::sort(e.begin(), e.end(), [](auto a, auto b) {
-    if (std::abs(a.imag() - b.imag()) > 1e-9 * (1 + std::abs(a.imag())))
-      return a.imag() > b.imag();
+    if (std::abs(a.imag() - b.imag()) > 1e-9 * (1 + std::abs(a.imag()))) return a.imag() > b.imag();
     return a.real() < b.real();
   });
   Eigen::VectorXcd out(Eigen::Index(e.size()));
@@ -28,7 +27,8 @@ Eigen::VectorXcd sorted(const Eigen::VectorXcd& v) {
 
 json eig_json(const Eigen::VectorXcd& v) {
   json a = json::array();
-  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back({{"re", v(i).real()}, {"im", v(i).imag()}});
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    a.push_back({{"re", v(i).real()}, {"im", v(i).imag()}});
   return a;
 }
 
@@ -126,14 +126,17 @@ ServoReport analyse_servo(const ServoSpec& spec, const ServoOptions& o) {
   r.observability_by_outputs = observability_by_output_subsets(sys);
   const bool traction = spec.model == "traction-drive";
   r.step_input = Eigen::VectorXd::Zero(sys.m());
-  if (traction) r.step_input.setOnes();  // equal torques: pure roll
-  else r.step_input(0) = 1;
+  if (traction)
+    r.step_input.setOnes();  // equal torques: pure roll
+  else
+    r.step_input(0) = 1;
   ResponseOptions ro;
   ro.dt = o.step_dt_s;
   ro.duration = o.step_duration_s;
   r.open_loop_step = step_response(sys, r.step_input, ro);
   if (spec.lqr_q && spec.lqr_r) {
-    r.lqr = lqr(sys, spec.lqr_q->asDiagonal().toDenseMatrix(), spec.lqr_r->asDiagonal().toDenseMatrix());
+    r.lqr = lqr(sys, spec.lqr_q->asDiagonal().toDenseMatrix(),
+                spec.lqr_r->asDiagonal().toDenseMatrix());
     r.lqr->closed_loop_eigenvalues = sorted(r.lqr->closed_loop_eigenvalues);
     const StateSpace cl = state_feedback(sys, r.lqr->K);
     r.closed_loop_step = step_response(cl, r.step_input, ro);
@@ -189,11 +192,12 @@ std::string servo_report_json(const ServoSpec& spec, const ServoReport& r, const
   }
   j["observability"] = obs;
   if (r.lqr) {
-    j["lqr"] = {{"gain", io::matrix_to_json(r.lqr->K)},
-                {"closed_loop_eigenvalues", eig_json(r.lqr->closed_loop_eigenvalues)},
-                {"residual", r.lqr->residual},
-                {"Q", std::vector<double>(spec.lqr_q->data(), spec.lqr_q->data() + spec.lqr_q->size())},
-                {"R", std::vector<double>(spec.lqr_r->data(), spec.lqr_r->data() + spec.lqr_r->size())}};
+    j["lqr"] = {
+        {"gain", io::matrix_to_json(r.lqr->K)},
+        {"closed_loop_eigenvalues", eig_json(r.lqr->closed_loop_eigenvalues)},
+        {"residual", r.lqr->residual},
+        {"Q", std::vector<double>(spec.lqr_q->data(), spec.lqr_q->data() + spec.lqr_q->size())},
+        {"R", std::vector<double>(spec.lqr_r->data(), spec.lqr_r->data() + spec.lqr_r->size())}};
   }
   if (r.kalman) {
     json outs = json::array();
@@ -202,8 +206,10 @@ std::string servo_report_json(const ServoSpec& spec, const ServoReport& r, const
                    {"gain", io::matrix_to_json(r.kalman->L)},
                    {"observer_eigenvalues", eig_json(r.kalman->observer_eigenvalues)},
                    {"residual", r.kalman->residual},
-                   {"W", std::vector<double>(spec.kalman->W.data(), spec.kalman->W.data() + spec.kalman->W.size())},
-                   {"V", std::vector<double>(spec.kalman->V.data(), spec.kalman->V.data() + spec.kalman->V.size())}};
+                   {"W", std::vector<double>(spec.kalman->W.data(),
+                                             spec.kalman->W.data() + spec.kalman->W.size())},
+                   {"V", std::vector<double>(spec.kalman->V.data(),
+                                             spec.kalman->V.data() + spec.kalman->V.size())}};
     if (r.lqr) j["lqg"] = {{"closed_loop_eigenvalues", eig_json(r.lqg_eigenvalues)}};
   }
   json step;
@@ -224,7 +230,8 @@ std::string servo_report_json(const ServoSpec& spec, const ServoReport& r, const
   }
   json outs = json::array();
   for (Eigen::Index k = 0; k < sys.p(); ++k) outs.push_back(output_name(sys, int(k)));
-  step["input"] = std::vector<double>(r.step_input.data(), r.step_input.data() + r.step_input.size());
+  step["input"] =
+      std::vector<double>(r.step_input.data(), r.step_input.data() + r.step_input.size());
   step["outputs"] = outs;
   step["t"] = t;
   step["open_loop"] = ol;

@@ -1,10 +1,10 @@
 #include "core/control/servo_spec.h"
 
-#include "core/io/json_matrix.h"
-
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+
+#include "core/io/json_matrix.h"
 
 namespace modalab::core::control {
 namespace {
@@ -35,7 +35,8 @@ Eigen::VectorXd diagonal(const json& j, const std::string& where, const std::str
 int output_index(const json& o, const StateSpace& sys, const std::string& where,
                  const std::string& key) {
   int idx = -1;
-  if (o.is_number_integer()) idx = o.get<int>();
+  if (o.is_number_integer())
+    idx = o.get<int>();
   else if (o.is_string())
     for (size_t k = 0; k < sys.outputs.size(); ++k)
       if (sys.outputs[k] == o.get<std::string>()) idx = int(k);
@@ -54,27 +55,34 @@ ServoSpec parse_servo_spec(const std::string& text, const std::string& where) {
   json j = json::parse(text, nullptr, false);
   if (j.is_discarded() || !j.is_object()) fail(where, "is not a JSON object");
   ServoSpec s;
-  if (j.contains("model") && !j["model"].is_string())  // value() would throw nlohmann's type_error (fuzz finding)
-    fail(where, "\"model\" must be \"traction-drive\" or \"state-space\", is " + j["model"].dump().substr(0, 40));
+  if (j.contains("model") &&
+      !j["model"].is_string())  // value() would throw nlohmann's type_error (fuzz finding)
+    fail(where, "\"model\" must be \"traction-drive\" or \"state-space\", is " +
+                    j["model"].dump().substr(0, 40));
   s.model = j.value("model", "");
   if (s.model == "traction-drive") {
     if (!j.contains("parameters") || !j["parameters"].is_object())
       fail(where, "traction-drive model needs \"parameters\" (SI units)");
     const json& p = j["parameters"];
     TractionDriveParameters& t = s.parameters;
-    struct P { const char* name; double* value; bool required; };
-    const P params[] = {{"J1", &t.J1, true},   {"J2", &t.J2, true},   {"J3", &t.J3, true},
-                        {"J4", &t.J4, true},   {"J51", &t.J51, true}, {"J52", &t.J52, true},
-                        {"J6", &t.J6, true},   {"Jc", &t.Jc, false},  {"b1", &t.b1, true},
-                        {"b2", &t.b2, true},   {"b3", &t.b3, true},   {"b4", &t.b4, true},
+    struct P {
+      const char* name;
+      double* value;
+      bool required;
+    };
+    const P params[] = {{"J1", &t.J1, true},   {"J2", &t.J2, true},    {"J3", &t.J3, true},
+                        {"J4", &t.J4, true},   {"J51", &t.J51, true},  {"J52", &t.J52, true},
+                        {"J6", &t.J6, true},   {"Jc", &t.Jc, false},   {"b1", &t.b1, true},
+                        {"b2", &t.b2, true},   {"b3", &t.b3, true},    {"b4", &t.b4, true},
                         {"b51", &t.b51, true}, {"b52", &t.b52, false}, {"b6", &t.b6, true},
-                        {"nR", &t.nR, true},   {"n1", &t.n1, true},   {"K", &t.K, true}};
+                        {"nR", &t.nR, true},   {"n1", &t.n1, true},    {"K", &t.K, true}};
     for (const auto& q : params) {
       if (!p.contains(q.name)) {
         if (q.required) fail(where, std::string("parameter ") + q.name + " is missing");
         continue;
       }
-      if (!p[q.name].is_number()) fail(where, std::string("parameter ") + q.name + " is not a number");
+      if (!p[q.name].is_number())
+        fail(where, std::string("parameter ") + q.name + " is not a number");
       *q.value = p[q.name].get<double>();
     }
     if (!p.contains("Jc")) {
@@ -119,7 +127,8 @@ ServoSpec parse_servo_spec(const std::string& text, const std::string& where) {
   // outputs to study.
   if (j.contains("outputs") && s.model == "traction-drive") {
     if (!j["outputs"].is_array()) fail(where, "\"outputs\" must be a list");
-    for (const auto& o : j["outputs"]) s.outputs.push_back(output_index(o, s.system, where, "\"outputs\""));
+    for (const auto& o : j["outputs"])
+      s.outputs.push_back(output_index(o, s.system, where, "\"outputs\""));
   }
   if (j.contains("lqr")) {
     const json& l = j["lqr"];
@@ -129,7 +138,8 @@ ServoSpec parse_servo_spec(const std::string& text, const std::string& where) {
     s.lqr_r = diagonal(l["R"], where, "\"lqr\".R", s.system.m());
     for (Eigen::Index i = 0; i < s.lqr_q->size(); ++i)
       if ((*s.lqr_q)(i) < 0)
-        fail(where, "\"lqr\".Q[" + std::to_string(i) + "] is negative: Q must be positive semidefinite");
+        fail(where,
+             "\"lqr\".Q[" + std::to_string(i) + "] is negative: Q must be positive semidefinite");
     for (Eigen::Index i = 0; i < s.lqr_r->size(); ++i)
       if ((*s.lqr_r)(i) <= 0)
         fail(where, "\"lqr\".R[" + std::to_string(i) + "] = " + std::to_string((*s.lqr_r)(i)) +
@@ -138,8 +148,9 @@ ServoSpec parse_servo_spec(const std::string& text, const std::string& where) {
   if (j.contains("kalman")) {
     const json& k = j["kalman"];
     if (!k.is_object() || !k.contains("outputs") || !k.contains("W") || !k.contains("V"))
-      fail(where, "\"kalman\" needs \"outputs\" (the measured ones), \"W\" (noise intensity "
-                  "on each input) and \"V\" (on each measured output), diagonals");
+      fail(where,
+           "\"kalman\" needs \"outputs\" (the measured ones), \"W\" (noise intensity "
+           "on each input) and \"V\" (on each measured output), diagonals");
     if (!k["outputs"].is_array() || k["outputs"].empty())
       fail(where, "\"kalman\".outputs must be a non-empty list of outputs");
     ServoSpec::Kalman f;
@@ -149,7 +160,8 @@ ServoSpec parse_servo_spec(const std::string& text, const std::string& where) {
     f.V = diagonal(k["V"], where, "\"kalman\".V", Eigen::Index(f.outputs.size()));
     for (Eigen::Index i = 0; i < f.W.size(); ++i)
       if (f.W(i) < 0)
-        fail(where, "\"kalman\".W[" + std::to_string(i) + "] is negative: a noise intensity is >= 0");
+        fail(where,
+             "\"kalman\".W[" + std::to_string(i) + "] is negative: a noise intensity is >= 0");
     for (Eigen::Index i = 0; i < f.V.size(); ++i)
       if (f.V(i) <= 0)
         fail(where, "\"kalman\".V[" + std::to_string(i) + "] = " + std::to_string(f.V(i)) +

@@ -13,13 +13,13 @@
 namespace modalab::core::control {
 
 struct ServoSpec {
-  std::string model;                      // "traction-drive" | "state-space"
-  TractionDriveParameters parameters;     // model == "traction-drive"
-  std::vector<std::string> notes;         // what the parser assumed (b52 = b51, Jc = 0)
-  StateSpace system;                      // the model's state-space form
-  std::vector<int> outputs;               // output indices selected ("outputs"); all if empty
-  std::optional<Eigen::VectorXd> lqr_q;   // diagonal of Q (state weights)
-  std::optional<Eigen::VectorXd> lqr_r;   // diagonal of R (input weights)
+  std::string model;                     // "traction-drive" | "state-space"
+  TractionDriveParameters parameters;    // model == "traction-drive"
+  std::vector<std::string> notes;        // what the parser assumed (b52 = b51, Jc = 0)
+  StateSpace system;                     // the model's state-space form
+  std::vector<int> outputs;              // output indices selected ("outputs"); all if empty
+  std::optional<Eigen::VectorXd> lqr_q;  // diagonal of Q (state weights)
+  std::optional<Eigen::VectorXd> lqr_r;  // diagonal of R (input weights)
   // "kalman": a steady-state Kalman observer from some outputs (the note: roll and pitch
   // alone make the joint observable) and, with "lqr", the LQG output feedback.
   struct Kalman {

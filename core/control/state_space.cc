@@ -1,19 +1,19 @@
 #include "core/control/state_space.h"
 
-#include "core/detail/format.h"
-
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 #include <unsupported/Eigen/MatrixFunctions>
+
+#include "core/detail/format.h"
 
 namespace modalab::core::control {
 namespace {
 void check(const Eigen::MatrixXd& M, const char* name, Eigen::Index rows, Eigen::Index cols) {
   if (M.rows() != rows || M.cols() != cols) {
     std::ostringstream s;
-    s << "state-space: " << name << " is " << M.rows() << "x" << M.cols() << ", expected "
-      << rows << "x" << cols;
+    s << "state-space: " << name << " is " << M.rows() << "x" << M.cols() << ", expected " << rows
+      << "x" << cols;
     throw std::invalid_argument(s.str());
   }
   for (Eigen::Index i = 0; i < M.rows(); ++i)
@@ -49,8 +49,8 @@ void StateSpace::validate() const {
 void StateSpace::validate_continuous(const std::string& who) const {
   validate();
   if (dt != 0)
-    throw std::invalid_argument(who + ": the model is discrete (dt = " + detail::number(dt) + " s); " + who +
-                                " takes continuous models only");
+    throw std::invalid_argument(who + ": the model is discrete (dt = " + detail::number(dt) +
+                                " s); " + who + " takes continuous models only");
 }
 
 StateSpace discretize_zoh(const StateSpace& sys, double dt) {

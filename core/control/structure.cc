@@ -6,14 +6,14 @@
 // that tests/unit/core/control_structure_test.cc reproduces.
 #include "core/control/structure.h"
 
-#include "core/detail/format.h"
-
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/format.h"
 
 namespace modalab::core::control {
 namespace {
@@ -46,8 +46,8 @@ StructureResult controllability(const Eigen::MatrixXd& A, const Eigen::MatrixXd&
   options.validate();
   const char* what = "controllability";
   if (A.rows() != A.cols())
-    throw std::invalid_argument(std::string(what) + ": A is " + std::to_string(A.rows()) +
-                                "x" + std::to_string(A.cols()) + ", must be square");
+    throw std::invalid_argument(std::string(what) + ": A is " + std::to_string(A.rows()) + "x" +
+                                std::to_string(A.cols()) + ", must be square");
   if (B.rows() != A.rows())
     throw std::invalid_argument(std::string(what) + ": B has " + std::to_string(B.rows()) +
                                 " rows, A has " + std::to_string(A.rows()));
@@ -123,8 +123,7 @@ StructureResult controllability(const Eigen::MatrixXd& A, const Eigen::MatrixXd&
   r.B_staircase.bottomRows(n - nc).setZero();
   if (nc < n) {
     r.uncontrollable_eigenvalues =
-        Eigen::EigenSolver<Eigen::MatrixXd>(r.A_staircase.bottomRightCorner(n - nc, n - nc),
-                                            false)
+        Eigen::EigenSolver<Eigen::MatrixXd>(r.A_staircase.bottomRightCorner(n - nc, n - nc), false)
             .eigenvalues();
   }
 
@@ -182,7 +181,8 @@ StructureResult controllability(const Eigen::MatrixXd& A, const Eigen::MatrixXd&
       for (Eigen::Index j = 0; j < r.uncontrollable_eigenvalues.size(); ++j) {
         double d = 1e300;
         for (Eigen::Index i = 0; i < n; ++i)
-          if (cluster[size_t(i)] == c) d = std::min(d, std::abs(r.uncontrollable_eigenvalues(j) - lambda(i)));
+          if (cluster[size_t(i)] == c)
+            d = std::min(d, std::abs(r.uncontrollable_eigenvalues(j) - lambda(i)));
         if (d <= radius) ++in_au;
       }
       if ((pm.deficiency > 0) != (in_au > 0) || pm.deficiency > in_au) r.pbh_consistent = false;

@@ -2,10 +2,10 @@
 // inertias Eqs. 3-6, equations of motion Eqs. 7-10, outputs Eqs. 11-14.
 #include "core/control/traction_drive.h"
 
-#include "core/detail/format.h"
-
 #include <cmath>
 #include <stdexcept>
+
+#include "core/detail/format.h"
 
 namespace modalab::core::control {
 namespace {
@@ -25,29 +25,48 @@ void nonneg(double v, const char* name) {
 }  // namespace
 
 void TractionDriveParameters::validate() const {
-  positive(J1, "J1"); positive(J2, "J2"); positive(J3, "J3"); positive(J4, "J4");
-  positive(J51, "J51"); positive(J52, "J52"); positive(J6, "J6");
-  positive(nR, "nR"); positive(n1, "n1"); positive(K, "K");
-  nonneg(b1, "b1"); nonneg(b2, "b2"); nonneg(b3, "b3"); nonneg(b4, "b4");
-  nonneg(b51, "b51"); nonneg(b52, "b52"); nonneg(b6, "b6");
+  positive(J1, "J1");
+  positive(J2, "J2");
+  positive(J3, "J3");
+  positive(J4, "J4");
+  positive(J51, "J51");
+  positive(J52, "J52");
+  positive(J6, "J6");
+  positive(nR, "nR");
+  positive(n1, "n1");
+  positive(K, "K");
+  nonneg(b1, "b1");
+  nonneg(b2, "b2");
+  nonneg(b3, "b3");
+  nonneg(b4, "b4");
+  nonneg(b51, "b51");
+  nonneg(b52, "b52");
+  nonneg(b6, "b6");
   if (!std::isfinite(Jc)) throw std::invalid_argument("traction drive: Jc is not finite");
 }
 
 void TractionDriveEquivalent::validate() const {
-  positive(J1eq, "J1eq"); positive(Jroll, "Jroll"); positive(Jpitch, "Jpitch");
-  positive(K, "K"); positive(nR, "nR"); positive(n1, "n1");
-  nonneg(b1eq, "b1eq"); nonneg(broll, "broll"); nonneg(bpitch, "bpitch");
+  positive(J1eq, "J1eq");
+  positive(Jroll, "Jroll");
+  positive(Jpitch, "Jpitch");
+  positive(K, "K");
+  positive(nR, "nR");
+  positive(n1, "n1");
+  nonneg(b1eq, "b1eq");
+  nonneg(broll, "broll");
+  nonneg(bpitch, "bpitch");
   if (!std::isfinite(Jceq)) throw std::invalid_argument("traction drive: Jceq is not finite");
   if (Jroll * Jpitch - Jceq * Jceq <= 0)
-    throw std::invalid_argument("traction drive: Jc too large, the roll/pitch inertia matrix "
-                                "of Eqs. 9-10 is not positive definite");
+    throw std::invalid_argument(
+        "traction drive: Jc too large, the roll/pitch inertia matrix "
+        "of Eqs. 9-10 is not positive definite");
 }
 
 TractionDriveEquivalent equivalent_parameters(const TractionDriveParameters& p) {
   p.validate();
   const double nR = p.nR, n1 = p.n1;
   const double J2eq = p.J3 + p.J4 / (n1 * n1) + (p.J51 + p.J52 + p.J6) / (4 * n1 * n1);  // (4)
-  const double J3eq = (p.J52 + p.J6 - p.J51) / (4 * n1 * n1);                           // (5)
+  const double J3eq = (p.J52 + p.J6 - p.J51) / (4 * n1 * n1);                            // (5)
   const double b2eq = p.b3 + p.b4 / (n1 * n1) + (p.b51 + p.b52 + p.b6) / (4 * n1 * n1);
   const double b3eq = (p.b52 + p.b6 - p.b51) / (4 * n1 * n1);
   TractionDriveEquivalent e;
@@ -82,11 +101,19 @@ StateSpace equivalent_traction_drive_model(const TractionDriveEquivalent& e) {
   C(2, 2) = e.broll;
   C(3, 3) = e.bpitch;
   // (7), (8)
-  S(0, 0) = K / (nR * nR);  S(0, 2) = -K * n1 / nR;  S(0, 3) = -K * n1 / nR;
-  S(1, 1) = K / (nR * nR);  S(1, 2) = -K * n1 / nR;  S(1, 3) = +K * n1 / nR;
+  S(0, 0) = K / (nR * nR);
+  S(0, 2) = -K * n1 / nR;
+  S(0, 3) = -K * n1 / nR;
+  S(1, 1) = K / (nR * nR);
+  S(1, 2) = -K * n1 / nR;
+  S(1, 3) = +K * n1 / nR;
   // (9), (10)
-  S(2, 2) = K;  S(2, 0) = -K / (2 * n1 * nR);  S(2, 1) = -K / (2 * n1 * nR);
-  S(3, 3) = K;  S(3, 0) = -K / (2 * n1 * nR);  S(3, 1) = +K / (2 * n1 * nR);
+  S(2, 2) = K;
+  S(2, 0) = -K / (2 * n1 * nR);
+  S(2, 1) = -K / (2 * n1 * nR);
+  S(3, 3) = K;
+  S(3, 0) = -K / (2 * n1 * nR);
+  S(3, 1) = +K / (2 * n1 * nR);
   Eigen::Matrix<double, 4, 2> F = Eigen::Matrix<double, 4, 2>::Zero();
   F(0, 0) = 1;
   F(1, 1) = 1;
@@ -108,10 +135,14 @@ StateSpace equivalent_traction_drive_model(const TractionDriveEquivalent& e) {
     sys.B(2 * i + 1, 1) = MF(i, 1);
   }
   sys.C = Eigen::MatrixXd::Zero(4, 8);
-  sys.C(0, 0) = K / nR;  sys.C(0, 4) = -K * n1;  sys.C(0, 6) = -K * n1;  // (11)
-  sys.C(1, 2) = K / nR;  sys.C(1, 4) = -K * n1;  sys.C(1, 6) = +K * n1;  // (12)
-  sys.C(2, 4) = 1;                                                       // (13)
-  sys.C(3, 6) = 1;                                                       // (14)
+  sys.C(0, 0) = K / nR;
+  sys.C(0, 4) = -K * n1;
+  sys.C(0, 6) = -K * n1;  // (11)
+  sys.C(1, 2) = K / nR;
+  sys.C(1, 4) = -K * n1;
+  sys.C(1, 6) = +K * n1;  // (12)
+  sys.C(2, 4) = 1;        // (13)
+  sys.C(3, 6) = 1;        // (14)
   sys.D = Eigen::MatrixXd::Zero(4, 2);
   sys.inputs = {"Tm1", "Tm2"};
   sys.outputs = {"T1", "T2", "psi", "phi"};

@@ -31,9 +31,9 @@ struct TractionDriveParameters {
 struct TractionDriveEquivalent {
   double J1eq = 0, Jroll = 0, Jpitch = 0;  // Eq. 3; Eqs. 4-5 combined
   double b1eq = 0, broll = 0, bpitch = 0;
-  double K = 0;                            // N·m/rad
-  double Jceq = 0;                         // Eq. 6, couples ψ and φ
-  double nR = 30, n1 = 3.75;               // gear ratios
+  double K = 0;               // N·m/rad
+  double Jceq = 0;            // Eq. 6, couples ψ and φ
+  double nR = 30, n1 = 3.75;  // gear ratios
 
   double J2eq() const { return 0.5 * (Jroll + Jpitch); }
   double J3eq() const { return 0.5 * (Jpitch - Jroll); }

@@ -21,8 +21,6 @@
 // level that dominates its channel's innovations.
 #include "core/control/traction_drive_identification.h"
 
-#include "core/control/dare.h"
-
 #include <ceres/ceres.h>
 
 #include <algorithm>
@@ -32,6 +30,7 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "core/control/dare.h"
 #include "core/detail/check.h"
 
 namespace modalab::core::control {
@@ -45,7 +44,7 @@ using RowMajorMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eig
 
 constexpr int kParameters = 7;
 const char* const kNames[kParameters] = {"J1eq", "Jroll", "Jpitch", "b1eq", "broll", "bpitch", "K"};
-const char* const kUnits[kParameters] = {"kg*m^2", "kg*m^2", "kg*m^2", "N*m*s/rad",
+const char* const kUnits[kParameters] = {"kg*m^2",    "kg*m^2",    "kg*m^2", "N*m*s/rad",
                                          "N*m*s/rad", "N*m*s/rad", "N*m/rad"};
 // Central-difference step in the log-parameters and log noise levels: the truncation
 // error (h·ω·t)²/6 stays below 1e-5 relative for the lightly damped 108 Hz mode over
@@ -59,7 +58,7 @@ constexpr double kMaxFactor = 100;
 constexpr double kNoiseMin = 1e-8, kNoiseMax = 1e3;
 
 std::array<double, kParameters> to_log(const TractionDriveEquivalent& e) {
-  return {std::log(e.J1eq), std::log(e.Jroll), std::log(e.Jpitch), std::log(e.b1eq),
+  return {std::log(e.J1eq),  std::log(e.Jroll),  std::log(e.Jpitch), std::log(e.b1eq),
           std::log(e.broll), std::log(e.bpitch), std::log(e.K)};
 }
 
@@ -105,8 +104,12 @@ StateSpace identification_model(const TractionDriveEquivalent& e, bool angles) {
   s.A.block<2, 2>(2, 2) = -M2inv * C2;
   s.A.block<2, 2>(2, 4) = M2inv * F2;
   // Twists.
-  s.A(4, 0) = 1 / nR;  s.A(4, 2) = -n1;  s.A(4, 3) = -n1;
-  s.A(5, 1) = 1 / nR;  s.A(5, 2) = -n1;  s.A(5, 3) = +n1;
+  s.A(4, 0) = 1 / nR;
+  s.A(4, 2) = -n1;
+  s.A(4, 3) = -n1;
+  s.A(5, 1) = 1 / nR;
+  s.A(5, 2) = -n1;
+  s.A(5, 3) = +n1;
   s.C(0, 4) = K;
   s.C(1, 5) = K;
   s.C(2, 0) = 1;
@@ -114,8 +117,12 @@ StateSpace identification_model(const TractionDriveEquivalent& e, bool angles) {
   if (angles) {
     s.A(6, 2) = 1;
     s.A(7, 3) = 1;
-    s.C(4, 4) = nR;  s.C(4, 6) = nR * n1;  s.C(4, 7) = nR * n1;
-    s.C(5, 5) = nR;  s.C(5, 6) = nR * n1;  s.C(5, 7) = -nR * n1;
+    s.C(4, 4) = nR;
+    s.C(4, 6) = nR * n1;
+    s.C(4, 7) = nR * n1;
+    s.C(5, 5) = nR;
+    s.C(5, 6) = nR * n1;
+    s.C(5, 7) = -nR * n1;
     s.C(6, 6) = 1;
     s.C(7, 7) = 1;
   }
@@ -123,12 +130,12 @@ StateSpace identification_model(const TractionDriveEquivalent& e, bool angles) {
 }
 
 struct Predictor {
-  MatrixXd Ad, Bd, C;   // ZOH model
-  MatrixXd Acl, Kp;     // Ad − Kp C, steady-state predictor gain
-  MatrixXd S;           // innovation covariance
-  MatrixXd W;           // L⁻¹, S = L Lᵀ
-  VectorXd Ldiag;       // diagonal of L: log det S = 2 Σ log Lᵢᵢ
-  double logdet = 0;    // log det S
+  MatrixXd Ad, Bd, C;  // ZOH model
+  MatrixXd Acl, Kp;    // Ad − Kp C, steady-state predictor gain
+  MatrixXd S;          // innovation covariance
+  MatrixXd W;          // L⁻¹, S = L Lᵀ
+  VectorXd Ldiag;      // diagonal of L: log det S = 2 Σ log Lᵢᵢ
+  double logdet = 0;   // log det S
 };
 
 // x_{k+1} = Acl x_k + v_k from x_0 = x0, into the columns of X (fixed-size inner loop:
@@ -164,7 +171,11 @@ class Evaluator {
  public:
   Evaluator(MatrixXd U, MatrixXd Y, double dt, bool angles, TractionDriveEquivalent held,
             VectorXd reference)
-      : U_(std::move(U)), Y_(std::move(Y)), dt_(dt), angles_(angles), held_(held),
+      : U_(std::move(U)),
+        Y_(std::move(Y)),
+        dt_(dt),
+        angles_(angles),
+        held_(held),
         reference_(std::move(reference)) {}
 
   Index n() const { return angles_ ? 8 : 6; }
@@ -245,8 +256,10 @@ class Evaluator {
     // would each cost page faults). Single-threaded: Ceres runs one residual block at a time.
     V_.noalias() = p.Bd * U_;
     V_.noalias() += p.Kp * Y_;
-    if (angles_) propagate<8>(p.Acl, V_, x0, X_);
-    else propagate<6>(p.Acl, V_, x0, X_);
+    if (angles_)
+      propagate<8>(p.Acl, V_, x0, X_);
+    else
+      propagate<6>(p.Acl, V_, x0, X_);
     E = Y_;
     E.noalias() -= p.C * X_;
   }
@@ -260,8 +273,10 @@ class Evaluator {
   // d r / d x0, row-major (m·N rows of n).
   void state_jacobian(const Predictor& p, double* jac) const {
     const MatrixXd WC = p.W * p.C;
-    if (angles_) state_jacobian_fixed<8, 8>(WC, p.Acl, samples(), jac);
-    else state_jacobian_fixed<6, 4>(WC, p.Acl, samples(), jac);
+    if (angles_)
+      state_jacobian_fixed<8, 8>(WC, p.Acl, samples(), jac);
+    else
+      state_jacobian_fixed<6, 4>(WC, p.Acl, samples(), jac);
   }
 
  private:
@@ -281,8 +296,13 @@ class Evaluator {
 class PredictorCache final : public ceres::EvaluationCallback {
  public:
   PredictorCache(const Evaluator& ev, const double* x, const double* s)
-      : ev_(ev), x_(x), s_(s), size_(kParameters + ev.noise_parameters()),
-        skipped_(size_t(size_)), plus_(size_t(size_)), minus_(size_t(size_)) {}
+      : ev_(ev),
+        x_(x),
+        s_(s),
+        size_(kParameters + ev.noise_parameters()),
+        skipped_(size_t(size_)),
+        plus_(size_t(size_)),
+        minus_(size_t(size_)) {}
 
   // Columns (parameters, then noise parameters) whose derivatives nobody needs (held).
   void set_skipped(std::vector<bool> skipped) {
@@ -310,7 +330,8 @@ class PredictorCache final : public ceres::EvaluationCallback {
         q[size_t(j)] = point_[size_t(j)] + kLogStep;
         perturbed_ok_ = ev_.predictor(q.data(), q.data() + kParameters, plus_[size_t(j)]);
         q[size_t(j)] = point_[size_t(j)] - kLogStep;
-        perturbed_ok_ = perturbed_ok_ && ev_.predictor(q.data(), q.data() + kParameters, minus_[size_t(j)]);
+        perturbed_ok_ =
+            perturbed_ok_ && ev_.predictor(q.data(), q.data() + kParameters, minus_[size_t(j)]);
         q[size_t(j)] = point_[size_t(j)];
       }
     }
@@ -355,7 +376,8 @@ class InnovationCost final : public ceres::CostFunction {
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
-    const bool derivatives = jacobians != nullptr && (jacobians[0] != nullptr || jacobians[1] != nullptr);
+    const bool derivatives =
+        jacobians != nullptr && (jacobians[0] != nullptr || jacobians[1] != nullptr);
     if (!cache_.prepare_at(parameters[0], parameters[1], derivatives)) return false;
     const VectorXd x0 = Eigen::Map<const VectorXd>(parameters[2], ev_.n());
     ev_.residuals(cache_.center(), x0, residuals);
@@ -401,7 +423,8 @@ class LogDetCost final : public ceres::CostFunction {
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
-    const bool derivatives = jacobians != nullptr && (jacobians[0] != nullptr || jacobians[1] != nullptr);
+    const bool derivatives =
+        jacobians != nullptr && (jacobians[0] != nullptr || jacobians[1] != nullptr);
     if (!cache_.prepare_at(parameters[0], parameters[1], derivatives)) return false;
     residuals[0] = cache_.center().Ldiag(output_);
     if (jacobians == nullptr) return true;
@@ -410,10 +433,11 @@ class LogDetCost final : public ceres::CostFunction {
       const int size = block == 0 ? kParameters : ev_.noise_parameters();
       for (int j = 0; j < size; ++j) {
         const int column = block == 0 ? j : kParameters + j;
-        jacobians[block][j] = cache_.skipped(column) ? 0.0
-                                                     : (cache_.plus(column).Ldiag(output_) -
-                                                        cache_.minus(column).Ldiag(output_)) /
-                                                           (2 * kLogStep);
+        jacobians[block][j] =
+            cache_.skipped(column)
+                ? 0.0
+                : (cache_.plus(column).Ldiag(output_) - cache_.minus(column).Ldiag(output_)) /
+                      (2 * kLogStep);
       }
     }
     return true;
@@ -448,14 +472,15 @@ Eigen::VectorXcd sorted_eigenvalues(const MatrixXd& A) {
   Eigen::VectorXcd ev = Eigen::EigenSolver<MatrixXd>(A).eigenvalues();
   std::vector<std::complex<double>> v(ev.data(), ev.data() + ev.size());
   std::sort(v.begin(), v.end(), [](auto a, auto b) {
-    if (std::abs(a.imag() - b.imag()) > 1e-9 * (1 + std::abs(a.imag())))
-      return a.imag() < b.imag();
+    if (std::abs(a.imag() - b.imag()) > 1e-9 * (1 + std::abs(a.imag()))) return a.imag() < b.imag();
     return a.real() < b.real();
   });
   return Eigen::Map<Eigen::VectorXcd>(v.data(), Index(v.size()));
 }
 
-double rms(const MatrixXd& M) { return std::sqrt(M.squaredNorm() / double(std::max<Index>(1, M.size()))); }
+double rms(const MatrixXd& M) {
+  return std::sqrt(M.squaredNorm() / double(std::max<Index>(1, M.size())));
+}
 
 // The first word of a channel name, lower-cased.
 std::string first_word(const std::string& name) {
@@ -471,8 +496,9 @@ std::string first_word(const std::string& name) {
 
 void JointTestData::validate() const {
   const std::string where = "joint test" + (run.empty() ? std::string() : " " + run) + ": ";
-  MODALAB_REQUIRE(sample_rate_hz > 0 && std::isfinite(sample_rate_hz),
-                  where + "sample rate must be positive, is " + detail::precise(sample_rate_hz) + " Hz");
+  MODALAB_REQUIRE(
+      sample_rate_hz > 0 && std::isfinite(sample_rate_hz),
+      where + "sample rate must be positive, is " + detail::precise(sample_rate_hz) + " Hz");
   const Index N = samples();
   MODALAB_REQUIRE(tacho.cols() == N && roller_torque.cols() == N &&
                       (encoder.cols() == 0 || encoder.cols() == N),
@@ -486,13 +512,14 @@ void JointTestData::validate() const {
   auto finite = [&](const auto& M, const char* const* names) {
     for (Index k = 0; k < M.cols(); ++k)
       for (Index i = 0; i < M.rows(); ++i)
-        MODALAB_REQUIRE(std::isfinite(M(i, k)), where + names[i] + " sample " + std::to_string(k) +
-                                                    " is " + num(M(i, k)));
+        MODALAB_REQUIRE(std::isfinite(M(i, k)),
+                        where + names[i] + " sample " + std::to_string(k) + " is " + num(M(i, k)));
   };
   static const char* const tm[] = {"Tm1", "Tm2"};
   static const char* const ta[] = {"theta1 tacho", "theta2 tacho"};
   static const char* const tr[] = {"T1", "T2"};
-  static const char* const en[] = {"theta1 encoder", "theta2 encoder", "psi encoder", "phi encoder"};
+  static const char* const en[] = {"theta1 encoder", "theta2 encoder", "psi encoder",
+                                   "phi encoder"};
   finite(motor_torque, tm);
   finite(tacho, ta);
   finite(roller_torque, tr);
@@ -522,9 +549,9 @@ JointTestData joint_test_data(const io::TimeHistory& history, const std::string&
           found = int(c);
         }
     }
-    MODALAB_REQUIRE(found >= 0 || !required,
-                    where + "no " + what + " channel (kind " + std::string(data::to_string(kind)) +
-                        ", name starting '" + *words.begin() + "')");
+    MODALAB_REQUIRE(found >= 0 || !required, where + "no " + what + " channel (kind " +
+                                                 std::string(data::to_string(kind)) +
+                                                 ", name starting '" + *words.begin() + "')");
     return found;
   };
   const int tm1 = find(ChannelKind::kTorque, {"tm1"}, "motor torque Tm1", true);
@@ -553,9 +580,9 @@ JointTestData joint_test_data(const io::TimeHistory& history, const std::string&
   const int used[6] = {tm1, tm2, w1, w2, t1, t2};
   d.sample_rate_hz = history.spec.channels[size_t(tm1)].sample_rate_hz;
   for (int c : used)
-    MODALAB_REQUIRE(history.spec.channels[size_t(c)].sample_rate_hz == d.sample_rate_hz,
-                    where + "channel '" + history.spec.channels[size_t(c)].name +
-                        "' has another sample rate");
+    MODALAB_REQUIRE(
+        history.spec.channels[size_t(c)].sample_rate_hz == d.sample_rate_hz,
+        where + "channel '" + history.spec.channels[size_t(c)].name + "' has another sample rate");
   auto row = [&](int c, auto&& dst) {
     for (size_t k = 0; k < N; ++k) dst(Index(k)) = double(history.samples[size_t(c)][k]);
   };
@@ -596,14 +623,16 @@ TractionDriveEquivalent offset_start(const TractionDriveEquivalent& e, double fr
 
 void JointIdentificationOptions::validate() const {
   const std::string w = "JointIdentificationOptions: ";
-  MODALAB_REQUIRE(max_iterations >= 1, w + "max_iterations must be >= 1, is " + std::to_string(max_iterations));
+  MODALAB_REQUIRE(max_iterations >= 1,
+                  w + "max_iterations must be >= 1, is " + std::to_string(max_iterations));
   MODALAB_REQUIRE(max_rounds >= 1, w + "max_rounds must be >= 1, is " + std::to_string(max_rounds));
   MODALAB_REQUIRE(round_tolerance > 0 && std::isfinite(round_tolerance),
                   w + "round_tolerance must be positive, is " + num(round_tolerance));
   MODALAB_REQUIRE(start_process_noise > 0 && std::isfinite(start_process_noise),
                   w + "start_process_noise must be positive, is " + num(start_process_noise));
   MODALAB_REQUIRE(std::isfinite(motor_torque_noise_std),
-                  w + "motor_torque_noise_std must be finite (< 0: estimate), is " + num(motor_torque_noise_std));
+                  w + "motor_torque_noise_std must be finite (< 0: estimate), is " +
+                      num(motor_torque_noise_std));
   if (start) {
     try {
       start->validate();
@@ -634,18 +663,28 @@ MatrixXd outputs_of(const JointTestData& data, bool angles) {
 
 // Noise references [Tm1, Tm2, outputs...]: each channel's RMS (an encoder's: its
 // quantisation q/√12, when known). Throws naming a channel that is zero throughout.
-VectorXd noise_references(const JointTestData& data, const MatrixXd& Y, bool angles, const std::string& where) {
+VectorXd noise_references(const JointTestData& data, const MatrixXd& Y, bool angles,
+                          const std::string& where) {
   const Index m = Y.rows();
   VectorXd reference(2 + m);
-  static const char* const kChannel[10] = {"Tm1", "Tm2", "T1", "T2", "theta1 tacho", "theta2 tacho",
-                                           "theta1 encoder", "theta2 encoder", "psi encoder", "phi encoder"};
+  static const char* const kChannel[10] = {"Tm1",
+                                           "Tm2",
+                                           "T1",
+                                           "T2",
+                                           "theta1 tacho",
+                                           "theta2 tacho",
+                                           "theta1 encoder",
+                                           "theta2 encoder",
+                                           "psi encoder",
+                                           "phi encoder"};
   for (Index i = 0; i < 2; ++i) reference(i) = rms(data.motor_torque.row(i));
   for (Index i = 0; i < m; ++i) reference(2 + i) = rms(Y.row(i));
   for (Index i = 0; angles && i < 4; ++i)
     if (data.counts_per_rev[size_t(i)] > 0)
       reference(6 + i) = 2 * std::numbers::pi / data.counts_per_rev[size_t(i)] / std::sqrt(12.0);
   for (Index i = 0; i < reference.size(); ++i)
-    MODALAB_REQUIRE(reference(i) > 0, where + kChannel[i] + " is zero throughout: the run excites nothing");
+    MODALAB_REQUIRE(reference(i) > 0,
+                    where + kChannel[i] + " is zero throughout: the run excites nothing");
   return reference;
 }
 
@@ -657,20 +696,33 @@ class TractionDriveIdentification {
  public:
   TractionDriveIdentification(const JointTestData& data, const JointIdentificationOptions& options,
                               const std::string& where)
-      : data_(data), options_(options), where_(where), angles_(options.use_encoders),
+      : options_(options),
+        where_(where),
+        angles_(options.use_encoders),
         start_(options.start ? *options.start : equivalent_parameters(TractionDriveParameters{})),
-        ev_(data.motor_torque, outputs_of(data, angles_), 1.0 / data.sample_rate_hz, angles_, start_,
-            noise_references(data, outputs_of(data, angles_), angles_, where)),
-        N_(ev_.samples()), m_(ev_.m()), n_(ev_.n()), k_(ev_.noise_parameters()), rows_(m_ * N_),
-        cols_(kParameters + k_ + n_), log_min_(std::log(kNoiseMin)), log_max_(std::log(kNoiseMax)),
-        x_(to_log(start_)), x_start_(x_), noise_(size_t(k_), std::log(1e-2)), x0_(VectorXd::Zero(n_)),
-        cache_(ev_, x_.data(), noise_.data()), innovation_cost_(ev_, cache_) {
+        ev_(data.motor_torque, outputs_of(data, angles_), 1.0 / data.sample_rate_hz, angles_,
+            start_, noise_references(data, outputs_of(data, angles_), angles_, where)),
+        N_(ev_.samples()),
+        m_(ev_.m()),
+        n_(ev_.n()),
+        k_(ev_.noise_parameters()),
+        rows_(m_ * N_),
+        cols_(kParameters + k_ + n_),
+        log_min_(std::log(kNoiseMin)),
+        log_max_(std::log(kNoiseMax)),
+        x_(to_log(start_)),
+        x_start_(x_),
+        noise_(size_t(k_), std::log(1e-2)),
+        x0_(VectorXd::Zero(n_)),
+        cache_(ev_, x_.data(), noise_.data()),
+        innovation_cost_(ev_, cache_) {
     // Round 0's noise: sensors at 1 % of their RMS (encoders at their quantisation)
     // against a motor-torque noise of start_process_noise × the torques' RMS.
     noise_[0] = noise_[1] = std::log(options.start_process_noise);
     for (Index i = 0; angles_ && i < 4; ++i)
       if (data.counts_per_rev[size_t(i)] > 0) noise_[size_t(6 + i)] = 0.0;
-    for (Index i = 0; i < m_; ++i) logdet_costs_.push_back(std::make_unique<LogDetCost>(ev_, cache_, i));
+    for (Index i = 0; i < m_; ++i)
+      logdet_costs_.push_back(std::make_unique<LogDetCost>(ev_, cache_, i));
     out_.start = start_;
   }
 
@@ -690,7 +742,9 @@ class TractionDriveIdentification {
   void solve(bool robust, bool held_torque, double torque_floor);
   void covariance(bool held_torque, double torque_floor);
   void refine(int min_rounds, bool held_torque, double torque_floor);
-  State save() const { return State{x_, noise_, x0_, out_.summary.converged, out_.summary.termination}; }
+  State save() const {
+    return State{x_, noise_, x0_, out_.summary.converged, out_.summary.termination};
+  }
   void restore(const State& st) {
     x_ = st.x;
     noise_ = st.noise;
@@ -704,7 +758,6 @@ class TractionDriveIdentification {
   }
   void report(const Eigen::VectorXcd& start_eigenvalues);
 
-  const JointTestData& data_;
   const JointIdentificationOptions& options_;
   const std::string where_;
   const bool angles_;
@@ -741,7 +794,8 @@ void TractionDriveIdentification::fit_initial_state() {
 // The negative log-likelihood (constants dropped) at the current state.
 double TractionDriveIdentification::negative_log_likelihood() {
   Predictor p;
-  MODALAB_REQUIRE(ev_.predictor(x_.data(), noise_.data(), p), where_ + "the model failed at the solution");
+  MODALAB_REQUIRE(ev_.predictor(x_.data(), noise_.data(), p),
+                  where_ + "the model failed at the solution");
   VectorXd r(rows_);
   ev_.residuals(p, x0_, r.data());
   return 0.5 * r.squaredNorm() + 0.5 * double(N_) * p.logdet;
@@ -772,9 +826,11 @@ void TractionDriveIdentification::solve(bool robust, bool held_torque, double to
     MODALAB_REQUIRE(ev_.predictor(x_.data(), noise_.data(), p),
                     where_ + "no steady-state Kalman predictor at the current parameters");
     for (Index i = 0; i < m_; ++i)
-      problem.AddResidualBlock(logdet_costs_[size_t(i)].get(), new LogLoss(double(N_), p.Ldiag(i) * p.Ldiag(i), offset),
-                               x_.data(), noise_.data());
-    for (int i = 0; i < 2; ++i) noise_[size_t(i)] = std::clamp(noise_[size_t(i)], torque_floor, log_max_);
+      problem.AddResidualBlock(logdet_costs_[size_t(i)].get(),
+                               new LogLoss(double(N_), p.Ldiag(i) * p.Ldiag(i), offset), x_.data(),
+                               noise_.data());
+    for (int i = 0; i < 2; ++i)
+      noise_[size_t(i)] = std::clamp(noise_[size_t(i)], torque_floor, log_max_);
     for (int i = 0; i < k_; ++i) {
       problem.SetParameterLowerBound(noise_.data(), i, i < 2 ? torque_floor : log_min_);
       problem.SetParameterUpperBound(noise_.data(), i, log_max_);
@@ -786,8 +842,10 @@ void TractionDriveIdentification::solve(bool robust, bool held_torque, double to
     std::vector<int> held;
     for (int i = 0; i < k_; ++i)
       if (held_noise(i, held_torque, torque_floor)) held.push_back(i);
-    if (Index(held.size()) == k_) problem.SetParameterBlockConstant(noise_.data());
-    else if (!held.empty()) problem.SetManifold(noise_.data(), new ceres::SubsetManifold(k_, held));
+    if (Index(held.size()) == k_)
+      problem.SetParameterBlockConstant(noise_.data());
+    else if (!held.empty())
+      problem.SetManifold(noise_.data(), new ceres::SubsetManifold(k_, held));
     for (int j : held) skipped[size_t(kParameters + j)] = true;
   }
   for (int i = 0; i < kParameters; ++i) {
@@ -834,7 +892,8 @@ void TractionDriveIdentification::covariance(bool held_torque, double torque_flo
     RowMajorMatrix Jp(rows_, kParameters), Js(rows_, k_), Jx(rows_, n_);
     double* jac[3] = {Jp.data(), Js.data(), Jx.data()};
     const double* params[3] = {x_.data(), noise_.data(), x0_.data()};
-    MODALAB_REQUIRE(innovation_cost_.Evaluate(params, r.data(), jac), where_ + "the model failed at the solution");
+    MODALAB_REQUIRE(innovation_cost_.Evaluate(params, r.data(), jac),
+                    where_ + "the model failed at the solution");
     J.topRows(rows_) << Jp, Js, Jx;
     for (Index i = 0; i < m_; ++i) {
       double f = 0;
@@ -842,7 +901,8 @@ void TractionDriveIdentification::covariance(bool held_torque, double torque_flo
       double* fjac[2] = {fp.data(), fs.data()};
       MODALAB_REQUIRE(logdet_costs_[size_t(i)]->Evaluate(params, &f, fjac),
                       where_ + "the model failed at the solution");
-      J.row(rows_ + i) << std::sqrt(double(N_)) / f * fp, std::sqrt(double(N_)) / f * fs, MatrixXd::Zero(1, n_);
+      J.row(rows_ + i) << std::sqrt(double(N_)) / f * fp, std::sqrt(double(N_)) / f * fs,
+          MatrixXd::Zero(1, n_);
     }
   }
   std::vector<Index> free_columns;
@@ -860,14 +920,16 @@ void TractionDriveIdentification::covariance(bool held_torque, double torque_flo
   const VectorXd lam = es.eigenvalues();
   const double s2 = r.squaredNorm() / double(rows_ - nf);
   if (lam(0) > 1e-15 * lam(nf - 1)) {
-    const MatrixXd inv = es.eigenvectors() * lam.cwiseInverse().asDiagonal() * es.eigenvectors().transpose();
+    const MatrixXd inv =
+        es.eigenvectors() * lam.cwiseInverse().asDiagonal() * es.eigenvectors().transpose();
     cov_ = s2 * d.head(kParameters).asDiagonal() * inv.topLeftCorner(kParameters, kParameters) *
            d.head(kParameters).asDiagonal();
   } else {
     cov_.setConstant(INFINITY);
   }
   const VectorXd dp = d.head(kParameters);
-  const MatrixXd Fp = dp.asDiagonal() * (J.leftCols(kParameters).transpose() * J.leftCols(kParameters)) *
+  const MatrixXd Fp = dp.asDiagonal() *
+                      (J.leftCols(kParameters).transpose() * J.leftCols(kParameters)) *
                       dp.asDiagonal();
   const VectorXd lp = Eigen::SelfAdjointEigenSolver<MatrixXd>(Fp).eigenvalues();
   out_.jacobian_condition = lp(0) > 0 ? std::sqrt(lp(kParameters - 1) / lp(0)) : INFINITY;
@@ -890,7 +952,8 @@ void TractionDriveIdentification::refine(int min_rounds, bool held_torque, doubl
   }
 }
 
-JointIdentificationResult TractionDriveIdentification::run(const Eigen::VectorXcd& start_eigenvalues) {
+JointIdentificationResult TractionDriveIdentification::run(
+    const Eigen::VectorXcd& start_eigenvalues) {
   // Round 0, robust.
   solve(true, false, log_min_);
 
@@ -898,7 +961,8 @@ JointIdentificationResult TractionDriveIdentification::run(const Eigen::VectorXc
   bool held_torque = options_.motor_torque_noise_std >= 0;
   if (held_torque) {
     for (int i = 0; i < 2; ++i)
-      noise_[size_t(i)] = std::max(std::log(options_.motor_torque_noise_std / ev_.noise_reference(i)), log_min_);
+      noise_[size_t(i)] =
+          std::max(std::log(options_.motor_torque_noise_std / ev_.noise_reference(i)), log_min_);
     torque_floor = std::min(noise_[0], noise_[1]);
     out_.summary.motor_torque_noise = "given";
     refine(2, true, torque_floor);
@@ -917,7 +981,8 @@ JointIdentificationResult TractionDriveIdentification::run(const Eigen::VectorXc
       // output-error-like criterion); a known small level can be given instead.
       noise_[0] = noise_[1] = log_min_;
       held_torque = true;
-      out_.summary.motor_torque_noise = "none (below " + num(100 * std::exp(round1_floor)) + " % of the torques' RMS)";
+      out_.summary.motor_torque_noise =
+          "none (below " + num(100 * std::exp(round1_floor)) + " % of the torques' RMS)";
       refine(1, true, log_min_);
     } else {
       refine(2, false, log_min_);
@@ -949,16 +1014,18 @@ void TractionDriveIdentification::report(const Eigen::VectorXcd& start_eigenvalu
   out.parameters = from_log(x_.data(), start_);
   out.covariance_log = cov_;
   for (int i = 0; i < kParameters; ++i)
-    for (int j = 0; j < kParameters; ++j) out.correlation(i, j) = cov_(i, j) / std::sqrt(cov_(i, i) * cov_(j, j));
+    for (int j = 0; j < kParameters; ++j)
+      out.correlation(i, j) = cov_(i, j) / std::sqrt(cov_(i, i) * cov_(j, j));
   for (int i = 0; i < kParameters; ++i) {
     const double v = value_of(out.parameters, i);
     out.values.push_back({kNames[i], kUnits[i], v, v * std::sqrt(cov_(i, i)), value_of(start_, i)});
   }
   // Derived: half sums and differences of roll and pitch; Cov(v) = diag(v) Cov(log v) diag(v).
-  const auto derived = [&](const char* name, const char* unit, int a, int b, double sign, double value,
-                           double start_value) {
+  const auto derived = [&](const char* name, const char* unit, int a, int b, double sign,
+                           double value, double start_value) {
     const double va = value_of(out.parameters, a), vb = value_of(out.parameters, b);
-    const double var = 0.25 * (va * va * cov_(a, a) + vb * vb * cov_(b, b) + 2 * sign * va * vb * cov_(a, b));
+    const double var =
+        0.25 * (va * va * cov_(a, a) + vb * vb * cov_(b, b) + 2 * sign * va * vb * cov_(a, b));
     out.values.push_back({name, unit, value, std::sqrt(std::max(0.0, var)), start_value});
   };
   const TractionDriveEquivalent& e = out.parameters;
@@ -968,7 +1035,8 @@ void TractionDriveIdentification::report(const Eigen::VectorXcd& start_eigenvalu
   derived("b3eq", "N*m*s/rad", 5, 4, -1, e.b3eq(), start_.b3eq());
 
   Predictor p;
-  MODALAB_REQUIRE(ev_.predictor(x_.data(), noise_.data(), p), where_ + "the model failed at the solution");
+  MODALAB_REQUIRE(ev_.predictor(x_.data(), noise_.data(), p),
+                  where_ + "the model failed at the solution");
   MatrixXd E;
   ev_.innovations(p, x0_, E);
   const VectorXd sd = ev_.noise_std(noise_.data());
@@ -977,8 +1045,9 @@ void TractionDriveIdentification::report(const Eigen::VectorXcd& start_eigenvalu
   const int groups = angles_ ? 3 : 2;
   for (int g = 0; g < groups; ++g) {
     const Index first = g == 0 ? 0 : g == 1 ? 2 : 4, count = g == 2 ? 4 : 2;
-    out.residuals.push_back({names[g], units[g], rms(E.middleRows(first, count)),
-                             std::sqrt(sd.segment(2 + first, count).squaredNorm() / double(count))});
+    out.residuals.push_back(
+        {names[g], units[g], rms(E.middleRows(first, count)),
+         std::sqrt(sd.segment(2 + first, count).squaredNorm() / double(count))});
   }
   const bool none = noise_[0] <= log_min_ + 1e-6 && noise_[1] <= log_min_ + 1e-6;
   out.summary.motor_torque_noise_std = none ? 0.0 : std::sqrt(0.5 * sd.head(2).squaredNorm());
@@ -997,14 +1066,16 @@ void TractionDriveIdentification::report(const Eigen::VectorXcd& start_eigenvalu
   out.eigenvalues = sorted_eigenvalues(out.model.A);
   out.start_eigenvalues = start_eigenvalues;
 
-  if (!out.summary.converged) out.warnings.push_back("the last round did not converge: " + out.summary.termination);
+  if (!out.summary.converged)
+    out.warnings.push_back("the last round did not converge: " + out.summary.termination);
   for (int i = 0; i < kParameters; ++i) {
     const IdentifiedValue& v = out.values[size_t(i)];
     if (!(v.std <= 0.5 * v.value))
-      out.warnings.push_back("the run hardly determines " + v.name + " (standard uncertainty " + num(v.std) + " " +
-                             v.unit + " for " + num(v.value) + ")");
+      out.warnings.push_back("the run hardly determines " + v.name + " (standard uncertainty " +
+                             num(v.std) + " " + v.unit + " for " + num(v.value) + ")");
     if (std::abs(x_[size_t(i)] - x_start_[size_t(i)]) >= std::log(kMaxFactor) * (1 - 1e-9))
-      out.warnings.push_back(v.name + " ended at its bound, a factor " + num(kMaxFactor) + " from the start");
+      out.warnings.push_back(v.name + " ended at its bound, a factor " + num(kMaxFactor) +
+                             " from the start");
   }
   if (out.summary.innovation_autocorrelation > 0.1)
     out.warnings.push_back("the innovations are not white (autocorrelation " +
@@ -1021,16 +1092,19 @@ JointIdentificationResult identify_traction_drive(const JointTestData& data,
   data.validate();
   const std::string where =
       "identify_traction_drive" + (data.run.empty() ? std::string() : " (" + data.run + ")") + ": ";
-  MODALAB_REQUIRE(!options.use_encoders || data.has_encoders(), where + "use_encoders, but the run has no encoders");
+  MODALAB_REQUIRE(!options.use_encoders || data.has_encoders(),
+                  where + "use_encoders, but the run has no encoders");
   const TractionDriveEquivalent start =
       options.start ? *options.start : equivalent_parameters(TractionDriveParameters{});
-  const Eigen::VectorXcd start_eigenvalues = sorted_eigenvalues(equivalent_traction_drive_model(start).A);
+  const Eigen::VectorXcd start_eigenvalues =
+      sorted_eigenvalues(equivalent_traction_drive_model(start).A);
   const double wmax = start_eigenvalues.cwiseAbs().maxCoeff();
   MODALAB_REQUIRE(wmax * (1.0 / data.sample_rate_hz) < std::numbers::pi,
                   where + "sample rate " + detail::precise(data.sample_rate_hz) +
                       " Hz is below twice the start model's highest natural frequency (" +
                       num(wmax / (2 * std::numbers::pi)) + " Hz)");
-  JointIdentificationResult out = TractionDriveIdentification(data, options, where).run(start_eigenvalues);
+  JointIdentificationResult out =
+      TractionDriveIdentification(data, options, where).run(start_eigenvalues);
   out.summary.seconds = detail::seconds_since(t0);
   return out;
 }

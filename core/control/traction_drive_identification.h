@@ -39,13 +39,12 @@
 // std(value) = value · std(log value). Checked by Monte Carlo on the rig (docs/servo.md).
 #pragma once
 
+#include <Eigen/Dense>
 #include <array>
 #include <complex>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "core/control/state_space.h"
 #include "core/control/traction_drive.h"
@@ -55,13 +54,13 @@ namespace modalab::core::control {
 
 // One joint run in SI units, N samples per signal at sample_rate_hz. Columns are samples.
 struct JointTestData {
-  std::string run;                                          // for messages; may be empty
-  double sample_rate_hz = 0;                                // Hz
-  Eigen::Matrix<double, 2, Eigen::Dynamic> motor_torque;    // Tm1, Tm2 (N·m), held per sample
-  Eigen::Matrix<double, 2, Eigen::Dynamic> tacho;           // θ̇1, θ̇2 (rad/s)
-  Eigen::Matrix<double, 2, Eigen::Dynamic> roller_torque;   // T1, T2 (N·m)
-  Eigen::Matrix<double, 4, Eigen::Dynamic> encoder;         // θ1, θ2, ψ, φ (rad); 0 columns: none
-  std::array<uint32_t, 4> counts_per_rev{};                 // encoder resolution; 0: unknown
+  std::string run;                                         // for messages; may be empty
+  double sample_rate_hz = 0;                               // Hz
+  Eigen::Matrix<double, 2, Eigen::Dynamic> motor_torque;   // Tm1, Tm2 (N·m), held per sample
+  Eigen::Matrix<double, 2, Eigen::Dynamic> tacho;          // θ̇1, θ̇2 (rad/s)
+  Eigen::Matrix<double, 2, Eigen::Dynamic> roller_torque;  // T1, T2 (N·m)
+  Eigen::Matrix<double, 4, Eigen::Dynamic> encoder;  // θ1, θ2, ψ, φ (rad); 0 columns: none
+  std::array<uint32_t, 4> counts_per_rev{};          // encoder resolution; 0: unknown
 
   Eigen::Index samples() const { return motor_torque.cols(); }
   bool has_encoders() const { return encoder.cols() > 0; }
@@ -128,11 +127,11 @@ struct JointIdentificationOptions {
 };
 
 struct IdentifiedValue {
-  std::string name;   // "J1eq", "Jroll", ..., "K"; derived: "J2eq", "J3eq", "b2eq", "b3eq"
-  std::string unit;   // "kg*m^2", "N*m*s/rad", "N*m/rad"
-  double value = 0;   // identified
-  double std = 0;     // 1-σ standard uncertainty (Gauss-Newton, a posteriori)
-  double start = 0;   // the starting value
+  std::string name;  // "J1eq", "Jroll", ..., "K"; derived: "J2eq", "J3eq", "b2eq", "b3eq"
+  std::string unit;  // "kg*m^2", "N*m*s/rad", "N*m/rad"
+  double value = 0;  // identified
+  double std = 0;    // 1-σ standard uncertainty (Gauss-Newton, a posteriori)
+  double start = 0;  // the starting value
 };
 
 // Residuals of one output group at the solution: the one-step-ahead prediction errors
@@ -147,15 +146,15 @@ struct OutputGroupResidual {
 
 // How the numerics went, Ceres style.
 struct JointIdentificationSummary {
-  bool converged = false;       // the last round's Ceres termination was CONVERGENCE
-  std::string termination;      // Ceres' message of the last round
-  int iterations = 0;           // Ceres iterations, all rounds
+  bool converged = false;   // the last round's Ceres termination was CONVERGENCE
+  std::string termination;  // Ceres' message of the last round
+  int iterations = 0;       // Ceres iterations, all rounds
   int rounds = 0;
   std::vector<int> round_iterations;  // per round (the last may be the likelihood-ratio test)
   // Ceres' cost at the start of round 0 and at the end of the last round (the log-det
   // blocks carry an offset: compare costs within a round only).
   double initial_cost = 0, final_cost = 0;
-  long residuals = 0;           // per round
+  long residuals = 0;                 // per round
   double motor_torque_noise_std = 0;  // N·m, RMS of the two motors' σu used (0: none)
   // "estimated", "given", "none (below 0.1 % of the torques' RMS)", "none (likelihood-ratio test)"
   std::string motor_torque_noise;

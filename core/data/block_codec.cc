@@ -75,7 +75,8 @@ void decode_block_samples(std::span<const uint8_t> blob, SampleBlock& block,
   block.channel_count = channels;
   block.sample_count = samples;
   block.samples.resize(size_t(n));
-  if (n) std::memcpy(block.samples.data(), payload.data(), payload.size());  // (null data when empty)
+  if (n)
+    std::memcpy(block.samples.data(), payload.data(), payload.size());  // (null data when empty)
 }
 
 }  // namespace modalab::core::data

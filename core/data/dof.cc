@@ -2,9 +2,8 @@
 
 #include <cctype>
 #include <cstdlib>
-#include <stdexcept>
-
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 
 namespace modalab::core::data {
 
@@ -50,7 +49,8 @@ std::string dof_string(const Dof& dof) {
 
 Dof dof_from_json(const nlohmann::json& j, const std::string& where) {
   for (const char* key : {"node", "direction"})
-    if (!j.is_object() || !j.contains(key)) throw std::invalid_argument(where + ": '" + key + "' is missing");
+    if (!j.is_object() || !j.contains(key))
+      throw std::invalid_argument(where + ": '" + key + "' is missing");
   const nlohmann::json &n = j["node"], &d = j["direction"];
   if (!n.is_number_integer() || !d.is_number_integer())
     throw std::invalid_argument(where + ": 'node' and 'direction' must be integers");

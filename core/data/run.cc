@@ -1,22 +1,21 @@
 #include "core/data/run.h"
 
-#include "core/data/limits.h"
-#include "core/detail/format.h"
-
 #include <algorithm>
-#include <cctype>
 #include <bit>
+#include <cctype>
 #include <cmath>
 #include <set>
 #include <sstream>
 #include <stdexcept>
 
+#include "core/data/limits.h"
+#include "core/detail/format.h"
+
 namespace modalab::core::data {
 namespace {
 
-constexpr std::string_view kKindNames[] = {"acceleration", "force",        "encoder_angle",
-                                           "tacho_speed",  "torque",       "displacement",
-                                           "velocity"};
+constexpr std::string_view kKindNames[] = {
+    "acceleration", "force", "encoder_angle", "tacho_speed", "torque", "displacement", "velocity"};
 constexpr std::string_view kAxisNames[] = {"X", "Y", "Z", "RX", "RY", "RZ"};
 
 std::string upper(std::string_view s) {
@@ -95,8 +94,9 @@ void validate_run(const RunSpec& run) {
   const std::string where = "run " + run.run_id + ": ";
   if (run.channels.empty()) throw std::invalid_argument(where + "has no channels");
   check_limit(where + "the number of channels", run.channels.size(), kMaxChannels);
-  for (const auto& [field, text] : {std::pair{"source", &run.source}, std::pair{"rig", &run.rig},
-                                    std::pair{"component", &run.component}, std::pair{"test_kind", &run.test_kind}})
+  for (const auto& [field, text] :
+       {std::pair{"source", &run.source}, std::pair{"rig", &run.rig},
+        std::pair{"component", &run.component}, std::pair{"test_kind", &run.test_kind}})
     check_limit(where + field + " length in bytes", text->size(), kMaxNameBytes);
   std::set<std::string> names;
   const double fs = run.channels[0].sample_rate_hz;
@@ -129,19 +129,21 @@ void validate_run(const RunSpec& run) {
 
 std::string check_block(const RunSpec& run, const SampleBlock& block) {
   std::ostringstream msg;
-  const std::string where = "block " + std::to_string(block.sequence) + " of run " +
-                            block.run_id + " from " + block.source + ": ";
+  const std::string where = "block " + std::to_string(block.sequence) + " of run " + block.run_id +
+                            " from " + block.source + ": ";
   if (block.run_id != run.run_id) return where + "belongs to run " + run.run_id + " instead";
   if (block.channel_count != run.channels.size())
     return where + "has " + std::to_string(block.channel_count) + " channels, the run has " +
            std::to_string(run.channels.size());
   if (block.sample_count == 0) return where + "has no samples";
   if (size_t(block.channel_count) * block.sample_count > kMaxBlockValues)
-    return where + "declares " + std::to_string(block.channel_count) + " x " + std::to_string(block.sample_count) +
-           " values, " + over_limit(size_t(block.channel_count) * block.sample_count, kMaxBlockValues);
+    return where + "declares " + std::to_string(block.channel_count) + " x " +
+           std::to_string(block.sample_count) + " values, " +
+           over_limit(size_t(block.channel_count) * block.sample_count, kMaxBlockValues);
   if (block.samples.size() != size_t(block.channel_count) * block.sample_count)
     return where + "carries " + std::to_string(block.samples.size()) + " values, expected " +
-           std::to_string(size_t(block.channel_count) * block.sample_count) + " (channels x samples)";
+           std::to_string(size_t(block.channel_count) * block.sample_count) +
+           " (channels x samples)";
   if (block.sample_rate_hz != run.sample_rate_hz()) {
     msg << where << "sample rate " << block.sample_rate_hz << " Hz differs from the run's "
         << run.sample_rate_hz() << " Hz";
@@ -150,7 +152,8 @@ std::string check_block(const RunSpec& run, const SampleBlock& block) {
   // Inf and NaN have the all-ones exponent: one branch-free pass over the bits (the ingest
   // path checks every sample it receives), then the search that names the sample.
   uint32_t non_finite = 0;
-  for (float v : block.samples) non_finite |= uint32_t((std::bit_cast<uint32_t>(v) & 0x7F800000u) == 0x7F800000u);
+  for (float v : block.samples)
+    non_finite |= uint32_t((std::bit_cast<uint32_t>(v) & 0x7F800000u) == 0x7F800000u);
   if (non_finite == 0) return {};
   for (uint32_t c = 0; c < block.channel_count; ++c)
     for (uint32_t i = 0; i < block.sample_count; ++i)

@@ -35,8 +35,8 @@ std::string direction_to_string(int direction);  // "+X", "-RZ", "scalar"
 int direction_from_string(std::string_view text);
 
 struct ChannelSpec {
-  uint32_t index = 0;      // 0-based position of the channel in every SampleBlock of the run
-  std::string name;        // e.g. "n12+Z acc"
+  uint32_t index = 0;  // 0-based position of the channel in every SampleBlock of the run
+  std::string name;    // e.g. "n12+Z acc"
   ChannelKind kind = ChannelKind::kAcceleration;
   int32_t node = 0;        // measurement node id (geometry)
   int32_t direction = 0;   // see direction_to_string
@@ -75,7 +75,9 @@ struct SampleBlock {
   double sample_rate_hz = 0;
   std::vector<float> samples;
 
-  float at(uint32_t channel, uint32_t i) const { return samples[size_t(channel) * sample_count + i]; }
+  float at(uint32_t channel, uint32_t i) const {
+    return samples[size_t(channel) * sample_count + i];
+  }
 };
 
 // The test kinds analyses act on (RunSpec::test_kind may hold others, e.g. a rig's own):

@@ -19,7 +19,7 @@ inline double seconds_since(std::chrono::steady_clock::time_point t0) {
 
 // Throws std::invalid_argument(message) unless ok. The message is built only on failure:
 // these checks run per line and per FRF in hot loops.
-#define MODALAB_REQUIRE(ok, message)                   \
-  do {                                                 \
-    if (!(ok)) throw std::invalid_argument(message);   \
+#define MODALAB_REQUIRE(ok, message)                 \
+  do {                                               \
+    if (!(ok)) throw std::invalid_argument(message); \
   } while (0)

@@ -10,8 +10,8 @@
 #include <string_view>
 
 #include "core/data/limits.h"
-#include "core/io/text_file.h"
 #include "core/detail/format.h"
+#include "core/io/text_file.h"
 #include "core/io/time_history.h"
 #include "core/io/time_history_internal.h"
 
@@ -249,9 +249,10 @@ TimeHistory read_csv_time_history(const std::filesystem::path& path) {
                        "the header row starts with 'time_s', found '" + fields[0].text + "'");
       if (fields.size() < 2) throw CsvError(file, line_no, 0, "the header row names no channel");
       if (fields.size() - 1 > core::data::kMaxChannels)
-        throw CsvError(file, line_no, 0,
-                       "the header row names " +
-                           core::data::over_limit(fields.size() - 1, core::data::kMaxChannels, "channels"));
+        throw CsvError(
+            file, line_no, 0,
+            "the header row names " +
+                core::data::over_limit(fields.size() - 1, core::data::kMaxChannels, "channels"));
       for (size_t i = 1; i < fields.size(); ++i) {
         if (fields[i].text.empty())
           throw CsvError(file, line_no, fields[i].column, "empty channel name");
@@ -282,7 +283,8 @@ TimeHistory read_csv_time_history(const std::filesystem::path& path) {
                      field_label(0) + ": '" + fields[0].text + "' is not a number");
     if (times.size() == core::data::kMaxPointsPerChannel)
       throw CsvError(file, line_no, 0,
-                     "more rows than the limit of " + std::to_string(core::data::kMaxPointsPerChannel) +
+                     "more rows than the limit of " +
+                         std::to_string(core::data::kMaxPointsPerChannel) +
                          " samples per channel (core/data/limits.h)");
     times.push_back(t);
     for (size_t c = 0; c < names.size(); ++c) {

@@ -10,8 +10,10 @@ using json = nlohmann::json;
 }
 }  // namespace
 
-Eigen::MatrixXd matrix_from_json(const nlohmann::json& j, const std::string& where, const char* name) {
-  if (!j.contains(name)) fail(where, std::string("needs a matrix \"") + name + "\" (a list of rows)");
+Eigen::MatrixXd matrix_from_json(const nlohmann::json& j, const std::string& where,
+                                 const char* name) {
+  if (!j.contains(name))
+    fail(where, std::string("needs a matrix \"") + name + "\" (a list of rows)");
   const json& m = j[name];
   if (!m.is_array()) fail(where, std::string("\"") + name + "\" must be an array of rows");
   const size_t rows = m.size(), cols = rows ? (m[0].is_array() ? m[0].size() : 0) : 0;
@@ -41,8 +43,10 @@ nlohmann::ordered_json matrix_to_json(const Eigen::MatrixXd& M) {
   return rows;
 }
 
-const nlohmann::json& json_member(const nlohmann::json& j, const char* key, const std::string& where) {
-  if (!j.is_object() || !j.contains(key)) throw std::invalid_argument(where + ": '" + key + "' is missing");
+const nlohmann::json& json_member(const nlohmann::json& j, const char* key,
+                                  const std::string& where) {
+  if (!j.is_object() || !j.contains(key))
+    throw std::invalid_argument(where + ": '" + key + "' is missing");
   return j[key];
 }
 double json_number(const nlohmann::json& j, const char* key, const std::string& where) {
@@ -54,7 +58,8 @@ std::vector<double> json_numbers(const nlohmann::json& v, const std::string& whe
   if (!v.is_array()) throw std::invalid_argument(where + " is not an array of numbers");
   std::vector<double> out;
   for (size_t k = 0; k < v.size(); ++k) {
-    if (!v[k].is_number()) throw std::invalid_argument(where + "[" + std::to_string(k) + "] is not a number");
+    if (!v[k].is_number())
+      throw std::invalid_argument(where + "[" + std::to_string(k) + "] is not a number");
     out.push_back(v[k].get<double>());
   }
   return out;

@@ -1,5 +1,5 @@
-// Values read from JSON with errors that name the key. A dense matrix from JSON rows ([[...], [...]]), as the rig file, the servo spec and the
-// state-space model JSON of CONTRACT.md write it.
+// Values read from JSON with errors that name the key. A dense matrix from JSON rows ([[...],
+// [...]]), as the rig file, the servo spec and the state-space model JSON of CONTRACT.md write it.
 #pragma once
 
 #include <Eigen/Dense>
@@ -15,7 +15,8 @@ Eigen::MatrixXd matrix_from_json(const nlohmann::json& object, const std::string
                                  const char* key);
 
 // The member `key` of object `j`; throws std::invalid_argument "<where>: 'key' is missing".
-const nlohmann::json& json_member(const nlohmann::json& j, const char* key, const std::string& where);
+const nlohmann::json& json_member(const nlohmann::json& j, const char* key,
+                                  const std::string& where);
 // The number `key` of object `j`; throws "<where>: 'key' is missing" / "... is not a number".
 double json_number(const nlohmann::json& j, const char* key, const std::string& where);
 // An array of numbers; throws "<where> is not an array of numbers" / "<where>[k] is not a number".

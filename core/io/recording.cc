@@ -58,7 +58,8 @@ std::string trim(const std::string& s) {
   return s.substr(b, s.find_last_not_of(" \t\r\n") - b + 1);
 }
 
-std::unique_ptr<ByteFile> open_with(const RecordingOptions& options, const std::filesystem::path& p) {
+std::unique_ptr<ByteFile> open_with(const RecordingOptions& options,
+                                    const std::filesystem::path& p) {
   return options.open_file ? options.open_file(p) : open_byte_file(p);
 }
 
@@ -127,8 +128,12 @@ std::optional<std::string> xml_field(const std::string& xml, const char* path) {
 
 class PhotronSource : public detail::IndexedFrameSource {
  public:
-  PhotronSource(RecordingInfo info, std::unique_ptr<ByteFile> raw, std::string raw_path, int value_shift)
-      : IndexedFrameSource(std::move(info)), raw_(std::move(raw)), raw_path_(std::move(raw_path)), shift_(value_shift) {
+  PhotronSource(RecordingInfo info, std::unique_ptr<ByteFile> raw, std::string raw_path,
+                int value_shift)
+      : IndexedFrameSource(std::move(info)),
+        raw_(std::move(raw)),
+        raw_path_(std::move(raw_path)),
+        shift_(value_shift) {
     frame_bytes_ = static_cast<std::uint64_t>(info_.width) * info_.height * info_.stored_bits / 8;
     buffer_.resize(frame_bytes_);
   }
@@ -175,7 +180,8 @@ std::uint16_t le16(const std::string& b, std::size_t o) {
                                     (static_cast<unsigned char>(b[o + 1]) << 8));
 }
 std::uint32_t le32(const std::string& b, std::size_t o) {
-  return static_cast<std::uint32_t>(le16(b, o)) | (static_cast<std::uint32_t>(le16(b, o + 2)) << 16);
+  return static_cast<std::uint32_t>(le16(b, o)) |
+         (static_cast<std::uint32_t>(le16(b, o + 2)) << 16);
 }
 std::int64_t le64(const std::string& b, std::size_t o) {
   return static_cast<std::int64_t>(static_cast<std::uint64_t>(le32(b, o)) |
@@ -192,10 +198,14 @@ class CineSource : public detail::IndexedFrameSource {
  public:
   CineSource(RecordingInfo info, std::unique_ptr<ByteFile> file, std::vector<std::int64_t> offsets,
              std::uint32_t compression, bool bottom_up)
-      : IndexedFrameSource(std::move(info)), file_(std::move(file)), offsets_(std::move(offsets)),
-        compression_(compression), bottom_up_(bottom_up) {
+      : IndexedFrameSource(std::move(info)),
+        file_(std::move(file)),
+        offsets_(std::move(offsets)),
+        compression_(compression),
+        bottom_up_(bottom_up) {
     const std::uint64_t pixels = static_cast<std::uint64_t>(info_.width) * info_.height;
-    image_bytes_ = compression_ == kBiRgb ? pixels * (info_.stored_bits / 8) : pixels * info_.stored_bits / 8;
+    image_bytes_ =
+        compression_ == kBiRgb ? pixels * (info_.stored_bits / 8) : pixels * info_.stored_bits / 8;
     buffer_.resize(image_bytes_);
   }
   bool next(Frame& frame) override {
@@ -208,14 +218,17 @@ class CineSource : public detail::IndexedFrameSource {
     std::string head(4, '\0'), reason;
     if (!file_->read_at(at, 4, head.data(), reason)) throw fail("annotation: " + reason);
     const std::uint32_t annotation = le32(head, 0);
-    if (annotation < 8) throw fail("annotation size " + std::to_string(annotation) + " (at least 8)");
-    if (!file_->read_at(at + annotation - 4, 4, head.data(), reason)) throw fail("image size: " + reason);
+    if (annotation < 8)
+      throw fail("annotation size " + std::to_string(annotation) + " (at least 8)");
+    if (!file_->read_at(at + annotation - 4, 4, head.data(), reason))
+      throw fail("image size: " + reason);
     const std::uint32_t size = le32(head, 0);
     if (size != image_bytes_)
       throw fail("image size " + std::to_string(size) + " bytes, the header (" +
                  std::to_string(info_.width) + " x " + std::to_string(info_.height) + ", " +
                  std::to_string(info_.stored_bits) + " bit) needs " + std::to_string(image_bytes_));
-    if (!file_->read_at(at + annotation, image_bytes_, reinterpret_cast<char*>(buffer_.data()), reason))
+    if (!file_->read_at(at + annotation, image_bytes_, reinterpret_cast<char*>(buffer_.data()),
+                        reason))
       throw fail("image data: " + reason);
     frame.width = info_.width;
     frame.height = info_.height;
@@ -226,7 +239,8 @@ class CineSource : public detail::IndexedFrameSource {
     const unsigned char* b = buffer_.data();
     if (compression_ == kBiPacked10) {  // four pixels in five bytes, most significant first
       for (std::size_t i = 0; i < n / 4; ++i) {
-        const unsigned b0 = b[5 * i], b1 = b[5 * i + 1], b2 = b[5 * i + 2], b3 = b[5 * i + 3], b4 = b[5 * i + 4];
+        const unsigned b0 = b[5 * i], b1 = b[5 * i + 1], b2 = b[5 * i + 2], b3 = b[5 * i + 3],
+                       b4 = b[5 * i + 4];
         out[4 * i] = static_cast<float>((b0 << 2) | (b1 >> 6));
         out[4 * i + 1] = static_cast<float>(((b1 & 0x3Fu) << 4) | (b2 >> 4));
         out[4 * i + 2] = static_cast<float>(((b2 & 0x0Fu) << 6) | (b3 >> 2));
@@ -241,7 +255,8 @@ class CineSource : public detail::IndexedFrameSource {
     } else if (info_.stored_bits == 8) {
       for (std::size_t i = 0; i < n; ++i) out[i] = b[i];
     } else {
-      for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<float>(b[2 * i] | (b[2 * i + 1] << 8));
+      for (std::size_t i = 0; i < n; ++i)
+        out[i] = static_cast<float>(b[2 * i] | (b[2 * i + 1] << 8));
     }
     if (bottom_up_)  // BMP rows: the last row first when biHeight > 0
       for (std::size_t r = 0; r < static_cast<std::size_t>(info_.height) / 2; ++r)
@@ -274,18 +289,24 @@ std::unique_ptr<ByteFile> open_byte_file(const std::filesystem::path& path) {
 
 const char* to_string(RecordingFormat format) {
   switch (format) {
-    case RecordingFormat::kPhotronMraw: return "photron-mraw";
-    case RecordingFormat::kPhantomCine: return "phantom-cine";
-    case RecordingFormat::kImageSequence: return "image-sequence";
-    case RecordingFormat::kVideoFile: return "video";
-    case RecordingFormat::kLiveCamera: return "camera";
+    case RecordingFormat::kPhotronMraw:
+      return "photron-mraw";
+    case RecordingFormat::kPhantomCine:
+      return "phantom-cine";
+    case RecordingFormat::kImageSequence:
+      return "image-sequence";
+    case RecordingFormat::kVideoFile:
+      return "video";
+    case RecordingFormat::kLiveCamera:
+      return "camera";
   }
   return "?";
 }
 
 void RecordingOptions::validate() const {
   if (!(fps >= 0) || !std::isfinite(fps))
-    throw std::invalid_argument("fps " + core::detail::number(fps) + ": must be a positive frame rate (Hz)");
+    throw std::invalid_argument("fps " + core::detail::number(fps) +
+                                ": must be a positive frame rate (Hz)");
 }
 
 namespace detail {
@@ -297,7 +318,8 @@ void IndexedFrameSource::seek(std::int64_t index) {
   next_ = index;
 }
 
-std::unique_ptr<FrameSource> open_photron(const std::string& header_path, const RecordingOptions& options) {
+std::unique_ptr<FrameSource> open_photron(const std::string& header_path,
+                                          const RecordingOptions& options) {
   const std::string text = read_all(*open_with(options, header_path), header_path);
   const bool xml = lower(std::filesystem::path(header_path).extension().string()) == ".cihx";
   PhotronHeader h{header_path, xml, {}};
@@ -309,8 +331,10 @@ std::unique_ptr<FrameSource> open_photron(const std::string& header_path, const 
     body = text.substr(b + 5, e - b - 5);
     h.field = [&body](const char*, const char* p) { return xml_field(body, p); };
   } else {
-    if (text.rfind("#Camera Information Header", 0) != 0 && text.find("Image Width") == std::string::npos)
-      throw std::invalid_argument(header_path + ": not a Photron .cih header (no '#Camera Information Header')");
+    if (text.rfind("#Camera Information Header", 0) != 0 &&
+        text.find("Image Width") == std::string::npos)
+      throw std::invalid_argument(header_path +
+                                  ": not a Photron .cih header (no '#Camera Information Header')");
     h.field = [&text](const char* key, const char*) -> std::optional<std::string> {
       std::size_t pos = 0;
       while (pos < text.size()) {
@@ -331,8 +355,9 @@ std::unique_ptr<FrameSource> open_photron(const std::string& header_path, const 
   info.camera = h.get("Camera Type", "deviceInfo/deviceName").value_or("");
   const std::string file_format = h.get("File Format", "imageFileInfo/fileFormat").value_or("MRaw");
   if (lower(file_format) != "mraw")
-    throw std::invalid_argument(header_path + ": field 'File Format' is '" + file_format +
-                                "': only MRaw data is read here (open the saved images themselves)");
+    throw std::invalid_argument(
+        header_path + ": field 'File Format' is '" + file_format +
+        "': only MRaw data is read here (open the saved images themselves)");
   const std::string color = h.get("Color Type", "imageDataInfo/colorInfo/type").value_or("Mono");
   if (lower(color) != "mono")
     throw std::invalid_argument(header_path + ": field 'Color Type' is '" + color +
@@ -342,7 +367,8 @@ std::unique_ptr<FrameSource> open_photron(const std::string& header_path, const 
   const double frames = h.number("Total Frame", "frameInfo/totalFrame", std::nullopt);
   const double bits = h.number("Color Bit", "imageDataInfo/colorInfo/bit", std::nullopt);
   const double effective = h.number("EffectiveBit Depth", "imageDataInfo/effectiveBit/depth", bits);
-  const std::string side = h.get("EffectiveBit Side", "imageDataInfo/effectiveBit/side").value_or("Lower");
+  const std::string side =
+      h.get("EffectiveBit Side", "imageDataInfo/effectiveBit/side").value_or("Lower");
   info.record_rate_hz = h.number("Record Rate(fps)", "recordInfo/recordRate", std::nullopt);
   const double step = h.number("Save Step", "frameInfo/skipFrame", 1.0);
   auto whole = [&](double v, const std::string& name, double lo, double hi) {
@@ -352,24 +378,31 @@ std::unique_ptr<FrameSource> open_photron(const std::string& header_path, const 
                                   core::detail::number(lo) + ".." + core::detail::number(hi));
     return static_cast<std::int64_t>(v);
   };
-  info.width = static_cast<int>(whole(width, h.name("Image Width", "imageDataInfo/resolution/width"), 1, 65536));
-  info.height = static_cast<int>(whole(height, h.name("Image Height", "imageDataInfo/resolution/height"), 1, 65536));
-  data::check_limit(header_path + ": Image Width x Image Height (" + std::to_string(info.width) + " x " +
-                        std::to_string(info.height) + ")",
+  info.width = static_cast<int>(
+      whole(width, h.name("Image Width", "imageDataInfo/resolution/width"), 1, 65536));
+  info.height = static_cast<int>(
+      whole(height, h.name("Image Height", "imageDataInfo/resolution/height"), 1, 65536));
+  data::check_limit(header_path + ": Image Width x Image Height (" + std::to_string(info.width) +
+                        " x " + std::to_string(info.height) + ")",
                     static_cast<std::size_t>(info.width) * info.height, data::kMaxFramePixels);
   info.frame_count = whole(frames, h.name("Total Frame", "frameInfo/totalFrame"), 0, 1e12);
-  info.save_step = static_cast<int>(whole(step, h.name("Save Step", "frameInfo/skipFrame"), 1, 1e9));
+  info.save_step =
+      static_cast<int>(whole(step, h.name("Save Step", "frameInfo/skipFrame"), 1, 1e9));
   if (!(info.record_rate_hz > 0))
-    throw std::invalid_argument(header_path + ": field '" + h.name("Record Rate(fps)", "recordInfo/recordRate") + "' is " +
+    throw std::invalid_argument(header_path + ": field '" +
+                                h.name("Record Rate(fps)", "recordInfo/recordRate") + "' is " +
                                 core::detail::number(info.record_rate_hz) + ": must be positive");
   info.frame_rate_hz = info.record_rate_hz / info.save_step;
   info.stored_bits = static_cast<int>(bits);
   if (bits != 8 && bits != 12 && bits != 16)
-    throw std::invalid_argument(header_path + ": field '" + h.name("Color Bit", "imageDataInfo/colorInfo/bit") + "' is " + core::detail::number(bits) +
-                                ": unsupported bit depth (8, 12 packed or 16 are read)");
+    throw std::invalid_argument(
+        header_path + ": field '" + h.name("Color Bit", "imageDataInfo/colorInfo/bit") + "' is " +
+        core::detail::number(bits) + ": unsupported bit depth (8, 12 packed or 16 are read)");
   if (info.stored_bits == 12 && (static_cast<std::int64_t>(info.width) * info.height) % 2 != 0)
-    throw std::invalid_argument(header_path + ": 12-bit packed data needs an even number of pixels per frame, "
-                                "not " + std::to_string(info.width) + " x " + std::to_string(info.height));
+    throw std::invalid_argument(header_path +
+                                ": 12-bit packed data needs an even number of pixels per frame, "
+                                "not " +
+                                std::to_string(info.width) + " x " + std::to_string(info.height));
   info.effective_bits = static_cast<int>(std::min(bits, effective));
   int shift = 0;
   if (info.stored_bits == 16 && lower(side) == "higher") shift = 16 - info.effective_bits;
@@ -380,19 +413,25 @@ std::unique_ptr<FrameSource> open_photron(const std::string& header_path, const 
     const std::string unit = lower(h.get("", "plugin/calibration/distanceUnit").value_or(""));
     const auto size = h.get("", "plugin/calibration/sizeOfPixel");
     const double mode = h.number("", "plugin/calibration/scaleMode", 0.0);
-    const double factor = unit == "mm" ? 1 : unit == "um" || unit == "µm" ? 1e-3 : unit == "cm" ? 10
-                          : unit == "m" ? 1000 : 0;
-    if (mode != 0 && size && factor > 0) info.mm_per_px = std::strtod(size->c_str(), nullptr) * factor;
-    else if (mode != 0) info.notes.push_back("scale mode " + core::detail::number(mode) + " with unit '" + unit +
-                                             "' not applied: give --scale");
-  } else if (auto size = h.get("Scale Pixel Size", nullptr); size && h.get("Scale Method", nullptr).value_or("0") != "0") {
+    const double factor = unit == "mm"                   ? 1
+                          : unit == "um" || unit == "µm" ? 1e-3
+                          : unit == "cm"                 ? 10
+                          : unit == "m"                  ? 1000
+                                                         : 0;
+    if (mode != 0 && size && factor > 0)
+      info.mm_per_px = std::strtod(size->c_str(), nullptr) * factor;
+    else if (mode != 0)
+      info.notes.push_back("scale mode " + core::detail::number(mode) + " with unit '" + unit +
+                           "' not applied: give --scale");
+  } else if (auto size = h.get("Scale Pixel Size", nullptr);
+             size && h.get("Scale Method", nullptr).value_or("0") != "0") {
     info.notes.push_back("header scale (Scale Pixel Size " + *size + ", Scale Unit " +
                          h.get("Scale Unit", nullptr).value_or("?") +
                          ") not applied: the unit code is not documented; give --scale");
   }
   if (info.stored_bits == 8 && effective > 8)
-    info.notes.push_back("8-bit data of a " + core::detail::number(effective) + "-bit sensor (" + side +
-                         " bits kept by the camera software)");
+    info.notes.push_back("8-bit data of a " + core::detail::number(effective) + "-bit sensor (" +
+                         side + " bits kept by the camera software)");
 
   std::filesystem::path raw = header_path;
   raw.replace_extension(".mraw");
@@ -402,14 +441,16 @@ std::unique_ptr<FrameSource> open_photron(const std::string& header_path, const 
     if (std::filesystem::exists(upper)) raw = upper;
   }
   auto data = open_with(options, raw);
-  const std::uint64_t frame_bytes = static_cast<std::uint64_t>(info.width) * info.height * info.stored_bits / 8;
+  const std::uint64_t frame_bytes =
+      static_cast<std::uint64_t>(info.width) * info.height * info.stored_bits / 8;
   const std::uint64_t needed = frame_bytes * static_cast<std::uint64_t>(info.frame_count);
   if (data->size() != needed)
     throw std::invalid_argument(
-        raw.string() + ": holds " + std::to_string(data->size()) + " bytes, the header (Total Frame " +
-        std::to_string(info.frame_count) + " x " + std::to_string(info.width) + " x " +
-        std::to_string(info.height) + " x " + std::to_string(info.stored_bits) + " bit) needs " +
-        std::to_string(needed) + (data->size() < needed ? ": truncated raw data" : ": header and size disagree"));
+        raw.string() + ": holds " + std::to_string(data->size()) +
+        " bytes, the header (Total Frame " + std::to_string(info.frame_count) + " x " +
+        std::to_string(info.width) + " x " + std::to_string(info.height) + " x " +
+        std::to_string(info.stored_bits) + " bit) needs " + std::to_string(needed) +
+        (data->size() < needed ? ": truncated raw data" : ": header and size disagree"));
   if (options.fps > 0) info.frame_rate_hz = options.fps;
   return std::make_unique<PhotronSource>(std::move(info), std::move(data), raw.string(), shift);
 }
@@ -419,8 +460,8 @@ std::unique_ptr<FrameSource> open_cine(const std::string& path, const RecordingO
   const std::uint64_t size = file->size();
   auto read = [&](std::uint64_t offset, std::size_t n, const char* what) {
     if (offset + n > size)  // before allocating: a damaged count cannot make us allocate
-      throw std::invalid_argument(path + ": " + what + " at offset " + std::to_string(offset) + " (+" +
-                                  std::to_string(n) + " bytes) lies beyond the file's " +
+      throw std::invalid_argument(path + ": " + what + " at offset " + std::to_string(offset) +
+                                  " (+" + std::to_string(n) + " bytes) lies beyond the file's " +
                                   std::to_string(size) + " bytes");
     std::string b(n, '\0'), reason;
     if (!file->read_at(offset, n, b.data(), reason))
@@ -428,7 +469,8 @@ std::unique_ptr<FrameSource> open_cine(const std::string& path, const RecordingO
     return b;
   };
   const std::string fh = read(0, 44, "file header");
-  if (fh[0] != 'C' || fh[1] != 'I') throw std::invalid_argument(path + ": not a cine file (Type is not 'CI')");
+  if (fh[0] != 'C' || fh[1] != 'I')
+    throw std::invalid_argument(path + ": not a cine file (Type is not 'CI')");
   const std::uint16_t compression = le16(fh, 4);
   if (compression != 0)
     throw std::invalid_argument(path + ": field 'Compression' is " + std::to_string(compression) +
@@ -441,15 +483,18 @@ std::unique_ptr<FrameSource> open_cine(const std::string& path, const RecordingO
   const std::int32_t height_signed = static_cast<std::int32_t>(le32(bih, 8));
   const std::uint16_t bit_count = le16(bih, 14);
   const std::uint32_t bi_compression = le32(bih, 16);
-  if (width <= 0 || height_signed == 0 || std::abs(static_cast<long>(height_signed)) > 65536 || width > 65536)
+  if (width <= 0 || height_signed == 0 || std::abs(static_cast<long>(height_signed)) > 65536 ||
+      width > 65536)
     throw std::invalid_argument(path + ": bitmap header size " + std::to_string(width) + " x " +
                                 std::to_string(height_signed) + " is not an image size");
   if (bit_count != 8 && bit_count != 16)
-    throw std::invalid_argument(path + ": field 'biBitCount' is " + std::to_string(bit_count) +
-                                ": unsupported bit depth (8 or 16-bit gray are read; 24/48 are colour)");
+    throw std::invalid_argument(
+        path + ": field 'biBitCount' is " + std::to_string(bit_count) +
+        ": unsupported bit depth (8 or 16-bit gray are read; 24/48 are colour)");
   if (bi_compression != kBiRgb && bi_compression != kBiPacked10 && bi_compression != kBiPacked12L)
-    throw std::invalid_argument(path + ": field 'biCompression' is " + std::to_string(bi_compression) +
-                                ": unsupported (0 plain, 256 10-bit packed, 1024 12-bit packed are read)");
+    throw std::invalid_argument(
+        path + ": field 'biCompression' is " + std::to_string(bi_compression) +
+        ": unsupported (0 plain, 256 10-bit packed, 1024 12-bit packed are read)");
   const std::string setup_head = read(off_setup, kSetupLength + 2, "setup (OffSetup)");
   const std::uint16_t setup_length = le16(setup_head, kSetupLength);
   auto setup_u32 = [&](std::size_t field, const char* name) -> std::optional<std::uint32_t> {
@@ -457,8 +502,10 @@ std::unique_ptr<FrameSource> open_cine(const std::string& path, const RecordingO
     return le32(read(off_setup + field, 4, name), 0);
   };
 
-  data::check_limit(path + ": biWidth x biHeight (" + std::to_string(width) + " x " + std::to_string(height_signed) + ")",
-                    static_cast<std::size_t>(width) * static_cast<std::size_t>(std::abs(static_cast<long>(height_signed))),
+  data::check_limit(path + ": biWidth x biHeight (" + std::to_string(width) + " x " +
+                        std::to_string(height_signed) + ")",
+                    static_cast<std::size_t>(width) *
+                        static_cast<std::size_t>(std::abs(static_cast<long>(height_signed))),
                     data::kMaxFramePixels);
   RecordingInfo info;
   info.source = path;
@@ -466,9 +513,12 @@ std::unique_ptr<FrameSource> open_cine(const std::string& path, const RecordingO
   info.width = width;
   info.height = std::abs(height_signed);
   info.frame_count = image_count;
-  info.stored_bits = bi_compression == kBiPacked10 ? 10 : bi_compression == kBiPacked12L ? 12 : bit_count;
+  info.stored_bits = bi_compression == kBiPacked10    ? 10
+                     : bi_compression == kBiPacked12L ? 12
+                                                      : bit_count;
   const auto real_bpp = setup_u32(kSetupRealBpp, "setup RealBPP");
-  info.effective_bits = real_bpp && *real_bpp > 0 && *real_bpp <= 16 ? static_cast<int>(*real_bpp) : info.stored_bits;
+  info.effective_bits =
+      real_bpp && *real_bpp > 0 && *real_bpp <= 16 ? static_cast<int>(*real_bpp) : info.stored_bits;
   info.effective_bits = std::min(info.effective_bits, info.stored_bits == 8 ? 8 : 16);
   const auto rate = setup_u32(kSetupFrameRate, "setup FrameRate");
   info.frame_rate_hz = rate ? *rate : le16(setup_head, kSetupFrameRate16);
@@ -477,32 +527,38 @@ std::unique_ptr<FrameSource> open_cine(const std::string& path, const RecordingO
     throw std::invalid_argument(path + ": field 'FrameRate' is 0: give --fps");
   info.record_rate_hz = info.frame_rate_hz;
   const std::uint64_t pixels = static_cast<std::uint64_t>(info.width) * info.height;
-  if ((bi_compression == kBiPacked10 && pixels % 4) || (bi_compression == kBiPacked12L && pixels % 2))
+  if ((bi_compression == kBiPacked10 && pixels % 4) ||
+      (bi_compression == kBiPacked12L && pixels % 2))
     throw std::invalid_argument(path + ": packed data needs whole groups of pixels, not " +
                                 std::to_string(info.width) + " x " + std::to_string(info.height));
   if (bi_compression == kBiPacked10)
-    info.notes.push_back("10-bit packed codes are the camera's companded values, tracked as stored "
-                         "(not linearised to 12 bit)");
-  if (const auto black = setup_u32(kSetupBlackLevel, "setup BlackLevel"), white = setup_u32(kSetupWhiteLevel, "setup WhiteLevel");
+    info.notes.push_back(
+        "10-bit packed codes are the camera's companded values, tracked as stored "
+        "(not linearised to 12 bit)");
+  if (const auto black = setup_u32(kSetupBlackLevel, "setup BlackLevel"),
+      white = setup_u32(kSetupWhiteLevel, "setup WhiteLevel");
       black && white && (*black != 0 || *white != 0))
-    info.notes.push_back("black/white levels " + std::to_string(*black) + "/" + std::to_string(*white) +
-                         " not applied (values as stored)");
+    info.notes.push_back("black/white levels " + std::to_string(*black) + "/" +
+                         std::to_string(*white) + " not applied (values as stored)");
 
-  const std::string table = read(off_offsets, static_cast<std::size_t>(image_count) * 8, "image offsets (OffImageOffsets)");
+  const std::string table = read(off_offsets, static_cast<std::size_t>(image_count) * 8,
+                                 "image offsets (OffImageOffsets)");
   std::vector<std::int64_t> offsets(image_count);
   for (std::uint32_t k = 0; k < image_count; ++k) {
     offsets[k] = le64(table, 8 * static_cast<std::size_t>(k));
     if (offsets[k] < 0 || static_cast<std::uint64_t>(offsets[k]) + 8 > size)
-      throw std::invalid_argument(path + ": image " + std::to_string(k) + " offset " + std::to_string(offsets[k]) +
-                                  " lies beyond the file's " + std::to_string(size) + " bytes: truncated");
+      throw std::invalid_argument(path + ": image " + std::to_string(k) + " offset " +
+                                  std::to_string(offsets[k]) + " lies beyond the file's " +
+                                  std::to_string(size) + " bytes: truncated");
   }
-  return std::make_unique<CineSource>(std::move(info), std::move(file), std::move(offsets), bi_compression,
-                                      height_signed > 0);
+  return std::make_unique<CineSource>(std::move(info), std::move(file), std::move(offsets),
+                                      bi_compression, height_signed > 0);
 }
 
 }  // namespace detail
 
-std::unique_ptr<FrameSource> open_recording(const std::string& source, const RecordingOptions& options) {
+std::unique_ptr<FrameSource> open_recording(const std::string& source,
+                                            const RecordingOptions& options) {
   options.validate();
   if (source.empty()) throw std::invalid_argument("recording source: empty");
   const std::string ext = lower(std::filesystem::path(source).extension().string());

@@ -37,17 +37,17 @@ const char* to_string(RecordingFormat format);  // "photron-mraw", "phantom-cine
 struct RecordingInfo {
   std::string source;  // the path, pattern or "camera N" as given
   RecordingFormat format = RecordingFormat::kVideoFile;
-  std::string camera;  // the header's camera type, "" when the format has none
+  std::string camera;         // the header's camera type, "" when the format has none
   int width = 0, height = 0;  // pixels
-  int stored_bits = 0;     // bits per pixel as stored: 8, 10, 12 or 16
+  int stored_bits = 0;        // bits per pixel as stored: 8, 10, 12 or 16
   int effective_bits = 0;  // significant bits of each value (a 16-bit mraw of a 12-bit sensor: 12)
   // Rate of the frames in the file, Hz: the camera's record rate / save step for Photron,
   // the header's for cine, the container's or --fps otherwise.
   double frame_rate_hz = 0;
-  double record_rate_hz = 0;   // camera rate, Hz (= frame_rate_hz when not recorded)
-  int save_step = 1;           // every save_step-th recorded frame is in the file
+  double record_rate_hz = 0;      // camera rate, Hz (= frame_rate_hz when not recorded)
+  int save_step = 1;              // every save_step-th recorded frame is in the file
   std::int64_t frame_count = -1;  // -1: a live camera, unknown
-  double mm_per_px = 0;        // the header's scale; 0 when it has none
+  double mm_per_px = 0;           // the header's scale; 0 when it has none
   // What the reader read but did not apply, for the user ("10-bit packed codes are the
   // camera's companded values, tracked as stored").
   std::vector<std::string> notes;

@@ -25,10 +25,12 @@ class IndexedFrameSource : public FrameSource {
   std::int64_t next_ = 0;
 };
 
-std::unique_ptr<FrameSource> open_photron(const std::string& header, const RecordingOptions& options);
+std::unique_ptr<FrameSource> open_photron(const std::string& header,
+                                          const RecordingOptions& options);
 std::unique_ptr<FrameSource> open_cine(const std::string& path, const RecordingOptions& options);
 std::unique_ptr<FrameSource> open_image_sequence(const std::string& source,
                                                  const RecordingOptions& options);
-std::unique_ptr<FrameSource> open_video_file(const std::string& path, const RecordingOptions& options);
+std::unique_ptr<FrameSource> open_video_file(const std::string& path,
+                                             const RecordingOptions& options);
 
 }  // namespace modalab::core::io::detail

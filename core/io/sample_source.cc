@@ -13,11 +13,13 @@ std::string of_run(const data::RunSpec& spec) {
 void SampleSource::check_read(uint64_t first, uint64_t count, std::span<const int> channels) const {
   const uint64_t n = sample_count();
   if (first > n || count > n - first)
-    throw std::invalid_argument("samples " + std::to_string(first) + " + " + std::to_string(count) + " lie outside the " +
-                                std::to_string(n) + " samples of " + of_run(spec()));
+    throw std::invalid_argument("samples " + std::to_string(first) + " + " + std::to_string(count) +
+                                " lie outside the " + std::to_string(n) + " samples of " +
+                                of_run(spec()));
   for (int c : channels)
     if (c < 0 || size_t(c) >= spec().channels.size())
-      throw std::invalid_argument("channel " + std::to_string(c) + " does not exist in " + of_run(spec()) + " (it has " +
+      throw std::invalid_argument("channel " + std::to_string(c) + " does not exist in " +
+                                  of_run(spec()) + " (it has " +
                                   std::to_string(spec().channels.size()) + ")");
 }
 
@@ -26,12 +28,13 @@ TimeHistorySource::TimeHistorySource(const TimeHistory& history, uint64_t piece_
   if (piece_bytes == 0) throw std::invalid_argument("TimeHistorySource: piece_bytes must be > 0");
   if (history.samples.size() != history.spec.channels.size())
     throw std::invalid_argument(std::to_string(history.samples.size()) + " sample vectors for " +
-                                std::to_string(history.spec.channels.size()) + " channels of " + of_run(history.spec));
+                                std::to_string(history.spec.channels.size()) + " channels of " +
+                                of_run(history.spec));
   for (size_t c = 0; c < history.samples.size(); ++c)
     if (history.samples[c].size() != history.sample_count())
-      throw std::invalid_argument("channel " + std::to_string(c) + " of " + of_run(history.spec) + " has " +
-                                  std::to_string(history.samples[c].size()) + " samples, channel 0 " +
-                                  std::to_string(history.sample_count()));
+      throw std::invalid_argument("channel " + std::to_string(c) + " of " + of_run(history.spec) +
+                                  " has " + std::to_string(history.samples[c].size()) +
+                                  " samples, channel 0 " + std::to_string(history.sample_count()));
 }
 
 void TimeHistorySource::read(uint64_t first, uint64_t count, std::span<const int> channels,
@@ -44,10 +47,11 @@ void TimeHistorySource::read(uint64_t first, uint64_t count, std::span<const int
   }
 }
 
-void for_each_piece(SampleSource& source, uint64_t first, uint64_t count, std::span<const int> channels,
-                    uint64_t piece,
-                    const std::function<void(uint64_t, const std::vector<std::vector<float>>&)>& consume,
-                    const std::function<void(double)>& progress) {
+void for_each_piece(
+    SampleSource& source, uint64_t first, uint64_t count, std::span<const int> channels,
+    uint64_t piece,
+    const std::function<void(uint64_t, const std::vector<std::vector<float>>&)>& consume,
+    const std::function<void(double)>& progress) {
   if (piece == 0) throw std::invalid_argument("for_each_piece: a piece of 0 samples");
   std::vector<std::vector<float>> samples;
   for (uint64_t done = 0; done < count;) {

@@ -63,10 +63,11 @@ class TimeHistorySource : public SampleSource {
 // of channels[j]); `progress` (optional) gets the fraction read after each piece. The one
 // loop behind every streaming pass. Throws std::invalid_argument for piece 0 and what
 // read() and `consume` throw.
-void for_each_piece(SampleSource& source, uint64_t first, uint64_t count, std::span<const int> channels,
-                    uint64_t piece,
-                    const std::function<void(uint64_t, const std::vector<std::vector<float>>&)>& consume,
-                    const std::function<void(double)>& progress = {});
+void for_each_piece(
+    SampleSource& source, uint64_t first, uint64_t count, std::span<const int> channels,
+    uint64_t piece,
+    const std::function<void(uint64_t, const std::vector<std::vector<float>>&)>& consume,
+    const std::function<void(double)>& progress = {});
 
 // Samples per channel of a piece of `source` holding about source.piece_bytes() of float
 // samples of `channels` channels (at least 1). A streaming pass holds one piece, and its

@@ -1,7 +1,6 @@
 // Time histories to and from UFF 58/58b: one function-type-1 dataset per channel, with
 // the ChannelSpec fields that UFF has no record for kept as "modalab key=value" metadata
 // in ID records 4-5 (docs/formats.md, "UFF support").
-#include "core/detail/format.h"
 #include "core/io/time_history.h"
 
 #include <algorithm>
@@ -12,6 +11,7 @@
 #include <set>
 #include <stdexcept>
 
+#include "core/detail/format.h"
 #include "core/io/time_history_internal.h"
 
 namespace modalab::core::io {
@@ -188,7 +188,7 @@ TimeHistory time_history_from_uff(const UffFile& uff,
       fail("record 7 field 3 (abscissa spacing)", "a time history must be evenly spaced");
     if (!(fn.dx > 0) || !std::isfinite(fn.dx))
       fail("record 7 field 5 (abscissa increment)",
-           "dx " + std::to_string(fn.dx) + " is not positive");
+           "dx " + detail::number(fn.dx) + " is not positive");
     const double rate = sample_rate_hz(fn);
     if (first == nullptr) {
       first = &fn;

@@ -94,5 +94,4 @@ TimeHistory read_csv_time_history(const std::filesystem::path& file);
 // CsvError when the file cannot be written.
 void write_csv_time_history(const std::filesystem::path& file, const TimeHistory& history);
 
-
 }  // namespace modalab::core::io

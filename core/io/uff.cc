@@ -18,6 +18,7 @@
 #include <string_view>
 
 #include "core/data/limits.h"
+#include "core/detail/format.h"
 #include "core/io/text_file.h"
 
 namespace modalab::core::io {
@@ -492,7 +493,8 @@ void read_58_ascii(const Ctx& c, const std::vector<Line>& lines) {
   // Reserved for what the header declares, but never more than the lines that follow can
   // hold (6 values of 13 characters on an 80-column line): a header is not trusted.
   std::vector<double> v;
-  v.reserve(std::min(declared * values_per_point(fn), (lines.size() > 11 ? lines.size() - 11 : 0) * 6));
+  v.reserve(
+      std::min(declared * values_per_point(fn), (lines.size() > 11 ? lines.size() - 11 : 0) * 6));
   std::vector<std::string_view> toks;
   long last = lines.size() > 11 ? lines.back().number : lines[10].number;
   for (size_t i = 11; i < lines.size(); ++i) {
@@ -1022,7 +1024,7 @@ double sample_rate_hz(const UffFunction& function) {
                                 "' has uneven abscissa spacing");
   if (!(function.dx > 0) || !std::isfinite(function.dx))
     throw std::invalid_argument("sample_rate_hz: function '" + function.id[0] +
-                                "' has abscissa increment " + std::to_string(function.dx));
+                                "' has abscissa increment " + detail::number(function.dx));
   const double fs = 1.0 / function.dx;
   const double nearest = std::round(fs);
   if (nearest >= 1 && std::abs(fs - nearest) <= 5e-6 * fs) return nearest;

@@ -10,7 +10,8 @@ DiagonalBlocks diagonal_blocks(const Eigen::MatrixXd& A, double threshold) {
   std::vector<size_t> owner(size_t(n), 0);
   for (Eigen::Index i = 0; i < n;) {
     const Eigen::Index size =
-        i + 1 < n && (std::abs(A(i, i + 1)) > threshold || std::abs(A(i + 1, i)) > threshold) ? 2 : 1;
+        i + 1 < n && (std::abs(A(i, i + 1)) > threshold || std::abs(A(i + 1, i)) > threshold) ? 2
+                                                                                              : 1;
     for (Eigen::Index k = i; k < i + size; ++k) owner[size_t(k)] = out.blocks.size();
     out.blocks.push_back({i, size});
     i += size;

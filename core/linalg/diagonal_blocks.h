@@ -3,11 +3,10 @@
 // modal truncation's blocks (core/reduction/modal.cc) and modal_form's already-modal test.
 #pragma once
 
+#include <Eigen/Core>
 #include <optional>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace modalab::core::linalg {
 
@@ -26,7 +25,8 @@ struct DiagonalBlocks {
 // The 1×1/2×2 diagonal blocks of the square matrix A: a 2×2 block starts at row i when
 // |A(i, i+1)| or |A(i+1, i)| exceeds `threshold` (≥ 0; 0: any nonzero entry), then every
 // entry outside the blocks is compared with it. O(n²) reads, stopping at the first
-// coupling. Preconditions: A square (not checked; callers validate their models).
+// coupling. Preconditions: A square and finite (not checked: a NaN compares as no entry;
+// callers validate their models first).
 DiagonalBlocks diagonal_blocks(const Eigen::MatrixXd& A, double threshold = 0.0);
 
 }  // namespace modalab::core::linalg

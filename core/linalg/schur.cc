@@ -1,16 +1,15 @@
 #include "core/linalg/schur.h"
 
-#include "core/linalg/blas_threads.h"
-
 #include <lapacke.h>
 
 #include <algorithm>
-#include <optional>
 #include <cmath>
-
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "core/linalg/blas_threads.h"
 
 namespace modalab::core::linalg {
 namespace {
@@ -98,9 +97,9 @@ void standardise_quasi_triangular(RealSchur& s) {
     }
     // U <- U G: U is the identity plus the other blocks' rotations in their own rows.
     s.U(r.j, r.j) = r.cs, s.U(r.j, r.j + 1) = -r.sn, s.U(r.j + 1, r.j) = r.sn,
-    s.U(r.j + 1, r.j + 1) = r.cs;
+             s.U(r.j + 1, r.j + 1) = r.cs;
     s.T(r.j, r.j) = r.a, s.T(r.j, r.j + 1) = r.b, s.T(r.j + 1, r.j) = r.c,
-    s.T(r.j + 1, r.j + 1) = r.d;
+             s.T(r.j + 1, r.j + 1) = r.d;
   }
 }
 
@@ -150,7 +149,8 @@ RealSchur real_schur(const Matrix& A, const std::function<bool(std::complex<doub
     info = LAPACKE_dgees(LAPACK_COL_MAJOR, 'V', 'N', nullptr, n, s.T.data(), n, &sdim, wr.data(),
                          wi.data(), s.U.data(), n);
   }
-  if (info < 0) throw std::runtime_error("LAPACK dgees: argument " + std::to_string(-info) + " invalid");
+  if (info < 0)
+    throw std::runtime_error("LAPACK dgees: argument " + std::to_string(-info) + " invalid");
   if (info > 0 && info <= n)
     throw std::runtime_error("LAPACK dgees: the QR algorithm did not converge (info " +
                              std::to_string(info) + ")");
@@ -170,8 +170,8 @@ RealSchur real_schur(const Matrix& A, const std::function<bool(std::complex<doub
 void reorder_schur(RealSchur& s, const std::vector<int>& select) {
   const lapack_int n = lapack_int(s.T.rows());
   if (lapack_int(select.size()) != n)
-    throw std::invalid_argument("reorder_schur: " + std::to_string(select.size()) +
-                                " flags for " + std::to_string(n) + " eigenvalues");
+    throw std::invalid_argument("reorder_schur: " + std::to_string(select.size()) + " flags for " +
+                                std::to_string(n) + " eigenvalues");
   std::vector<lapack_logical> flags(select.begin(), select.end());
   // A complex pair must be selected or not as a whole.
   for (lapack_int i = 0; i + 1 < n; ++i)
@@ -186,9 +186,9 @@ void reorder_schur(RealSchur& s, const std::vector<int>& select) {
   // segfault in LAPACK 3.11 (Reference-LAPACK issue 1144). So the workspace is ours.
   std::vector<double> work(size_t(std::max<lapack_int>(1, n)));
   lapack_int iwork = 0;
-  lapack_int info = LAPACKE_dtrsen_work(LAPACK_COL_MAJOR, 'N', 'V', flags.data(), n, s.T.data(),
-                                        n, s.U.data(), n, wr.data(), wi.data(), &m, &sep_cond,
-                                        &sep, work.data(), lapack_int(work.size()), &iwork, 1);
+  lapack_int info = LAPACKE_dtrsen_work(LAPACK_COL_MAJOR, 'N', 'V', flags.data(), n, s.T.data(), n,
+                                        s.U.data(), n, wr.data(), wi.data(), &m, &sep_cond, &sep,
+                                        work.data(), lapack_int(work.size()), &iwork, 1);
   if (info == 1)
     throw std::runtime_error("LAPACK dtrsen: eigenvalues too close to reorder the Schur form");
   if (info != 0) throw std::runtime_error("LAPACK dtrsen failed, info " + std::to_string(info));
@@ -197,8 +197,8 @@ void reorder_schur(RealSchur& s, const std::vector<int>& select) {
   s.selected = int(m);
 }
 
-Matrix solve_quasi_triangular_sylvester(const Matrix& A, const Matrix& B, const Matrix& C,
-                                        int sign, bool transA, bool transB, double* scale_out) {
+Matrix solve_quasi_triangular_sylvester(const Matrix& A, const Matrix& B, const Matrix& C, int sign,
+                                        bool transA, bool transB, double* scale_out) {
   check_square_finite(A, "sylvester A");
   check_square_finite(B, "sylvester B");
   if (C.rows() != A.rows() || C.cols() != B.rows())
@@ -214,15 +214,16 @@ Matrix solve_quasi_triangular_sylvester(const Matrix& A, const Matrix& B, const 
   // 5.5x at 2000 on this machine (docs/servo.md). Its early versions can return scale = 0
   // where the unblocked solver needs no scaling at all; then dtrsyl solves it again.
   const char ta = transA ? 'T' : 'N', tb = transB ? 'T' : 'N';
-  lapack_int info = LAPACKE_dtrsyl3(LAPACK_COL_MAJOR, ta, tb, sign, m, n, A.data(), m, B.data(),
-                                    n, X.data(), m, &scale);
+  lapack_int info = LAPACKE_dtrsyl3(LAPACK_COL_MAJOR, ta, tb, sign, m, n, A.data(), m, B.data(), n,
+                                    X.data(), m, &scale);
   if (info >= 0 && !(scale > 0 && std::isfinite(scale))) {
     X = C;
     scale = 1;
-    info = LAPACKE_dtrsyl(LAPACK_COL_MAJOR, ta, tb, sign, m, n, A.data(), m, B.data(), n,
-                          X.data(), m, &scale);
+    info = LAPACKE_dtrsyl(LAPACK_COL_MAJOR, ta, tb, sign, m, n, A.data(), m, B.data(), n, X.data(),
+                          m, &scale);
   }
-  if (info < 0) throw std::runtime_error("LAPACK dtrsyl: argument " + std::to_string(-info) + " invalid");
+  if (info < 0)
+    throw std::runtime_error("LAPACK dtrsyl: argument " + std::to_string(-info) + " invalid");
   if (info == 1)
     throw std::runtime_error("LAPACK dtrsyl: A and " + std::string(sign > 0 ? "-B" : "B") +
                              " have common or close eigenvalues: the Sylvester equation is "

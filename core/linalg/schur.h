@@ -23,8 +23,7 @@ struct RealSchur {
 // where dgees reports rounding trouble). Throws std::invalid_argument for a non-square or
 // non-finite A, std::runtime_error naming the LAPACK routine and its info when the QR
 // algorithm fails to converge.
-RealSchur real_schur(const Matrix& A,
-                     const std::function<bool(std::complex<double>)>& select = {});
+RealSchur real_schur(const Matrix& A, const std::function<bool(std::complex<double>)>& select = {});
 
 // Reorders an existing real Schur form so that the eigenvalues flagged in `select`
 // (one flag per diagonal position, as LAPACK's dtrsen takes them) lead. Updates T, U,

@@ -14,7 +14,6 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
-
 #include <unsupported/Eigen/FFT>
 
 namespace modalab::core::modal {
@@ -86,7 +85,8 @@ OutputCorrelations correlate(const Eigen::Ref<const Eigen::Matrix<Scalar, -1, -1
   out.samples = long(y.rows());
   out.channel_mean = checked_means<Scalar>(y, options.remove_mean);
   const int K = options.max_lag;
-  out.lags.assign(size_t(K) + 1, Eigen::MatrixXd(y.cols(), Eigen::Index(out.reference_channels.size())));
+  out.lags.assign(size_t(K) + 1,
+                  Eigen::MatrixXd(y.cols(), Eigen::Index(out.reference_channels.size())));
   if (options.method == CorrelationMethod::kDirect) {
     correlate_direct<Scalar>(y, out.channel_mean, out.reference_channels, K, out.lags);
     out.method = "direct";
@@ -108,21 +108,23 @@ struct CorrelationAccumulator::State {
   bool shifted = false;
   Eigen::VectorXd shift;  // subtracted from every sample: the first piece's means (or 0)
   Eigen::VectorXd sum;    // Σ of the shifted samples, per channel
-  std::vector<std::vector<double>> head;     // the first K shifted samples, per channel
-  std::vector<std::vector<double>> pending;  // shifted samples [pending_first, seen)
+  std::vector<std::vector<double>> head;       // the first K shifted samples, per channel
+  std::vector<std::vector<double>> pending;    // shifted samples [pending_first, seen)
   long pending_first = 0, seen = 0, next = 0;  // next: the next segment's first sample
   bool done = false;
 
   // Shifted sample g of channel c, kept or in the piece `x` that starts at sample `seen`.
   template <typename Scalar>
   double at(const std::vector<const Scalar*>& x, int c, long g) const {
-    return g < seen ? pending[size_t(c)][size_t(g - pending_first)] : double(x[size_t(c)][g - seen]) - shift(c);
+    return g < seen ? pending[size_t(c)][size_t(g - pending_first)]
+                    : double(x[size_t(c)][g - seen]) - shift(c);
   }
   // Transforms the segment at t0: responses [t0, t0 + min(L + K, end - t0)), references
   // [t0, t0 + min(L, end - t0)), zero-padded to M (the FFT length is L + K: no wrap).
   template <typename Scalar>
   void segment_at(const std::vector<const Scalar*>& x, long t0, long end) {
-    const long response_count = std::min<long>(L + K, end - t0), reference_count = std::min<long>(L, end - t0);
+    const long response_count = std::min<long>(L + K, end - t0),
+               reference_count = std::min<long>(L, end - t0);
     auto load = [&](int c, long count) {
       for (long n = 0; n < count; ++n) segment[size_t(n)] = at(x, c, t0 + n);
       for (long n = count; n < M; ++n) segment[size_t(n)] = 0;
@@ -137,7 +139,8 @@ struct CorrelationAccumulator::State {
     }
     for (int j = 0; j < r; ++j) {
       const auto conj_ref = fr.col(j).conjugate();
-      for (int i = 0; i < p; ++i) cross.col(i + Eigen::Index(p) * j).array() += fy.col(i).array() * conj_ref.array();
+      for (int i = 0; i < p; ++i)
+        cross.col(i + Eigen::Index(p) * j).array() += fy.col(i).array() * conj_ref.array();
     }
   }
 
@@ -145,8 +148,8 @@ struct CorrelationAccumulator::State {
   void add(const std::vector<const Scalar*>& x, long n) {
     if (done) throw std::logic_error("correlations: add() after result()");
     if (int(x.size()) != p)
-      throw std::invalid_argument("correlations: a piece of " + std::to_string(x.size()) + " channels, " +
-                                  std::to_string(p) + " expected");
+      throw std::invalid_argument("correlations: a piece of " + std::to_string(x.size()) +
+                                  " channels, " + std::to_string(p) + " expected");
     if (n <= 0) return;
     // Finite samples, and the shift from the first piece.
     for (int c = 0; c < p; ++c) {
@@ -158,7 +161,8 @@ struct CorrelationAccumulator::State {
             throw std::invalid_argument("correlations: channel " + std::to_string(c) + " sample " +
                                         std::to_string(seen + t) + " is not finite (" +
                                         std::to_string(double(x[size_t(c)][t])) + ")");
-        throw std::invalid_argument("correlations: channel " + std::to_string(c) + " overflows double precision");
+        throw std::invalid_argument("correlations: channel " + std::to_string(c) +
+                                    " overflows double precision");
       }
       if (!shifted) shift(c) = remove_mean ? total / double(n) : 0.0;
     }
@@ -188,7 +192,9 @@ CorrelationAccumulator::CorrelationAccumulator(int channels, const CorrelationOp
     : state_(std::make_unique<State>()) {
   options.validate(channels, std::numeric_limits<long>::max());
   if (options.method != CorrelationMethod::kFft)
-    throw std::invalid_argument("correlations: a piece-by-piece estimate needs method kFft (kDirect needs the whole record)");
+    throw std::invalid_argument(
+        "correlations: a piece-by-piece estimate needs method kFft (kDirect needs the whole "
+        "record)");
   State& s = *state_;
   s.p = channels;
   s.refs = resolved_references(options, channels);
@@ -211,7 +217,8 @@ CorrelationAccumulator::CorrelationAccumulator(int channels, const CorrelationOp
 
 CorrelationAccumulator::~CorrelationAccumulator() = default;
 CorrelationAccumulator::CorrelationAccumulator(CorrelationAccumulator&&) noexcept = default;
-CorrelationAccumulator& CorrelationAccumulator::operator=(CorrelationAccumulator&&) noexcept = default;
+CorrelationAccumulator& CorrelationAccumulator::operator=(CorrelationAccumulator&&) noexcept =
+    default;
 
 void CorrelationAccumulator::add(const std::vector<const float*>& channels, long samples) {
   state_->add(channels, samples);
@@ -227,13 +234,15 @@ OutputCorrelations CorrelationAccumulator::result() {
   const long N = s.seen;
   const int K = s.K, p = s.p, r = s.r;
   if (K >= N)
-    throw std::invalid_argument("correlations: max_lag " + std::to_string(K) + " needs more than " + std::to_string(K) +
-                                " samples, the records have " + std::to_string(N));
+    throw std::invalid_argument("correlations: max_lag " + std::to_string(K) + " needs more than " +
+                                std::to_string(K) + " samples, the records have " +
+                                std::to_string(N));
   // The last K shifted samples of every channel are pending (N - pending_first >= K).
   Eigen::MatrixXd tail(K + 1, p);  // tail(k, c) = Σ of channel c's last k shifted samples
   for (int c = 0; c < p; ++c) {
     tail(0, c) = 0;
-    for (int k = 1; k <= K; ++k) tail(k, c) = tail(k - 1, c) + s.pending[size_t(c)][size_t(N - k - s.pending_first)];
+    for (int k = 1; k <= K; ++k)
+      tail(k, c) = tail(k - 1, c) + s.pending[size_t(c)][size_t(N - k - s.pending_first)];
   }
   const std::vector<const double*> none(size_t(p), nullptr);  // every sample is pending now
   for (; s.next < N; s.next += s.L) s.segment_at(none, s.next, N);
@@ -244,7 +253,8 @@ OutputCorrelations CorrelationAccumulator::result() {
   out.samples = N;
   out.method = "fft " + std::to_string(s.M);
   // δ: the mean left in the shifted samples (0 without mean removal, where nothing was shifted).
-  const Eigen::VectorXd delta = s.remove_mean ? Eigen::VectorXd(s.sum / double(N)) : Eigen::VectorXd::Zero(p);
+  const Eigen::VectorXd delta =
+      s.remove_mean ? Eigen::VectorXd(s.sum / double(N)) : Eigen::VectorXd::Zero(p);
   out.channel_mean = s.remove_mean ? Eigen::VectorXd(s.shift + delta) : Eigen::VectorXd::Zero(p);
   Eigen::MatrixXd head(K + 1, p);  // head(k, c) = Σ of channel c's first k shifted samples
   for (int c = 0; c < p; ++c) {
@@ -262,7 +272,8 @@ OutputCorrelations CorrelationAccumulator::result() {
       s.fft.inv(c.data(), s.cross.col(i + Eigen::Index(p) * j).data(), s.M);
       for (int k = 0; k <= K; ++k) {
         const double centred = c[size_t(k)] - delta(q) * (s.sum(i) - head(k, i)) -
-                               delta(i) * (s.sum(q) - tail(k, q)) + double(N - k) * delta(i) * delta(q);
+                               delta(i) * (s.sum(q) - tail(k, q)) +
+                               double(N - k) * delta(i) * delta(q);
         out.lags[size_t(k)](i, j) = centred / double(N - k);
       }
     }
@@ -273,23 +284,26 @@ OutputCorrelations CorrelationAccumulator::result() {
 void CorrelationOptions::validate(int channels, long samples) const {
   if (channels < 1) throw std::invalid_argument("correlations: no channels");
   if (max_lag < 0)
-    throw std::invalid_argument("correlations: max_lag must be >= 0, is " + std::to_string(max_lag));
+    throw std::invalid_argument("correlations: max_lag must be >= 0, is " +
+                                std::to_string(max_lag));
   if (max_lag >= samples)
     throw std::invalid_argument("correlations: max_lag " + std::to_string(max_lag) +
-                                " needs more than " + std::to_string(max_lag) + " samples, the records have " +
-                                std::to_string(samples));
+                                " needs more than " + std::to_string(max_lag) +
+                                " samples, the records have " + std::to_string(samples));
   std::vector<bool> seen(size_t(channels), false);
   for (int c : reference_channels) {
     if (c < 0 || c >= channels)
       throw std::invalid_argument("correlations: reference channel " + std::to_string(c) +
                                   " outside 0.." + std::to_string(channels - 1));
     if (seen[size_t(c)])
-      throw std::invalid_argument("correlations: reference channel " + std::to_string(c) + " repeated");
+      throw std::invalid_argument("correlations: reference channel " + std::to_string(c) +
+                                  " repeated");
     seen[size_t(c)] = true;
   }
   if (fft_length != 0 && (!is_power_of_two(fft_length) || fft_length <= max_lag))
     throw std::invalid_argument("correlations: fft_length " + std::to_string(fft_length) +
-                                " must be 0 or a power of two above max_lag " + std::to_string(max_lag));
+                                " must be 0 or a power of two above max_lag " +
+                                std::to_string(max_lag));
 }
 
 OutputCorrelations output_correlations(const Eigen::Ref<const Eigen::MatrixXf>& samples,
@@ -317,7 +331,8 @@ Eigen::MatrixXf samples_matrix(const io::TimeHistory& history, const std::vector
       throw std::invalid_argument("samples_matrix: channel " + std::to_string(c) + " has " +
                                   std::to_string(history.samples[size_t(c)].size()) +
                                   " samples, channel 0 " + std::to_string(n));
-    out.col(Eigen::Index(j)) = Eigen::Map<const Eigen::VectorXf>(history.samples[size_t(c)].data(), Eigen::Index(n));
+    out.col(Eigen::Index(j)) =
+        Eigen::Map<const Eigen::VectorXf>(history.samples[size_t(c)].data(), Eigen::Index(n));
   }
   return out;
 }

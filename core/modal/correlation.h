@@ -3,11 +3,10 @@
 // (era.h). R_k = E[y(t+k) y_ref(t)ᵀ], k = 0..K, estimated without bias.
 #pragma once
 
+#include <Eigen/Dense>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "core/io/time_history.h"
 
@@ -95,6 +94,7 @@ class CorrelationAccumulator {
 // The chosen channels of a time history as a samples × channels matrix (empty `channels`:
 // all). Throws std::invalid_argument for a channel index out of range or channels of
 // different lengths.
-Eigen::MatrixXf samples_matrix(const io::TimeHistory& history, const std::vector<int>& channels = {});
+Eigen::MatrixXf samples_matrix(const io::TimeHistory& history,
+                               const std::vector<int>& channels = {});
 
 }  // namespace modalab::core::modal

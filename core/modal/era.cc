@@ -9,8 +9,6 @@
 // the first one by μ^{i-1} (μ^{j-1}); a noise mode does not.
 #include "core/modal/era.h"
 
-#include "core/detail/format.h"
-
 #include <lapacke.h>
 
 #include <algorithm>
@@ -19,6 +17,8 @@
 #include <numbers>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/format.h"
 
 namespace modalab::core::modal {
 namespace {
@@ -50,27 +50,37 @@ double emac_vector(const Eigen::VectorXcd& identified, const Eigen::VectorXcd& p
 
 void EraOptions::validate() const {
   if (block_rows < 0 || block_rows == 1)
-    throw std::invalid_argument("era: block_rows must be 0 (automatic) or >= 2, is " + str(block_rows));
+    throw std::invalid_argument("era: block_rows must be 0 (automatic) or >= 2, is " +
+                                str(block_rows));
   if (block_columns < 0)
-    throw std::invalid_argument("era: block_columns must be 0 (automatic) or >= 1, is " + str(block_columns));
-  if (first_sample < 0) throw std::invalid_argument("era: first_sample must be >= 0, is " + str(first_sample));
-  if (min_order < 1) throw std::invalid_argument("era: min_order must be >= 1, is " + str(min_order));
+    throw std::invalid_argument("era: block_columns must be 0 (automatic) or >= 1, is " +
+                                str(block_columns));
+  if (first_sample < 0)
+    throw std::invalid_argument("era: first_sample must be >= 0, is " + str(first_sample));
+  if (min_order < 1)
+    throw std::invalid_argument("era: min_order must be >= 1, is " + str(min_order));
   if (max_order < min_order)
-    throw std::invalid_argument("era: max_order " + str(max_order) + " is below min_order " + str(min_order));
-  if (order_step < 1) throw std::invalid_argument("era: order_step must be >= 1, is " + str(order_step));
+    throw std::invalid_argument("era: max_order " + str(max_order) + " is below min_order " +
+                                str(min_order));
+  if (order_step < 1)
+    throw std::invalid_argument("era: order_step must be >= 1, is " + str(order_step));
 }
 
 EraResult era(const std::vector<Eigen::MatrixXd>& markov, double fs, const EraOptions& o) {
   o.validate();
   if (!(fs > 0) || !std::isfinite(fs))
-    throw std::invalid_argument("era: sample rate must be positive, is " + detail::number(fs) + " Hz");
-  if (markov.size() < 2) throw std::invalid_argument("era: need at least 2 Markov parameters, have " + str(long(markov.size())));
+    throw std::invalid_argument("era: sample rate must be positive, is " + detail::number(fs) +
+                                " Hz");
+  if (markov.size() < 2)
+    throw std::invalid_argument("era: need at least 2 Markov parameters, have " +
+                                str(long(markov.size())));
   const long p = markov[0].rows(), r = markov[0].cols();
   if (p < 1 || r < 1) throw std::invalid_argument("era: Markov parameters are empty");
   for (size_t k = 0; k < markov.size(); ++k) {
     if (markov[k].rows() != p || markov[k].cols() != r)
-      throw std::invalid_argument("era: Markov parameter " + str(long(k)) + " is " + str(markov[k].rows()) + "×" +
-                                  str(markov[k].cols()) + ", the first " + str(p) + "×" + str(r));
+      throw std::invalid_argument("era: Markov parameter " + str(long(k)) + " is " +
+                                  str(markov[k].rows()) + "×" + str(markov[k].cols()) +
+                                  ", the first " + str(p) + "×" + str(r));
     if (!markov[k].allFinite())
       throw std::invalid_argument("era: Markov parameter " + str(long(k)) + " is not finite");
   }
@@ -86,14 +96,16 @@ EraResult era(const std::vector<Eigen::MatrixXd>& markov, double fs, const EraOp
     if (j < wanted) j = wanted;  // reported as too short below
   }
   if (i + j > available)
-    throw std::invalid_argument("era: " + str(long(markov.size())) + " Markov parameters are too few for " + str(i) +
+    throw std::invalid_argument("era: " + str(long(markov.size())) +
+                                " Markov parameters are too few for " + str(i) +
                                 " block rows and " + str(j) + " block columns from first_sample " +
                                 str(o.first_sample) + ": need " + str(o.first_sample + i + j));
   const long limit = std::min(p * i, r * j);
   if (nmax > limit)
-    throw std::invalid_argument("era: max_order " + str(nmax) + " exceeds what the data supports: " + str(limit) +
-                                " = min(outputs " + str(p) + " × block_rows " + str(i) + ", references " + str(r) +
-                                " × block_columns " + str(j) + ")");
+    throw std::invalid_argument("era: max_order " + str(nmax) +
+                                " exceeds what the data supports: " + str(limit) +
+                                " = min(outputs " + str(p) + " × block_rows " + str(i) +
+                                ", references " + str(r) + " × block_columns " + str(j) + ")");
 
   EraResult out;
   out.outputs = int(p);
@@ -113,8 +125,9 @@ EraResult era(const std::vector<Eigen::MatrixXd>& markov, double fs, const EraOp
   out.singular_values.resize(kmin);
   {
     Eigen::MatrixXd work = h0;
-    const lapack_int info = LAPACKE_dgesdd(LAPACK_COL_MAJOR, 'S', m, n, work.data(), m,
-                                           out.singular_values.data(), u.data(), m, vt.data(), kmin);
+    const lapack_int info =
+        LAPACKE_dgesdd(LAPACK_COL_MAJOR, 'S', m, n, work.data(), m, out.singular_values.data(),
+                       u.data(), m, vt.data(), kmin);
     if (info != 0)
       throw std::runtime_error("era: LAPACK dgesdd failed on the " + str(m) + "×" + str(n) +
                                " Hankel matrix (info " + str(info) + ")");
@@ -124,15 +137,17 @@ EraResult era(const std::vector<Eigen::MatrixXd>& markov, double fs, const EraOp
   const double tiny = s1 * double(std::max(m, n)) * std::numeric_limits<double>::epsilon();
   out.numerical_rank = int((out.singular_values.array() > tiny).count());
   if (nmax > out.numerical_rank)
-    out.warnings.push_back("orders above " + str(out.numerical_rank) +
-                           " exceed the numerical rank of the Hankel matrix: their extra poles fit round-off");
+    out.warnings.push_back(
+        "orders above " + str(out.numerical_rank) +
+        " exceed the numerical rank of the Hankel matrix: their extra poles fit round-off");
 
   const Eigen::VectorXd sq = out.singular_values.head(nmax).cwiseMax(tiny).cwiseSqrt();
   const Eigen::VectorXd isq = sq.cwiseInverse();
-  const Eigen::MatrixXd obs = u.leftCols(nmax) * sq.asDiagonal();               // O_i
-  const Eigen::MatrixXd ctrb = sq.asDiagonal() * vt.topRows(nmax);              // Γ_j
-  const Eigen::MatrixXd a_max = isq.asDiagonal() * (u.leftCols(nmax).transpose() * h1 *
-                                                    vt.topRows(nmax).transpose()) * isq.asDiagonal();
+  const Eigen::MatrixXd obs = u.leftCols(nmax) * sq.asDiagonal();   // O_i
+  const Eigen::MatrixXd ctrb = sq.asDiagonal() * vt.topRows(nmax);  // Γ_j
+  const Eigen::MatrixXd a_max = isq.asDiagonal() *
+                                (u.leftCols(nmax).transpose() * h1 * vt.topRows(nmax).transpose()) *
+                                isq.asDiagonal();
   using Cd = std::complex<double>;
   for (long nn = o.min_order; nn <= nmax; nn += o.order_step) {
     OrderPoles order;
@@ -157,7 +172,8 @@ EraResult era(const std::vector<Eigen::MatrixXd>& markov, double fs, const EraOp
         pe.shape = normalize_shape(shape);
         pe.participation = b_modal.row(k).transpose();
         EraPoleQuality q;
-        q.emac_output = emac_vector(obs_last.col(k), c_modal.col(k) * std::pow(mu(k), double(i - 1)));
+        q.emac_output =
+            emac_vector(obs_last.col(k), c_modal.col(k) * std::pow(mu(k), double(i - 1)));
         q.emac_input = emac_vector(ctrb_last.row(k).transpose(),
                                    b_modal.row(k).transpose() * std::pow(mu(k), double(j - 1)));
         q.emac = q.emac_output * q.emac_input;
@@ -167,7 +183,8 @@ EraResult era(const std::vector<Eigen::MatrixXd>& markov, double fs, const EraOp
         order.poles.push_back(std::move(pe));
         quality.push_back(q);
       }
-      for (auto& q : quality) q.relative_amplitude = largest > 0 ? q.relative_amplitude / largest : 0;
+      for (auto& q : quality)
+        q.relative_amplitude = largest > 0 ? q.relative_amplitude / largest : 0;
       // Ascending |λ|, the pole and its quality together.
       std::vector<size_t> idx(order.poles.size());
       for (size_t k = 0; k < idx.size(); ++k) idx[k] = k;
@@ -198,18 +215,20 @@ std::vector<Eigen::MatrixXd> free_decay_markov(const std::vector<Eigen::MatrixXd
   long length = records[0].rows();
   for (size_t q = 0; q < records.size(); ++q) {
     if (records[q].cols() != channels)
-      throw std::invalid_argument("free_decay_markov: record " + str(long(q)) + " has " + str(records[q].cols()) +
-                                  " channels, record 0 " + str(channels));
+      throw std::invalid_argument("free_decay_markov: record " + str(long(q)) + " has " +
+                                  str(records[q].cols()) + " channels, record 0 " + str(channels));
     for (Eigen::Index c = 0; c < records[q].cols(); ++c)
       for (Eigen::Index t = 0; t < records[q].rows(); ++t)
         if (!std::isfinite(records[q](t, c)))
-          throw std::invalid_argument("free_decay_markov: record " + str(long(q)) + " channel " + str(c) +
-                                      " sample " + str(t) + " is not finite");
+          throw std::invalid_argument("free_decay_markov: record " + str(long(q)) + " channel " +
+                                      str(c) + " sample " + str(t) + " is not finite");
     length = std::min<long>(length, records[q].rows());
   }
-  std::vector<Eigen::MatrixXd> markov(size_t(length), Eigen::MatrixXd(channels, long(records.size())));
+  std::vector<Eigen::MatrixXd> markov(size_t(length),
+                                      Eigen::MatrixXd(channels, long(records.size())));
   for (long k = 0; k < length; ++k)
-    for (size_t q = 0; q < records.size(); ++q) markov[size_t(k)].col(long(q)) = records[q].row(k).transpose();
+    for (size_t q = 0; q < records.size(); ++q)
+      markov[size_t(k)].col(long(q)) = records[q].row(k).transpose();
   return markov;
 }
 

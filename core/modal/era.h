@@ -4,10 +4,9 @@
 // (Pappa, Elliott & Schenk 1993). Feed the PoleSweep to stabilization.h.
 #pragma once
 
+#include <Eigen/Dense>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "core/modal/modal_model.h"
 

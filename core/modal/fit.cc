@@ -4,14 +4,15 @@
 // 1999), era (Juang and Pappa 1985) and stabilization.
 #include "core/modal/fit.h"
 
-#include <numbers>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <numbers>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
 
+#include "core/detail/check.h"
 #include "core/io/sample_source.h"
 #include "core/modal/correlation.h"
 #include "core/modal/era.h"
@@ -21,7 +22,6 @@
 #include "core/modal/ssi_cov.h"
 #include "core/signal/frf.h"
 #include "core/signal/spectra.h"
-#include "core/detail/check.h"
 
 namespace modalab::core::modal {
 namespace {
@@ -44,14 +44,16 @@ bool is_response(ChannelKind k) {
 // for finite samples (naming the run's channel and its sample index in the run).
 class FitWindow : public io::SampleSource {
  public:
-  FitWindow(io::SampleSource& run, const FitOptions& o, const std::string& run_name) : run_(run), name_(run_name) {
+  FitWindow(io::SampleSource& run, const FitOptions& o, const std::string& run_name)
+      : run_(run), name_(run_name) {
     const double fs = run.spec().sample_rate_hz();
     const long n = long(run.sample_count());
     first_ = long(std::llround(o.start_s * fs));
     count_ = o.duration_s > 0 ? long(std::llround(o.duration_s * fs)) : n - first_;
     if (first_ >= n || count_ <= 0 || first_ + count_ > n)
       throw std::invalid_argument("time window " + num(o.start_s) + " s + " + num(o.duration_s) +
-                                  " s lies outside the " + num(double(n) / fs) + " s" + of_run(run_name));
+                                  " s lies outside the " + num(double(n) / fs) + " s" +
+                                  of_run(run_name));
     spec_ = run.spec();
     spec_.channels.clear();
     channels_ = o.channels;
@@ -61,8 +63,9 @@ class FitWindow : public io::SampleSource {
     }
     for (int c : channels_) {
       if (c < 0 || size_t(c) >= run.spec().channels.size())
-        throw std::invalid_argument("channel " + std::to_string(c) + " does not exist" + of_run(run_name) +
-                                    " (it has " + std::to_string(run.spec().channels.size()) + ")");
+        throw std::invalid_argument("channel " + std::to_string(c) + " does not exist" +
+                                    of_run(run_name) + " (it has " +
+                                    std::to_string(run.spec().channels.size()) + ")");
       spec_.channels.push_back(run.spec().channels[size_t(c)]);
     }
   }
@@ -79,8 +82,8 @@ class FitWindow : public io::SampleSource {
       for (size_t i = 0; i < out[j].size(); ++i)
         if (!std::isfinite(out[j][i]))
           throw std::invalid_argument("channel " + std::to_string(in_run[j]) + " ('" +
-                                      spec_.channels[size_t(channels[j])].name + "')" + of_run(name_) +
-                                      " has a non-finite sample at " +
+                                      spec_.channels[size_t(channels[j])].name + "')" +
+                                      of_run(name_) + " has a non-finite sample at " +
                                       std::to_string(uint64_t(first_) + first + i));
   }
 
@@ -100,12 +103,13 @@ uint64_t piece_for(const io::SampleSource& h, const std::vector<int>& channels) 
 Dof dof_of(const data::ChannelSpec& c) { return {c.node, c.direction}; }
 
 struct ChannelPeaks {
-  std::vector<float> peak;   // max |x| per channel
+  std::vector<float> peak;  // max |x| per channel
   std::vector<double> rms;
 };
 // Peak and RMS of `channels` of the window, one pass.
 ChannelPeaks peaks(io::SampleSource& h, const std::vector<int>& channels) {
-  ChannelPeaks out{std::vector<float>(channels.size(), 0.0f), std::vector<double>(channels.size(), 0.0)};
+  ChannelPeaks out{std::vector<float>(channels.size(), 0.0f),
+                   std::vector<double>(channels.size(), 0.0)};
   io::for_each_piece(h, 0, h.sample_count(), channels, piece_for(h, channels),
                      [&](uint64_t, const std::vector<std::vector<float>>& x) {
                        for (size_t j = 0; j < x.size(); ++j)
@@ -133,7 +137,8 @@ std::vector<long> find_hits(io::SampleSource& h, int c, float peak, double fs) {
                        for (size_t k = 0; k < x[0].size(); ++k) {
                          const long i = long(first + k);
                          const float v = x[0][k];
-                         if (i > 0 && std::abs(v) >= 0.5f * peak && std::abs(previous) < 0.5f * peak &&
+                         if (i > 0 && std::abs(v) >= 0.5f * peak &&
+                             std::abs(previous) < 0.5f * peak &&
                              (hits.empty() || i - hits.back() > dead))
                            hits.push_back(i);
                          previous = v;
@@ -176,7 +181,8 @@ void add_piece(signal::WelchAccumulator& a, const std::vector<std::vector<float>
 }
 
 // Sum of the responses' auto spectra (PSD) over the band, the indicator of output-only fits.
-void psd_indicator(const signal::WelchAccumulator& accumulator, const std::array<double, 2>& band, FitResult& r) {
+void psd_indicator(const signal::WelchAccumulator& accumulator, const std::array<double, 2>& band,
+                   FitResult& r) {
   const signal::WelchResult s = accumulator.result();
   std::vector<double> f, v;
   for (Eigen::Index k = 0; k < s.frequency_hz.size(); ++k) {
@@ -206,9 +212,11 @@ std::vector<Eigen::MatrixXd> impulse_responses(const signal::FrfSet& f, long seg
   for (Eigen::Index l = 0; l < f.lines(); ++l) {
     const double c = (l == 0 || 2 * l == segment) ? 1.0 : 2.0;
     for (int k = 0; k < count; ++k) {
-      const std::complex<double> e = std::polar(c / double(segment), 2 * std::numbers::pi * double(l) * k / double(segment));
+      const std::complex<double> e =
+          std::polar(c / double(segment), 2 * std::numbers::pi * double(l) * k / double(segment));
       for (Eigen::Index i = 0; i < ni; ++i)
-        for (Eigen::Index o = 0; o < no; ++o) out[size_t(k)](o, i) += (f.data(l, f.column(o, i)) * e).real();
+        for (Eigen::Index o = 0; o < no; ++o)
+          out[size_t(k)](o, i) += (f.data(l, f.column(o, i)) * e).real();
     }
   }
   return out;
@@ -234,11 +242,12 @@ void select(const PoleSweep& sweep, const FitOptions& o, const std::vector<Dof>&
   SelectionResult s = select_modes(sweep, st, sel, fs);
   r.diagram = std::move(s.diagram);
   r.clusters = std::move(s.clusters);
-  r.model = o.frequencies_hz.empty() ? std::move(s.model)
-                                     : select_modes_at(sweep, r.diagram, o.frequencies_hz, 0.05, sel);
+  r.model = o.frequencies_hz.empty()
+                ? std::move(s.model)
+                : select_modes_at(sweep, r.diagram, o.frequencies_hz, 0.05, sel);
   if (r.model.modes.empty())
-    r.warnings.push_back("no mode was found: no cluster of stable poles in " + num(r.band_hz[0]) + "-" +
-                         num(r.band_hz[1]) + " Hz (try a wider order range or band)");
+    r.warnings.push_back("no mode was found: no cluster of stable poles in " + num(r.band_hz[0]) +
+                         "-" + num(r.band_hz[1]) + " Hz (try a wider order range or band)");
 }
 
 void quality(const signal::FrfSet& measured, FitResult& r) {
@@ -253,8 +262,9 @@ void quality(const signal::FrfSet& measured, FitResult& r) {
 
 // pLSCF over the orders on measured FRFs, stabilization, selection, LSFD shapes and the
 // fit quality: the polymax path for FRFs estimated here or read from a file.
-void polymax_on_frfs(const signal::FrfSet& frf, const FitOptions& o, double fs, const std::vector<Dof>& ref_dofs,
-                     FitResult& r, const std::function<void(double, const std::string&)>& report) {
+void polymax_on_frfs(const signal::FrfSet& frf, const FitOptions& o, double fs,
+                     const std::vector<Dof>& ref_dofs, FitResult& r,
+                     const std::function<void(double, const std::string&)>& report) {
   // A short segment's grid may start above the band's lower edge (0.25 s segments: 4 Hz
   // lines): fit what the grid covers.
   r.band_hz[0] = std::max(r.band_hz[0], frf.frequency_hz(0));
@@ -272,9 +282,11 @@ void polymax_on_frfs(const signal::FrfSet& frf, const FitOptions& o, double fs, 
   Eigen::Index band_lines = 0;
   for (Eigen::Index k = 0; k < frf.lines(); ++k)
     band_lines += frf.frequency_hz(k) >= r.band_hz[0] && frf.frequency_hz(k) <= r.band_hz[1];
-  po.max_order = o.max_order > 0 ? o.max_order : std::max(po.min_order, std::min(40, int(band_lines / 2) - 1));
+  po.max_order =
+      o.max_order > 0 ? o.max_order : std::max(po.min_order, std::min(40, int(band_lines / 2) - 1));
   if (o.max_order == 0 && po.max_order < 40)
-    r.warnings.push_back("orders limited to " + std::to_string(po.max_order) + " by the " + std::to_string(band_lines) +
+    r.warnings.push_back("orders limited to " + std::to_string(po.max_order) + " by the " +
+                         std::to_string(band_lines) +
                          " lines in the band (record longer, or give --segment for a finer grid)");
   r.orders = {po.min_order, po.max_order};
   const PlscfResult pr = plscf(frf, po);
@@ -307,9 +319,12 @@ void polymax_on_frfs(const signal::FrfSet& frf, const FitOptions& o, double fs, 
 
 const char* to_string(FitMethod m) {
   switch (m) {
-    case FitMethod::kPolymax: return "polymax";
-    case FitMethod::kSsiCov: return "ssi";
-    case FitMethod::kEra: return "era";
+    case FitMethod::kPolymax:
+      return "polymax";
+    case FitMethod::kSsiCov:
+      return "ssi";
+    case FitMethod::kEra:
+      return "era";
   }
   return "?";
 }
@@ -327,19 +342,21 @@ void FitOptions::validate(double fs, const std::string& run) const {
     throw std::invalid_argument("band " + num(band_hz[0]) + "-" + num(band_hz[1]) +
                                 " Hz: give 0 <= F1 < F2");
   if (fs > 0 && band_hz[1] >= fs / 2)
-    throw std::invalid_argument("band " + num(band_hz[0]) + "-" + num(band_hz[1]) + " Hz exceeds Nyquist " +
-                                num(fs / 2) + " Hz" + of_run(run));
+    throw std::invalid_argument("band " + num(band_hz[0]) + "-" + num(band_hz[1]) +
+                                " Hz exceeds Nyquist " + num(fs / 2) + " Hz" + of_run(run));
   if (min_order < 0 || max_order < 0 || (max_order > 0 && max_order < min_order))
-    throw std::invalid_argument("orders " + std::to_string(min_order) + ":" + std::to_string(max_order) +
-                                ": give 1 <= N1 <= N2");
+    throw std::invalid_argument("orders " + std::to_string(min_order) + ":" +
+                                std::to_string(max_order) + ": give 1 <= N1 <= N2");
   if (!(start_s >= 0) || !(duration_s >= 0))
     throw std::invalid_argument("time window: start and duration must be >= 0 s");
   if (segment_length < 0 || (segment_length > 0 && segment_length < 16))
-    throw std::invalid_argument("segment length " + std::to_string(segment_length) + " must be >= 16 samples");
+    throw std::invalid_argument("segment length " + std::to_string(segment_length) +
+                                " must be >= 16 samples");
   if (block_rows < 0) throw std::invalid_argument("block rows must be >= 0");
   if (!test_kind.empty()) data::validate_test_kind(test_kind, "test kind");
   for (double f : frequencies_hz)
-    if (!(f > 0) || !std::isfinite(f)) throw std::invalid_argument("frequency " + num(f) + " Hz must be > 0");
+    if (!(f > 0) || !std::isfinite(f))
+      throw std::invalid_argument("frequency " + num(f) + " Hz must be > 0");
   stabilization.validate(fs);
   selection.validate();
 }
@@ -362,11 +379,15 @@ FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::st
   r.band_hz = {o.band_hz[0], o.band_hz[1] > 0 ? o.band_hz[1] : 0.4 * fs};
   std::vector<int> refs, resp;
   for (size_t c = 0; c < h.spec().channels.size(); ++c) {
-    if (h.spec().channels[c].kind == ChannelKind::kForce) refs.push_back(int(c));
-    else if (is_response(h.spec().channels[c].kind)) resp.push_back(int(c));
+    if (h.spec().channels[c].kind == ChannelKind::kForce)
+      refs.push_back(int(c));
+    else if (is_response(h.spec().channels[c].kind))
+      resp.push_back(int(c));
   }
-  if (resp.empty()) throw std::invalid_argument("no acceleration, velocity or displacement channel" + of_run(run));
-  for (int c : resp) r.response_channels.push_back(int(o.channels.empty() ? c : o.channels[size_t(c)]));
+  if (resp.empty())
+    throw std::invalid_argument("no acceleration, velocity or displacement channel" + of_run(run));
+  for (int c : resp)
+    r.response_channels.push_back(int(o.channels.empty() ? c : o.channels[size_t(c)]));
   std::vector<Dof> resp_dofs, ref_dofs;
   for (int c : resp) resp_dofs.push_back(dof_of(h.spec().channels[size_t(c)]));
   for (int c : refs) ref_dofs.push_back(dof_of(h.spec().channels[size_t(c)]));
@@ -374,26 +395,32 @@ FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::st
   // What the state-space methods (SSI-COV, ERA) share after their sweep: their warnings,
   // the stabilization and selection, and the summed auto spectra as the indicator.
   auto select_from_sweep = [&](const PoleSweep& sweep, const std::vector<std::string>& warnings,
-                               Clock::time_point t_identification, const std::vector<Dof>& references,
-                               const std::string& method, int numerical_rank,
-                               const signal::WelchAccumulator* psd = nullptr) {
+                               Clock::time_point t_identification,
+                               const std::vector<Dof>& references, const std::string& method,
+                               int numerical_rank, const signal::WelchAccumulator* psd = nullptr) {
     r.warnings.insert(r.warnings.end(), warnings.begin(), warnings.end());
     r.seconds.identification = seconds_since(t_identification);
     report(0.6, "stabilization and selection");
     const auto t = Clock::now();
     select(sweep, o, resp_dofs, references, fs, method, r, numerical_rank);
     r.seconds.selection = seconds_since(t);
-    if (psd) psd_indicator(*psd, r.band_hz, r);
-    else psd_indicator(h, resp, fs, r.band_hz, r);
+    if (psd)
+      psd_indicator(*psd, r.band_hz, r);
+    else
+      psd_indicator(h, resp, fs, r.band_hz, r);
   };
   const std::string& test_kind = o.test_kind.empty() ? h.spec().test_kind : o.test_kind;
   // A response-only record fitted by ERA is a free decay unless its kind says otherwise
   // (UFF files do not say; a random, sine or ambient test without force needs SSI).
-  const bool forced_kind = test_kind == "random" || test_kind == "impact" || test_kind == "sine" || test_kind == "ambient";
-  const bool free_decay = test_kind == "free_decay" || (o.method == FitMethod::kEra && refs.empty() && !forced_kind);
+  const bool forced_kind = test_kind == "random" || test_kind == "impact" || test_kind == "sine" ||
+                           test_kind == "ambient";
+  const bool free_decay =
+      test_kind == "free_decay" || (o.method == FitMethod::kEra && refs.empty() && !forced_kind);
   if (free_decay && test_kind != "free_decay")
-    r.warnings.push_back("no force channel" + of_run(run) + ": fitted as a free decay from the release on (test kind '" +
-                         (test_kind.empty() ? std::string("unknown") : test_kind) + "'; say --test-kind to change it)");
+    r.warnings.push_back("no force channel" + of_run(run) +
+                         ": fitted as a free decay from the release on (test kind '" +
+                         (test_kind.empty() ? std::string("unknown") : test_kind) +
+                         "'; say --test-kind to change it)");
   // The first force channel's peak, for the FRF methods: an impact test's hits, and its
   // crest factor says impact when the test kind does not (one pass over that channel).
   const bool from_frfs = o.method != FitMethod::kSsiCov && !free_decay;
@@ -406,14 +433,18 @@ FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::st
   };
   if (o.method == FitMethod::kPolymax || (o.method == FitMethod::kEra && !free_decay)) {
     if (refs.empty())
-      throw std::invalid_argument(std::string(o.method == FitMethod::kPolymax ? "polymax" : "era on FRFs") +
-                                  " needs a force channel and" + (run.empty() ? std::string(" the data") : " run " + run) +
-                                  " has none (output-only data: use --method ssi" +
-                                  (o.method == FitMethod::kEra ? ", or --test-kind free_decay for a free decay" : "") + ")");
+      throw std::invalid_argument(
+          std::string(o.method == FitMethod::kPolymax ? "polymax" : "era on FRFs") +
+          " needs a force channel and" + (run.empty() ? std::string(" the data") : " run " + run) +
+          " has none (output-only data: use --method ssi" +
+          (o.method == FitMethod::kEra ? ", or --test-kind free_decay for a free decay" : "") +
+          ")");
     if (free_decay && o.method == FitMethod::kPolymax)
-      throw std::invalid_argument("run" + (run.empty() ? std::string() : " " + run) +
-                                  " is a free decay: the force is a release, not an excitation (use --method era)");
-    for (int c : refs) r.reference_channels.push_back(int(o.channels.empty() ? c : o.channels[size_t(c)]));
+      throw std::invalid_argument(
+          "run" + (run.empty() ? std::string() : " " + run) +
+          " is a free decay: the force is a release, not an excitation (use --method era)");
+    for (int c : refs)
+      r.reference_channels.push_back(int(o.channels.empty() ? c : o.channels[size_t(c)]));
     // FRFs by H1.
     report(0.05, "estimating FRFs (H1)");
     const auto t0 = Clock::now();
@@ -434,32 +465,40 @@ FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::st
       }
       const long pre = std::max(2L, spacing / 50);
       first = hits.empty() ? 0 : std::max(0L, hits[0] - pre);
-      fo.welch.segment_length = o.segment_length > 0 ? o.segment_length : std::min(spacing, long(h.sample_count()) - first);
+      fo.welch.segment_length = o.segment_length > 0
+                                    ? o.segment_length
+                                    : std::min(spacing, long(h.sample_count()) - first);
       fo.welch.overlap = 0;
       fo.welch.window.type = signal::WindowType::kRectangular;
     } else {
-      fo.welch.segment_length = o.segment_length > 0 ? o.segment_length : auto_segment(long(h.sample_count()));
+      fo.welch.segment_length =
+          o.segment_length > 0 ? o.segment_length : auto_segment(long(h.sample_count()));
       fo.welch.overlap = 0.5;
     }
     const long usable = long(h.sample_count()) - first;
-    const long need = impact ? fo.welch.segment_length : 5 * fo.welch.segment_length / 2;  // 4 averages at 50 %
+    const long need =
+        impact ? fo.welch.segment_length : 5 * fo.welch.segment_length / 2;  // 4 averages at 50 %
     if (usable < need)
-      throw std::invalid_argument(std::to_string(usable) + " samples" + of_run(run) + " are too few for segments of " +
+      throw std::invalid_argument(std::to_string(usable) + " samples" + of_run(run) +
+                                  " are too few for segments of " +
                                   std::to_string(fo.welch.segment_length) + " (" +
-                                  (impact ? "one hit" : "at least 4 averages") + "); record longer or give a shorter --segment");
+                                  (impact ? "one hit" : "at least 4 averages") +
+                                  "); record longer or give a shorter --segment");
     if (o.method == FitMethod::kPolymax) {
       fo.min_frequency_hz = r.band_hz[0];
       fo.max_frequency_hz = r.band_hz[1];
     }
-    const signal::FrfEstimate est =
-        signal::estimate_frf_run(h, fo, uint64_t(first), 0, reading(0.05, 0.25, "estimating FRFs (H1)"));
+    const signal::FrfEstimate est = signal::estimate_frf_run(
+        h, fo, uint64_t(first), 0, reading(0.05, 0.25, "estimating FRFs (H1)"));
     r.averages = est.averages;
     if (!impact && est.averages < 4)
-      throw std::invalid_argument("only " + std::to_string(est.averages) + " averages" + of_run(run) +
-                                  ": too few for an FRF estimate (need 4)");
+      throw std::invalid_argument("only " + std::to_string(est.averages) + " averages" +
+                                  of_run(run) + ": too few for an FRF estimate (need 4)");
     r.seconds.estimation = seconds_since(t0);
     r.segment_length = fo.welch.segment_length;
-    r.segment_reason = o.segment_length > 0 ? "given" : impact ? "the spacing of the hits" : "at least 16 averages";
+    r.segment_reason = o.segment_length > 0 ? "given"
+                       : impact             ? "the spacing of the hits"
+                                            : "at least 16 averages";
     if (o.method == FitMethod::kPolymax) {
       const FitResult before = r;
       polymax_on_frfs(est.frf, o, fs, ref_dofs, r, report);
@@ -475,8 +514,9 @@ FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::st
       // lines across the sharpest mode's band (a multiple of 256 samples), as far as
       // kMinAutomaticAverages averages allow; again with the new estimate, since a coarse
       // grid's ζ is biased high and so understates the length needed (3 passes at most).
-      const long longest = std::max(fo.welch.segment_length,
-                                    2 * usable / (kMinAutomaticAverages + 1) / 256 * 256);  // K = 2N/n - 1
+      const long longest =
+          std::max(fo.welch.segment_length,
+                   2 * usable / (kMinAutomaticAverages + 1) / 256 * 256);  // K = 2N/n - 1
       const long first_segment = r.segment_length;
       for (int pass = 0; pass < 3 && !impact && o.segment_length == 0; ++pass) {
         const auto [bw, f_sharp] = sharpest(r);
@@ -489,12 +529,13 @@ FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::st
         const auto t2 = Clock::now();
         fo.welch.segment_length = seg;
         const signal::FrfEstimate finer = signal::estimate_frf_run(
-            h, fo, uint64_t(first), 0, reading(0.05, 0.25, "re-estimating FRFs with segments of " + std::to_string(seg)));
+            h, fo, uint64_t(first), 0,
+            reading(0.05, 0.25, "re-estimating FRFs with segments of " + std::to_string(seg)));
         const double estimation = r.seconds.estimation + seconds_since(t2);
         std::ostringstream why;
         why.precision(3);
-        why << "lengthened from " << first_segment << " samples: a first pass's mode at " << f_sharp << " Hz spanned "
-            << lines << " lines per half-power band (" << kMinHalfPowerLines
+        why << "lengthened from " << first_segment << " samples: a first pass's mode at " << f_sharp
+            << " Hz spanned " << lines << " lines per half-power band (" << kMinHalfPowerLines
             << " keep the leakage bias of its damping under 1 %)";
         r = before;
         r.seconds.estimation = estimation;
@@ -510,11 +551,13 @@ FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::st
         const double need_s = segment_s * (kMinAutomaticAverages + 1) / 2;
         std::ostringstream w;
         w.precision(3);
-        w << "the damping of the mode at " << f_final << " Hz rests on " << bw_final / r.frequency_resolution_hz()
-          << " lines per half-power band (line spacing " << r.frequency_resolution_hz()
-          << " Hz): window leakage biases it high; " << kMinHalfPowerLines << " lines need segments of " << segment_s
-          << " s, and " << kMinAutomaticAverages << " averages of them a record of " << need_s << " s (this one has "
-          << double(usable) / fs << " s)" << (o.segment_length > 0 ? "; or give a longer --segment" : "");
+        w << "the damping of the mode at " << f_final << " Hz rests on "
+          << bw_final / r.frequency_resolution_hz() << " lines per half-power band (line spacing "
+          << r.frequency_resolution_hz() << " Hz): window leakage biases it high; "
+          << kMinHalfPowerLines << " lines need segments of " << segment_s << " s, and "
+          << kMinAutomaticAverages << " averages of them a record of " << need_s
+          << " s (this one has " << double(usable) / fs << " s)"
+          << (o.segment_length > 0 ? "; or give a longer --segment" : "");
         r.warnings.push_back(w.str());
       }
     } else {
@@ -525,8 +568,9 @@ FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::st
       eo.block_rows = o.block_rows > 0 ? o.block_rows : 40;
       eo.block_columns = eo.block_rows;
       eo.min_order = o.min_order > 0 ? o.min_order : 2;
-      eo.max_order = o.max_order > 0 ? o.max_order
-                                     : std::min(80, int(std::min(resp.size(), refs.size())) * eo.block_rows);
+      eo.max_order = o.max_order > 0
+                         ? o.max_order
+                         : std::min(80, int(std::min(resp.size(), refs.size())) * eo.block_rows);
       r.orders = {eo.min_order, eo.max_order};
       const int count = eo.first_sample + eo.block_rows + eo.block_columns + 1;
       const EraResult er = era(impulse_responses(est.frf, fo.welch.segment_length, count), fs, eo);
@@ -577,7 +621,8 @@ FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::st
       std::vector<std::vector<float>> x;
       const uint64_t piece = piece_for(h, resp);
       std::vector<bool> found(resp.size(), false);
-      for (uint64_t pos = 0; pos < uint64_t(n) && std::count(found.begin(), found.end(), false) > 0; pos += piece) {
+      for (uint64_t pos = 0; pos < uint64_t(n) && std::count(found.begin(), found.end(), false) > 0;
+           pos += piece) {
         h.read(pos, std::min<uint64_t>(piece, uint64_t(n) - pos), resp, x);
         for (size_t j = 0; j < resp.size(); ++j)
           for (size_t i = 0; i < x[j].size() && !found[j]; ++i)
@@ -600,7 +645,8 @@ FitResult fit_modes(io::SampleSource& source, const FitOptions& o, const std::st
       for (size_t j = 0; j < resp.size(); ++j)
         for (long i = 0; i < rows; ++i) rec(i, long(j)) = x[j][size_t(i)];
     }
-    eo.block_columns = std::max(1, int(std::min<long>(4 * eo.block_rows, (rec.rows() - eo.block_rows - 2))));
+    eo.block_columns =
+        std::max(1, int(std::min<long>(4 * eo.block_rows, (rec.rows() - eo.block_rows - 2))));
     eo.min_order = o.min_order > 0 ? o.min_order : 2;
     eo.max_order = o.max_order > 0 ? o.max_order : std::min(80, eo.block_rows * int(resp.size()));
     r.orders = {eo.min_order, eo.max_order};
@@ -632,19 +678,21 @@ FitResult fit_frfs(const signal::FrfSet& frf, const FitOptions& o, const std::st
     if (progress) progress(f, stage);
   };
   if (o.method != FitMethod::kPolymax)
-    throw std::invalid_argument(source + ": measured FRFs are fitted by polymax, not " + to_string(o.method) +
-                                " (ssi and era need time histories)");
+    throw std::invalid_argument(source + ": measured FRFs are fitted by polymax, not " +
+                                to_string(o.method) + " (ssi and era need time histories)");
   if (frf.lines() < 2 || frf.inputs.empty() || frf.outputs.empty())
     throw std::invalid_argument(source + ": no FRFs to fit");
   const double f_max = frf.frequency_hz(frf.lines() - 1), f_min = frf.frequency_hz(0);
   // The grid's last line stands in for Nyquist: a band beyond it cannot be fitted.
   o.validate(0, source);
   if (o.band_hz[1] > f_max || (o.band_hz[1] > 0 && o.band_hz[0] < f_min))
-    throw std::invalid_argument("band " + num(o.band_hz[0]) + "-" + num(o.band_hz[1]) + " Hz lies outside the FRFs' " +
-                                num(f_min) + "-" + num(f_max) + " Hz of " + source);
+    throw std::invalid_argument("band " + num(o.band_hz[0]) + "-" + num(o.band_hz[1]) +
+                                " Hz lies outside the FRFs' " + num(f_min) + "-" + num(f_max) +
+                                " Hz of " + source);
   FitResult r;
   r.method = o.method;
-  r.band_hz = {o.band_hz[1] > 0 ? o.band_hz[0] : std::max(o.band_hz[0], f_min), o.band_hz[1] > 0 ? o.band_hz[1] : f_max};
+  r.band_hz = {o.band_hz[1] > 0 ? o.band_hz[0] : std::max(o.band_hz[0], f_min),
+               o.band_hz[1] > 0 ? o.band_hz[1] : f_max};
   r.averages = frf.averages;
   polymax_on_frfs(frf, o, 2 * f_max, frf.inputs, r, report);
   r.model.method = to_string(o.method);
@@ -685,9 +733,10 @@ nlohmann::json fit_result_json(const FitResult& r, bool include_frfs) {
             {"shape", shape},
             {"participation", part}};
     if (m.modal_mass) jm["modal_mass"] = *m.modal_mass;
-    jm["half_power_lines"] = r.frequency_resolution_hz() > 0
-                                 ? json(2 * m.damping_ratio * m.frequency_hz / r.frequency_resolution_hz())
-                                 : json(nullptr);
+    jm["half_power_lines"] =
+        r.frequency_resolution_hz() > 0
+            ? json(2 * m.damping_ratio * m.frequency_hz / r.frequency_resolution_hz())
+            : json(nullptr);
     modes.push_back(jm);
   }
   json poles = json::array();
@@ -698,49 +747,60 @@ nlohmann::json fit_result_json(const FitResult& r, bool include_frfs) {
                      {"status", int(p.status)},
                      {"physical", p.physical},
                      {"selected", p.selected}});
-  json out{{"modes", modes},
-           {"method", to_string(r.method)},
-           {"band_hz", {r.band_hz[0], r.band_hz[1]}},
-           {"orders", {r.orders[0], r.orders[1]}},
-           {"sample_rate_hz", r.sample_rate_hz},
-           {"samples_used", r.samples_used},
-           {"averages", r.averages},
-           {"segment", {{"length", r.segment_length},
-                        {"frequency_resolution_hz", r.frequency_resolution_hz() > 0 ? json(r.frequency_resolution_hz()) : json(nullptr)},
-                        {"reason", r.segment_reason}}},
-           {"response_channels", r.response_channels},
-           {"reference_channels", r.reference_channels},
-           {"fit_error_percent", r.fit_error_percent >= 0 ? json(r.fit_error_percent) : json(nullptr)},
-           {"mean_frac", r.mean_frac >= 0 ? json(r.mean_frac) : json(nullptr)},
-           {"stabilization", {{"status_names", {"new", "stable frequency", "stable frequency+damping", "stable"}},
-                              {"poles", poles}}},
-           {"indicator", {{"name", r.indicator_name},
-                          {"frequency_hz", std::vector<double>(r.indicator_frequency_hz.data(),
-                                                               r.indicator_frequency_hz.data() + r.indicator_frequency_hz.size())},
-                          {"value", std::vector<double>(r.indicator.data(), r.indicator.data() + r.indicator.size())}}},
-           {"warnings", r.warnings},
-           {"seconds", {{"estimation", r.seconds.estimation},
-                        {"identification", r.seconds.identification},
-                        {"selection", r.seconds.selection},
-                        {"shapes", r.seconds.shapes},
-                        {"total", r.seconds.total}}}};
+  json out{
+      {"modes", modes},
+      {"method", to_string(r.method)},
+      {"band_hz", {r.band_hz[0], r.band_hz[1]}},
+      {"orders", {r.orders[0], r.orders[1]}},
+      {"sample_rate_hz", r.sample_rate_hz},
+      {"samples_used", r.samples_used},
+      {"averages", r.averages},
+      {"segment",
+       {{"length", r.segment_length},
+        {"frequency_resolution_hz",
+         r.frequency_resolution_hz() > 0 ? json(r.frequency_resolution_hz()) : json(nullptr)},
+        {"reason", r.segment_reason}}},
+      {"response_channels", r.response_channels},
+      {"reference_channels", r.reference_channels},
+      {"fit_error_percent", r.fit_error_percent >= 0 ? json(r.fit_error_percent) : json(nullptr)},
+      {"mean_frac", r.mean_frac >= 0 ? json(r.mean_frac) : json(nullptr)},
+      {"stabilization",
+       {{"status_names", {"new", "stable frequency", "stable frequency+damping", "stable"}},
+        {"poles", poles}}},
+      {"indicator",
+       {{"name", r.indicator_name},
+        {"frequency_hz",
+         std::vector<double>(r.indicator_frequency_hz.data(),
+                             r.indicator_frequency_hz.data() + r.indicator_frequency_hz.size())},
+        {"value",
+         std::vector<double>(r.indicator.data(), r.indicator.data() + r.indicator.size())}}},
+      {"warnings", r.warnings},
+      {"seconds",
+       {{"estimation", r.seconds.estimation},
+        {"identification", r.seconds.identification},
+        {"selection", r.seconds.selection},
+        {"shapes", r.seconds.shapes},
+        {"total", r.seconds.total}}}};
   if (include_frfs && r.measured && r.synthesized) {
     // Magnitudes of every FRF column, measured and synthesized, for the fit plot.
     json cols = json::array();
     const auto& m = *r.measured;
     for (Eigen::Index c = 0; c < m.data.cols(); ++c) {
-      const auto o = size_t(c % Eigen::Index(m.outputs.size())), i = size_t(c / Eigen::Index(m.outputs.size()));
+      const auto o = size_t(c % Eigen::Index(m.outputs.size())),
+                 i = size_t(c / Eigen::Index(m.outputs.size()));
       std::vector<double> mm(size_t(m.lines())), ss(size_t(m.lines()));
       for (Eigen::Index k = 0; k < m.lines(); ++k) {
         mm[size_t(k)] = std::abs(m.data(k, c));
         ss[size_t(k)] = std::abs(r.synthesized->data(k, c));
       }
-      cols.push_back({{"output", {{"node", m.outputs[o].node}, {"direction", m.outputs[o].direction}}},
-                      {"input", {{"node", m.inputs[i].node}, {"direction", m.inputs[i].direction}}},
-                      {"measured", mm},
-                      {"synthesized", ss}});
+      cols.push_back(
+          {{"output", {{"node", m.outputs[o].node}, {"direction", m.outputs[o].direction}}},
+           {"input", {{"node", m.inputs[i].node}, {"direction", m.inputs[i].direction}}},
+           {"measured", mm},
+           {"synthesized", ss}});
     }
-    out["frfs"] = {{"frequency_hz", std::vector<double>(m.frequency_hz.data(), m.frequency_hz.data() + m.lines())},
+    out["frfs"] = {{"frequency_hz",
+                    std::vector<double>(m.frequency_hz.data(), m.frequency_hz.data() + m.lines())},
                    {"columns", cols}};
   }
   return out;

@@ -8,11 +8,10 @@
 
 #include <array>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "core/io/sample_source.h"
 #include "core/io/time_history.h"
@@ -104,13 +103,13 @@ struct FitResult {
   // matrix per line (pLSCF), or the sum of the response auto spectra (SSI-COV, ERA).
   Eigen::VectorXd indicator_frequency_hz, indicator;
   std::string indicator_name;
-  int averages = 0;            // Welch segments averaged (FRFs / spectra)
+  int averages = 0;  // Welch segments averaged (FRFs / spectra)
   // The Welch segment (samples) behind the FRFs, 0 when the method works on time records
   // (SSI-COV, ERA on a free decay) or on given FRFs; segment_reason: how it was chosen
   // (automatic: re-estimated when a first pass found a mode too sharp for the grid).
   long segment_length = 0;
   std::string segment_reason;
-  long samples_used = 0;       // per channel
+  long samples_used = 0;  // per channel
   double sample_rate_hz = 0;
   // The FRFs' line spacing (Hz) behind each damping figure, fs / segment_length (0
   // without a segment): a mode's half-power band 2ζf spans 2ζf / this many lines
@@ -146,16 +145,16 @@ FitResult fit_modes(const io::TimeHistory& history, const FitOptions& options,
 // the source's read() throws. (Either overload refuses a non-finite sample in a channel the
 // method reads; one in a channel it does not read, a second force channel for SSI-COV,
 // say, does not affect the fit and is not looked at.)
-FitResult fit_modes(io::SampleSource& source, const FitOptions& options, const std::string& run = "",
-                    const FitProgress& progress = {});
+FitResult fit_modes(io::SampleSource& source, const FitOptions& options,
+                    const std::string& run = "", const FitProgress& progress = {});
 
 // pLSCF + LSFD on measured FRFs (e.g. a UFF 58 file of function type 4): the same path as
 // fit_modes' polymax after its H1 estimate. The band defaults to the FRFs' grid; the
 // options' channels, time window and segment do not apply. Throws std::invalid_argument
 // naming `source` for another method, no FRFs, a band outside the grid, and what plscf/lsfd
 // throw for FRFs they cannot fit (too few lines for the orders, non-finite values).
-FitResult fit_frfs(const signal::FrfSet& frf, const FitOptions& options, const std::string& source = "the FRFs",
-                   const FitProgress& progress = {});
+FitResult fit_frfs(const signal::FrfSet& frf, const FitOptions& options,
+                   const std::string& source = "the FRFs", const FitProgress& progress = {});
 
 // The `fit` JSON of CONTRACT.md: {"modes": [{"frequency_hz", "damping_ratio", "mpc", "mpd",
 // "shape": [{"node", "direction", "re", "im"}], ...}], "method", "band_hz", "orders"}, plus

@@ -2,9 +2,8 @@
 // FRFs (normalised error, FRAC).
 #pragma once
 
-#include <array>
-
 #include <Eigen/Dense>
+#include <array>
 
 #include "core/modal/modal_model.h"
 #include "core/signal/frf_set.h"

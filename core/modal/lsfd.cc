@@ -4,16 +4,17 @@
 // J. Silva, "Theoretical and Experimental Modal Analysis" (1997), §4.4 (the residue of a
 // proportionally damped mode, φ_p φ_q/(2jω_d) for unit modal mass).
 #include "core/modal/lsfd.h"
-#include "core/detail/check.h"
 
-#include <numbers>
 #include <algorithm>
 #include <cmath>
 #include <complex>
 #include <cstdio>
+#include <numbers>
 #include <numeric>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/check.h"
 
 namespace modalab::core::modal {
 namespace {
@@ -22,12 +23,14 @@ using cd = std::complex<double>;
 
 using detail::num;
 
-
 int type_power(signal::FrfType t) {
   switch (t) {
-    case signal::FrfType::kReceptance: return 0;
-    case signal::FrfType::kMobility: return 1;
-    case signal::FrfType::kAccelerance: return 2;
+    case signal::FrfType::kReceptance:
+      return 0;
+    case signal::FrfType::kMobility:
+      return 1;
+    case signal::FrfType::kAccelerance:
+      return 2;
   }
   return 0;
 }
@@ -48,10 +51,10 @@ cd normalise_participation(Eigen::VectorXcd& l) {
 
 void LsfdOptions::validate() const {
   const bool whole = band_hz[0] == 0 && band_hz[1] == 0;
-  MODALAB_REQUIRE(whole || (std::isfinite(band_hz[0]) && std::isfinite(band_hz[1]) && band_hz[0] >= 0 &&
-                    band_hz[0] < band_hz[1]),
-          "LsfdOptions.band_hz " + num(band_hz[0]) + "-" + num(band_hz[1]) +
-              " Hz must satisfy 0 <= low < high (or be {0, 0} for the whole grid)");
+  MODALAB_REQUIRE(whole || (std::isfinite(band_hz[0]) && std::isfinite(band_hz[1]) &&
+                            band_hz[0] >= 0 && band_hz[0] < band_hz[1]),
+                  "LsfdOptions.band_hz " + num(band_hz[0]) + "-" + num(band_hz[1]) +
+                      " Hz must satisfy 0 <= low < high (or be {0, 0} for the whole grid)");
 }
 
 LsfdResult lsfd(const signal::FrfSet& frf, const std::vector<PoleEstimate>& poles_in,
@@ -59,25 +62,27 @@ LsfdResult lsfd(const signal::FrfSet& frf, const std::vector<PoleEstimate>& pole
   options.validate();
   const Eigen::Index grid = frf.lines();
   const int l = int(frf.outputs.size()), m = int(frf.inputs.size());
-  MODALAB_REQUIRE(grid > 0 && l > 0 && m > 0, "LSFD: the FRF set has " + std::to_string(grid) +
-                                          " lines, " + std::to_string(l) + " outputs and " +
-                                          std::to_string(m) + " inputs; needs at least one of each");
+  MODALAB_REQUIRE(grid > 0 && l > 0 && m > 0,
+                  "LSFD: the FRF set has " + std::to_string(grid) + " lines, " + std::to_string(l) +
+                      " outputs and " + std::to_string(m) + " inputs; needs at least one of each");
   MODALAB_REQUIRE(frf.data.rows() == grid && frf.data.cols() == Eigen::Index(l) * m,
-          "LSFD: FRF data is " + std::to_string(frf.data.rows()) + "x" +
-              std::to_string(frf.data.cols()) + "; expected " + std::to_string(grid) + "x" +
-              std::to_string(l * m));
+                  "LSFD: FRF data is " + std::to_string(frf.data.rows()) + "x" +
+                      std::to_string(frf.data.cols()) + "; expected " + std::to_string(grid) + "x" +
+                      std::to_string(l * m));
   for (Eigen::Index k = 0; k < grid; ++k)
-    MODALAB_REQUIRE(std::isfinite(frf.frequency_hz(k)) && (k == 0 || frf.frequency_hz(k) > frf.frequency_hz(k - 1)),
-            "LSFD: frequency_hz is not finite and strictly ascending at line " + std::to_string(k));
+    MODALAB_REQUIRE(
+        std::isfinite(frf.frequency_hz(k)) &&
+            (k == 0 || frf.frequency_hz(k) > frf.frequency_hz(k - 1)),
+        "LSFD: frequency_hz is not finite and strictly ascending at line " + std::to_string(k));
   const double f0 = frf.frequency_hz(0), f1 = frf.frequency_hz(grid - 1);
   double low = f0, high = f1;
   if (!(options.band_hz[0] == 0 && options.band_hz[1] == 0)) {
     low = options.band_hz[0];
     high = options.band_hz[1];
     const double tol = 1e-9 * std::max(1.0, std::abs(f1));
-    MODALAB_REQUIRE(low >= f0 - tol && high <= f1 + tol, "LSFD: band " + num(low) + "-" + num(high) +
-                                                     " Hz is outside the FRF grid " + num(f0) +
-                                                     "-" + num(f1) + " Hz");
+    MODALAB_REQUIRE(low >= f0 - tol && high <= f1 + tol,
+                    "LSFD: band " + num(low) + "-" + num(high) + " Hz is outside the FRF grid " +
+                        num(f0) + "-" + num(f1) + " Hz");
   }
   std::vector<Eigen::Index> used;
   for (Eigen::Index k = 0; k < grid; ++k) {
@@ -90,18 +95,19 @@ LsfdResult lsfd(const signal::FrfSet& frf, const std::vector<PoleEstimate>& pole
   for (Eigen::Index c = 0; c < frf.data.cols(); ++c)
     for (Eigen::Index k : used)
       MODALAB_REQUIRE(std::isfinite(frf.data(k, c).real()) && std::isfinite(frf.data(k, c).imag()),
-              "LSFD: FRF data is not finite at line " + std::to_string(k) + " (" +
-                  num(frf.frequency_hz(k)) + " Hz), column " + std::to_string(c));
+                      "LSFD: FRF data is not finite at line " + std::to_string(k) + " (" +
+                          num(frf.frequency_hz(k)) + " Hz), column " + std::to_string(c));
 
   MODALAB_REQUIRE(!poles_in.empty(), "LSFD: no poles given");
   for (size_t r = 0; r < poles_in.size(); ++r) {
     const cd p = poles_in[r].pole;
     MODALAB_REQUIRE(std::isfinite(p.real()) && std::isfinite(p.imag()) && p.imag() > 0,
-            "LSFD: pole " + std::to_string(r) + " (" + num(p.real()) + " + " + num(p.imag()) +
-                "j rad/s) must be finite with Im > 0");
+                    "LSFD: pole " + std::to_string(r) + " (" + num(p.real()) + " + " +
+                        num(p.imag()) + "j rad/s) must be finite with Im > 0");
     for (size_t q = 0; q < r; ++q)
-      MODALAB_REQUIRE(std::abs(p - poles_in[q].pole) > 1e-12 * std::abs(p),
-              "LSFD: poles " + std::to_string(q) + " and " + std::to_string(r) + " coincide");
+      MODALAB_REQUIRE(
+          std::abs(p - poles_in[q].pole) > 1e-12 * std::abs(p),
+          "LSFD: poles " + std::to_string(q) + " and " + std::to_string(r) + " coincide");
   }
   // Modes in ascending frequency.
   std::vector<size_t> order(poles_in.size());
@@ -122,12 +128,13 @@ LsfdResult lsfd(const signal::FrfSet& frf, const std::vector<PoleEstimate>& pole
   const int n_res = int(options.lower_residual) + int(options.upper_residual);
   const int unknowns = per_mode * nmodes + n_res * (poly ? m : 1);
   const long equations_lines = poly ? long(lines) * m : long(lines);
-  MODALAB_REQUIRE(equations_lines >= 2L * unknowns,
-          "LSFD: " + std::to_string(lines) + " lines in the band " + num(low) + "-" + num(high) +
-              " Hz" + (poly ? " (x " + std::to_string(m) + " references)" : std::string()) +
-              " for " + std::to_string(unknowns) + " real unknowns (" + std::to_string(per_mode) +
-              " per mode, " + std::to_string(n_res) + " residuals" + (poly ? " per reference" : "") +
-              "): needs at least " + std::to_string(2 * unknowns) + " (2 lines per unknown)");
+  MODALAB_REQUIRE(
+      equations_lines >= 2L * unknowns,
+      "LSFD: " + std::to_string(lines) + " lines in the band " + num(low) + "-" + num(high) +
+          " Hz" + (poly ? " (x " + std::to_string(m) + " references)" : std::string()) + " for " +
+          std::to_string(unknowns) + " real unknowns (" + std::to_string(per_mode) + " per mode, " +
+          std::to_string(n_res) + " residuals" + (poly ? " per reference" : "") +
+          "): needs at least " + std::to_string(2 * unknowns) + " (2 lines per unknown)");
 
   const int p_pow = type_power(frf.type);
   // Per-line complex basis functions of one mode, in the measured FRF type.
@@ -201,12 +208,11 @@ LsfdResult lsfd(const signal::FrfSet& frf, const std::vector<PoleEstimate>& pole
   const Eigen::MatrixXd x = scale.asDiagonal() * qr.solve(rhs);
   LsfdResult result;
   {
-    const Eigen::MatrixXd rfac =
-        qr.matrixQR().topRows(unknowns).triangularView<Eigen::Upper>();
+    const Eigen::MatrixXd rfac = qr.matrixQR().topRows(unknowns).triangularView<Eigen::Upper>();
     Eigen::JacobiSVD<Eigen::MatrixXd> svd(rfac);
     const Eigen::VectorXd& sv = svd.singularValues();
-    result.basis_condition = sv(sv.size() - 1) > 0 ? sv(0) / sv(sv.size() - 1)
-                                                   : std::numeric_limits<double>::infinity();
+    result.basis_condition =
+        sv(sv.size() - 1) > 0 ? sv(0) / sv(sv.size() - 1) : std::numeric_limits<double>::infinity();
   }
   const double rhs_norm = rhs.norm();
   result.error_percent = rhs_norm > 0 ? 100 * (rhs - basis * x).norm() / rhs_norm : 0;
@@ -240,8 +246,8 @@ LsfdResult lsfd(const signal::FrfSet& frf, const std::vector<PoleEstimate>& pole
       for (int o = 0; o < l; ++o)
         for (int i = 0; i < m; ++i) {
           const int c = int(frf.column(o, i));
-          res(o, i) = complex_modes ? cd(x(2 * r, c), x(2 * r + 1, c))
-                                    : x(r, c) / cd(0, 2 * lam.imag());
+          res(o, i) =
+              complex_modes ? cd(x(2 * r, c), x(2 * r + 1, c)) : x(r, c) / cd(0, 2 * lam.imag());
         }
       if (m == 1) {
         psi = res.col(0);

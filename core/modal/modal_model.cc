@@ -1,12 +1,11 @@
 #include "core/modal/modal_model.h"
 
-#include <numbers>
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
+#include <numbers>
 #include <stdexcept>
 #include <string>
-
-#include <nlohmann/json.hpp>
 
 #include "core/detail/format.h"
 #include "core/io/json_matrix.h"
@@ -102,7 +101,8 @@ Eigen::VectorXcd normalize_shape(const Eigen::VectorXcd& shape) {
 
 ModalModel modal_model_from_json(const nlohmann::json& result, const std::string& where) {
   const nlohmann::json& modes = io::json_member(result, "modes", where);
-  if (!modes.is_array() || modes.empty()) throw std::invalid_argument(where + ": 'modes' must be a non-empty array");
+  if (!modes.is_array() || modes.empty())
+    throw std::invalid_argument(where + ": 'modes' must be a non-empty array");
   ModalModel m;
   m.method = result.is_object() && result.contains("method") && result["method"].is_string()
                  ? result["method"].get<std::string>()
@@ -114,37 +114,43 @@ ModalModel modal_model_from_json(const nlohmann::json& result, const std::string
     mode.frequency_hz = io::json_number(jm, "frequency_hz", at);
     mode.damping_ratio = io::json_number(jm, "damping_ratio", at);
     if (jm.contains("pole") && jm["pole"].is_object())
-      mode.pole = {io::json_number(jm["pole"], "re", at + " pole"), io::json_number(jm["pole"], "im", at + " pole")};
+      mode.pole = {io::json_number(jm["pole"], "re", at + " pole"),
+                   io::json_number(jm["pole"], "im", at + " pole")};
     else
       mode.pole = pole_from(mode.frequency_hz, std::clamp(mode.damping_ratio, 0.0, 0.999999));
     if (jm.contains("mass_normalised")) {
-      if (!jm["mass_normalised"].is_boolean()) throw std::invalid_argument(at + ": 'mass_normalised' is not true/false");
+      if (!jm["mass_normalised"].is_boolean())
+        throw std::invalid_argument(at + ": 'mass_normalised' is not true/false");
       mode.mass_normalised = jm["mass_normalised"].get<bool>();
     }
     if (jm.contains("modal_mass") && !jm["modal_mass"].is_null()) {
       mode.modal_mass = io::json_number(jm, "modal_mass", at);
       if (!(*mode.modal_mass > 0) || !std::isfinite(*mode.modal_mass))
-        throw std::invalid_argument(at + ": modal_mass " + detail::number(*mode.modal_mass) + " kg is not positive");
+        throw std::invalid_argument(at + ": modal_mass " + detail::number(*mode.modal_mass) +
+                                    " kg is not positive");
     }
     const nlohmann::json& shape = io::json_member(jm, "shape", at);
-    if (!shape.is_array() || shape.empty()) throw std::invalid_argument(at + ": 'shape' must be a non-empty array");
+    if (!shape.is_array() || shape.empty())
+      throw std::invalid_argument(at + ": 'shape' must be a non-empty array");
     if (r > 0 && shape.size() != m.dofs.size())
-      throw std::invalid_argument(at + ": shape has " + std::to_string(shape.size()) + " DOFs, modes[0] " +
-                                  std::to_string(m.dofs.size()));
+      throw std::invalid_argument(at + ": shape has " + std::to_string(shape.size()) +
+                                  " DOFs, modes[0] " + std::to_string(m.dofs.size()));
     mode.shape.resize(Eigen::Index(shape.size()));
     for (size_t k = 0; k < shape.size(); ++k) {
       const std::string sk = at + " shape[" + std::to_string(k) + "]";
       const Dof d = data::dof_from_json(shape[k], sk);
-      if (r == 0) m.dofs.push_back(d);
+      if (r == 0)
+        m.dofs.push_back(d);
       else if (!(m.dofs[k] == d))
-        throw std::invalid_argument(sk + ": DOF " + data::dof_string(d) + " differs from modes[0]'s " + data::dof_string(m.dofs[k]));
-      mode.shape(Eigen::Index(k)) = {io::json_number(shape[k], "re", sk), io::json_number(shape[k], "im", sk)};
+        throw std::invalid_argument(sk + ": DOF " + data::dof_string(d) +
+                                    " differs from modes[0]'s " + data::dof_string(m.dofs[k]));
+      mode.shape(Eigen::Index(k)) = {io::json_number(shape[k], "re", sk),
+                                     io::json_number(shape[k], "im", sk)};
     }
     m.modes.push_back(std::move(mode));
   }
   return m;
 }
-
 
 nlohmann::json modal_model_to_json(const ModalModel& model) {
   nlohmann::json modes = nlohmann::json::array();

@@ -4,15 +4,14 @@
 // SSI-COV, ERA, stabilization) and core/synthesis.
 #pragma once
 
-#include <numbers>
+#include <Eigen/Dense>
 #include <complex>
 #include <cstdint>
+#include <nlohmann/json_fwd.hpp>
+#include <numbers>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
-#include <nlohmann/json_fwd.hpp>
 
 #include "core/data/dof.h"
 
@@ -61,10 +60,10 @@ struct Mode {
 };
 
 struct ModalModel {
-  std::string method;            // "polymax", "ssi-cov", "era", "uff55", ...
-  std::vector<Dof> dofs;         // response DOFs, one per shape component
-  std::vector<Dof> references;   // reference (input) DOFs, one per participation component
-  std::vector<Mode> modes;       // ascending frequency
+  std::string method;           // "polymax", "ssi-cov", "era", "uff55", ...
+  std::vector<Dof> dofs;        // response DOFs, one per shape component
+  std::vector<Dof> references;  // reference (input) DOFs, one per participation component
+  std::vector<Mode> modes;      // ascending frequency
   // Residual terms of an FRF fit, per response (rows) and reference (cols): lower residual
   // (mass-line, in units of FRF·(rad/s)²) and upper residual (stiffness-line, in FRF units);
   // empty when the method has none.

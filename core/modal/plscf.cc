@@ -10,9 +10,7 @@
 //  [3] D. A. Bini, "Numerical computation of polynomial zeros by means of Aberth's method",
 //      Numerical Algorithms 13 (1996) 179-200: the root finder for one reference.
 #include "core/modal/plscf.h"
-#include "core/detail/check.h"
 
-#include <numbers>
 #include <lapacke.h>
 
 #include <algorithm>
@@ -21,8 +19,11 @@
 #include <complex>
 #include <cstdio>
 #include <limits>
+#include <numbers>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/check.h"
 
 namespace modalab::core::modal {
 namespace {
@@ -34,7 +35,6 @@ using detail::seconds_since;
 
 using detail::num;
 
-
 // Lines [first, first + count) of the grid inside the band.
 struct BandLines {
   Eigen::Index first = 0, count = 0;
@@ -45,18 +45,18 @@ BandLines select_band(const signal::FrfSet& frf, const double band_hz[2]) {
   const Eigen::Index lines = frf.lines();
   MODALAB_REQUIRE(lines > 0, "pLSCF: the FRF set has no lines");
   MODALAB_REQUIRE(!frf.outputs.empty() && !frf.inputs.empty(),
-          "pLSCF: the FRF set has " + std::to_string(frf.outputs.size()) + " outputs and " +
-              std::to_string(frf.inputs.size()) + " inputs; needs at least one of each");
+                  "pLSCF: the FRF set has " + std::to_string(frf.outputs.size()) + " outputs and " +
+                      std::to_string(frf.inputs.size()) + " inputs; needs at least one of each");
   const Eigen::Index cols = Eigen::Index(frf.outputs.size() * frf.inputs.size());
   MODALAB_REQUIRE(frf.data.rows() == lines && frf.data.cols() == cols,
-          "pLSCF: FRF data is " + std::to_string(frf.data.rows()) + "x" +
-              std::to_string(frf.data.cols()) + "; expected lines x outputs*inputs = " +
-              std::to_string(lines) + "x" + std::to_string(cols));
+                  "pLSCF: FRF data is " + std::to_string(frf.data.rows()) + "x" +
+                      std::to_string(frf.data.cols()) + "; expected lines x outputs*inputs = " +
+                      std::to_string(lines) + "x" + std::to_string(cols));
   for (Eigen::Index k = 0; k < lines; ++k) {
     MODALAB_REQUIRE(std::isfinite(frf.frequency_hz(k)),
-            "pLSCF: frequency_hz at line " + std::to_string(k) + " is not finite");
+                    "pLSCF: frequency_hz at line " + std::to_string(k) + " is not finite");
     MODALAB_REQUIRE(k == 0 || frf.frequency_hz(k) > frf.frequency_hz(k - 1),
-            "pLSCF: frequency_hz is not strictly ascending at line " + std::to_string(k));
+                    "pLSCF: frequency_hz is not strictly ascending at line " + std::to_string(k));
   }
   const double f0 = frf.frequency_hz(0), f1 = frf.frequency_hz(lines - 1);
   BandLines b;
@@ -68,8 +68,8 @@ BandLines select_band(const signal::FrfSet& frf, const double band_hz[2]) {
     b.high = band_hz[1];
     const double tol = 1e-9 * std::max(1.0, std::abs(f1));
     MODALAB_REQUIRE(b.low >= f0 - tol && b.high <= f1 + tol,
-            "pLSCF: band " + num(b.low) + "-" + num(b.high) + " Hz is outside the FRF grid " +
-                num(f0) + "-" + num(f1) + " Hz");
+                    "pLSCF: band " + num(b.low) + "-" + num(b.high) +
+                        " Hz is outside the FRF grid " + num(f0) + "-" + num(f1) + " Hz");
   }
   MODALAB_REQUIRE(b.high > 0, "pLSCF: band upper edge " + num(b.high) + " Hz must be > 0");
   while (b.first < lines && frf.frequency_hz(b.first) < b.low) ++b.first;
@@ -276,8 +276,7 @@ Eigen::VectorXcd participation_at(const Eigen::MatrixXd& alpha_low, int order, i
   Eigen::MatrixXcd acc;
   if (std::abs(z) <= 1) {
     acc = Eigen::MatrixXcd::Identity(m, m);
-    for (int r = order - 1; r >= 0; --r)
-      acc = acc * z + alpha_low.block(r * m, 0, m, m).cast<cd>();
+    for (int r = order - 1; r >= 0; --r) acc = acc * z + alpha_low.block(r * m, 0, m, m).cast<cd>();
   } else {
     const cd w = 1.0 / z;
     acc = alpha_low.block(0, 0, m, m).cast<cd>();
@@ -305,21 +304,22 @@ Eigen::MatrixXd minimum_norm_solve(const Eigen::MatrixXd& a, const Eigen::Matrix
 }  // namespace
 
 void PlscfOptions::validate() const {
-  MODALAB_REQUIRE(min_order >= 1, "PlscfOptions.min_order " + std::to_string(min_order) + " must be >= 1");
+  MODALAB_REQUIRE(min_order >= 1,
+                  "PlscfOptions.min_order " + std::to_string(min_order) + " must be >= 1");
   MODALAB_REQUIRE(max_order >= min_order, "PlscfOptions.max_order " + std::to_string(max_order) +
-                                      " must be >= min_order " + std::to_string(min_order));
+                                              " must be >= min_order " + std::to_string(min_order));
   MODALAB_REQUIRE(order_step >= 1,
-          "PlscfOptions.order_step " + std::to_string(order_step) + " must be >= 1");
+                  "PlscfOptions.order_step " + std::to_string(order_step) + " must be >= 1");
   const bool whole = band_hz[0] == 0 && band_hz[1] == 0;
-  MODALAB_REQUIRE(whole || (std::isfinite(band_hz[0]) && std::isfinite(band_hz[1]) && band_hz[0] >= 0 &&
-                    band_hz[0] < band_hz[1]),
-          "PlscfOptions.band_hz " + num(band_hz[0]) + "-" + num(band_hz[1]) +
-              " Hz must satisfy 0 <= low < high (or be {0, 0} for the whole grid)");
+  MODALAB_REQUIRE(whole || (std::isfinite(band_hz[0]) && std::isfinite(band_hz[1]) &&
+                            band_hz[0] >= 0 && band_hz[0] < band_hz[1]),
+                  "PlscfOptions.band_hz " + num(band_hz[0]) + "-" + num(band_hz[1]) +
+                      " Hz must satisfy 0 <= low < high (or be {0, 0} for the whole grid)");
   for (Eigen::Index j = 0; j < line_weights.cols(); ++j)
     for (Eigen::Index i = 0; i < line_weights.rows(); ++i)
       MODALAB_REQUIRE(std::isfinite(line_weights(i, j)) && line_weights(i, j) >= 0,
-              "PlscfOptions.line_weights(" + std::to_string(i) + ", " + std::to_string(j) +
-                  ") = " + num(line_weights(i, j)) + " must be finite and >= 0");
+                      "PlscfOptions.line_weights(" + std::to_string(i) + ", " + std::to_string(j) +
+                          ") = " + num(line_weights(i, j)) + " must be finite and >= 0");
 }
 
 PlscfResult plscf(const signal::FrfSet& frf, const PlscfOptions& options) {
@@ -327,24 +327,26 @@ PlscfResult plscf(const signal::FrfSet& frf, const PlscfOptions& options) {
   const BandLines band = select_band(frf, options.band_hz);
   const int n = options.max_order, np1 = n + 1;
   MODALAB_REQUIRE(band.count >= 2 * np1,
-          "pLSCF: max_order " + std::to_string(n) + " needs at least " +
-              std::to_string(2 * np1) + " lines in the band " + num(band.low) + "-" +
-              num(band.high) + " Hz (2 per numerator coefficient); the band has " +
-              std::to_string(band.count));
+                  "pLSCF: max_order " + std::to_string(n) + " needs at least " +
+                      std::to_string(2 * np1) + " lines in the band " + num(band.low) + "-" +
+                      num(band.high) + " Hz (2 per numerator coefficient); the band has " +
+                      std::to_string(band.count));
   const int l = int(frf.outputs.size()), m = int(frf.inputs.size());
   const Eigen::Index lines = frf.lines();
   const Eigen::MatrixXd& weights = options.line_weights;
   MODALAB_REQUIRE(weights.size() == 0 ||
-              (weights.rows() == lines && (weights.cols() == 1 || weights.cols() == l)),
-          "pLSCF: line_weights is " + std::to_string(weights.rows()) + "x" +
-              std::to_string(weights.cols()) + "; expected " + std::to_string(lines) + "x1 or " +
-              std::to_string(lines) + "x" + std::to_string(l) + " (grid lines x outputs)");
+                      (weights.rows() == lines && (weights.cols() == 1 || weights.cols() == l)),
+                  "pLSCF: line_weights is " + std::to_string(weights.rows()) + "x" +
+                      std::to_string(weights.cols()) + "; expected " + std::to_string(lines) +
+                      "x1 or " + std::to_string(lines) + "x" + std::to_string(l) +
+                      " (grid lines x outputs)");
   for (Eigen::Index c = 0; c < frf.data.cols(); ++c)
     for (Eigen::Index k = band.first; k < band.first + band.count; ++k)
       MODALAB_REQUIRE(std::isfinite(frf.data(k, c).real()) && std::isfinite(frf.data(k, c).imag()),
-              "pLSCF: FRF data is not finite at line " + std::to_string(k) + " (" +
-                  num(frf.frequency_hz(k)) + " Hz), column " + std::to_string(c) + " (output " +
-                  std::to_string(c % l) + ", input " + std::to_string(c / l) + ")");
+                      "pLSCF: FRF data is not finite at line " + std::to_string(k) + " (" +
+                          num(frf.frequency_hz(k)) + " Hz), column " + std::to_string(c) +
+                          " (output " + std::to_string(c % l) + ", input " + std::to_string(c / l) +
+                          ")");
 
   PlscfResult result;
   result.sample_time_s = 1.0 / (2.0 * band.high);
@@ -471,7 +473,7 @@ PlscfResult plscf(const signal::FrfSet& frf, const PlscfOptions& options) {
     for (int i = 0; i < np1; ++i)
       for (int j = 0; j < np1; ++j) r(i, j) = p_seq(std::abs(i - j), r_col);
     MODALAB_REQUIRE(r(0, 0) > 0, "pLSCF: all line weights in the band are zero (output " +
-                             std::to_string(r_col) + ")");
+                                     std::to_string(r_col) + ")");
     Eigen::LLT<Eigen::MatrixXd> llt_r(r);
     if (llt_r.info() == Eigen::Success) {
       chol_r = llt_r.matrixL();
@@ -492,8 +494,8 @@ PlscfResult plscf(const signal::FrfSet& frf, const PlscfOptions& options) {
     while (first < np1 && ev(first) <= cut) ++first;
     const int rank = np1 - first;
     worst_rank = std::min(worst_rank, rank);
-    worst_condition = std::max(
-        worst_condition, ev(0) > 0 ? top / ev(0) : std::numeric_limits<double>::infinity());
+    worst_condition = std::max(worst_condition,
+                               ev(0) > 0 ? top / ev(0) : std::numeric_limits<double>::infinity());
     w_factor = ev.tail(rank).cwiseSqrt().cwiseInverse().asDiagonal() *
                es.eigenvectors().rightCols(rank).transpose();
   };
@@ -516,7 +518,8 @@ PlscfResult plscf(const signal::FrfSet& frf, const PlscfOptions& options) {
       x_batch.noalias() = w_factor * s_used;
     const Eigen::Index rows = x_batch.rows();
     y.resize(nm, nb * rows);  // [X_o1ᵀ X_o2ᵀ ...]: M -= y yᵀ
-    for (int t = 0; t < nb; ++t) y.middleCols(t * rows, rows) = x_batch.middleCols(t * nm, nm).transpose();
+    for (int t = 0; t < nb; ++t)
+      y.middleCols(t * rows, rows) = x_batch.middleCols(t * nm, nm).transpose();
     reduced.selfadjointView<Eigen::Lower>().rankUpdate(y, -1.0);
   }
   result.numerator_condition = worst_condition;
@@ -611,13 +614,16 @@ std::vector<PoleEstimate> poles_nearest(const PoleSweep& sweep, int order,
   const OrderPoles* found = nullptr;
   for (const OrderPoles& op : sweep)
     if (op.order == order) found = &op;
-  MODALAB_REQUIRE(found != nullptr, "poles_nearest: order " + std::to_string(order) + " is not in the sweep");
-  MODALAB_REQUIRE(!found->poles.empty(), "poles_nearest: order " + std::to_string(order) + " has no poles");
+  MODALAB_REQUIRE(found != nullptr,
+                  "poles_nearest: order " + std::to_string(order) + " is not in the sweep");
+  MODALAB_REQUIRE(!found->poles.empty(),
+                  "poles_nearest: order " + std::to_string(order) + " has no poles");
   std::vector<PoleEstimate> out;
   for (double f : frequencies_hz) {
     const PoleEstimate* best = &found->poles.front();
     for (const PoleEstimate& p : found->poles)
-      if (std::abs(natural_frequency_hz(p.pole) - f) < std::abs(natural_frequency_hz(best->pole) - f))
+      if (std::abs(natural_frequency_hz(p.pole) - f) <
+          std::abs(natural_frequency_hz(best->pole) - f))
         best = &p;
     out.push_back(*best);
   }

@@ -4,9 +4,8 @@
 // pole selection from core/modal/stabilization.
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Dense>
+#include <vector>
 
 #include "core/modal/modal_model.h"
 #include "core/signal/frf_set.h"
@@ -40,12 +39,12 @@ struct PlscfOptions {
 
 // How the numerics went, Ceres style.
 struct PlscfResult {
-  PoleSweep sweep;            // one OrderPoles per computed order, ascending order
-  double sample_time_s = 0;   // Δt of the basis z = exp(-jωΔt); λ = -ln(z)/Δt
+  PoleSweep sweep;           // one OrderPoles per computed order, ascending order
+  double sample_time_s = 0;  // Δt of the basis z = exp(-jωΔt); λ = -ln(z)/Δt
   double band_hz[2] = {0, 0};
-  int lines = 0;              // grid lines in the band
+  int lines = 0;  // grid lines in the band
   int outputs = 0, references = 0;
-  int numerator_order = 0;    // shared by every order (= max_order)
+  int numerator_order = 0;  // shared by every order (= max_order)
   // Numerator Gram matrix R = Re ΓᴴΓ (Toeplitz, (n+1)²): its condition number and the
   // numerator directions kept. When R is well conditioned (a band reaching down to about
   // 0 Hz) it is factored by Cholesky and the condition is the squared pivot-ratio estimate;

@@ -11,8 +11,6 @@
 // order instead of a QR per order.
 #include "core/modal/ssi_cov.h"
 
-#include "core/detail/format.h"
-
 #include <cblas.h>
 #include <lapacke.h>
 
@@ -22,6 +20,8 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/format.h"
 
 namespace modalab::core::modal {
 namespace {
@@ -41,8 +41,8 @@ void thin_svd_u(Eigen::MatrixXd a, Eigen::MatrixXd& u, Eigen::VectorXd& s) {
   u.resize(m, k);
   s.resize(k);
   Eigen::MatrixXd vt(k, n);
-  const lapack_int info = LAPACKE_dgesdd(LAPACK_COL_MAJOR, 'S', m, n, a.data(), m, s.data(),
-                                         u.data(), m, vt.data(), k);
+  const lapack_int info =
+      LAPACKE_dgesdd(LAPACK_COL_MAJOR, 'S', m, n, a.data(), m, s.data(), u.data(), m, vt.data(), k);
   if (info != 0)
     throw std::runtime_error("ssi-cov: LAPACK dgesdd failed on the " + str(m) + "×" + str(n) +
                              " Toeplitz matrix (info " + std::to_string(info) + ")");
@@ -56,24 +56,30 @@ void thin_svd_u(Eigen::MatrixXd a, Eigen::MatrixXd& u, Eigen::VectorXd& s) {
 void gram_svd_u(const Eigen::MatrixXd& t, int k, Eigen::MatrixXd& u, Eigen::VectorXd& s) {
   const lapack_int n = lapack_int(t.rows());
   Eigen::MatrixXd g(n, n);
-  cblas_dsyrk(CblasColMajor, CblasLower, CblasNoTrans, n, lapack_int(t.cols()), 1.0, t.data(), n, 0.0, g.data(), n);
+  cblas_dsyrk(CblasColMajor, CblasLower, CblasNoTrans, n, lapack_int(t.cols()), 1.0, t.data(), n,
+              0.0, g.data(), n);
   Eigen::VectorXd d(n), e(n), tau(std::max<lapack_int>(n - 1, 1));
-  lapack_int info = LAPACKE_dsytrd(LAPACK_COL_MAJOR, 'L', n, g.data(), n, d.data(), e.data(), tau.data());
-  if (info != 0) throw std::runtime_error("ssi-cov: LAPACK dsytrd failed (info " + std::to_string(info) + ")");
+  lapack_int info =
+      LAPACKE_dsytrd(LAPACK_COL_MAJOR, 'L', n, g.data(), n, d.data(), e.data(), tau.data());
+  if (info != 0)
+    throw std::runtime_error("ssi-cov: LAPACK dsytrd failed (info " + std::to_string(info) + ")");
   Eigen::VectorXd all = d, e2 = e;
   info = LAPACKE_dsterf(n, all.data(), e2.data());
-  if (info != 0) throw std::runtime_error("ssi-cov: LAPACK dsterf failed (info " + std::to_string(info) + ")");
+  if (info != 0)
+    throw std::runtime_error("ssi-cov: LAPACK dsterf failed (info " + std::to_string(info) + ")");
   const lapack_int kk = std::min<lapack_int>(k, std::min<lapack_int>(n, lapack_int(t.cols())));
   Eigen::VectorXd w(n);
   Eigen::MatrixXd z(n, kk);
   std::vector<lapack_int> support(2 * size_t(kk));
   lapack_int found = 0, tryrac = 1;
-  info = LAPACKE_dstemr(LAPACK_COL_MAJOR, 'V', 'I', n, d.data(), e.data(), 0, 0, n - kk + 1, n, &found, w.data(),
-                        z.data(), n, kk, support.data(), &tryrac);
+  info = LAPACKE_dstemr(LAPACK_COL_MAJOR, 'V', 'I', n, d.data(), e.data(), 0, 0, n - kk + 1, n,
+                        &found, w.data(), z.data(), n, kk, support.data(), &tryrac);
   if (info != 0 || found != kk)
     throw std::runtime_error("ssi-cov: LAPACK dstemr failed (info " + std::to_string(info) + ")");
-  info = LAPACKE_dormtr(LAPACK_COL_MAJOR, 'L', 'L', 'N', n, kk, g.data(), n, tau.data(), z.data(), n);
-  if (info != 0) throw std::runtime_error("ssi-cov: LAPACK dormtr failed (info " + std::to_string(info) + ")");
+  info =
+      LAPACKE_dormtr(LAPACK_COL_MAJOR, 'L', 'L', 'N', n, kk, g.data(), n, tau.data(), z.data(), n);
+  if (info != 0)
+    throw std::runtime_error("ssi-cov: LAPACK dormtr failed (info " + std::to_string(info) + ")");
   // Ascending → descending; only min(rows, cols) singular values exist.
   const lapack_int smin = std::min<lapack_int>(n, lapack_int(t.cols()));
   s.resize(smin);
@@ -87,20 +93,23 @@ void check_limits(const SsiCovOptions& o, int channels, int references) {
   // Rank of T ≤ i·r; the shifted least squares needs O↑ ((i-1)·p rows) of full column rank.
   const int limit = std::min(i * references, (i - 1) * channels);
   if (o.max_order > limit)
-    throw std::invalid_argument(
-        "ssi-cov: max_order " + str(o.max_order) + " exceeds what the data supports: " +
-        str(limit) + " = min(block_rows " + str(i) + " × references " + str(references) +
-        ", (block_rows-1) × channels " + str(channels) + "); raise block_rows or lower max_order");
+    throw std::invalid_argument("ssi-cov: max_order " + str(o.max_order) +
+                                " exceeds what the data supports: " + str(limit) +
+                                " = min(block_rows " + str(i) + " × references " + str(references) +
+                                ", (block_rows-1) × channels " + str(channels) +
+                                "); raise block_rows or lower max_order");
 }
 
 SsiCovResult identify(const OutputCorrelations& corr, double fs, const SsiCovOptions& o) {
   o.validate();
   if (!(fs > 0) || !std::isfinite(fs))
-    throw std::invalid_argument("ssi-cov: sample rate must be positive, is " + detail::number(fs) + " Hz");
+    throw std::invalid_argument("ssi-cov: sample rate must be positive, is " + detail::number(fs) +
+                                " Hz");
   const int i = o.block_rows;
   if (int(corr.lags.size()) < 2 * i)
-    throw std::invalid_argument("ssi-cov: block_rows " + str(i) + " needs lags 1.." + str(2 * i - 1) +
-                                ", the correlations have 0.." + str(int(corr.lags.size()) - 1));
+    throw std::invalid_argument("ssi-cov: block_rows " + str(i) + " needs lags 1.." +
+                                str(2 * i - 1) + ", the correlations have 0.." +
+                                str(int(corr.lags.size()) - 1));
   const int p = int(corr.lags[0].rows()), r = int(corr.lags[0].cols());
   for (const auto& R : corr.lags)
     if (!R.allFinite()) throw std::invalid_argument("ssi-cov: the correlations are not finite");
@@ -139,10 +148,12 @@ SsiCovResult identify(const OutputCorrelations& corr, double fs, const SsiCovOpt
   t0 = Clock::now();
   const int nmax = o.max_order;
   if (nmax > out.numerical_rank)
-    out.warnings.push_back("orders above " + str(out.numerical_rank) +
-                           " exceed the numerical rank of the Toeplitz matrix: their extra poles fit round-off");
+    out.warnings.push_back(
+        "orders above " + str(out.numerical_rank) +
+        " exceed the numerical rank of the Toeplitz matrix: their extra poles fit round-off");
   // O = U S^½; singular values at round-off level are floored so the scaling stays finite.
-  Eigen::VectorXd sqrt_s = out.singular_values.head(nmax).cwiseMax(tiny > 0 ? tiny : 1e-300).cwiseSqrt();
+  Eigen::VectorXd sqrt_s =
+      out.singular_values.head(nmax).cwiseMax(tiny > 0 ? tiny : 1e-300).cwiseSqrt();
   const Eigen::MatrixXd obs = u.leftCols(nmax) * sqrt_s.asDiagonal();
   const Eigen::Index up_rows = Eigen::Index(p) * (i - 1);
   Eigen::HouseholderQR<Eigen::MatrixXd> qr(obs.topRows(up_rows));
@@ -150,12 +161,14 @@ SsiCovResult identify(const OutputCorrelations& corr, double fs, const SsiCovOpt
       (qr.householderQ().adjoint() * obs.bottomRows(up_rows)).topRows(nmax);
   const Eigen::MatrixXd r_full = qr.matrixQR().topRows(nmax).triangularView<Eigen::Upper>();
   for (int n = o.min_order; n <= nmax; n += o.order_step) {
-    const Eigen::MatrixXd a_n =
-        r_full.topLeftCorner(n, n).triangularView<Eigen::Upper>().solve(qt_down.topLeftCorner(n, n));
+    const Eigen::MatrixXd a_n = r_full.topLeftCorner(n, n).triangularView<Eigen::Upper>().solve(
+        qt_down.topLeftCorner(n, n));
     OrderPoles order;
     order.order = n;
-    if (a_n.allFinite()) order.poles = discrete_model_poles(a_n, obs.topLeftCorner(p, n), fs);
-    else out.warnings.push_back("order " + str(n) + ": singular least squares, no poles");
+    if (a_n.allFinite())
+      order.poles = discrete_model_poles(a_n, obs.topLeftCorner(p, n), fs);
+    else
+      out.warnings.push_back("order " + str(n) + ": singular least squares, no poles");
     out.sweep.push_back(std::move(order));
   }
   out.seconds.orders = seconds_since(t0);
@@ -166,8 +179,10 @@ template <typename Matrix>
 SsiCovResult identify_samples(const Matrix& samples, double fs, const SsiCovOptions& o) {
   o.validate();
   const int i = o.block_rows;
-  const int refs = o.reference_channels.empty() ? int(samples.cols()) : int(o.reference_channels.size());
-  check_ssi_cov_data(o, long(samples.rows()), int(samples.cols()), refs);  // before the costly correlations
+  const int refs =
+      o.reference_channels.empty() ? int(samples.cols()) : int(o.reference_channels.size());
+  check_ssi_cov_data(o, long(samples.rows()), int(samples.cols()),
+                     refs);  // before the costly correlations
   CorrelationOptions co;
   co.max_lag = 2 * i - 1;
   co.reference_channels = o.reference_channels;
@@ -185,26 +200,33 @@ SsiCovResult identify_samples(const Matrix& samples, double fs, const SsiCovOpti
 }  // namespace
 
 void SsiCovOptions::validate() const {
-  if (block_rows < 2) throw std::invalid_argument("ssi-cov: block_rows must be >= 2, is " + str(block_rows));
-  if (min_order < 1) throw std::invalid_argument("ssi-cov: min_order must be >= 1, is " + str(min_order));
+  if (block_rows < 2)
+    throw std::invalid_argument("ssi-cov: block_rows must be >= 2, is " + str(block_rows));
+  if (min_order < 1)
+    throw std::invalid_argument("ssi-cov: min_order must be >= 1, is " + str(min_order));
   if (max_order < min_order)
-    throw std::invalid_argument("ssi-cov: max_order " + str(max_order) + " is below min_order " + str(min_order));
-  if (order_step < 1) throw std::invalid_argument("ssi-cov: order_step must be >= 1, is " + str(order_step));
+    throw std::invalid_argument("ssi-cov: max_order " + str(max_order) + " is below min_order " +
+                                str(min_order));
+  if (order_step < 1)
+    throw std::invalid_argument("ssi-cov: order_step must be >= 1, is " + str(order_step));
 }
 
 void check_ssi_cov_data(const SsiCovOptions& o, long samples, int channels, int references) {
   o.validate();
   const int i = o.block_rows;
   if (samples < 40L * i)
-    throw std::invalid_argument("ssi-cov: " + std::to_string(samples) + " samples are too few for block_rows " + str(i) +
-                                ": need at least " + std::to_string(40L * i) + " (20 × the 2i lags)");
+    throw std::invalid_argument(
+        "ssi-cov: " + std::to_string(samples) + " samples are too few for block_rows " + str(i) +
+        ": need at least " + std::to_string(40L * i) + " (20 × the 2i lags)");
   check_limits(o, channels, references);
 }
 
-SsiCovResult ssi_cov(const Eigen::Ref<const Eigen::MatrixXf>& samples, double fs, const SsiCovOptions& o) {
+SsiCovResult ssi_cov(const Eigen::Ref<const Eigen::MatrixXf>& samples, double fs,
+                     const SsiCovOptions& o) {
   return identify_samples(samples, fs, o);
 }
-SsiCovResult ssi_cov(const Eigen::Ref<const Eigen::MatrixXd>& samples, double fs, const SsiCovOptions& o) {
+SsiCovResult ssi_cov(const Eigen::Ref<const Eigen::MatrixXd>& samples, double fs,
+                     const SsiCovOptions& o) {
   return identify_samples(samples, fs, o);
 }
 SsiCovResult ssi_cov(const OutputCorrelations& correlations, double fs, const SsiCovOptions& o) {
@@ -216,7 +238,8 @@ std::vector<PoleEstimate> discrete_model_poles(const Eigen::MatrixXd& A, const E
   if (A.rows() != A.cols() || C.cols() != A.rows())
     throw std::invalid_argument("discrete_model_poles: A is " + std::to_string(A.rows()) + "×" +
                                 std::to_string(A.cols()) + ", C " + std::to_string(C.rows()) + "×" +
-                                std::to_string(C.cols()) + "; need A square and C with A's columns");
+                                std::to_string(C.cols()) +
+                                "; need A square and C with A's columns");
   if (!A.allFinite() || !C.allFinite())
     throw std::invalid_argument("discrete_model_poles: A or C is not finite");
   std::vector<PoleEstimate> poles;
@@ -232,8 +255,9 @@ std::vector<PoleEstimate> discrete_model_poles(const Eigen::MatrixXd& A, const E
     if (shape.squaredNorm() > 0) pe.shape = normalize_shape(shape);
     poles.push_back(std::move(pe));
   }
-  std::sort(poles.begin(), poles.end(),
-            [](const PoleEstimate& a, const PoleEstimate& b) { return std::abs(a.pole) < std::abs(b.pole); });
+  std::sort(poles.begin(), poles.end(), [](const PoleEstimate& a, const PoleEstimate& b) {
+    return std::abs(a.pole) < std::abs(b.pole);
+  });
   return poles;
 }
 

@@ -4,10 +4,9 @@
 // stabilization.h to pick the modes.
 #pragma once
 
+#include <Eigen/Dense>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "core/modal/correlation.h"
 #include "core/modal/modal_model.h"
@@ -33,9 +32,9 @@ struct SsiCovOptions {
   // is i·references; 2i-1 lags must resolve the lowest mode (i/fs ≳ 1/f_min is a good
   // start).
   int block_rows = 20;
-  int min_order = 2;   // state dimension n, >= 1
-  int max_order = 40;  // <= i·min(references, channels)
-  int order_step = 2;  // >= 1
+  int min_order = 2;                    // state dimension n, >= 1
+  int max_order = 40;                   // <= i·min(references, channels)
+  int order_step = 2;                   // >= 1
   std::vector<int> reference_channels;  // 0-based; empty: every channel
   bool remove_mean = true;
   // Correlation estimator (correlation.h); max_lag and the references are set from the
@@ -57,7 +56,7 @@ struct SsiCovResult {
   // (kGramEigen: the accuracy the squared matrix allows).
   int numerical_rank = 0;
   int channels = 0, references = 0, block_rows = 0;
-  long samples = 0;          // 0 when called on correlations
+  long samples = 0;  // 0 when called on correlations
   double sample_rate_hz = 0;
   // Numerical remarks that did not stop the identification, e.g. orders above the
   // numerical rank (their extra poles fit round-off).

@@ -8,13 +8,13 @@
 // threshold in frequency need a distance, found from a frequency-sorted list.
 #include "core/modal/stabilization.h"
 
-#include "core/detail/format.h"
-
 #include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/format.h"
 
 namespace modalab::core::modal {
 namespace {
@@ -101,39 +101,49 @@ void sort_modes(ModalModel& model) {
 
 const char* to_string(PoleStatus status) {
   switch (status) {
-    case PoleStatus::kNew: return "new";
-    case PoleStatus::kStableFrequency: return "stable frequency";
-    case PoleStatus::kStableFrequencyDamping: return "stable frequency+damping";
-    case PoleStatus::kStable: return "stable";
+    case PoleStatus::kNew:
+      return "new";
+    case PoleStatus::kStableFrequency:
+      return "stable frequency";
+    case PoleStatus::kStableFrequencyDamping:
+      return "stable frequency+damping";
+    case PoleStatus::kStable:
+      return "stable";
   }
   return "?";
 }
 
 void StabilizationOptions::validate(double fs) const {
   auto fail = [](const std::string& m) { throw std::invalid_argument("stabilization: " + m); };
-  if (!(frequency_tolerance > 0)) fail("frequency_tolerance must be > 0, is " + num(frequency_tolerance));
+  if (!(frequency_tolerance > 0))
+    fail("frequency_tolerance must be > 0, is " + num(frequency_tolerance));
   if (!(damping_tolerance > 0)) fail("damping_tolerance must be > 0, is " + num(damping_tolerance));
   if (!(mac_min >= 0 && mac_min <= 1)) fail("mac_min must be in 0..1, is " + num(mac_min));
-  if (previous_orders < 1) fail("previous_orders must be >= 1, is " + std::to_string(previous_orders));
-  if (!(damping_min < damping_max)) fail("damping_min " + num(damping_min) + " must be below damping_max " + num(damping_max));
+  if (previous_orders < 1)
+    fail("previous_orders must be >= 1, is " + std::to_string(previous_orders));
+  if (!(damping_min < damping_max))
+    fail("damping_min " + num(damping_min) + " must be below damping_max " + num(damping_max));
   if (!(mpc_min >= 0 && mpc_min <= 1)) fail("mpc_min must be in 0..1, is " + num(mpc_min));
   if (!(mpd_max_deg >= 0)) fail("mpd_max_deg must be >= 0, is " + num(mpd_max_deg));
-  if (max_physical_order < 0) fail("max_physical_order must be >= 0, is " + std::to_string(max_physical_order));
+  if (max_physical_order < 0)
+    fail("max_physical_order must be >= 0, is " + std::to_string(max_physical_order));
   if (!(band_min_hz >= 0) || !(band_max_hz > band_min_hz))
     fail("band " + num(band_min_hz) + "-" + num(band_max_hz) + " Hz must satisfy 0 <= min < max");
   if (fs > 0) {
     const double nyquist = fs / 2;
     if (std::isfinite(band_max_hz) && band_max_hz > nyquist)
-      fail("band " + num(band_min_hz) + "-" + num(band_max_hz) + " Hz exceeds Nyquist " + num(nyquist) +
-           " Hz (sample rate " + num(fs) + " Hz)");
+      fail("band " + num(band_min_hz) + "-" + num(band_max_hz) + " Hz exceeds Nyquist " +
+           num(nyquist) + " Hz (sample rate " + num(fs) + " Hz)");
     if (band_min_hz >= nyquist)
-      fail("band_min_hz " + num(band_min_hz) + " Hz is at or above Nyquist " + num(nyquist) + " Hz");
+      fail("band_min_hz " + num(band_min_hz) + " Hz is at or above Nyquist " + num(nyquist) +
+           " Hz");
   }
 }
 
 void SelectionOptions::validate() const {
   auto fail = [](const std::string& m) { throw std::invalid_argument("mode selection: " + m); };
-  if (!(distance_threshold > 0)) fail("distance_threshold must be > 0, is " + num(distance_threshold));
+  if (!(distance_threshold > 0))
+    fail("distance_threshold must be > 0, is " + num(distance_threshold));
   if (!(damping_weight >= 0)) fail("damping_weight must be >= 0, is " + num(damping_weight));
   if (!(mac_weight >= 0)) fail("mac_weight must be >= 0, is " + num(mac_weight));
   if (!(min_cluster_fraction >= 0 && min_cluster_fraction <= 1))
@@ -146,15 +156,17 @@ int StabilizationDiagram::count(PoleStatus status, bool physical_only) const {
   }));
 }
 
-StabilizationDiagram stabilization_diagram(const PoleSweep& sweep, const StabilizationOptions& o, double fs) {
+StabilizationDiagram stabilization_diagram(const PoleSweep& sweep, const StabilizationOptions& o,
+                                           double fs) {
   o.validate(fs);
   StabilizationDiagram d;
   d.band_hz[0] = o.band_min_hz;
   d.band_hz[1] = std::isfinite(o.band_max_hz) ? o.band_max_hz : (fs > 0 ? fs / 2 : o.band_max_hz);
   for (size_t oi = 0; oi < sweep.size(); ++oi) {
     if (oi > 0 && sweep[oi].order <= sweep[oi - 1].order)
-      throw std::invalid_argument("stabilization: orders must ascend, order " + std::to_string(sweep[oi].order) +
-                                  " follows " + std::to_string(sweep[oi - 1].order));
+      throw std::invalid_argument("stabilization: orders must ascend, order " +
+                                  std::to_string(sweep[oi].order) + " follows " +
+                                  std::to_string(sweep[oi - 1].order));
     d.orders.push_back(sweep[oi].order);
     for (size_t k = 0; k < sweep[oi].poles.size(); ++k) {
       const PoleEstimate& pe = sweep[oi].poles[k];
@@ -170,11 +182,16 @@ StabilizationDiagram stabilization_diagram(const PoleSweep& sweep, const Stabili
         dp.mpc = mpc(v);
         dp.mpd = mpd(v);
       }
-      if (o.max_physical_order > 0 && dp.order > o.max_physical_order) dp.rejected_by = "rank";
-      else if (dp.frequency_hz < o.band_min_hz || dp.frequency_hz > o.band_max_hz) dp.rejected_by = "band";
-      else if (!(dp.damping_ratio > o.damping_min && dp.damping_ratio < o.damping_max)) dp.rejected_by = "damping";
-      else if (has_vector && dp.mpc < o.mpc_min) dp.rejected_by = "mpc";
-      else if (has_vector && dp.mpd > o.mpd_max_deg) dp.rejected_by = "mpd";
+      if (o.max_physical_order > 0 && dp.order > o.max_physical_order)
+        dp.rejected_by = "rank";
+      else if (dp.frequency_hz < o.band_min_hz || dp.frequency_hz > o.band_max_hz)
+        dp.rejected_by = "band";
+      else if (!(dp.damping_ratio > o.damping_min && dp.damping_ratio < o.damping_max))
+        dp.rejected_by = "damping";
+      else if (has_vector && dp.mpc < o.mpc_min)
+        dp.rejected_by = "mpc";
+      else if (has_vector && dp.mpd > o.mpd_max_deg)
+        dp.rejected_by = "mpd";
       dp.physical = dp.rejected_by.empty();
       // Best status against the poles of the previous orders.
       for (int back = 1; back <= o.previous_orders && int(oi) - back >= 0; ++back) {
@@ -211,9 +228,11 @@ SelectionResult select_modes(const PoleSweep& sweep, const StabilizationOptions&
   };
   std::vector<int> candidates;
   for (int k = 0; k < int(d.poles.size()); ++k)
-    if (d.poles[size_t(k)].physical && d.poles[size_t(k)].status >= sel.min_status) candidates.push_back(k);
-  std::sort(candidates.begin(), candidates.end(),
-            [&](int a, int b) { return d.poles[size_t(a)].frequency_hz < d.poles[size_t(b)].frequency_hz; });
+    if (d.poles[size_t(k)].physical && d.poles[size_t(k)].status >= sel.min_status)
+      candidates.push_back(k);
+  std::sort(candidates.begin(), candidates.end(), [&](int a, int b) {
+    return d.poles[size_t(a)].frequency_hz < d.poles[size_t(b)].frequency_hz;
+  });
   const int nc = int(candidates.size());
   UnionFind uf(nc);
   for (int a = 0; a < nc; ++a) {
@@ -225,7 +244,8 @@ SelectionResult select_modes(const PoleSweep& sweep, const StabilizationOptions&
       double dist = df + sel.damping_weight * relative(pa.damping_ratio, pb.damping_ratio);
       if (dist > sel.distance_threshold) continue;
       bool available = false;
-      const double m = shape_mac(estimate(candidates[size_t(a)]), estimate(candidates[size_t(b)]), &available);
+      const double m =
+          shape_mac(estimate(candidates[size_t(a)]), estimate(candidates[size_t(b)]), &available);
       if (available) dist += sel.mac_weight * (1 - m);
       if (dist <= sel.distance_threshold) uf.unite(a, b);
     }
@@ -256,7 +276,8 @@ SelectionResult select_modes(const PoleSweep& sweep, const StabilizationOptions&
     double best = std::numeric_limits<double>::infinity();
     for (int m : cl.members) {
       const DiagramPole& p = d.poles[size_t(m)];
-      const double dist = std::abs(p.frequency_hz - fm) / fm + std::abs(p.damping_ratio - zm) / std::max(std::abs(zm), 1e-12);
+      const double dist = std::abs(p.frequency_hz - fm) / fm +
+                          std::abs(p.damping_ratio - zm) / std::max(std::abs(zm), 1e-12);
       if (dist < best) {
         best = dist;
         cl.representative = m;
@@ -284,26 +305,32 @@ SelectionResult select_modes(const PoleSweep& sweep, const StabilizationOptions&
 ModalModel select_modes_at(const PoleSweep& sweep, const StabilizationDiagram& d,
                            const std::vector<double>& frequencies_hz, double tolerance,
                            const SelectionOptions& fields) {
-  if (!(tolerance > 0)) throw std::invalid_argument("manual selection: tolerance must be > 0, is " + num(tolerance));
+  if (!(tolerance > 0))
+    throw std::invalid_argument("manual selection: tolerance must be > 0, is " + num(tolerance));
   ModalModel model = empty_model(fields, d);
   for (double target : frequencies_hz) {
-    if (!(target > 0)) throw std::invalid_argument("manual selection: frequency " + num(target) + " Hz must be > 0");
+    if (!(target > 0))
+      throw std::invalid_argument("manual selection: frequency " + num(target) + " Hz must be > 0");
     int best = -1;
     for (int k = 0; k < int(d.poles.size()); ++k) {
       const DiagramPole& p = d.poles[size_t(k)];
       if (!p.physical || p.status != PoleStatus::kStable) continue;
       if (std::abs(p.frequency_hz - target) / target > tolerance) continue;
-      if (best < 0) { best = k; continue; }
+      if (best < 0) {
+        best = k;
+        continue;
+      }
       const DiagramPole& b = d.poles[size_t(best)];
-      if (p.order > b.order ||
-          (p.order == b.order && std::abs(p.frequency_hz - target) < std::abs(b.frequency_hz - target)))
+      if (p.order > b.order || (p.order == b.order && std::abs(p.frequency_hz - target) <
+                                                          std::abs(b.frequency_hz - target)))
         best = k;
     }
     if (best < 0)
-      throw std::invalid_argument("manual selection: no stable physical pole within " + num(100 * tolerance) +
-                                  " % of " + num(target) + " Hz");
+      throw std::invalid_argument("manual selection: no stable physical pole within " +
+                                  num(100 * tolerance) + " % of " + num(target) + " Hz");
     const DiagramPole& p = d.poles[size_t(best)];
-    if (size_t(p.order_index) >= sweep.size() || size_t(p.pole_index) >= sweep[size_t(p.order_index)].poles.size())
+    if (size_t(p.order_index) >= sweep.size() ||
+        size_t(p.pole_index) >= sweep[size_t(p.order_index)].poles.size())
       throw std::invalid_argument("manual selection: the diagram was not drawn from this sweep");
     model.modes.push_back(mode_from(sweep[size_t(p.order_index)].poles[size_t(p.pole_index)]));
   }

@@ -21,7 +21,8 @@ enum class PoleStatus : int {
   kStableFrequencyDamping = 2,  // frequency and damping within tolerance
   kStable = 3,                  // frequency, damping and shape (MAC) within tolerance
 };
-const char* to_string(PoleStatus status);  // "new", "stable frequency", "stable frequency+damping", "stable"
+const char* to_string(
+    PoleStatus status);  // "new", "stable frequency", "stable frequency+damping", "stable"
 
 struct StabilizationOptions {
   double frequency_tolerance = 0.01;  // relative |f - f'|/f', > 0
@@ -71,7 +72,8 @@ struct StabilizationDiagram {
 // Classifies every pole of `sweep` (orders ascending). Precondition: options valid for
 // sample_rate_hz (0: unknown, no Nyquist check). Throws std::invalid_argument from
 // validate() or when the sweep's orders are not ascending.
-StabilizationDiagram stabilization_diagram(const PoleSweep& sweep, const StabilizationOptions& options,
+StabilizationDiagram stabilization_diagram(const PoleSweep& sweep,
+                                           const StabilizationOptions& options,
                                            double sample_rate_hz = 0);
 
 struct SelectionOptions {
@@ -97,9 +99,9 @@ struct SelectionOptions {
 struct PoleCluster {
   std::vector<int> members;  // indices into StabilizationDiagram::poles
   int representative = -1;   // the member nearest the cluster's median frequency and damping
-  double frequency_hz = 0, damping_ratio = 0;  // the representative's
+  double frequency_hz = 0, damping_ratio = 0;    // the representative's
   double frequency_std_hz = 0, damping_std = 0;  // sample standard deviation over members
-  bool kept = false;         // large enough to become a mode
+  bool kept = false;                             // large enough to become a mode
 };
 
 struct SelectionResult {

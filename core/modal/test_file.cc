@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <optional>
+#include <set>
 #include <stdexcept>
 #include <string>
 
@@ -13,9 +14,12 @@ namespace modalab::core::modal {
 
 const char* to_string(TestFile::Kind kind) {
   switch (kind) {
-    case TestFile::Kind::kModes: return "modes";
-    case TestFile::Kind::kFrfs: return "FRFs";
-    case TestFile::Kind::kTimeHistory: return "time history";
+    case TestFile::Kind::kModes:
+      return "modes";
+    case TestFile::Kind::kFrfs:
+      return "FRFs";
+    case TestFile::Kind::kTimeHistory:
+      return "time history";
   }
   return "?";
 }
@@ -23,21 +27,29 @@ const char* to_string(TestFile::Kind kind) {
 namespace {
 bool is_csv(const std::filesystem::path& file) {
   std::string ext = file.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return char(std::tolower(c)); });
   return ext == ".csv";
 }
 }  // namespace
 
-TestFile load_test_file(const std::filesystem::path& file, std::initializer_list<TestFile::Kind> accepted) {
+TestFile load_test_file(const std::filesystem::path& file,
+                        std::initializer_list<TestFile::Kind> accepted) {
   using Kind = TestFile::Kind;
   if (accepted.size() == 0) throw std::invalid_argument("load_test_file: no kind of file accepted");
-  const auto accepts = [&](Kind k) { return std::find(accepted.begin(), accepted.end(), k) != accepted.end(); };
+  const auto accepts = [&](Kind k) {
+    return std::find(accepted.begin(), accepted.end(), k) != accepted.end();
+  };
   TestFile out;
   out.path = file;
   if (is_csv(file)) {
-    if (!accepts(Kind::kTimeHistory))
-      throw std::invalid_argument(file.string() + ": a CSV file is a time history; " + to_string(*accepted.begin()) +
+    if (!accepts(Kind::kTimeHistory)) {
+      std::string needed;
+      for (Kind k : {Kind::kModes, Kind::kFrfs})
+        if (accepts(k)) needed += std::string(needed.empty() ? "" : " or ") + to_string(k);
+      throw std::invalid_argument(file.string() + ": a CSV file is a time history; " + needed +
                                   " are needed here (a universal file)");
+    }
     out.kind = Kind::kTimeHistory;
     out.time_history = io::read_csv_time_history(file);
     return out;
@@ -58,20 +70,29 @@ TestFile load_test_file(const std::filesystem::path& file, std::initializer_list
     std::string needed, types;
     for (Kind k : {Kind::kModes, Kind::kFrfs, Kind::kTimeHistory})
       if (accepts(k))
-        needed += std::string(needed.empty() ? "" : " or ") +
-                  (k == Kind::kModes ? "datasets 55 (modes)"
+        needed += std::string(needed.empty() ? "datasets " : " or ") +
+                  (k == Kind::kModes  ? "55 (modes)"
                    : k == Kind::kFrfs ? "58 with function type 4 (FRFs)"
                                       : "58 with function type 1 (a time history)");
-    for (const io::UffFunction& f : uff.functions) types += " " + std::to_string(f.function_type);
-    throw std::invalid_argument(file.string() + ": a universal file with " + needed + " is needed; this one has " +
-                                (accepted.size() == 2 ? "neither" : "none") +
-                                (types.empty() ? " (no dataset 58 at all)" : " (function types present:" + types + ")"));
+    std::set<int> present;  // each type once: a file may hold thousands of records
+    for (const io::UffFunction& f : uff.functions) present.insert(f.function_type);
+    for (int t : present) types += " " + std::to_string(t);
+    throw std::invalid_argument(
+        file.string() + ": a universal file with " + needed + " is needed; this one has " +
+        (accepted.size() == 2 ? "neither" : "none") +
+        (types.empty() ? " (no dataset 58 at all)" : " (function types present:" + types + ")"));
   }
   out.kind = *kind;
   switch (*kind) {
-    case Kind::kModes: out.modes = modal_model_from_uff(uff, file); break;
-    case Kind::kFrfs: out.frfs = signal::frf_set_from_uff(uff, file); break;
-    case Kind::kTimeHistory: out.time_history = io::time_history_from_uff(uff, file); break;
+    case Kind::kModes:
+      out.modes = modal_model_from_uff(uff, file);
+      break;
+    case Kind::kFrfs:
+      out.frfs = signal::frf_set_from_uff(uff, file);
+      break;
+    case Kind::kTimeHistory:
+      out.time_history = io::time_history_from_uff(uff, file);
+      break;
   }
   return out;
 }

@@ -36,6 +36,7 @@ const char* to_string(TestFile::Kind kind);  // "modes", "FRFs", "time history"
 // none of the accepted kinds: with one kind accepted, that reader's own error; with more,
 // "<file>: a universal file with datasets 55 (modes) or 58 with function type 4 (FRFs) is
 // needed; this one has neither (function types present: 9)".
-TestFile load_test_file(const std::filesystem::path& file, std::initializer_list<TestFile::Kind> accepted);
+TestFile load_test_file(const std::filesystem::path& file,
+                        std::initializer_list<TestFile::Kind> accepted);
 
 }  // namespace modalab::core::modal

@@ -30,8 +30,8 @@ ModalModel modal_model_from_uff(const io::UffFile& uff,
   std::vector<int> node_order;
   for (const io::UffNodeValues& nv : first.shape) node_order.push_back(nv.node);
   const int ndv = first.values_per_node;
-  if (ndv != 3 && ndv != 6) fail(file_for_errors, 1, "values per node " + std::to_string(ndv) +
-                                                         " is not 3 or 6");
+  if (ndv != 3 && ndv != 6)
+    fail(file_for_errors, 1, "values per node " + std::to_string(ndv) + " is not 3 or 6");
   for (int node : node_order)
     for (int d = 1; d <= ndv; ++d) model.dofs.push_back({node, d});
 
@@ -59,8 +59,8 @@ ModalModel modal_model_from_uff(const io::UffFile& uff,
              "node " + std::to_string(nv.node) + " where the first mode has node " +
                  std::to_string(node_order[n]));
       for (int d = 0; d < ndv; ++d)
-        mode.shape[static_cast<Eigen::Index>(n * ndv + d)] = {
-            nv.re[d], nv.im.empty() ? 0.0 : nv.im[d]};
+        mode.shape[static_cast<Eigen::Index>(n * ndv + d)] = {nv.re[d],
+                                                              nv.im.empty() ? 0.0 : nv.im[d]};
     }
     if (m.analysis_type == 2) {
       mode.frequency_hz = m.frequency_hz;
@@ -114,10 +114,9 @@ io::UffFile uff_from_modal_model(const ModalModel& model, const std::vector<io::
   for (size_t k = 0; k < model.modes.size(); ++k) {
     const Mode& mode = model.modes[k];
     if (mode.shape.size() != static_cast<Eigen::Index>(model.dofs.size()))
-      throw std::invalid_argument("uff_from_modal_model: mode " + std::to_string(k + 1) +
-                                  " has " + std::to_string(mode.shape.size()) +
-                                  " shape values for " + std::to_string(model.dofs.size()) +
-                                  " DOFs");
+      throw std::invalid_argument("uff_from_modal_model: mode " + std::to_string(k + 1) + " has " +
+                                  std::to_string(mode.shape.size()) + " shape values for " +
+                                  std::to_string(model.dofs.size()) + " DOFs");
     const bool real = mode.shape.imag().cwiseAbs().maxCoeff() == 0.0 || mode.shape.size() == 0;
     io::UffModeShape m;
     m.id = {model.method.empty() ? "modalab" : model.method, "NONE", "NONE",

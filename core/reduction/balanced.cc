@@ -12,9 +12,6 @@
 // half the FRF peak norm (modal.h implements the test-data side).
 #include "core/reduction/balanced.h"
 
-#include "core/detail/check.h"
-#include "core/linalg/blas_threads.h"
-
 #include <cblas.h>
 #include <lapacke.h>
 
@@ -28,6 +25,9 @@
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "core/detail/check.h"
+#include "core/linalg/blas_threads.h"
 
 namespace modalab::core::reduction {
 namespace {
@@ -172,12 +172,12 @@ Split split_stable(const StateSpace& sys, double tol_option) {
   // [I Z; 0 I]⁻¹ T [I Z; 0 I] = diag(T11, T22) when T11 Z − Z T22 = −T12.
   Matrix Z;
   try {
-    Z = linalg::solve_quasi_triangular_sylvester(sp.Ts, sp.Tu, -T.topRightCorner(sp.ns, sp.nu),
-                                                 -1);
+    Z = linalg::solve_quasi_triangular_sylvester(sp.Ts, sp.Tu, -T.topRightCorner(sp.ns, sp.nu), -1);
   } catch (const std::runtime_error&) {
     throw std::runtime_error(
         "stable/unstable split: stable and unstable eigenvalues too close to separate; raise "
-        "stability_tolerance (now " + detail::num(tol) + ")");
+        "stability_tolerance (now " +
+        detail::num(tol) + ")");
   }
   sp.zcond = Z.norm();
   sp.Bs = Bt.topRows(sp.ns) - Z * sp.Bu;
@@ -191,8 +191,8 @@ Split split_stable(const StateSpace& sys, double tol_option) {
 Matrix upper_triangular_times(const Matrix& U, Matrix Y, bool transpose_u = false) {
   if (Y.size() > 0)
     cblas_dtrmm(CblasColMajor, CblasLeft, CblasUpper, transpose_u ? CblasTrans : CblasNoTrans,
-                CblasNonUnit, int(Y.rows()), int(Y.cols()), 1.0, U.data(), int(U.rows()),
-                Y.data(), int(Y.rows()));
+                CblasNonUnit, int(Y.rows()), int(Y.cols()), 1.0, U.data(), int(U.rows()), Y.data(),
+                int(Y.rows()));
   return Y;
 }
 
@@ -259,7 +259,7 @@ struct SqrtFactors {
   GramianFactor Lc, Lo;
   Eigen::VectorXd hsv;
   std::optional<ProductSvd> svd;  // vectors on demand (balanced truncation)
-  bool svd_of_transpose = false;   // svd is of (Loᵀ Lc)ᵀ: its left and right vectors swap
+  bool svd_of_transpose = false;  // svd is of (Loᵀ Lc)ᵀ: its left and right vectors swap
   double res_c = kNaN, res_o = kNaN;
   GramianMethod method = GramianMethod::kHammarling;
 
@@ -527,10 +527,10 @@ GramianFactors gramian_factors(const StateSpace& sys, const GramianOptions& opti
                                                        : options.stability_tolerance;
     const std::complex<double> right = rightmost_eigenvalue(g.schur.eigenvalues);
     if (!(right.real() < -tol))
-      throw std::invalid_argument(
-          "gramian_factors: A is not stable: eigenvalue " + eigenvalue_string(right) +
-          " has real part >= -" + detail::num(tol) +
-          " (unstable or rigid-body), so the Gramians do not exist");
+      throw std::invalid_argument("gramian_factors: A is not stable: eigenvalue " +
+                                  eigenvalue_string(right) + " has real part >= -" +
+                                  detail::num(tol) +
+                                  " (unstable or rigid-body), so the Gramians do not exist");
   }
   g.Bs = g.schur.U.transpose() * sys.B;
   g.Cs = sys.C * g.schur.U;
@@ -632,13 +632,13 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   }
   rs = std::min(rs, nmin);
   r.error_bound = 2 * f.hsv.tail(ns - rs).sum();
-  r.split_inside_cluster =
-      rs > 0 && rs < ns && f.hsv(rs - 1) - f.hsv(rs) <= 1e-8 * f.hsv(rs - 1);
+  r.split_inside_cluster = rs > 0 && rs < ns && f.hsv(rs - 1) - f.hsv(rs) <= 1e-8 * f.hsv(rs - 1);
 
   Matrix Ar(rs, rs), Br(rs, m), Cr(p, rs), Dr = sys.D;
   if (rs > 0) {
     // The singular vectors the realisation needs: rs pairs, or the minimal order for SPA.
-    const Index k = options.method == BalancingMethod::kSquareRoot && options.match_dc_gain ? nmin : rs;
+    const Index k =
+        options.method == BalancingMethod::kSquareRoot && options.match_dc_gain ? nmin : rs;
     Matrix W, V;
     f.leading_vectors(k, W, V);
     if (options.method == BalancingMethod::kBalancingFree) {
@@ -656,7 +656,7 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
       // Balanced realisation of order k (k = rs, or the minimal order for SPA).
       const Eigen::VectorXd is = f.hsv.head(k).cwiseSqrt().cwiseInverse();
       const Matrix Tl = is.asDiagonal() * f.Lo.times(W.leftCols(k)).transpose();  // Σ^-½ Wᵀ Loᵀ
-      const Matrix Tr = f.Lc.times(V.leftCols(k)) * is.asDiagonal();               // Lc V Σ^-½
+      const Matrix Tr = f.Lc.times(V.leftCols(k)) * is.asDiagonal();              // Lc V Σ^-½
       const Matrix Ab = Tl * sp.Ts * Tr, Bb = Tl * sp.Bs, Cb = sp.Cs * Tr;
       if (options.match_dc_gain && k > rs) {
         // Singular perturbation: set ẋ₂ = 0 in the balanced coordinates.

@@ -105,7 +105,7 @@ struct HsvResult {
   int n_unstable = 0;  // states with Re λ ≥ -tol, excluded from hsv (kept by truncation)
   double stability_tolerance = 0;
   double split_condition = 0;  // ‖Z‖_F of the block-diagonalising Sylvester solution (0: none)
-  double residual_c = 0, residual_o = 0;  // NaN when not computed
+  double residual_c = 0, residual_o = 0;                      // NaN when not computed
   GramianMethod gramian_method = GramianMethod::kHammarling;  // the one used (never kAuto)
   ReductionSeconds seconds;
 };
@@ -148,17 +148,17 @@ struct BalancedTruncationOptions {
 };
 
 struct BalancedTruncationResult {
-  StateSpace reduced;    // order() states: the reduced stable part, then the kept unstable part
-  Eigen::VectorXd hsv;   // HSVs of the stable part of the full model, descending
-  int order = 0;         // states of the reduced model
-  int n_unstable = 0;    // unstable/marginal states kept unreduced
-  int n_minimal = 0;     // stable HSVs above n·ε·σ₁ (numerically minimal order of the stable part)
+  StateSpace reduced;   // order() states: the reduced stable part, then the kept unstable part
+  Eigen::VectorXd hsv;  // HSVs of the stable part of the full model, descending
+  int order = 0;        // states of the reduced model
+  int n_unstable = 0;   // unstable/marginal states kept unreduced
+  int n_minimal = 0;  // stable HSVs above n·ε·σ₁ (numerically minimal order of the stable part)
   double error_bound = 0;     // a-priori bound 2·Σ_{i>r} σ_i on ‖G − G_r‖∞
   double hinf_error = 0;      // max over the grid of σ_max(G(jω) − G_r(jω)); NaN when off
   double hinf_frequency = 0;  // rad/s where it was attained
   int frequencies_evaluated = 0;
   double stability_tolerance = 0;
-  double split_condition = 0;  // ‖Z‖_F of the stable/unstable Sylvester solution
+  double split_condition = 0;             // ‖Z‖_F of the stable/unstable Sylvester solution
   double residual_c = 0, residual_o = 0;  // NaN when not computed
   bool split_inside_cluster = false;      // σ_r ≈ σ_{r+1} (relative 1e-8): reduced model may
                                           // be non-minimal

@@ -2,12 +2,11 @@
 // dynamics from measured FRFs (the structure's own FRFs).
 #include "core/reduction/channel_dynamics.h"
 
-#include <numbers>
 #include <algorithm>
 #include <cmath>
-#include <stdexcept>
-
 #include <nlohmann/json.hpp>
+#include <numbers>
+#include <stdexcept>
 
 #include "core/data/limits.h"
 #include "core/detail/check.h"
@@ -43,18 +42,21 @@ void require_stable(const Eigen::MatrixXd& A, const std::string& field) {
   const Eigen::VectorXcd ev = A.eigenvalues();
   for (Eigen::Index k = 0; k < ev.size(); ++k)
     if (!(ev(k).real() < 0))
-      throw std::invalid_argument(field + ": pole " + num(ev(k).real() + 0.0) + (ev(k).imag() < 0 ? " - " : " + ") +
-                                  num(std::abs(ev(k).imag())) +
-                                  "j rad/s is not stable (Re >= 0); an actuator or sensor model must be stable");
+      throw std::invalid_argument(
+          field + ": pole " + num(ev(k).real() + 0.0) + (ev(k).imag() < 0 ? " - " : " + ") +
+          num(std::abs(ev(k).imag())) +
+          "j rad/s is not stable (Re >= 0); an actuator or sensor model must be stable");
 }
 
 ChannelModel model_from_json(const nlohmann::json& j, const std::string& field) {
-  if (!j.is_object()) throw std::invalid_argument(field + ": a channel model must be a JSON object");
+  if (!j.is_object())
+    throw std::invalid_argument(field + ": a channel model must be a JSON object");
   const bool tf = j.contains("num") || j.contains("den"), ss = j.contains("A");
   if (tf == ss)
-    throw std::invalid_argument(field + (tf ? ": give either {\"num\", \"den\"} or {\"A\", \"B\", \"C\", \"D\"}, not both"
-                                            : ": needs {\"num\": [...], \"den\": [...]} (coefficients in s, highest "
-                                              "power first) or {\"A\", \"B\", \"C\", \"D\"}"));
+    throw std::invalid_argument(
+        field + (tf ? ": give either {\"num\", \"den\"} or {\"A\", \"B\", \"C\", \"D\"}, not both"
+                    : ": needs {\"num\": [...], \"den\": [...]} (coefficients in s, highest "
+                      "power first) or {\"A\", \"B\", \"C\", \"D\"}"));
   ChannelModel m;
   if (tf) {
     for (const char* key : {"num", "den"}) {
@@ -63,16 +65,19 @@ ChannelModel model_from_json(const nlohmann::json& j, const std::string& field) 
       std::vector<double>& dst = std::string(key) == "num" ? m.num : m.den;
       for (size_t k = 0; k < j[key].size(); ++k) {
         if (!j[key][k].is_number())
-          throw std::invalid_argument(field + ": " + key + "[" + std::to_string(k) + "] is not a number");
+          throw std::invalid_argument(field + ": " + key + "[" + std::to_string(k) +
+                                      "] is not a number");
         dst.push_back(j[key][k].get<double>());
       }
     }
     if (m.den.empty()) throw std::invalid_argument(field + ": 'den' is empty");
     data::check_limit(field + ": the order of den", m.den.size() - 1, data::kMaxChannelModelOrder);
-    data::check_limit(field + ": the order of num", m.num.empty() ? 0 : m.num.size() - 1, data::kMaxChannelModelOrder);
+    data::check_limit(field + ": the order of num", m.num.empty() ? 0 : m.num.size() - 1,
+                      data::kMaxChannelModelOrder);
   } else {
     if (j.contains("A") && j["A"].is_array())
-      data::check_limit(field + ": the order of A (its rows)", j["A"].size(), data::kMaxChannelModelOrder);
+      data::check_limit(field + ": the order of A (its rows)", j["A"].size(),
+                        data::kMaxChannelModelOrder);
     m.ss.A = io::matrix_from_json(j, field, "A");
     m.ss.B = io::matrix_from_json(j, field, "B");
     m.ss.C = io::matrix_from_json(j, field, "C");
@@ -87,15 +92,20 @@ void ChannelModel::validate(const std::string& field) const {
   if (is_transfer_function()) {
     if (num.empty()) throw std::invalid_argument(field + ": 'num' is empty");
     for (size_t k = 0; k < num.size(); ++k)
-      if (!std::isfinite(num[k])) throw std::invalid_argument(field + ": num[" + std::to_string(k) + "] is not finite");
+      if (!std::isfinite(num[k]))
+        throw std::invalid_argument(field + ": num[" + std::to_string(k) + "] is not finite");
     for (size_t k = 0; k < den.size(); ++k)
-      if (!std::isfinite(den[k])) throw std::invalid_argument(field + ": den[" + std::to_string(k) + "] is not finite");
-    if (den[0] == 0) throw std::invalid_argument(field + ": den[0] (the highest power's coefficient) is 0");
+      if (!std::isfinite(den[k]))
+        throw std::invalid_argument(field + ": den[" + std::to_string(k) + "] is not finite");
+    if (den[0] == 0)
+      throw std::invalid_argument(field + ": den[0] (the highest power's coefficient) is 0");
     const std::vector<double> n = strip(num);
-    if (n.size() == 1 && n[0] == 0) throw std::invalid_argument(field + ": num is zero (no response to divide by)");
+    if (n.size() == 1 && n[0] == 0)
+      throw std::invalid_argument(field + ": num is zero (no response to divide by)");
     if (n.size() > den.size())
       throw std::invalid_argument(field + ": not proper: num " + list(num) + " has degree " +
-                                  std::to_string(n.size() - 1) + ", above den's " + std::to_string(den.size() - 1));
+                                  std::to_string(n.size() - 1) + ", above den's " +
+                                  std::to_string(den.size() - 1));
     require_stable(state_space().A, field);
     return;
   }
@@ -107,10 +117,12 @@ void ChannelModel::validate(const std::string& field) const {
     throw std::invalid_argument(field + ": " + e.what());
   }
   if (ss.m() != 1 || ss.p() != 1)
-    throw std::invalid_argument(field + ": a channel model is single input single output; this one has " +
-                                std::to_string(ss.m()) + " inputs (B columns) and " + std::to_string(ss.p()) +
-                                " outputs (C rows)");
-  if (ss.dt != 0) throw std::invalid_argument(field + ": the channel model must be continuous (dt = 0)");
+    throw std::invalid_argument(field +
+                                ": a channel model is single input single output; this one has " +
+                                std::to_string(ss.m()) + " inputs (B columns) and " +
+                                std::to_string(ss.p()) + " outputs (C rows)");
+  if (ss.dt != 0)
+    throw std::invalid_argument(field + ": the channel model must be continuous (dt = 0)");
   require_stable(ss.A, field);
 }
 
@@ -119,7 +131,8 @@ std::complex<double> ChannelModel::response(double omega) const {
   if (is_transfer_function()) return horner(num, s) / horner(den, s);
   const Eigen::Index n = ss.n();
   if (n == 0) return ss.D(0, 0);
-  const Eigen::MatrixXcd M = s * Eigen::MatrixXcd::Identity(n, n) - ss.A.cast<std::complex<double>>();
+  const Eigen::MatrixXcd M =
+      s * Eigen::MatrixXcd::Identity(n, n) - ss.A.cast<std::complex<double>>();
   const Eigen::VectorXcd x = M.partialPivLu().solve(ss.B.cast<std::complex<double>>());
   return (ss.C.cast<std::complex<double>>() * x)(0) + ss.D(0, 0);
 }
@@ -155,25 +168,31 @@ std::string ChannelModel::describe() const {
 const ChannelModel& ChannelDynamics::at(size_t k, size_t count, const std::string& what) const {
   if (channels.size() == 1) return channels[0];
   if (channels.size() != count)
-    throw std::invalid_argument(field + ": " + std::to_string(channels.size()) + " channel models for " +
-                                std::to_string(count) + " " + what + " (give one model for all, or one per " +
-                                (what.empty() ? std::string("channel") : what.substr(0, what.size() - 1)) + ")");
+    throw std::invalid_argument(
+        field + ": " + std::to_string(channels.size()) + " channel models for " +
+        std::to_string(count) + " " + what + " (give one model for all, or one per " +
+        (what.empty() ? std::string("channel") : what.substr(0, what.size() - 1)) + ")");
   return channels.at(k);
 }
 
 ChannelDynamics channel_dynamics_from_json(const std::string& text, const std::string& field) {
   const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
   if (j.is_discarded() || !j.is_object())
-    throw std::invalid_argument(field + ": not a JSON object ({\"num\", \"den\"}, {\"A\", \"B\", \"C\", \"D\"} or "
-                                "{\"channels\": [...]})");
+    throw std::invalid_argument(
+        field +
+        ": not a JSON object ({\"num\", \"den\"}, {\"A\", \"B\", \"C\", \"D\"} or "
+        "{\"channels\": [...]})");
   ChannelDynamics d;
   d.field = field;
   if (j.contains("channels")) {
     if (!j["channels"].is_array() || j["channels"].empty())
-      throw std::invalid_argument(field + ": 'channels' must be a non-empty array of channel models");
-    data::check_limit(field + ": the number of channel models", j["channels"].size(), data::kMaxChannels);
+      throw std::invalid_argument(field +
+                                  ": 'channels' must be a non-empty array of channel models");
+    data::check_limit(field + ": the number of channel models", j["channels"].size(),
+                      data::kMaxChannels);
     for (size_t k = 0; k < j["channels"].size(); ++k)
-      d.channels.push_back(model_from_json(j["channels"][k], field + " channels[" + std::to_string(k) + "]"));
+      d.channels.push_back(
+          model_from_json(j["channels"][k], field + " channels[" + std::to_string(k) + "]"));
   } else {
     d.channels.push_back(model_from_json(j, field));
   }
@@ -184,9 +203,11 @@ control::StateSpace series(const control::StateSpace& first, const control::Stat
   first.validate();
   second.validate();
   if (second.m() != first.p())
-    throw std::invalid_argument("series connection: the second model has " + std::to_string(second.m()) +
-                                " inputs, the first " + std::to_string(first.p()) + " outputs");
-  if (first.dt != second.dt) throw std::invalid_argument("series connection: the models' sample times differ");
+    throw std::invalid_argument("series connection: the second model has " +
+                                std::to_string(second.m()) + " inputs, the first " +
+                                std::to_string(first.p()) + " outputs");
+  if (first.dt != second.dt)
+    throw std::invalid_argument("series connection: the models' sample times differ");
   const Eigen::Index n1 = first.n(), n2 = second.n();
   control::StateSpace s;
   s.dt = first.dt;
@@ -203,17 +224,19 @@ control::StateSpace series(const control::StateSpace& first, const control::Stat
   s.outputs = second.outputs;
   if (!first.states.empty() || !second.states.empty()) {
     for (Eigen::Index k = 0; k < n1; ++k)
-      s.states.push_back(first.states.empty() ? "first " + std::to_string(k + 1) : first.states[size_t(k)]);
+      s.states.push_back(first.states.empty() ? "first " + std::to_string(k + 1)
+                                              : first.states[size_t(k)]);
     for (Eigen::Index k = 0; k < n2; ++k)
-      s.states.push_back(second.states.empty() ? "second " + std::to_string(k + 1) : second.states[size_t(k)]);
+      s.states.push_back(second.states.empty() ? "second " + std::to_string(k + 1)
+                                               : second.states[size_t(k)]);
   }
   return s;
 }
 
 namespace {
 // diag(channel models) for `count` channels as one state-space model.
-control::StateSpace block_diagonal(const ChannelDynamics& side, size_t count, const std::string& what,
-                                   const std::string& prefix) {
+control::StateSpace block_diagonal(const ChannelDynamics& side, size_t count,
+                                   const std::string& what, const std::string& prefix) {
   std::vector<control::StateSpace> parts;
   Eigen::Index n = 0;
   for (size_t k = 0; k < count; ++k) {
@@ -246,7 +269,8 @@ control::StateSpace joint_model(const control::StateSpace& g, const ChannelDynam
   g.validate();
   control::StateSpace j = g;
   if (j.states.empty())
-    for (Eigen::Index k = 0; k < g.n(); ++k) j.states.push_back("structure " + std::to_string(k + 1));
+    for (Eigen::Index k = 0; k < g.n(); ++k)
+      j.states.push_back("structure " + std::to_string(k + 1));
   if (!actuator.empty()) {
     control::StateSpace a = block_diagonal(actuator, size_t(g.m()), "inputs", "actuator");
     a.inputs = g.inputs;
@@ -260,7 +284,8 @@ control::StateSpace joint_model(const control::StateSpace& g, const ChannelDynam
   return j;
 }
 
-std::vector<double> channel_reference_gains(const ChannelDynamics& side, size_t count, const std::string& what,
+std::vector<double> channel_reference_gains(const ChannelDynamics& side, size_t count,
+                                            const std::string& what,
                                             const std::vector<double>& omegas) {
   std::vector<double> out;
   if (side.empty()) return out;
@@ -273,8 +298,10 @@ std::vector<double> channel_reference_gains(const ChannelDynamics& side, size_t 
   return out;
 }
 
-Eigen::MatrixXcd remove_channel_dynamics(const Eigen::MatrixXcd& H, double omega, const ChannelDynamics& actuator,
-                                         const ChannelDynamics& sensor, const std::vector<double>& actuator_reference,
+Eigen::MatrixXcd remove_channel_dynamics(const Eigen::MatrixXcd& H, double omega,
+                                         const ChannelDynamics& actuator,
+                                         const ChannelDynamics& sensor,
+                                         const std::vector<double>& actuator_reference,
                                          const std::vector<double>& sensor_reference) {
   Eigen::MatrixXcd out = H;
   auto divide = [&](const ChannelDynamics& side, const std::vector<double>& ref, bool rows) {
@@ -282,17 +309,21 @@ Eigen::MatrixXcd remove_channel_dynamics(const Eigen::MatrixXcd& H, double omega
     const size_t count = size_t(rows ? H.rows() : H.cols());
     const std::string what = rows ? "outputs" : "inputs";
     if (ref.size() != count)
-      throw std::invalid_argument(side.field + ": reference gains for " + std::to_string(ref.size()) + " channels, " +
+      throw std::invalid_argument(side.field + ": reference gains for " +
+                                  std::to_string(ref.size()) + " channels, " +
                                   std::to_string(count) + " " + what);
     for (size_t k = 0; k < count; ++k) {
       const std::complex<double> v = side.at(k, count, what).response(omega);
       if (!(std::abs(v) >= kChannelZeroRelative * ref[k]) || !std::isfinite(std::abs(v)))
-        throw std::invalid_argument(side.field + " (channel " + std::to_string(k + 1) + "): |response| " +
-                                    num(std::abs(v)) + " at " + detail::precise(omega / kTwoPi) +
-                                    " Hz is below " + num(kChannelZeroRelative) + " of its largest, " + num(ref[k]) +
-                                    ": a zero of the channel there; dividing the test data by it would blow up");
-      if (rows) out.row(Eigen::Index(k)) /= v;
-      else out.col(Eigen::Index(k)) /= v;
+        throw std::invalid_argument(
+            side.field + " (channel " + std::to_string(k + 1) + "): |response| " +
+            num(std::abs(v)) + " at " + detail::precise(omega / kTwoPi) + " Hz is below " +
+            num(kChannelZeroRelative) + " of its largest, " + num(ref[k]) +
+            ": a zero of the channel there; dividing the test data by it would blow up");
+      if (rows)
+        out.row(Eigen::Index(k)) /= v;
+      else
+        out.col(Eigen::Index(k)) /= v;
     }
   };
   divide(sensor, sensor_reference, true);
@@ -300,11 +331,13 @@ Eigen::MatrixXcd remove_channel_dynamics(const Eigen::MatrixXcd& H, double omega
   return out;
 }
 
-signal::FrfSet remove_channel_dynamics(const signal::FrfSet& measured, const ChannelDynamics& actuator,
+signal::FrfSet remove_channel_dynamics(const signal::FrfSet& measured,
+                                       const ChannelDynamics& actuator,
                                        const ChannelDynamics& sensor) {
   const size_t no = measured.outputs.size(), ni = measured.inputs.size();
   std::vector<double> omegas;
-  for (Eigen::Index k = 0; k < measured.lines(); ++k) omegas.push_back(kTwoPi * measured.frequency_hz(k));
+  for (Eigen::Index k = 0; k < measured.lines(); ++k)
+    omegas.push_back(kTwoPi * measured.frequency_hz(k));
   const std::vector<double> ra = channel_reference_gains(actuator, ni, "inputs", omegas);
   const std::vector<double> rs = channel_reference_gains(sensor, no, "outputs", omegas);
   signal::FrfSet out = measured;
@@ -312,7 +345,8 @@ signal::FrfSet remove_channel_dynamics(const signal::FrfSet& measured, const Cha
     Eigen::MatrixXcd H(static_cast<Eigen::Index>(no), static_cast<Eigen::Index>(ni));
     for (Eigen::Index i = 0; i < H.cols(); ++i)
       for (Eigen::Index o = 0; o < H.rows(); ++o) H(o, i) = measured.data(k, measured.column(o, i));
-    const Eigen::MatrixXcd G = remove_channel_dynamics(H, omegas[size_t(k)], actuator, sensor, ra, rs);
+    const Eigen::MatrixXcd G =
+        remove_channel_dynamics(H, omegas[size_t(k)], actuator, sensor, ra, rs);
     for (Eigen::Index i = 0; i < H.cols(); ++i)
       for (Eigen::Index o = 0; o < H.rows(); ++o) out.data(k, measured.column(o, i)) = G(o, i);
   }

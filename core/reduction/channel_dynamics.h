@@ -6,11 +6,10 @@
 // joint ones, and builds the exact series connection S·G·A of a structure model.
 #pragma once
 
+#include <Eigen/Dense>
 #include <complex>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "core/control/state_space.h"
 #include "core/signal/frf_set.h"
@@ -83,19 +82,23 @@ inline constexpr double kChannelZeroRelative = 1e-6;
 // the field, the channel and ω (in Hz) when a channel's |response| is below
 // kChannelZeroRelative × `reference_gain` of that channel (see channel_reference_gains),
 // or when the counts do not match.
-Eigen::MatrixXcd remove_channel_dynamics(const Eigen::MatrixXcd& H, double omega, const ChannelDynamics& actuator,
-                                         const ChannelDynamics& sensor, const std::vector<double>& actuator_reference,
+Eigen::MatrixXcd remove_channel_dynamics(const Eigen::MatrixXcd& H, double omega,
+                                         const ChannelDynamics& actuator,
+                                         const ChannelDynamics& sensor,
+                                         const std::vector<double>& actuator_reference,
                                          const std::vector<double>& sensor_reference);
 
 // The largest |channel_k(jω)| over `omegas` (rad/s), per channel k < count: the scale for
 // the zero check above. Throws as ChannelDynamics::at.
-std::vector<double> channel_reference_gains(const ChannelDynamics& side, size_t count, const std::string& what,
+std::vector<double> channel_reference_gains(const ChannelDynamics& side, size_t count,
+                                            const std::string& what,
                                             const std::vector<double>& omegas);
 
 // The structure's FRFs from measured ones: remove_channel_dynamics at every line (the
 // reference gains taken over the grid). Coherence and averages are kept. Throws as
 // remove_channel_dynamics (naming the line's frequency).
-signal::FrfSet remove_channel_dynamics(const signal::FrfSet& measured, const ChannelDynamics& actuator,
+signal::FrfSet remove_channel_dynamics(const signal::FrfSet& measured,
+                                       const ChannelDynamics& actuator,
                                        const ChannelDynamics& sensor);
 
 }  // namespace modalab::core::reduction

@@ -25,8 +25,6 @@
 // T̃ᵀ Y + Y T̃ + (FᵀP)ᵀ(FᵀP) = 0, and X = (P Rᵀ P)(P Rᵀ P)ᵀ with P Rᵀ P upper triangular.
 #include "core/reduction/lyapunov.h"
 
-#include "core/detail/format.h"
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -35,6 +33,8 @@
 #include <string>
 #include <utility>
 #include <vector>
+
+#include "core/detail/format.h"
 
 namespace modalab::core::reduction {
 namespace {
@@ -123,8 +123,7 @@ Matrix hammarling_observability(const Matrix& T, const Matrix& G) {
   const Index m = G.rows(), k0 = std::min(m, n);
   if (k0 > 0) {
     Eigen::HouseholderQR<Matrix> qr(G);
-    Bt.leftCols(k0) =
-        Matrix(qr.matrixQR().topRows(k0).triangularView<Eigen::Upper>()).transpose();
+    Bt.leftCols(k0) = Matrix(qr.matrixQR().topRows(k0).triangularView<Eigen::Upper>()).transpose();
   }
   // top[c]: the first row of column c of T above its diagonal block that is not zero. The
   // (1,2) step's products with columns of T22 start there: for a modal T (block diagonal)
@@ -176,9 +175,10 @@ Matrix hammarling_observability(const Matrix& T, const Matrix& G) {
         const Index from = std::max(j2, top[size_t(col + q)]);  // rows of T22 above col + q
         const Index len = col - from;
         for (Index p = 0; p < k; ++p)
-          rhs(p, q) = Ft(c + q, p) -
-                      (len > 0 ? T.col(col + q).segment(from, len).dot(Wt.col(p).segment(from - j2, len))
-                               : 0.0);
+          rhs(p, q) =
+              Ft(c + q, p) -
+              (len > 0 ? T.col(col + q).segment(from, len).dot(Wt.col(p).segment(from - j2, len))
+                       : 0.0);
       }
       // Sᵀ X + X Tcc = rhs  ⇔  (I_s ⊗ Sᵀ + Tccᵀ ⊗ I_k) vec(X) = vec(rhs)
       const Index ks = k * s;
@@ -255,8 +255,8 @@ namespace {
 // LAPACK's solver of op(TL)·X + isgn·X·op(TR) = scale·B for 1×1 and 2×2 TL, TR.
 extern "C" void dlasy2_(const int* ltranl, const int* ltranr, const int* isgn, const int* n1,
                         const int* n2, const double* tl, const int* ldtl, const double* tr,
-                        const int* ldtr, const double* b, const int* ldb, double* scale,
-                        double* x, const int* ldx, double* xnorm, int* info);
+                        const int* ldtr, const double* b, const int* ldb, double* scale, double* x,
+                        const int* ldx, double* xnorm, int* info);
 
 // The diagonal blocks of a quasi-triangular T: (first row, size 1 or 2).
 std::vector<std::pair<Index, int>> diagonal_blocks(const Matrix& T) {
@@ -287,8 +287,8 @@ bool is_block_diagonal(const Matrix& T) {
 Matrix block_diagonal_gramian(const Matrix& T, const Matrix& F, bool observability) {
   const Index n = T.rows();
   if (T.cols() != n || (observability ? F.cols() : F.rows()) != n)
-    throw std::invalid_argument("block-diagonal Gramian: T is " + std::to_string(T.rows()) +
-                                "x" + std::to_string(T.cols()) + ", factor is " +
+    throw std::invalid_argument("block-diagonal Gramian: T is " + std::to_string(T.rows()) + "x" +
+                                std::to_string(T.cols()) + ", factor is " +
                                 std::to_string(F.rows()) + "x" + std::to_string(F.cols()));
   if (!is_block_diagonal(T))
     throw std::invalid_argument(
@@ -331,7 +331,8 @@ Matrix block_diagonal_gramian(const Matrix& T, const Matrix& F, bool observabili
       if (info != 0 || scale != 1.0)
         throw std::runtime_error(
             "block-diagonal Gramian: LAPACK dlasy2 had to perturb or scale the equation of "
-            "blocks " + std::to_string(si) + " and " + std::to_string(sj) +
+            "blocks " +
+            std::to_string(si) + " and " + std::to_string(sj) +
             " (eigenvalues too close to the imaginary axis)");
       for (int b = 0; b < nj; ++b)
         for (int a = 0; a < ni; ++a) {
@@ -350,8 +351,8 @@ LyapunovResult solve_continuous_lyapunov(const Matrix& A, const Matrix& Q,
   const Index n = A.rows();
   if (Q.rows() != n || Q.cols() != n)
     throw std::invalid_argument("solve_continuous_lyapunov: Q is " + std::to_string(Q.rows()) +
-                                "x" + std::to_string(Q.cols()) + ", expected " +
-                                std::to_string(n) + "x" + std::to_string(n));
+                                "x" + std::to_string(Q.cols()) + ", expected " + std::to_string(n) +
+                                "x" + std::to_string(n));
   if (!Q.allFinite())
     throw std::invalid_argument("solve_continuous_lyapunov: Q has NaN or Inf entries");
   LyapunovResult r;
@@ -365,8 +366,8 @@ LyapunovResult solve_continuous_lyapunov(const Matrix& A, const Matrix& Q,
   } catch (const std::runtime_error&) {
     throw std::invalid_argument(
         "solve_continuous_lyapunov: the equation is singular: A has eigenvalues λ, μ with "
-        "λ + μ ≈ 0 (rightmost eigenvalue " + eigenvalue_string(rightmost_eigenvalue(s.eigenvalues)) +
-        ")");
+        "λ + μ ≈ 0 (rightmost eigenvalue " +
+        eigenvalue_string(rightmost_eigenvalue(s.eigenvalues)) + ")");
   }
   r.X = s.U * Xt * s.U.transpose();
   r.X = 0.5 * (r.X + r.X.transpose()).eval();

@@ -50,9 +50,9 @@ struct CholeskyFactorOptions {
 };
 
 struct CholeskyFactorResult {
-  Matrix L;                        // n×n, L Lᵀ = X
-  double relative_residual = 0;    // ‖A X + X Aᵀ + B Bᵀ‖_F/(2‖A‖_F‖X‖_F + ‖BBᵀ‖_F), X = L Lᵀ
-  double spectral_abscissa = 0;    // max Re λ(A) (< 0), 1/s
+  Matrix L;                      // n×n, L Lᵀ = X
+  double relative_residual = 0;  // ‖A X + X Aᵀ + B Bᵀ‖_F/(2‖A‖_F‖X‖_F + ‖BBᵀ‖_F), X = L Lᵀ
+  double spectral_abscissa = 0;  // max Re λ(A) (< 0), 1/s
 };
 
 // Cholesky factor of the solution X of A X + X Aᵀ + B Bᵀ = 0 (the controllability Gramian

@@ -35,9 +35,6 @@
 // CostConvention offers both: kNotePerState (σ = γ√Δ = ‖G_i‖₂/√2) and kModeH2 (‖G_i‖₂).
 #include "core/reduction/modal.h"
 
-#include "core/detail/format.h"
-#include "core/linalg/diagonal_blocks.h"
-
 #include <lapacke.h>
 
 #include <algorithm>
@@ -47,6 +44,9 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/format.h"
+#include "core/linalg/diagonal_blocks.h"
 
 namespace modalab::core::reduction {
 namespace {
@@ -101,8 +101,8 @@ std::vector<ModalBlock> modal_blocks(const Matrix& A, double relative_tolerance)
   if (d.coupling) {
     const auto [r, c] = *d.coupling;
     std::ostringstream s;
-    s << "modal model: A is not block diagonal with 1x1/2x2 blocks: A(" << r << "," << c << ") = " << A(r, c)
-      << " couples states " << r << " and " << c;
+    s << "modal model: A is not block diagonal with 1x1/2x2 blocks: A(" << r << "," << c
+      << ") = " << A(r, c) << " couples states " << r << " and " << c;
     throw std::invalid_argument(s.str());
   }
   std::vector<ModalBlock> blocks;
@@ -141,15 +141,19 @@ StateSpace modal_form(const StateSpace& sys) {
     // λ = wr ± i wi: A [u v] = [u v] [wr wi; −wi wr].
     Matrix a = sys.A, V(n, n);
     Eigen::VectorXd wr(n), wi(n);
-    const lapack_int info = LAPACKE_dgeev(LAPACK_COL_MAJOR, 'N', 'V', lapack_int(n), a.data(), lapack_int(n),
-                                          wr.data(), wi.data(), nullptr, 1, V.data(), lapack_int(n));
-    if (info != 0) throw std::runtime_error("modal_form: the eigenvalue iteration did not converge");
+    const lapack_int info =
+        LAPACKE_dgeev(LAPACK_COL_MAJOR, 'N', 'V', lapack_int(n), a.data(), lapack_int(n), wr.data(),
+                      wi.data(), nullptr, 1, V.data(), lapack_int(n));
+    if (info != 0)
+      throw std::runtime_error("modal_form: the eigenvalue iteration did not converge");
     Matrix lu = V;
     std::vector<lapack_int> piv(static_cast<size_t>(n));
     const double vnorm = V.cwiseAbs().colwise().sum().maxCoeff();
     double rcond = 0;
-    if (LAPACKE_dgetrf(LAPACK_COL_MAJOR, lapack_int(n), lapack_int(n), lu.data(), lapack_int(n), piv.data()) != 0 ||
-        LAPACKE_dgecon(LAPACK_COL_MAJOR, '1', lapack_int(n), lu.data(), lapack_int(n), vnorm, &rcond) != 0)
+    if (LAPACKE_dgetrf(LAPACK_COL_MAJOR, lapack_int(n), lapack_int(n), lu.data(), lapack_int(n),
+                       piv.data()) != 0 ||
+        LAPACKE_dgecon(LAPACK_COL_MAJOR, '1', lapack_int(n), lu.data(), lapack_int(n), vnorm,
+                       &rcond) != 0)
       rcond = 0;
     if (!(rcond > 1e-10))
       throw std::invalid_argument(
@@ -171,8 +175,8 @@ StateSpace modal_form(const StateSpace& sys) {
     }
     r.B = sys.B;
     if (r.B.cols() > 0 &&
-        LAPACKE_dgetrs(LAPACK_COL_MAJOR, 'N', lapack_int(n), lapack_int(r.B.cols()), lu.data(), lapack_int(n),
-                       piv.data(), r.B.data(), lapack_int(n)) != 0)
+        LAPACKE_dgetrs(LAPACK_COL_MAJOR, 'N', lapack_int(n), lapack_int(r.B.cols()), lu.data(),
+                       lapack_int(n), piv.data(), r.B.data(), lapack_int(n)) != 0)
       throw std::runtime_error("modal_form: LAPACK dgetrs: invalid argument");
     r.C = sys.C * V;
   }
@@ -270,10 +274,9 @@ ModalTruncationResult modal_truncation(const StateSpace& sys,
   for (size_t i = 0; i < nm; ++i) {
     const ModeIndex& mi = modes[i];
     if (mi.unstable) unstable_states += mi.block.size;
-    key[i] = mi.unstable ? kInf
-             : options.ranking == ModalRanking::kCost
-                 ? mi.cost
-                 : (mi.hsv.size() ? mi.hsv.maxCoeff() : 0.0);
+    key[i] = mi.unstable                              ? kInf
+             : options.ranking == ModalRanking::kCost ? mi.cost
+                                                      : (mi.hsv.size() ? mi.hsv.maxCoeff() : 0.0);
   }
   r.ranking.resize(nm);
   std::iota(r.ranking.begin(), r.ranking.end(), 0);
@@ -286,7 +289,8 @@ ModalTruncationResult modal_truncation(const StateSpace& sys,
   std::vector<char> keep(nm, 0);
   int states = 0;
   for (int i : r.ranking) {
-    const bool k = options.order >= 0 ? states < options.order : key[size_t(i)] >= options.tolerance;
+    const bool k =
+        options.order >= 0 ? states < options.order : key[size_t(i)] >= options.tolerance;
     if (modes[size_t(i)].unstable || k) {
       keep[size_t(i)] = 1;
       states += modes[size_t(i)].block.size;
@@ -328,19 +332,19 @@ TestDataResult test_data_indices(const std::vector<Resonance>& resonances,
     const Resonance& z = resonances[i];
     const std::string at = "test-data indices: resonance " + std::to_string(i) + ": ";
     if (!(z.omega > 0) || !std::isfinite(z.omega))
-      throw std::invalid_argument(at + "natural frequency " + std::to_string(z.omega) +
+      throw std::invalid_argument(at + "natural frequency " + detail::number(z.omega) +
                                   " rad/s must be positive and finite");
     if (!(z.zeta > 0) || !std::isfinite(z.zeta))
-      throw std::invalid_argument(at + "damping ratio " + std::to_string(z.zeta) +
+      throw std::invalid_argument(at + "damping ratio " + detail::number(z.zeta) +
                                   " must be positive and finite");
     if (!(z.peak_norm >= 0) || !std::isfinite(z.peak_norm))
-      throw std::invalid_argument(at + "FRF norm " + std::to_string(z.peak_norm) +
+      throw std::invalid_argument(at + "FRF norm " + detail::number(z.peak_norm) +
                                   " must be non-negative and finite");
     TestDataIndex t;
     t.resonance = z;
-    t.hsv = 0.5 * z.peak_norm;                   // Eq. (2)
-    t.bandwidth = 2 * z.zeta * z.omega;          // Δ_i, Fig. 1
-    t.cost = t.hsv * std::sqrt(t.bandwidth);     // Eq. (4)
+    t.hsv = 0.5 * z.peak_norm;                // Eq. (2)
+    t.bandwidth = 2 * z.zeta * z.omega;       // Δ_i, Fig. 1
+    t.cost = t.hsv * std::sqrt(t.bandwidth);  // Eq. (4)
     if (options.convention == CostConvention::kModeH2) t.cost *= std::sqrt(2.0);
     r.modes.push_back(t);
   }

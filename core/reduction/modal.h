@@ -81,13 +81,13 @@ struct ModalTruncationOptions {
 };
 
 struct ModalTruncationResult {
-  StateSpace reduced;           // the kept blocks, in the model's order
-  ModalCostResult indices;      // every mode's indices
-  std::vector<int> ranking;     // mode numbers (into indices.modes), most important first
-  std::vector<int> kept;        // kept mode numbers, ascending
+  StateSpace reduced;        // the kept blocks, in the model's order
+  ModalCostResult indices;   // every mode's indices
+  std::vector<int> ranking;  // mode numbers (into indices.modes), most important first
+  std::vector<int> kept;     // kept mode numbers, ascending
   int order = 0;
-  double hinf_error = 0;        // grid estimate of ‖Σ_dropped G_i‖∞ (= ‖G − G_r‖∞); NaN when off
-  double hinf_frequency = 0;    // rad/s
+  double hinf_error = 0;  // grid estimate of ‖Σ_dropped G_i‖∞ (= ‖G − G_r‖∞); NaN when off
+  double hinf_frequency = 0;  // rad/s
 };
 
 // Modal truncation ranked by block HSV (largest of the block's two) or by component cost.
@@ -100,10 +100,10 @@ ModalTruncationResult modal_truncation(const StateSpace& sys,
 
 // One resonance read off a measured FRF (or a fitted modal model).
 struct Resonance {
-  double omega = 0;       // natural frequency ω_i, rad/s (> 0)
-  double zeta = 0;        // damping ratio ζ_i (> 0)
-  double peak_norm = 0;   // Y_i = ‖H(jω_i)‖₂, the spectral norm (largest singular value) of
-                          // the p×m FRF matrix at ω_i, in output units per input unit (≥ 0)
+  double omega = 0;      // natural frequency ω_i, rad/s (> 0)
+  double zeta = 0;       // damping ratio ζ_i (> 0)
+  double peak_norm = 0;  // Y_i = ‖H(jω_i)‖₂, the spectral norm (largest singular value) of
+                         // the p×m FRF matrix at ω_i, in output units per input unit (≥ 0)
 };
 
 struct TestDataOptions {
@@ -119,7 +119,7 @@ struct TestDataIndex {
 };
 
 struct TestDataResult {
-  std::vector<TestDataIndex> modes;  // in input order
+  std::vector<TestDataIndex> modes;            // in input order
   std::vector<int> rank_by_hsv, rank_by_cost;  // mode numbers, largest index first
   CostConvention convention = CostConvention::kNotePerState;
 };

@@ -18,8 +18,10 @@ using json = nlohmann::ordered_json;
 constexpr double kTwoPi = 2 * std::numbers::pi;
 
 constexpr const char* kChannelNorm =
-    "structure Y_i = spectral norm of S(jw)^-1 H(jw) A(jw)^-1 (each output row divided by its sensor's response, "
-    "each input column by its actuator's); for one input and one output Y_struct = Y_joint / (|S(jw)| |A(jw)|)";
+    "structure Y_i = spectral norm of S(jw)^-1 H(jw) A(jw)^-1 (each output row divided by its "
+    "sensor's response, "
+    "each input column by its actuator's); for one input and one output Y_struct = Y_joint / "
+    "(|S(jw)| |A(jw)|)";
 
 // 1-based position of each index in `rank` (mode numbers, most important first).
 std::vector<int> positions(const std::vector<int>& rank) {
@@ -34,7 +36,8 @@ std::vector<std::string> describe(const ChannelDynamics& d) {
   return v;
 }
 
-std::vector<double> gains(const ChannelDynamics& d, size_t count, const std::string& what, double w) {
+std::vector<double> gains(const ChannelDynamics& d, size_t count, const std::string& what,
+                          double w) {
   std::vector<double> v;
   if (d.empty()) return v;
   for (size_t k = 0; k < count; ++k) v.push_back(std::abs(d.at(k, count, what).response(w)));
@@ -44,11 +47,13 @@ std::vector<double> gains(const ChannelDynamics& d, size_t count, const std::str
 // The table of joint vs structure indices (one row per structure mode), ranked by the
 // method's index (cost for kCost, else γ). joint_of[i]: the joint index matched to
 // structure mode i, -1 when none.
-void channel_table(const TestDataResult& joint, const TestDataResult& structure, const std::vector<int>& joint_of,
-                   const ReductionOptions& o, size_t inputs, size_t outputs, ChannelDynamicsReport& out) {
+void channel_table(const TestDataResult& joint, const TestDataResult& structure,
+                   const std::vector<int>& joint_of, const ReductionOptions& o, size_t inputs,
+                   size_t outputs, ChannelDynamicsReport& out) {
   out.by_cost = o.method == ReductionMethod::kCost;
   const std::vector<int> rj = positions(out.by_cost ? joint.rank_by_cost : joint.rank_by_hsv);
-  const std::vector<int> rs = positions(out.by_cost ? structure.rank_by_cost : structure.rank_by_hsv);
+  const std::vector<int> rs =
+      positions(out.by_cost ? structure.rank_by_cost : structure.rank_by_hsv);
   std::vector<int> matched;
   for (size_t i = 0; i < structure.modes.size(); ++i) {
     const int j = joint_of[i];
@@ -66,7 +71,8 @@ void channel_table(const TestDataResult& joint, const TestDataResult& structure,
   auto order = [&](bool by_joint) {
     std::vector<int> v = matched;
     std::sort(v.begin(), v.end(), [&](int a, int b) {
-      return by_joint ? rj[size_t(joint_of[size_t(a)])] < rj[size_t(joint_of[size_t(b)])] : rs[size_t(a)] < rs[size_t(b)];
+      return by_joint ? rj[size_t(joint_of[size_t(a)])] < rj[size_t(joint_of[size_t(b)])]
+                      : rs[size_t(a)] < rs[size_t(b)];
     });
     return v;
   };
@@ -75,7 +81,9 @@ void channel_table(const TestDataResult& joint, const TestDataResult& structure,
   out.sensor_model = describe(o.sensor_model);
 }
 
-bool has_channels(const ReductionOptions& o) { return !o.actuator_model.empty() || !o.sensor_model.empty(); }
+bool has_channels(const ReductionOptions& o) {
+  return !o.actuator_model.empty() || !o.sensor_model.empty();
+}
 
 // FRFs: the note's indices from the resonances, no exact model. Modes to keep: the largest
 // index first, whole modes (2 states each), by order or by 2·Σ dropped HSVs ≤ tolerance
@@ -85,16 +93,19 @@ bool has_channels(const ReductionOptions& o) { return !o.actuator_model.empty() 
 void reduce_frfs(const ReductionInput& in, const ReductionOptions& o, ReductionReport& r) {
   const signal::FrfSet& measured = in.frfs;
   if (!o.actuator.empty() || !o.sensor.empty())
-    throw std::invalid_argument(in.name + ": --actuator/--sensor apply to UFF 55 modes; these are FRFs");
+    throw std::invalid_argument(in.name +
+                                ": --actuator/--sensor apply to UFF 55 modes; these are FRFs");
   ResonanceSearchOptions so;
   so.band_hz = {o.band_hz[0], o.band_hz[1]};
-  const signal::FrfSet frf = has_channels(o) ? remove_channel_dynamics(measured, o.actuator_model, o.sensor_model)
-                                             : measured;
+  const signal::FrfSet frf =
+      has_channels(o) ? remove_channel_dynamics(measured, o.actuator_model, o.sensor_model)
+                      : measured;
   r.frf_resonances = resonances_from_frfs(frf, so, &r.rejected_peaks);
   if (r.frf_resonances.empty())
-    throw std::invalid_argument(in.name + ": no resolvable resonance in the FRFs" +
-                                (has_channels(o) ? std::string(" after removing the actuator/sensor dynamics") : "") +
-                                " (try --band)");
+    throw std::invalid_argument(
+        in.name + ": no resolvable resonance in the FRFs" +
+        (has_channels(o) ? std::string(" after removing the actuator/sensor dynamics") : "") +
+        " (try --band)");
   std::vector<Resonance> res;
   for (const auto& f : r.frf_resonances) res.push_back(f.resonance);
   r.indices = test_data_indices(res);
@@ -114,24 +125,27 @@ void reduce_frfs(const ReductionInput& in, const ReductionOptions& o, ReductionR
       double best = INFINITY;
       for (size_t j = 0; j < joint_found.size(); ++j) {
         const double d = std::abs(joint_found[j].frequency_hz - found[i].frequency_hz);
-        if (found[i].frequency_hz >= joint_found[j].lower_hz && found[i].frequency_hz <= joint_found[j].upper_hz &&
-            d < best)
+        if (found[i].frequency_hz >= joint_found[j].lower_hz &&
+            found[i].frequency_hz <= joint_found[j].upper_hz && d < best)
           best = d, joint_of[i] = int(j);
       }
     }
     ChannelDynamicsReport c;
     c.joint_resonances = joint_found.size();
-    channel_table(test_data_indices(jr), r.indices, joint_of, o, frf.inputs.size(), frf.outputs.size(), c);
+    channel_table(test_data_indices(jr), r.indices, joint_of, o, frf.inputs.size(),
+                  frf.outputs.size(), c);
     r.channel_dynamics = std::move(c);
   }
-  const std::vector<int>& rank = o.method == ReductionMethod::kCost ? r.indices.rank_by_cost : r.indices.rank_by_hsv;
+  const std::vector<int>& rank =
+      o.method == ReductionMethod::kCost ? r.indices.rank_by_cost : r.indices.rank_by_hsv;
   size_t keep = 0;
   if (o.order > 0) {
     keep = std::min(found.size(), size_t((o.order + 1) / 2));
   } else {
     double tail = 0;
     for (int i : rank) tail += 4 * r.indices.modes[size_t(i)].hsv;  // 2 states x 2 sigma
-    while (keep < rank.size() && tail > o.tolerance) tail -= 4 * r.indices.modes[size_t(rank[keep++])].hsv;
+    while (keep < rank.size() && tail > o.tolerance)
+      tail -= 4 * r.indices.modes[size_t(rank[keep++])].hsv;
   }
   for (size_t k = 0; k < keep; ++k) r.kept_modes.push_back(rank[k] + 1);
   r.order = 2 * int(keep);
@@ -142,7 +156,8 @@ void reduce_frfs(const ReductionInput& in, const ReductionOptions& o, ReductionR
     for (Eigen::Index k = 0; k < measured.lines(); ++k) {
       Eigen::MatrixXcd H(measured.outputs.size(), measured.inputs.size());
       for (Eigen::Index i = 0; i < H.cols(); ++i)
-        for (Eigen::Index row = 0; row < H.rows(); ++row) H(row, i) = measured.data(k, measured.column(row, i));
+        for (Eigen::Index row = 0; row < H.rows(); ++row)
+          H(row, i) = measured.data(k, measured.column(row, i));
       r.response_frequency_hz.push_back(measured.frequency_hz(k));
       r.response_measured.push_back(spectral_norm(H));
     }
@@ -153,7 +168,8 @@ void reduce_frfs(const ReductionInput& in, const ReductionOptions& o, ReductionR
 // connection), its exact HSVs, and per structure resonance the joint index (S·G·A at the
 // structure's pole frequency; ζ from the pole, which S·G·A shares) and the structure's
 // index recovered from it.
-ChannelDynamicsReport channel_section_model(const control::StateSpace& sys, const std::vector<Resonance>& structure_res,
+ChannelDynamicsReport channel_section_model(const control::StateSpace& sys,
+                                            const std::vector<Resonance>& structure_res,
                                             const ReductionOptions& o) {
   const control::StateSpace joint = joint_model(sys, o.actuator_model, o.sensor_model);
   std::vector<double> omegas;
@@ -167,9 +183,9 @@ ChannelDynamicsReport channel_section_model(const control::StateSpace& sys, cons
   for (const auto& res : structure_res) {
     const Eigen::MatrixXcd H = gj(res.omega);
     joint_res.push_back({res.omega, res.zeta, spectral_norm(H)});
-    recovered.push_back(
-        {res.omega, res.zeta,
-         spectral_norm(remove_channel_dynamics(H, res.omega, o.actuator_model, o.sensor_model, ra, rs))});
+    recovered.push_back({res.omega, res.zeta,
+                         spectral_norm(remove_channel_dynamics(H, res.omega, o.actuator_model,
+                                                               o.sensor_model, ra, rs))});
   }
   std::vector<int> joint_of(structure_res.size());
   for (size_t i = 0; i < joint_of.size(); ++i) joint_of[i] = int(i);
@@ -186,8 +202,11 @@ json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 json vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
 
 json index_json(const TestDataIndex& i) {
-  return {{"frequency_hz", i.resonance.omega / kTwoPi}, {"damping_ratio", i.resonance.zeta},
-          {"peak_norm", i.resonance.peak_norm}, {"hsv", i.hsv}, {"cost", i.cost}};
+  return {{"frequency_hz", i.resonance.omega / kTwoPi},
+          {"damping_ratio", i.resonance.zeta},
+          {"peak_norm", i.resonance.peak_norm},
+          {"hsv", i.hsv},
+          {"cost", i.cost}};
 }
 
 json channel_json(const ChannelDynamicsReport& c) {
@@ -207,7 +226,9 @@ json channel_json(const ChannelDynamicsReport& c) {
                      {"rank_joint", row.rank_joint ? json(*row.rank_joint) : json(nullptr)},
                      {"rank_structure", row.rank_structure}});
   }
-  auto models = [](const std::vector<std::string>& d) { return d.empty() ? json(nullptr) : json(d); };
+  auto models = [](const std::vector<std::string>& d) {
+    return d.empty() ? json(nullptr) : json(d);
+  };
   out["modes"] = modes;
   out["ranking"] = c.by_cost ? "cost" : "hsv";
   out["ranking_changed"] = c.ranking_changed;
@@ -217,13 +238,18 @@ json channel_json(const ChannelDynamicsReport& c) {
   if (c.joint_hsv) {
     out["joint_hankel_singular_values"] = vec(*c.joint_hsv);
     out["joint_unstable_states"] = c.joint_unstable_states;
-    out["note"] = "exact model: joint = S*G*A (state-space series connection); hankel_singular_values are the "
-                  "structure's, joint_hankel_singular_values those of S*G*A; the structure indices are recovered "
-                  "from the joint response at the structure's natural frequencies";
+    out["note"] =
+        "exact model: joint = S*G*A (state-space series connection); hankel_singular_values are "
+        "the "
+        "structure's, joint_hankel_singular_values those of S*G*A; the structure indices are "
+        "recovered "
+        "from the joint response at the structure's natural frequencies";
   } else {
     out["joint_hankel_singular_values"] = nullptr;
-    out["note"] = "FRFs: joint indices from the measured FRFs, structure indices from the FRFs divided by the "
-                  "actuator/sensor responses at every line (peak, half-power band and zeta re-estimated)";
+    out["note"] =
+        "FRFs: joint indices from the measured FRFs, structure indices from the FRFs divided by "
+        "the "
+        "actuator/sensor responses at every line (peak, half-power band and zeta re-estimated)";
   }
   return out;
 }
@@ -231,24 +257,30 @@ json channel_json(const ChannelDynamicsReport& c) {
 
 const char* to_string(ReductionMethod m) {
   switch (m) {
-    case ReductionMethod::kBalanced: return "balanced";
-    case ReductionMethod::kBalancingFree: return "balancing-free";
-    case ReductionMethod::kCost: return "cost";
-    case ReductionMethod::kModal: return "modal";
+    case ReductionMethod::kBalanced:
+      return "balanced";
+    case ReductionMethod::kBalancingFree:
+      return "balancing-free";
+    case ReductionMethod::kCost:
+      return "cost";
+    case ReductionMethod::kModal:
+      return "modal";
   }
   return "?";
 }
 
 ReductionMethod reduction_method_from_string(const std::string& text) {
-  for (ReductionMethod m : {ReductionMethod::kBalanced, ReductionMethod::kBalancingFree, ReductionMethod::kCost,
-                            ReductionMethod::kModal})
+  for (ReductionMethod m : {ReductionMethod::kBalanced, ReductionMethod::kBalancingFree,
+                            ReductionMethod::kCost, ReductionMethod::kModal})
     if (text == to_string(m)) return m;
-  throw std::invalid_argument("--method '" + text + "' is not balanced, balancing-free, cost or modal");
+  throw std::invalid_argument("--method '" + text +
+                              "' is not balanced, balancing-free, cost or modal");
 }
 
 control::StateSpace state_space_from_json_text(const std::string& text, const std::string& where) {
   json m = json::parse(text, nullptr, false);
-  if (m.is_discarded() || !m.is_object()) throw std::invalid_argument(where + ": the model is not a JSON object");
+  if (m.is_discarded() || !m.is_object())
+    throw std::invalid_argument(where + ": the model is not a JSON object");
   m["model"] = "state-space";
   return control::parse_servo_spec(m.dump(), where).system;
 }
@@ -276,9 +308,11 @@ ReductionInput read_reduction_input(const std::string& path) {
 }
 
 void ReductionOptions::validate() const {
-  if (order < -1 || order == 0) throw std::invalid_argument("--order must be a positive number of states");
+  if (order < -1 || order == 0)
+    throw std::invalid_argument("--order must be a positive number of states");
   if (order < 0 && !(tolerance > 0))
-    throw std::invalid_argument("give --order R or --tolerance E (> 0, the H-infinity error bound)");
+    throw std::invalid_argument(
+        "give --order R or --tolerance E (> 0, the H-infinity error bound)");
   if (response_points < 2) throw std::invalid_argument("response_points must be >= 2");
 }
 
@@ -293,7 +327,8 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
   control::StateSpace sys;
   if (in.kind == ReductionInput::Kind::kModes) {
     if (o.actuator.empty() || o.sensor.empty())
-      throw std::invalid_argument(in.name + ": modes need --actuator NODE:DIR and --sensor NODE:DIR");
+      throw std::invalid_argument(in.name +
+                                  ": modes need --actuator NODE:DIR and --sensor NODE:DIR");
     r.actuator = data::parse_dof(o.actuator, "--actuator");
     r.sensor = data::parse_dof(o.sensor, "--sensor");
     r.output = o.output;
@@ -325,7 +360,8 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
     BalancedTruncationOptions bo;
     bo.order = o.order;
     bo.tolerance = o.tolerance;
-    bo.method = o.method == ReductionMethod::kBalanced ? BalancingMethod::kSquareRoot : BalancingMethod::kBalancingFree;
+    bo.method = o.method == ReductionMethod::kBalanced ? BalancingMethod::kSquareRoot
+                                                       : BalancingMethod::kBalancingFree;
     const auto bt = balanced_truncation(sys, bo);
     // The HSVs come from the truncation's own Schur form and Gramian factors, which
     // hankel_singular_values computes the same way (the same defaults): not twice.
@@ -343,7 +379,8 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
     ModalTruncationOptions mo;
     mo.order = o.order;
     mo.tolerance = o.tolerance;
-    mo.ranking = o.method == ReductionMethod::kCost ? ModalRanking::kCost : ModalRanking::kHankelSingularValue;
+    mo.ranking = o.method == ReductionMethod::kCost ? ModalRanking::kCost
+                                                    : ModalRanking::kHankelSingularValue;
     const auto mt = modal_truncation(modal_form(sys), mo);
     r.order = mt.order;
     r.hinf_error = mt.hinf_error;
@@ -383,7 +420,9 @@ nlohmann::ordered_json reduction_report_json(const ReductionReport& r) {
     if (!r.costs_error.empty()) out["component_costs_error"] = r.costs_error;
     json costs = json::array();
     for (const auto& mode : r.costs.modes)
-      costs.push_back({{"frequency_hz", mode.omega / kTwoPi}, {"damping_ratio", mode.zeta}, {"cost", num(mode.cost)},
+      costs.push_back({{"frequency_hz", mode.omega / kTwoPi},
+                       {"damping_ratio", mode.zeta},
+                       {"cost", num(mode.cost)},
                        {"h2_norm", num(mode.h2_norm)}});
     out["component_costs"] = costs;
     out["hankel_singular_values_from_resonances"] = from_res;
@@ -402,26 +441,34 @@ nlohmann::ordered_json reduction_report_json(const ReductionReport& r) {
     out["resonance_indices"] = idx;
     json rej = json::array();
     for (const auto& p : r.rejected_peaks)
-      rej.push_back({{"frequency_hz", p.frequency_hz}, {"peak_norm", p.peak_norm},
-                     {"apparent_damping_ratio", p.apparent_damping_ratio}, {"phase_turn_deg", p.phase_turn_deg},
+      rej.push_back({{"frequency_hz", p.frequency_hz},
+                     {"peak_norm", p.peak_norm},
+                     {"apparent_damping_ratio", p.apparent_damping_ratio},
+                     {"phase_turn_deg", p.phase_turn_deg},
                      {"reason", p.reason}});
     out["rejected_peaks"] = rej;
-    out["resonance_norm"] = r.channel_dynamics
-                                ? std::string("after removing the actuator/sensor dynamics: ") + kChannelNorm
-                                : std::string("spectral norm (largest singular value) of the measured H(jw) at each "
-                                              "resonance peak");
+    out["resonance_norm"] =
+        r.channel_dynamics
+            ? std::string("after removing the actuator/sensor dynamics: ") + kChannelNorm
+            : std::string(
+                  "spectral norm (largest singular value) of the measured H(jw) at each "
+                  "resonance peak");
   }
   if (r.channel_dynamics) out["channel_dynamics"] = channel_json(*r.channel_dynamics);
   if (r.exact_model) {
     out["order"] = r.order;
-    out["error_bound"] = r.error_bound ? json(*r.error_bound) : json(nullptr);  // none for modal truncation
+    out["error_bound"] =
+        r.error_bound ? json(*r.error_bound) : json(nullptr);  // none for modal truncation
     out["hinf_error"] = num(r.hinf_error);
     out["hinf_frequency_hz"] = num(r.hinf_frequency / kTwoPi);
-    out["model"] = {{"A", io::matrix_to_json(r.reduced.A)}, {"B", io::matrix_to_json(r.reduced.B)},
-                    {"C", io::matrix_to_json(r.reduced.C)}, {"D", io::matrix_to_json(r.reduced.D)}};
+    out["model"] = {{"A", io::matrix_to_json(r.reduced.A)},
+                    {"B", io::matrix_to_json(r.reduced.B)},
+                    {"C", io::matrix_to_json(r.reduced.C)},
+                    {"D", io::matrix_to_json(r.reduced.D)}};
     if (!r.response_frequency_hz.empty())
-      out["frequency_response"] = {
-          {"frequency_hz", r.response_frequency_hz}, {"full", r.response_full}, {"reduced", r.response_reduced}};
+      out["frequency_response"] = {{"frequency_hz", r.response_frequency_hz},
+                                   {"full", r.response_full},
+                                   {"reduced", r.response_reduced}};
   } else {
     out["kept_modes"] = r.kept_modes;  // 1-based, in ranking order
     out["order"] = r.order;
@@ -429,11 +476,14 @@ nlohmann::ordered_json reduction_report_json(const ReductionReport& r) {
     out["hinf_error"] = nullptr;
     out["hinf_frequency_hz"] = nullptr;
     out["model"] = nullptr;
-    out["note"] = "FRFs only: the Hankel singular values and costs come from the resonances (journal note 3, "
-                  "Eqs. 2-4); there is no state-space model, so no exact HSVs, no reduced model and no H-infinity "
-                  "error. Give UFF 55 modes with --actuator/--sensor for a model.";
+    out["note"] =
+        "FRFs only: the Hankel singular values and costs come from the resonances (journal note 3, "
+        "Eqs. 2-4); there is no state-space model, so no exact HSVs, no reduced model and no "
+        "H-infinity "
+        "error. Give UFF 55 modes with --actuator/--sensor for a model.";
     if (!r.response_frequency_hz.empty())
-      out["frequency_response"] = {{"frequency_hz", r.response_frequency_hz}, {"measured", r.response_measured}};
+      out["frequency_response"] = {{"frequency_hz", r.response_frequency_hz},
+                                   {"measured", r.response_measured}};
   }
   return out;
 }

@@ -12,11 +12,10 @@
 
 #include <array>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "core/control/state_space.h"
 #include "core/modal/modal_model.h"
@@ -85,22 +84,22 @@ struct ReductionOptions {
 // One structure mode of the channel-dynamics table: the joint index (S·G·A, what the test
 // measures) matched to it, and the structure's own.
 struct ChannelModeIndices {
-  double omega = 0;                      // the structure mode's natural frequency, rad/s
-  std::optional<TestDataIndex> joint;    // none: no joint resonance matched to it
+  double omega = 0;                    // the structure mode's natural frequency, rad/s
+  std::optional<TestDataIndex> joint;  // none: no joint resonance matched to it
   TestDataIndex structure;
   std::vector<double> actuator_gain, sensor_gain;  // |A(jω)|, |S(jω)| per channel; empty: no model
-  std::optional<int> rank_joint;         // 1-based, by the report's ranking
+  std::optional<int> rank_joint;                   // 1-based, by the report's ranking
   int rank_structure = 0;
 };
 
 struct ChannelDynamicsReport {
-  std::optional<int> joint_states;        // exact model: the states of S·G·A
-  std::optional<size_t> joint_resonances; // FRFs: resonances found in the measured FRFs
-  std::vector<ChannelModeIndices> modes;  // one per structure mode
-  bool by_cost = false;                   // ranked by cost (method kCost), else by γ
-  bool ranking_changed = false;           // the matched modes' order differs joint vs structure
+  std::optional<int> joint_states;         // exact model: the states of S·G·A
+  std::optional<size_t> joint_resonances;  // FRFs: resonances found in the measured FRFs
+  std::vector<ChannelModeIndices> modes;   // one per structure mode
+  bool by_cost = false;                    // ranked by cost (method kCost), else by γ
+  bool ranking_changed = false;            // the matched modes' order differs joint vs structure
   std::vector<std::string> actuator_model, sensor_model;  // ChannelModel::describe(), per channel
-  std::optional<Eigen::VectorXd> joint_hsv;  // exact model: the HSVs of S·G·A
+  std::optional<Eigen::VectorXd> joint_hsv;               // exact model: the HSVs of S·G·A
   int joint_unstable_states = 0;
 };
 
@@ -114,19 +113,19 @@ struct ReductionReport {
   bool exact_model = true;  // false for FRFs: no HSVs, costs, reduced model or H∞ error
   int states = 0, inputs = 0, outputs = 0;
   ReductionMethod method = ReductionMethod::kBalanced;
-  Eigen::VectorXd hsv;       // exact model: the stable part's HSVs, descending
-  int unstable_states = 0;   // kept unreduced, not in hsv
-  ModalCostResult costs;     // exact model, unless costs_error
-  std::string costs_error;   // why there are no component costs (e.g. a repeated pole)
-  TestDataResult indices;    // the note's indices of the resonances
+  Eigen::VectorXd hsv;      // exact model: the stable part's HSVs, descending
+  int unstable_states = 0;  // kept unreduced, not in hsv
+  ModalCostResult costs;    // exact model, unless costs_error
+  std::string costs_error;  // why there are no component costs (e.g. a repeated pole)
+  TestDataResult indices;   // the note's indices of the resonances
   std::vector<FrfResonance> frf_resonances;  // FRFs: the resonances the indices come from
   std::vector<RejectedPeak> rejected_peaks;  // FRFs
   std::optional<ChannelDynamicsReport> channel_dynamics;
-  int order = 0;                       // states of the reduced model (FRFs: 2 per kept mode)
-  std::optional<double> error_bound;   // a-priori H∞ bound (none for modal truncation)
+  int order = 0;                      // states of the reduced model (FRFs: 2 per kept mode)
+  std::optional<double> error_bound;  // a-priori H∞ bound (none for modal truncation)
   double hinf_error = NAN, hinf_frequency = NAN;  // exact model: ‖G − G_r‖∞ on a grid, at rad/s
-  control::StateSpace reduced;         // exact model
-  std::vector<int> kept_modes;         // FRFs: 1-based mode numbers, in ranking order
+  control::StateSpace reduced;                    // exact model
+  std::vector<int> kept_modes;                    // FRFs: 1-based mode numbers, in ranking order
   // include_response: frequencies (Hz) and σ_max of the full and the reduced model, or of
   // the measured FRFs.
   std::vector<double> response_frequency_hz, response_full, response_reduced, response_measured;

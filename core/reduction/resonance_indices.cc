@@ -2,16 +2,15 @@
 // FRFs from universal files, and resonances (peak, half-power bandwidth) of measured FRFs.
 #include "core/reduction/resonance_indices.h"
 
-#include "core/detail/format.h"
-
 #include <algorithm>
 #include <cctype>
 #include <cmath>
-#include <numbers>
 #include <complex>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 
+#include "core/detail/format.h"
 #include "core/reduction/balanced.h"
 
 namespace modalab::core::reduction {
@@ -34,18 +33,23 @@ std::pair<size_t, double> find_dof(const modal::ModalModel& model, const modal::
       return {k, (d.direction < 0) == (dof.direction < 0) ? 1.0 : -1.0};
   }
   std::string some;
-  for (size_t k = 0; k < model.dofs.size() && k < 6; ++k) some += (k ? ", " : "") + data::dof_string(model.dofs[k]);
+  for (size_t k = 0; k < model.dofs.size() && k < 6; ++k)
+    some += (k ? ", " : "") + data::dof_string(model.dofs[k]);
   if (model.dofs.size() > 6) some += ", ...";
-  throw std::invalid_argument(role + " DOF " + data::dof_string(dof) + " is not in the modal model (" +
-                              std::to_string(model.dofs.size()) + " DOFs: " + some + ")");
+  throw std::invalid_argument(role + " DOF " + data::dof_string(dof) +
+                              " is not in the modal model (" + std::to_string(model.dofs.size()) +
+                              " DOFs: " + some + ")");
 }
 }  // namespace
 
 const char* to_string(OutputQuantity q) {
   switch (q) {
-    case OutputQuantity::kDisplacement: return "displacement";
-    case OutputQuantity::kVelocity: return "velocity";
-    case OutputQuantity::kAcceleration: return "acceleration";
+    case OutputQuantity::kDisplacement:
+      return "displacement";
+    case OutputQuantity::kVelocity:
+      return "velocity";
+    case OutputQuantity::kAcceleration:
+      return "acceleration";
   }
   return "?";
 }
@@ -54,7 +58,8 @@ OutputQuantity output_quantity_from_string(const std::string& text) {
   if (text == "displacement") return OutputQuantity::kDisplacement;
   if (text == "velocity") return OutputQuantity::kVelocity;
   if (text == "acceleration") return OutputQuantity::kAcceleration;
-  throw std::invalid_argument("output quantity '" + text + "' is not displacement, velocity or acceleration");
+  throw std::invalid_argument("output quantity '" + text +
+                              "' is not displacement, velocity or acceleration");
 }
 
 control::StateSpace modal_state_space(const modal::ModalModel& model, const modal::Dof& actuator,
@@ -74,27 +79,36 @@ control::StateSpace modal_state_space(const modal::ModalModel& model, const moda
     const modal::Mode& m = model.modes[size_t(r)];
     const std::string name = mode_name(model, size_t(r));
     if (m.shape.size() != Eigen::Index(model.dofs.size()))
-      throw std::invalid_argument(name + ": shape has " + std::to_string(m.shape.size()) + " components, the model " +
-                                  std::to_string(model.dofs.size()) + " DOFs");
+      throw std::invalid_argument(name + ": shape has " + std::to_string(m.shape.size()) +
+                                  " components, the model " + std::to_string(model.dofs.size()) +
+                                  " DOFs");
     const double re_max = m.shape.real().cwiseAbs().maxCoeff();
     if (!m.shape.allFinite() || !(m.shape.imag().cwiseAbs().maxCoeff() <= 1e-6 * re_max))
-      throw std::invalid_argument(name + ": the shape is complex or not finite (needs a real normal mode, UFF 55 "
-                                  "analysis type 2)");
+      throw std::invalid_argument(
+          name +
+          ": the shape is complex or not finite (needs a real normal mode, UFF 55 "
+          "analysis type 2)");
     double mass = 1;
     if (!m.mass_normalised) {
       if (!m.modal_mass)
-        throw std::invalid_argument(name + ": no modal mass (record 8 of its dataset 55 is 0) and the shape is "
-                                    "not mass-normalised");
+        throw std::invalid_argument(
+            name +
+            ": no modal mass (record 8 of its dataset 55 is 0) and the shape is "
+            "not mass-normalised");
       mass = *m.modal_mass;
     }
     if (!(mass > 0) || !std::isfinite(mass))
-      throw std::invalid_argument(name + ": modal mass " + fmt(mass) + " kg is not positive and finite");
+      throw std::invalid_argument(name + ": modal mass " + fmt(mass) +
+                                  " kg is not positive and finite");
     const double w = kTwoPi * m.frequency_hz, z = m.damping_ratio;
-    if (!(w > 0) || !std::isfinite(w)) throw std::invalid_argument(name + ": natural frequency must be > 0");
+    if (!(w > 0) || !std::isfinite(w))
+      throw std::invalid_argument(name + ": natural frequency must be > 0");
     if (!(z > 0 && z < 1))
-      throw std::invalid_argument(name + ": damping ratio " + fmt(z) + " is not in (0, 1) (an undamped mode has "
+      throw std::invalid_argument(name + ": damping ratio " + fmt(z) +
+                                  " is not in (0, 1) (an undamped mode has "
                                   "infinite Hankel singular values)");
-    const double pa = sa * m.shape(Eigen::Index(ia)).real(), ps = ss * m.shape(Eigen::Index(is)).real();
+    const double pa = sa * m.shape(Eigen::Index(ia)).real(),
+                 ps = ss * m.shape(Eigen::Index(is)).real();
     // States q1 = ω x, q2 = ẋ: q̇1 = ω q2, q̇2 = -ω q1 - 2ζω q2 + ψ_a u / m.
     const Eigen::Index k = 2 * r;
     sys.A(k, k + 1) = w;
@@ -102,8 +116,12 @@ control::StateSpace modal_state_space(const modal::ModalModel& model, const moda
     sys.A(k + 1, k + 1) = -2 * z * w;
     sys.B(k + 1, 0) = pa / mass;
     switch (output) {
-      case OutputQuantity::kDisplacement: sys.C(0, k) = ps / w; break;
-      case OutputQuantity::kVelocity: sys.C(0, k + 1) = ps; break;
+      case OutputQuantity::kDisplacement:
+        sys.C(0, k) = ps / w;
+        break;
+      case OutputQuantity::kVelocity:
+        sys.C(0, k + 1) = ps;
+        break;
       case OutputQuantity::kAcceleration:
         sys.C(0, k) = -w * ps;
         sys.C(0, k + 1) = -2 * z * w * ps;
@@ -124,32 +142,39 @@ void ResonanceSearchOptions::validate() const {
                                 " Hz: need 0 <= F1 < F2 (or 0:0 for the whole grid)");
   for (double f : frequencies_hz)
     if (!(f > 0) || !std::isfinite(f))
-      throw std::invalid_argument("given modal frequency " + fmt(f) + " Hz must be positive and finite");
+      throw std::invalid_argument("given modal frequency " + fmt(f) +
+                                  " Hz must be positive and finite");
   if (!(relative_threshold >= 0 && relative_threshold < 1))
     throw std::invalid_argument("relative_threshold must be in [0, 1)");
   if (min_lines < 0) throw std::invalid_argument("min_lines must be >= 0");
   if (!(min_phase_turn_deg >= 0 && min_phase_turn_deg < 90))
-    throw std::invalid_argument("min_phase_turn_deg must be in [0, 90), is " + fmt(min_phase_turn_deg));
+    throw std::invalid_argument("min_phase_turn_deg must be in [0, 90), is " +
+                                fmt(min_phase_turn_deg));
 }
 
-std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const ResonanceSearchOptions& options,
+std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs,
+                                               const ResonanceSearchOptions& options,
                                                std::vector<RejectedPeak>* rejected) {
   options.validate();
-  const Eigen::Index L = frfs.lines(), no = Eigen::Index(frfs.outputs.size()), ni = Eigen::Index(frfs.inputs.size());
+  const Eigen::Index L = frfs.lines(), no = Eigen::Index(frfs.outputs.size()),
+                     ni = Eigen::Index(frfs.inputs.size());
   if (L < 3) throw std::invalid_argument("FRFs: fewer than 3 frequency lines");
   if (no == 0 || ni == 0 || frfs.data.rows() != L || frfs.data.cols() != no * ni)
     throw std::invalid_argument("FRFs: data is not lines x (outputs x inputs)");
   const Eigen::VectorXd& f = frfs.frequency_hz;
   for (Eigen::Index k = 1; k < L; ++k)
-    if (!(f(k) > f(k - 1))) throw std::invalid_argument("FRFs: frequencies are not ascending at line " + std::to_string(k + 1));
+    if (!(f(k) > f(k - 1)))
+      throw std::invalid_argument("FRFs: frequencies are not ascending at line " +
+                                  std::to_string(k + 1));
   if (!frfs.data.allFinite()) throw std::invalid_argument("FRFs: data is not finite");
   Eigen::Index lo = 0, hi = L - 1;  // band lines, inclusive
   if (options.band_hz[1] > 0) {
     while (lo < L && f(lo) < options.band_hz[0]) ++lo;
     while (hi >= 0 && f(hi) > options.band_hz[1]) --hi;
     if (hi - lo + 1 < 3)
-      throw std::invalid_argument("band " + fmt(options.band_hz[0]) + ":" + fmt(options.band_hz[1]) +
-                                  " Hz holds fewer than 3 lines of the FRFs (" + fmt(f(0)) + ".." + fmt(f(L - 1)) + " Hz)");
+      throw std::invalid_argument(
+          "band " + fmt(options.band_hz[0]) + ":" + fmt(options.band_hz[1]) +
+          " Hz holds fewer than 3 lines of the FRFs (" + fmt(f(0)) + ".." + fmt(f(L - 1)) + " Hz)");
   }
   // H at line k, outputs × inputs.
   auto matrix_at = [&](Eigen::Index k) {
@@ -171,8 +196,10 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const
     }
     // Parabola through (f, 1/N²) at k-1, k, k+1: its minimum is the peak.
     const double x0 = f(k - 1), x1 = f(k), x2 = f(k + 1);
-    const double y0 = 1 / (N(k - 1) * N(k - 1)), y1 = 1 / (N(k) * N(k)), y2 = 1 / (N(k + 1) * N(k + 1));
-    const double d01 = (y1 - y0) / (x1 - x0), d12 = (y2 - y1) / (x2 - x1), a = (d12 - d01) / (x2 - x0);
+    const double y0 = 1 / (N(k - 1) * N(k - 1)), y1 = 1 / (N(k) * N(k)),
+                 y2 = 1 / (N(k + 1) * N(k + 1));
+    const double d01 = (y1 - y0) / (x1 - x0), d12 = (y2 - y1) / (x2 - x1),
+                 a = (d12 - d01) / (x2 - x0);
     double fp = x1, yp = y1;
     if (a > 0) {  // Newton form y = y0 + d01 (x - x0) + a (x - x0)(x - x1)
       fp = std::clamp(0.5 * (x0 + x1) - d01 / (2 * a), x0, x2);
@@ -197,7 +224,9 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const
     };
     double f1 = 0, f2 = 0;
     if (!crossing(-1, f1) || !crossing(+1, f2)) {
-      why = "its half-power band is not resolved inside the band (it overlaps a neighbour or the band edge)";
+      why =
+          "its half-power band is not resolved inside the band (it overlaps a neighbour or the "
+          "band edge)";
       return false;
     }
     out.frequency_hz = fp;
@@ -244,20 +273,25 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const
   if (!options.frequencies_hz.empty()) {
     for (double fg : options.frequencies_hz) {
       if (fg < f(lo) || fg > f(hi))
-        throw std::invalid_argument("given modal frequency " + fmt(fg) + " Hz is outside the FRFs' band " + fmt(f(lo)) +
-                                    ".." + fmt(f(hi)) + " Hz");
+        throw std::invalid_argument("given modal frequency " + fmt(fg) +
+                                    " Hz is outside the FRFs' band " + fmt(f(lo)) + ".." +
+                                    fmt(f(hi)) + " Hz");
       Eigen::Index k = lo;
       for (Eigen::Index j = lo; j <= hi; ++j)
         if (std::abs(f(j) - fg) < std::abs(f(k) - fg)) k = j;
       while (true) {  // uphill to the local maximum
-        if (k > lo && N(k - 1) > N(k)) --k;
-        else if (k < hi && N(k + 1) > N(k)) ++k;
-        else break;
+        if (k > lo && N(k - 1) > N(k))
+          --k;
+        else if (k < hi && N(k + 1) > N(k))
+          ++k;
+        else
+          break;
       }
       FrfResonance r;
       std::string why;
       if (!refine(k, r, why))
-        throw std::invalid_argument("given modal frequency " + fmt(fg) + " Hz: no resolvable peak (" + why + ")");
+        throw std::invalid_argument("given modal frequency " + fmt(fg) +
+                                    " Hz: no resolvable peak (" + why + ")");
       r.phase_turn_deg = phase_turn_deg(r);
       result.push_back(r);
     }
@@ -278,20 +312,23 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs, const
       if (turn < options.min_phase_turn_deg) {
         if (rejected)
           rejected->push_back({r.frequency_hz, r.resonance.peak_norm, r.resonance.zeta, turn,
-                               "no pole: the phase turns " + fmt(turn) + " deg across its half-power band " +
-                                   fmt(r.lower_hz) + "-" + fmt(r.upper_hz) + " Hz (a mode turns it 90, at least " +
+                               "no pole: the phase turns " + fmt(turn) +
+                                   " deg across its half-power band " + fmt(r.lower_hz) + "-" +
+                                   fmt(r.upper_hz) + " Hz (a mode turns it 90, at least " +
                                    fmt(options.min_phase_turn_deg) + " required)"});
         continue;
       }
       result.push_back(r);
     }
   }
-  std::sort(result.begin(), result.end(),
-            [](const FrfResonance& a, const FrfResonance& b) { return a.resonance.omega < b.resonance.omega; });
+  std::sort(result.begin(), result.end(), [](const FrfResonance& a, const FrfResonance& b) {
+    return a.resonance.omega < b.resonance.omega;
+  });
   return result;
 }
 
-std::vector<double> response_norm(const control::StateSpace& sys, const std::vector<double>& frequency_hz) {
+std::vector<double> response_norm(const control::StateSpace& sys,
+                                  const std::vector<double>& frequency_hz) {
   const FrequencyResponse g(sys);
   std::vector<double> out;
   out.reserve(frequency_hz.size());
@@ -315,7 +352,8 @@ std::vector<double> log_frequency_grid_hz(const control::StateSpace& sys, int po
       wmax = std::max(wmax, w);
     }
   }
-  if (!(wmax > 0)) throw std::invalid_argument("frequency grid: the model has no non-zero eigenvalue");
+  if (!(wmax > 0))
+    throw std::invalid_argument("frequency grid: the model has no non-zero eigenvalue");
   const double a = std::log10(0.1 * wmin / kTwoPi), b = std::log10(10 * wmax / kTwoPi);
   std::vector<double> out(static_cast<size_t>(points));
   for (int k = 0; k < points; ++k) out[size_t(k)] = std::pow(10.0, a + (b - a) * k / (points - 1));

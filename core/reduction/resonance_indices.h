@@ -75,11 +75,12 @@ struct RejectedPeak {
 };
 
 struct FrfResonance {
-  Resonance resonance;      // ω (rad/s), ζ, Y = peak spectral norm
-  double frequency_hz = 0;  // ω/2π
+  Resonance resonance;                // ω (rad/s), ζ, Y = peak spectral norm
+  double frequency_hz = 0;            // ω/2π
   double lower_hz = 0, upper_hz = 0;  // half-power frequencies
-  int line = 0;             // the grid line of the largest sample
-  double phase_turn_deg = 0;  // across the half-power band (see min_phase_turn_deg); 90 for one mode
+  int line = 0;                       // the grid line of the largest sample
+  double phase_turn_deg =
+      0;  // across the half-power band (see min_phase_turn_deg); 90 for one mode
 };
 
 // The resonances of a measured FRF matrix H(f) (p×m per line): N(f) = ‖H(f)‖₂ (spectral
@@ -102,7 +103,8 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs,
 
 // Frequency-response norm on a grid: σ_max(G(j2πf)) for each f (Hz), of a continuous model.
 // Throws std::invalid_argument for an invalid model or a negative/non-finite frequency.
-std::vector<double> response_norm(const control::StateSpace& sys, const std::vector<double>& frequency_hz);
+std::vector<double> response_norm(const control::StateSpace& sys,
+                                  const std::vector<double>& frequency_hz);
 
 // `points` log-spaced frequencies (Hz) from 0.1·min|λ| to 10·max|λ| of the model's
 // eigenvalues with |λ| > 0 (rad/s → Hz). Throws std::invalid_argument for points < 2 or a

@@ -5,8 +5,6 @@
 // Sas, "Modal Analysis Theory and Testing" (KU Leuven 1997), section 2.2.4. The MIMO H2 is
 // the square form of Bendat and Piersol section 7.3.
 #include "core/signal/frf.h"
-#include "core/detail/check.h"
-#include "core/io/sample_source.h"
 
 #include <algorithm>
 #include <cmath>
@@ -15,6 +13,9 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/check.h"
+#include "core/io/sample_source.h"
 
 namespace modalab::core::signal {
 namespace {
@@ -129,8 +130,8 @@ FrfEstimate estimate(Index channels, const SpectraFn& spectra, double fs, const 
       band.push_back(l);
   if (band.empty())
     throw std::invalid_argument("FRF band " + num(o.min_frequency_hz) + "-" + num(fmax) +
-                                " Hz holds no line of spacing " +
-                                num(w.frequency_resolution_hz) + " Hz (" + label + ")");
+                                " Hz holds no line of spacing " + num(w.frequency_resolution_hz) +
+                                " Hz (" + label + ")");
 
   FrfEstimate e;
   e.estimator = o.estimator;
@@ -326,15 +327,15 @@ std::string run_label(const data::RunSpec& spec) {
 
 // The run-level part of estimate_frf_run: channels by kind, the measured types, the DOFs;
 // `spectra` gives the Welch spectra of the run's channels. Messages name the run.
-FrfEstimate estimate_run(const data::RunSpec& spec, const FrfOptions& options, const SpectraFn& spectra) {
+FrfEstimate estimate_run(const data::RunSpec& spec, const FrfOptions& options,
+                         const SpectraFn& spectra) {
   const std::string label = run_label(spec);
   try {
     const double fs = spec.sample_rate_hz();
     for (const auto& ch : spec.channels)
       if (ch.sample_rate_hz != fs)
         throw std::invalid_argument("channel '" + ch.name + "' has sample rate " +
-                                    num(ch.sample_rate_hz) + " Hz, channel 0 " + num(fs) +
-                                    " Hz");
+                                    num(ch.sample_rate_hz) + " Hz, channel 0 " + num(fs) + " Hz");
     FrfOptions o = options;
     auto is_motion = [](ChannelKind k) {
       return k == ChannelKind::kAcceleration || k == ChannelKind::kVelocity ||
@@ -411,25 +412,28 @@ FrfEstimate estimate_frf_run(const io::TimeHistory& history, const FrfOptions& o
   const auto& spec = history.spec;
   if (history.samples.size() != spec.channels.size())
     throw std::invalid_argument(run_label(spec) + ": " + std::to_string(history.samples.size()) +
-                                " sample vectors for " + std::to_string(spec.channels.size()) + " channels");
+                                " sample vectors for " + std::to_string(spec.channels.size()) +
+                                " channels");
   const SpectraFn spectra = [&](const std::vector<Index>& rows, const std::vector<Index>& cols,
                                 const std::vector<std::optional<WindowOptions>>& windows) {
-    return welch_spectra(ChannelSamples(history.samples), spec.sample_rate_hz(), rows, cols, options.welch, windows);
+    return welch_spectra(ChannelSamples(history.samples), spec.sample_rate_hz(), rows, cols,
+                         options.welch, windows);
   };
   return estimate_run(spec, options, spectra);
 }
 
-FrfEstimate estimate_frf_run(io::SampleSource& source, const FrfOptions& options, uint64_t first, uint64_t count,
-                             const std::function<void(double)>& progress) {
+FrfEstimate estimate_frf_run(io::SampleSource& source, const FrfOptions& options, uint64_t first,
+                             uint64_t count, const std::function<void(double)>& progress) {
   const auto& spec = source.spec();
   if (first > source.sample_count())
-    throw std::invalid_argument(run_label(spec) + ": the FRFs from sample " + std::to_string(first) +
-                                " lie beyond its " + std::to_string(source.sample_count()) + " samples");
+    throw std::invalid_argument(run_label(spec) + ": the FRFs from sample " +
+                                std::to_string(first) + " lie beyond its " +
+                                std::to_string(source.sample_count()) + " samples");
   if (count == 0) count = source.sample_count() - first;
   const SpectraFn spectra = [&](const std::vector<Index>& rows, const std::vector<Index>& cols,
                                 const std::vector<std::optional<WindowOptions>>& windows) {
-    WelchAccumulator accumulator(Index(spec.channels.size()), spec.sample_rate_hz(), rows, cols, options.welch,
-                                 windows);
+    WelchAccumulator accumulator(Index(spec.channels.size()), spec.sample_rate_hz(), rows, cols,
+                                 options.welch, windows);
     accumulator.count_samples_from(Index(first));
     // Only the channels of the pairs are read; the others stay null in the piece.
     std::vector<int> read;

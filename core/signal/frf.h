@@ -125,8 +125,9 @@ FrfEstimate estimate_frf_run(const io::TimeHistory& history, const FrfOptions& o
 // (io::piece_samples); `progress` gets the fraction read. The same result as the
 // TimeHistory overload on the same samples, and the same throws, plus what the source's
 // read() throws.
-FrfEstimate estimate_frf_run(io::SampleSource& source, const FrfOptions& options, uint64_t first = 0,
-                             uint64_t count = 0, const std::function<void(double)>& progress = {});
+FrfEstimate estimate_frf_run(io::SampleSource& source, const FrfOptions& options,
+                             uint64_t first = 0, uint64_t count = 0,
+                             const std::function<void(double)>& progress = {});
 
 // estimate_frf_run(history, options).frf.
 FrfSet estimate_frf(const io::TimeHistory& history, const FrfOptions& options);

@@ -2,13 +2,11 @@
 // currency between core/signal (estimation) and core/modal (pLSCF, LSFD, synthesis of FRFs).
 #pragma once
 
+#include <Eigen/Dense>
 #include <filesystem>
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
-
-#include <nlohmann/json_fwd.hpp>
 
 #include "core/data/dof.h"
 #include "core/io/uff.h"
@@ -46,8 +44,9 @@ struct FrfSet {
 // (output, input) pair must be present exactly once. The FRF type comes from the ordinate
 // specific data type (record 9): 8 displacement → receptance, 11 velocity → mobility,
 // 12 acceleration → accelerance; for 0 (unknown) and 1 (general), as Test.Lab and other
-// exporters write them, from the ordinate's unit label per force ("(1/N)*(m/s²)",
-// "m/s^2/N", "g/N", "(m/s)/N", "m/N"). Values are taken as written (the file's units, SI assumed;
+// exporters write them, from the ordinate's unit label, an SI response per newton
+// ("(1/N)*(m/s²)", "m/s^2/N", "(m/s)/N", "m/N"; other units are refused, since the values
+// are read as SI). Values are taken as written (the file's units, SI assumed;
 // dataset 164 factors are not applied). averages = 0, no coherence.
 // Throws std::invalid_argument naming `file_for_errors` and the dataset (1-based ordinal)
 // when: there is no function type 4; an FRF is real (needs complex ordinates); its

@@ -3,7 +3,6 @@
 // one-sided density scaling as Bendat and Piersol, "Random Data" (4th ed.), Eq. 11.102,
 // and Heinzel et al. (2002), section 9 (S2 normalisation). Real FFT: FFTW3 r2c.
 #include "core/signal/spectra.h"
-#include "core/detail/check.h"
 
 #include <fftw3.h>
 
@@ -16,6 +15,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/check.h"
 
 namespace modalab::core::signal {
 namespace {
@@ -111,12 +112,13 @@ struct WelchAccumulator::State {
   // the pieces already added.
   std::vector<std::vector<float>> pending;
   Eigen::Index pending_first = 0, seen = 0, next = 0;  // next: the next segment's first sample
-  Eigen::Index message_offset = 0;  // added to sample indices in messages
+  Eigen::Index message_offset = 0;                     // added to sample indices in messages
 };
 
 WelchAccumulator::WelchAccumulator(Eigen::Index channels, double sample_rate_hz,
                                    const std::vector<Eigen::Index>& rows,
-                                   const std::vector<Eigen::Index>& cols, const WelchOptions& options,
+                                   const std::vector<Eigen::Index>& cols,
+                                   const WelchOptions& options,
                                    const std::vector<std::optional<WindowOptions>>& channel_windows)
     : state_(std::make_unique<State>()) {
   options.validate();
@@ -131,12 +133,10 @@ WelchAccumulator::WelchAccumulator(Eigen::Index channels, double sample_rate_hz,
     for (Eigen::Index c : *list)
       if (c < 0 || c >= channels)
         throw std::invalid_argument("welch_spectra: channel index " + std::to_string(c) +
-                                    " is not one of the " + std::to_string(channels) +
-                                    " channels");
+                                    " is not one of the " + std::to_string(channels) + " channels");
   if (!channel_windows.empty() && Eigen::Index(channel_windows.size()) != channels)
     throw std::invalid_argument("welch_spectra: " + std::to_string(channel_windows.size()) +
-                                " channel windows for " + std::to_string(channels) +
-                                " channels");
+                                " channel windows for " + std::to_string(channels) + " channels");
   State& s = *state_;
   s.channels = channels;
   s.fs = sample_rate_hz;
@@ -197,8 +197,8 @@ void WelchAccumulator::add(const ChannelSamples& x) {
   State& s = *state_;
   WelchResult& r = s.r;
   if (x.channels() != s.channels)
-    throw std::invalid_argument("welch_spectra: a piece of " + std::to_string(x.channels()) + " channels, " +
-                                std::to_string(s.channels) + " expected");
+    throw std::invalid_argument("welch_spectra: a piece of " + std::to_string(x.channels()) +
+                                " channels, " + std::to_string(s.channels) + " expected");
   const Eigen::Index n = s.n, used = Eigen::Index(r.channels.size()), length = x.samples();
   const Eigen::Index end = s.seen + length;
   // Sample g (counted from the first add) of used channel u: kept from earlier pieces, or in x.
@@ -207,7 +207,8 @@ void WelchAccumulator::add(const ChannelSamples& x) {
                       : x.channel(r.channels[size_t(u)])[g - s.seen];
   };
   Eigen::Map<const Eigen::MatrixXcd, 0, Eigen::OuterStride<>> S(
-      reinterpret_cast<const std::complex<double>*>(s.spectra.get()), s.lines, used, Eigen::OuterStride<>(s.ld));
+      reinterpret_cast<const std::complex<double>*>(s.spectra.get()), s.lines, used,
+      Eigen::OuterStride<>(s.ld));
   for (; s.next + n <= end; s.next += r.step) {
     const Eigen::Index start = s.next;
     for (Eigen::Index u = 0; u < used; ++u) {
@@ -228,8 +229,8 @@ void WelchAccumulator::add(const ChannelSamples& x) {
         for (Eigen::Index k = 0; k < n; ++k)
           if (!std::isfinite(at(u, start + k)))
             throw std::invalid_argument("channel " + std::to_string(r.channels[size_t(u)]) +
-                                        ": sample " + std::to_string(s.message_offset + start + k) + " is " +
-                                        precise(double(at(u, start + k))));
+                                        ": sample " + std::to_string(s.message_offset + start + k) +
+                                        " is " + precise(double(at(u, start + k))));
         throw std::invalid_argument("channel " + std::to_string(r.channels[size_t(u)]) +
                                     ": spectrum of the segment at sample " +
                                     std::to_string(s.message_offset + start) + " is not finite");
@@ -261,8 +262,8 @@ WelchResult WelchAccumulator::result() const {
   r.samples_used = Eigen::Index(r.averages - 1) * r.step + s.n;
   // One-sided density: 2 / (fs S2 K), except the 0 Hz line and (N even) the Nyquist line,
   // which have no negative-frequency twin.
-  Eigen::VectorXd scale = Eigen::VectorXd::Constant(
-      s.lines, 2.0 / (s.fs * r.window.sum_squares * double(r.averages)));
+  Eigen::VectorXd scale =
+      Eigen::VectorXd::Constant(s.lines, 2.0 / (s.fs * r.window.sum_squares * double(r.averages)));
   scale(0) *= 0.5;
   if (s.n % 2 == 0) scale(s.lines - 1) *= 0.5;
   r.cross = scale.asDiagonal() * r.cross;

@@ -107,8 +107,9 @@ class WelchAccumulator {
  public:
   // `channels`: the channel count of every piece; the rest as welch_spectra. Throws what
   // welch_spectra throws for the options, the sample rate, the indices and the windows.
-  WelchAccumulator(Eigen::Index channels, double sample_rate_hz, const std::vector<Eigen::Index>& rows,
-                   const std::vector<Eigen::Index>& cols, const WelchOptions& options,
+  WelchAccumulator(Eigen::Index channels, double sample_rate_hz,
+                   const std::vector<Eigen::Index>& rows, const std::vector<Eigen::Index>& cols,
+                   const WelchOptions& options,
                    const std::vector<std::optional<WindowOptions>>& channel_windows = {});
   ~WelchAccumulator();
   WelchAccumulator(WelchAccumulator&&) noexcept;

@@ -4,13 +4,14 @@
 // section 9; HFT95, appendix C). Exponential window damping: Ewins, "Modal Testing" (2000),
 // section 3.9 (the window adds the decay rate 1/τ to every mode).
 #include "core/signal/window.h"
-#include "core/detail/check.h"
 
 #include <cmath>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/check.h"
 
 namespace modalab::core::signal {
 namespace {

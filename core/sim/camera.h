@@ -40,19 +40,19 @@ using Displacement = std::function<void(double x, double y, double& dx, double& 
 // One frame: every speckle displaced by `field` at its centre (none when empty), integrated
 // over pixels, read noise `noise_counts` RMS, quantised to `bits` and clamped to
 // 0..2^bits - 1 (bits 0: neither noise nor quantisation, the exact values).
-io::Frame render_speckles(const SpeckleImage& image, const Displacement& field, double noise_counts, int bits,
-                          std::mt19937& rng);
+io::Frame render_speckles(const SpeckleImage& image, const Displacement& field, double noise_counts,
+                          int bits, std::mt19937& rng);
 
 struct CantileverCameraOptions {
-  int width = 330, height = 60;   // px; the beam spans x = 15..315, the whole height
+  int width = 330, height = 60;  // px; the beam spans x = 15..315, the whole height
   double frame_rate_hz = 1000;
-  int frames = 1000;              // frame 0 is at rest (the reference)
-  double f1_hz = 23;              // first bending mode; the second is 6.267 × (clamped-free beam)
-  double zeta = 0.01;             // both modes
+  int frames = 1000;   // frame 0 is at rest (the reference)
+  double f1_hz = 23;   // first bending mode; the second is 6.267 × (clamped-free beam)
+  double zeta = 0.01;  // both modes
   double tip1_px = 0.8, tip2_px = 0.25;  // initial tip amplitudes of the two modes
-  double noise_counts = 8;        // read noise, counts RMS of the 12-bit sensor
+  double noise_counts = 8;               // read noise, counts RMS of the 12-bit sensor
   unsigned seed = 19;
-  void validate() const;          // throws std::invalid_argument naming the field
+  void validate() const;  // throws std::invalid_argument naming the field
 };
 
 struct CantileverRecording {
@@ -62,13 +62,14 @@ struct CantileverRecording {
 
 // Renders the cantilever in free decay and writes it as `cih_path` + the .mraw beside it
 // (Photron, 12-bit packed), frame by frame. `progress(fraction)` when given.
-CantileverRecording write_cantilever_recording(const std::string& cih_path, const CantileverCameraOptions& options,
+CantileverRecording write_cantilever_recording(const std::string& cih_path,
+                                               const CantileverCameraOptions& options,
                                                const std::function<void(double)>& progress = {});
 
 // Writes frames as a Photron .cih header and .mraw (8, 12 packed or 16-bit) frame by frame:
 // `next_frame` fills the next frame and returns false after the last. The header records
 // width, height, frame rate (save step 1), the frame count and the bits.
-void write_photron(const std::string& cih_path, int width, int height, double frame_rate_hz, int bits,
-                   const std::function<bool(io::Frame&)>& next_frame);
+void write_photron(const std::string& cih_path, int width, int height, double frame_rate_hz,
+                   int bits, const std::function<bool(io::Frame&)>& next_frame);
 
 }  // namespace modalab::core::sim

@@ -10,11 +10,10 @@
 
 #include <cmath>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <numbers>
 #include <random>
 #include <stdexcept>
-
-#include <nlohmann/json.hpp>
 
 #include "core/modal/uff_modes.h"
 #include "core/synthesis/joint_element.h"
@@ -34,9 +33,7 @@ void check_panel(int panel) {
     throw std::invalid_argument("paddle panel " + std::to_string(panel) + " is not 0..2 (A, B, C)");
 }
 
-double panel_x0(const PaddleOptions& o, int panel) {
-  return panel * (o.panel_length_m + o.gap_m);
-}
+double panel_x0(const PaddleOptions& o, int panel) { return panel * (o.panel_length_m + o.gap_m); }
 
 // 1-D cubic Hermite on an element of length h, local s in [0, 1]: for the 4 functions
 // (value at 0, slope at 0, value at 1, slope at 1) their value, d/dx and d²/dx².
@@ -128,8 +125,8 @@ class PlateAssembly {
     for (int k = 0; k < 16; ++k) {
       if (dofs[k] < 0) continue;
       T(2, dofs[k]) += f.n(k);
-      T(3, dofs[k]) += f.ny(k);   // θx = ∂w/∂y
-      T(4, dofs[k]) -= f.nx(k);   // θy = -∂w/∂x
+      T(3, dofs[k]) += f.ny(k);  // θx = ∂w/∂y
+      T(4, dofs[k]) -= f.nx(k);  // θy = -∂w/∂x
     }
     if (in_plane_[q] >= 0) {
       const int u = in_plane_[q];
@@ -185,8 +182,8 @@ class PlateAssembly {
         const int* d = &dof_map_[q][4 * (j * (nx + 1) + i)];
         if (d[0] < 0) continue;
         R(d[0], 2) = 1, R(d[0], 3) = y, R(d[0], 4) = -(x - xc);  // w
-        R(d[1], 4) = -1;                                        // w_x = -θy
-        R(d[2], 3) = 1;                                         // w_y = θx
+        R(d[1], 4) = -1;                                         // w_x = -θy
+        R(d[2], 3) = 1;                                          // w_y = θx
       }
     if (in_plane_[q] >= 0) {
       const int u = in_plane_[q];
@@ -317,7 +314,8 @@ void PaddleOptions::validate() const {
 }
 
 void MeasureOptions::validate() const {
-  if (!(max_frequency_hz > 0)) throw std::invalid_argument("MeasureOptions: max_frequency_hz must be > 0");
+  if (!(max_frequency_hz > 0))
+    throw std::invalid_argument("MeasureOptions: max_frequency_hz must be > 0");
   if (!(noise >= 0)) throw std::invalid_argument("MeasureOptions: noise must be >= 0");
 }
 
@@ -354,7 +352,8 @@ synthesis::RigidBodyProperties paddle_panel_rigid_body(const PaddleOptions& o, i
   return rb;
 }
 
-std::vector<synthesis::Joint> paddle_hinges(const PaddleOptions& o, const std::vector<int>& panels) {
+std::vector<synthesis::Joint> paddle_hinges(const PaddleOptions& o,
+                                            const std::vector<int>& panels) {
   o.validate();
   check_panels(panels);
   std::vector<synthesis::Joint> joints;
@@ -390,7 +389,7 @@ modal::ModalModel paddle_modes(const PaddleOptions& o, const std::vector<int>& p
   // The measuring DOFs: Z at every grid node of the panels.
   modal::ModalModel mm;
   mm.method = "paddle-fe";
-  MatrixXd W;  // measured DOFs × FE DOFs
+  MatrixXd W;                               // measured DOFs × FE DOFs
   std::vector<std::pair<int, int>> mirror;  // (row, mirrored row)
   {
     std::vector<MatrixXd> rows;
@@ -399,7 +398,8 @@ modal::ModalModel paddle_modes(const PaddleOptions& o, const std::vector<int>& p
       const auto nodes = paddle_measurement_nodes(o, panels[q]);
       for (size_t i = 0; i < nodes.size(); ++i) {
         mm.dofs.push_back({nodes[i].id, 3});
-        rows.push_back(model.point_map(static_cast<int>(q), nodes[i].xyz[0], nodes[i].xyz[1]).row(2));
+        rows.push_back(
+            model.point_map(static_cast<int>(q), nodes[i].xyz[0], nodes[i].xyz[1]).row(2));
         const int ix = static_cast<int>(i) % o.measure_x, iy = static_cast<int>(i) / o.measure_x;
         mirror.emplace_back(offset + static_cast<int>(i),
                             offset + (o.measure_y - 1 - iy) * o.measure_x + ix);
@@ -423,7 +423,8 @@ modal::ModalModel paddle_modes(const PaddleOptions& o, const std::vector<int>& p
     if (peak < 1e-8 * ges.eigenvectors().col(k).cwiseAbs().maxCoeff()) continue;
     VectorXd phi = psi / peak;
     double sym = 0, anti = 0;
-    for (auto [r, m] : mirror) sym += std::pow(phi(r) + phi(m), 2), anti += std::pow(phi(r) - phi(m), 2);
+    for (auto [r, m] : mirror)
+      sym += std::pow(phi(r) + phi(m), 2), anti += std::pow(phi(r) - phi(m), 2);
     if (measure.noise > 0)
       for (Eigen::Index i = 0; i < phi.size(); ++i) phi(i) += measure.noise * gauss(rng);
     modal::Mode mode;
@@ -462,9 +463,9 @@ std::vector<Eigen::Vector3d> paddle_hinge_points(const PaddleOptions& o, int pan
   return points;
 }
 
-synthesis::ResidualFlexibility paddle_residual_flexibility(const PaddleOptions& o, int panel,
-                                                           const std::vector<Eigen::Vector3d>& points,
-                                                           double max_frequency_hz) {
+synthesis::ResidualFlexibility paddle_residual_flexibility(
+    const PaddleOptions& o, int panel, const std::vector<Eigen::Vector3d>& points,
+    double max_frequency_hz) {
   o.validate();
   check_panel(panel);
   if (!(max_frequency_hz > 0))
@@ -522,7 +523,8 @@ Eigen::Matrix<double, 6, 6> paddle_rigid_body_compliance(const PaddleOptions& o,
 
 PaddleReceptance paddle_receptance(const PaddleOptions& o, const std::vector<int>& panels,
                                    const std::vector<Eigen::Vector3d>& points,
-                                   const std::vector<double>& frequencies_hz, double damping_ratio) {
+                                   const std::vector<double>& frequencies_hz,
+                                   double damping_ratio) {
   o.validate();
   check_panels(panels);
   if (!(damping_ratio >= 0 && damping_ratio < 1))
@@ -551,7 +553,8 @@ PaddleReceptance paddle_receptance(const PaddleOptions& o, const std::vector<int
   Eigen::Index nout = 0;
   for (const auto& r : rows) nout += r.rows();
   MatrixXd T(nout, model.size());
-  for (Eigen::Index r = 0, i = 0; i < static_cast<Eigen::Index>(rows.size()); r += rows[i].rows(), ++i)
+  for (Eigen::Index r = 0, i = 0; i < static_cast<Eigen::Index>(rows.size());
+       r += rows[i].rows(), ++i)
     T.middleRows(r, rows[i].rows()) = rows[i];
   Eigen::GeneralizedSelfAdjointEigenSolver<MatrixXd> ges(model.K(), model.M());
   if (ges.info() != Eigen::Success) throw std::runtime_error("paddle eigenproblem failed");
@@ -601,7 +604,10 @@ PaddleCase write_paddle_case(const std::filesystem::path& folder, const PaddleOp
   std::filesystem::create_directories(folder);
   using nlohmann::json;
   auto beam_json = [](const synthesis::BeamProperties& b, double f) {
-    return json{{"EA", b.EA * f}, {"EIy", b.EIy * f}, {"EIz", b.EIz * f}, {"GJ", b.GJ * f},
+    return json{{"EA", b.EA * f},
+                {"EIy", b.EIy * f},
+                {"EIz", b.EIz * f},
+                {"GJ", b.GJ * f},
                 {"y_axis", {b.y_axis.x(), b.y_axis.y(), b.y_axis.z()}}};
   };
   json components = json::array();
@@ -660,10 +666,12 @@ PaddleCase write_paddle_case(const std::filesystem::path& folder, const PaddleOp
     json js = json::array();
     for (const auto& j : paddle_hinges(o, panels))
       js.push_back({{"name", j.name},
-                    {"a", {{"component", j.a.component},
-                           {"point", {j.a.point.x(), j.a.point.y(), j.a.point.z()}}}},
-                    {"b", {{"component", j.b.component},
-                           {"point", {j.b.point.x(), j.b.point.y(), j.b.point.z()}}}},
+                    {"a",
+                     {{"component", j.a.component},
+                      {"point", {j.a.point.x(), j.a.point.y(), j.a.point.z()}}}},
+                    {"b",
+                     {{"component", j.b.component},
+                      {"point", {j.b.point.x(), j.b.point.y(), j.b.point.z()}}}},
                     {"beam", beam_json(*j.beam, factor)}});
     return js;
   };
@@ -673,8 +681,9 @@ PaddleCase write_paddle_case(const std::filesystem::path& folder, const PaddleOp
       all_nodes.push_back(n);
       if (p < 2) ab_nodes.push_back(n);
     }
-  io::write_uff(folder / "complete_structure_modes.uff",
-                modal::uff_from_modal_model(paddle_modes(o, {0, 1, 2}, co.structure_test), all_nodes));
+  io::write_uff(
+      folder / "complete_structure_modes.uff",
+      modal::uff_from_modal_model(paddle_modes(o, {0, 1, 2}, co.structure_test), all_nodes));
   io::write_uff(folder / "ab_test_modes.uff",
                 modal::uff_from_modal_model(paddle_modes(o, {0, 1}, co.structure_test), ab_nodes));
   PaddleCase out{folder / "spec.json", folder / "spec_ab.json", folder / "spec_ab_identify.json"};
@@ -692,7 +701,8 @@ PaddleCase write_paddle_case(const std::filesystem::path& folder, const PaddleOp
   write_json(out.spec_ab, spec_ab);
   json identify = spec_ab;
   for (json& j : identify["joints"]) j["beam"]["EIy"] = 2 * j["beam"]["EIy"].get<double>();
-  identify["identify"] = json::array({{{"joints", {"J1", "J2"}}, {"quantity", "EIy"}, {"label", "hinge EIy"}}});
+  identify["identify"] =
+      json::array({{{"joints", {"J1", "J2"}}, {"quantity", "EIy"}, {"label", "hinge EIy"}}});
   write_json(out.spec_ab_identify, identify);
   return out;
 }

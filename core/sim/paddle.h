@@ -30,8 +30,8 @@ struct PaddleOptions {
   double youngs_modulus_pa = 70e9;
   double poisson_ratio = 0.3;
   double density_kg_m3 = 250;
-  int elements_x = 8, elements_y = 6;  // plate elements per panel
-  int measure_x = 7, measure_y = 5;    // measuring grid per panel, edges included
+  int elements_x = 8, elements_y = 6;          // plate elements per panel
+  int measure_x = 7, measure_y = 5;            // measuring grid per panel, edges included
   std::array<double, 2> hinge_y_m{-0.3, 0.3};  // hinge positions across the width
   // Every hinge: a 150 mm beam; bending stiffness out of the plane (EIy, local y = global
   // Y) sets the low hinge modes near 1 Hz as in the note's Table 2.
@@ -103,9 +103,9 @@ std::vector<Eigen::Vector3d> paddle_hinge_points(const PaddleOptions& options, i
 // attachment the ground truth uses), global [ux uy uz rx ry rz]; in-plane and drilling
 // rows are zero (panels are rigid in their plane). Source "fe". Throws
 // std::invalid_argument for bad options, panel, a point off the panel or a limit <= 0.
-synthesis::ResidualFlexibility paddle_residual_flexibility(const PaddleOptions& options, int panel,
-                                                           const std::vector<Eigen::Vector3d>& points,
-                                                           double max_frequency_hz);
+synthesis::ResidualFlexibility paddle_residual_flexibility(
+    const PaddleOptions& options, int panel, const std::vector<Eigen::Vector3d>& points,
+    double max_frequency_hz);
 
 // The static compliance of panel `loaded`'s centre of mass in the assembly of `panels`
 // (which must include A, panel 0, so it is constrained): centre motion [t (m); θ (rad)]
@@ -134,7 +134,7 @@ PaddleReceptance paddle_receptance(const PaddleOptions& options, const std::vect
                                    const std::vector<double>& frequencies_hz, double damping_ratio);
 
 struct PaddleCaseOptions {
-  MeasureOptions component_test;            // each panel's own test
+  MeasureOptions component_test;             // each panel's own test
   MeasureOptions structure_test{100, 0, 2};  // the complete-structure and two-panel tests
   // Factor on the hinges' stiffness written into spec_ab.json (1: the true values); a
   // factor ≠ 1 leaves something for joint identification to find.
@@ -156,8 +156,9 @@ struct PaddleCase {
 // Writes a complete demo case into `folder` (created): {A,B,C}_geometry.uff (nodes 15 and
 // an outline 82), {A,B,C}_modes.uff (nodes and modes 55), complete_structure_modes.uff,
 // ab_test_modes.uff, spec.json, spec_ab.json and spec_ab_identify.json (CONTRACT.md
-// synthesis spec, relative paths; "identify" is docs/formats.md's extension). Throws std::invalid_argument for bad options, io::UffError or
-// std::runtime_error when a file cannot be written.
+// synthesis spec, relative paths; "identify" is docs/formats.md's extension). Throws
+// std::invalid_argument for bad options, io::UffError or std::runtime_error when a file cannot be
+// written.
 PaddleCase write_paddle_case(const std::filesystem::path& folder, const PaddleOptions& options = {},
                              const PaddleCaseOptions& case_options = {});
 

@@ -42,7 +42,8 @@ class StateSpaceRig : public Rig {
     for (uint32_t i = 0; i < samples; ++i) {
       step(y_);
       for (size_t c = 0; c < p; ++c) {
-        double v = y_(Eigen::Index(c)) + (noise_std_[c] > 0 ? noise_std_[c] * noise_gauss_(noise_rng_) : 0);
+        double v = y_(Eigen::Index(c)) +
+                   (noise_std_[c] > 0 ? noise_std_[c] * noise_gauss_(noise_rng_) : 0);
         out[c * samples + i] = float(quantise(c, v));
       }
     }
@@ -332,7 +333,13 @@ std::unique_ptr<Rig> traction_drive_rig(const control::TractionDriveParameters& 
   spec.rig = "traction-drive";
   spec.component = "traction-drive joint";
   spec.test_kind = "servo";
-  struct Def { const char* name; ChannelKind kind; int node; int dir; const char* unit; };
+  struct Def {
+    const char* name;
+    ChannelKind kind;
+    int node;
+    int dir;
+    const char* unit;
+  };
   const Def defs[] = {
       {"Tm1 motor torque", ChannelKind::kTorque, 1, 4, "N*m"},
       {"Tm2 motor torque", ChannelKind::kTorque, 2, 4, "N*m"},
@@ -364,16 +371,19 @@ std::unique_ptr<Rig> traction_drive_rig(const control::TractionDriveParameters& 
 
 void RigOptions::validate() const {
   if (!(sample_rate_hz > 0) || !std::isfinite(sample_rate_hz))
-    throw std::invalid_argument("rig: sample rate must be positive, is " + detail::precise(sample_rate_hz));
+    throw std::invalid_argument("rig: sample rate must be positive, is " +
+                                detail::precise(sample_rate_hz));
   if (!(noise_percent >= 0) || noise_percent > 1000)
-    throw std::invalid_argument("rig: noise must be 0..1000 %, is " + std::to_string(noise_percent));
+    throw std::invalid_argument("rig: noise must be 0..1000 %, is " +
+                                std::to_string(noise_percent));
 }
 
 void LumpedStructure::validate() const {
   const auto n = M.rows();
   if (n == 0 || M.cols() != n || K.rows() != n || K.cols() != n || C.rows() != n || C.cols() != n)
     throw std::invalid_argument("lumped structure: M, C and K must be square and of one size");
-  if ((M - M.transpose()).norm() > 1e-12 * M.norm() || (K - K.transpose()).norm() > 1e-12 * K.norm() ||
+  if ((M - M.transpose()).norm() > 1e-12 * M.norm() ||
+      (K - K.transpose()).norm() > 1e-12 * K.norm() ||
       (C - C.transpose()).norm() > 1e-12 * (C.norm() + 1))
     throw std::invalid_argument("lumped structure: M, C and K must be symmetric");
   if (Eigen::LLT<Eigen::MatrixXd>(M).info() != Eigen::Success)
@@ -439,8 +449,8 @@ std::unique_ptr<Rig> make_rig(const std::string& rig, const RigOptions& o) {
   o.validate();
   if (rig == "lumped3" || rig == "lumped5" || rig == "impact3" || rig == "decay3") {
     LumpedStructure s = lumped_chain(rig == "lumped5" ? 5 : 3, rig == "impact3"  ? "impact"
-                                                        : rig == "decay3" ? "free_decay"
-                                                                          : "random");
+                                                               : rig == "decay3" ? "free_decay"
+                                                                                 : "random");
     return std::make_unique<LumpedRig>(lumped_spec(rig, s, o.sample_rate_hz), s, o);
   }
   if (rig == "traction-drive") return traction_drive_rig({}, o, 0.01, 4096);
@@ -471,8 +481,10 @@ std::unique_ptr<Rig> make_rig(const std::string& rig, const RigOptions& o) {
     s.impact_width_s = j.value("impact_width_s", 0.002);
     s.impact_period_s = j.value("impact_period_s", 2.0);
     s.direction = data::direction_from_string(j.value("direction", "+Z"));
-    if (j.contains("nodes")) s.nodes = j["nodes"].get<std::vector<int32_t>>();
-    else for (Eigen::Index i = 0; i < s.M.rows(); ++i) s.nodes.push_back(int32_t(i + 1));
+    if (j.contains("nodes"))
+      s.nodes = j["nodes"].get<std::vector<int32_t>>();
+    else
+      for (Eigen::Index i = 0; i < s.M.rows(); ++i) s.nodes.push_back(int32_t(i + 1));
     try {
       s.validate();
     } catch (const std::invalid_argument& e) {
@@ -484,13 +496,30 @@ std::unique_ptr<Rig> make_rig(const std::string& rig, const RigOptions& o) {
   if (type == "traction-drive") {
     control::TractionDriveParameters p;
     const json q = j.value("parameters", json::object());
-    auto get = [&](const char* k, double& v) { if (q.contains(k)) v = q[k].get<double>(); };
-    get("J1", p.J1); get("J2", p.J2); get("J3", p.J3); get("J4", p.J4); get("J51", p.J51);
-    get("J52", p.J52); get("J6", p.J6); get("Jc", p.Jc); get("b1", p.b1); get("b2", p.b2);
-    get("b3", p.b3); get("b4", p.b4); get("b51", p.b51); get("b52", p.b52); get("b6", p.b6);
-    get("nR", p.nR); get("n1", p.n1); get("K", p.K);
+    auto get = [&](const char* k, double& v) {
+      if (q.contains(k)) v = q[k].get<double>();
+    };
+    get("J1", p.J1);
+    get("J2", p.J2);
+    get("J3", p.J3);
+    get("J4", p.J4);
+    get("J51", p.J51);
+    get("J52", p.J52);
+    get("J6", p.J6);
+    get("Jc", p.Jc);
+    get("b1", p.b1);
+    get("b2", p.b2);
+    get("b3", p.b3);
+    get("b4", p.b4);
+    get("b51", p.b51);
+    get("b52", p.b52);
+    get("b6", p.b6);
+    get("nR", p.nR);
+    get("n1", p.n1);
+    get("K", p.K);
     try {
-      return traction_drive_rig(p, o, j.value("torque_rms", 0.01), j.value("counts_per_rev", 4096u));
+      return traction_drive_rig(p, o, j.value("torque_rms", 0.01),
+                                j.value("counts_per_rev", 4096u));
     } catch (const std::invalid_argument& e) {
       fail(where, e.what());
     }

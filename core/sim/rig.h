@@ -48,15 +48,15 @@ io::TimeHistory record_time_history(Rig& rig, double seconds);
 // The lumped N-DOF structure behind the "lumped*" rigs: M q'' + C q' + K q = F_sel f,
 // outputs the accelerations of every DOF (m/s²) then the force (N).
 struct LumpedStructure {
-  Eigen::MatrixXd M, C, K;   // kg, N·s/m, N/m; symmetric, M positive definite
+  Eigen::MatrixXd M, C, K;  // kg, N·s/m, N/m; symmetric, M positive definite
   int force_dof = 0;
   std::vector<int32_t> nodes;  // node id per DOF (default 1..N)
   int32_t direction = 3;       // +Z
   // "random" (white, held per sample) | "impact" (half-sine hits) | "free_decay" (held in
   // the static deflection of impact_peak at force_dof, released at 0.1 s)
   std::string excitation = "random";
-  double force_rms = 1;        // N, random excitation
-  double impact_peak = 100;    // N, half-sine peak; the holding force of a free decay
+  double force_rms = 1;      // N, random excitation
+  double impact_peak = 100;  // N, half-sine peak; the holding force of a free decay
   double impact_width_s = 0.002;
   double impact_period_s = 2;  // one hit every period, the first at 0.1 s
 

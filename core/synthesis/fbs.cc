@@ -27,7 +27,8 @@ FbsInterface joint_interface(const std::vector<Joint>& joints,
     const Matrix12d K = joint_stiffness(jt);
     const Eigen::Matrix<double, 6, 6> Kbb = K.bottomRightCorner<6, 6>();
     const Eigen::Matrix<double, 6, 6> T = rigid_transfer(jt.a.point, jt.b.point);
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(0.5 * (Kbb + Kbb.transpose()));
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(0.5 *
+                                                                        (Kbb + Kbb.transpose()));
     const double kmax = es.eigenvalues().cwiseAbs().maxCoeff();
     for (int k = 0; k < 6; ++k) {
       const double kk = es.eigenvalues()(k);
@@ -66,7 +67,8 @@ Eigen::MatrixXcd lm_fbs(const Eigen::MatrixXcd& Y, const FbsInterface& c, double
   const Eigen::MatrixXcd Bc = c.B.cast<std::complex<double>>();
   const Eigen::MatrixXcd YBt = Y * Bc.transpose();
   Eigen::MatrixXcd S = Bc * YBt;
-  S.diagonal() += c.flexibility.cast<std::complex<double>>() / std::complex<double>(1, joint_loss_factor);
+  S.diagonal() +=
+      c.flexibility.cast<std::complex<double>>() / std::complex<double>(1, joint_loss_factor);
   const Eigen::PartialPivLU<Eigen::MatrixXcd> lu(S);
   if (condition) *condition = 1.0 / lu.rcond();
   return Y - YBt * lu.solve(Bc * Y);
@@ -167,7 +169,7 @@ FbsResult fbs_synthesize(const std::vector<Component>& components, const std::ve
     }
     const Eigen::MatrixXcd hright = h.asDiagonal() * right;
     const Eigen::MatrixXcd out = Po * hright;  // [Y_oJ Bᵀ | Y_oi]
-    if (BP.rows() == 0) {  // nothing coupled
+    if (BP.rows() == 0) {                      // nothing coupled
       indicator.push_back(std::max(out.squaredNorm(), 1e-300));
       r.receptance.push_back(out);
       continue;
@@ -177,7 +179,8 @@ FbsResult fbs_synthesize(const std::vector<Component>& components, const std::ve
     S.diagonal() += itf.flexibility.cast<std::complex<double>>() / joint_factor;
     const Eigen::PartialPivLU<Eigen::MatrixXcd> lu(S);
     r.max_condition = std::max(r.max_condition, 1.0 / lu.rcond());
-    Eigen::MatrixXcd Yc = out.rightCols(ni) - out.leftCols(BP.rows()) * lu.solve(left.rightCols(ni));
+    Eigen::MatrixXcd Yc =
+        out.rightCols(ni) - out.leftCols(BP.rows()) * lu.solve(left.rightCols(ni));
     indicator.push_back(std::max(Yc.squaredNorm(), 1e-300));
     r.receptance.push_back(std::move(Yc));
   }

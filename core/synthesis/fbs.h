@@ -8,11 +8,10 @@
 // couplings of the same data can be compared (docs/synthesis.md "LM-FBS").
 #pragma once
 
+#include <Eigen/Dense>
 #include <array>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "core/synthesis/synthesis.h"
 

@@ -3,11 +3,11 @@
 // deformation) and coincident-point springs, for the joints of journal note 1.
 #include "core/synthesis/joint_element.h"
 
-#include "core/detail/format.h"
-
 #include <cmath>
 #include <stdexcept>
 #include <string>
+
+#include "core/detail/format.h"
 
 namespace modalab::core::synthesis {
 namespace {

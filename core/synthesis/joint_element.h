@@ -4,10 +4,9 @@
 // end b (12 DOFs); translations in m, rotations in rad.
 #pragma once
 
+#include <Eigen/Dense>
 #include <array>
 #include <string>
-
-#include <Eigen/Dense>
 
 namespace modalab::core::synthesis {
 

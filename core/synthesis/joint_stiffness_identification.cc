@@ -127,7 +127,8 @@ void IdentificationOptions::validate() const {
   }
   if (!(frequency_sigma > 0) || !(mac_sigma > 0))
     throw std::invalid_argument("IdentificationOptions: sigmas must be > 0");
-  if (!(max_factor > 1)) throw std::invalid_argument("IdentificationOptions: max_factor must be > 1");
+  if (!(max_factor > 1))
+    throw std::invalid_argument("IdentificationOptions: max_factor must be > 1");
   if (max_iterations < 1) throw std::invalid_argument("IdentificationOptions: max_iterations < 1");
   if (!(min_pair_mac >= 0 && min_pair_mac <= 1))
     throw std::invalid_argument("IdentificationOptions: min_pair_mac must be in 0..1");
@@ -159,8 +160,8 @@ IdentificationResult identify_joint_stiffness(const std::vector<Component>& comp
         throw std::invalid_argument("identify_joint_stiffness: parameter " + p.quantity +
                                     " names unknown joint " + name);
       const Joint& j = joints[it->second];
-      const bool ok = j.beam ? kBeamQuantities.count(p.quantity) > 0
-                             : kSpringQuantities.count(p.quantity) > 0;
+      const bool ok =
+          j.beam ? kBeamQuantities.count(p.quantity) > 0 : kSpringQuantities.count(p.quantity) > 0;
       if (!ok)
         throw std::invalid_argument("joint " + name + ": has no " + p.quantity + " (it is a " +
                                     (j.beam ? "beam" : "spring") + " joint)");
@@ -191,10 +192,10 @@ IdentificationResult identify_joint_stiffness(const std::vector<Component>& comp
     ev.pairs = pairs_from(out.initial_comparison, options.max_test_modes, ev.test_hz);
   }
   if (static_cast<int>(ev.pairs.size()) < n)
-    throw std::invalid_argument("identify_joint_stiffness: " + std::to_string(ev.pairs.size()) +
-                                " test modes pair with the synthesis (MAC >= " +
-                                std::to_string(options.min_pair_mac) + "), fewer than the " +
-                                std::to_string(n) + " parameters");
+    throw std::invalid_argument(
+        "identify_joint_stiffness: " + std::to_string(ev.pairs.size()) +
+        " test modes pair with the synthesis (MAC >= " + std::to_string(options.min_pair_mac) +
+        "), fewer than the " + std::to_string(n) + " parameters");
 
   for (int round = 0;; ++round) {
     ceres::Problem problem;
@@ -233,11 +234,12 @@ IdentificationResult identify_joint_stiffness(const std::vector<Component>& comp
     out.jacobian_condition = sv(n - 1) > 0 ? sv(0) / sv(n - 1) : INFINITY;
     Eigen::MatrixXd cov_prior = Eigen::MatrixXd::Constant(n, n, INFINITY);
     if (sv(n - 1) > 1e-12 * sv(0))
-      cov_prior = svd.matrixV() * sv.cwiseAbs2().cwiseInverse().asDiagonal() *
-                  svd.matrixV().transpose();
+      cov_prior =
+          svd.matrixV() * sv.cwiseAbs2().cwiseInverse().asDiagonal() * svd.matrixV().transpose();
     else
-      out.warnings.push_back("the test does not determine every parameter (Jacobian rank "
-                             "deficient); uncertainties are infinite");
+      out.warnings.push_back(
+          "the test does not determine every parameter (Jacobian rank "
+          "deficient); uncertainties are infinite");
     const int m = crs.num_rows;
     const double s2 = m > n ? 2 * cost_value / (m - n) : 0.0;
     out.correlation = Eigen::MatrixXd::Zero(n, n);

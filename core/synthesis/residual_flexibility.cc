@@ -30,8 +30,8 @@ void validate_residual_flexibility(const ResidualFlexibility& r, const std::stri
   const Eigen::Index n = 6 * static_cast<Eigen::Index>(r.points.size());
   if (r.matrix.rows() != n || r.matrix.cols() != n)
     throw std::invalid_argument(what + ": matrix is " + std::to_string(r.matrix.rows()) + " × " +
-                                std::to_string(r.matrix.cols()) + ", " + std::to_string(n) +
-                                " × " + std::to_string(n) + " expected (6 DOFs per point, " +
+                                std::to_string(r.matrix.cols()) + ", " + std::to_string(n) + " × " +
+                                std::to_string(n) + " expected (6 DOFs per point, " +
                                 std::to_string(r.points.size()) + " points)");
   if (!r.matrix.allFinite()) throw std::invalid_argument(what + ": matrix is not finite");
   const double scale = r.matrix.cwiseAbs().maxCoeff();
@@ -80,7 +80,8 @@ ResidualFlexibility residual_flexibility_from_upper_residual(
   options.validate();
   const std::string what = who + ": upper residual";
   if (fit.upper_residual.size() == 0)
-    throw std::invalid_argument(what + ": the modes carry no upper residual (an FRF fit "
+    throw std::invalid_argument(what +
+                                ": the modes carry no upper residual (an FRF fit "
                                 "with upper residuals is needed)");
   if (fit.upper_residual.rows() != static_cast<Eigen::Index>(fit.dofs.size()) ||
       fit.upper_residual.cols() != static_cast<Eigen::Index>(fit.references.size()))
@@ -106,7 +107,8 @@ ResidualFlexibility residual_flexibility_from_upper_residual(
     xyz.push_back(it->second);
   }
   if (rows.empty())
-    throw std::invalid_argument(what + ": no translational response DOF with a node in the geometry");
+    throw std::invalid_argument(what +
+                                ": no translational response DOF with a node in the geometry");
   const Eigen::Vector3d n_axis = Eigen::Vector3d::Unit(axis - 1);
   const int n = static_cast<int>(rows.size());
   // The reference column of each measured response DOF (-1: not a reference) and its sign.
@@ -140,26 +142,33 @@ ResidualFlexibility residual_flexibility_from_upper_residual(
         if (ref[i] >= 0 && dist <= best) best = dist, node_of[k] = i;
       }
       if (node_of[k] < 0)
-        throw std::invalid_argument(what + ": no driving point (response and reference along the "
-                                    "measured axis) within " + fmt(options.max_node_distance_m) +
-                                    " m of point " + fmt(points[k]));
+        throw std::invalid_argument(what +
+                                    ": no driving point (response and reference along the "
+                                    "measured axis) within " +
+                                    fmt(options.max_node_distance_m) + " m of point " +
+                                    fmt(points[k]));
     }
     int missing = 0;
     Eigen::MatrixXd w(p, p);
     for (Eigen::Index a = 0; a < p; ++a)
       for (Eigen::Index b = 0; b < p; ++b) {
         const auto ab = U(node_of[a], node_of[b]), ba = U(node_of[b], node_of[a]);
-        if (ab && ba) w(a, b) = 0.5 * (*ab + *ba);
-        else if (ab) w(a, b) = *ab;
-        else if (ba) w(a, b) = *ba;
-        else w(a, b) = 0, ++missing;
+        if (ab && ba)
+          w(a, b) = 0.5 * (*ab + *ba);
+        else if (ab)
+          w(a, b) = *ab;
+        else if (ba)
+          w(a, b) = *ba;
+        else
+          w(a, b) = 0, ++missing;
       }
     const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(w, Eigen::EigenvaluesOnly);
     if (es.eigenvalues().minCoeff() < -1e-9 * es.eigenvalues().cwiseAbs().maxCoeff()) {
       const Eigen::VectorXd diag = w.diagonal();
       w = diag.asDiagonal();
       if (warnings)
-        warnings->push_back(what + ": the cross terms between joint points do not form a positive "
+        warnings->push_back(what +
+                            ": the cross terms between joint points do not form a positive "
                             "semi-definite matrix (noise?); only driving-point values are used");
     } else if (missing > 0 && warnings) {
       warnings->push_back(what + ": " + std::to_string(missing / 2) +
@@ -177,7 +186,8 @@ ResidualFlexibility residual_flexibility_from_upper_residual(
   Eigen::MatrixXd Usq(n, n);
   for (int i = 0; i < n; ++i) {
     if (ref[i] < 0)
-      throw std::invalid_argument(what + ": rotations from the surface need the residual at every "
+      throw std::invalid_argument(what +
+                                  ": rotations from the surface need the residual at every "
                                   "measured DOF as a reference; node " +
                                   std::to_string(fit.dofs[rows[i]].node) + " is not one");
     for (int j = 0; j < n; ++j) Usq(i, j) = *U(i, j);
@@ -197,7 +207,8 @@ ResidualFlexibility residual_flexibility_from_upper_residual(
   }
   Eigen::MatrixXd A(6 * p, n);  // global [u; θ] at each point from values at the nodes
   for (Eigen::Index k = 0; k < p; ++k) {
-    const Eigen::Matrix<double, 3, Eigen::Dynamic> E = surface.evaluation_operator(plane.local(points[k]));
+    const Eigen::Matrix<double, 3, Eigen::Dynamic> E =
+        surface.evaluation_operator(plane.local(points[k]));
     const double h = plane.height(points[k]);
     for (int i = 0; i < n; ++i) {
       const Eigen::Vector3d theta = plane.e1 * E(2, i) - plane.e2 * E(1, i);

@@ -5,11 +5,10 @@
 // assembly (in series with the joints) is synthesis.h's; docs/synthesis.md derives it.
 #pragma once
 
+#include <Eigen/Dense>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "core/modal/modal_model.h"
 

@@ -18,7 +18,8 @@ void RigidBodyProperties::validate(const std::string& who) const {
     throw std::invalid_argument(who + ": rigid_body inertia is not symmetric");
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(inertia_kg_m2);
   if (!(es.eigenvalues()(0) > 0))
-    throw std::invalid_argument(who + ": rigid_body inertia is not positive definite "
+    throw std::invalid_argument(who +
+                                ": rigid_body inertia is not positive definite "
                                 "(smallest principal moment " +
                                 std::to_string(es.eigenvalues()(0)) + " kg·m²)");
   bool any = false;

@@ -2,17 +2,16 @@
 // note 1: "for components B and C ... theoretically obtained rigid modes are used").
 #pragma once
 
+#include <Eigen/Dense>
 #include <array>
 #include <string>
-
-#include <Eigen/Dense>
 
 namespace modalab::core::synthesis {
 
 struct RigidBodyProperties {
   double mass_kg = 0;
-  Eigen::Vector3d center_m = Eigen::Vector3d::Zero();          // centre of mass, global
-  Eigen::Matrix3d inertia_kg_m2 = Eigen::Matrix3d::Zero();     // about the centre, global axes
+  Eigen::Vector3d center_m = Eigen::Vector3d::Zero();       // centre of mass, global
+  Eigen::Matrix3d inertia_kg_m2 = Eigen::Matrix3d::Zero();  // about the centre, global axes
   // Which rigid motions the component has: tx ty tz rx ry rz (global axes through the
   // centre). All six for a free body; fewer when it is partly constrained or when only
   // the motions the test sees are wanted (the note's three out-of-plane modes).

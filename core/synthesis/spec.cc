@@ -30,7 +30,8 @@ Eigen::Vector3d vec3(const json& j, const char* key, const std::string& where,
                      const std::string& who) {
   if (!j.contains(key)) bad(where, who, std::string("missing \"") + key + "\"");
   const json& v = j[key];
-  if (!v.is_array() || v.size() != 3) bad(where, who, std::string("\"") + key + "\" is not [x, y, z]");
+  if (!v.is_array() || v.size() != 3)
+    bad(where, who, std::string("\"") + key + "\" is not [x, y, z]");
   Eigen::Vector3d out;
   for (int i = 0; i < 3; ++i) {
     if (!v[i].is_number()) bad(where, who, std::string("\"") + key + "\" holds a non-number");
@@ -56,7 +57,8 @@ io::UffFile read_for(const std::filesystem::path& file, const std::string& where
 // "residual_flexibility": {"points": [[x, y, z], ...], and "matrix": 6p × 6p rows, or
 // "blocks": one 6 × 6 per point (no coupling between points)}. Content checks (symmetry,
 // semi-definiteness) are validate_residual_flexibility's, here with the spec's name.
-ResidualFlexibility parse_residual(const json& j, const std::string& where, const std::string& who) {
+ResidualFlexibility parse_residual(const json& j, const std::string& where,
+                                   const std::string& who) {
   const std::string what = who + " residual_flexibility";
   if (!j.is_object()) bad(where, who, "\"residual_flexibility\" is not an object");
   if (!j.contains("points") || !j["points"].is_array() || j["points"].empty())
@@ -75,14 +77,16 @@ ResidualFlexibility parse_residual(const json& j, const std::string& where, cons
   const Eigen::Index n = 6 * static_cast<Eigen::Index>(r.points.size());
   auto square = [&](const json& m, Eigen::Index size, const std::string& name) {
     if (!m.is_array() || static_cast<Eigen::Index>(m.size()) != size)
-      bad(where, what, name + " is not " + std::to_string(size) + " rows (6 DOFs per point, " +
-                           std::to_string(r.points.size()) + " points)");
+      bad(where, what,
+          name + " is not " + std::to_string(size) + " rows (6 DOFs per point, " +
+              std::to_string(r.points.size()) + " points)");
     Eigen::MatrixXd out(size, size);
     for (Eigen::Index i = 0; i < size; ++i) {
       const json& row = m[static_cast<size_t>(i)];
       if (!row.is_array() || static_cast<Eigen::Index>(row.size()) != size)
-        bad(where, what, name + " row " + std::to_string(i + 1) + " does not hold " +
-                             std::to_string(size) + " numbers");
+        bad(where, what,
+            name + " row " + std::to_string(i + 1) + " does not hold " + std::to_string(size) +
+                " numbers");
       for (Eigen::Index k = 0; k < size; ++k) {
         if (!row[static_cast<size_t>(k)].is_number())
           bad(where, what, name + " holds a non-number (row " + std::to_string(i + 1) + ")");
@@ -92,7 +96,8 @@ ResidualFlexibility parse_residual(const json& j, const std::string& where, cons
     return out;
   };
   if (j.contains("matrix") == j.contains("blocks"))
-    bad(where, what, "give exactly one of \"matrix\" (6p × 6p) and \"blocks\" (one 6 × 6 per point)");
+    bad(where, what,
+        "give exactly one of \"matrix\" (6p × 6p) and \"blocks\" (one 6 × 6 per point)");
   if (j.contains("matrix")) {
     r.matrix = square(j["matrix"], n, "\"matrix\"");
   } else {
@@ -115,11 +120,13 @@ ResidualFlexibility parse_residual(const json& j, const std::string& where, cons
 }  // namespace
 
 SynthesisSpec parse_synthesis_spec(const std::string& json_text,
-                                   const std::filesystem::path& base_dir, const std::string& where) {
+                                   const std::filesystem::path& base_dir,
+                                   const std::string& where) {
   json root;
   try {
     root = json::parse(json_text);
-  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number beyond double (fuzz finding)
+  } catch (const json::exception&
+               e) {  // parse_error, and out_of_range for a number beyond double (fuzz finding)
     throw std::invalid_argument(where + ": not JSON: " + e.what());
   }
   if (!root.is_object()) throw std::invalid_argument(where + ": the spec is not a JSON object");
@@ -136,7 +143,8 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
     Component c;
     c.name = jc["name"].get<std::string>();
     who = "component " + c.name;
-    if (jc.contains("boundary") && !jc["boundary"].is_string()) bad(where, who, "\"boundary\" must be \"free\" or \"constrained\"");
+    if (jc.contains("boundary") && !jc["boundary"].is_string())
+      bad(where, who, "\"boundary\" must be \"free\" or \"constrained\"");
     const std::string boundary = jc.value("boundary", std::string("constrained"));
     if (boundary == "free")
       c.boundary = Boundary::kFree;
@@ -149,8 +157,9 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
         bad(where, who, "\"polynomial_order\" is not an integer");
       c.polynomial_order = jc["polynomial_order"].get<int>();
       if (c.polynomial_order < 1 || c.polynomial_order > 6)
-        bad(where, who, "\"polynomial_order\" " + std::to_string(c.polynomial_order) +
-                            " is not 1..6 (the note uses up to 4)");
+        bad(where, who,
+            "\"polynomial_order\" " + std::to_string(c.polynomial_order) +
+                " is not 1..6 (the note uses up to 4)");
     }
     if (jc.contains("rigid_body")) {
       const json& rb = jc["rigid_body"];
@@ -176,8 +185,9 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
           int k = -1;
           for (int i = 0; i < 6; ++i)
             if (m.is_string() && m.get<std::string>() == names[i]) k = i;
-          if (k < 0) bad(where, who, "rigid_body \"motions\" holds " + m.dump() +
-                                         ", not one of tx ty tz rx ry rz");
+          if (k < 0)
+            bad(where, who,
+                "rigid_body \"motions\" holds " + m.dump() + ", not one of tx ty tz rx ry rz");
           p.motions[k] = true;
         }
       }
@@ -190,8 +200,10 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
     } else if (c.boundary == Boundary::kFree) {
       bad(where, who, "is free but has no \"rigid_body\" (mass, center, inertia)");
     }
-    if (jc.contains("residual_flexibility")) c.residual_flexibility = parse_residual(jc["residual_flexibility"], where, who);
-    if (!jc.contains("modes") || !jc["modes"].is_string()) bad(where, who, "missing \"modes\" (a UFF 55 file)");
+    if (jc.contains("residual_flexibility"))
+      c.residual_flexibility = parse_residual(jc["residual_flexibility"], where, who);
+    if (!jc.contains("modes") || !jc["modes"].is_string())
+      bad(where, who, "missing \"modes\" (a UFF 55 file)");
     const std::filesystem::path modes_file = resolve(base_dir, jc["modes"].get<std::string>());
     const io::UffFile modes_uff = read_for(modes_file, where, who);
     io::UffFile geometry_uff;
@@ -202,8 +214,9 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
     for (const io::UffFile* f : {&modes_uff, static_cast<const io::UffFile*>(&geometry_uff)})
       for (const io::UffNode& n : f->nodes) {
         if (n.coord_system != 0 && n.coord_system != 1)
-          bad(where, who, "node " + std::to_string(n.id) + " is defined in coordinate system " +
-                              std::to_string(n.coord_system) + "; only global coordinates are read");
+          bad(where, who,
+              "node " + std::to_string(n.id) + " is defined in coordinate system " +
+                  std::to_string(n.coord_system) + "; only global coordinates are read");
         c.nodes[n.id] = {n.xyz[0], n.xyz[1], n.xyz[2]};
       }
     for (const io::UffFile* f : {&modes_uff, static_cast<const io::UffFile*>(&geometry_uff)})
@@ -228,7 +241,8 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
   }
 
   if (root.contains("joints")) {
-    if (!root["joints"].is_array()) throw std::invalid_argument(where + ": \"joints\" is not an array");
+    if (!root["joints"].is_array())
+      throw std::invalid_argument(where + ": \"joints\" is not an array");
     ordinal = 0;
     for (const json& jj : root["joints"]) {
       ++ordinal;
@@ -244,7 +258,8 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
         const json& je = jj[end];
         if (!je.contains("component") || !je["component"].is_string())
           bad(where, who, std::string("end ") + end + " has no \"component\"");
-        JointEnd e{je["component"].get<std::string>(), vec3(je, "point", where, who + " end " + end)};
+        JointEnd e{je["component"].get<std::string>(),
+                   vec3(je, "point", where, who + " end " + end)};
         (end[0] == 'a' ? j.a : j.b) = e;
       }
       if (jj.contains("beam") == jj.contains("springs"))
@@ -274,7 +289,8 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
     }
   }
   if (root.contains("test")) {
-    if (!root["test"].is_string()) throw std::invalid_argument(where + ": \"test\" is not a file name");
+    if (!root["test"].is_string())
+      throw std::invalid_argument(where + ": \"test\" is not a file name");
     spec.test_file = resolve(base_dir, root["test"].get<std::string>());
     try {
       spec.test = modal::load_test_file(spec.test_file, {modal::TestFile::Kind::kModes}).modes;
@@ -285,7 +301,8 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
   if (root.contains("identify")) {
     const json& list = root["identify"];
     if (!list.is_array() || list.empty())
-      throw std::invalid_argument(where + ": \"identify\" is not a non-empty array of "
+      throw std::invalid_argument(where +
+                                  ": \"identify\" is not a non-empty array of "
                                   "{\"joints\": [...], \"quantity\": ...}");
     for (size_t i = 0; i < list.size(); ++i) {
       const std::string who = "identify[" + std::to_string(i) + "]";
@@ -297,7 +314,8 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
       for (const json& name : e["joints"]) {
         if (!name.is_string()) bad(where, who, "a joint name is not a string");
         const std::string n = name.get<std::string>();
-        if (std::none_of(spec.joints.begin(), spec.joints.end(), [&](const Joint& j) { return j.name == n; }))
+        if (std::none_of(spec.joints.begin(), spec.joints.end(),
+                         [&](const Joint& j) { return j.name == n; }))
           bad(where, who, "no joint named \"" + n + "\" in the spec");
         p.joints.push_back(n);
       }
@@ -318,7 +336,9 @@ SynthesisSpec parse_synthesis_spec(const std::string& json_text,
       }
       spec.identify.push_back(std::move(p));
     }
-    if (!spec.test) throw std::invalid_argument(where + ": \"identify\" needs a \"test\" to identify the joints from");
+    if (!spec.test)
+      throw std::invalid_argument(where +
+                                  ": \"identify\" needs a \"test\" to identify the joints from");
   }
   return spec;
 }
@@ -345,7 +365,8 @@ json synthesis_result_to_json(const SynthesisResult& r) {
   }
   json comparison = json::array();
   for (const ComparisonRow& c : r.comparison) {
-    json row{{"test_hz", c.test_hz}, {"mac", c.mac}, {"name", c.name}, {"test_mode", c.test_mode + 1}};
+    json row{
+        {"test_hz", c.test_hz}, {"mac", c.mac}, {"name", c.name}, {"test_mode", c.test_mode + 1}};
     if (c.synthesis_mode >= 0) {
       row["synthesis_hz"] = c.synthesis_hz;
       row["error_percent"] = c.error_percent;
@@ -372,17 +393,20 @@ json synthesis_result_to_json(const SynthesisResult& r) {
                       {"max_relative_residual", f.max_relative_residual},
                       {"worst_mode", f.worst_mode + 1},
                       {"height_m", f.height_m}});
-    components.push_back(
-        {{"name", c.name},
-         {"boundary", c.boundary == Boundary::kFree ? "free" : "constrained"},
-         {"elastic_modes", c.elastic_modes},
-         {"rigid_modes", c.rigid_modes},
-         {"measured_dofs", c.measured_dofs},
-         {"measured_axis", v3(c.measured_axis)},
-         {"plane", {{"origin", v3(c.plane.origin)}, {"e1", v3(c.plane.e1)}, {"e2", v3(c.plane.e2)},
-                    {"normal", v3(c.plane.normal)}, {"tilt_deg", c.plane.tilt_deg},
-                    {"flatness_rms_m", c.plane.flatness_rms_m}}},
-         {"fits", fits}});
+    components.push_back({{"name", c.name},
+                          {"boundary", c.boundary == Boundary::kFree ? "free" : "constrained"},
+                          {"elastic_modes", c.elastic_modes},
+                          {"rigid_modes", c.rigid_modes},
+                          {"measured_dofs", c.measured_dofs},
+                          {"measured_axis", v3(c.measured_axis)},
+                          {"plane",
+                           {{"origin", v3(c.plane.origin)},
+                            {"e1", v3(c.plane.e1)},
+                            {"e2", v3(c.plane.e2)},
+                            {"normal", v3(c.plane.normal)},
+                            {"tilt_deg", c.plane.tilt_deg},
+                            {"flatness_rms_m", c.plane.flatness_rms_m}}},
+                          {"fits", fits}});
     if (!c.residual_source.empty())
       components.back()["residual_flexibility"] = {
           {"source", c.residual_source},

@@ -2,11 +2,10 @@
 #pragma once
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "core/modal/modal_model.h"
 #include "core/synthesis/joint_stiffness_identification.h"
@@ -56,8 +55,8 @@ SynthesisSpec read_synthesis_spec(const std::filesystem::path& spec_file);
 // "node", "direction", "re", "im"}]}], "comparison": [{"synthesis_hz", "test_hz",
 // "error_percent", "mac", "name", "synthesis_mode", "test_mode"}] (when compared),
 // "components": [{"name", "boundary", "elastic_modes", "rigid_modes", "measured_axis",
-// "plane": {...}, "fits": [{"joint", "end", "order", "degree_x", "degree_y", "order_reason", "condition_number",
-// "max_relative_residual"}], "residual_flexibility"?: {"source",
+// "plane": {...}, "fits": [{"joint", "end", "order", "degree_x", "degree_y", "order_reason",
+// "condition_number", "max_relative_residual"}], "residual_flexibility"?: {"source",
 // "max_translation_m_per_n", "max_rotation_rad_per_nm"}}], "coordinates", "warnings",
 // "residual_flexibility_applied"}. Unpaired comparison rows have
 // "synthesis_hz": null. Frequencies in Hz.

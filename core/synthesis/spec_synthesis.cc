@@ -63,8 +63,8 @@ MacMatrix mac_matrix_of(const SynthesisResult& r, const modal::ModalModel& test)
          (columns < test.modes.size() || r.modes[columns].frequency_hz <= 1.5 * top_hz))
     ++columns;
   MacMatrix m;
-  m.values = mac_at_shared_dofs(shared.test_shapes(test),
-                                shared.synthesis_shapes(r.modes).leftCols(static_cast<Eigen::Index>(columns)));
+  m.values = mac_at_shared_dofs(shared.test_shapes(test), shared.synthesis_shapes(r.modes).leftCols(
+                                                              static_cast<Eigen::Index>(columns)));
   for (size_t k = 0; k < columns; ++k) m.synthesis_hz.push_back(r.modes[k].frequency_hz);
   for (const auto& t : test.modes) m.test_hz.push_back(t.frequency_hz);
   m.shared_dofs = shared.size();
@@ -83,8 +83,9 @@ FbsReport fbs_of(const SynthesisSpec& spec, const SynthesisResult& result) {
   if (hi <= 0 && !result.modes.empty())
     hi = 1.2 * result.modes[std::min<size_t>(9, result.modes.size() - 1)].frequency_hz;
   if (!(lo > 0) || !(hi > lo))
-    throw std::invalid_argument("fbs: no band to sample (no elastic synthesized mode below the "
-                                "test's highest frequency)");
+    throw std::invalid_argument(
+        "fbs: no band to sample (no elastic synthesized mode below the "
+        "test's highest frequency)");
   FbsReport f;
   for (double hz = lo; hz <= hi; hz *= 1.001) f.options.frequencies_hz.push_back(hz);
   // One input per component: its measured DOF farthest from the centroid of its nodes (a
@@ -93,7 +94,8 @@ FbsReport fbs_of(const SynthesisSpec& spec, const SynthesisResult& result) {
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
     int count = 0, best = -1;
     for (const auto& d : result.dofs)
-      if (d.component == static_cast<int>(c)) centroid += spec.components[c].nodes.at(d.dof.node), ++count;
+      if (d.component == static_cast<int>(c))
+        centroid += spec.components[c].nodes.at(d.dof.node), ++count;
     if (count == 0) continue;
     centroid /= count;
     double far = -1;
@@ -111,7 +113,8 @@ FbsReport fbs_of(const SynthesisSpec& spec, const SynthesisResult& result) {
 }
 
 json joint_stiffness_json(const Joint& j) {
-  if (j.beam) return {{"EA", j.beam->EA}, {"EIy", j.beam->EIy}, {"EIz", j.beam->EIz}, {"GJ", j.beam->GJ}};
+  if (j.beam)
+    return {{"EA", j.beam->EA}, {"EIy", j.beam->EIy}, {"EIz", j.beam->EIz}, {"GJ", j.beam->GJ}};
   json k = json::object();
   if (j.springs) {
     const char* names[] = {"kx", "ky", "kz", "krx", "kry", "krz"};
@@ -123,11 +126,15 @@ json joint_stiffness_json(const Joint& j) {
 json identification_json(const std::vector<Joint>& given, const IdentificationResult& id) {
   json params = json::array();
   for (const auto& p : id.parameters)
-    params.push_back({{"label", p.label}, {"factor", p.factor}, {"factor_std", p.factor_std},
-                      {"factor_std_prior", p.factor_std_prior}, {"relative_std", p.relative_std}});
+    params.push_back({{"label", p.label},
+                      {"factor", p.factor},
+                      {"factor_std", p.factor_std},
+                      {"factor_std_prior", p.factor_std_prior},
+                      {"relative_std", p.relative_std}});
   json joints = json::array();
   for (size_t i = 0; i < id.joints.size() && i < given.size(); ++i)
-    joints.push_back({{"name", id.joints[i].name}, {"given", joint_stiffness_json(given[i])},
+    joints.push_back({{"name", id.joints[i].name},
+                      {"given", joint_stiffness_json(given[i])},
                       {"identified", joint_stiffness_json(id.joints[i])}});
   json before = json::array();
   for (const auto& r : id.initial_comparison)
@@ -135,10 +142,17 @@ json identification_json(const std::vector<Joint>& given, const IdentificationRe
                       {"synthesis_hz", r.synthesis_mode >= 0 ? json(r.synthesis_hz) : json()},
                       {"error_percent", r.synthesis_mode >= 0 ? json(r.error_percent) : json()},
                       {"mac", r.synthesis_mode >= 0 ? json(r.mac) : json()}});
-  return {{"parameters", params}, {"joints", joints}, {"initial_comparison", before},
-          {"converged", id.converged}, {"termination", id.termination}, {"iterations", id.iterations},
-          {"repairings", id.repairings}, {"residuals", id.residuals}, {"initial_cost", id.initial_cost},
-          {"final_cost", id.final_cost}, {"jacobian_condition", id.jacobian_condition},
+  return {{"parameters", params},
+          {"joints", joints},
+          {"initial_comparison", before},
+          {"converged", id.converged},
+          {"termination", id.termination},
+          {"iterations", id.iterations},
+          {"repairings", id.repairings},
+          {"residuals", id.residuals},
+          {"initial_cost", id.initial_cost},
+          {"final_cost", id.final_cost},
+          {"jacobian_condition", id.jacobian_condition},
           {"warnings", id.warnings}};
 }
 
@@ -149,8 +163,8 @@ json position_json(const NodePosition& p, bool with_component) {
 }
 }  // namespace
 
-SpecSynthesisReport synthesize_spec(SynthesisSpec spec, const SpecSynthesisOptions& options, const std::string& where,
-                                    const SynthesisProgress& progress) {
+SpecSynthesisReport synthesize_spec(SynthesisSpec spec, const SpecSynthesisOptions& options,
+                                    const std::string& where, const SynthesisProgress& progress) {
   auto stage = [&](float f, const std::string& s) {
     if (progress) progress(f, s);
   };
@@ -158,12 +172,13 @@ SpecSynthesisReport synthesize_spec(SynthesisSpec spec, const SpecSynthesisOptio
   if (!spec.identify.empty()) {
     // The joints' stiffness from the test first; everything below then uses the
     // identified joints (the comparison shows how well they fit).
-    stage(0.1f, "identifying " + std::to_string(spec.identify.size()) + " joint stiffness factors from " +
-                    spec.test_file.filename().string());
+    stage(0.1f, "identifying " + std::to_string(spec.identify.size()) +
+                    " joint stiffness factors from " + spec.test_file.filename().string());
     IdentificationOptions io;
     io.parameters = spec.identify;
-    report.identification =
-        naming(where, [&] { return identify_joint_stiffness(spec.components, spec.joints, *spec.test, io); });
+    report.identification = naming(where, [&] {
+      return identify_joint_stiffness(spec.components, spec.joints, *spec.test, io);
+    });
     report.given_joints = spec.joints;
     spec.joints = report.identification->joints;
   }
@@ -177,7 +192,8 @@ SpecSynthesisReport synthesize_spec(SynthesisSpec spec, const SpecSynthesisOptio
     }
     return r;
   });
-  if (report.result.residual_flexibility_applied && spec.test && !report.result.comparison.empty()) {
+  if (report.result.residual_flexibility_applied && spec.test &&
+      !report.result.comparison.empty()) {
     // What the residual flexibility did: the same comparison without it.
     stage(0.9f, "comparing without the residual flexibility");
     SynthesisOptions plain;
@@ -200,16 +216,20 @@ SpecSynthesisReport synthesize_spec(SynthesisSpec spec, const SpecSynthesisOptio
   return report;
 }
 
-SpecSynthesisReport synthesize_spec_text(const std::string& spec_json, const std::filesystem::path& base_dir,
-                                         const std::string& where, const SpecSynthesisOptions& options,
+SpecSynthesisReport synthesize_spec_text(const std::string& spec_json,
+                                         const std::filesystem::path& base_dir,
+                                         const std::string& where,
+                                         const SpecSynthesisOptions& options,
                                          const SynthesisProgress& progress) {
   if (progress) progress(0.0f, "reading the spec and its UFF files");
-  return synthesize_spec(parse_synthesis_spec(spec_json, base_dir, where), options, where, progress);
+  return synthesize_spec(parse_synthesis_spec(spec_json, base_dir, where), options, where,
+                         progress);
 }
 
 nlohmann::json spec_synthesis_json(const SpecSynthesisReport& report) {
   json out = synthesis_result_to_json(report.result);
-  if (report.identification) out["identification"] = identification_json(report.given_joints, *report.identification);
+  if (report.identification)
+    out["identification"] = identification_json(report.given_joints, *report.identification);
   if (report.uncorrected && out.contains("comparison")) {
     const auto& rows = *report.uncorrected;
     for (size_t i = 0; i < rows.size() && i < out["comparison"].size(); ++i) {
@@ -234,7 +254,8 @@ nlohmann::json spec_synthesis_json(const SpecSynthesisReport& report) {
       }
     json inputs = json::array();
     for (const auto& [component, dof] : f.inputs)
-      inputs.push_back({{"component", component}, {"node", dof.node}, {"direction", dof.direction}});
+      inputs.push_back(
+          {{"component", component}, {"node", dof.node}, {"direction", dof.direction}});
     out["fbs"] = {{"lines", f.options.frequencies_hz.size()},
                   {"band_hz", {f.options.frequencies_hz.front(), f.options.frequencies_hz.back()}},
                   {"damping_ratio", f.options.damping_ratio},
@@ -258,11 +279,14 @@ nlohmann::json spec_synthesis_json(const SpecSynthesisReport& report) {
     json values = json::array();
     for (Eigen::Index t = 0; t < report.mac->values.rows(); ++t) {
       json row = json::array();
-      for (Eigen::Index k = 0; k < report.mac->values.cols(); ++k) row.push_back(report.mac->values(t, k));
+      for (Eigen::Index k = 0; k < report.mac->values.cols(); ++k)
+        row.push_back(report.mac->values(t, k));
       values.push_back(row);
     }
-    out["mac_matrix"] = {{"values", values}, {"test_hz", report.mac->test_hz},
-                         {"synthesis_hz", report.mac->synthesis_hz}, {"shared_dofs", report.mac->shared_dofs}};
+    out["mac_matrix"] = {{"values", values},
+                         {"test_hz", report.mac->test_hz},
+                         {"synthesis_hz", report.mac->synthesis_hz},
+                         {"shared_dofs", report.mac->shared_dofs}};
   }
   return out;
 }

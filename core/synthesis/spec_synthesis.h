@@ -6,14 +6,13 @@
 // this project's extensions (docs/synthesis.md).
 #pragma once
 
+#include <Eigen/Dense>
 #include <filesystem>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
-#include <nlohmann/json.hpp>
 
 #include "core/synthesis/fbs.h"
 #include "core/synthesis/joint_stiffness_identification.h"
@@ -72,8 +71,8 @@ struct SpecSynthesisReport {
   std::optional<FbsReport> fbs;
   std::vector<NodePosition> geometry;  // every measured node, once
   std::vector<TraceLine> trace_lines;
-  std::string test_file;               // empty: no test
-  std::optional<MacMatrix> mac;        // with a test
+  std::string test_file;         // empty: no test
+  std::optional<MacMatrix> mac;  // with a test
 };
 
 // Synthesizes `spec` (parse_synthesis_spec). `where` names it in messages (its file).
@@ -81,13 +80,16 @@ struct SpecSynthesisReport {
 // (prepare_synthesis's refusals, a test sharing no DOF with the synthesis, an
 // identification the test cannot support, no band for LM-FBS).
 SpecSynthesisReport synthesize_spec(SynthesisSpec spec, const SpecSynthesisOptions& options,
-                                    const std::string& where, const SynthesisProgress& progress = {});
+                                    const std::string& where,
+                                    const SynthesisProgress& progress = {});
 
 // The spec's JSON text parsed (parse_synthesis_spec: its files relative to `base_dir`) and
 // synthesized: the one entry of modalab-synthd and `modalab synth`, which both hold the
 // text. Throws what the two throw.
-SpecSynthesisReport synthesize_spec_text(const std::string& spec_json, const std::filesystem::path& base_dir,
-                                         const std::string& where, const SpecSynthesisOptions& options,
+SpecSynthesisReport synthesize_spec_text(const std::string& spec_json,
+                                         const std::filesystem::path& base_dir,
+                                         const std::string& where,
+                                         const SpecSynthesisOptions& options,
                                          const SynthesisProgress& progress = {});
 
 // The `synth` JSON: synthesis_result_to_json plus "identification" ({"parameters",

@@ -3,9 +3,9 @@
 // that enlarge Φ (Eq. 3).
 #include "core/synthesis/surface_fit.h"
 
-#include <numbers>
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 
@@ -39,12 +39,13 @@ MeasurementPlane measurement_plane(const std::vector<Eigen::Vector3d>& points,
   // Best-fit plane of the nodes (for the tilt and flatness report).
   Eigen::JacobiSVD<Eigen::MatrixXd> svd3(centred, Eigen::ComputeThinV);
   const Eigen::Vector3d best_normal = svd3.matrixV().col(2);
-  plane.tilt_deg = std::acos(std::min(1.0, std::abs(best_normal.dot(plane.normal)))) * 180.0 /
-                   std::numbers::pi;
+  plane.tilt_deg =
+      std::acos(std::min(1.0, std::abs(best_normal.dot(plane.normal)))) * 180.0 / std::numbers::pi;
   plane.flatness_rms_m = svd3.singularValues()(2) / std::sqrt(double(points.size()));
 
   // In-plane principal axes of the points projected on the plane normal to the measurement.
-  const Eigen::Matrix3d projector = Eigen::Matrix3d::Identity() - plane.normal * plane.normal.transpose();
+  const Eigen::Matrix3d projector =
+      Eigen::Matrix3d::Identity() - plane.normal * plane.normal.transpose();
   const Eigen::MatrixXd projected = centred * projector;
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(projected, Eigen::ComputeThinV);
   const Eigen::Vector3d s = svd.singularValues();
@@ -138,17 +139,18 @@ SurfaceFit fit_surface(const std::vector<Eigen::Vector2d>& points,
         candidates.push_back(std::move(c));
       }
     // Most terms first; among equals the more balanced caps, then x before y (stable).
-    std::stable_sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
-      if (a.terms.size() != b.terms.size()) return a.terms.size() > b.terms.size();
-      return std::min(a.cap_x, a.cap_y) > std::min(b.cap_x, b.cap_y);
-    });
+    std::stable_sort(candidates.begin(), candidates.end(),
+                     [](const Candidate& a, const Candidate& b) {
+                       if (a.terms.size() != b.terms.size()) return a.terms.size() > b.terms.size();
+                       return std::min(a.cap_x, a.cap_y) > std::min(b.cap_x, b.cap_y);
+                     });
     std::string first_problem;
     for (const Candidate& c : candidates) {
       const int m = static_cast<int>(c.terms.size());
       if (n < m) {
         if (first_problem.empty())
-          first_problem = "order " + std::to_string(order) + " needs " + std::to_string(m) + " coefficients, there are " +
-                          std::to_string(n) + " points";
+          first_problem = "order " + std::to_string(order) + " needs " + std::to_string(m) +
+                          " coefficients, there are " + std::to_string(n) + " points";
         continue;
       }
       Eigen::MatrixXd V = design_matrix(xi, c.terms);
@@ -158,7 +160,8 @@ SurfaceFit fit_surface(const std::vector<Eigen::Vector2d>& points,
       if (rcond < options.min_reciprocal_condition) {
         if (first_problem.empty()) {
           std::ostringstream p;
-          p << "order " << order << " is not resolved by the point layout (reciprocal condition " << rcond << ")";
+          p << "order " << order << " is not resolved by the point layout (reciprocal condition "
+            << rcond << ")";
           first_problem = p.str();
         }
         continue;
@@ -166,23 +169,29 @@ SurfaceFit fit_surface(const std::vector<Eigen::Vector2d>& points,
       fit.order = order;
       fit.terms = c.terms;
       fit.degree_x = fit.degree_y = 0;
-      for (const auto& t : c.terms) fit.degree_x = std::max(fit.degree_x, t.first), fit.degree_y = std::max(fit.degree_y, t.second);
+      for (const auto& t : c.terms)
+        fit.degree_x = std::max(fit.degree_x, t.first),
+        fit.degree_y = std::max(fit.degree_y, t.second);
       fit.condition_number = 1.0 / rcond;
       fit.design = V;
-      fit.pseudo_inverse = svd.matrixV() * s.cwiseInverse().asDiagonal() * svd.matrixU().transpose();
+      fit.pseudo_inverse =
+          svd.matrixV() * s.cwiseInverse().asDiagonal() * svd.matrixU().transpose();
       const bool full = m == static_cast<int>(complete.size());
       if (full && order == options.max_order) {
         why << "order " << order << " (the highest asked for) is supported by " << n << " points";
       } else if (full) {
         why << "order " << order << " is the highest supported";
       } else {
-        why << first_problem << "; order " << order << " with x up to degree " << fit.degree_x << " and y up to degree "
-            << fit.degree_y << " (" << m << " of its " << complete.size() << " terms, " << n << " points)";
+        why << first_problem << "; order " << order << " with x up to degree " << fit.degree_x
+            << " and y up to degree " << fit.degree_y << " (" << m << " of its " << complete.size()
+            << " terms, " << n << " points)";
       }
       fit.order_reason = why.str();
       return fit;
     }
-    why << (first_problem.empty() ? "order " + std::to_string(order) + " is not supported" : first_problem) << "; ";
+    why << (first_problem.empty() ? "order " + std::to_string(order) + " is not supported"
+                                  : first_problem)
+        << "; ";
   }
   throw std::invalid_argument("too few measuring points for any polynomial surface: " + why.str() +
                               "a plane needs 3 points not on one line");

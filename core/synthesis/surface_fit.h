@@ -4,10 +4,9 @@
 // value and slopes at a joint point give the translation and the two rotations there.
 #pragma once
 
+#include <Eigen/Dense>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 namespace modalab::core::synthesis {
 
@@ -16,9 +15,9 @@ namespace modalab::core::synthesis {
 // projected coordinates), so a rectangular grid gets axes along its edges, which keeps
 // the fit's design matrix well conditioned. (e1, e2, normal) is right-handed.
 struct MeasurementPlane {
-  Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // centroid of the nodes, m
-  Eigen::Vector3d e1 = Eigen::Vector3d::UnitX();     // unit
-  Eigen::Vector3d e2 = Eigen::Vector3d::UnitY();     // unit
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();   // centroid of the nodes, m
+  Eigen::Vector3d e1 = Eigen::Vector3d::UnitX();      // unit
+  Eigen::Vector3d e2 = Eigen::Vector3d::UnitY();      // unit
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  // unit, the measured direction
   // Angle (degrees, 0..90) between the measured direction and the normal of the nodes'
   // best-fit plane (smallest singular vector of the centred coordinates): large when the
@@ -63,18 +62,19 @@ std::vector<std::pair<int, int>> polynomial_terms(int order);
 // A least-squares polynomial surface basis over fixed points: the linear map from values
 // at the points to coefficients, shared by every mode of a component.
 struct SurfaceFit {
-  int order = 0;                    // total order used (of its highest term)
+  int order = 0;  // total order used (of its highest term)
   // Highest power of each in-plane axis (e1, e2 of the MeasurementPlane) among the terms:
   // both equal `order` for a complete polynomial; one lower when the layout cannot carry
   // that direction's highest power (4 rows of points: y up to y³).
   int degree_x = 0, degree_y = 0;
-  int max_order_tried = 0;          // the order asked for
-  std::string order_reason;         // why this order (points, rank)
-  double condition_number = 0;      // σ_max/σ_min of the scaled design matrix
-  Eigen::Vector2d center = Eigen::Vector2d::Zero();  // coordinate scaling ξ = (x - center)/half_span
+  int max_order_tried = 0;      // the order asked for
+  std::string order_reason;     // why this order (points, rank)
+  double condition_number = 0;  // σ_max/σ_min of the scaled design matrix
+  Eigen::Vector2d center =
+      Eigen::Vector2d::Zero();  // coordinate scaling ξ = (x - center)/half_span
   Eigen::Vector2d half_span = Eigen::Vector2d::Ones();
-  Eigen::MatrixXd design;           // points × terms, in scaled coordinates
-  Eigen::MatrixXd pseudo_inverse;   // terms × points: c = pinv · w
+  Eigen::MatrixXd design;                  // points × terms, in scaled coordinates
+  Eigen::MatrixXd pseudo_inverse;          // terms × points: c = pinv · w
   std::vector<std::pair<int, int>> terms;  // (power of x, power of y) per coefficient
 
   // 3 × points operator: rows give w, ∂w/∂x, ∂w/∂y (1/m) at `point` (local, m) from the

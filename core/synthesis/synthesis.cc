@@ -14,6 +14,8 @@
 // measurement plane by h adds θ × (h n) to its translation.
 #include "core/synthesis/synthesis.h"
 
+#include <lapacke.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -21,8 +23,6 @@
 #include <set>
 #include <sstream>
 #include <stdexcept>
-
-#include <lapacke.h>
 
 #include "core/synthesis/message_format.h"
 
@@ -37,17 +37,17 @@ double hz(double omega_squared) {
 
 // What prepare_synthesis derives from one component.
 struct ComponentData {
-  std::vector<int> dof_index;   // indices into the component's modes.dofs that are measured
-  std::vector<double> sign;     // +1 / -1 per measured DOF (direction sense vs the axis)
+  std::vector<int> dof_index;  // indices into the component's modes.dofs that are measured
+  std::vector<double> sign;    // +1 / -1 per measured DOF (direction sense vs the axis)
   std::vector<Eigen::Vector3d> points;
   Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
-  Eigen::MatrixXd elastic;      // measured DOFs × modes, values along +axis
-  Eigen::VectorXd modal_mass;   // kg
-  Eigen::VectorXd omega2;       // rad²/s²
-  Eigen::MatrixXd rigid;        // 6 × k, motions of the centre (empty when constrained)
+  Eigen::MatrixXd elastic;     // measured DOFs × modes, values along +axis
+  Eigen::VectorXd modal_mass;  // kg
+  Eigen::VectorXd omega2;      // rad²/s²
+  Eigen::MatrixXd rigid;       // 6 × k, motions of the centre (empty when constrained)
   MeasurementPlane plane;
   SurfaceFit fit;
-  Eigen::VectorXd residuals;    // per elastic mode
+  Eigen::VectorXd residuals;  // per elastic mode
   Eigen::Vector3d box_lo, box_hi;
 };
 
@@ -59,13 +59,14 @@ ComponentData analyse_component(const Component& c, const SynthesisOptions& opti
   if (mm.modes.empty() && c.boundary == Boundary::kConstrained)
     throw std::invalid_argument(who + ": no modes (a constrained component needs measured modes)");
   if (c.boundary == Boundary::kFree && !c.rigid_body)
-    throw std::invalid_argument(who + " is free but has no rigid_body (mass, center, inertia): "
+    throw std::invalid_argument(who +
+                                " is free but has no rigid_body (mass, center, inertia): "
                                 "its rigid-body modes cannot be formed");
   for (size_t k = 0; k < mm.modes.size(); ++k)
     if (mm.modes[k].shape.size() != static_cast<Eigen::Index>(mm.dofs.size()))
       throw std::invalid_argument(who + ": mode " + std::to_string(k + 1) + " has " +
-                                  std::to_string(mm.modes[k].shape.size()) +
-                                  " shape values for " + std::to_string(mm.dofs.size()) + " DOFs");
+                                  std::to_string(mm.modes[k].shape.size()) + " shape values for " +
+                                  std::to_string(mm.dofs.size()) + " DOFs");
 
   // Measured DOFs: translations that are non-zero in at least one mode.
   int axis = 0;
@@ -79,7 +80,8 @@ ComponentData analyse_component(const Component& c, const SynthesisOptions& opti
     const int a = std::abs(dof.direction);
     if (a >= 4 && a <= 6) {
       if (!warned_rotations)
-        warnings.push_back(who + ": measured rotational DOFs are ignored; rotations come from "
+        warnings.push_back(who +
+                           ": measured rotational DOFs are ignored; rotations come from "
                            "the polynomial surface");
       warned_rotations = true;
       continue;
@@ -159,19 +161,21 @@ ComponentData analyse_component(const Component& c, const SynthesisOptions& opti
   }
 
   if (n > 0 && n < 3)
-    throw std::invalid_argument(who + ": too few measuring points for any polynomial surface: " +
-                                std::to_string(n) +
-                                " measured nodes (a plane needs 3 not on one line)");
+    throw std::invalid_argument(
+        who + ": too few measuring points for any polynomial surface: " + std::to_string(n) +
+        " measured nodes (a plane needs 3 not on one line)");
   if (n > 0) {
     try {
       d.plane = measurement_plane(d.points, d.axis);
       SurfaceFitOptions fo = options.fit;
       fo.max_order = c.polynomial_order;
-      d.fit = fit_surface([&] {
-        std::vector<Eigen::Vector2d> local;
-        for (const auto& p : d.points) local.push_back(d.plane.local(p));
-        return local;
-      }(), fo);
+      d.fit = fit_surface(
+          [&] {
+            std::vector<Eigen::Vector2d> local;
+            for (const auto& p : d.points) local.push_back(d.plane.local(p));
+            return local;
+          }(),
+          fo);
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(who + ": " + e.what());
     }
@@ -249,14 +253,15 @@ void add_joint_residual(PreparedSynthesis& p, const SynthesisOptions& options) {
       at[j][e] = {static_cast<int>(c), -1};
       if (!residual[c]) continue;
       for (size_t k = 0; k < residual[c]->points.size(); ++k)
-        if ((residual[c]->points[k] - end.point).norm() <= 1e-6) at[j][e].second = static_cast<int>(k);
+        if ((residual[c]->points[k] - end.point).norm() <= 1e-6)
+          at[j][e].second = static_cast<int>(k);
       if (at[j][e].second < 0)
         p.warnings.push_back("joint " + p.joints[j].name + ": end " + std::string(1, "ab"[e]) +
                              " " + fmt(end.point) + " is not a point of component " +
                              end.component + "'s residual flexibility; no residual there");
     }
-  p.joint_residual = Eigen::MatrixXd::Zero(12 * static_cast<Eigen::Index>(nj),
-                                           12 * static_cast<Eigen::Index>(nj));
+  p.joint_residual =
+      Eigen::MatrixXd::Zero(12 * static_cast<Eigen::Index>(nj), 12 * static_cast<Eigen::Index>(nj));
   for (size_t j = 0; j < nj; ++j)
     for (int e = 0; e < 2; ++e)
       for (size_t k = 0; k < nj; ++k)
@@ -385,8 +390,7 @@ PreparedSynthesis prepare_synthesis(const std::vector<Component>& components,
   for (const Joint& jt : joints) {
     const std::string who = "joint " + jt.name;
     if (jt.name.empty()) throw std::invalid_argument("a joint has no name");
-    if (!joint_names.insert(jt.name).second)
-      throw std::invalid_argument(who + " is defined twice");
+    if (!joint_names.insert(jt.name).second) throw std::invalid_argument(who + " is defined twice");
     joint_stiffness(jt);  // checks the element
     Eigen::MatrixXd map = Eigen::MatrixXd::Zero(12, N);
     for (int e = 0; e < 2; ++e) {
@@ -406,9 +410,8 @@ PreparedSynthesis prepare_synthesis(const std::vector<Component>& components,
       if ((outside.array() > margin + 1e-12).any())
         throw std::invalid_argument(who + ": point " + std::string(1, end_name) + " " +
                                     fmt(end.point) + " m lies " + fmt(outside.norm(), 3) +
-                                    " m outside the measured nodes of component " +
-                                    end.component + " (box " + fmt(d.box_lo) + " to " +
-                                    fmt(d.box_hi) + " m)");
+                                    " m outside the measured nodes of component " + end.component +
+                                    " (box " + fmt(d.box_lo) + " to " + fmt(d.box_hi) + " m)");
       const int c0 = first_coordinate[c];
       const int nr = static_cast<int>(d.rigid.cols());
       if (nr > 0)
@@ -498,7 +501,8 @@ Eigen::MatrixXd assemble_stiffness(const PreparedSynthesis& prepared,
 SynthesisResult solve_synthesis(const PreparedSynthesis& prepared, const std::vector<Joint>& joints,
                                 const SynthesisOptions& options) {
   SynthesisResult r;
-  const Eigen::MatrixXd K = assemble_stiffness(prepared, joints, options, &r.residual_flexibility_applied);
+  const Eigen::MatrixXd K =
+      assemble_stiffness(prepared, joints, options, &r.residual_flexibility_applied);
   const Eigen::Index N = prepared.modal_mass.size();
   r.dofs = prepared.dofs;
   r.coordinates = prepared.coordinates;
@@ -602,7 +606,8 @@ std::vector<ComparisonRow> compare_with_test(const SynthesisResult& result,
 SharedDofs shared_dofs(const std::vector<SynthesisDof>& dofs, const modal::ModalModel& test) {
   std::map<std::pair<int, int>, std::vector<int>> by_node_axis;
   for (size_t i = 0; i < dofs.size(); ++i)
-    by_node_axis[{dofs[i].dof.node, std::abs(dofs[i].dof.direction)}].push_back(static_cast<int>(i));
+    by_node_axis[{dofs[i].dof.node, std::abs(dofs[i].dof.direction)}].push_back(
+        static_cast<int>(i));
   std::map<int, std::set<int>> components_of_node;
   for (const SynthesisDof& d : dofs) components_of_node[d.dof.node].insert(d.component);
   SharedDofs out;
@@ -636,23 +641,27 @@ SharedDofs shared_dofs(const std::vector<SynthesisDof>& dofs, const modal::Modal
 }
 
 Eigen::MatrixXd SharedDofs::test_shapes(const modal::ModalModel& test) const {
-  Eigen::MatrixXd a(static_cast<Eigen::Index>(size()), static_cast<Eigen::Index>(test.modes.size()));
+  Eigen::MatrixXd a(static_cast<Eigen::Index>(size()),
+                    static_cast<Eigen::Index>(test.modes.size()));
   for (size_t t = 0; t < test.modes.size(); ++t) {
     const Eigen::VectorXd full = real_shape(test.modes[t].shape);
-    for (size_t i = 0; i < size(); ++i) a(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(t)) = full(test_rows[i]);
+    for (size_t i = 0; i < size(); ++i)
+      a(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(t)) = full(test_rows[i]);
   }
   return a;
 }
 
 Eigen::VectorXd SharedDofs::synthesis_shape(const Eigen::VectorXd& shape) const {
   Eigen::VectorXd b(static_cast<Eigen::Index>(size()));
-  for (size_t i = 0; i < size(); ++i) b(static_cast<Eigen::Index>(i)) = signs[i] * shape(synthesis_rows[i]);
+  for (size_t i = 0; i < size(); ++i)
+    b(static_cast<Eigen::Index>(i)) = signs[i] * shape(synthesis_rows[i]);
   return b;
 }
 
 Eigen::MatrixXd SharedDofs::synthesis_shapes(const std::vector<SynthesizedMode>& modes) const {
   Eigen::MatrixXd b(static_cast<Eigen::Index>(size()), static_cast<Eigen::Index>(modes.size()));
-  for (size_t s = 0; s < modes.size(); ++s) b.col(static_cast<Eigen::Index>(s)) = synthesis_shape(modes[s].shape);
+  for (size_t s = 0; s < modes.size(); ++s)
+    b.col(static_cast<Eigen::Index>(s)) = synthesis_shape(modes[s].shape);
   return b;
 }
 

@@ -6,12 +6,11 @@
 // recovered at every measured node and compared with a complete-structure test by MAC.
 #pragma once
 
+#include <Eigen/Dense>
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "core/modal/modal_model.h"
 #include "core/synthesis/joint_element.h"
@@ -37,7 +36,7 @@ struct Component {
   modal::ModalModel modes;
   Boundary boundary = Boundary::kConstrained;
   std::optional<RigidBodyProperties> rigid_body;  // required when free
-  int polynomial_order = 4;                      // highest order of its surface fits
+  int polynomial_order = 4;                       // highest order of its surface fits
   // Optional residual flexibility at (some of) its joint points; when absent and the modes
   // carry an FRF fit's upper residual, prepare_synthesis may derive it (SynthesisOptions).
   std::optional<ResidualFlexibility> residual_flexibility;
@@ -94,7 +93,7 @@ struct JointEndFit {
   std::string joint;
   char end = 'a';
   Eigen::Vector3d point = Eigen::Vector3d::Zero();
-  int order = 0;                  // polynomial order used
+  int order = 0;                   // polynomial order used
   int degree_x = 0, degree_y = 0;  // highest power per in-plane axis (SurfaceFit)
   std::string order_reason;
   double condition_number = 0;
@@ -244,11 +243,11 @@ Eigen::VectorXd real_shape(const Eigen::VectorXcd& shape);
 // flips the synthesized value. A node id held by two components is ambiguous and left out.
 // One mapping serves the comparison table, the MAC matrix and the joint identification.
 struct SharedDofs {
-  std::vector<int> test_rows;       // into test.dofs
-  std::vector<int> synthesis_rows;  // into SynthesisResult::dofs
-  std::vector<double> signs;        // +1 or -1 per shared DOF
-  int unmatched_measured = 0;       // test DOFs nonzero in some mode with no counterpart
-  std::vector<int> ambiguous_nodes; // node ids of more than one component (left out)
+  std::vector<int> test_rows;        // into test.dofs
+  std::vector<int> synthesis_rows;   // into SynthesisResult::dofs
+  std::vector<double> signs;         // +1 or -1 per shared DOF
+  int unmatched_measured = 0;        // test DOFs nonzero in some mode with no counterpart
+  std::vector<int> ambiguous_nodes;  // node ids of more than one component (left out)
 
   size_t size() const { return test_rows.size(); }
   // The test's modes at the shared DOFs, one column per mode (complex shapes: real_shape).

@@ -2,10 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <stdexcept>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <stdexcept>
 
 namespace modalab::core::video {
 
@@ -16,16 +15,19 @@ ModeMagnifier::ModeMagnifier(const io::Frame& reference, std::vector<ImagePoint>
       reference_.pixels.size() != static_cast<std::size_t>(reference_.width) * reference_.height)
     throw std::invalid_argument("mode magnification: the reference frame is empty");
   if (points_.empty() || shape_.size() != points_.size())
-    throw std::invalid_argument("mode magnification: " + std::to_string(points_.size()) + " points and " +
-                                std::to_string(shape_.size()) + " shape values");
+    throw std::invalid_argument("mode magnification: " + std::to_string(points_.size()) +
+                                " points and " + std::to_string(shape_.size()) + " shape values");
   double spacing = 0;  // the largest nearest-neighbour distance
   for (std::size_t i = 0; i < points_.size(); ++i) {
     double nearest = 1e300;
     for (std::size_t j = 0; j < points_.size(); ++j)
-      if (j != i) nearest = std::min(nearest, std::hypot(points_[j].x - points_[i].x, points_[j].y - points_[i].y));
+      if (j != i)
+        nearest =
+            std::min(nearest, std::hypot(points_[j].x - points_[i].x, points_[j].y - points_[i].y));
     if (nearest < 1e300) spacing = std::max(spacing, nearest);
   }
-  const double soft = 1.0, reach = std::max(20.0, 3 * spacing);  // soft: no division by 0 at a point
+  const double soft = 1.0,
+               reach = std::max(20.0, 3 * spacing);  // soft: no division by 0 at a point
   grid_w_ = reference_.width / step_ + 2;
   grid_h_ = reference_.height / step_ + 2;
   const std::size_t n = points_.size();
@@ -35,7 +37,8 @@ ModeMagnifier::ModeMagnifier(const io::Frame& reference, std::vector<ImagePoint>
       float* w = weights_.data() + (static_cast<std::size_t>(j) * grid_w_ + i) * n;
       double sum = 0, nearest = 1e300;
       for (std::size_t k = 0; k < n; ++k) {
-        const double d2 = std::pow(i * step_ - points_[k].x, 2) + std::pow(j * step_ - points_[k].y, 2);
+        const double d2 =
+            std::pow(i * step_ - points_[k].x, 2) + std::pow(j * step_ - points_[k].y, 2);
         nearest = std::min(nearest, d2);
         w[k] = static_cast<float>(1 / ((d2 + soft * soft) * (d2 + soft * soft)));
         sum += w[k];

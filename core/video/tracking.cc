@@ -4,11 +4,10 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <utility>
-#include <stdexcept>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <stdexcept>
+#include <utility>
 
 #include "core/detail/format.h"
 
@@ -40,7 +39,8 @@ inline void bspline_weights(float t, float w[4]) {
 // the lines are contiguous and the loop over them is the inner one, so it vectorises.
 // The hot loops run in AVX2 where the CPU has it (GCC function clones, chosen at load time);
 // the default build targets baseline x86-64.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && \
+    !defined(__SANITIZE_ADDRESS__)
 #define MODALAB_HOT __attribute__((target_clones("avx2", "default")))
 #else
 #define MODALAB_HOT
@@ -79,8 +79,8 @@ void bspline_prefilter(float* __restrict data, int n, int count, std::ptrdiff_t 
 // one row and column before the subset) at the fractions whose weights are wx, wy: rows
 // first (n + 3 rows), then columns.
 MODALAB_HOT
-void interpolate_subset(const float* c, int stride, int n, int width, const float wx[4], const float wy[4],
-                        float* rows, float* out) {
+void interpolate_subset(const float* c, int stride, int n, int width, const float wx[4],
+                        const float wy[4], float* rows, float* out) {
   for (int j = 0; j < n + 3; ++j) {
     const float* __restrict src = c + static_cast<std::size_t>(j) * stride;
     float* __restrict dst = rows + static_cast<std::size_t>(j) * width;
@@ -91,7 +91,8 @@ void interpolate_subset(const float* c, int stride, int n, int width, const floa
     const float* __restrict r0 = rows + static_cast<std::size_t>(j) * width;
     float* __restrict dst = out + static_cast<std::size_t>(j) * width;
     for (int k = 0; k < width; ++k)
-      dst[k] = wy[0] * r0[k] + wy[1] * r0[k + width] + wy[2] * r0[k + 2 * width] + wy[3] * r0[k + 3 * width];
+      dst[k] = wy[0] * r0[k] + wy[1] * r0[k + width] + wy[2] * r0[k + 2 * width] +
+               wy[3] * r0[k + 3 * width];
   }
 }
 
@@ -99,8 +100,9 @@ void interpolate_subset(const float* c, int stride, int n, int width, const floa
 // lanes, a reduction the compiler vectorises without reassociating:
 // Σ gx·(w - t), Σ gy·(w - t) (the Gauss-Newton right-hand side).
 MODALAB_HOT
-void gradient_error_sums(const float* __restrict w, const float* __restrict t, const float* __restrict gx,
-                         const float* __restrict gy, std::size_t m, double& bx, double& by) {
+void gradient_error_sums(const float* __restrict w, const float* __restrict t,
+                         const float* __restrict gx, const float* __restrict gy, std::size_t m,
+                         double& bx, double& by) {
   float ax[8] = {}, ay[8] = {};
   for (std::size_t i = 0; i < m; i += 8)
     for (int l = 0; l < 8; ++l) {
@@ -120,8 +122,8 @@ void gradient_error_sums(const float* __restrict w, const float* __restrict t, c
 // float sums do not cancel.
 MODALAB_HOT
 double zero_normalised_correlation(const float* __restrict w, const float* __restrict tc,
-                                   const float* __restrict mask, std::size_t m, float t_mean, double t_norm,
-                                   double count) {
+                                   const float* __restrict mask, std::size_t m, float t_mean,
+                                   double t_norm, double count) {
   float s1[8] = {}, s2[8] = {}, sc[8] = {};
   for (std::size_t i = 0; i < m; i += 8)
     for (int l = 0; l < 8; ++l) {
@@ -136,7 +138,8 @@ double zero_normalised_correlation(const float* __restrict w, const float* __res
     squares += s2[l];
     cross += sc[l];
   }
-  const double norm = squares - sum * sum / count;  // Σ (w - mean w)²; Σ tc = 0 so cross needs no mean
+  const double norm =
+      squares - sum * sum / count;  // Σ (w - mean w)²; Σ tc = 0 so cross needs no mean
   if (norm <= 0 || t_norm <= 0) return 0;
   return cross / std::sqrt(norm * t_norm);
 }
@@ -166,35 +169,45 @@ inline std::pair<double, double> quadric_vertex(const double z[9]) {
 }
 
 struct PointState {
-  int cx = 0, cy = 0;             // reference centre pixel
+  int cx = 0, cy = 0;  // reference centre pixel
   // Template, template minus its mean, its gradients, and the subset mask: n rows of
   // `stride` values (stride a multiple of 8, zero beyond column n).
   std::vector<float> t, tc, gx, gy, mask;
   double h00 = 0, h01 = 0, h11 = 0;  // inverse Hessian (symmetric)
-  double t_mean = 0, t_norm = 0;  // for the zero-normalised correlation
-  double px = 0, py = 0;          // warm start: the last good displacement
+  double t_mean = 0, t_norm = 0;     // for the zero-normalised correlation
+  double px = 0, py = 0;             // warm start: the last good displacement
 };
 
 }  // namespace
 
 const char* to_string(LostReason reason) {
   switch (reason) {
-    case LostReason::kNone: return "tracked";
-    case LostReason::kLeftFrame: return "its subset left the frame";
-    case LostReason::kDiverged: return "the iteration diverged";
-    case LostReason::kNotConverged: return "the iteration did not converge";
-    case LostReason::kLowQuality: return "its correlation with the reference is below min_quality";
-    case LostReason::kBeyondRange: return "its motion exceeds the method's range (1 px for sof)";
-    case LostReason::kPeakAtWindowEdge: return "the correlation peak lies at the search window's edge";
+    case LostReason::kNone:
+      return "tracked";
+    case LostReason::kLeftFrame:
+      return "its subset left the frame";
+    case LostReason::kDiverged:
+      return "the iteration diverged";
+    case LostReason::kNotConverged:
+      return "the iteration did not converge";
+    case LostReason::kLowQuality:
+      return "its correlation with the reference is below min_quality";
+    case LostReason::kBeyondRange:
+      return "its motion exceeds the method's range (1 px for sof)";
+    case LostReason::kPeakAtWindowEdge:
+      return "the correlation peak lies at the search window's edge";
   }
   return "?";
 }
 
 const char* to_string(TrackingMethod method) {
   switch (method) {
-    case TrackingMethod::kLucasKanade: return "lk";
-    case TrackingMethod::kSimplifiedOpticalFlow: return "sof";
-    case TrackingMethod::kTemplateMatching: return "ncc";
+    case TrackingMethod::kLucasKanade:
+      return "lk";
+    case TrackingMethod::kSimplifiedOpticalFlow:
+      return "sof";
+    case TrackingMethod::kTemplateMatching:
+      return "ncc";
   }
   return "?";
 }
@@ -210,11 +223,14 @@ void TrackingOptions::validate() const {
   if (subset_px < 5 || subset_px % 2 == 0 || subset_px > 255)
     throw std::invalid_argument("subset " + std::to_string(subset_px) + " px: must be odd, 5..255");
   if (max_iterations < 1 || max_iterations > 1000)
-    throw std::invalid_argument("max_iterations " + std::to_string(max_iterations) + ": must be 1..1000");
+    throw std::invalid_argument("max_iterations " + std::to_string(max_iterations) +
+                                ": must be 1..1000");
   if (!(convergence_px > 0 && convergence_px < 1))
-    throw std::invalid_argument("convergence " + detail::number(convergence_px) + " px: must be in (0, 1)");
+    throw std::invalid_argument("convergence " + detail::number(convergence_px) +
+                                " px: must be in (0, 1)");
   if (!(min_quality >= -1 && min_quality < 1))
-    throw std::invalid_argument("min_quality " + detail::number(min_quality) + ": must be in [-1, 1)");
+    throw std::invalid_argument("min_quality " + detail::number(min_quality) +
+                                ": must be in [-1, 1)");
   if (search_px < 1 || search_px > 512)
     throw std::invalid_argument("search " + std::to_string(search_px) + " px: must be 1..512");
 }
@@ -230,7 +246,9 @@ struct PointTracker::Impl {
   int stride = 0;
   std::vector<float> rows, warped;
 
-  bool inside(int x0, int y0, int x1, int y1) const { return x0 >= 0 && y0 >= 0 && x1 < width && y1 < height; }
+  bool inside(int x0, int y0, int x1, int y1) const {
+    return x0 >= 0 && y0 >= 0 && x1 < width && y1 < height;
+  }
 
   // Cubic B-spline coefficients of the current frame around one point: the subset's pixels
   // shifted by (ox, oy) and kSplineReach pixels around them, clipped to the frame.
@@ -265,7 +283,8 @@ struct PointTracker::Impl {
     }
     bspline_prefilter(g.t.data(), g.nx, g.ny, g.ny, g.scratch);
     for (int i = 0; i < g.nx; ++i)
-      for (int j = 0; j < g.ny; ++j) g.c[static_cast<std::size_t>(j) * g.nx + i] = g.t[static_cast<std::size_t>(i) * g.ny + j];
+      for (int j = 0; j < g.ny; ++j)
+        g.c[static_cast<std::size_t>(j) * g.nx + i] = g.t[static_cast<std::size_t>(i) * g.ny + j];
     bspline_prefilter(g.c.data(), g.ny, g.nx, g.nx, g.scratch);
   }
 
@@ -276,8 +295,10 @@ struct PointTracker::Impl {
     const int n = options.subset_px, h = n / 2;
     const double fxd = std::floor(px), fyd = std::floor(py);
     const int ix = static_cast<int>(fxd), iy = static_cast<int>(fyd);
-    if (!inside(s.cx - h + ix - 1, s.cy - h + iy - 1, s.cx + h + ix + 2, s.cy + h + iy + 2)) return false;
-    if (region.nx == 0 || std::abs(px - region.ox) > kSplineDrift || std::abs(py - region.oy) > kSplineDrift)
+    if (!inside(s.cx - h + ix - 1, s.cy - h + iy - 1, s.cx + h + ix + 2, s.cy + h + iy + 2))
+      return false;
+    if (region.nx == 0 || std::abs(px - region.ox) > kSplineDrift ||
+        std::abs(py - region.oy) > kSplineDrift)
       prepare(f, s, static_cast<int>(std::lround(px)), static_cast<int>(std::lround(py)));
     const SplineRegion& g = region;
     const int x0 = s.cx - h + ix - 1 - g.x0, y0 = s.cy - h + iy - 1 - g.y0;
@@ -285,15 +306,16 @@ struct PointTracker::Impl {
     float wx[4], wy[4];
     bspline_weights(static_cast<float>(px - fxd), wx);
     bspline_weights(static_cast<float>(py - fyd), wy);
-    interpolate_subset(g.c.data() + static_cast<std::size_t>(y0) * g.nx + x0, g.nx, n, stride, wx, wy, rows.data(),
-                       warped.data());
+    interpolate_subset(g.c.data() + static_cast<std::size_t>(y0) * g.nx + x0, g.nx, n, stride, wx,
+                       wy, rows.data(), warped.data());
     return true;
   }
 
   double zncc(const PointState& s, const float* w) const {
     const int n = options.subset_px;
-    return zero_normalised_correlation(w, s.tc.data(), s.mask.data(), s.t.size(), static_cast<float>(s.t_mean),
-                                       s.t_norm, static_cast<double>(n) * n);
+    return zero_normalised_correlation(w, s.tc.data(), s.mask.data(), s.t.size(),
+                                       static_cast<float>(s.t_mean), s.t_norm,
+                                       static_cast<double>(n) * n);
   }
 
   PointResult lucas_kanade(const io::Frame& f, PointState& s) {
@@ -311,7 +333,8 @@ struct PointTracker::Impl {
       const double dx = s.h00 * bx + s.h01 * by, dy = s.h01 * bx + s.h11 * by;
       px -= dx;
       py -= dy;
-      if (std::abs(px - start_x) > limit || std::abs(py - start_y) > limit) return lost(out, LostReason::kDiverged, k + 1);
+      if (std::abs(px - start_x) > limit || std::abs(py - start_y) > limit)
+        return lost(out, LostReason::kDiverged, k + 1);
       if (dx * dx + dy * dy < options.convergence_px * options.convergence_px) {
         converged = true;
         ++k;
@@ -336,7 +359,8 @@ struct PointTracker::Impl {
     const int n = options.subset_px, h = n / 2;
     double bx = 0, by = 0;
     for (int j = 0; j < n; ++j) {
-      const float* src = f.pixels.data() + static_cast<std::size_t>(s.cy - h + j) * width + (s.cx - h);
+      const float* src =
+          f.pixels.data() + static_cast<std::size_t>(s.cy - h + j) * width + (s.cx - h);
       const std::size_t row = static_cast<std::size_t>(j) * stride;
       for (int c = 0; c < n; ++c) {
         const float e = s.t[row + c] - src[c];
@@ -364,14 +388,17 @@ struct PointTracker::Impl {
     for (int attempt = 0; attempt < 2; ++attempt) {
       // Window of candidate shifts ox ± r, clipped to the frame.
       const int x0 = std::max(0, s.cx - h + ox - r), y0 = std::max(0, s.cy - h + oy - r);
-      const int x1 = std::min(width - 1, s.cx + h + ox + r), y1 = std::min(height - 1, s.cy + h + oy + r);
+      const int x1 = std::min(width - 1, s.cx + h + ox + r),
+                y1 = std::min(height - 1, s.cy + h + oy + r);
       if (x1 - x0 + 1 < n || y1 - y0 + 1 < n) return lost(out, LostReason::kLeftFrame, 0);
       cv::Mat score;
-      cv::matchTemplate(frame(cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1)), templ, score, cv::TM_CCOEFF_NORMED);
+      cv::matchTemplate(frame(cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1)), templ, score,
+                        cv::TM_CCOEFF_NORMED);
       cv::Point peak;
       double best = 0;
       cv::minMaxLoc(score, nullptr, &best, nullptr, &peak);
-      const bool edge = peak.x == 0 || peak.y == 0 || peak.x == score.cols - 1 || peak.y == score.rows - 1;
+      const bool edge =
+          peak.x == 0 || peak.y == 0 || peak.x == score.cols - 1 || peak.y == score.rows - 1;
       const int sx = x0 + peak.x - (s.cx - h), sy = y0 + peak.y - (s.cy - h);
       if (edge) {  // the peak may lie beyond the window: look again around it, once
         if (attempt == 0 && (sx != ox || sy != oy)) {
@@ -394,7 +421,8 @@ struct PointTracker::Impl {
         }
       if (positive)
         for (double& v : z) v = std::log(v);
-      const auto [fx, fy] = quadric_vertex(z);      out.quality = static_cast<float>(best);
+      const auto [fx, fy] = quadric_vertex(z);
+      out.quality = static_cast<float>(best);
       if (best < options.min_quality) return lost(out, LostReason::kLowQuality, 0);
       out.dx = sx + std::clamp(fx, -0.5, 0.5);
       out.dy = sy + std::clamp(fy, -0.5, 0.5);
@@ -435,15 +463,18 @@ PointTracker::PointTracker(const io::Frame& reference, std::vector<ImagePoint> p
     const ImagePoint& p = m.points[i];
     PointState s;
     if (!std::isfinite(p.x) || !std::isfinite(p.y))
-      throw std::invalid_argument("point " + std::to_string(i + 1) + ": coordinates are not finite");
+      throw std::invalid_argument("point " + std::to_string(i + 1) +
+                                  ": coordinates are not finite");
     s.cx = static_cast<int>(std::lround(p.x));
     s.cy = static_cast<int>(std::lround(p.y));
     if (!m.inside(s.cx - h - kMargin, s.cy - h - kMargin, s.cx + h + kMargin, s.cy + h + kMargin))
-      throw std::invalid_argument("point " + std::to_string(i + 1) + " (" + detail::number(p.x) + ", " +
-                                  detail::number(p.y) + "): its " + std::to_string(n) + " px subset (+" +
-                                  std::to_string(kMargin) + " px margin) leaves the " +
-                                  std::to_string(m.width) + " x " + std::to_string(m.height) + " frame");
-    const std::size_t count = static_cast<std::size_t>(n) * n, padded = static_cast<std::size_t>(n) * m.stride;
+      throw std::invalid_argument("point " + std::to_string(i + 1) + " (" + detail::number(p.x) +
+                                  ", " + detail::number(p.y) + "): its " + std::to_string(n) +
+                                  " px subset (+" + std::to_string(kMargin) +
+                                  " px margin) leaves the " + std::to_string(m.width) + " x " +
+                                  std::to_string(m.height) + " frame");
+    const std::size_t count = static_cast<std::size_t>(n) * n,
+                      padded = static_cast<std::size_t>(n) * m.stride;
     for (auto* v : {&s.t, &s.tc, &s.gx, &s.gy, &s.mask}) v->assign(padded, 0.0f);
     double hxx = 0, hxy = 0, hyy = 0, sum = 0;
     for (int j = 0; j < n; ++j)
@@ -454,9 +485,11 @@ PointTracker::PointTracker(const io::Frame& reference, std::vector<ImagePoint> p
         s.mask[k] = 1;
         // Fourth-order central differences.
         s.gx[k] = static_cast<float>((reference.at(x - 2, y) - 8.0 * reference.at(x - 1, y) +
-                                      8.0 * reference.at(x + 1, y) - reference.at(x + 2, y)) / 12.0);
+                                      8.0 * reference.at(x + 1, y) - reference.at(x + 2, y)) /
+                                     12.0);
         s.gy[k] = static_cast<float>((reference.at(x, y - 2) - 8.0 * reference.at(x, y - 1) +
-                                      8.0 * reference.at(x, y + 1) - reference.at(x, y + 2)) / 12.0);
+                                      8.0 * reference.at(x, y + 1) - reference.at(x, y + 2)) /
+                                     12.0);
         hxx += static_cast<double>(s.gx[k]) * s.gx[k];
         hxy += static_cast<double>(s.gx[k]) * s.gy[k];
         hyy += static_cast<double>(s.gy[k]) * s.gy[k];
@@ -472,9 +505,11 @@ PointTracker::PointTracker(const io::Frame& reference, std::vector<ImagePoint> p
     // rather than return noise (the smaller eigenvalue of the structure tensor ~ 0).
     const double trace = hxx + hyy;
     if (!(det > 1e-6 * trace * trace) || trace <= 0)
-      throw std::invalid_argument("point " + std::to_string(i + 1) + " (" + detail::number(p.x) + ", " +
-                                  detail::number(p.y) + "): its subset has no texture in both directions "
-                                  "(structure tensor singular); choose a textured point or a larger subset");
+      throw std::invalid_argument(
+          "point " + std::to_string(i + 1) + " (" + detail::number(p.x) + ", " +
+          detail::number(p.y) +
+          "): its subset has no texture in both directions "
+          "(structure tensor singular); choose a textured point or a larger subset");
     s.h00 = hyy / det;
     s.h11 = hxx / det;
     s.h01 = -hxy / det;
@@ -488,17 +523,24 @@ void PointTracker::track(const io::Frame& frame, std::vector<PointResult>& resul
   Impl& m = *impl_;
   if (frame.width != m.width || frame.height != m.height ||
       frame.pixels.size() != static_cast<std::size_t>(m.width) * m.height)
-    throw std::invalid_argument("frame " + std::to_string(frame.index) + ": size " + std::to_string(frame.width) +
-                                " x " + std::to_string(frame.height) + " differs from the reference's " +
-                                std::to_string(m.width) + " x " + std::to_string(m.height));
+    throw std::invalid_argument("frame " + std::to_string(frame.index) + ": size " +
+                                std::to_string(frame.width) + " x " + std::to_string(frame.height) +
+                                " differs from the reference's " + std::to_string(m.width) + " x " +
+                                std::to_string(m.height));
   const auto t0 = std::chrono::steady_clock::now();
   results.resize(m.state.size());
   for (std::size_t i = 0; i < m.state.size(); ++i) {
     PointState& s = m.state[i];
     switch (m.options.method) {
-      case TrackingMethod::kLucasKanade: results[i] = m.lucas_kanade(frame, s); break;
-      case TrackingMethod::kSimplifiedOpticalFlow: results[i] = m.simplified_flow(frame, s); break;
-      case TrackingMethod::kTemplateMatching: results[i] = m.template_match(frame, s); break;
+      case TrackingMethod::kLucasKanade:
+        results[i] = m.lucas_kanade(frame, s);
+        break;
+      case TrackingMethod::kSimplifiedOpticalFlow:
+        results[i] = m.simplified_flow(frame, s);
+        break;
+      case TrackingMethod::kTemplateMatching:
+        results[i] = m.template_match(frame, s);
+        break;
     }
     const PointResult& r = results[i];
     m.iterations_total += r.iterations;
@@ -515,51 +557,59 @@ const std::vector<ImagePoint>& PointTracker::points() const { return impl_->poin
 const TrackingOptions& PointTracker::options() const { return impl_->options; }
 const TrackingSummary& PointTracker::summary() const { return impl_->summary; }
 
-std::vector<ImagePoint> grid_points(const std::array<double, 4>& region, double step, int width, int height,
-                                    int subset_px) {
+std::vector<ImagePoint> grid_points(const std::array<double, 4>& region, double step, int width,
+                                    int height, int subset_px) {
   const auto [x0, y0, x1, y1] = region;
   if (!(step > 0) || !std::isfinite(step))
     throw std::invalid_argument("grid step " + detail::number(step) + " px: must be positive");
   if (!(x1 >= x0 && y1 >= y0) || !std::isfinite(x0 + y0 + x1 + y1))
-    throw std::invalid_argument("grid region " + detail::number(x0) + "," + detail::number(y0) + "," +
-                                detail::number(x1) + "," + detail::number(y1) + ": needs X0 <= X1 and Y0 <= Y1");
+    throw std::invalid_argument("grid region " + detail::number(x0) + "," + detail::number(y0) +
+                                "," + detail::number(x1) + "," + detail::number(y1) +
+                                ": needs X0 <= X1 and Y0 <= Y1");
   const int h = subset_px / 2;
   std::vector<ImagePoint> out;
   for (double y = y0; y <= y1 + 1e-9; y += step)
     for (double x = x0; x <= x1 + 1e-9; x += step) {
       const long cx = std::lround(x), cy = std::lround(y);
-      if (cx - h - kMargin >= 0 && cy - h - kMargin >= 0 && cx + h + kMargin < width && cy + h + kMargin < height)
+      if (cx - h - kMargin >= 0 && cy - h - kMargin >= 0 && cx + h + kMargin < width &&
+          cy + h + kMargin < height)
         out.push_back({x, y});
     }
   if (out.empty())
-    throw std::invalid_argument("grid region " + detail::number(x0) + "," + detail::number(y0) + "," +
-                                detail::number(x1) + "," + detail::number(y1) + ": no point's " +
-                                std::to_string(subset_px) + " px subset fits in the " + std::to_string(width) +
-                                " x " + std::to_string(height) + " frame");
+    throw std::invalid_argument("grid region " + detail::number(x0) + "," + detail::number(y0) +
+                                "," + detail::number(x1) + "," + detail::number(y1) +
+                                ": no point's " + std::to_string(subset_px) +
+                                " px subset fits in the " + std::to_string(width) + " x " +
+                                std::to_string(height) + " frame");
   return out;
 }
 
-std::vector<ImagePoint> good_features(const io::Frame& reference, const std::array<double, 4>& region, int count,
+std::vector<ImagePoint> good_features(const io::Frame& reference,
+                                      const std::array<double, 4>& region, int count,
                                       int subset_px) {
-  if (count < 1) throw std::invalid_argument("feature count " + std::to_string(count) + ": must be at least 1");
+  if (count < 1)
+    throw std::invalid_argument("feature count " + std::to_string(count) + ": must be at least 1");
   const int h = subset_px / 2, edge = h + kMargin;
   const int x0 = std::max(edge, static_cast<int>(std::ceil(region[0])));
   const int y0 = std::max(edge, static_cast<int>(std::ceil(region[1])));
   const int x1 = std::min(reference.width - 1 - edge, static_cast<int>(std::floor(region[2])));
   const int y1 = std::min(reference.height - 1 - edge, static_cast<int>(std::floor(region[3])));
   if (x1 < x0 || y1 < y0)
-    throw std::invalid_argument("feature region " + detail::number(region[0]) + "," + detail::number(region[1]) +
-                                "," + detail::number(region[2]) + "," + detail::number(region[3]) +
-                                ": no room for a " + std::to_string(subset_px) + " px subset inside the frame");
-  cv::Mat image(reference.height, reference.width, CV_32F, const_cast<float*>(reference.pixels.data()));
+    throw std::invalid_argument("feature region " + detail::number(region[0]) + "," +
+                                detail::number(region[1]) + "," + detail::number(region[2]) + "," +
+                                detail::number(region[3]) + ": no room for a " +
+                                std::to_string(subset_px) + " px subset inside the frame");
+  cv::Mat image(reference.height, reference.width, CV_32F,
+                const_cast<float*>(reference.pixels.data()));
   std::vector<cv::Point2f> corners;
   cv::goodFeaturesToTrack(image(cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1)), corners, count, 0.01,
                           std::max(1, subset_px / 2));
   std::vector<ImagePoint> out;
   for (const auto& c : corners) out.push_back({std::round(c.x) + x0, std::round(c.y) + y0});
   if (out.empty())
-    throw std::invalid_argument("feature region " + detail::number(region[0]) + "," + detail::number(region[1]) +
-                                "," + detail::number(region[2]) + "," + detail::number(region[3]) +
+    throw std::invalid_argument("feature region " + detail::number(region[0]) + "," +
+                                detail::number(region[1]) + "," + detail::number(region[2]) + "," +
+                                detail::number(region[3]) +
                                 ": no corners (the region has no trackable texture)");
   return out;
 }

@@ -44,26 +44,26 @@ struct ImagePoint {
 
 struct TrackingOptions {
   TrackingMethod method = TrackingMethod::kLucasKanade;
-  int subset_px = 21;         // odd, >= 5
-  int max_iterations = 20;    // Lucas-Kanade Gauss-Newton steps per frame
+  int subset_px = 21;            // odd, >= 5
+  int max_iterations = 20;       // Lucas-Kanade Gauss-Newton steps per frame
   double convergence_px = 1e-4;  // LK stops when a step is shorter than this
   // Zero-normalised correlation below this: lost. Unrelated speckle subsets of 21 px
   // correlate up to 0.6 somewhere in a ±40 px search (measured); genuine matches on noisy
   // 12-bit frames stay above 0.95.
   double min_quality = 0.75;
-  int search_px = 8;          // NCC: the window is ± this around the previous position
+  int search_px = 8;  // NCC: the window is ± this around the previous position
   // Throws std::invalid_argument naming the field and value.
   void validate() const;
 };
 
 enum class LostReason {
   kNone,
-  kLeftFrame,          // the subset (or its interpolation kernel) left the frame
-  kDiverged,           // LK moved more than half a subset in one frame
-  kNotConverged,       // LK: max_iterations steps without a step below convergence_px
-  kLowQuality,         // correlation with the reference below min_quality
-  kBeyondRange,        // SOF: more than 1 px, beyond its linearisation
-  kPeakAtWindowEdge,   // NCC: the best match is at the search window's edge, twice
+  kLeftFrame,         // the subset (or its interpolation kernel) left the frame
+  kDiverged,          // LK moved more than half a subset in one frame
+  kNotConverged,      // LK: max_iterations steps without a step below convergence_px
+  kLowQuality,        // correlation with the reference below min_quality
+  kBeyondRange,       // SOF: more than 1 px, beyond its linearisation
+  kPeakAtWindowEdge,  // NCC: the best match is at the search window's edge, twice
 };
 const char* to_string(LostReason reason);  // a phrase: "its subset left the frame"
 
@@ -72,7 +72,7 @@ struct PointResult {
   float quality = 0;      // zero-normalised correlation at the tracked position
   bool lost = false;
   LostReason why = LostReason::kNone;
-  int iterations = 0;     // LK steps taken (SOF 1, NCC 0)
+  int iterations = 0;  // LK steps taken (SOF 1, NCC 0)
 };
 
 struct TrackingSummary {
@@ -81,7 +81,7 @@ struct TrackingSummary {
   std::int64_t lost_point_frames = 0;
   double mean_iterations = 0;  // LK
   double min_quality = 1;
-  double seconds = 0;          // in track() only
+  double seconds = 0;  // in track() only
 };
 
 class PointTracker {
@@ -89,7 +89,8 @@ class PointTracker {
   // `reference` is the frame displacements are measured from. Throws std::invalid_argument
   // when a point's subset does not fit inside the reference frame ("point 3 (2.0, 5.0): its
   // 21 px subset leaves the 640 x 40 frame") or options are invalid.
-  PointTracker(const io::Frame& reference, std::vector<ImagePoint> points, const TrackingOptions& options);
+  PointTracker(const io::Frame& reference, std::vector<ImagePoint> points,
+               const TrackingOptions& options);
   ~PointTracker();
   PointTracker(const PointTracker&) = delete;
   PointTracker& operator=(const PointTracker&) = delete;
@@ -115,7 +116,8 @@ std::vector<ImagePoint> grid_points(const std::array<double, 4>& region, double 
 // Up to `count` Shi-Tomasi corners of `reference` inside region {x0, y0, x1, y1}, strongest
 // first, at least subset_px / 2 apart, each with its subset inside the frame. Throws
 // std::invalid_argument when the region holds no trackable texture.
-std::vector<ImagePoint> good_features(const io::Frame& reference, const std::array<double, 4>& region,
-                                      int count, int subset_px);
+std::vector<ImagePoint> good_features(const io::Frame& reference,
+                                      const std::array<double, 4>& region, int count,
+                                      int subset_px);
 
 }  // namespace modalab::core::video

@@ -23,13 +23,17 @@ void add_dds_flags(CLI::App& app, CommonFlags& f) {
   const char* i = std::getenv("MODALAB_IDENTITY");
   f.keystore = k ? k : "";
   f.identity = i ? i : "";
-  app.add_option("--keystore", f.keystore,
-                 "a lab keystore (modalab security init): join the secured lab (env MODALAB_KEYSTORE)");
-  app.add_option("--identity", f.identity,
-                 "the keystore identity to join as (env MODALAB_IDENTITY); ignored without --keystore");
+  app.add_option(
+      "--keystore", f.keystore,
+      "a lab keystore (modalab security init): join the secured lab (env MODALAB_KEYSTORE)");
+  app.add_option(
+      "--identity", f.identity,
+      "the keystore identity to join as (env MODALAB_IDENTITY); ignored without --keystore");
 }
 
-DdsOptions dds_options(const CommonFlags& f) { return {f.domain, f.partition, "", f.keystore, f.identity, ""}; }
+DdsOptions dds_options(const CommonFlags& f) {
+  return {f.domain, f.partition, "", f.keystore, f.identity, ""};
+}
 
 std::vector<std::string> dds_arguments(const CommonFlags& f, const std::string& identity) {
   std::vector<std::string> a = {"--domain", std::to_string(f.domain)};

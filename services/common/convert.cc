@@ -1,9 +1,9 @@
 #include "services/common/convert.h"
 
-#include "core/data/limits.h"
-
 #include <algorithm>
 #include <stdexcept>
+
+#include "core/data/limits.h"
 
 namespace modalab::services {
 

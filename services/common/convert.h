@@ -13,7 +13,8 @@ msg::ChannelSpec to_msg(const std::string& run_id, const core::data::ChannelSpec
 core::data::ChannelSpec from_msg(const msg::ChannelSpec& ch);
 // A run from its RunSpec and all of its ChannelSpecs (any order); throws
 // std::invalid_argument when a channel is missing or the run is not valid.
-core::data::RunSpec from_msg(const msg::RunSpec& run, const std::vector<msg::ChannelSpec>& channels);
+core::data::RunSpec from_msg(const msg::RunSpec& run,
+                             const std::vector<msg::ChannelSpec>& channels);
 // A peer's declared channel_count against core/data/limits.h, before anything is
 // allocated or waited for: throws std::invalid_argument naming the run and the limit.
 void check_declared_channels(const msg::RunSpec& run);

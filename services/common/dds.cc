@@ -1,7 +1,10 @@
 #include "services/common/dds.h"
 
+#include <fastdds/rtps/common/InstanceHandle.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fcntl.h>
 #include <fnmatch.h>
+#include <spdlog/spdlog.h>
 #include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -10,23 +13,19 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
-#include <filesystem>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
-#include <fastdds/dds/topic/IContentFilter.hpp>
-#include <fastdds/dds/topic/IContentFilterFactory.hpp>
-#include <fastdds/rtps/common/InstanceHandle.h>
-#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/publisher/qos/PublisherQos.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/subscriber/qos/SubscriberQos.hpp>
+#include <fastdds/dds/topic/IContentFilter.hpp>
+#include <fastdds/dds/topic/IContentFilterFactory.hpp>
+#include <filesystem>
 #include <optional>
 #include <set>
 #include <sstream>
 #include <stdexcept>
-
-#include <spdlog/spdlog.h>
 
 #include "services/common/keystore.h"
 
@@ -90,7 +89,8 @@ std::string find_qos_file() {
 // pair is what the handshake proved.
 class Participant::Identities : public dds::DomainParticipantListener {
  public:
-  void on_participant_discovery(dds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
+  void on_participant_discovery(
+      dds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
     using Status = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo;
     if (info.status == Status::REMOVED_PARTICIPANT || info.status == Status::DROPPED_PARTICIPANT) {
       std::lock_guard lock(mutex);
@@ -99,12 +99,15 @@ class Participant::Identities : public dds::DomainParticipantListener {
       announced.erase(info.info.m_guid.guidPrefix);
       return;
     }
-    if (info.status != Status::DISCOVERED_PARTICIPANT && info.status != Status::CHANGED_QOS_PARTICIPANT) return;
+    if (info.status != Status::DISCOVERED_PARTICIPANT &&
+        info.status != Status::CHANGED_QOS_PARTICIPANT)
+      return;
     {
       std::lock_guard lock(mutex);
       discovered.insert(info.info.m_guid.guidPrefix);
       const auto& ud = info.info.m_userData.data_vec();
-      if (auto a = parse_announcement(std::string(ud.begin(), ud.end()))) announced[info.info.m_guid.guidPrefix] = *a;
+      if (auto a = parse_announcement(std::string(ud.begin(), ud.end())))
+        announced[info.info.m_guid.guidPrefix] = *a;
     }
     for (const auto& p : info.info.identity_token_.properties())
       if (p.name() == "dds.cert.sn") {
@@ -115,9 +118,12 @@ class Participant::Identities : public dds::DomainParticipantListener {
   // A participant whose handshake failed (no identity of this lab's CA, expired, revoked,
   // or permissions that do not verify): Fast DDS ignores it; the log says so once per
   // participant, so a lab sees who knocked rather than silence.
-  void onParticipantAuthentication(dds::DomainParticipant*,
-                                   eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override {
-    if (info.status != eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::UNAUTHORIZED_PARTICIPANT) return;
+  void onParticipantAuthentication(
+      dds::DomainParticipant*,
+      eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override {
+    if (info.status !=
+        eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::UNAUTHORIZED_PARTICIPANT)
+      return;
     {
       std::lock_guard lock(mutex);
       if (refused.size() > 4096) refused.clear();  // a rogue with ever new GUIDs: bounded
@@ -125,9 +131,11 @@ class Participant::Identities : public dds::DomainParticipantListener {
     }
     std::ostringstream guid;
     guid << info.guid.guidPrefix;
-    spdlog::warn("refused participant {}: it failed authentication (an identity of another CA, expired, revoked, "
-                 "or permissions that do not verify); nothing it sends is accepted",
-                 guid.str());
+    spdlog::warn(
+        "refused participant {}: it failed authentication (an identity of another CA, expired, "
+        "revoked, "
+        "or permissions that do not verify); nothing it sends is accepted",
+        guid.str());
   }
   // The token carries OpenSSL's one-line form ("/O=lab/CN=stand1"); the keystore and the
   // permissions use RFC 2253 ("CN=stand1,O=lab"): the same RDNs, last first.
@@ -137,7 +145,8 @@ class Participant::Identities : public dds::DomainParticipantListener {
     size_t start = 1;
     while (start <= oneline.size()) {
       const size_t slash = oneline.find('/', start);
-      rdns.push_back(oneline.substr(start, slash == std::string::npos ? std::string::npos : slash - start));
+      rdns.push_back(
+          oneline.substr(start, slash == std::string::npos ? std::string::npos : slash - start));
       if (slash == std::string::npos) break;
       start = slash + 1;
     }
@@ -149,7 +158,8 @@ class Participant::Identities : public dds::DomainParticipantListener {
   static std::string announcement(const DdsOptions& o) {
     return o.service.empty() ? "" : "modalab\nservice=" + o.service + "\npartition=" + o.partition;
   }
-  static std::optional<std::pair<std::string, std::string>> parse_announcement(const std::string& text) {
+  static std::optional<std::pair<std::string, std::string>> parse_announcement(
+      const std::string& text) {
     const std::string head = "modalab\nservice=", mid = "\npartition=";
     if (text.rfind(head, 0) != 0) return std::nullopt;
     const size_t m = text.find(mid, head.size());
@@ -168,7 +178,8 @@ size_t Participant::discovered_participants() const {
   return identities_->discovered.size();
 }
 
-std::vector<std::string> Participant::discovered_service_partitions(const std::string& service) const {
+std::vector<std::string> Participant::discovered_service_partitions(
+    const std::string& service) const {
   std::lock_guard lock(identities_->mutex);
   std::vector<std::string> out;
   for (const auto& [guid, a] : identities_->announced)
@@ -176,7 +187,8 @@ std::vector<std::string> Participant::discovered_service_partitions(const std::s
   return out;
 }
 
-std::string Participant::subject_of(const eprosima::fastrtps::rtps::InstanceHandle_t& publication) const {
+std::string Participant::subject_of(
+    const eprosima::fastrtps::rtps::InstanceHandle_t& publication) const {
   if (!identities_ || !secured()) return "";  // unsecured, a peer's token proves nothing
   const auto guid = eprosima::fastrtps::rtps::iHandle2GUID(publication);
   std::lock_guard lock(identities_->mutex);
@@ -190,16 +202,20 @@ std::string Participant::subject_of(const eprosima::fastrtps::rtps::InstanceHand
 // matched filtered reader, or by the reader's when the writer's does not know the class.
 class Participant::ClientFilterFactory : public dds::IContentFilterFactory {
  public:
-  struct Filter final : dds::IContentFilter {  // final: deleted as itself (the interface has no virtual destructor)
+  struct Filter final
+      : dds::IContentFilter {  // final: deleted as itself (the interface has no virtual destructor)
     std::string client_id;
-    bool evaluate(const SerializedPayload& payload, const FilterSampleInfo&, const GUID_t&) const override {
+    bool evaluate(const SerializedPayload& payload, const FilterSampleInfo&,
+                  const GUID_t&) const override {
       const uint8_t* d = payload.data;
       const uint32_t n = payload.length;
       if (n < 8) return true;  // not ours to judge: let the reader see it
       const bool le = d[1] == 0x01 || d[1] == 0x03;
       auto u32 = [&](uint64_t at) {
-        return le ? uint32_t(d[at]) | uint32_t(d[at + 1]) << 8 | uint32_t(d[at + 2]) << 16 | uint32_t(d[at + 3]) << 24
-                  : uint32_t(d[at + 3]) | uint32_t(d[at + 2]) << 8 | uint32_t(d[at + 1]) << 16 | uint32_t(d[at]) << 24;
+        return le ? uint32_t(d[at]) | uint32_t(d[at + 1]) << 8 | uint32_t(d[at + 2]) << 16 |
+                        uint32_t(d[at + 3]) << 24
+                  : uint32_t(d[at + 3]) | uint32_t(d[at + 2]) << 8 | uint32_t(d[at + 1]) << 16 |
+                        uint32_t(d[at]) << 24;
       };
       // 64-bit offsets: a length field near 2^32 must not wrap around into the payload.
       uint64_t at = 4;  // the first string: request_id
@@ -209,11 +225,14 @@ class Participant::ClientFilterFactory : public dds::IContentFilterFactory {
       const uint32_t len2 = u32(at);
       at += 4;
       if (len2 == 0 || at + len2 > n) return true;
-      return len2 - 1 == client_id.size() && std::memcmp(d + at, client_id.data(), client_id.size()) == 0;
+      return len2 - 1 == client_id.size() &&
+             std::memcmp(d + at, client_id.data(), client_id.size()) == 0;
     }
   };
-  ReturnCode_t create_content_filter(const char*, const char*, const eprosima::fastdds::dds::TopicDataType*, const char*,
-                                     const ParameterSeq& parameters, dds::IContentFilter*& filter) override {
+  ReturnCode_t create_content_filter(const char*, const char*,
+                                     const eprosima::fastdds::dds::TopicDataType*, const char*,
+                                     const ParameterSeq& parameters,
+                                     dds::IContentFilter*& filter) override {
     if (parameters.length() != 1) return ReturnCode_t::RETCODE_BAD_PARAMETER;
     auto* f = filter ? static_cast<Filter*>(filter) : new Filter();
     f->client_id = parameters[0];
@@ -247,7 +266,8 @@ int participant_id_clear_of_killed_ports(const dds::DomainParticipantQos& qos, i
   if (qos.wire_protocol().participant_id >= 0) return -1;
   bool shm = qos.transport().use_builtin_transports;
   for (const auto& t : qos.transport().user_transports)
-    shm = shm || std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(t) != nullptr;
+    shm = shm || std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(
+                     t) != nullptr;
   if (!shm) return -1;
   const auto& port = qos.wire_protocol().port;
   const uint32_t domain_base = port.portBase + port.domainIDGain * uint32_t(domain);
@@ -256,8 +276,10 @@ int participant_id_clear_of_killed_ports(const dds::DomainParticipantQos& qos, i
     const uint32_t meta = domain_base + port.offsetd1 + port.participantIDGain * id;
     const uint32_t user = domain_base + port.offsetd3 + port.participantIDGain * id;
     // Stay within the domain's own port range (the next domain's starts there).
-    if (std::max(meta, user) >= domain_base + port.domainIDGain || std::max(meta, user) > 65535) return -1;
-    if (::access(lock_file(meta).c_str(), F_OK) != 0 && ::access(lock_file(user).c_str(), F_OK) != 0)
+    if (std::max(meta, user) >= domain_base + port.domainIDGain || std::max(meta, user) > 65535)
+      return -1;
+    if (::access(lock_file(meta).c_str(), F_OK) != 0 &&
+        ::access(lock_file(user).c_str(), F_OK) != 0)
       return int(id);
   }
 }
@@ -273,7 +295,8 @@ class HostParticipantLock {
     // user created (made 0666 at creation, whatever the umask).
     const char* path = "/dev/shm/modalab_participant_ids.lock";
     fd_ = ::open(path, O_RDONLY | O_CLOEXEC);
-    if (fd_ < 0 && (fd_ = ::open(path, O_CREAT | O_RDONLY | O_CLOEXEC, 0666)) >= 0) ::fchmod(fd_, 0666);
+    if (fd_ < 0 && (fd_ = ::open(path, O_CREAT | O_RDONLY | O_CLOEXEC, 0666)) >= 0)
+      ::fchmod(fd_, 0666);
     int rc = -1;
     while (fd_ >= 0 && (rc = ::flock(fd_, LOCK_EX)) != 0 && errno == EINTR) {
     }
@@ -303,22 +326,27 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
     g_loaded_profiles = file;
   });
   if (options.domain < 0 || options.domain > 232)
-    throw std::invalid_argument("domain id " + std::to_string(options.domain) +
-                                " outside 0..232");
+    throw std::invalid_argument("domain id " + std::to_string(options.domain) + " outside 0..232");
   dds::DomainParticipantQos qos;
-  if (factory->get_participant_qos_from_profile("modalab_participant", qos) != ReturnCode_t::RETCODE_OK)
+  if (factory->get_participant_qos_from_profile("modalab_participant", qos) !=
+      ReturnCode_t::RETCODE_OK)
     throw std::runtime_error("no participant profile modalab_participant in " + g_loaded_profiles);
   if (!options.keystore.empty()) {
     // Checked here: Fast DDS refuses a bad identity, signature or grant without saying why.
     if (options.identity.empty())
-      throw std::invalid_argument("--keystore " + options.keystore + " needs --identity NAME (env MODALAB_IDENTITY)");
+      throw std::invalid_argument("--keystore " + options.keystore +
+                                  " needs --identity NAME (env MODALAB_IDENTITY)");
     if (options.domain > security::kMaxSecuredDomain)
-      throw std::invalid_argument("domain id " + std::to_string(options.domain) + ": a secured lab uses domains 0.." +
-                                  std::to_string(security::kMaxSecuredDomain) + " (the keystore's governance covers those)");
-    const security::ParticipantIdentity id = security::load_identity(options.keystore, options.identity);
+      throw std::invalid_argument("domain id " + std::to_string(options.domain) +
+                                  ": a secured lab uses domains 0.." +
+                                  std::to_string(security::kMaxSecuredDomain) +
+                                  " (the keystore's governance covers those)");
+    const security::ParticipantIdentity id =
+        security::load_identity(options.keystore, options.identity);
     role_ = id.role;
     granted_partitions_ = id.partitions;
-    if (!id.partitions.empty() && std::none_of(id.partitions.begin(), id.partitions.end(), [&](const std::string& p) {
+    if (!id.partitions.empty() &&
+        std::none_of(id.partitions.begin(), id.partitions.end(), [&](const std::string& p) {
           return ::fnmatch(p.c_str(), options.partition.c_str(), 0) == 0;
         }))
       throw std::invalid_argument(refused("join", "partition '" + options.partition + "'"));
@@ -332,24 +360,30 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
     HostParticipantLock host_lock;
     if (const int id = participant_id_clear_of_killed_ports(qos, options.domain); id >= 0) {
       qos.wire_protocol().participant_id = id;
-      participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(), dds::StatusMask::none());
+      participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(),
+                                                 dds::StatusMask::none());
       qos.wire_protocol().participant_id = -1;  // refused (another process's id?): Fast DDS chooses
     }
     if (!participant_)
-      participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(), dds::StatusMask::none());
+      participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(),
+                                                 dds::StatusMask::none());
   }
   if (!participant_)
-    throw std::runtime_error("Fast DDS could not create a participant on domain " +
-                             std::to_string(options.domain) + " with profile " +
-                             "modalab_participant of " + g_loaded_profiles +
-                             (options.keystore.empty() ? "" : " and the identity " + options.identity + " of " + options.keystore));
-  const auto& period = qos.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod;
+    throw std::runtime_error(
+        "Fast DDS could not create a participant on domain " + std::to_string(options.domain) +
+        " with profile " + "modalab_participant of " + g_loaded_profiles +
+        (options.keystore.empty()
+             ? ""
+             : " and the identity " + options.identity + " of " + options.keystore));
+  const auto& period =
+      qos.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod;
   discovery_horizon_ = std::chrono::steady_clock::now() + std::chrono::seconds(period.seconds) +
                        std::chrono::nanoseconds(period.nanosec) + std::chrono::milliseconds(100);
   client_filters_ = std::make_unique<ClientFilterFactory>();
   if (participant_->register_content_filter_factory(kClientFilterClass, client_filters_.get()) !=
       ReturnCode_t::RETCODE_OK)
-    throw std::runtime_error("Fast DDS refused the content filter " + std::string(kClientFilterClass));
+    throw std::runtime_error("Fast DDS refused the content filter " +
+                             std::string(kClientFilterClass));
   dds::PublisherQos pq = dds::PUBLISHER_QOS_DEFAULT;
   dds::SubscriberQos sq = dds::SUBSCRIBER_QOS_DEFAULT;
   if (!options.partition.empty()) {
@@ -395,7 +429,8 @@ Participant::Scope Participant::scope(const std::vector<std::string>& partitions
       }
     s.publisher = participant_->create_publisher(pq);
     s.subscriber = participant_->create_subscriber(sq);
-    if (!s.publisher || !s.subscriber) throw std::runtime_error("Fast DDS: no publisher/subscriber for other partitions");
+    if (!s.publisher || !s.subscriber)
+      throw std::runtime_error("Fast DDS: no publisher/subscriber for other partitions");
   }
   return s;
 }
@@ -407,15 +442,19 @@ std::vector<std::vector<std::string>> Participant::lab_scopes() const {
 
 bool Participant::lab_reaches(const std::string& partition) const {
   for (const auto& scope : lab_scopes())
-    for (const auto& q : scope)  // Fast DDS: a pattern matches by fnmatch, "" only the default partition
-      if (q.empty() || partition.empty() ? q == partition : ::fnmatch(q.c_str(), partition.c_str(), 0) == 0)
+    for (const auto& q :
+         scope)  // Fast DDS: a pattern matches by fnmatch, "" only the default partition
+      if (q.empty() || partition.empty() ? q == partition
+                                         : ::fnmatch(q.c_str(), partition.c_str(), 0) == 0)
         return true;
   return false;
 }
 
 dds::DataWriter* Participant::writer(dds::Topic* topic, const std::string& profile,
-                                     dds::DataWriterListener* l, const std::vector<std::string>& partitions) {
-  dds::DataWriter* w = scope(partitions).publisher->create_datawriter_with_profile(topic, profile, l);
+                                     dds::DataWriterListener* l,
+                                     const std::vector<std::string>& partitions) {
+  dds::DataWriter* w =
+      scope(partitions).publisher->create_datawriter_with_profile(topic, profile, l);
   if (!w && secured()) throw std::invalid_argument(refused("publish", topic->get_name()));
   if (!w)
     throw std::runtime_error("Fast DDS could not create a writer on " + topic->get_name() +
@@ -424,30 +463,38 @@ dds::DataWriter* Participant::writer(dds::Topic* topic, const std::string& profi
 }
 
 dds::DataReader* Participant::reader(dds::Topic* topic, const std::string& profile,
-                                     dds::DataReaderListener* l, const std::vector<std::string>& partitions) {
+                                     dds::DataReaderListener* l,
+                                     const std::vector<std::string>& partitions) {
   return make_reader(topic, topic->get_name(), profile, l, partitions);
 }
 
-dds::DataReader* Participant::make_reader(dds::TopicDescription* topic, const std::string& topic_name,
-                                          const std::string& profile, dds::DataReaderListener* l,
+dds::DataReader* Participant::make_reader(dds::TopicDescription* topic,
+                                          const std::string& topic_name, const std::string& profile,
+                                          dds::DataReaderListener* l,
                                           const std::vector<std::string>& partitions) {
-  dds::DataReader* r = scope(partitions).subscriber->create_datareader_with_profile(topic, profile, l);
+  dds::DataReader* r =
+      scope(partitions).subscriber->create_datareader_with_profile(topic, profile, l);
   if (!r && secured()) throw std::invalid_argument(refused("subscribe to", topic_name));
   if (!r)
-    throw std::runtime_error("Fast DDS could not create a reader on " + topic_name + " with profile " + profile);
+    throw std::runtime_error("Fast DDS could not create a reader on " + topic_name +
+                             " with profile " + profile);
   return r;
 }
 
 std::string Participant::unanswered_hint() const {
-  if (!secured()) return "; a secured lab answers only participants with --keystore DIR --identity NAME";
+  if (!secured())
+    return "; a secured lab answers only participants with --keystore DIR --identity NAME";
   return "; secured as " + options_.identity + " of " + options_.keystore +
-         ": the lab's services may use another keystore, or refuse this identity (revoked, expired)";
+         ": the lab's services may use another keystore, or refuse this identity (revoked, "
+         "expired)";
 }
 
 std::string Participant::refused(const char* action, const std::string& what) const {
-  return "identity " + options_.identity + " (" + (role_.empty() ? "no role" : role_) + ") may not " + action + " " +
-         what + (options_.partition.empty() ? "" : " in partition '" + options_.partition + "'") +
-         " (its permissions in " + options_.keystore + "/identities/" + options_.identity + "/permissions.xml)";
+  return "identity " + options_.identity + " (" + (role_.empty() ? "no role" : role_) +
+         ") may not " + action + " " + what +
+         (options_.partition.empty() ? "" : " in partition '" + options_.partition + "'") +
+         " (its permissions in " + options_.keystore + "/identities/" + options_.identity +
+         "/permissions.xml)";
 }
 
 dds::DataReader* Participant::reader_for_client(dds::Topic* topic, const std::string& profile,
@@ -457,9 +504,11 @@ dds::DataReader* Participant::reader_for_client(dds::Topic* topic, const std::st
   {
     std::lock_guard lock(mutex_);
     const std::string name = topic->get_name() + "|client|" + std::to_string(++filtered_count_);
-    cft = participant_->create_contentfilteredtopic(name, topic, "client_id = %0", {client_id}, kClientFilterClass);
+    cft = participant_->create_contentfilteredtopic(name, topic, "client_id = %0", {client_id},
+                                                    kClientFilterClass);
   }
-  if (!cft) throw std::runtime_error("Fast DDS could not filter " + topic->get_name() + " by client id");
+  if (!cft)
+    throw std::runtime_error("Fast DDS could not filter " + topic->get_name() + " by client id");
   dds::DataReader* r = nullptr;
   try {
     r = make_reader(cft, topic->get_name(), profile, nullptr, partitions);

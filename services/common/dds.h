@@ -3,6 +3,7 @@
 // Includes Fast DDS headers: include it from .cc files of services and clients only.
 #pragma once
 
+#include <chrono>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
@@ -11,7 +12,6 @@
 #include <fastdds/dds/topic/ContentFilteredTopic.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
-#include <chrono>
 #include <functional>
 #include <map>
 #include <memory>
@@ -27,7 +27,7 @@ inline constexpr const char* kChannelsTopic = "modalab/channels";
 inline constexpr const char* kSamplesTopic = "modalab/samples";
 inline constexpr const char* kAcksTopic = "modalab/acks";
 inline constexpr const char* kStatusTopic = "modalab/status";
-std::string request_topic(const std::string& service);   // "modalab/<service>/request"
+std::string request_topic(const std::string& service);  // "modalab/<service>/request"
 std::string progress_topic(const std::string& service);
 std::string reply_topic(const std::string& service);
 std::string data_topic(const std::string& service);
@@ -77,23 +77,23 @@ class Participant {
   // partition, an empty partition QoS) (a publisher and a
   // subscriber per set of partitions, made on first use: how a client reaches the ingest
   // shards of other stands, docs/dds.md "Ingest shards").
-  eprosima::fastdds::dds::DataWriter* writer(eprosima::fastdds::dds::Topic* topic,
-                                             const std::string& profile,
-                                             eprosima::fastdds::dds::DataWriterListener* l = nullptr,
-                                             const std::vector<std::string>& partitions = {});
-  eprosima::fastdds::dds::DataReader* reader(eprosima::fastdds::dds::Topic* topic,
-                                             const std::string& profile,
-                                             eprosima::fastdds::dds::DataReaderListener* l = nullptr,
-                                             const std::vector<std::string>& partitions = {});
+  eprosima::fastdds::dds::DataWriter* writer(
+      eprosima::fastdds::dds::Topic* topic, const std::string& profile,
+      eprosima::fastdds::dds::DataWriterListener* l = nullptr,
+      const std::vector<std::string>& partitions = {});
+  eprosima::fastdds::dds::DataReader* reader(
+      eprosima::fastdds::dds::Topic* topic, const std::string& profile,
+      eprosima::fastdds::dds::DataReaderListener* l = nullptr,
+      const std::vector<std::string>& partitions = {});
   // A reader of `topic` that receives only the samples whose second field, a string,
   // equals `client_id` (the request/reply topics' client_id: a reply's bulk data goes to
   // the client that asked, not to every client's reader). The filter runs in the writer's
   // participant (every modalab participant registers it), so the others' samples are not
   // even sent; a KEEP_ALL reader of an idle client can then never fill up and stall the
   // writer for everyone.
-  eprosima::fastdds::dds::DataReader* reader_for_client(eprosima::fastdds::dds::Topic* topic, const std::string& profile,
-                                                        const std::string& client_id,
-                                                        const std::vector<std::string>& partitions = {});
+  eprosima::fastdds::dds::DataReader* reader_for_client(
+      eprosima::fastdds::dds::Topic* topic, const std::string& profile,
+      const std::string& client_id, const std::vector<std::string>& partitions = {});
   void remove(eprosima::fastdds::dds::DataWriter* w);
   void remove(eprosima::fastdds::dds::DataReader* r);
   // The content filter class reader_for_client uses.
@@ -133,7 +133,8 @@ class Participant {
   // reader() and reader_for_client(): `topic_name` for messages (a filtered topic's own
   // name is an internal one).
   eprosima::fastdds::dds::DataReader* make_reader(eprosima::fastdds::dds::TopicDescription* topic,
-                                                  const std::string& topic_name, const std::string& profile,
+                                                  const std::string& topic_name,
+                                                  const std::string& profile,
                                                   eprosima::fastdds::dds::DataReaderListener* l,
                                                   const std::vector<std::string>& partitions);
   eprosima::fastdds::dds::Topic* topic_impl(
@@ -142,8 +143,9 @@ class Participant {
   DdsOptions options_;
   std::string role_;  // of the identity, when secured
   std::vector<std::string> granted_partitions_;
-  std::chrono::steady_clock::time_point discovery_horizon_;  // of the identity; empty: every partition
-  class Identities;   // the discovered participants and (secured) their subjects
+  std::chrono::steady_clock::time_point
+      discovery_horizon_;  // of the identity; empty: every partition
+  class Identities;        // the discovered participants and (secured) their subjects
   std::unique_ptr<Identities> identities_;
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
@@ -156,7 +158,8 @@ class Participant {
   std::map<std::vector<std::string>, Scope> scopes_;  // other partitions' publishers, subscribers
   class ClientFilterFactory;
   std::unique_ptr<ClientFilterFactory> client_filters_;
-  std::map<eprosima::fastdds::dds::DataReader*, eprosima::fastdds::dds::ContentFilteredTopic*> filtered_;
+  std::map<eprosima::fastdds::dds::DataReader*, eprosima::fastdds::dds::ContentFilteredTopic*>
+      filtered_;
   uint64_t filtered_count_ = 0;
   std::mutex mutex_;
   std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;

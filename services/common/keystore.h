@@ -32,10 +32,10 @@ const char* to_string(Role role);  // "acquire", "ingest", "analysis", "operator
 Role role_from_string(const std::string& text);
 
 struct KeystoreOptions {
-  std::string lab = "lab";            // O= of every certificate: letters, digits, . _ - and spaces
-  int days = 365;                     // validity of the certificates, permissions and CRL
+  std::string lab = "lab";             // O= of every certificate: letters, digits, . _ - and spaces
+  int days = 365;                      // validity of the certificates, permissions and CRL
   std::string protection = "encrypt";  // topic data and metadata: "encrypt" or "sign"
-  void validate() const;              // throws std::invalid_argument naming the field
+  void validate() const;               // throws std::invalid_argument naming the field
 };
 
 // The identities `init` makes besides the CAs: the default services and an operator.
@@ -61,9 +61,9 @@ void add_identity(const std::filesystem::path& dir, const std::string& name, Rol
 void revoke_identity(const std::filesystem::path& dir, const std::string& name);
 
 struct IdentityInfo {
-  std::string name, role, subject;    // subject as Fast DDS compares it: "CN=name,O=lab"
+  std::string name, role, subject;      // subject as Fast DDS compares it: "CN=name,O=lab"
   std::vector<std::string> partitions;  // empty: every partition
-  std::string not_after;              // certificate expiry, UTC "YYYY-MM-DD HH:MM:SS"
+  std::string not_after;                // certificate expiry, UTC "YYYY-MM-DD HH:MM:SS"
   bool revoked = false, expired = false;
 };
 std::vector<IdentityInfo> list_identities(const std::filesystem::path& dir);
@@ -72,7 +72,8 @@ std::vector<IdentityInfo> list_identities(const std::filesystem::path& dir);
 struct ParticipantIdentity {
   std::string name, role, subject, lab;
   std::vector<std::string> partitions;
-  std::filesystem::path identity_ca, certificate, private_key, crl, permissions_ca, governance, permissions;
+  std::filesystem::path identity_ca, certificate, private_key, crl, permissions_ca, governance,
+      permissions;
 };
 
 // Loads `name` from the keystore `dir` and checks what Fast DDS would otherwise refuse
@@ -84,7 +85,8 @@ struct ParticipantIdentity {
 ParticipantIdentity load_identity(const std::filesystem::path& dir, const std::string& name);
 
 // The participant properties of the builtin security plugins for `id` (name, value).
-std::vector<std::pair<std::string, std::string>> participant_properties(const ParticipantIdentity& id);
+std::vector<std::pair<std::string, std::string>> participant_properties(
+    const ParticipantIdentity& id);
 
 // The topics `role` may publish and subscribe, as permission expressions (fnmatch).
 struct TopicGrant {

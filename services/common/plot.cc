@@ -11,18 +11,21 @@
 namespace modalab::services {
 namespace {
 
-const cv::Scalar kPalette[] = {{180, 119, 31}, {14, 127, 255}, {44, 160, 44},  {40, 39, 214},
-                               {189, 103, 148}, {75, 86, 140}, {194, 119, 227}, {127, 127, 127},
-                               {34, 189, 188}, {207, 190, 23}};  // BGR, matplotlib's tab10
-const cv::Scalar kInk{30, 30, 30}, kGrid{225, 225, 225}, kGridMinor{242, 242, 242}, kWhite{255, 255, 255};
+const cv::Scalar kPalette[] = {{180, 119, 31},  {14, 127, 255}, {44, 160, 44},   {40, 39, 214},
+                               {189, 103, 148}, {75, 86, 140},  {194, 119, 227}, {127, 127, 127},
+                               {34, 189, 188},  {207, 190, 23}};  // BGR, matplotlib's tab10
+const cv::Scalar kInk{30, 30, 30}, kGrid{225, 225, 225}, kGridMinor{242, 242, 242},
+    kWhite{255, 255, 255};
 constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
 
 std::string fmt_tick(double v) {
   char buf[32];
   const double a = std::abs(v);
   if (v == 0) return "0";
-  if (a >= 1e4 || a < 1e-3) std::snprintf(buf, sizeof buf, "%.1e", v);
-  else std::snprintf(buf, sizeof buf, "%.4g", v);
+  if (a >= 1e4 || a < 1e-3)
+    std::snprintf(buf, sizeof buf, "%.1e", v);
+  else
+    std::snprintf(buf, sizeof buf, "%.4g", v);
   return buf;
 }
 
@@ -38,7 +41,8 @@ void text(cv::Mat& img, const std::string& s, cv::Point p, double scale = 0.42, 
 }  // namespace
 
 void FigureOptions::validate() const {
-  if (width < 200 || width > 10000) throw std::invalid_argument("plot: width must be 200..10000 px");
+  if (width < 200 || width > 10000)
+    throw std::invalid_argument("plot: width must be 200..10000 px");
   if (panel_height < 80 || panel_height > 4000)
     throw std::invalid_argument("plot: panel height must be 80..4000 px");
 }
@@ -65,7 +69,8 @@ std::vector<double> log_ticks(double lo, double hi, int max_decades) {
   const int k0 = int(std::ceil(a)), k1 = int(std::floor(b));
   const int decades = k1 - k0 + 1;
   if (decades >= 2) {
-    const int step = std::max(1, (decades + std::max(1, max_decades) - 1) / std::max(1, max_decades));
+    const int step =
+        std::max(1, (decades + std::max(1, max_decades) - 1) / std::max(1, max_decades));
     for (int k = k0; k <= k1; k += step) t.push_back(std::pow(10.0, k));
     return t;
   }
@@ -93,7 +98,9 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
     auto yval = [&](double y) { return p.log_y ? (y > 0 ? std::log10(y) : NAN) : y; };
     auto xval = [&](double x) { return p.log_x ? (x > 0 ? std::log10(x) : NAN) : x; };
     double olo = INFINITY, ohi = -INFINITY;  // the overlay series' own range
-    auto oval = [](const Series& s, double y) { return s.log_overlay ? (y > 0 ? std::log10(y) : NAN) : y; };
+    auto oval = [](const Series& s, double y) {
+      return s.log_overlay ? (y > 0 ? std::log10(y) : NAN) : y;
+    };
     for (const auto& s : p.series)
       for (size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
         if (s.overlay) {
@@ -143,7 +150,8 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
     }
     for (double t : nice_ticks(ylo, yhi, 4)) {
       cv::line(img, {x0, Y(t)}, {x1, Y(t)}, kGrid, 1);
-      text(img, p.log_y ? fmt_tick(std::pow(10.0, t)) : fmt_tick(t), {x0 - 6, Y(t) + 4}, 0.38, 1, true);
+      text(img, p.log_y ? fmt_tick(std::pow(10.0, t)) : fmt_tick(t), {x0 - 6, Y(t) + 4}, 0.38, 1,
+           true);
     }
     cv::rectangle(img, {x0, y0}, {x1, y1}, kInk, 1);
     text(img, p.title, {x0, y0 - 6}, 0.45);
@@ -164,8 +172,12 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
           if (!std::isfinite(xv) || !std::isfinite(yv)) continue;
           const cv::Point q{X(xv), Y(yv)};
           switch (s.marker) {
-            case Marker::kCircle: cv::circle(img, q, 4, c, 2, cv::LINE_AA); break;
-            case Marker::kDot: cv::circle(img, q, 2, c, cv::FILLED, cv::LINE_AA); break;
+            case Marker::kCircle:
+              cv::circle(img, q, 4, c, 2, cv::LINE_AA);
+              break;
+            case Marker::kDot:
+              cv::circle(img, q, 2, c, cv::FILLED, cv::LINE_AA);
+              break;
             case Marker::kCross:
               cv::line(img, q + cv::Point(-3, -3), q + cv::Point(3, 3), c, 1, cv::LINE_AA);
               cv::line(img, q + cv::Point(-3, 3), q + cv::Point(3, -3), c, 1, cv::LINE_AA);
@@ -174,7 +186,9 @@ void write_png(const std::string& file, const std::vector<Panel>& panels, const 
               cv::line(img, q + cv::Point(-4, 0), q + cv::Point(4, 0), c, 1, cv::LINE_AA);
               cv::line(img, q + cv::Point(0, -4), q + cv::Point(0, 4), c, 1, cv::LINE_AA);
               break;
-            case Marker::kSquare: cv::rectangle(img, q + cv::Point(-3, -3), q + cv::Point(3, 3), c, 1); break;
+            case Marker::kSquare:
+              cv::rectangle(img, q + cv::Point(-3, -3), q + cv::Point(3, 3), c, 1);
+              break;
           }
         }
       }
@@ -230,7 +244,8 @@ void write_matrix_png(const std::string& file, const std::vector<std::vector<dou
   const int left = 110, top = 70, W = left + int(cols) * cell + 30, H = top + int(rows) * cell + 60;
   cv::Mat img(H, std::max(W, 360), CV_8UC3, kWhite);
   text(img, title, {img.cols / 2, 26}, 0.6, 1, false, true);
-  if (!col_axis.empty()) text(img, col_axis, {left + int(cols) * cell / 2, 50}, 0.42, 1, false, true);
+  if (!col_axis.empty())
+    text(img, col_axis, {left + int(cols) * cell / 2, 50}, 0.42, 1, false, true);
   if (!row_axis.empty()) text(img, row_axis, {8, top - 8}, 0.42);
   for (size_t i = 0; i < rows; ++i) {
     text(img, row_labels[i], {left - 6, top + int(i) * cell + cell / 2 + 4}, 0.38, 1, true);
@@ -251,8 +266,8 @@ void write_matrix_png(const std::string& file, const std::vector<std::vector<dou
     }
   }
   for (size_t j = 0; j < cols; ++j)
-    text(img, col_labels[j], {left + int(j) * cell + cell / 2, top + int(rows) * cell + 16}, 0.38, 1,
-         false, true);
+    text(img, col_labels[j], {left + int(j) * cell + cell / 2, top + int(rows) * cell + 16}, 0.38,
+         1, false, true);
   if (!cv::imwrite(file, img)) throw std::runtime_error(file + ": could not write the PNG");
 }
 

@@ -14,7 +14,7 @@ enum class Marker { kCircle, kDot, kCross, kPlus, kSquare };
 struct Series {
   std::vector<double> x, y;
   std::string label;
-  int color = -1;  // index into the palette; -1: next
+  int color = -1;        // index into the palette; -1: next
   bool markers = false;  // markers at the points instead of a line (eigenvalue planes)
   Marker marker = Marker::kCircle;
   // Drawn against its own, unlabelled y scale stretched over the panel's height (log10 of

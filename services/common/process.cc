@@ -6,8 +6,8 @@
 #include <unistd.h>
 
 #include <atomic>
-#include <cstdint>
 #include <condition_variable>
+#include <cstdint>
 #include <mutex>
 
 namespace modalab::services {
@@ -71,7 +71,10 @@ int64_t steady_ns() {
 
 Watchdog::Watchdog(std::chrono::milliseconds limit, std::chrono::milliseconds grace, int exit_code,
                    std::string what)
-    : limit_(limit), grace_(grace), exit_code_(exit_code), what_(std::move(what)),
+    : limit_(limit),
+      grace_(grace),
+      exit_code_(exit_code),
+      what_(std::move(what)),
       last_kick_ns_(steady_ns()) {
   thread_ = std::thread([this] { watch(); });
 }
@@ -120,8 +123,8 @@ bool wait_for_stop(std::chrono::milliseconds d) {
   while (!stop_requested()) {
     auto now = std::chrono::steady_clock::now();
     if (now >= end) return false;
-    g_cv.wait_for(lock, std::min<std::chrono::steady_clock::duration>(end - now,
-                                                                      std::chrono::milliseconds(50)));
+    g_cv.wait_for(lock, std::min<std::chrono::steady_clock::duration>(
+                            end - now, std::chrono::milliseconds(50)));
   }
   return true;
 }

@@ -21,8 +21,8 @@ void request_stop();
 // Sleeps up to `d`, returning early (true) when a stop is requested.
 bool wait_for_stop(std::chrono::milliseconds d);
 
-// For modalab-ingestd and modalab-reduced: keep freed heap memory for reuse instead of giving it back to the
-// kernel. Every block passes through several buffers of its size (1-8 MiB: the DDS
+// For modalab-ingestd and modalab-reduced: keep freed heap memory for reuse instead of giving it
+// back to the kernel. Every block passes through several buffers of its size (1-8 MiB: the DDS
 // payload, the taken sample, the store's encoded blob), allocated in one thread and freed
 // in another. With glibc's defaults these come from mmap or are trimmed when freed, and
 // every reuse page-faults again: ~10 us per 4 KiB page on the lab VMs, the largest CPU

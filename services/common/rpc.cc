@@ -1,16 +1,14 @@
 #include "services/common/rpc.h"
 
-#include "core/data/limits.h"
-
-#include <tuple>
+#include <spdlog/spdlog.h>
 
 #include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
-
 #include <nlohmann/json.hpp>
-#include <spdlog/spdlog.h>
+#include <tuple>
 
+#include "core/data/limits.h"
 #include "idl/modalabPubSubTypes.h"
 #include "services/common/convert.h"
 #include "services/common/process.h"
@@ -41,11 +39,16 @@ std::string unique_instance(const std::string& service) {
 
 const char* to_string(msg::ReplyStatus s) {
   switch (s) {
-    case msg::REPLY_OK: return "ok";
-    case msg::REPLY_BAD_REQUEST: return "bad request";
-    case msg::REPLY_FAILED: return "failed";
-    case msg::REPLY_CANCELLED: return "cancelled";
-    case msg::REPLY_BUSY: return "busy";
+    case msg::REPLY_OK:
+      return "ok";
+    case msg::REPLY_BAD_REQUEST:
+      return "bad request";
+    case msg::REPLY_FAILED:
+      return "failed";
+    case msg::REPLY_CANCELLED:
+      return "cancelled";
+    case msg::REPLY_BUSY:
+      return "busy";
   }
   return "unknown";
 }
@@ -92,7 +95,8 @@ struct RequestServer::ClaimsListener : public dds::DataReaderListener {
   // DDS's discovery thread: it must not wait for the server's mutex_, which the
   // coordinator holds while it calls into the same reader; the lost handles go through a
   // lock of their own that nobody holds while calling DDS.
-  void on_subscription_matched(dds::DataReader*, const dds::SubscriptionMatchedStatus& st) override {
+  void on_subscription_matched(dds::DataReader*,
+                               const dds::SubscriptionMatchedStatus& st) override {
     server.claim_writers_matched_ = st.current_count;
     if (st.current_count_change < 0) {
       std::lock_guard lock(server.lost_mutex_);
@@ -102,8 +106,12 @@ struct RequestServer::ClaimsListener : public dds::DataReaderListener {
   RequestServer& server;
 };
 
-RequestServer::RequestServer(Participant& p, const std::string& service, RequestHandler handler, ServeMode mode)
-    : participant_(p), service_(service), handler_(std::move(handler)), mode_(mode),
+RequestServer::RequestServer(Participant& p, const std::string& service, RequestHandler handler,
+                             ServeMode mode)
+    : participant_(p),
+      service_(service),
+      handler_(std::move(handler)),
+      mode_(mode),
       instance_(unique_instance(service)) {
   progress_ = p.writer(p.topic<msg::ProgressPubSubType>(progress_topic(service)), "request_writer");
   replies_ = p.writer(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "request_writer");
@@ -116,9 +124,10 @@ RequestServer::RequestServer(Participant& p, const std::string& service, Request
       claims_reader_ = p.reader(topic, "state_reader", claims_listener_.get());
     } catch (const std::exception& e) {
       // A lab secured before 0.10.0 grants no claims topic: every instance answers, as before.
-      spdlog::warn("{}: no claims topic ({}): every instance on this partition answers every request; "
-                   "re-issue the identities (modalab security add) to serve each request once",
-                   service, e.what());
+      spdlog::warn(
+          "{}: no claims topic ({}): every instance on this partition answers every request; "
+          "re-issue the identities (modalab security add) to serve each request once",
+          service, e.what());
       if (claims_writer_) participant_.remove(claims_writer_);
       claims_writer_ = nullptr;
       claims_reader_ = nullptr;
@@ -127,7 +136,8 @@ RequestServer::RequestServer(Participant& p, const std::string& service, Request
   }
   worker_ = std::thread([this] { work(); });
   if (mode_ == ServeMode::kOneInstance) coordinator_ = std::thread([this] { coordinate(); });
-  requests_ = p.reader(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_reader", this);
+  requests_ =
+      p.reader(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_reader", this);
 }
 
 RequestServer::~RequestServer() {
@@ -151,10 +161,12 @@ uint32_t RequestServer::queued() const {
 }
 
 std::string RequestServer::status_json() const {
-  return "{\"requests_served\": " + std::to_string(served_) + ", \"requests_queued\": " + std::to_string(queued()) +
-         ", \"requests_running\": " + std::to_string(running_) + ", \"left_to_others\": " +
-         std::to_string(left_to_others_) + ", \"taken_over\": " + std::to_string(taken_over_) +
-         ", \"serve_mode\": \"" + (mode_ == ServeMode::kOneInstance ? "one-instance" : "every-instance") + "\"}";
+  return "{\"requests_served\": " + std::to_string(served_) +
+         ", \"requests_queued\": " + std::to_string(queued()) +
+         ", \"requests_running\": " + std::to_string(running_) +
+         ", \"left_to_others\": " + std::to_string(left_to_others_) +
+         ", \"taken_over\": " + std::to_string(taken_over_) + ", \"serve_mode\": \"" +
+         (mode_ == ServeMode::kOneInstance ? "one-instance" : "every-instance") + "\"}";
 }
 
 uint32_t RequestServer::publish_claim(const std::string& request_id, msg::ClaimState state) {
@@ -193,7 +205,8 @@ uint64_t tie_break(const std::string& request_id, const std::string& instance) {
 }  // namespace
 
 std::string RequestServer::elect(const std::string& request_id, uint32_t me_load) const {
-  std::tuple<uint32_t, uint64_t, std::string> best{me_load, tie_break(request_id, instance_), instance_};
+  std::tuple<uint32_t, uint64_t, std::string> best{me_load, tie_break(request_id, instance_),
+                                                   instance_};
   const auto it = claims_.find(request_id);
   if (it == claims_.end()) return instance_;
   for (const auto& [instance, c] : it->second) {
@@ -224,7 +237,8 @@ void RequestServer::coordinate() {
         seen.load = c.load();
         seen.state = c.state();
         seen.writer = info.publication_handle;
-        if (c.state() == msg::CLAIM_DONE) forget.emplace_back(Clock::now() + std::chrono::seconds(60), c.request_id());
+        if (c.state() == msg::CLAIM_DONE)
+          forget.emplace_back(Clock::now() + std::chrono::seconds(60), c.request_id());
       }
       const auto now = Clock::now();
       const bool alone = claim_writers_matched_ <= 1;  // our own writer only
@@ -240,7 +254,8 @@ void RequestServer::coordinate() {
           e.winner = elect(id, e.offered);
           const std::size_t offers = claims_.count(id) ? claims_[id].size() : 0;
           if (e.winner == instance_) {
-            if (!alone) spdlog::info("{}: serving request {} ({} instances offered)", service_, id, offers);
+            if (!alone)
+              spdlog::info("{}: serving request {} ({} instances offered)", service_, id, offers);
             serve(id, e);
           } else {
             spdlog::debug("{}: request {} is served by {}", service_, id, e.winner);
@@ -258,7 +273,8 @@ void RequestServer::coordinate() {
             const std::string lost = e.winner;
             e.winner = elect(id, e.offered);
             if (e.winner == instance_) {
-              spdlog::warn("{}: taking over request {} from {} (its participant was lost)", service_, id, lost);
+              spdlog::warn("{}: taking over request {} from {} (its participant was lost)",
+                           service_, id, lost);
               ++taken_over_;
               serve(id, e);
             }
@@ -270,7 +286,8 @@ void RequestServer::coordinate() {
             if (now_winner != e.winner) {
               e.winner = now_winner;
               if (e.winner == instance_) {
-                spdlog::info("{}: serving request {} (elected again as offers arrived)", service_, id);
+                spdlog::info("{}: serving request {} (elected again as offers arrived)", service_,
+                             id);
                 serve(id, e);
               }
             }
@@ -300,13 +317,16 @@ void RequestServer::on_data_available(dds::DataReader* reader) {
     if (!info.valid_data) continue;
     // Untrusted: sizes first (core/data/limits.h), then the queue's room.
     std::string too_large;
-    for (const auto& [field, text] : {std::pair{"request_id", &r.request_id()}, std::pair{"client_id", &r.client_id()},
-                                      std::pair{"kind", &r.kind()}})
+    for (const auto& [field, text] :
+         {std::pair{"request_id", &r.request_id()}, std::pair{"client_id", &r.client_id()},
+          std::pair{"kind", &r.kind()}})
       if (text->size() > kMaxNameBytes)
-        too_large = std::string(field) + " is " + core::data::over_limit(text->size(), kMaxNameBytes, "bytes");
+        too_large = std::string(field) + " is " +
+                    core::data::over_limit(text->size(), kMaxNameBytes, "bytes");
     if (too_large.empty() && r.body_json().size() > core::data::kMaxRequestBytes)
-      too_large = "the request body is " +
-                  core::data::over_limit(r.body_json().size(), core::data::kMaxRequestBytes, "bytes");
+      too_large =
+          "the request body is " +
+          core::data::over_limit(r.body_json().size(), core::data::kMaxRequestBytes, "bytes");
     if (!too_large.empty()) {
       refuse(r, msg::REPLY_BAD_REQUEST, too_large);
       continue;
@@ -408,14 +428,19 @@ void RequestServer::work() {
   }
 }
 
-RequestClient::RequestClient(Participant& p, const std::string& service, const std::string& client_id,
+RequestClient::RequestClient(Participant& p, const std::string& service,
+                             const std::string& client_id,
                              const std::vector<std::string>& partitions)
     : participant_(p), service_(service), client_id_(client_id) {
-  progress_ = p.reader(p.topic<msg::ProgressPubSubType>(progress_topic(service)), "request_reader", nullptr, partitions);
-  replies_ = p.reader(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "request_reader", nullptr, partitions);
+  progress_ = p.reader(p.topic<msg::ProgressPubSubType>(progress_topic(service)), "request_reader",
+                       nullptr, partitions);
+  replies_ = p.reader(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "request_reader",
+                      nullptr, partitions);
   // Only this client's chunks: another client's long reply must not fill this reader.
-  data_ = p.reader_for_client(p.topic<msg::DataChunkPubSubType>(data_topic(service)), "bulk_reader", client_id, partitions);
-  requests_ = p.writer(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_writer", nullptr, partitions);
+  data_ = p.reader_for_client(p.topic<msg::DataChunkPubSubType>(data_topic(service)), "bulk_reader",
+                              client_id, partitions);
+  requests_ = p.writer(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_writer",
+                       nullptr, partitions);
 }
 
 RequestClient::~RequestClient() {
@@ -447,8 +472,9 @@ bool RequestClient::wait_for_service(std::chrono::milliseconds timeout) {
 
 std::string RequestClient::matching_state() const {
   const Matched m = matched();
-  return "the request writer matched " + std::to_string(m.requests) + " reader(s), the reply reader " +
-         std::to_string(m.replies) + " writer(s), the data reader " + std::to_string(m.data);
+  return "the request writer matched " + std::to_string(m.requests) +
+         " reader(s), the reply reader " + std::to_string(m.replies) +
+         " writer(s), the data reader " + std::to_string(m.data);
 }
 
 msg::Reply RequestClient::call(const std::string& kind, const std::string& body_json,
@@ -456,10 +482,10 @@ msg::Reply RequestClient::call(const std::string& kind, const std::string& body_
   return exchange(kind, body_json, timeout, cb, false, nullptr).front();
 }
 
-std::vector<msg::Reply> RequestClient::call_each(const std::vector<RequestClient*>& clients, const std::string& kind,
-                                                 const std::string& body_json, std::chrono::milliseconds timeout,
-                                                 std::chrono::milliseconds settle,
-                                                 const std::function<size_t()>& expected, size_t* unanswered) {
+std::vector<msg::Reply> RequestClient::call_each(
+    const std::vector<RequestClient*>& clients, const std::string& kind,
+    const std::string& body_json, std::chrono::milliseconds timeout,
+    std::chrono::milliseconds settle, const std::function<size_t()>& expected, size_t* unanswered) {
   if (unanswered) *unanswered = 0;
   if (clients.empty()) return {};
   // Shards are discovered one by one: a participant that misses the others' first
@@ -493,7 +519,8 @@ std::vector<msg::Reply> RequestClient::call_each(const std::vector<RequestClient
   for (size_t k = 0; k < clients.size(); ++k) {
     if (last[k].requests <= 0 || last[k].replies <= 0) continue;
     size_t missed = 0;
-    for (auto& r : clients[k]->exchange(kind, body_json, timeout, {}, true, &missed)) replies.push_back(std::move(r));
+    for (auto& r : clients[k]->exchange(kind, body_json, timeout, {}, true, &missed))
+      replies.push_back(std::move(r));
     if (unanswered) *unanswered += missed;
   }
   if (replies.empty())
@@ -502,9 +529,11 @@ std::vector<msg::Reply> RequestClient::call_each(const std::vector<RequestClient
   return replies;
 }
 
-std::vector<msg::Reply> RequestClient::exchange(const std::string& kind, const std::string& body_json,
-                                                std::chrono::milliseconds timeout, const Callbacks& cb,
-                                                bool each, size_t* unanswered) {
+std::vector<msg::Reply> RequestClient::exchange(const std::string& kind,
+                                                const std::string& body_json,
+                                                std::chrono::milliseconds timeout,
+                                                const Callbacks& cb, bool each,
+                                                size_t* unanswered) {
   msg::Request r;
   r.request_id(client_id_ + "#" + std::to_string(++counter_) + "@" + std::to_string(now_ns()));
   r.client_id(client_id_);
@@ -539,7 +568,8 @@ std::vector<msg::Reply> RequestClient::exchange(const std::string& kind, const s
       any = true;
       if (cb.on_progress) cb.on_progress(p);
     }
-    while ((each || replies.empty()) && replies_->take_next_sample(&got, &info) == ReturnCode_t::RETCODE_OK) {
+    while ((each || replies.empty()) &&
+           replies_->take_next_sample(&got, &info) == ReturnCode_t::RETCODE_OK) {
       if (!info.valid_data || got.request_id() != r.request_id()) continue;
       if (!repliers.insert(info.publication_handle).second) continue;  // one reply per instance
       chunks_announced += got.data_chunks();
@@ -556,7 +586,8 @@ std::vector<msg::Reply> RequestClient::exchange(const std::string& kind, const s
     if (any) deadline = std::chrono::steady_clock::now() + timeout;
     if (std::chrono::steady_clock::now() > deadline) {
       if (each && data_complete) {  // the instances that did answer
-        if (unanswered) *unanswered = matched_repliers() - std::min(replies.size(), matched_repliers());
+        if (unanswered)
+          *unanswered = matched_repliers() - std::min(replies.size(), matched_repliers());
         return replies;
       }
       if (!replies.empty())

@@ -52,7 +52,8 @@ class RequestContext {
   virtual ~RequestContext() = default;
   virtual const msg::Request& request() const = 0;
   // fraction in [0, 1], or -1 when unknown.
-  virtual void progress(float fraction, const std::string& stage, const std::string& message = "") = 0;
+  virtual void progress(float fraction, const std::string& stage,
+                        const std::string& message = "") = 0;
   // Streams one block of the reply's bulk data (in order).
   virtual void data(const core::data::SampleBlock& block) = 0;
   virtual bool stopping() const = 0;
@@ -69,7 +70,8 @@ enum class ServeMode {
   kEveryInstance,
   // One instance answers (the analysis services): on each request every instance offers
   // a Claim with its load on modalab/<service>/claims, and after kClaimWindow the least
-  // loaded serves it (ties by a hash of request and instance, which spreads them); when the serving instance's
+  // loaded serves it (ties by a hash of request and instance, which spreads them); when the serving
+  // instance's
   // participant is lost before it is done, the others elect again among themselves and one
   // takes the request over. An instance alone on its partition serves at once.
   kOneInstance,
@@ -198,16 +200,18 @@ class RequestClient {
   // `settle`, at most `timeout`; sends through each client that matched any; and returns
   // one reply per instance, in arrival order. `unanswered` gets the number of matched
   // instances that did not reply within `timeout` of silence.
-  static std::vector<msg::Reply> call_each(const std::vector<RequestClient*>& clients, const std::string& kind,
-                                           const std::string& body_json, std::chrono::milliseconds timeout,
-                                           std::chrono::milliseconds settle, const std::function<size_t()>& expected,
+  static std::vector<msg::Reply> call_each(const std::vector<RequestClient*>& clients,
+                                           const std::string& kind, const std::string& body_json,
+                                           std::chrono::milliseconds timeout,
+                                           std::chrono::milliseconds settle,
+                                           const std::function<size_t()>& expected,
                                            size_t* unanswered = nullptr);
 
  private:
   // Sends `kind` and gathers replies: the first (each = false) or one per matched replier.
   std::vector<msg::Reply> exchange(const std::string& kind, const std::string& body_json,
-                                   std::chrono::milliseconds timeout, const Callbacks& callbacks, bool each,
-                                   size_t* unanswered);
+                                   std::chrono::milliseconds timeout, const Callbacks& callbacks,
+                                   bool each, size_t* unanswered);
   // What the three endpoints have matched now (wait_for_service, matching_state).
   struct Matched {
     int32_t requests, replies, data;

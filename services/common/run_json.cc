@@ -20,9 +20,12 @@ json channel_to_json(const core::data::ChannelSpec& c) {
 json run_to_json(const core::data::RunSpec& r) {
   json ch = json::array();
   for (const auto& c : r.channels) ch.push_back(channel_to_json(c));
-  return {{"run_id", r.run_id},       {"rig", r.rig},
-          {"component", r.component}, {"test_kind", r.test_kind},
-          {"source", r.source},       {"description", r.description},
+  return {{"run_id", r.run_id},
+          {"rig", r.rig},
+          {"component", r.component},
+          {"test_kind", r.test_kind},
+          {"source", r.source},
+          {"description", r.description},
           {"start_time_ns", r.start_time_ns},
           {"sample_rate_hz", r.sample_rate_hz()},
           {"channels", ch}};
@@ -58,12 +61,14 @@ core::data::RunSpec run_from_json(const json& j) {
 }
 
 json shard_to_json(const Shard& s) {
-  return json{{"partition", s.partition}, {"instance", s.instance}, {"host", s.host}, {"store", s.store}};
+  return json{
+      {"partition", s.partition}, {"instance", s.instance}, {"host", s.host}, {"store", s.store}};
 }
 
 Shard shard_from_json(const json& j) {
   if (!j.is_object()) throw std::invalid_argument("run listing: \"shard\" is not an object");
-  return {j.value("partition", ""), j.value("instance", ""), j.value("host", ""), j.value("store", "")};
+  return {j.value("partition", ""), j.value("instance", ""), j.value("host", ""),
+          j.value("store", "")};
 }
 
 json listing_to_json(const RunListing& l) {

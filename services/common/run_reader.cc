@@ -1,10 +1,11 @@
 #include "services/common/run_reader.h"
 
-#include <chrono>
-#include <algorithm>
-#include <set>
 #include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <stdexcept>
 
 #include "core/io/uff.h"
@@ -39,9 +40,12 @@ IngestClient::~IngestClient() = default;
 
 namespace {
 std::string no_service(double timeout_s, const std::string& where, const services::Participant& p) {
-  return "no ingest service answered within " + std::to_string(int(timeout_s)) + " s" + where + p.unanswered_hint();
+  return "no ingest service answered within " + std::to_string(int(timeout_s)) + " s" + where +
+         p.unanswered_hint();
 }
-std::string quoted(const std::string& partition) { return partition.empty() ? "the default partition" : "'" + partition + "'"; }
+std::string quoted(const std::string& partition) {
+  return partition.empty() ? "the default partition" : "'" + partition + "'";
+}
 }  // namespace
 
 RequestClient& IngestClient::client_in(const std::string& partition) {
@@ -49,11 +53,13 @@ RequestClient& IngestClient::client_in(const std::string& partition) {
   if (!c) {
     const bool own = partition == participant_.options().partition;
     // An id per client: each one's data reader receives only its own chunks (reader_for_client).
-    c = std::make_unique<RequestClient>(participant_, "ingest", own ? client_id_ : client_id_ + "/" + partition,
-                                        own ? std::vector<std::string>{} : std::vector<std::string>{partition});
+    c = std::make_unique<RequestClient>(
+        participant_, "ingest", own ? client_id_ : client_id_ + "/" + partition,
+        own ? std::vector<std::string>{} : std::vector<std::string>{partition});
     if (!c->wait_for_service(ms(timeout_s_))) {
       c.reset();
-      throw services::TimeoutError(no_service(timeout_s_, own ? "" : " in partition " + quoted(partition), participant_));
+      throw services::TimeoutError(
+          no_service(timeout_s_, own ? "" : " in partition " + quoted(partition), participant_));
     }
   }
   return *c;
@@ -62,8 +68,8 @@ RequestClient& IngestClient::client_in(const std::string& partition) {
 std::vector<RequestClient*> IngestClient::lab_clients() {
   if (lab_.empty())
     for (const auto& scope : participant_.lab_scopes())
-      lab_.push_back(std::make_unique<RequestClient>(participant_, "ingest",
-                                                     client_id_ + "/lab" + std::to_string(lab_.size()), scope));
+      lab_.push_back(std::make_unique<RequestClient>(
+          participant_, "ingest", client_id_ + "/lab" + std::to_string(lab_.size()), scope));
   std::vector<RequestClient*> out;
   for (auto& c : lab_) out.push_back(c.get());
   return out;
@@ -85,10 +91,12 @@ std::vector<RunListing> listings(const msg::Reply& r, Shard* shard = nullptr) {
 }  // namespace
 
 std::vector<RunListing> IngestClient::list_runs() {
-  return listings(client_in(participant_.options().partition).call("list_runs", "{}", ms(timeout_s_)));
+  return listings(
+      client_in(participant_.options().partition).call("list_runs", "{}", ms(timeout_s_)));
 }
 
-std::vector<RunListing> IngestClient::list_runs_lab(std::vector<Shard>* shards, size_t* unanswered) {
+std::vector<RunListing> IngestClient::list_runs_lab(std::vector<Shard>* shards,
+                                                    size_t* unanswered) {
   // The ingest services announced in a partition the lab clients' endpoints reach.
   auto expected = [&] {
     const auto announced = participant_.discovered_service_partitions("ingest");
@@ -97,8 +105,8 @@ std::vector<RunListing> IngestClient::list_runs_lab(std::vector<Shard>* shards, 
   };
   std::vector<msg::Reply> replies;
   try {
-    replies = RequestClient::call_each(lab_clients(), "list_runs", "{}", ms(timeout_s_), ms(kShardSettle), expected,
-                                       unanswered);
+    replies = RequestClient::call_each(lab_clients(), "list_runs", "{}", ms(timeout_s_),
+                                       ms(kShardSettle), expected, unanswered);
   } catch (const services::TimeoutError&) {
     throw services::TimeoutError(no_service(timeout_s_, " in the lab", participant_));
   }
@@ -127,21 +135,25 @@ RunListing IngestClient::locate(const std::string& run_id) {
   const std::string own = participant_.options().partition;
   if (holders.empty()) {
     std::string where;
-    for (const auto& s : shards) where += (where.empty() ? "" : ", ") + quoted(s.partition) + " on " + s.host;
-    throw std::invalid_argument("no run '" + run_id + "' in the store of any ingest shard (" +
-                                std::to_string(shards.size()) + " answered: " + where + ")" +
-                                (unanswered ? "; " + std::to_string(unanswered) + " found did not answer" : ""));
+    for (const auto& s : shards)
+      where += (where.empty() ? "" : ", ") + quoted(s.partition) + " on " + s.host;
+    throw std::invalid_argument(
+        "no run '" + run_id + "' in the store of any ingest shard (" +
+        std::to_string(shards.size()) + " answered: " + where + ")" +
+        (unanswered ? "; " + std::to_string(unanswered) + " found did not answer" : ""));
   }
   // Replicas in one partition hold the same samples; shards of other partitions may hold
   // another stand's run of that name.
   std::set<std::string> partitions;
   for (const auto& h : holders) partitions.insert(h.shard.partition);
-  const auto chosen = std::find_if(holders.begin(), holders.end(), [&](const RunListing& h) { return h.shard.partition == own; });
+  const auto chosen = std::find_if(holders.begin(), holders.end(),
+                                   [&](const RunListing& h) { return h.shard.partition == own; });
   if (chosen == holders.end() && partitions.size() > 1) {
     std::string names;
     for (const auto& p : partitions) names += (names.empty() ? "" : ", ") + quoted(p);
-    throw std::invalid_argument("run '" + run_id + "' is stored in " + std::to_string(partitions.size()) +
-                                " partitions (" + names + "): choose one with --partition");
+    throw std::invalid_argument("run '" + run_id + "' is stored in " +
+                                std::to_string(partitions.size()) + " partitions (" + names +
+                                "): choose one with --partition");
   }
   return chosen != holders.end() ? *chosen : holders.front();
 }
@@ -154,19 +166,22 @@ void IngestClient::read_range(const RunListing& listing, uint64_t first, uint64_
     core::data::SampleBlock b = services::from_msg(c.block());
     if (b.channel_count != listing.spec.channels.size())
       throw std::runtime_error("run " + run_id + ": block with " + std::to_string(b.channel_count) +
-                               " channels, the run has " + std::to_string(listing.spec.channels.size()));
+                               " channels, the run has " +
+                               std::to_string(listing.spec.channels.size()));
     on_block(b);
   };
   const json body{{"run_id", run_id},
                   {"first_sample", first},
                   {"sample_count", count},
                   {services::kToInstanceKey, listing.shard.instance}};
-  msg::Reply r = client_in(listing.shard.partition).call("read_run", body.dump(), ms(timeout_s_), cb);
+  msg::Reply r =
+      client_in(listing.shard.partition).call("read_run", body.dump(), ms(timeout_s_), cb);
   if (r.status() == msg::REPLY_BAD_REQUEST) throw std::invalid_argument(r.message());
   if (r.status() != msg::REPLY_OK) throw std::runtime_error("ingest: " + r.message());
 }
 
-core::io::TimeHistory IngestClient::read_run(const std::string& run_id, const ProgressFn& progress) {
+core::io::TimeHistory IngestClient::read_run(const std::string& run_id,
+                                             const ProgressFn& progress) {
   const RunListing listing = locate(run_id);
   core::io::TimeHistory th;
   th.spec = listing.spec;
@@ -178,8 +193,8 @@ core::io::TimeHistory IngestClient::read_run(const std::string& run_id, const Pr
     if (progress) progress(double(received) / double(std::max<uint64_t>(1, listing.samples)));
   });
   if (received < listing.samples)
-    throw std::runtime_error("run " + run_id + ": received " + std::to_string(received) +
-                             " of " + std::to_string(listing.samples) + " samples");
+    throw std::runtime_error("run " + run_id + ": received " + std::to_string(received) + " of " +
+                             std::to_string(listing.samples) + " samples");
   return th;
 }
 
@@ -191,9 +206,14 @@ namespace {
 // a hole between blocks is an error naming the run and the sample.
 class RangeFiller {
  public:
-  RangeFiller(const std::string& run_id, uint64_t first, uint64_t count, std::span<const int> channels,
-              std::vector<std::vector<float>>& out)
-      : run_id_(run_id), first_(first), end_(first + count), next_(first), channels_(channels), out_(out) {
+  RangeFiller(const std::string& run_id, uint64_t first, uint64_t count,
+              std::span<const int> channels, std::vector<std::vector<float>>& out)
+      : run_id_(run_id),
+        first_(first),
+        end_(first + count),
+        next_(first),
+        channels_(channels),
+        out_(out) {
     out.resize(channels.size());
     for (auto& o : out) o.resize(count);
   }
@@ -227,7 +247,8 @@ class RangeFiller {
 // A stored run read as the blocks overlapping each range: a store's or an ingest shard's.
 class BlockRunSource : public core::io::SampleSource {
  public:
-  BlockRunSource(core::data::RunSpec spec, uint64_t samples) : spec_(std::move(spec)), samples_(samples) {}
+  BlockRunSource(core::data::RunSpec spec, uint64_t samples)
+      : spec_(std::move(spec)), samples_(samples) {}
   const core::data::RunSpec& spec() const final { return spec_; }
   uint64_t sample_count() const final { return samples_; }
   void read(uint64_t first, uint64_t count, std::span<const int> channels,
@@ -266,7 +287,9 @@ class StoreRunSource : public BlockRunSource {
 class IngestRunSource : public BlockRunSource {
  public:
   IngestRunSource(IngestClient& client, RunListing listing)
-      : BlockRunSource(listing.spec, listing.samples), client_(client), listing_(std::move(listing)) {}
+      : BlockRunSource(listing.spec, listing.samples),
+        client_(client),
+        listing_(std::move(listing)) {}
 
  private:
   void blocks(uint64_t first, uint64_t count,
@@ -283,7 +306,8 @@ std::unique_ptr<core::io::SampleSource> IngestClient::open_run(const std::string
   return std::make_unique<IngestRunSource>(*this, locate(run_id));
 }
 
-std::unique_ptr<core::io::SampleSource> open_run_store(storage::Store& store, const std::string& run_id,
+std::unique_ptr<core::io::SampleSource> open_run_store(storage::Store& store,
+                                                       const std::string& run_id,
                                                        const std::string& store_name) {
   auto run = store.find_run(run_id);
   if (!run) throw std::invalid_argument("no run '" + run_id + "' in " + store_name);
@@ -296,7 +320,8 @@ std::vector<RunListing> list_runs_store(const std::string& store) {
   o.create = false;
   auto s = storage::open_sqlite_store(store, o);
   std::vector<RunListing> out;
-  for (auto& r : s->list_runs()) out.push_back({r.spec, r.samples, r.blocks, r.described_by, r.written_by, {}});
+  for (auto& r : s->list_runs())
+    out.push_back({r.spec, r.samples, r.blocks, r.described_by, r.written_by, {}});
   return out;
 }
 
@@ -314,7 +339,8 @@ std::unique_ptr<core::io::SampleSource> AnalysisRunSource::open(const std::strin
   return ingest_->open_run(run_id);
 }
 
-core::io::TimeHistory AnalysisRunSource::read(const std::string& run_id, const ProgressFn& progress) {
+core::io::TimeHistory AnalysisRunSource::read(const std::string& run_id,
+                                              const ProgressFn& progress) {
   if (store_->find_run(run_id)) return read_run_store(store_path_, run_id, progress);
   if (!ingest_) ingest_ = std::make_unique<IngestClient>(participant_, ingest_timeout_s_);
   return ingest_->read_run(run_id, progress);

@@ -39,7 +39,8 @@ class IngestClient {
   // did not answer. Waits until every participant alive when this one was made has been
   // discovered (Participant::discovery_horizon), for the ingest services announced
   // (DdsOptions::service) to match, then kShardSettle for one more.
-  std::vector<RunListing> list_runs_lab(std::vector<Shard>* shards = nullptr, size_t* unanswered = nullptr);
+  std::vector<RunListing> list_runs_lab(std::vector<Shard>* shards = nullptr,
+                                        size_t* unanswered = nullptr);
   static constexpr double kShardSettle = 0.1;  // s
   // Run `run_id` from the shard that holds it: the one in this participant's partition
   // when several do. Throws std::invalid_argument when none does, or when shards of
@@ -76,7 +77,8 @@ core::io::TimeHistory read_run_store(const std::string& store, const std::string
 // Run `run_id` of an open store as a source read range by range (Store::read_blocks per
 // piece). The source refers to `store`, which must outlive it. Throws
 // std::invalid_argument naming the run and the store when it has no such run.
-std::unique_ptr<core::io::SampleSource> open_run_store(storage::Store& store, const std::string& run_id,
+std::unique_ptr<core::io::SampleSource> open_run_store(storage::Store& store,
+                                                       const std::string& run_id,
                                                        const std::string& store_name);
 
 // Where an analysis service (modald, servod) gets a run: from its own store file when the

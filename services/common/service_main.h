@@ -8,9 +8,9 @@
 
 #include <chrono>
 #include <memory>
-#include <type_traits>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <type_traits>
 
 #include "services/common/cli.h"
 #include "services/common/dds.h"

@@ -17,13 +17,18 @@ std::string version() { return MODALAB_VERSION; }
 
 StatusPublisher::StatusPublisher(Participant& p, const std::string& name, const std::string& role,
                                  std::function<std::string()> detail)
-    : participant_(p), name_(name), role_(role), instance_(instance_id(name)),
-      detail_(std::move(detail)), start_ns_(now_ns()) {
+    : participant_(p),
+      name_(name),
+      role_(role),
+      instance_(instance_id(name)),
+      detail_(std::move(detail)),
+      start_ns_(now_ns()) {
   writer_ = p.writer(p.topic<msg::ServiceStatusPubSubType>(kStatusTopic), "state_writer");
   publish();
   thread_ = std::thread([this] {
     while (!stop_) {
-      for (int i = 0; i < 20 && !stop_; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      for (int i = 0; i < 20 && !stop_; ++i)
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
       if (!stop_) publish();
     }
   });

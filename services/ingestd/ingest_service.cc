@@ -1,15 +1,14 @@
 #include "services/ingestd/ingest_service.h"
 
-#include "core/data/limits.h"
-
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <tuple>
 #include <chrono>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <nlohmann/json.hpp>
+#include <tuple>
 
+#include "core/data/limits.h"
 #include "idl/modalabPubSubTypes.h"
 #include "services/common/convert.h"
 #include "services/common/process.h"
@@ -31,7 +30,8 @@ struct IngestService::PendingDescriptions {
   std::set<std::string> retry;
   std::set<std::string> retry_logged;  // runs whose failing store was logged once
   Clock::time_point last_retry{};
-  std::map<std::string, Clock::time_point> store_error_acked;  // at most one such ack per run per 2 s
+  std::map<std::string, Clock::time_point>
+      store_error_acked;  // at most one such ack per run per 2 s
   // Secured labs: the certificate subject that described each run, and the (run,
   // subject, wrote) identities already recorded in the store.
   std::map<std::string, std::string> describer;
@@ -40,21 +40,25 @@ struct IngestService::PendingDescriptions {
 
 // Records once that `subject` described or wrote `run` (secured labs; "" does nothing).
 // A busy store is tried again with the next description or block.
-void IngestService::record_identity(const std::string& run, const std::string& subject, bool wrote) {
+void IngestService::record_identity(const std::string& run, const std::string& subject,
+                                    bool wrote) {
   if (subject.empty() || pending_->recorded.count({run, subject, wrote})) return;
   try {
     store_->add_run_identity(run, subject, wrote);
     pending_->recorded.insert({run, subject, wrote});
   } catch (const storage::StoreError& e) {
-    spdlog::warn("run {}: could not record that {} {} it: {}", run, subject, wrote ? "wrote" : "described", e.what());
+    spdlog::warn("run {}: could not record that {} {} it: {}", run, subject,
+                 wrote ? "wrote" : "described", e.what());
   }
 }
 
 void LatencyStats::add(double ms) {
   std::lock_guard lock(mutex_);
   constexpr size_t kKeep = 1000000;
-  if (values_.size() < kKeep) values_.push_back(float(ms));
-  else values_[next_++ % kKeep] = float(ms);
+  if (values_.size() < kKeep)
+    values_.push_back(float(ms));
+  else
+    values_[next_++ % kKeep] = float(ms);
   ++count_;
 }
 
@@ -80,7 +84,8 @@ void IngestOptions::validate() const {
   if (store.empty()) throw std::invalid_argument("ingest: --store is empty");
   if (batch_max_blocks == 0 || batch_max_blocks > 4096)
     throw std::invalid_argument("ingest: batch_max_blocks must be 1..4096");
-  if (batch_max_bytes < (64u << 10)) throw std::invalid_argument("ingest: batch_max_bytes must be >= 64 KiB");
+  if (batch_max_bytes < (64u << 10))
+    throw std::invalid_argument("ingest: batch_max_bytes must be >= 64 KiB");
   if (batch_max_delay_ms < 0 || batch_max_delay_ms > 10000)
     throw std::invalid_argument("ingest: batch_max_delay_ms must be 0..10000");
   if (max_pending_bytes < batch_max_bytes)
@@ -89,7 +94,9 @@ void IngestOptions::validate() const {
 }
 
 IngestService::IngestService(Participant& p, const IngestOptions& o)
-    : participant_(p), options_(o), id_(instance_id("modalab-ingestd")),
+    : participant_(p),
+      options_(o),
+      id_(instance_id("modalab-ingestd")),
       pending_(std::make_unique<PendingDescriptions>()) {
   options_.validate();
   storage::SqliteStoreOptions so;
@@ -112,8 +119,8 @@ IngestService::IngestService(Participant& p, const IngestOptions& o)
   runs_ = p.reader(p.topic<msg::RunSpecPubSubType>(kRunsTopic), "state_reader");
   channels_ = p.reader(p.topic<msg::ChannelSpecPubSubType>(kChannelsTopic), "state_reader");
   samples_ = p.reader(p.topic<msg::SampleBlockPubSubType>(kSamplesTopic), "samples_reader");
-  server_ = std::make_unique<RequestServer>(p, "ingest",
-                                            [this](RequestContext& c) { return serve(c); });
+  server_ =
+      std::make_unique<RequestServer>(p, "ingest", [this](RequestContext& c) { return serve(c); });
   spdlog::info("ingest {} storing into {} ({} runs already there)", id_, o.store.string(),
                runs_known_.size());
 }
@@ -173,7 +180,8 @@ void IngestService::publish_ack(storage::Store* store, const Key& key, int statu
   }
   a.status(static_cast<msg::AckStatus>(status));
   a.rejected_sequence(st.rejected_sequence);
-  if (a.message().empty()) a.message(status == msg::ACK_REJECTED && message.empty() ? st.rejection : message);
+  if (a.message().empty())
+    a.message(status == msg::ACK_REJECTED && message.empty() ? st.rejection : message);
   a.blocks_stored(counters_.blocks_stored);
   a.duplicates(counters_.duplicates);
   acks_->write(&a);
@@ -202,7 +210,8 @@ void IngestService::poll_descriptions() {
       // A channel no run may have is not kept (core/data/limits.h), nor one beyond its
       // run's declared count.
       if (c.index() >= core::data::kMaxChannels) continue;
-      if (auto r = pending_->runs.find(c.run_id()); r != pending_->runs.end() && c.index() >= r->second.channel_count())
+      if (auto r = pending_->runs.find(c.run_id());
+          r != pending_->runs.end() && c.index() >= r->second.channel_count())
         continue;
       pending_->channels[c.run_id()][c.index()] = c;
       touched.insert(c.run_id());
@@ -241,7 +250,8 @@ void IngestService::poll_descriptions() {
       }
       store_->put_run(spec);
       runs_known_[id] = spec;
-      if (pending_->retry_logged.erase(id)) spdlog::info("run {}: description stored after all", id);
+      if (pending_->retry_logged.erase(id))
+        spdlog::info("run {}: description stored after all", id);
       pending_->store_error_acked.erase(id);
       record_identity(id, pending_->describer[id], false);
       if (announced_.insert(id).second) {
@@ -264,11 +274,13 @@ void IngestService::poll_descriptions() {
         spdlog::info("run {}: store busy, registering it at the next poll", id);
       } else {
         if (pending_->retry_logged.insert(id).second)
-          spdlog::error("run {}: cannot store its description, trying again every 100 ms: {}", id, e.what());
+          spdlog::error("run {}: cannot store its description, trying again every 100 ms: {}", id,
+                        e.what());
         auto& acked = pending_->store_error_acked[id];
         if (Clock::now() - acked >= std::chrono::seconds(2)) {
           acked = Clock::now();
-          publish_ack(runs_known_.count(id) ? store_.get() : nullptr, key, msg::ACK_STORE_ERROR, e.what());
+          publish_ack(runs_known_.count(id) ? store_.get() : nullptr, key, msg::ACK_STORE_ERROR,
+                      e.what());
         }
       }
       pending_->retry.insert(id);
@@ -293,7 +305,8 @@ void IngestService::take_batch() {
     return Clock::now() >= until && (batch.blocks.empty() || counters_.pending_bytes.load() == 0);
   };
   bool took = false;
-  while (batch.blocks.size() < options_.batch_max_blocks && batch.bytes < options_.batch_max_bytes) {
+  while (batch.blocks.size() < options_.batch_max_blocks &&
+         batch.bytes < options_.batch_max_bytes) {
     // The delay ends a batch also while the reader never runs dry: under a flood of bad
     // blocks that outruns this thread, good blocks taken meanwhile would otherwise wait
     // for the flood to pause or their batch to fill (30 s in the ASan build's rogue test),
@@ -343,7 +356,8 @@ void IngestService::take_batch() {
       if (st != sources_.end() && st->second.rejected_sequence == int64_t(b.sequence))
         st->second = {};  // re-sent valid
     }
-    record_identity(b.run_id, participant_.subject_of(info.publication_handle), true);  // "" unsecured: nothing
+    record_identity(b.run_id, participant_.subject_of(info.publication_handle),
+                    true);  // "" unsecured: nothing
     batch.keys.insert(key);
     batch.sent_ns.push_back(m.sent_time_ns());
     batch.taken.push_back(taken);
@@ -362,17 +376,19 @@ void IngestService::log_rejection(const Key& key, const std::string& why) {
   constexpr auto kEvery = std::chrono::seconds(10);
   const auto now = Clock::now();
   if (const uint64_t dropped = rejection_lines_.roll(now))
-    spdlog::warn("{} more blocks rejected in the last second (log lines capped at {} a second)", dropped,
-                 rejection_lines_.per_second());
-  if (rejection_log_.size() > 4096 && !rejection_log_.count(key)) rejection_log_.clear();  // many rogue keys
+    spdlog::warn("{} more blocks rejected in the last second (log lines capped at {} a second)",
+                 dropped, rejection_lines_.per_second());
+  if (rejection_log_.size() > 4096 && !rejection_log_.count(key))
+    rejection_log_.clear();  // many rogue keys
   RejectionLog& l = rejection_log_[key];
   if ((l.last != Clock::time_point{} && now - l.last < kEvery) || !rejection_lines_.take()) {
     ++l.suppressed;
     return;
   }
   if (l.suppressed)
-    spdlog::warn("rejected {} (and {} more blocks of run {} from {} in the last {:.0f} s)", why, l.suppressed,
-                 key.run, key.source, std::chrono::duration<double>(now - l.last).count());
+    spdlog::warn("rejected {} (and {} more blocks of run {} from {} in the last {:.0f} s)", why,
+                 l.suppressed, key.run, key.source,
+                 std::chrono::duration<double>(now - l.last).count());
   else
     spdlog::warn("rejected {}", why);
   l = {now, 0};
@@ -398,7 +414,7 @@ void IngestService::log_store_failure(const std::string& what) {
 
 void IngestService::log_store_recovered() {
   auto& f = store_failures_;
-  spdlog::info("store writes again after {:.1f} s and {} failed batches", 
+  spdlog::info("store writes again after {:.1f} s and {} failed batches",
                std::chrono::duration<double>(Clock::now() - f.since).count(), f.failed);
   f = {};
 }
@@ -493,7 +509,8 @@ void IngestService::checkpointer() {
   for (;;) {
     {
       std::unique_lock lock(checkpoint_mutex_);
-      checkpoint_cv_.wait(lock, [&] { return commits_since_checkpoint_ > 0 || checkpointer_stop_; });
+      checkpoint_cv_.wait(lock,
+                          [&] { return commits_since_checkpoint_ > 0 || checkpointer_stop_; });
       if (checkpointer_stop_) return;
       commits_since_checkpoint_ = 0;
     }
@@ -569,13 +586,15 @@ json run_json(const storage::StoredRun& r) {
 
 HandlerResult IngestService::serve(RequestContext& ctx) {
   const msg::Request& req = ctx.request();
-  json body = req.body_json().empty() ? json::object() : json::parse(req.body_json(), nullptr, false);
+  json body =
+      req.body_json().empty() ? json::object() : json::parse(req.body_json(), nullptr, false);
   if (body.is_discarded()) throw std::invalid_argument("request body is not JSON");
   if (req.kind() == "list_runs") {
     json runs = json::array();
     for (const auto& r : serve_store_->list_runs()) runs.push_back(run_json(r));
     // Which shard this is, for a lab-wide listing (`modalab runs --all`).
-    const Shard shard{participant_.options().partition, server_->instance(), host_name(), options_.store.string()};
+    const Shard shard{participant_.options().partition, server_->instance(), host_name(),
+                      options_.store.string()};
     return {json{{"runs", runs}, {"shard", shard_to_json(shard)}}.dump(), "ok"};
   }
   if (req.kind() == "read_run") {
@@ -586,7 +605,8 @@ HandlerResult IngestService::serve(RequestContext& ctx) {
     const uint64_t count = body.value("sample_count", run->samples - std::min(first, run->samples));
     // Stream in pieces of about 64 blocks so memory stays flat for long runs.
     uint64_t pos = first, end = first + count;
-    const uint64_t step = std::max<uint64_t>(1, run->samples / std::max<uint64_t>(1, run->blocks)) * 64;
+    const uint64_t step =
+        std::max<uint64_t>(1, run->samples / std::max<uint64_t>(1, run->blocks)) * 64;
     while (pos < end) {
       if (ctx.stopping()) throw RequestError(msg::REPLY_CANCELLED, "service stopping");
       auto blocks = serve_store_->read_blocks(id, pos, std::min(step, end - pos));

@@ -17,8 +17,8 @@
 #include <vector>
 
 #include "core/data/run.h"
-#include "services/common/per_second_budget.h"
 #include "services/common/dds.h"
+#include "services/common/per_second_budget.h"
 #include "services/common/process.h"
 #include "storage/store.h"
 
@@ -30,7 +30,7 @@ struct HandlerResult;
 
 struct IngestOptions {
   std::filesystem::path store;
-  size_t batch_max_blocks = 64;   // blocks per store transaction
+  size_t batch_max_blocks = 64;  // blocks per store transaction
   // Bytes of samples per store transaction: a batch larger than the SQLite page cache
   // (storage/sqlite_store.cc, cache_size) spills into the WAL before COMMIT and halves
   // the store's throughput (measured at 1024 channels, docs/benchmarks.md).
@@ -45,7 +45,7 @@ struct IngestOptions {
   // rather than ingestd's memory growing. At least batch_max_bytes.
   size_t max_pending_bytes = 64u << 20;
   bool fsync_every_commit = true;
-  std::string vfs_name;           // SQLite VFS of the store; empty: the default (tests)
+  std::string vfs_name;  // SQLite VFS of the store; empty: the default (tests)
   // How long a store connection waits for another's write lock before the operation
   // fails as busy (SqliteStoreOptions::busy_timeout_ms). A run description that meets a
   // longer commit is registered at a later poll, not refused.
@@ -57,9 +57,9 @@ struct IngestOptions {
 struct IngestCounters {
   std::atomic<uint64_t> blocks_stored{0}, duplicates{0}, rejected{0}, unknown_run{0},
       store_errors{0}, batches{0}, bytes{0};
-  std::atomic<uint64_t> blocks_taken{0};      // checked and handed to the store writer
-  std::atomic<uint64_t> pending_bytes{0};     // handed over, not yet committed
-  std::atomic<uint64_t> max_pending_bytes{0}; // the most pending_bytes has been
+  std::atomic<uint64_t> blocks_taken{0};       // checked and handed to the store writer
+  std::atomic<uint64_t> pending_bytes{0};      // handed over, not yet committed
+  std::atomic<uint64_t> max_pending_bytes{0};  // the most pending_bytes has been
 };
 
 // Block latency statistics, thread-safe, keeping the last 1e6 values. IngestService keeps
@@ -106,10 +106,10 @@ class IngestService {
   // Checked blocks on their way to one store transaction.
   struct Batch {
     std::vector<storage::PreparedBlock> blocks;  // checked and encoded on the take thread
-    std::vector<int64_t> sent_ns;  // publication times (client, CLOCK_REALTIME)
+    std::vector<int64_t> sent_ns;                // publication times (client, CLOCK_REALTIME)
     std::vector<std::chrono::steady_clock::time_point> taken;  // take times
-    std::set<Key> keys;            // (run, source) pairs to acknowledge after the commit
-    size_t bytes = 0;              // samples' bytes
+    std::set<Key> keys;  // (run, source) pairs to acknowledge after the commit
+    size_t bytes = 0;    // samples' bytes
   };
   bool stopping() const { return stop_ || stop_requested(); }
   void poll_descriptions();
@@ -127,9 +127,9 @@ class IngestService {
   IngestOptions options_;
   std::string id_;
   std::atomic<bool> stop_{false};
-  std::unique_ptr<storage::Store> store_;         // take thread: descriptions, rejections
-  std::unique_ptr<storage::Store> commit_store_;  // store-writer thread: blocks, their acks
-  std::unique_ptr<storage::Store> serve_store_;   // reader connection (request thread)
+  std::unique_ptr<storage::Store> store_;             // take thread: descriptions, rejections
+  std::unique_ptr<storage::Store> commit_store_;      // store-writer thread: blocks, their acks
+  std::unique_ptr<storage::Store> serve_store_;       // reader connection (request thread)
   std::unique_ptr<storage::Store> checkpoint_store_;  // checkpointer thread
   std::unique_ptr<RequestServer> server_;
   eprosima::fastdds::dds::DataReader* runs_ = nullptr;

@@ -22,12 +22,14 @@ int main(int argc, char** argv) {
   add_dds_flags(app, flags);
   add_store_flag(app, flags);
   IngestOptions opt;
-  app.add_option("--batch", opt.batch_max_blocks, "blocks per store transaction")->capture_default_str();
+  app.add_option("--batch", opt.batch_max_blocks, "blocks per store transaction")
+      ->capture_default_str();
   app.add_option("--batch-ms", opt.batch_max_delay_ms, "longest wait to fill a batch, ms")
       ->capture_default_str();
   bool no_fsync = false;
-  app.add_flag("--no-fsync", no_fsync,
-               "commit without fsync (synchronous=NORMAL): survives a process crash, not a power cut");
+  app.add_flag(
+      "--no-fsync", no_fsync,
+      "commit without fsync (synchronous=NORMAL): survives a process crash, not a power cut");
   app.set_version_flag("--version", version());
   if (auto rc = parse_command_line(app, argc, argv)) return *rc;
   setup_logging("ingestd", flags.log_level);

@@ -20,7 +20,8 @@ core::modal::FitOptions fit_options_from_json(const json& b) {
     try {
       b[key].get_to(into);
     } catch (const json::exception&) {
-      throw std::invalid_argument(std::string("fit request: '") + key + "' has the wrong type (" + b[key].dump() + ")");
+      throw std::invalid_argument(std::string("fit request: '") + key + "' has the wrong type (" +
+                                  b[key].dump() + ")");
     }
   };
   std::string method = "polymax";
@@ -65,34 +66,41 @@ struct ModalService::State {
 
 ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
     : state_(std::make_unique<State>(p, o)) {
-  server_ = std::make_unique<RequestServer>(p, "modal", [this](RequestContext& ctx) {
-    const auto& req = ctx.request();
-    if (req.kind() != "fit")
-      throw std::invalid_argument("modal: unknown request kind '" + req.kind() + "' (fit)");
-    json body = json::parse(req.body_json(), nullptr, false);
-    if (body.is_discarded() || !body.is_object()) throw std::invalid_argument("fit request: the body is not a JSON object");
-    const std::string run = body.value("run_id", "");
-    if (run.empty()) throw std::invalid_argument("fit request: 'run_id' is missing");
-    const modal::FitOptions options = fit_options_from_json(body);
-    ctx.progress(0, "finding run " + run);
-    // Streamed piece by piece from the store or the ingest shard: a run larger than this
-    // host's memory fits too.
-    const auto samples = state_->runs.open(run);
-    json result = fit_request(*samples, options, run, body.value("include_frfs", false),
-                              [&](double f, const std::string& stage) { ctx.progress(float(0.05 + 0.9 * f), stage); });
-    storage::StoredResult stored;
-    stored.kind = "fit";
-    stored.source = "run:" + run;
-    json kept = result;
-    kept.erase("frfs");  // the FRFs are a plot's input, not the result
-    stored.json = kept.dump();
-    result["result_id"] = state_->runs.store().put_result(stored);
-    spdlog::info("{}: {} fit of run {}: {} modes, stored as {}", req.request_id(), body.value("method", "polymax"), run,
-                 result["modes"].size(), result["result_id"].get<std::string>());
-    HandlerResult hr;
-    hr.result_json = result.dump();
-    return hr;
-  }, ServeMode::kOneInstance);
+  server_ = std::make_unique<RequestServer>(
+      p, "modal",
+      [this](RequestContext& ctx) {
+        const auto& req = ctx.request();
+        if (req.kind() != "fit")
+          throw std::invalid_argument("modal: unknown request kind '" + req.kind() + "' (fit)");
+        json body = json::parse(req.body_json(), nullptr, false);
+        if (body.is_discarded() || !body.is_object())
+          throw std::invalid_argument("fit request: the body is not a JSON object");
+        const std::string run = body.value("run_id", "");
+        if (run.empty()) throw std::invalid_argument("fit request: 'run_id' is missing");
+        const modal::FitOptions options = fit_options_from_json(body);
+        ctx.progress(0, "finding run " + run);
+        // Streamed piece by piece from the store or the ingest shard: a run larger than this
+        // host's memory fits too.
+        const auto samples = state_->runs.open(run);
+        json result = fit_request(*samples, options, run, body.value("include_frfs", false),
+                                  [&](double f, const std::string& stage) {
+                                    ctx.progress(float(0.05 + 0.9 * f), stage);
+                                  });
+        storage::StoredResult stored;
+        stored.kind = "fit";
+        stored.source = "run:" + run;
+        json kept = result;
+        kept.erase("frfs");  // the FRFs are a plot's input, not the result
+        stored.json = kept.dump();
+        result["result_id"] = state_->runs.store().put_result(stored);
+        spdlog::info("{}: {} fit of run {}: {} modes, stored as {}", req.request_id(),
+                     body.value("method", "polymax"), run, result["modes"].size(),
+                     result["result_id"].get<std::string>());
+        HandlerResult hr;
+        hr.result_json = result.dump();
+        return hr;
+      },
+      ServeMode::kOneInstance);
 }
 
 ModalService::~ModalService() = default;

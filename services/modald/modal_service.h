@@ -4,13 +4,13 @@
 //
 // Request body: {"run_id": "r17", "method": "polymax"|"ssi"|"era", "band_hz": [f1, f2]?,
 // "orders": [n1, n2]?, "channels": [...]?, "start_s"?, "duration_s"?, "segment_length"?,
-// "block_rows"?, "frequencies_hz": [...]?, "test_kind"? (overrides the run's), "include_frfs": bool?}.
+// "block_rows"?, "frequencies_hz": [...]?, "test_kind"? (overrides the run's), "include_frfs":
+// bool?}.
 #pragma once
 
 #include <memory>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "core/io/time_history.h"
 #include "core/modal/fit.h"

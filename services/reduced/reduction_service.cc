@@ -7,12 +7,12 @@
 #include <algorithm>
 #include <nlohmann/json.hpp>
 
+#include "core/modal/modal_model.h"
 #include "core/reduction/channel_dynamics.h"
 #include "core/reduction/reduce.h"
 #include "core/reduction/resonance_indices.h"
-#include "services/common/rpc.h"
-#include "core/modal/modal_model.h"
 #include "core/signal/frf_set.h"
+#include "services/common/rpc.h"
 #include "storage/sqlite_store.h"
 
 namespace modalab::services {
@@ -20,7 +20,8 @@ using json = nlohmann::ordered_json;
 namespace red = core::reduction;
 
 void ReduceRequest::validate() const {
-  if (model_json.empty() && model_file.empty() && modes_json.empty() && frfs_json.empty() && fit_result.empty())
+  if (model_json.empty() && model_file.empty() && modes_json.empty() && frfs_json.empty() &&
+      fit_result.empty())
     throw std::invalid_argument("no model given (MODEL)");
   reduction_options(*this);
 }
@@ -38,7 +39,8 @@ red::ReductionOptions reduction_options(const ReduceRequest& q) {
   o.output = red::output_quantity_from_string(q.output);
   o.band_hz = {q.band_hz[0], q.band_hz[1]};
   if (!q.actuator_model_json.empty())
-    o.actuator_model = red::channel_dynamics_from_json(q.actuator_model_json, q.actuator_model_name);
+    o.actuator_model =
+        red::channel_dynamics_from_json(q.actuator_model_json, q.actuator_model_name);
   if (!q.sensor_model_json.empty())
     o.sensor_model = red::channel_dynamics_from_json(q.sensor_model_json, q.sensor_model_name);
   return o;
@@ -46,7 +48,8 @@ red::ReductionOptions reduction_options(const ReduceRequest& q) {
 
 red::ReductionInput reduction_input(const ReduceRequest& q, const std::string& where) {
   if (!q.fit_result.empty() && q.modes_json.empty())
-    throw std::invalid_argument(where + ": a stored result (" + q.fit_result + ") is read by modalab-reduced from its "
+    throw std::invalid_argument(where + ": a stored result (" + q.fit_result +
+                                ") is read by modalab-reduced from its "
                                 "store; send the request with --remote");
   red::ReductionInput in;
   if (!q.frfs_json.empty()) {
@@ -77,8 +80,10 @@ nlohmann::json reduce_request_body(const ReduceRequest& q) {
     return j;
   };
   if (!q.model_json.empty()) b["model"] = object(q.model_json, "the model");
-  if (!q.modes_json.empty()) b["modes"] = object(q.modes_json, q.modes_source), b["modes_source"] = q.modes_source;
-  if (!q.frfs_json.empty()) b["frfs"] = object(q.frfs_json, q.frfs_source), b["frfs_source"] = q.frfs_source;
+  if (!q.modes_json.empty())
+    b["modes"] = object(q.modes_json, q.modes_source), b["modes_source"] = q.modes_source;
+  if (!q.frfs_json.empty())
+    b["frfs"] = object(q.frfs_json, q.frfs_source), b["frfs_source"] = q.frfs_source;
   if (!q.fit_result.empty()) b["fit"] = q.fit_result;
   b["order"] = q.order;
   b["tolerance"] = q.tolerance;
@@ -93,17 +98,21 @@ nlohmann::json reduce_request_body(const ReduceRequest& q) {
     b["actuator_model"] = object(q.actuator_model_json, q.actuator_model_name),
     b["actuator_model_name"] = q.actuator_model_name;
   if (!q.sensor_model_json.empty())
-    b["sensor_model"] = object(q.sensor_model_json, q.sensor_model_name), b["sensor_model_name"] = q.sensor_model_name;
+    b["sensor_model"] = object(q.sensor_model_json, q.sensor_model_name),
+    b["sensor_model_name"] = q.sensor_model_name;
   return b;
 }
 
 ReduceRequest reduce_request_from_body(const nlohmann::json& b, const std::string& where) {
   using json = nlohmann::json;
   if (!b.is_object()) throw std::invalid_argument(where + ": the body is not a JSON object");
-  const int given = int(b.contains("model")) + int(b.contains("modes")) + int(b.contains("frfs")) + int(b.contains("fit"));
+  const int given = int(b.contains("model")) + int(b.contains("modes")) + int(b.contains("frfs")) +
+                    int(b.contains("fit"));
   if (given != 1)
-    throw std::invalid_argument(where + ": needs exactly one of \"model\" (state-space JSON), \"modes\", \"frfs\" or "
-                                "\"fit\" (a stored result id)");
+    throw std::invalid_argument(
+        where +
+        ": needs exactly one of \"model\" (state-space JSON), \"modes\", \"frfs\" or "
+        "\"fit\" (a stored result id)");
   ReduceRequest q;
   auto get = [&](const char* key, auto& dst) {
     if (!b.contains(key)) return;
@@ -150,7 +159,8 @@ namespace {
 // The stored fit `id` of the service's store as the `fit` JSON text. Throws
 // std::invalid_argument naming the id: no store, an unknown id, a result of another kind.
 std::string stored_fit(const std::string& store_file, const std::string& id) {
-  if (store_file.empty()) throw std::invalid_argument(id + ": modalab-reduced was started without --store");
+  if (store_file.empty())
+    throw std::invalid_argument(id + ": modalab-reduced was started without --store");
   std::unique_ptr<storage::Store> st;
   try {
     storage::SqliteStoreOptions o;
@@ -158,42 +168,48 @@ std::string stored_fit(const std::string& store_file, const std::string& id) {
     o.create = false;
     st = storage::open_sqlite_store(store_file, o);
   } catch (const storage::StoreError& e) {
-    throw std::invalid_argument(id + ": cannot read modalab-reduced's store: " + std::string(e.what()));
+    throw std::invalid_argument(id +
+                                ": cannot read modalab-reduced's store: " + std::string(e.what()));
   }
   const auto r = st->find_result(id);
   if (!r) {
     std::string some;
     const auto fits = st->list_results("fit");
     for (size_t k = 0; k < fits.size() && k < 8; ++k) some += (k ? ", " : "") + fits[k].result_id;
-    throw std::invalid_argument("result '" + id + "' is not in the store " + store_file + " (fit results: " +
-                                (some.empty() ? std::string("none") : some + (fits.size() > 8 ? ", ..." : "")) + ")");
+    throw std::invalid_argument(
+        "result '" + id + "' is not in the store " + store_file + " (fit results: " +
+        (some.empty() ? std::string("none") : some + (fits.size() > 8 ? ", ..." : "")) + ")");
   }
   if (r->kind != "fit")
-    throw std::invalid_argument("result '" + id + "' is a '" + r->kind + "' result, not a fit (modal modes)");
+    throw std::invalid_argument("result '" + id + "' is a '" + r->kind +
+                                "' result, not a fit (modal modes)");
   return r->json;
 }
 }  // namespace
 
 ReductionService::ReductionService(Participant& p, const ReductionServiceOptions& options) {
-  server_ = std::make_unique<RequestServer>(p, "reduce", [store = options.store](RequestContext& ctx) {
-    const auto& req = ctx.request();
-    if (req.kind() != "reduce")
-      throw std::invalid_argument("reduce: unknown request kind '" + req.kind() + "' (reduce)");
-    const std::string where = "reduce request " + req.request_id();
-    const nlohmann::json body = nlohmann::json::parse(req.body_json(), nullptr, false);
-    if (body.is_discarded()) throw std::invalid_argument(where + ": the body is not JSON");
-    ReduceRequest q = reduce_request_from_body(body, where);
-    if (!q.fit_result.empty()) {
-      // A stored fit's modes, as for UFF 55 input: "fit-N" (the CLI's fit:N).
-      q.modes_json = stored_fit(store, q.fit_result);
-      q.modes_source = q.fit_result;
-    }
-    ctx.progress(0, "reducing");
-    HandlerResult r;
-    r.result_json = reduce_model(q, where);
-    spdlog::info("served {} from {}", req.request_id(), req.client_id());
-    return r;
-  }, ServeMode::kOneInstance);
+  server_ = std::make_unique<RequestServer>(
+      p, "reduce",
+      [store = options.store](RequestContext& ctx) {
+        const auto& req = ctx.request();
+        if (req.kind() != "reduce")
+          throw std::invalid_argument("reduce: unknown request kind '" + req.kind() + "' (reduce)");
+        const std::string where = "reduce request " + req.request_id();
+        const nlohmann::json body = nlohmann::json::parse(req.body_json(), nullptr, false);
+        if (body.is_discarded()) throw std::invalid_argument(where + ": the body is not JSON");
+        ReduceRequest q = reduce_request_from_body(body, where);
+        if (!q.fit_result.empty()) {
+          // A stored fit's modes, as for UFF 55 input: "fit-N" (the CLI's fit:N).
+          q.modes_json = stored_fit(store, q.fit_result);
+          q.modes_source = q.fit_result;
+        }
+        ctx.progress(0, "reducing");
+        HandlerResult r;
+        r.result_json = reduce_model(q, where);
+        spdlog::info("served {} from {}", req.request_id(), req.client_id());
+        return r;
+      },
+      ServeMode::kOneInstance);
 }
 
 ReductionService::~ReductionService() = default;

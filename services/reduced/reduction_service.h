@@ -1,14 +1,13 @@
 // modalab-reduced's work: model-reduction requests (kind "reduce", body {"model": the
 // state-space JSON of CONTRACT.md | "modes" | "frfs" | "fit": "fit-N", "order"?, ...; see
-// reduce_request_body}) answered with the `reduce` JSON of CONTRACT.md. `modalab reduce` runs the same function in
-// process, and also on test data: UFF 55 modes plus an actuator and a sensor DOF (a modal
-// model), or UFF 58 FRFs (indices from the resonances only; no exact model).
+// reduce_request_body}) answered with the `reduce` JSON of CONTRACT.md. `modalab reduce` runs the
+// same function in process, and also on test data: UFF 55 modes plus an actuator and a sensor DOF
+// (a modal model), or UFF 58 FRFs (indices from the resonances only; no exact model).
 #pragma once
 
 #include <memory>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "core/reduction/reduce.h"
 
@@ -19,7 +18,7 @@ class Participant;  // services/common/dds.h (for .cc files only)
 class RequestServer;
 
 struct ReduceRequest {
-  std::string model_json;     // {"A", "B", "C", "D"?, "inputs"?, "outputs"?, "states"?}
+  std::string model_json;  // {"A", "B", "C", "D"?, "inputs"?, "outputs"?, "states"?}
   // When model_json is empty: a file holding that JSON, or a universal file with datasets
   // 55 (modes: needs actuator and sensor) or 58 with function type 4 (FRFs).
   std::string model_file;
@@ -34,8 +33,8 @@ struct ReduceRequest {
   // store (ReductionService fills modes_json from it; the result says "source": "fit",
   // "fit_result": "fit-N").
   std::string fit_result;
-  int order = -1;             // states to keep; -1: from tolerance
-  double tolerance = 0;       // a-priori H∞ bound when order < 0
+  int order = -1;                   // states to keep; -1: from tolerance
+  double tolerance = 0;             // a-priori H∞ bound when order < 0
   std::string method = "balanced";  // balanced | balancing-free | cost | modal
   // UFF 55 modes: the force input and the sensor DOF ("NODE:DIR", e.g. "12:+Z") and what
   // the sensor measures (displacement | velocity | acceleration).
@@ -51,7 +50,7 @@ struct ReduceRequest {
   // reduced model on response_points log-spaced frequencies (UFF 58: "measured" instead).
   bool include_response = false;
   int response_points = 200;
-  void validate() const;      // throws std::invalid_argument naming the field
+  void validate() const;  // throws std::invalid_argument naming the field
 };
 
 // The request body modalab-reduced takes ({"model" | "modes" | "frfs" | "fit", "order",
@@ -67,7 +66,8 @@ ReduceRequest reduce_request_from_body(const nlohmann::json& body, const std::st
 // std::invalid_argument naming the field, and reduction_input core::io::UffError for an
 // unreadable universal file.
 core::reduction::ReductionOptions reduction_options(const ReduceRequest& request);
-core::reduction::ReductionInput reduction_input(const ReduceRequest& request, const std::string& where);
+core::reduction::ReductionInput reduction_input(const ReduceRequest& request,
+                                                const std::string& where);
 
 // core::reduction::reduce of the request, as the `reduce` JSON text of CONTRACT.md. Throws
 // what the three calls throw (a bad model: non-square A, a dimension mismatch, NaN, an

@@ -2,8 +2,8 @@
 
 #include <spdlog/spdlog.h>
 
-#include "core/control/traction_drive_identification.h"
 #include "core/control/servo_analysis.h"
+#include "core/control/traction_drive_identification.h"
 #include "services/common/rpc.h"
 #include "services/common/run_reader.h"
 #include "storage/store.h"
@@ -22,7 +22,8 @@ namespace {
 
 json eigenvalues_json(const Eigen::VectorXcd& v) {
   json a = json::array();
-  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back({{"re", v(i).real()}, {"im", v(i).imag()}});
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    a.push_back({{"re", v(i).real()}, {"im", v(i).imag()}});
   return a;
 }
 
@@ -32,8 +33,9 @@ control::JointIdentificationOptions identification_options(const json& body) {
     if (body.contains("use_encoders")) o.use_encoders = body["use_encoders"].get<bool>();
     if (body.contains("max_rounds")) o.max_rounds = body["max_rounds"].get<int>();
   } catch (const json::exception&) {
-    throw std::invalid_argument("identify request: 'use_encoders' must be true/false and "
-                                "'max_rounds' an integer");
+    throw std::invalid_argument(
+        "identify request: 'use_encoders' must be true/false and "
+        "'max_rounds' an integer");
   }
   o.validate();
   return o;
@@ -50,14 +52,19 @@ json identify_joint_json(const core::io::TimeHistory& history, const std::string
   out["run_id"] = run;
   json values = json::array();
   for (const auto& v : r.values)
-    values.push_back({{"name", v.name}, {"unit", v.unit}, {"value", v.value}, {"std", v.std},
+    values.push_back({{"name", v.name},
+                      {"unit", v.unit},
+                      {"value", v.value},
+                      {"std", v.std},
                       {"start", v.start}});
   out["parameters"] = values;
   out["eigenvalues"] = eigenvalues_json(r.eigenvalues);
   out["start_eigenvalues"] = eigenvalues_json(r.start_eigenvalues);
   json res = json::array();
   for (const auto& g : r.residuals)
-    res.push_back({{"group", g.group}, {"unit", g.unit}, {"innovation_rms", g.innovation_rms},
+    res.push_back({{"group", g.group},
+                   {"unit", g.unit},
+                   {"innovation_rms", g.innovation_rms},
                    {"noise_std", g.noise_std}});
   out["residuals"] = res;
   const auto& s = r.summary;
@@ -83,37 +90,40 @@ struct ServoService::State {
 
 ServoService::ServoService(Participant& p, const ServoServiceOptions& o)
     : state_(std::make_unique<State>(p, o)) {
-  server_ = std::make_unique<RequestServer>(p, "servo", [this](RequestContext& ctx) {
-    const auto& req = ctx.request();
-    HandlerResult r;
-    r.message = "ok";
-    if (req.kind() == "analyse") {
-      ctx.progress(0, "analysing");
-      r.result_json = analyse_servo_spec(req.body_json(), "servo request " + req.request_id());
-    } else if (req.kind() == "identify") {
-      json body = json::parse(req.body_json(), nullptr, false);
-      if (body.is_discarded() || !body.is_object())
-        throw std::invalid_argument("identify request: the body is not a JSON object");
-      const std::string run = body.value("run_id", "");
-      if (run.empty()) throw std::invalid_argument("identify request: 'run_id' is missing");
-      ctx.progress(0, "reading run " + run);
-      const core::io::TimeHistory history =
-          state_->runs.read(run, [&](double f) { ctx.progress(float(0.3 * f), "reading run " + run); });
-      ctx.progress(0.3f, "identifying the joint (grey box, Ceres)");
-      json result = identify_joint_json(history, run, body);
-      storage::StoredResult stored;
-      stored.kind = "joint";
-      stored.source = "run:" + run;
-      stored.json = result.dump();
-      result["result_id"] = state_->runs.store().put_result(stored);
-      r.result_json = result.dump();
-    } else {
-      throw std::invalid_argument("servo: unknown request kind '" + req.kind() +
-                                  "' (analyse, identify)");
-    }
-    spdlog::info("served {} {} from {}", req.kind(), req.request_id(), req.client_id());
-    return r;
-  }, ServeMode::kOneInstance);
+  server_ = std::make_unique<RequestServer>(
+      p, "servo",
+      [this](RequestContext& ctx) {
+        const auto& req = ctx.request();
+        HandlerResult r;
+        r.message = "ok";
+        if (req.kind() == "analyse") {
+          ctx.progress(0, "analysing");
+          r.result_json = analyse_servo_spec(req.body_json(), "servo request " + req.request_id());
+        } else if (req.kind() == "identify") {
+          json body = json::parse(req.body_json(), nullptr, false);
+          if (body.is_discarded() || !body.is_object())
+            throw std::invalid_argument("identify request: the body is not a JSON object");
+          const std::string run = body.value("run_id", "");
+          if (run.empty()) throw std::invalid_argument("identify request: 'run_id' is missing");
+          ctx.progress(0, "reading run " + run);
+          const core::io::TimeHistory history = state_->runs.read(
+              run, [&](double f) { ctx.progress(float(0.3 * f), "reading run " + run); });
+          ctx.progress(0.3f, "identifying the joint (grey box, Ceres)");
+          json result = identify_joint_json(history, run, body);
+          storage::StoredResult stored;
+          stored.kind = "joint";
+          stored.source = "run:" + run;
+          stored.json = result.dump();
+          result["result_id"] = state_->runs.store().put_result(stored);
+          r.result_json = result.dump();
+        } else {
+          throw std::invalid_argument("servo: unknown request kind '" + req.kind() +
+                                      "' (analyse, identify)");
+        }
+        spdlog::info("served {} {} from {}", req.kind(), req.request_id(), req.client_id());
+        return r;
+      },
+      ServeMode::kOneInstance);
 }
 
 ServoService::~ServoService() = default;

@@ -9,9 +9,8 @@
 #pragma once
 
 #include <memory>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "core/io/time_history.h"
 #include "services/common/run_reader.h"

@@ -14,7 +14,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   } catch (const BlockCodecError&) {
     return 0;
   }
-  const std::vector<uint8_t> again = encode_block_samples(b.channel_count, b.sample_count, b.samples);
+  const std::vector<uint8_t> again =
+      encode_block_samples(b.channel_count, b.sample_count, b.samples);
   if (again.size() != size || !std::equal(again.begin(), again.end(), data)) std::abort();
   return 0;
 }

@@ -52,7 +52,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (input.rfind("CI", 0) != 0) {
     const auto cihx = input.find("</cih>");
     const auto end_line = input.find("\nEND\n");
-    const std::size_t end = cihx != std::string::npos ? cihx + 6 : end_line != std::string::npos ? end_line + 5 : input.size();
+    const std::size_t end = cihx != std::string::npos       ? cihx + 6
+                            : end_line != std::string::npos ? end_line + 5
+                                                            : input.size();
     main_file = input.substr(0, end);
     raw = input.substr(end);
     name = cihx != std::string::npos ? "fuzz.cihx" : "fuzz.cih";
@@ -63,7 +65,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   };
   modalab::fuzz::read_or_clear_error([&] {
     try {
-      auto source = name == "fuzz.cine" ? detail::open_cine(name, options) : detail::open_photron(name, options);
+      auto source = name == "fuzz.cine" ? detail::open_cine(name, options)
+                                        : detail::open_photron(name, options);
       Frame f;
       for (int k = 0; k < 64 && source->next(f); ++k) {
       }

@@ -2,13 +2,12 @@
 // UFF or CSV file is bad input (exit 3, the file named), never "analysis failed" (4); one
 // version, from CMake, in every binary and the README's changelog; a free decay in a UFF
 // file (which cannot say test_kind) is fitted by era, and replay stores --test-kind.
-#include <numbers>
-#include <nlohmann/json.hpp>
-
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <complex>
 #include <fstream>
+#include <nlohmann/json.hpp>
+#include <numbers>
 #include <regex>
 
 #include "core/io/time_history.h"
@@ -36,8 +35,12 @@ class EdgeOfEveryBinary : public Lab {
   void expect_exit(const std::string& program, const std::vector<std::string>& args, int status,
                    const std::string& names) {
     std::string out;
-    EXPECT_EQ(run(program, args, &out), status) << program << " " << ::testing::PrintToString(args) << "\n" << out;
-    EXPECT_NE(out.find(names), std::string::npos) << program << ": the message does not name '" << names << "'\n" << out;
+    EXPECT_EQ(run(program, args, &out), status)
+        << program << " " << ::testing::PrintToString(args) << "\n"
+        << out;
+    EXPECT_NE(out.find(names), std::string::npos)
+        << program << ": the message does not name '" << names << "'\n"
+        << out;
   }
 };
 
@@ -48,7 +51,8 @@ TEST_F(EdgeOfEveryBinary, MalformedUffAndCsvFilesAreBadInputInEveryBinary) {
   expect_exit("modalab", {"fit", csv}, 3, "bad.csv");
   expect_exit("modalab", {"reduce", uff, "--method", "cost", "--order", "4"}, 3, "bad.uff");
   const std::string spec = path("spec.json");
-  std::ofstream(spec) << R"({"components": [{"name": "A", "boundary": "constrained", "modes": "bad.uff"}],
+  std::ofstream(spec)
+      << R"({"components": [{"name": "A", "boundary": "constrained", "modes": "bad.uff"}],
                             "joints": []})";
   expect_exit("modalab", {"synth", spec}, 3, "bad.uff");
   // The acquisition client, before it joins the domain.
@@ -65,8 +69,8 @@ TEST_F(EdgeOfEveryBinary, MalformedUffAndCsvFilesAreBadInputInEveryBinary) {
 
 TEST_F(EdgeOfEveryBinary, EveryBinaryPrintsTheOneVersionTheReadmeNames) {
   const std::string version = MODALAB_VERSION;
-  for (const char* b : {"modalab", "modalab-acquire", "modalab-ingestd", "modalab-modald", "modalab-synthd",
-                        "modalab-reduced", "modalab-servod"}) {
+  for (const char* b : {"modalab", "modalab-acquire", "modalab-ingestd", "modalab-modald",
+                        "modalab-synthd", "modalab-reduced", "modalab-servod"}) {
     std::string out;
     ASSERT_EQ(run(b, {"--version"}, &out), 0) << b;
     EXPECT_NE(out.find(version), std::string::npos) << b << " prints " << out;
@@ -101,7 +105,8 @@ TEST_F(EdgeOfEveryBinary, FreeDecayInAUffFileIsFittedByEraAndReplayStoresItsTest
   const std::string uff = path("decay.uff");
   core::io::write_uff_time_history(uff, h);
   std::string out;
-  ASSERT_EQ(run("modalab", {"fit", uff, "--method", "era", "--band", "10:400", "--json"}, &out), 0) << out;
+  ASSERT_EQ(run("modalab", {"fit", uff, "--method", "era", "--band", "10:400", "--json"}, &out), 0)
+      << out;
   const json fit = json::parse(last_json_line(out));
   ASSERT_EQ(fit["modes"].size(), 3u) << out;
   // Against the chain's exact modes (eigenvalues of its state matrix), within the suite's
@@ -113,12 +118,14 @@ TEST_F(EdgeOfEveryBinary, FreeDecayInAUffFileIsFittedByEraAndReplayStoresItsTest
   std::sort(poles.begin(), poles.end(), [](auto a, auto b) { return std::abs(a) < std::abs(b); });
   ASSERT_EQ(poles.size(), 3u);
   for (int k = 0; k < 3; ++k) {
-    const double f = std::abs(poles[size_t(k)]) / (2 * std::numbers::pi), z = -poles[size_t(k)].real() / std::abs(poles[size_t(k)]);
+    const double f = std::abs(poles[size_t(k)]) / (2 * std::numbers::pi),
+                 z = -poles[size_t(k)].real() / std::abs(poles[size_t(k)]);
     EXPECT_NEAR(fit["modes"][k]["frequency_hz"].get<double>(), f, 0.005 * f) << k;
     EXPECT_NEAR(fit["modes"][k]["damping_ratio"].get<double>(), z, 0.1 * z) << k;
   }
   bool remark = false;
-  for (const auto& w : fit["warnings"]) remark |= w.get<std::string>().find("fitted as a free decay") != std::string::npos;
+  for (const auto& w : fit["warnings"])
+    remark |= w.get<std::string>().find("fitted as a free decay") != std::string::npos;
   EXPECT_TRUE(remark) << fit["warnings"].dump();
 
   start_ingest();

@@ -2,11 +2,11 @@
 // decay (Photron .cih + 12-bit .mraw, core/sim/camera.h), tracked and streamed by
 // `modalab-acquire video` into modalab-ingestd, fitted by modalab-modald on request, gives
 // the cantilever's two modes; the run carries its points; bad input exits 3 naming it.
-#include <nlohmann/json.hpp>
+#include "core/sim/camera.h"
 
 #include <cmath>
+#include <nlohmann/json.hpp>
 
-#include "core/sim/camera.h"
 #include "lab_fixture.h"
 
 namespace modalab::testing {
@@ -20,7 +20,8 @@ class CameraLab : public Lab {
     modald_.reset();
     Lab::TearDown();
   }
-  json run_json(const std::string& program, std::vector<std::string> args, int expect, std::string* text = nullptr) {
+  json run_json(const std::string& program, std::vector<std::string> args, int expect,
+                std::string* text = nullptr) {
     auto a = dds();
     a.insert(a.end(), args.begin(), args.end());
     std::string out;
@@ -30,7 +31,8 @@ class CameraLab : public Lab {
     const std::string line = last_json_line(out);
     if (!line.empty() && json::accept(line)) return json::parse(line);
     const auto start = out.find("\n{");
-    if (start != std::string::npos && json::accept(out.substr(start + 1))) return json::parse(out.substr(start + 1));
+    if (start != std::string::npos && json::accept(out.substr(start + 1)))
+      return json::parse(out.substr(start + 1));
     return out.rfind('{', 0) == 0 && json::accept(out) ? json::parse(out) : json();
   }
   std::optional<services::ChildProcess> modald_;
@@ -46,8 +48,8 @@ TEST_F(CameraLab, AFilmedCantileverStreamedFromItsRecordingGivesItsModes) {
   modald_.emplace(bin("modalab-modald"), a, path("modald.log"));
 
   const json acq = run_json("modalab-acquire",
-                            {"video", path("beam.cih"), "--run", "cam1", "--grid", rec.grid, "--test-kind",
-                             "free_decay", "--quiet", "--json"},
+                            {"video", path("beam.cih"), "--run", "cam1", "--grid", rec.grid,
+                             "--test-kind", "free_decay", "--quiet", "--json"},
                             0);
   ASSERT_EQ(acq["exit_code"], 0) << acq.dump();
   EXPECT_EQ(acq["samples"], 800);
@@ -72,60 +74,77 @@ TEST_F(CameraLab, AFilmedCantileverStreamedFromItsRecordingGivesItsModes) {
   EXPECT_EQ(run["channels"][1]["node"], 1);
   EXPECT_EQ(run["sample_rate_hz"], 1000.0);
 
-  ASSERT_EQ(run_json("modalab", {"export", "cam1", "--format", "csv", "-o", path("cam1.csv")}, 0).dump(), "null");
+  ASSERT_EQ(
+      run_json("modalab", {"export", "cam1", "--format", "csv", "-o", path("cam1.csv")}, 0).dump(),
+      "null");
   std::ifstream csv(path("cam1.csv"));
   std::stringstream text;
   text << csv.rdbuf();
   EXPECT_NE(text.str().find("p1+Y @ 45,30"), std::string::npos) << text.str().substr(0, 2000);
 
-  const json fit = run_json("modalab", {"fit", "run:cam1", "--method", "era", "--band", "5:300", "--json"}, 0);
+  const json fit =
+      run_json("modalab", {"fit", "run:cam1", "--method", "era", "--band", "5:300", "--json"}, 0);
   ASSERT_TRUE(fit.contains("modes")) << fit.dump();
   for (double f : rec.frequencies_hz) {
     double best = 1e9;
-    for (const auto& m : fit["modes"]) best = std::min(best, std::abs(m["frequency_hz"].get<double>() - f) / f);
+    for (const auto& m : fit["modes"])
+      best = std::min(best, std::abs(m["frequency_hz"].get<double>() - f) / f);
     EXPECT_LE(best, 0.005) << "mode at " << f << " Hz: " << fit.dump();
   }
 
   // The first mode magnified over the recording (the stored fit, from the store file).
   const json video = run_json("modalab",
-                              {"export", "cam1", "--store", store(), "--format", "mp4", "--mode", "1", "--fit",
-                               fit["result_id"].get<std::string>(), "--magnify", "6", "-o", path("cam1-mode1.mp4"),
-                               "--json"},
+                              {"export", "cam1", "--store", store(), "--format", "mp4", "--mode",
+                               "1", "--fit", fit["result_id"].get<std::string>(), "--magnify", "6",
+                               "-o", path("cam1-mode1.mp4"), "--json"},
                               0);
   EXPECT_EQ(video["mode"], 1) << video.dump();
   EXPECT_GT(std::filesystem::file_size(path("cam1-mode1.mp4")), 10000u);
   std::string out;
-  run_json("modalab", {"export", "cam1", "--store", store(), "--format", "mp4", "-o", path("x.mp4")}, 3, &out);
+  run_json("modalab",
+           {"export", "cam1", "--store", store(), "--format", "mp4", "-o", path("x.mp4")}, 3, &out);
   EXPECT_NE(out.find("--format mp4 needs --mode N"), std::string::npos) << out;
-  run_json("modalab", {"export", "cam1", "--store", store(), "--format", "mp4", "--mode", "9", "--fit",
-                       fit["result_id"].get<std::string>(), "-o", path("x.mp4")}, 3, &out);
+  run_json("modalab",
+           {"export", "cam1", "--store", store(), "--format", "mp4", "--mode", "9", "--fit",
+            fit["result_id"].get<std::string>(), "-o", path("x.mp4")},
+           3, &out);
   EXPECT_NE(out.find("--mode 9: the modes have"), std::string::npos) << out;
 }
 
 TEST_F(CameraLab, BadVideoInputExitsThreeNamingIt) {
   start_ingest();
   std::string out;
-  run_json("modalab-acquire", {"video", path("missing.cih"), "--run", "v1", "--grid", "10,10,50,50,10"}, 3, &out);
-  EXPECT_NE(out.find("missing.cih: cannot open: No such file or directory"), std::string::npos) << out;
+  run_json("modalab-acquire",
+           {"video", path("missing.cih"), "--run", "v1", "--grid", "10,10,50,50,10"}, 3, &out);
+  EXPECT_NE(out.find("missing.cih: cannot open: No such file or directory"), std::string::npos)
+      << out;
   core::sim::CantileverCameraOptions o;
   o.frames = 20;
   core::sim::write_cantilever_recording(path("beam.cih"), o);
-  run_json("modalab-acquire", {"video", path("beam.cih"), "--run", "v1", "--grid", "10,10,50,50,10", "--points", "40,30"},
-           3, &out);
+  run_json(
+      "modalab-acquire",
+      {"video", path("beam.cih"), "--run", "v1", "--grid", "10,10,50,50,10", "--points", "40,30"},
+      3, &out);
   EXPECT_NE(out.find("exactly one of --points, --grid and --features"), std::string::npos) << out;
-  run_json("modalab-acquire", {"video", path("beam.cih"), "--run", "v1", "--points", "40,x"}, 3, &out);
+  run_json("modalab-acquire", {"video", path("beam.cih"), "--run", "v1", "--points", "40,x"}, 3,
+           &out);
   EXPECT_NE(out.find("--points '40,x': 'x' is not a number"), std::string::npos) << out;
-  run_json("modalab-acquire", {"video", path("beam.cih"), "--run", "v1", "--points", "3,30"}, 3, &out);
+  run_json("modalab-acquire", {"video", path("beam.cih"), "--run", "v1", "--points", "3,30"}, 3,
+           &out);
   EXPECT_NE(out.find("point 1 (3, 30): its 21 px subset"), std::string::npos) << out;
-  run_json("modalab-acquire", {"video", path("beam.cih"), "--run", "v1", "--points", "60,30", "--frames", "5:40"}, 3,
+  run_json("modalab-acquire",
+           {"video", path("beam.cih"), "--run", "v1", "--points", "60,30", "--frames", "5:40"}, 3,
            &out);
   EXPECT_NE(out.find("has frames 0..19"), std::string::npos) << out;
   // A truncated .mraw: refused before anything is published.
-  std::filesystem::resize_file(path("beam.mraw"), std::filesystem::file_size(path("beam.mraw")) - 100);
-  run_json("modalab-acquire", {"video", path("beam.cih"), "--run", "v1", "--points", "60,30"}, 3, &out);
+  std::filesystem::resize_file(path("beam.mraw"),
+                               std::filesystem::file_size(path("beam.mraw")) - 100);
+  run_json("modalab-acquire", {"video", path("beam.cih"), "--run", "v1", "--points", "60,30"}, 3,
+           &out);
   EXPECT_NE(out.find("truncated raw data"), std::string::npos) << out;
   std::filesystem::create_directories(path("frames"));
-  run_json("modalab-acquire", {"video", path("frames"), "--run", "v1", "--points", "60,30"}, 3, &out);
+  run_json("modalab-acquire", {"video", path("frames"), "--run", "v1", "--points", "60,30"}, 3,
+           &out);
   EXPECT_NE(out.find("holds no PNG or TIFF"), std::string::npos) << out;
   // Nothing was stored by any of them.
   const json runs = run_json("modalab", {"runs", "--json"}, 0);

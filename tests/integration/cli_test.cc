@@ -76,7 +76,8 @@ TEST_F(CliUp, UpKilledLeavesNoServiceRunning) {
   std::vector<pid_t> services;  // from the lines "started modalab-X (pid N)"
   std::istringstream in(log_text("up.log"));
   for (std::string line; std::getline(in, line);)
-    if (auto at = line.find("(pid "); at != std::string::npos && line.find("started modalab-") != std::string::npos)
+    if (auto at = line.find("(pid ");
+        at != std::string::npos && line.find("started modalab-") != std::string::npos)
       services.push_back(pid_t(std::stol(line.substr(at + 5))));
   ASSERT_EQ(services.size(), 5u) << log_text("up.log");  // ingestd, modald, synthd, servod, reduced
   up.signal(SIGKILL);
@@ -91,7 +92,8 @@ TEST_F(CliUp, UpKilledLeavesNoServiceRunning) {
   };
   const auto deadline = std::chrono::steady_clock::now() + 20s;
   for (pid_t pid : services) {
-    while (alive(pid) && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(50ms);
+    while (alive(pid) && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(50ms);
     EXPECT_FALSE(alive(pid)) << "service pid " << pid << " still runs after modalab up was killed";
     if (alive(pid)) ::kill(pid, SIGKILL);
   }
@@ -108,7 +110,8 @@ TEST_F(Cli, EchoPrintsAcksAsJsonLinesAndAsReadableLines) {
   std::this_thread::sleep_for(1500ms);  // let both subscribers match
   auto a = dds();
   // Real time, so acks (KEEP_LAST 1 per run and source) are not coalesced before echo reads.
-  a.insert(a.end(), {"simulate", "lumped3", "--run", "echo1", "--seconds", "2", "--realtime", "--quiet"});
+  a.insert(a.end(),
+           {"simulate", "lumped3", "--run", "echo1", "--seconds", "2", "--realtime", "--quiet"});
   ASSERT_EQ(run("modalab-acquire", a), 0);
   ASSERT_EQ(echo_json.wait(30s).value_or(-1), 0);
   ASSERT_EQ(echo_runs.wait(30s).value_or(-1), 0);
@@ -138,7 +141,8 @@ TEST_F(Cli, DemoRunsWithoutAnySetUp) {
   auto a = dds();
   a.insert(a.end(), {"demo", "--out", dir, "--seconds", "2"});
   ASSERT_EQ(run("modalab", a, &out, std::chrono::seconds(180)), 0) << out;
-  for (const char* f : {"demo-lumped3-random.uff", "demo-impact3-hammer.csv", "demo-traction-drive.uff"})
+  for (const char* f :
+       {"demo-lumped3-random.uff", "demo-impact3-hammer.csv", "demo-traction-drive.uff"})
     EXPECT_TRUE(std::filesystem::exists(dir + "/" + f)) << f << "\n" << out;
   auto th = core::io::read_uff_time_history(dir + "/demo-lumped3-random.uff");
   EXPECT_EQ(th.samples.size(), 4u);

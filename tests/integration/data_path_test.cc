@@ -3,19 +3,19 @@
 #include <signal.h>
 #include <sqlite3.h>
 
+#include <atomic>
+#include <cmath>
 #include <cstring>
 #include <fstream>
-#include <cmath>
-#include <atomic>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
 
 #include "core/io/time_history.h"
 #include "idl/modalabPubSubTypes.h"
-#include "services/common/dds.h"
 #include "lab_fixture.h"
 #include "scratch_filesystem.h"
+#include "services/common/dds.h"
 #include "storage/sqlite_store.h"
 
 namespace modalab::testing {
@@ -28,7 +28,13 @@ using namespace std::chrono_literals;
 // directions, values spanning float32's range of magnitudes.
 core::io::TimeHistory make_test(double fs, double seconds, uint64_t seed) {
   core::io::TimeHistory th;
-  struct Ch { const char* name; ChannelKind kind; int node, dir; const char* unit; double sens; };
+  struct Ch {
+    const char* name;
+    ChannelKind kind;
+    int node, dir;
+    const char* unit;
+    double sens;
+  };
   const Ch chans[] = {{"hammer", ChannelKind::kForce, 1, 3, "N", 2.25},
                       {"n1+Z", ChannelKind::kAcceleration, 1, 3, "m/s^2", 10.2},
                       {"n2-Y", ChannelKind::kAcceleration, 2, -2, "m/s^2", 9.87},
@@ -178,13 +184,15 @@ TEST_F(DataPath, IngestStoppedThirtySecondsUnderAStreamLosesNothing) {
   ASSERT_TRUE(acquire.running()) << log_text("acquire.log");
   ingest_->signal(SIGSTOP);
   std::this_thread::sleep_for(30s);
-  EXPECT_TRUE(acquire.running()) << "the acquisition gave up while ingestd was stopped: " << log_text("acquire.log");
+  EXPECT_TRUE(acquire.running()) << "the acquisition gave up while ingestd was stopped: "
+                                 << log_text("acquire.log");
   ingest_->signal(SIGCONT);
   auto st = acquire.wait(90s);
   ASSERT_TRUE(st) << log_text("acquire.log");
   ASSERT_EQ(*st, 0) << log_text("acquire.log");
   const json summary = json::parse(last_json_line(log_text("acquire.log")));
-  EXPECT_TRUE(summary["window_full"].get<bool>()) << "the stop did not reach back to the acquisition";
+  EXPECT_TRUE(summary["window_full"].get<bool>())
+      << "the stop did not reach back to the acquisition";
   const uint64_t blocks = (in.samples[0].size() + 101) / 102;
   check_store("stopped1", blocks, in.samples[0].size());
   expect_identical(in, export_run("stopped1", "uff58b"), "export after ingestd was stopped 30 s");
@@ -203,7 +211,8 @@ TEST_F(DataPath, ARogueFloodOfMalformedBlocksNeitherSpoilsAGoodRunNorSilencesIng
   o.domain = domain_;
   o.partition = partition_;
   services::Participant rogue(o);
-  auto* writer = rogue.writer(rogue.topic<msg::SampleBlockPubSubType>(services::kSamplesTopic), "samples_writer");
+  auto* writer = rogue.writer(rogue.topic<msg::SampleBlockPubSubType>(services::kSamplesTopic),
+                              "samples_writer");
   std::atomic<bool> flooding{true};
   std::atomic<uint64_t> sent{0};
   std::jthread flood([&] {
@@ -217,7 +226,8 @@ TEST_F(DataPath, ARogueFloodOfMalformedBlocksNeitherSpoilsAGoodRunNorSilencesIng
       b.sequence_number(k);
       b.channel_count(kind == 1 ? 7 : uint32_t(in.samples.size()));
       b.sample_count(kind == 4 ? 0x7fffffffu : 8);
-      b.samples().assign(size_t(in.samples.size()) * 8 + (kind == 3 ? 1 : 0), kind == 2 ? NAN : 0.25f);
+      b.samples().assign(size_t(in.samples.size()) * 8 + (kind == 3 ? 1 : 0),
+                         kind == 2 ? NAN : 0.25f);
       if (writer->write(&b)) ++sent;
       // Paced to at most 10 000 a second.
       std::this_thread::sleep_until(start + std::chrono::microseconds(100 * (k + 1)));
@@ -284,7 +294,8 @@ TEST_F(DataPath, ADiskThatFillsUnderALiveIngestLosesNothingAndBothResume) {
   EXPECT_EQ(run("modalab", r, &out), 0) << out;
   EXPECT_NE(out.find("\"full1\""), std::string::npos) << out;
   std::this_thread::sleep_for(8s);
-  EXPECT_TRUE(acquire.running()) << "the acquisition gave up on a full disk: " << log_text("acquire.log");
+  EXPECT_TRUE(acquire.running()) << "the acquisition gave up on a full disk: "
+                                 << log_text("acquire.log");
   disk.unfill();
   auto st = acquire.wait(90s);
   ASSERT_TRUE(st) << log_text("acquire.log");
@@ -319,7 +330,8 @@ TEST_F(DataPath, AStoreTurnedReadOnlyLiveKeepsWhatIsStoredAndTheRunResumesAfterR
   std::this_thread::sleep_for(3s);
   ASSERT_TRUE(acquire.running()) << log_text("acquire.log");
   disk.fail_read_only();
-  ASSERT_TRUE(log_shows("ingestd-1.log", "the file system is read-only", 20s)) << log_text("ingestd-1.log");
+  ASSERT_TRUE(log_shows("ingestd-1.log", "the file system is read-only", 20s))
+      << log_text("ingestd-1.log");
   ASSERT_TRUE(log_shows("acquire.log", "ingest could not store", 10s)) << log_text("acquire.log");
   // What is stored is still served, bit-exact, from the read-only file system.
   expect_identical(before, export_run("before1", "uff58b"), "export from a read-only store");
@@ -332,11 +344,13 @@ TEST_F(DataPath, AStoreTurnedReadOnlyLiveKeepsWhatIsStoredAndTheRunResumesAfterR
   auto st = acquire.wait(90s);
   ASSERT_TRUE(st) << log_text("acquire.log");
   ASSERT_EQ(*st, 0) << log_text("acquire.log");
-  EXPECT_NE(log_text("ingestd-2.log").find("resuming after block"), std::string::npos) << log_text("ingestd-2.log");
+  EXPECT_NE(log_text("ingestd-2.log").find("resuming after block"), std::string::npos)
+      << log_text("ingestd-2.log");
   const uint64_t blocks = (in.samples[0].size() + 101) / 102;
   check_store("ro1", blocks, in.samples[0].size());
   check_store("before1", (before.samples[0].size() + 101) / 102, before.samples[0].size());
-  expect_identical(in, export_run("ro1", "uff58b"), "export after the read-only store was repaired");
+  expect_identical(in, export_run("ro1", "uff58b"),
+                   "export after the read-only store was repaired");
   expect_identical(before, export_run("before1", "uff58b"), "the earlier run after the repair");
 }
 
@@ -355,14 +369,16 @@ TEST_F(DataPath, ADamagedWalIsRefusedAtOpenAndTheRecoveredStoreTakesTheRunAgain)
   b.insert(b.end(), {"replay", path("before.uff"), "--run", "before1", "--quiet"});
   ASSERT_EQ(run("modalab-acquire", b), 0);
   auto a = dds();
-  a.insert(a.end(), {"replay", path("input.uff"), "--run", "wal1", "--realtime", "--source", "stand-pc"});
+  a.insert(a.end(),
+           {"replay", path("input.uff"), "--run", "wal1", "--realtime", "--source", "stand-pc"});
   {
     // A reader holding one snapshot all along (an export or an analysis reading while the
     // stand records): no checkpoint passes it, so the WAL keeps every frame of the stream
     // (without it ingestd's checkpointer keeps the WAL a commit or two long).
     sqlite3* reader = nullptr;
     ASSERT_EQ(sqlite3_open_v2(store().c_str(), &reader, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
-    ASSERT_EQ(sqlite3_exec(reader, "BEGIN; SELECT count(*) FROM runs;", nullptr, nullptr, nullptr), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(reader, "BEGIN; SELECT count(*) FROM runs;", nullptr, nullptr, nullptr),
+              SQLITE_OK);
     services::ChildProcess acquire(bin("modalab-acquire"), a, path("acquire-1.log"));
     std::this_thread::sleep_for(4s);
     kill_ingest();
@@ -383,7 +399,8 @@ TEST_F(DataPath, ADamagedWalIsRefusedAtOpenAndTheRecoveredStoreTakesTheRunAgain)
   const size_t frames = (bytes.size() - 32) / (24 + page);
   ASSERT_GE(frames, 8u) << "the crash left too little in the WAL";
   bytes[32 + frames * 3 / 4 * (24 + page) + 24 + 777] ^= 0x40;
-  std::ofstream(wal, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+  std::ofstream(wal, std::ios::binary | std::ios::trunc)
+      .write(bytes.data(), std::streamsize(bytes.size()));
 
   // ingestd refuses the store and says what to do.
   start_ingest("ingestd-2.log");
@@ -392,8 +409,10 @@ TEST_F(DataPath, ADamagedWalIsRefusedAtOpenAndTheRecoveredStoreTakesTheRunAgain)
   EXPECT_EQ(*refused, 3);
   ingest_.reset();
   const std::string log2 = log_text("ingestd-2.log");
-  EXPECT_NE(log2.find("lab.db-wal: frame " + std::to_string(frames * 3 / 4) + " of " + std::to_string(frames) +
-                      " is damaged"), std::string::npos) << log2;
+  EXPECT_NE(log2.find("lab.db-wal: frame " + std::to_string(frames * 3 / 4) + " of " +
+                      std::to_string(frames) + " is damaged"),
+            std::string::npos)
+      << log2;
   EXPECT_NE(log2.find("modalab store recover"), std::string::npos) << log2;
 
   // check: exit 4, the table and the JSON say what is lost; the files stay as they are.
@@ -409,14 +428,16 @@ TEST_F(DataPath, ADamagedWalIsRefusedAtOpenAndTheRecoveredStoreTakesTheRunAgain)
     if (r["run_id"] == "before1") EXPECT_TRUE(r["whole"].get<bool>()) << r.dump();
   {
     std::ifstream f(wal, std::ios::binary);
-    EXPECT_EQ(std::vector<char>(std::istreambuf_iterator<char>(f), {}), bytes) << "check changed the WAL";
+    EXPECT_EQ(std::vector<char>(std::istreambuf_iterator<char>(f), {}), bytes)
+        << "check changed the WAL";
   }
 
   // recover into a new store: exit 4 (something was lost), everything intact in it.
   const std::string recovered = path("recovered.db");
   EXPECT_EQ(run("modalab", {"store", "recover", store(), "-o", recovered}, &out), 4) << out;
   EXPECT_NE(out.find("a new store with everything intact"), std::string::npos) << out;
-  EXPECT_EQ(run("modalab", {"store", "recover", store(), "-o", recovered}, &out), 3) << "overwrote a store: " << out;
+  EXPECT_EQ(run("modalab", {"store", "recover", store(), "-o", recovered}, &out), 3)
+      << "overwrote a store: " << out;
   uint64_t kept = 0;
   {
     storage::SqliteStoreOptions o;
@@ -438,7 +459,8 @@ TEST_F(DataPath, ADamagedWalIsRefusedAtOpenAndTheRecoveredStoreTakesTheRunAgain)
   ASSERT_EQ(run("modalab-acquire", a, &out), 0) << out;
   EXPECT_GT(json::parse(last_json_line(out))["skipped_on_resume"].get<uint64_t>(), 0u) << out;
   check_store("wal1", (in.samples[0].size() + 101) / 102, in.samples[0].size());
-  expect_identical(in, export_run("wal1", "uff58b"), "the run after the WAL was damaged and the store recovered");
+  expect_identical(in, export_run("wal1", "uff58b"),
+                   "the run after the WAL was damaged and the store recovered");
   expect_identical(before, export_run("before1", "uff58b"), "the earlier run after the recovery");
 }
 
@@ -494,7 +516,8 @@ TEST_F(DataPath, ExportNamesUnknownRunsAndMissingServices) {
 TEST_F(DataPath, SimulatedRigRunIsListedWithItsChannels) {
   start_ingest();
   auto a = dds();
-  a.insert(a.end(), {"simulate", "traction-drive", "--run", "joint1", "--seconds", "2", "--fs", "5000", "--quiet"});
+  a.insert(a.end(), {"simulate", "traction-drive", "--run", "joint1", "--seconds", "2", "--fs",
+                     "5000", "--quiet"});
   ASSERT_EQ(run("modalab-acquire", a), 0);
   a = dds();
   a.insert(a.end(), {"runs", "--json"});

@@ -2,12 +2,11 @@
 // fitted by modalab-modald on request from `modalab fit run:ID`, gives the same modes as the
 // offline fit of the same samples (exported as UFF 58b), close to the rig's exact modes; bad
 // requests get an error naming the problem and the service keeps serving.
-#include <numbers>
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <nlohmann/json.hpp>
+#include <numbers>
 
 #include "core/io/uff.h"
 #include "core/modal/uff_modes.h"
@@ -31,7 +30,8 @@ class FitService : public Lab {
     modald_.reset();
     Lab::TearDown();
   }
-  json fit(const std::vector<std::string>& args, int expect_status = 0, std::string* text = nullptr) {
+  json fit(const std::vector<std::string>& args, int expect_status = 0,
+           std::string* text = nullptr) {
     auto a = dds();
     a.insert(a.end(), {"fit"});
     a.insert(a.end(), args.begin(), args.end());
@@ -52,7 +52,8 @@ std::vector<std::pair<double, double>> exact_modes() {
   std::vector<std::pair<double, double>> out;
   for (int k = 0; k < eig.eigenvalues().size(); ++k) {
     const auto l = eig.eigenvalues()(k);
-    if (l.imag() > 0) out.push_back({std::abs(l) / (2 * std::numbers::pi), -l.real() / std::abs(l)});
+    if (l.imag() > 0)
+      out.push_back({std::abs(l) / (2 * std::numbers::pi), -l.real() / std::abs(l)});
   }
   std::sort(out.begin(), out.end());
   return out;
@@ -62,8 +63,8 @@ TEST_F(FitService, RemoteFitOfAStreamedRunEqualsTheOfflineFitAndFindsTheRigsMode
   start_ingest();
   start_modald();
   auto acq = dds();
-  acq.insert(acq.end(), {"simulate", "lumped3", "--run", "shaker1", "--seconds", "40", "--fs", "1024", "--noise",
-                         "2", "--quiet"});
+  acq.insert(acq.end(), {"simulate", "lumped3", "--run", "shaker1", "--seconds", "40", "--fs",
+                         "1024", "--noise", "2", "--quiet"});
   ASSERT_EQ(run("modalab-acquire", acq), 0);
   const json remote = fit({"run:shaker1", "--method", "polymax", "--band", "10:400"});
   ASSERT_TRUE(remote.contains("modes")) << remote.dump();
@@ -75,27 +76,30 @@ TEST_F(FitService, RemoteFitOfAStreamedRunEqualsTheOfflineFitAndFindsTheRigsMode
   auto ex = dds();
   ex.insert(ex.end(), {"export", "shaker1", "--format", "uff58b", "-o", path("shaker1.uff")});
   ASSERT_EQ(run("modalab", ex), 0);
-  const json offline =
-      fit({path("shaker1.uff"), "--method", "polymax", "--band", "10:400", "--uff55", path("shaker1-modes.uff")});
+  const json offline = fit({path("shaker1.uff"), "--method", "polymax", "--band", "10:400",
+                            "--uff55", path("shaker1-modes.uff")});
   ASSERT_EQ(offline["modes"].size(), remote["modes"].size());
   // --uff55 wrote the fitted modes as UFF 55: the same frequencies (E13.5: 6 digits), a
   // shape value for every fitted DOF (three per node in the file).
   {
-    const auto written =
-        core::modal::modal_model_from_uff(core::io::read_uff(path("shaker1-modes.uff")), path("shaker1-modes.uff"));
+    const auto written = core::modal::modal_model_from_uff(
+        core::io::read_uff(path("shaker1-modes.uff")), path("shaker1-modes.uff"));
     ASSERT_EQ(written.modes.size(), offline["modes"].size());
     for (size_t k = 0; k < written.modes.size(); ++k) {
       const double f = offline["modes"][k]["frequency_hz"];
       EXPECT_NEAR(written.modes[k].frequency_hz, f, 1e-5 * f) << "mode " << k + 1;
-      EXPECT_GE(written.modes[k].shape.size(), static_cast<Eigen::Index>(offline["modes"][k]["shape"].size()));
+      EXPECT_GE(written.modes[k].shape.size(),
+                static_cast<Eigen::Index>(offline["modes"][k]["shape"].size()));
     }
   }
   for (size_t k = 0; k < offline["modes"].size(); ++k) {
     // Bit-identical samples and one algorithm: the same numbers to rounding. Not to the
     // last bit: FFTW_MEASURE picks the fastest FFT plan per process, and plans differ in
     // rounding (measured: 1e-13 relative in the damping ratio).
-    const double f_off = offline["modes"][k]["frequency_hz"], f_rem = remote["modes"][k]["frequency_hz"];
-    const double z_off = offline["modes"][k]["damping_ratio"], z_rem = remote["modes"][k]["damping_ratio"];
+    const double f_off = offline["modes"][k]["frequency_hz"],
+                 f_rem = remote["modes"][k]["frequency_hz"];
+    const double z_off = offline["modes"][k]["damping_ratio"],
+                 z_rem = remote["modes"][k]["damping_ratio"];
     EXPECT_NEAR(f_off, f_rem, 1e-9 * f_rem);
     EXPECT_NEAR(z_off, z_rem, 1e-9 * z_rem);
   }
@@ -141,25 +145,27 @@ TEST_F(FitService, ARunFarLargerThanTheServicesMemoryIsFittedPieceByPiece) {
   const double seconds = 6400, fs = 4096;
   const uint64_t run_bytes = uint64_t(seconds * fs) * 4 * 4;
   auto acq = dds();
-  acq.insert(acq.end(), {"simulate", "lumped3", "--run", "long", "--seconds", "6400", "--fs", "4096", "--noise", "2",
-                         "--quiet"});
+  acq.insert(acq.end(), {"simulate", "lumped3", "--run", "long", "--seconds", "6400", "--fs",
+                         "4096", "--noise", "2", "--quiet"});
   ASSERT_EQ(run("modalab-acquire", acq, nullptr, std::chrono::seconds(300)), 0);
   const uint64_t idle = peak_rss_bytes(modald_->pid());  // started seconds ago, idle since
   ASSERT_GT(idle, 0u);
   // A given segment (0.0625 Hz lines: 10 or more per half-power band of the chain's modes)
   // keeps it to two passes: the force's crest factor, then the FRFs.
   std::string text;
-  const json r =
-      fit({"run:long", "--method", "polymax", "--band", "10:400", "--segment", "65536", "--timeout", "300"}, 0, &text);
+  const json r = fit({"run:long", "--method", "polymax", "--band", "10:400", "--segment", "65536",
+                      "--timeout", "300"},
+                     0, &text);
   ASSERT_TRUE(r.contains("modes")) << text;
   EXPECT_EQ(r["samples_used"].get<uint64_t>(), uint64_t(seconds * fs));
   const uint64_t peak = peak_rss_bytes(modald_->pid());
-  std::printf("modald peak RSS: %.0f MB idle, %.0f MB after fitting a run of %.0f MB\n", idle / 1e6, peak / 1e6,
-              run_bytes / 1e6);
+  std::printf("modald peak RSS: %.0f MB idle, %.0f MB after fitting a run of %.0f MB\n", idle / 1e6,
+              peak / 1e6, run_bytes / 1e6);
   // Measured: +45 MB for runs of 118 MB and more (a 16 MB piece, up to 20 MB of chunks in
   // the reader's history, ~10 MB of spectra); a quarter of this run is twice that.
-  EXPECT_LT(peak - idle, run_bytes / 4) << "modald's peak RSS grew from " << idle / 1e6 << " to " << peak / 1e6
-                                        << " MB fitting a run of " << run_bytes / 1e6 << " MB";
+  EXPECT_LT(peak - idle, run_bytes / 4)
+      << "modald's peak RSS grew from " << idle / 1e6 << " to " << peak / 1e6
+      << " MB fitting a run of " << run_bytes / 1e6 << " MB";
   const auto exact = exact_modes();
   ASSERT_EQ(r["modes"].size(), exact.size()) << r["modes"].dump();
   for (size_t k = 0; k < exact.size(); ++k) {
@@ -177,7 +183,8 @@ TEST_F(FitService, BadRequestsNameTheProblemAndTheServiceKeepsServing) {
   start_ingest();
   start_modald();
   auto acq = dds();
-  acq.insert(acq.end(), {"simulate", "lumped3", "--run", "amb1", "--seconds", "20", "--fs", "512", "--quiet"});
+  acq.insert(acq.end(),
+             {"simulate", "lumped3", "--run", "amb1", "--seconds", "20", "--fs", "512", "--quiet"});
   ASSERT_EQ(run("modalab-acquire", acq), 0);
   std::string text;
   // Above Nyquist: refused in the client already, exit 3, naming the limit.

@@ -36,17 +36,23 @@ class Lab : public ::testing::Test {
   }
   void TearDown() override {
     ingest_.reset();
-    if (!HasFailure()) std::filesystem::remove_all(dir_);
-    else std::cerr << "test files kept in " << dir_ << "\n";
+    if (!HasFailure())
+      std::filesystem::remove_all(dir_);
+    else
+      std::cerr << "test files kept in " << dir_ << "\n";
     domain_lock_.reset();
   }
 
-  static std::string bin(const std::string& name) { return std::string(MODALAB_BIN_DIR) + "/" + name; }
+  static std::string bin(const std::string& name) {
+    return std::string(MODALAB_BIN_DIR) + "/" + name;
+  }
   std::vector<std::string> dds() const {
     return {"--domain", std::to_string(domain_), "--partition", partition_};
   }
   // The store file: lab.db in the test's directory unless a test sets store_file_.
-  std::string store() const { return store_file_.empty() ? (dir_ / "lab.db").string() : store_file_.string(); }
+  std::string store() const {
+    return store_file_.empty() ? (dir_ / "lab.db").string() : store_file_.string();
+  }
   std::string path(const std::string& f) const { return (dir_ / f).string(); }
 
   void start_ingest(const std::string& log = "ingestd.log") {
@@ -103,7 +109,8 @@ class Lab : public ::testing::Test {
   }
 
   // Waits up to `timeout` for `text` to appear in the log file `f`.
-  bool log_shows(const std::string& f, const std::string& text, std::chrono::seconds timeout) const {
+  bool log_shows(const std::string& f, const std::string& text,
+                 std::chrono::seconds timeout) const {
     const auto until = std::chrono::steady_clock::now() + timeout;
     for (;;) {
       if (log_text(f).find(text) != std::string::npos) return true;

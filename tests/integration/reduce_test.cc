@@ -1,10 +1,10 @@
 // modalab reduce on journal note 3's example, in process and through modalab-reduced.
-#include <numbers>
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <numbers>
 
 #include "core/io/uff.h"
 #include "core/modal/uff_modes.h"
@@ -12,9 +12,8 @@
 #include "core/reduction/channel_dynamics.h"
 #include "core/reduction/modal.h"
 #include "core/reduction/resonance_indices.h"
-#include "storage/sqlite_store.h"
-
 #include "lab_fixture.h"
+#include "storage/sqlite_store.h"
 
 namespace modalab::testing {
 namespace {
@@ -24,8 +23,9 @@ class Reduce : public Lab {
  protected:
   json report(std::vector<std::string> extra, int expect = 0) {
     auto a = dds();
-    a.insert(a.end(), {"reduce", std::string(MODALAB_SOURCE_DIR) + "/examples/flexible-structure-42.json",
-                       "--order", "20", "--json"});
+    a.insert(a.end(),
+             {"reduce", std::string(MODALAB_SOURCE_DIR) + "/examples/flexible-structure-42.json",
+              "--order", "20", "--json"});
     a.insert(a.end(), extra.begin(), extra.end());
     std::string out;
     EXPECT_EQ(run("modalab", a, &out), expect) << out;
@@ -42,7 +42,8 @@ TEST_F(Reduce, NotesExampleLocallyAndThroughTheService) {
     EXPECT_NEAR(local["hankel_singular_values_from_resonances"][i].get<double>(), 1.0, 0.01) << i;
   EXPECT_EQ(local["order"], 20);
   const double err = local["hinf_error"], bound = local["error_bound"];
-  EXPECT_GE(err, local["hankel_singular_values"][20].get<double>() * (1 - 1e-6));  // sigma_{r+1} <= error
+  EXPECT_GE(
+      err, local["hankel_singular_values"][20].get<double>() * (1 - 1e-6));  // sigma_{r+1} <= error
   EXPECT_LE(err, bound);
   EXPECT_EQ(local["model"]["A"].size(), 20u);
 
@@ -88,8 +89,8 @@ TEST_F(Reduce, Uff55ModesWithActuatorAndSensor) {
   const std::string modes = path("modes.uff"), plots = path("plots");
   core::io::write_uff(modes, core::modal::uff_from_modal_model(m, {}));
   auto a = dds();
-  a.insert(a.end(), {"reduce", modes, "--actuator", "1:+Z", "--sensor", "3:Z", "--output", "velocity",
-                     "--order", "4", "--json", "--plot", plots});
+  a.insert(a.end(), {"reduce", modes, "--actuator", "1:+Z", "--sensor", "3:Z", "--output",
+                     "velocity", "--order", "4", "--json", "--plot", plots});
   std::string out;
   ASSERT_EQ(run("modalab", a, &out), 0) << out;
   const json r = json::parse(last_json_line(out));
@@ -121,14 +122,13 @@ TEST_F(Reduce, Uff55ModesWithActuatorAndSensor) {
   EXPECT_NE(out.find("sensor DOF 9:+X is not in the modal model"), std::string::npos) << out;
 }
 
-
-
 // Every number of `a` equals `b`'s to `rel` (relative, absolute below 1e-300), every other
 // value exactly; keys and array sizes the same.
 void expect_json_near(const json& a, const json& b, double rel, const std::string& at = "$") {
   if (a.is_number() && b.is_number()) {
     const double x = a.get<double>(), y = b.get<double>();
-    EXPECT_LE(std::abs(x - y), rel * std::max(std::abs(y), 1e-300)) << at << ": " << x << " vs " << y;
+    EXPECT_LE(std::abs(x - y), rel * std::max(std::abs(y), 1e-300))
+        << at << ": " << x << " vs " << y;
     return;
   }
   ASSERT_EQ(a.type(), b.type()) << at;
@@ -140,7 +140,8 @@ void expect_json_near(const json& a, const json& b, double rel, const std::strin
     }
   } else if (a.is_array()) {
     ASSERT_EQ(a.size(), b.size()) << at;
-    for (size_t k = 0; k < a.size(); ++k) expect_json_near(a[k], b[k], rel, at + "[" + std::to_string(k) + "]");
+    for (size_t k = 0; k < a.size(); ++k)
+      expect_json_near(a[k], b[k], rel, at + "[" + std::to_string(k) + "]");
   } else {
     EXPECT_EQ(a, b) << at;
   }
@@ -168,10 +169,12 @@ void write_channel_models(const std::string& act, const std::string& sen) {
 TEST_F(Reduce, ActuatorAndSensorDynamicsRemovedFromUffFrfsAndModes) {
   namespace red = core::reduction;
   const core::modal::ModalModel m = three_modes();
-  const std::string modes = path("modes.uff"), frfs = path("frfs.uff"), act = path("act.json"), sen = path("sen.json");
+  const std::string modes = path("modes.uff"), frfs = path("frfs.uff"), act = path("act.json"),
+                    sen = path("sen.json");
   core::io::write_uff(modes, core::modal::uff_from_modal_model(m, {}));
   write_channel_models(act, sen);
-  const core::control::StateSpace g = red::modal_state_space(m, {1, 3}, {3, 3}, red::OutputQuantity::kVelocity);
+  const core::control::StateSpace g =
+      red::modal_state_space(m, {1, 3}, {3, 3}, red::OutputQuantity::kVelocity);
   red::ChannelDynamics ad = red::channel_dynamics_from_json(log_text("act.json"), "a"),
                        sd = red::channel_dynamics_from_json(log_text("sen.json"), "s");
   const red::FrequencyResponse joint(red::joint_model(g, ad, sd));
@@ -205,12 +208,13 @@ TEST_F(Reduce, ActuatorAndSensorDynamicsRemovedFromUffFrfsAndModes) {
     return json::parse(last_json_line(out));
   };
   const json from_frfs = reduce({frfs, "--actuator-model", act, "--sensor-model", sen});
-  const json from_modes = reduce({modes, "--actuator", "1:+Z", "--sensor", "3:+Z", "--output", "velocity",
-                                  "--actuator-model", act, "--sensor-model", sen});
+  const json from_modes = reduce({modes, "--actuator", "1:+Z", "--sensor", "3:+Z", "--output",
+                                  "velocity", "--actuator-model", act, "--sensor-model", sen});
   // Every CONTRACT key is still there.
   for (const json* r : {&from_frfs, &from_modes})
-    for (const char* key : {"hankel_singular_values", "component_costs", "hankel_singular_values_from_resonances",
-                            "order", "error_bound", "hinf_error", "model"})
+    for (const char* key :
+         {"hankel_singular_values", "component_costs", "hankel_singular_values_from_resonances",
+          "order", "error_bound", "hinf_error", "model"})
       EXPECT_TRUE(r->contains(key)) << key;
   const json& cf = from_frfs["channel_dynamics"];
   const json& cm = from_modes["channel_dynamics"];
@@ -218,13 +222,15 @@ TEST_F(Reduce, ActuatorAndSensorDynamicsRemovedFromUffFrfsAndModes) {
   ASSERT_EQ(cm["modes"].size(), 3u);
   EXPECT_TRUE(cf["ranking_changed"].get<bool>());
   EXPECT_TRUE(cm["ranking_changed"].get<bool>());
-  EXPECT_EQ(cm["joint_hankel_singular_values"].size(), 9u);  // 6 structure + 1 actuator + 2 sensor states
+  EXPECT_EQ(cm["joint_hankel_singular_values"].size(),
+            9u);  // 6 structure + 1 actuator + 2 sensor states
   EXPECT_EQ(from_modes["hankel_singular_values"].size(), 6u);
   for (size_t i = 0; i < 3; ++i) {
     const json &f = cf["modes"][i], &e = cm["modes"][i];
     // The exact model: recovered structure indices are the structure's own, up to the
     // rounding of evaluating S·G·A near a pole, n·ε·‖A‖/(ζω) ≈ 9·2e-16·4e5/0.63 ≈ 1e-12.
-    EXPECT_NEAR(e["structure"]["hsv"].get<double>(), from_modes["resonance_indices"][i]["hsv"].get<double>(),
+    EXPECT_NEAR(e["structure"]["hsv"].get<double>(),
+                from_modes["resonance_indices"][i]["hsv"].get<double>(),
                 1e-10 * e["structure"]["hsv"].get<double>());
     // The FRFs: within the estimator's accuracy of the exact model's.
     const double gs = e["structure"]["hsv"], cs = e["structure"]["cost"], gj = e["joint"]["hsv"];
@@ -234,14 +240,15 @@ TEST_F(Reduce, ActuatorAndSensorDynamicsRemovedFromUffFrfsAndModes) {
     EXPECT_EQ(f["rank_joint"], e["rank_joint"]) << i;
     EXPECT_EQ(f["rank_structure"], e["rank_structure"]) << i;
     // The main keys are the structure's.
-    EXPECT_NEAR(from_frfs["hankel_singular_values_from_resonances"][i].get<double>(), gs, 0.01 * gs) << i;
+    EXPECT_NEAR(from_frfs["hankel_singular_values_from_resonances"][i].get<double>(), gs, 0.01 * gs)
+        << i;
   }
   EXPECT_EQ(cm["modes"][0]["rank_joint"], 1);
   EXPECT_EQ(cm["modes"][2]["rank_structure"], 1);
   // A state-space JSON model works the same way: 42 structure states + 3 channel states.
   // Rounding as above with n = 45 and ζω = 0.005 1/s at the lowest mode: ≈ 1e-6.
-  const json ss = reduce({std::string(MODALAB_SOURCE_DIR) + "/examples/flexible-structure-42.json", "--actuator-model",
-                          act, "--sensor-model", sen});
+  const json ss = reduce({std::string(MODALAB_SOURCE_DIR) + "/examples/flexible-structure-42.json",
+                          "--actuator-model", act, "--sensor-model", sen});
   EXPECT_EQ(ss["source"], "state-space");
   EXPECT_EQ(ss["channel_dynamics"]["modes"].size(), 21u);
   EXPECT_EQ(ss["channel_dynamics"]["joint_hankel_singular_values"].size(), 45u);
@@ -252,9 +259,10 @@ TEST_F(Reduce, ActuatorAndSensorDynamicsRemovedFromUffFrfsAndModes) {
 
   // --remote with UFF input (parsed by the client, sent as data): the same numbers.
   services::ChildProcess reduced(bin("modalab-reduced"), dds(), path("reduced.log"));
-  expect_json_near(reduce({frfs, "--actuator-model", act, "--sensor-model", sen, "--remote"}), from_frfs, 1e-12);
-  expect_json_near(reduce({modes, "--actuator", "1:+Z", "--sensor", "3:+Z", "--output", "velocity", "--actuator-model",
-                           act, "--sensor-model", sen, "--remote"}),
+  expect_json_near(reduce({frfs, "--actuator-model", act, "--sensor-model", sen, "--remote"}),
+                   from_frfs, 1e-12);
+  expect_json_near(reduce({modes, "--actuator", "1:+Z", "--sensor", "3:+Z", "--output", "velocity",
+                           "--actuator-model", act, "--sensor-model", sen, "--remote"}),
                    from_modes, 1e-12);
   expect_json_near(reduce({frfs, "--remote"}), reduce({frfs}), 1e-12);
   expect_json_near(reduce({modes, "--actuator", "1:+Z", "--sensor", "3:+Z", "--remote"}),
@@ -292,7 +300,8 @@ TEST_F(Reduce, StoredFitResultThroughTheService) {
   auto with = [&](std::vector<std::string> head) {
     auto a = dds();
     a.insert(a.end(), head.begin(), head.end());
-    a.insert(a.end(), {"--actuator", "1:+Z", "--sensor", "3:Z", "--output", "velocity", "--order", "4", "--json"});
+    a.insert(a.end(), {"--actuator", "1:+Z", "--sensor", "3:Z", "--output", "velocity", "--order",
+                       "4", "--json"});
     return a;
   };
   std::string out;

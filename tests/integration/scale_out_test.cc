@@ -2,10 +2,9 @@
 // partition serve each request exactly once (one reply, one stored result), share the
 // requests, and when the serving instance is killed with SIGKILL mid-request another takes
 // the request over and the client still gets exactly one reply.
-#include <nlohmann/json.hpp>
-
 #include <csignal>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <thread>
 
@@ -33,12 +32,13 @@ class ScaleOut : public Lab {
     Lab::TearDown();
   }
   // The lab of both tests: ingestd, three modald on its store, and run `run_id` of `rig`.
-  void start_lab_with_run(const std::string& rig, const std::string& run_id, const std::string& seconds,
-                          const std::string& fs) {
+  void start_lab_with_run(const std::string& rig, const std::string& run_id,
+                          const std::string& seconds, const std::string& fs) {
     start_ingest();
     start_modald(3);
     auto acq = dds();
-    acq.insert(acq.end(), {"simulate", rig, "--run", run_id, "--seconds", seconds, "--fs", fs, "--quiet"});
+    acq.insert(acq.end(),
+               {"simulate", rig, "--run", run_id, "--seconds", seconds, "--fs", fs, "--quiet"});
     ASSERT_EQ(run("modalab-acquire", acq), 0);
   }
   std::size_t stored_fits() {
@@ -81,7 +81,8 @@ TEST_F(ScaleOut, ThreeInstancesServeThirtyRequestsFromThreeClientsEachOnce) {
         }
         std::lock_guard lock(m);
         EXPECT_EQ(r.status(), msg::REPLY_OK) << r.message();
-        ids.push_back(r.status() == msg::REPLY_OK ? json::parse(r.result_json()).value("result_id", "") : "");
+        ids.push_back(
+            r.status() == msg::REPLY_OK ? json::parse(r.result_json()).value("result_id", "") : "");
       }
     });
   for (auto& t : clients) t.join();
@@ -94,7 +95,8 @@ TEST_F(ScaleOut, ThreeInstancesServeThirtyRequestsFromThreeClientsEachOnce) {
   // The requests were shared: every instance served some (its log may still hold the last
   // lines in its buffer, so the count is the store's, above).
   for (int i = 0; i < 3; ++i)
-    EXPECT_NE(log_text("modald" + std::to_string(i) + ".log").find("stored as fit-"), std::string::npos)
+    EXPECT_NE(log_text("modald" + std::to_string(i) + ".log").find("stored as fit-"),
+              std::string::npos)
         << "instance " << i << " served none";
 }
 
@@ -102,15 +104,17 @@ TEST_F(ScaleOut, AKilledServingInstanceIsTakenOverAndTheClientGetsOneReply) {
   ASSERT_NO_FATAL_FAILURE(start_lab_with_run("synthetic:48", "wide", "60", "2048"));
   // A fit that takes several seconds: SSI over 48 channels, 100 block rows, orders to 240.
   auto a = dds();
-  a.insert(a.end(), {"fit", "run:wide", "--method", "ssi", "--order", "2:240", "--block-rows", "100", "--band", "10:400",
-                     "--json", "--timeout", "120"});
+  a.insert(a.end(), {"fit", "run:wide", "--method", "ssi", "--order", "2:240", "--block-rows",
+                     "100", "--band", "10:400", "--json", "--timeout", "120"});
   services::ChildProcess client(bin("modalab"), a, path("client.log"));
   // Whoever serves it says so; kill that one.
   int serving = -1;
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   while (serving < 0 && std::chrono::steady_clock::now() < until) {
     for (int i = 0; i < 3; ++i)
-      if (log_text("modald" + std::to_string(i) + ".log").find("serving request") != std::string::npos) serving = i;
+      if (log_text("modald" + std::to_string(i) + ".log").find("serving request") !=
+          std::string::npos)
+        serving = i;
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   ASSERT_GE(serving, 0) << "no instance said it serves the request";
@@ -126,7 +130,9 @@ TEST_F(ScaleOut, AKilledServingInstanceIsTakenOverAndTheClientGetsOneReply) {
   EXPECT_EQ(stored_fits(), 1u);
   int took_over = 0;
   for (int i = 0; i < 3; ++i)
-    if (i != serving && log_text("modald" + std::to_string(i) + ".log").find("taking over request") != std::string::npos)
+    if (i != serving &&
+        log_text("modald" + std::to_string(i) + ".log").find("taking over request") !=
+            std::string::npos)
       ++took_over;
   EXPECT_EQ(took_over, 1);
 }

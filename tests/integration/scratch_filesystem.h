@@ -25,15 +25,17 @@ class ScratchFilesystem {
   }
   // An ext4 file system of `megabytes` in the sparse image `image`, mounted at `dir` on a
   // loop device with errors=remount-ro.
-  static ScratchFilesystem ext4(const std::filesystem::path& image, const std::filesystem::path& dir,
-                                int megabytes) {
+  static ScratchFilesystem ext4(const std::filesystem::path& image,
+                                const std::filesystem::path& dir, int megabytes) {
     std::filesystem::create_directories(dir);
-    sh("truncate -s " + std::to_string(megabytes) + "M " + quote(image) + " && mkfs.ext4 -q -F " + quote(image));
+    sh("truncate -s " + std::to_string(megabytes) + "M " + quote(image) + " && mkfs.ext4 -q -F " +
+       quote(image));
     ScratchFilesystem fs(dir, image);
     fs.mount();
     return fs;
   }
-  ScratchFilesystem(ScratchFilesystem&& o) noexcept : dir_(std::move(o.dir_)), image_(std::move(o.image_)) {
+  ScratchFilesystem(ScratchFilesystem&& o) noexcept
+      : dir_(std::move(o.dir_)), image_(std::move(o.image_)) {
     o.dir_.clear();
   }
   ~ScratchFilesystem() {
@@ -58,10 +60,12 @@ class ScratchFilesystem {
   // ext4 only: the kernel's reaction to a disk error, live (sysfs trigger_fs_error): the
   // file system turns read-only under every open file and stays so until it is unmounted.
   void fail_read_only() const {
-    const std::string dev = std::filesystem::path(output("findmnt -n -o SOURCE " + quote(dir_))).filename();
+    const std::string dev =
+        std::filesystem::path(output("findmnt -n -o SOURCE " + quote(dir_))).filename();
     std::ofstream("/sys/fs/ext4/" + dev + "/trigger_fs_error") << "1\n";
     const std::string options = "," + output("findmnt -n -o OPTIONS " + quote(dir_)) + ",";
-    if (options.find(",ro,") == std::string::npos && options.find(",emergency_ro,") == std::string::npos)
+    if (options.find(",ro,") == std::string::npos &&
+        options.find(",emergency_ro,") == std::string::npos)
       throw std::runtime_error(dir_.string() + " (" + dev + ") did not turn read-only: " + options);
   }
   // ext4 only: what an operator does then: unmount, e2fsck -y, mount again.

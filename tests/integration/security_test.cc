@@ -2,17 +2,16 @@
 // a secured ingestd, and acquisition clients with and without a valid identity of it.
 // Only enrolled identities store anything; the refused ones get the reason, and the
 // service keeps serving the authorised clients meanwhile.
-#include <nlohmann/json.hpp>
-
 #include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cstring>
-#include <thread>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
+#include <thread>
 
 #include "core/io/time_history.h"
 #include "core/sim/rig.h"
@@ -46,15 +45,17 @@ class SecuredLab : public Lab {
       ::setenv("FAKETIME_DONT_FAKE_MONOTONIC", "1", 1);
     }
     ~FutureClock() {
-      for (const char* v : {"LD_PRELOAD", "FAKETIME", "FAKETIME_DONT_FAKE_MONOTONIC"}) ::unsetenv(v);
+      for (const char* v : {"LD_PRELOAD", "FAKETIME", "FAKETIME_DONT_FAKE_MONOTONIC"})
+        ::unsetenv(v);
     }
   };
-  static constexpr const char* kLibFaketime = "/usr/lib/x86_64-linux-gnu/faketime/libfaketimeMT.so.1";
-  int acquire(const std::string& keystore_dir, const std::string& identity, const std::string& run_id,
-              std::string* out, int timeout_s = 30) {
+  static constexpr const char* kLibFaketime =
+      "/usr/lib/x86_64-linux-gnu/faketime/libfaketimeMT.so.1";
+  int acquire(const std::string& keystore_dir, const std::string& identity,
+              const std::string& run_id, std::string* out, int timeout_s = 30) {
     auto a = keystore_dir.empty() ? dds() : as(keystore_dir, identity);
-    a.insert(a.end(), {"simulate", "lumped3", "--run", run_id, "--seconds", "2", "--quiet", "--timeout",
-                       std::to_string(timeout_s)});
+    a.insert(a.end(), {"simulate", "lumped3", "--run", run_id, "--seconds", "2", "--quiet",
+                       "--timeout", std::to_string(timeout_s)});
     return run("modalab-acquire", a, out);
   }
   std::vector<std::string> stored_runs() {
@@ -73,12 +74,19 @@ class SecuredLab : public Lab {
 
 TEST_F(SecuredLab, OnlyEnrolledIdentitiesStoreAndTheRefusedAreToldWhy) {
   std::string out;
-  ASSERT_EQ(run("modalab", {"security", "init", keystore(), "--lab", "lab-one", "--days", "30"}, &out), 0) << out;
-  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire", "--partition", partition_}, &out),
-            0)
+  ASSERT_EQ(
+      run("modalab", {"security", "init", keystore(), "--lab", "lab-one", "--days", "30"}, &out), 0)
       << out;
-  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand2", "--role", "acquire"}, &out), 0) << out;
-  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "alice", "--role", "viewer"}, &out), 0) << out;
+  ASSERT_EQ(
+      run("modalab",
+          {"security", "add", keystore(), "stand1", "--role", "acquire", "--partition", partition_},
+          &out),
+      0)
+      << out;
+  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand2", "--role", "acquire"}, &out), 0)
+      << out;
+  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "alice", "--role", "viewer"}, &out), 0)
+      << out;
   // Private keys are the owner's only.
   EXPECT_EQ(fs::status(keystore() + "/identities/stand1/key.pem").permissions() & fs::perms::all,
             fs::perms::owner_read | fs::perms::owner_write);
@@ -93,27 +101,32 @@ TEST_F(SecuredLab, OnlyEnrolledIdentitiesStoreAndTheRefusedAreToldWhy) {
   ASSERT_EQ(run("modalab", e, &out), 0) << out;
   core::sim::RigOptions ro;
   ro.sample_rate_hz = 2048;
-  const core::io::TimeHistory expected = core::sim::record_time_history(*core::sim::make_rig("lumped3", ro), 2);
+  const core::io::TimeHistory expected =
+      core::sim::record_time_history(*core::sim::make_rig("lumped3", ro), 2);
   const core::io::TimeHistory got = core::io::read_csv_time_history(csv);
   ASSERT_EQ(got.samples.size(), expected.samples.size());
-  for (size_t c = 0; c < got.samples.size(); ++c) EXPECT_EQ(got.samples[c], expected.samples[c]) << "channel " << c;
+  for (size_t c = 0; c < got.samples.size(); ++c)
+    EXPECT_EQ(got.samples[c], expected.samples[c]) << "channel " << c;
 
   // No identity: the secured lab does not answer; the client says it may need --keystore.
   EXPECT_EQ(acquire("", "", "nobody1", &out, 5), 5) << out;
   EXPECT_NE(out.find("--keystore"), std::string::npos) << out;
   // A viewer may not publish samples (nor describe runs): refused at once, naming the rule.
   EXPECT_EQ(acquire(keystore(), "alice", "viewer1", &out), 3) << out;
-  EXPECT_NE(out.find("identity alice (viewer) may not publish modalab/runs"), std::string::npos) << out;
+  EXPECT_NE(out.find("identity alice (viewer) may not publish modalab/runs"), std::string::npos)
+      << out;
   // A stand confined to its partition, elsewhere.
   auto other = as(keystore(), "stand1");
   other[3] = partition_ + "-elsewhere";
-  other.insert(other.end(), {"simulate", "lumped3", "--run", "elsewhere1", "--seconds", "1", "--quiet"});
+  other.insert(other.end(),
+               {"simulate", "lumped3", "--run", "elsewhere1", "--seconds", "1", "--quiet"});
   EXPECT_EQ(run("modalab-acquire", other, &out), 3) << out;
   EXPECT_NE(out.find("may not join partition"), std::string::npos) << out;
   // Another lab's keystore: nothing matches, nothing stored.
   const std::string foreign = path("foreign");
   ASSERT_EQ(run("modalab", {"security", "init", foreign, "--lab", "lab-two"}, &out), 0) << out;
-  ASSERT_EQ(run("modalab", {"security", "add", foreign, "stand1", "--role", "acquire"}, &out), 0) << out;
+  ASSERT_EQ(run("modalab", {"security", "add", foreign, "stand1", "--role", "acquire"}, &out), 0)
+      << out;
   EXPECT_EQ(acquire(foreign, "stand1", "foreign1", &out, 5), 5) << out;
 
   // Revoked: a copy of the keystore from before the revocation still holds a valid-looking
@@ -175,8 +188,8 @@ TEST_F(SecuredLab, BadKeystoresAreRefusedNamingTheFileAndTheRule) {
   EXPECT_EQ(acquire(keystore(), "mallory", "x", &out), 3) << out;
   EXPECT_NE(out.find("no identity 'mallory'"), std::string::npos) << out;
   // A key that is not the certificate's.
-  fs::copy_file(keystore() + "/identities/modald/key.pem", keystore() + "/identities/operator/key.pem",
-                fs::copy_options::overwrite_existing);
+  fs::copy_file(keystore() + "/identities/modald/key.pem",
+                keystore() + "/identities/operator/key.pem", fs::copy_options::overwrite_existing);
   auto r = as(keystore(), "operator");
   r.insert(r.end(), {"runs", "--timeout", "5"});
   EXPECT_EQ(run("modalab", r, &out), 3) << out;
@@ -208,17 +221,18 @@ TEST_F(SecuredLab, BadKeystoresAreRefusedNamingTheFileAndTheRule) {
   EXPECT_NE(out.find("needs --identity"), std::string::npos) << out;
 }
 
-
 // An eavesdropper on the wire (issue 14): a packet capture (tcpdump, every interface) of a
 // run streamed over UDP only (shared memory never reaches a wire) holds the run id and
 // the samples' bytes when unsecured, and neither when secured: the capture proves both.
 TEST_F(SecuredLab, APacketCaptureOfASecuredRunHoldsNeitherTheSamplesNorTheRunId) {
-  const std::string tcpdump = fs::exists("/usr/bin/tcpdump") ? "/usr/bin/tcpdump" : "/usr/sbin/tcpdump";
+  const std::string tcpdump =
+      fs::exists("/usr/bin/tcpdump") ? "/usr/bin/tcpdump" : "/usr/sbin/tcpdump";
   if (!fs::exists(tcpdump)) GTEST_SKIP() << "no tcpdump (deploy/install-deps.sh installs it)";
   if (::geteuid() != 0) GTEST_SKIP() << "capturing packets needs root";
   std::string out;
   ASSERT_EQ(run("modalab", {"security", "init", keystore(), "--lab", "wire-lab"}, &out), 0) << out;
-  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire"}, &out), 0) << out;
+  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire"}, &out), 0)
+      << out;
   // The lab's profiles with UDPv4 as the only transport.
   std::string qos;
   {
@@ -238,7 +252,8 @@ TEST_F(SecuredLab, APacketCaptureOfASecuredRunHoldsNeitherTheSamplesNorTheRunId)
   // blocks of 102 samples, channel-major, float32 little-endian as CDR writes them).
   core::sim::RigOptions ro;
   ro.sample_rate_hz = 2048;
-  const core::io::TimeHistory rig = core::sim::record_time_history(*core::sim::make_rig("lumped3", ro), 2);
+  const core::io::TimeHistory rig =
+      core::sim::record_time_history(*core::sim::make_rig("lumped3", ro), 2);
   std::string sample_bytes(16, '\0');
   std::memcpy(sample_bytes.data(), rig.samples[0].data() + 1021, 16);
   ASSERT_NE(rig.samples[0][1021], 0.0f);
@@ -246,11 +261,13 @@ TEST_F(SecuredLab, APacketCaptureOfASecuredRunHoldsNeitherTheSamplesNorTheRunId)
   const int base = 7400 + 250 * domain_;
   auto capture = [&](bool secured, const std::string& run_id) {
     const std::string pcap = path(run_id + ".pcap");
-    services::ChildProcess dump(tcpdump,
-                                {"-i", "any", "--immediate-mode", "-U", "-n", "-w", pcap, "udp", "portrange",
-                                 std::to_string(base) + "-" + std::to_string(base + 249)},
-                                path(run_id + "-tcpdump.log"));
-    for (int i = 0; i < 50 && log_text(run_id + "-tcpdump.log").find("listening on") == std::string::npos; ++i)
+    services::ChildProcess dump(
+        tcpdump,
+        {"-i", "any", "--immediate-mode", "-U", "-n", "-w", pcap, "udp", "portrange",
+         std::to_string(base) + "-" + std::to_string(base + 249)},
+        path(run_id + "-tcpdump.log"));
+    for (int i = 0;
+         i < 50 && log_text(run_id + "-tcpdump.log").find("listening on") == std::string::npos; ++i)
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     auto ia = secured ? as(keystore(), "ingestd") : dds();
     ia.insert(ia.end(), {"--store", path(run_id + ".db")});
@@ -258,7 +275,8 @@ TEST_F(SecuredLab, APacketCaptureOfASecuredRunHoldsNeitherTheSamplesNorTheRunId)
     std::string acq;
     EXPECT_EQ(acquire(secured ? keystore() : "", "stand1", run_id, &acq), 0) << acq;
     EXPECT_EQ(stop_ingest(), 0);
-    std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // let tcpdump write what it holds
+    std::this_thread::sleep_for(
+        std::chrono::milliseconds(1500));  // let tcpdump write what it holds
     dump.signal(SIGINT);
     EXPECT_TRUE(dump.wait(std::chrono::seconds(10)).has_value());
     std::ifstream in(pcap, std::ios::binary);
@@ -275,13 +293,14 @@ TEST_F(SecuredLab, APacketCaptureOfASecuredRunHoldsNeitherTheSamplesNorTheRunId)
   const size_t sample_total = rig.samples.size() * rig.samples[0].size() * sizeof(float);
   EXPECT_GT(secret.size(), sample_total);
   EXPECT_NE(clear.find(clear_id), std::string::npos) << "the unsecured capture lacks the run id";
-  EXPECT_NE(clear.find(sample_bytes), std::string::npos) << "the unsecured capture lacks the samples";
+  EXPECT_NE(clear.find(sample_bytes), std::string::npos)
+      << "the unsecured capture lacks the samples";
   EXPECT_EQ(secret.find(secret_id), std::string::npos) << "the run id is readable on the wire";
   EXPECT_EQ(secret.find(sample_bytes), std::string::npos) << "samples are readable on the wire";
-  std::printf("  capture: unsecured %zu bytes (run id and samples found), secured %zu bytes (neither)\n", clear.size(),
-              secret.size());
+  std::printf(
+      "  capture: unsecured %zu bytes (run id and samples found), secured %zu bytes (neither)\n",
+      clear.size(), secret.size());
 }
-
 
 // The whole demo secured: its own keystore, every service as its identity, the runs
 // streamed by an acquire identity and everything else as the operator; the same steps
@@ -301,7 +320,6 @@ TEST_F(SecuredLab, TheDemoRunsSecured) {
   EXPECT_EQ(th.samples[0].size(), 40960u);  // 20 s at 2048 Hz
 }
 
-
 // An identity past its validity. The service's plugins refuse its handshake (the service
 // runs two days ahead, where stand1's one-day certificate and grant have expired and the
 // 30-day ones have not), log who knocked, and keep serving a valid stand meanwhile; the
@@ -309,10 +327,16 @@ TEST_F(SecuredLab, TheDemoRunsSecured) {
 TEST_F(SecuredLab, AnExpiredIdentityIsRefusedByTheServiceAndByItsOwnClient) {
   ASSERT_TRUE(fs::exists(kLibFaketime)) << "libfaketime is missing: run deploy/install-deps.sh";
   std::string out;
-  ASSERT_EQ(run("modalab", {"security", "init", keystore(), "--lab", "lab-one", "--days", "30"}, &out), 0) << out;
-  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire", "--days", "1"}, &out), 0)
+  ASSERT_EQ(
+      run("modalab", {"security", "init", keystore(), "--lab", "lab-one", "--days", "30"}, &out), 0)
       << out;
-  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand2", "--role", "acquire"}, &out), 0) << out;
+  ASSERT_EQ(
+      run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire", "--days", "1"},
+          &out),
+      0)
+      << out;
+  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand2", "--role", "acquire"}, &out), 0)
+      << out;
   {
     FutureClock in_two_days("+2d");
     start_secured_ingest("ingestd.log");
@@ -343,11 +367,13 @@ TEST_F(SecuredLab, AnExpiredIdentityIsRefusedByTheServiceAndByItsOwnClient) {
 TEST_F(SecuredLab, KillingASecuredIngestMidStreamLosesAndDuplicatesNothing) {
   std::string out;
   ASSERT_EQ(run("modalab", {"security", "init", keystore()}, &out), 0) << out;
-  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire"}, &out), 0) << out;
+  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire"}, &out), 0)
+      << out;
   start_secured_ingest("ingestd-1.log");
   const double seconds = 8;
   auto a = as(keystore(), "stand1");
-  a.insert(a.end(), {"simulate", "lumped3", "--run", "crash1", "--seconds", "8", "--realtime", "--json"});
+  a.insert(a.end(),
+           {"simulate", "lumped3", "--run", "crash1", "--seconds", "8", "--realtime", "--json"});
   services::ChildProcess acquire_process(bin("modalab-acquire"), a, path("acquire.log"));
   std::this_thread::sleep_for(std::chrono::seconds(3));
   ASSERT_TRUE(acquire_process.running()) << log_text("acquire.log");
@@ -357,7 +383,8 @@ TEST_F(SecuredLab, KillingASecuredIngestMidStreamLosesAndDuplicatesNothing) {
   const auto st = acquire_process.wait(std::chrono::seconds(90));
   ASSERT_TRUE(st) << log_text("acquire.log");
   ASSERT_EQ(*st, 0) << log_text("acquire.log");
-  EXPECT_NE(log_text("ingestd-2.log").find("resuming after block"), std::string::npos) << log_text("ingestd-2.log");
+  EXPECT_NE(log_text("ingestd-2.log").find("resuming after block"), std::string::npos)
+      << log_text("ingestd-2.log");
 
   core::sim::RigOptions ro;
   ro.sample_rate_hz = 2048;
@@ -369,7 +396,8 @@ TEST_F(SecuredLab, KillingASecuredIngestMidStreamLosesAndDuplicatesNothing) {
   ASSERT_EQ(run("modalab", e, &out), 0) << out;
   const core::io::TimeHistory got = core::io::read_csv_time_history(csv);
   ASSERT_EQ(got.samples.size(), expected.samples.size());
-  for (size_t c = 0; c < got.samples.size(); ++c) EXPECT_EQ(got.samples[c], expected.samples[c]) << "channel " << c;
+  for (size_t c = 0; c < got.samples.size(); ++c)
+    EXPECT_EQ(got.samples[c], expected.samples[c]) << "channel " << c;
   storage::SqliteStoreOptions o;
   o.read_only = true;
   auto s = storage::open_sqlite_store(store(), o);
@@ -386,8 +414,10 @@ TEST_F(SecuredLab, KillingASecuredIngestMidStreamLosesAndDuplicatesNothing) {
 // governance signs every submessage instead, which covers the payloads).
 TEST_F(SecuredLab, ASignedLabStoresRunsToo) {
   std::string out;
-  ASSERT_EQ(run("modalab", {"security", "init", keystore(), "--protection", "sign"}, &out), 0) << out;
-  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire"}, &out), 0) << out;
+  ASSERT_EQ(run("modalab", {"security", "init", keystore(), "--protection", "sign"}, &out), 0)
+      << out;
+  ASSERT_EQ(run("modalab", {"security", "add", keystore(), "stand1", "--role", "acquire"}, &out), 0)
+      << out;
   start_secured_ingest("ingestd.log");
   ASSERT_EQ(acquire(keystore(), "stand1", "signed1", &out), 0) << out;
   EXPECT_EQ(stored_runs(), (std::vector<std::string>{"signed1"}));

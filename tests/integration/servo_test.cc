@@ -12,7 +12,9 @@ using nlohmann::json;
 
 class Servo : public Lab {
  protected:
-  std::string spec() const { return std::string(MODALAB_SOURCE_DIR) + "/examples/traction-drive.json"; }
+  std::string spec() const {
+    return std::string(MODALAB_SOURCE_DIR) + "/examples/traction-drive.json";
+  }
   json report(std::vector<std::string> extra) {
     auto a = dds();
     a.insert(a.end(), {"servo", spec(), "--json"});
@@ -75,10 +77,12 @@ TEST_F(Servo, IdentifiesTheJointFromAStreamedRunAndKeepsServingAfterABadOne) {
   const std::string rig = path("joint.json");
   std::ofstream(rig) << R"({"type": "traction-drive", "parameters": {"K": 180.0, "J1": 0.32e-3}})";
   auto acq = dds();
-  acq.insert(acq.end(), {"simulate", rig, "--run", "joint1", "--seconds", "10", "--noise", "1", "--quiet"});
+  acq.insert(acq.end(),
+             {"simulate", rig, "--run", "joint1", "--seconds", "10", "--noise", "1", "--quiet"});
   ASSERT_EQ(run("modalab-acquire", acq), 0);
   auto lump = dds();
-  lump.insert(lump.end(), {"simulate", "lumped3", "--run", "notajoint", "--seconds", "1", "--quiet"});
+  lump.insert(lump.end(),
+              {"simulate", "lumped3", "--run", "notajoint", "--seconds", "1", "--quiet"});
   ASSERT_EQ(run("modalab-acquire", lump), 0);
 
   // A run without the joint's channels: an error naming what is missing, exit 3.
@@ -96,15 +100,16 @@ TEST_F(Servo, IdentifiesTheJointFromAStreamedRunAndKeepsServingAfterABadOne) {
   p.K = 180.0;
   p.J1 = 0.32e-3;
   const core::control::TractionDriveEquivalent truth = core::control::equivalent_parameters(p);
-  std::map<std::string, double> expected = {{"J1eq", truth.J1eq}, {"Jroll", truth.Jroll},
-                                            {"Jpitch", truth.Jpitch}, {"K", truth.K}};
+  std::map<std::string, double> expected = {
+      {"J1eq", truth.J1eq}, {"Jroll", truth.Jroll}, {"Jpitch", truth.Jpitch}, {"K", truth.K}};
   for (const auto& v : r["parameters"]) {
     const std::string name = v["name"];
     if (!expected.count(name)) continue;
     const double value = v["value"], sd = v["std"];
     // The issue's acceptance: within 2 %; and the truth within 4 σ of the estimate.
     EXPECT_NEAR(value, expected[name], 0.02 * expected[name]) << name;
-    EXPECT_LT(std::abs(value - expected[name]), 4 * sd + 1e-12 * expected[name]) << name << " σ " << sd;
+    EXPECT_LT(std::abs(value - expected[name]), 4 * sd + 1e-12 * expected[name])
+        << name << " σ " << sd;
     expected.erase(name);
   }
   EXPECT_TRUE(expected.empty()) << "parameters missing from the report";
@@ -114,7 +119,8 @@ TEST_F(Servo, IdentifiesTheJointFromAStreamedRunAndKeepsServingAfterABadOne) {
   double top = 0;
   for (const auto& z : r["eigenvalues"]) top = std::max(top, z["im"].get<double>());
   double start_top = 0;
-  for (const auto& z : r["start_eigenvalues"]) start_top = std::max(start_top, z["im"].get<double>());
+  for (const auto& z : r["start_eigenvalues"])
+    start_top = std::max(start_top, z["im"].get<double>());
   EXPECT_NEAR(start_top, 677.10, 0.01);
   EXPECT_LT(top, 0.97 * start_top);
 }

@@ -2,10 +2,9 @@
 // lists every shard's runs with the shard; export and `fit run:ID` read a run from
 // whichever shard holds it (the own partition's first), and refuse, naming the
 // partitions, a run id that two other partitions both hold.
-#include <nlohmann/json.hpp>
-
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 
 #include "lab_fixture.h"
@@ -18,7 +17,9 @@ class Shards : public Lab {
  protected:
   // Stand partitions of this test: <partition>-a, -b; a client's own: -c (no shard).
   std::string stand(char s) const { return partition_ + "-" + s; }
-  std::vector<std::string> in(char s) const { return {"--domain", std::to_string(domain_), "--partition", stand(s)}; }
+  std::vector<std::string> in(char s) const {
+    return {"--domain", std::to_string(domain_), "--partition", stand(s)};
+  }
   std::string shard_store(char s) const { return path(std::string("stand-") + s + ".db"); }
   void start_shard(char s) {
     auto a = in(s);
@@ -27,7 +28,8 @@ class Shards : public Lab {
   }
   void acquire(char s, const std::string& run_id, const std::string& seconds) {
     auto a = in(s);
-    a.insert(a.end(), {"simulate", "lumped3", "--run", run_id, "--seconds", seconds, "--fs", "1024", "--quiet"});
+    a.insert(a.end(), {"simulate", "lumped3", "--run", run_id, "--seconds", seconds, "--fs", "1024",
+                       "--quiet"});
     ASSERT_EQ(run("modalab-acquire", a), 0) << run_id << " into " << stand(s);
   }
   // The JSON document a `--json` command printed over several lines (json.dump(2)).
@@ -79,10 +81,12 @@ TEST_F(Shards, RunsAllListsEveryShardAndARunIsReadFromTheShardThatHoldsIt) {
   // Shards of other tests on the same domain id may show too: only this test's count.
   std::set<std::string> shard_partitions;
   for (const auto& s : doc.at("shards"))
-    if (s.at("partition").get<std::string>().rfind(partition_, 0) == 0) shard_partitions.insert(s.at("partition").get<std::string>());
+    if (s.at("partition").get<std::string>().rfind(partition_, 0) == 0)
+      shard_partitions.insert(s.at("partition").get<std::string>());
   EXPECT_EQ(shard_partitions, (std::set<std::string>{stand('a'), stand('b')})) << out;
   EXPECT_EQ(doc.at("unanswered_shards"), 0);
-  std::multimap<std::string, std::pair<std::string, uint64_t>> where;  // run -> (partition, samples)
+  std::multimap<std::string, std::pair<std::string, uint64_t>>
+      where;  // run -> (partition, samples)
   for (const auto& r : doc.at("runs")) {
     const std::string p = r.at("shard").at("partition");
     if (p.rfind(partition_, 0) != 0) continue;
@@ -112,8 +116,12 @@ TEST_F(Shards, RunsAllListsEveryShardAndARunIsReadFromTheShardThatHoldsIt) {
   a = in('a');
   a.insert(a.end(), {"export", "only-b", "--format", "csv", "-o", path("over-dds.csv")});
   ASSERT_EQ(run("modalab", a, &out), 0) << out;
-  ASSERT_EQ(run("modalab", {"export", "only-b", "--store", shard_store('b'), "--format", "csv", "-o",
-                                   path("from-file.csv")}, &out), 0) << out;
+  ASSERT_EQ(run("modalab",
+                {"export", "only-b", "--store", shard_store('b'), "--format", "csv", "-o",
+                 path("from-file.csv")},
+                &out),
+            0)
+      << out;
   EXPECT_EQ(csv_rows(path("over-dds.csv")), 3072u);
   EXPECT_EQ(log_text("over-dds.csv"), log_text("from-file.csv"));
 
@@ -126,14 +134,17 @@ TEST_F(Shards, RunsAllListsEveryShardAndARunIsReadFromTheShardThatHoldsIt) {
   a.insert(a.end(), {"export", "both", "--format", "csv", "-o", path("both-c.csv")});
   EXPECT_EQ(run("modalab", a, &out), 3) << out;
   EXPECT_NE(out.find("run 'both' is stored in 2 partitions ('" + stand('a') + "', '" + stand('b') +
-                     "'): choose one with --partition"), std::string::npos) << out;
+                     "'): choose one with --partition"),
+            std::string::npos)
+      << out;
   EXPECT_FALSE(std::filesystem::exists(path("both-c.csv")));
 
   // A run no shard holds: exit 3, saying how many shards answered.
   a = in('c');
   a.insert(a.end(), {"export", "nowhere", "--format", "csv", "-o", path("nowhere.csv")});
   EXPECT_EQ(run("modalab", a, &out), 3) << out;
-  EXPECT_NE(out.find("no run 'nowhere' in the store of any ingest shard"), std::string::npos) << out;
+  EXPECT_NE(out.find("no run 'nowhere' in the store of any ingest shard"), std::string::npos)
+      << out;
 }
 
 TEST_F(Shards, AnAnalysisServiceFitsARunStoredOnAnotherStandsShard) {
@@ -145,7 +156,8 @@ TEST_F(Shards, AnAnalysisServiceFitsARunStoredOnAnotherStandsShard) {
   services::ChildProcess modald(bin("modalab-modald"), m, path("modald.log"));
   std::string out;
   auto a = in('a');
-  a.insert(a.end(), {"fit", "run:far", "--method", "ssi", "--band", "10:400", "--json", "--timeout", "60"});
+  a.insert(a.end(),
+           {"fit", "run:far", "--method", "ssi", "--band", "10:400", "--json", "--timeout", "60"});
   ASSERT_EQ(run("modalab", a, &out), 0) << out;
   const json fit = json::parse(last_json_line(out));
   // lumped3: three modes in the band (core/sim rig, docs/demo.md); the fit is stored in

@@ -44,14 +44,17 @@ TEST_F(Synth, PaddleCaseLocallyAndThroughTheService) {
     ASSERT_FALSE(c["synthesis_hz"].is_null()) << "test mode " << i + 1 << " unpaired";
     EXPECT_LT(std::abs(c["error_percent"].get<double>()), 2.0) << c.dump();
     EXPECT_NEAR(c["error_percent"].get<double>(),
-                100 * (c["synthesis_hz"].get<double>() - c["test_hz"].get<double>()) / c["test_hz"].get<double>(),
+                100 * (c["synthesis_hz"].get<double>() - c["test_hz"].get<double>()) /
+                    c["test_hz"].get<double>(),
                 1e-9);
     EXPECT_GT(c["mac"].get<double>(), 0.9) << c.dump();
     // The row's synthesis frequency is the paired synthesized mode's.
     const int k = c["synthesis_mode"].get<int>() - 1;
-    EXPECT_DOUBLE_EQ(c["synthesis_hz"].get<double>(), local["modes"][k]["frequency_hz"].get<double>());
+    EXPECT_DOUBLE_EQ(c["synthesis_hz"].get<double>(),
+                     local["modes"][k]["frequency_hz"].get<double>());
     // The MAC matrix agrees with the pair's MAC.
-    EXPECT_NEAR(local["mac_matrix"]["values"][i][k].get<double>(), c["mac"].get<double>(), 1e-6) << i;
+    EXPECT_NEAR(local["mac_matrix"]["values"][i][k].get<double>(), c["mac"].get<double>(), 1e-6)
+        << i;
   }
   // The geometry has every measured node of the shapes: a 7 x 5 grid per panel, less A's
   // five clamped root nodes (zero in every mode, so not measured).
@@ -62,7 +65,8 @@ TEST_F(Synth, PaddleCaseLocallyAndThroughTheService) {
   ASSERT_TRUE(local.contains("trace_lines"));
   EXPECT_EQ(local["trace_lines"].size(), 3u * 12u);
   EXPECT_EQ(local["trace_lines"][0]["points"].size(), 7u);
-  for (const char* png : {"synth-comparison.png", "synth-mac.png", "synth-modes.png", "synth-geometry.png"})
+  for (const char* png :
+       {"synth-comparison.png", "synth-mac.png", "synth-modes.png", "synth-geometry.png"})
     EXPECT_GT(std::filesystem::file_size(std::filesystem::path(plots) / png), 10000u) << png;
 
   services::ChildProcess synthd(bin("modalab-synthd"), dds(), path("synthd.log"));
@@ -71,7 +75,8 @@ TEST_F(Synth, PaddleCaseLocallyAndThroughTheService) {
   ASSERT_EQ(remote["modes"].size(), local["modes"].size());
   for (size_t k = 0; k < local["modes"].size(); ++k)
     EXPECT_DOUBLE_EQ(remote["modes"][k]["frequency_hz"].get<double>(),
-                     local["modes"][k]["frequency_hz"].get<double>()) << k;
+                     local["modes"][k]["frequency_hz"].get<double>())
+        << k;
   EXPECT_EQ(remote, local) << "the service and the CLI are one code path";
 
   // A joint naming an unknown component: exit 3 with the name, locally and remotely.
@@ -82,7 +87,8 @@ TEST_F(Synth, PaddleCaseLocallyAndThroughTheService) {
   std::ofstream(bad) << spec.dump(2);
   for (bool remote_run : {false, true}) {
     std::string out;
-    report(bad, remote_run ? std::vector<std::string>{"--remote"} : std::vector<std::string>{}, 3, &out);
+    report(bad, remote_run ? std::vector<std::string>{"--remote"} : std::vector<std::string>{}, 3,
+           &out);
     EXPECT_NE(out.find("'Q'"), std::string::npos) << out;
     EXPECT_NE(out.find("J1"), std::string::npos) << out;
   }
@@ -109,17 +115,20 @@ TEST_F(Synth, ResidualFlexibilityColumnsAndLmFbsPeaks) {
     ASSERT_FALSE(c["synthesis_hz"].is_null()) << c.dump();
     ASSERT_FALSE(c["uncorrected_error_percent"].is_null()) << c.dump();
     worst = std::max(worst, std::abs(c["error_percent"].get<double>()));
-    worst_uncorrected = std::max(worst_uncorrected, std::abs(c["uncorrected_error_percent"].get<double>()));
+    worst_uncorrected =
+        std::max(worst_uncorrected, std::abs(c["uncorrected_error_percent"].get<double>()));
     ASSERT_FALSE(c["fbs_hz"].is_null()) << c.dump();
     EXPECT_NEAR(c["fbs_hz"].get<double>(), c["synthesis_hz"].get<double>(),
-                1e-3 * c["synthesis_hz"].get<double>()) << c.dump();
+                1e-3 * c["synthesis_hz"].get<double>())
+        << c.dump();
   }
   EXPECT_GT(worst_uncorrected, 5.0);
   EXPECT_LT(worst, 0.25 * worst_uncorrected);
   // Through the service: the same report, residual columns and FBS peaks included.
   {
     services::ChildProcess synthd(bin("modalab-synthd"), dds(), path("synthd.log"));
-    EXPECT_EQ(report(spec, {"--remote", "--fbs"}), r) << "the service and the CLI are one code path";
+    EXPECT_EQ(report(spec, {"--remote", "--fbs"}), r)
+        << "the service and the CLI are one code path";
   }
   // The table shows both.
   std::string text;
@@ -156,13 +165,15 @@ TEST_F(Synth, JointStiffnessIdentifiedFromTheTwoComponentTest) {
   for (const json& j : id["joints"]) {
     EXPECT_DOUBLE_EQ(j["given"]["EIy"].get<double>(), 40.0) << j.dump();
     EXPECT_NEAR(j["identified"]["EIy"].get<double>(), 20.0, 2.0) << j.dump();
-    EXPECT_DOUBLE_EQ(j["identified"]["GJ"].get<double>(), j["given"]["GJ"].get<double>()) << j.dump();
+    EXPECT_DOUBLE_EQ(j["identified"]["GJ"].get<double>(), j["given"]["GJ"].get<double>())
+        << j.dump();
   }
   // The comparison is at the identified joints: every paired mode within 1 %, where the
   // stated hinges were off by more than 10 %.
   double before = 0;
   for (const json& c : id["initial_comparison"])
-    if (c["error_percent"].is_number()) before = std::max(before, std::abs(c["error_percent"].get<double>()));
+    if (c["error_percent"].is_number())
+      before = std::max(before, std::abs(c["error_percent"].get<double>()));
   EXPECT_GT(before, 10.0);
   for (const json& c : r["comparison"]) {
     ASSERT_FALSE(c["synthesis_hz"].is_null()) << c.dump();
@@ -177,7 +188,8 @@ TEST_F(Synth, JointStiffnessIdentifiedFromTheTwoComponentTest) {
   auto a = dds();
   a.insert(a.end(), {"synth", spec});
   EXPECT_EQ(run("modalab", a, &text), 0) << text;
-  EXPECT_NE(text.find("Joint stiffness identified from the test (converged"), std::string::npos) << text;
+  EXPECT_NE(text.find("Joint stiffness identified from the test (converged"), std::string::npos)
+      << text;
   EXPECT_NE(text.find("hinge EIy"), std::string::npos) << text;
   // An unknown joint in "identify": exit 3 naming it.
   json bad;

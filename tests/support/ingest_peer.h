@@ -30,8 +30,10 @@ class IngestPeer {
   explicit IngestPeer(const services::DdsOptions& dds)
       : p_(std::make_unique<services::Participant>(dds)) {
     runs_ = p_->writer(p_->topic<msg::RunSpecPubSubType>(services::kRunsTopic), "state_writer");
-    chans_ = p_->writer(p_->topic<msg::ChannelSpecPubSubType>(services::kChannelsTopic), "state_writer");
-    samples_ = p_->writer(p_->topic<msg::SampleBlockPubSubType>(services::kSamplesTopic), "samples_writer");
+    chans_ =
+        p_->writer(p_->topic<msg::ChannelSpecPubSubType>(services::kChannelsTopic), "state_writer");
+    samples_ = p_->writer(p_->topic<msg::SampleBlockPubSubType>(services::kSamplesTopic),
+                          "samples_writer");
     acks_ = p_->reader(p_->topic<msg::IngestAckPubSubType>(services::kAcksTopic), "state_reader");
   }
 

@@ -7,10 +7,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <iostream>
 #include <random>
 #include <sstream>
-#include <cstdlib>
 #include <string>
 #include <vector>
 
@@ -43,8 +43,7 @@ void expect_invariants(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const
   EXPECT_GE(es.eigenvalues()(0), -1e-10 * std::max(1.0, es.eigenvalues().cwiseAbs().maxCoeff()));
   // K = R⁻¹ Bᵀ S and the closed loop A − BK is stable.
   EXPECT_LE((R * r.K - B.transpose() * r.S).norm(), 1e-12 * (R.norm() * r.K.norm() + 1e-300) * 10);
-  const Eigen::VectorXcd cl =
-      Eigen::EigenSolver<Eigen::MatrixXd>(A - B * r.K, false).eigenvalues();
+  const Eigen::VectorXcd cl = Eigen::EigenSolver<Eigen::MatrixXd>(A - B * r.K, false).eigenvalues();
   EXPECT_LT(cl.real().maxCoeff(), 0);
   ASSERT_EQ(r.closed_loop_eigenvalues.size(), n);
   EXPECT_LT(r.closed_loop_eigenvalues.real().maxCoeff(), 0);
@@ -68,7 +67,10 @@ TEST(Lqr, ScalarClosedForm) {
   for (double a : {-2.0, 0.0, 1.5}) {
     const double b = 0.7, q = 3.0, rr = 0.2;
     Eigen::MatrixXd A(1, 1), B(1, 1), Q(1, 1), R(1, 1);
-    A << a; B << b; Q << q; R << rr;
+    A << a;
+    B << b;
+    Q << q;
+    R << rr;
     LqrResult r = lqr(A, B, Q, R);
     const double s = std::sqrt(a * a + b * b * q / rr);
     EXPECT_NEAR(r.S(0, 0), rr * (a + s) / (b * b), 1e-13 * r.S(0, 0));
@@ -140,7 +142,8 @@ TEST(Lqr, RefusesWhatHasNoStabilisingSolution) {
   // Not stabilisable: the unstable mode x1 gets no input.
   Eigen::MatrixXd B(2, 1);
   B << 0, 1;
-  std::string m = message([&] { lqr(A, B, Eigen::MatrixXd::Identity(2, 2), Eigen::MatrixXd::Identity(1, 1)); });
+  std::string m =
+      message([&] { lqr(A, B, Eigen::MatrixXd::Identity(2, 2), Eigen::MatrixXd::Identity(1, 1)); });
   EXPECT_NE(m.find("not stabilisable"), std::string::npos) << m;
   EXPECT_NE(m.find("uncontrollable"), std::string::npos) << m;
   EXPECT_NE(m.find("1"), std::string::npos) << m;
@@ -168,13 +171,21 @@ TEST(Lqr, RefusesWhatHasNoStabilisingSolution) {
   R << 1, 0.5, 0, 1;
   m = message([&] { lqr(A, Eigen::MatrixXd::Identity(2, 2), Eigen::MatrixXd::Identity(2, 2), R); });
   EXPECT_NE(m.find("R is not symmetric"), std::string::npos) << m;
-  m = message([&] { lqr(A, Eigen::MatrixXd::Identity(2, 2), -Eigen::MatrixXd::Identity(2, 2), Eigen::MatrixXd::Identity(2, 2)); });
+  m = message([&] {
+    lqr(A, Eigen::MatrixXd::Identity(2, 2), -Eigen::MatrixXd::Identity(2, 2),
+        Eigen::MatrixXd::Identity(2, 2));
+  });
   EXPECT_NE(m.find("Q is not positive semidefinite"), std::string::npos) << m;
   m = message([&] { lqr(A, B, Eigen::MatrixXd::Identity(3, 3), Eigen::MatrixXd::Identity(1, 1)); });
   EXPECT_NE(m.find("Q is 3x3"), std::string::npos) << m;
   StateSpace d;
-  d.A = A; d.B = B; d.C = Eigen::MatrixXd::Identity(2, 2); d.D = Eigen::MatrixXd::Zero(2, 1); d.dt = 0.1;
-  EXPECT_THROW(lqr(d, Eigen::MatrixXd::Identity(2, 2), Eigen::MatrixXd::Identity(1, 1)), std::invalid_argument);
+  d.A = A;
+  d.B = B;
+  d.C = Eigen::MatrixXd::Identity(2, 2);
+  d.D = Eigen::MatrixXd::Zero(2, 1);
+  d.dt = 0.1;
+  EXPECT_THROW(lqr(d, Eigen::MatrixXd::Identity(2, 2), Eigen::MatrixXd::Identity(1, 1)),
+               std::invalid_argument);
 }
 
 // --- Journal note 2: LQR servo with R_x = diag(0,0,0,0,1,0,1,0), R_u = diag(0.05, 0.05) ---
@@ -263,9 +274,10 @@ TEST(Lqr, NewtonRefinementImprovesAnUnbalancedSchurSolution) {
   ob.care.max_refinement_steps = 3;
   LqrResult balanced = lqr(s, note_Q(), note_R(), ob);
   LqrResult plain = lqr(s, note_Q(), note_R());
-  std::cout << "  balanced+Newton steps " << balanced.refinement_steps << " residual " << balanced.residual
-            << "; |K_unbal - K_bal+N|/|K| " << (r.K - balanced.K).norm() / balanced.K.norm()
-            << "; |K_bal - K_bal+N|/|K| " << (plain.K - balanced.K).norm() / balanced.K.norm() << "\n";
+  std::cout << "  balanced+Newton steps " << balanced.refinement_steps << " residual "
+            << balanced.residual << "; |K_unbal - K_bal+N|/|K| "
+            << (r.K - balanced.K).norm() / balanced.K.norm() << "; |K_bal - K_bal+N|/|K| "
+            << (plain.K - balanced.K).norm() / balanced.K.norm() << "\n";
   EXPECT_LT((r.K - balanced.K).norm(), 1e-12 * balanced.K.norm());
   EXPECT_LT((plain.K - balanced.K).norm(), 1e-12 * balanced.K.norm());  // default refines
 }
@@ -285,8 +297,11 @@ std::vector<CareCase> doubling_cases() {
   std::normal_distribution<double> nd;
   for (int n : {10, 50, 200}) {
     const int m = std::max(1, n / 10);
-    CareCase c{"dense n = " + std::to_string(n), Eigen::MatrixXd(n, n), Eigen::MatrixXd(n, m),
-               {}, Eigen::MatrixXd::Identity(m, m)};
+    CareCase c{"dense n = " + std::to_string(n),
+               Eigen::MatrixXd(n, n),
+               Eigen::MatrixXd(n, m),
+               {},
+               Eigen::MatrixXd::Identity(m, m)};
     for (int i = 0; i < n; ++i)
       for (int j = 0; j < n; ++j) c.A(i, j) = nd(g) / std::sqrt(double(n));
     for (int i = 0; i < n; ++i)
@@ -354,8 +369,7 @@ TEST(CareDoubling, FallsBackToTheSchurMethodAndSaysWhy) {
   o.max_doubling_steps = 1;  // far too few for convergence
   const CareResult r = solve_care(c.A, c.B, c.Q, c.R, o);
   EXPECT_EQ(r.method, CareMethod::kSchur);
-  EXPECT_NE(r.fallback.find("no convergence in 1 doubling steps"), std::string::npos)
-      << r.fallback;
+  EXPECT_NE(r.fallback.find("no convergence in 1 doubling steps"), std::string::npos) << r.fallback;
   EXPECT_LE(defining_residual(c.A, c.B, c.Q, c.R, r.X), 1e-12);
 }
 
@@ -378,8 +392,8 @@ CareCase modal_structure(const std::string& name, int modes, int lags, int m, un
   std::mt19937 g(seed);
   std::normal_distribution<double> nd;
   const int n = 2 * modes + lags;
-  CareCase c{name, Eigen::MatrixXd::Zero(n, n), Eigen::MatrixXd(n, m), Eigen::MatrixXd::Identity(n, n),
-             Eigen::MatrixXd::Identity(m, m)};
+  CareCase c{name, Eigen::MatrixXd::Zero(n, n), Eigen::MatrixXd(n, m),
+             Eigen::MatrixXd::Identity(n, n), Eigen::MatrixXd::Identity(m, m)};
   for (int k = 0; k < modes; ++k) {
     const double w = k + 1.0;
     c.A.block(2 * k, 2 * k, 2, 2) << 0, 1, -w * w, -2 * 0.005 * w;
@@ -422,18 +436,21 @@ TEST(CareModalNewton, SolvesTheEquationAsTheSchurMethodDoes) {
     // AᵀX + XA − X B R⁻¹ Bᵀ X + Q = 0, normalised as the bar (≤ 1e-12).
     const Eigen::MatrixXd G = c.B * c.R.llt().solve(c.B.transpose());
     const Eigen::MatrixXd residual = c.A.transpose() * r.X + r.X * c.A - r.X * G * r.X + c.Q;
-    EXPECT_LE(residual.norm() / (c.Q.norm() + 2 * c.A.norm() * r.X.norm() + r.X.squaredNorm() * G.norm()), 1e-12);
+    EXPECT_LE(
+        residual.norm() / (c.Q.norm() + 2 * c.A.norm() * r.X.norm() + r.X.squaredNorm() * G.norm()),
+        1e-12);
     EXPECT_EQ((r.X - r.X.transpose()).norm(), 0.0);
     const Eigen::VectorXd ev =
         Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(r.X, Eigen::EigenvaluesOnly).eigenvalues();
     EXPECT_GE(ev(0), -1e-10 * ev.cwiseAbs().maxCoeff());
-    const Eigen::VectorXcd cl = Eigen::EigenSolver<Eigen::MatrixXd>(c.A - G * r.X, false).eigenvalues();
+    const Eigen::VectorXcd cl =
+        Eigen::EigenSolver<Eigen::MatrixXd>(c.A - G * r.X, false).eigenvalues();
     EXPECT_LT(cl.real().maxCoeff(), 0);
     EXPECT_LT(r.max_closed_loop_real, 0);
     // The stabilising solution is unique: both methods find it, to its conditioning.
     EXPECT_LE((r.X - s.X).norm(), 1e-9 * s.X.norm());
-    std::cout << "  " << c.name << ": " << r.modal_newton_steps << " Newton steps, residual " << r.residual
-              << ", |X_n - X_s|/|X| " << (r.X - s.X).norm() / s.X.norm() << "\n";
+    std::cout << "  " << c.name << ": " << r.modal_newton_steps << " Newton steps, residual "
+              << r.residual << ", |X_n - X_s|/|X| " << (r.X - s.X).norm() / s.X.norm() << "\n";
   }
 }
 
@@ -445,7 +462,8 @@ TEST(CareModalNewton, AnythingElseGoesToTheDoublingAndSaysWhy) {
   c.A(0, 5) = 0.1;
   CareResult r = solve_care(c.A, c.B, c.Q, c.R, o);
   EXPECT_EQ(r.method, CareMethod::kDoubling);
-  EXPECT_NE(r.fallback.find("not a stable structure in modal coordinates"), std::string::npos) << r.fallback;
+  EXPECT_NE(r.fallback.find("not a stable structure in modal coordinates"), std::string::npos)
+      << r.fallback;
   EXPECT_LE(defining_residual(c.A, c.B, c.Q, c.R, r.X), 1e-12);
   // A rigid-body mode (K = 0 does not stabilise): kAuto takes the doubling, silently.
   CareCase rigid = modal_structure("rigid", 10, 0, 2, 22);
@@ -465,7 +483,8 @@ TEST(CareModalNewton, AnythingElseGoesToTheDoublingAndSaysWhy) {
   const CareCase m2 = modal_structure("one step", 10, 0, 2, 24);
   r = solve_care(m2.A, m2.B, m2.Q, m2.R, one);
   EXPECT_EQ(r.method, CareMethod::kDoubling);
-  EXPECT_NE(r.fallback.find("no convergence in 1 modal Newton steps"), std::string::npos) << r.fallback;
+  EXPECT_NE(r.fallback.find("no convergence in 1 modal Newton steps"), std::string::npos)
+      << r.fallback;
   EXPECT_LE(defining_residual(m2.A, m2.B, m2.Q, m2.R, r.X), 1e-12);
   CareOptions bad;
   bad.max_modal_newton_steps = 0;

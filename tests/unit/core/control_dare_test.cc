@@ -21,13 +21,12 @@ namespace {
 // ‖P − (A P Aᵀ − A P Cᵀ (C P Cᵀ + R)⁻¹ C P Aᵀ + Q)‖_F relative to the sum of its terms'
 // norms (as care.h normalises the CARE residual): the two middle terms cancel to the size
 // of P only when the filter gain is large.
-double defining_residual(const MatrixXd& A, const MatrixXd& C, const MatrixXd& Q,
-                         const MatrixXd& R, const MatrixXd& P) {
+double defining_residual(const MatrixXd& A, const MatrixXd& C, const MatrixXd& Q, const MatrixXd& R,
+                         const MatrixXd& P) {
   const MatrixXd S = C * P * C.transpose() + R;
   const MatrixXd APC = A * P * C.transpose();
   const MatrixXd APA = A * P * A.transpose(), gain_term = APC * S.ldlt().solve(APC.transpose());
-  return (P - (APA - gain_term + Q)).norm() /
-         (P.norm() + APA.norm() + gain_term.norm() + Q.norm());
+  return (P - (APA - gain_term + Q)).norm() / (P.norm() + APA.norm() + gain_term.norm() + Q.norm());
 }
 
 // Spectral radius of the predictor's closed loop A − K C, K = A P Cᵀ (C P Cᵀ + R)⁻¹.
@@ -92,8 +91,7 @@ TEST(FilterDare, DefiningEquationOnRandomAndLightlyDampedSystems) {
     std::printf("  n = %d: %d doubling steps, relative residual %.2e\n", n, d.steps, res);
     EXPECT_LE(res, 1e-12);
     EXPECT_EQ((d.P - d.P.transpose()).norm(), 0.0);
-    EXPECT_GE(Eigen::SelfAdjointEigenSolver<MatrixXd>(d.P).eigenvalues()(0),
-              -1e-12 * d.P.norm());
+    EXPECT_GE(Eigen::SelfAdjointEigenSolver<MatrixXd>(d.P).eigenvalues()(0), -1e-12 * d.P.norm());
     EXPECT_LT(predictor_radius(A, C, R, d.P), 1.0);
   }
   // A lightly damped mode sampled at 1 kHz (ζ = 0.002, 50 Hz): poles at radius 0.9994.

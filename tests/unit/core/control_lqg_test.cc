@@ -1,13 +1,13 @@
 // Kalman filter and LQG (core/control/lqg.h): the scalar closed form, the filter Riccati
 // equation's own residual, duality with the LQR equation, the separation principle, and
 // output feedback of the traction drive from roll and pitch alone (journal note 2).
-#include <numbers>
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <complex>
+#include <numbers>
 #include <vector>
 
 #include "core/control/lqg.h"
@@ -67,7 +67,8 @@ TEST(Kalman, ScalarClosedForm) {
     s.B = Eigen::MatrixXd::Constant(1, 1, b);
     s.C = Eigen::MatrixXd::Constant(1, 1, c);
     s.D = Eigen::MatrixXd::Zero(1, 1);
-    const Eigen::MatrixXd W = Eigen::MatrixXd::Constant(1, 1, w), V = Eigen::MatrixXd::Constant(1, 1, v);
+    const Eigen::MatrixXd W = Eigen::MatrixXd::Constant(1, 1, w),
+                          V = Eigen::MatrixXd::Constant(1, 1, v);
     const KalmanResult k = kalman_filter(s, W, V);
     const double root = std::sqrt(a * a + c * c * b * b * w / v);
     EXPECT_NEAR(k.P(0, 0), v * (a + root) / (c * c), 1e-13 * k.P(0, 0)) << a;
@@ -109,7 +110,8 @@ TEST(Lqg, SeparationPrincipleOnTheTractionDrive) {
   const StateSpace full = traction_drive_model({});
   Eigen::VectorXd q = Eigen::VectorXd::Zero(8);
   q(4) = q(6) = 1;
-  const LqrResult reg = lqr(full, q.asDiagonal().toDenseMatrix(), 0.05 * Eigen::MatrixXd::Identity(2, 2));
+  const LqrResult reg =
+      lqr(full, q.asDiagonal().toDenseMatrix(), 0.05 * Eigen::MatrixXd::Identity(2, 2));
   const KalmanResult obs = kalman_filter(roll_and_pitch(full), rig_W(), encoder_V());
   const StateSpace cl = lqg_closed_loop(full, reg.K, obs.L, {2, 3});
   ASSERT_EQ(cl.n(), 16);
@@ -119,7 +121,8 @@ TEST(Lqg, SeparationPrincipleOnTheTractionDrive) {
   const auto a = sorted(Eigen::EigenSolver<Eigen::MatrixXd>(cl.A, false).eigenvalues());
   const auto b = sorted(expected);
   for (size_t i = 0; i < a.size(); ++i)
-    EXPECT_LT(std::abs(a[i] - b[i]), 1e-6 * std::max(1.0, std::abs(b[i]))) << a[i] << " vs " << b[i];
+    EXPECT_LT(std::abs(a[i] - b[i]), 1e-6 * std::max(1.0, std::abs(b[i])))
+        << a[i] << " vs " << b[i];
   ResponseOptions ro;
   ro.dt = 1e-4;
   ro.duration = 2.0;
@@ -153,10 +156,12 @@ TEST(Kalman, RefusesWhatHasNoStabilisingFilter) {
     kalman_filter(s, rig_W(), -encoder_V());
     ADD_FAILURE() << "negative V accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("V is not positive definite"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("V is not positive definite"), std::string::npos)
+        << e.what();
   }
   EXPECT_THROW(kalman_filter(s, rig_W(), encoder_V().topLeftCorner(1, 1)), std::invalid_argument);
-  EXPECT_THROW(kalman_filter(s, Eigen::MatrixXd::Identity(3, 3), encoder_V()), std::invalid_argument);
+  EXPECT_THROW(kalman_filter(s, Eigen::MatrixXd::Identity(3, 3), encoder_V()),
+               std::invalid_argument);
   // No process noise: the integrators are not excited, no stabilising filter.
   try {
     kalman_filter(s, Eigen::MatrixXd::Zero(2, 2), encoder_V());
@@ -164,6 +169,7 @@ TEST(Kalman, RefusesWhatHasNoStabilisingFilter) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("not stabilisable"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(lqg_closed_loop(full, Eigen::MatrixXd::Zero(2, 8), Eigen::MatrixXd::Zero(8, 2), {2, 4}),
-               std::invalid_argument);
+  EXPECT_THROW(
+      lqg_closed_loop(full, Eigen::MatrixXd::Zero(2, 8), Eigen::MatrixXd::Zero(8, 2), {2, 4}),
+      std::invalid_argument);
 }

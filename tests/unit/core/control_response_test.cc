@@ -1,10 +1,10 @@
 // Time responses and step figures (core/control/response.h): analytic first- and
 // second-order systems, and journal note 2's open-loop runs of the traction drive.
-#include <numbers>
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <iostream>
+#include <numbers>
 
 #include "core/control/care.h"
 #include "core/control/response.h"
@@ -66,7 +66,8 @@ TEST(Response, SecondOrderOvershootAndPeakTime) {
     StepInfo i = step_info(second_order(wn, zeta), 0, 0, o);
     const double wd = wn * std::sqrt(1 - zeta * zeta);
     // Overshoot exp(−πζ/√(1−ζ²)), peak at π/wd: sampled maximum, error O(dt²) in value.
-    EXPECT_NEAR(i.overshoot_percent, 100 * std::exp(-std::numbers::pi * zeta / std::sqrt(1 - zeta * zeta)), 1e-4);
+    EXPECT_NEAR(i.overshoot_percent,
+                100 * std::exp(-std::numbers::pi * zeta / std::sqrt(1 - zeta * zeta)), 1e-4);
     EXPECT_NEAR(i.peak_time, std::numbers::pi / wd, o.dt);
     EXPECT_NEAR(i.steady_state, 1, 1e-14);
     // Rise time: the 10 % and 90 % crossings of the analytic response
@@ -161,8 +162,8 @@ TEST(TractionDriveResponse, TorqueDistributionWithoutSpeedReduction) {
     const Eigen::Index N = r.t.size();
     const double final = r.y(N - 1, 0);
     std::cout.precision(6);
-    std::cout << "  n_R = n_1 = 1, " << c.name << ": T1 peak " << T1.maxCoeff()
-              << " N·m, final " << final << " N·m (note: 8.4e-3 and 3.5e-3)\n";
+    std::cout << "  n_R = n_1 = 1, " << c.name << ": T1 peak " << T1.maxCoeff() << " N·m, final "
+              << final << " N·m (note: 8.4e-3 and 3.5e-3)\n";
     EXPECT_NEAR(T1.maxCoeff(), c.peak, 0.01e-3);
     EXPECT_NEAR(final, c.final, 0.002e-3);
     // Invariant of Eq. 7 at constant speed (n_R = 1): T1 = Tm1 − b1eq θ̇1.

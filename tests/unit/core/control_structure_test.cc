@@ -28,7 +28,10 @@ Hidden hidden_uncontrollable(unsigned seed) {
   for (int i = 0; i < nc; ++i)
     for (int j = nc; j < n; ++j) A(i, j) = nd(g);  // coupling from the uncontrollable part
   A(4, 4) = -3;
-  A(5, 5) = 1; A(5, 6) = 2; A(6, 5) = -2; A(6, 6) = 1;
+  A(5, 5) = 1;
+  A(5, 6) = 2;
+  A(6, 5) = -2;
+  A(6, 6) = 1;
   for (int i = 0; i < nc; ++i)
     for (int j = 0; j < m; ++j) B(i, j) = nd(g);
   Eigen::MatrixXd M(n, n);
@@ -150,7 +153,8 @@ TEST(TractionDriveStructure, ObservabilityTableOfTheNote) {
   EXPECT_EQ(roll.dimension, 4);
   EXPECT_TRUE(roll.pbh_consistent);
   int unobservable = 0;
-  for (const PbhMargin& pm : roll.pbh) unobservable += pm.deficiency * (pm.eigenvalue.imag() > 0 ? 2 : 1);
+  for (const PbhMargin& pm : roll.pbh)
+    unobservable += pm.deficiency * (pm.eigenvalue.imag() > 0 ? 2 : 1);
   EXPECT_EQ(unobservable, 4);
   std::cout << "  roll alone: smallest kept " << roll.smallest_kept << ", largest dropped "
             << roll.largest_dropped << "\n";

@@ -1,11 +1,11 @@
 // State-space, exact ZOH discretisation and the traction-drive model of journal note 2.
-#include <numbers>
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <complex>
+#include <numbers>
 
 #include "core/control/state_space.h"
 #include "core/control/traction_drive.h"
@@ -119,7 +119,8 @@ void expect_note_case(const TractionDriveParameters& p, double w1, double s1, do
   expect_printed(v[1].real(), s2);
   int zeros = 0, reals = 0;
   for (auto z : v) {
-    if (std::abs(z) < 1e-6) ++zeros;
+    if (std::abs(z) < 1e-6)
+      ++zeros;
     else if (std::abs(z.imag()) < 1e-9) {
       ++reals;
       expect_printed(z.real(), real_pole);
@@ -206,22 +207,26 @@ TEST(ServoSpec, BadSpecsNameTheParameter) {
     }
     return std::string("(no error)");
   };
-  const std::string base = R"("J1": 0.28e-3, "J2": 0.49e-3, "J3": 0.21e-3, "J4": 0.70e-3, "J51": 5.6e-3,
+  const std::string base =
+      R"("J1": 0.28e-3, "J2": 0.49e-3, "J3": 0.21e-3, "J4": 0.70e-3, "J51": 5.6e-3,
       "J52": 2.8e-3, "J6": 3.5e-3, "b1": 21e-6, "b2": 28e-6, "b3": 21e-6, "b4": 21e-6,
       "b51": 21e-6, "b6": 21e-6, "nR": 30, "n1": 3.75)";
-  EXPECT_NE(message(R"({"model": "traction-drive", "parameters": {)" + base + "}}").find("parameter K is missing"),
+  EXPECT_NE(message(R"({"model": "traction-drive", "parameters": {)" + base + "}}")
+                .find("parameter K is missing"),
             std::string::npos);
   std::string neg = base;
   neg.replace(neg.find("\"J4\": 0.70e-3"), 13, "\"J4\": -0.70e-3");
-  EXPECT_NE(message(R"({"model": "traction-drive", "parameters": {)" + neg + R"(, "K": 210}})").find("J4"),
+  EXPECT_NE(message(R"({"model": "traction-drive", "parameters": {)" + neg + R"(, "K": 210}})")
+                .find("J4"),
             std::string::npos);
   EXPECT_NE(message(R"({"model": "traction-drive", "parameters": {)" + base +
                     R"(, "K": 210}, "lqr": {"Q": [0,0,0,0,1,0,1,0], "R": [0.05, 0]}})")
                 .find("R must be positive definite"),
             std::string::npos);
-  EXPECT_NE(message(R"({"model": "state-space", "A": [[0, 1], [0]], "B": [[0], [1]], "C": [[1, 0]]})")
-                .find("\"A\" row 1"),
-            std::string::npos);
+  EXPECT_NE(
+      message(R"({"model": "state-space", "A": [[0, 1], [0]], "B": [[0], [1]], "C": [[1, 0]]})")
+          .find("\"A\" row 1"),
+      std::string::npos);
   EXPECT_NE(message(R"({"model": "magic"})").find("\"model\""), std::string::npos);
   // A model that is not a string (a fuzz finding: it escaped as nlohmann's type_error).
   EXPECT_NE(message(R"({"model": {"J1": 1}})").find("\"model\" must be"), std::string::npos);
@@ -257,7 +262,8 @@ TEST(ServoAnalysis, ClosedLoopRollStepHasTheFiguresOfFig3a) {
   // bisection.
   const double wd = wn * std::sqrt(1 - zeta * zeta);
   auto y = [&](double t) {
-    return 1 - std::exp(-zeta * wn * t) * (std::cos(wd * t) + zeta / std::sqrt(1 - zeta * zeta) * std::sin(wd * t));
+    return 1 - std::exp(-zeta * wn * t) *
+                   (std::cos(wd * t) + zeta / std::sqrt(1 - zeta * zeta) * std::sin(wd * t));
   };
   auto cross = [&](double level) {
     double a = 0, b = std::numbers::pi / wd;
@@ -306,14 +312,19 @@ TEST(ServoSpec, BadKalmanSpecsNameTheKey) {
     }
     return std::string("(no error)");
   };
-  EXPECT_NE(message(R"({"outputs": ["psi"], "W": [1e-8, 1e-8]})").find("\"kalman\" needs"), std::string::npos);
-  EXPECT_NE(message(R"({"outputs": ["yaw"], "W": [1e-8, 1e-8], "V": [1]})").find("\"kalman\".outputs: output \"yaw\""),
+  EXPECT_NE(message(R"({"outputs": ["psi"], "W": [1e-8, 1e-8]})").find("\"kalman\" needs"),
             std::string::npos);
-  EXPECT_NE(message(R"({"outputs": ["psi", "phi"], "W": [1e-8], "V": [1, 1]})").find("\"kalman\".W has 1 entries"),
+  EXPECT_NE(message(R"({"outputs": ["yaw"], "W": [1e-8, 1e-8], "V": [1]})")
+                .find("\"kalman\".outputs: output \"yaw\""),
             std::string::npos);
-  EXPECT_NE(message(R"({"outputs": ["psi", "phi"], "W": [1e-8, 1e-8], "V": [1, 0]})").find("V must be positive definite"),
+  EXPECT_NE(message(R"({"outputs": ["psi", "phi"], "W": [1e-8], "V": [1, 1]})")
+                .find("\"kalman\".W has 1 entries"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"outputs": ["psi", "phi"], "W": [1e-8, 1e-8], "V": [1, 0]})")
+                .find("V must be positive definite"),
             std::string::npos);
   // Roll alone cannot see the pitch integrator: the analysis refuses, naming the pair.
-  EXPECT_NE(message(R"({"outputs": ["psi"], "W": [1e-8, 1e-8], "V": [1e-10]})").find("(A, C) is not detectable"),
+  EXPECT_NE(message(R"({"outputs": ["psi"], "W": [1e-8, 1e-8], "V": [1e-10]})")
+                .find("(A, C) is not detectable"),
             std::string::npos);
 }

@@ -1,6 +1,7 @@
-// Grey-box identification of the traction-drive joint (core/control/traction_drive_identification.h)
-// from runs of the simulated rig (core/sim/rig.h, "traction-drive"): the rig is ZOH-exact,
-// so a correct model reproduces its noise-free samples to their float32 rounding.
+// Grey-box identification of the traction-drive joint
+// (core/control/traction_drive_identification.h) from runs of the simulated rig (core/sim/rig.h,
+// "traction-drive"): the rig is ZOH-exact, so a correct model reproduces its noise-free samples to
+// their float32 rounding.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -46,15 +47,14 @@ void print(const JointIdentificationResult& r, const TractionDriveEquivalent& tr
   const auto t = values_of(truth);
   for (size_t i = 0; i < 7; ++i) {
     const IdentifiedValue& v = r.values[i];
-    std::cout << "  " << v.name << " = " << v.value << " ± " << v.std << " " << v.unit
-              << "  (rig " << t[i] << ", error " << 100 * (v.value - t[i]) / t[i] << " %, "
+    std::cout << "  " << v.name << " = " << v.value << " ± " << v.std << " " << v.unit << "  (rig "
+              << t[i] << ", error " << 100 * (v.value - t[i]) / t[i] << " %, "
               << (v.value - t[i]) / v.std << " σ)\n";
   }
-  std::cout << "  " << r.summary.rounds << " rounds, " << r.summary.iterations
-            << " iterations, " << r.summary.seconds << " s, torque noise "
-            << r.summary.motor_torque_noise << " " << r.summary.motor_torque_noise_std
-            << " N*m, whiteness " << r.summary.innovation_autocorrelation << ": "
-            << r.summary.termination << "\n";
+  std::cout << "  " << r.summary.rounds << " rounds, " << r.summary.iterations << " iterations, "
+            << r.summary.seconds << " s, torque noise " << r.summary.motor_torque_noise << " "
+            << r.summary.motor_torque_noise_std << " N*m, whiteness "
+            << r.summary.innovation_autocorrelation << ": " << r.summary.termination << "\n";
   for (const auto& w : r.warnings) std::cout << "  warning: " << w << "\n";
 }
 
@@ -84,9 +84,11 @@ TEST(JointIdentification, EquivalentModelIsTheTractionDriveModel) {
     EXPECT_EQ(a.A, b.A);
     EXPECT_EQ(a.B, b.B);
     EXPECT_EQ(a.C, b.C);
-    EXPECT_NEAR(e.J2eq(), p.J3 + p.J4 / (p.n1 * p.n1) + (p.J51 + p.J52 + p.J6) / (4 * p.n1 * p.n1), 1e-18);
+    EXPECT_NEAR(e.J2eq(), p.J3 + p.J4 / (p.n1 * p.n1) + (p.J51 + p.J52 + p.J6) / (4 * p.n1 * p.n1),
+                1e-18);
     EXPECT_NEAR(e.J3eq(), (p.J52 + p.J6 - p.J51) / (4 * p.n1 * p.n1), 1e-18);
-    EXPECT_NEAR(e.b3eq(), (p.b52 + p.b6 - p.b51) / (4 * p.n1 * p.n1), 1e-15 * e.b2eq());  // a difference
+    EXPECT_NEAR(e.b3eq(), (p.b52 + p.b6 - p.b51) / (4 * p.n1 * p.n1),
+                1e-15 * e.b2eq());  // a difference
   }
   // Two different sets of individual inertias with the same equivalents give the same
   // model: the reason only the equivalents are identified.
@@ -150,7 +152,8 @@ TEST(JointIdentification, OffsetStartIsFractionOffEveryParameter) {
       offset_start(e, fraction);
       ADD_FAILURE() << "no exception for fraction " << shown;
     } catch (const std::invalid_argument& ex) {
-      EXPECT_NE(std::string(ex.what()).find("fraction must be in [0, 1), is " + shown), std::string::npos)
+      EXPECT_NE(std::string(ex.what()).find("fraction must be in [0, 1), is " + shown),
+                std::string::npos)
           << ex.what();
     }
   }
@@ -178,7 +181,8 @@ TEST(JointIdentification, NoiseFreeRunFromThirtyPercentOff) {
   EXPECT_NEAR(r.value("J3eq").value, truth.J3eq(), 1e-7 * truth.J2eq());
   EXPECT_NEAR(r.value("b3eq").value, truth.b3eq(), 3e-6 * truth.b2eq());
   // Eigenvalues: the rig's to the same accuracy; the start's are far off.
-  const auto rig = flexible(Eigen::EigenSolver<Eigen::MatrixXd>(equivalent_traction_drive_model(truth).A).eigenvalues());
+  const auto rig = flexible(
+      Eigen::EigenSolver<Eigen::MatrixXd>(equivalent_traction_drive_model(truth).A).eigenvalues());
   const auto id = flexible(r.eigenvalues), st = flexible(r.start_eigenvalues);
   ASSERT_EQ(id.size(), 2u);
   for (size_t i = 0; i < 2; ++i) {
@@ -218,7 +222,8 @@ TEST(JointIdentification, NoisyRigAcceptance) {
   // Eigenvalues: the flexible frequencies to 0.01 %, their decay rates (−broll/2Jroll and
   // −bpitch/2Jpitch, about) as well as the damping constants; the rigid-body poles
   // (−b1eq/J1eq) likewise.
-  const auto rig_all = Eigen::EigenSolver<Eigen::MatrixXd>(equivalent_traction_drive_model(truth).A).eigenvalues();
+  const auto rig_all =
+      Eigen::EigenSolver<Eigen::MatrixXd>(equivalent_traction_drive_model(truth).A).eigenvalues();
   const auto rig = flexible(rig_all), id = flexible(r.eigenvalues);
   ASSERT_EQ(id.size(), 2u);
   for (size_t i = 0; i < 2; ++i) {
@@ -261,7 +266,8 @@ TEST(JointIdentification, SensorNoiseOnlyMeetsTwoPercent) {
     EXPECT_NEAR(v.value / t[i], 1.0, 0.02) << v.name;
     EXPECT_LT(std::abs(v.value - t[i]), 3 * v.std) << v.name;
   }
-  const auto rig = flexible(Eigen::EigenSolver<Eigen::MatrixXd>(equivalent_traction_drive_model(truth).A).eigenvalues());
+  const auto rig = flexible(
+      Eigen::EigenSolver<Eigen::MatrixXd>(equivalent_traction_drive_model(truth).A).eigenvalues());
   const auto id = flexible(r.eigenvalues);
   for (size_t i = 0; i < 2; ++i) {
     EXPECT_NEAR(id[i].imag(), rig[i].imag(), 2e-5 * rig[i].imag());
@@ -328,7 +334,8 @@ TEST(JointIdentification, BadInputIsNamed) {
   io::TimeHistory missing = h;
   missing.spec.channels.erase(missing.spec.channels.begin() + 8);  // T1 roller torque
   missing.samples.erase(missing.samples.begin() + 8);
-  EXPECT_NE(message([&] { joint_test_data(missing); }).find("no roller torque T1 channel"), std::string::npos)
+  EXPECT_NE(message([&] { joint_test_data(missing); }).find("no roller torque T1 channel"),
+            std::string::npos)
       << message([&] { joint_test_data(missing); });
   // Three of the four encoders.
   io::TimeHistory three = h;
@@ -356,14 +363,17 @@ TEST(JointIdentification, BadInputIsNamed) {
   EXPECT_NE(message([&] { ragged.validate(); }).find("differ in length"), std::string::npos);
   JointTestData rate = ok;
   rate.sample_rate_hz = 0;
-  EXPECT_NE(message([&] { identify_traction_drive(rate); }).find("sample rate must be positive"), std::string::npos);
+  EXPECT_NE(message([&] { identify_traction_drive(rate); }).find("sample rate must be positive"),
+            std::string::npos);
   rate.sample_rate_hz = 200;  // Nyquist 100 Hz, below the 108 Hz roll mode
-  EXPECT_NE(message([&] { identify_traction_drive(rate); }).find("below twice the start model"), std::string::npos)
+  EXPECT_NE(message([&] { identify_traction_drive(rate); }).find("below twice the start model"),
+            std::string::npos)
       << message([&] { identify_traction_drive(rate); });
   // Options.
   JointIdentificationOptions o;
   o.max_iterations = 0;
-  EXPECT_NE(message([&] { identify_traction_drive(ok, o); }).find("max_iterations"), std::string::npos);
+  EXPECT_NE(message([&] { identify_traction_drive(ok, o); }).find("max_iterations"),
+            std::string::npos);
   o = {};
   o.start = equivalent_parameters({});
   o.start->broll = 0;
@@ -375,10 +385,12 @@ TEST(JointIdentification, BadInputIsNamed) {
     no_enc.spec.channels.erase(no_enc.spec.channels.begin() + c);
     no_enc.samples.erase(no_enc.samples.begin() + c);
   }
-  EXPECT_NE(message([&] { identify_traction_drive(joint_test_data(no_enc), o); }).find("no encoders"),
-            std::string::npos);
+  EXPECT_NE(
+      message([&] { identify_traction_drive(joint_test_data(no_enc), o); }).find("no encoders"),
+      std::string::npos);
   // A run that excites nothing.
   JointTestData quiet = ok;
   quiet.motor_torque.setZero();
-  EXPECT_NE(message([&] { identify_traction_drive(quiet); }).find("Tm1 is zero throughout"), std::string::npos);
+  EXPECT_NE(message([&] { identify_traction_drive(quiet); }).find("Tm1 is zero throughout"),
+            std::string::npos);
 }

@@ -82,6 +82,7 @@ TEST(BlockCodec, HeadersThatOverflowOrDeclareNothingAreHandled) {
     decode_block_samples(wrap, b, "run r1 block 9");
     ADD_FAILURE() << "a 2^31 x 2^31 header with no payload decoded";
   } catch (const BlockCodecError& e) {
-    EXPECT_NE(std::string(e.what()).find("header says 2147483648 x 2147483648"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("header says 2147483648 x 2147483648"), std::string::npos)
+        << e.what();
   }
 }

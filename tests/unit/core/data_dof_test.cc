@@ -1,15 +1,14 @@
 // DOFs as the CLI writes them ("12:+Z") and as JSON ({"node", "direction"}): every
 // direction name, sign and number parses to UFF's convention, writing and reading back is
 // the identity, and bad text names the option and the text.
-#include "core/data/dof.h"
-
 #include <gtest/gtest.h>
 
 #include <cctype>
-
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
+
+#include "core/data/dof.h"
 
 namespace modalab::core::data {
 namespace {
@@ -51,7 +50,8 @@ TEST(Dof, WritingAndReadingBackIsTheIdentity) {
 }
 
 TEST(DofBadInput, ErrorsNameTheOptionTheTextAndWhatIsWrong) {
-  EXPECT_NE(error_of("12").find("--sensor '12' is not NODE:DIR (no ':'"), std::string::npos) << error_of("12");
+  EXPECT_NE(error_of("12").find("--sensor '12' is not NODE:DIR (no ':'"), std::string::npos)
+      << error_of("12");
   EXPECT_NE(error_of("12:W").find("bad direction"), std::string::npos);
   EXPECT_NE(error_of("12:7").find("bad direction"), std::string::npos);
   EXPECT_NE(error_of("12:").find("bad direction"), std::string::npos);
@@ -69,7 +69,8 @@ TEST(DofBadInput, ErrorsNameTheOptionTheTextAndWhatIsWrong) {
   };
   EXPECT_EQ(json_error({{"node", 1}}), "shape[3]: 'direction' is missing");
   EXPECT_EQ(json_error(nlohmann::json::array()), "shape[3]: 'node' is missing");
-  EXPECT_EQ(json_error({{"node", 1.5}, {"direction", 3}}), "shape[3]: 'node' and 'direction' must be integers");
+  EXPECT_EQ(json_error({{"node", 1.5}, {"direction", 3}}),
+            "shape[3]: 'node' and 'direction' must be integers");
 }
 
 }  // namespace

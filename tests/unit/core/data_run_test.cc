@@ -106,8 +106,9 @@ TEST(Limits, RunsAndBlocksBeyondTheLimitsAreRefusedNamingThem) {
     validate_run(wide);
     ADD_FAILURE() << "a run of " << wide.channels.size() << " channels was accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("the number of channels is 16385, more than the limit of 16384"),
-              std::string::npos)
+    EXPECT_NE(
+        std::string(e.what()).find("the number of channels is 16385, more than the limit of 16384"),
+        std::string::npos)
         << e.what();
   }
   wide.channels.pop_back();

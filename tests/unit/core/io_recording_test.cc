@@ -1,18 +1,16 @@
 // The camera recording readers: every format against files written here from the format's
 // layout (video_test_util.h), the real recordings in ../shared/data/video, bad files and
 // injected read faults.
-#include "core/io/recording.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
 #include <numeric>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "core/io/recording.h"
 #include "tests/unit/core/io_test_util.h"
 #include "tests/unit/core/video_test_util.h"
 
@@ -34,20 +32,23 @@ std::vector<std::vector<std::uint16_t>> test_frames(int width, int height, int c
   std::vector<std::vector<std::uint16_t>> frames(count, std::vector<std::uint16_t>(width * height));
   for (int k = 0; k < count; ++k)
     for (int i = 0; i < width * height; ++i)
-      frames[k][i] = static_cast<std::uint16_t>((static_cast<std::uint64_t>(i) * 2654435761u + k * 977u) % (top + 1));
+      frames[k][i] = static_cast<std::uint16_t>(
+          (static_cast<std::uint64_t>(i) * 2654435761u + k * 977u) % (top + 1));
   frames[0][0] = 0;
   frames[0][1] = static_cast<std::uint16_t>(top);
   return frames;
 }
 
-void expect_frames(FrameSource& source, const std::vector<std::vector<std::uint16_t>>& expected, int shift = 0) {
+void expect_frames(FrameSource& source, const std::vector<std::vector<std::uint16_t>>& expected,
+                   int shift = 0) {
   Frame f;
   for (std::size_t k = 0; k < expected.size(); ++k) {
     ASSERT_TRUE(source.next(f)) << "frame " << k;
     ASSERT_EQ(f.index, static_cast<std::int64_t>(k));
     ASSERT_EQ(f.pixels.size(), expected[k].size());
     for (std::size_t i = 0; i < f.pixels.size(); ++i)
-      ASSERT_EQ(f.pixels[i], static_cast<float>(expected[k][i] >> shift)) << "frame " << k << " pixel " << i;
+      ASSERT_EQ(f.pixels[i], static_cast<float>(expected[k][i] >> shift))
+          << "frame " << k << " pixel " << i;
   }
   EXPECT_FALSE(source.next(f));
 }
@@ -57,10 +58,12 @@ TEST(PhotronReader, ReadsEightTwelvePackedAndSixteenBitThroughCihAndCihx) {
   for (int bits : {8, 12, 16})
     for (bool xml : {false, true}) {
       const auto frames = test_frames(24, 6, 5, bits);
-      const std::string stem = (dir.path() / ("rec" + std::to_string(bits) + (xml ? "x" : ""))).string();
+      const std::string stem =
+          (dir.path() / ("rec" + std::to_string(bits) + (xml ? "x" : ""))).string();
       t::write_file(stem + ".mraw", t::pack_mraw(frames, bits));
       t::write_file(stem + (xml ? ".cihx" : ".cih"),
-                    xml ? t::cihx_text(24, 6, 5, bits, 20000, 4) : t::cih_text(24, 6, 5, bits, 20000, 4, bits, "Lower"));
+                    xml ? t::cihx_text(24, 6, 5, bits, 20000, 4)
+                        : t::cih_text(24, 6, 5, bits, 20000, 4, bits, "Lower"));
       auto source = open_recording(stem + (xml ? ".cihx" : ".cih"));
       const RecordingInfo& info = source->info();
       SCOPED_TRACE(stem);
@@ -120,7 +123,8 @@ TEST(PhotronReader, TheRealShowcaseRecording) {
   EXPECT_EQ(info.camera, "FASTCAM SA-Z type 2100K-M-64GB");
   EXPECT_EQ(info.mm_per_px, 0);  // the numeric unit code is not applied ...
   bool scale_note = false;       // ... and the user is told so
-  for (const auto& n : info.notes) scale_note |= n.find("Scale Pixel Size 47.1930") != std::string::npos;
+  for (const auto& n : info.notes)
+    scale_note |= n.find("Scale Pixel Size 47.1930") != std::string::npos;
   EXPECT_TRUE(scale_note);
   // Every pixel of every frame is the file's byte (8-bit data is the pixel values, in order).
   std::ifstream raw(shared_video("data_showcase.mraw"), std::ios::binary);
@@ -151,7 +155,8 @@ TEST(PhotronReader, BadHeadersAndDataNameTheFileAndField) {
 
   t::write_file(stem + ".cih", t::cih_text(8, 4, 3, 10, 1000, 1));
   e = error_of([&] { open_recording(stem + ".cih"); });
-  EXPECT_NE(e.find("bad.cih: field 'Color Bit' is 10: unsupported bit depth"), std::string::npos) << e;
+  EXPECT_NE(e.find("bad.cih: field 'Color Bit' is 10: unsupported bit depth"), std::string::npos)
+      << e;
 
   std::string text = t::cih_text(8, 4, 3, 8, 1000, 1);
   text.replace(text.find("Image Width : 8"), 15, "Image Width : eight");
@@ -160,7 +165,8 @@ TEST(PhotronReader, BadHeadersAndDataNameTheFileAndField) {
   EXPECT_NE(e.find("field 'Image Width' is 'eight', not a number"), std::string::npos) << e;
 
   text = t::cih_text(8, 4, 3, 8, 1000, 1);
-  text.erase(text.find("Total Frame"), text.find('\n', text.find("Total Frame")) - text.find("Total Frame") + 1);
+  text.erase(text.find("Total Frame"),
+             text.find('\n', text.find("Total Frame")) - text.find("Total Frame") + 1);
   t::write_file(stem + ".cih", text);
   e = error_of([&] { open_recording(stem + ".cih"); });
   EXPECT_NE(e.find("field 'Total Frame' is missing"), std::string::npos) << e;
@@ -174,7 +180,8 @@ TEST(PhotronReader, BadHeadersAndDataNameTheFileAndField) {
   // A header declaring a frame too large to allocate: refused before the data is looked at.
   t::write_file(stem + ".cih", t::cih_text(65536, 65536, 1, 8, 1000, 1));
   e = error_of([&] { open_recording(stem + ".cih"); });
-  EXPECT_NE(e.find("Image Width x Image Height (65536 x 65536) is 4294967296, more than the limit"), std::string::npos)
+  EXPECT_NE(e.find("Image Width x Image Height (65536 x 65536) is 4294967296, more than the limit"),
+            std::string::npos)
       << e;
 
   t::write_file(stem + ".cihx", t::cihx_text(8, 4, 3, 8, 1000, 1).substr(0, 200));
@@ -188,7 +195,8 @@ TEST(PhotronReader, BadHeadersAndDataNameTheFileAndField) {
 // A file whose reads fail from byte `fail_from` on, as a failing disk does.
 class FailingFile : public ByteFile {
  public:
-  FailingFile(std::unique_ptr<ByteFile> inner, std::uint64_t fail_from) : inner_(std::move(inner)), fail_from_(fail_from) {}
+  FailingFile(std::unique_ptr<ByteFile> inner, std::uint64_t fail_from)
+      : inner_(std::move(inner)), fail_from_(fail_from) {}
   std::uint64_t size() const override { return inner_->size(); }
   bool read_at(std::uint64_t offset, std::size_t n, char* out, std::string& reason) override {
     if (offset + n > fail_from_) {
@@ -232,7 +240,9 @@ TEST(CineReader, ReadsEightSixteenAndBothPackedFormats) {
   for (const Case c : {Case{8, 0, 8}, Case{16, 0, 12}, Case{16, 256, 10}, Case{16, 1024, 12}}) {
     SCOPED_TRACE(std::to_string(c.bit_count) + "/" + std::to_string(c.compression));
     const auto frames = test_frames(16, 6, 4, c.bits);
-    const std::string path = (dir.path() / ("r" + std::to_string(c.compression) + "_" + std::to_string(c.bit_count) + ".cine")).string();
+    const std::string path = (dir.path() / ("r" + std::to_string(c.compression) + "_" +
+                                            std::to_string(c.bit_count) + ".cine"))
+                                 .string();
     t::write_file(path, t::cine_bytes(16, 6, frames, c.bit_count, c.compression, 2500, c.bits));
     auto source = open_recording(path);
     const RecordingInfo& info = source->info();
@@ -267,7 +277,8 @@ TEST(CineReader, TheRealSmallCine) {
       ++blank;
       continue;
     }
-    double sxy = 0, sxx = 0, mean = std::accumulate(f.pixels.begin(), f.pixels.end(), 0.0) / f.pixels.size();
+    double sxy = 0, sxx = 0,
+           mean = std::accumulate(f.pixels.begin(), f.pixels.end(), 0.0) / f.pixels.size();
     for (int y = 0; y < f.height; ++y)
       for (int x = 0; x + 1 < f.width; ++x) {
         const double a = f.at(x, y) - mean, b = f.at(x + 1, y) - mean;
@@ -300,7 +311,8 @@ TEST(CineReader, BadFilesNameTheField) {
   EXPECT_NE(with(b).find("not a cine file"), std::string::npos);
   b = good;
   b[44 + 14] = 24;  // biBitCount
-  EXPECT_NE(with(b).find("field 'biBitCount' is 24: unsupported bit depth"), std::string::npos) << with(b);
+  EXPECT_NE(with(b).find("field 'biBitCount' is 24: unsupported bit depth"), std::string::npos)
+      << with(b);
   b = good;
   b[4] = 1;  // Compression: JPEG
   EXPECT_NE(with(b).find("field 'Compression' is 1 (JPEG)"), std::string::npos) << with(b);
@@ -313,7 +325,9 @@ TEST(CineReader, BadFilesNameTheField) {
   t::set32(b, 44 + 4, 60000);  // biWidth
   t::set32(b, 44 + 8, 60000);  // biHeight
   e = with(b);
-  EXPECT_NE(e.find("biWidth x biHeight (60000 x 60000) is 3600000000, more than the limit"), std::string::npos) << e;
+  EXPECT_NE(e.find("biWidth x biHeight (60000 x 60000) is 3600000000, more than the limit"),
+            std::string::npos)
+      << e;
   b = good;
   t::set32(b, 20, 0xFFFFFFF0u);  // ImageCount: the offset table would be 32 GB
   e = with(b);
@@ -323,7 +337,9 @@ TEST(CineReader, BadFilesNameTheField) {
   b = good;
   t::set32(b, 84 + 5740 + 24 + 4, 77);  // frame 0's ImageSize
   e = with(b);
-  EXPECT_NE(e.find("frame 0: image size 77 bytes, the header (16 x 6, 8 bit) needs 96"), std::string::npos) << e;
+  EXPECT_NE(e.find("frame 0: image size 77 bytes, the header (16 x 6, 8 bit) needs 96"),
+            std::string::npos)
+      << e;
 }
 
 TEST(ImageSequenceReader, PatternAndFolderOfEightAndSixteenBitImages) {
@@ -335,8 +351,10 @@ TEST(ImageSequenceReader, PatternAndFolderOfEightAndSixteenBitImages) {
     for (int k = 0; k < 4; ++k) {
       cv::Mat m(10, 20, bits == 8 ? CV_8U : CV_16U);
       for (int i = 0; i < 200; ++i) {
-        if (bits == 8) m.at<std::uint8_t>(i / 20, i % 20) = static_cast<std::uint8_t>(frames[k][i]);
-        else m.at<std::uint16_t>(i / 20, i % 20) = frames[k][i];
+        if (bits == 8)
+          m.at<std::uint8_t>(i / 20, i % 20) = static_cast<std::uint8_t>(frames[k][i]);
+        else
+          m.at<std::uint16_t>(i / 20, i % 20) = frames[k][i];
       }
       char name[64];
       std::snprintf(name, sizeof name, "frame_%05d.%s", k + 1, k % 2 ? "tif" : "png");
@@ -359,12 +377,17 @@ TEST(ImageSequenceReader, PatternAndFolderOfEightAndSixteenBitImages) {
   RecordingOptions options;
   options.fps = 10;
   std::filesystem::create_directories(dir.path() / "empty");
-  EXPECT_NE(error_of([&] { open_recording((dir.path() / "empty").string(), options); }).find("holds no PNG or TIFF"),
+  EXPECT_NE(error_of([&] {
+              open_recording((dir.path() / "empty").string(), options);
+            }).find("holds no PNG or TIFF"),
             std::string::npos);
-  EXPECT_NE(error_of([&] { open_recording((dir.path() / "none_%04d.png").string(), options); })
-                .find("no file matches the pattern"),
+  EXPECT_NE(error_of([&] {
+              open_recording((dir.path() / "none_%04d.png").string(), options);
+            }).find("no file matches the pattern"),
             std::string::npos);
-  EXPECT_NE(error_of([&] { open_recording((dir.path() / "bad_%s.png").string(), options); }).find("not a printf pattern"),
+  EXPECT_NE(error_of([&] {
+              open_recording((dir.path() / "bad_%s.png").string(), options);
+            }).find("not a printf pattern"),
             std::string::npos);
   // A damaged image mid-sequence names the file and frame.
   t::write_file((dir.path() / "png8" / "frame_00003.png").string(), "not a png");
@@ -373,7 +396,9 @@ TEST(ImageSequenceReader, PatternAndFolderOfEightAndSixteenBitImages) {
   ASSERT_TRUE(source->next(f));
   ASSERT_TRUE(source->next(f));
   const std::string damaged = error_of([&] { source->next(f); });
-  EXPECT_NE(damaged.find("frame_00003.png: frame 2: not an image OpenCV decodes"), std::string::npos) << damaged;
+  EXPECT_NE(damaged.find("frame_00003.png: frame 2: not an image OpenCV decodes"),
+            std::string::npos)
+      << damaged;
 }
 
 TEST(VideoFileReader, LosslessAviRoundTripAndItsFrameRate) {
@@ -381,11 +406,13 @@ TEST(VideoFileReader, LosslessAviRoundTripAndItsFrameRate) {
   const std::string path = (dir.path() / "clip.avi").string();
   const auto frames = test_frames(32, 16, 6, 8);
   {
-    cv::VideoWriter writer(path, cv::VideoWriter::fourcc('F', 'F', 'V', '1'), 240.0, cv::Size(32, 16), false);
+    cv::VideoWriter writer(path, cv::VideoWriter::fourcc('F', 'F', 'V', '1'), 240.0,
+                           cv::Size(32, 16), false);
     ASSERT_TRUE(writer.isOpened()) << "OpenCV's FFmpeg cannot write FFV1";
     for (const auto& fr : frames) {
       cv::Mat m(16, 32, CV_8U);
-      for (int i = 0; i < 512; ++i) m.at<std::uint8_t>(i / 32, i % 32) = static_cast<std::uint8_t>(fr[i]);
+      for (int i = 0; i < 512; ++i)
+        m.at<std::uint8_t>(i / 32, i % 32) = static_cast<std::uint8_t>(fr[i]);
       writer.write(m);
     }
   }

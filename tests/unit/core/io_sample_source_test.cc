@@ -73,8 +73,9 @@ TEST(SampleSource, ReadsOutsideTheRunAreRefusedNamingIt) {
   io::TimeHistory ragged = h;
   ragged.samples[1].pop_back();
   EXPECT_THROW(io::TimeHistorySource{ragged}, std::invalid_argument);
-  EXPECT_THROW(io::for_each_piece(source, 0, 10, std::vector<int>{0}, 0, [](uint64_t, const auto&) {}),
-               std::invalid_argument);
+  EXPECT_THROW(
+      io::for_each_piece(source, 0, 10, std::vector<int>{0}, 0, [](uint64_t, const auto&) {}),
+      std::invalid_argument);
 }
 
 }  // namespace

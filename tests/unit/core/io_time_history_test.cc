@@ -7,8 +7,8 @@
 #include <limits>
 #include <random>
 
-#include "core/io/text_file.h"
 #include "core/data/limits.h"
+#include "core/io/text_file.h"
 #include "core/io/time_history.h"
 #include "io_test_util.h"
 
@@ -391,8 +391,9 @@ TEST(TimeHistoryCsv, AHeaderOfMoreChannelsThanTheLimitIsRefused) {
   std::string header = "time_s";
   for (size_t i = 0; i <= core::data::kMaxChannels; ++i) header += ",c" + std::to_string(i);
   spit(dir / "wide.csv", header + "\n0" + std::string(core::data::kMaxChannels + 1, ',') + "\n");
-  EXPECT_TRUE(Throws<CsvError>([&] { read_csv_time_history(dir / "wide.csv"); },
-                               {"wide.csv", "line 1", "16385 channels, more than the limit of 16384"}));
+  EXPECT_TRUE(
+      Throws<CsvError>([&] { read_csv_time_history(dir / "wide.csv"); },
+                       {"wide.csv", "line 1", "16385 channels, more than the limit of 16384"}));
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 // core/io UFF reader and writer: other tools' files, hand-written fixtures, round trips
 // and bad input.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <bit>
@@ -9,9 +11,6 @@
 #include <functional>
 #include <numbers>
 #include <random>
-
-#include <sys/resource.h>
-#include <unistd.h>
 
 #include "core/io/uff.h"
 #include "io_test_util.h"
@@ -764,9 +763,10 @@ TEST(UffBadInput, PointCountsInAHeaderAreNotTrusted) {
   std::string huge = text;
   huge.replace(p + 10, 10, " 999999999");
   spit(dir / "huge.uff", huge);
-  EXPECT_TRUE(Throws<UffError>([&] { read_uff(dir / "huge.uff"); },
-                               {"huge.uff", "dataset #2 (type 58)", "record 7 field 2 (number of points)",
-                                "999999999, more than the limit of 268435456"}));
+  EXPECT_TRUE(
+      Throws<UffError>([&] { read_uff(dir / "huge.uff"); },
+                       {"huge.uff", "dataset #2 (type 58)", "record 7 field 2 (number of points)",
+                        "999999999, more than the limit of 268435456"}));
 
   std::string claims = text;
   claims.replace(p + 10, 10, " 200000000");

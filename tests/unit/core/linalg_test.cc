@@ -152,10 +152,10 @@ TEST(Sylvester, RefusesBadShapesAndSingularEquations) {
 // nor couples two.
 TEST(DiagonalBlocks, FindsTheModalBlocksAndTheFirstCouplingEntry) {
   Matrix A = Matrix::Zero(6, 6);
-  A(0, 0) = -1;                                                      // a real mode
-  A(1, 1) = -0.2, A(1, 2) = 10, A(2, 1) = -10, A(2, 2) = -0.2;      // a complex pair
-  A(3, 3) = -3;                                                      // a real mode
-  A(4, 4) = -0.1, A(4, 5) = 5, A(5, 4) = -5, A(5, 5) = -0.1;        // another pair
+  A(0, 0) = -1;                                                 // a real mode
+  A(1, 1) = -0.2, A(1, 2) = 10, A(2, 1) = -10, A(2, 2) = -0.2;  // a complex pair
+  A(3, 3) = -3;                                                 // a real mode
+  A(4, 4) = -0.1, A(4, 5) = 5, A(5, 4) = -5, A(5, 5) = -0.1;    // another pair
   DiagonalBlocks d = diagonal_blocks(A);
   EXPECT_FALSE(d.coupling);
   ASSERT_EQ(d.blocks.size(), 4u);

@@ -65,7 +65,7 @@ inline sim::LumpedStructure chain3() {
 }
 
 struct ExactModes {
-  std::vector<Cd> poles;                // rad/s, Im > 0, ascending
+  std::vector<Cd> poles;                 // rad/s, Im > 0, ascending
   std::vector<Eigen::VectorXcd> shapes;  // accelerations, normalised
 };
 
@@ -76,8 +76,10 @@ inline ExactModes exact_modes(const sim::LumpedStructure& s) {
   const Eigen::MatrixXcd acc = ss.A.bottomRows(n).cast<Cd>() * eig.eigenvectors();
   std::vector<std::pair<Cd, Eigen::VectorXcd>> v;
   for (long k = 0; k < eig.eigenvalues().size(); ++k)
-    if (eig.eigenvalues()(k).imag() > 0) v.push_back({eig.eigenvalues()(k), modal::normalize_shape(acc.col(k))});
-  std::sort(v.begin(), v.end(), [](auto& a, auto& b) { return std::abs(a.first) < std::abs(b.first); });
+    if (eig.eigenvalues()(k).imag() > 0)
+      v.push_back({eig.eigenvalues()(k), modal::normalize_shape(acc.col(k))});
+  std::sort(v.begin(), v.end(),
+            [](auto& a, auto& b) { return std::abs(a.first) < std::abs(b.first); });
   ExactModes e;
   for (auto& [p, sh] : v) {
     e.poles.push_back(p);
@@ -121,7 +123,8 @@ inline modal::OutputCorrelations exact_correlations(const control::StateSpace& d
 
 // samples × channels response to white input (unit variance), plus white sensor noise of
 // noise_fraction × each channel's RMS.
-inline Eigen::MatrixXd simulate(const control::StateSpace& d, long samples, uint64_t seed, double noise_fraction = 0) {
+inline Eigen::MatrixXd simulate(const control::StateSpace& d, long samples, uint64_t seed,
+                                double noise_fraction = 0) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g;
   Eigen::VectorXd x = Eigen::VectorXd::Zero(d.n()), u(d.m());
@@ -142,8 +145,9 @@ inline Eigen::MatrixXd simulate(const control::StateSpace& d, long samples, uint
 // `count` free-decay records (samples × accelerations) of the chain, each released from a
 // random initial state, plus white sensor noise of noise_fraction × each channel's RMS over
 // the first second (where the decay carries energy).
-inline std::vector<Eigen::MatrixXd> free_decay_records(const sim::LumpedStructure& s, int count, long samples,
-                                                uint64_t seed, double noise_fraction = 0) {
+inline std::vector<Eigen::MatrixXd> free_decay_records(const sim::LumpedStructure& s, int count,
+                                                       long samples, uint64_t seed,
+                                                       double noise_fraction = 0) {
   const control::StateSpace ss = s.state_space();
   const auto d = control::discretize_zoh(ss, 1 / kFs);
   const long n = s.M.rows();

@@ -7,7 +7,8 @@ TEST(OutputCorrelations, FftEqualsTheDirectSumAndIsUnbiased) {
   std::normal_distribution<double> g;
   Eigen::MatrixXd y(5000, 4);
   for (long t = 0; t < y.rows(); ++t)
-    for (long c = 0; c < y.cols(); ++c) y(t, c) = g(rng) + (t > 0 ? 0.5 * y(t - 1, c) : 0) + 0.3 * c;
+    for (long c = 0; c < y.cols(); ++c)
+      y(t, c) = g(rng) + (t > 0 ? 0.5 * y(t - 1, c) : 0) + 0.3 * c;
   modal::CorrelationOptions o;
   o.max_lag = 37;
   o.reference_channels = {2, 0};
@@ -45,7 +46,8 @@ TEST(OutputCorrelations, PiecesOfAnyLengthGiveTheWholeRecordsCorrelations) {
   const long N = 9000;
   Eigen::MatrixXf y(N, 3);
   for (long t = 0; t < N; ++t)
-    for (long c = 0; c < 3; ++c) y(t, c) = float(g(rng) + (t > 0 ? 0.7 * (y(t - 1, c) - 1e4 * (c + 1)) : 0) + 1e4 * (c + 1));
+    for (long c = 0; c < 3; ++c)
+      y(t, c) = float(g(rng) + (t > 0 ? 0.7 * (y(t - 1, c) - 1e4 * (c + 1)) : 0) + 1e4 * (c + 1));
   modal::CorrelationOptions o;
   o.max_lag = 40;
   o.reference_channels = {1};
@@ -55,7 +57,9 @@ TEST(OutputCorrelations, PiecesOfAnyLengthGiveTheWholeRecordsCorrelations) {
   long at = 0;
   for (size_t k = 0; at < N; ++k) {
     const long len = std::min(N - at, k < cuts.size() ? cuts[k] : 1777L);
-    accumulator.add(std::vector<const float*>{y.col(0).data() + at, y.col(1).data() + at, y.col(2).data() + at}, len);
+    accumulator.add(
+        std::vector<const float*>{y.col(0).data() + at, y.col(1).data() + at, y.col(2).data() + at},
+        len);
     at += len;
   }
   const auto pieces = accumulator.result();
@@ -80,11 +84,15 @@ TEST(OutputCorrelations, PiecesOfAnyLengthGiveTheWholeRecordsCorrelations) {
   }
   // The same as the whole record at once (one piece), and without mean removal the raw sums.
   const auto whole = modal::output_correlations(y, o);
-  for (int k = 0; k <= 40; ++k) EXPECT_LT((pieces.lags[size_t(k)] - whole.lags[size_t(k)]).norm(), 1e-10 * whole.lags[0].norm());
+  for (int k = 0; k <= 40; ++k)
+    EXPECT_LT((pieces.lags[size_t(k)] - whole.lags[size_t(k)]).norm(),
+              1e-10 * whole.lags[0].norm());
   o.remove_mean = false;
   modal::CorrelationAccumulator raw(3, o);
   raw.add(std::vector<const float*>{y.col(0).data(), y.col(1).data(), y.col(2).data()}, 5000);
-  raw.add(std::vector<const float*>{y.col(0).data() + 5000, y.col(1).data() + 5000, y.col(2).data() + 5000}, N - 5000);
+  raw.add(std::vector<const float*>{y.col(0).data() + 5000, y.col(1).data() + 5000,
+                                    y.col(2).data() + 5000},
+          N - 5000);
   const auto r = raw.result();
   long double s = 0;
   for (long t = 0; t + 3 < N; ++t) s += (long double)y(t + 3, 2) * y(t, 1);
@@ -99,12 +107,14 @@ TEST(OutputCorrelations, PiecesOfAnyLengthGiveTheWholeRecordsCorrelations) {
     bad.add(std::vector<const float*>{b.data()}, 100);
     ADD_FAILURE() << "no throw";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("channel 0 sample 103 is not finite"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("channel 0 sample 103 is not finite"), std::string::npos)
+        << e.what();
   }
   modal::CorrelationAccumulator few(1, {.max_lag = 10});
   few.add(std::vector<const float*>{a.data()}, 10);
   EXPECT_THROW(few.result(), std::invalid_argument);
-  EXPECT_THROW(modal::CorrelationAccumulator(1, {.max_lag = 10, .method = modal::CorrelationMethod::kDirect}),
+  EXPECT_THROW(modal::CorrelationAccumulator(
+                   1, {.max_lag = 10, .method = modal::CorrelationMethod::kDirect}),
                std::invalid_argument);
 }
 

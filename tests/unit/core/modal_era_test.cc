@@ -1,5 +1,5 @@
-// core/modal/era: the eigensystem realization algorithm, against the 3-DOF chain of modal_chain_test_util.h
-// (known answers, invariants and bad input as its comment says).
+// core/modal/era: the eigensystem realization algorithm, against the 3-DOF chain of
+// modal_chain_test_util.h (known answers, invariants and bad input as its comment says).
 #include "modal_chain_test_util.h"
 
 TEST(Era, ImpulseResponseGivesTheExactPolesWithUnitEmac) {
@@ -39,8 +39,10 @@ TEST(Era, ImpulseResponseGivesTheExactPolesWithUnitEmac) {
   for (size_t k = 0; k < high.poles.size(); ++k) {
     bool is_true = false;
     for (const Cd p : exact.poles) is_true |= std::abs(high.poles[k].pole - p) < 1e-6 * std::abs(p);
-    if (is_true) EXPECT_GT(r.quality[hi][k].emac, 0.99);
-    else EXPECT_LT(r.quality[hi][k].relative_amplitude, 1e-4);
+    if (is_true)
+      EXPECT_GT(r.quality[hi][k].emac, 0.99);
+    else
+      EXPECT_LT(r.quality[hi][k].relative_amplitude, 1e-4);
   }
 }
 
@@ -61,7 +63,8 @@ TEST(Era, FreeDecayRecordsMeetTheNoiseFreeAcceptance) {
   ASSERT_EQ(order.poles.size(), 3u);
   for (size_t m = 0; m < 3; ++m) {
     const auto& p = order.poles[m];
-    EXPECT_LT(rel(modal::natural_frequency_hz(p.pole), modal::natural_frequency_hz(exact.poles[m])), 1e-4);
+    EXPECT_LT(rel(modal::natural_frequency_hz(p.pole), modal::natural_frequency_hz(exact.poles[m])),
+              1e-4);
     EXPECT_LT(rel(modal::damping_ratio(p.pole), modal::damping_ratio(exact.poles[m])), 5e-3);
     EXPECT_GT(modal::mac(p.shape, exact.shapes[m]), 0.999);
     EXPECT_EQ(p.participation.size(), 2);  // one initial amplitude per record
@@ -123,7 +126,8 @@ TEST(Era, OrdersFromOneSvdAgreeWithSeparateRealizations) {
     const auto& swept = order_of(r.sweep, n);
     ASSERT_EQ(separate.size(), swept.poles.size());
     for (size_t k = 0; k < separate.size(); ++k) {
-      EXPECT_LT(std::abs(separate[k].pole - swept.poles[k].pole), 1e-7 * std::abs(separate[k].pole));
+      EXPECT_LT(std::abs(separate[k].pole - swept.poles[k].pole),
+                1e-7 * std::abs(separate[k].pole));
       EXPECT_GT(modal::mac(separate[k].shape, swept.poles[k].shape), 1 - 1e-8);
     }
   }

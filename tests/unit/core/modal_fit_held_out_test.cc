@@ -5,11 +5,11 @@
 //  - pLSCF damping biased by window leakage when the default segment resolves a sharp
 //    mode with too few lines;
 //  - SSI-COV selecting poles that only orders beyond the numerical rank produce.
-#include <numbers>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <random>
 
 #include "core/io/time_history.h"
@@ -81,8 +81,8 @@ std::vector<float> sensor_samples(const std::vector<double>& s, double noise, st
 
 // Shaker random: white force (held per sample) into DOF 0, accelerations at every DOF,
 // `noise` (fraction of RMS) Gaussian sensor noise on every channel, float32 samples.
-io::TimeHistory shaker_random(double fs, double seconds, const std::vector<TrueMode>& modes, double noise,
-                              unsigned seed) {
+io::TimeHistory shaker_random(double fs, double seconds, const std::vector<TrueMode>& modes,
+                              double noise, unsigned seed) {
   io::TimeHistory h = make_history(fs, modes, true);
   const long n = std::lround(seconds * fs);
   const size_t outputs = modes[0].shape.size();
@@ -109,7 +109,8 @@ io::TimeHistory shaker_random(double fs, double seconds, const std::vector<TrueM
 }
 
 // A free decay: each mode released from rest at a displacement, accelerations only.
-io::TimeHistory free_decay(double fs, double seconds, const std::vector<TrueMode>& modes, double noise) {
+io::TimeHistory free_decay(double fs, double seconds, const std::vector<TrueMode>& modes,
+                           double noise) {
   io::TimeHistory h = make_history(fs, modes, false);
   const long n = std::lround(seconds * fs);
   std::mt19937_64 rng(3);
@@ -133,17 +134,20 @@ io::TimeHistory free_decay(double fs, double seconds, const std::vector<TrueMode
 
 // Six well separated modes, ζ 0.6-1.1 %, seen at three DOFs (a shaker test of a panel).
 std::vector<TrueMode> six_modes() {
-  return {{27.3, 0.006, {1.0, 0.8, 0.5}},  {61.8, 0.008, {0.9, -0.4, -1.0}}, {104.5, 0.007, {0.7, -0.9, 0.6}},
-          {158.2, 0.011, {0.8, 0.3, -0.7}}, {213.7, 0.009, {0.6, -0.8, 0.9}}, {287.4, 0.010, {0.5, 0.7, 0.4}}};
+  return {{27.3, 0.006, {1.0, 0.8, 0.5}},   {61.8, 0.008, {0.9, -0.4, -1.0}},
+          {104.5, 0.007, {0.7, -0.9, 0.6}}, {158.2, 0.011, {0.8, 0.3, -0.7}},
+          {213.7, 0.009, {0.6, -0.8, 0.9}}, {287.4, 0.010, {0.5, 0.7, 0.4}}};
 }
 
 // The modes of `r` against the true ones, one for one in frequency order.
-void expect_modes(const modal::FitResult& r, const std::vector<TrueMode>& truth, double f_tol, double z_tol,
-                  const std::string& what) {
+void expect_modes(const modal::FitResult& r, const std::vector<TrueMode>& truth, double f_tol,
+                  double z_tol, const std::string& what) {
   ASSERT_EQ(r.model.modes.size(), truth.size()) << what;
   for (size_t k = 0; k < truth.size(); ++k) {
-    EXPECT_NEAR(r.model.modes[k].frequency_hz, truth[k].f_hz, f_tol * truth[k].f_hz) << what << " mode " << k + 1;
-    EXPECT_NEAR(r.model.modes[k].damping_ratio, truth[k].zeta, z_tol * truth[k].zeta) << what << " mode " << k + 1;
+    EXPECT_NEAR(r.model.modes[k].frequency_hz, truth[k].f_hz, f_tol * truth[k].f_hz)
+        << what << " mode " << k + 1;
+    EXPECT_NEAR(r.model.modes[k].damping_ratio, truth[k].zeta, z_tol * truth[k].zeta)
+        << what << " mode " << k + 1;
   }
 }
 
@@ -168,8 +172,10 @@ TEST(FitHeldOut, PolymaxDampingIsNotBiasedByLeakageOnShakerRandom) {
     EXPECT_NE(r.segment_reason.find("lengthened from 8192"), std::string::npos) << r.segment_reason;
     // The resolution behind every damping figure, in the JSON, and no leakage warning.
     const nlohmann::json j = modal::fit_result_json(r);
-    for (const auto& m : j["modes"]) EXPECT_GE(m["half_power_lines"].get<double>(), modal::kMinHalfPowerLines);
-    EXPECT_DOUBLE_EQ(j["segment"]["frequency_resolution_hz"].get<double>(), 1024.0 / double(r.segment_length));
+    for (const auto& m : j["modes"])
+      EXPECT_GE(m["half_power_lines"].get<double>(), modal::kMinHalfPowerLines);
+    EXPECT_DOUBLE_EQ(j["segment"]["frequency_resolution_hz"].get<double>(),
+                     1024.0 / double(r.segment_length));
     for (const auto& w : r.warnings) EXPECT_EQ(w.find("leakage"), std::string::npos) << w;
   }
 }
@@ -187,7 +193,8 @@ TEST(FitHeldOut, PolymaxWarnsWhenAGivenSegmentIsTooCoarseForTheDamping) {
   EXPECT_EQ(r.segment_reason, "given");
   bool warned = false;
   for (const auto& w : r.warnings)
-    warned |= w.find("mode at 27.") != std::string::npos && w.find("window leakage biases it high") != std::string::npos &&
+    warned |= w.find("mode at 27.") != std::string::npos &&
+              w.find("window leakage biases it high") != std::string::npos &&
               w.find("--segment") != std::string::npos;
   EXPECT_TRUE(warned) << ::testing::PrintToString(r.warnings);
   // The bias the check is about: the first mode's damping comes out high.
@@ -200,7 +207,8 @@ TEST(FitHeldOut, PolymaxWarnsWhenAGivenSegmentIsTooCoarseForTheDamping) {
 // random test without force is still refused, naming --test-kind. Tolerances: 0.1 % in
 // frequency and 3 % in damping (0.5 % noise on a 3 s decay).
 TEST(FitHeldOut, EraOnResponsesOnlyIsAFreeDecay) {
-  const std::vector<TrueMode> modes{{18.4, 0.012, {1.0, 0.6}}, {47.9, 0.009, {0.7, -0.9}}, {83.1, 0.015, {0.5, 0.8}}};
+  const std::vector<TrueMode> modes{
+      {18.4, 0.012, {1.0, 0.6}}, {47.9, 0.009, {0.7, -0.9}}, {83.1, 0.015, {0.5, 0.8}}};
   io::TimeHistory h = free_decay(512, 3, modes, 0.005);
   h.spec.test_kind = "replay";
   modal::FitOptions o;
@@ -215,7 +223,8 @@ TEST(FitHeldOut, EraOnResponsesOnlyIsAFreeDecay) {
   o.test_kind = "free_decay";
   const modal::FitResult said = modal::fit_modes(h, o, "decay");
   expect_modes(said, modes, 1e-3, 0.03, "free_decay");
-  for (const auto& w : said.warnings) EXPECT_EQ(w.find("fitted as a free decay"), std::string::npos) << w;
+  for (const auto& w : said.warnings)
+    EXPECT_EQ(w.find("fitted as a free decay"), std::string::npos) << w;
   // A random test has no release: refused, pointing at ssi and --test-kind.
   o.test_kind = "random";
   try {
@@ -229,7 +238,8 @@ TEST(FitHeldOut, EraOnResponsesOnlyIsAFreeDecay) {
     modal::fit_modes(h, o, "decay");
     ADD_FAILURE() << "an unknown test kind was accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("test kind 'hammer' is not a test kind (random, impact, free_decay"),
+    EXPECT_NE(std::string(e.what()).find(
+                  "test kind 'hammer' is not a test kind (random, impact, free_decay"),
               std::string::npos)
         << e.what();
   }
@@ -243,7 +253,8 @@ TEST(FitHeldOut, SsiSelectsNoPoleThatOnlyOrdersBeyondTheNumericalRankProduce) {
   modalab::core::sim::RigOptions ro;
   ro.sample_rate_hz = 2048;
   ro.noise_percent = 0;
-  const io::TimeHistory h = modalab::core::sim::record_time_history(*modalab::core::sim::make_rig("lumped3", ro), 20);
+  const io::TimeHistory h =
+      modalab::core::sim::record_time_history(*modalab::core::sim::make_rig("lumped3", ro), 20);
   modal::FitOptions o;
   o.method = modal::FitMethod::kSsiCov;
   // The trap is there: the same sweep selected without the rank limit keeps 8 "modes".
@@ -253,7 +264,8 @@ TEST(FitHeldOut, SsiSelectsNoPoleThatOnlyOrdersBeyondTheNumericalRankProduce) {
       if (h.spec.channels[c].kind != data::ChannelKind::kForce) responses.push_back(int(c));
     Eigen::MatrixXf y(Eigen::Index(h.sample_count()), Eigen::Index(responses.size()));
     for (size_t j = 0; j < responses.size(); ++j)
-      for (size_t i = 0; i < h.sample_count(); ++i) y(Eigen::Index(i), Eigen::Index(j)) = h.samples[size_t(responses[j])][i];
+      for (size_t i = 0; i < h.sample_count(); ++i)
+        y(Eigen::Index(i), Eigen::Index(j)) = h.samples[size_t(responses[j])][i];
     modal::SsiCovOptions so;
     so.block_rows = 40;
     so.max_order = 80;
@@ -266,7 +278,8 @@ TEST(FitHeldOut, SsiSelectsNoPoleThatOnlyOrdersBeyondTheNumericalRankProduce) {
   const modal::FitResult r = modal::fit_modes(h, o, "clean");
   ASSERT_EQ(r.model.modes.size(), 3u) << nlohmann::json(modal::fit_result_json(r)["modes"]).dump();
   const double exact[3] = {39.5, 121.9, 177.6};  // the chain's modes (issue 13), to 0.1 Hz
-  for (int k = 0; k < 3; ++k) EXPECT_NEAR(r.model.modes[size_t(k)].frequency_hz, exact[k], 0.1) << k;
+  for (int k = 0; k < 3; ++k)
+    EXPECT_NEAR(r.model.modes[size_t(k)].frequency_hz, exact[k], 0.1) << k;
   int beyond = 0, rank_rejected = 0;
   for (const auto& p : r.diagram.poles) {
     if (p.rejected_by == "rank") ++rank_rejected;

@@ -1,11 +1,11 @@
 // The identification pipeline (core/modal/fit.h) on simulated tests of the lumped3 chain,
 // whose exact modes are the eigenvalues of its state matrix: each method on the data it is
 // meant for, the UFF 55 round trip of the result, and the bad requests it must refuse.
-#include <numbers>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "core/io/sample_source.h"
 #include "core/io/uff.h"
@@ -34,7 +34,8 @@ std::vector<Exact> exact_modes() {
   std::vector<Exact> out;
   for (int k = 0; k < eig.eigenvalues().size(); ++k)
     if (eig.eigenvalues()(k).imag() > 0)
-      out.push_back({modal::natural_frequency_hz(eig.eigenvalues()(k)), modal::damping_ratio(eig.eigenvalues()(k))});
+      out.push_back({modal::natural_frequency_hz(eig.eigenvalues()(k)),
+                     modal::damping_ratio(eig.eigenvalues()(k))});
   std::sort(out.begin(), out.end(), [](auto& a, auto& b) { return a.f < b.f; });
   return out;
 }
@@ -46,7 +47,8 @@ void expect_modes(const modal::FitResult& r, double f_tol, double z_tol) {
   ASSERT_EQ(r.model.modes.size(), exact.size());
   for (size_t k = 0; k < exact.size(); ++k) {
     EXPECT_NEAR(r.model.modes[k].frequency_hz, exact[k].f, f_tol * exact[k].f) << "mode " << k + 1;
-    EXPECT_NEAR(r.model.modes[k].damping_ratio, exact[k].zeta, z_tol * exact[k].zeta) << "mode " << k + 1;
+    EXPECT_NEAR(r.model.modes[k].damping_ratio, exact[k].zeta, z_tol * exact[k].zeta)
+        << "mode " << k + 1;
   }
 }
 
@@ -87,7 +89,8 @@ TEST(FitModes, SsiOnRandomResponsesAndTheUff55RoundTrip) {
   for (const auto& d : r.model.dofs)
     rows.push_back(std::find(back.dofs.begin(), back.dofs.end(), d) - back.dofs.begin());
   for (size_t k = 0; k < back.modes.size(); ++k) {
-    EXPECT_NEAR(back.modes[k].frequency_hz, r.model.modes[k].frequency_hz, 1e-5 * r.model.modes[k].frequency_hz);
+    EXPECT_NEAR(back.modes[k].frequency_hz, r.model.modes[k].frequency_hz,
+                1e-5 * r.model.modes[k].frequency_hz);
     Eigen::VectorXcd z(Eigen::Index(rows.size()));
     for (size_t i = 0; i < rows.size(); ++i) {
       ASSERT_LT(rows[i], Eigen::Index(back.dofs.size()));
@@ -105,7 +108,8 @@ TEST(FitModes, SsiOnRandomResponsesAndTheUff55RoundTrip) {
 // it read the run (in samples per channel).
 class CountingSource : public io::TimeHistorySource {
  public:
-  CountingSource(const io::TimeHistory& h, uint64_t piece_bytes) : io::TimeHistorySource(h, piece_bytes) {}
+  CountingSource(const io::TimeHistory& h, uint64_t piece_bytes)
+      : io::TimeHistorySource(h, piece_bytes) {}
   void read(uint64_t first, uint64_t count, std::span<const int> channels,
             std::vector<std::vector<float>>& out) override {
     io::TimeHistorySource::read(first, count, channels, out);
@@ -167,9 +171,11 @@ TEST(FitFrfs, PolymaxOnExactFrfsRecoversTheModesAndRefusesOtherMethods) {
   const Eigen::Index n = sys.A.rows();
   for (int k = 0; k < lines; ++k) {
     const std::complex<double> jw(0, 2 * std::numbers::pi * f.frequency_hz(k));
-    const Eigen::MatrixXcd M = jw * Eigen::MatrixXcd::Identity(n, n) - sys.A.cast<std::complex<double>>();
+    const Eigen::MatrixXcd M =
+        jw * Eigen::MatrixXcd::Identity(n, n) - sys.A.cast<std::complex<double>>();
     const Eigen::VectorXcd x = M.partialPivLu().solve(sys.B.col(0).cast<std::complex<double>>());
-    for (int o = 0; o < 3; ++o) f.data(k, o) = (sys.C.row(o).cast<std::complex<double>>() * x)(0) + sys.D(o, 0);
+    for (int o = 0; o < 3; ++o)
+      f.data(k, o) = (sys.C.row(o).cast<std::complex<double>>() * x)(0) + sys.D(o, 0);
   }
   modal::FitOptions o;
   o.band_hz = {10, 240};
@@ -185,7 +191,9 @@ TEST(FitFrfs, PolymaxOnExactFrfsRecoversTheModesAndRefusesOtherMethods) {
     modal::fit_frfs(f, o, "exact.uff");
     FAIL();
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("outside the FRFs' 0-250 Hz of exact.uff"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("outside the FRFs' 0-250 Hz of exact.uff"),
+              std::string::npos)
+        << e.what();
   }
 }
 
@@ -221,7 +229,8 @@ TEST(FitModes, BadRequestsAreRefusedNamingTheProblem) {
   };
   modal::FitOptions o;
   o.band_hz = {10, 300};
-  EXPECT_NE(message(o, h).find("exceeds Nyquist 256 Hz of run r17"), std::string::npos) << message(o, h);
+  EXPECT_NE(message(o, h).find("exceeds Nyquist 256 Hz of run r17"), std::string::npos)
+      << message(o, h);
   o.band_hz = {0, 0};
   o.segment_length = 1024;  // 2048 samples: fewer than 4 averages
   EXPECT_NE(message(o, h).find("too few"), std::string::npos) << message(o, h);

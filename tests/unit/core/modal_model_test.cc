@@ -1,12 +1,12 @@
 // core/modal/modal_model.h: MAC, MPC, MPD against their defining cases (identical,
 // orthogonal, scaled, real and circular shapes) and the model's JSON form.
+#include "core/modal/modal_model.h"
+
 #include <gtest/gtest.h>
 
 #include <complex>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
-
-#include "core/modal/modal_model.h"
 
 namespace modal = modalab::core::modal;
 using C = std::complex<double>;
@@ -49,7 +49,8 @@ TEST(ModalMetrics, PoleRoundTripsFrequencyAndDamping) {
   const C p = modal::pole_from(12.5, 0.02);
   EXPECT_NEAR(modal::natural_frequency_hz(p), 12.5, 1e-12);
   EXPECT_NEAR(modal::damping_ratio(p), 0.02, 1e-15);
-  const Eigen::VectorXcd s = modal::normalize_shape((Eigen::VectorXcd(3) << C(0, 2), C(0, -1), C(0, 0.5)).finished());
+  const Eigen::VectorXcd s =
+      modal::normalize_shape((Eigen::VectorXcd(3) << C(0, 2), C(0, -1), C(0, 0.5)).finished());
   EXPECT_NEAR(std::abs(s(0) - C(1, 0)), 0, 1e-15);
 }
 
@@ -79,8 +80,8 @@ TEST(ModalModelJson, ToJsonAndBackIsTheIdentity) {
     if (r == 1) mode.modal_mass = 0.1 / 3;
     m.modes.push_back(mode);
   }
-  const modal::ModalModel back =
-      modal::modal_model_from_json(nlohmann::json::parse(modal::modal_model_to_json(m).dump()), "x");
+  const modal::ModalModel back = modal::modal_model_from_json(
+      nlohmann::json::parse(modal::modal_model_to_json(m).dump()), "x");
   EXPECT_EQ(back.method, m.method);
   EXPECT_EQ(back.dofs, m.dofs);
   ASSERT_EQ(back.modes.size(), 3u);
@@ -108,16 +109,19 @@ TEST(ModalModelJsonBadInput, ErrorsNameTheModeAndTheKey) {
     }
     return std::string("no exception");
   };
-  const nlohmann::json shape = nlohmann::json::array({{{"node", 1}, {"direction", 3}, {"re", 1.0}, {"im", 0.0}}});
+  const nlohmann::json shape =
+      nlohmann::json::array({{{"node", 1}, {"direction", 3}, {"re", 1.0}, {"im", 0.0}}});
   const nlohmann::json mode = {{"frequency_hz", 10.0}, {"damping_ratio", 0.01}, {"shape", shape}};
   EXPECT_EQ(error_of(nlohmann::json::object()), "the fit report: 'modes' is missing");
-  EXPECT_EQ(error_of({{"modes", nlohmann::json::array()}}), "the fit report: 'modes' must be a non-empty array");
+  EXPECT_EQ(error_of({{"modes", nlohmann::json::array()}}),
+            "the fit report: 'modes' must be a non-empty array");
   nlohmann::json j = {{"modes", {mode, mode}}};
   j["modes"][1].erase("damping_ratio");
   EXPECT_EQ(error_of(j), "the fit report: modes[1]: 'damping_ratio' is missing");
   j = {{"modes", {mode, mode}}};
   j["modes"][1]["shape"][0]["node"] = 2;
-  EXPECT_EQ(error_of(j), "the fit report: modes[1] shape[0]: DOF 2:+Z differs from modes[0]'s 1:+Z");
+  EXPECT_EQ(error_of(j),
+            "the fit report: modes[1] shape[0]: DOF 2:+Z differs from modes[0]'s 1:+Z");
   j = {{"modes", {mode}}};
   j["modes"][0]["modal_mass"] = -1.0;
   EXPECT_EQ(error_of(j), "the fit report: modes[0]: modal_mass -1 kg is not positive");

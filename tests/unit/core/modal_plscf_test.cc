@@ -3,12 +3,12 @@
 // eigenvalues and eigenvectors of the state matrix of sim::LumpedStructure; plus the
 // invariants (synthesis reproduces the FRFs, poles do not depend on the FRF units,
 // ψᵀMψ = 1 from the driving-point scaling) and bad input.
-#include <numbers>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <complex>
+#include <numbers>
 #include <random>
 
 #include "core/modal/frf_synthesis.h"
@@ -53,8 +53,8 @@ sim::LumpedStructure chain(bool proportional) {
 }
 
 struct Exact {
-  std::vector<cd> poles;     // Im > 0, ascending frequency
-  Eigen::MatrixXcd shapes;   // displacement part of the state eigenvectors, one column per pole
+  std::vector<cd> poles;    // Im > 0, ascending frequency
+  Eigen::MatrixXcd shapes;  // displacement part of the state eigenvectors, one column per pole
 };
 
 Exact exact_modes(const sim::LumpedStructure& s) {
@@ -78,7 +78,7 @@ Exact exact_modes(const sim::LumpedStructure& s) {
 
 // Exact FRFs at every DOF for forces at `inputs`, on 0..f_max Hz.
 sig::FrfSet exact_frfs(const sim::LumpedStructure& s, const std::vector<int>& inputs,
-                          sig::FrfType type, double f_max = 80, double df = 0.05) {
+                       sig::FrfType type, double f_max = 80, double df = 0.05) {
   const int n = int(s.M.rows()), lines = int(std::lround(f_max / df)) + 1;
   sig::FrfSet frf;
   frf.frequency_hz = Eigen::VectorXd::LinSpaced(lines, 0, f_max);
@@ -88,13 +88,15 @@ sig::FrfSet exact_frfs(const sim::LumpedStructure& s, const std::vector<int>& in
   frf.data.resize(lines, n * Eigen::Index(inputs.size()));
   for (int k = 0; k < lines; ++k) {
     const double w = 2 * std::numbers::pi * frf.frequency_hz(k);
-    const Eigen::MatrixXcd dyn = s.K.cast<cd>() - w * w * s.M.cast<cd>() + cd(0, w) * s.C.cast<cd>();
+    const Eigen::MatrixXcd dyn =
+        s.K.cast<cd>() - w * w * s.M.cast<cd>() + cd(0, w) * s.C.cast<cd>();
     const Eigen::MatrixXcd h = dyn.partialPivLu().inverse();
     const cd fac = type == sig::FrfType::kReceptance ? cd(1, 0)
                    : type == sig::FrfType::kMobility ? cd(0, w)
-                                                        : cd(-w * w, 0);
+                                                     : cd(-w * w, 0);
     for (size_t i = 0; i < inputs.size(); ++i)
-      for (int o = 0; o < n; ++o) frf.data(k, frf.column(o, Eigen::Index(i))) = fac * h(o, inputs[i]);
+      for (int o = 0; o < n; ++o)
+        frf.data(k, frf.column(o, Eigen::Index(i))) = fac * h(o, inputs[i]);
   }
   return frf;
 }
@@ -104,7 +106,8 @@ sig::FrfSet with_noise(sig::FrfSet frf, double level, unsigned seed) {
   std::mt19937 gen(seed);
   std::normal_distribution<double> g(0, std::sqrt(0.5));
   for (Eigen::Index c = 0; c < frf.data.cols(); ++c)
-    for (Eigen::Index k = 0; k < frf.lines(); ++k) frf.data(k, c) *= 1.0 + level * cd(g(gen), g(gen));
+    for (Eigen::Index k = 0; k < frf.lines(); ++k)
+      frf.data(k, c) *= 1.0 + level * cd(g(gen), g(gen));
   return frf;
 }
 
@@ -135,8 +138,8 @@ PoleErrors pole_errors(const std::vector<modal::PoleEstimate>& picked, const Exa
   for (size_t i = 0; i < e.poles.size(); ++i) {
     err.frequency = std::max(err.frequency, rel(modal::natural_frequency_hz(picked[i].pole),
                                                 modal::natural_frequency_hz(e.poles[i])));
-    err.damping = std::max(err.damping, rel(modal::damping_ratio(picked[i].pole),
-                                            modal::damping_ratio(e.poles[i])));
+    err.damping = std::max(
+        err.damping, rel(modal::damping_ratio(picked[i].pole), modal::damping_ratio(e.poles[i])));
   }
   return err;
 }
@@ -169,8 +172,10 @@ TEST(Plscf, NoiseFreeRecoversPolesAndComplexShapes) {
   EXPECT_EQ(fit.driving_points, 2);
   ASSERT_EQ(fit.model.modes.size(), e.poles.size());
   for (size_t i = 0; i < e.poles.size(); ++i) {
-    EXPECT_GT(modal::mac(fit.model.modes[i].shape, e.shapes.col(Eigen::Index(i))), 0.999) << "mode " << i;
-    EXPECT_NEAR(fit.model.modes[i].mpc, modal::mpc(e.shapes.col(Eigen::Index(i))), 1e-3) << "mode " << i;
+    EXPECT_GT(modal::mac(fit.model.modes[i].shape, e.shapes.col(Eigen::Index(i))), 0.999)
+        << "mode " << i;
+    EXPECT_NEAR(fit.model.modes[i].mpc, modal::mpc(e.shapes.col(Eigen::Index(i))), 1e-3)
+        << "mode " << i;
   }
   // Invariant: the model synthesised from the fit reproduces the FRFs it was fitted to.
   // The pole error above (~1e-6 relative, ~1e-4 of a half-power bandwidth) bounds how
@@ -193,7 +198,8 @@ TEST(Plscf, FivePercentNoiseStaysWithinTolerances) {
   EXPECT_LT(err.damping, 0.10);
   const auto fit = modal::lsfd(frf, picked, {});
   for (size_t i = 0; i < e.poles.size(); ++i)
-    EXPECT_GT(modal::mac(fit.model.modes[i].shape, e.shapes.col(Eigen::Index(i))), 0.98) << "mode " << i;
+    EXPECT_GT(modal::mac(fit.model.modes[i].shape, e.shapes.col(Eigen::Index(i))), 0.98)
+        << "mode " << i;
   EXPECT_TRUE(result.minimum_norm_orders.empty());
 }
 
@@ -226,7 +232,8 @@ TEST(Plscf, PolesDoNotDependOnFrfUnitsOrConstantWeights) {
   ASSERT_EQ(base.sweep.size(), in_g.sweep.size());
   for (size_t q = 0; q < base.sweep.size(); ++q) {
     for (const auto* other : {&in_g, &weighted}) {
-      ASSERT_EQ(base.sweep[q].poles.size(), other->sweep[q].poles.size()) << "order " << base.sweep[q].order;
+      ASSERT_EQ(base.sweep[q].poles.size(), other->sweep[q].poles.size())
+          << "order " << base.sweep[q].order;
       for (size_t i = 0; i < base.sweep[q].poles.size(); ++i) {
         // physical poles to ~1e-10; spurious ones are worse conditioned: 1e-6
         EXPECT_LT(std::abs(base.sweep[q].poles[i].pole - other->sweep[q].poles[i].pole),
@@ -243,8 +250,8 @@ TEST(Lsfd, ExactPolesReproduceTheFrfs) {
   const Exact e = exact_modes(s);
   std::vector<modal::PoleEstimate> poles;
   for (cd p : e.poles) poles.push_back({p, {}, {}});
-  for (auto type : {sig::FrfType::kReceptance, sig::FrfType::kMobility,
-                    sig::FrfType::kAccelerance}) {
+  for (auto type :
+       {sig::FrfType::kReceptance, sig::FrfType::kMobility, sig::FrfType::kAccelerance}) {
     const auto frf = exact_frfs(s, {0, 3}, type);
     modal::LsfdOptions o;
     o.band_hz[0] = 2;
@@ -269,7 +276,8 @@ TEST(Lsfd, DrivingPointScalingGivesUnitModalMass) {
   const auto sweep = modal::plscf(frf, options(40)).sweep;
   const auto picked = modal::poles_nearest(sweep, 20, frequencies_hz(e));
   Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(s.K, s.M);  // φᵀMφ = I
-  for (auto model : {modal::LsfdOptions::ModeModel::kComplex, modal::LsfdOptions::ModeModel::kRealNormal}) {
+  for (auto model :
+       {modal::LsfdOptions::ModeModel::kComplex, modal::LsfdOptions::ModeModel::kRealNormal}) {
     modal::LsfdOptions o;
     o.band_hz[0] = 2;
     o.band_hz[1] = 70;
@@ -332,10 +340,12 @@ TEST(Lsfd, ResidualsAbsorbOutOfBandModes) {
     for (int out = 0; out < 3; ++out) {
       const double expected = phi(out, 0) * phi(0, 0);
       if (f_out < 20)
-        EXPECT_NEAR(with.model.lower_residual(out, 0).real(), expected, 0.08 * std::abs(expected)) << out;
+        EXPECT_NEAR(with.model.lower_residual(out, 0).real(), expected, 0.08 * std::abs(expected))
+            << out;
       else
         EXPECT_NEAR(with.model.upper_residual(out, 0).real(), expected / (w_out * w_out),
-                    0.08 * std::abs(expected) / (w_out * w_out)) << out;
+                    0.08 * std::abs(expected) / (w_out * w_out))
+            << out;
     }
     // and the 20 Hz mode itself comes back mass-normalised
     EXPECT_GT(modal::mac(with.model.modes[0].shape, phi.col(1).cast<cd>()), 0.9999);
@@ -352,7 +362,9 @@ TEST(Plscf, BadInputIsRejectedWithTheNumbers) {
     modal::plscf(frf, o);
     FAIL() << "band outside the grid accepted";
   } catch (const std::invalid_argument& ex) {
-    EXPECT_NE(std::string(ex.what()).find("2-900 Hz is outside the FRF grid 0-80 Hz"), std::string::npos) << ex.what();
+    EXPECT_NE(std::string(ex.what()).find("2-900 Hz is outside the FRF grid 0-80 Hz"),
+              std::string::npos)
+        << ex.what();
   }
   o = options(100);  // 137 lines in 2-70 Hz, needs 202
   try {
@@ -369,7 +381,9 @@ TEST(Plscf, BadInputIsRejectedWithTheNumbers) {
     modal::plscf(bad, options(20));
     FAIL() << "NaN accepted";
   } catch (const std::invalid_argument& ex) {
-    EXPECT_NE(std::string(ex.what()).find("not finite at line 40 (20 Hz), column 2"), std::string::npos) << ex.what();
+    EXPECT_NE(std::string(ex.what()).find("not finite at line 40 (20 Hz), column 2"),
+              std::string::npos)
+        << ex.what();
   }
   o = options(20);
   o.min_order = 0;
@@ -379,7 +393,8 @@ TEST(Plscf, BadInputIsRejectedWithTheNumbers) {
   EXPECT_THROW(modal::plscf(frf, o), std::invalid_argument);
   o.line_weights = -Eigen::MatrixXd::Ones(frf.lines(), 1);
   EXPECT_THROW(modal::plscf(frf, o), std::invalid_argument);
-  EXPECT_THROW(modal::poles_nearest(modal::plscf(frf, options(20)).sweep, 99, {10}), std::invalid_argument);
+  EXPECT_THROW(modal::poles_nearest(modal::plscf(frf, options(20)).sweep, 99, {10}),
+               std::invalid_argument);
 }
 
 TEST(Lsfd, BadInputIsRejectedWithTheNumbers) {
@@ -395,7 +410,9 @@ TEST(Lsfd, BadInputIsRejectedWithTheNumbers) {
     modal::lsfd(frf, poles, o);
     FAIL() << "too few lines accepted";
   } catch (const std::invalid_argument& ex) {
-    EXPECT_NE(std::string(ex.what()).find("11 lines in the band 20-25 Hz for 10 real unknowns"), std::string::npos) << ex.what();
+    EXPECT_NE(std::string(ex.what()).find("11 lines in the band 20-25 Hz for 10 real unknowns"),
+              std::string::npos)
+        << ex.what();
     EXPECT_NE(std::string(ex.what()).find("needs at least 20"), std::string::npos) << ex.what();
   }
   EXPECT_THROW(modal::lsfd(frf, {}, {}), std::invalid_argument);

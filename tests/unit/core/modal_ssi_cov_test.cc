@@ -1,5 +1,5 @@
-// core/modal/ssi_cov: covariance-driven stochastic subspace identification, against the 3-DOF chain of modal_chain_test_util.h
-// (known answers, invariants and bad input as its comment says).
+// core/modal/ssi_cov: covariance-driven stochastic subspace identification, against the 3-DOF chain
+// of modal_chain_test_util.h (known answers, invariants and bad input as its comment says).
 #include "modal_chain_test_util.h"
 
 TEST(SsiCov, ExactCorrelationsGiveTheExactPolesAndShapes) {
@@ -22,14 +22,16 @@ TEST(SsiCov, ExactCorrelationsGiveTheExactPolesAndShapes) {
     for (size_t m = 0; m < 3; ++m) {
       const auto* p = nearest(order, exact.poles[m]);
       ASSERT_NE(p, nullptr);
-      EXPECT_LT(std::abs(p->pole - exact.poles[m]) / std::abs(exact.poles[m]), 1e-8) << "order " << n << " mode " << m;
+      EXPECT_LT(std::abs(p->pole - exact.poles[m]) / std::abs(exact.poles[m]), 1e-8)
+          << "order " << n << " mode " << m;
       EXPECT_GT(modal::mac(p->shape, exact.shapes[m]), 1 - 1e-10);
     }
   }
   EXPECT_EQ(order_of(r.sweep, 6).poles.size(), 3u);
   // Non-proportional damping: complex modes, and SSI sees the same MPC.
   for (size_t m = 0; m < 3; ++m)
-    EXPECT_NEAR(modal::mpc(nearest(order_of(r.sweep, 6), exact.poles[m])->shape), modal::mpc(exact.shapes[m]), 1e-8);
+    EXPECT_NEAR(modal::mpc(nearest(order_of(r.sweep, 6), exact.poles[m])->shape),
+                modal::mpc(exact.shapes[m]), 1e-8);
   EXPECT_LT(modal::mpc(exact.shapes[2]), 0.9999);
   // The default Gram-matrix SVD: the same poles; its floor is √(size·ε)·σ_1 instead.
   o.svd = modal::ToeplitzSvd::kGramEigen;
@@ -65,13 +67,16 @@ TEST(SsiCov, OrdersFromOneSvdAgreeWithSeparateComputations) {
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(T, Eigen::ComputeThinU);
   EXPECT_LT((svd.singularValues() - r.singular_values).norm(), 1e-12 * r.singular_values(0));
   for (int n : {4, 6, 10, 16}) {
-    const Eigen::MatrixXd O = svd.matrixU().leftCols(n) * svd.singularValues().head(n).cwiseSqrt().asDiagonal();
-    const Eigen::MatrixXd A = O.topRows(p * (i - 1)).colPivHouseholderQr().solve(O.bottomRows(p * (i - 1)));
+    const Eigen::MatrixXd O =
+        svd.matrixU().leftCols(n) * svd.singularValues().head(n).cwiseSqrt().asDiagonal();
+    const Eigen::MatrixXd A =
+        O.topRows(p * (i - 1)).colPivHouseholderQr().solve(O.bottomRows(p * (i - 1)));
     const auto separate = modal::discrete_model_poles(A, O.topRows(p), kFs);
     const auto& swept = order_of(r.sweep, n);
     ASSERT_EQ(separate.size(), swept.poles.size()) << "order " << n;
     for (size_t k = 0; k < separate.size(); ++k) {
-      EXPECT_LT(std::abs(separate[k].pole - swept.poles[k].pole), 1e-7 * std::abs(separate[k].pole)) << "order " << n;
+      EXPECT_LT(std::abs(separate[k].pole - swept.poles[k].pole), 1e-7 * std::abs(separate[k].pole))
+          << "order " << n;
       EXPECT_GT(modal::mac(separate[k].shape, swept.poles[k].shape), 1 - 1e-8);
     }
   }
@@ -100,7 +105,8 @@ TEST(SsiCov, PolesAreInvariantToChannelScalingAndSimilarityTransforms) {
     const auto r = modal::ssi_cov(exact_correlations(*sys, 20), kFs, o);
     ASSERT_EQ(r.sweep[0].poles.size(), 3u);
     for (size_t k = 0; k < 3; ++k)
-      EXPECT_LT(std::abs(r.sweep[0].poles[k].pole - base.sweep[0].poles[k].pole), 1e-8 * std::abs(base.sweep[0].poles[k].pole));
+      EXPECT_LT(std::abs(r.sweep[0].poles[k].pole - base.sweep[0].poles[k].pole),
+                1e-8 * std::abs(base.sweep[0].poles[k].pole));
   }
   // The scaled shapes are the base shapes scaled per channel.
   const auto r = modal::ssi_cov(exact_correlations(scaled, 20), kFs, o);
@@ -126,7 +132,8 @@ TEST(SsiCov, RandomResponseRecoversTheModesWithinTheStatisticalError) {
   for (int n : {6, 10, 20, 30}) {
     for (size_t m = 0; m < 3; ++m) {
       const auto* p = nearest(order_of(r.sweep, n), exact.poles[m]);
-      const double df = rel(modal::natural_frequency_hz(p->pole), modal::natural_frequency_hz(exact.poles[m]));
+      const double df =
+          rel(modal::natural_frequency_hz(p->pole), modal::natural_frequency_hz(exact.poles[m]));
       const double dz = rel(modal::damping_ratio(p->pole), modal::damping_ratio(exact.poles[m]));
       EXPECT_LT(df, freq_tolerance(exact.poles[m], T)) << "order " << n << " mode " << m;
       EXPECT_LT(dz, damping_tolerance(exact.poles[m], T)) << "order " << n << " mode " << m;
@@ -173,9 +180,11 @@ TEST(SsiCov, NoisyRigResponseAndAutomaticSelectionFindEveryModeAndNoOther) {
   const double T = double(N) / kFs;
   for (size_t m = 0; m < 3; ++m) {
     const auto& mode = chosen.model.modes[m];
-    const double f = modal::natural_frequency_hz(exact.poles[m]), z = modal::damping_ratio(exact.poles[m]);
+    const double f = modal::natural_frequency_hz(exact.poles[m]),
+                 z = modal::damping_ratio(exact.poles[m]);
     EXPECT_LT(rel(mode.frequency_hz, f), std::min(0.005, freq_tolerance(exact.poles[m], T))) << m;
-    EXPECT_LT(rel(mode.damping_ratio, z), std::min(0.10, damping_tolerance(exact.poles[m], T))) << m;
+    EXPECT_LT(rel(mode.damping_ratio, z), std::min(0.10, damping_tolerance(exact.poles[m], T)))
+        << m;
     EXPECT_GT(modal::mac(mode.shape, exact.shapes[m]), 0.98) << m;
     EXPECT_GT(mode.cluster_size, 8);
     // The cluster's spread is an uncertainty of the same order as the statistical error.

@@ -2,10 +2,10 @@
 // known by construction: three modes that settle as the order grows (with a known
 // scatter), plus noise poles that never repeat, plus non-physical poles that the hard
 // criteria must reject.
-#include <numbers>
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 #include <random>
 
 #include "core/modal/stabilization.h"
@@ -50,7 +50,8 @@ modal::PoleSweep constructed_sweep(uint64_t seed, bool use_participation = false
       if (n < 4 * int(m + 1)) continue;
       Eigen::VectorXcd v = modes[m].shape;
       for (long k = 0; k < v.size(); ++k) v(k) += 0.01 * Cd(u(rng), u(rng));
-      add(o, modal::pole_from(modes[m].f * (1 + 5e-4 * u(rng)), modes[m].z * (1 + 0.02 * u(rng))), v);
+      add(o, modal::pole_from(modes[m].f * (1 + 5e-4 * u(rng)), modes[m].z * (1 + 0.02 * u(rng))),
+          v);
     }
     for (int k = 0; k < 2; ++k) {
       Eigen::VectorXcd v(4);
@@ -74,10 +75,10 @@ TEST(Stabilization, StatusesFollowTheCriteria) {
   sweep[0].poles = {{modal::pole_from(10, 0.02), a, {}}};
   // order 4: same mode; a pole 0.5 % away with 10 % more damping; then different shape.
   sweep[1].poles = {{modal::pole_from(10.0005, 0.0201), a, {}}};
-  sweep[2].poles = {{modal::pole_from(10.05, 0.022), a, {}},          // freq only
-                    {modal::pole_from(10.0004, 0.02005), b, {}},     // freq+damping, shape differs
-                    {modal::pole_from(10.0001, 0.02002), a, {}},     // all
-                    {modal::pole_from(30, 0.02), a, {}}};            // new
+  sweep[2].poles = {{modal::pole_from(10.05, 0.022), a, {}},      // freq only
+                    {modal::pole_from(10.0004, 0.02005), b, {}},  // freq+damping, shape differs
+                    {modal::pole_from(10.0001, 0.02002), a, {}},  // all
+                    {modal::pole_from(30, 0.02), a, {}}};         // new
   modal::StabilizationOptions o;
   const auto d = modal::stabilization_diagram(sweep, o);
   ASSERT_EQ(d.poles.size(), 6u);
@@ -102,12 +103,13 @@ TEST(Stabilization, HardCriteriaRejectNonPhysicalPoles) {
   modal::PoleSweep sweep(1);
   sweep[0].order = 8;
   const Eigen::VectorXcd real = (Eigen::VectorXcd(3) << 1, -0.5, 0.2).finished();
-  const Eigen::VectorXcd complex = (Eigen::VectorXcd(3) << Cd(1, 0), Cd(0, 1), Cd(-0.7, -0.7)).finished();
-  sweep[0].poles = {{Cd(1.0, 60.0), real, {}},                      // negative damping
-                    {modal::pole_from(10, 0.3), real, {}},          // ζ above 0.2
-                    {modal::pole_from(20, 0.02), complex, {}},      // MPC low
-                    {modal::pole_from(300, 0.02), real, {}},        // out of band
-                    {modal::pole_from(40, 0.02), real, {}}};        // physical
+  const Eigen::VectorXcd complex =
+      (Eigen::VectorXcd(3) << Cd(1, 0), Cd(0, 1), Cd(-0.7, -0.7)).finished();
+  sweep[0].poles = {{Cd(1.0, 60.0), real, {}},                  // negative damping
+                    {modal::pole_from(10, 0.3), real, {}},      // ζ above 0.2
+                    {modal::pole_from(20, 0.02), complex, {}},  // MPC low
+                    {modal::pole_from(300, 0.02), real, {}},    // out of band
+                    {modal::pole_from(40, 0.02), real, {}}};    // physical
   modal::StabilizationOptions o;
   o.band_max_hz = 200;
   o.mpc_min = 0.7;
@@ -146,8 +148,10 @@ TEST(Stabilization, AutomaticSelectionFindsEveryModeAndNoSpuriousOne) {
       // Mode m appears at orders 4(m+1)..40 (19-2m poles), the first one "new": 18-2m stable.
       EXPECT_EQ(mode.cluster_size, 18 - 2 * int(m)) << m;
       // Spread of a uniform ±a scatter: a/√3.
-      EXPECT_NEAR(mode.frequency_std_hz, modes[m].f * 5e-4 / std::sqrt(3.0), 0.5 * modes[m].f * 5e-4 / std::sqrt(3.0));
-      EXPECT_NEAR(mode.damping_std, modes[m].z * 0.02 / std::sqrt(3.0), 0.5 * modes[m].z * 0.02 / std::sqrt(3.0));
+      EXPECT_NEAR(mode.frequency_std_hz, modes[m].f * 5e-4 / std::sqrt(3.0),
+                  0.5 * modes[m].f * 5e-4 / std::sqrt(3.0));
+      EXPECT_NEAR(mode.damping_std, modes[m].z * 0.02 / std::sqrt(3.0),
+                  0.5 * modes[m].z * 0.02 / std::sqrt(3.0));
       EXPECT_GT(mode.mpc, participation ? 0.0 : 0.99);
     }
     // Exactly one selected pole per mode in the diagram; the 90 Hz pole out of band.
@@ -208,5 +212,6 @@ TEST(Stabilization, BadOptionsThrowNamingTheField) {
   modal::PoleSweep descending(2);
   descending[0].order = 4;
   descending[1].order = 2;
-  EXPECT_NE(message([&] { modal::stabilization_diagram(descending, {}); }).find("ascend"), std::string::npos);
+  EXPECT_NE(message([&] { modal::stabilization_diagram(descending, {}); }).find("ascend"),
+            std::string::npos);
 }

@@ -2,14 +2,13 @@
 // the project's fixtures: each file is what it holds, in the order modes, FRFs, time history
 // among the kinds the caller accepts, and the result equals what the format's own reader
 // makes of it; a file holding none of the accepted kinds is refused naming the file.
-#include "core/modal/test_file.h"
-
 #include <gtest/gtest.h>
 
 #include <cstdio>
 #include <filesystem>
 
 #include "core/io/uff.h"
+#include "core/modal/test_file.h"
 #include "core/modal/uff_modes.h"
 #include "io_test_util.h"
 
@@ -57,7 +56,7 @@ TEST(LoadTestFile, EachSharedFileIsWhatItHoldsAndEqualsItsFormatsReader) {
   EXPECT_EQ(t.time_history.spec.channels[0].sample_rate_hz, 65536.0);
 }
 
-TEST(LoadTestFile, TheCallersOrderDecidesAMixedFileAndTheNameDoesNot) {
+TEST(LoadTestFile, TheAcceptedKindsDecideAMixedFileAndTheNameDoesNot) {
   // The fixture holds two time responses and one FRF.
   ScratchDir dir;
   std::filesystem::copy_file(test_data("uff_two_channel_58.uff"), dir / "mixed.dat");
@@ -74,7 +73,9 @@ TEST(LoadTestFile, ACsvFileInAnyCaseIsATimeHistory) {
   ASSERT_EQ(t.kind, Kind::kTimeHistory);
   ASSERT_EQ(t.time_history.samples.size(), 2u);
   EXPECT_EQ(t.time_history.samples[1], (std::vector<float>{2, 2.5, -2}));
-  EXPECT_NE(error_of([&] { load_test_file(dir / "p.CSV", {Kind::kModes}); }).find("p.CSV: a CSV file is a time history; modes are needed"),
+  EXPECT_NE(error_of([&] {
+              load_test_file(dir / "p.CSV", {Kind::kModes});
+            }).find("p.CSV: a CSV file is a time history; modes are needed"),
             std::string::npos);
 }
 
@@ -86,7 +87,8 @@ TEST(LoadTestFile, EveryOtherToolsFileIsReadOrRefusedNamingIt) {
     if (entry.path().extension() != ".uff") continue;
     const std::string name = entry.path().filename().string();
     try {
-      const TestFile t = load_test_file(entry.path(), {Kind::kModes, Kind::kFrfs, Kind::kTimeHistory});
+      const TestFile t =
+          load_test_file(entry.path(), {Kind::kModes, Kind::kFrfs, Kind::kTimeHistory});
       ++read;
       if (t.kind == Kind::kModes) EXPECT_FALSE(t.modes.modes.empty()) << name;
       if (t.kind == Kind::kFrfs) EXPECT_GT(t.frfs.lines(), 0) << name;
@@ -103,20 +105,32 @@ TEST(LoadTestFile, EveryOtherToolsFileIsReadOrRefusedNamingIt) {
 TEST(LoadTestFileBadInput, AFileWithNoneOfTheAcceptedKindsIsRefusedNamingIt) {
   const auto psd = shared_uff("sample_dataset58_psd.uff");  // function type 9: neither
   const std::string both = error_of([&] { load_test_file(psd, {Kind::kModes, Kind::kFrfs}); });
-  EXPECT_EQ(both, psd.string() + ": a universal file with datasets 55 (modes) or 58 with function type 4 (FRFs) "
-                                 "is needed; this one has neither (function types present: 9)");
-  EXPECT_EQ(error_of([] { load_test_file(shared_uff("1858.uff"), {Kind::kModes, Kind::kFrfs, Kind::kTimeHistory}); }),
-            shared_uff("1858.uff").string() +
-                ": a universal file with datasets 55 (modes) or 58 with function type 4 (FRFs) or 58 with function "
-                "type 1 (a time history) is needed; this one has none (no dataset 58 at all)");
+  EXPECT_EQ(both,
+            psd.string() +
+                ": a universal file with datasets 55 (modes) or 58 with function type 4 (FRFs) "
+                "is needed; this one has neither (function types present: 9)");
+  EXPECT_EQ(
+      error_of([] {
+        load_test_file(shared_uff("1858.uff"), {Kind::kModes, Kind::kFrfs, Kind::kTimeHistory});
+      }),
+      shared_uff("1858.uff").string() +
+          ": a universal file with datasets 55 (modes) or 58 with function type 4 (FRFs) or 58 "
+          "with function "
+          "type 1 (a time history) is needed; this one has none (no dataset 58 at all)");
   // One kind accepted: that reader's own error, naming the file.
   const std::string modes = error_of([&] { load_test_file(psd, {Kind::kModes}); });
-  EXPECT_NE(modes.find("sample_dataset58_psd.uff: no mode shapes (dataset 55)"), std::string::npos) << modes;
-  EXPECT_NE(error_of([&] { load_test_file(psd, {Kind::kFrfs, Kind::kTimeHistory}); }).find("this one has neither"),
+  EXPECT_NE(modes.find("sample_dataset58_psd.uff: no mode shapes (dataset 55)"), std::string::npos)
+      << modes;
+  EXPECT_NE(error_of([&] {
+              load_test_file(psd, {Kind::kFrfs, Kind::kTimeHistory});
+            }).find("this one has neither"),
             std::string::npos);
-  EXPECT_NE(error_of([] { load_test_file("/nonexistent/x.uff", {Kind::kModes}); }).find("/nonexistent/x.uff"),
+  EXPECT_NE(error_of([] {
+              load_test_file("/nonexistent/x.uff", {Kind::kModes});
+            }).find("/nonexistent/x.uff"),
             std::string::npos);
-  EXPECT_NE(error_of([] { load_test_file("x.uff", {}); }).find("no kind of file accepted"), std::string::npos);
+  EXPECT_NE(error_of([] { load_test_file("x.uff", {}); }).find("no kind of file accepted"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -6,7 +6,8 @@ TEST(UffModes, RoundTripKeepsFrequencyModalMassNameAndShape) {
   const modal::ModalModel m = sim::paddle_modes(kPaddle, {1}, {500, 0, 1});
   ASSERT_GE(m.modes.size(), 3u);
   const auto dir = scratch("uff");
-  io::write_uff(dir / "b.uff", modal::uff_from_modal_model(m, sim::paddle_measurement_nodes(kPaddle, 1)));
+  io::write_uff(dir / "b.uff",
+                modal::uff_from_modal_model(m, sim::paddle_measurement_nodes(kPaddle, 1)));
   const io::UffFile back_file = io::read_uff(dir / "b.uff");
   EXPECT_EQ(back_file.nodes.size(), 35u);
   const modal::ModalModel back = modal::modal_model_from_uff(back_file, dir / "b.uff");
@@ -15,7 +16,8 @@ TEST(UffModes, RoundTripKeepsFrequencyModalMassNameAndShape) {
   ASSERT_EQ(back.modes.size(), m.modes.size());
   for (size_t k = 0; k < m.modes.size(); ++k) {
     // E13.5 fields: 6 significant digits.
-    EXPECT_NEAR(back.modes[k].frequency_hz, m.modes[k].frequency_hz, 1e-5 * m.modes[k].frequency_hz);
+    EXPECT_NEAR(back.modes[k].frequency_hz, m.modes[k].frequency_hz,
+                1e-5 * m.modes[k].frequency_hz);
     EXPECT_NEAR(*back.modes[k].modal_mass, *m.modes[k].modal_mass, 1e-5 * *m.modes[k].modal_mass);
     EXPECT_EQ(back.modes[k].name, m.modes[k].name);
     for (size_t i = 0; i < m.dofs.size(); ++i)

@@ -167,9 +167,9 @@ TEST(FrequencyResponseTest, MatchesDenseSolve) {
   for (double w : {0.1, 1.0, 2.3, 17.0}) {
     const Eigen::MatrixXcd A = std::complex<double>(0, w) * Eigen::MatrixXcd::Identity(20, 20) -
                                m.A.cast<std::complex<double>>();
-    const Eigen::MatrixXcd G =
-        m.C.cast<std::complex<double>>() * A.partialPivLu().solve(m.B.cast<std::complex<double>>()) +
-        m.D.cast<std::complex<double>>();
+    const Eigen::MatrixXcd G = m.C.cast<std::complex<double>>() *
+                                   A.partialPivLu().solve(m.B.cast<std::complex<double>>()) +
+                               m.D.cast<std::complex<double>>();
     EXPECT_LE((fr(w) - G).norm(), 1e-11 * G.norm()) << w;
   }
 }
@@ -200,15 +200,14 @@ TEST(BalancedTruncation, GloverBoundsOnTwentyLightlyDampedModes) {
         // The reduced model is stable and keeps the leading HSVs (σ₁..σ_r).
         const Eigen::VectorXd hr = hankel_singular_values(res.reduced).hsv;
         ASSERT_EQ(hr.size(), r);
-        EXPECT_LE(((hr - res.hsv.head(r)).array() / res.hsv.head(r).array()).abs().maxCoeff(),
-                  1e-7)
+        EXPECT_LE(((hr - res.hsv.head(r)).array() / res.hsv.head(r).array()).abs().maxCoeff(), 1e-7)
             << "r=" << r;
         if (method == BalancingMethod::kSquareRoot && !spa) {
           // Balanced: Σ₁ = diag(σ₁..σ_r) solves both Lyapunov equations of the truncated
           // balanced realisation (they are the leading blocks of the full ones).
           // r ≤ n/4 takes its singular vectors from dbdsvdx, larger r from dbdsdc.
           std::printf("  r=%d balanced residual %.2e\n", r, balanced_residual(res));
-    EXPECT_LE(balanced_residual(res), 1e-13) << "r=" << r;
+          EXPECT_LE(balanced_residual(res), 1e-13) << "r=" << r;
         }
         if (spa) {  // matched DC gain
           const Matrix G0 = -m.C * m.A.partialPivLu().solve(m.B) + m.D;

@@ -173,10 +173,8 @@ TEST(BlockDiagonalGramian, SingleModeKnownAnswerAndBothDefiningEquations) {
   // T X + X Tᵀ + F Fᵀ = 0 and Tᵀ Y + Y T + Gᵀ G = 0, normalised as lyapunov.h does; each entry
   // comes from one 2×2 solve, so the residual is a few ε.
   const Matrix FF = F * F.transpose(), GG = G.transpose() * G;
-  EXPECT_LE((T * X + X * T.transpose() + FF).norm() / (2 * T.norm() * X.norm() + FF.norm()),
-            1e-15);
-  EXPECT_LE((T.transpose() * Y + Y * T + GG).norm() / (2 * T.norm() * Y.norm() + GG.norm()),
-            1e-15);
+  EXPECT_LE((T * X + X * T.transpose() + FF).norm() / (2 * T.norm() * X.norm() + FF.norm()), 1e-15);
+  EXPECT_LE((T.transpose() * Y + Y * T + GG).norm() / (2 * T.norm() * Y.norm() + GG.norm()), 1e-15);
   EXPECT_EQ((X - X.transpose()).norm(), 0.0);
   // The same as Bartels-Stewart on the full equation.
   const Matrix Xbs = solve_continuous_lyapunov(T, FF).X;

@@ -87,7 +87,8 @@ TEST(ModalCosts, ModalFormOfADenseModel) {
   ASSERT_NO_THROW(blocks = modal_blocks(mf.A));
   // The same transfer function (a similarity), at and between the modes.
   const FrequencyResponse a(dense), b(mf);
-  for (double w : {0.3, 2.0, 3.7, 11.0, 40.0}) EXPECT_LE((a(w) - b(w)).norm(), 1e-10 * a(w).norm()) << w;
+  for (double w : {0.3, 2.0, 3.7, 11.0, 40.0})
+    EXPECT_LE((a(w) - b(w)).norm(), 1e-10 * a(w).norm()) << w;
   // The blocks in ascending natural frequency, each the [σ ω; −ω σ] of its complex pair.
   ASSERT_EQ(blocks.size(), 6u);
   double last = 0;
@@ -141,7 +142,8 @@ TEST(TestData, SingleModeHsvAndTheSqrtTwoBetweenCosts) {
       o.order = 2;
       o.frequency_points = 0;
       const StateSpace bal = balanced_truncation(s, o).reduced;
-      const double c0 = hsv(0) * bal.C.col(0).squaredNorm(), c1 = hsv(1) * bal.C.col(1).squaredNorm();
+      const double c0 = hsv(0) * bal.C.col(0).squaredNorm(),
+                   c1 = hsv(1) * bal.C.col(1).squaredNorm();
       EXPECT_NEAR(c0 + c1, h2 * h2, 1e-9 * h2 * h2);
       EXPECT_NEAR(0.5 * (c0 + c1), td.modes[0].cost * td.modes[0].cost,
                   (velocity ? 1e-9 : 4 * z) * h2 * h2);
@@ -164,7 +166,8 @@ TEST(TestData, MimoUsesTheSpectralNorm) {
   ASSERT_EQ(r.size(), 1u);
   const double bn = std::sqrt(5.0), cn = std::sqrt(5.25);
   EXPECT_NEAR(r[0].peak_norm, bn * cn / (2 * z * w), 1e-9 * bn * cn / (2 * z * w));
-  EXPECT_NEAR(test_data_indices(r).modes[0].hsv, hankel_singular_values(s).hsv(0), 1e-9 * r[0].peak_norm);
+  EXPECT_NEAR(test_data_indices(r).modes[0].hsv, hankel_singular_values(s).hsv(0),
+              1e-9 * r[0].peak_norm);
 }
 
 TEST(TestData, BadResonances) {
@@ -207,7 +210,9 @@ TEST(TestData, NoteExample42StatesAllHsvOne) {
   const std::vector<double> t2 = sorted_test_data_hsv(alt);
   double w2 = 0;
   for (int i = 0; i < 42; ++i) w2 = std::max(w2, std::abs(t2[size_t(i)] - ex2(i)) / ex2(i));
-  std::printf("  alternating signs: exact HSVs %.4f .. %.4f, test data %.4f .. %.4f, max rel "
-              "diff %.3g\n", ex2(0), ex2(41), t2.front(), t2.back(), w2);
+  std::printf(
+      "  alternating signs: exact HSVs %.4f .. %.4f, test data %.4f .. %.4f, max rel "
+      "diff %.3g\n",
+      ex2(0), ex2(41), t2.front(), t2.back(), w2);
   EXPECT_LT(w2, 0.3);
 }

@@ -2,8 +2,6 @@
 // kind of input against what defines its answer, written here (balanced truncation's
 // bounds, a two-mode structure's transfer function, the resonances of its FRFs), and the
 // refusals that name the input.
-#include "core/reduction/reduce.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,6 +9,7 @@
 #include <numbers>
 
 #include "core/modal/frf_synthesis.h"
+#include "core/reduction/reduce.h"
 #include "reduction_test_util.h"
 
 namespace modalab::test::reduction {
@@ -40,7 +39,8 @@ red::ReductionInput modes_input(const core::modal::ModalModel& model) {
 // σ_max(G(jω)) of a state-space model, by its definition C (jωI − A)⁻¹ B + D.
 double gain(const StateSpace& s, double w) {
   const Eigen::MatrixXcd G =
-      s.C.cast<cd>() * (cd(0, w) * Eigen::MatrixXcd::Identity(s.n(), s.n()) - s.A.cast<cd>()).inverse() *
+      s.C.cast<cd>() *
+          (cd(0, w) * Eigen::MatrixXcd::Identity(s.n(), s.n()) - s.A.cast<cd>()).inverse() *
           s.B.cast<cd>() +
       s.D.cast<cd>();
   return Eigen::JacobiSVD<Eigen::MatrixXcd>(G).singularValues()(0);
@@ -48,7 +48,7 @@ double gain(const StateSpace& s, double w) {
 
 // Two real normal modes, mass-normalised (ψᵀMψ = 1, 1/√kg), at DOFs 1:+Z and 2:+Z.
 struct TwoModes {
-  double f[2] = {3.0, 11.0};      // Hz
+  double f[2] = {3.0, 11.0};  // Hz
   double zeta[2] = {0.02, 0.01};
   double psi[2][2] = {{0.6, 0.8}, {0.8, -0.6}};  // psi[mode][dof]
   core::modal::ModalModel model() const {
@@ -107,10 +107,13 @@ TEST(Reduce, BalancedTruncationOfTheNotesExampleStaysWithinItsBounds) {
   // estimate is attained there, to the grid's resolution of ‖G − G_r‖).
   const double w = r.hinf_frequency;
   const cd g = (beam.C.cast<cd>() *
-                (cd(0, w) * Eigen::MatrixXcd::Identity(42, 42) - beam.A.cast<cd>()).inverse() * beam.B.cast<cd>())(0, 0);
-  const cd gr = (r.reduced.C.cast<cd>() *
-                 (cd(0, w) * Eigen::MatrixXcd::Identity(20, 20) - r.reduced.A.cast<cd>()).inverse() *
-                 r.reduced.B.cast<cd>())(0, 0) + r.reduced.D(0, 0);
+                (cd(0, w) * Eigen::MatrixXcd::Identity(42, 42) - beam.A.cast<cd>()).inverse() *
+                beam.B.cast<cd>())(0, 0);
+  const cd gr =
+      (r.reduced.C.cast<cd>() *
+       (cd(0, w) * Eigen::MatrixXcd::Identity(20, 20) - r.reduced.A.cast<cd>()).inverse() *
+       r.reduced.B.cast<cd>())(0, 0) +
+      r.reduced.D(0, 0);
   EXPECT_NEAR(std::abs(g - gr), r.hinf_error, 1e-9 * r.hinf_error);
   // The note's indices: one per mode, γ = 0.5·|H(jω_k)| ≈ 1 for the low modes (each mode
   // alone has HSV 1 by construction).
@@ -150,7 +153,8 @@ TEST(Reduce, ModesBecomeTheirModalModelWhoseResponseIsTheStructuresOwn) {
   EXPECT_EQ(r.mode_count, 2u);
   EXPECT_EQ(r.states, 4);
   for (double w : {2 * kPi * 1.0, 2 * kPi * 3.0, 2 * kPi * 7.5, 2 * kPi * 11.0, 2 * kPi * 40.0})
-    EXPECT_NEAR(gain(r.reduced, w), std::abs(t.receptance(w)), 1e-9 * std::abs(t.receptance(w))) << w;
+    EXPECT_NEAR(gain(r.reduced, w), std::abs(t.receptance(w)), 1e-9 * std::abs(t.receptance(w)))
+        << w;
   // The indices' resonances are the modes' own ω and ζ.
   ASSERT_EQ(r.indices.modes.size(), 2u);
   for (int k = 0; k < 2; ++k) {
@@ -214,7 +218,8 @@ TEST(Reduce, RefusalsNameTheInputAndTheOption) {
     }
     return std::string("(nothing thrown)");
   };
-  EXPECT_NE(message(modes, o).find("two-modes.uff: modes need --actuator"), std::string::npos) << message(modes, o);
+  EXPECT_NE(message(modes, o).find("two-modes.uff: modes need --actuator"), std::string::npos)
+      << message(modes, o);
   o.actuator = "1:+Z";
   o.sensor = "9:+Z";  // not among the modes' DOFs
   EXPECT_NE(message(modes, o).find("two-modes.uff"), std::string::npos) << message(modes, o);
@@ -223,13 +228,16 @@ TEST(Reduce, RefusalsNameTheInputAndTheOption) {
   frfs.frfs = core::modal::synthesize_frfs(t.tested(), Eigen::VectorXd::LinSpaced(401, 0.5, 20.5),
                                            core::signal::FrfType::kReceptance);
   frfs.name = "two-modes-58.uff";
-  EXPECT_NE(message(frfs, o).find("two-modes-58.uff: --actuator/--sensor apply to UFF 55 modes"), std::string::npos);
+  EXPECT_NE(message(frfs, o).find("two-modes-58.uff: --actuator/--sensor apply to UFF 55 modes"),
+            std::string::npos);
   red::ReductionOptions none;  // neither order nor tolerance
-  EXPECT_NE(message(state_space_input(beam_42(0.005, false)), none).find("give --order R or --tolerance E"),
+  EXPECT_NE(message(state_space_input(beam_42(0.005, false)), none)
+                .find("give --order R or --tolerance E"),
             std::string::npos);
   red::ReductionOptions too_many;
   too_many.order = 50;
-  EXPECT_NE(message(state_space_input(beam_42(0.005, false)), too_many).find("exceeds the model's 42 states"),
+  EXPECT_NE(message(state_space_input(beam_42(0.005, false)), too_many)
+                .find("exceeds the model's 42 states"),
             std::string::npos)
       << message(state_space_input(beam_42(0.005, false)), too_many);
   EXPECT_THROW(red::reduction_method_from_string("svd"), std::invalid_argument);

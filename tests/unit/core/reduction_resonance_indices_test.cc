@@ -1,21 +1,20 @@
 // Test-data sources for reduction (core/reduction/resonance_indices.h): the modal state-space model
 // of measured modes, FRFs read from UFF 58, resonances of measured FRFs and the note's
 // indices from them, against the exact model.
-#include "core/reduction/resonance_indices.h"
-
-#include <numbers>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
-#include <random>
 #include <cstdio>
 #include <filesystem>
-#include <unistd.h>
+#include <numbers>
+#include <random>
 
 #include "core/io/uff.h"
 #include "core/reduction/balanced.h"
 #include "core/reduction/channel_dynamics.h"
 #include "core/reduction/modal.h"
+#include "core/reduction/resonance_indices.h"
 
 namespace modalab::core::reduction {
 namespace {
@@ -55,7 +54,8 @@ Cd receptance(const modal::ModalModel& m, int a, int s, double w) {
 
 TEST(ModalStateSpace, TransferFunctionIsTheModalSumForEveryOutputQuantity) {
   const modal::ModalModel m = three_modes();
-  for (OutputQuantity q : {OutputQuantity::kDisplacement, OutputQuantity::kVelocity, OutputQuantity::kAcceleration}) {
+  for (OutputQuantity q :
+       {OutputQuantity::kDisplacement, OutputQuantity::kVelocity, OutputQuantity::kAcceleration}) {
     // Actuator at 1:+Z, sensor at 3:-Z (the opposite sense negates the shape component).
     const control::StateSpace sys = modal_state_space(m, {1, 3}, {3, -3}, q);
     ASSERT_EQ(sys.n(), 6);
@@ -63,9 +63,12 @@ TEST(ModalStateSpace, TransferFunctionIsTheModalSumForEveryOutputQuantity) {
     const FrequencyResponse g(sys);
     for (double fh : {1.0, 9.9, 10.0, 30.0, 47.2, 200.0}) {
       const double w = 2 * kPi * fh;
-      const Cd jw(0, w), p = q == OutputQuantity::kDisplacement ? 1.0 : q == OutputQuantity::kVelocity ? jw : jw * jw;
+      const Cd jw(0, w), p = q == OutputQuantity::kDisplacement ? 1.0
+                             : q == OutputQuantity::kVelocity   ? jw
+                                                                : jw * jw;
       const Cd expect = -p * receptance(m, 0, 2, w);
-      EXPECT_LT(std::abs(g(w)(0, 0) - expect), 1e-10 * std::abs(expect)) << to_string(q) << " " << fh << " Hz";
+      EXPECT_LT(std::abs(g(w)(0, 0) - expect), 1e-10 * std::abs(expect))
+          << to_string(q) << " " << fh << " Hz";
     }
   }
 }
@@ -94,12 +97,14 @@ TEST(ModalStateSpace, SingleModeHsvInClosedForm) {
   // A mass-normalised mode needs no modal mass: m = 1.
   m.modes[0].modal_mass.reset();
   m.modes[0].mass_normalised = true;
-  const HsvResult h1 = hankel_singular_values(modal_state_space(m, {5, 1}, {6, 2}, OutputQuantity::kVelocity));
+  const HsvResult h1 =
+      hankel_singular_values(modal_state_space(m, {5, 1}, {6, 2}, OutputQuantity::kVelocity));
   EXPECT_NEAR(h1.hsv(0), 4 * gamma, 1e-10 * gamma);
 }
 
 // The FRF matrix of `sys` (1×1) as a UFF 58 file, read back as an FrfSet.
-signal::FrfSet frfs_through_uff(const control::StateSpace& sys, double df, double f_max, int spec_type) {
+signal::FrfSet frfs_through_uff(const control::StateSpace& sys, double df, double f_max,
+                                int spec_type) {
   const FrequencyResponse g(sys);
   io::UffFile uff;
   io::UffFunction fn;
@@ -120,7 +125,8 @@ signal::FrfSet frfs_through_uff(const control::StateSpace& sys, double df, doubl
     fn.im.push_back(h.imag());
   }
   uff.functions.push_back(fn);
-  const auto file = std::filesystem::temp_directory_path() / ("reduction_frf_" + std::to_string(::getpid()) + ".uff");
+  const auto file = std::filesystem::temp_directory_path() /
+                    ("reduction_frf_" + std::to_string(::getpid()) + ".uff");
   io::write_uff(file, uff);
   const signal::FrfSet set = signal::frf_set_from_uff(io::read_uff(file), file);
   std::filesystem::remove(file);
@@ -131,11 +137,13 @@ TEST(FrfResonances, IndicesFromMeasuredFrfsMatchTheExactModel) {
   const modal::ModalModel m = three_modes();
   for (OutputQuantity q : {OutputQuantity::kDisplacement, OutputQuantity::kVelocity}) {
     const control::StateSpace sys = modal_state_space(m, {1, 3}, {3, -3}, q);
-    const signal::FrfSet frf = frfs_through_uff(sys, 0.02, 80, q == OutputQuantity::kVelocity ? 11 : 8);
+    const signal::FrfSet frf =
+        frfs_through_uff(sys, 0.02, 80, q == OutputQuantity::kVelocity ? 11 : 8);
     ASSERT_EQ(frf.outputs.size(), 1u);
     EXPECT_EQ(frf.outputs[0], (modal::Dof{3, -3}));
     EXPECT_EQ(frf.inputs[0], (modal::Dof{1, 3}));
-    EXPECT_EQ(frf.type, q == OutputQuantity::kVelocity ? signal::FrfType::kMobility : signal::FrfType::kReceptance);
+    EXPECT_EQ(frf.type, q == OutputQuantity::kVelocity ? signal::FrfType::kMobility
+                                                       : signal::FrfType::kReceptance);
     const auto found = resonances_from_frfs(frf);
     ASSERT_EQ(found.size(), 3u) << to_string(q);
     std::vector<Resonance> res;
@@ -161,7 +169,8 @@ TEST(FrfResonances, IndicesFromMeasuredFrfsMatchTheExactModel) {
     o.frequencies_hz = {10.3, 24.5, 47};
     const auto given = resonances_from_frfs(frf, o);
     ASSERT_EQ(given.size(), 3u);
-    for (int i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(given[size_t(i)].frequency_hz, found[size_t(i)].frequency_hz);
+    for (int i = 0; i < 3; ++i)
+      EXPECT_DOUBLE_EQ(given[size_t(i)].frequency_hz, found[size_t(i)].frequency_hz);
     // A band around the middle mode only.
     o.frequencies_hz.clear();
     o.band_hz = {20, 30};
@@ -184,23 +193,36 @@ std::string msg(const F& fn) {
 
 TEST(TestDataBadInput, ErrorsNameTheModeTheDofOrTheFile) {
   modal::ModalModel m = three_modes();
-  EXPECT_NE(msg([&] { modal_state_space(m, {9, 3}, {1, 3}, OutputQuantity::kVelocity); }).find("actuator DOF 9:+Z"),
+  EXPECT_NE(msg([&] {
+              modal_state_space(m, {9, 3}, {1, 3}, OutputQuantity::kVelocity);
+            }).find("actuator DOF 9:+Z"),
             std::string::npos);
-  EXPECT_NE(msg([&] { modal_state_space(m, {1, 3}, {2, 1}, OutputQuantity::kVelocity); }).find("sensor DOF 2:+X"),
+  EXPECT_NE(msg([&] {
+              modal_state_space(m, {1, 3}, {2, 1}, OutputQuantity::kVelocity);
+            }).find("sensor DOF 2:+X"),
             std::string::npos);
   modal::ModalModel no_mass = m;
   no_mass.modes[1].modal_mass.reset();
-  EXPECT_NE(msg([&] { modal_state_space(no_mass, {1, 3}, {2, 3}, OutputQuantity::kVelocity); }).find("mode 2 (25 Hz): no modal mass"),
+  EXPECT_NE(msg([&] {
+              modal_state_space(no_mass, {1, 3}, {2, 3}, OutputQuantity::kVelocity);
+            }).find("mode 2 (25 Hz): no modal mass"),
             std::string::npos);
   modal::ModalModel complex_shape = m;
   complex_shape.modes[0].shape(1) = Cd(0.8, 0.3);
-  EXPECT_NE(msg([&] { modal_state_space(complex_shape, {1, 3}, {2, 3}, OutputQuantity::kVelocity); }).find("mode 1 (10 Hz): the shape is complex"),
+  EXPECT_NE(msg([&] {
+              modal_state_space(complex_shape, {1, 3}, {2, 3}, OutputQuantity::kVelocity);
+            }).find("mode 1 (10 Hz): the shape is complex"),
             std::string::npos);
   modal::ModalModel undamped = m;
   undamped.modes[2].damping_ratio = 0;
-  EXPECT_NE(msg([&] { modal_state_space(undamped, {1, 3}, {2, 3}, OutputQuantity::kVelocity); }).find("mode 3 (47 Hz): damping ratio 0"),
+  EXPECT_NE(msg([&] {
+              modal_state_space(undamped, {1, 3}, {2, 3}, OutputQuantity::kVelocity);
+            }).find("mode 3 (47 Hz): damping ratio 0"),
             std::string::npos);
-  EXPECT_NE(msg([&] { modal_state_space({}, {1, 3}, {2, 3}, OutputQuantity::kVelocity); }).find("no modes"), std::string::npos);
+  EXPECT_NE(msg([&] {
+              modal_state_space({}, {1, 3}, {2, 3}, OutputQuantity::kVelocity);
+            }).find("no modes"),
+            std::string::npos);
   EXPECT_NE(msg([] { output_quantity_from_string("jerk"); }).find("'jerk'"), std::string::npos);
 
   const control::StateSpace sys = modal_state_space(m, {1, 3}, {3, 3}, OutputQuantity::kVelocity);
@@ -212,7 +234,6 @@ TEST(TestDataBadInput, ErrorsNameTheModeTheDofOrTheFile) {
   o.band_hz = {30, 20};
   EXPECT_NE(msg([&] { resonances_from_frfs(frf, o); }).find("band 30:20"), std::string::npos);
 }
-
 
 // ---- Actuator and sensor dynamics (core/reduction/channel_dynamics.h) ----------------------
 
@@ -250,11 +271,13 @@ TEST(ChannelModel, ResponsesAndRealisationsMatchTheClosedForms) {
   ChannelModel padded;  // leading zeros in num are dropped: 3/(2s + 6)
   padded.num = {0, 0, 3};
   padded.den = {2, 6};
-  for (const ChannelModel* m : std::vector<const ChannelModel*>{&a, &s, &biproper, &padded}) EXPECT_NO_THROW(m->validate("m"));
+  for (const ChannelModel* m : std::vector<const ChannelModel*>{&a, &s, &biproper, &padded})
+    EXPECT_NO_THROW(m->validate("m"));
   for (double w : {0.0, 1.0, 62.8, 300.0, 1e4}) {
     const Cd jw(0, w);
     const Cd ea = 1.0 / (tau * jw + 1.0), es = ws * ws / (jw * jw + 2 * zs * ws * jw + ws * ws);
-    const Cd eb = (2.0 * jw * jw + 3.0 * jw + 5.0) / (jw * jw + 4.0 * jw + 8.0), ep = 3.0 / (2.0 * jw + 6.0);
+    const Cd eb = (2.0 * jw * jw + 3.0 * jw + 5.0) / (jw * jw + 4.0 * jw + 8.0),
+             ep = 3.0 / (2.0 * jw + 6.0);
     EXPECT_LT(std::abs(a.response(w) - ea), 1e-14 * std::abs(ea)) << w;
     EXPECT_LT(std::abs(s.response(w) - es), 1e-12 * std::abs(es)) << w;
     EXPECT_LT(std::abs(biproper.response(w) - eb), 1e-14 * std::abs(eb)) << w;
@@ -262,7 +285,8 @@ TEST(ChannelModel, ResponsesAndRealisationsMatchTheClosedForms) {
     // The realisation has the same transfer function (the invariant of state_space()).
     for (const ChannelModel* m : std::vector<const ChannelModel*>{&a, &biproper, &padded}) {
       const Cd r = FrequencyResponse(m->state_space())(w)(0, 0);
-      EXPECT_LT(std::abs(r - m->response(w)), 1e-12 * std::abs(m->response(w))) << m->describe() << " " << w;
+      EXPECT_LT(std::abs(r - m->response(w)), 1e-12 * std::abs(m->response(w)))
+          << m->describe() << " " << w;
     }
   }
   EXPECT_EQ(a.state_space().n(), 1);
@@ -298,7 +322,9 @@ TEST(ChannelModel, JointModelIsTheProductOfTheChannelsAndTheStructure) {
     EXPECT_LT((fj(w) - expect).norm(), tol * expect.norm()) << fh;
     // Removing the dynamics gives G back.
     const std::vector<double> ra = {1, 1}, rs = {1, 1, 1};
-    EXPECT_LT((remove_channel_dynamics(fj(w), w, act, sen, ra, rs) - fg(w)).norm(), tol * fg(w).norm()) << fh;
+    EXPECT_LT((remove_channel_dynamics(fj(w), w, act, sen, ra, rs) - fg(w)).norm(),
+              tol * fg(w).norm())
+        << fh;
   }
 }
 
@@ -333,17 +359,20 @@ TEST(ChannelDynamics, StructureIndicesRecoveredFromJointFrfsAndTheRankingChanges
     EXPECT_NEAR(a.cost, b.cost, 0.02 * b.cost) << i;
     // The joint γ is the structure's times |S||A| at the resonance (what was removed).
     const double w = b.resonance.omega;
-    const double gain = std::abs(act.channels[0].response(w)) * std::abs(sen.channels[0].response(w));
+    const double gain =
+        std::abs(act.channels[0].response(w)) * std::abs(sen.channels[0].response(w));
     EXPECT_NEAR(joint_td.modes[i].hsv, gain * b.hsv, 0.01 * gain * b.hsv) << i;
     EXPECT_GT(std::abs(gain - 1), 0.05) << "the channel dynamics must matter at every mode";
     // The half-power ζ of the joint FRFs: the channels' magnitude slope moves it only at
     // second order in ζ (docs/reduction.md), so it stays within the estimator's 2 % too.
     EXPECT_NEAR(joint_td.modes[i].resonance.zeta, b.resonance.zeta, 0.02 * b.resonance.zeta) << i;
-    std::printf("mode %zu: %.3f Hz  gamma exact %.6g  recovered %+.2e  joint %.6g (|S||A| %.4f)  zeta exact %.5f  "
-                "recovered %+.2e  joint %+.2e (relative)\n",
-                i + 1, b.resonance.omega / (2 * kPi), b.hsv, a.hsv / b.hsv - 1, joint_td.modes[i].hsv, gain,
-                b.resonance.zeta, a.resonance.zeta / b.resonance.zeta - 1,
-                joint_td.modes[i].resonance.zeta / b.resonance.zeta - 1);
+    std::printf(
+        "mode %zu: %.3f Hz  gamma exact %.6g  recovered %+.2e  joint %.6g (|S||A| %.4f)  zeta "
+        "exact %.5f  "
+        "recovered %+.2e  joint %+.2e (relative)\n",
+        i + 1, b.resonance.omega / (2 * kPi), b.hsv, a.hsv / b.hsv - 1, joint_td.modes[i].hsv, gain,
+        b.resonance.zeta, a.resonance.zeta / b.resonance.zeta - 1,
+        joint_td.modes[i].resonance.zeta / b.resonance.zeta - 1);
   }
   EXPECT_EQ(joint_td.rank_by_hsv, (std::vector<int>{0, 2, 1}));
   EXPECT_EQ(struct_td.rank_by_hsv, (std::vector<int>{2, 0, 1}));
@@ -357,40 +386,64 @@ TEST(ChannelDynamics, StructureIndicesRecoveredFromJointFrfsAndTheRankingChanges
 }
 
 TEST(ChannelDynamicsBadInput, ErrorsNameTheFieldAndTheValue) {
-  const auto parse = [](const std::string& t) { return channel_dynamics_from_json(t, "--actuator-model a.json"); };
-  EXPECT_NE(msg([&] { parse(R"({"num": [1, 0, 0], "den": [1, 1]})"); }).find("--actuator-model a.json: not proper"),
+  const auto parse = [](const std::string& t) {
+    return channel_dynamics_from_json(t, "--actuator-model a.json");
+  };
+  EXPECT_NE(msg([&] {
+              parse(R"({"num": [1, 0, 0], "den": [1, 1]})");
+            }).find("--actuator-model a.json: not proper"),
             std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, -2]})"); }).find("is not stable"), std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, 0]})"); }).find("pole 0"), std::string::npos);  // integrator
-  EXPECT_NE(msg([&] { parse(R"({"A": [[0, 1], [4, -1]], "B": [[0], [1]], "C": [[1, 0]]})"); }).find("is not stable"),
+  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, -2]})"); }).find("is not stable"),
             std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, "x"]})"); }).find("den[1] is not a number"), std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [0, 1]})"); }).find("den[0]"), std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, 1], "A": [[1]]})"); }).find("not both"), std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"A": [[-1, 0], [0, -2]], "B": [[1], [1], [1]], "C": [[1, 0]]})"); }).find("B"),
+  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, 0]})"); }).find("pole 0"),
+            std::string::npos);  // integrator
+  EXPECT_NE(msg([&] {
+              parse(R"({"A": [[0, 1], [4, -1]], "B": [[0], [1]], "C": [[1, 0]]})");
+            }).find("is not stable"),
             std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"A": [[-1]], "B": [[1, 1]], "C": [[1]], "D": [[0, 0]]})"); }).find("2 inputs"),
+  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, "x"]})"); }).find("den[1] is not a number"),
+            std::string::npos);
+  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [0, 1]})"); }).find("den[0]"),
+            std::string::npos);
+  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, 1], "A": [[1]]})"); }).find("not both"),
+            std::string::npos);
+  EXPECT_NE(msg([&] {
+              parse(R"({"A": [[-1, 0], [0, -2]], "B": [[1], [1], [1]], "C": [[1, 0]]})");
+            }).find("B"),
+            std::string::npos);
+  EXPECT_NE(msg([&] {
+              parse(R"({"A": [[-1]], "B": [[1, 1]], "C": [[1]], "D": [[0, 0]]})");
+            }).find("2 inputs"),
             std::string::npos);
   EXPECT_NE(msg([&] { parse("[1, 2]"); }).find("not a JSON object"), std::string::npos);
   // An order beyond any real channel's (a fuzz input of thousands of coefficients spent
   // over 10 s in the stability check): refused before it, naming the limit.
   std::string den = "[1";
   for (int k = 0; k < 65; ++k) den += ", 1";
-  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": )" + den + "]}"); }).find("the order of den is 65, more than the limit of 64"),
+  EXPECT_NE(msg([&] {
+              parse(R"({"num": [1], "den": )" + den + "]}");
+            }).find("the order of den is 65, more than the limit of 64"),
             std::string::npos);
   ChannelModel nan_model = first_order_actuator();
   nan_model.den[1] = NAN;
-  EXPECT_NE(msg([&] { nan_model.validate("--sensor-model s.json"); }).find("--sensor-model s.json: den[1] is not finite"),
+  EXPECT_NE(msg([&] {
+              nan_model.validate("--sensor-model s.json");
+            }).find("--sensor-model s.json: den[1] is not finite"),
             std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"channels": [{"num": [1], "den": [1, 1]}, {"num": [1], "den": [1]}, {"num": [1, 2, 3], "den": [1, 1]}]})"); })
-                .find("channels[2]: not proper"),
-            std::string::npos);
+  EXPECT_NE(
+      msg([&] {
+        parse(
+            R"({"channels": [{"num": [1], "den": [1, 1]}, {"num": [1], "den": [1]}, {"num": [1, 2, 3], "den": [1, 1]}]})");
+      }).find("channels[2]: not proper"),
+      std::string::npos);
 
   // Two models for a one-input structure: a dimension mismatch naming both counts.
   const modal::ModalModel m = three_modes();
   const control::StateSpace g = modal_state_space(m, {1, 3}, {3, 3}, OutputQuantity::kVelocity);
-  const ChannelDynamics two = side({first_order_actuator(), first_order_actuator()}, "--actuator-model a.json");
-  EXPECT_NE(msg([&] { joint_model(g, two, {}); }).find("2 channel models for 1 inputs"), std::string::npos);
+  const ChannelDynamics two =
+      side({first_order_actuator(), first_order_actuator()}, "--actuator-model a.json");
+  EXPECT_NE(msg([&] { joint_model(g, two, {}); }).find("2 channel models for 1 inputs"),
+            std::string::npos);
 
   // A sensor with a zero at 25 Hz (s² + ω0²)/(s + ω0)²: dividing by it at the 25 Hz line
   // blows up; the error names the field, the zero and the frequency.
@@ -399,12 +452,12 @@ TEST(ChannelDynamicsBadInput, ErrorsNameTheFieldAndTheValue) {
   notch.num = {1, 0, w0 * w0};
   notch.den = {1, 2 * w0, w0 * w0};
   const signal::FrfSet frf = frfs_through_uff(g, 0.5, 40, 11);  // lines at 0.5, 1, ..., 25, ...
-  const std::string e = msg([&] { remove_channel_dynamics(frf, {}, side({notch}, "--sensor-model n.json")); });
+  const std::string e =
+      msg([&] { remove_channel_dynamics(frf, {}, side({notch}, "--sensor-model n.json")); });
   EXPECT_NE(e.find("--sensor-model n.json (channel 1)"), std::string::npos) << e;
   EXPECT_NE(e.find("at 25 Hz"), std::string::npos) << e;
   EXPECT_NE(e.find("a zero of the channel"), std::string::npos) << e;
 }
-
 
 // Held-out case (issue 13, finding 3): the receptance of 21 lightly damped modes
 // (ζ = 0.005) with residues of random sign, written here term by term, on lines spaced
@@ -456,8 +509,11 @@ TEST(FrfResonances, APeakWithoutAPoleIsNotAResonance) {
   // to 19 % here, so 25 %.
   for (int r = 0; r < modes; ++r) {
     const FrfResonance& f = found[size_t(r)];
-    std::printf("  mode %2d %8.4f Hz: found %8.4f Hz (band %.4f-%.4f), zeta %+.1f %%, phase turn %.1f deg\n", r + 1,
-                fr[size_t(r)], f.frequency_hz, f.lower_hz, f.upper_hz, 100 * (f.resonance.zeta / zeta - 1), f.phase_turn_deg);
+    std::printf(
+        "  mode %2d %8.4f Hz: found %8.4f Hz (band %.4f-%.4f), zeta %+.1f %%, phase turn %.1f "
+        "deg\n",
+        r + 1, fr[size_t(r)], f.frequency_hz, f.lower_hz, f.upper_hz,
+        100 * (f.resonance.zeta / zeta - 1), f.phase_turn_deg);
     EXPECT_GE(fr[size_t(r)], f.lower_hz) << "mode " << r + 1;
     EXPECT_LE(fr[size_t(r)], f.upper_hz) << "mode " << r + 1;
     EXPECT_NEAR(f.resonance.zeta, zeta, 0.25 * zeta) << "mode " << r + 1;

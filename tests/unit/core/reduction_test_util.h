@@ -38,7 +38,7 @@ inline Matrix random_stable(int n, std::mt19937& rng) {
 // Lightly damped modal model: modes ω_i = w0·i^1.2 (rad/s), blocks [0 1; −ω² −2ζω] (or
 // the scaled form [−ζω ω_d; −ω_d −ζω] when `scaled`), x = [q; q̇], random B, C.
 inline StateSpace modal_model(int modes, double zeta, int m, int p, std::mt19937& rng,
-                       bool scaled = true, double w0 = 1.0) {
+                              bool scaled = true, double w0 = 1.0) {
   const int n = 2 * modes;
   StateSpace s;
   s.A = Matrix::Zero(n, n);
@@ -60,7 +60,7 @@ inline StateSpace modal_model(int modes, double zeta, int m, int p, std::mt19937
 // `flexible` (its A only) with `rigid_modes` rigid-body modes [0 1; 0 0] (a translation or
 // rotation: a double eigenvalue at 0) appended, and new random B (m inputs), C (p outputs).
 inline StateSpace with_rigid_body_modes(const StateSpace& flexible, int rigid_modes, int m, int p,
-                                 std::mt19937& rng) {
+                                        std::mt19937& rng) {
   const Eigen::Index nf = flexible.n(), n = nf + 2 * rigid_modes;
   StateSpace s;
   s.A = Matrix::Zero(n, n);

@@ -2,14 +2,13 @@
 // analytic FRF matrix written as UFF 58 in a scrambled order comes back in FrfSet's layout
 // exactly; the JSON form is the identity both ways; the pyuff sample FRF reads as written;
 // bad files and documents name the file, the dataset or the key.
-#include "core/signal/frf_set.h"
-
 #include <gtest/gtest.h>
 
 #include <complex>
 #include <nlohmann/json.hpp>
 #include <numbers>
 
+#include "core/signal/frf_set.h"
 #include "io_test_util.h"
 
 namespace modalab::core::signal {
@@ -24,7 +23,8 @@ Cd sdof(double f, double m, double k, double c) {
   return 1.0 / Cd(k - m * w * w, c * w);
 }
 
-io::UffFunction frf(int out_node, int out_dir, int in_node, int in_dir, int spec_type, int lines, double scale) {
+io::UffFunction frf(int out_node, int out_dir, int in_node, int in_dir, int spec_type, int lines,
+                    double scale) {
   io::UffFunction fn;
   fn.function_type = 4;
   fn.ordinate_precision = 6;  // complex double: exact
@@ -71,7 +71,8 @@ TEST(FrfSetFromUff, AScrambledFrfMatrixComesBackInTheSetsLayoutExactly) {
       for (int i = 0; i < 2; ++i) {
         const int node_o = s.outputs[size_t(o)].node, node_i = s.inputs[size_t(i)].node;
         const double scale = 1 + (node_o == 2 ? 1 : 0) + (node_i == 11 ? 10 : 0);
-        EXPECT_EQ(s.data(k, s.column(o, i)), scale * sdof(0.5 + 0.5 * k, 2.0, 8e4, 12.0)) << k << " " << o << " " << i;
+        EXPECT_EQ(s.data(k, s.column(o, i)), scale * sdof(0.5 + 0.5 * k, 2.0, 8e4, 12.0))
+            << k << " " << o << " " << i;
       }
   }
 }
@@ -118,24 +119,31 @@ std::string error_of(const F& fn) {
 
 TEST(FrfSetBadInput, ErrorsNameTheFileTheDatasetOrTheKey) {
   io::UffFile none;
-  EXPECT_NE(error_of([&] { frf_set_from_uff(none, "x.uff"); }).find("x.uff: no FRF"), std::string::npos);
+  EXPECT_NE(error_of([&] { frf_set_from_uff(none, "x.uff"); }).find("x.uff: no FRF"),
+            std::string::npos);
   // Two responses, each to another reference: the 2 x 2 matrix lacks two FRFs.
   io::UffFile partial;
   partial.functions = {frf(1, 3, 10, 3, 12, 4, 1), frf(2, 3, 11, 3, 12, 4, 1)};
-  EXPECT_NE(error_of([&] { frf_set_from_uff(partial, "p.uff"); }).find("p.uff: the FRF matrix is incomplete"),
+  EXPECT_NE(error_of([&] {
+              frf_set_from_uff(partial, "p.uff");
+            }).find("p.uff: the FRF matrix is incomplete"),
             std::string::npos);
   partial.functions[1].ordinate.spec_data_type = 13;
-  EXPECT_NE(error_of([&] { frf_set_from_uff(partial, "p.uff"); }).find("ordinate type 13"), std::string::npos);
+  EXPECT_NE(error_of([&] { frf_set_from_uff(partial, "p.uff"); }).find("ordinate type 13"),
+            std::string::npos);
   io::UffFile twice;
   twice.functions = {frf(1, 3, 10, 3, 12, 4, 1), frf(1, 3, 10, 3, 12, 4, 2)};
   twice.functions[1].dataset_ordinal = 2;
-  EXPECT_NE(error_of([&] { frf_set_from_uff(twice, "t.uff"); }).find("t.uff: dataset #2 (FRF 1:3 / 10:3): this response/reference pair appears twice"),
-            std::string::npos)
+  EXPECT_NE(
+      error_of([&] {
+        frf_set_from_uff(twice, "t.uff");
+      }).find("t.uff: dataset #2 (FRF 1:3 / 10:3): this response/reference pair appears twice"),
+      std::string::npos)
       << error_of([&] { frf_set_from_uff(twice, "t.uff"); });
   // "General" ordinates: the unit label decides, and must name a response per force.
   io::UffFile general;
   general.functions = {frf(1, 3, 10, 3, 1, 4, 1), frf(2, 3, 10, 3, 1, 4, 1)};
-  for (const char* label : {"m/s^2/N", "g/N", "(1/N)*(m/s\xc2\xb2)"}) {
+  for (const char* label : {"m/s^2/N", "(m/s^2)/N", "(1/N)*(m/s\xc2\xb2)", "m/s2*1/N"}) {
     general.functions[0].ordinate.unit_label = general.functions[1].ordinate.unit_label = label;
     EXPECT_EQ(frf_set_from_uff(general, "u.uff").type, FrfType::kAccelerance) << label;
   }
@@ -143,16 +151,32 @@ TEST(FrfSetBadInput, ErrorsNameTheFileTheDatasetOrTheKey) {
   EXPECT_EQ(frf_set_from_uff(general, "u.uff").type, FrfType::kMobility);
   general.functions[0].ordinate.unit_label = general.functions[1].ordinate.unit_label = "m/N";
   EXPECT_EQ(frf_set_from_uff(general, "u.uff").type, FrfType::kReceptance);
-  general.functions[1].ordinate.unit_label = "g/N";
-  EXPECT_NE(error_of([&] { frf_set_from_uff(general, "u.uff"); }).find("unit label 'g/N' is another response quantity"),
+  general.functions[1].ordinate.unit_label = "m/s^2/N";
+  EXPECT_NE(error_of([&] {
+              frf_set_from_uff(general, "u.uff");
+            }).find("unit label 'm/s^2/N' is another response quantity"),
             std::string::npos);
-  general.functions[0].ordinate.unit_label = general.functions[1].ordinate.unit_label = "Pa/N";
-  EXPECT_NE(error_of([&] { frf_set_from_uff(general, "u.uff"); }).find("(unknown/general) with unit label 'Pa/N'"),
+  // Not SI (read as written, g/N would scale every modal mass by 9.81), not per force, not
+  // a response: refused naming the label.
+  for (const char* label : {"g/N", "in/lbf", "mm/N", "m/s^2", "Pa/N", "NONE"}) {
+    general.functions[0].ordinate.unit_label = general.functions[1].ordinate.unit_label = label;
+    EXPECT_NE(error_of([&] {
+                frf_set_from_uff(general, "u.uff");
+              }).find("(unknown/general) with unit label '" + std::string(label) + "'"),
+              std::string::npos)
+        << label;
+  }
+  general.functions[0].ordinate.spec_data_type = general.functions[1].ordinate.spec_data_type = -1;
+  EXPECT_NE(error_of([&] {
+              frf_set_from_uff(general, "u.uff");
+            }).find("-1 is not displacement (8), velocity (11) or acceleration (12)"),
             std::string::npos);
   io::UffFile grid;
   grid.functions = {frf(1, 3, 10, 3, 12, 4, 1), frf(2, 3, 10, 3, 12, 4, 1)};
   grid.functions[1].dx = 0.25;
-  EXPECT_NE(error_of([&] { frf_set_from_uff(grid, "g.uff"); }).find("frequency grid differs from the first FRF's at line 2"),
+  EXPECT_NE(error_of([&] {
+              frf_set_from_uff(grid, "g.uff");
+            }).find("frequency grid differs from the first FRF's at line 2"),
             std::string::npos);
 
   FrfSet s;
@@ -174,10 +198,12 @@ TEST(FrfSetBadInput, ErrorsNameTheFileTheDatasetOrTheKey) {
             "frfs_json: 'type' must be receptance, mobility or accelerance");
   j = good;
   j["re"][0][1] = "x";
-  EXPECT_EQ(error_of([&] { frf_set_from_json(j, "frfs_json"); }), "frfs_json: re[0][1] is not a number");
+  EXPECT_EQ(error_of([&] { frf_set_from_json(j, "frfs_json"); }),
+            "frfs_json: re[0][1] is not a number");
   j = good;
   j["im"][0].erase(0);
-  EXPECT_EQ(error_of([&] { frf_set_from_json(j, "frfs_json"); }), "frfs_json: im[0] has 2 lines, the grid 3");
+  EXPECT_EQ(error_of([&] { frf_set_from_json(j, "frfs_json"); }),
+            "frfs_json: im[0] has 2 lines, the grid 3");
 }
 
 }  // namespace

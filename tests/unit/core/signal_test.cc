@@ -414,7 +414,8 @@ TEST(SignalSpectra, PiecesOfAnyLengthGiveTheWholeRecordsSpectra) {
   EXPECT_EQ(pieces.averages, whole.averages);
   EXPECT_EQ(pieces.samples_used, whole.samples_used);
   // The same products summed in the same order: equal to rounding (in practice exactly).
-  EXPECT_LE((pieces.cross - whole.cross).cwiseAbs().maxCoeff(), 1e-15 * whole.cross.cwiseAbs().maxCoeff());
+  EXPECT_LE((pieces.cross - whole.cross).cwiseAbs().maxCoeff(),
+            1e-15 * whole.cross.cwiseAbs().maxCoeff());
   EXPECT_LE((pieces.auto_spectra - whole.auto_spectra).cwiseAbs().maxCoeff(),
             1e-15 * whole.auto_spectra.maxCoeff());
   // The definition by hand at one line: G_ab = 2/(fs S2 K) Σ_segments conj(X_a) X_b.
@@ -425,13 +426,15 @@ TEST(SignalSpectra, PiecesOfAnyLengthGiveTheWholeRecordsSpectra) {
   for (int seg = 0; seg < whole.averages; ++seg) {
     std::complex<double> xa = 0, xb = 0;
     for (Index i = 0; i < o.segment_length; ++i) {
-      const std::complex<double> e = std::polar(1.0, -2 * std::numbers::pi * double(line * i) / double(o.segment_length));
+      const std::complex<double> e =
+          std::polar(1.0, -2 * std::numbers::pi * double(line * i) / double(o.segment_length));
       xa += w1(i) * double(x[1][size_t(seg * whole.step + i)]) * e;
       xb += w(i) * double(x[0][size_t(seg * whole.step + i)]) * e;
     }
     sum += std::conj(xa) * xb;
   }
-  const std::complex<double> g10 = 2.0 * sum / (512 * whole.window.sum_squares * double(whole.averages));
+  const std::complex<double> g10 =
+      2.0 * sum / (512 * whole.window.sum_squares * double(whole.averages));
   // (1, 0): row 1 (channel 1), column 1 (channel 0) of rows {0, 1} × cols {2, 0}.
   EXPECT_LT(std::abs(pieces.cross(line, 1 + 2 * 1) - g10), 1e-9 * std::abs(g10));
   // A NaN in a later piece is named by its sample counted from the first piece.
@@ -439,13 +442,17 @@ TEST(SignalSpectra, PiecesOfAnyLengthGiveTheWholeRecordsSpectra) {
   std::vector<float> first(3000, 1.0f), second(3000, 1.0f);
   second[5] = std::numeric_limits<float>::quiet_NaN();
   bad.add(ChannelSamples({first.data()}, 3000));
-  EXPECT_NE(thrown_message([&] { bad.add(ChannelSamples({second.data()}, 3000)); }).find("channel 0: sample 3005 is nan"),
+  EXPECT_NE(thrown_message([&] {
+              bad.add(ChannelSamples({second.data()}, 3000));
+            }).find("channel 0: sample 3005 is nan"),
             std::string::npos);
   WelchAccumulator short_one(1, 512, {0}, {0}, o);
   short_one.add(ChannelSamples({first.data()}, 1000));
-  EXPECT_NE(thrown_message([&] { short_one.result(); }).find("longer than the data (1000 samples)"), std::string::npos);
-  EXPECT_NE(thrown_message([&] { short_one.add(ChannelSamples({first.data(), first.data()}, 10)); })
-                .find("a piece of 2 channels, 1 expected"),
+  EXPECT_NE(thrown_message([&] { short_one.result(); }).find("longer than the data (1000 samples)"),
+            std::string::npos);
+  EXPECT_NE(thrown_message([&] {
+              short_one.add(ChannelSamples({first.data(), first.data()}, 10));
+            }).find("a piece of 2 channels, 1 expected"),
             std::string::npos);
 }
 
@@ -461,9 +468,11 @@ TEST(SignalFrf, AStreamedRunGivesTheFrfsOfTheRunInMemory) {
   const FrfEstimate memory = estimate_frf_run(h, o);
   io::TimeHistorySource source(h, 4 * 4 * 300);  // 300 samples of 4 channels: 7 per segment
   std::vector<double> progress;
-  const FrfEstimate streamed = estimate_frf_run(source, o, 0, 0, [&](double f) { progress.push_back(f); });
+  const FrfEstimate streamed =
+      estimate_frf_run(source, o, 0, 0, [&](double f) { progress.push_back(f); });
   EXPECT_EQ(streamed.averages, memory.averages);
-  EXPECT_LE((streamed.frf.data - memory.frf.data).cwiseAbs().maxCoeff(), 1e-14 * memory.frf.data.cwiseAbs().maxCoeff());
+  EXPECT_LE((streamed.frf.data - memory.frf.data).cwiseAbs().maxCoeff(),
+            1e-14 * memory.frf.data.cwiseAbs().maxCoeff());
   EXPECT_EQ(streamed.frf.outputs, memory.frf.outputs);
   EXPECT_GT(progress.size(), 10u);
   EXPECT_DOUBLE_EQ(progress.back(), 1.0);
@@ -477,9 +486,12 @@ TEST(SignalFrf, AStreamedRunGivesTheFrfsOfTheRunInMemory) {
   io::TimeHistory bad = h;
   bad.samples[1][9000] = std::numeric_limits<float>::quiet_NaN();
   io::TimeHistorySource bad_source(bad, 4 * 4 * 300);
-  EXPECT_NE(thrown_message([&] { estimate_frf_run(bad_source, o, 5000); }).find("sample 9000 is nan"),
-            std::string::npos);
-  EXPECT_NE(thrown_message([&] { estimate_frf_run(bad_source, o, h.sample_count() + 1); }).find("lie beyond its"),
+  EXPECT_NE(
+      thrown_message([&] { estimate_frf_run(bad_source, o, 5000); }).find("sample 9000 is nan"),
+      std::string::npos);
+  EXPECT_NE(thrown_message([&] {
+              estimate_frf_run(bad_source, o, h.sample_count() + 1);
+            }).find("lie beyond its"),
             std::string::npos);
 }
 

@@ -19,7 +19,8 @@ TEST(Rig, BlockingDoesNotChangeTheSamples) {
   std::vector<std::vector<float>> per(nch);
   for (uint32_t n : {1u, 99u, 400u, 500u}) {
     b->generate(n, part);
-    for (size_t c = 0; c < nch; ++c) per[c].insert(per[c].end(), part.begin() + c * n, part.begin() + (c + 1) * n);
+    for (size_t c = 0; c < nch; ++c)
+      per[c].insert(per[c].end(), part.begin() + c * n, part.begin() + (c + 1) * n);
   }
   for (size_t c = 0; c < nch; ++c)
     for (size_t i = 0; i < 1000; ++i) ASSERT_EQ(whole[c * 1000 + i], per[c][i]);
@@ -64,7 +65,7 @@ TEST(Rig, SingleDofImpactMatchesTheAnalyticResponse) {
     if (y[n + i] != 0) ++hits;
     ASSERT_NEAR(y[i], a, 2e-6 * amax) << "sample " << i;
   }
-  EXPECT_GT(hits, 5);       // the hammer did hit, over several samples
+  EXPECT_GT(hits, 5);  // the hammer did hit, over several samples
   EXPECT_GT(amax, 1e-3);
 }
 
@@ -175,7 +176,8 @@ TEST(Rig, BadRigsAreNamed) {
     EXPECT_NE(std::string(e.what()).find("lumped3"), std::string::npos);  // lists the built-ins
   }
   const std::string file = ::testing::TempDir() + "/bad_rig.json";
-  std::ofstream(file) << R"({"type": "lumped", "M": [[1, 0], [0, -1]], "C": [[0,0],[0,0]], "K": [[1,0],[0,1]]})";
+  std::ofstream(file)
+      << R"({"type": "lumped", "M": [[1, 0], [0, -1]], "C": [[0,0],[0,0]], "K": [[1,0],[0,1]]})";
   try {
     sim::make_rig(file, o);
     FAIL();

@@ -26,14 +26,18 @@ TEST(LmFbs, TwoMassesOnSpringsAgainstTheAssembledTwoDofSystem) {
     for (int d = 0; d < 6; ++d)
       for (int a = 0; a < 2; ++a)
         for (int b = 0; b < 2; ++b)
-          EXPECT_NEAR(Yc(6 * a + d, 6 * b + d).real(), expected(a, b), 1e-10 * expected.cwiseAbs().maxCoeff())
+          EXPECT_NEAR(Yc(6 * a + d, 6 * b + d).real(), expected(a, b),
+                      1e-10 * expected.cwiseAbs().maxCoeff())
               << f << " Hz";
   }
   // A spring left at 0 is not coupled; bad sizes throw naming the joint or the sizes.
   j.springs->k[5] = 0;
   EXPECT_EQ(joint_interface({j}, {{0, 6}}, 12).uncoupled_directions, 1);
-  EXPECT_THAT([&] { joint_interface({j}, {{0, 8}}, 12); },
-              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("joint S")));
+  EXPECT_THAT(
+      [&] {
+        joint_interface({j}, {{0, 8}}, 12);
+      },
+      ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("joint S")));
   EXPECT_THROW(lm_fbs(Eigen::MatrixXcd::Zero(10, 10), itf), std::invalid_argument);
 }
 
@@ -65,8 +69,11 @@ TEST(LmFbs, FrfPeaksRefineBetweenLines) {
   ASSERT_EQ(peaks.size(), 1u);
   EXPECT_NEAR(peaks[0], fn * std::sqrt(1 - 2 * zeta * zeta), 1e-3 * fn);
   EXPECT_THROW(frf_peaks({1, 2}, {1}), std::invalid_argument);
-  EXPECT_THAT([] { frf_peaks({1, 2, 3}, {1, 0, 1}); },
-              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("line 2")));
+  EXPECT_THAT(
+      [] {
+        frf_peaks({1, 2, 3}, {1, 0, 1});
+      },
+      ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("line 2")));
 }
 
 namespace {
@@ -105,8 +112,8 @@ TEST(LmFbs, FrfsFromTheComponentModesCoupleLikeTheModalSynthesis) {
   // peak picking (well under the 0.1 % line spacing) and the 1 % modal damping (peak shift
   // ~ζ² = 1e-4): 0.1 % tolerance. Against the truth: the modal synthesis's own errors.
   const auto joints = sim::paddle_hinges(kPaddle, {0, 1, 2});
-  for (const auto& [band, residual] : {std::pair{1000.0, false}, std::pair{200.0, false},
-                                       std::pair{200.0, true}}) {
+  for (const auto& [band, residual] :
+       {std::pair{1000.0, false}, std::pair{200.0, false}, std::pair{200.0, true}}) {
     const auto comps = paddle_components_with_residual(band, residual);
     const SynthesisResult modal = synthesize(comps, joints);
     const auto rows = compare_with_test(modal, paddle_truth());
@@ -120,10 +127,12 @@ TEST(LmFbs, FrfsFromTheComponentModesCoupleLikeTheModalSynthesis) {
                 residual ? " + exact residual" : "", o.frequencies_hz.size(), fbs.max_condition);
     for (int k = 0; k < 7; ++k) {
       const double peak = nearest(fbs.peaks_hz, rows[k].synthesis_hz);
-      std::printf("    %-12s truth %8.3f  modal %8.3f  LM-FBS %8.3f Hz (%+.3f %% vs modal, %+.2f %% vs truth)\n",
-                  rows[k].name.c_str(), rows[k].test_hz, rows[k].synthesis_hz, peak,
-                  100 * (peak - rows[k].synthesis_hz) / rows[k].synthesis_hz,
-                  100 * (peak - rows[k].test_hz) / rows[k].test_hz);
+      std::printf(
+          "    %-12s truth %8.3f  modal %8.3f  LM-FBS %8.3f Hz (%+.3f %% vs modal, %+.2f %% vs "
+          "truth)\n",
+          rows[k].name.c_str(), rows[k].test_hz, rows[k].synthesis_hz, peak,
+          100 * (peak - rows[k].synthesis_hz) / rows[k].synthesis_hz,
+          100 * (peak - rows[k].test_hz) / rows[k].test_hz);
       EXPECT_NEAR(peak, rows[k].synthesis_hz, 1e-3 * rows[k].synthesis_hz) << rows[k].name;
     }
   }
@@ -144,7 +153,8 @@ TEST(LmFbs, MeasuredComponentFrfsCoupleToTheDirectlySolvedStructure) {
     std::vector<Eigen::Index> offset;
     Eigen::Index total = 0;
     for (int p = 0; p < 3; ++p) {
-      parts.push_back(sim::paddle_receptance(kPaddle, {p}, sim::paddle_hinge_points(kPaddle, p), f, zeta));
+      parts.push_back(
+          sim::paddle_receptance(kPaddle, {p}, sim::paddle_hinge_points(kPaddle, p), f, zeta));
       offset.push_back(total);
       total += parts.back().receptance[0].rows();
     }
@@ -168,7 +178,8 @@ TEST(LmFbs, MeasuredComponentFrfsCoupleToTheDirectlySolvedStructure) {
       Eigen::MatrixXcd nodes_only(3 * nodes, 3 * nodes);
       for (int p = 0; p < 3; ++p)
         for (int q = 0; q < 3; ++q)
-          nodes_only.block(p * nodes, q * nodes, nodes, nodes) = Yc.block(offset[p], offset[q], nodes, nodes);
+          nodes_only.block(p * nodes, q * nodes, nodes, nodes) =
+              Yc.block(offset[p], offset[q], nodes, nodes);
       out.push_back(nodes_only);
     }
     return out;
@@ -178,7 +189,8 @@ TEST(LmFbs, MeasuredComponentFrfsCoupleToTheDirectlySolvedStructure) {
   const auto coupled = couple(off, 0.0);
   const auto direct = sim::paddle_receptance(kPaddle, {0, 1, 2}, {}, off, 0.0);
   for (size_t k = 0; k < off.size(); ++k)
-    EXPECT_LT((coupled[k] - direct.receptance[k]).norm(), 1e-6 * direct.receptance[k].norm()) << off[k];
+    EXPECT_LT((coupled[k] - direct.receptance[k]).norm(), 1e-6 * direct.receptance[k].norm())
+        << off[k];
   // Damped, around each of the first seven modes: the peaks.
   for (int m = 0; m < 7; ++m) {
     const double ft = truth.modes[m].frequency_hz;

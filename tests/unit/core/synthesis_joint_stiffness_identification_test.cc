@@ -1,5 +1,5 @@
-// core/synthesis/joint_stiffness_identification: joint stiffness from a test of joined components (journal note 1).
-// Each routine: a known answer, the invariant that defines it, and bad input.
+// core/synthesis/joint_stiffness_identification: joint stiffness from a test of joined components
+// (journal note 1). Each routine: a known answer, the invariant that defines it, and bad input.
 #include "synthesis_test_util.h"
 
 TEST(JointIdentification, HingeBendingStiffnessFromATwoComponentTest) {
@@ -14,10 +14,11 @@ TEST(JointIdentification, HingeBendingStiffnessFromATwoComponentTest) {
   const IdentificationResult r = identify_joint_stiffness(comps, joints, ab_test, o);
   ASSERT_EQ(r.parameters.size(), 1u);
   const double identified = joints[0].beam->EIy * r.parameters[0].factor;
-  std::printf("  EIy identified %.3f N·m² (true %.3f), factor %.4f ± %.4f (a priori ± %.4f), "
-              "%d iterations, cost %.3g -> %.3g\n",
-              identified, kPaddle.hinge.EIy, r.parameters[0].factor, r.parameters[0].factor_std,
-              r.parameters[0].factor_std_prior, r.iterations, r.initial_cost, r.final_cost);
+  std::printf(
+      "  EIy identified %.3f N·m² (true %.3f), factor %.4f ± %.4f (a priori ± %.4f), "
+      "%d iterations, cost %.3g -> %.3g\n",
+      identified, kPaddle.hinge.EIy, r.parameters[0].factor, r.parameters[0].factor_std,
+      r.parameters[0].factor_std_prior, r.iterations, r.initial_cost, r.final_cost);
   EXPECT_NEAR(identified, kPaddle.hinge.EIy, 0.1 * kPaddle.hinge.EIy);
   EXPECT_NEAR(r.joints[0].beam->EIy, identified, 1e-12 * identified);
   EXPECT_LT(r.final_cost, r.initial_cost);
@@ -85,11 +86,13 @@ TEST(JointIdentification, FromTheDemoSpecWithAnInPlaneModeTheTestCannotSee) {
 
   IdentificationOptions o;
   o.parameters = spec.identify;
-  const IdentificationResult r = identify_joint_stiffness(spec.components, spec.joints, *spec.test, o);
+  const IdentificationResult r =
+      identify_joint_stiffness(spec.components, spec.joints, *spec.test, o);
   const double identified = r.joints[0].beam->EIy;
-  std::printf("  EIy identified %.3f N·m² (true %.3f, stated %.3f), factor %.4f ± %.4f, %d iterations\n",
-              identified, kPaddle.hinge.EIy, spec.joints[0].beam->EIy, r.parameters[0].factor,
-              r.parameters[0].factor_std, r.iterations);
+  std::printf(
+      "  EIy identified %.3f N·m² (true %.3f, stated %.3f), factor %.4f ± %.4f, %d iterations\n",
+      identified, kPaddle.hinge.EIy, spec.joints[0].beam->EIy, r.parameters[0].factor,
+      r.parameters[0].factor_std, r.iterations);
   EXPECT_TRUE(r.converged) << r.termination;
   EXPECT_NEAR(identified, kPaddle.hinge.EIy, 0.1 * kPaddle.hinge.EIy);
   // The data determine the factor: its a-priori sigma is a fraction of it, not 1e-8 (the

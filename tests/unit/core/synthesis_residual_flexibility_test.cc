@@ -1,5 +1,5 @@
-// core/synthesis/residual_flexibility: the truncation correction of components measured to a band (journal note 1).
-// Each routine: a known answer, the invariant that defines it, and bad input.
+// core/synthesis/residual_flexibility: the truncation correction of components measured to a band
+// (journal note 1). Each routine: a known answer, the invariant that defines it, and bad input.
 #include "synthesis_test_util.h"
 
 TEST(ResidualFlexibility, CorrectsTheTruncationOfComponentsMeasuredTo200Hz) {
@@ -19,7 +19,7 @@ TEST(ResidualFlexibility, CorrectsTheTruncationOfComponentsMeasuredTo200Hz) {
     std::printf("  %-12s truth %8.3f Hz  200 Hz modes %+7.2f %%  + residual %+7.2f %%\n",
                 rows[k].name.c_str(), rows[k].test_hz, e0[k], e1[k]);
   std::printf("  largest |error|: %.2f %% -> %.2f %%\n", max_abs(e0), max_abs(e1));
-  EXPECT_GT(max_abs(e0), 5.0);            // truncation matters at 200 Hz
+  EXPECT_GT(max_abs(e0), 5.0);                 // truncation matters at 200 Hz
   EXPECT_LT(max_abs(e1), 0.25 * max_abs(e0));  // the correction removes most of it
   EXPECT_EQ(fixed.components[1].residual_source, "fe");
   EXPECT_GT(fixed.components[1].residual_max_rotation, 0);
@@ -37,7 +37,8 @@ TEST(ResidualFlexibility, AllModesKeptLeaveNoResidualAndChangeNothing) {
   // formula K_J (I + R K_J)⁻¹ is K_J, so the frequencies are those without it (the
   // stacked path is still taken: a is flagged as corrected).
   const double all = 1e9;
-  const auto r = sim::paddle_residual_flexibility(kPaddle, 1, sim::paddle_hinge_points(kPaddle, 1), all);
+  const auto r =
+      sim::paddle_residual_flexibility(kPaddle, 1, sim::paddle_hinge_points(kPaddle, 1), all);
   EXPECT_EQ(r.matrix.cwiseAbs().maxCoeff(), 0.0);
   const auto comps = paddle_components_with_residual(all, true, {0, 1});
   auto without = comps;
@@ -64,7 +65,8 @@ Eigen::Matrix<double, 6, 6> synthesized_compliance_of_b(const std::vector<Compon
   const Eigen::MatrixXd Kinv = K.ldlt().solve(Eigen::MatrixXd::Identity(K.rows(), K.cols()));
   std::vector<int> rigid;
   for (size_t i = 0; i < prep.coordinates.size(); ++i)
-    if (prep.coordinates[i].component == 1 && prep.coordinates[i].rigid) rigid.push_back(static_cast<int>(i));
+    if (prep.coordinates[i].component == 1 && prep.coordinates[i].rigid)
+      rigid.push_back(static_cast<int>(i));
   const Eigen::MatrixXd T = rigid_body_modes(*comps[1].rigid_body, "B");
   Eigen::MatrixXd Krr(rigid.size(), rigid.size());
   for (size_t i = 0; i < rigid.size(); ++i)
@@ -87,13 +89,15 @@ TEST(ResidualFlexibility, ExactResidualMakesTheStaticCompliancePastTheJointsExac
   const Eigen::Matrix<double, 6, 6> truth = sim::paddle_rigid_body_compliance(kPaddle, {0, 1}, 1);
   const char* names[6] = {"tx", "ty", "tz", "rx", "ry", "rz"};
   for (const auto& [band, tolerance] : {std::pair{60.0, 0.1}, std::pair{200.0, 2.0}}) {
-    const auto x0 = synthesized_compliance_of_b(paddle_components_with_residual(band, false, {0, 1}), joints);
-    const auto x1 = synthesized_compliance_of_b(paddle_components_with_residual(band, true, {0, 1}), joints);
+    const auto x0 =
+        synthesized_compliance_of_b(paddle_components_with_residual(band, false, {0, 1}), joints);
+    const auto x1 =
+        synthesized_compliance_of_b(paddle_components_with_residual(band, true, {0, 1}), joints);
     for (int i = 0; i < 6; ++i) {
       const double e0 = 100 * (x0(i, i) - truth(i, i)) / truth(i, i);
       const double e1 = 100 * (x1(i, i) - truth(i, i)) / truth(i, i);
-      std::printf("  %.0f Hz %s: truth %.4g  truncated %+8.3f %%  + exact residual %+7.3f %%\n", band,
-                  names[i], truth(i, i), e0, e1);
+      std::printf("  %.0f Hz %s: truth %.4g  truncated %+8.3f %%  + exact residual %+7.3f %%\n",
+                  band, names[i], truth(i, i), e0, e1);
       EXPECT_LT(std::abs(e1), tolerance) << band << " Hz " << names[i];
       if (i >= 2 && i <= 4) {
         EXPECT_LT(std::abs(e1), std::abs(e0)) << band << " Hz " << names[i];
@@ -113,7 +117,8 @@ TEST(ResidualFlexibility, FromTheUpperResidualsOfAFit) {
   sim::MeasureOptions m{200, 0, 1};
   m.upper_residual = true;
   const auto comps = sim::paddle_components(kPaddle, {0, 1, 2}, m);
-  const auto e_plain = first_seven_errors(synthesize(paddle_components_with_residual(200, false), joints));
+  const auto e_plain =
+      first_seven_errors(synthesize(paddle_components_with_residual(200, false), joints));
   const SynthesisResult t = synthesize(comps, joints);
   EXPECT_TRUE(t.residual_flexibility_applied);
   EXPECT_THAT(t.components[1].residual_source, HasSubstr("translations"));
@@ -122,11 +127,14 @@ TEST(ResidualFlexibility, FromTheUpperResidualsOfAFit) {
   surf.residual_rotations_from_surface = true;
   const SynthesisResult s = synthesize(comps, joints, surf);
   const auto e_t = first_seven_errors(t), e_s = first_seven_errors(s);
-  const auto e_exact = first_seven_errors(synthesize(paddle_components_with_residual(200, true), joints));
+  const auto e_exact =
+      first_seven_errors(synthesize(paddle_components_with_residual(200, true), joints));
   const auto rows = compare_with_test(t, paddle_truth());
   for (int k = 0; k < 7; ++k)
-    std::printf("  %-12s none %+7.2f %%  UR translations %+7.2f %%  UR surface %+7.2f %%  exact %+7.2f %%\n",
-                rows[k].name.c_str(), e_plain[k], e_t[k], e_s[k], e_exact[k]);
+    std::printf(
+        "  %-12s none %+7.2f %%  UR translations %+7.2f %%  UR surface %+7.2f %%  exact %+7.2f "
+        "%%\n",
+        rows[k].name.c_str(), e_plain[k], e_t[k], e_s[k], e_exact[k]);
   // Translations alone help (the attachments' lateral flexibility) by about half, not as
   // much as the exact residual, whose rotations matter for the hinges' moments. The
   // surface's rotations get close to the exact figures, partly by cancelling errors (its
@@ -154,34 +162,42 @@ TEST(ResidualFlexibility, BadMatricesNameTheComponent) {
     prepare_synthesis(c, joints);
   };
   EXPECT_THAT([&] { with([](auto& r) { r.matrix(2, 9) += 1e-3; }); },
-              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("not symmetric"))));
+              ThrowsMessage<std::invalid_argument>(
+                  AllOf(HasSubstr("component B"), HasSubstr("not symmetric"))));
   EXPECT_THAT([&] { with([](auto& r) { r.matrix(2, 2) = -1e-6; }); },
-              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("semi-definite"))));
-  EXPECT_THAT([&] {
-    with([](auto& r) {
-      // Symmetric with a positive diagonal but indefinite: a cross term too large.
-      const double c = 2 * std::sqrt(r.matrix(2, 2) * r.matrix(8, 8));
-      r.matrix(2, 8) = r.matrix(8, 2) = c;
-    });
-  }, ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("semi-definite"))));
+              ThrowsMessage<std::invalid_argument>(
+                  AllOf(HasSubstr("component B"), HasSubstr("semi-definite"))));
+  EXPECT_THAT(
+      [&] {
+        with([](auto& r) {
+          // Symmetric with a positive diagonal but indefinite: a cross term too large.
+          const double c = 2 * std::sqrt(r.matrix(2, 2) * r.matrix(8, 8));
+          r.matrix(2, 8) = r.matrix(8, 2) = c;
+        });
+      },
+      ThrowsMessage<std::invalid_argument>(
+          AllOf(HasSubstr("component B"), HasSubstr("semi-definite"))));
   EXPECT_THAT([&] { with([](auto& r) { r.matrix.conservativeResize(6, 6); }); },
-              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("6 DOFs per point"))));
+              ThrowsMessage<std::invalid_argument>(
+                  AllOf(HasSubstr("component B"), HasSubstr("6 DOFs per point"))));
   // A residual point that is no joint end: a warning, no residual there.
   {
     auto c = comps;
     c[1].residual_flexibility->points[0].x() += 0.01;
     const PreparedSynthesis p = prepare_synthesis(c, joints);
     bool warned = false;
-    for (const auto& w : p.warnings) warned = warned || w.find("residual flexibility") != std::string::npos;
+    for (const auto& w : p.warnings)
+      warned = warned || w.find("residual flexibility") != std::string::npos;
     EXPECT_TRUE(warned);
   }
   // In a spec: the key, its shape errors and the semi-definiteness name the component.
   const auto dir = scratch("residual");
   const sim::PaddleCase files = sim::write_paddle_case(dir);
   auto parse = [&](const nlohmann::json& residual) {
-    return parse_synthesis_spec(edited_spec(files.spec, [&](auto& j) {
-                                  j["components"][1]["residual_flexibility"] = residual;
-                                }), dir, "spec.json");
+    return parse_synthesis_spec(
+        edited_spec(files.spec,
+                    [&](auto& j) { j["components"][1]["residual_flexibility"] = residual; }),
+        dir, "spec.json");
   };
   const auto& R = *comps[1].residual_flexibility;
   nlohmann::json blocks = nlohmann::json::array(), points = nlohmann::json::array();
@@ -198,19 +214,30 @@ TEST(ResidualFlexibility, BadMatricesNameTheComponent) {
   const SynthesisSpec ok = parse({{"points", points}, {"blocks", blocks}});
   ASSERT_TRUE(ok.components[1].residual_flexibility.has_value());
   EXPECT_EQ(ok.components[1].residual_flexibility->source, "spec");
-  EXPECT_NEAR(ok.components[1].residual_flexibility->matrix(2, 2), R.matrix(2, 2), 1e-12 * R.matrix(2, 2));
+  EXPECT_NEAR(ok.components[1].residual_flexibility->matrix(2, 2), R.matrix(2, 2),
+              1e-12 * R.matrix(2, 2));
   EXPECT_EQ(ok.components[1].residual_flexibility->matrix(2, 8), 0.0);  // blocks: no coupling
-  EXPECT_THAT([&] { parse({{"points", points}}); },
-              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("spec.json"), HasSubstr("component B"),
-                                                         HasSubstr("matrix"))));
+  EXPECT_THAT(
+      [&] {
+        parse({{"points", points}});
+      },
+      ThrowsMessage<std::invalid_argument>(
+          AllOf(HasSubstr("spec.json"), HasSubstr("component B"), HasSubstr("matrix"))));
   nlohmann::json bad = blocks;
   bad[0][2][2] = -1.0;
-  EXPECT_THAT([&] { parse({{"points", points}, {"blocks", bad}}); },
-              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("semi-definite"))));
+  EXPECT_THAT(
+      [&] {
+        parse({{"points", points}, {"blocks", bad}});
+      },
+      ThrowsMessage<std::invalid_argument>(
+          AllOf(HasSubstr("component B"), HasSubstr("semi-definite"))));
   bad = blocks;
   bad[1].erase(5);
-  EXPECT_THAT([&] { parse({{"points", points}, {"blocks", bad}}); },
-              ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("block 2"))));
+  EXPECT_THAT(
+      [&] {
+        parse({{"points", points}, {"blocks", bad}});
+      },
+      ThrowsMessage<std::invalid_argument>(AllOf(HasSubstr("component B"), HasSubstr("block 2"))));
 }
 
 TEST(ResidualFlexibility, DemoCaseSpecCarriesItAndMatchesTheInMemorySynthesis) {
@@ -224,8 +251,8 @@ TEST(ResidualFlexibility, DemoCaseSpecCarriesItAndMatchesTheInMemorySynthesis) {
   ASSERT_TRUE(spec.components[1].residual_flexibility.has_value());
   EXPECT_EQ(spec.components[1].residual_flexibility->points.size(), 4u);
   const SynthesisResult files = synthesize(spec.components, spec.joints);
-  const SynthesisResult memory =
-      synthesize(paddle_components_with_residual(200, true), sim::paddle_hinges(kPaddle, {0, 1, 2}));
+  const SynthesisResult memory = synthesize(paddle_components_with_residual(200, true),
+                                            sim::paddle_hinges(kPaddle, {0, 1, 2}));
   ASSERT_EQ(files.modes.size(), memory.modes.size());
   for (size_t k = 0; k < 10; ++k)
     // UFF 55 stores shapes, frequencies and modal masses to 6 digits (E13.5); the surface

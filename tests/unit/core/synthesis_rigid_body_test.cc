@@ -19,7 +19,8 @@ TEST(RigidBodyModes, MassOrthonormalAgainstAPointMassBody) {
   body.center_m /= body.mass_kg;
   for (int i = 0; i < 40; ++i) {
     const Eigen::Vector3d r = p[i] - body.center_m;
-    body.inertia_kg_m2 += m[i] * (r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose());
+    body.inertia_kg_m2 +=
+        m[i] * (r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose());
   }
   const Eigen::MatrixXd T = rigid_body_modes(body, "cloud");
   ASSERT_EQ(T.cols(), 6);

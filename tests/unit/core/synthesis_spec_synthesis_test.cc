@@ -3,8 +3,6 @@
 // exact modes the complete-structure test holds): the comparison pairs every test mode,
 // the report's pieces agree with each other, progress runs to its end, and a bad spec is
 // refused naming it.
-#include "core/synthesis/spec_synthesis.h"
-
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -14,6 +12,7 @@
 
 #include "core/io/text_file.h"
 #include "core/sim/paddle.h"
+#include "core/synthesis/spec_synthesis.h"
 
 namespace modalab::core::synthesis {
 namespace {
@@ -21,13 +20,15 @@ namespace {
 class SpecSynthesis : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = std::filesystem::path(::testing::TempDir()) / ("modalab-spec-synthesis-" + std::to_string(getpid()));
+    dir_ = std::filesystem::path(::testing::TempDir()) /
+           ("modalab-spec-synthesis-" + std::to_string(getpid()));
     paddle_ = sim::write_paddle_case(dir_);
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
   SpecSynthesisReport run(const std::filesystem::path& spec, SpecSynthesisOptions o = {},
                           const SynthesisProgress& progress = {}) {
-    return synthesize_spec_text(io::read_text_file(spec, "the spec"), spec.parent_path(), spec.string(), o, progress);
+    return synthesize_spec_text(io::read_text_file(spec, "the spec"), spec.parent_path(),
+                                spec.string(), o, progress);
   }
   std::filesystem::path dir_;
   sim::PaddleCase paddle_;
@@ -37,7 +38,8 @@ TEST_F(SpecSynthesis, ThePaddleMatchesItsCompleteStructureTest) {
   std::vector<float> fractions;
   SpecSynthesisOptions o;
   o.fbs = true;
-  const SpecSynthesisReport r = run(paddle_.spec, o, [&](float f, const std::string&) { fractions.push_back(f); });
+  const SpecSynthesisReport r =
+      run(paddle_.spec, o, [&](float f, const std::string&) { fractions.push_back(f); });
   // Progress: ascending, from reading the spec (0) to done (1).
   ASSERT_GE(fractions.size(), 3u);
   EXPECT_EQ(fractions.front(), 0.0f);
@@ -61,7 +63,8 @@ TEST_F(SpecSynthesis, ThePaddleMatchesItsCompleteStructureTest) {
   // synthesized frequency (the two methods couple the same model).
   ASSERT_TRUE(r.fbs);
   const auto j = spec_synthesis_json(r);
-  for (size_t i = 0; i < 7; ++i) EXPECT_TRUE(j["comparison"][i]["fbs_hz"].is_number()) << j["comparison"][i].dump();
+  for (size_t i = 0; i < 7; ++i)
+    EXPECT_TRUE(j["comparison"][i]["fbs_hz"].is_number()) << j["comparison"][i].dump();
   EXPECT_EQ(j["fbs"]["lines"].get<size_t>(), r.fbs->options.frequencies_hz.size());
   EXPECT_EQ(j["geometry"].size(), r.geometry.size());
 }

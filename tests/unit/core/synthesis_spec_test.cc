@@ -41,9 +41,9 @@ TEST(SynthesisSpec, BadSpecsNameTheComponentJointOrMode) {
                   ::testing::AllOf(HasSubstr("component B"), HasSubstr("rigid_body"))));
   // A joint point far outside its component's nodes.
   EXPECT_THAT(
-      [&] {
-        parse_and_prepare([](auto& j) { j["joints"][2]["b"]["point"] = {9.0, 0.3, 0.0}; });
-      },
+      [&] { parse_and_prepare([](auto& j) {
+              j["joints"][2]["b"]["point"] = {9.0, 0.3, 0.0};
+            }); },
       ThrowsMessage<std::invalid_argument>(
           ::testing::AllOf(HasSubstr("joint J3"), HasSubstr("component C"), HasSubstr("outside"))));
   // A joint naming an unknown component.
@@ -51,15 +51,17 @@ TEST(SynthesisSpec, BadSpecsNameTheComponentJointOrMode) {
               ThrowsMessage<std::invalid_argument>(HasSubstr("joint J1")));
   // Beam and springs both given.
   EXPECT_THAT(
-      [&] {
-        parse_and_prepare([](auto& j) { j["joints"][1]["springs"] = {{"kx", 1.0}}; });
-      },
+      [&] { parse_and_prepare([](auto& j) {
+              j["joints"][1]["springs"] = {{"kx", 1.0}};
+            }); },
       ThrowsMessage<std::invalid_argument>(HasSubstr("joint J2")));
   // A bad boundary keyword, a bad polynomial order.
-  EXPECT_THAT([&] { parse_and_prepare([](auto& j) { j["components"][0]["boundary"] = "clamped"; }); },
-              ThrowsMessage<std::invalid_argument>(HasSubstr("component A")));
-  EXPECT_THAT([&] { parse_and_prepare([](auto& j) { j["components"][2]["polynomial_order"] = 0; }); },
-              ThrowsMessage<std::invalid_argument>(HasSubstr("component C")));
+  EXPECT_THAT(
+      [&] { parse_and_prepare([](auto& j) { j["components"][0]["boundary"] = "clamped"; }); },
+      ThrowsMessage<std::invalid_argument>(HasSubstr("component A")));
+  EXPECT_THAT(
+      [&] { parse_and_prepare([](auto& j) { j["components"][2]["polynomial_order"] = 0; }); },
+      ThrowsMessage<std::invalid_argument>(HasSubstr("component C")));
 
   // Modes without modal mass: a modes file written with modal mass 0.
   {
@@ -69,8 +71,8 @@ TEST(SynthesisSpec, BadSpecsNameTheComponentJointOrMode) {
                   modal::uff_from_modal_model(m, sim::paddle_measurement_nodes(kPaddle, 2)));
     EXPECT_THAT(
         [&] { parse_and_prepare([](auto& j) { j["components"][2]["modes"] = "C_nomass.uff"; }); },
-        ThrowsMessage<std::invalid_argument>(
-            ::testing::AllOf(HasSubstr("component C"), HasSubstr("mode 2"), HasSubstr("modal mass"))));
+        ThrowsMessage<std::invalid_argument>(::testing::AllOf(
+            HasSubstr("component C"), HasSubstr("mode 2"), HasSubstr("modal mass"))));
   }
   // Too few measuring points: a component measured at two nodes only.
   {
@@ -94,18 +96,25 @@ TEST(SynthesisSpec, BadSpecsNameTheComponentJointOrMode) {
               ThrowsMessage<std::invalid_argument>(HasSubstr("\"boundary\" must be")));
   // A number beyond double's range is not JSON a double can hold (a fuzz finding: it
   // escaped as nlohmann's out_of_range).
-  EXPECT_THAT([&] { parse_synthesis_spec("{\"components\": [{\"x\": 0.7e999999999}]}", dir, "spec.json"); },
-              ThrowsMessage<std::invalid_argument>(HasSubstr("spec.json: not JSON")));
+  EXPECT_THAT(
+      [&] { parse_synthesis_spec("{\"components\": [{\"x\": 0.7e999999999}]}", dir, "spec.json"); },
+      ThrowsMessage<std::invalid_argument>(HasSubstr("spec.json: not JSON")));
   // "identify": an unknown joint, an unknown quantity, no test to identify from.
   auto with_identify = [](const nlohmann::json& entry) {
     return [entry](nlohmann::json& j) { j["identify"] = nlohmann::json::array({entry}); };
   };
-  EXPECT_THAT([&] { parse_and_prepare(with_identify({{"joints", {"J1", "J9"}}, {"quantity", "EIy"}})); },
-              ThrowsMessage<std::invalid_argument>(
-                  ::testing::AllOf(HasSubstr("identify[0]"), HasSubstr("J9"))));
-  EXPECT_THAT([&] { parse_and_prepare(with_identify({{"joints", {"J1"}}, {"quantity", "stiffness"}})); },
-              ThrowsMessage<std::invalid_argument>(
-                  ::testing::AllOf(HasSubstr("identify[0]"), HasSubstr("stiffness"))));
+  EXPECT_THAT(
+      [&] {
+        parse_and_prepare(with_identify({{"joints", {"J1", "J9"}}, {"quantity", "EIy"}}));
+      },
+      ThrowsMessage<std::invalid_argument>(
+          ::testing::AllOf(HasSubstr("identify[0]"), HasSubstr("J9"))));
+  EXPECT_THAT(
+      [&] {
+        parse_and_prepare(with_identify({{"joints", {"J1"}}, {"quantity", "stiffness"}}));
+      },
+      ThrowsMessage<std::invalid_argument>(
+          ::testing::AllOf(HasSubstr("identify[0]"), HasSubstr("stiffness"))));
   EXPECT_THAT(
       [&] {
         parse_and_prepare([&](nlohmann::json& j) {

@@ -16,7 +16,7 @@ TEST(SurfaceFit, ExactForAQuarticWithExactDerivatives) {
   EXPECT_EQ(fit.terms.size(), 15u);
   EXPECT_LT(fit.condition_number, 1e3);
   for (const Eigen::Vector2d& p : {Eigen::Vector2d(3.2, 0.1), Eigen::Vector2d(4.2, 0.5),
-                                  Eigen::Vector2d(3.0, -0.5), Eigen::Vector2d(3.77, 0.31)}) {
+                                   Eigen::Vector2d(3.0, -0.5), Eigen::Vector2d(3.77, 0.31)}) {
     const Eigen::Vector3d e = fit.evaluation_operator(p) * w;
     EXPECT_NEAR(e(0), q(p.x() - 3.0, p.y()), 1e-10);
     EXPECT_NEAR(e(1), q.dx(p.x() - 3.0, p.y()), 1e-9);
@@ -41,7 +41,9 @@ TEST(SurfaceFit, LayoutLimitsEachDirectionAndTheReasonSaysSo) {
   EXPECT_EQ(tall.degree_y, 4);
   // A quartic in x times a linear in y is carried exactly by 4 rows: value and slopes.
   const auto pts = grid(6, 4, 1.2, 1.0);
-  auto w_of = [](double x, double y) { return std::pow(x, 4) - 0.3 * std::pow(x, 3) * y + 0.2 * y * y * y; };
+  auto w_of = [](double x, double y) {
+    return std::pow(x, 4) - 0.3 * std::pow(x, 3) * y + 0.2 * y * y * y;
+  };
   Eigen::VectorXd w(Eigen::Index(pts.size()));
   for (size_t i = 0; i < pts.size(); ++i) w(Eigen::Index(i)) = w_of(pts[i].x(), pts[i].y());
   const SurfaceFit six_by_four = fit_surface(pts);
@@ -60,7 +62,8 @@ TEST(SurfaceFit, LayoutLimitsEachDirectionAndTheReasonSaysSo) {
   // A noise-free cubic on the 7 × 4 grid: still exact.
   Eigen::VectorXd c(28);
   const auto pts74 = grid(7, 4, 1.2, 1.0);
-  for (int i = 0; i < 28; ++i) c(i) = std::pow(pts74[i].x(), 3) - pts74[i].x() * pts74[i].y() * pts74[i].y();
+  for (int i = 0; i < 28; ++i)
+    c(i) = std::pow(pts74[i].x(), 3) - pts74[i].x() * pts74[i].y() * pts74[i].y();
   const Eigen::Vector3d e = fit.evaluation_operator({0.5, 0.5}) * c;
   EXPECT_NEAR(e(1), 3 * 0.25 - 0.25, 1e-10);
   EXPECT_NEAR(e(2), -2 * 0.25, 1e-10);
@@ -68,8 +71,11 @@ TEST(SurfaceFit, LayoutLimitsEachDirectionAndTheReasonSaysSo) {
 
 TEST(SurfaceFit, TooFewOrCollinearPointsThrow) {
   EXPECT_THROW(fit_surface({{0, 0}, {1, 0}}), std::invalid_argument);
-  EXPECT_THAT([] { fit_surface({{0, 0}, {1, 1}, {2, 2}, {3, 3}}); },
-              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("too few measuring points")));
+  EXPECT_THAT(
+      [] {
+        fit_surface({{0, 0}, {1, 1}, {2, 2}, {3, 3}});
+      },
+      ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("too few measuring points")));
   SurfaceFitOptions bad;
   bad.max_order = 9;
   EXPECT_THROW(bad.validate(), std::invalid_argument);
@@ -83,7 +89,7 @@ TEST(MeasurementPlane, PlaneNormalToTheMeasuredAxisByPrincipalAxes) {
   EXPECT_NEAR(pl.tilt_deg, 0, 1e-9);
   EXPECT_NEAR(pl.flatness_rms_m, 0, 1e-12);
   EXPECT_NEAR(std::abs(pl.e1.dot(Eigen::Vector3d::UnitY())), 1, 1e-12);  // the long side
-  EXPECT_NEAR(pl.e1.cross(pl.e2).dot(pl.normal), 1, 1e-12);             // right-handed
+  EXPECT_NEAR(pl.e1.cross(pl.e2).dot(pl.normal), 1, 1e-12);              // right-handed
   EXPECT_NEAR(pl.origin.y(), 0.4, 1e-12);
   // Tilted nodes measured along Z: reported, not rejected.
   std::vector<Eigen::Vector3d> tilted;

@@ -1,5 +1,6 @@
-// core/synthesis/synthesis: component mode synthesis of the reference paddle against its ground truth (journal note 1).
-// Each routine: a known answer, the invariant that defines it, and bad input.
+// core/synthesis/synthesis: component mode synthesis of the reference paddle against its ground
+// truth (journal note 1). Each routine: a known answer, the invariant that defines it, and bad
+// input.
 #include "synthesis_test_util.h"
 
 TEST(PaddleSynthesis, FirstSevenModesWithinTwoPercentOfTheGroundTruth) {
@@ -39,7 +40,8 @@ TEST(PaddleSynthesis, RotatedStructureMeasuredAlongXGivesTheSameFrequencies) {
   // The whole paddle turned 90° about Y: the panels stand in planes x = const and the
   // lateral test measures along X. The synthesis must not care (plane detection, local
   // axes, rotations of the surface, rigid modes of a rotated inertia, beam frames).
-  const Eigen::Matrix3d R = Eigen::AngleAxisd(std::numbers::pi / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(std::numbers::pi / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
   auto comps = sim::paddle_components(kPaddle, {0, 1, 2}, {1000, 0, 1});
   auto joints = sim::paddle_hinges(kPaddle, {0, 1, 2});
   const SynthesisResult flat = synthesize(comps, joints);
@@ -100,9 +102,11 @@ TEST(PaddleSynthesis, CoarseSixByFourGridKeepsWhatEachDirectionSupports) {
       double worst = 0;
       for (size_t k = 0; k < 7 && k < rows.size(); ++k) {
         if (print)
-          std::printf("  seed %u %-12s synthesis %8.3f Hz  truth %8.3f Hz  %+6.2f %%  MAC %.4f\n", seed,
-                      rows[k].name.c_str(), rows[k].synthesis_hz, rows[k].test_hz, rows[k].error_percent, rows[k].mac);
-        EXPECT_GE(rows[k].synthesis_mode, 0) << "seed " << seed << " test mode " << k + 1 << " unpaired";
+          std::printf("  seed %u %-12s synthesis %8.3f Hz  truth %8.3f Hz  %+6.2f %%  MAC %.4f\n",
+                      seed, rows[k].name.c_str(), rows[k].synthesis_hz, rows[k].test_hz,
+                      rows[k].error_percent, rows[k].mac);
+        EXPECT_GE(rows[k].synthesis_mode, 0)
+            << "seed " << seed << " test mode " << k + 1 << " unpaired";
         EXPECT_GT(rows[k].mac, 0.9) << "seed " << seed << " " << rows[k].name;
         worst = std::max(worst, std::abs(rows[k].error_percent));
       }

@@ -3,16 +3,18 @@
 // with residual flexibility. Header-only, in each test's own anonymous namespace.
 #pragma once
 
-#include <numbers>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <numbers>
 #include <random>
+
 #include "core/io/uff.h"
 #include "core/modal/uff_modes.h"
 #include "core/sim/paddle.h"
@@ -29,9 +31,8 @@ namespace {
 
 inline std::filesystem::path scratch(const std::string& name) {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  auto p = std::filesystem::temp_directory_path() /
-           ("modalab_synth_" + std::string(info->name()) + "_" + name + "_" +
-            std::to_string(::getpid()));
+  auto p = std::filesystem::temp_directory_path() / ("modalab_synth_" + std::string(info->name()) +
+                                                     "_" + name + "_" + std::to_string(::getpid()));
   std::filesystem::remove_all(p);
   std::filesystem::create_directories(p);
   return p;
@@ -52,7 +53,7 @@ struct Quartic {
 };
 
 inline std::vector<Eigen::Vector2d> grid(int nx, int ny, double lx, double ly, double x0 = 0,
-                                  double y0 = 0) {
+                                         double y0 = 0) {
   std::vector<Eigen::Vector2d> p;
   for (int j = 0; j < ny; ++j)
     for (int i = 0; i < nx; ++i) p.emplace_back(x0 + lx * i / (nx - 1), y0 + ly * j / (ny - 1));
@@ -71,7 +72,8 @@ inline const modal::ModalModel& paddle_truth() {
 // The paddle's components measured to `band_hz`, each with its exact (FE) residual
 // flexibility at its hinge points when `with_residual`.
 inline std::vector<Component> paddle_components_with_residual(double band_hz, bool with_residual,
-                                                       const std::vector<int>& panels = {0, 1, 2}) {
+                                                              const std::vector<int>& panels = {
+                                                                  0, 1, 2}) {
   auto comps = sim::paddle_components(kPaddle, panels, {band_hz, 0, 1});
   if (with_residual)
     for (size_t c = 0; c < comps.size(); ++c)
@@ -100,7 +102,7 @@ inline double max_abs(const std::vector<double>& v) {
 
 // A spec text from the demo case with one edit applied to its JSON.
 inline std::string edited_spec(const std::filesystem::path& spec_file,
-                        const std::function<void(nlohmann::json&)>& edit) {
+                               const std::function<void(nlohmann::json&)>& edit) {
   std::ifstream f(spec_file);
   nlohmann::json j = nlohmann::json::parse(f);
   edit(j);

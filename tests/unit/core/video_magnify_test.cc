@@ -1,13 +1,12 @@
 // Mode-shape magnification: the frame it makes shows the prescribed displacement at the
 // points (measured by tracking it against the reference), moves with the phase, leaves
 // the far background, and refuses bad input.
-#include "core/video/magnify.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <numbers>
 
+#include "core/video/magnify.h"
 #include "tests/unit/core/video_test_util.h"
 
 namespace modalab::core::video {
@@ -39,14 +38,17 @@ TEST(ModeMagnifier, TheWarpedFrameShowsTheShapeAtThePoints) {
       ASSERT_FALSE(r[k].lost) << k;
       // The field is smooth but not exactly the point's value across its 21 px subset
       // (interpolated between points 30 px apart): a few hundredths of a pixel.
-      EXPECT_NEAR(r[k].dx, (shape[k][0] * std::polar(1.0, phase)).real(), 0.05) << "point " << k << " phase " << phase;
-      EXPECT_NEAR(r[k].dy, (shape[k][1] * std::polar(1.0, phase)).real(), 0.05) << "point " << k << " phase " << phase;
+      EXPECT_NEAR(r[k].dx, (shape[k][0] * std::polar(1.0, phase)).real(), 0.05)
+          << "point " << k << " phase " << phase;
+      EXPECT_NEAR(r[k].dy, (shape[k][1] * std::polar(1.0, phase)).real(), 0.05)
+          << "point " << k << " phase " << phase;
     }
   }
   // A quarter period: no displacement at all, the reference itself (to interpolation).
   const io::Frame rest = magnifier.frame(std::numbers::pi / 2);
   double worst = 0;
-  for (std::size_t i = 0; i < rest.pixels.size(); ++i) worst = std::max(worst, double(std::abs(rest.pixels[i] - ref.pixels[i])));
+  for (std::size_t i = 0; i < rest.pixels.size(); ++i)
+    worst = std::max(worst, double(std::abs(rest.pixels[i] - ref.pixels[i])));
   EXPECT_LT(worst, 1.0);  // counts, of a pattern spanning ~1500
   // Far from every point (the top-left corner, ~75 px away) the background stays.
   const io::Frame moved = magnifier.frame(0);
@@ -55,11 +57,15 @@ TEST(ModeMagnifier, TheWarpedFrameShowsTheShapeAtThePoints) {
 
 TEST(ModeMagnifier, BadInputIsRefused) {
   io::Frame empty;
-  EXPECT_NE(error_of([&] { ModeMagnifier(empty, {{1, 1}}, {{0.0, 0.0}}); }).find("reference frame is empty"),
+  EXPECT_NE(error_of([&] {
+              ModeMagnifier(empty, {{1, 1}}, {{0.0, 0.0}});
+            }).find("reference frame is empty"),
             std::string::npos);
   std::mt19937 rng(2);
   const io::Frame ref = t::render(t::speckle_image(40, 40, 0.05, 3), {}, 0, 0, rng);
-  EXPECT_NE(error_of([&] { ModeMagnifier(ref, {{10, 10}, {20, 20}}, {{0.0, 0.0}}); }).find("2 points and 1 shape values"),
+  EXPECT_NE(error_of([&] {
+              ModeMagnifier(ref, {{10, 10}, {20, 20}}, {{0.0, 0.0}});
+            }).find("2 points and 1 shape values"),
             std::string::npos);
 }
 

@@ -1,13 +1,12 @@
 // Point tracking on rendered speckle recordings with known motion (video_test_util.h):
 // the displacement the camera saw is the one the renderer applied, sub-pixel exact.
-#include "core/video/tracking.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
 #include "core/modal/fit.h"
+#include "core/video/tracking.h"
 #include "tests/unit/core/video_test_util.h"
 
 namespace modalab::core::video {
@@ -21,10 +20,13 @@ constexpr int kWidth = 160, kHeight = 80;
 constexpr double kNoise = 8;
 constexpr int kBits = 12;
 
-constexpr TrackingMethod kMethods[] = {TrackingMethod::kLucasKanade, TrackingMethod::kSimplifiedOpticalFlow,
+constexpr TrackingMethod kMethods[] = {TrackingMethod::kLucasKanade,
+                                       TrackingMethod::kSimplifiedOpticalFlow,
                                        TrackingMethod::kTemplateMatching};
 
-std::vector<ImagePoint> test_points() { return grid_points({20, 20, 140, 60}, 20, kWidth, kHeight, 21); }
+std::vector<ImagePoint> test_points() {
+  return grid_points({20, 20, 140, 60}, 20, kWidth, kHeight, 21);
+}
 
 TEST(PointTracking, TheReferenceFrameItselfGivesZeroAndQualityOne) {
   std::mt19937 rng(1);
@@ -78,7 +80,8 @@ struct Errors {
 };
 
 // Tracks frames of rigid sub-pixel shifts drawn in [-limit, limit]² in sequence.
-Errors track_shifts(TrackingMethod method, double limit, int frames, unsigned seed, int search_px = 8) {
+Errors track_shifts(TrackingMethod method, double limit, int frames, unsigned seed,
+                    int search_px = 8) {
   std::mt19937 rng(seed);
   const auto image = t::speckle_image(kWidth, kHeight, 0.05, seed + 100);
   const io::Frame ref = t::render(image, {}, kNoise, kBits, rng);
@@ -135,7 +138,8 @@ TEST(PointTracking, SimplifiedOpticalFlowForSmallMotions) {
 // ("pixel locking"): a few hundredths of a pixel for speckles a few pixels wide. Measured
 // on these recordings: 0.019 px RMS, 0.11 px at worst.
 TEST(PointTracking, TemplateMatchingForLargeMotions) {
-  const Errors e = track_shifts(TrackingMethod::kTemplateMatching, 6.0, 40, 5, 14);  // frames jump up to 12 px
+  const Errors e =
+      track_shifts(TrackingMethod::kTemplateMatching, 6.0, 40, 5, 14);  // frames jump up to 12 px
   EXPECT_EQ(e.lost, 0);
   EXPECT_LE(e.rms, 0.03);
   EXPECT_LE(e.max, 0.15);
@@ -154,15 +158,18 @@ TEST(PointTracking, OccludedOrDepartedPointsAreLostNotWrong) {
     // A dark patch (something passing in front of the camera) over the first point.
     io::Frame f = t::render(image, t::rigid(0.05, 0.05), kNoise, kBits, rng);
     for (int y = 25; y < 56; ++y)
-      for (int x = 15; x < 46; ++x) f.pixels[y * kWidth + x] = 40.0f + static_cast<float>((x * 7 + y * 3) % 5);
+      for (int x = 15; x < 46; ++x)
+        f.pixels[y * kWidth + x] = 40.0f + static_cast<float>((x * 7 + y * 3) % 5);
     std::vector<PointResult> r;
     tracker.track(f, r);
     EXPECT_TRUE(r[0].lost) << to_string(m);
     EXPECT_TRUE(std::isnan(r[0].dx) && std::isnan(r[0].dy)) << to_string(m);
-    EXPECT_NE(r[0].why, LostReason::kNone) << to_string(m);  // LK: no convergence; NCC: no peak inside
+    EXPECT_NE(r[0].why, LostReason::kNone)
+        << to_string(m);  // LK: no convergence; NCC: no peak inside
     for (int i : {1, 2}) {
       EXPECT_FALSE(r[i].lost) << to_string(m);
-      EXPECT_NEAR(r[i].dx, 0.05, m == TrackingMethod::kTemplateMatching ? 0.15 : 0.02) << to_string(m);
+      EXPECT_NEAR(r[i].dx, 0.05, m == TrackingMethod::kTemplateMatching ? 0.15 : 0.02)
+          << to_string(m);
     }
     // The patch gone, the point is found again.
     tracker.track(t::render(image, t::rigid(0.05, 0.05), kNoise, kBits, rng), r);
@@ -187,33 +194,50 @@ TEST(PointTracking, BadInputIsRefusedWithTheReason) {
   const auto image = t::speckle_image(kWidth, kHeight, 0.05, 17);
   const io::Frame ref = t::render(image, {}, kNoise, kBits, rng);
   TrackingOptions o;
-  EXPECT_NE(error_of([&] { PointTracker(ref, {{5, 40}}, o); }).find("point 1 (5, 40): its 21 px subset"),
+  EXPECT_NE(error_of([&] {
+              PointTracker(ref, {{5, 40}}, o);
+            }).find("point 1 (5, 40): its 21 px subset"),
             std::string::npos);
   io::Frame flat = ref;
   std::fill(flat.pixels.begin(), flat.pixels.end(), 100.0f);
-  EXPECT_NE(error_of([&] { PointTracker(flat, {{80, 40}}, o); }).find("no texture in both directions"),
+  EXPECT_NE(error_of([&] {
+              PointTracker(flat, {{80, 40}}, o);
+            }).find("no texture in both directions"),
             std::string::npos);
   // A horizontal stripe pattern: texture in y only.
   io::Frame stripes = ref;
   for (int y = 0; y < kHeight; ++y)
-    for (int x = 0; x < kWidth; ++x) stripes.pixels[y * kWidth + x] = 100.0f + 50.0f * std::sin(y * 0.9);
-  EXPECT_NE(error_of([&] { PointTracker(stripes, {{80, 40}}, o); }).find("no texture in both directions"),
+    for (int x = 0; x < kWidth; ++x)
+      stripes.pixels[y * kWidth + x] = 100.0f + 50.0f * std::sin(y * 0.9);
+  EXPECT_NE(error_of([&] {
+              PointTracker(stripes, {{80, 40}}, o);
+            }).find("no texture in both directions"),
             std::string::npos);
   o.subset_px = 20;
-  EXPECT_NE(error_of([&] { PointTracker(ref, {{80, 40}}, o); }).find("subset 20 px: must be odd"), std::string::npos);
+  EXPECT_NE(error_of([&] {
+              PointTracker(ref, {{80, 40}}, o);
+            }).find("subset 20 px: must be odd"),
+            std::string::npos);
   o = {};
   o.min_quality = 1.5;
   EXPECT_NE(error_of([&] { o.validate(); }).find("min_quality 1.5"), std::string::npos);
-  EXPECT_NE(error_of([] { tracking_method_from_string("dic"); }).find("'dic': one of lk, sof, ncc"), std::string::npos);
+  EXPECT_NE(error_of([] { tracking_method_from_string("dic"); }).find("'dic': one of lk, sof, ncc"),
+            std::string::npos);
   PointTracker tracker(ref, {{80, 40}}, TrackingOptions{});
   io::Frame small = ref;
   small.width = 80;
   small.pixels.resize(80 * kHeight);
   std::vector<PointResult> r;
-  EXPECT_NE(error_of([&] { tracker.track(small, r); }).find("differs from the reference's 160 x 80"),
+  EXPECT_NE(
+      error_of([&] { tracker.track(small, r); }).find("differs from the reference's 160 x 80"),
+      std::string::npos);
+  EXPECT_NE(error_of([] {
+              grid_points({10, 10, 5, 20}, 5, 100, 100, 21);
+            }).find("needs X0 <= X1"),
             std::string::npos);
-  EXPECT_NE(error_of([] { grid_points({10, 10, 5, 20}, 5, 100, 100, 21); }).find("needs X0 <= X1"), std::string::npos);
-  EXPECT_NE(error_of([] { grid_points({0, 0, 5, 5}, 5, 100, 100, 21); }).find("no point's 21 px subset fits"),
+  EXPECT_NE(error_of([] {
+              grid_points({0, 0, 5, 5}, 5, 100, 100, 21);
+            }).find("no point's 21 px subset fits"),
             std::string::npos);
 }
 
@@ -223,7 +247,8 @@ TEST(PointTracking, GoodFeaturesAreTrackableCorners) {
   const io::Frame ref = t::render(image, {}, kNoise, kBits, rng);
   const auto points = good_features(ref, {0, 0, kWidth - 1.0, kHeight - 1.0}, 12, 21);
   ASSERT_EQ(points.size(), 12u);
-  PointTracker tracker(ref, points, TrackingOptions{});  // every one has a subset that fits and texture
+  PointTracker tracker(ref, points,
+                       TrackingOptions{});  // every one has a subset that fits and texture
   std::vector<PointResult> r;
   tracker.track(t::render(image, t::rigid(0.3, -0.2), kNoise, kBits, rng), r);
   for (const auto& p : r) {
@@ -242,7 +267,8 @@ TEST(PointTracking, CantileverModesFromTheTrackedRecording) {
   const double x_clamp = 15, length = 300;
   auto shape = [&](double x, double beta_l) {
     const double xi = std::clamp((x - x_clamp) / length, 0.0, 1.0), b = beta_l * xi;
-    const double sigma = (std::cosh(beta_l) + std::cos(beta_l)) / (std::sinh(beta_l) + std::sin(beta_l));
+    const double sigma =
+        (std::cosh(beta_l) + std::cos(beta_l)) / (std::sinh(beta_l) + std::sin(beta_l));
     return 0.5 * ((std::cosh(b) - std::cos(b)) - sigma * (std::sinh(b) - std::sin(b)));
   };
   const auto image = t::speckle_image(width, height, 0.05, 19, 5, height - 5);
@@ -270,8 +296,10 @@ TEST(PointTracking, CantileverModesFromTheTrackedRecording) {
   for (int k = 1; k <= frames; ++k) {
     const double time = k / fs;
     const double w1 = 2 * std::numbers::pi * f1, w2 = 2 * std::numbers::pi * f2;
-    const double q1 = 0.8 * std::exp(-zeta * w1 * time) * std::cos(w1 * std::sqrt(1 - zeta * zeta) * time);
-    const double q2 = 0.25 * std::exp(-zeta * w2 * time) * std::cos(w2 * std::sqrt(1 - zeta * zeta) * time);
+    const double q1 =
+        0.8 * std::exp(-zeta * w1 * time) * std::cos(w1 * std::sqrt(1 - zeta * zeta) * time);
+    const double q2 =
+        0.25 * std::exp(-zeta * w2 * time) * std::cos(w2 * std::sqrt(1 - zeta * zeta) * time);
     auto field = [&](double x, double, double& dx, double& dy) {
       dx = 0;
       dy = q1 * shape(x, 1.8751) + q2 * shape(x, 4.6941);
@@ -288,13 +316,14 @@ TEST(PointTracking, CantileverModesFromTheTrackedRecording) {
   const modal::FitResult fit = modal::fit_modes(history, options);
   auto nearest = [&](double f) {
     double best = 1e9;
-    for (const auto& mode : fit.model.modes) best = std::min(best, std::abs(mode.frequency_hz - f) / f);
+    for (const auto& mode : fit.model.modes)
+      best = std::min(best, std::abs(mode.frequency_hz - f) / f);
     return best;
   };
   EXPECT_LE(nearest(f1), 0.005);
   EXPECT_LE(nearest(f2), 0.005);
-  std::printf("cantilever: f1 error %.4f %%, f2 error %.4f %%, %zu modes\n", 100 * nearest(f1), 100 * nearest(f2),
-              fit.model.modes.size());
+  std::printf("cantilever: f1 error %.4f %%, f2 error %.4f %%, %zu modes\n", 100 * nearest(f1),
+              100 * nearest(f2), fit.model.modes.size());
 }
 
 }  // namespace

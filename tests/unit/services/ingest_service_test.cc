@@ -4,6 +4,8 @@
 // is how a slow fsync or a 24 MiB batch looks from the take thread. Every ack received is
 // checked against the store at that moment: an ack never claims a block that is not
 // committed.
+#include "services/ingestd/ingest_service.h"
+
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 #include <unistd.h>
@@ -15,7 +17,6 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "services/ingestd/ingest_service.h"
 #include "storage/fault_vfs.h"
 #include "storage/sqlite_store.h"
 #include "tests/support/ingest_peer.h"
@@ -56,7 +57,8 @@ class IngestPipeline : public ::testing::Test {
     std::filesystem::remove_all(dir_);
     std::filesystem::create_directories(dir_);
     // Integration tests use domains 60..159; these use 160..219, each its own partition.
-    dds_ = {160 + int(unsigned(getpid()) % 60), "ut-" + std::to_string(getpid()) + "-" + info->name(), ""};
+    dds_ = {160 + int(unsigned(getpid()) % 60),
+            "ut-" + std::to_string(getpid()) + "-" + info->name(), ""};
     peer_ = std::make_unique<IngestPeer>(dds_);
   }
   void TearDown() override {
@@ -94,20 +96,20 @@ class IngestPipeline : public ::testing::Test {
   }
   // The first ack of `run` satisfying `pred` within `timeout`, or nullopt. Every ack
   // received on the way is checked against the committed store.
-  std::optional<msg::IngestAck> ack(const std::string& run,
-                                    const IngestPeer::AckPredicate& pred,
+  std::optional<msg::IngestAck> ack(const std::string& run, const IngestPeer::AckPredicate& pred,
                                     std::chrono::milliseconds timeout = 20s) {
     return peer_->wait_ack(run, pred, timeout, [&](const msg::IngestAck& a) {
       ++acks_seen_;
       if (check_store_ && a.stored_through() >= 0) {
         const int64_t stored = check_store_->stored_through(run, "test");
-        EXPECT_LE(a.stored_through(), stored)
-            << "an ack claims block " << a.stored_through() << " but the store holds through "
-            << stored;
+        EXPECT_LE(a.stored_through(), stored) << "an ack claims block " << a.stored_through()
+                                              << " but the store holds through " << stored;
       }
     });
   }
-  int64_t stored_through(const std::string& run) { return check_store_->stored_through(run, "test"); }
+  int64_t stored_through(const std::string& run) {
+    return check_store_->stored_through(run, "test");
+  }
 
   std::filesystem::path dir_;
   DdsOptions dds_;
@@ -130,7 +132,8 @@ TEST_F(IngestPipeline, BadBlocksAreAnsweredWhileACommitIsStalledAndAcksWaitForTh
     send("r1", 1, 2);  // taken and handed to the writer, whose commit waits for the lock
     std::this_thread::sleep_for(300ms);
     send("r1", 2, 2, std::numeric_limits<float>::quiet_NaN());
-    auto a = ack("r1", [](auto& a) { return a.status() == msg::ACK_REJECTED; }, 2000ms);
+    auto a = ack(
+        "r1", [](auto& a) { return a.status() == msg::ACK_REJECTED; }, 2000ms);
     ASSERT_TRUE(a) << "no rejection while a commit is stalled: taking waits for the commit";
     EXPECT_EQ(a->rejected_sequence(), 2);
     EXPECT_NE(a->message().find("nan"), std::string::npos) << a->message();
@@ -196,7 +199,8 @@ TEST_F(IngestPipeline, StoreErrorsMidStreamAreReportedAndNothingAcknowledgedIsLo
   for (uint64_t s = 10; s < 20; ++s) send("r3", s, 4);
   auto a = ack("r3", [](auto& a) { return a.status() == msg::ACK_STORE_ERROR; });
   ASSERT_TRUE(a);
-  EXPECT_NE(a->message().find("nothing of this batch was stored"), std::string::npos) << a->message();
+  EXPECT_NE(a->message().find("nothing of this batch was stored"), std::string::npos)
+      << a->message();
   EXPECT_EQ(a->stored_through(), 9);
   // Let every block of 10..19 reach its (failing) commit before the disk heals.
   for (auto end = Clock::now() + 10s; Clock::now() < end && detail()["blocks_taken"] != 20;)
@@ -224,7 +228,8 @@ TEST_F(IngestPipeline, ARunDescribedDuringALongCommitIsRegisteredAfterIt) {
   {
     WriteLock lock(store_file());
     peer_->describe(IngestPeer::spec("r6", 1, "pipeline"));
-    auto refused = ack("r6", [](auto& a) { return a.status() != msg::ACK_OK; }, 1500ms);
+    auto refused = ack(
+        "r6", [](auto& a) { return a.status() != msg::ACK_OK; }, 1500ms);
     EXPECT_FALSE(refused) << "refused while the store was busy: " << refused->message();
     EXPECT_FALSE(check_store_->find_run("r6"));
   }
@@ -256,7 +261,6 @@ TEST_F(IngestPipeline, StopCommitsWhatWasHandedOver) {
   ASSERT_TRUE(ack("r4", [&](auto& a) { return a.stored_through() == int64_t(taken) - 1; }));
 }
 
-
 // Issue 15: a RunSpec declaring more channels than core/data/limits.h allows is refused
 // as soon as it arrives (not kept waiting for 10^9 ChannelSpecs), naming the limit, and
 // the service goes on storing a good run.
@@ -265,9 +269,11 @@ TEST_F(IngestPipeline, ARunDeclaringMoreChannelsThanTheLimitIsRefusedOnArrival) 
   msg::RunSpec m = services::to_msg(IngestPeer::spec("wide1", 2, "pipeline"));
   m.channel_count(1000000000);
   peer_->describe_raw(m);
-  auto a = ack("wide1", [](auto& a) { return a.status() == msg::ACK_REJECTED; }, 10000ms);
+  auto a = ack(
+      "wide1", [](auto& a) { return a.status() == msg::ACK_REJECTED; }, 10000ms);
   ASSERT_TRUE(a) << "no refusal of a run of 10^9 channels";
-  EXPECT_NE(a->message().find("channel_count is 1000000000, more than the limit of 16384"), std::string::npos)
+  EXPECT_NE(a->message().find("channel_count is 1000000000, more than the limit of 16384"),
+            std::string::npos)
       << a->message();
   describe("good1", 2);
   send("good1", 0, 2);

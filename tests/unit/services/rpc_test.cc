@@ -2,6 +2,8 @@
 // domain and partition of the test's own: a body above the limit and a flood beyond the
 // queue are answered at once (bad request, busy) naming the limit, and the server keeps
 // serving what it queued.
+#include "services/common/rpc.h"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -16,7 +18,6 @@
 #include "core/data/limits.h"
 #include "idl/modalabPubSubTypes.h"
 #include "services/common/dds.h"
-#include "services/common/rpc.h"
 
 using namespace modalab;
 using namespace modalab::services;
@@ -107,7 +108,8 @@ TEST(RequestServerLimits, AnOversizedBodyAndAFloodBeyondTheQueueAreAnsweredAndTh
   client.collect(1, 30s);
   ASSERT_EQ(client.replies_by_id.count("big"), 1u);
   EXPECT_EQ(client.replies_by_id["big"].status(), msg::REPLY_BAD_REQUEST);
-  EXPECT_NE(client.replies_by_id["big"].message().find("more than the limit of 67108864"), std::string::npos)
+  EXPECT_NE(client.replies_by_id["big"].message().find("more than the limit of 67108864"),
+            std::string::npos)
       << client.replies_by_id["big"].message();
 
   // One request in the worker, kMaxQueuedRequests queued, the rest answered busy.
@@ -144,10 +146,11 @@ TEST(RequestAddressing, CallEachGathersEveryShardAndAnAddressedRequestIsServedBy
     DdsOptions o = base;
     o.partition = base.partition + "-" + char('a' + k);
     sides.push_back(std::make_unique<Participant>(o));
-    servers.push_back(std::make_unique<RequestServer>(*sides.back(), "shards", [&served, k](RequestContext&) {
-      ++served[k];
-      return HandlerResult{"{\"shard\": " + std::to_string(k) + "}", "ok"};
-    }));
+    servers.push_back(
+        std::make_unique<RequestServer>(*sides.back(), "shards", [&served, k](RequestContext&) {
+          ++served[k];
+          return HandlerResult{"{\"shard\": " + std::to_string(k) + "}", "ok"};
+        }));
   }
   DdsOptions co = base;
   co.partition = base.partition + "-client";  // in none of the three
@@ -156,7 +159,8 @@ TEST(RequestAddressing, CallEachGathersEveryShardAndAnAddressedRequestIsServedBy
   ASSERT_TRUE(client.wait_for_service(20s)) << client.matching_state();
 
   size_t unanswered = 99;
-  const auto replies = RequestClient::call_each({&client}, "work", "{}", 20s, 100ms, [] { return size_t(3); }, &unanswered);
+  const auto replies = RequestClient::call_each(
+      {&client}, "work", "{}", 20s, 100ms, [] { return size_t(3); }, &unanswered);
   std::set<std::string> from;
   for (const auto& r : replies) {
     EXPECT_EQ(r.status(), msg::REPLY_OK) << r.message();
@@ -167,7 +171,8 @@ TEST(RequestAddressing, CallEachGathersEveryShardAndAnAddressedRequestIsServedBy
   for (int k = 0; k < 3; ++k) EXPECT_EQ(served[k].load(), 1) << "shard " << k;
 
   // Addressed to the instance of partition -b: one reply, from it; the others leave it.
-  const std::string body = std::string("{\"") + kToInstanceKey + "\": \"" + servers[1]->instance() + "\"}";
+  const std::string body =
+      std::string("{\"") + kToInstanceKey + "\": \"" + servers[1]->instance() + "\"}";
   const msg::Reply r = client.call("work", body, 20s);
   EXPECT_EQ(r.status(), msg::REPLY_OK) << r.message();
   EXPECT_EQ(r.result_json(), "{\"shard\": 1}");

@@ -3,18 +3,16 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include <thread>
-
 #include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
-#include <opencv2/imgcodecs.hpp>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <thread>
 
 #include "../../support/test_domain.h"
-
 #include "services/common/cli.h"
 #include "services/common/convert.h"
 #include "services/common/dds.h"
@@ -55,7 +53,8 @@ core::data::RunSpec sample_run() {
 TEST(Convert, RunAndChannelsRoundTripThroughTheDdsTypes) {
   const auto r = sample_run();
   std::vector<msg::ChannelSpec> chans;
-  for (auto it = r.channels.rbegin(); it != r.channels.rend(); ++it) chans.push_back(to_msg(r.run_id, *it));
+  for (auto it = r.channels.rbegin(); it != r.channels.rend(); ++it)
+    chans.push_back(to_msg(r.run_id, *it));
   EXPECT_EQ(from_msg(to_msg(r), chans), r);
   chans.pop_back();  // channel 0 missing
   try {
@@ -75,8 +74,9 @@ TEST(Convert, ARunDeclaringMoreChannelsThanTheLimitIsRefusedBeforeAllocating) {
     from_msg(m, {});
     FAIL() << "accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("channel_count is 1000000000, more than the limit of 16384"),
-              std::string::npos)
+    EXPECT_NE(
+        std::string(e.what()).find("channel_count is 1000000000, more than the limit of 16384"),
+        std::string::npos)
         << e.what();
   }
 }
@@ -134,7 +134,8 @@ TEST(Plot, LogTicksAreTheDecadesInsideTheRange) {
   // A range ending on a decade keeps it (floating-point slack), and 1e-3..1e3 has 7.
   const auto six = log_ticks(0.01, 1000.0);
   ASSERT_EQ(six.size(), 6u);
-  for (size_t k = 0; k < six.size(); ++k) EXPECT_NEAR(six[k], std::pow(10.0, int(k) - 2), 1e-15 * six[k]);
+  for (size_t k = 0; k < six.size(); ++k)
+    EXPECT_NEAR(six[k], std::pow(10.0, int(k) - 2), 1e-15 * six[k]);
   ASSERT_EQ(log_ticks(1e-3, 1e3).size(), 7u);
   // Fewer than two decades inside: 1, 2, 5 × 10^k.
   EXPECT_EQ(log_ticks(3.0, 60.0), (std::vector<double>{5, 10, 20, 50}));
@@ -143,7 +144,8 @@ TEST(Plot, LogTicksAreTheDecadesInsideTheRange) {
   const auto wide = log_ticks(1e-12, 1e12, 12);
   ASSERT_EQ(wide.size(), 9u);
   EXPECT_NEAR(wide.front(), 1e-12, 1e-27);
-  for (size_t k = 1; k < wide.size(); ++k) EXPECT_NEAR(std::log10(wide[k] / wide[k - 1]), 3.0, 1e-12);
+  for (size_t k = 1; k < wide.size(); ++k)
+    EXPECT_NEAR(std::log10(wide[k] / wide[k - 1]), 3.0, 1e-12);
   // Every tick is a power of ten inside the range (the invariant).
   for (double v : log_ticks(0.37, 5.2e4)) {
     EXPECT_GE(v, 0.37);
@@ -211,7 +213,8 @@ TEST(StopHandlersDeathTest, OneStopDeliveredTwiceStopsGracefully) {
         install_stop_handlers();
         kill(getpid(), SIGTERM);
         kill(getpid(), SIGTERM);
-        for (int i = 0; i < 100 && !stop_requested(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        for (int i = 0; i < 100 && !stop_requested(); ++i)
+          std::this_thread::sleep_for(std::chrono::milliseconds(10));
         std::this_thread::sleep_for(std::chrono::milliseconds(200));  // a graceful shutdown
         std::fprintf(stderr, "stopped gracefully\n");
         std::exit(stop_requested() ? 0 : 1);
@@ -252,7 +255,8 @@ TEST(Plot, MatrixCellsAreDarkerForLargerValues) {
   EXPECT_LT(grey(0, 0), 10);   // 1.0: black
   EXPECT_GT(grey(0, 1), 245);  // 0.0: white
   EXPECT_NEAR(grey(1, 0), 128, 3);
-  EXPECT_THROW(write_matrix_png(file, {{1.0}}, {"1", "2"}, {"a"}, "", "", ""), std::invalid_argument);
+  EXPECT_THROW(write_matrix_png(file, {{1.0}}, {"1", "2"}, {"a"}, "", "", ""),
+               std::invalid_argument);
 }
 
 TEST(Plot, OverlayAndMarkerShapesDrawInsideThePanel) {

@@ -8,9 +8,9 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
-#include <set>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "storage/sqlite_store.h"
 #include "storage_test_util.h"
@@ -23,15 +23,16 @@ std::vector<uint8_t> read_file(const std::filesystem::path& p) {
   return {std::istreambuf_iterator<char>(in), {}};
 }
 void write_file(const std::filesystem::path& p, const std::vector<uint8_t>& bytes) {
-  std::ofstream(p, std::ios::binary | std::ios::trunc).write(reinterpret_cast<const char*>(bytes.data()),
-                                                             std::streamsize(bytes.size()));
+  std::ofstream(p, std::ios::binary | std::ios::trunc)
+      .write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
 }
 // Offset of the blob of the block whose first sample is `first_sample` in the test
 // pattern (its first value is sample_value(0, first_sample)), or npos.
 size_t blob_offset(const std::vector<uint8_t>& file, uint64_t first_sample) {
   const float first = sample_value(0, first_sample);
   for (size_t at = 0; at + 20 <= file.size(); ++at)
-    if (std::memcmp(&file[at], "MLB1", 4) == 0 && std::memcmp(&file[at + 16], &first, 4) == 0) return at;
+    if (std::memcmp(&file[at], "MLB1", 4) == 0 && std::memcmp(&file[at + 16], &first, 4) == 0)
+      return at;
   return std::string::npos;
 }
 
@@ -155,7 +156,8 @@ TEST_F(Salvage, ALostPageCostsItsRowsOnlyAndEveryBlockIsAccountedFor) {
   const size_t at = blob_offset(bytes, 100 * 256);
   ASSERT_NE(at, std::string::npos);
   const size_t first = at / page * page;
-  std::fill(bytes.begin() + long(first), bytes.begin() + long(first + page), uint8_t(0));  // a bad sector, grown
+  std::fill(bytes.begin() + long(first), bytes.begin() + long(first + page),
+            uint8_t(0));  // a bad sector, grown
   write_file(path(), bytes);
 
   const SalvageReport c = check_sqlite_store(path());
@@ -192,7 +194,8 @@ class SalvageWal : public Salvage {
     s->put_run(r1_);
     for (size_t k = 0; k < blocks; ++k) s->put_blocks(make_blocks(r1_, k, 1));  // one commit each
     for (const char* tail : {"", "-wal"})
-      std::filesystem::copy_file(path(std::string("live.db") + tail), path(std::string("store.db") + tail));
+      std::filesystem::copy_file(path(std::string("live.db") + tail),
+                                 path(std::string("store.db") + tail));
   }
   std::filesystem::path wal() const { return path("store.db-wal"); }
 };
@@ -202,8 +205,10 @@ class SalvageWal : public Salvage {
 // told from a torn last write, so it is lost without being counted, and all after it are.
 TEST_F(SalvageWal, AWalDamagedInTheMiddleIsRefusedForWritingAndItsLostCommitsCounted) {
   for (const bool commit_frame : {false, true}) {
-    SCOPED_TRACE(commit_frame ? "a commit's last frame damaged" : "a frame inside a commit damaged");
-    for (const char* f : {"live.db", "live.db-wal", "live.db-shm", "store.db", "store.db-wal", "store.db-shm", "copy.db"})
+    SCOPED_TRACE(commit_frame ? "a commit's last frame damaged"
+                              : "a frame inside a commit damaged");
+    for (const char* f : {"live.db", "live.db-wal", "live.db-shm", "store.db", "store.db-wal",
+                          "store.db-shm", "copy.db"})
       std::filesystem::remove(path(f));
     make_crashed_store(10);
     WalCheck before = check_wal(path());
@@ -233,7 +238,8 @@ TEST_F(SalvageWal, AWalDamagedInTheMiddleIsRefusedForWritingAndItsLostCommitsCou
 
     std::string message;
     EXPECT_EQ(error_kind([&] { open_sqlite_store(path()); }, &message), StoreError::Kind::kCorrupt);
-    EXPECT_NE(message.find("store.db-wal: frame " + std::to_string(k)), std::string::npos) << message;
+    EXPECT_NE(message.find("store.db-wal: frame " + std::to_string(k)), std::string::npos)
+        << message;
     EXPECT_NE(message.find("modalab store recover"), std::string::npos) << message;
     EXPECT_EQ(read_file(wal()), bytes) << "the refused open left the WAL as it was";
 
@@ -256,7 +262,9 @@ TEST_F(SalvageWal, ALastFrameWithAStalePageIsATornWriteNotDamage) {
   const WalCheck before = check_wal(path());
   auto bytes = read_file(wal());
   const uint64_t last = before.frames - 1;
-  ASSERT_NE(bytes[32 + last * (24 + before.page_size) + 7] | bytes[32 + last * (24 + before.page_size) + 6], 0)
+  ASSERT_NE(bytes[32 + last * (24 + before.page_size) + 7] |
+                bytes[32 + last * (24 + before.page_size) + 6],
+            0)
       << "the last frame ends a commit";
   bytes[32 + last * (24 + before.page_size) + 24 + 500] ^= 0x11;
   write_file(wal(), bytes);
@@ -265,7 +273,8 @@ TEST_F(SalvageWal, ALastFrameWithAStalePageIsATornWriteNotDamage) {
   EXPECT_TRUE(w.problem.empty()) << w.problem;
   EXPECT_EQ(w.valid_frames, last);
   auto s = open_sqlite_store(path());
-  EXPECT_EQ(s->stored_through("r1", "acq-1"), 4) << "the torn last commit is gone, the ones before it stand";
+  EXPECT_EQ(s->stored_through("r1", "acq-1"), 4)
+      << "the torn last commit is gone, the ones before it stand";
 }
 
 TEST_F(SalvageWal, AWalTornInItsLastFrameIsNoDamage) {
@@ -276,7 +285,8 @@ TEST_F(SalvageWal, AWalTornInItsLastFrameIsNoDamage) {
   EXPECT_EQ(w.commits_lost, 0u);
   EXPECT_TRUE(w.problem.empty()) << w.problem;
   auto s = open_sqlite_store(path());  // opens for writing, as after any crash
-  EXPECT_EQ(s->stored_through("r1", "acq-1"), 4) << "the last commit was torn, the ones before it stand";
+  EXPECT_EQ(s->stored_through("r1", "acq-1"), 4)
+      << "the last commit was torn, the ones before it stand";
 }
 
 // Blocks a stream never delivered (above its stored_through) are the stream's gap, not

@@ -4,13 +4,12 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-
-#include <filesystem>
 #include <sqlite3.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 
@@ -382,7 +381,8 @@ TEST_F(SqliteStoreTest, PreparedBlocksStoreAsTheirBlocksAndWrongHeadersAreRefuse
     ASSERT_EQ(core::data::check_block(run, b), "");
     prepared.push_back(prepare_block(b));
     EXPECT_TRUE(prepared.back().block.samples.empty());
-    EXPECT_EQ(prepared.back().blob, core::data::encode_block_samples(b.channel_count, b.sample_count, b.samples));
+    EXPECT_EQ(prepared.back().blob,
+              core::data::encode_block_samples(b.channel_count, b.sample_count, b.samples));
   }
   EXPECT_EQ(store->put_prepared_blocks(prepared).stored, 4u);
   EXPECT_EQ(store->put_prepared_blocks(prepared).duplicates, 4u);  // the same content again
@@ -396,8 +396,10 @@ TEST_F(SqliteStoreTest, PreparedBlocksStoreAsTheirBlocksAndWrongHeadersAreRefuse
   bad[1].block.channel_count = 2;
   std::string msg;
   EXPECT_EQ(error_kind([&] { store->put_prepared_blocks(bad); }, &msg), Kind::kInvalid);
-  EXPECT_THAT(msg, HasSubstr("run r1 block 5 from acq-1: 2 channels of 256 samples at 2560 Hz do not fit the run "
-                             "(3 channels at 2560 Hz)"));
+  EXPECT_THAT(
+      msg, HasSubstr(
+               "run r1 block 5 from acq-1: 2 channels of 256 samples at 2560 Hz do not fit the run "
+               "(3 channels at 2560 Hz)"));
   EXPECT_THAT(msg, HasSubstr("nothing of this batch was stored"));
   bad[1] = prepare_block(more[1]);
   bad[1].block.run_id = "r9";
@@ -423,12 +425,15 @@ TEST_F(SqliteStoreTest, CheckpointsLeftToAnotherConnectionKeepTheWalBounded) {
   RunSpec run = make_run("r1", 64);
   writer->put_run(run);
   const std::string wal = path().string() + "-wal";
-  auto wal_bytes = [&] { return std::filesystem::exists(wal) ? std::filesystem::file_size(wal) : 0; };
+  auto wal_bytes = [&] {
+    return std::filesystem::exists(wal) ? std::filesystem::file_size(wal) : 0;
+  };
   // 256 samples × 64 channels × 4 bytes = 64 KiB per block (2 pages with the header); a
   // commit of 8 writes about 21 pages (the blobs, the tables' and indexes' pages).
   uint64_t sequence = 0;
   auto commit_blocks = [&](int commits) {
-    for (int i = 0; i < commits; ++i, sequence += 8) writer->put_blocks(make_blocks(run, sequence, 8));
+    for (int i = 0; i < commits; ++i, sequence += 8)
+      writer->put_blocks(make_blocks(run, sequence, 8));
   };
   commit_blocks(150);  // ~3150 pages: past SQLite's default of 1000, below the backlog limit
   const auto grown = wal_bytes();
@@ -644,7 +649,12 @@ TEST_F(SqliteStoreTest, ResultsRoundTripNumberedPerKindAndSurviveReopen) {
   EXPECT_FALSE(store->find_result("nonsense").has_value());
   // Bad input names the problem and stores nothing.
   std::string msg;
-  EXPECT_EQ(error_kind([&] { store->put_result({"", "Fit!", "x", "{}", 0}); }, &msg), Kind::kInvalid);
+  EXPECT_EQ(error_kind(
+                [&] {
+                  store->put_result({"", "Fit!", "x", "{}", 0});
+                },
+                &msg),
+            Kind::kInvalid);
   EXPECT_THAT(msg, HasSubstr("'Fit!'"));
   EXPECT_EQ(error_kind([&] { store->put_result({"", "fit", "x", "", 0}); }, &msg), Kind::kInvalid);
   EXPECT_EQ(store->list_results().size(), 3u);
@@ -678,7 +688,8 @@ TEST_F(SqliteStoreTest, RunIdentitiesAreRecordedOnceAndListedWithTheRun) {
   store->add_run_identity("r1", "CN=stand1,O=lab", true);
   store->add_run_identity("r1", "CN=stand1,O=lab", true);  // again: no change
   store->add_run_identity("r1", "CN=stand2,O=lab", true);
-  EXPECT_EQ(error_kind([&] { store->add_run_identity("r9", "CN=x,O=lab", true); }), Kind::kNotFound);
+  EXPECT_EQ(error_kind([&] { store->add_run_identity("r9", "CN=x,O=lab", true); }),
+            Kind::kNotFound);
   EXPECT_EQ(error_kind([&] { store->add_run_identity("r1", "", true); }), Kind::kInvalid);
   store.reset();
   const auto run = open()->find_run("r1");
@@ -722,7 +733,8 @@ TEST_F(SqliteStoreTest, DeletedRunsAreGoneAndTheirPagesAreReused) {
   EXPECT_TRUE(s->find_run("a")->written_by.empty());
   SqliteStoreOptions ro;
   ro.read_only = true;
-  EXPECT_EQ(error_kind([&] { open_sqlite_store(path(), ro)->delete_run("b"); }), StoreError::Kind::kReadOnly);
+  EXPECT_EQ(error_kind([&] { open_sqlite_store(path(), ro)->delete_run("b"); }),
+            StoreError::Kind::kReadOnly);
 }
 
 TEST_F(SqliteStoreTest, VersionTwoStoreGainsTheIdentitiesTable) {
