@@ -688,6 +688,15 @@ VectorXd noise_references(const JointTestData& data, const MatrixXd& Y, bool ang
   return reference;
 }
 
+// The run's evaluator: its output matrix formed once, the noise references from it.
+Evaluator evaluator(const JointTestData& data, bool angles, const TractionDriveEquivalent& start,
+                    const std::string& where) {
+  MatrixXd Y = outputs_of(data, angles);
+  VectorXd reference = noise_references(data, Y, angles, where);
+  return Evaluator(data.motor_torque, std::move(Y), 1.0 / data.sample_rate_hz, angles, start,
+                   std::move(reference));
+}
+
 // One identification: the run's evaluator and the search state (log-parameters x, log
 // noise levels, initial state x0), and the steps identify_traction_drive takes on them:
 // a robust round 0, then maximum-likelihood rounds with the motor-torque noise given,
@@ -700,8 +709,7 @@ class TractionDriveIdentification {
         where_(where),
         angles_(options.use_encoders),
         start_(options.start ? *options.start : equivalent_parameters(TractionDriveParameters{})),
-        ev_(data.motor_torque, outputs_of(data, angles_), 1.0 / data.sample_rate_hz, angles_,
-            start_, noise_references(data, outputs_of(data, angles_), angles_, where)),
+        ev_(evaluator(data, angles_, start_, where)),
         N_(ev_.samples()),
         m_(ev_.m()),
         n_(ev_.n()),

@@ -1,12 +1,12 @@
 #include "core/modal/test_file.h"
 
 #include <algorithm>
-#include <cctype>
 #include <optional>
 #include <set>
 #include <stdexcept>
 #include <string>
 
+#include "core/detail/format.h"
 #include "core/io/uff.h"
 #include "core/modal/uff_modes.h"
 
@@ -24,15 +24,6 @@ const char* to_string(TestFile::Kind kind) {
   return "?";
 }
 
-namespace {
-bool is_csv(const std::filesystem::path& file) {
-  std::string ext = file.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return char(std::tolower(c)); });
-  return ext == ".csv";
-}
-}  // namespace
-
 TestFile load_test_file(const std::filesystem::path& file,
                         std::initializer_list<TestFile::Kind> accepted) {
   using Kind = TestFile::Kind;
@@ -42,7 +33,7 @@ TestFile load_test_file(const std::filesystem::path& file,
   };
   TestFile out;
   out.path = file;
-  if (is_csv(file)) {
+  if (detail::lower(file.extension().string()) == ".csv") {
     if (!accepts(Kind::kTimeHistory)) {
       std::string needed;
       for (Kind k : {Kind::kModes, Kind::kFrfs})
