@@ -57,7 +57,7 @@ modalab_core_module(synthesis SOURCES synthesis/surface_fit.cc synthesis/spec_sy
   CORE modal io PRIVATE Ceres::ceres ${LAPACKE_LIBRARY} ${LAPACK_LIBRARIES})
 modalab_core_module(reduction SOURCES reduction/lyapunov.cc reduction/balanced.cc
   reduction/modal.cc reduction/resonance_indices.cc reduction/channel_dynamics.cc
-  reduction/reduce.cc
+  reduction/reduce.cc reduction/reduce_request.cc
   CORE control modal signal linalg io data PRIVATE ${LAPACKE_LIBRARY} ${LAPACK_LIBRARIES})
 modalab_core_module(sim SOURCES sim/rig.cc sim/paddle.cc
   CORE control synthesis modal io data)

@@ -16,6 +16,7 @@
 #include "clients/modalab/commands.h"
 #include "core/io/time_history.h"
 #include "core/io/uff.h"
+#include "core/modal/fit.h"
 #include "core/modal/test_file.h"
 #include "core/modal/uff_modes.h"
 #include "services/common/dds.h"
@@ -23,7 +24,6 @@
 #include "services/common/process.h"
 #include "services/common/rpc.h"
 #include "services/common/run_reader.h"
-#include "services/modald/modal_service.h"
 
 namespace modalab::clients {
 using nlohmann::json;
@@ -277,7 +277,7 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
       body["segment_length"] = a->segment;
       body["block_rows"] = a->block_rows;
       if (!a->test_kind.empty()) body["test_kind"] = a->test_kind;
-      const core::modal::FitOptions options = fit_options_from_json(body);
+      const core::modal::FitOptions options = core::modal::fit_options_from_json(body);
       json report;
       if (a->source.rfind("run:", 0) == 0) {
         body["run_id"] = a->source.substr(4);
@@ -297,8 +297,9 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
           report = core::modal::fit_result_json(result, !a->plot.empty());
         } else {
           core::io::TimeHistorySource samples(file.time_history);
-          report = fit_request(samples, options, file.time_history.spec.run_id, !a->plot.empty(),
-                               progress);
+          report = core::modal::fit_result_json(
+              core::modal::fit_modes(samples, options, file.time_history.spec.run_id, progress),
+              !a->plot.empty(), file.time_history.spec.run_id);
         }
         report["source"] = a->source;
       }

@@ -13,8 +13,10 @@
 
 #include "clients/modalab/camera_plot.h"
 #include "clients/modalab/commands.h"
+#include "core/control/servo_analysis.h"
 #include "core/detail/format.h"
 #include "core/io/text_file.h"
+#include "core/reduction/reduce_request.h"
 #include "core/sim/camera.h"
 #include "core/sim/paddle.h"
 #include "core/synthesis/spec_synthesis.h"
@@ -24,8 +26,6 @@
 #include "services/common/process.h"
 #include "services/common/rpc.h"
 #include "services/common/run_reader.h"
-#include "services/reduced/reduction_service.h"
-#include "services/servod/servo_service.h"
 
 namespace modalab::clients {
 namespace fs = std::filesystem;
@@ -265,7 +265,7 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
           "sensor at\n"
           "   node 3 +Z; journal note 3) (modalab reduce)\n\n");
       {
-        ReduceRequest q;
+        core::reduction::ReduceRequest q;
         q.model_file = (dir / "impact3-modes.uff").string();
         q.actuator = "3:+Z";
         q.sensor = "3:+Z";
@@ -273,7 +273,8 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
         q.order = 4;
         q.method = "balanced";
         q.include_response = true;
-        const nlohmann::json report = nlohmann::json::parse(reduce_model(q, q.model_file));
+        const nlohmann::json report =
+            nlohmann::json::parse(core::reduction::reduce_model(q, q.model_file));
         print_reduce_report(report);
         write_reduce_plots(report, dir.string());
         std::printf("\n   plots: %s/reduce-hsv.png (the note's Fig. 3), reduce-frf.png\n",
@@ -292,7 +293,7 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       // Kalman weights: the rig's 0.01 N·m RMS disturbance torques held over 1/2048 s
       // samples, (0.01)²/2048 (N·m)²·s, and 4096-count encoders, (2π/4096)²/12/2048 rad²·s.
       const nlohmann::json report =
-          nlohmann::json::parse(analyse_servo_spec(spec, "demo servo spec"));
+          nlohmann::json::parse(core::control::analyse_servo_spec(spec, "demo servo spec"));
       print_servo_report(report);
       write_servo_plots(report, dir.string());
       std::ofstream(dir / "servo-report.json") << report.dump(2) << "\n";
@@ -305,7 +306,8 @@ void add_demo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
         note_units.replace(
             note_units.find("[0.05, 0.05]"), 12,
             "[" + core::detail::precise(r_si) + ", " + core::detail::precise(r_si) + "]");
-        const auto r2 = nlohmann::json::parse(analyse_servo_spec(note_units, "demo servo spec"));
+        const auto r2 =
+            nlohmann::json::parse(core::control::analyse_servo_spec(note_units, "demo servo spec"));
         std::printf(
             "\n   with the note's torque unit (oz·in; R_u = 0.05 per (oz·in)^2 = %.1f per "
             "(N·m)^2),\n"

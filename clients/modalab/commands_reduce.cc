@@ -13,12 +13,12 @@
 
 #include "clients/modalab/commands.h"
 #include "core/io/text_file.h"
+#include "core/reduction/reduce_request.h"
 #include "core/reduction/resonance_indices.h"
 #include "services/common/dds.h"
 #include "services/common/plot.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
-#include "services/reduced/reduction_service.h"
 
 namespace modalab::clients {
 using nlohmann::json;
@@ -187,7 +187,7 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
       "note 3, and a truncated model");
   struct Args {
     std::string model, plot, band, actuator_model, sensor_model;
-    ReduceRequest q;
+    core::reduction::ReduceRequest q;
     bool json = false, remote = false;
     double timeout = 60;
   };
@@ -279,11 +279,12 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
           }
         }
         a->q.validate();
-        result = call_service(f, "reduce", "reduction service (modalab-reduced)", "reduce",
-                              reduce_request_body(a->q).dump(), a->timeout, !a->json);
+        result =
+            call_service(f, "reduce", "reduction service (modalab-reduced)", "reduce",
+                         core::reduction::reduce_request_body(a->q).dump(), a->timeout, !a->json);
       } else {
         a->q.model_file = a->model;
-        result = reduce_model(a->q, a->model);
+        result = core::reduction::reduce_model(a->q, a->model);
       }
       const json report = json::parse(result);
       if (!a->plot.empty()) write_reduce_plots(report, a->plot);

@@ -13,13 +13,14 @@
 #include <sstream>
 
 #include "clients/modalab/commands.h"
+#include "core/control/servo_analysis.h"
+#include "core/control/traction_drive_identification.h"
 #include "core/io/text_file.h"
 #include "core/modal/test_file.h"
 #include "services/common/dds.h"
 #include "services/common/plot.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
-#include "services/servod/servo_service.h"
 
 namespace modalab::clients {
 using nlohmann::json;
@@ -263,7 +264,7 @@ void add_servo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
           const core::io::TimeHistory th =
               core::modal::load_test_file(source, {core::modal::TestFile::Kind::kTimeHistory})
                   .time_history;
-          report = identify_joint_json(th, source, body);
+          report = core::control::identify_joint_json(th, source, body);
         }
         if (a->json)
           std::cout << report.dump() << std::endl;
@@ -272,8 +273,8 @@ void add_servo_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, 
         return int(kExitOk);
       }
       const std::string spec = core::io::read_text_file(source, "the servo spec");
-      const std::string result =
-          a->remote ? ask_service("analyse", spec) : analyse_servo_spec(spec, source);
+      const std::string result = a->remote ? ask_service("analyse", spec)
+                                           : core::control::analyse_servo_spec(spec, source);
       const json report = json::parse(result);
       if (!a->plot.empty()) write_servo_plots(report, a->plot);
       if (a->json)

@@ -39,11 +39,10 @@ json step_info_json(const std::vector<std::optional<StepInfo>>& infos) {
       out.push_back(nullptr);
       continue;
     }
-    auto num = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
     out.push_back({{"steady_state", s->steady_state},
-                   {"rise_time_s", num(s->rise_time)},
+                   {"rise_time_s", io::finite_or_null<json>(s->rise_time)},
                    {"overshoot_percent", s->overshoot_percent},
-                   {"settling_time_s", num(s->settling_time)},
+                   {"settling_time_s", io::finite_or_null<json>(s->settling_time)},
                    {"peak", s->peak},
                    {"peak_time_s", s->peak_time}});
   }
@@ -246,6 +245,12 @@ std::string servo_report_json(const ServoSpec& spec, const ServoReport& r, const
   j["step"] = step;
   j["notes"] = r.notes;
   return j.dump();
+}
+
+std::string analyse_servo_spec(const std::string& text, const std::string& where) {
+  const ServoSpec spec = parse_servo_spec(text, where);
+  const ServoReport report = analyse_servo(spec);
+  return servo_report_json(spec, report);
 }
 
 }  // namespace modalab::core::control

@@ -56,4 +56,9 @@ ServoReport analyse_servo(const ServoSpec& spec, const ServoOptions& options = {
 std::string servo_report_json(const ServoSpec& spec, const ServoReport& report,
                               const ServoOptions& options = {});
 
+// parse_servo_spec, analyse_servo and servo_report_json of a spec text: the one path of
+// modalab-servod's "analyse" requests and `modalab servo`. Throws what they throw (a bad
+// spec: the message names `where` and the parameter).
+std::string analyse_servo_spec(const std::string& spec_json, const std::string& where);
+
 }  // namespace modalab::core::control

@@ -27,6 +27,7 @@
 #include <chrono>
 #include <cmath>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <numbers>
 #include <stdexcept>
 
@@ -1114,6 +1115,72 @@ JointIdentificationResult identify_traction_drive(const JointTestData& data,
   JointIdentificationResult out =
       TractionDriveIdentification(data, options, where).run(start_eigenvalues);
   out.summary.seconds = detail::seconds_since(t0);
+  return out;
+}
+
+namespace {
+using json = nlohmann::json;
+
+json eigenvalues_json(const Eigen::VectorXcd& v) {
+  json a = json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    a.push_back({{"re", v(i).real()}, {"im", v(i).imag()}});
+  return a;
+}
+
+JointIdentificationOptions identification_options(const json& body) {
+  JointIdentificationOptions o;
+  try {
+    if (body.contains("use_encoders")) o.use_encoders = body["use_encoders"].get<bool>();
+    if (body.contains("max_rounds")) o.max_rounds = body["max_rounds"].get<int>();
+  } catch (const json::exception&) {
+    throw std::invalid_argument(
+        "identify request: 'use_encoders' must be true/false and "
+        "'max_rounds' an integer");
+  }
+  o.validate();
+  return o;
+}
+
+}  // namespace
+
+json identify_joint_json(const io::TimeHistory& history, const std::string& run,
+                         const json& options) {
+  const JointIdentificationOptions o = identification_options(options);
+  const JointTestData data = joint_test_data(history, run);
+  const JointIdentificationResult r = identify_traction_drive(data, o);
+  json out;
+  out["run_id"] = run;
+  json values = json::array();
+  for (const auto& v : r.values)
+    values.push_back({{"name", v.name},
+                      {"unit", v.unit},
+                      {"value", v.value},
+                      {"std", v.std},
+                      {"start", v.start}});
+  out["parameters"] = values;
+  out["eigenvalues"] = eigenvalues_json(r.eigenvalues);
+  out["start_eigenvalues"] = eigenvalues_json(r.start_eigenvalues);
+  json res = json::array();
+  for (const auto& g : r.residuals)
+    res.push_back({{"group", g.group},
+                   {"unit", g.unit},
+                   {"innovation_rms", g.innovation_rms},
+                   {"noise_std", g.noise_std}});
+  out["residuals"] = res;
+  const auto& s = r.summary;
+  out["summary"] = {{"converged", s.converged},
+                    {"termination", s.termination},
+                    {"iterations", s.iterations},
+                    {"rounds", s.rounds},
+                    {"seconds", s.seconds},
+                    {"samples", data.samples()},
+                    {"sample_rate_hz", data.sample_rate_hz},
+                    {"used_encoders", o.use_encoders},
+                    {"motor_torque_noise_std", s.motor_torque_noise_std},
+                    {"innovation_autocorrelation", s.innovation_autocorrelation},
+                    {"jacobian_condition", r.jacobian_condition}};
+  out["warnings"] = r.warnings;
   return out;
 }
 

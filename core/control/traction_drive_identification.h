@@ -42,6 +42,7 @@
 #include <Eigen/Dense>
 #include <array>
 #include <complex>
+#include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -197,5 +198,17 @@ struct JointIdentificationResult {
 // uncertainties say so and `warnings` names it.
 JointIdentificationResult identify_traction_drive(const JointTestData& data,
                                                   const JointIdentificationOptions& options = {});
+
+// The identification of a joint run as modalab-servod's "identify" requests and `modalab
+// servo identify` answer it: `options` is the request body (keys "use_encoders",
+// "max_rounds"; others ignored). Returns {"run_id", "parameters": [{"name", "unit", "value",
+// "std", "start"}], "eigenvalues", "start_eigenvalues" ([{"re", "im"}], 1/s), "residuals":
+// [{"group", "unit", "innovation_rms", "noise_std"}], "summary": {"converged",
+// "termination", "iterations", "rounds", "seconds", "samples", "sample_rate_hz",
+// "used_encoders", "motor_torque_noise_std", "innovation_autocorrelation",
+// "jacobian_condition"}, "warnings"}. Throws std::invalid_argument naming the run and the
+// missing channel or the bad option.
+nlohmann::json identify_joint_json(const io::TimeHistory& history, const std::string& run,
+                                   const nlohmann::json& options);
 
 }  // namespace modalab::core::control

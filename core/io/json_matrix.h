@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -21,6 +22,13 @@ const nlohmann::json& json_member(const nlohmann::json& j, const char* key,
 double json_number(const nlohmann::json& j, const char* key, const std::string& where);
 // An array of numbers; throws "<where> is not an array of numbers" / "<where>[k] is not a number".
 std::vector<double> json_numbers(const nlohmann::json& v, const std::string& where);
+
+// v as a JSON number, or null when it is NaN or infinite (JSON has neither: a rise time
+// that never came, a cost of an unstable mode).
+template <class Json = nlohmann::json>
+Json finite_or_null(double v) {
+  return std::isfinite(v) ? Json(v) : Json(nullptr);
+}
 
 // The rows of M as JSON ([[...], [...]]), the inverse of matrix_from_json.
 nlohmann::ordered_json matrix_to_json(const Eigen::MatrixXd& M);

@@ -13,6 +13,7 @@
 #include <stdexcept>
 
 #include "core/detail/check.h"
+#include "core/io/json_matrix.h"
 #include "core/io/sample_source.h"
 #include "core/modal/correlation.h"
 #include "core/modal/era.h"
@@ -705,9 +706,8 @@ FitResult fit_frfs(const signal::FrfSet& frf, const FitOptions& o, const std::st
   return r;
 }
 
-nlohmann::json fit_result_json(const FitResult& r, bool include_frfs) {
+nlohmann::json fit_result_json(const FitResult& r, bool include_frfs, const std::string& run_id) {
   using nlohmann::json;
-  auto num = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
   json modes = json::array();
   for (size_t k = 0; k < r.model.modes.size(); ++k) {
     const Mode& m = r.model.modes[k];
@@ -723,10 +723,10 @@ nlohmann::json fit_result_json(const FitResult& r, bool include_frfs) {
     json jm{{"mode", k + 1},
             {"frequency_hz", m.frequency_hz},
             {"damping_ratio", m.damping_ratio},
-            {"mpc", num(m.mpc)},
-            {"mpd", num(m.mpd)},
-            {"frequency_std_hz", num(m.frequency_std_hz)},
-            {"damping_std", num(m.damping_std)},
+            {"mpc", io::finite_or_null(m.mpc)},
+            {"mpd", io::finite_or_null(m.mpd)},
+            {"frequency_std_hz", io::finite_or_null(m.frequency_std_hz)},
+            {"damping_std", io::finite_or_null(m.damping_std)},
             {"cluster_size", m.cluster_size},
             {"pole", {{"re", m.pole.real()}, {"im", m.pole.imag()}}},
             {"mass_normalised", m.mass_normalised},
@@ -803,7 +803,48 @@ nlohmann::json fit_result_json(const FitResult& r, bool include_frfs) {
                     std::vector<double>(m.frequency_hz.data(), m.frequency_hz.data() + m.lines())},
                    {"columns", cols}};
   }
+  if (!run_id.empty()) out["run_id"] = run_id;
   return out;
+}
+
+FitOptions fit_options_from_json(const nlohmann::json& b) {
+  using nlohmann::json;
+  if (!b.is_object()) throw std::invalid_argument("fit request: the body is not a JSON object");
+  FitOptions o;
+  auto get = [&](const char* key, auto& into) {
+    if (!b.contains(key) || b[key].is_null()) return;
+    try {
+      b[key].get_to(into);
+    } catch (const json::exception&) {
+      throw std::invalid_argument(std::string("fit request: '") + key + "' has the wrong type (" +
+                                  b[key].dump() + ")");
+    }
+  };
+  std::string method = "polymax";
+  get("method", method);
+  o.method = fit_method_from_string(method);
+  std::vector<double> band;
+  get("band_hz", band);
+  if (!band.empty()) {
+    if (band.size() != 2) throw std::invalid_argument("fit request: 'band_hz' must be [F1, F2]");
+    o.band_hz = {band[0], band[1]};
+  }
+  std::vector<int> orders;
+  get("orders", orders);
+  if (!orders.empty()) {
+    if (orders.size() != 2) throw std::invalid_argument("fit request: 'orders' must be [N1, N2]");
+    o.min_order = orders[0];
+    o.max_order = orders[1];
+  }
+  get("channels", o.channels);
+  get("start_s", o.start_s);
+  get("duration_s", o.duration_s);
+  get("segment_length", o.segment_length);
+  get("block_rows", o.block_rows);
+  get("frequencies_hz", o.frequencies_hz);
+  get("test_kind", o.test_kind);
+  o.validate();
+  return o;
 }
 
 }  // namespace modalab::core::modal

@@ -161,7 +161,15 @@ FitResult fit_frfs(const signal::FrfSet& frf, const FitOptions& options,
 // "frequency_std_hz", "damping_std", "cluster_size", "participation" per mode, and
 // "fit_error_percent", "stabilization" (every pole: order, frequency_hz, damping_ratio,
 // status, physical, selected), "indicator", "warnings", "seconds", "channels".
-// With include_frfs, "frfs": measured and synthesized FRFs (for plots).
-nlohmann::json fit_result_json(const FitResult& result, bool include_frfs = false);
+// With include_frfs, "frfs": measured and synthesized FRFs (for plots); with a run_id,
+// "run_id".
+nlohmann::json fit_result_json(const FitResult& result, bool include_frfs = false,
+                               const std::string& run_id = "");
+
+// The options of a fit request body (the format modalab-modald takes and `modalab fit`
+// sends: {"method"?, "band_hz": [F1, F2]?, "orders": [N1, N2]?, "channels"?, "start_s"?,
+// "duration_s"?, "segment_length"?, "block_rows"?, "frequencies_hz"?, "test_kind"?}; other
+// keys ignored), validated. Throws std::invalid_argument naming the key and its value.
+FitOptions fit_options_from_json(const nlohmann::json& body);
 
 }  // namespace modalab::core::modal

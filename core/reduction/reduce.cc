@@ -198,7 +198,6 @@ ChannelDynamicsReport channel_section_model(const control::StateSpace& sys,
   return c;
 }
 
-json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 json vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
 
 json index_json(const TestDataIndex& i) {
@@ -422,8 +421,8 @@ nlohmann::ordered_json reduction_report_json(const ReductionReport& r) {
     for (const auto& mode : r.costs.modes)
       costs.push_back({{"frequency_hz", mode.omega / kTwoPi},
                        {"damping_ratio", mode.zeta},
-                       {"cost", num(mode.cost)},
-                       {"h2_norm", num(mode.h2_norm)}});
+                       {"cost", io::finite_or_null<json>(mode.cost)},
+                       {"h2_norm", io::finite_or_null<json>(mode.h2_norm)}});
     out["component_costs"] = costs;
     out["hankel_singular_values_from_resonances"] = from_res;
     out["resonance_indices"] = idx;
@@ -459,8 +458,8 @@ nlohmann::ordered_json reduction_report_json(const ReductionReport& r) {
     out["order"] = r.order;
     out["error_bound"] =
         r.error_bound ? json(*r.error_bound) : json(nullptr);  // none for modal truncation
-    out["hinf_error"] = num(r.hinf_error);
-    out["hinf_frequency_hz"] = num(r.hinf_frequency / kTwoPi);
+    out["hinf_error"] = io::finite_or_null<json>(r.hinf_error);
+    out["hinf_frequency_hz"] = io::finite_or_null<json>(r.hinf_frequency / kTwoPi);
     out["model"] = {{"A", io::matrix_to_json(r.reduced.A)},
                     {"B", io::matrix_to_json(r.reduced.B)},
                     {"C", io::matrix_to_json(r.reduced.C)},

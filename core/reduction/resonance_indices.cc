@@ -17,10 +17,9 @@ namespace modalab::core::reduction {
 namespace {
 constexpr double kTwoPi = 2 * std::numbers::pi;
 
-std::string fmt(double v) { return detail::number(v); }
-
 std::string mode_name(const modal::ModalModel& model, size_t r) {
-  return "mode " + std::to_string(r + 1) + " (" + fmt(model.modes[r].frequency_hz) + " Hz)";
+  return "mode " + std::to_string(r + 1) + " (" + detail::number(model.modes[r].frequency_hz) +
+         " Hz)";
 }
 
 // Index of the model DOF with the DOF's node and |direction|, and the sign (+1/-1) that
@@ -98,13 +97,13 @@ control::StateSpace modal_state_space(const modal::ModalModel& model, const moda
       mass = *m.modal_mass;
     }
     if (!(mass > 0) || !std::isfinite(mass))
-      throw std::invalid_argument(name + ": modal mass " + fmt(mass) +
+      throw std::invalid_argument(name + ": modal mass " + detail::number(mass) +
                                   " kg is not positive and finite");
     const double w = kTwoPi * m.frequency_hz, z = m.damping_ratio;
     if (!(w > 0) || !std::isfinite(w))
       throw std::invalid_argument(name + ": natural frequency must be > 0");
     if (!(z > 0 && z < 1))
-      throw std::invalid_argument(name + ": damping ratio " + fmt(z) +
+      throw std::invalid_argument(name + ": damping ratio " + detail::number(z) +
                                   " is not in (0, 1) (an undamped mode has "
                                   "infinite Hankel singular values)");
     const double pa = sa * m.shape(Eigen::Index(ia)).real(),
@@ -138,18 +137,19 @@ control::StateSpace modal_state_space(const modal::ModalModel& model, const moda
 void ResonanceSearchOptions::validate() const {
   if (!std::isfinite(band_hz[0]) || !std::isfinite(band_hz[1]) || band_hz[0] < 0 ||
       (band_hz[1] != 0 && !(band_hz[1] > band_hz[0])))
-    throw std::invalid_argument("band " + fmt(band_hz[0]) + ":" + fmt(band_hz[1]) +
+    throw std::invalid_argument("band " + detail::number(band_hz[0]) + ":" +
+                                detail::number(band_hz[1]) +
                                 " Hz: need 0 <= F1 < F2 (or 0:0 for the whole grid)");
   for (double f : frequencies_hz)
     if (!(f > 0) || !std::isfinite(f))
-      throw std::invalid_argument("given modal frequency " + fmt(f) +
+      throw std::invalid_argument("given modal frequency " + detail::number(f) +
                                   " Hz must be positive and finite");
   if (!(relative_threshold >= 0 && relative_threshold < 1))
     throw std::invalid_argument("relative_threshold must be in [0, 1)");
   if (min_lines < 0) throw std::invalid_argument("min_lines must be >= 0");
   if (!(min_phase_turn_deg >= 0 && min_phase_turn_deg < 90))
     throw std::invalid_argument("min_phase_turn_deg must be in [0, 90), is " +
-                                fmt(min_phase_turn_deg));
+                                detail::number(min_phase_turn_deg));
 }
 
 std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs,
@@ -172,9 +172,10 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs,
     while (lo < L && f(lo) < options.band_hz[0]) ++lo;
     while (hi >= 0 && f(hi) > options.band_hz[1]) --hi;
     if (hi - lo + 1 < 3)
-      throw std::invalid_argument(
-          "band " + fmt(options.band_hz[0]) + ":" + fmt(options.band_hz[1]) +
-          " Hz holds fewer than 3 lines of the FRFs (" + fmt(f(0)) + ".." + fmt(f(L - 1)) + " Hz)");
+      throw std::invalid_argument("band " + detail::number(options.band_hz[0]) + ":" +
+                                  detail::number(options.band_hz[1]) +
+                                  " Hz holds fewer than 3 lines of the FRFs (" +
+                                  detail::number(f(0)) + ".." + detail::number(f(L - 1)) + " Hz)");
   }
   // H at line k, outputs × inputs.
   auto matrix_at = [&](Eigen::Index k) {
@@ -273,9 +274,9 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs,
   if (!options.frequencies_hz.empty()) {
     for (double fg : options.frequencies_hz) {
       if (fg < f(lo) || fg > f(hi))
-        throw std::invalid_argument("given modal frequency " + fmt(fg) +
-                                    " Hz is outside the FRFs' band " + fmt(f(lo)) + ".." +
-                                    fmt(f(hi)) + " Hz");
+        throw std::invalid_argument("given modal frequency " + detail::number(fg) +
+                                    " Hz is outside the FRFs' band " + detail::number(f(lo)) +
+                                    ".." + detail::number(f(hi)) + " Hz");
       Eigen::Index k = lo;
       for (Eigen::Index j = lo; j <= hi; ++j)
         if (std::abs(f(j) - fg) < std::abs(f(k) - fg)) k = j;
@@ -290,7 +291,7 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs,
       FrfResonance r;
       std::string why;
       if (!refine(k, r, why))
-        throw std::invalid_argument("given modal frequency " + fmt(fg) +
+        throw std::invalid_argument("given modal frequency " + detail::number(fg) +
                                     " Hz: no resolvable peak (" + why + ")");
       r.phase_turn_deg = phase_turn_deg(r);
       result.push_back(r);
@@ -312,10 +313,11 @@ std::vector<FrfResonance> resonances_from_frfs(const signal::FrfSet& frfs,
       if (turn < options.min_phase_turn_deg) {
         if (rejected)
           rejected->push_back({r.frequency_hz, r.resonance.peak_norm, r.resonance.zeta, turn,
-                               "no pole: the phase turns " + fmt(turn) +
-                                   " deg across its half-power band " + fmt(r.lower_hz) + "-" +
-                                   fmt(r.upper_hz) + " Hz (a mode turns it 90, at least " +
-                                   fmt(options.min_phase_turn_deg) + " required)"});
+                               "no pole: the phase turns " + detail::number(turn) +
+                                   " deg across its half-power band " + detail::number(r.lower_hz) +
+                                   "-" + detail::number(r.upper_hz) +
+                                   " Hz (a mode turns it 90, at least " +
+                                   detail::number(options.min_phase_turn_deg) + " required)"});
         continue;
       }
       result.push_back(r);
@@ -334,7 +336,8 @@ std::vector<double> response_norm(const control::StateSpace& sys,
   out.reserve(frequency_hz.size());
   for (double fh : frequency_hz) {
     if (!(fh >= 0) || !std::isfinite(fh))
-      throw std::invalid_argument("response frequency " + fmt(fh) + " Hz must be >= 0 and finite");
+      throw std::invalid_argument("response frequency " + detail::number(fh) +
+                                  " Hz must be >= 0 and finite");
     out.push_back(spectral_norm(g(kTwoPi * fh)));
   }
   return out;

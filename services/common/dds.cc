@@ -15,6 +15,8 @@
 #include <cstring>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
+#include <fastdds/dds/log/Log.hpp>
+#include <fastdds/dds/log/StdoutErrConsumer.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/publisher/qos/PublisherQos.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
@@ -26,8 +28,10 @@
 #include <set>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #include "services/common/keystore.h"
+#include "services/common/process.h"
 
 #ifndef MODALAB_SOURCE_DIR
 #define MODALAB_SOURCE_DIR ""
@@ -83,6 +87,13 @@ std::string find_qos_file() {
   throw std::runtime_error(msg);
 }
 
+// Each participant created, and each remote one's discovery and authentication, are logged
+// at debug, and at info while Fast DDS's own log is on (MODALAB_FASTDDS_LOG): a service's log
+// then says which participant never authenticated which.
+namespace {
+spdlog::level::level_enum g_discovery_log_level = spdlog::level::debug;
+}  // namespace
+
 // The participants discovered, and (secured) the subject in each one's identity token,
 // by GUID prefix. Discovery reports a secured participant only once it has
 // authenticated, and its GUID prefix is derived from its certificate's subject, so the
@@ -92,11 +103,20 @@ class Participant::Identities : public dds::DomainParticipantListener {
   void on_participant_discovery(
       dds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
     using Status = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo;
+    {
+      std::ostringstream guid;
+      guid << info.info.m_guid.guidPrefix;
+      static const char* kStatus[] = {"discovered", "changed", "removed", "dropped", "ignored"};
+      spdlog::log(g_discovery_log_level, "participant {} {}", guid.str(),
+                  unsigned(info.status) < 5 ? kStatus[unsigned(info.status)] : "?");
+    }
     if (info.status == Status::REMOVED_PARTICIPANT || info.status == Status::DROPPED_PARTICIPANT) {
       std::lock_guard lock(mutex);
       discovered.erase(info.info.m_guid.guidPrefix);
       subjects.erase(info.info.m_guid.guidPrefix);
       announced.erase(info.info.m_guid.guidPrefix);
+      handshaking.erase(info.info.m_guid.guidPrefix);
+      authorized.erase(info.info.m_guid.guidPrefix);
       return;
     }
     if (info.status != Status::DISCOVERED_PARTICIPANT &&
@@ -105,6 +125,10 @@ class Participant::Identities : public dds::DomainParticipantListener {
     {
       std::lock_guard lock(mutex);
       discovered.insert(info.info.m_guid.guidPrefix);
+      // A secured participant (one with an identity token) has a handshake to complete.
+      if (!info.info.identity_token_.class_id().empty() &&
+          !authorized.count(info.info.m_guid.guidPrefix))
+        handshaking.emplace(info.info.m_guid.guidPrefix, std::chrono::steady_clock::now());
       const auto& ud = info.info.m_userData.data_vec();
       if (auto a = parse_announcement(std::string(ud.begin(), ud.end())))
         announced[info.info.m_guid.guidPrefix] = *a;
@@ -121,6 +145,18 @@ class Participant::Identities : public dds::DomainParticipantListener {
   void onParticipantAuthentication(
       dds::DomainParticipant*,
       eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override {
+    {
+      std::ostringstream guid;
+      guid << info.guid.guidPrefix;
+      spdlog::log(g_discovery_log_level, "participant {} {}", guid.str(),
+                  info.status == info.AUTHORIZED_PARTICIPANT ? "authorized" : "unauthorized");
+    }
+    {
+      std::lock_guard lock(mutex);
+      handshaking.erase(info.guid.guidPrefix);  // done, either way
+      if (info.status == info.AUTHORIZED_PARTICIPANT && authorized.size() < 4096)
+        authorized.insert(info.guid.guidPrefix);
+    }
     if (info.status !=
         eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::UNAUTHORIZED_PARTICIPANT)
       return;
@@ -171,6 +207,32 @@ class Participant::Identities : public dds::DomainParticipantListener {
   std::map<eprosima::fastrtps::rtps::GuidPrefix_t, std::string> subjects;
   std::set<eprosima::fastrtps::rtps::GuidPrefix_t> refused;
   std::set<eprosima::fastrtps::rtps::GuidPrefix_t> discovered;
+  // Secured participants discovered whose handshake has not ended (since when), and those
+  // whose handshake succeeded (an authorization may be reported before the discovery).
+  std::map<eprosima::fastrtps::rtps::GuidPrefix_t, std::chrono::steady_clock::time_point>
+      handshaking;
+  std::set<eprosima::fastrtps::rtps::GuidPrefix_t> authorized;
+  // The handshakes begun more than `limit` ago that have not ended.
+  std::vector<std::string> stalled(std::chrono::steady_clock::duration limit) const {
+    std::lock_guard lock(mutex);
+    std::vector<std::string> out;
+    const auto now = std::chrono::steady_clock::now();
+    for (const auto& [guid, since] : handshaking)
+      if (now - since > limit) {
+        std::ostringstream g;
+        g << guid;
+        out.push_back(g.str());
+      }
+    return out;
+  }
+  bool any_discovered() const {
+    std::lock_guard lock(mutex);
+    return !discovered.empty();
+  }
+  bool handshakes_pending() const {
+    std::lock_guard lock(mutex);
+    return !handshaking.empty();
+  }
 };
 
 size_t Participant::discovered_participants() const {
@@ -249,6 +311,39 @@ namespace {
 std::once_flag g_profiles_once;
 std::string g_loaded_profiles;
 
+// Participant ids this process released, and when: the GUID prefix of a participant is the
+// host, this process and its participant id, so a participant made again with the id of one
+// just deleted here would have that one's GUID, and the others may not yet have dropped it
+// (they would take the newcomer for the old one, keys and all). An id released here is
+// taken again only after the lease of the profile (4 s) and a margin.
+std::mutex g_released_ids_mutex;
+std::map<uint32_t, std::chrono::steady_clock::time_point> g_released_ids;
+constexpr auto kReleasedIdQuarantine = std::chrono::seconds(10);
+
+// How long a handshake may stay unfinished before a participant joins again, and how many
+// joins it makes in all.
+constexpr auto kHandshakeStall = std::chrono::seconds(5);
+constexpr int kJoinAttempts = 3;
+
+std::string join_names(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
+  return out;
+}
+
+void release_participant_id(int id) {
+  if (id < 0) return;
+  std::lock_guard lock(g_released_ids_mutex);
+  g_released_ids[uint32_t(id)] = std::chrono::steady_clock::now();
+}
+
+bool released_recently(uint32_t id) {
+  std::lock_guard lock(g_released_ids_mutex);
+  auto it = g_released_ids.find(id);
+  return it != g_released_ids.end() &&
+         std::chrono::steady_clock::now() - it->second < kReleasedIdQuarantine;
+}
+
 // Fast DDS 2.9.1 gives a new participant the lowest participant id whose ports are free,
 // and with it that id's shared-memory ports (/dev/shm/fastrtps_port<N>). A port whose
 // listener was killed (SIGKILL, a crash) still has its lock file, unlocked; the new
@@ -258,10 +353,11 @@ std::string g_loaded_profiles;
 // but never receives a sample, an acknowledgement or a discovery reply. (The survivors
 // notice only when the killed listener was idle when it died; eProsima/Fast-DDS#4728
 // fixed it after 2.9.) So a participant here takes the first id none of whose two
-// unicast ports has a lock file: a live participant's (Fast DDS would move on anyway) or
-// a killed one's (left alone for `fastdds shm clean`, which removes it when no process
-// has it mapped, e.g. after a reboot). Returns -1 (Fast DDS chooses) when the profile
-// sets an id, uses no shared memory, or every id of the domain has one.
+// unicast ports has a lock file (and that this process did not release just now): a live
+// participant's (Fast DDS would move on anyway) or a killed one's (left alone for `fastdds shm
+// clean`, which removes it when no process has it mapped, e.g. after a reboot). Returns -1 (Fast
+// DDS chooses) when the profile sets an id, uses no shared memory, or every id of the domain has
+// one.
 int participant_id_clear_of_killed_ports(const dds::DomainParticipantQos& qos, int domain) {
   if (qos.wire_protocol().participant_id >= 0) return -1;
   bool shm = qos.transport().use_builtin_transports;
@@ -279,9 +375,32 @@ int participant_id_clear_of_killed_ports(const dds::DomainParticipantQos& qos, i
     if (std::max(meta, user) >= domain_base + port.domainIDGain || std::max(meta, user) > 65535)
       return -1;
     if (::access(lock_file(meta).c_str(), F_OK) != 0 &&
-        ::access(lock_file(user).c_str(), F_OK) != 0)
+        ::access(lock_file(user).c_str(), F_OK) != 0 && !released_recently(id))
       return int(id);
   }
+}
+
+// Fast DDS logs only its errors unless told otherwise; MODALAB_FASTDDS_LOG=warning (or info,
+// which this Debian build mostly compiles out) shows e.g. the shared-memory transport's
+// port resets, which explain a participant that is discovered but never answered.
+void set_fastdds_log_verbosity(const char* level) {
+  // Everything Fast DDS logs to stderr: its default consumer writes to stdout, where a
+  // command's --json output goes.
+  auto to_stderr = std::make_unique<dds::StdoutErrConsumer>();
+  to_stderr->stderr_threshold(dds::Log::Kind::Info);
+  dds::Log::ClearConsumers();
+  dds::Log::RegisterConsumer(std::move(to_stderr));
+  if (!level || !*level) return;
+  const std::string l = level;
+  g_discovery_log_level = spdlog::level::info;
+  if (l == "error")
+    dds::Log::SetVerbosity(dds::Log::Kind::Error);
+  else if (l == "warning")
+    dds::Log::SetVerbosity(dds::Log::Kind::Warning);
+  else if (l == "info")
+    dds::Log::SetVerbosity(dds::Log::Kind::Info);
+  else
+    spdlog::warn("MODALAB_FASTDDS_LOG={} ignored: error, warning or info", l);
 }
 
 // Held while a participant's id is chosen and its ports opened, so two modalab processes
@@ -321,6 +440,7 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
   auto* factory = dds::DomainParticipantFactory::get_instance();
   std::string file = options.qos_file.empty() ? find_qos_file() : options.qos_file;
   std::call_once(g_profiles_once, [&] {
+    set_fastdds_log_verbosity(std::getenv("MODALAB_FASTDDS_LOG"));
     if (factory->load_XML_profiles_file(file) != ReturnCode_t::RETCODE_OK)
       throw std::runtime_error("Fast DDS could not load the QoS profiles in " + file);
     g_loaded_profiles = file;
@@ -355,8 +475,8 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
   }
   if (const std::string a = Identities::announcement(options); !a.empty())
     qos.user_data().data_vec(std::vector<eprosima::fastrtps::rtps::octet>(a.begin(), a.end()));
-  identities_ = std::make_unique<Identities>();
-  {
+  auto join = [&] {
+    identities_ = std::make_unique<Identities>();
     HostParticipantLock host_lock;
     if (const int id = participant_id_clear_of_killed_ports(qos, options.domain); id >= 0) {
       qos.wire_protocol().participant_id = id;
@@ -367,14 +487,78 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
     if (!participant_)
       participant_ = factory->create_participant(uint32_t(options.domain), qos, identities_.get(),
                                                  dds::StatusMask::none());
+    if (!participant_)
+      throw std::runtime_error(
+          "Fast DDS could not create a participant on domain " + std::to_string(options.domain) +
+          " with profile " + "modalab_participant of " + g_loaded_profiles +
+          (options.keystore.empty()
+               ? ""
+               : " and the identity " + options.identity + " of " + options.keystore));
+    std::ostringstream guid;
+    guid << participant_->guid().guidPrefix;
+    spdlog::log(g_discovery_log_level, "participant {} (id {}) on domain {}", guid.str(),
+                participant_->get_qos().wire_protocol().participant_id, options.domain);
+  };
+  join();
+  auto wait_for_handshakes = [&]() -> std::vector<std::string> {
+    // The others are discovered within milliseconds (their replies to the first
+    // announcement), a handshake then takes 10-50 ms (up to 1 s measured under load); with
+    // nobody discovered yet, until their next announcement (the period + 0.1 s).
+    constexpr auto kSettle = std::chrono::milliseconds(300);
+    const auto& period =
+        qos.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod;
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto horizon = t0 + std::chrono::seconds(period.seconds) +
+                         std::chrono::nanoseconds(period.nanosec) + std::chrono::milliseconds(100);
+    for (;;) {
+      std::vector<std::string> stalled = identities_->stalled(kHandshakeStall);
+      if (!stalled.empty()) return stalled;
+      const auto now = std::chrono::steady_clock::now();
+      if ((now - t0 >= kSettle && !identities_->handshakes_pending() &&
+           (now >= horizon || identities_->any_discovered())) ||
+          now > horizon + kHandshakeStall + std::chrono::seconds(1) || stop_requested())
+        return {};
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  };
+  // Fast DDS 2.9.1 sometimes leaves the security handshake of two participants unfinished for
+  // good, both having discovered the other (seen ~1 in 25 secured demos on a loaded 2-core
+  // host, SHM or UDP alike; every other pair done within 1 s): they never match, and the
+  // request or run waits out its timeout. A participant whose handshake with another has
+  // not ended 5 s after the discovery joins again under a new GUID (a new handshake with
+  // everyone), at most twice and once per stalled partner; the others drop the old one at
+  // its dispose or lease end.
+  std::set<std::string> stalled_before;
+  for (int attempt = 2; secured() && attempt <= kJoinAttempts; ++attempt) {
+    const std::vector<std::string> stalled = wait_for_handshakes();
+    if (stalled.empty()) break;
+    std::ostringstream guid;
+    guid << participant_->guid().guidPrefix;
+    // The same ones again: not a lost handshake but a participant that never finishes one
+    // (e.g. its permissions refused after its authentication, which Fast DDS reports to no
+    // listener): joining again would only delay this one.
+    if (std::all_of(stalled.begin(), stalled.end(),
+                    [&](const std::string& g) { return stalled_before.count(g) > 0; })) {
+      spdlog::warn(
+          "participant {}: the security handshake with {} did not finish within {} s again; "
+          "going on without it (a participant whose permissions were refused, or that does "
+          "not answer)",
+          guid.str(), join_names(stalled),
+          std::chrono::duration_cast<std::chrono::seconds>(kHandshakeStall).count());
+      break;
+    }
+    stalled_before.insert(stalled.begin(), stalled.end());
+    spdlog::warn(
+        "participant {}: the security handshake with {} did not finish within {} s; joining "
+        "domain {} again as a new participant (attempt {} of {})",
+        guid.str(), join_names(stalled),
+        std::chrono::duration_cast<std::chrono::seconds>(kHandshakeStall).count(), options.domain,
+        attempt, kJoinAttempts);
+    release_participant_id(participant_->get_qos().wire_protocol().participant_id);
+    factory->delete_participant(participant_);
+    participant_ = nullptr;
+    join();
   }
-  if (!participant_)
-    throw std::runtime_error(
-        "Fast DDS could not create a participant on domain " + std::to_string(options.domain) +
-        " with profile " + "modalab_participant of " + g_loaded_profiles +
-        (options.keystore.empty()
-             ? ""
-             : " and the identity " + options.identity + " of " + options.keystore));
   const auto& period =
       qos.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod;
   discovery_horizon_ = std::chrono::steady_clock::now() + std::chrono::seconds(period.seconds) +
@@ -399,7 +583,9 @@ Participant::~Participant() {
   if (!participant_) return;
   participant_->delete_contained_entities();
   participant_->unregister_content_filter_factory(kClientFilterClass);
+  const int id = participant_->get_qos().wire_protocol().participant_id;
   dds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+  release_participant_id(id);
 }
 
 dds::Topic* Participant::topic_impl(const std::string& name,

@@ -11,7 +11,11 @@ find_program(MODALAB_BASH bash REQUIRED)
 
 # netns_partition: the link between the two namespaces cut for 30 s under a real-time
 #   stream, then healed: the run completes by itself, whole and bit-exact. Domain 53.
-foreach(_deploy_test discovery_server netns netns_partition)
+# netns_handshake: a secured CLI whose first participant never finishes its security
+#   handshake (its discovery port dropped by tc in a namespace of its own) joins again as
+#   a new participant; when the same partner stalls again it goes on without joining a
+#   third time. Domain 55.
+foreach(_deploy_test discovery_server netns netns_partition netns_handshake)
   add_test(NAME deploy.${_deploy_test}
     COMMAND ${MODALAB_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/${_deploy_test}_test.sh
       $<TARGET_FILE:modalab-ingestd> $<TARGET_FILE:modalab-acquire> $<TARGET_FILE:modalab>

@@ -4,7 +4,7 @@ modalab_unit_test(core_control_test SOURCES control_test.cc sim_rig_test.cc LIBS
 modalab_unit_test(core_linalg_test SOURCES linalg_test.cc LIBS modalab_core_linalg)
 modalab_unit_test(core_servo_test SOURCES control_structure_test.cc control_care_test.cc control_dare_test.cc control_lqg_test.cc control_response_test.cc control_traction_drive_identification_test.cc LIBS modalab_core)
 modalab_unit_test(core_reduction_test SOURCES reduction_lyapunov_test.cc reduction_balanced_test.cc reduction_modal_test.cc
-  reduction_reduce_test.cc LIBS modalab_core)
+  reduction_reduce_test.cc reduction_reduce_request_test.cc LIBS modalab_core)
 modalab_unit_test(core_modal_test SOURCES modal_model_test.cc modal_test_file_test.cc LIBS modalab_core_modal)
 modalab_unit_test(core_synthesis_test SOURCES synthesis_surface_fit_test.cc synthesis_joint_element_test.cc
   synthesis_rigid_body_test.cc modal_uff_modes_test.cc synthesis_synthesis_test.cc

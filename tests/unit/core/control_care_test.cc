@@ -16,6 +16,7 @@
 
 #include "core/control/care.h"
 #include "core/control/traction_drive.h"
+#include "tests/support/error_message.h"
 
 using namespace modalab::core::control;
 
@@ -131,14 +132,7 @@ TEST(Lqr, RefusesWhatHasNoStabilisingSolution) {
   Eigen::MatrixXd A = Eigen::MatrixXd::Zero(2, 2);
   A(0, 0) = 1;   // unstable
   A(1, 1) = -1;  // stable
-  auto message = [](auto f) {
-    try {
-      f();
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("no throw");
-  };
+  auto message = [](auto f) { return modalab::test::error_message([&] { f(); }); };
   // Not stabilisable: the unstable mode x1 gets no input.
   Eigen::MatrixXd B(2, 1);
   B << 0, 1;

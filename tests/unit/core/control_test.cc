@@ -9,6 +9,7 @@
 
 #include "core/control/state_space.h"
 #include "core/control/traction_drive.h"
+#include "tests/support/error_message.h"
 
 using namespace modalab::core::control;
 
@@ -200,12 +201,7 @@ TEST(ServoSpec, ParsesTheTractionDriveWithTheNotesAssumptions) {
 
 TEST(ServoSpec, BadSpecsNameTheParameter) {
   auto message = [](const std::string& text) {
-    try {
-      parse_servo_spec(text, "spec.json");
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("(no error)");
+    return modalab::test::error_message([&] { parse_servo_spec(text, "spec.json"); });
   };
   const std::string base =
       R"("J1": 0.28e-3, "J2": 0.49e-3, "J3": 0.21e-3, "J4": 0.70e-3, "J51": 5.6e-3,
@@ -305,12 +301,8 @@ TEST(ServoSpec, BadKalmanSpecsNameTheKey) {
   auto message = [](const std::string& kalman) {
     std::string text = kNoteSpec;
     text.replace(text.find("\"kalman\""), std::string::npos, "\"kalman\": " + kalman + "}");
-    try {
-      analyse_servo(parse_servo_spec(text, "spec.json"));
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("(no error)");
+    return modalab::test::error_message(
+        [&] { analyse_servo(parse_servo_spec(text, "spec.json")); });
   };
   EXPECT_NE(message(R"({"outputs": ["psi"], "W": [1e-8, 1e-8]})").find("\"kalman\" needs"),
             std::string::npos);

@@ -8,10 +8,12 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <numbers>
 
 #include "core/control/traction_drive_identification.h"
 #include "core/sim/rig.h"
+#include "tests/support/error_message.h"
 
 using namespace modalab::core;
 using namespace modalab::core::control;
@@ -68,6 +70,51 @@ JointIdentificationResult identify_from_thirty_percent_off(const JointTestData& 
   JointIdentificationResult r = identify_traction_drive(d, o);
   print(r, truth);
   return r;
+}
+
+// The JSON modalab-servod answers an "identify" request with (and `modalab servo identify`
+// prints): the identification's own numbers, under the names the document promises.
+TEST(JointIdentificationJson, CarriesTheIdentificationsNumbersUnderTheirNames) {
+  const io::TimeHistory h = rig_run("traction-drive", 0.5, 2.0);
+  const JointIdentificationResult r = identify_traction_drive(joint_test_data(h, "td1"));
+  const nlohmann::json j = identify_joint_json(h, "td1", {{"run_id", "td1"}});
+  EXPECT_EQ(j["run_id"], "td1");
+  ASSERT_EQ(j["parameters"].size(), r.values.size());
+  for (size_t k = 0; k < r.values.size(); ++k) {
+    const auto& p = j["parameters"][k];
+    EXPECT_EQ(p["name"], r.values[k].name);
+    EXPECT_EQ(p["unit"], r.values[k].unit);
+    // The same run identified twice: the same numbers (deterministic, single-threaded).
+    EXPECT_NEAR(p["value"].get<double>(), r.values[k].value, 1e-9 * std::abs(r.values[k].value));
+    EXPECT_NEAR(p["start"].get<double>(), r.values[k].start, 1e-12 * std::abs(r.values[k].start));
+  }
+  ASSERT_EQ(j["eigenvalues"].size(), size_t(r.eigenvalues.size()));
+  EXPECT_EQ(j["summary"]["samples"], h.samples[0].size());
+  EXPECT_EQ(j["summary"]["sample_rate_hz"], 2048);
+  EXPECT_EQ(j["summary"]["used_encoders"], false);
+  EXPECT_EQ(j["summary"]["converged"], r.summary.converged);
+  EXPECT_EQ(j["residuals"].size(), r.residuals.size());
+}
+
+TEST(JointIdentificationJson, BadOptionsAreNamed) {
+  const io::TimeHistory h = rig_run("traction-drive", 0, 1.0);
+  const std::string typed =
+      "identify request: 'use_encoders' must be true/false and 'max_rounds' an integer";
+  EXPECT_EQ(modalab::test::error_message([&] {
+              identify_joint_json(h, "td1", {{"max_rounds", "x"}});
+            }),
+            typed);
+  EXPECT_EQ(modalab::test::error_message([&] {
+              identify_joint_json(h, "td1", {{"use_encoders", 1}});
+            }),
+            typed);
+  io::TimeHistory missing = h;  // without the T1 roller torque
+  missing.spec.channels.erase(missing.spec.channels.begin() + 8);
+  missing.samples.erase(missing.samples.begin() + 8);
+  const std::string m = modalab::test::error_message(
+      [&] { identify_joint_json(missing, "td1", nlohmann::json::object()); });
+  EXPECT_NE(m.find("td1"), std::string::npos) << m;
+  EXPECT_NE(m.find("no roller torque T1 channel"), std::string::npos) << m;
 }
 
 }  // namespace
@@ -321,14 +368,7 @@ TEST(JointIdentification, SoftRollersRigFile) {
 }
 
 TEST(JointIdentification, BadInputIsNamed) {
-  auto message = [](auto&& f) {
-    try {
-      f();
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("no exception");
-  };
+  auto message = [](auto&& f) { return modalab::test::error_message([&] { f(); }); };
   const io::TimeHistory h = rig_run("traction-drive", 0, 1.0);
   // A missing channel.
   io::TimeHistory missing = h;

@@ -9,17 +9,13 @@
 #include <string>
 
 #include "core/data/dof.h"
+#include "tests/support/error_message.h"
 
 namespace modalab::core::data {
 namespace {
 
 std::string error_of(const std::string& text) {
-  try {
-    parse_dof(text, "--sensor");
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "no exception";
+  return modalab::test::error_message([&] { parse_dof(text, "--sensor"); });
 }
 
 TEST(Dof, EveryDirectionNameNumberAndSignParsesToUffsCode) {
@@ -60,12 +56,7 @@ TEST(DofBadInput, ErrorsNameTheOptionTheTextAndWhatIsWrong) {
   EXPECT_NE(error_of("12a:Z").find("bad node number"), std::string::npos);
   EXPECT_NE(error_of("2147483648:Z").find("bad node number"), std::string::npos);
   const auto json_error = [](const nlohmann::json& j) {
-    try {
-      dof_from_json(j, "shape[3]");
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("no exception");
+    return modalab::test::error_message([&] { dof_from_json(j, "shape[3]"); });
   };
   EXPECT_EQ(json_error({{"node", 1}}), "shape[3]: 'direction' is missing");
   EXPECT_EQ(json_error(nlohmann::json::array()), "shape[3]: 'node' is missing");

@@ -19,7 +19,6 @@ namespace {
 
 using modalab::core::io::testing::ScratchDir;
 namespace t = modalab::test;
-using modalab::test::error_of;
 
 std::filesystem::path shared_video(const std::string& name) {
   return std::filesystem::path(MODALAB_SHARED_DATA) / "video" / name;
@@ -145,50 +144,52 @@ TEST(PhotronReader, BadHeadersAndDataNameTheFileAndField) {
   const auto frames = test_frames(8, 4, 3, 8);
   t::write_file(stem + ".mraw", t::pack_mraw(frames, 8).substr(0, 8 * 4 * 3 - 5));
   t::write_file(stem + ".cih", t::cih_text(8, 4, 3, 8, 1000, 1));
-  std::string e = error_of([&] { open_recording(stem + ".cih"); });
+  std::string e =
+      modalab::test::error_message<std::exception>([&] { open_recording(stem + ".cih"); });
   EXPECT_NE(e.find("bad.mraw: holds 91 bytes"), std::string::npos) << e;
   EXPECT_NE(e.find("truncated raw data"), std::string::npos) << e;
 
   t::write_file(stem + ".mraw", t::pack_mraw(frames, 8) + "extra");
-  e = error_of([&] { open_recording(stem + ".cih"); });
+  e = modalab::test::error_message<std::exception>([&] { open_recording(stem + ".cih"); });
   EXPECT_NE(e.find("header and size disagree"), std::string::npos) << e;
 
   t::write_file(stem + ".cih", t::cih_text(8, 4, 3, 10, 1000, 1));
-  e = error_of([&] { open_recording(stem + ".cih"); });
+  e = modalab::test::error_message<std::exception>([&] { open_recording(stem + ".cih"); });
   EXPECT_NE(e.find("bad.cih: field 'Color Bit' is 10: unsupported bit depth"), std::string::npos)
       << e;
 
   std::string text = t::cih_text(8, 4, 3, 8, 1000, 1);
   text.replace(text.find("Image Width : 8"), 15, "Image Width : eight");
   t::write_file(stem + ".cih", text);
-  e = error_of([&] { open_recording(stem + ".cih"); });
+  e = modalab::test::error_message<std::exception>([&] { open_recording(stem + ".cih"); });
   EXPECT_NE(e.find("field 'Image Width' is 'eight', not a number"), std::string::npos) << e;
 
   text = t::cih_text(8, 4, 3, 8, 1000, 1);
   text.erase(text.find("Total Frame"),
              text.find('\n', text.find("Total Frame")) - text.find("Total Frame") + 1);
   t::write_file(stem + ".cih", text);
-  e = error_of([&] { open_recording(stem + ".cih"); });
+  e = modalab::test::error_message<std::exception>([&] { open_recording(stem + ".cih"); });
   EXPECT_NE(e.find("field 'Total Frame' is missing"), std::string::npos) << e;
 
   text = t::cih_text(8, 4, 3, 8, 1000, 1);
   text.replace(text.find("Color Type : Mono"), 17, "Color Type : Color");
   t::write_file(stem + ".cih", text);
-  e = error_of([&] { open_recording(stem + ".cih"); });
+  e = modalab::test::error_message<std::exception>([&] { open_recording(stem + ".cih"); });
   EXPECT_NE(e.find("only Mono recordings"), std::string::npos) << e;
 
   // A header declaring a frame too large to allocate: refused before the data is looked at.
   t::write_file(stem + ".cih", t::cih_text(65536, 65536, 1, 8, 1000, 1));
-  e = error_of([&] { open_recording(stem + ".cih"); });
+  e = modalab::test::error_message<std::exception>([&] { open_recording(stem + ".cih"); });
   EXPECT_NE(e.find("Image Width x Image Height (65536 x 65536) is 4294967296, more than the limit"),
             std::string::npos)
       << e;
 
   t::write_file(stem + ".cihx", t::cihx_text(8, 4, 3, 8, 1000, 1).substr(0, 200));
-  e = error_of([&] { open_recording(stem + ".cihx"); });
+  e = modalab::test::error_message<std::exception>([&] { open_recording(stem + ".cihx"); });
   EXPECT_NE(e.find("no <cih> element"), std::string::npos) << e;
 
-  e = error_of([&] { open_recording((dir.path() / "missing.cih").string()); });
+  e = modalab::test::error_message<std::exception>(
+      [&] { open_recording((dir.path() / "missing.cih").string()); });
   EXPECT_NE(e.find("missing.cih: cannot open: No such file or directory"), std::string::npos) << e;
 }
 
@@ -226,7 +227,7 @@ TEST(PhotronReader, AReadErrorMidRecordingNamesTheFrameAndKeepsTheFramesBefore) 
   auto source = open_recording(stem + ".cih", options);
   Frame f;
   for (int k = 0; k < 3; ++k) ASSERT_TRUE(source->next(f));
-  const std::string e = error_of([&] { source->next(f); });
+  const std::string e = modalab::test::error_message<std::exception>([&] { source->next(f); });
   EXPECT_NE(e.find("faulty.mraw: frame 3: Input/output error"), std::string::npos) << e;
 }
 
@@ -299,7 +300,7 @@ TEST(CineReader, BadFilesNameTheField) {
   const std::string path = (dir.path() / "bad.cine").string();
   auto with = [&](std::string bytes) {
     t::write_file(path, bytes);
-    return error_of([&] {
+    return modalab::test::error_message<std::exception>([&] {
       auto s = open_recording(path);
       Frame f;
       while (s->next(f)) {
@@ -372,20 +373,21 @@ TEST(ImageSequenceReader, PatternAndFolderOfEightAndSixteenBitImages) {
     EXPECT_DOUBLE_EQ(source->info().frame_rate_hz, 500);
     expect_frames(*source, frames);
   }
-  const std::string e = error_of([&] { open_recording((dir.path() / "png8").string()); });
+  const std::string e = modalab::test::error_message<std::exception>(
+      [&] { open_recording((dir.path() / "png8").string()); });
   EXPECT_NE(e.find("an image sequence has no frame rate: give --fps"), std::string::npos) << e;
   RecordingOptions options;
   options.fps = 10;
   std::filesystem::create_directories(dir.path() / "empty");
-  EXPECT_NE(error_of([&] {
+  EXPECT_NE(modalab::test::error_message<std::exception>([&] {
               open_recording((dir.path() / "empty").string(), options);
             }).find("holds no PNG or TIFF"),
             std::string::npos);
-  EXPECT_NE(error_of([&] {
+  EXPECT_NE(modalab::test::error_message<std::exception>([&] {
               open_recording((dir.path() / "none_%04d.png").string(), options);
             }).find("no file matches the pattern"),
             std::string::npos);
-  EXPECT_NE(error_of([&] {
+  EXPECT_NE(modalab::test::error_message<std::exception>([&] {
               open_recording((dir.path() / "bad_%s.png").string(), options);
             }).find("not a printf pattern"),
             std::string::npos);
@@ -395,7 +397,8 @@ TEST(ImageSequenceReader, PatternAndFolderOfEightAndSixteenBitImages) {
   Frame f;
   ASSERT_TRUE(source->next(f));
   ASSERT_TRUE(source->next(f));
-  const std::string damaged = error_of([&] { source->next(f); });
+  const std::string damaged =
+      modalab::test::error_message<std::exception>([&] { source->next(f); });
   EXPECT_NE(damaged.find("frame_00003.png: frame 2: not an image OpenCV decodes"),
             std::string::npos)
       << damaged;
@@ -426,14 +429,18 @@ TEST(VideoFileReader, LosslessAviRoundTripAndItsFrameRate) {
   options.fps = 1000;
   EXPECT_DOUBLE_EQ(open_recording(path, options)->info().frame_rate_hz, 1000);
   t::write_file((dir.path() / "junk.avi").string(), "RIFF junk");
-  const std::string e = error_of([&] { open_recording((dir.path() / "junk.avi").string()); });
+  const std::string e = modalab::test::error_message<std::exception>(
+      [&] { open_recording((dir.path() / "junk.avi").string()); });
   EXPECT_NE(e.find("junk.avi: not a recording modalab reads"), std::string::npos) << e;
 }
 
 TEST(CameraReader, AMissingDeviceIsAClearError) {
-  const std::string e = error_of([] { open_camera(57); });
+  const std::string e = modalab::test::error_message<std::exception>([] { open_camera(57); });
   EXPECT_NE(e.find("camera 57 cannot be opened"), std::string::npos) << e;
-  EXPECT_NE(error_of([] { open_camera(-1); }).find("must be 0 or more"), std::string::npos);
+  EXPECT_NE(modalab::test::error_message<std::exception>([] {
+              open_camera(-1);
+            }).find("must be 0 or more"),
+            std::string::npos);
 }
 
 }  // namespace

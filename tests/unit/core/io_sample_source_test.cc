@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "core/io/sample_source.h"
+#include "tests/support/error_message.h"
 
 namespace io = modalab::core::io;
 
@@ -59,16 +60,11 @@ TEST(SampleSource, ReadsOutsideTheRunAreRefusedNamingIt) {
   io::TimeHistorySource source(h);
   std::vector<std::vector<float>> out;
   auto message = [&](uint64_t first, uint64_t count, std::vector<int> channels) {
-    try {
-      source.read(first, count, channels, out);
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("no throw");
+    return modalab::test::error_message([&] { source.read(first, count, channels, out); });
   };
   EXPECT_EQ(message(90, 11, {0}), "samples 90 + 11 lie outside the 100 samples of run r1");
   EXPECT_EQ(message(0, 10, {2}), "channel 2 does not exist in run r1 (it has 2)");
-  EXPECT_EQ(message(100, 0, {0}), "no throw");  // an empty read at the end is a read
+  EXPECT_EQ(message(100, 0, {0}), "no exception");  // an empty read at the end is a read
   EXPECT_THROW(io::TimeHistorySource(h, 0), std::invalid_argument);
   io::TimeHistory ragged = h;
   ragged.samples[1].pop_back();

@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "tests/support/error_message.h"
+
 namespace modalab::core::io::testing {
 
 inline std::filesystem::path shared_uff(const std::string& name) {
@@ -55,18 +57,6 @@ inline std::string slurp(const std::filesystem::path& p) {
 inline void spit(const std::filesystem::path& p, const std::string& text) {
   std::ofstream out(p, std::ios::binary | std::ios::trunc);
   out << text;
-}
-
-// The message of the std::invalid_argument that f() throws, or "no exception": for tests
-// that compare the whole message.
-template <class F>
-std::string invalid_argument_message(const F& f) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "no exception";
 }
 
 // Success when f throws an E whose message contains every one of `parts` (the message is

@@ -25,6 +25,7 @@
 #include "core/modal/ssi_cov.h"
 #include "core/modal/stabilization.h"
 #include "core/sim/rig.h"
+#include "tests/support/error_message.h"
 
 namespace modal = modalab::core::modal;
 namespace sim = modalab::core::sim;
@@ -171,17 +172,6 @@ inline std::vector<Eigen::MatrixXd> free_decay_records(const sim::LumpedStructur
     records.push_back(rec);
   }
   return records;
-}
-
-// The message of the std::invalid_argument that call() throws, or "no exception".
-template <typename Call>
-std::string invalid_argument_message(Call&& call) {
-  try {
-    call();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "no exception";
 }
 
 // The pole of `order` nearest to `exact` (by |Δλ|).

@@ -139,21 +139,22 @@ TEST(Era, BadInputThrowsNamingTheProblem) {
   o.block_rows = 10;
   o.block_columns = 10;
   o.max_order = 21;  // min(3·10, 2·10) = 20
-  EXPECT_NE(
-      invalid_argument_message([&] { modal::era(markov, kFs, o); }).find("max_order 21 exceeds"),
-      std::string::npos);
+  EXPECT_NE(modalab::test::error_message([&] {
+              modal::era(markov, kFs, o);
+            }).find("max_order 21 exceeds"),
+            std::string::npos);
   o.max_order = 10;
   o.block_columns = 45;
-  EXPECT_NE(invalid_argument_message([&] { modal::era(markov, kFs, o); }).find("too few"),
+  EXPECT_NE(modalab::test::error_message([&] { modal::era(markov, kFs, o); }).find("too few"),
             std::string::npos);
   o.block_columns = 10;
   markov[7](1, 1) = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_NE(invalid_argument_message([&] { modal::era(markov, kFs, o); }).find("parameter 7"),
+  EXPECT_NE(modalab::test::error_message([&] { modal::era(markov, kFs, o); }).find("parameter 7"),
             std::string::npos);
   markov[7] = Eigen::MatrixXd::Random(2, 2);
   EXPECT_NE(
-      invalid_argument_message([&] { modal::era(markov, kFs, o); }).find("parameter 7 is 2×2"),
+      modalab::test::error_message([&] { modal::era(markov, kFs, o); }).find("parameter 7 is 2×2"),
       std::string::npos);
-  EXPECT_NE(invalid_argument_message([&] { modal::free_decay_markov({}); }).find("no records"),
+  EXPECT_NE(modalab::test::error_message([&] { modal::free_decay_markov({}); }).find("no records"),
             std::string::npos);
 }

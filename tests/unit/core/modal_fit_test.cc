@@ -12,6 +12,7 @@
 #include "core/modal/fit.h"
 #include "core/modal/uff_modes.h"
 #include "core/sim/rig.h"
+#include "tests/support/error_message.h"
 
 namespace modal = modalab::core::modal;
 namespace sim = modalab::core::sim;
@@ -220,12 +221,7 @@ TEST(FitModes, PolymaxOnShakerRandomWithFivePercentNoiseMeetsTheNoisyAcceptance)
 TEST(FitModes, BadRequestsAreRefusedNamingTheProblem) {
   const auto h = simulate("lumped3", 4, 512, 0);
   auto message = [&](modal::FitOptions o, io::TimeHistory data) {
-    try {
-      modal::fit_modes(data, o, "r17");
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("(no error)");
+    return modalab::test::error_message([&] { modal::fit_modes(data, o, "r17"); });
   };
   modal::FitOptions o;
   o.band_hz = {10, 300};
@@ -247,8 +243,66 @@ TEST(FitModes, BadRequestsAreRefusedNamingTheProblem) {
   io::TimeHistory zero_force = h;  // a force channel that never excites: singular G_ff
   std::fill(zero_force.samples.back().begin(), zero_force.samples.back().end(), 0.0f);
   o.channels.clear();
-  EXPECT_NE(message(o, zero_force), "(no error)");
+  EXPECT_NE(message(o, zero_force), "no exception");
   EXPECT_THROW(modal::fit_method_from_string("lscf2"), std::invalid_argument);
+}
+
+// The fit request body as modalab-modald reads it and `modalab fit` writes it: every key
+// lands in its field, an absent key leaves the default, and a bad one is named.
+TEST(FitOptionsFromJson, EveryKeyLandsInItsFieldAndAbsentKeysKeepTheDefaults) {
+  const nlohmann::json body = {
+      {"run_id", "r17"},  // not an option: ignored here
+      {"method", "era"},        {"band_hz", {5, 180}}, {"orders", {4, 60}},
+      {"channels", {0, 2}},     {"start_s", 0.5},      {"duration_s", 3},
+      {"segment_length", 2048}, {"block_rows", 30},    {"frequencies_hz", {12.5, 40}},
+      {"test_kind", "impact"}};
+  const modal::FitOptions o = modal::fit_options_from_json(body);
+  EXPECT_EQ(o.method, modal::FitMethod::kEra);
+  EXPECT_EQ(o.band_hz[0], 5);
+  EXPECT_EQ(o.band_hz[1], 180);
+  EXPECT_EQ(o.min_order, 4);
+  EXPECT_EQ(o.max_order, 60);
+  EXPECT_EQ(o.channels, (std::vector<int>{0, 2}));
+  EXPECT_EQ(o.start_s, 0.5);
+  EXPECT_EQ(o.duration_s, 3);
+  EXPECT_EQ(o.segment_length, 2048);
+  EXPECT_EQ(o.block_rows, 30);
+  EXPECT_EQ(o.frequencies_hz, (std::vector<double>{12.5, 40}));
+  EXPECT_EQ(o.test_kind, "impact");
+
+  const modal::FitOptions defaults;
+  const modal::FitOptions empty = modal::fit_options_from_json(nlohmann::json::object());
+  EXPECT_EQ(empty.method, modal::FitMethod::kPolymax);
+  EXPECT_EQ(empty.band_hz, defaults.band_hz);
+  EXPECT_EQ(empty.min_order, defaults.min_order);
+  EXPECT_EQ(empty.max_order, defaults.max_order);
+  EXPECT_TRUE(empty.channels.empty());
+  EXPECT_EQ(empty.segment_length, defaults.segment_length);
+  EXPECT_EQ(empty.test_kind, "");
+  // null is "not given" (a client that writes every key).
+  EXPECT_EQ(modal::fit_options_from_json({{"block_rows", nullptr}}).block_rows, 0);
+}
+
+TEST(FitOptionsFromJson, BadBodiesAreRefusedNamingTheKeyAndValue) {
+  auto error = [](const nlohmann::json& body) {
+    return modalab::test::error_message([&] { modal::fit_options_from_json(body); });
+  };
+  EXPECT_EQ(error({{"segment_length", "big"}}),
+            "fit request: 'segment_length' has the wrong type (\"big\")");
+  EXPECT_EQ(error({{"band_hz", {1, 2, 3}}}), "fit request: 'band_hz' must be [F1, F2]");
+  EXPECT_EQ(error({{"orders", {10}}}), "fit request: 'orders' must be [N1, N2]");
+  EXPECT_NE(error({{"method", "lscf2"}}).find("lscf2"), std::string::npos)
+      << error({{"method", "lscf2"}});
+  EXPECT_NE(error({{"test_kind", "earthquake"}}).find("earthquake"), std::string::npos)
+      << error({{"test_kind", "earthquake"}});
+  EXPECT_EQ(error(nlohmann::json::array()), "fit request: the body is not a JSON object");
+}
+
+TEST(FitResultJson, NamesTheRunWhenGivenOne) {
+  const modal::FitResult r =
+      modal::fit_modes(simulate("lumped3", 8, 512, 0), modal::FitOptions{}, "r17");
+  EXPECT_EQ(modal::fit_result_json(r, false, "r17")["run_id"], "r17");
+  EXPECT_FALSE(modal::fit_result_json(r).contains("run_id"));
 }
 
 }  // namespace

@@ -8,6 +8,8 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "tests/support/error_message.h"
+
 namespace modal = modalab::core::modal;
 using C = std::complex<double>;
 
@@ -102,12 +104,7 @@ TEST(ModalModelJson, ToJsonAndBackIsTheIdentity) {
 
 TEST(ModalModelJsonBadInput, ErrorsNameTheModeAndTheKey) {
   const auto error_of = [](const nlohmann::json& j) {
-    try {
-      modal::modal_model_from_json(j, "the fit report");
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("no exception");
+    return modalab::test::error_message([&] { modal::modal_model_from_json(j, "the fit report"); });
   };
   const nlohmann::json shape =
       nlohmann::json::array({{{"node", 1}, {"direction", 3}, {"re", 1.0}, {"im", 0.0}}});

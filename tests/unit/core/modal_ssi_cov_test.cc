@@ -200,31 +200,33 @@ TEST(SsiCov, BadInputThrowsNamingTheProblem) {
   o.block_rows = 10;
   o.max_order = 31;  // limit min(10·3, 9·3) = 27
   EXPECT_NE(
-      invalid_argument_message([&] { modal::ssi_cov(y, kFs, o); }).find("max_order 31 exceeds"),
+      modalab::test::error_message([&] { modal::ssi_cov(y, kFs, o); }).find("max_order 31 exceeds"),
       std::string::npos);
   o.max_order = 20;
   o.reference_channels = {0};  // limit 10·1 = 10
-  EXPECT_NE(invalid_argument_message([&] { modal::ssi_cov(y, kFs, o); }).find("references 1"),
+  EXPECT_NE(modalab::test::error_message([&] { modal::ssi_cov(y, kFs, o); }).find("references 1"),
             std::string::npos);
   o.reference_channels = {};
-  EXPECT_NE(invalid_argument_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               modal::ssi_cov(Eigen::MatrixXd(y.topRows(300)), kFs, o);
             }).find("too few"),
             std::string::npos);
-  EXPECT_NE(invalid_argument_message([&] { modal::ssi_cov(y, 0.0, o); }).find("sample rate"),
+  EXPECT_NE(modalab::test::error_message([&] { modal::ssi_cov(y, 0.0, o); }).find("sample rate"),
             std::string::npos);
   y(17, 2) = std::numeric_limits<double>::infinity();
   EXPECT_NE(
-      invalid_argument_message([&] { modal::ssi_cov(y, kFs, o); }).find("channel 2 sample 17"),
+      modalab::test::error_message([&] { modal::ssi_cov(y, kFs, o); }).find("channel 2 sample 17"),
       std::string::npos);
   o.min_order = 0;
-  EXPECT_NE(invalid_argument_message([&] { o.validate(); }).find("min_order"), std::string::npos);
+  EXPECT_NE(modalab::test::error_message([&] { o.validate(); }).find("min_order"),
+            std::string::npos);
   o.min_order = 10;
   o.max_order = 4;
-  EXPECT_NE(invalid_argument_message([&] { o.validate(); }).find("max_order 4"), std::string::npos);
+  EXPECT_NE(modalab::test::error_message([&] { o.validate(); }).find("max_order 4"),
+            std::string::npos);
   // Band above Nyquist in the selection that follows.
   modal::StabilizationOptions so;
   so.band_max_hz = 200;
-  EXPECT_NE(invalid_argument_message([&] { so.validate(kFs); }).find("Nyquist 128"),
+  EXPECT_NE(modalab::test::error_message([&] { so.validate(kFs); }).find("Nyquist 128"),
             std::string::npos);
 }

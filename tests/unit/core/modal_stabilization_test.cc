@@ -9,6 +9,7 @@
 #include <random>
 
 #include "core/modal/stabilization.h"
+#include "tests/support/error_message.h"
 
 namespace modal = modalab::core::modal;
 using Cd = std::complex<double>;
@@ -187,14 +188,7 @@ TEST(Stabilization, ManualSelectionTakesTheHighestOrderStablePole) {
 }
 
 TEST(Stabilization, BadOptionsThrowNamingTheField) {
-  auto message = [](auto&& call) {
-    try {
-      call();
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("no exception");
-  };
+  auto message = [](auto&& call) { return modalab::test::error_message([&] { call(); }); };
   modal::StabilizationOptions o;
   o.band_max_hz = 600;
   EXPECT_NE(message([&] { o.validate(1024); }).find("exceeds Nyquist 512"), std::string::npos);

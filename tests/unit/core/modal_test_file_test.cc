@@ -15,7 +15,6 @@
 namespace modalab::core::modal {
 namespace {
 using Kind = TestFile::Kind;
-using io::testing::invalid_argument_message;
 using io::testing::ScratchDir;
 using io::testing::shared_uff;
 using io::testing::test_data;
@@ -64,7 +63,7 @@ TEST(LoadTestFile, ACsvFileInAnyCaseIsATimeHistory) {
   ASSERT_EQ(t.kind, Kind::kTimeHistory);
   ASSERT_EQ(t.time_history.samples.size(), 2u);
   EXPECT_EQ(t.time_history.samples[1], (std::vector<float>{2, 2.5, -2}));
-  EXPECT_NE(invalid_argument_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               load_test_file(dir / "p.CSV", {Kind::kModes});
             }).find("p.CSV: a CSV file is a time history; modes are needed"),
             std::string::npos);
@@ -95,7 +94,7 @@ TEST(LoadTestFile, EveryOtherToolsFileIsReadOrRefusedNamingIt) {
 
 TEST(LoadTestFileBadInput, AFileWithNoneOfTheAcceptedKindsIsRefusedNamingIt) {
   const auto psd = shared_uff("sample_dataset58_psd.uff");  // function type 9: neither
-  const std::string both = invalid_argument_message([&] {
+  const std::string both = modalab::test::error_message([&] {
     load_test_file(psd, {Kind::kModes, Kind::kFrfs});
   });
   EXPECT_EQ(both,
@@ -103,7 +102,7 @@ TEST(LoadTestFileBadInput, AFileWithNoneOfTheAcceptedKindsIsRefusedNamingIt) {
                 ": a universal file with datasets 55 (modes) or 58 with function type 4 (FRFs) "
                 "is needed; this one has neither (function types present: 9)");
   EXPECT_EQ(
-      invalid_argument_message([] {
+      modalab::test::error_message([] {
         load_test_file(shared_uff("1858.uff"), {Kind::kModes, Kind::kFrfs, Kind::kTimeHistory});
       }),
       shared_uff("1858.uff").string() +
@@ -111,18 +110,19 @@ TEST(LoadTestFileBadInput, AFileWithNoneOfTheAcceptedKindsIsRefusedNamingIt) {
           "with function "
           "type 1 (a time history) is needed; this one has none (no dataset 58 at all)");
   // One kind accepted: that reader's own error, naming the file.
-  const std::string modes = invalid_argument_message([&] { load_test_file(psd, {Kind::kModes}); });
+  const std::string modes =
+      modalab::test::error_message([&] { load_test_file(psd, {Kind::kModes}); });
   EXPECT_NE(modes.find("sample_dataset58_psd.uff: no mode shapes (dataset 55)"), std::string::npos)
       << modes;
-  EXPECT_NE(invalid_argument_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               load_test_file(psd, {Kind::kFrfs, Kind::kTimeHistory});
             }).find("this one has neither"),
             std::string::npos);
-  EXPECT_NE(invalid_argument_message([] {
+  EXPECT_NE(modalab::test::error_message([] {
               load_test_file("/nonexistent/x.uff", {Kind::kModes});
             }).find("/nonexistent/x.uff"),
             std::string::npos);
-  EXPECT_NE(invalid_argument_message([] {
+  EXPECT_NE(modalab::test::error_message([] {
               load_test_file("x.uff", {});
             }).find("no kind of file accepted"),
             std::string::npos);

@@ -11,6 +11,7 @@
 #include "core/modal/frf_synthesis.h"
 #include "core/reduction/reduce.h"
 #include "reduction_test_util.h"
+#include "tests/support/error_message.h"
 
 namespace modalab::test::reduction {
 namespace {
@@ -211,12 +212,7 @@ TEST(Reduce, RefusalsNameTheInputAndTheOption) {
   red::ReductionOptions o;
   o.order = 2;
   auto message = [](const red::ReductionInput& in, const red::ReductionOptions& opt) {
-    try {
-      red::reduce(in, opt);
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string("(nothing thrown)");
+    return modalab::test::error_message([&] { red::reduce(in, opt); });
   };
   EXPECT_NE(message(modes, o).find("two-modes.uff: modes need --actuator"), std::string::npos)
       << message(modes, o);

@@ -15,6 +15,7 @@
 #include "core/reduction/channel_dynamics.h"
 #include "core/reduction/modal.h"
 #include "core/reduction/resonance_indices.h"
+#include "tests/support/error_message.h"
 
 namespace modalab::core::reduction {
 namespace {
@@ -180,59 +181,53 @@ TEST(FrfResonances, IndicesFromMeasuredFrfsMatchTheExactModel) {
   }
 }
 
-// The message of the std::invalid_argument that fn() throws, or "no exception".
-template <class F>
-std::string msg(const F& fn) {
-  try {
-    fn();
-  } catch (const std::invalid_argument& e) {
-    return std::string(e.what());
-  }
-  return std::string("no exception");
-}
-
 TEST(TestDataBadInput, ErrorsNameTheModeTheDofOrTheFile) {
   modal::ModalModel m = three_modes();
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               modal_state_space(m, {9, 3}, {1, 3}, OutputQuantity::kVelocity);
             }).find("actuator DOF 9:+Z"),
             std::string::npos);
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               modal_state_space(m, {1, 3}, {2, 1}, OutputQuantity::kVelocity);
             }).find("sensor DOF 2:+X"),
             std::string::npos);
   modal::ModalModel no_mass = m;
   no_mass.modes[1].modal_mass.reset();
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               modal_state_space(no_mass, {1, 3}, {2, 3}, OutputQuantity::kVelocity);
             }).find("mode 2 (25 Hz): no modal mass"),
             std::string::npos);
   modal::ModalModel complex_shape = m;
   complex_shape.modes[0].shape(1) = Cd(0.8, 0.3);
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               modal_state_space(complex_shape, {1, 3}, {2, 3}, OutputQuantity::kVelocity);
             }).find("mode 1 (10 Hz): the shape is complex"),
             std::string::npos);
   modal::ModalModel undamped = m;
   undamped.modes[2].damping_ratio = 0;
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               modal_state_space(undamped, {1, 3}, {2, 3}, OutputQuantity::kVelocity);
             }).find("mode 3 (47 Hz): damping ratio 0"),
             std::string::npos);
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               modal_state_space({}, {1, 3}, {2, 3}, OutputQuantity::kVelocity);
             }).find("no modes"),
             std::string::npos);
-  EXPECT_NE(msg([] { output_quantity_from_string("jerk"); }).find("'jerk'"), std::string::npos);
+  EXPECT_NE(
+      modalab::test::error_message([] { output_quantity_from_string("jerk"); }).find("'jerk'"),
+      std::string::npos);
 
   const control::StateSpace sys = modal_state_space(m, {1, 3}, {3, 3}, OutputQuantity::kVelocity);
   const signal::FrfSet frf = frfs_through_uff(sys, 0.05, 60, 11);
   ResonanceSearchOptions o;
   o.frequencies_hz = {75};
-  EXPECT_NE(msg([&] { resonances_from_frfs(frf, o); }).find("75 Hz is outside"), std::string::npos);
+  EXPECT_NE(
+      modalab::test::error_message([&] { resonances_from_frfs(frf, o); }).find("75 Hz is outside"),
+      std::string::npos);
   o.frequencies_hz = {};
   o.band_hz = {30, 20};
-  EXPECT_NE(msg([&] { resonances_from_frfs(frf, o); }).find("band 30:20"), std::string::npos);
+  EXPECT_NE(modalab::test::error_message([&] { resonances_from_frfs(frf, o); }).find("band 30:20"),
+            std::string::npos);
 }
 
 // ---- Actuator and sensor dynamics (core/reduction/channel_dynamics.h) ----------------------
@@ -389,49 +384,58 @@ TEST(ChannelDynamicsBadInput, ErrorsNameTheFieldAndTheValue) {
   const auto parse = [](const std::string& t) {
     return channel_dynamics_from_json(t, "--actuator-model a.json");
   };
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               parse(R"({"num": [1, 0, 0], "den": [1, 1]})");
             }).find("--actuator-model a.json: not proper"),
             std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, -2]})"); }).find("is not stable"),
+  EXPECT_NE(modalab::test::error_message([&] {
+              parse(R"({"num": [1], "den": [1, -2]})");
+            }).find("is not stable"),
             std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, 0]})"); }).find("pole 0"),
-            std::string::npos);  // integrator
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(
+      modalab::test::error_message([&] { parse(R"({"num": [1], "den": [1, 0]})"); }).find("pole 0"),
+      std::string::npos);  // integrator
+  EXPECT_NE(modalab::test::error_message([&] {
               parse(R"({"A": [[0, 1], [4, -1]], "B": [[0], [1]], "C": [[1, 0]]})");
             }).find("is not stable"),
             std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, "x"]})"); }).find("den[1] is not a number"),
+  EXPECT_NE(modalab::test::error_message([&] {
+              parse(R"({"num": [1], "den": [1, "x"]})");
+            }).find("den[1] is not a number"),
             std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [0, 1]})"); }).find("den[0]"),
+  EXPECT_NE(
+      modalab::test::error_message([&] { parse(R"({"num": [1], "den": [0, 1]})"); }).find("den[0]"),
+      std::string::npos);
+  EXPECT_NE(modalab::test::error_message([&] {
+              parse(R"({"num": [1], "den": [1, 1], "A": [[1]]})");
+            }).find("not both"),
             std::string::npos);
-  EXPECT_NE(msg([&] { parse(R"({"num": [1], "den": [1, 1], "A": [[1]]})"); }).find("not both"),
-            std::string::npos);
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               parse(R"({"A": [[-1, 0], [0, -2]], "B": [[1], [1], [1]], "C": [[1, 0]]})");
             }).find("B"),
             std::string::npos);
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               parse(R"({"A": [[-1]], "B": [[1, 1]], "C": [[1]], "D": [[0, 0]]})");
             }).find("2 inputs"),
             std::string::npos);
-  EXPECT_NE(msg([&] { parse("[1, 2]"); }).find("not a JSON object"), std::string::npos);
+  EXPECT_NE(modalab::test::error_message([&] { parse("[1, 2]"); }).find("not a JSON object"),
+            std::string::npos);
   // An order beyond any real channel's (a fuzz input of thousands of coefficients spent
   // over 10 s in the stability check): refused before it, naming the limit.
   std::string den = "[1";
   for (int k = 0; k < 65; ++k) den += ", 1";
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               parse(R"({"num": [1], "den": )" + den + "]}");
             }).find("the order of den is 65, more than the limit of 64"),
             std::string::npos);
   ChannelModel nan_model = first_order_actuator();
   nan_model.den[1] = NAN;
-  EXPECT_NE(msg([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               nan_model.validate("--sensor-model s.json");
             }).find("--sensor-model s.json: den[1] is not finite"),
             std::string::npos);
   EXPECT_NE(
-      msg([&] {
+      modalab::test::error_message([&] {
         parse(
             R"({"channels": [{"num": [1], "den": [1, 1]}, {"num": [1], "den": [1]}, {"num": [1, 2, 3], "den": [1, 1]}]})");
       }).find("channels[2]: not proper"),
@@ -442,7 +446,9 @@ TEST(ChannelDynamicsBadInput, ErrorsNameTheFieldAndTheValue) {
   const control::StateSpace g = modal_state_space(m, {1, 3}, {3, 3}, OutputQuantity::kVelocity);
   const ChannelDynamics two =
       side({first_order_actuator(), first_order_actuator()}, "--actuator-model a.json");
-  EXPECT_NE(msg([&] { joint_model(g, two, {}); }).find("2 channel models for 1 inputs"),
+  EXPECT_NE(modalab::test::error_message([&] {
+              joint_model(g, two, {});
+            }).find("2 channel models for 1 inputs"),
             std::string::npos);
 
   // A sensor with a zero at 25 Hz (s² + ω0²)/(s + ω0)²: dividing by it at the 25 Hz line
@@ -452,8 +458,8 @@ TEST(ChannelDynamicsBadInput, ErrorsNameTheFieldAndTheValue) {
   notch.num = {1, 0, w0 * w0};
   notch.den = {1, 2 * w0, w0 * w0};
   const signal::FrfSet frf = frfs_through_uff(g, 0.5, 40, 11);  // lines at 0.5, 1, ..., 25, ...
-  const std::string e =
-      msg([&] { remove_channel_dynamics(frf, {}, side({notch}, "--sensor-model n.json")); });
+  const std::string e = modalab::test::error_message(
+      [&] { remove_channel_dynamics(frf, {}, side({notch}, "--sensor-model n.json")); });
   EXPECT_NE(e.find("--sensor-model n.json (channel 1)"), std::string::npos) << e;
   EXPECT_NE(e.find("at 25 Hz"), std::string::npos) << e;
   EXPECT_NE(e.find("a zero of the channel"), std::string::npos) << e;

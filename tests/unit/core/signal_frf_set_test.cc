@@ -14,7 +14,6 @@
 namespace modalab::core::signal {
 namespace {
 using Cd = std::complex<double>;
-using io::testing::invalid_argument_message;
 using io::testing::ScratchDir;
 using io::testing::shared_uff;
 
@@ -111,17 +110,17 @@ TEST(FrfSetJson, ToJsonAndBackIsTheIdentity) {
 TEST(FrfSetBadInput, ErrorsNameTheFileTheDatasetOrTheKey) {
   io::UffFile none;
   EXPECT_NE(
-      invalid_argument_message([&] { frf_set_from_uff(none, "x.uff"); }).find("x.uff: no FRF"),
+      modalab::test::error_message([&] { frf_set_from_uff(none, "x.uff"); }).find("x.uff: no FRF"),
       std::string::npos);
   // Two responses, each to another reference: the 2 x 2 matrix lacks two FRFs.
   io::UffFile partial;
   partial.functions = {frf(1, 3, 10, 3, 12, 4, 1), frf(2, 3, 11, 3, 12, 4, 1)};
-  EXPECT_NE(invalid_argument_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               frf_set_from_uff(partial, "p.uff");
             }).find("p.uff: the FRF matrix is incomplete"),
             std::string::npos);
   partial.functions[1].ordinate.spec_data_type = 13;
-  EXPECT_NE(invalid_argument_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               frf_set_from_uff(partial, "p.uff");
             }).find("ordinate type 13"),
             std::string::npos);
@@ -129,11 +128,11 @@ TEST(FrfSetBadInput, ErrorsNameTheFileTheDatasetOrTheKey) {
   twice.functions = {frf(1, 3, 10, 3, 12, 4, 1), frf(1, 3, 10, 3, 12, 4, 2)};
   twice.functions[1].dataset_ordinal = 2;
   EXPECT_NE(
-      invalid_argument_message([&] {
+      modalab::test::error_message([&] {
         frf_set_from_uff(twice, "t.uff");
       }).find("t.uff: dataset #2 (FRF 1:3 / 10:3): this response/reference pair appears twice"),
       std::string::npos)
-      << invalid_argument_message([&] { frf_set_from_uff(twice, "t.uff"); });
+      << modalab::test::error_message([&] { frf_set_from_uff(twice, "t.uff"); });
   // "General" ordinates: the unit label decides, and must name a response per force.
   io::UffFile general;
   general.functions = {frf(1, 3, 10, 3, 1, 4, 1), frf(2, 3, 10, 3, 1, 4, 1)};
@@ -146,7 +145,7 @@ TEST(FrfSetBadInput, ErrorsNameTheFileTheDatasetOrTheKey) {
   general.functions[0].ordinate.unit_label = general.functions[1].ordinate.unit_label = "m/N";
   EXPECT_EQ(frf_set_from_uff(general, "u.uff").type, FrfType::kReceptance);
   general.functions[1].ordinate.unit_label = "m/s^2/N";
-  EXPECT_NE(invalid_argument_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               frf_set_from_uff(general, "u.uff");
             }).find("unit label 'm/s^2/N' is another response quantity"),
             std::string::npos);
@@ -154,21 +153,21 @@ TEST(FrfSetBadInput, ErrorsNameTheFileTheDatasetOrTheKey) {
   // a response: refused naming the label.
   for (const char* label : {"g/N", "in/lbf", "mm/N", "m/s^2", "Pa/N", "NONE"}) {
     general.functions[0].ordinate.unit_label = general.functions[1].ordinate.unit_label = label;
-    EXPECT_NE(invalid_argument_message([&] {
+    EXPECT_NE(modalab::test::error_message([&] {
                 frf_set_from_uff(general, "u.uff");
               }).find("(unknown/general) with unit label '" + std::string(label) + "'"),
               std::string::npos)
         << label;
   }
   general.functions[0].ordinate.spec_data_type = general.functions[1].ordinate.spec_data_type = -1;
-  EXPECT_NE(invalid_argument_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               frf_set_from_uff(general, "u.uff");
             }).find("-1 is not displacement (8), velocity (11) or acceleration (12)"),
             std::string::npos);
   io::UffFile grid;
   grid.functions = {frf(1, 3, 10, 3, 12, 4, 1), frf(2, 3, 10, 3, 12, 4, 1)};
   grid.functions[1].dx = 0.25;
-  EXPECT_NE(invalid_argument_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               frf_set_from_uff(grid, "g.uff");
             }).find("frequency grid differs from the first FRF's at line 2"),
             std::string::npos);
@@ -182,21 +181,21 @@ TEST(FrfSetBadInput, ErrorsNameTheFileTheDatasetOrTheKey) {
   auto without = [&](const char* key) {
     nlohmann::json j = good;
     j.erase(key);
-    return invalid_argument_message([&] { frf_set_from_json(j, "frfs_json"); });
+    return modalab::test::error_message([&] { frf_set_from_json(j, "frfs_json"); });
   };
   EXPECT_EQ(without("type"), "frfs_json: 'type' is missing");
   EXPECT_EQ(without("inputs"), "frfs_json: 'inputs' is missing");
   nlohmann::json j = good;
   j["type"] = "inertance";
-  EXPECT_EQ(invalid_argument_message([&] { frf_set_from_json(j, "frfs_json"); }),
+  EXPECT_EQ(modalab::test::error_message([&] { frf_set_from_json(j, "frfs_json"); }),
             "frfs_json: 'type' must be receptance, mobility or accelerance");
   j = good;
   j["re"][0][1] = "x";
-  EXPECT_EQ(invalid_argument_message([&] { frf_set_from_json(j, "frfs_json"); }),
+  EXPECT_EQ(modalab::test::error_message([&] { frf_set_from_json(j, "frfs_json"); }),
             "frfs_json: re[0][1] is not a number");
   j = good;
   j["im"][0].erase(0);
-  EXPECT_EQ(invalid_argument_message([&] { frf_set_from_json(j, "frfs_json"); }),
+  EXPECT_EQ(modalab::test::error_message([&] { frf_set_from_json(j, "frfs_json"); }),
             "frfs_json: im[0] has 2 lines, the grid 3");
 }
 

@@ -23,6 +23,7 @@
 #include "core/signal/spectra.h"
 #include "core/signal/window.h"
 #include "core/sim/rig.h"
+#include "tests/support/error_message.h"
 
 // Options are written as designated initialisers that name only what a test sets; the
 // rest keep their defaults on purpose.
@@ -148,16 +149,6 @@ io::TimeHistory history_of(const Eigen::MatrixXd& responses, const Eigen::Matrix
   return h;
 }
 
-template <class F>
-std::string thrown_message(F&& f) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "(nothing thrown)";
-}
-
 }  // namespace
 
 // ---------------------------------------------------------------------------------------
@@ -226,15 +217,15 @@ TEST(SignalWindow, ExponentialWindowDampingMatchesShiftedPole) {
 }
 
 TEST(SignalWindow, BadOptionsNameTheField) {
-  EXPECT_NE(thrown_message([] {
+  EXPECT_NE(modalab::test::error_message([] {
               WindowOptions{.type = WindowType::kExponential}.validate();
             }).find("exponential_tau_s = 0"),
             std::string::npos);
-  EXPECT_NE(thrown_message([] {
+  EXPECT_NE(modalab::test::error_message([] {
               WindowOptions{.type = WindowType::kForce, .force_width_s = -1}.validate();
             }).find("force_width_s = -1"),
             std::string::npos);
-  EXPECT_NE(thrown_message([] {
+  EXPECT_NE(modalab::test::error_message([] {
               make_window({.type = WindowType::kForce, .force_width_s = 1}, 100, 1000);
             }).find("longer than the segment"),
             std::string::npos);
@@ -341,32 +332,34 @@ TEST(SignalSpectra, WhiteNoiseLevelAndChiSquaredSpread) {
 
 TEST(SignalSpectra, BadInputNamesFieldOrSample) {
   std::vector<float> x(1000, 1.0f);
-  EXPECT_NE(thrown_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               welch_psd(x, 100, {.segment_length = 2048});
             }).find("segment_length = 2048: longer than the data (1000 samples)"),
             std::string::npos);
-  EXPECT_NE(thrown_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               welch_psd(x, 100, {.segment_length = 100, .overlap = 1});
             }).find("overlap = 1"),
             std::string::npos);
-  EXPECT_NE(
-      thrown_message([&] { welch_psd(x, 100, {.segment_length = 1}); }).find("segment_length = 1"),
-      std::string::npos);
+  EXPECT_NE(modalab::test::error_message([&] {
+              welch_psd(x, 100, {.segment_length = 1});
+            }).find("segment_length = 1"),
+            std::string::npos);
   EXPECT_THROW(welch_psd(x, 0, {.segment_length = 100}), std::invalid_argument);
   x[777] = std::numeric_limits<float>::quiet_NaN();
-  EXPECT_NE(thrown_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               welch_psd(x, 100, {.segment_length = 100, .overlap = 0.5});
             }).find("channel 0: sample 777 is nan"),
             std::string::npos);
   x[777] = 1;
   x[0] = std::numeric_limits<float>::infinity();  // at the Hann zero (0 · Inf = NaN): still found
-  EXPECT_NE(
-      thrown_message([&] { welch_psd(x, 100, {.segment_length = 100}); }).find("sample 0 is inf"),
-      std::string::npos);
+  EXPECT_NE(modalab::test::error_message([&] {
+              welch_psd(x, 100, {.segment_length = 100});
+            }).find("sample 0 is inf"),
+            std::string::npos);
   std::vector<std::vector<float>> ragged{std::vector<float>(10), std::vector<float>(9)};
   EXPECT_THROW(ChannelSamples{ragged}, std::invalid_argument);
   std::vector<std::vector<float>> two(2, std::vector<float>(100));
-  EXPECT_NE(thrown_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               welch_spectra(two, 100, {0}, {2}, {.segment_length = 50});
             }).find("channel index 2"),
             std::string::npos);
@@ -442,15 +435,17 @@ TEST(SignalSpectra, PiecesOfAnyLengthGiveTheWholeRecordsSpectra) {
   std::vector<float> first(3000, 1.0f), second(3000, 1.0f);
   second[5] = std::numeric_limits<float>::quiet_NaN();
   bad.add(ChannelSamples({first.data()}, 3000));
-  EXPECT_NE(thrown_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               bad.add(ChannelSamples({second.data()}, 3000));
             }).find("channel 0: sample 3005 is nan"),
             std::string::npos);
   WelchAccumulator short_one(1, 512, {0}, {0}, o);
   short_one.add(ChannelSamples({first.data()}, 1000));
-  EXPECT_NE(thrown_message([&] { short_one.result(); }).find("longer than the data (1000 samples)"),
+  EXPECT_NE(modalab::test::error_message([&] {
+              short_one.result();
+            }).find("longer than the data (1000 samples)"),
             std::string::npos);
-  EXPECT_NE(thrown_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               short_one.add(ChannelSamples({first.data(), first.data()}, 10));
             }).find("a piece of 2 channels, 1 expected"),
             std::string::npos);
@@ -486,10 +481,11 @@ TEST(SignalFrf, AStreamedRunGivesTheFrfsOfTheRunInMemory) {
   io::TimeHistory bad = h;
   bad.samples[1][9000] = std::numeric_limits<float>::quiet_NaN();
   io::TimeHistorySource bad_source(bad, 4 * 4 * 300);
-  EXPECT_NE(
-      thrown_message([&] { estimate_frf_run(bad_source, o, 5000); }).find("sample 9000 is nan"),
-      std::string::npos);
-  EXPECT_NE(thrown_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
+              estimate_frf_run(bad_source, o, 5000);
+            }).find("sample 9000 is nan"),
+            std::string::npos);
+  EXPECT_NE(modalab::test::error_message([&] {
               estimate_frf_run(bad_source, o, h.sample_count() + 1);
             }).find("lie beyond its"),
             std::string::npos);
@@ -891,7 +887,7 @@ TEST(SignalFrf, BadInputIsNamed) {
     Eigen::MatrixXd uu(2, u.cols());
     uu << u, u;
     const io::TimeHistory h = history_of(y, uu, fs, "r17");
-    const std::string msg = thrown_message([&] { estimate_frf(h, o); });
+    const std::string msg = modalab::test::error_message([&] { estimate_frf(h, o); });
     EXPECT_NE(msg.find("run r17"), std::string::npos) << msg;
     EXPECT_NE(msg.find("S_ff of reference channels 3, 4 is"), std::string::npos) << msg;
     EXPECT_NE(msg.find("at line 0 (0 Hz)"), std::string::npos) << msg;
@@ -906,55 +902,62 @@ TEST(SignalFrf, BadInputIsNamed) {
     EXPECT_LT(std::abs(e.frf.data(50, e.frf.column(0, 0)) - 0.5 * hx(0, 0)),
               1e-4 * std::abs(hx(0, 0)));
     lenient.estimator = FrfEstimator::kH2;
-    EXPECT_NE(thrown_message([&] { estimate_frf(h, lenient); }).find("square set"),
+    EXPECT_NE(modalab::test::error_message([&] { estimate_frf(h, lenient); }).find("square set"),
               std::string::npos);
   }
   const io::TimeHistory h = history_of(y, u, fs, "r17");
   // Too short.
   FrfOptions longer = o;
   longer.welch.segment_length = 8192;
-  EXPECT_NE(thrown_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               estimate_frf(h, longer);
             }).find("run r17: WelchOptions::segment_length = 8192"),
             std::string::npos);
   // Band beyond Nyquist.
   FrfOptions band = o;
   band.max_frequency_hz = 900;
-  EXPECT_NE(thrown_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               estimate_frf(h, band);
             }).find("FRF band 0-900 Hz exceeds Nyquist 256 Hz of run r17"),
             std::string::npos);
   band.max_frequency_hz = 10;
   band.min_frequency_hz = 20;
-  EXPECT_NE(thrown_message([&] { estimate_frf(h, band); }).find("max_frequency_hz = 10"),
-            std::string::npos);
+  EXPECT_NE(
+      modalab::test::error_message([&] { estimate_frf(h, band); }).find("max_frequency_hz = 10"),
+      std::string::npos);
   // NaN sample.
   io::TimeHistory bad = h;
   bad.samples[1][2000] = std::numeric_limits<float>::quiet_NaN();
-  EXPECT_NE(thrown_message([&] { estimate_frf(bad, o); }).find("channel 1: sample 2000 is nan"),
+  EXPECT_NE(modalab::test::error_message([&] {
+              estimate_frf(bad, o);
+            }).find("channel 1: sample 2000 is nan"),
             std::string::npos);
   // No force channel.
   io::TimeHistory no_force = h;
   no_force.spec.channels[3].kind = data::ChannelKind::kAcceleration;
-  EXPECT_NE(thrown_message([&] { estimate_frf(no_force, o); }).find("run r17: no force channel"),
+  EXPECT_NE(modalab::test::error_message([&] {
+              estimate_frf(no_force, o);
+            }).find("run r17: no force channel"),
             std::string::npos);
   // A response that is not a motion.
   FrfOptions torque = o;
   torque.response_channels = {0, 3};
-  EXPECT_NE(thrown_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               estimate_frf(h, torque);
             }).find("response channel 3 'force1' is a force channel"),
             std::string::npos);
   FrfOptions twice = o;
   twice.response_channels = {1, 1};
-  EXPECT_NE(thrown_message([&] { estimate_frf(h, twice); }).find("lists channel 1 twice"),
-            std::string::npos);
+  EXPECT_NE(
+      modalab::test::error_message([&] { estimate_frf(h, twice); }).find("lists channel 1 twice"),
+      std::string::npos);
   FrfOptions cond = o;
   cond.min_reciprocal_condition = 0;
-  EXPECT_NE(thrown_message([&] { cond.validate(); }).find("min_reciprocal_condition = 0"),
-            std::string::npos);
+  EXPECT_NE(
+      modalab::test::error_message([&] { cond.validate(); }).find("min_reciprocal_condition = 0"),
+      std::string::npos);
   // Raw channels need both lists.
-  EXPECT_NE(thrown_message([&] {
+  EXPECT_NE(modalab::test::error_message([&] {
               estimate_frf_from_channels(h.samples, fs, o);
             }).find("reference_channels is empty"),
             std::string::npos);

@@ -12,7 +12,6 @@
 namespace modalab::core::video {
 namespace {
 namespace t = modalab::test;
-using modalab::test::error_of;
 
 TEST(ModeMagnifier, TheWarpedFrameShowsTheShapeAtThePoints) {
   std::mt19937 rng(1);
@@ -57,13 +56,13 @@ TEST(ModeMagnifier, TheWarpedFrameShowsTheShapeAtThePoints) {
 
 TEST(ModeMagnifier, BadInputIsRefused) {
   io::Frame empty;
-  EXPECT_NE(error_of([&] {
+  EXPECT_NE(modalab::test::error_message<std::exception>([&] {
               ModeMagnifier(empty, {{1, 1}}, {{0.0, 0.0}});
             }).find("reference frame is empty"),
             std::string::npos);
   std::mt19937 rng(2);
   const io::Frame ref = t::render(t::speckle_image(40, 40, 0.05, 3), {}, 0, 0, rng);
-  EXPECT_NE(error_of([&] {
+  EXPECT_NE(modalab::test::error_message<std::exception>([&] {
               ModeMagnifier(ref, {{10, 10}, {20, 20}}, {{0.0, 0.0}});
             }).find("2 points and 1 shape values"),
             std::string::npos);

@@ -16,6 +16,7 @@
 
 #include "core/io/recording.h"
 #include "core/sim/camera.h"
+#include "tests/support/error_message.h"
 
 namespace modalab::test {
 
@@ -25,16 +26,6 @@ using core::sim::speckle_image;
 inline core::io::Frame render(const core::sim::SpeckleImage& image, const Displacement& field,
                               double noise_counts, int bits, std::mt19937& rng) {
   return core::sim::render_speckles(image, field, noise_counts, bits, rng);
-}
-
-// The message of what `f` throws, "(no error)" when it does not.
-inline std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 inline Displacement rigid(double dx, double dy) {

@@ -13,7 +13,6 @@ namespace modalab::core::video {
 namespace {
 
 namespace t = modalab::test;
-using modalab::test::error_of;
 
 constexpr int kWidth = 160, kHeight = 80;
 // Read noise 8 counts RMS of a 12-bit sensor (0.2 % of full scale), then 12-bit quantisation.
@@ -194,13 +193,13 @@ TEST(PointTracking, BadInputIsRefusedWithTheReason) {
   const auto image = t::speckle_image(kWidth, kHeight, 0.05, 17);
   const io::Frame ref = t::render(image, {}, kNoise, kBits, rng);
   TrackingOptions o;
-  EXPECT_NE(error_of([&] {
+  EXPECT_NE(modalab::test::error_message<std::exception>([&] {
               PointTracker(ref, {{5, 40}}, o);
             }).find("point 1 (5, 40): its 21 px subset"),
             std::string::npos);
   io::Frame flat = ref;
   std::fill(flat.pixels.begin(), flat.pixels.end(), 100.0f);
-  EXPECT_NE(error_of([&] {
+  EXPECT_NE(modalab::test::error_message<std::exception>([&] {
               PointTracker(flat, {{80, 40}}, o);
             }).find("no texture in both directions"),
             std::string::npos);
@@ -209,33 +208,38 @@ TEST(PointTracking, BadInputIsRefusedWithTheReason) {
   for (int y = 0; y < kHeight; ++y)
     for (int x = 0; x < kWidth; ++x)
       stripes.pixels[y * kWidth + x] = 100.0f + 50.0f * std::sin(y * 0.9);
-  EXPECT_NE(error_of([&] {
+  EXPECT_NE(modalab::test::error_message<std::exception>([&] {
               PointTracker(stripes, {{80, 40}}, o);
             }).find("no texture in both directions"),
             std::string::npos);
   o.subset_px = 20;
-  EXPECT_NE(error_of([&] {
+  EXPECT_NE(modalab::test::error_message<std::exception>([&] {
               PointTracker(ref, {{80, 40}}, o);
             }).find("subset 20 px: must be odd"),
             std::string::npos);
   o = {};
   o.min_quality = 1.5;
-  EXPECT_NE(error_of([&] { o.validate(); }).find("min_quality 1.5"), std::string::npos);
-  EXPECT_NE(error_of([] { tracking_method_from_string("dic"); }).find("'dic': one of lk, sof, ncc"),
+  EXPECT_NE(
+      modalab::test::error_message<std::exception>([&] { o.validate(); }).find("min_quality 1.5"),
+      std::string::npos);
+  EXPECT_NE(modalab::test::error_message<std::exception>([] {
+              tracking_method_from_string("dic");
+            }).find("'dic': one of lk, sof, ncc"),
             std::string::npos);
   PointTracker tracker(ref, {{80, 40}}, TrackingOptions{});
   io::Frame small = ref;
   small.width = 80;
   small.pixels.resize(80 * kHeight);
   std::vector<PointResult> r;
-  EXPECT_NE(
-      error_of([&] { tracker.track(small, r); }).find("differs from the reference's 160 x 80"),
-      std::string::npos);
-  EXPECT_NE(error_of([] {
+  EXPECT_NE(modalab::test::error_message<std::exception>([&] {
+              tracker.track(small, r);
+            }).find("differs from the reference's 160 x 80"),
+            std::string::npos);
+  EXPECT_NE(modalab::test::error_message<std::exception>([] {
               grid_points({10, 10, 5, 20}, 5, 100, 100, 21);
             }).find("needs X0 <= X1"),
             std::string::npos);
-  EXPECT_NE(error_of([] {
+  EXPECT_NE(modalab::test::error_message<std::exception>([] {
               grid_points({0, 0, 5, 5}, 5, 100, 100, 21);
             }).find("no point's 21 px subset fits"),
             std::string::npos);
