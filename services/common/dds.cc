@@ -95,9 +95,10 @@ spdlog::level::level_enum g_discovery_log_level = spdlog::level::debug;
 }  // namespace
 
 // The participants discovered, and (secured) the subject in each one's identity token,
-// by GUID prefix. Discovery reports a secured participant only once it has
-// authenticated, and its GUID prefix is derived from its certificate's subject, so the
-// pair is what the handshake proved.
+// by GUID prefix. Fast DDS 2.9.1 reports a secured participant's discovery before its
+// handshake (the token is then only claimed), but nothing it sends is accepted until the
+// handshake has proved the certificate, and its GUID prefix is derived from the
+// certificate's subject: the subject of a publication's GUID is what the handshake proved.
 class Participant::Identities : public dds::DomainParticipantListener {
  public:
   void on_participant_discovery(
@@ -122,22 +123,33 @@ class Participant::Identities : public dds::DomainParticipantListener {
     if (info.status != Status::DISCOVERED_PARTICIPANT &&
         info.status != Status::CHANGED_QOS_PARTICIPANT)
       return;
-    {
-      std::lock_guard lock(mutex);
-      discovered.insert(info.info.m_guid.guidPrefix);
-      // A secured participant (one with an identity token) has a handshake to complete.
-      if (!info.info.identity_token_.class_id().empty() &&
-          !authorized.count(info.info.m_guid.guidPrefix))
-        handshaking.emplace(info.info.m_guid.guidPrefix, std::chrono::steady_clock::now());
-      const auto& ud = info.info.m_userData.data_vec();
-      if (auto a = parse_announcement(std::string(ud.begin(), ud.end())))
-        announced[info.info.m_guid.guidPrefix] = *a;
-    }
+    std::string subject;  // as its identity token claims it (proven only by the handshake)
     for (const auto& p : info.info.identity_token_.properties())
-      if (p.name() == "dds.cert.sn") {
-        std::lock_guard lock(mutex);
-        subjects[info.info.m_guid.guidPrefix] = rfc2253(p.value());
-      }
+      if (p.name() == "dds.cert.sn") subject = rfc2253(p.value());
+    const auto& guid = info.info.m_guid.guidPrefix;
+    std::lock_guard lock(mutex);
+    discovered.insert(guid);
+    if (!subject.empty()) subjects[guid] = subject;
+    // A participant of this lab (its certificate's O= is the lab's) has a handshake to
+    // finish with this one; another lab's, or one refused, never will (Fast DDS reports
+    // nothing when the other side refuses the handshake this one began).
+    if (!lab.empty() && organisation_of(subject) == lab && !authorized.count(guid) &&
+        !refused.count(guid))
+      handshaking.emplace(guid, std::chrono::steady_clock::now());
+    const auto& ud = info.info.m_userData.data_vec();
+    if (auto a = parse_announcement(std::string(ud.begin(), ud.end()))) announced[guid] = *a;
+  }
+  // The O= of an RFC 2253 subject ("CN=stand1,O=lab" -> "lab"); "" without one.
+  static std::string organisation_of(const std::string& subject) {
+    size_t at = 0;
+    while (at < subject.size()) {
+      const size_t comma = subject.find(',', at);
+      const std::string rdn = subject.substr(at, comma == std::string::npos ? comma : comma - at);
+      if (rdn.rfind("O=", 0) == 0) return rdn.substr(2);
+      if (comma == std::string::npos) break;
+      at = comma + 1;
+    }
+    return "";
   }
   // A participant whose handshake failed (no identity of this lab's CA, expired, revoked,
   // or permissions that do not verify): Fast DDS ignores it; the log says so once per
@@ -202,6 +214,7 @@ class Participant::Identities : public dds::DomainParticipantListener {
     if (m == std::string::npos) return std::nullopt;
     return std::pair{text.substr(head.size(), m - head.size()), text.substr(m + mid.size())};
   }
+  std::string lab;  // secured: this participant's lab (its certificate's O=), set before use
   mutable std::mutex mutex;
   std::map<eprosima::fastrtps::rtps::GuidPrefix_t, std::pair<std::string, std::string>> announced;
   std::map<eprosima::fastrtps::rtps::GuidPrefix_t, std::string> subjects;
@@ -392,15 +405,17 @@ void set_fastdds_log_verbosity(const char* level) {
   dds::Log::RegisterConsumer(std::move(to_stderr));
   if (!level || !*level) return;
   const std::string l = level;
+  if (l != "error" && l != "warning" && l != "info") {
+    spdlog::warn("MODALAB_FASTDDS_LOG={} ignored: error, warning or info", l);
+    return;
+  }
   g_discovery_log_level = spdlog::level::info;
   if (l == "error")
     dds::Log::SetVerbosity(dds::Log::Kind::Error);
   else if (l == "warning")
     dds::Log::SetVerbosity(dds::Log::Kind::Warning);
-  else if (l == "info")
-    dds::Log::SetVerbosity(dds::Log::Kind::Info);
   else
-    spdlog::warn("MODALAB_FASTDDS_LOG={} ignored: error, warning or info", l);
+    dds::Log::SetVerbosity(dds::Log::Kind::Info);
 }
 
 // Held while a participant's id is chosen and its ports opened, so two modalab processes
@@ -448,6 +463,7 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
   if (options.domain < 0 || options.domain > 232)
     throw std::invalid_argument("domain id " + std::to_string(options.domain) + " outside 0..232");
   dds::DomainParticipantQos qos;
+  std::string lab;  // secured: the lab of its identity
   if (factory->get_participant_qos_from_profile("modalab_participant", qos) !=
       ReturnCode_t::RETCODE_OK)
     throw std::runtime_error("no participant profile modalab_participant in " + g_loaded_profiles);
@@ -463,6 +479,7 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
                                   " (the keystore's governance covers those)");
     const security::ParticipantIdentity id =
         security::load_identity(options.keystore, options.identity);
+    lab = id.lab;
     role_ = id.role;
     granted_partitions_ = id.partitions;
     if (!id.partitions.empty() &&
@@ -477,6 +494,7 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
     qos.user_data().data_vec(std::vector<eprosima::fastrtps::rtps::octet>(a.begin(), a.end()));
   auto join = [&] {
     identities_ = std::make_unique<Identities>();
+    identities_->lab = lab;
     HostParticipantLock host_lock;
     if (const int id = participant_id_clear_of_killed_ports(qos, options.domain); id >= 0) {
       qos.wire_protocol().participant_id = id;
@@ -496,8 +514,11 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
                : " and the identity " + options.identity + " of " + options.keystore));
     std::ostringstream guid;
     guid << participant_->guid().guidPrefix;
-    spdlog::log(g_discovery_log_level, "participant {} (id {}) on domain {}", guid.str(),
-                participant_->get_qos().wire_protocol().participant_id, options.domain);
+    // The QoS keeps the id given; one Fast DDS chose (no shared memory) it does not show.
+    const int id = participant_->get_qos().wire_protocol().participant_id;
+    spdlog::log(g_discovery_log_level, "participant {} ({}) on domain {}", guid.str(),
+                id >= 0 ? "id " + std::to_string(id) : std::string("id chosen by Fast DDS"),
+                options.domain);
   };
   join();
   auto wait_for_handshakes = [&]() -> std::vector<std::string> {
@@ -522,10 +543,10 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
     }
   };
   // Fast DDS 2.9.1 sometimes leaves the security handshake of two participants unfinished for
-  // good, both having discovered the other (seen ~1 in 25 secured demos on a loaded 2-core
-  // host, SHM or UDP alike; every other pair done within 1 s): they never match, and the
-  // request or run waits out its timeout. A participant whose handshake with another has
-  // not ended 5 s after the discovery joins again under a new GUID (a new handshake with
+  // good, both having discovered the other (3 of 99 secured demos failed so on a loaded
+  // 2-core host, SHM or UDP alike; every other pair done within 1 s): they never match, and the
+  // request or run waits out its timeout. A participant whose handshake with another of its
+  // lab has not ended 5 s after the discovery joins again under a new GUID (a new handshake with
   // everyone), at most twice and once per stalled partner; the others drop the old one at
   // its dispose or lease end.
   std::set<std::string> stalled_before;

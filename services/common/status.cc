@@ -5,6 +5,7 @@
 #include <chrono>
 
 #include "idl/modalabPubSubTypes.h"
+#include "services/common/dds.h"
 #include "services/common/process.h"
 
 #ifndef MODALAB_VERSION

@@ -8,9 +8,13 @@
 #include <string>
 #include <thread>
 
-#include "services/common/dds.h"
+namespace eprosima::fastdds::dds {
+class DataWriter;
+}  // namespace eprosima::fastdds::dds
 
 namespace modalab::services {
+
+class Participant;  // services/common/dds.h
 
 class StatusPublisher {
  public:

@@ -11,6 +11,7 @@
 #include "core/data/limits.h"
 #include "idl/modalabPubSubTypes.h"
 #include "services/common/convert.h"
+#include "services/common/dds.h"
 #include "services/common/process.h"
 #include "services/common/rpc.h"
 #include "services/common/run_json.h"

@@ -17,13 +17,18 @@
 #include <vector>
 
 #include "core/data/run.h"
-#include "services/common/dds.h"
 #include "services/common/per_second_budget.h"
 #include "services/common/process.h"
 #include "storage/store.h"
 
+namespace eprosima::fastdds::dds {
+class DataReader;
+class DataWriter;
+}  // namespace eprosima::fastdds::dds
+
 namespace modalab::services {
 
+class Participant;  // services/common/dds.h (for .cc files only)
 class RequestServer;
 class RequestContext;
 struct HandlerResult;

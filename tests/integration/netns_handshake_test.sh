@@ -79,8 +79,9 @@ dds=(--domain "$DOMAIN" --partition "$PARTITION" --keystore "$KS")
 start ingestd INT ip netns exec "$NS" "$INGESTD" "${dds[@]}" --identity ingestd --store "$WORK/store.db"
 ingest_pid=${pids[-1]}
 wait_for 20 "$ingest_pid" "ingestd ready" grep -q "ready on domain" "$WORK/ingestd.log"
-# Fast DDS gives each process's first participant the lowest id whose UDP port is free.
-in_ns ss -Hlun "sport = :$(meta_port 0)" | grep -q . ||
+# Fast DDS numbers the participants of a process from 0 and moves a participant whose
+# ports are taken to the next free ones: ingestd, alone here, has id 0's ports.
+[ -n "$(in_ns ss -Hlun "sport = :$(meta_port 0)")" ] ||
   fail "ingestd is not participant id 0 (nothing listens on port $(meta_port 0))"
 
 # 4. The CLI's first participant never hears the handshake. Once it says it joins again,

@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "services/common/dds.h"
 #include "storage/fault_vfs.h"
 #include "storage/sqlite_store.h"
 #include "tests/support/ingest_peer.h"
