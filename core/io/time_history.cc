@@ -341,7 +341,9 @@ UffFile uff_from_time_history(const TimeHistory& history) {
 }
 
 TimeHistory read_uff_time_history(const std::filesystem::path& file) {
-  return time_history_from_uff(read_uff(file), file);
+  const UffFile uff = read_uff(file);
+  require_si_units(uff, file);
+  return time_history_from_uff(uff, file);
 }
 
 void write_uff_time_history(const std::filesystem::path& file, const TimeHistory& history,

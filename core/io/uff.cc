@@ -1198,4 +1198,30 @@ void write_uff(const std::filesystem::path& file, const UffFile& uff,
   if (!out) throw UffError(name, 0, 0, 0, "", "write error");
 }
 
+void require_si_units(const UffFile& uff, const std::filesystem::path& file) {
+  if (!uff.units) return;
+  const UffUnits& u = *uff.units;
+  auto is_one = [](double f) { return std::abs(f - 1) <= 1e-9; };
+  if (is_one(u.length_factor) && is_one(u.force_factor)) return;
+  static const char* kCodes[] = {"SI",
+                                 "BG (foot, pound-force)",
+                                 "MG (metre, kilogram-force)",
+                                 "BA (foot, poundal)",
+                                 "MM (mm, millinewton)",
+                                 "CM (cm, centinewton)",
+                                 "IN (inch, pound-force)",
+                                 "GM (mm, kilogram-force)",
+                                 "user defined"};
+  const std::string name = u.code >= 1 && u.code <= 9 ? kCodes[u.code - 1] : "of code ?";
+  const size_t first = u.description.find_first_not_of(' ');
+  const std::string said =
+      first == std::string::npos ? "" : " '" + u.description.substr(first) + "'";
+  throw std::invalid_argument(
+      file.string() + ": dataset 164 says its units are " + name + said + " (code " +
+      std::to_string(u.code) + ": length factor " + detail::number(u.length_factor, 10) +
+      ", force factor " + detail::number(u.force_factor, 10) +
+      "); modalab reads universal files in SI units only (export the file in SI, metre and "
+      "newton)");
+}
+
 }  // namespace modalab::core::io

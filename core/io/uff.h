@@ -146,7 +146,9 @@ struct UffTraceLine {
   bool operator==(const UffTraceLine&) const = default;
 };
 
-// Dataset 164: the file's units. A value in file units times the factor gives SI.
+// Dataset 164: the file's units. To convert a value in file units to SI, divide it by the
+// factor (mm: length 1000). Read and written back as given; values are never converted
+// (require_si_units refuses a test file in other units).
 struct UffUnits {
   int code = 1;  // 1 SI, 2 BG, 3 MG, 4 BA, 5 MM, 6 CM, 7 IN, 8 GM, 9 user defined
   std::string description = "SI";
@@ -178,6 +180,12 @@ struct UffFile {
 // "-1" (truncated file), a 58b has fewer bytes than it declares, or a number field of a
 // supported dataset cannot be parsed.
 UffFile read_uff(const std::filesystem::path& file);
+
+// Throws std::invalid_argument naming `file` when its dataset 164 gives units other than
+// SI (a length or force factor other than 1: mm, inch, foot, ...): the values of its other
+// datasets would be read as SI, 1000 times off for a file in mm. The readers of test
+// files call it before they use any value.
+void require_si_units(const UffFile& uff, const std::filesystem::path& file);
 
 struct UffWriteOptions {
   // Write functions as binary 58b (little-endian IEEE; 4-byte values for ordinate precision

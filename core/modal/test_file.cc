@@ -73,6 +73,7 @@ TestFile load_test_file(const std::filesystem::path& file,
         (accepted.size() == 2 ? "neither" : "none") +
         (types.empty() ? " (no dataset 58 at all)" : " (function types present:" + types + ")"));
   }
+  io::require_si_units(uff, file);  // before any value is used
   out.kind = *kind;
   switch (*kind) {
     case Kind::kModes:

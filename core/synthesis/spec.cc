@@ -48,7 +48,9 @@ std::filesystem::path resolve(const std::filesystem::path& base, const std::stri
 io::UffFile read_for(const std::filesystem::path& file, const std::string& where,
                      const std::string& who) {
   try {
-    return io::read_uff(file);
+    io::UffFile uff = io::read_uff(file);
+    io::require_si_units(uff, file);  // modes and geometry are used as SI
+    return uff;
   } catch (const std::exception& e) {
     bad(where, who, e.what());
   }

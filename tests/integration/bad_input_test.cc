@@ -11,6 +11,7 @@
 #include <regex>
 
 #include "core/io/time_history.h"
+#include "core/io/uff.h"
 #include "core/sim/rig.h"
 #include "lab_fixture.h"
 
@@ -65,6 +66,34 @@ TEST_F(EdgeOfEveryBinary, MalformedUffAndCsvFilesAreBadInputInEveryBinary) {
   auto kind = dds();
   kind.insert(kind.end(), {"replay", csv, "--run", "bad2", "--test-kind", "hammer"});
   expect_exit("modalab-acquire", kind, 2, "free_decay");
+}
+
+// A test in mm (dataset 164 code 5: lengths 1000 times the SI values): bad input in the
+// fit, reduce and replay paths, naming the file and its units, never fitted as metres.
+TEST_F(EdgeOfEveryBinary, AUniversalFileInOtherUnitsThanSiIsBadInputNamingItsUnits) {
+  core::sim::RigOptions o;
+  o.sample_rate_hz = 512;
+  core::io::UffFile uff = core::io::uff_from_time_history(
+      core::sim::record_time_history(*core::sim::make_rig("lumped3", o), 2));
+  core::io::UffUnits mm;
+  mm.code = 5;
+  mm.description = "mm (milli newton)";
+  mm.length_factor = 1000;
+  mm.force_factor = 1000;
+  uff.units = mm;
+  const std::string file = path("lumped3-mm.uff");
+  core::io::write_uff(file, uff);
+  const std::string says = "lumped3-mm.uff: dataset 164 says its units are MM (mm, millinewton)";
+  expect_exit("modalab", {"fit", file}, 3, says);
+  core::io::UffFile modes =
+      core::io::read_uff(std::string(MODALAB_SHARED_DATA) + "/uff/uff55_translation.uff");
+  modes.units = mm;
+  core::io::write_uff(path("modes-mm.uff"), modes);
+  expect_exit("modalab", {"reduce", path("modes-mm.uff"), "--order", "2"}, 3,
+              "modes-mm.uff: dataset 164 says its units are MM (mm, millinewton)");
+  auto replay = dds();
+  replay.insert(replay.end(), {"replay", file, "--run", "mm1", "--timeout", "5"});
+  expect_exit("modalab-acquire", replay, 3, says);
 }
 
 TEST_F(EdgeOfEveryBinary, EveryBinaryPrintsTheOneVersionTheReadmeNames) {

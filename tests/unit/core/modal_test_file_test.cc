@@ -128,5 +128,52 @@ TEST(LoadTestFileBadInput, AFileWithNoneOfTheAcceptedKindsIsRefusedNamingIt) {
             std::string::npos);
 }
 
+// A file whose dataset 164 says mm (as heat_engine_housing.uff does) holds values 1000
+// times the SI ones for every length: refused naming the file and its units, never read
+// as SI; the same file with SI factors (TestLab writes "user defined", factors 1) reads.
+TEST(LoadTestFileBadInput, AFileInOtherUnitsThanSiIsRefusedNamingItsUnits) {
+  ScratchDir dir;
+  io::UffFile modes = io::read_uff(shared_uff("uff55_translation.uff"));
+  io::UffUnits mm;
+  mm.code = 5;
+  mm.description = "mm (milli newton)";
+  mm.length_factor = 1000;
+  mm.force_factor = 1000;
+  modes.units = mm;
+  io::write_uff(dir / "modes-mm.uff", modes);
+  const std::string refused = modalab::test::error_message([&] {
+    load_test_file(dir / "modes-mm.uff", {Kind::kModes, Kind::kFrfs});
+  });
+  EXPECT_EQ(refused, (dir / "modes-mm.uff").string() +
+                         ": dataset 164 says its units are MM (mm, millinewton) 'mm (milli "
+                         "newton)' (code 5: length factor 1000, force factor 1000); modalab "
+                         "reads universal files in SI units only (export the file in SI, metre "
+                         "and newton)");
+  io::UffUnits user_si;
+  user_si.code = 9;
+  user_si.description = "USER_DEFINED";
+  modes.units = user_si;
+  io::write_uff(dir / "modes-si.uff", modes);
+  EXPECT_EQ(load_test_file(dir / "modes-si.uff", {Kind::kModes}).modes.modes.size(), 3u);
+
+  io::UffFile time = io::read_uff(shared_uff("Sample_UFF58b_bin.uff"));
+  mm.code = 7;  // inch, pound-force
+  mm.description = "";
+  mm.length_factor = 39.37007874015748;
+  mm.force_factor = 0.2248089430997105;
+  time.units = mm;
+  io::write_uff(dir / "time-in.uff", time);
+  const std::string inch =
+      modalab::test::error_message([&] { io::read_uff_time_history(dir / "time-in.uff"); });
+  EXPECT_NE(inch.find("time-in.uff: dataset 164 says its units are IN (inch, pound-force) (code "
+                      "7: length factor 39.37007874, force factor 0.2248089431)"),
+            std::string::npos)
+      << inch;
+  EXPECT_NE(modalab::test::error_message([&] {
+              load_test_file(dir / "time-in.uff", {Kind::kTimeHistory});
+            }).find("SI units only"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace modalab::core::modal
