@@ -25,13 +25,6 @@ Eigen::VectorXcd sorted(const Eigen::VectorXcd& v) {
   return out;
 }
 
-json eig_json(const Eigen::VectorXcd& v) {
-  json a = json::array();
-  for (Eigen::Index i = 0; i < v.size(); ++i)
-    a.push_back({{"re", v(i).real()}, {"im", v(i).imag()}});
-  return a;
-}
-
 json step_info_json(const std::vector<std::optional<StepInfo>>& infos) {
   json out = json::array();
   for (const auto& s : infos) {
@@ -179,7 +172,7 @@ std::string servo_report_json(const ServoSpec& spec, const ServoReport& r, const
   const StateSpace sys = studied(spec);
   json j;
   j["model"] = spec.model;
-  j["eigenvalues"] = eig_json(r.eigenvalues);
+  j["eigenvalues"] = io::complex_values_json<json>(r.eigenvalues);
   j["controllable"] = r.controllability.complete();
   j["controllable_dimension"] = r.controllability.dimension;
   j["observable"] = r.observability.complete();
@@ -193,7 +186,7 @@ std::string servo_report_json(const ServoSpec& spec, const ServoReport& r, const
   if (r.lqr) {
     j["lqr"] = {
         {"gain", io::matrix_to_json(r.lqr->K)},
-        {"closed_loop_eigenvalues", eig_json(r.lqr->closed_loop_eigenvalues)},
+        {"closed_loop_eigenvalues", io::complex_values_json<json>(r.lqr->closed_loop_eigenvalues)},
         {"residual", r.lqr->residual},
         {"Q", std::vector<double>(spec.lqr_q->data(), spec.lqr_q->data() + spec.lqr_q->size())},
         {"R", std::vector<double>(spec.lqr_r->data(), spec.lqr_r->data() + spec.lqr_r->size())}};
@@ -201,15 +194,17 @@ std::string servo_report_json(const ServoSpec& spec, const ServoReport& r, const
   if (r.kalman) {
     json outs = json::array();
     for (int i : spec.kalman->outputs) outs.push_back(output_name(spec.system, i));
-    j["kalman"] = {{"outputs", outs},
-                   {"gain", io::matrix_to_json(r.kalman->L)},
-                   {"observer_eigenvalues", eig_json(r.kalman->observer_eigenvalues)},
-                   {"residual", r.kalman->residual},
-                   {"W", std::vector<double>(spec.kalman->W.data(),
-                                             spec.kalman->W.data() + spec.kalman->W.size())},
-                   {"V", std::vector<double>(spec.kalman->V.data(),
-                                             spec.kalman->V.data() + spec.kalman->V.size())}};
-    if (r.lqr) j["lqg"] = {{"closed_loop_eigenvalues", eig_json(r.lqg_eigenvalues)}};
+    j["kalman"] = {
+        {"outputs", outs},
+        {"gain", io::matrix_to_json(r.kalman->L)},
+        {"observer_eigenvalues", io::complex_values_json<json>(r.kalman->observer_eigenvalues)},
+        {"residual", r.kalman->residual},
+        {"W",
+         std::vector<double>(spec.kalman->W.data(), spec.kalman->W.data() + spec.kalman->W.size())},
+        {"V", std::vector<double>(spec.kalman->V.data(),
+                                  spec.kalman->V.data() + spec.kalman->V.size())}};
+    if (r.lqr)
+      j["lqg"] = {{"closed_loop_eigenvalues", io::complex_values_json<json>(r.lqg_eigenvalues)}};
   }
   json step;
   const auto idx = keep(r.open_loop_step.t.size(), o.plot_points);

@@ -33,6 +33,7 @@
 
 #include "core/control/dare.h"
 #include "core/detail/check.h"
+#include "core/io/json_matrix.h"
 
 namespace modalab::core::control {
 namespace {
@@ -1121,13 +1122,6 @@ JointIdentificationResult identify_traction_drive(const JointTestData& data,
 namespace {
 using json = nlohmann::json;
 
-json eigenvalues_json(const Eigen::VectorXcd& v) {
-  json a = json::array();
-  for (Eigen::Index i = 0; i < v.size(); ++i)
-    a.push_back({{"re", v(i).real()}, {"im", v(i).imag()}});
-  return a;
-}
-
 JointIdentificationOptions identification_options(const json& body) {
   JointIdentificationOptions o;
   try {
@@ -1159,8 +1153,8 @@ json identify_joint_json(const io::TimeHistory& history, const std::string& run,
                       {"std", v.std},
                       {"start", v.start}});
   out["parameters"] = values;
-  out["eigenvalues"] = eigenvalues_json(r.eigenvalues);
-  out["start_eigenvalues"] = eigenvalues_json(r.start_eigenvalues);
+  out["eigenvalues"] = io::complex_values_json(r.eigenvalues);
+  out["start_eigenvalues"] = io::complex_values_json(r.start_eigenvalues);
   json res = json::array();
   for (const auto& g : r.residuals)
     res.push_back({{"group", g.group},

@@ -30,6 +30,15 @@ Json finite_or_null(double v) {
   return std::isfinite(v) ? Json(v) : Json(nullptr);
 }
 
+// Complex values (eigenvalues, 1/s) as JSON: [{"re", "im"}, ...].
+template <class Json = nlohmann::json>
+Json complex_values_json(const Eigen::VectorXcd& v) {
+  Json a = Json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    a.push_back({{"re", v(i).real()}, {"im", v(i).imag()}});
+  return a;
+}
+
 // The rows of M as JSON ([[...], [...]]), the inverse of matrix_from_json.
 nlohmann::ordered_json matrix_to_json(const Eigen::MatrixXd& M);
 

@@ -92,6 +92,12 @@ std::string find_qos_file() {
 // then says which participant never authenticated which.
 namespace {
 spdlog::level::level_enum g_discovery_log_level = spdlog::level::debug;
+
+std::string guid_text(const eprosima::fastrtps::rtps::GuidPrefix_t& prefix) {
+  std::ostringstream out;
+  out << prefix;
+  return out.str();
+}
 }  // namespace
 
 // The participants discovered, and (secured) the subject in each one's identity token,
@@ -104,13 +110,9 @@ class Participant::Identities : public dds::DomainParticipantListener {
   void on_participant_discovery(
       dds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
     using Status = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo;
-    {
-      std::ostringstream guid;
-      guid << info.info.m_guid.guidPrefix;
-      static const char* kStatus[] = {"discovered", "changed", "removed", "dropped", "ignored"};
-      spdlog::log(g_discovery_log_level, "participant {} {}", guid.str(),
-                  unsigned(info.status) < 5 ? kStatus[unsigned(info.status)] : "?");
-    }
+    static const char* kStatus[] = {"discovered", "changed", "removed", "dropped", "ignored"};
+    spdlog::log(g_discovery_log_level, "participant {} {}", guid_text(info.info.m_guid.guidPrefix),
+                unsigned(info.status) < 5 ? kStatus[unsigned(info.status)] : "?");
     if (info.status == Status::REMOVED_PARTICIPANT || info.status == Status::DROPPED_PARTICIPANT) {
       std::lock_guard lock(mutex);
       discovered.erase(info.info.m_guid.guidPrefix);
@@ -157,12 +159,8 @@ class Participant::Identities : public dds::DomainParticipantListener {
   void onParticipantAuthentication(
       dds::DomainParticipant*,
       eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override {
-    {
-      std::ostringstream guid;
-      guid << info.guid.guidPrefix;
-      spdlog::log(g_discovery_log_level, "participant {} {}", guid.str(),
-                  info.status == info.AUTHORIZED_PARTICIPANT ? "authorized" : "unauthorized");
-    }
+    spdlog::log(g_discovery_log_level, "participant {} {}", guid_text(info.guid.guidPrefix),
+                info.status == info.AUTHORIZED_PARTICIPANT ? "authorized" : "unauthorized");
     {
       std::lock_guard lock(mutex);
       handshaking.erase(info.guid.guidPrefix);  // done, either way
@@ -177,13 +175,11 @@ class Participant::Identities : public dds::DomainParticipantListener {
       if (refused.size() > 4096) refused.clear();  // a rogue with ever new GUIDs: bounded
       if (!refused.insert(info.guid.guidPrefix).second) return;
     }
-    std::ostringstream guid;
-    guid << info.guid.guidPrefix;
     spdlog::warn(
         "refused participant {}: it failed authentication (an identity of another CA, expired, "
         "revoked, "
         "or permissions that do not verify); nothing it sends is accepted",
-        guid.str());
+        guid_text(info.guid.guidPrefix));
   }
   // The token carries OpenSSL's one-line form ("/O=lab/CN=stand1"); the keystore and the
   // permissions use RFC 2253 ("CN=stand1,O=lab"): the same RDNs, last first.
@@ -231,11 +227,7 @@ class Participant::Identities : public dds::DomainParticipantListener {
     std::vector<std::string> out;
     const auto now = std::chrono::steady_clock::now();
     for (const auto& [guid, since] : handshaking)
-      if (now - since > limit) {
-        std::ostringstream g;
-        g << guid;
-        out.push_back(g.str());
-      }
+      if (now - since > limit) out.push_back(guid_text(guid));
     return out;
   }
   bool any_discovered() const {
@@ -350,6 +342,13 @@ void release_participant_id(int id) {
   g_released_ids[uint32_t(id)] = std::chrono::steady_clock::now();
 }
 
+// Deletes `participant` (without entities) and quarantines its id.
+void leave_domain(dds::DomainParticipant* participant) {
+  const int id = participant->get_qos().wire_protocol().participant_id;
+  dds::DomainParticipantFactory::get_instance()->delete_participant(participant);
+  release_participant_id(id);
+}
+
 bool released_recently(uint32_t id) {
   std::lock_guard lock(g_released_ids_mutex);
   auto it = g_released_ids.find(id);
@@ -394,8 +393,8 @@ int participant_id_clear_of_killed_ports(const dds::DomainParticipantQos& qos, i
 }
 
 // Fast DDS logs only its errors unless told otherwise; MODALAB_FASTDDS_LOG=warning (or info,
-// which this Debian build mostly compiles out) shows e.g. the shared-memory transport's
-// port resets, which explain a participant that is discovered but never answered.
+// which this Debian build mostly compiles out) shows its warnings, and logs at info each
+// participant's discoveries and authorizations (a handshake that never finishes).
 void set_fastdds_log_verbosity(const char* level) {
   // Everything Fast DDS logs to stderr: its default consumer writes to stdout, where a
   // command's --json output goes.
@@ -512,25 +511,28 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
           (options.keystore.empty()
                ? ""
                : " and the identity " + options.identity + " of " + options.keystore));
-    std::ostringstream guid;
-    guid << participant_->guid().guidPrefix;
     // The QoS keeps the id given; one Fast DDS chose (no shared memory) it does not show.
     const int id = participant_->get_qos().wire_protocol().participant_id;
-    spdlog::log(g_discovery_log_level, "participant {} ({}) on domain {}", guid.str(),
+    spdlog::log(g_discovery_log_level, "participant {} ({}) on domain {}",
+                guid_text(participant_->guid().guidPrefix),
                 id >= 0 ? "id " + std::to_string(id) : std::string("id chosen by Fast DDS"),
                 options.domain);
   };
   join();
+  // Every participant alive announces itself within the announcement period of the
+  // profile; 0.1 s of margin.
+  const auto& period =
+      qos.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod;
+  const auto announced_within = std::chrono::seconds(period.seconds) +
+                                std::chrono::nanoseconds(period.nanosec) +
+                                std::chrono::milliseconds(100);
   auto wait_for_handshakes = [&]() -> std::vector<std::string> {
     // The others are discovered within milliseconds (their replies to the first
     // announcement), a handshake then takes 10-50 ms (up to 1 s measured under load); with
-    // nobody discovered yet, until their next announcement (the period + 0.1 s).
+    // nobody discovered yet, until their next announcement.
     constexpr auto kSettle = std::chrono::milliseconds(300);
-    const auto& period =
-        qos.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod;
     const auto t0 = std::chrono::steady_clock::now();
-    const auto horizon = t0 + std::chrono::seconds(period.seconds) +
-                         std::chrono::nanoseconds(period.nanosec) + std::chrono::milliseconds(100);
+    const auto horizon = t0 + announced_within;
     for (;;) {
       std::vector<std::string> stalled = identities_->stalled(kHandshakeStall);
       if (!stalled.empty()) return stalled;
@@ -553,8 +555,7 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
   for (int attempt = 2; secured() && attempt <= kJoinAttempts; ++attempt) {
     const std::vector<std::string> stalled = wait_for_handshakes();
     if (stalled.empty()) break;
-    std::ostringstream guid;
-    guid << participant_->guid().guidPrefix;
+    const std::string guid = guid_text(participant_->guid().guidPrefix);
     // The same ones again: not a lost handshake but a participant that never finishes one
     // (e.g. its permissions refused after its authentication, which Fast DDS reports to no
     // listener): joining again would only delay this one.
@@ -564,7 +565,7 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
           "participant {}: the security handshake with {} did not finish within {} s again; "
           "going on without it (a participant whose permissions were refused, or that does "
           "not answer)",
-          guid.str(), join_names(stalled),
+          guid, join_names(stalled),
           std::chrono::duration_cast<std::chrono::seconds>(kHandshakeStall).count());
       break;
     }
@@ -572,18 +573,14 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
     spdlog::warn(
         "participant {}: the security handshake with {} did not finish within {} s; joining "
         "domain {} again as a new participant (attempt {} of {})",
-        guid.str(), join_names(stalled),
+        guid, join_names(stalled),
         std::chrono::duration_cast<std::chrono::seconds>(kHandshakeStall).count(), options.domain,
         attempt, kJoinAttempts);
-    release_participant_id(participant_->get_qos().wire_protocol().participant_id);
-    factory->delete_participant(participant_);
+    leave_domain(participant_);
     participant_ = nullptr;
     join();
   }
-  const auto& period =
-      qos.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod;
-  discovery_horizon_ = std::chrono::steady_clock::now() + std::chrono::seconds(period.seconds) +
-                       std::chrono::nanoseconds(period.nanosec) + std::chrono::milliseconds(100);
+  discovery_horizon_ = std::chrono::steady_clock::now() + announced_within;
   client_filters_ = std::make_unique<ClientFilterFactory>();
   if (participant_->register_content_filter_factory(kClientFilterClass, client_filters_.get()) !=
       ReturnCode_t::RETCODE_OK)
@@ -604,9 +601,7 @@ Participant::~Participant() {
   if (!participant_) return;
   participant_->delete_contained_entities();
   participant_->unregister_content_filter_factory(kClientFilterClass);
-  const int id = participant_->get_qos().wire_protocol().participant_id;
-  dds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
-  release_participant_id(id);
+  leave_domain(participant_);
 }
 
 dds::Topic* Participant::topic_impl(const std::string& name,
