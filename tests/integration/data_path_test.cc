@@ -424,8 +424,11 @@ TEST_F(DataPath, ADamagedWalIsRefusedAtOpenAndTheRecoveredStoreTakesTheRunAgain)
   const json report = json::parse(out.substr(out.find('{'), out.rfind('}') + 1 - out.find('{')));
   EXPECT_FALSE(report["intact"].get<bool>());
   EXPECT_GT(report["wal"]["commits_lost"].get<uint64_t>(), 0u);
-  for (const auto& r : report["runs"])
-    if (r["run_id"] == "before1") EXPECT_TRUE(r["whole"].get<bool>()) << r.dump();
+  for (const auto& r : report["runs"]) {
+    if (r["run_id"] == "before1") {
+      EXPECT_TRUE(r["whole"].get<bool>()) << r.dump();
+    }
+  }
   {
     std::ifstream f(wal, std::ios::binary);
     EXPECT_EQ(std::vector<char>(std::istreambuf_iterator<char>(f), {}), bytes)

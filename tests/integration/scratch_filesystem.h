@@ -2,9 +2,18 @@
 // the last byte, and an ext4 image on a loop device mounted errors=remount-ro that can be
 // turned read-only live, as the kernel does after a disk error. Root only (the tests run
 // as root, as CI does); a mount that fails throws, naming the command.
+//
+// The ext4 image is attached to one loop device for the fixture's whole life, and e2fsck
+// and every mount go through that device. `mount -o loop` attaching and auto-detaching a
+// device per mount raced with the detach: after umount the old device could still be
+// attached, the next `mount -o loop` reused it, and the kernel mounted the superblock it
+// still had cached from before e2fsck (the error state, read-only), while e2fsck had fixed
+// the image file underneath it (seen 3 times in ~40 suites; the image's mount count stayed
+// 0 after the "repair").
 #pragma once
 
 #include <fcntl.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdlib>
@@ -30,16 +39,21 @@ class ScratchFilesystem {
     std::filesystem::create_directories(dir);
     sh("truncate -s " + std::to_string(megabytes) + "M " + quote(image) + " && mkfs.ext4 -q -F " +
        quote(image));
-    ScratchFilesystem fs(dir, image);
+    const std::string device = output("losetup -f --show " + quote(image));
+    if (device.rfind("/dev/loop", 0) != 0)
+      throw std::runtime_error("failed: losetup -f --show " + image.string() + ": " + device);
+    ScratchFilesystem fs(dir, device);
     fs.mount();
     return fs;
   }
   ScratchFilesystem(ScratchFilesystem&& o) noexcept
-      : dir_(std::move(o.dir_)), image_(std::move(o.image_)) {
+      : dir_(std::move(o.dir_)), device_(std::move(o.device_)) {
     o.dir_.clear();
+    o.device_.clear();
   }
   ~ScratchFilesystem() {
     if (!dir_.empty()) std::system(("umount -l " + quote(dir_) + " 2>/dev/null").c_str());
+    if (!device_.empty()) std::system(("losetup -d " + device_ + " 2>/dev/null").c_str());
   }
 
   const std::filesystem::path& dir() const { return dir_; }
@@ -68,17 +82,31 @@ class ScratchFilesystem {
         options.find(",emergency_ro,") == std::string::npos)
       throw std::runtime_error(dir_.string() + " (" + dev + ") did not turn read-only: " + options);
   }
-  // ext4 only: what an operator does then: unmount, e2fsck -y, mount again.
+  // ext4 only: what an operator does then: unmount, e2fsck -y, mount again. Throws unless
+  // the file system is writable afterwards (a repair that did not take is the fixture's
+  // failure, not the service's).
   void repair() {
     sh("umount " + quote(dir_));
-    std::system(("e2fsck -fy " + quote(image_) + " >/dev/null 2>&1").c_str());  // 1: errors fixed
+    const int rc = std::system(("e2fsck -fy " + device_ + " >/dev/null 2>&1").c_str());
+    if (rc == -1 || !WIFEXITED(rc) || WEXITSTATUS(rc) > 2)  // 1, 2: errors fixed
+      throw std::runtime_error("e2fsck -fy " + device_ + " left errors (status " +
+                               std::to_string(rc) + ")");
     mount();
+    const std::filesystem::path probe = dir_ / ".repair-probe";
+    const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const bool written = fd >= 0 && ::write(fd, "x", 1) == 1 && ::fsync(fd) == 0;
+    if (fd >= 0) ::close(fd);
+    std::error_code ignored;
+    std::filesystem::remove(probe, ignored);
+    if (!written)
+      throw std::runtime_error(dir_.string() + " is not writable after the repair: " +
+                               output("findmnt -n -o OPTIONS " + quote(dir_)));
   }
 
  private:
-  ScratchFilesystem(std::filesystem::path dir, std::filesystem::path image)
-      : dir_(std::filesystem::canonical(dir)), image_(std::move(image)) {}  // findmnt wants it so
-  void mount() { sh("mount -o loop,errors=remount-ro " + quote(image_) + " " + quote(dir_)); }
+  ScratchFilesystem(std::filesystem::path dir, std::string device)
+      : dir_(std::filesystem::canonical(dir)), device_(std::move(device)) {}  // findmnt wants it so
+  void mount() { sh("mount -o errors=remount-ro " + device_ + " " + quote(dir_)); }
   static std::string quote(const std::filesystem::path& p) { return "'" + p.string() + "'"; }
   static void sh(const std::string& command) {
     if (std::system(command.c_str()) != 0) throw std::runtime_error("failed: " + command);
@@ -94,7 +122,8 @@ class ScratchFilesystem {
     return out;
   }
 
-  std::filesystem::path dir_, image_;
+  std::filesystem::path dir_;
+  std::string device_;  // the image's loop device (ext4); empty for a tmpfs
 };
 
 }  // namespace modalab::testing
