@@ -77,9 +77,9 @@ using Kind = StoreError::Kind;
 
 constexpr uint64_t kMaxInt64 = uint64_t(std::numeric_limits<int64_t>::max());
 
-// Schema version 3 (version 1 lacked `results`, version 2 `run_identities`; opening an
-// older store for writing adds what it lacks). Changing it means a new version number and
-// a migration in check_or_create_schema.
+// Schema version 4 (version 1 lacked `results`, version 2 `run_identities`, version 3
+// `results.request_id`; opening an older store for writing adds what it lacks). Changing it
+// means a new version number and a migration in check_or_create_schema.
 constexpr const char* kResultsSchema = R"sql(
 CREATE TABLE IF NOT EXISTS results(
   kind TEXT NOT NULL,
@@ -88,8 +88,15 @@ CREATE TABLE IF NOT EXISTS results(
   created_ns INTEGER NOT NULL,
   crc32 INTEGER NOT NULL,
   json TEXT NOT NULL,
+  request_id TEXT,
   PRIMARY KEY(kind, number)
 );
+)sql";
+// One result per request: an instance taking over a request whose first server stored its
+// result and died before replying stores nothing new (issue 17).
+constexpr const char* kResultsByRequestSchema = R"sql(
+CREATE UNIQUE INDEX IF NOT EXISTS results_by_request ON results(request_id)
+  WHERE request_id IS NOT NULL;
 )sql";
 constexpr const char* kIdentitiesSchema = R"sql(
 CREATE TABLE IF NOT EXISTS run_identities(
@@ -608,20 +615,24 @@ void SqliteStore::check_or_create_schema() {
   }
   if (app_id == kSqliteApplicationId) {
     if (version == kSqliteSchemaVersion) return;
-    if ((version == 1 || version == 2) && !options_.read_only) {
-      // Migrations 1 -> 2 (the results table) and 2 -> 3 (run_identities): older stores
-      // are otherwise identical.
+    if (version >= 1 && version < kSqliteSchemaVersion && !options_.read_only) {
+      // Migrations 1 -> 2 (the results table), 2 -> 3 (run_identities) and 3 -> 4
+      // (results.request_id): older stores are otherwise identical.
       write_transaction([&] {
         const int64_t v = query_int("PRAGMA user_version");
-        if (v != 1 && v != 2) return;
+        if (v < 1 || v >= kSqliteSchemaVersion) return;
         exec(kResultsSchema);
+        if (query_int("SELECT count(*) FROM pragma_table_info('results') "
+                      "WHERE name = 'request_id'") == 0)
+          exec("ALTER TABLE results ADD COLUMN request_id TEXT");
+        exec(kResultsByRequestSchema);
         exec(kIdentitiesSchema);
         exec(("PRAGMA user_version = " + std::to_string(kSqliteSchemaVersion)).c_str());
       });
       return;
     }
     // Read-only: runs read as before; what the version lacks reads as none.
-    if (version == 1 || version == 2) return;
+    if (version >= 1 && version < kSqliteSchemaVersion) return;
     if (version > kSqliteSchemaVersion)
       fail(Kind::kCorrupt, not_ours + "schema version " + std::to_string(version) +
                                " is newer than this build's " +
@@ -653,6 +664,7 @@ void SqliteStore::check_or_create_schema() {
     if (query_int("PRAGMA application_id") == kSqliteApplicationId) return;
     exec(kSchema);
     exec(kResultsSchema);
+    exec(kResultsByRequestSchema);
     exec(kIdentitiesSchema);
     exec(("PRAGMA application_id = " + std::to_string(kSqliteApplicationId)).c_str());
     exec(("PRAGMA user_version = " + std::to_string(kSqliteSchemaVersion)).c_str());
@@ -901,6 +913,18 @@ std::string SqliteStore::put_result(const StoredResult& result) {
     fail(Kind::kInvalid, file_ + ": the " + result.kind + " result is empty");
   require_writable("store a " + result.kind + " result");
   return write_transaction([&] {
+    if (!result.request_id.empty()) {
+      Use s(stmt("SELECT kind, number FROM results WHERE request_id = ?1"));
+      bind_text(s, 1, result.request_id);
+      if (step(s) == SQLITE_ROW) {
+        const std::string kind = column_text(s, 0);
+        const std::string id = kind + "-" + std::to_string(sqlite3_column_int64(s, 1));
+        if (kind != result.kind)
+          fail(Kind::kConflict, file_ + ": request " + result.request_id + " already stored " + id +
+                                    ", not a " + result.kind + " result");
+        return id;  // stored before: a request's result is stored once
+      }
+    }
     int64_t number = 1;
     {
       Use s(stmt("SELECT COALESCE(MAX(number), 0) + 1 FROM results WHERE kind = ?1"));
@@ -908,14 +932,18 @@ std::string SqliteStore::put_result(const StoredResult& result) {
       if (step(s) == SQLITE_ROW) number = sqlite3_column_int64(s, 0);
     }
     Use s(
-        stmt("INSERT INTO results(kind, number, source, created_ns, crc32, json) "
-             "VALUES(?1, ?2, ?3, ?4, ?5, ?6)"));
+        stmt("INSERT INTO results(kind, number, source, created_ns, crc32, json, request_id) "
+             "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7)"));
     bind_text(s, 1, result.kind);
     sqlite3_bind_int64(s, 2, number);
     bind_text(s, 3, result.source);
     sqlite3_bind_int64(s, 4, now_ns());
     sqlite3_bind_int64(s, 5, text_crc(result.json));
     bind_text(s, 6, result.json);
+    if (result.request_id.empty())
+      sqlite3_bind_null(s, 7);
+    else
+      bind_text(s, 7, result.request_id);
     step(s);
     return result.kind + "-" + std::to_string(number);
   });

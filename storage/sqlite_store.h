@@ -53,7 +53,7 @@ std::unique_ptr<Store> open_sqlite_store(const std::filesystem::path& file,
 inline constexpr int kCommitCheckpointBacklogPages = 4096;
 
 // The schema version this build writes and reads (PRAGMA user_version).
-inline constexpr int kSqliteSchemaVersion = 3;
+inline constexpr int kSqliteSchemaVersion = 4;
 // PRAGMA application_id of a modalab store: "MLAB".
 inline constexpr int kSqliteApplicationId = 0x4D4C4142;
 

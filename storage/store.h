@@ -94,6 +94,7 @@ struct StoredResult {
   std::string source;      // what it was computed from: "run:ID", a file name, a spec
   std::string json;        // the result document (the CONTRACT's JSON for its kind)
   int64_t created_ns = 0;  // UTC ns since the Unix epoch
+  std::string request_id;  // the request it answers (empty: none); written, not read back
 };
 
 class Store {
@@ -162,9 +163,12 @@ class Store {
                                                            uint64_t count) = 0;
 
   // Stores a result in one transaction and returns its id ("<kind>-<n>", n = 1, 2, ... per
-  // kind). `result_id` and `created_ns` of the argument are ignored. Throws kInvalid when
-  // kind is not [a-z]{1,16} or json is empty, and the write-path kinds of put_blocks
-  // (nothing is stored then).
+  // kind). `result_id` and `created_ns` of the argument are ignored. A result with a
+  // `request_id` already stored under that request stores nothing and returns the stored
+  // one's id (an instance taking over a request its first server stored the result of and
+  // died before replying: one stored result, issue 17); under another kind it throws
+  // kConflict. Throws kInvalid when kind is not [a-z]{1,16} or json is empty, and the
+  // write-path kinds of put_blocks (nothing is stored then).
   virtual std::string put_result(const StoredResult& result) = 0;
   // The result, or nullopt when no result has that id. Its CRC is verified: a damaged one
   // throws kCorrupt naming the result.

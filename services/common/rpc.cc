@@ -2,10 +2,13 @@
 
 #include <spdlog/spdlog.h>
 
+#include <cstdlib>
 #include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <thread>
 #include <tuple>
 
 #include "core/data/limits.h"
@@ -106,13 +109,35 @@ struct RequestServer::ClaimsListener : public dds::DataReaderListener {
   RequestServer& server;
 };
 
+namespace {
+// Fault injection for the scale-out test (tests/integration/scale_out_test.cc): with
+// MODALAB_FAULT_HOLD_REPLY_S=N a request's reply is held N seconds after its handler
+// returned (its result stored), so a test can kill -9 the instance in the one window
+// where a result is stored and its reply not sent. Unset (every real deployment): 0.
+std::chrono::milliseconds reply_hold_from_environment(const std::string& service) {
+  const char* v = std::getenv("MODALAB_FAULT_HOLD_REPLY_S");
+  if (!v || !*v) return {};
+  char* end = nullptr;
+  const double seconds = std::strtod(v, &end);
+  if (*end || !(seconds >= 0 && seconds <= 600))
+    throw std::invalid_argument("MODALAB_FAULT_HOLD_REPLY_S: '" + std::string(v) +
+                                "' is not a number of seconds in [0, 600]");
+  spdlog::warn(
+      "{}: fault injection: every reply held {} s after its handler "
+      "(MODALAB_FAULT_HOLD_REPLY_S)",
+      service, seconds);
+  return std::chrono::milliseconds(int64_t(seconds * 1000));
+}
+}  // namespace
+
 RequestServer::RequestServer(Participant& p, const std::string& service, RequestHandler handler,
                              ServeMode mode)
     : participant_(p),
       service_(service),
       handler_(std::move(handler)),
       mode_(mode),
-      instance_(unique_instance(service)) {
+      instance_(unique_instance(service)),
+      reply_hold_(reply_hold_from_environment(service)) {
   progress_ = p.writer(p.topic<msg::ProgressPubSubType>(progress_topic(service)), "request_writer");
   replies_ = p.writer(p.topic<msg::ReplyPubSubType>(reply_topic(service)), "request_writer");
   data_ = p.writer(p.topic<msg::DataChunkPubSubType>(data_topic(service)), "bulk_writer");
@@ -418,6 +443,8 @@ void RequestServer::work() {
       ++failed_;
     }
     if (reply.result_json().empty()) reply.result_json("{}");
+    if (reply_hold_.count() && reply.status() == msg::REPLY_OK)
+      std::this_thread::sleep_for(reply_hold_);
     replies_->write(&reply);
     std::lock_guard lock(mutex_);
     --running_;

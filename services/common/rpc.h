@@ -153,6 +153,7 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   // writers whose participant was lost.
   ServeMode mode_;
   std::string instance_;
+  std::chrono::milliseconds reply_hold_{0};  // MODALAB_FAULT_HOLD_REPLY_S (tests only)
   eprosima::fastdds::dds::DataWriter* claims_writer_ = nullptr;
   eprosima::fastdds::dds::DataReader* claims_reader_ = nullptr;
   std::unique_ptr<ClaimsListener> claims_listener_;

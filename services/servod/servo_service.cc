@@ -46,6 +46,7 @@ ServoService::ServoService(Participant& p, const ServoServiceOptions& o)
           stored.kind = "joint";
           stored.source = "run:" + run;
           stored.json = result.dump();
+          stored.request_id = req.request_id();  // taken over: stored once
           result["result_id"] = state_->runs.store().put_result(stored);
           r.result_json = result.dump();
         } else {

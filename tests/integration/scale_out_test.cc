@@ -137,5 +137,52 @@ TEST_F(ScaleOut, AKilledServingInstanceIsTakenOverAndTheClientGetsOneReply) {
   EXPECT_EQ(took_over, 1);
 }
 
+// The one window the takeover above does not reach: the serving instance stored the
+// result and was killed before its reply went out. Every instance here holds its replies
+// 4 s (MODALAB_FAULT_HOLD_REPLY_S, fault injection), so the kill lands in that window; the
+// instance taking over computes the fit again, finds the request's result stored (the
+// store keeps one result per request id) and replies with its id: one reply, one result.
+TEST_F(ScaleOut, AnInstanceKilledAfterStoringBeforeReplyingLeavesOneStoredResult) {
+  ::setenv("MODALAB_FAULT_HOLD_REPLY_S", "4", 1);
+  start_ingest();
+  start_modald(3);
+  ::unsetenv("MODALAB_FAULT_HOLD_REPLY_S");
+  auto acq = dds();
+  acq.insert(acq.end(),
+             {"simulate", "lumped3", "--run", "r1", "--seconds", "10", "--fs", "1024", "--quiet"});
+  ASSERT_EQ(run("modalab-acquire", acq), 0);
+  auto a = dds();
+  a.insert(a.end(),
+           {"fit", "run:r1", "--method", "ssi", "--band", "10:400", "--json", "--timeout", "60"});
+  services::ChildProcess client(bin("modalab"), a, path("client.log"));
+  int stored = -1;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (stored < 0 && std::chrono::steady_clock::now() < until) {
+    for (int i = 0; i < 3; ++i)
+      if (log_text("modald" + std::to_string(i) + ".log").find("stored as fit-1") !=
+          std::string::npos)
+        stored = i;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_GE(stored, 0) << "no instance stored the fit";
+  ASSERT_EQ(stored_fits(), 1u);
+  modald_[static_cast<std::size_t>(stored)].signal(SIGKILL);
+  modald_[static_cast<std::size_t>(stored)].wait(std::chrono::seconds(10));
+  const auto st = client.wait(std::chrono::seconds(120));
+  const std::string text = log_text("client.log");
+  ASSERT_EQ(st.value_or(-1), 0) << text;
+  const std::string line = last_json_line(text);
+  ASSERT_FALSE(line.empty()) << text;
+  EXPECT_EQ(json::parse(line)["result_id"], "fit-1") << line;
+  EXPECT_EQ(stored_fits(), 1u) << "the instance taking over stored the fit again";
+  int took_over = 0;
+  for (int i = 0; i < 3; ++i)
+    if (i != stored &&
+        log_text("modald" + std::to_string(i) + ".log").find("taking over request") !=
+            std::string::npos)
+      ++took_over;
+  EXPECT_EQ(took_over, 1);
+}
+
 }  // namespace
 }  // namespace modalab::testing

@@ -3,13 +3,16 @@
 // turned read-only live, as the kernel does after a disk error. Root only (the tests run
 // as root, as CI does); a mount that fails throws, naming the command.
 //
-// The ext4 image is attached to one loop device for the fixture's whole life, and e2fsck
-// and every mount go through that device. `mount -o loop` attaching and auto-detaching a
-// device per mount raced with the detach: after umount the old device could still be
-// attached, the next `mount -o loop` reused it, and the kernel mounted the superblock it
-// still had cached from before e2fsck (the error state, read-only), while e2fsck had fixed
-// the image file underneath it (seen 3 times in ~40 suites; the image's mount count stayed
-// 0 after the "repair").
+// Each file system is mounted on a bind mount of its directory made shared. Every mount
+// here is private, and a test running beside (`ip netns exec` in the netns tests) copies
+// the mount table into its new mount namespace: a private copy, which a umount here does
+// not reach. The file system then stayed mounted in that namespace, so the repair's e2fsck
+// found the device in use (exit 8), or, with `mount -o loop`, the next mount reused the
+// still-attached loop device and the kernel handed back the same errored, read-only
+// superblock (the flaky read-only-store test: 3 failures in ~40 suites; the image's mount
+// count stayed 0 after the "repair"). Under a shared mount point the copies are peers or
+// slaves, and the umount propagates to them. The ext4 image keeps one loop device for the
+// fixture's life; e2fsck and every mount go through it.
 #pragma once
 
 #include <fcntl.h>
@@ -29,8 +32,10 @@ class ScratchFilesystem {
   // A tmpfs of `megabytes` at `dir` (created).
   static ScratchFilesystem tmpfs(const std::filesystem::path& dir, int megabytes) {
     std::filesystem::create_directories(dir);
+    share_mount_point(dir);
+    ScratchFilesystem fs(dir, {});
     sh("mount -t tmpfs -o size=" + std::to_string(megabytes) + "m modalab-test " + quote(dir));
-    return ScratchFilesystem(dir, {});
+    return fs;
   }
   // An ext4 file system of `megabytes` in the sparse image `image`, mounted at `dir` on a
   // loop device with errors=remount-ro.
@@ -42,6 +47,7 @@ class ScratchFilesystem {
     const std::string device = output("losetup -f --show " + quote(image));
     if (device.rfind("/dev/loop", 0) != 0)
       throw std::runtime_error("failed: losetup -f --show " + image.string() + ": " + device);
+    share_mount_point(dir);
     ScratchFilesystem fs(dir, device);
     fs.mount();
     return fs;
@@ -52,7 +58,11 @@ class ScratchFilesystem {
     o.device_.clear();
   }
   ~ScratchFilesystem() {
-    if (!dir_.empty()) std::system(("umount -l " + quote(dir_) + " 2>/dev/null").c_str());
+    // The file system, then the shared bind mount under it.
+    if (!dir_.empty())
+      std::system(
+          ("umount -l " + quote(dir_) + " 2>/dev/null; umount -l " + quote(dir_) + " 2>/dev/null")
+              .c_str());
     if (!device_.empty()) std::system(("losetup -d " + device_ + " 2>/dev/null").c_str());
   }
 
@@ -107,6 +117,9 @@ class ScratchFilesystem {
   ScratchFilesystem(std::filesystem::path dir, std::string device)
       : dir_(std::filesystem::canonical(dir)), device_(std::move(device)) {}  // findmnt wants it so
   void mount() { sh("mount -o errors=remount-ro " + device_ + " " + quote(dir_)); }
+  static void share_mount_point(const std::filesystem::path& dir) {
+    sh("mount --bind " + quote(dir) + " " + quote(dir) + " && mount --make-shared " + quote(dir));
+  }
   static std::string quote(const std::filesystem::path& p) { return "'" + p.string() + "'"; }
   static void sh(const std::string& command) {
     if (std::system(command.c_str()) != 0) throw std::runtime_error("failed: " + command);

@@ -49,7 +49,8 @@ class Salvage : public TempDirTest {
     for (size_t k = 0; k < n1; ++k) s->put_blocks(make_blocks(r1_, k, 1));
     s->put_blocks(make_blocks(r2_, 0, n2));
     s->mark_complete("r1");
-    result_id_ = s->put_result({"", "fit", "run:r1", R"({"modes":[{"frequency_hz":12.5}]})", 0});
+    result_id_ =
+        s->put_result({"", "fit", "run:r1", R"({"modes":[{"frequency_hz":12.5}]})", 0, ""});
   }
   // Every block of `run` in the store `file` except those in `lost` reads back exactly as
   // written; those in `lost` are not there.

@@ -632,9 +632,9 @@ TEST_F(SqliteStoreTest, FileIsWalWithOurIdAndVersion) {
 TEST_F(SqliteStoreTest, ResultsRoundTripNumberedPerKindAndSurviveReopen) {
   {
     auto store = open();
-    EXPECT_EQ(store->put_result({"", "fit", "run:r1", R"({"modes":[]})", 0}), "fit-1");
-    EXPECT_EQ(store->put_result({"", "fit", "run:r2", R"({"modes":[1]})", 0}), "fit-2");
-    EXPECT_EQ(store->put_result({"", "reduce", "model.json", R"({"order":4})", 0}), "reduce-1");
+    EXPECT_EQ(store->put_result({"", "fit", "run:r1", R"({"modes":[]})", 0, ""}), "fit-1");
+    EXPECT_EQ(store->put_result({"", "fit", "run:r2", R"({"modes":[1]})", 0, ""}), "fit-2");
+    EXPECT_EQ(store->put_result({"", "reduce", "model.json", R"({"order":4})", 0, ""}), "reduce-1");
   }
   auto store = open();
   const auto fit2 = store->find_result("fit-2");
@@ -651,17 +651,77 @@ TEST_F(SqliteStoreTest, ResultsRoundTripNumberedPerKindAndSurviveReopen) {
   std::string msg;
   EXPECT_EQ(error_kind(
                 [&] {
-                  store->put_result({"", "Fit!", "x", "{}", 0});
+                  store->put_result({"", "Fit!", "x", "{}", 0, ""});
                 },
                 &msg),
             Kind::kInvalid);
   EXPECT_THAT(msg, HasSubstr("'Fit!'"));
-  EXPECT_EQ(error_kind([&] { store->put_result({"", "fit", "x", "", 0}); }, &msg), Kind::kInvalid);
+  EXPECT_EQ(error_kind(
+                [&] {
+                  store->put_result({"", "fit", "x", "", 0, ""});
+                },
+                &msg),
+            Kind::kInvalid);
   EXPECT_EQ(store->list_results().size(), 3u);
 }
 
+// One result per request (issue 17): an instance taking over a request whose first server
+// stored the result and died before replying stores it again under the same request id;
+// the store keeps the first and returns its id. Results without a request id are all kept.
+TEST_F(SqliteStoreTest, AResultStoredAgainForTheSameRequestIsStoredOnce) {
+  auto store = open();
+  StoredResult first{"", "fit", "run:r1", R"({"modes":[1]})", 0, "cli#1@100"};
+  EXPECT_EQ(store->put_result(first), "fit-1");
+  EXPECT_EQ(store->put_result({"", "fit", "run:r2", R"({"modes":[]})", 0, "cli#2@200"}), "fit-2");
+  StoredResult again = first;
+  again.json = R"({"modes":[1.0]})";  // the takeover's own computation of it
+  EXPECT_EQ(store->put_result(again), "fit-1");
+  store.reset();
+  store = open();
+  EXPECT_EQ(store->put_result(first), "fit-1") << "the request id survives reopening";
+  const auto results = store->list_results("fit");
+  ASSERT_EQ(results.size(), 2u);
+  EXPECT_EQ(results[0].json, first.json) << "the first stored stays";
+  // Without a request id every result is stored (a CLI fit in-process, an older service).
+  EXPECT_EQ(store->put_result({"", "fit", "x", "{}", 0, ""}), "fit-3");
+  EXPECT_EQ(store->put_result({"", "fit", "x", "{}", 0, ""}), "fit-4");
+  // The same request id under another kind is a conflict that names both; nothing stored.
+  std::string msg;
+  EXPECT_EQ(error_kind(
+                [&] {
+                  store->put_result({"", "joint", "run:r1", "{}", 0, "cli#1@100"});
+                },
+                &msg),
+            Kind::kConflict);
+  EXPECT_THAT(msg, HasSubstr("cli#1@100"));
+  EXPECT_THAT(msg, HasSubstr("fit-1"));
+  EXPECT_TRUE(store->list_results("joint").empty());
+  EXPECT_EQ(store->list_results().size(), 4u);
+}
+
+// A version-3 store (results without request ids) gains the column and its index on open
+// for writing; its results keep their ids and new ones are stored once per request.
+TEST_F(SqliteStoreTest, VersionThreeStoreGainsTheRequestIds) {
+  open()->put_result({"", "fit", "run:r1", R"({"modes":[]})", 0, ""});
+  {
+    auto store = old_store_read_only(
+        "DROP INDEX results_by_request; ALTER TABLE results DROP COLUMN request_id; "
+        "PRAGMA user_version = 3;");
+    EXPECT_EQ(store->list_results().size(), 1u);  // read-only: read as it is
+    EXPECT_EQ(error_kind([&] {
+                store->put_result({"", "fit", "x", "{}", 0, "r#1@1"});
+              }),
+              Kind::kReadOnly);
+  }
+  auto store = open();
+  EXPECT_EQ(store->find_result("fit-1")->json, R"({"modes":[]})");
+  EXPECT_EQ(store->put_result({"", "fit", "x", "{}", 0, "r#1@1"}), "fit-2");
+  EXPECT_EQ(store->put_result({"", "fit", "x", "{}", 0, "r#1@1"}), "fit-2");
+  EXPECT_EQ(store->list_results().size(), 2u);
+}
+
 TEST_F(SqliteStoreTest, DamagedResultIsCorruptOnRead) {
-  open()->put_result({"", "fit", "run:r1", R"({"modes":[]})", 0});
+  open()->put_result({"", "fit", "run:r1", R"({"modes":[]})", 0, ""});
   raw_sql("UPDATE results SET json = '{\"modes\":[2]}'");
   std::string msg;
   EXPECT_EQ(error_kind([&] { open()->find_result("fit-1"); }, &msg), Kind::kCorrupt);
@@ -676,7 +736,7 @@ TEST_F(SqliteStoreTest, VersionOneStoreGainsTheResultsTable) {
   }
   auto store = open();
   EXPECT_TRUE(store->find_run("r1").has_value());
-  EXPECT_EQ(store->put_result({"", "servo", "spec.json", "{}", 0}), "servo-1");
+  EXPECT_EQ(store->put_result({"", "servo", "spec.json", "{}", 0, ""}), "servo-1");
 }
 
 // Who described and wrote a run (secured labs): recorded once each, listed with the run,
@@ -708,7 +768,7 @@ TEST_F(SqliteStoreTest, DeletedRunsAreGoneAndTheirPagesAreReused) {
   s->add_run_identity("a", "CN=stand1,O=lab", true);
   for (uint64_t k = 0; k < 600; k += 50) s->put_blocks(make_blocks(a, k, 50, 2048));
   s->put_blocks(make_blocks(b, 0, 3));
-  const std::string fit = s->put_result({"", "fit", "run:a", R"({"modes":[]})", 0});
+  const std::string fit = s->put_result({"", "fit", "run:a", R"({"modes":[]})", 0, ""});
   s.reset();  // the last connection's close checkpoints: the file holds everything
   s = open_sqlite_store(path());
   const auto size_with_a = std::filesystem::file_size(path());
