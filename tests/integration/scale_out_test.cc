@@ -47,6 +47,38 @@ class ScaleOut : public Lab {
     o.create = false;
     return storage::open_sqlite_store(store(), o)->list_results("fit").size();
   }
+  // The first instance whose log shows `what` within `limit`, or -1.
+  int instance_whose_log_shows(const std::string& what, std::chrono::seconds limit) {
+    const auto until = std::chrono::steady_clock::now() + limit;
+    while (std::chrono::steady_clock::now() < until) {
+      for (int i = 0; i < int(modald_.size()); ++i)
+        if (log_text(modald_log(i)).find(what) != std::string::npos) return i;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return -1;
+  }
+  void kill_instance(int i) {
+    modald_[static_cast<std::size_t>(i)].signal(SIGKILL);
+    modald_[static_cast<std::size_t>(i)].wait(std::chrono::seconds(10));
+  }
+  // The client's one reply (its last JSON line) once it exited 0: the result id it names.
+  std::string result_id_replied(services::ChildProcess& client) {
+    const auto st = client.wait(std::chrono::seconds(180));
+    const std::string text = log_text("client.log");
+    EXPECT_EQ(st.value_or(-1), 0) << text;
+    const std::string line = last_json_line(text);
+    EXPECT_FALSE(line.empty()) << text;
+    return line.empty() ? "" : json::parse(line).value("result_id", "");
+  }
+  // Instances other than `killed` that said they took a request over.
+  int instances_taking_over(int killed) {
+    int n = 0;
+    for (int i = 0; i < int(modald_.size()); ++i)
+      if (i != killed && log_text(modald_log(i)).find("taking over request") != std::string::npos)
+        ++n;
+    return n;
+  }
+  static std::string modald_log(int i) { return "modald" + std::to_string(i) + ".log"; }
   std::vector<services::ChildProcess> modald_;
 };
 
@@ -95,8 +127,7 @@ TEST_F(ScaleOut, ThreeInstancesServeThirtyRequestsFromThreeClientsEachOnce) {
   // The requests were shared: every instance served some (its log may still hold the last
   // lines in its buffer, so the count is the store's, above).
   for (int i = 0; i < 3; ++i)
-    EXPECT_NE(log_text("modald" + std::to_string(i) + ".log").find("stored as fit-"),
-              std::string::npos)
+    EXPECT_NE(log_text(modald_log(i)).find("stored as fit-"), std::string::npos)
         << "instance " << i << " served none";
 }
 
@@ -108,33 +139,13 @@ TEST_F(ScaleOut, AKilledServingInstanceIsTakenOverAndTheClientGetsOneReply) {
                      "100", "--band", "10:400", "--json", "--timeout", "120"});
   services::ChildProcess client(bin("modalab"), a, path("client.log"));
   // Whoever serves it says so; kill that one.
-  int serving = -1;
-  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (serving < 0 && std::chrono::steady_clock::now() < until) {
-    for (int i = 0; i < 3; ++i)
-      if (log_text("modald" + std::to_string(i) + ".log").find("serving request") !=
-          std::string::npos)
-        serving = i;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+  const int serving = instance_whose_log_shows("serving request", std::chrono::seconds(30));
   ASSERT_GE(serving, 0) << "no instance said it serves the request";
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
-  modald_[static_cast<std::size_t>(serving)].signal(SIGKILL);
-  modald_[static_cast<std::size_t>(serving)].wait(std::chrono::seconds(10));
-  const auto st = client.wait(std::chrono::seconds(180));
-  const std::string text = log_text("client.log");
-  ASSERT_EQ(st.value_or(-1), 0) << text;
-  const std::string line = last_json_line(text);
-  ASSERT_FALSE(line.empty()) << text;
-  EXPECT_EQ(json::parse(line)["result_id"], "fit-1");
+  kill_instance(serving);
+  EXPECT_EQ(result_id_replied(client), "fit-1");
   EXPECT_EQ(stored_fits(), 1u);
-  int took_over = 0;
-  for (int i = 0; i < 3; ++i)
-    if (i != serving &&
-        log_text("modald" + std::to_string(i) + ".log").find("taking over request") !=
-            std::string::npos)
-      ++took_over;
-  EXPECT_EQ(took_over, 1);
+  EXPECT_EQ(instances_taking_over(serving), 1);
 }
 
 // The one window the takeover above does not reach: the serving instance stored the
@@ -143,8 +154,8 @@ TEST_F(ScaleOut, AKilledServingInstanceIsTakenOverAndTheClientGetsOneReply) {
 // instance taking over computes the fit again, finds the request's result stored (the
 // store keeps one result per request id) and replies with its id: one reply, one result.
 TEST_F(ScaleOut, AnInstanceKilledAfterStoringBeforeReplyingLeavesOneStoredResult) {
-  ::setenv("MODALAB_FAULT_HOLD_REPLY_S", "4", 1);
   start_ingest();
+  ::setenv("MODALAB_FAULT_HOLD_REPLY_S", "4", 1);  // for the modald instances only
   start_modald(3);
   ::unsetenv("MODALAB_FAULT_HOLD_REPLY_S");
   auto acq = dds();
@@ -155,33 +166,13 @@ TEST_F(ScaleOut, AnInstanceKilledAfterStoringBeforeReplyingLeavesOneStoredResult
   a.insert(a.end(),
            {"fit", "run:r1", "--method", "ssi", "--band", "10:400", "--json", "--timeout", "60"});
   services::ChildProcess client(bin("modalab"), a, path("client.log"));
-  int stored = -1;
-  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-  while (stored < 0 && std::chrono::steady_clock::now() < until) {
-    for (int i = 0; i < 3; ++i)
-      if (log_text("modald" + std::to_string(i) + ".log").find("stored as fit-1") !=
-          std::string::npos)
-        stored = i;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
+  const int stored = instance_whose_log_shows("stored as fit-1", std::chrono::seconds(60));
   ASSERT_GE(stored, 0) << "no instance stored the fit";
   ASSERT_EQ(stored_fits(), 1u);
-  modald_[static_cast<std::size_t>(stored)].signal(SIGKILL);
-  modald_[static_cast<std::size_t>(stored)].wait(std::chrono::seconds(10));
-  const auto st = client.wait(std::chrono::seconds(120));
-  const std::string text = log_text("client.log");
-  ASSERT_EQ(st.value_or(-1), 0) << text;
-  const std::string line = last_json_line(text);
-  ASSERT_FALSE(line.empty()) << text;
-  EXPECT_EQ(json::parse(line)["result_id"], "fit-1") << line;
+  kill_instance(stored);
+  EXPECT_EQ(result_id_replied(client), "fit-1");
   EXPECT_EQ(stored_fits(), 1u) << "the instance taking over stored the fit again";
-  int took_over = 0;
-  for (int i = 0; i < 3; ++i)
-    if (i != stored &&
-        log_text("modald" + std::to_string(i) + ".log").find("taking over request") !=
-            std::string::npos)
-      ++took_over;
-  EXPECT_EQ(took_over, 1);
+  EXPECT_EQ(instances_taking_over(stored), 1);
 }
 
 }  // namespace
