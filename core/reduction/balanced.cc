@@ -363,7 +363,10 @@ Index minimal_order(const Eigen::VectorXd& hsv) {
 }
 
 // Complex quasi-triangular back substitution: X = (jωI − T)⁻¹ B, X = Xr + i·Xi.
-void shifted_solve(const Matrix& T, double omega, Matrix& Xr, Matrix& Xi) {
+// Solves (jωI − T) X = Xr (in: real right-hand sides; out: X = Xr + j Xi) by back
+// substitution on the quasi-triangular T; top[j] as FrequencyResponse::top_.
+void shifted_solve(const Matrix& T, const std::vector<Index>& top, double omega, Matrix& Xr,
+                   Matrix& Xi) {
   const Index n = T.rows();
   Xi.setZero(Xr.rows(), Xr.cols());
   using C = std::complex<double>;
@@ -381,9 +384,12 @@ void shifted_solve(const Matrix& T, double omega, Matrix& Xr, Matrix& Xi) {
         Xi(i, q) = x0.imag();
         Xr(j, q) = x1.real();
         Xi(j, q) = x1.imag();
-        if (i > 0) {
-          Xr.col(q).head(i) += T.col(i).head(i) * x0.real() + T.col(j).head(i) * x1.real();
-          Xi.col(q).head(i) += T.col(i).head(i) * x0.imag() + T.col(j).head(i) * x1.imag();
+        const Index t = std::min(top[std::size_t(i)], top[std::size_t(j)]), len = i - t;
+        if (len > 0) {
+          Xr.col(q).segment(t, len) +=
+              T.col(i).segment(t, len) * x0.real() + T.col(j).segment(t, len) * x1.real();
+          Xi.col(q).segment(t, len) +=
+              T.col(i).segment(t, len) * x0.imag() + T.col(j).segment(t, len) * x1.imag();
         }
       }
       j -= 2;
@@ -393,9 +399,10 @@ void shifted_solve(const Matrix& T, double omega, Matrix& Xr, Matrix& Xi) {
         const C x = C(Xr(j, q), Xi(j, q)) / d;
         Xr(j, q) = x.real();
         Xi(j, q) = x.imag();
-        if (j > 0) {
-          Xr.col(q).head(j) += T.col(j).head(j) * x.real();
-          Xi.col(q).head(j) += T.col(j).head(j) * x.imag();
+        const Index t = top[std::size_t(j)], len = j - t;
+        if (len > 0) {
+          Xr.col(q).segment(t, len) += T.col(j).segment(t, len) * x.real();
+          Xi.col(q).segment(t, len) += T.col(j).segment(t, len) * x.imag();
         }
       }
       j -= 1;
@@ -420,6 +427,7 @@ FrequencyResponse::FrequencyResponse(const StateSpace& sys) {
   B_ = s.U.transpose() * sys.B;
   C_ = sys.C * s.U;
   D_ = sys.D;
+  find_column_tops();
 }
 
 FrequencyResponse::FrequencyResponse(Matrix T, Matrix B, Matrix C, Matrix D)
@@ -427,11 +435,25 @@ FrequencyResponse::FrequencyResponse(Matrix T, Matrix B, Matrix C, Matrix D)
   if (T_.rows() != T_.cols() || B_.rows() != T_.rows() || C_.cols() != T_.rows() ||
       D_.rows() != C_.rows() || D_.cols() != B_.cols())
     throw std::invalid_argument("frequency response: inconsistent T, B, C, D shapes");
+  find_column_tops();
+}
+
+void FrequencyResponse::find_column_tops() {
+  const Index n = T_.rows();
+  top_.resize(std::size_t(n));
+  for (Index j = 0; j < n; ++j) {
+    // Column j's diagonal block starts at j − 1 when T(j, j−1) ≠ 0 (a 2×2 block's second
+    // column); the substitution updates rows above the block only.
+    const Index block = j > 0 && T_(j, j - 1) != 0.0 ? j - 1 : j;
+    Index t = 0;
+    while (t < block && T_(t, j) == 0.0) ++t;
+    top_[std::size_t(j)] = t;
+  }
 }
 
 Eigen::MatrixXcd FrequencyResponse::operator()(double omega) const {
   Matrix Xr = B_, Xi;
-  shifted_solve(T_, omega, Xr, Xi);
+  shifted_solve(T_, top_, omega, Xr, Xi);
   Eigen::MatrixXcd G(D_.rows(), D_.cols());
   G.real() = C_ * Xr + D_;
   G.imag() = C_ * Xi;

@@ -22,7 +22,10 @@ using control::StateSpace;
 double default_stability_tolerance(const Matrix& A);
 
 // Frequency response G(jω) = C (jωI - A)⁻¹ B + D evaluated on the real Schur form of A,
-// O(n²·m) per frequency (a quasi-triangular back substitution, no dense solve).
+// O(n²·m) per frequency (a quasi-triangular back substitution, no dense solve), and
+// O(nnz(T)·m) when T has columns that start below row 0: the substitution skips the
+// exact zeros above each column's first nonzero, so a model in modal coordinates (T block
+// diagonal) costs O(n·m) per frequency.
 class FrequencyResponse {
  public:
   // Precondition: sys valid and continuous; throws std::invalid_argument otherwise.
@@ -33,7 +36,11 @@ class FrequencyResponse {
   Eigen::MatrixXcd operator()(double omega) const;
 
  private:
+  void find_column_tops();
   Matrix T_, B_, C_, D_;
+  // top_[j]: the first row of column j of T above its diagonal block that is not an exact
+  // zero (j's block's first row when there is none): rows above it are never updated.
+  std::vector<Eigen::Index> top_;
 };
 
 // Largest singular value of a complex matrix (the spectral norm).

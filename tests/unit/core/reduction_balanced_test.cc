@@ -174,6 +174,35 @@ TEST(FrequencyResponseTest, MatchesDenseSolve) {
   }
 }
 
+// The substitution skips the exact zeros above each column's first nonzero (a modal
+// model's block-diagonal T costs O(n·m) per frequency): G(jω) must still be the dense
+// solve's, for T block diagonal (modal coordinates, the Schur form of a modal A) and for a
+// quasi-triangular T coupled in a few scattered entries (columns whose first nonzero lies
+// mid-column, one above a 2×2 block, one in row 0).
+TEST(FrequencyResponseTest, SparseSchurFormsMatchTheDenseSolve) {
+  std::mt19937 rng(5);
+  const StateSpace modal = modal_model(10, 0.02, 2, 3, rng);
+  StateSpace coupled = modal;
+  coupled.A(3, 8) = 0.7;    // above the 2×2 block (8, 9)
+  coupled.A(5, 9) = -1.3;   // the block's second column, another row
+  coupled.A(0, 15) = -0.2;  // row 0
+  coupled.A(12, 19) = 2.0;
+  coupled.D = randn(3, 2, rng);
+  for (const StateSpace* m : std::vector<const StateSpace*>{&modal, &coupled}) {
+    // (T, Uᵀ B, C U, D) with U = I: T = A is already in real Schur form (2×2 blocks).
+    const FrequencyResponse from_schur(m->A, m->B, m->C, m->D), from_model(*m);
+    for (double w : {0.1, 1.0, 2.3, 4.0, 17.0}) {
+      const Eigen::MatrixXcd J = std::complex<double>(0, w) * Eigen::MatrixXcd::Identity(20, 20) -
+                                 m->A.cast<std::complex<double>>();
+      const Eigen::MatrixXcd G = m->C.cast<std::complex<double>>() *
+                                     J.partialPivLu().solve(m->B.cast<std::complex<double>>()) +
+                                 m->D.cast<std::complex<double>>();
+      EXPECT_LE((from_schur(w) - G).norm(), 1e-12 * G.norm()) << w;
+      EXPECT_LE((from_model(w) - G).norm(), 1e-11 * G.norm()) << w;
+    }
+  }
+}
+
 TEST(BalancedTruncation, GloverBoundsOnTwentyLightlyDampedModes) {
   std::mt19937 rng(17);
   StateSpace m = modal_model(20, 0.005, 2, 2, rng, false, 1.0);
