@@ -28,6 +28,7 @@
 
 #include "core/detail/check.h"
 #include "core/linalg/blas_threads.h"
+#include "core/reduction/modal.h"
 
 namespace modalab::core::reduction {
 namespace {
@@ -610,6 +611,32 @@ void BalancedTruncationOptions::validate() const {
     throw std::invalid_argument("balanced truncation: frequency_points must be >= 0");
 }
 
+namespace {
+// The stable part's response at the error grid's ~n frequencies. In modal form (T block
+// diagonal: O(n·m) a frequency) when its eigenvectors are well conditioned, κ₁ ≤ 1e6, so
+// G(jω) stays accurate to about 1e-10 relative; else on its Schur form, O(n²·m) a
+// frequency (dense n = 2000: 2237 frequencies took 6.5 s that way, the truncation 4.5 s).
+// Below kModalResponseStates the Schur form's substitution costs less than dgeev.
+constexpr Index kModalResponseStates = 200;
+FrequencyResponse stable_part_response(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs) {
+  StateSpace s;
+  s.A = Ts;
+  s.B = Bs;
+  s.C = Cs;
+  s.D = Matrix::Zero(Cs.rows(), Bs.cols());
+  if (Ts.rows() >= kModalResponseStates) {
+    try {
+      // Its A is block diagonal with 2×2 blocks [σ ω; −ω σ]: a real Schur form already.
+      StateSpace mf = modal_form(s, 1e6);
+      return FrequencyResponse(std::move(mf.A), std::move(mf.B), std::move(mf.C), std::move(mf.D));
+    } catch (const std::invalid_argument&) {
+      // Nearly defective: the Schur form's substitution below.
+    }
+  }
+  return FrequencyResponse(std::move(s.A), std::move(s.B), std::move(s.C), std::move(s.D));
+}
+}  // namespace
+
 BalancedTruncationResult balanced_truncation(const StateSpace& sys,
                                              const BalancedTruncationOptions& options) {
   options.validate();
@@ -724,7 +751,7 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   // A-posteriori H∞ error on a grid: the unstable parts are identical, so G − G_r equals the
   // difference of the stable parts (no rigid-body poles on the axis to step around).
   if (options.frequency_points > 0 && ns > 0) {
-    const FrequencyResponse full(sp.Ts, sp.Bs, sp.Cs, Matrix::Zero(p, m));
+    const FrequencyResponse full = stable_part_response(sp.Ts, sp.Bs, sp.Cs);
     StateSpace rsys;
     rsys.A = Ar;
     rsys.B = Br;

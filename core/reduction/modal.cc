@@ -117,8 +117,11 @@ double block_frequency(const Matrix& A, Index i, Index size) {
 }
 }  // namespace
 
-StateSpace modal_form(const StateSpace& sys) {
+StateSpace modal_form(const StateSpace& sys, double max_eigenvector_condition) {
   sys.validate_continuous("modal_form");
+  if (!(max_eigenvector_condition >= 1))
+    throw std::invalid_argument("modal_form: the largest eigenvector condition number accepted (" +
+                                detail::number(max_eigenvector_condition) + ") is not ≥ 1");
   StateSpace r = sys;
   r.states.clear();
   const Index n = sys.n();
@@ -155,7 +158,7 @@ StateSpace modal_form(const StateSpace& sys) {
         LAPACKE_dgecon(LAPACK_COL_MAJOR, '1', lapack_int(n), lu.data(), lapack_int(n), vnorm,
                        &rcond) != 0)
       rcond = 0;
-    if (!(rcond > 1e-10))
+    if (!(rcond * max_eigenvector_condition > 1))
       throw std::invalid_argument(
           "modal_form: A is defective or nearly so (eigenvector condition number " +
           (rcond > 0 ? detail::number(1 / rcond) : std::string("infinite")) +

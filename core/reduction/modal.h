@@ -36,9 +36,11 @@ std::vector<ModalBlock> modal_blocks(const Matrix& A, double relative_tolerance 
 // already so (1×1 blocks and 2×2 blocks of complex pairs, e.g. modal_state_space's) keeps
 // its blocks as they are; any other gets 2×2 blocks [σ ω; −ω σ] for its complex pairs from
 // LAPACK's real eigendecomposition (dgeev). Throws std::invalid_argument when A is
-// defective or nearly so (eigenvector condition number > 1e10, LAPACK's 1-norm estimate;
-// rigid-body Jordan blocks are): build the modal model directly then.
-StateSpace modal_form(const StateSpace& sys);
+// defective or nearly so (eigenvector condition number > max_eigenvector_condition, ≥ 1,
+// LAPACK's 1-norm estimate; rigid-body Jordan blocks are): build the modal model directly
+// then. What the modal model computes (its responses) is accurate to about that condition
+// number times ε, relative.
+StateSpace modal_form(const StateSpace& sys, double max_eigenvector_condition = 1e10);
 
 struct ModalCostOptions {
   CostConvention convention = CostConvention::kModeH2;

@@ -248,6 +248,38 @@ TEST(BalancedTruncation, GloverBoundsOnTwentyLightlyDampedModes) {
     }
 }
 
+// The H∞ error estimate of a model of ≥ 200 states is evaluated in the stable part's modal
+// form when its eigenvectors are well conditioned, on its Schur form when not (a nearly
+// defective pair). Either way the estimate is ‖G − G_r‖ at the frequency it reports, by a
+// dense solve of both models there, and obeys Glover's bounds σ_{r+1} ≤ ‖G − G_r‖∞ ≤ 2Σσ.
+TEST(BalancedTruncation, TheErrorEstimateOfALargeModelIsTheDenseSolvesError) {
+  using cd = std::complex<double>;
+  std::mt19937 rng(23);
+  const StateSpace modal = modal_model(120, 0.01, 2, 2, rng);
+  StateSpace defective = modal;  // one stable Jordan-like pair: eigenvectors nearly parallel
+  defective.A.block(0, 0, 2, 2) << -1.0, 1.0, 0.0, -1.0 - 1e-9;
+  for (const StateSpace* base : std::vector<const StateSpace*>{&modal, &defective}) {
+    const StateSpace m = similarity(*base, random_orthogonal(240, rng));
+    BalancedTruncationOptions o;
+    o.order = 20;
+    const BalancedTruncationResult r = balanced_truncation(m, o);
+    ASSERT_EQ(r.order, 20);
+    EXPECT_GE(r.hinf_error, r.hsv(20) * (1 - 1e-6));
+    EXPECT_LE(r.hinf_error, r.error_bound * (1 + 1e-9));
+    const auto response = [](const StateSpace& s, double w) {
+      const Eigen::Index n = s.n();
+      return Eigen::MatrixXcd(s.C.cast<cd>() *
+                                  (cd(0, w) * Eigen::MatrixXcd::Identity(n, n) - s.A.cast<cd>())
+                                      .partialPivLu()
+                                      .solve(s.B.cast<cd>()) +
+                              s.D.cast<cd>());
+    };
+    const double w = r.hinf_frequency;
+    const double dense = spectral_norm(response(m, w) - response(r.reduced, w));
+    EXPECT_NEAR(r.hinf_error, dense, 1e-9 * dense) << (base == &modal ? "modal" : "defective");
+  }
+}
+
 TEST(BalancedTruncation, ToleranceChoosesTheOrder) {
   std::mt19937 rng(4);
   const StateSpace m = modal_model(15, 0.01, 1, 1, rng);

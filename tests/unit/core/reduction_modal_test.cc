@@ -1,5 +1,6 @@
 // core/reduction/modal.h: modal costs and truncation, and the journal note's indices from
 // test data (Eqs. 2-4), including its 42-state example.
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -10,6 +11,7 @@
 #include <vector>
 
 #include "reduction_test_util.h"
+#include "tests/support/error_message.h"
 
 using namespace modalab::test::reduction;
 
@@ -109,6 +111,17 @@ TEST(ModalCosts, ModalFormOfADenseModel) {
   StateSpace rigid = m;
   rigid.A.topLeftCorner(2, 2) << 0, 1, 0, 0;
   EXPECT_THROW(modal_form(rigid), std::invalid_argument);
+  // A nearly defective pair (eigenvalues −1 and −1 − 1e-7, eigenvectors 1e-7 apart: κ₁
+  // about 4e7) passes the default limit 1e10 and is refused under a limit of 1e6, naming
+  // the condition number; a limit below 1 or NaN is refused.
+  StateSpace close = m;
+  close.A.topLeftCorner(2, 2) << -1, 1, 0, -1 - 1e-7;
+  close = similarity(close, random_orthogonal(12, rng));
+  EXPECT_NO_THROW(modal_form(close));
+  EXPECT_THAT(modalab::test::error_message([&] { modal_form(close, 1e6); }),
+              ::testing::HasSubstr("eigenvector condition number"));
+  for (double bad : {0.5, std::nan("")})
+    EXPECT_THROW(modal_form(m, bad), std::invalid_argument) << bad;
 }
 
 TEST(TestData, SingleModeHsvAndTheSqrtTwoBetweenCosts) {
