@@ -914,14 +914,17 @@ std::string SqliteStore::put_result(const StoredResult& result) {
   require_writable("store a " + result.kind + " result");
   return write_transaction([&] {
     if (!result.request_id.empty()) {
-      Use s(stmt("SELECT kind, number FROM results WHERE request_id = ?1"));
+      Use s(stmt("SELECT kind, number, source FROM results WHERE request_id = ?1"));
       bind_text(s, 1, result.request_id);
       if (step(s) == SQLITE_ROW) {
-        const std::string kind = column_text(s, 0);
+        const std::string kind = column_text(s, 0), source = column_text(s, 2);
         const std::string id = kind + "-" + std::to_string(sqlite3_column_int64(s, 1));
-        if (kind != result.kind)
+        // The same request computed again has the same kind and source; anything else is
+        // another request under a reused id, not to be answered with this result.
+        if (kind != result.kind || source != result.source)
           fail(Kind::kConflict, file_ + ": request " + result.request_id + " already stored " + id +
-                                    ", not a " + result.kind + " result");
+                                    " (" + kind + " of " + source + "), not a " + result.kind +
+                                    " result of " + result.source);
         return id;  // stored before: a request's result is stored once
       }
     }

@@ -166,7 +166,7 @@ class Store {
   // kind). `result_id` and `created_ns` of the argument are ignored. A result with a
   // `request_id` already stored under that request stores nothing and returns the stored
   // one's id (an instance taking over a request its first server stored the result of and
-  // died before replying: one stored result, issue 17); under another kind it throws
+  // died before replying: one stored result, issue 17); under another kind or source it throws
   // kConflict. Throws kInvalid when kind is not [a-z]{1,16} or json is empty, and the
   // write-path kinds of put_blocks (nothing is stored then).
   virtual std::string put_result(const StoredResult& result) = 0;

@@ -613,24 +613,28 @@ void BalancedTruncationOptions::validate() const {
 
 namespace {
 // The stable part's response at the error grid's ~n frequencies. In modal form (T block
-// diagonal: O(n·m) a frequency) when its eigenvectors are well conditioned, κ₁ ≤ 1e6, so
-// G(jω) stays accurate to about 1e-10 relative; else on its Schur form, O(n²·m) a
-// frequency (dense n = 2000: 2237 frequencies took 6.5 s that way, the truncation 4.5 s).
-// Below kModalResponseStates the Schur form's substitution costs less than dgeev.
+// diagonal: O(n·m) a frequency) when its eigenvectors' condition number is at most
+// `max_condition`; else (or when the eigendecomposition fails) on its Schur form, O(n²·m)
+// a frequency (dense n = 2000: 2237 frequencies took 6.5 s that way, the truncation
+// 4.5 s). Below kModalResponseStates the Schur form's substitution costs less than dgeev.
+// `in_modal_form` says which was used.
 constexpr Index kModalResponseStates = 200;
-FrequencyResponse stable_part_response(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs) {
+FrequencyResponse stable_part_response(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs,
+                                       double max_condition, bool& in_modal_form) {
   StateSpace s;
   s.A = Ts;
   s.B = Bs;
   s.C = Cs;
   s.D = Matrix::Zero(Cs.rows(), Bs.cols());
-  if (Ts.rows() >= kModalResponseStates) {
+  in_modal_form = false;
+  if (Ts.rows() >= kModalResponseStates && max_condition >= 1) {
     try {
-      // Its A is block diagonal with 2×2 blocks [σ ω; −ω σ]: a real Schur form already.
-      StateSpace mf = modal_form(s, 1e6);
+      // Its A is block diagonal (1×1 and 2×2 blocks of complex pairs): a real Schur form.
+      StateSpace mf = modal_form(s, max_condition);
+      in_modal_form = true;
       return FrequencyResponse(std::move(mf.A), std::move(mf.B), std::move(mf.C), std::move(mf.D));
-    } catch (const std::invalid_argument&) {
-      // Nearly defective: the Schur form's substitution below.
+    } catch (const std::exception&) {
+      // Nearly defective, or LAPACK failed: the Schur form's substitution below.
     }
   }
   return FrequencyResponse(std::move(s.A), std::move(s.B), std::move(s.C), std::move(s.D));
@@ -751,7 +755,13 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   // A-posteriori H∞ error on a grid: the unstable parts are identical, so G − G_r equals the
   // difference of the stable parts (no rigid-body poles on the axis to step around).
   if (options.frequency_points > 0 && ns > 0) {
-    const FrequencyResponse full = stable_part_response(sp.Ts, sp.Bs, sp.Cs);
+    // The modal route rounds G(jω) to about κ·ε·‖G‖∞ (‖G‖∞ ≤ 2Σσ): κ is held to where
+    // that stays below 1e-6 of the smallest error the truncation can have, σ_{r+1}
+    // (Glover's lower bound), and to 1e6 in any case.
+    const double sigma_next = rs < ns ? f.hsv(rs) : 0.0, rounding = kEps * 2 * f.hsv.sum();
+    const double max_condition = rounding > 0 ? std::min(1e6, 1e-6 * sigma_next / rounding) : 0;
+    const FrequencyResponse full =
+        stable_part_response(sp.Ts, sp.Bs, sp.Cs, max_condition, r.error_grid_in_modal_form);
     StateSpace rsys;
     rsys.A = Ar;
     rsys.B = Br;

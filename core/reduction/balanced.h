@@ -22,10 +22,10 @@ using control::StateSpace;
 double default_stability_tolerance(const Matrix& A);
 
 // Frequency response G(jω) = C (jωI - A)⁻¹ B + D evaluated on the real Schur form of A,
-// O(n²·m) per frequency (a quasi-triangular back substitution, no dense solve), and
-// O(nnz(T)·m) when T has columns that start below row 0: the substitution skips the
-// exact zeros above each column's first nonzero, so a model in modal coordinates (T block
-// diagonal) costs O(n·m) per frequency.
+// O(n²·m) per frequency (a quasi-triangular back substitution, no dense solve), less when
+// T's columns start below row 0: the substitution skips the exact zeros above each
+// column's first nonzero (its cost is T's column profile times m), so a model in modal
+// coordinates (T block diagonal) costs O(n·m) per frequency.
 class FrequencyResponse {
  public:
   // Precondition: sys valid and continuous; throws std::invalid_argument otherwise.
@@ -164,6 +164,9 @@ struct BalancedTruncationResult {
   double hinf_error = 0;      // max over the grid of σ_max(G(jω) − G_r(jω)); NaN when off
   double hinf_frequency = 0;  // rad/s where it was attained
   int frequencies_evaluated = 0;
+  // The grid evaluated in the stable part's modal form (≥ 200 states, eigenvectors
+  // conditioned so that its rounding stays below 1e-6·σ_{r+1}), else on its Schur form.
+  bool error_grid_in_modal_form = false;
   double stability_tolerance = 0;
   double split_condition = 0;             // ‖Z‖_F of the stable/unstable Sylvester solution
   double residual_c = 0, residual_o = 0;  // NaN when not computed

@@ -518,90 +518,99 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
                 id >= 0 ? "id " + std::to_string(id) : std::string("id chosen by Fast DDS"),
                 options.domain);
   };
-  join();
-  // Every participant alive announces itself within the announcement period of the
-  // profile; 0.1 s of margin.
-  const auto& period =
-      qos.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod;
-  const auto announced_within = std::chrono::seconds(period.seconds) +
-                                std::chrono::nanoseconds(period.nanosec) +
-                                std::chrono::milliseconds(100);
-  auto wait_for_handshakes = [&]() -> std::vector<std::string> {
-    // The others are discovered within milliseconds (their replies to the first
-    // announcement), a handshake then takes 10-50 ms (up to 1 s measured under load); with
-    // nobody discovered yet, until their next announcement.
-    constexpr auto kSettle = std::chrono::milliseconds(300);
-    const auto t0 = std::chrono::steady_clock::now();
-    const auto horizon = t0 + announced_within;
-    for (;;) {
-      std::vector<std::string> stalled = identities_->stalled(kHandshakeStall);
-      if (!stalled.empty()) return stalled;
-      const auto now = std::chrono::steady_clock::now();
-      if ((now - t0 >= kSettle && !identities_->handshakes_pending() &&
-           (now >= horizon || identities_->any_discovered())) ||
-          now > horizon + kHandshakeStall + std::chrono::seconds(1) || stop_requested())
-        return {};
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-  };
-  // Fast DDS 2.9.1 sometimes leaves the security handshake of two participants unfinished for
-  // good, both having discovered the other (3 of 99 secured demos failed so on a loaded
-  // 2-core host, SHM or UDP alike; every other pair done within 1 s): they never match, and the
-  // request or run waits out its timeout. A participant whose handshake with another of its
-  // lab has not ended 5 s after the discovery joins again under a new GUID (a new handshake with
-  // everyone), at most twice and once per stalled partner; the others drop the old one at
-  // its dispose or lease end.
-  std::set<std::string> stalled_before;
-  for (int attempt = 2; secured() && attempt <= kJoinAttempts; ++attempt) {
-    const std::vector<std::string> stalled = wait_for_handshakes();
-    if (stalled.empty()) break;
-    const std::string guid = guid_text(participant_->guid().guidPrefix);
-    // The same ones again: not a lost handshake but a participant that never finishes one
-    // (e.g. its permissions refused after its authentication, which Fast DDS reports to no
-    // listener): joining again would only delay this one.
-    if (std::all_of(stalled.begin(), stalled.end(),
-                    [&](const std::string& g) { return stalled_before.count(g) > 0; })) {
-      spdlog::warn(
-          "participant {}: the security handshake with {} did not finish within {} s again; "
-          "going on without it (a participant whose permissions were refused, or that does "
-          "not answer)",
-          guid, join_names(stalled),
-          std::chrono::duration_cast<std::chrono::seconds>(kHandshakeStall).count());
-      break;
-    }
-    stalled_before.insert(stalled.begin(), stalled.end());
-    spdlog::warn(
-        "participant {}: the security handshake with {} did not finish within {} s; joining "
-        "domain {} again as a new participant (attempt {} of {})",
-        guid, join_names(stalled),
-        std::chrono::duration_cast<std::chrono::seconds>(kHandshakeStall).count(), options.domain,
-        attempt, kJoinAttempts);
-    leave_domain(participant_);
-    participant_ = nullptr;
+  try {
     join();
+    const auto& period =
+        qos.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod;
+    const auto announced_within = std::chrono::seconds(period.seconds) +
+                                  std::chrono::nanoseconds(period.nanosec) +
+                                  std::chrono::milliseconds(100);
+    auto wait_for_handshakes = [&]() -> std::vector<std::string> {
+      // The others are discovered within milliseconds (their replies to the first
+      // announcement), a handshake then takes 10-50 ms (up to 1 s measured under load); with
+      // nobody discovered yet, until their next announcement.
+      constexpr auto kSettle = std::chrono::milliseconds(300);
+      const auto t0 = std::chrono::steady_clock::now();
+      const auto horizon = t0 + announced_within;
+      for (;;) {
+        std::vector<std::string> stalled = identities_->stalled(kHandshakeStall);
+        if (!stalled.empty()) return stalled;
+        const auto now = std::chrono::steady_clock::now();
+        if ((now - t0 >= kSettle && !identities_->handshakes_pending() &&
+             (now >= horizon || identities_->any_discovered())) ||
+            now > horizon + kHandshakeStall + std::chrono::seconds(1) || stop_requested())
+          return {};
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      }
+    };
+    // Fast DDS 2.9.1 sometimes leaves the security handshake of two participants unfinished for
+    // good, both having discovered the other (3 of 99 secured demos failed so on a loaded
+    // 2-core host, SHM or UDP alike; every other pair done within 1 s): they never match, and the
+    // request or run waits out its timeout. A participant whose handshake with another of its
+    // lab has not ended 5 s after the discovery joins again under a new GUID (a new handshake with
+    // everyone), at most twice and once per stalled partner; the others drop the old one at
+    // its dispose or lease end.
+    std::set<std::string> stalled_before;
+    for (int attempt = 2; secured() && attempt <= kJoinAttempts; ++attempt) {
+      const std::vector<std::string> stalled = wait_for_handshakes();
+      if (stalled.empty()) break;
+      const std::string guid = guid_text(participant_->guid().guidPrefix);
+      // The same ones again: not a lost handshake but a participant that never finishes one
+      // (e.g. its permissions refused after its authentication, which Fast DDS reports to no
+      // listener): joining again would only delay this one.
+      if (std::all_of(stalled.begin(), stalled.end(),
+                      [&](const std::string& g) { return stalled_before.count(g) > 0; })) {
+        spdlog::warn(
+            "participant {}: the security handshake with {} did not finish within {} s again; "
+            "going on without it (a participant whose permissions were refused, or that does "
+            "not answer)",
+            guid, join_names(stalled),
+            std::chrono::duration_cast<std::chrono::seconds>(kHandshakeStall).count());
+        break;
+      }
+      stalled_before.insert(stalled.begin(), stalled.end());
+      spdlog::warn(
+          "participant {}: the security handshake with {} did not finish within {} s; joining "
+          "domain {} again as a new participant (attempt {} of {})",
+          guid, join_names(stalled),
+          std::chrono::duration_cast<std::chrono::seconds>(kHandshakeStall).count(), options.domain,
+          attempt, kJoinAttempts);
+      leave_domain(participant_);
+      participant_ = nullptr;
+      join();
+    }
+    discovery_horizon_ = std::chrono::steady_clock::now() + announced_within;
+    client_filters_ = std::make_unique<ClientFilterFactory>();
+    if (participant_->register_content_filter_factory(kClientFilterClass, client_filters_.get()) !=
+        ReturnCode_t::RETCODE_OK)
+      throw std::runtime_error("Fast DDS refused the content filter " +
+                               std::string(kClientFilterClass));
+    dds::PublisherQos pq = dds::PUBLISHER_QOS_DEFAULT;
+    dds::SubscriberQos sq = dds::SUBSCRIBER_QOS_DEFAULT;
+    if (!options.partition.empty()) {
+      pq.partition().push_back(options.partition.c_str());
+      sq.partition().push_back(options.partition.c_str());
+    }
+    publisher_ = participant_->create_publisher(pq);
+    subscriber_ = participant_->create_subscriber(sq);
+    if (!publisher_ || !subscriber_) throw std::runtime_error("Fast DDS: no publisher/subscriber");
+  } catch (...) {
+    // Thrown once the participant exists (a rejoin, the content filter, the publisher): it
+    // goes now, while its listener (identities_) lives; a constructor that throws runs no
+    // destructor.
+    leave();
+    throw;
   }
-  discovery_horizon_ = std::chrono::steady_clock::now() + announced_within;
-  client_filters_ = std::make_unique<ClientFilterFactory>();
-  if (participant_->register_content_filter_factory(kClientFilterClass, client_filters_.get()) !=
-      ReturnCode_t::RETCODE_OK)
-    throw std::runtime_error("Fast DDS refused the content filter " +
-                             std::string(kClientFilterClass));
-  dds::PublisherQos pq = dds::PUBLISHER_QOS_DEFAULT;
-  dds::SubscriberQos sq = dds::SUBSCRIBER_QOS_DEFAULT;
-  if (!options.partition.empty()) {
-    pq.partition().push_back(options.partition.c_str());
-    sq.partition().push_back(options.partition.c_str());
-  }
-  publisher_ = participant_->create_publisher(pq);
-  subscriber_ = participant_->create_subscriber(sq);
-  if (!publisher_ || !subscriber_) throw std::runtime_error("Fast DDS: no publisher/subscriber");
 }
 
-Participant::~Participant() {
+Participant::~Participant() { leave(); }
+
+void Participant::leave() {
   if (!participant_) return;
   participant_->delete_contained_entities();
   participant_->unregister_content_filter_factory(kClientFilterClass);
   leave_domain(participant_);
+  participant_ = nullptr;
 }
 
 dds::Topic* Participant::topic_impl(const std::string& name,

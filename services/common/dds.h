@@ -140,12 +140,14 @@ class Participant {
   eprosima::fastdds::dds::Topic* topic_impl(
       const std::string& name, const std::function<eprosima::fastdds::dds::TypeSupport()>& make);
 
+  // Deletes the participant and what it contains (the destructor; a constructor that throws).
+  void leave();
+
   DdsOptions options_;
-  std::string role_;  // of the identity, when secured
-  std::vector<std::string> granted_partitions_;
-  std::chrono::steady_clock::time_point
-      discovery_horizon_;  // of the identity; empty: every partition
-  class Identities;        // the discovered participants and (secured) their subjects
+  std::string role_;                             // of the identity, when secured
+  std::vector<std::string> granted_partitions_;  // of the identity; empty: every partition
+  std::chrono::steady_clock::time_point discovery_horizon_;
+  class Identities;  // the discovered participants and (secured) their subjects
   std::unique_ptr<Identities> identities_;
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;

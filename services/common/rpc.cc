@@ -443,8 +443,10 @@ void RequestServer::work() {
       ++failed_;
     }
     if (reply.result_json().empty()) reply.result_json("{}");
-    if (reply_hold_.count() && reply.status() == msg::REPLY_OK)
-      std::this_thread::sleep_for(reply_hold_);
+    if (reply_hold_.count() && reply.status() == msg::REPLY_OK) {
+      std::unique_lock lock(mutex_);  // released while waiting; a stop ends the hold
+      cv_.wait_for(lock, reply_hold_, [&] { return stop_.load(); });
+    }
     replies_->write(&reply);
     std::lock_guard lock(mutex_);
     --running_;

@@ -15,7 +15,8 @@
 
 namespace modalab::storage {
 class Store;
-}
+struct StoredResult;
+}  // namespace modalab::storage
 
 namespace modalab::services {
 class Participant;
@@ -104,6 +105,12 @@ class AnalysisRunSource {
   // refers to this object, which must outlive it. Throws as read().
   std::unique_ptr<core::io::SampleSource> open(const std::string& run_id);
   storage::Store& store() { return *store_; }
+  // Stores `result` (once per request id: storage::Store::put_result) and makes `reply`
+  // what is stored, with "result_id": an instance taking over a request whose first server
+  // stored its result and died before replying replies with that stored result, not with
+  // its own computation of it (the same to rounding). Keys of `reply` the stored document
+  // lacks (a fit's FRFs) are kept. Returns the id. Throws as put_result and find_result.
+  std::string store_result(const storage::StoredResult& result, nlohmann::json& reply);
 
  private:
   Participant& participant_;

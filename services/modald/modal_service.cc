@@ -50,7 +50,7 @@ ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
         kept.erase("frfs");  // the FRFs are a plot's input, not the result
         stored.json = kept.dump();
         stored.request_id = req.request_id();  // taken over: stored once
-        result["result_id"] = state_->runs.store().put_result(stored);
+        state_->runs.store_result(stored, result);
         spdlog::info("{}: {} fit of run {}: {} modes, stored as {}", req.request_id(),
                      body.value("method", "polymax"), run, result["modes"].size(),
                      result["result_id"].get<std::string>());

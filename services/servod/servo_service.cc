@@ -47,7 +47,7 @@ ServoService::ServoService(Participant& p, const ServoServiceOptions& o)
           stored.source = "run:" + run;
           stored.json = result.dump();
           stored.request_id = req.request_id();  // taken over: stored once
-          result["result_id"] = state_->runs.store().put_result(stored);
+          state_->runs.store_result(stored, result);
           r.result_json = result.dump();
         } else {
           throw std::invalid_argument("servo: unknown request kind '" + req.kind() +

@@ -185,6 +185,7 @@ TEST(FrequencyResponseTest, SparseSchurFormsMatchTheDenseSolve) {
   StateSpace coupled = modal;
   coupled.A(3, 8) = 0.7;    // above the 2×2 block (8, 9)
   coupled.A(5, 9) = -1.3;   // the block's second column, another row
+  coupled.A(1, 9) = 0.4;    // ... and higher than its first column's first nonzero
   coupled.A(0, 15) = -0.2;  // row 0
   coupled.A(12, 19) = 2.0;
   coupled.D = randn(3, 2, rng);
@@ -277,7 +278,27 @@ TEST(BalancedTruncation, TheErrorEstimateOfALargeModelIsTheDenseSolvesError) {
     const double w = r.hinf_frequency;
     const double dense = spectral_norm(response(m, w) - response(r.reduced, w));
     EXPECT_NEAR(r.hinf_error, dense, 1e-9 * dense) << (base == &modal ? "modal" : "defective");
+    EXPECT_EQ(r.error_grid_in_modal_form, base == &modal) << "the route taken";
   }
+}
+
+// A truncation that keeps nearly everything leaves an error far below the rounding the
+// modal route would add (κ·ε·‖G‖): the grid is then taken on the Schur form.
+TEST(BalancedTruncation, ATightTruncationsErrorGridStaysOnTheSchurForm) {
+  std::mt19937 rng(29);
+  StateSpace m = modal_model(120, 0.01, 2, 2, rng);
+  m.B.bottomRows(2) *= 1e-7;  // the highest mode: HSVs ~1e-14 of σ₁
+  m.C.rightCols(2) *= 1e-7;
+  m = similarity(m, random_orthogonal(240, rng));
+  BalancedTruncationOptions o;
+  o.order = 238;
+  const BalancedTruncationResult r = balanced_truncation(m, o);
+  ASSERT_EQ(r.order, 238);
+  EXPECT_LT(r.hsv(238), 1e-12 * r.hsv(0));
+  EXPECT_FALSE(r.error_grid_in_modal_form);
+  // What is left is the Schur route's own rounding, about n·ε/ζ·‖G‖ at a resonance
+  // (‖G‖∞ ≤ 2Σσ; n = 240, ζ = 0.01: 5e-12), not the modal route's κ·ε.
+  EXPECT_LE(r.hinf_error, r.error_bound + 1e-11 * 2 * r.hsv.sum());
 }
 
 TEST(BalancedTruncation, ToleranceChoosesTheOrder) {

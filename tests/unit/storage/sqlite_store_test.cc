@@ -695,6 +695,14 @@ TEST_F(SqliteStoreTest, AResultStoredAgainForTheSameRequestIsStoredOnce) {
             Kind::kConflict);
   EXPECT_THAT(msg, HasSubstr("cli#1@100"));
   EXPECT_THAT(msg, HasSubstr("fit-1"));
+  // The same under another source: a reused id, not the same request again.
+  EXPECT_EQ(error_kind(
+                [&] {
+                  store->put_result({"", "fit", "run:r9", "{}", 0, "cli#1@100"});
+                },
+                &msg),
+            Kind::kConflict);
+  EXPECT_THAT(msg, HasSubstr("run:r9"));
   EXPECT_TRUE(store->list_results("joint").empty());
   EXPECT_EQ(store->list_results().size(), 4u);
 }
@@ -717,6 +725,28 @@ TEST_F(SqliteStoreTest, VersionThreeStoreGainsTheRequestIds) {
   EXPECT_EQ(store->find_result("fit-1")->json, R"({"modes":[]})");
   EXPECT_EQ(store->put_result({"", "fit", "x", "{}", 0, "r#1@1"}), "fit-2");
   EXPECT_EQ(store->put_result({"", "fit", "x", "{}", 0, "r#1@1"}), "fit-2");
+  EXPECT_EQ(store->list_results().size(), 2u);
+  store.reset();
+  // The migration made the unique index: a second row of one request is refused by SQLite.
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path().c_str(), &db), SQLITE_OK);
+  EXPECT_EQ(sqlite3_exec(db,
+                         "INSERT INTO results(kind, number, source, created_ns, crc32, json, "
+                         "request_id) VALUES('fit', 9, 'x', 0, 0, '{}', 'r#1@1')",
+                         nullptr, nullptr, nullptr),
+            SQLITE_CONSTRAINT);
+  sqlite3_close(db);
+}
+
+// A version-2 store (no run_identities, results without request ids) gains both.
+TEST_F(SqliteStoreTest, VersionTwoStoreGainsTheRequestIdsToo) {
+  open()->put_result({"", "fit", "run:r1", R"({"modes":[]})", 0, ""});
+  raw_sql(
+      "DROP INDEX results_by_request; ALTER TABLE results DROP COLUMN request_id; "
+      "DROP TABLE run_identities; PRAGMA user_version = 2;");
+  auto store = open();
+  EXPECT_EQ(store->put_result({"", "fit", "x", "{}", 0, "r#2@2"}), "fit-2");
+  EXPECT_EQ(store->put_result({"", "fit", "x", "{}", 0, "r#2@2"}), "fit-2");
   EXPECT_EQ(store->list_results().size(), 2u);
 }
 
