@@ -5,3 +5,5 @@ modalab_unit_test(ingest_service_test SOURCES ingest_service_test.cc
   LIBS modalab_ingest modalab_storage_testing SQLite::SQLite3)
 # RequestServer under oversized and flooding requests (issue 15), in one process.
 modalab_unit_test(services_rpc_test SOURCES rpc_test.cc LIBS modalab_services_common)
+# AnalysisRunSource::store_result: one stored result per request, the reply what is stored.
+modalab_unit_test(services_run_reader_test SOURCES run_reader_test.cc LIBS modalab_run_reader)
