@@ -333,15 +333,27 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out,
     std::string kind, source, json;
     int64_t number, created_ns;
     uint32_t crc;
+    std::string request_id;  // empty before schema 4
   };
   std::vector<Result> results;
+  // Schema 4 keeps each result's request id: copied, so the recovered store still stores
+  // one result per request. An older store (or a schema that cannot be read) has none.
+  bool request_ids = false;
+  {
+    Stmt q(raw.get(),
+           "SELECT count(*) FROM pragma_table_info('results') WHERE name = 'request_id'");
+    request_ids = q.ok() && sqlite3_step(q) == SQLITE_ROW && sqlite3_column_int64(q, 0) == 1;
+  }
   scan_rows(raw.get(), "results",
-            "SELECT rowid, kind, number, source, created_ns, crc32, json FROM results WHERE rowid "
-            "> ?1 ORDER BY rowid",
+            request_ids ? "SELECT rowid, kind, number, source, created_ns, crc32, json, request_id "
+                          "FROM results WHERE rowid > ?1 ORDER BY rowid"
+                        : "SELECT rowid, kind, number, source, created_ns, crc32, json, NULL FROM "
+                          "results WHERE rowid > ?1 ORDER BY rowid",
             rep.problems, [&](sqlite3_stmt* s) {
               Result x{column_text(s, 1),          column_text(s, 3),
                        column_text(s, 6),          sqlite3_column_int64(s, 2),
-                       sqlite3_column_int64(s, 4), uint32_t(sqlite3_column_int64(s, 5))};
+                       sqlite3_column_int64(s, 4), uint32_t(sqlite3_column_int64(s, 5)),
+                       column_text(s, 7)};
               const auto* p = reinterpret_cast<const uint8_t*>(x.json.data());
               if (core::data::crc32({p, x.json.size()}) != x.crc) {
                 ++rep.results_damaged;
@@ -367,8 +379,8 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out,
       fail(sqlite3_errmsg(db));
     {
       Stmt ins(db,
-               "INSERT INTO results(kind, number, source, created_ns, crc32, json) VALUES(?1, ?2, "
-               "?3, ?4, ?5, ?6)");
+               "INSERT INTO results(kind, number, source, created_ns, crc32, json, request_id) "
+               "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7)");
       if (!ins.ok()) fail(sqlite3_errmsg(db));
       for (const auto& x : results) {
         sqlite3_reset(ins);
@@ -378,6 +390,10 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out,
         sqlite3_bind_int64(ins, 4, x.created_ns);
         sqlite3_bind_int64(ins, 5, int64_t(x.crc));
         sqlite3_bind_text(ins, 6, x.json.data(), int(x.json.size()), SQLITE_STATIC);
+        if (x.request_id.empty())
+          sqlite3_bind_null(ins, 7);
+        else
+          sqlite3_bind_text(ins, 7, x.request_id.data(), int(x.request_id.size()), SQLITE_STATIC);
         if (sqlite3_step(ins) != SQLITE_DONE) fail(sqlite3_errmsg(db));
       }
     }

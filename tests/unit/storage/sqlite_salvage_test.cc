@@ -50,7 +50,7 @@ class Salvage : public TempDirTest {
     s->put_blocks(make_blocks(r2_, 0, n2));
     s->mark_complete("r1");
     result_id_ =
-        s->put_result({"", "fit", "run:r1", R"({"modes":[{"frequency_hz":12.5}]})", 0, ""});
+        s->put_result({"", "fit", "run:r1", R"({"modes":[{"frequency_hz":12.5}]})", 0, "cli#1@7"});
   }
   // Every block of `run` in the store `file` except those in `lost` reads back exactly as
   // written; those in `lost` are not there.
@@ -114,6 +114,11 @@ TEST_F(Salvage, AnIntactStoreChecksIntactAndRecoversWhole) {
   ASSERT_TRUE(res);
   EXPECT_EQ(res->json, R"({"modes":[{"frequency_hz":12.5}]})");
   EXPECT_TRUE(check_sqlite_store(path("copy.db")).intact());
+  // The request id came along: the same request stored again is the recovered result.
+  copy.reset();
+  EXPECT_EQ(open_sqlite_store(path("copy.db"))
+                ->put_result({"", "fit", "run:r1", R"({"modes":[]})", 0, "cli#1@7"}),
+            result_id_);
 }
 
 TEST_F(Salvage, ADamagedBlockIsNamedAndEverythingElseIsRecovered) {
