@@ -340,8 +340,7 @@ SalvageReport salvage(const std::filesystem::path& file, Store* out,
   // one result per request. An older store (or a schema that cannot be read) has none.
   bool request_ids = false;
   {
-    Stmt q(raw.get(),
-           "SELECT count(*) FROM pragma_table_info('results') WHERE name = 'request_id'");
+    Stmt q(raw.get(), kResultsHaveRequestIdSql);
     request_ids = q.ok() && sqlite3_step(q) == SQLITE_ROW && sqlite3_column_int64(q, 0) == 1;
   }
   scan_rows(raw.get(), "results",

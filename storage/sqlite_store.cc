@@ -289,7 +289,8 @@ class SqliteStore final : public Store {
   void mark_complete(const std::string& run_id) override;
   void delete_run(const std::string& run_id) override;
   void add_run_identity(const std::string& run_id, const std::string& subject, bool wrote) override;
-  std::string put_result(const StoredResult& result) override;
+  using Store::put_result;
+  std::string put_result(const StoredResult& result, bool& stored_before) override;
   std::optional<StoredResult> find_result(const std::string& result_id) override;
   std::vector<StoredResult> list_results(const std::string& kind) override;
   // Rows of `results`: every kind when kind is empty, else one kind, one number when >= 0.
@@ -622,8 +623,7 @@ void SqliteStore::check_or_create_schema() {
         const int64_t v = query_int("PRAGMA user_version");
         if (v < 1 || v >= kSqliteSchemaVersion) return;
         exec(kResultsSchema);
-        if (query_int("SELECT count(*) FROM pragma_table_info('results') "
-                      "WHERE name = 'request_id'") == 0)
+        if (query_int(kResultsHaveRequestIdSql) == 0)
           exec("ALTER TABLE results ADD COLUMN request_id TEXT");
         exec(kResultsByRequestSchema);
         exec(kIdentitiesSchema);
@@ -904,7 +904,8 @@ bool valid_result_kind(const std::string& kind) {
 }
 }  // namespace
 
-std::string SqliteStore::put_result(const StoredResult& result) {
+std::string SqliteStore::put_result(const StoredResult& result, bool& stored_before) {
+  stored_before = false;
   Doing doing(this, "storing a " + result.kind + " result of " + result.source,
               "; the result was not stored");
   if (!valid_result_kind(result.kind))
@@ -925,7 +926,8 @@ std::string SqliteStore::put_result(const StoredResult& result) {
           fail(Kind::kConflict, file_ + ": request " + result.request_id + " already stored " + id +
                                     " (" + kind + " of " + source + "), not a " + result.kind +
                                     " result of " + result.source);
-        return id;  // stored before: a request's result is stored once
+        stored_before = true;  // a request's result is stored once
+        return id;
       }
     }
     int64_t number = 1;

@@ -165,11 +165,16 @@ class Store {
   // Stores a result in one transaction and returns its id ("<kind>-<n>", n = 1, 2, ... per
   // kind). `result_id` and `created_ns` of the argument are ignored. A result with a
   // `request_id` already stored under that request stores nothing and returns the stored
-  // one's id (an instance taking over a request its first server stored the result of and
-  // died before replying: one stored result, issue 17); under another kind or source it throws
-  // kConflict. Throws kInvalid when kind is not [a-z]{1,16} or json is empty, and the
-  // write-path kinds of put_blocks (nothing is stored then).
-  virtual std::string put_result(const StoredResult& result) = 0;
+  // one's id, `stored_before` true (an instance taking over a request its first server
+  // stored the result of and died before replying: one stored result, issue 17); under
+  // another kind or source it throws kConflict. Throws kInvalid when kind is not
+  // [a-z]{1,16} or json is empty, and the write-path kinds of put_blocks (nothing is stored
+  // then).
+  virtual std::string put_result(const StoredResult& result, bool& stored_before) = 0;
+  std::string put_result(const StoredResult& result) {
+    bool stored_before = false;
+    return put_result(result, stored_before);
+  }
   // The result, or nullopt when no result has that id. Its CRC is verified: a damaged one
   // throws kCorrupt naming the result.
   virtual std::optional<StoredResult> find_result(const std::string& result_id) = 0;

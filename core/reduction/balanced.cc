@@ -363,9 +363,8 @@ Index minimal_order(const Eigen::VectorXd& hsv) {
   return k;
 }
 
-// Complex quasi-triangular back substitution: X = (jωI − T)⁻¹ B, X = Xr + i·Xi.
-// Solves (jωI − T) X = Xr (in: real right-hand sides; out: X = Xr + j Xi) by back
-// substitution on the quasi-triangular T; top[j] as FrequencyResponse::top_.
+// Complex quasi-triangular back substitution: X = (jωI − T)⁻¹ B with B given in Xr, out
+// X = Xr + i·Xi; rows above top[j] (FrequencyResponse::top_) of column j are skipped.
 void shifted_solve(const Matrix& T, const std::vector<Index>& top, double omega, Matrix& Xr,
                    Matrix& Xi) {
   const Index n = T.rows();

@@ -419,11 +419,13 @@ void write_time_history(const core::io::TimeHistory& th, const std::string& form
 
 std::string AnalysisRunSource::store_result(const storage::StoredResult& result,
                                             nlohmann::json& reply) {
-  const std::string id = store_->put_result(result);
-  if (const auto stored = store_->find_result(id); stored && stored->json != result.json) {
-    const nlohmann::json kept = nlohmann::json::parse(stored->json);  // outlives the loop
-    for (auto it = kept.begin(); it != kept.end(); ++it) reply[it.key()] = it.value();
-  }
+  bool stored_before = false;
+  const std::string id = store_->put_result(result, stored_before);
+  if (stored_before)  // a takeover: the first server's result is the one the lab has
+    if (const auto stored = store_->find_result(id)) {
+      const nlohmann::json kept = nlohmann::json::parse(stored->json);  // outlives the loop
+      for (auto it = kept.begin(); it != kept.end(); ++it) reply[it.key()] = it.value();
+    }
   reply["result_id"] = id;
   return id;
 }

@@ -671,11 +671,15 @@ TEST_F(SqliteStoreTest, ResultsRoundTripNumberedPerKindAndSurviveReopen) {
 TEST_F(SqliteStoreTest, AResultStoredAgainForTheSameRequestIsStoredOnce) {
   auto store = open();
   StoredResult first{"", "fit", "run:r1", R"({"modes":[1]})", 0, "cli#1@100"};
-  EXPECT_EQ(store->put_result(first), "fit-1");
+  bool first_stored_before = true;
+  EXPECT_EQ(store->put_result(first, first_stored_before), "fit-1");
+  EXPECT_FALSE(first_stored_before);
   EXPECT_EQ(store->put_result({"", "fit", "run:r2", R"({"modes":[]})", 0, "cli#2@200"}), "fit-2");
   StoredResult again = first;
   again.json = R"({"modes":[1.0]})";  // the takeover's own computation of it
-  EXPECT_EQ(store->put_result(again), "fit-1");
+  bool stored_before = false;
+  EXPECT_EQ(store->put_result(again, stored_before), "fit-1");
+  EXPECT_TRUE(stored_before);
   store.reset();
   store = open();
   EXPECT_EQ(store->put_result(first), "fit-1") << "the request id survives reopening";
