@@ -123,8 +123,9 @@ int main(int argc, char** argv) {
                   method_name(h.gramian_method), hs.schur, hs.gramians, hs.product, hs.svd, t_hsv,
                   t_hsv / (hs.schur + hs.svd), t_bt, t_bt / (bs.schur + bs.svd), t_bte,
                   r.frequencies_evaluated);
-      std::printf("    sigma_1 %.6g  sigma_20 %.6g  sigma_21 %.6g  bound %.3g  hinf %.3g\n",
-                  h.hsv(0), h.hsv(19), h.hsv(20), r.error_bound, r.hinf_error);
+      std::printf(
+          "    sigma_1 %.6g  sigma_20 %.6g  sigma_21 %.6g  bound %.3g  hinf %.9g at %.7g rad/s\n",
+          h.hsv(0), h.hsv(19), h.hsv(20), r.error_bound, r.hinf_error, r.hinf_frequency);
       std::fflush(stdout);
       if (!peer_dir.empty()) {
         const Matrix hsv = h.hsv;
@@ -134,6 +135,14 @@ int main(int argc, char** argv) {
       const std::string tag = std::string(model) + " " + std::to_string(n);
       modalab::bench::record_timing(peer_dir, "hsv " + tag, t_hsv);
       modalab::bench::record_timing(peer_dir, "bt20 " + tag, t_bt);
+      if (std::isfinite(t_bte)) {
+        // The reduce request's work (truncation and its H∞ error on the grid) beside
+        // Octave's btamodred plus norm(G - G_r, inf), and the two error values.
+        modalab::bench::record_timing(peer_dir, "bt20+err " + tag, t_bte);
+        const Matrix err = Matrix::Constant(1, 1, r.hinf_error);
+        modalab::bench::write_matrices(
+            peer_dir + "/" + model + "-" + std::to_string(n) + "-hinf.bin", {&err});
+      }
     }
   }
   return 0;

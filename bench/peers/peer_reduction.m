@@ -28,6 +28,19 @@ for model = {"modal", "rotated"}
     fflush (stdout);
     fprintf (out, "hsv %s %d\t%.6g\nbt20 %s %d\t%.6g\n", model{1}, n, t_hsv, model{1}, n, t_bt);
     fprintf (out, "hsvdiff %s %d\t%.3g\n", model{1}, n, diff);
+    hinf_file = fullfile (dir, sprintf ("%s-%d-hinf.bin", model{1}, n));
+    if (exist (hinf_file, "file"))
+      ## Our reduce request also reports the H∞ error of the truncation (on its grid of 200
+      ## frequencies and the poles): Octave's counterpart is norm (G - G_r, inf) (SLICOT
+      ## AB13DD, to its default tolerance), after the truncation.
+      [t_err, hinf] = best_of (1 + (n <= 400), @() norm (sys - red, inf));
+      ours_hinf = read_matrices (hinf_file){1};
+      printf ("octave %-8s n = %5d: btamodred + norm (G - G_r, inf) %9.3f s; H-inf error %.6g, ours %.6g (ours / Octave - 1 = %.2g)\n",
+              model{1}, n, t_bt + t_err, hinf, ours_hinf, ours_hinf / hinf - 1);
+      fflush (stdout);
+      fprintf (out, "bt20+err %s %d\t%.6g\n", model{1}, n, t_bt + t_err);
+      fprintf (out, "hinfdiff %s %d\t%.3g\n", model{1}, n, ours_hinf / hinf - 1);
+    endif
   endfor
 endfor
 fclose (out);

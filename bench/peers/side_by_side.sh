@@ -103,4 +103,5 @@ awk -F'\t' '
         printf "%-22s %12s %12.4g %10s\n", c, "-", ours[c], "-"
     }
     for (c in peer) if (c ~ /^hsvdiff/) printf "%-22s max |HSV(Octave) - HSV(modalab)| / sigma_1 = %s\n", c, peer[c]
+    for (c in peer) if (c ~ /^hinfdiff/) printf "%-22s H-inf error, modalab / Octave - 1 = %s\n", c, peer[c]
   }' "$dir/modalab.tsv" "$dir/octave.tsv"

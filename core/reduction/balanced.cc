@@ -507,11 +507,21 @@ HinfErrorEstimate hinf_error_on_grid(const FrequencyResponse& g1, const Frequenc
   }
   e.value = v[best];
   e.frequency = omegas[best];
-  if (refine && omegas.size() >= 3 && std::isfinite(e.value)) {
-    // Golden section in log ω between the neighbours of the best grid point.
-    double a = std::log(omegas[best > 0 ? best - 1 : 0]);
-    double b = std::log(omegas[std::min(best + 1, omegas.size() - 1)]);
-    const double g = 0.5 * (std::sqrt(5.0) - 1);
+  if (!refine || omegas.size() < 3 || !std::isfinite(e.value)) return e;
+  // Golden section in log ω between the neighbours of each of the largest local maxima of
+  // the grid: two resonances of nearly equal height can swap places once refined.
+  std::vector<size_t> peaks;
+  for (size_t i = 0; i < v.size(); ++i)
+    if ((i == 0 || v[i] >= v[i - 1]) && (i + 1 == v.size() || v[i] >= v[i + 1])) peaks.push_back(i);
+  constexpr size_t kRefinedPeaks = 8;
+  const size_t refined = std::min(kRefinedPeaks, peaks.size());
+  std::partial_sort(peaks.begin(), peaks.begin() + std::ptrdiff_t(refined), peaks.end(),
+                    [&](size_t x, size_t y) { return v[x] > v[y]; });
+  const double g = 0.5 * (std::sqrt(5.0) - 1);
+  for (size_t k = 0; k < refined; ++k) {
+    const size_t i = peaks[k];
+    double a = std::log(omegas[i > 0 ? i - 1 : 0]);
+    double b = std::log(omegas[std::min(i + 1, omegas.size() - 1)]);
     double x1 = b - g * (b - a), x2 = a + g * (b - a);
     double f1 = f(std::exp(x1)), f2 = f(std::exp(x2));
     for (int it = 0; it < 40 && b - a > 1e-10; ++it) {
@@ -766,9 +776,16 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
     rsys.B = Br;
     rsys.C = Cr;
     rsys.D = Dr - sys.D;
-    const FrequencyResponse red_fr(rsys);
-    const HinfErrorEstimate e = hinf_error_on_grid(
-        full, red_fr, frequency_grid(sp.schur.eigenvalues.head(ns), options.frequency_points));
+    // G − G_r peaks at the reduced model's resonances as well as the full model's: a
+    // lightly damped pole of G_r sits between the full model's grid points (bench modal
+    // n = 400: the peak at 8.7837 rad/s, a pole of G_r, 3 % above the best full-pole point).
+    const linalg::RealSchur reduced_schur = linalg::real_schur(rsys.A);
+    const FrequencyResponse red_fr(reduced_schur.T, reduced_schur.U.transpose() * rsys.B,
+                                   rsys.C * reduced_schur.U, rsys.D);
+    Eigen::VectorXcd poles(ns + rs);
+    poles << sp.schur.eigenvalues.head(ns), reduced_schur.eigenvalues;
+    const HinfErrorEstimate e =
+        hinf_error_on_grid(full, red_fr, frequency_grid(poles, options.frequency_points));
     r.hinf_error = e.value;
     r.hinf_frequency = e.frequency;
     r.frequencies_evaluated = e.evaluations;

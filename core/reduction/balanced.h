@@ -161,7 +161,8 @@ struct BalancedTruncationResult {
   int n_unstable = 0;   // unstable/marginal states kept unreduced
   int n_minimal = 0;  // stable HSVs above n·ε·σ₁ (numerically minimal order of the stable part)
   double error_bound = 0;     // a-priori bound 2·Σ_{i>r} σ_i on ‖G − G_r‖∞
-  double hinf_error = 0;      // max over the grid of σ_max(G(jω) − G_r(jω)); NaN when off
+  double hinf_error = 0;      // max over the grid (the poles of G and G_r, refined) of
+                              // σ_max(G(jω) − G_r(jω)); NaN when off
   double hinf_frequency = 0;  // rad/s where it was attained
   int frequencies_evaluated = 0;
   // The grid evaluated in the stable part's modal form (≥ 200 states, eigenvectors
@@ -191,7 +192,9 @@ struct HinfErrorEstimate {
 };
 
 // max_ω σ_max(G₁(jω) − G₂(jω)) over `omegas` (rad/s, > 0), refined by golden section
-// between the neighbours of the largest grid value. Both models continuous, same m, p.
+// between the neighbours of each of the 8 largest local maxima on the grid (a lower bound
+// of the H∞ norm, equal to it when the grid has a point near every peak: give it the
+// poles of both models). Both models continuous, same m, p.
 HinfErrorEstimate hinf_error_on_grid(const FrequencyResponse& g1, const FrequencyResponse& g2,
                                      std::vector<double> omegas, bool refine = true);
 

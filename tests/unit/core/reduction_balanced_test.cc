@@ -254,7 +254,6 @@ TEST(BalancedTruncation, GloverBoundsOnTwentyLightlyDampedModes) {
 // defective pair). Either way the estimate is ‖G − G_r‖ at the frequency it reports, by a
 // dense solve of both models there, and obeys Glover's bounds σ_{r+1} ≤ ‖G − G_r‖∞ ≤ 2Σσ.
 TEST(BalancedTruncation, TheErrorEstimateOfALargeModelIsTheDenseSolvesError) {
-  using cd = std::complex<double>;
   std::mt19937 rng(23);
   const StateSpace modal = modal_model(120, 0.01, 2, 2, rng);
   StateSpace defective = modal;  // one stable Jordan-like pair: eigenvectors nearly parallel
@@ -267,19 +266,68 @@ TEST(BalancedTruncation, TheErrorEstimateOfALargeModelIsTheDenseSolvesError) {
     ASSERT_EQ(r.order, 20);
     EXPECT_GE(r.hinf_error, r.hsv(20) * (1 - 1e-6));
     EXPECT_LE(r.hinf_error, r.error_bound * (1 + 1e-9));
-    const auto response = [](const StateSpace& s, double w) {
-      const Eigen::Index n = s.n();
-      return Eigen::MatrixXcd(s.C.cast<cd>() *
-                                  (cd(0, w) * Eigen::MatrixXcd::Identity(n, n) - s.A.cast<cd>())
-                                      .partialPivLu()
-                                      .solve(s.B.cast<cd>()) +
-                              s.D.cast<cd>());
-    };
     const double w = r.hinf_frequency;
-    const double dense = spectral_norm(response(m, w) - response(r.reduced, w));
+    const double dense = spectral_norm(dense_response(m, w) - dense_response(r.reduced, w));
     EXPECT_NEAR(r.hinf_error, dense, 1e-9 * dense) << (base == &modal ? "modal" : "defective");
     EXPECT_EQ(r.error_grid_in_modal_form, base == &modal) << "the route taken";
   }
+}
+
+// ‖G − G_r‖∞ of a lightly damped model peaks at a resonance of G or of G_r; the reduced
+// model's poles are not the full model's (balanced truncation moves them). The grid at the
+// full model's poles with one peak refined missed it: 255.4 here against the sweep's
+// 277.6 (bench modal n = 100 and 400: 1.7 % and 3.2 % below Octave's norm(G − G_r, inf),
+// the n = 400 peak at a pole of G_r); either the reduced poles on the grid or the 8 largest
+// grid maxima refined finds this one, both are done. The reference here is an
+// independent sweep: G summed mode by mode (2×2 blocks inverted in closed form), G_r by a
+// dense solve, 2001 points across ±10·|Re λ| of every pole of both models plus a log sweep.
+// A resonance's peak is |Re λ| wide, so at the sweep's step of 0.01·|Re λ| its largest
+// point is within (0.01)²/2 = 5e-5 of the peak, relative: the estimate must lie in
+// [sweep, sweep·(1 + 1e-4)].
+TEST(BalancedTruncation, TheErrorEstimateIsTheSweptPeakAlsoAtAReducedModelsPole) {
+  using cd = std::complex<double>;
+  std::mt19937 rng(31);
+  const int modes = 50;
+  const StateSpace g = bench_modal(modes, rng);
+  BalancedTruncationOptions o;
+  o.order = 20;
+  const BalancedTruncationResult r = balanced_truncation(g, o);
+  ASSERT_EQ(r.order, 20);
+  const auto full = [&](double w) {
+    Eigen::MatrixXcd G = g.D.cast<cd>();
+    for (int k = 0; k < modes; ++k) {
+      const Eigen::Matrix2d a = g.A.block<2, 2>(2 * k, 2 * k);
+      // (jωI − a)⁻¹ = adj / det for a 2×2 block.
+      const cd m00 = cd(0, w) - a(0, 0), m11 = cd(0, w) - a(1, 1);
+      const cd det = m00 * m11 - a(0, 1) * a(1, 0);
+      Eigen::Matrix2cd inv;
+      inv << m11 / det, cd(a(0, 1)) / det, cd(a(1, 0)) / det, m00 / det;
+      G += g.C.middleCols<2>(2 * k).cast<cd>() * inv * g.B.middleRows<2>(2 * k).cast<cd>();
+    }
+    return G;
+  };
+  const StateSpace& gr = r.reduced;
+  std::vector<double> sweep;
+  Eigen::VectorXcd poles(g.n() + gr.n());
+  poles << Eigen::EigenSolver<Matrix>(g.A).eigenvalues(),
+      Eigen::EigenSolver<Matrix>(gr.A).eigenvalues();
+  for (const cd& l : poles) {
+    if (l.imag() <= 0) continue;
+    for (int i = -1000; i <= 1000; ++i) sweep.push_back(l.imag() + i * 0.01 * std::abs(l.real()));
+  }
+  for (int i = 0; i <= 20000; ++i) sweep.push_back(0.1 * std::pow(1e3, i / 20000.0));
+  double peak = 0, peak_w = 0;
+  for (double w : sweep) {
+    if (!(w > 0)) continue;
+    const double s = spectral_norm(full(w) - dense_response(gr, w));
+    if (s > peak) peak = s, peak_w = w;
+  }
+  std::printf("  estimate %.9g at %.7g rad/s, sweep %.9g at %.7g rad/s\n", r.hinf_error,
+              r.hinf_frequency, peak, peak_w);
+  EXPECT_GE(r.hinf_error, peak * (1 - 1e-9));
+  EXPECT_LE(r.hinf_error, peak * (1 + 1e-4));
+  EXPECT_GE(r.hinf_error, r.hsv(20) * (1 - 1e-6));  // Glover's bounds
+  EXPECT_LE(r.hinf_error, r.error_bound * (1 + 1e-9));
 }
 
 // A truncation that keeps nearly everything leaves an error far below the rounding the

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
 #include <random>
 #include <vector>
 
@@ -108,6 +109,17 @@ inline StateSpace single_mode(double w, double zeta, double b, double c, bool ve
     s.C << c, 0;
   s.D = Matrix::Zero(1, 1);
   return s;
+}
+
+// G(jω) = C (jωI − A)⁻¹ B + D by a dense complex LU solve (ω in rad/s): the reference the
+// tests hold the Schur-form and modal-form responses to.
+inline Eigen::MatrixXcd dense_response(const StateSpace& s, double w) {
+  using cd = std::complex<double>;
+  const Eigen::Index n = s.n();
+  return s.C.cast<cd>() * (cd(0, w) * Eigen::MatrixXcd::Identity(n, n) - s.A.cast<cd>())
+                              .partialPivLu()
+                              .solve(s.B.cast<cd>()) +
+         s.D.cast<cd>();
 }
 
 // Modes ω_k = k rad/s (k = 1..modes) in [q; q̇] blocks, ζ = 0.005: bench_reduction's model.
