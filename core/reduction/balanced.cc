@@ -629,7 +629,8 @@ namespace {
 // `in_modal_form` says which was used.
 constexpr Index kModalResponseStates = 200;
 FrequencyResponse stable_part_response(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs,
-                                       double max_condition, bool& in_modal_form) {
+                                       double max_condition, const ModalForm* whole_model,
+                                       bool& in_modal_form) {
   StateSpace s;
   s.A = Ts;
   s.B = Bs;
@@ -637,6 +638,12 @@ FrequencyResponse stable_part_response(const Matrix& Ts, const Matrix& Bs, const
   s.D = Matrix::Zero(Cs.rows(), Bs.cols());
   in_modal_form = false;
   if (Ts.rows() >= kModalResponseStates && max_condition >= 1) {
+    if (whole_model && whole_model->eigenvector_condition <= max_condition) {
+      // The whole model is the stable part (the caller checked): its modal form serves.
+      in_modal_form = true;
+      const StateSpace& mf = whole_model->system;
+      return FrequencyResponse(mf.A, mf.B, mf.C, std::move(s.D));
+    }
     try {
       // Its A is block diagonal (1×1 and 2×2 blocks of complex pairs): a real Schur form.
       StateSpace mf = modal_form(s, max_condition);
@@ -655,6 +662,13 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   options.validate();
   sys.validate_continuous("balanced_truncation");
   const Index n = sys.n(), m = sys.m(), p = sys.p();
+  if (const ModalForm* mf = options.model_modal_form;
+      mf && (mf->system.n() != n || mf->system.m() != m || mf->system.p() != p))
+    throw std::invalid_argument(
+        "balanced truncation: the model's modal form has " + std::to_string(mf->system.n()) +
+        " states, " + std::to_string(mf->system.m()) + " inputs and " +
+        std::to_string(mf->system.p()) + " outputs, the model " + std::to_string(n) + ", " +
+        std::to_string(m) + " and " + std::to_string(p));
   if (options.order > n)
     throw std::invalid_argument("balanced truncation: order " + std::to_string(options.order) +
                                 " exceeds the model's " + std::to_string(n) + " states");
@@ -769,8 +783,9 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
     // (Glover's lower bound), and to 1e6 in any case.
     const double sigma_next = rs < ns ? f.hsv(rs) : 0.0, rounding = kEps * 2 * f.hsv.sum();
     const double max_condition = rounding > 0 ? std::min(1e6, 1e-6 * sigma_next / rounding) : 0;
-    const FrequencyResponse full =
-        stable_part_response(sp.Ts, sp.Bs, sp.Cs, max_condition, r.error_grid_in_modal_form);
+    const FrequencyResponse full = stable_part_response(
+        sp.Ts, sp.Bs, sp.Cs, max_condition, sp.nu == 0 ? options.model_modal_form : nullptr,
+        r.error_grid_in_modal_form);
     StateSpace rsys;
     rsys.A = Ar;
     rsys.B = Br;

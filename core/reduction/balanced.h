@@ -129,6 +129,8 @@ enum class BalancingMethod {
                    // subspaces, better conditioned when the model is nearly non-minimal
 };
 
+struct ModalForm;  // modal.h
+
 struct BalancedTruncationOptions {
   // Order of the reduced model (states, including the kept unstable part). -1: choose from
   // `tolerance`. The order must be ≥ the number of unstable/marginal states; an order above
@@ -149,6 +151,12 @@ struct BalancedTruncationOptions {
   int frequency_points = 200;
   bool compute_residuals = false;  // Lyapunov residuals of the two Gramians, O(n³)
   GramianMethod gramian_method = GramianMethod::kAuto;  // as HsvOptions
+  // The model's own modal form (modal_form_with_condition), when the caller has it: the
+  // error grid is evaluated in it instead of an eigendecomposition of the stable part,
+  // when the whole model is stable (then the two have one transfer function, D aside) and
+  // its condition number passes the same limit. Not owned; must outlive the call.
+  // balanced_truncation throws std::invalid_argument when its shape is not the model's.
+  const ModalForm* model_modal_form = nullptr;
   // Throws std::invalid_argument: tolerance ≤ 0 without an order, NaN, match_dc_gain with
   // kBalancingFree, negative frequency_points.
   void validate() const;

@@ -118,14 +118,20 @@ double block_frequency(const Matrix& A, Index i, Index size) {
 }  // namespace
 
 StateSpace modal_form(const StateSpace& sys, double max_eigenvector_condition) {
+  return modal_form_with_condition(sys, max_eigenvector_condition).system;
+}
+
+ModalForm modal_form_with_condition(const StateSpace& sys, double max_eigenvector_condition) {
   sys.validate_continuous("modal_form");
   if (!(max_eigenvector_condition >= 1))
     throw std::invalid_argument("modal_form: the largest eigenvector condition number accepted (" +
                                 detail::number(max_eigenvector_condition) + ") is not ≥ 1");
-  StateSpace r = sys;
+  ModalForm out;
+  StateSpace& r = out.system;
+  r = sys;
   r.states.clear();
   const Index n = sys.n();
-  if (n == 0) return r;
+  if (n == 0) return out;
   // Already modal (test data, modal_state_space): block diagonal with 1×1 blocks and 2×2
   // blocks of complex pairs. Kept as it is: no eigendecomposition.
   const linalg::DiagonalBlocks d = linalg::diagonal_blocks(sys.A);
@@ -163,6 +169,7 @@ StateSpace modal_form(const StateSpace& sys, double max_eigenvector_condition) {
           "modal_form: A is defective or nearly so (eigenvector condition number " +
           (rcond > 0 ? detail::number(1 / rcond) : std::string("infinite")) +
           ", 1-norm estimate), e.g. rigid-body Jordan blocks: give the modal model directly");
+    out.eigenvector_condition = 1 / rcond;
     r.A = Matrix::Zero(n, n);
     blocks.clear();
     for (Index j = 0; j < n;) {
@@ -194,7 +201,7 @@ StateSpace modal_form(const StateSpace& sys, double max_eigenvector_condition) {
   r.A = Matrix(r.A(order, order));
   r.B = Matrix(r.B(order, Eigen::all));
   r.C = Matrix(r.C(Eigen::all, order));
-  return r;
+  return out;
 }
 
 void ModalCostOptions::validate() const {
@@ -364,14 +371,23 @@ TestDataResult test_data_indices(const std::vector<Resonance>& resonances,
   return r;
 }
 
-std::vector<Resonance> resonances_from_model(const StateSpace& sys, double stability_tolerance) {
+std::vector<Resonance> resonances_from_model(const StateSpace& sys, double stability_tolerance,
+                                             const ModalForm* modal) {
   sys.validate_continuous("resonances_from_model");
   if (std::isnan(stability_tolerance))
     throw std::invalid_argument("resonances_from_model: stability_tolerance is NaN");
+  if (modal && (modal->system.n() != sys.n() || modal->system.m() != sys.m() ||
+                modal->system.p() != sys.p()))
+    throw std::invalid_argument("resonances_from_model: the modal form is of another model");
   const double tol =
       stability_tolerance < 0 ? default_stability_tolerance(sys.A) : stability_tolerance;
-  const linalg::RealSchur s = linalg::real_schur(sys.A);
-  const FrequencyResponse fr(s.T, s.U.transpose() * sys.B, sys.C * s.U, sys.D);
+  // The modal form's A is block diagonal, so its Schur form costs O(n²) (no QR algorithm)
+  // and stays block diagonal: O(n·m) a frequency.
+  constexpr double kMaxModalCondition = 1e6;
+  const StateSpace& g =
+      modal && modal->eigenvector_condition <= kMaxModalCondition ? modal->system : sys;
+  const linalg::RealSchur s = linalg::real_schur(g.A);
+  const FrequencyResponse fr(s.T, s.U.transpose() * g.B, g.C * s.U, g.D);
   std::vector<Resonance> out;
   for (Index i = 0; i < s.eigenvalues.size(); ++i) {
     const std::complex<double> z = s.eigenvalues(i);

@@ -42,6 +42,16 @@ std::vector<ModalBlock> modal_blocks(const Matrix& A, double relative_tolerance 
 // number times ε, relative.
 StateSpace modal_form(const StateSpace& sys, double max_eigenvector_condition = 1e10);
 
+// A modal form with the condition number of the eigenvectors that made it, so that one
+// eigendecomposition can serve every step of a request that needs one (component costs,
+// resonances, the H∞ error grid), each deciding whether κ·ε is accurate enough for it.
+struct ModalForm {
+  StateSpace system;                 // as modal_form's
+  double eigenvector_condition = 1;  // κ₁(V), LAPACK's estimate; 1 when A was already modal
+};
+// As modal_form (the same preconditions and throws), with the condition number.
+ModalForm modal_form_with_condition(const StateSpace& sys, double max_eigenvector_condition = 1e10);
+
 struct ModalCostOptions {
   CostConvention convention = CostConvention::kModeH2;
   double stability_tolerance = -1;  // as HsvOptions: blocks with Re λ ≥ -tol are kept, no index
@@ -133,8 +143,12 @@ TestDataResult test_data_indices(const std::vector<Resonance>& resonances,
 
 // "Test data" of a model: for each stable complex pair (Im λ > 0, Re λ < −tol) ω = |λ|,
 // ζ = −Re λ/|λ| and Y = ‖G(jω)‖₂ of the whole model (all modes and D, as a measurement
-// would see it), sorted by ω. Throws std::invalid_argument for an invalid or discrete model.
-std::vector<Resonance> resonances_from_model(const StateSpace& sys,
-                                             double stability_tolerance = -1);
+// would see it), sorted by ω. tol < 0: default_stability_tolerance(sys.A). Given sys's
+// modal form (`modal`, from modal_form_with_condition) with κ ≤ 1e6, the eigenvalues and
+// Y come from it, O(n·m) a frequency (rounding κ·ε·‖G‖ ≤ 2e-10 relative); else from a
+// Schur form of A, O(n²·m) a frequency (dense n = 2000: 5.1 s). Throws
+// std::invalid_argument for an invalid or discrete model.
+std::vector<Resonance> resonances_from_model(const StateSpace& sys, double stability_tolerance = -1,
+                                             const ModalForm* modal = nullptr);
 
 }  // namespace modalab::core::reduction

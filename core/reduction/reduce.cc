@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 
 #include "core/control/servo_spec.h"
@@ -347,12 +348,17 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
   r.inputs = int(sys.m());
   r.outputs = int(sys.p());
   // Component costs (Skelton) of each mode, and the note's indices from the resonances.
+  // One eigendecomposition serves the costs, the resonances and the error grid (dense
+  // n = 2000: three eigendecompositions and two Schur forms were 8 s of the request).
+  std::optional<ModalForm> modal;
   try {
-    r.costs = modal_costs(modal_form(sys));
+    modal = modal_form_with_condition(sys);
+    r.costs = modal_costs(modal->system);
   } catch (const std::invalid_argument& e) {
     r.costs_error = e.what();
   }
-  const auto resonances = resonances_from_model(sys);
+  const ModalForm* shared_modal = modal ? &*modal : nullptr;
+  const auto resonances = resonances_from_model(sys, -1, shared_modal);
   r.indices = test_data_indices(resonances);
   if (has_channels(o)) r.channel_dynamics = channel_section_model(sys, resonances, o);
   if (o.method == ReductionMethod::kBalanced || o.method == ReductionMethod::kBalancingFree) {
@@ -361,6 +367,7 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
     bo.tolerance = o.tolerance;
     bo.method = o.method == ReductionMethod::kBalanced ? BalancingMethod::kSquareRoot
                                                        : BalancingMethod::kBalancingFree;
+    bo.model_modal_form = shared_modal;
     const auto bt = balanced_truncation(sys, bo);
     // The HSVs come from the truncation's own Schur form and Gramian factors, which
     // hankel_singular_values computes the same way (the same defaults): not twice.
@@ -380,7 +387,7 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
     mo.tolerance = o.tolerance;
     mo.ranking = o.method == ReductionMethod::kCost ? ModalRanking::kCost
                                                     : ModalRanking::kHankelSingularValue;
-    const auto mt = modal_truncation(modal_form(sys), mo);
+    const auto mt = modal_truncation(modal ? modal->system : modal_form(sys), mo);
     r.order = mt.order;
     r.hinf_error = mt.hinf_error;
     r.hinf_frequency = mt.hinf_frequency;

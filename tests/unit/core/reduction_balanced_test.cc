@@ -330,6 +330,50 @@ TEST(BalancedTruncation, TheErrorEstimateIsTheSweptPeakAlsoAtAReducedModelsPole)
   EXPECT_LE(r.hinf_error, r.error_bound * (1 + 1e-9));
 }
 
+// The caller's modal form of the whole model (one eigendecomposition for a reduce request)
+// serves the error grid when the whole model is stable: the same estimate as the stable
+// part's own modal form, to its rounding (κ·ε·‖G‖ with κ ≈ 1e3). With an unstable pole it
+// is not used (the stable part is not the model): the result is the same to the bit. A
+// modal form of another shape is refused.
+TEST(BalancedTruncation, TheCallersModalFormServesTheErrorGrid) {
+  std::mt19937 rng(41);
+  const StateSpace base = modal_model(120, 0.01, 2, 2, rng);
+  const StateSpace m = similarity(base, random_orthogonal(240, rng));
+  const ModalForm mf = modal_form_with_condition(m);
+  BalancedTruncationOptions o;
+  o.order = 20;
+  const BalancedTruncationResult own = balanced_truncation(m, o);
+  o.model_modal_form = &mf;
+  const BalancedTruncationResult shared = balanced_truncation(m, o);
+  EXPECT_TRUE(own.error_grid_in_modal_form);
+  EXPECT_TRUE(shared.error_grid_in_modal_form);
+  EXPECT_NEAR(shared.hinf_error, own.hinf_error, 1e-9 * own.hinf_error);
+  const double w = shared.hinf_frequency;
+  const double dense = spectral_norm(dense_response(m, w) - dense_response(shared.reduced, w));
+  EXPECT_NEAR(shared.hinf_error, dense, 1e-9 * dense);
+  // It is the caller's form that is used: one of another model of the same shape (which
+  // the precondition rules out) changes the estimate.
+  const ModalForm impostor = modal_form_with_condition(modal_model(120, 0.01, 2, 2, rng));
+  o.model_modal_form = &impostor;
+  EXPECT_GT(std::abs(balanced_truncation(m, o).hinf_error - own.hinf_error), 1e-3 * own.hinf_error);
+  // One unstable pair (kept unreduced): the whole model is not its stable part, so the
+  // grid takes the stable part's own modal form.
+  StateSpace unstable = base;
+  unstable.A.topLeftCorner(2, 2) << 0.5, 1, -1, 0.5;  // Re λ = 0.5 > 0
+  unstable = similarity(unstable, random_orthogonal(240, rng));
+  const ModalForm umf = modal_form_with_condition(unstable);
+  o.model_modal_form = nullptr;
+  const BalancedTruncationResult u_own = balanced_truncation(unstable, o);
+  o.model_modal_form = &umf;
+  const BalancedTruncationResult u_shared = balanced_truncation(unstable, o);
+  ASSERT_EQ(u_own.n_unstable, 2);
+  EXPECT_EQ(u_shared.hinf_error, u_own.hinf_error);
+  EXPECT_EQ(u_shared.hinf_frequency, u_own.hinf_frequency);
+  const ModalForm other = modal_form_with_condition(modal_model(10, 0.01, 2, 2, rng));
+  o.model_modal_form = &other;
+  EXPECT_THROW(balanced_truncation(m, o), std::invalid_argument);
+}
+
 // A truncation that keeps nearly everything leaves an error far below the rounding the
 // modal route would add (κ·ε·‖G‖): the grid is then taken on the Schur form.
 TEST(BalancedTruncation, ATightTruncationsErrorGridStaysOnTheSchurForm) {

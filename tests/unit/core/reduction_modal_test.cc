@@ -183,6 +183,44 @@ TEST(TestData, MimoUsesTheSpectralNorm) {
               1e-9 * r[0].peak_norm);
 }
 
+// One eigendecomposition serves a request: the resonances taken from the model's modal
+// form (O(n·m) a frequency) are the Schur route's, and both are the dense solve's ‖G(jω)‖
+// at each ω (a modal form's rounding is κ·ε relative, κ ≈ 1e3 here). A nearly defective
+// model's modal form (κ above 1e6) is not used: the result is the Schur route's to the bit.
+TEST(TestData, ResonancesFromTheModalFormAreTheSchurRoutes) {
+  std::mt19937 rng(37);
+  const StateSpace dense =
+      similarity(modal_model(60, 0.01, 2, 3, rng), random_orthogonal(120, rng));
+  const ModalForm mf = modal_form_with_condition(dense);
+  EXPECT_GT(mf.eigenvector_condition, 1.0);
+  EXPECT_LT(mf.eigenvector_condition, 1e6);
+  const std::vector<Resonance> schur = resonances_from_model(dense);
+  const std::vector<Resonance> modal = resonances_from_model(dense, -1, &mf);
+  ASSERT_EQ(schur.size(), 60u);
+  ASSERT_EQ(modal.size(), schur.size());
+  for (size_t i = 0; i < schur.size(); ++i) {
+    EXPECT_NEAR(modal[i].omega, schur[i].omega, 1e-12 * schur[i].omega) << i;
+    EXPECT_NEAR(modal[i].zeta, schur[i].zeta, 1e-9 * schur[i].zeta) << i;
+    const double dense_norm = spectral_norm(dense_response(dense, schur[i].omega));
+    EXPECT_NEAR(schur[i].peak_norm, dense_norm, 1e-9 * dense_norm) << i;
+    EXPECT_NEAR(modal[i].peak_norm, dense_norm, 1e-9 * dense_norm) << i;
+  }
+  // Nearly defective (κ about 4e7): its modal form exists but is not used.
+  StateSpace close = modal_model(60, 0.01, 2, 3, rng);
+  close.A.topLeftCorner(2, 2) << -1, 1, 0, -1 - 1e-7;
+  close = similarity(close, random_orthogonal(120, rng));
+  const ModalForm loose = modal_form_with_condition(close);
+  ASSERT_GT(loose.eigenvector_condition, 1e6);
+  const std::vector<Resonance> a = resonances_from_model(close),
+                               b = resonances_from_model(close, -1, &loose);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i].peak_norm, b[i].peak_norm) << i;
+  // Another model's modal form is refused, naming it.
+  const ModalForm other = modal_form_with_condition(modal_model(10, 0.01, 2, 3, rng));
+  EXPECT_THAT(modalab::test::error_message([&] { resonances_from_model(dense, -1, &other); }),
+              ::testing::HasSubstr("modal form is of another model"));
+}
+
 TEST(TestData, BadResonances) {
   EXPECT_THROW(test_data_indices({{10, -0.01, 1}}), std::invalid_argument);
   EXPECT_THROW(test_data_indices({{0, 0.01, 1}}), std::invalid_argument);
