@@ -53,7 +53,12 @@ int output_index(const json& o, const StateSpace& sys, const std::string& where,
 
 ServoSpec parse_servo_spec(const std::string& text, const std::string& where) {
   json j = json::parse(text, nullptr, false);
-  if (j.is_discarded() || !j.is_object()) fail(where, "is not a JSON object");
+  if (j.is_discarded()) fail(where, "is not a JSON object");
+  return parse_servo_spec(std::move(j), where);
+}
+
+ServoSpec parse_servo_spec(json j, const std::string& where) {
+  if (!j.is_object()) fail(where, "is not a JSON object");
   ServoSpec s;
   if (j.contains("model") &&
       !j["model"].is_string())  // value() would throw nlohmann's type_error (fuzz finding)

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -37,5 +38,8 @@ struct ServoSpec {
 // definite), Q with an entry < 0; for "kalman": no or unknown outputs, W of the wrong
 // length or negative, V of the wrong length or with an entry <= 0.
 ServoSpec parse_servo_spec(const std::string& json_text, const std::string& where);
+// The same from JSON already parsed, moved in (a large state-space model is not printed
+// and parsed again: 1.5 s of an 80 MB model's 3.3 s read).
+ServoSpec parse_servo_spec(nlohmann::json spec, const std::string& where);
 
 }  // namespace modalab::core::control

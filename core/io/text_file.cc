@@ -3,7 +3,6 @@
 #include <cerrno>
 #include <cstring>
 #include <fstream>
-#include <sstream>
 #include <stdexcept>
 
 namespace modalab::core::io {
@@ -25,13 +24,23 @@ bool read_file_bytes(const std::filesystem::path& file, std::string& content, st
     reason = system_reason("cannot open it");
     return false;
   }
-  std::ostringstream bytes;
-  bytes << in.rdbuf();
+  // In 1 MiB reads into a string reserved to the file's size (an ostringstream of the
+  // rdbuf grew by copies: 0.5 s for an 80 MB model); a file that grows or shrinks
+  // meanwhile (or has no size, as /proc's) is read to its end all the same.
+  content.clear();
+  constexpr std::size_t kChunk = 1 << 20;
+  if (const auto size = std::filesystem::file_size(file, ec); !ec) content.reserve(size + kChunk);
+  std::size_t used = 0;
+  while (in) {
+    content.resize(used + kChunk);
+    in.read(content.data() + used, std::streamsize(kChunk));
+    used += std::size_t(in.gcount());
+  }
+  content.resize(used);
   if (in.bad()) {
     reason = "read error (" + system_reason("unknown reason") + ")";
     return false;
   }
-  content = std::move(bytes).str();
   return true;
 }
 

@@ -30,6 +30,14 @@ lapack_logical select_trampoline(const double* re, const double* im) {
 // LAPACK's 2x2 standardisation (no LAPACKE wrapper): [a b; c d] = [cs -sn; sn cs] ·
 // [aa bb; cc dd] · [cs sn; -sn cs] with the result in standard Schur form (aa = dd and
 // bb·cc < 0 for a complex pair, cc = 0 for real eigenvalues).
+// dtrevc3 (blocked eigenvectors of a quasi-triangular matrix) has no LAPACKE wrapper in
+// LAPACK 3.11 either; the trailing lengths are the Fortran character arguments'.
+extern "C" void dtrevc3_(const char* side, const char* howmny, lapack_logical* select,
+                         const lapack_int* n, const double* T, const lapack_int* ldt, double* VL,
+                         const lapack_int* ldvl, double* VR, const lapack_int* ldvr,
+                         const lapack_int* mm, lapack_int* m, double* work, const lapack_int* lwork,
+                         lapack_int* info, size_t side_len, size_t howmny_len);
+
 extern "C" void dlanv2_(double* a, double* b, double* c, double* d, double* rt1r, double* rt1i,
                         double* rt2r, double* rt2i, double* cs, double* sn);
 
@@ -116,25 +124,7 @@ RealSchur real_schur(const Matrix& A, const std::function<bool(std::complex<doub
   if (n == 0) return s;
   if (is_quasi_triangular(A)) {
     standardise_quasi_triangular(s);
-    std::vector<int> flags(static_cast<size_t>(n), 1);
-    if (select)
-      for (lapack_int i = 0; i < n; ++i) flags[size_t(i)] = select(s.eigenvalues(i)) ? 1 : 0;
-    // dgees counts a complex pair as selected when either eigenvalue is; so does
-    // reorder_schur. Reorder only when a selected eigenvalue is not already leading.
-    bool ordered = true;
-    int count = 0;
-    for (lapack_int i = 0; i < n; ++i) {
-      const bool pair = i + 1 < n && s.T(i + 1, i) != 0.0;
-      const bool sel = flags[size_t(i)] || (pair && flags[size_t(i + 1)]);
-      if (sel && count != i) ordered = false;
-      if (sel) count += pair ? 2 : 1;
-      if (pair) ++i;
-    }
-    if (ordered) {
-      s.selected = select ? count : 0;
-      return s;
-    }
-    reorder_schur(s, flags);
+    if (select) select_leading(s, select);
     return s;
   }
   lapack_int info;
@@ -195,6 +185,57 @@ void reorder_schur(RealSchur& s, const std::vector<int>& select) {
   s.eigenvalues.resize(n);
   for (lapack_int i = 0; i < n; ++i) s.eigenvalues(i) = {wr(i), wi(i)};
   s.selected = int(m);
+}
+
+void select_leading(RealSchur& s, const std::function<bool(std::complex<double>)>& select) {
+  const Eigen::Index n = s.T.rows();
+  std::vector<int> flags(static_cast<size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) flags[size_t(i)] = select(s.eigenvalues(i)) ? 1 : 0;
+  // dgees counts a complex pair as selected when either eigenvalue is; so does
+  // reorder_schur. Reorder only when a selected eigenvalue is not already leading.
+  bool ordered = true;
+  int count = 0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const bool pair = i + 1 < n && s.T(i + 1, i) != 0.0;
+    const bool sel = flags[size_t(i)] || (pair && flags[size_t(i + 1)]);
+    if (sel && count != i) ordered = false;
+    if (sel) count += pair ? 2 : 1;
+    if (pair) ++i;
+  }
+  if (ordered) {
+    s.selected = count;
+    return;
+  }
+  reorder_schur(s, flags);
+}
+
+Matrix eigenvectors(const RealSchur& s) {
+  const lapack_int n = lapack_int(s.T.rows());
+  if (s.U.rows() != n || s.U.cols() != n)
+    throw std::invalid_argument("eigenvectors: U is not the Schur form's");
+  Matrix V = s.U;
+  if (n == 0) return V;
+  lapack_int m = 0, info = 0, lwork = -1;
+  double query = 0;
+  dtrevc3_("R", "B", nullptr, &n, s.T.data(), &n, nullptr, &n, V.data(), &n, &n, &m, &query, &lwork,
+           &info, 1, 1);
+  if (info != 0)
+    throw std::runtime_error("LAPACK dtrevc3: workspace query failed, info " +
+                             std::to_string(info));
+  lwork = std::max<lapack_int>(lapack_int(query), 3 * n);
+  std::vector<double> work(static_cast<size_t>(lwork));
+  dtrevc3_("R", "B", nullptr, &n, s.T.data(), &n, nullptr, &n, V.data(), &n, &n, &m, work.data(),
+           &lwork, &info, 1, 1);
+  if (info != 0) throw std::runtime_error("LAPACK dtrevc3 failed, info " + std::to_string(info));
+  // dtrevc3 scales each vector to largest component 1; dgeev's are of unit 2-norm.
+  for (lapack_int j = 0; j < n;) {
+    const bool pair = j + 1 < n && s.T(j + 1, j) != 0.0;
+    const lapack_int w = pair ? 2 : 1;
+    const double norm = V.middleCols(j, w).norm();
+    if (norm > 0) V.middleCols(j, w) /= norm;
+    j += w;
+  }
+  return V;
 }
 
 Matrix solve_quasi_triangular_sylvester(const Matrix& A, const Matrix& B, const Matrix& C, int sign,

@@ -140,11 +140,18 @@ struct Split {
   double tol = 0, zcond = 0;
 };
 
-Split split_stable(const StateSpace& sys, double tol_option) {
+Split split_stable(const StateSpace& sys, double tol_option,
+                   const linalg::RealSchur* given = nullptr) {
   Split sp;
   sp.tol = tol_option < 0 ? default_stability_tolerance(sys.A) : tol_option;
   const double tol = sp.tol;
-  sp.schur = linalg::real_schur(sys.A, [tol](std::complex<double> z) { return z.real() < -tol; });
+  const auto stable = [tol](std::complex<double> z) { return z.real() < -tol; };
+  if (given) {
+    sp.schur = *given;
+    linalg::select_leading(sp.schur, stable);
+  } else {
+    sp.schur = linalg::real_schur(sys.A, stable);
+  }
   const Index n = sys.n();
   sp.ns = sp.schur.selected;
   sp.nu = n - sp.ns;
@@ -662,6 +669,12 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   options.validate();
   sys.validate_continuous("balanced_truncation");
   const Index n = sys.n(), m = sys.m(), p = sys.p();
+  if (options.model_schur &&
+      (options.model_schur->T.rows() != n || options.model_schur->U.rows() != n ||
+       options.model_schur->eigenvalues.size() != n))
+    throw std::invalid_argument("balanced truncation: the Schur form given has " +
+                                std::to_string(options.model_schur->T.rows()) +
+                                " states, the model " + std::to_string(n));
   if (const ModalForm* mf = options.model_modal_form;
       mf && (mf->system.n() != n || mf->system.m() != m || mf->system.p() != p))
     throw std::invalid_argument(
@@ -674,7 +687,7 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
                                 " exceeds the model's " + std::to_string(n) + " states");
   BalancedTruncationResult r;
   const auto t_start = std::chrono::steady_clock::now();
-  const Split sp = split_stable(sys, options.stability_tolerance);
+  const Split sp = split_stable(sys, options.stability_tolerance, options.model_schur);
   r.seconds.schur = detail::seconds_since(t_start);
   r.n_unstable = int(sp.nu);
   r.stability_tolerance = sp.tol;

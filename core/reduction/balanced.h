@@ -157,6 +157,10 @@ struct BalancedTruncationOptions {
   // its condition number passes the same limit. Not owned; must outlive the call.
   // balanced_truncation throws std::invalid_argument when its shape is not the model's.
   const ModalForm* model_modal_form = nullptr;
+  // A real Schur form of the model's A (linalg::real_schur, any order), when the caller
+  // has one: used instead of computing one, the stable eigenvalues moved to lead. Not
+  // owned; the same size as the model or balanced_truncation throws.
+  const linalg::RealSchur* model_schur = nullptr;
   // Throws std::invalid_argument: tolerance ≤ 0 without an order, NaN, match_dc_gain with
   // kBalancingFree, negative frequency_points.
   void validate() const;

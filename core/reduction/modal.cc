@@ -121,8 +121,13 @@ StateSpace modal_form(const StateSpace& sys, double max_eigenvector_condition) {
   return modal_form_with_condition(sys, max_eigenvector_condition).system;
 }
 
-ModalForm modal_form_with_condition(const StateSpace& sys, double max_eigenvector_condition) {
+ModalForm modal_form_with_condition(const StateSpace& sys, double max_eigenvector_condition,
+                                    const linalg::RealSchur* schur) {
   sys.validate_continuous("modal_form");
+  if (schur && (schur->T.rows() != sys.n() || schur->eigenvalues.size() != sys.n()))
+    throw std::invalid_argument("modal_form: the Schur form has " +
+                                std::to_string(schur->T.rows()) + " states, the model " +
+                                std::to_string(sys.n()));
   if (!(max_eigenvector_condition >= 1))
     throw std::invalid_argument("modal_form: the largest eigenvector condition number accepted (" +
                                 detail::number(max_eigenvector_condition) + ") is not ≥ 1");
@@ -146,15 +151,23 @@ ModalForm modal_form_with_condition(const StateSpace& sys, double max_eigenvecto
   if (!modal) {
     // LAPACK's dgeev (Hessenberg form and eigenvectors through OpenBLAS: n = 1000 in about
     // a second, where Eigen's single-threaded EigenSolver and a JacobiSVD for the
-    // condition number took 12 s). Complex pairs come as V(:, j) ± i V(:, j+1) for
-    // λ = wr ± i wi: A [u v] = [u v] [wr wi; −wi wr].
-    Matrix a = sys.A, V(n, n);
+    // condition number took 12 s), or the eigenvectors of a Schur form at hand. Complex
+    // pairs come as V(:, j) ± i V(:, j+1) for λ = wr ± i wi: A [u v] = [u v] [wr wi; −wi wr].
+    Matrix V;
     Eigen::VectorXd wr(n), wi(n);
-    const lapack_int info =
-        LAPACKE_dgeev(LAPACK_COL_MAJOR, 'N', 'V', lapack_int(n), a.data(), lapack_int(n), wr.data(),
-                      wi.data(), nullptr, 1, V.data(), lapack_int(n));
-    if (info != 0)
-      throw std::runtime_error("modal_form: the eigenvalue iteration did not converge");
+    if (schur) {
+      V = linalg::eigenvectors(*schur);
+      wr = schur->eigenvalues.real();
+      wi = schur->eigenvalues.imag();
+    } else {
+      Matrix a = sys.A;
+      V.resize(n, n);
+      const lapack_int info =
+          LAPACKE_dgeev(LAPACK_COL_MAJOR, 'N', 'V', lapack_int(n), a.data(), lapack_int(n),
+                        wr.data(), wi.data(), nullptr, 1, V.data(), lapack_int(n));
+      if (info != 0)
+        throw std::runtime_error("modal_form: the eigenvalue iteration did not converge");
+    }
     Matrix lu = V;
     std::vector<lapack_int> piv(static_cast<size_t>(n));
     const double vnorm = V.cwiseAbs().colwise().sum().maxCoeff();

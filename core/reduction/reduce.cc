@@ -278,11 +278,11 @@ ReductionMethod reduction_method_from_string(const std::string& text) {
 }
 
 control::StateSpace state_space_from_json_text(const std::string& text, const std::string& where) {
-  json m = json::parse(text, nullptr, false);
+  nlohmann::json m = nlohmann::json::parse(text, nullptr, false);
   if (m.is_discarded() || !m.is_object())
     throw std::invalid_argument(where + ": the model is not a JSON object");
   m["model"] = "state-space";
-  return control::parse_servo_spec(m.dump(), where).system;
+  return control::parse_servo_spec(std::move(m), where).system;
 }
 
 bool is_state_space_json(const std::string& text) {
@@ -348,11 +348,13 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
   r.inputs = int(sys.m());
   r.outputs = int(sys.p());
   // Component costs (Skelton) of each mode, and the note's indices from the resonances.
-  // One eigendecomposition serves the costs, the resonances and the error grid (dense
-  // n = 2000: three eigendecompositions and two Schur forms were 8 s of the request).
+  // One Schur form serves the eigenvectors and the balanced truncation, one modal form the
+  // costs, the resonances and the error grid (dense n = 2000: three eigendecompositions
+  // and two Schur forms were 10 s of the request). A modal A's Schur form costs O(n²).
+  const linalg::RealSchur schur = linalg::real_schur(sys.A);
   std::optional<ModalForm> modal;
   try {
-    modal = modal_form_with_condition(sys);
+    modal = modal_form_with_condition(sys, 1e10, &schur);
     r.costs = modal_costs(modal->system);
   } catch (const std::invalid_argument& e) {
     r.costs_error = e.what();
@@ -368,6 +370,7 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
     bo.method = o.method == ReductionMethod::kBalanced ? BalancingMethod::kSquareRoot
                                                        : BalancingMethod::kBalancingFree;
     bo.model_modal_form = shared_modal;
+    bo.model_schur = &schur;
     const auto bt = balanced_truncation(sys, bo);
     // The HSVs come from the truncation's own Schur form and Gramian factors, which
     // hankel_singular_values computes the same way (the same defaults): not twice.

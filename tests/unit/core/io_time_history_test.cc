@@ -370,6 +370,13 @@ TEST(TextFile, ReadsEveryByteAndSaysWhyAFileCannotBeRead) {
   EXPECT_EQ(read_text_file(dir / "spec.json", "the spec"), bytes);
   spit(dir / "empty.json", "");
   EXPECT_EQ(read_text_file(dir / "empty.json", "the spec"), "");
+  // Read in 1 MiB pieces: a file of a whole number of them and one just past, every byte.
+  for (std::size_t size : {std::size_t(1) << 21, (std::size_t(1) << 20) + 1}) {
+    std::string large(size, 'x');
+    for (std::size_t i = 0; i < size; i += 4093) large[i] = char('a' + i % 26);
+    spit(dir / "large.json", large);
+    EXPECT_EQ(read_text_file(dir / "large.json", "the model"), large) << size;
+  }
   EXPECT_TRUE(Throws<std::invalid_argument>(
       [&] { read_text_file(dir / "missing.json", "the servo spec"); },
       {"missing.json: cannot read the servo spec: No such file or directory"}));

@@ -106,6 +106,67 @@ TEST(RealSchur, AQuasiTriangularMatrixIsStandardisedWithoutTheQrAlgorithm) {
   }
 }
 
+// The eigenvectors from a Schur form satisfy A [u v] = [u v] [a b; −b a] for each complex
+// pair a ± ib (b > 0 first) and A x = λ x for each real λ, to rounding (a backward-stable
+// Schur form and triangular solves: n·ε·‖A‖‖V‖), with unit 2-norm per eigenvector (as
+// dgeev's), for a dense A (dgees) and a quasi-triangular one (the O(n²) path).
+TEST(RealSchur, EigenvectorsSatisfyTheEigenEquationInTheSchurFormsOrder) {
+  const double eps = std::numeric_limits<double>::epsilon();
+  Matrix modal = Matrix::Zero(7, 7);
+  modal.block(0, 0, 2, 2) << 0, 1, -4, -0.04;
+  modal.block(2, 2, 2, 2) << 0, 1, -9, -0.06;
+  modal(4, 4) = k_real_pole;
+  modal.block(5, 5, 2, 2) << -0.1, 3, -3, -0.1;
+  for (const Matrix& A : {random_matrix(60, 5), modal}) {
+    const Eigen::Index n = A.rows();
+    const RealSchur s = real_schur(A);
+    const Matrix V = eigenvectors(s);
+    ASSERT_EQ(V.rows(), n);
+    ASSERT_EQ(V.cols(), n);
+    int pairs = 0;
+    for (Eigen::Index j = 0; j < n;) {
+      const std::complex<double> l = s.eigenvalues(j);
+      if (l.imag() != 0) {
+        ASSERT_GT(l.imag(), 0) << j;
+        ASSERT_EQ(s.eigenvalues(j + 1), std::conj(l)) << j;
+        Eigen::Matrix2d L;
+        L << l.real(), l.imag(), -l.imag(), l.real();
+        const Matrix R = A * V.middleCols(j, 2) - V.middleCols(j, 2) * L;
+        EXPECT_LT(R.norm(), 100 * n * eps * A.norm()) << j;
+        EXPECT_NEAR(V.middleCols(j, 2).norm(), 1.0, 1e-14) << j;
+        ++pairs;
+        j += 2;
+      } else {
+        EXPECT_LT((A * V.col(j) - l.real() * V.col(j)).norm(), 100 * n * eps * A.norm()) << j;
+        EXPECT_NEAR(V.col(j).norm(), 1.0, 1e-14) << j;
+        ++j;
+      }
+    }
+    EXPECT_GT(pairs, 0);
+  }
+  RealSchur bad = real_schur(random_matrix(4, 2));
+  bad.U.resize(3, 3);
+  EXPECT_THROW(eigenvectors(bad), std::invalid_argument);
+}
+
+// select_leading on an existing Schur form: the selected eigenvalues lead afterwards and
+// A = U T Uᵀ still holds; when they lead already nothing moves (the same T to the bit).
+TEST(RealSchur, SelectLeadingMovesOnlyWhenNeeded) {
+  const double eps = std::numeric_limits<double>::epsilon();
+  const Matrix A = random_matrix(50, 9);
+  RealSchur s = real_schur(A);
+  const auto stable = [](std::complex<double> z) { return z.real() < 0; };
+  select_leading(s, stable);
+  ASSERT_GT(s.selected, 0);
+  for (int i = 0; i < 50; ++i) EXPECT_EQ(stable(s.eigenvalues(i)), i < s.selected) << i;
+  EXPECT_LT((s.U * s.T * s.U.transpose() - A).norm(), 100 * 50 * eps * A.norm());
+  const Matrix T = s.T;
+  const int selected = s.selected;
+  select_leading(s, stable);
+  EXPECT_EQ(s.T, T);
+  EXPECT_EQ(s.selected, selected);
+}
+
 TEST(Sylvester, SolvesTheQuasiTriangularEquationAtBlockedSizes) {
   // dtrsyl3 blocks beyond a few dozen rows; the residual must stay at rounding level.
   const int m = 260, n = 190;

@@ -374,6 +374,39 @@ TEST(BalancedTruncation, TheCallersModalFormServesTheErrorGrid) {
   EXPECT_THROW(balanced_truncation(m, o), std::invalid_argument);
 }
 
+// A Schur form given by the caller (the reduce request's one) serves the truncation: the
+// same HSVs and reduced response as the truncation's own, also when its unstable
+// eigenvalues must first move behind the stable ones; one of another size is refused.
+TEST(BalancedTruncation, TheCallersSchurFormServesTheTruncation) {
+  std::mt19937 rng(43);
+  StateSpace base = modal_model(40, 0.01, 2, 2, rng);
+  for (bool unstable : {false, true}) {
+    StateSpace m = base;
+    if (unstable) m.A.topLeftCorner(2, 2) << 0.5, 1, -1, 0.5;
+    m = similarity(m, random_orthogonal(80, rng));
+    const linalg::RealSchur s = linalg::real_schur(m.A);  // in dgees' order, not by stability
+    BalancedTruncationOptions o;
+    o.order = 12;
+    const BalancedTruncationResult own = balanced_truncation(m, o);
+    o.model_schur = &s;
+    const BalancedTruncationResult given = balanced_truncation(m, o);
+    ASSERT_EQ(given.n_unstable, unstable ? 2 : 0);
+    ASSERT_EQ(given.hsv.size(), own.hsv.size());
+    EXPECT_LE((given.hsv - own.hsv).cwiseAbs().maxCoeff(), 1e-10 * own.hsv(0));
+    for (double w : {0.5, 3.0, 12.5, 33.0}) {
+      const Eigen::MatrixXcd a = dense_response(own.reduced, w),
+                             b = dense_response(given.reduced, w);
+      EXPECT_LE((a - b).norm(), 1e-8 * a.norm()) << w;
+    }
+    EXPECT_NEAR(given.hinf_error, own.hinf_error, 1e-8 * own.hinf_error);
+  }
+  const linalg::RealSchur small = linalg::real_schur(Matrix::Identity(3, 3) * -1.0);
+  BalancedTruncationOptions o;
+  o.order = 4;
+  o.model_schur = &small;
+  EXPECT_THROW(balanced_truncation(base, o), std::invalid_argument);
+}
+
 // A truncation that keeps nearly everything leaves an error far below the rounding the
 // modal route would add (κ·ε·‖G‖): the grid is then taken on the Schur form.
 TEST(BalancedTruncation, ATightTruncationsErrorGridStaysOnTheSchurForm) {

@@ -215,6 +215,19 @@ TEST(TestData, ResonancesFromTheModalFormAreTheSchurRoutes) {
                                b = resonances_from_model(close, -1, &loose);
   ASSERT_EQ(a.size(), b.size());
   for (size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i].peak_norm, b[i].peak_norm) << i;
+  // From a Schur form at hand (dtrevc3 instead of dgeev): the same resonances, to the
+  // rounding of the two eigenvector computations; a Schur form of another size refused.
+  const linalg::RealSchur schur_form = linalg::real_schur(dense.A);
+  const ModalForm from_schur = modal_form_with_condition(dense, 1e10, &schur_form);
+  EXPECT_LT(from_schur.eigenvector_condition, 10 * mf.eigenvector_condition);
+  const std::vector<Resonance> via_schur = resonances_from_model(dense, -1, &from_schur);
+  ASSERT_EQ(via_schur.size(), modal.size());
+  for (size_t i = 0; i < via_schur.size(); ++i)
+    EXPECT_NEAR(via_schur[i].peak_norm, modal[i].peak_norm, 1e-9 * modal[i].peak_norm) << i;
+  const linalg::RealSchur other_schur = linalg::real_schur(Matrix::Identity(4, 4));
+  EXPECT_THAT(
+      modalab::test::error_message([&] { modal_form_with_condition(dense, 1e10, &other_schur); }),
+      ::testing::HasSubstr("Schur form has 4 states"));
   // Another model's modal form is refused, naming it.
   const ModalForm other = modal_form_with_condition(modal_model(10, 0.01, 2, 3, rng));
   EXPECT_THAT(modalab::test::error_message([&] { resonances_from_model(dense, -1, &other); }),

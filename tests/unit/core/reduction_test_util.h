@@ -17,6 +17,7 @@ namespace modalab::test::reduction {
 
 using namespace modalab::core::reduction;
 using modalab::core::control::StateSpace;
+namespace linalg = modalab::core::linalg;
 
 inline Matrix randn(int r, int c, std::mt19937& rng) {
   std::normal_distribution<double> g;
