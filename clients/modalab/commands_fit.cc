@@ -307,7 +307,7 @@ void add_fit_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CL
         write_fit_plots(report, a->plot, "");
         // A camera run: its shapes over the picture too.
         if (a->source.rfind("run:", 0) == 0) {
-          Participant p(dds_options(f));
+          Participant p(dds_options(f, a->timeout));
           for (const auto& run : IngestClient(p, a->timeout).list_runs())
             if (run.spec.run_id == a->source.substr(4))
               if (const auto geometry = camera_geometry(run.spec))

@@ -89,7 +89,7 @@ void add_runs_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, C
       if (!store->empty()) {
         runs = list_runs_store(*store);
       } else {
-        Participant p(dds_options(f));
+        Participant p(dds_options(f, *timeout));
         IngestClient ingest(p, *timeout);
         runs = *all ? ingest.list_runs_lab(&shards, &unanswered) : ingest.list_runs();
       }
@@ -174,7 +174,7 @@ void add_export_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
       if (!a->store.empty()) {
         th = read_run_store(a->store, a->run, progress);
       } else {
-        Participant p(dds_options(f));
+        Participant p(dds_options(f, a->timeout));
         th = IngestClient(p, a->timeout).read_run(a->run, progress);
       }
       if (tty) std::fprintf(stderr, "\n");

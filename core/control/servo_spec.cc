@@ -54,10 +54,10 @@ int output_index(const json& o, const StateSpace& sys, const std::string& where,
 ServoSpec parse_servo_spec(const std::string& text, const std::string& where) {
   json j = json::parse(text, nullptr, false);
   if (j.is_discarded()) fail(where, "is not a JSON object");
-  return parse_servo_spec(std::move(j), where);
+  return parse_servo_spec_json(std::move(j), where);
 }
 
-ServoSpec parse_servo_spec(json j, const std::string& where) {
+ServoSpec parse_servo_spec_json(json j, const std::string& where) {
   if (!j.is_object()) fail(where, "is not a JSON object");
   ServoSpec s;
   if (j.contains("model") &&

@@ -40,6 +40,6 @@ struct ServoSpec {
 ServoSpec parse_servo_spec(const std::string& json_text, const std::string& where);
 // The same from JSON already parsed, moved in (a large state-space model is not printed
 // and parsed again: 1.5 s of an 80 MB model's 3.3 s read).
-ServoSpec parse_servo_spec(nlohmann::json spec, const std::string& where);
+ServoSpec parse_servo_spec_json(nlohmann::json spec, const std::string& where);
 
 }  // namespace modalab::core::control

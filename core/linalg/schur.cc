@@ -27,9 +27,6 @@ lapack_logical select_trampoline(const double* re, const double* im) {
   return (*g_select)({*re, *im}) ? 1 : 0;
 }
 
-// LAPACK's 2x2 standardisation (no LAPACKE wrapper): [a b; c d] = [cs -sn; sn cs] ·
-// [aa bb; cc dd] · [cs sn; -sn cs] with the result in standard Schur form (aa = dd and
-// bb·cc < 0 for a complex pair, cc = 0 for real eigenvalues).
 // dtrevc3 (blocked eigenvectors of a quasi-triangular matrix) has no LAPACKE wrapper in
 // LAPACK 3.11 either; the trailing lengths are the Fortran character arguments'.
 extern "C" void dtrevc3_(const char* side, const char* howmny, lapack_logical* select,
@@ -38,6 +35,9 @@ extern "C" void dtrevc3_(const char* side, const char* howmny, lapack_logical* s
                          const lapack_int* mm, lapack_int* m, double* work, const lapack_int* lwork,
                          lapack_int* info, size_t side_len, size_t howmny_len);
 
+// LAPACK's 2x2 standardisation (no LAPACKE wrapper): [a b; c d] = [cs -sn; sn cs] ·
+// [aa bb; cc dd] · [cs sn; -sn cs] with the result in standard Schur form (aa = dd and
+// bb·cc < 0 for a complex pair, cc = 0 for real eigenvalues).
 extern "C" void dlanv2_(double* a, double* b, double* c, double* d, double* rt1r, double* rt1i,
                         double* rt2r, double* rt2i, double* cs, double* sn);
 
@@ -144,6 +144,10 @@ RealSchur real_schur(const Matrix& A, const std::function<bool(std::complex<doub
   if (info > 0 && info <= n)
     throw std::runtime_error("LAPACK dgees: the QR algorithm did not converge (info " +
                              std::to_string(info) + ")");
+  // info n + 1: the selected eigenvalues could not be moved to lead (too close to the others
+  // to swap stably), as reorder_schur refuses it; `selected` would not be a split.
+  if (info == n + 1)
+    throw std::runtime_error("LAPACK dgees: eigenvalues too close to reorder the Schur form");
   s.eigenvalues.resize(n);
   for (lapack_int i = 0; i < n; ++i) s.eigenvalues(i) = {wr(i), wi(i)};
   s.selected = int(sdim);

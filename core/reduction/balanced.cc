@@ -427,9 +427,22 @@ double default_stability_tolerance(const Matrix& A) {
   return 10 * std::sqrt(kEps * std::max(norm1, 1.0));
 }
 
-FrequencyResponse::FrequencyResponse(const StateSpace& sys) {
+namespace {
+linalg::RealSchur validated_schur(const StateSpace& sys) {
   sys.validate_continuous("frequency response");
-  const linalg::RealSchur s = linalg::real_schur(sys.A);
+  return linalg::real_schur(sys.A);
+}
+}  // namespace
+
+FrequencyResponse::FrequencyResponse(const StateSpace& sys)
+    : FrequencyResponse(validated_schur(sys), sys) {}
+
+FrequencyResponse::FrequencyResponse(const linalg::RealSchur& s, const StateSpace& sys) {
+  sys.validate_continuous("frequency response");
+  if (s.T.rows() != sys.n() || s.U.rows() != sys.n() || s.U.cols() != sys.n())
+    throw std::invalid_argument("frequency response: the Schur form has " +
+                                std::to_string(s.T.rows()) + " states, the model " +
+                                std::to_string(sys.n()));
   T_ = s.T;
   B_ = s.U.transpose() * sys.B;
   C_ = sys.C * s.U;
@@ -510,7 +523,9 @@ HinfErrorEstimate hinf_error_on_grid(const FrequencyResponse& g1, const Frequenc
   std::vector<double> v(omegas.size());
   for (size_t i = 0; i < omegas.size(); ++i) {
     v[i] = f(omegas[i]);
-    if (!(v[i] <= v[best])) best = i;  // NaN-propagating: a NaN wins and is reported
+    // NaN-propagating: the first NaN (jω on a pole) wins and is reported, unrefined.
+    if (std::isnan(v[best])) continue;
+    if (std::isnan(v[i]) || v[i] > v[best]) best = i;
   }
   e.value = v[best];
   e.frequency = omegas[best];
@@ -633,7 +648,8 @@ namespace {
 // `max_condition`; else (or when the eigendecomposition fails) on its Schur form, O(n²·m)
 // a frequency (dense n = 2000: 2237 frequencies took 6.5 s that way, the truncation
 // 4.5 s). Below kModalResponseStates the Schur form's substitution costs less than dgeev.
-// `in_modal_form` says which was used.
+// `whole_model`: the caller's modal form of the whole model when that is the stable part
+// (no dgeev then). `in_modal_form` says which was used.
 constexpr Index kModalResponseStates = 200;
 FrequencyResponse stable_part_response(const Matrix& Ts, const Matrix& Bs, const Matrix& Cs,
                                        double max_condition, const ModalForm* whole_model,
@@ -645,19 +661,24 @@ FrequencyResponse stable_part_response(const Matrix& Ts, const Matrix& Bs, const
   s.D = Matrix::Zero(Cs.rows(), Bs.cols());
   in_modal_form = false;
   if (Ts.rows() >= kModalResponseStates && max_condition >= 1) {
-    if (whole_model && whole_model->eigenvector_condition <= max_condition) {
-      // The whole model is the stable part (the caller checked): its modal form serves.
-      in_modal_form = true;
-      const StateSpace& mf = whole_model->system;
-      return FrequencyResponse(mf.A, mf.B, mf.C, std::move(s.D));
-    }
-    try {
-      // Its A is block diagonal (1×1 and 2×2 blocks of complex pairs): a real Schur form.
-      StateSpace mf = modal_form(s, max_condition);
-      in_modal_form = true;
-      return FrequencyResponse(std::move(mf.A), std::move(mf.B), std::move(mf.C), std::move(mf.D));
-    } catch (const std::exception&) {
-      // Nearly defective, or LAPACK failed: the Schur form's substitution below.
+    if (whole_model) {
+      // The whole model is the stable part (the caller checked): its modal form serves, or
+      // its condition number refuses the stable part's too (the same eigenvectors).
+      if (whole_model->eigenvector_condition <= max_condition) {
+        in_modal_form = true;
+        const StateSpace& mf = whole_model->system;
+        return FrequencyResponse(mf.A, mf.B, mf.C, std::move(s.D));
+      }
+    } else {
+      try {
+        // Its A is block diagonal (1×1 and 2×2 blocks of complex pairs): a real Schur form.
+        StateSpace mf = modal_form(s, max_condition);
+        in_modal_form = true;
+        return FrequencyResponse(std::move(mf.A), std::move(mf.B), std::move(mf.C),
+                                 std::move(mf.D));
+      } catch (const std::exception&) {
+        // Nearly defective, or LAPACK failed: the Schur form's substitution below.
+      }
     }
   }
   return FrequencyResponse(std::move(s.A), std::move(s.B), std::move(s.C), std::move(s.D));
@@ -808,8 +829,7 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
     // lightly damped pole of G_r sits between the full model's grid points (bench modal
     // n = 400: the peak at 8.7837 rad/s, a pole of G_r, 3 % above the best full-pole point).
     const linalg::RealSchur reduced_schur = linalg::real_schur(rsys.A);
-    const FrequencyResponse red_fr(reduced_schur.T, reduced_schur.U.transpose() * rsys.B,
-                                   rsys.C * reduced_schur.U, rsys.D);
+    const FrequencyResponse red_fr(reduced_schur, rsys);
     Eigen::VectorXcd poles(ns + rs);
     poles << sp.schur.eigenvalues.head(ns), reduced_schur.eigenvalues;
     const HinfErrorEstimate e =

@@ -32,6 +32,9 @@ class FrequencyResponse {
   explicit FrequencyResponse(const StateSpace& sys);
   // From a Schur form already at hand: A = U T Uᵀ, so pass T, Uᵀ B, C U, D.
   FrequencyResponse(Matrix T, Matrix B, Matrix C, Matrix D);
+  // From a real Schur form of sys.A at hand (linalg::real_schur). Throws
+  // std::invalid_argument as the first, or for a Schur form of another size.
+  FrequencyResponse(const linalg::RealSchur& schur, const StateSpace& sys);
   // ω in rad/s. Returns the p×m complex matrix; Inf/NaN when jω is an eigenvalue of A.
   Eigen::MatrixXcd operator()(double omega) const;
 
@@ -178,7 +181,8 @@ struct BalancedTruncationResult {
   double hinf_frequency = 0;  // rad/s where it was attained
   int frequencies_evaluated = 0;
   // The grid evaluated in the stable part's modal form (≥ 200 states, eigenvectors
-  // conditioned so that its rounding stays below 1e-6·σ_{r+1}), else on its Schur form.
+  // conditioned so that its rounding stays below 1e-6·σ_{r+1}; the caller's
+  // model_modal_form when given and the whole model is stable), else on its Schur form.
   bool error_grid_in_modal_form = false;
   double stability_tolerance = 0;
   double split_condition = 0;             // ‖Z‖_F of the stable/unstable Sylvester solution

@@ -400,7 +400,7 @@ std::vector<Resonance> resonances_from_model(const StateSpace& sys, double stabi
   const StateSpace& g =
       modal && modal->eigenvector_condition <= kMaxModalCondition ? modal->system : sys;
   const linalg::RealSchur s = linalg::real_schur(g.A);
-  const FrequencyResponse fr(s.T, s.U.transpose() * g.B, g.C * s.U, g.D);
+  const FrequencyResponse fr(s, g);
   std::vector<Resonance> out;
   for (Index i = 0; i < s.eigenvalues.size(); ++i) {
     const std::complex<double> z = s.eigenvalues(i);

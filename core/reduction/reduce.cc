@@ -282,7 +282,7 @@ control::StateSpace state_space_from_json_text(const std::string& text, const st
   if (m.is_discarded() || !m.is_object())
     throw std::invalid_argument(where + ": the model is not a JSON object");
   m["model"] = "state-space";
-  return control::parse_servo_spec(std::move(m), where).system;
+  return control::parse_servo_spec_json(std::move(m), where).system;
 }
 
 bool is_state_space_json(const std::string& text) {
@@ -351,6 +351,7 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
   // One Schur form serves the eigenvectors and the balanced truncation, one modal form the
   // costs, the resonances and the error grid (dense n = 2000: three eigendecompositions
   // and two Schur forms were 10 s of the request). A modal A's Schur form costs O(n²).
+  sys.validate_continuous(in.name);  // before any O(n³) work
   const linalg::RealSchur schur = linalg::real_schur(sys.A);
   std::optional<ModalForm> modal;
   try {
@@ -372,8 +373,8 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
     bo.model_modal_form = shared_modal;
     bo.model_schur = &schur;
     const auto bt = balanced_truncation(sys, bo);
-    // The HSVs come from the truncation's own Schur form and Gramian factors, which
-    // hankel_singular_values computes the same way (the same defaults): not twice.
+    // The HSVs come from the truncation's Schur form (the request's) and Gramian factors,
+    // which hankel_singular_values computes the same way (the same defaults): not twice.
     r.hsv = bt.hsv;
     r.unstable_states = bt.n_unstable;
     r.order = bt.order;

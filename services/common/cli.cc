@@ -35,6 +35,15 @@ DdsOptions dds_options(const CommonFlags& f) {
   return {f.domain, f.partition, "", f.keystore, f.identity, ""};
 }
 
+DdsOptions dds_options(const CommonFlags& f, double timeout_s) {
+  DdsOptions o = dds_options(f);
+  if (timeout_s >= 0 && timeout_s < 1e9)
+    o.deadline = std::chrono::steady_clock::now() +
+                 std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                     std::chrono::duration<double>(timeout_s));
+  return o;
+}
+
 std::vector<std::string> dds_arguments(const CommonFlags& f, const std::string& identity) {
   std::vector<std::string> a = {"--domain", std::to_string(f.domain)};
   if (!f.partition.empty()) a.insert(a.end(), {"--partition", f.partition});

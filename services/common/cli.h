@@ -32,6 +32,9 @@ void add_dds_flags(CLI::App& app, CommonFlags& flags);
 struct DdsOptions;  // services/common/dds.h
 // The participant options of the flags (partition: the flags' own).
 DdsOptions dds_options(const CommonFlags& flags);
+// The same for a command whose --timeout (seconds, ≥ 0) runs from now: joining a secured
+// domain waits for handshakes no longer than that (DdsOptions::deadline).
+DdsOptions dds_options(const CommonFlags& flags, double timeout_s);
 // The flags as arguments for a child binary: --domain, --partition, and when secured
 // --keystore and --identity `identity` (the child's own, e.g. "ingestd").
 std::vector<std::string> dds_arguments(const CommonFlags& flags, const std::string& identity);

@@ -538,7 +538,8 @@ Participant::Participant(const DdsOptions& options) : options_(options) {
         const auto now = std::chrono::steady_clock::now();
         if ((now - t0 >= kSettle && !identities_->handshakes_pending() &&
              (now >= horizon || identities_->any_discovered())) ||
-            now > horizon + kHandshakeStall + std::chrono::seconds(1) || stop_requested())
+            now > horizon + kHandshakeStall + std::chrono::seconds(1) || stop_requested() ||
+            now >= options.deadline)
           return {};
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
       }

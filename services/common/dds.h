@@ -44,6 +44,10 @@ struct DdsOptions {
   // participant's user data ("modalab\nservice=ingest\npartition=stand1"), so that a
   // client knows which shards to wait for before discovery has matched their endpoints.
   std::string service;
+  // A secured participant waits for its handshakes while it is made (and joins again when
+  // one stalls, docs/dds.md): never past this instant. A command sets it from its
+  // --timeout, so that the whole command keeps to it; a service leaves it open.
+  std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
 };
 
 // --domain / --partition defaults: MODALAB_DOMAIN (else 0), MODALAB_PARTITION (else none).

@@ -7,7 +7,8 @@
 # messages to it never arrive: the CLI must join again as a new participant 5 s after the
 # discovery, and (the filter removed then) list the runs. Then, with the filter kept, the
 # same partner stalls again: it must not join a third time, must say so, and fail (its
-# request unanswered).
+# request unanswered). Last, with a --timeout shorter than a stall, the CLI must not wait
+# past it for the handshake (nor join again): exit 5 within its timeouts.
 #
 # usage: netns_handshake_test.sh INGESTD ACQUIRE MODALAB QOS_DIR
 # Exit 0 pass, 1 fail, 2 usage, 77 skipped (no network namespace or tc here: not root).
@@ -111,16 +112,29 @@ log "a stalled handshake: joined again after $joined_after s, listed the runs in
 
 # 5. The filter kept: the same partner stalls again, so the CLI does not join a third time
 # (a partner that never finishes, e.g. one whose permissions were refused, would otherwise
-# delay every newcomer), goes on, and its request times out.
+# delay every newcomer), goes on, and its request times out. --timeout 16: the two stalls
+# (5 s after each discovery) end within it.
 drop_ports "$(meta_port 1)"
 rc=0
-run "$WORK/runs2.out" 60 ip netns exec "$NS" "$MODALAB" "${dds[@]}" --identity operator runs --json --timeout 5 || rc=$?
+run "$WORK/runs2.out" 60 ip netns exec "$NS" "$MODALAB" "${dds[@]}" --identity operator runs --json --timeout 16 || rc=$?
 [ "$rc" -ne 0 ] || fail "modalab runs succeeded although its port was dropped throughout"
 grep -q "(attempt 2 of 3)" "$WORK/runs2.err" || fail "modalab runs did not join again"
 grep -q "did not finish within 5 s again; going on without it" "$WORK/runs2.err" ||
   fail "modalab runs did not say the handshake stalled again"
 if grep -q "(attempt 3 of 3)" "$WORK/runs2.err"; then fail "modalab runs joined a third time for the same partner"; fi
 log "the same partner stalled twice: one join again, then exit $rc: $(grep -v Warning "$WORK/runs2.err" | tail -n1)"
+
+# 6. The filter kept, --timeout 3: the handshake wait ends at the command's deadline, before
+# a stall could be declared (5 s), so no join again; the command then waits its 3 s for the
+# service and exits 5. Without the deadline it joined again at ~5.5 s and took ~16 s.
+rc=0
+t0=$SECONDS
+run "$WORK/runs3.out" 60 ip netns exec "$NS" "$MODALAB" "${dds[@]}" --identity operator runs --json --timeout 3 || rc=$?
+took=$((SECONDS - t0))
+[ "$rc" -eq 5 ] || fail "modalab runs --timeout 3 exited $rc, not 5 (see runs3.err)"
+if grep -q "(attempt 2 of 3)" "$WORK/runs3.err"; then fail "modalab runs --timeout 3 joined again past its timeout"; fi
+[ "$took" -le 9 ] || fail "modalab runs --timeout 3 took $took s (its handshake wait ignored --timeout)"
+log "--timeout 3 with the handshake stalled: exit 5 after $took s, no join again"
 
 kill -0 "$ingest_pid" 2>/dev/null || fail "ingestd died"
 log "PASS"

@@ -165,6 +165,14 @@ TEST(RealSchur, SelectLeadingMovesOnlyWhenNeeded) {
   select_leading(s, stable);
   EXPECT_EQ(s.T, T);
   EXPECT_EQ(s.selected, selected);
+  // A complex pair counts as selected when either of its eigenvalues is (as dgees): those
+  // with Im λ > 0 select whole pairs, the real eigenvalues go behind them.
+  RealSchur p = real_schur(A);
+  select_leading(p, [](std::complex<double> z) { return z.imag() > 0; });
+  ASSERT_GT(p.selected, 0);
+  EXPECT_EQ(p.selected % 2, 0);
+  for (int i = 0; i < 50; ++i) EXPECT_EQ(p.eigenvalues(i).imag() != 0, i < p.selected) << i;
+  EXPECT_LT((p.U * p.T * p.U.transpose() - A).norm(), 100 * 50 * eps * A.norm());
 }
 
 TEST(Sylvester, SolvesTheQuasiTriangularEquationAtBlockedSizes) {

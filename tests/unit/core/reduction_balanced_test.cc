@@ -164,14 +164,14 @@ TEST(FrequencyResponseTest, MatchesDenseSolve) {
   m = similarity(m, random_orthogonal(20, rng));
   m.D = randn(3, 2, rng);
   const FrequencyResponse fr(m);
+  const FrequencyResponse from_schur(linalg::real_schur(m.A), m);  // a Schur form at hand
   for (double w : {0.1, 1.0, 2.3, 17.0}) {
-    const Eigen::MatrixXcd A = std::complex<double>(0, w) * Eigen::MatrixXcd::Identity(20, 20) -
-                               m.A.cast<std::complex<double>>();
-    const Eigen::MatrixXcd G = m.C.cast<std::complex<double>>() *
-                                   A.partialPivLu().solve(m.B.cast<std::complex<double>>()) +
-                               m.D.cast<std::complex<double>>();
+    const Eigen::MatrixXcd G = dense_response(m, w);
     EXPECT_LE((fr(w) - G).norm(), 1e-11 * G.norm()) << w;
+    EXPECT_LE((from_schur(w) - G).norm(), 1e-11 * G.norm()) << w;
   }
+  EXPECT_THROW(FrequencyResponse(linalg::real_schur(Matrix::Identity(3, 3)), m),
+               std::invalid_argument);
 }
 
 // The substitution skips the exact zeros above each column's first nonzero (a modal
@@ -193,11 +193,7 @@ TEST(FrequencyResponseTest, SparseSchurFormsMatchTheDenseSolve) {
     // (T, Uᵀ B, C U, D) with U = I: T = A is already in real Schur form (2×2 blocks).
     const FrequencyResponse from_schur(m->A, m->B, m->C, m->D), from_model(*m);
     for (double w : {0.1, 1.0, 2.3, 4.0, 17.0}) {
-      const Eigen::MatrixXcd J = std::complex<double>(0, w) * Eigen::MatrixXcd::Identity(20, 20) -
-                                 m->A.cast<std::complex<double>>();
-      const Eigen::MatrixXcd G = m->C.cast<std::complex<double>>() *
-                                     J.partialPivLu().solve(m->B.cast<std::complex<double>>()) +
-                                 m->D.cast<std::complex<double>>();
+      const Eigen::MatrixXcd G = dense_response(*m, w);
       EXPECT_LE((from_schur(w) - G).norm(), 1e-12 * G.norm()) << w;
       EXPECT_LE((from_model(w) - G).norm(), 1e-11 * G.norm()) << w;
     }
