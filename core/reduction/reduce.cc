@@ -351,7 +351,11 @@ ReductionReport reduce(const ReductionInput& in, const ReductionOptions& o) {
   // One Schur form serves the eigenvectors and the balanced truncation, one modal form the
   // costs, the resonances and the error grid (dense n = 2000: three eigendecompositions
   // and two Schur forms were 10 s of the request). A modal A's Schur form costs O(n²).
-  sys.validate_continuous(in.name);  // before any O(n³) work
+  try {
+    sys.validate_continuous("reduce");  // before any O(n³) work
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(in.name + ": " + e.what());
+  }
   const linalg::RealSchur schur = linalg::real_schur(sys.A);
   std::optional<ModalForm> modal;
   try {

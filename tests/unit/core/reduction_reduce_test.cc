@@ -230,6 +230,12 @@ TEST(Reduce, RefusalsNameTheInputAndTheOption) {
   EXPECT_NE(message(state_space_input(beam_42(0.005, false)), none)
                 .find("give --order R or --tolerance E"),
             std::string::npos);
+  StateSpace discrete = beam_42(0.005, false);
+  discrete.dt = 0.01;
+  EXPECT_NE(message(state_space_input(discrete), o)
+                .find("the test model: reduce: the model is discrete (dt = 0.01 s)"),
+            std::string::npos)
+      << message(state_space_input(discrete), o);
   red::ReductionOptions too_many;
   too_many.order = 50;
   EXPECT_NE(message(state_space_input(beam_42(0.005, false)), too_many)
