@@ -49,12 +49,14 @@ std::string call_service(const services::CommonFlags& f, const std::string& topi
   // Until the service is matched, --timeout counts from the start: a secured join's
   // handshake wait is silence from the service too (it stops at the deadline).
   const auto ms = std::chrono::milliseconds(int64_t(timeout_s * 1000));
-  const auto start = std::chrono::steady_clock::now();
-  Participant p(dds_options(f, timeout_s));
+  const DdsOptions options = dds_options(f, timeout_s);
+  Participant p(options);
   RequestClient client(p, topic, instance_id("modalab"));
-  const auto left =
-      std::max(std::chrono::milliseconds(0), std::chrono::duration_cast<std::chrono::milliseconds>(
-                                                 start + ms - std::chrono::steady_clock::now()));
+  const auto left = options.deadline == std::chrono::steady_clock::time_point::max()
+                        ? ms
+                        : std::max(std::chrono::milliseconds(0),
+                                   std::chrono::duration_cast<std::chrono::milliseconds>(
+                                       options.deadline - std::chrono::steady_clock::now()));
   // Discovery takes a second or two; a long analysis may take the whole timeout.
   if (!client.wait_for_service(std::min(left, std::chrono::milliseconds(30000))))
     throw TimeoutError("no " + service + " answered on domain " + std::to_string(f.domain) +

@@ -191,6 +191,13 @@ void reorder_schur(RealSchur& s, const std::vector<int>& select) {
   s.selected = int(m);
 }
 
+void check_schur_of(const RealSchur& s, Eigen::Index n, const std::string& who) {
+  if (s.T.rows() != n || s.T.cols() != n || s.U.rows() != n || s.U.cols() != n ||
+      s.eigenvalues.size() != n)
+    throw std::invalid_argument(who + ": the Schur form has " + std::to_string(s.T.rows()) +
+                                " states, the model " + std::to_string(n));
+}
+
 void select_leading(RealSchur& s, const std::function<bool(std::complex<double>)>& select) {
   const Eigen::Index n = s.T.rows();
   std::vector<int> flags(static_cast<size_t>(n));

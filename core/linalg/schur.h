@@ -6,6 +6,7 @@
 #include <Eigen/Dense>
 #include <complex>
 #include <functional>
+#include <string>
 #include <vector>
 
 namespace modalab::core::linalg {
@@ -31,6 +32,11 @@ RealSchur real_schur(const Matrix& A, const std::function<bool(std::complex<doub
 // eigenvalues and selected. Throws std::runtime_error when the reordering is refused
 // (eigenvalues too close to swap stably).
 void reorder_schur(RealSchur& s, const std::vector<int>& select);
+
+// Throws std::invalid_argument ("<who>: the Schur form has k states, the model n") unless
+// s is the Schur form of an n×n matrix (T and U n×n, n eigenvalues): the check of every
+// function that takes a caller's Schur form of its model.
+void check_schur_of(const RealSchur& s, Eigen::Index n, const std::string& who);
 
 // Moves the eigenvalues of an existing real Schur form for which `select` returns true to
 // its leading block (reorder_schur; nothing moves when they lead already) and sets

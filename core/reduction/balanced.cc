@@ -439,10 +439,7 @@ FrequencyResponse::FrequencyResponse(const StateSpace& sys)
 
 FrequencyResponse::FrequencyResponse(const linalg::RealSchur& s, const StateSpace& sys) {
   sys.validate_continuous("frequency response");
-  if (s.T.rows() != sys.n() || s.U.rows() != sys.n() || s.U.cols() != sys.n())
-    throw std::invalid_argument("frequency response: the Schur form has " +
-                                std::to_string(s.T.rows()) + " states, the model " +
-                                std::to_string(sys.n()));
+  linalg::check_schur_of(s, sys.n(), "frequency response");
   T_ = s.T;
   B_ = s.U.transpose() * sys.B;
   C_ = sys.C * s.U;
@@ -690,19 +687,9 @@ BalancedTruncationResult balanced_truncation(const StateSpace& sys,
   options.validate();
   sys.validate_continuous("balanced_truncation");
   const Index n = sys.n(), m = sys.m(), p = sys.p();
-  if (options.model_schur &&
-      (options.model_schur->T.rows() != n || options.model_schur->U.rows() != n ||
-       options.model_schur->eigenvalues.size() != n))
-    throw std::invalid_argument("balanced truncation: the Schur form given has " +
-                                std::to_string(options.model_schur->T.rows()) +
-                                " states, the model " + std::to_string(n));
-  if (const ModalForm* mf = options.model_modal_form;
-      mf && (mf->system.n() != n || mf->system.m() != m || mf->system.p() != p))
-    throw std::invalid_argument(
-        "balanced truncation: the model's modal form has " + std::to_string(mf->system.n()) +
-        " states, " + std::to_string(mf->system.m()) + " inputs and " +
-        std::to_string(mf->system.p()) + " outputs, the model " + std::to_string(n) + ", " +
-        std::to_string(m) + " and " + std::to_string(p));
+  if (options.model_schur) linalg::check_schur_of(*options.model_schur, n, "balanced truncation");
+  if (options.model_modal_form)
+    check_modal_form_of(*options.model_modal_form, sys, "balanced truncation");
   if (options.order > n)
     throw std::invalid_argument("balanced truncation: order " + std::to_string(options.order) +
                                 " exceeds the model's " + std::to_string(n) + " states");

@@ -124,10 +124,7 @@ StateSpace modal_form(const StateSpace& sys, double max_eigenvector_condition) {
 ModalForm modal_form_with_condition(const StateSpace& sys, double max_eigenvector_condition,
                                     const linalg::RealSchur* schur) {
   sys.validate_continuous("modal_form");
-  if (schur && (schur->T.rows() != sys.n() || schur->eigenvalues.size() != sys.n()))
-    throw std::invalid_argument("modal_form: the Schur form has " +
-                                std::to_string(schur->T.rows()) + " states, the model " +
-                                std::to_string(sys.n()));
+  if (schur) linalg::check_schur_of(*schur, sys.n(), "modal_form");
   if (!(max_eigenvector_condition >= 1))
     throw std::invalid_argument("modal_form: the largest eigenvector condition number accepted (" +
                                 detail::number(max_eigenvector_condition) + ") is not ≥ 1");
@@ -215,6 +212,16 @@ ModalForm modal_form_with_condition(const StateSpace& sys, double max_eigenvecto
   r.B = Matrix(r.B(order, Eigen::all));
   r.C = Matrix(r.C(Eigen::all, order));
   return out;
+}
+
+void check_modal_form_of(const ModalForm& modal, const StateSpace& sys, const std::string& who) {
+  const StateSpace& g = modal.system;
+  if (g.n() != sys.n() || g.m() != sys.m() || g.p() != sys.p())
+    throw std::invalid_argument(who + ": the modal form is of another model (" +
+                                std::to_string(g.n()) + " states, " + std::to_string(g.m()) +
+                                " inputs, " + std::to_string(g.p()) + " outputs; the model " +
+                                std::to_string(sys.n()) + ", " + std::to_string(sys.m()) + ", " +
+                                std::to_string(sys.p()) + ")");
 }
 
 void ModalCostOptions::validate() const {
@@ -389,9 +396,7 @@ std::vector<Resonance> resonances_from_model(const StateSpace& sys, double stabi
   sys.validate_continuous("resonances_from_model");
   if (std::isnan(stability_tolerance))
     throw std::invalid_argument("resonances_from_model: stability_tolerance is NaN");
-  if (modal && (modal->system.n() != sys.n() || modal->system.m() != sys.m() ||
-                modal->system.p() != sys.p()))
-    throw std::invalid_argument("resonances_from_model: the modal form is of another model");
+  if (modal) check_modal_form_of(*modal, sys, "resonances_from_model");
   const double tol =
       stability_tolerance < 0 ? default_stability_tolerance(sys.A) : stability_tolerance;
   // The modal form's A is block diagonal, so its Schur form costs O(n²) (no QR algorithm)

@@ -55,6 +55,10 @@ struct ModalForm {
 // needs), the eigenvectors come from it (dtrevc3) instead of dgeev's own Hessenberg and
 // QR steps: dense n = 2000 0.35 s instead of 3.1 s. Throws std::invalid_argument for a
 // Schur form of another size.
+// Throws std::invalid_argument ("<who>: the modal form is of another model (…)") unless
+// `modal` has sys's states, inputs and outputs: the check of every function that takes a
+// caller's modal form of its model.
+void check_modal_form_of(const ModalForm& modal, const StateSpace& sys, const std::string& who);
 ModalForm modal_form_with_condition(const StateSpace& sys, double max_eigenvector_condition = 1e10,
                                     const linalg::RealSchur* schur = nullptr);
 
