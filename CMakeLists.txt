@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(modalab VERSION 0.14.1 LANGUAGES C CXX)
+project(modalab VERSION 0.15.0 LANGUAGES C CXX)
 
 # modalab: a DDS data service for structural-dynamics test labs. See ../shared/DESIGN.md
 # (architecture) and docs/ (formats). Dependency direction: core -> Eigen/LAPACK;

@@ -12,9 +12,9 @@ target_link_libraries(modalab_services_common PUBLIC modalab_core modalab_idl
 target_compile_definitions(modalab_services_common PRIVATE
   MODALAB_SOURCE_DIR="${PROJECT_SOURCE_DIR}" MODALAB_VERSION="${MODALAB_VERSION}")
 
-# Reading stored runs (from the ingest service over DDS, or a store file), for the analysis
-# services and the lab client.
-add_library(modalab_run_reader common/run_reader.cc)
+# Reading stored runs (from the ingest service over DDS, or a store file) and finding stored
+# results lab-wide, for the analysis services and the lab client.
+add_library(modalab_run_reader common/run_reader.cc common/result_finder.cc)
 target_link_libraries(modalab_run_reader PUBLIC modalab_services_common modalab_storage)
 
 add_subdirectory(ingestd)

@@ -45,12 +45,19 @@ int guarded(const std::function<int()>& body) {
 std::string call_service(const services::CommonFlags& f, const std::string& topic,
                          const std::string& service, const std::string& kind,
                          const std::string& body, double timeout_s, bool show_progress) {
+  services::Participant p(services::dds_options(f, timeout_s));
+  return call_service(p, f, topic, service, kind, body, timeout_s, show_progress);
+}
+
+std::string call_service(services::Participant& p, const services::CommonFlags& f,
+                         const std::string& topic, const std::string& service,
+                         const std::string& kind, const std::string& body, double timeout_s,
+                         bool show_progress) {
   using namespace services;
   // Until the service is matched, --timeout counts from the start: a secured join's
   // handshake wait is silence from the service too (it stops at the deadline).
   const auto ms = std::chrono::milliseconds(int64_t(timeout_s * 1000));
-  const DdsOptions options = dds_options(f, timeout_s);
-  Participant p(options);
+  const DdsOptions& options = p.options();
   RequestClient client(p, topic, instance_id("modalab"));
   const auto left = options.deadline == std::chrono::steady_clock::time_point::max()
                         ? ms

@@ -7,6 +7,10 @@
 
 #include "services/common/cli.h"
 
+namespace modalab::services {
+class Participant;
+}
+
 namespace modalab::clients {
 
 // Registers every subcommand on `app`; run() executes the one parsed and returns the
@@ -37,6 +41,12 @@ int guarded(const std::function<int()>& body);
 std::string call_service(const services::CommonFlags& f, const std::string& topic,
                          const std::string& service, const std::string& kind,
                          const std::string& body, double timeout_s, bool show_progress);
+// The same through a participant of the caller's (made with dds_options(f, timeout_s), so its
+// deadline is the command's), for a command that asks the lab something first.
+std::string call_service(services::Participant& p, const services::CommonFlags& f,
+                         const std::string& topic, const std::string& service,
+                         const std::string& kind, const std::string& body, double timeout_s,
+                         bool show_progress);
 
 // The `servo` report (CONTRACT.md JSON) as tables on stdout, and as PNGs in `dir`
 // (servo-step-responses.png, servo-eigenvalues.png).

@@ -18,6 +18,7 @@
 #include "services/common/dds.h"
 #include "services/common/plot.h"
 #include "services/common/process.h"
+#include "services/common/result_finder.h"
 #include "services/common/rpc.h"
 
 namespace modalab::clients {
@@ -179,6 +180,11 @@ void write_reduce_plots(const json& r, const std::string& dir) {
   write_png(dir + "/reduce-frf.png", {q}, fo);
 }
 
+// How long `reduce fit:N` waits for the lab's modalab-modald to say whether they hold the
+// fit: they answer lookups at once, so this only bounds an instance that never does (an
+// older modald that loses the election for a request kind it does not know).
+constexpr double kLookupTimeout = 5;  // s
+
 void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
   sub = app.add_subcommand(
       "reduce",
@@ -195,7 +201,11 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
   sub->add_option("MODEL", a->model,
                   "state-space model JSON file {\"A\", \"B\", \"C\", \"D\"}, UFF 55 modes, UFF 58 "
                   "FRFs, or fit:N (a\n"
-                  "fit stored by modalab-modald, read by modalab-reduced from its store; needs "
+                  "fit stored by modalab-modald, found in the store of whichever analysis host "
+                  "holds it;\n"
+                  "fit:N@WHERE (a host, or the instance or store the error names) when several "
+                  "stores hold\n"
+                  "a different fit N; needs "
                   "--actuator/--sensor)")
       ->required();
   sub->add_option("--actuator", a->q.actuator,
@@ -248,14 +258,20 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
         a->q.sensor_model_json = read_text(a->sensor_model, "--sensor-model");
       }
       std::string result;
+      json stored_by;  // where a stored fit was found, when another store than reduced's
       const bool stored_fit = a->model.rfind("fit:", 0) == 0;
       if (a->remote || stored_fit) {
+        std::string where, n;
         if (stored_fit) {
-          // fit:N is the stored result fit-N; fit:ID names a result id in full.
-          const std::string n = a->model.substr(4);
-          if (n.empty())
+          // fit:N is the stored result fit-N; fit:ID names a result id in full; @WHERE picks
+          // the store of that host (or instance, or store file) when several stores number a
+          // different fit N.
+          n = a->model.substr(4);
+          if (const size_t at = n.find('@'); at != std::string::npos)
+            where = n.substr(at + 1), n = n.substr(0, at);
+          if (n.empty() || a->model.back() == '@')
             throw std::invalid_argument("MODEL '" + a->model +
-                                        "' is not fit:N (the stored result fit-N)");
+                                        "' is not fit:N or fit:N@WHERE (the stored result fit-N)");
           a->q.fit_result = n.find_first_not_of("0123456789") == std::string::npos ? "fit-" + n : n;
         } else {
           // The client reads the file and sends its content as data: state-space JSON as
@@ -278,15 +294,52 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
             }
           }
         }
-        a->q.validate();
-        result =
-            call_service(f, "reduce", "reduction service (modalab-reduced)", "reduce",
-                         core::reduction::reduce_request_body(a->q).dump(), a->timeout, !a->json);
+        a->q.validate();  // a bad file or flag costs no join
+        // One participant for the whole command: its deadline is --timeout's.
+        services::Participant p(services::dds_options(f, a->timeout));
+        std::string lab_asked;
+        if (stored_fit) {
+          // Wherever it is stored: every modalab-modald of the lab answers for its store
+          // (bounded: modalab-reduced must be left most of --timeout). Found nowhere, or no
+          // modald running: modalab-reduced reads its own store.
+          const std::string& id = a->q.fit_result;
+          size_t asked = 0;
+          const auto found = services::find_result_lab(
+              p, "modal", id, std::min(a->timeout, kLookupTimeout), &asked);
+          if (const auto* fit = services::choose_result(
+                  found, id, where, "fit:" + n + "@HOST (or @INSTANCE, @STORE)", f.partition)) {
+            if (fit->kind != "fit")
+              throw std::invalid_argument("result '" + id + "' is a '" + fit->kind +
+                                          "' result, not a fit (modal modes)");
+            a->q.modes_json = fit->document;
+            a->q.modes_source = id;
+            stored_by = services::shard_to_json(fit->stored_by);
+            spdlog::info("{} found in the store {} on {}", id, fit->stored_by.store,
+                         fit->stored_by.host);
+          } else if (asked > 0) {
+            lab_asked = std::to_string(asked) + " modalab-modald asked";
+          }
+        }
+        try {
+          result =
+              call_service(p, f, "reduce", "reduction service (modalab-reduced)", "reduce",
+                           core::reduction::reduce_request_body(a->q).dump(), a->timeout, !a->json);
+        } catch (const std::invalid_argument& e) {
+          // Not in modalab-reduced's store either (its messages for that): say that the
+          // lab's stores were asked too. Any other bad request is only itself.
+          const std::string m = e.what(), id = a->q.fit_result;
+          const bool not_found = m.find("result '" + id + "' is not in the store") == 0 ||
+                                 m.find(id + ": cannot read modalab-reduced's store") == 0 ||
+                                 m.find(id + ": modalab-reduced was started without") == 0;
+          if (lab_asked.empty() || !not_found) throw;
+          throw std::invalid_argument(m + "; nor in any store of the lab (" + lab_asked + ")");
+        }
       } else {
         a->q.model_file = a->model;
         result = core::reduction::reduce_model(a->q, a->model);
       }
-      const json report = json::parse(result);
+      json report = json::parse(result);
+      if (!stored_by.is_null()) report["fit_stored_by"] = stored_by;
       if (!a->plot.empty()) write_reduce_plots(report, a->plot);
       if (a->json)
         std::cout << report.dump() << std::endl;

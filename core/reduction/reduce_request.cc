@@ -94,8 +94,10 @@ nlohmann::json reduce_request_body(const ReduceRequest& q) {
 ReduceRequest reduce_request_from_body(const nlohmann::json& b, const std::string& where) {
   using json = nlohmann::json;
   if (!b.is_object()) throw std::invalid_argument(where + ": the body is not a JSON object");
+  // "fit" beside "modes": the modes of that stored fit, carried by the client that found it
+  // in another host's store (services/common/result_finder.h).
   const int given = int(b.contains("model")) + int(b.contains("modes")) + int(b.contains("frfs")) +
-                    int(b.contains("fit"));
+                    int(b.contains("fit") && !b.contains("modes"));
   if (given != 1)
     throw std::invalid_argument(
         where +

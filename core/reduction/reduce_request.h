@@ -22,9 +22,10 @@ struct ReduceRequest {
   // Or measured FRFs as core::signal::frf_set_to_json writes them (UFF 58 parsed by the
   // client for --remote); frfs_source names them ("uff58").
   std::string frfs_json, frfs_source;
-  // The service only: a stored result "fit-N" of modalab-modald, read from the service's
-  // store (ReductionService fills modes_json from it; the result says "source": "fit",
-  // "fit_result": "fit-N").
+  // A stored result "fit-N" of modalab-modald (the result says "source": "fit",
+  // "fit_result": "fit-N"): alone, read by the service from its store (ReductionService fills
+  // modes_json from it); with modes_json, those are its modes, found by the client wherever
+  // the fit is stored (`modalab reduce fit:N`).
   std::string fit_result;
   int order = -1;                   // states to keep; -1: from tolerance
   double tolerance = 0;             // a-priori H∞ bound when order < 0

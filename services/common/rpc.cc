@@ -82,6 +82,7 @@ class RequestServer::Context : public RequestContext {
     }
   }
   bool stopping() const override { return s_.stop_ || stop_requested(); }
+  const std::string& instance() const override { return s_.instance_; }
   uint64_t chunks() const { return next_; }
 
  private:
@@ -131,10 +132,11 @@ std::chrono::milliseconds reply_hold_from_environment(const std::string& service
 }  // namespace
 
 RequestServer::RequestServer(Participant& p, const std::string& service, RequestHandler handler,
-                             ServeMode mode)
+                             ServeMode mode, std::set<std::string> lookups)
     : participant_(p),
       service_(service),
       handler_(std::move(handler)),
+      lookup_kinds_(std::move(lookups)),
       mode_(mode),
       instance_(unique_instance(service)),
       reply_hold_(reply_hold_from_environment(service)) {
@@ -160,6 +162,7 @@ RequestServer::RequestServer(Participant& p, const std::string& service, Request
     }
   }
   worker_ = std::thread([this] { work(); });
+  if (!lookup_kinds_.empty()) lookup_worker_ = std::thread([this] { work_lookups(); });
   if (mode_ == ServeMode::kOneInstance) coordinator_ = std::thread([this] { coordinate(); });
   requests_ =
       p.reader(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_reader", this);
@@ -167,9 +170,15 @@ RequestServer::RequestServer(Participant& p, const std::string& service, Request
 
 RequestServer::~RequestServer() {
   participant_.remove(requests_);  // no more callbacks after this
-  stop_ = true;
+  {
+    // Under the lock: a worker between its predicate and its wait would miss the notify.
+    std::lock_guard lock(mutex_);
+    stop_ = true;
+  }
   cv_.notify_all();
+  lookup_cv_.notify_all();
   if (worker_.joinable()) worker_.join();
+  if (lookup_worker_.joinable()) lookup_worker_.join();
   if (coordinator_.joinable()) coordinator_.join();
   if (claims_reader_) participant_.remove(claims_reader_);
   if (claims_writer_) participant_.remove(claims_writer_);
@@ -362,13 +371,24 @@ void RequestServer::on_data_available(dds::DataReader* reader) {
       ++left_to_others_;
       continue;
     }
+    const bool lookup = lookup_kinds_.count(r.kind()) > 0;
+    if (lookup) {
+      lookup_budget_.roll(std::chrono::steady_clock::now());
+      if (!lookup_budget_.take()) {
+        refuse(r, msg::REPLY_BUSY,
+               service_ + " answers at most " + std::to_string(lookup_budget_.per_second()) + " " +
+                   r.kind() + " lookups a second; try again");
+        continue;
+      }
+    }
     std::unique_lock lock(mutex_);
     if (seen_.count(r.request_id())) continue;
-    if (queue_.size() >= core::data::kMaxQueuedRequests) {
+    if ((lookup ? lookups_ : queue_).size() >= core::data::kMaxQueuedRequests) {
       lock.unlock();
       refuse(r, msg::REPLY_BUSY,
              service_ + " has " + std::to_string(core::data::kMaxQueuedRequests) +
-                 " requests queued (its limit); try again when it has answered some");
+                 (lookup ? " lookups" : " requests") +
+                 " queued (its limit); try again when it has answered some");
       continue;
     }
     seen_.insert(r.request_id());
@@ -376,6 +396,12 @@ void RequestServer::on_data_available(dds::DataReader* reader) {
     if (seen_order_.size() > kSeenRequests) {
       seen_.erase(seen_order_.front());
       seen_order_.pop_front();
+    }
+    if (lookup) {
+      // Every instance answers for its own store, at once.
+      lookups_.push_back(std::move(r));
+      lookup_cv_.notify_one();
+      continue;
     }
     if (mode_ == ServeMode::kOneInstance && to.empty()) {
       // Offer to serve it; the coordinator decides after the claim window.
@@ -406,48 +432,60 @@ void RequestServer::refuse(const msg::Request& r, msg::ReplyStatus status, const
   replies_->write(&reply);
 }
 
+void RequestServer::answer(const msg::Request& r) {
+  // A lookup is not an analysis: the served/failed figures and the fault hold leave it out.
+  const bool lookup = lookup_kinds_.count(r.kind()) > 0;
+  std::atomic<uint64_t> uncounted{0};
+  std::atomic<uint64_t>& served = lookup ? uncounted : served_;
+  std::atomic<uint64_t>& failed = lookup ? uncounted : failed_;
+  msg::Reply reply;
+  reply.request_id(r.request_id());
+  reply.client_id(r.client_id());
+  reply.service(service_);
+  try {
+    Context ctx(*this, r);
+    HandlerResult result = handler_(ctx);
+    reply.data_chunks(ctx.chunks());
+    reply.status(msg::REPLY_OK);
+    reply.message(result.message);
+    reply.result_json(result.result_json);
+    ++served;
+  } catch (const RequestError& e) {
+    reply.status(e.status());
+    reply.message(e.what());
+    ++failed;
+  } catch (const std::invalid_argument& e) {
+    reply.status(msg::REPLY_BAD_REQUEST);
+    reply.message(e.what());
+    ++failed;
+  } catch (const std::exception& e) {
+    reply.status(msg::REPLY_FAILED);
+    reply.message(e.what());
+    ++failed;
+  }
+  if (reply.result_json().empty()) reply.result_json("{}");
+  if (!lookup && reply_hold_.count() && reply.status() == msg::REPLY_OK) {
+    std::unique_lock lock(mutex_);  // released while waiting; a stop ends the hold
+    cv_.wait_for(lock, reply_hold_, [&] { return stop_.load(); });
+  }
+  replies_->write(&reply);
+}
+
+bool RequestServer::take(std::deque<msg::Request>& queue, std::condition_variable& cv,
+                         msg::Request& r) {
+  std::unique_lock lock(mutex_);
+  cv.wait(lock, [&] { return stop_ || !queue.empty(); });
+  if (stop_) return false;
+  r = std::move(queue.front());
+  queue.pop_front();
+  if (&queue == &queue_) ++running_;
+  return true;
+}
+
 void RequestServer::work() {
-  for (;;) {
-    msg::Request r;
-    {
-      std::unique_lock lock(mutex_);
-      cv_.wait(lock, [&] { return stop_ || !queue_.empty(); });
-      if (stop_) return;
-      r = std::move(queue_.front());
-      queue_.pop_front();
-      ++running_;
-    }
-    msg::Reply reply;
-    reply.request_id(r.request_id());
-    reply.client_id(r.client_id());
-    reply.service(service_);
-    try {
-      Context ctx(*this, r);
-      HandlerResult result = handler_(ctx);
-      reply.data_chunks(ctx.chunks());
-      reply.status(msg::REPLY_OK);
-      reply.message(result.message);
-      reply.result_json(result.result_json);
-      ++served_;
-    } catch (const RequestError& e) {
-      reply.status(e.status());
-      reply.message(e.what());
-      ++failed_;
-    } catch (const std::invalid_argument& e) {
-      reply.status(msg::REPLY_BAD_REQUEST);
-      reply.message(e.what());
-      ++failed_;
-    } catch (const std::exception& e) {
-      reply.status(msg::REPLY_FAILED);
-      reply.message(e.what());
-      ++failed_;
-    }
-    if (reply.result_json().empty()) reply.result_json("{}");
-    if (reply_hold_.count() && reply.status() == msg::REPLY_OK) {
-      std::unique_lock lock(mutex_);  // released while waiting; a stop ends the hold
-      cv_.wait_for(lock, reply_hold_, [&] { return stop_.load(); });
-    }
-    replies_->write(&reply);
+  msg::Request r;
+  while (take(queue_, cv_, r)) {
+    answer(r);
     std::lock_guard lock(mutex_);
     --running_;
     if (mode_ == ServeMode::kOneInstance) {
@@ -455,6 +493,11 @@ void RequestServer::work() {
       elections_.erase(r.request_id());
     }
   }
+}
+
+void RequestServer::work_lookups() {
+  msg::Request r;
+  while (take(lookups_, lookup_cv_, r)) answer(r);
 }
 
 RequestClient::RequestClient(Participant& p, const std::string& service,
@@ -490,13 +533,12 @@ RequestClient::Matched RequestClient::matched() const {
 
 bool RequestClient::wait_for_service(std::chrono::milliseconds timeout) {
   const auto end = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < end) {
+  for (;;) {  // looks once even with no time left: the match may be there already
     const Matched m = matched();
     if (m.requests > 0 && m.replies > 0 && m.data > 0) return true;
-    if (stop_requested()) return false;
+    if (stop_requested() || std::chrono::steady_clock::now() >= end) return false;
     std::this_thread::sleep_for(20ms);
   }
-  return false;
 }
 
 std::string RequestClient::matching_state() const {

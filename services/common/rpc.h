@@ -57,6 +57,8 @@ class RequestContext {
   // Streams one block of the reply's bulk data (in order).
   virtual void data(const core::data::SampleBlock& block) = 0;
   virtual bool stopping() const = 0;
+  // The serving instance (RequestServer::instance()), e.g. for a reply that says where.
+  virtual const std::string& instance() const = 0;
 };
 
 // Handler: throws RequestError for a chosen status, std::invalid_argument for
@@ -83,8 +85,11 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   // milliseconds; a claim later than this may make two instances serve).
   static constexpr std::chrono::milliseconds kClaimWindow{250};
 
+  // `lookups`: request kinds that every instance answers, kOneInstance or not, on a worker
+  // of their own (a stored result's lookup: quick, and never queued behind an analysis that
+  // may run for minutes). Their handler runs concurrently with the analysis handler.
   RequestServer(Participant& participant, const std::string& service, RequestHandler handler,
-                ServeMode mode = ServeMode::kEveryInstance);
+                ServeMode mode = ServeMode::kEveryInstance, std::set<std::string> lookups = {});
   ~RequestServer() override;
   void on_data_available(eprosima::fastdds::dds::DataReader* reader) override;
   uint64_t served() const { return served_; }
@@ -93,6 +98,9 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   uint64_t left_to_others() const { return left_to_others_; }
   uint64_t taken_over() const { return taken_over_; }
   const std::string& instance() const { return instance_; }
+  // kOneInstance: the claim writers matched, this instance's own included (a test waits for
+  // every instance to see the others before it sends what they elect for).
+  int claim_writers_matched() const { return claim_writers_matched_; }
   // Requests waiting (queued or in an election) and running now: the load `modalab status` shows.
   uint32_t queued() const;
   uint32_t running() const { return running_; }
@@ -116,7 +124,13 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
     msg::ClaimState state = msg::CLAIM_OFFER;
     eprosima::fastrtps::rtps::InstanceHandle_t writer;
   };
+  // The next request of `queue` (queue_ or lookups_), waiting on `cv`; false when stopping.
+  // One of queue_ counts as running.
+  bool take(std::deque<msg::Request>& queue, std::condition_variable& cv, msg::Request& r);
   void work();
+  void work_lookups();  // the lookups' worker
+  // Runs the handler for `r` and writes its reply.
+  void answer(const msg::Request& r);
   void coordinate();  // the claims thread (kOneInstance)
   uint32_t publish_claim(const std::string& request_id, msg::ClaimState state);  // the load claimed
   // The winner among the live claimants of `request_id` (mutex_ held); `me_load` is this
@@ -129,6 +143,10 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   void refuse(const msg::Request& r, msg::ReplyStatus status, const std::string& why);
   // At most 100 refusals answered a second (listener thread only).
   PerSecondBudget refusals_{100};
+  // At most 100 lookups answered a second (listener thread only): answered at once and
+  // cheap to send, a flood of them must not push analyses' replies out of the reply
+  // topic's history either; beyond it they are refused as busy.
+  PerSecondBudget lookup_budget_{100};
 
   Participant& participant_;
   std::string service_;
@@ -140,6 +158,10 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   mutable std::mutex mutex_;
   std::condition_variable cv_;
   std::deque<msg::Request> queue_;
+  std::set<std::string> lookup_kinds_;
+  std::deque<msg::Request> lookups_;  // requests of lookup_kinds_, for lookup_worker_
+  std::condition_variable lookup_cv_;
+  std::thread lookup_worker_;
   // Request ids taken, so a re-delivered request runs once; the oldest are forgotten
   // beyond kSeenRequests, so a flood of ids does not grow the set without bound.
   static constexpr size_t kSeenRequests = 4096;

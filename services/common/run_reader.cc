@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <stdexcept>
@@ -39,14 +40,26 @@ IngestClient::IngestClient(services::Participant& p, double timeout_s)
 IngestClient::~IngestClient() = default;
 
 namespace {
-std::string no_service(double timeout_s, const std::string& where, const services::Participant& p) {
-  return "no ingest service answered within " + std::to_string(int(timeout_s)) + " s" + where +
-         p.unanswered_hint();
+std::string no_service(std::chrono::milliseconds waited, const std::string& where,
+                       const services::Participant& p) {
+  char s[32];
+  std::snprintf(s, sizeof s, "%.3g", waited.count() / 1000.0);
+  return "no ingest service answered within " + std::string(s) + " s" + where + p.unanswered_hint();
 }
 std::string quoted(const std::string& partition) {
   return partition.empty() ? "the default partition" : "'" + partition + "'";
 }
 }  // namespace
+
+std::chrono::milliseconds IngestClient::left() const {
+  const auto full = ms(timeout_s_);
+  const auto deadline = participant_.options().deadline;
+  if (answered_ || deadline == std::chrono::steady_clock::time_point::max()) return full;
+  const auto rest = std::chrono::duration_cast<std::chrono::milliseconds>(
+      deadline - std::chrono::steady_clock::now());
+  // A reply already on its way gets a moment even at the deadline.
+  return std::clamp(rest, std::min(full, std::chrono::milliseconds(250)), full);
+}
 
 RequestClient& IngestClient::client_in(const std::string& partition) {
   auto& c = clients_[partition];
@@ -56,10 +69,11 @@ RequestClient& IngestClient::client_in(const std::string& partition) {
     c = std::make_unique<RequestClient>(
         participant_, "ingest", own ? client_id_ : client_id_ + "/" + partition,
         own ? std::vector<std::string>{} : std::vector<std::string>{partition});
-    if (!c->wait_for_service(ms(timeout_s_))) {
+    const auto wait = left();
+    if (!c->wait_for_service(wait)) {
       c.reset();
       throw services::TimeoutError(
-          no_service(timeout_s_, own ? "" : " in partition " + quoted(partition), participant_));
+          no_service(wait, own ? "" : " in partition " + quoted(partition), participant_));
     }
   }
   return *c;
@@ -91,8 +105,10 @@ std::vector<RunListing> listings(const msg::Reply& r, Shard* shard = nullptr) {
 }  // namespace
 
 std::vector<RunListing> IngestClient::list_runs() {
-  return listings(
-      client_in(participant_.options().partition).call("list_runs", "{}", ms(timeout_s_)));
+  RequestClient& c = client_in(participant_.options().partition);
+  auto out = listings(c.call("list_runs", "{}", left()));
+  answered_ = true;
+  return out;
 }
 
 std::vector<RunListing> IngestClient::list_runs_lab(std::vector<Shard>* shards,
@@ -104,12 +120,14 @@ std::vector<RunListing> IngestClient::list_runs_lab(std::vector<Shard>* shards,
                                 [&](const std::string& p) { return participant_.lab_reaches(p); }));
   };
   std::vector<msg::Reply> replies;
+  const auto wait = left();
   try {
-    replies = RequestClient::call_each(lab_clients(), "list_runs", "{}", ms(timeout_s_),
-                                       ms(kShardSettle), expected, unanswered);
+    replies = RequestClient::call_each(lab_clients(), "list_runs", "{}", wait, ms(kShardSettle),
+                                       expected, unanswered);
   } catch (const services::TimeoutError&) {
-    throw services::TimeoutError(no_service(timeout_s_, " in the lab", participant_));
+    throw services::TimeoutError(no_service(wait, " in the lab", participant_));
   }
+  answered_ = true;
   std::vector<RunListing> out;
   if (shards) shards->clear();
   for (const auto& r : replies) {

@@ -3,6 +3,7 @@
 // `modalab runs` and the demo.
 #pragma once
 
+#include <chrono>
 #include <functional>
 #include <map>
 #include <memory>
@@ -27,8 +28,9 @@ using ProgressFn = std::function<void(double)>;
 
 // The ingest service's "list_runs" and "read_run" requests (docs/dds.md). A lab has one
 // ingest service per stand partition (a shard); a run is read from whichever holds it.
-// Methods throw services::TimeoutError when no service answers within timeout_s and
-// std::invalid_argument when the run does not exist.
+// Methods throw services::TimeoutError when no service answers within timeout_s (and within
+// the participant's deadline, DdsOptions::deadline) and std::invalid_argument when the run
+// does not exist.
 class IngestClient {
  public:
   IngestClient(Participant& participant, double timeout_s);
@@ -62,9 +64,16 @@ class IngestClient {
  private:
   // The client in `partition` (this participant's own when equal), made and connected once.
   RequestClient& client_in(const std::string& partition);
+  // What is left of timeout_s for a wait that sees no progress (a match, a listing's reply)
+  // until an ingest service first answered: a command's --timeout (the participant's
+  // DdsOptions::deadline) bounds finding the service, a secured join's handshake included
+  // (at least 250 ms, for a reply on its way). Once one answered, and for a read's silence,
+  // timeout_s whatever is left (an export's --timeout is its longest silence).
+  std::chrono::milliseconds left() const;
   std::vector<RequestClient*> lab_clients();  // one per Participant::lab_scopes() set
   Participant& participant_;
   double timeout_s_;
+  bool answered_ = false;  // an ingest service has answered (left() no longer applies)
   std::string client_id_;
   std::map<std::string, std::unique_ptr<RequestClient>> clients_;  // by partition
   std::vector<std::unique_ptr<RequestClient>> lab_;

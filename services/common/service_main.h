@@ -33,7 +33,10 @@ int run_analysis_service(int argc, char** argv, const std::string& name,
   setup_logging(log_name, flags.log_level);
   install_stop_handlers();
   try {
-    Participant participant(dds_options(flags));
+    DdsOptions dds = dds_options(flags);
+    // Announced, so that a lab-wide lookup knows how many instances to wait for.
+    if constexpr (requires { Service::kService; }) dds.service = Service::kService;
+    Participant participant(dds);
     auto make = [&] {
       if constexpr (kUsesStore) {
         typename Service::Options o;

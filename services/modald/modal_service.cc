@@ -4,8 +4,11 @@
 
 #include <filesystem>
 #include <mutex>
+#include <set>
 
 #include "core/modal/fit.h"
+#include "services/common/process.h"
+#include "services/common/result_finder.h"
 #include "services/common/rpc.h"
 #include "services/common/run_reader.h"
 #include "storage/sqlite_store.h"
@@ -15,18 +18,24 @@ using json = nlohmann::json;
 namespace modal = core::modal;
 
 struct ModalService::State {
-  State(Participant& p, const ModalServiceOptions& o) : runs(p, o) {}
+  State(Participant& p, const ModalServiceOptions& o) : runs(p, o), store(o.store) {}
   AnalysisRunSource runs;  // runs read from its store or the ingest service; results stored
+  std::string store;       // the store file, for the lookups
 };
 
 ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
     : state_(std::make_unique<State>(p, o)) {
   server_ = std::make_unique<RequestServer>(
-      p, "modal",
-      [this](RequestContext& ctx) {
+      p, std::string(kService),
+      [this, &p](RequestContext& ctx) {
         const auto& req = ctx.request();
+        if (req.kind() == kReadResultKind) {
+          const Shard here{p.options().partition, ctx.instance(), host_name(), state_->store};
+          return HandlerResult{read_result_reply(state_->store, req.body_json(), here), "ok"};
+        }
         if (req.kind() != "fit")
-          throw std::invalid_argument("modal: unknown request kind '" + req.kind() + "' (fit)");
+          throw std::invalid_argument("modal: unknown request kind '" + req.kind() +
+                                      "' (fit, read_result)");
         json body = json::parse(req.body_json(), nullptr, false);
         if (body.is_discarded() || !body.is_object())
           throw std::invalid_argument("fit request: the body is not a JSON object");
@@ -58,7 +67,7 @@ ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
         hr.result_json = result.dump();
         return hr;
       },
-      ServeMode::kOneInstance);
+      ServeMode::kOneInstance, std::set<std::string>{kReadResultKind});
 }
 
 ModalService::~ModalService() = default;

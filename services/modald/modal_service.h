@@ -7,6 +7,9 @@
 // "orders": [n1, n2]?, "channels": [...]?, "start_s"?, "duration_s"?, "segment_length"?,
 // "block_rows"?, "frequencies_hz": [...]?, "test_kind"? (overrides the run's), "include_frfs":
 // bool?}.
+//
+// Every instance also answers the lookup "read_result" (services/common/result_finder.h) for
+// its store: `modalab reduce fit:N` finds a fit whichever analysis host stored it.
 #pragma once
 
 #include <memory>
@@ -25,6 +28,7 @@ using ModalServiceOptions = AnalysisServiceOptions;
 class ModalService {
  public:
   using Options = ModalServiceOptions;
+  static constexpr const char* kService = "modal";  // its topics: modalab/modal/...
   ModalService(Participant& participant, const ModalServiceOptions& options);
   ~ModalService();
   uint64_t served() const;

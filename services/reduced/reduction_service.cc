@@ -56,8 +56,9 @@ ReductionService::ReductionService(Participant& p, const ReductionServiceOptions
         const nlohmann::json body = nlohmann::json::parse(req.body_json(), nullptr, false);
         if (body.is_discarded()) throw std::invalid_argument(where + ": the body is not JSON");
         red::ReduceRequest q = red::reduce_request_from_body(body, where);
-        if (!q.fit_result.empty()) {
-          // A stored fit's modes, as for UFF 55 input: "fit-N" (the CLI's fit:N).
+        if (!q.fit_result.empty() && q.modes_json.empty()) {
+          // A stored fit's modes, as for UFF 55 input: "fit-N" (the CLI's fit:N), from this
+          // service's store; a client that found it in another store sends its modes.
           q.modes_json = stored_fit(store, q.fit_result);
           q.modes_source = q.fit_result;
         }

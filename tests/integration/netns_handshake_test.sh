@@ -125,15 +125,17 @@ if grep -q "(attempt 3 of 3)" "$WORK/runs2.err"; then fail "modalab runs joined 
 log "the same partner stalled twice: one join again, then exit $rc: $(grep -v Warning "$WORK/runs2.err" | tail -n1)"
 
 # 6. The filter kept, --timeout 3: the handshake wait ends at the command's deadline, before
-# a stall could be declared (5 s), so no join again; the command then waits its 3 s for the
-# service and exits 5. Without the deadline it joined again at ~5.5 s and took ~16 s.
+# a stall could be declared (5 s), so no join again; the wait for the service gets what is
+# left of the 3 s (IngestClient::left), and the command exits 5. Without the deadline it
+# joined again at ~5.5 s and took ~16 s; with the deadline on the handshake alone, ~7 s (3 s
+# more for the match).
 rc=0
-t0=$SECONDS
+t0=$EPOCHREALTIME
 run "$WORK/runs3.out" 60 ip netns exec "$NS" "$MODALAB" "${dds[@]}" --identity operator runs --json --timeout 3 || rc=$?
-took=$((SECONDS - t0))
+took=$(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.1f", b - a }')
 [ "$rc" -eq 5 ] || fail "modalab runs --timeout 3 exited $rc, not 5 (see runs3.err)"
 if grep -q "(attempt 2 of 3)" "$WORK/runs3.err"; then fail "modalab runs --timeout 3 joined again past its timeout"; fi
-[ "$took" -le 9 ] || fail "modalab runs --timeout 3 took $took s (its handshake wait ignored --timeout)"
+awk -v t="$took" 'BEGIN { exit !(t <= 6.0) }' || fail "modalab runs --timeout 3 took $took s (a wait ignored --timeout)"
 log "--timeout 3 with the handshake stalled: exit 5 after $took s, no join again"
 
 kill -0 "$ingest_pid" 2>/dev/null || fail "ingestd died"

@@ -31,6 +31,17 @@ class Reduce : public Lab {
     EXPECT_EQ(run("modalab", a, &out), expect) << out;
     return expect == 0 ? json::parse(last_json_line(out)) : json();
   }
+  // `modalab reduce` of three_modes() (its UFF 55 file, or a stored fit): `head` (the
+  // subcommand and MODEL), then the actuator, the velocity sensor, order 4 and --json.
+  std::vector<std::string> modes_args(const std::vector<std::string>& head,
+                                      const std::vector<std::string>& tail = {}) const {
+    auto a = dds();
+    a.insert(a.end(), head.begin(), head.end());
+    a.insert(a.end(), {"--actuator", "1:+Z", "--sensor", "3:Z", "--output", "velocity", "--order",
+                       "4", "--json"});
+    a.insert(a.end(), tail.begin(), tail.end());
+    return a;
+  }
 };
 
 TEST_F(Reduce, NotesExampleLocallyAndThroughTheService) {
@@ -297,13 +308,7 @@ TEST_F(Reduce, StoredFitResultThroughTheService) {
   }
   const std::string modes = path("modes.uff");
   core::io::write_uff(modes, core::modal::uff_from_modal_model(m, {}));
-  auto with = [&](std::vector<std::string> head) {
-    auto a = dds();
-    a.insert(a.end(), head.begin(), head.end());
-    a.insert(a.end(), {"--actuator", "1:+Z", "--sensor", "3:Z", "--output", "velocity", "--order",
-                       "4", "--json"});
-    return a;
-  };
+  auto with = [&](const std::vector<std::string>& head) { return modes_args(head); };
   std::string out;
   ASSERT_EQ(run("modalab", with({"reduce", modes}), &out), 0) << out;
   const json local = json::parse(last_json_line(out));
@@ -330,6 +335,95 @@ TEST_F(Reduce, StoredFitResultThroughTheService) {
   c.insert(c.end(), {"reduce", "fit:1", "--actuator", "1:+Z", "--sensor", "9:+X", "--order", "2"});
   EXPECT_EQ(run("modalab", c, &out), 3);
   EXPECT_NE(out.find("fit-1: sensor DOF 9:+X is not in the modal model"), std::string::npos) << out;
+}
+
+// Fits stored by analysis hosts with stores of their own: `modalab reduce fit:N` finds the
+// fit in whichever modalab-modald's store holds it (the lookup every instance answers), not
+// only in modalab-reduced's. Two stores numbering a different fit 1 are refused, naming
+// both, and fit:1@STORE picks one; instances sharing one store count once.
+TEST_F(Reduce, StoredFitFoundInAnotherAnalysisHostsStore) {
+  const core::modal::ModalModel m = three_modes();
+  core::modal::ModalModel other = m;  // another fit numbered 1 in the other store
+  for (auto& mode : other.modes) {
+    mode.frequency_hz *= 1.5;
+    mode.pole = core::modal::pole_from(mode.frequency_hz, mode.damping_ratio);
+  }
+  const std::string store_a = path("host-a.db"), store_b = path("host-b.db"),
+                    store_r = path("reduced.db");
+  auto put_fit = [](const std::string& store, const core::modal::ModalModel& model) {
+    auto st = storage::open_sqlite_store(store);
+    storage::StoredResult fit;
+    fit.kind = "fit";
+    fit.source = "test";
+    fit.json = core::modal::modal_model_to_json(model).dump();
+    return st->put_result(fit);
+  };
+  ASSERT_EQ(put_fit(store_a, m), "fit-1");
+  ASSERT_EQ(put_fit(store_b, other), "fit-1");
+  ASSERT_EQ(put_fit(store_b, m), "fit-2");
+  const std::string modes = path("modes.uff");
+  core::io::write_uff(modes, core::modal::uff_from_modal_model(m, {}));
+  auto with = [&](const std::vector<std::string>& head) {
+    return modes_args(head, {"--timeout", "20"});
+  };
+  std::string out;
+  ASSERT_EQ(run("modalab", with({"reduce", modes}), &out), 0) << out;
+  const json local = json::parse(last_json_line(out));
+
+  // Host A: two modald on one store; host B: one modald; reduced with a store of its own.
+  auto service = [&](const std::string& program, const std::string& store, const std::string& log) {
+    auto a = dds();
+    a.insert(a.end(), {"--store", store});
+    return std::make_unique<services::ChildProcess>(bin(program), a, path(log));
+  };
+  auto a1 = service("modalab-modald", store_a, "modald-a1.log");
+  auto a2 = service("modalab-modald", store_a, "modald-a2.log");
+  auto b = service("modalab-modald", store_b, "modald-b.log");
+  auto reduced = service("modalab-reduced", store_r, "reduced.log");
+  for (const char* log : {"modald-a1.log", "modald-a2.log", "modald-b.log", "reduced.log"})
+    ASSERT_TRUE(log_shows(log, "ready on domain", std::chrono::seconds(20))) << log;
+
+  // `reduce MODEL` of a fit of three_modes() found in `store`: the UFF 55 file's report.
+  auto expect_fit_of_store = [&](const std::string& model, const std::string& id,
+                                 const std::string& store) {
+    ASSERT_EQ(run("modalab", with({"reduce", model}), &out), 0) << out;
+    json remote = json::parse(last_json_line(out));
+    EXPECT_EQ(remote["source"], "fit");
+    EXPECT_EQ(remote["fit_result"], id);
+    EXPECT_EQ(remote["fit_stored_by"]["store"], store);
+    remote.erase("fit_result");
+    remote.erase("fit_stored_by");
+    remote["source"] = "uff55";
+    expect_json_near(remote, local, 1e-12);
+  };
+  // fit-2 is only in B's store: reduced's own store has no fit at all.
+  expect_fit_of_store("fit:2", "fit-2", store_b);
+
+  // fit-1 is a different fit in A's store and in B's: refused, naming both stores.
+  EXPECT_EQ(run("modalab", with({"reduce", "fit:1"}), &out), 3) << out;
+  EXPECT_NE(out.find("result 'fit-1' is a different result in 2 stores"), std::string::npos) << out;
+  EXPECT_NE(out.find(store_a), std::string::npos) << out;
+  EXPECT_NE(out.find(store_b), std::string::npos) << out;
+  EXPECT_NE(out.find("choose one with fit:1@"), std::string::npos) << out;
+
+  // Chosen by store: A's is the same modes as the UFF file.
+  expect_fit_of_store("fit:1@" + store_a, "fit-1", store_a);
+  // B's is the other fit: its resonances are 1.5 times higher.
+  ASSERT_EQ(run("modalab", with({"reduce", "fit:1@" + store_b}), &out), 0) << out;
+  EXPECT_NE(json::parse(last_json_line(out)).dump(), local.dump());
+
+  // A place that holds no copy, and an id no store holds.
+  EXPECT_EQ(run("modalab", with({"reduce", "fit:1@nowhere"}), &out), 3) << out;
+  EXPECT_NE(out.find("no store on or of 'nowhere' holds result 'fit-1'"), std::string::npos) << out;
+  EXPECT_EQ(run("modalab", with({"reduce", "fit:9"}), &out), 3) << out;
+  EXPECT_NE(out.find("fit-9: cannot read modalab-reduced's store"), std::string::npos) << out;
+  EXPECT_NE(out.find("nor in any store of the lab (3 modalab-modald asked)"), std::string::npos)
+      << out;
+
+  // With B gone, fit 1 is A's alone (its two instances answer alike).
+  b->terminate();
+  b.reset();
+  expect_fit_of_store("fit:1", "fit-1", store_a);
 }
 
 }  // namespace

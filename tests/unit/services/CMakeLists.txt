@@ -7,3 +7,5 @@ modalab_unit_test(ingest_service_test SOURCES ingest_service_test.cc
 modalab_unit_test(services_rpc_test SOURCES rpc_test.cc LIBS modalab_services_common)
 # AnalysisRunSource::store_result: one stored result per request, the reply what is stored.
 modalab_unit_test(services_run_reader_test SOURCES run_reader_test.cc LIBS modalab_run_reader)
+# Stored results lab-wide: the lookup's reply from a real store, the choice among copies.
+modalab_unit_test(services_result_finder_test SOURCES result_finder_test.cc LIBS modalab_run_reader)

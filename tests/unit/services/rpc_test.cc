@@ -60,11 +60,11 @@ struct RawClient {
     }
     return false;
   }
-  void send(const std::string& id, const std::string& body) {
+  void send(const std::string& id, const std::string& body, const std::string& kind = "work") {
     msg::Request r;
     r.request_id(id);
     r.client_id("raw");
-    r.kind("work");
+    r.kind(kind);
     r.body_json(body);
     ASSERT_TRUE(requests->write(&r));
   }
@@ -132,6 +132,67 @@ TEST(RequestServerLimits, AnOversizedBodyAndAFloodBeyondTheQueueAreAnsweredAndTh
   EXPECT_EQ(client.replies_by_id.size(), flood + 1) << "every request answered";
   EXPECT_EQ(handled.load(), int(flood - 40)) << "every queued request served";
   for (const auto& [id, n] : client.answers) EXPECT_EQ(n, 1) << id << " answered " << n << " times";
+}
+
+// Lookups (RequestServer's `lookups` kinds, e.g. a stored result's read_result): answered by
+// every instance of a one-instance service, at once while an analysis runs, and left out of
+// the served figures. The analysis itself is still served once.
+TEST(RequestLookups, EveryInstanceAnswersALookupAtOnceWhileItsAnalysisRuns) {
+  const DdsOptions o = test_dds();
+  Participant side_a(o), side_b(o), client_side(o);
+  std::atomic<bool> release{false};
+  std::atomic<int> analyses{0};
+  auto handler = [&](RequestContext& ctx) {
+    if (ctx.request().kind() == "lookup") return HandlerResult{"{\"lookup\": true}", "ok"};
+    ++analyses;
+    while (!release && !ctx.stopping()) std::this_thread::sleep_for(5ms);
+    return HandlerResult{"{\"analysis\": true}", "ok"};
+  };
+  RequestServer a(side_a, "lookups", handler, ServeMode::kOneInstance, {"lookup"});
+  RequestServer b(side_b, "lookups", handler, ServeMode::kOneInstance, {"lookup"});
+  RawClient raw(client_side, "lookups");
+  ASSERT_TRUE(raw.matched(20s));
+  RequestClient client(client_side, "lookups", "lookup-client");
+  ASSERT_TRUE(client.wait_for_service(20s)) << client.matching_state();
+  // Each instance must see the other's claims before the analysis is elected.
+  const auto seen_by_both = std::chrono::steady_clock::now() + 20s;
+  while ((a.claim_writers_matched() < 2 || b.claim_writers_matched() < 2) &&
+         std::chrono::steady_clock::now() < seen_by_both)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_GE(a.claim_writers_matched(), 2);
+  ASSERT_GE(b.claim_writers_matched(), 2);
+  raw.send("analysis-1", "{}");
+  const auto until = std::chrono::steady_clock::now() + 10s;
+  while (analyses == 0 && std::chrono::steady_clock::now() < until)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_EQ(analyses.load(), 1) << "the analysis did not start";
+
+  const auto t0 = std::chrono::steady_clock::now();
+  size_t unanswered = 99;
+  const auto replies = RequestClient::call_each(
+      {&client}, "lookup", "{}", 10s, 100ms, [] { return size_t(2); }, &unanswered);
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(replies.size(), 2u) << "unanswered " << unanswered;
+  for (const auto& r : replies) {
+    EXPECT_EQ(r.status(), msg::REPLY_OK) << r.message();
+    EXPECT_EQ(r.result_json(), "{\"lookup\": true}");
+  }
+  EXPECT_EQ(unanswered, 0u);
+  EXPECT_LT(took, 5.0) << "a lookup waited behind the analysis";
+  EXPECT_EQ(analyses.load(), 1);  // still running: nobody answered it yet
+  EXPECT_EQ(a.served() + b.served(), 0u);
+
+  release = true;
+  // The raw reader sees every reply on the topic, the lookups' too.
+  const auto wait_until = std::chrono::steady_clock::now() + 10s;
+  while (!raw.replies_by_id.count("analysis-1") && std::chrono::steady_clock::now() < wait_until)
+    raw.collect(raw.replies_by_id.size() + 1, 100ms);
+  ASSERT_EQ(raw.replies_by_id.count("analysis-1"), 1u);
+  std::this_thread::sleep_for(300ms);  // a second server of it would have answered by now
+  raw.collect(raw.replies_by_id.size() + 1, 100ms);
+  EXPECT_EQ(raw.answers["analysis-1"], 1);
+  EXPECT_EQ(analyses.load(), 1);
+  EXPECT_EQ(a.served() + b.served(), 1u);
 }
 
 // Shards (issue 17): one service in three partitions, a client whose endpoints are in all
