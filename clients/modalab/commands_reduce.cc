@@ -180,9 +180,10 @@ void write_reduce_plots(const json& r, const std::string& dir) {
   write_png(dir + "/reduce-frf.png", {q}, fo);
 }
 
-// How long `reduce fit:N` waits for the lab's modalab-modald to say whether they hold the
-// fit: they answer lookups at once, so this only bounds an instance that never does (an
-// older modald that loses the election for a request kind it does not know).
+// How long `reduce fit:N` waits in all for the lab's modalab-modald to say whether they hold
+// the fit, after the discovery horizon: they answer lookups at once, so this only bounds an
+// instance that never does (an older modald that loses the election for a request kind it
+// does not know).
 constexpr double kLookupTimeout = 5;  // s
 
 void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn, CLI::App*& sub) {
@@ -304,8 +305,15 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
           // modald running: modalab-reduced reads its own store.
           const std::string& id = a->q.fit_result;
           size_t asked = 0;
-          const auto found = services::find_result_lab(
-              p, "modal", id, std::min(a->timeout, kLookupTimeout), &asked);
+          std::vector<services::FoundResult> found;
+          try {
+            found = services::find_result_lab(p, "modal", id, std::min(a->timeout, kLookupTimeout),
+                                              &asked);
+          } catch (const services::TimeoutError& e) {
+            // Announced but silent: modalab-reduced's store may still hold it.
+            spdlog::warn("{}: no modalab-modald answered the lookup ({})", id, e.what());
+            lab_asked = "no modalab-modald answered";
+          }
           if (const auto* fit = services::choose_result(
                   found, id, where, "fit:" + n + "@HOST (or @INSTANCE, @STORE)", f.partition)) {
             if (fit->kind != "fit")
@@ -317,7 +325,7 @@ void add_reduce_command(CLI::App& app, CommonFlags& f, std::function<int()>& fn,
             spdlog::info("{} found in the store {} on {}", id, fit->stored_by.store,
                          fit->stored_by.host);
           } else if (asked > 0) {
-            lab_asked = std::to_string(asked) + " modalab-modald asked";
+            lab_asked = std::to_string(asked) + " modalab-modald answered";
           }
         }
         try {

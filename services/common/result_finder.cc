@@ -77,16 +77,22 @@ std::vector<FoundResult> find_result_lab(Participant& p, const std::string& serv
     clients.push_back(owned.back().get());
   }
   const auto ms = std::chrono::milliseconds(int64_t(timeout_s * 1000));
-  const std::vector<msg::Reply> replies =
-      RequestClient::call_each(clients, kReadResultKind, json{{"result_id", result_id}}.dump(), ms,
-                               std::chrono::milliseconds(100), announced);
+  const std::vector<msg::Reply> replies = RequestClient::call_each(
+      clients, kReadResultKind, json{{"result_id", result_id}}.dump(), ms,
+      std::chrono::milliseconds(100), announced, nullptr, std::chrono::steady_clock::now() + ms);
   if (answered) *answered = replies.size();
   std::vector<FoundResult> out;
   for (const auto& r : replies) {
-    if (r.status() == msg::REPLY_OK)
-      out.push_back(found_result_from_json(json::parse(r.result_json())));
-    else if (r.status() != msg::REPLY_BAD_REQUEST)  // a bad request: not stored there
+    if (r.status() == msg::REPLY_OK) {
+      try {  // one instance's bad reply (another version's) spoils only itself
+        out.push_back(found_result_from_json(json::parse(r.result_json())));
+      } catch (const std::exception& e) {
+        spdlog::warn("{}: a {} replied what is not a stored result ({}): ignored", result_id,
+                     service, e.what());
+      }
+    } else if (r.status() != msg::REPLY_BAD_REQUEST) {  // a bad request: not stored there
       spdlog::warn("{}: a {} could not look in its store: {}", result_id, service, r.message());
+    }
   }
   return out;
 }

@@ -38,9 +38,10 @@ FoundResult found_result_from_json(const nlohmann::json& reply);  // throws std:
 // Every stored copy of `result_id` held by the instances of `service` ("modal") that the
 // lab's partitions reach (Participant::lab_scopes), in arrival order. Waits until the
 // participant's discovery horizon; when no instance of `service` has announced itself
-// (DdsOptions::service) by then, returns at once with none. `answered` gets how many
-// instances answered, whether or not they hold it. Throws services::TimeoutError when
-// instances were announced but none answered within timeout_s.
+// (DdsOptions::service) by then, returns at once with none. Takes at most timeout_s after
+// that in all. `answered` gets how many instances answered, whether or not they hold it; a
+// reply that is not a stored result is logged and skipped. Throws services::TimeoutError
+// when instances were announced but none answered within timeout_s.
 std::vector<FoundResult> find_result_lab(Participant& participant, const std::string& service,
                                          const std::string& result_id, double timeout_s,
                                          size_t* answered = nullptr);

@@ -2,10 +2,12 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <future>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <thread>
@@ -417,7 +419,7 @@ void RequestServer::on_data_available(dds::DataReader* reader) {
 }
 
 void RequestServer::refuse(const msg::Request& r, msg::ReplyStatus status, const std::string& why) {
-  ++failed_;
+  if (!lookup_kinds_.count(r.kind())) ++failed_;
   // Within a budget: a flood of bad requests must not push the real replies out of the
   // reply topic's history (it keeps the last 64); the rest get none.
   refusals_.roll(std::chrono::steady_clock::now());
@@ -556,7 +558,8 @@ msg::Reply RequestClient::call(const std::string& kind, const std::string& body_
 std::vector<msg::Reply> RequestClient::call_each(
     const std::vector<RequestClient*>& clients, const std::string& kind,
     const std::string& body_json, std::chrono::milliseconds timeout,
-    std::chrono::milliseconds settle, const std::function<size_t()>& expected, size_t* unanswered) {
+    std::chrono::milliseconds settle, const std::function<size_t()>& expected, size_t* unanswered,
+    std::chrono::steady_clock::time_point until) {
   if (unanswered) *unanswered = 0;
   if (clients.empty()) return {};
   // Shards are discovered one by one: a participant that misses the others' first
@@ -564,7 +567,7 @@ std::vector<msg::Reply> RequestClient::call_each(
   // endpoints match after that. So: until the participant's discovery horizon, until
   // the instances announced have matched, and until no new one turns up for `settle`.
   const auto horizon = clients.front()->participant_.discovery_horizon();
-  const auto end = std::chrono::steady_clock::now() + timeout;
+  const auto end = std::min(until, std::chrono::steady_clock::now() + timeout);
   auto matched_now = [&] {
     std::vector<Matched> m;
     for (auto* c : clients) m.push_back(c->matched());
@@ -586,13 +589,37 @@ std::vector<msg::Reply> RequestClient::call_each(
     if (instances(m) >= want && now - stable_since >= settle && now >= horizon) break;
     std::this_thread::sleep_for(20ms);
   }
-  std::vector<msg::Reply> replies;
+  // The clients' exchanges run side by side, so one silent scope does not eat into the
+  // others' time; each gets its silence, but never past `until`.
+  auto wait = timeout;
+  if (until != std::chrono::steady_clock::time_point::max())
+    wait = std::clamp(std::chrono::duration_cast<std::chrono::milliseconds>(
+                          until - std::chrono::steady_clock::now()),
+                      std::chrono::milliseconds(1), timeout);
+  struct Outcome {
+    std::vector<msg::Reply> replies;
+    size_t missed = 0;
+  };
+  std::vector<std::future<Outcome>> exchanges(clients.size());
   for (size_t k = 0; k < clients.size(); ++k) {
     if (last[k].requests <= 0 || last[k].replies <= 0) continue;
-    size_t missed = 0;
-    for (auto& r : clients[k]->exchange(kind, body_json, timeout, {}, true, &missed))
-      replies.push_back(std::move(r));
-    if (unanswered) *unanswered += missed;
+    const size_t reached = size_t(std::max(0, std::min(last[k].requests, last[k].replies)));
+    exchanges[k] = std::async(std::launch::async, [&, k, reached] {
+      Outcome o;
+      try {
+        o.replies = clients[k]->exchange(kind, body_json, wait, {}, true, &o.missed);
+      } catch (const TimeoutError&) {
+        o.missed = reached;  // nobody this client reached answered; the others' replies stay
+      }
+      return o;
+    });
+  }
+  std::vector<msg::Reply> replies;
+  for (auto& e : exchanges) {
+    if (!e.valid()) continue;
+    Outcome o = e.get();  // rethrows what is not a timeout
+    for (auto& r : o.replies) replies.push_back(std::move(r));
+    if (unanswered) *unanswered += o.missed;
   }
   if (replies.empty())
     throw TimeoutError("no answer from " + clients.front()->service_ + " within " +

@@ -139,7 +139,8 @@ class RequestServer : public eprosima::fastdds::dds::DataReaderListener {
   void enqueue(msg::Request r);  // mutex_ held
   // This instance serves an election's request (mutex_ held): CLAIM_SERVING, then queued.
   void serve(const std::string& request_id, const Election& e);
-  // Answers a request that is not queued (too large, or the queue full) at once.
+  // Answers a request that is not queued (too large, or the queue full) at once; counted
+  // as failed unless it is a lookup.
   void refuse(const msg::Request& r, msg::ReplyStatus status, const std::string& why);
   // At most 100 refusals answered a second (listener thread only).
   PerSecondBudget refusals_{100};
@@ -222,13 +223,15 @@ class RequestClient {
   // the participants' announcements; re-read as discovery goes on) and none more for
   // `settle`, at most `timeout`; sends through each client that matched any; and returns
   // one reply per instance, in arrival order. `unanswered` gets the number of matched
-  // instances that did not reply within `timeout` of silence.
-  static std::vector<msg::Reply> call_each(const std::vector<RequestClient*>& clients,
-                                           const std::string& kind, const std::string& body_json,
-                                           std::chrono::milliseconds timeout,
-                                           std::chrono::milliseconds settle,
-                                           const std::function<size_t()>& expected,
-                                           size_t* unanswered = nullptr);
+  // instances that did not reply within `timeout` of silence. Nothing waits past `until`
+  // (a bound on the whole call: the matches and every client's exchange). Throws
+  // TimeoutError when no instance replied.
+  static std::vector<msg::Reply> call_each(
+      const std::vector<RequestClient*>& clients, const std::string& kind,
+      const std::string& body_json, std::chrono::milliseconds timeout,
+      std::chrono::milliseconds settle, const std::function<size_t()>& expected,
+      size_t* unanswered = nullptr,
+      std::chrono::steady_clock::time_point until = std::chrono::steady_clock::time_point::max());
 
  private:
   // Sends `kind` and gathers replies: the first (each = false) or one per matched replier.

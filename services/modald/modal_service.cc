@@ -30,7 +30,9 @@ ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
       [this, &p](RequestContext& ctx) {
         const auto& req = ctx.request();
         if (req.kind() == kReadResultKind) {
-          const Shard here{p.options().partition, ctx.instance(), host_name(), state_->store};
+          // The store as an absolute path: the name a user picks it by (fit:N@STORE).
+          const Shard here{p.options().partition, ctx.instance(), host_name(),
+                           std::filesystem::absolute(state_->store).string()};
           return HandlerResult{read_result_reply(state_->store, req.body_json(), here), "ok"};
         }
         if (req.kind() != "fit")

@@ -130,12 +130,12 @@ log "the same partner stalled twice: one join again, then exit $rc: $(grep -v Wa
 # joined again at ~5.5 s and took ~16 s; with the deadline on the handshake alone, ~7 s (3 s
 # more for the match).
 rc=0
-t0=$EPOCHREALTIME
+t0=$(date +%s.%N)
 run "$WORK/runs3.out" 60 ip netns exec "$NS" "$MODALAB" "${dds[@]}" --identity operator runs --json --timeout 3 || rc=$?
-took=$(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.1f", b - a }')
+took=$(LC_ALL=C awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }')
 [ "$rc" -eq 5 ] || fail "modalab runs --timeout 3 exited $rc, not 5 (see runs3.err)"
 if grep -q "(attempt 2 of 3)" "$WORK/runs3.err"; then fail "modalab runs --timeout 3 joined again past its timeout"; fi
-awk -v t="$took" 'BEGIN { exit !(t <= 6.0) }' || fail "modalab runs --timeout 3 took $took s (a wait ignored --timeout)"
+LC_ALL=C awk -v t="$took" 'BEGIN { exit !(t <= 6.0) }' || fail "modalab runs --timeout 3 took $took s (a wait ignored --timeout)"
 log "--timeout 3 with the handshake stalled: exit 5 after $took s, no join again"
 
 kill -0 "$ingest_pid" 2>/dev/null || fail "ingestd died"

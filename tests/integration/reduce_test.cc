@@ -417,7 +417,7 @@ TEST_F(Reduce, StoredFitFoundInAnotherAnalysisHostsStore) {
   EXPECT_NE(out.find("no store on or of 'nowhere' holds result 'fit-1'"), std::string::npos) << out;
   EXPECT_EQ(run("modalab", with({"reduce", "fit:9"}), &out), 3) << out;
   EXPECT_NE(out.find("fit-9: cannot read modalab-reduced's store"), std::string::npos) << out;
-  EXPECT_NE(out.find("nor in any store of the lab (3 modalab-modald asked)"), std::string::npos)
+  EXPECT_NE(out.find("nor in any store of the lab (3 modalab-modald answered)"), std::string::npos)
       << out;
 
   // With B gone, fit 1 is A's alone (its two instances answer alike).

@@ -246,6 +246,39 @@ TEST(RequestAddressing, CallEachGathersEveryShardAndAnAddressedRequestIsServedBy
   EXPECT_EQ(servers[1]->left_to_others(), 0u);
 }
 
+// call_each with a bound on the whole call (`until`): an instance that never answers costs
+// no more than that bound, counts as unanswered, and the others' replies are kept (before,
+// one silent client made the whole call throw after its own silence timeout).
+TEST(RequestAddressing, CallEachKeepsToItsBoundAndKeepsTheRepliesBesideASilentInstance) {
+  const DdsOptions base = test_dds();
+  DdsOptions oa = base, ob = base;
+  oa.partition = base.partition + "-silent";
+  ob.partition = base.partition + "-answers";
+  Participant silent_side(oa), answering_side(ob), client_side(base);
+  RequestServer silent(silent_side, "bounded", [](RequestContext& ctx) {
+    while (!ctx.stopping()) std::this_thread::sleep_for(5ms);
+    return HandlerResult{};
+  });
+  RequestServer answering(answering_side, "bounded", [](RequestContext&) {
+    return HandlerResult{"{\"answered\": true}", "ok"};
+  });
+  RequestClient to_silent(client_side, "bounded", "bounded-a", {oa.partition});
+  RequestClient to_answering(client_side, "bounded", "bounded-b", {ob.partition});
+  ASSERT_TRUE(to_silent.wait_for_service(20s)) << to_silent.matching_state();
+  ASSERT_TRUE(to_answering.wait_for_service(20s)) << to_answering.matching_state();
+  const auto t0 = std::chrono::steady_clock::now();
+  size_t unanswered = 99;
+  const auto replies = RequestClient::call_each(
+      {&to_silent, &to_answering}, "work", "{}", 20s, 100ms, [] { return size_t(2); }, &unanswered,
+      t0 + 3s);
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(replies.size(), 1u);
+  EXPECT_EQ(replies.front().result_json(), "{\"answered\": true}");
+  EXPECT_EQ(unanswered, 1u);
+  EXPECT_GE(took, 2.9);  // the silent one was waited for, up to the bound
+  EXPECT_LT(took, 4.5);  // and not for its 20 s of silence
+}
+
 // A client in the participant's own partition does not reach a shard of another one:
 // the partition scope is what separates stands, not only a label in the replies.
 TEST(RequestAddressing, AClientInItsOwnPartitionDoesNotMatchAnotherPartitionsService) {
