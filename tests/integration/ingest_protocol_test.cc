@@ -18,7 +18,10 @@ class IngestProtocol : public Lab {
   void SetUp() override {
     Lab::SetUp();
     start_ingest();
-    peer_ = std::make_unique<IngestPeer>(services::DdsOptions{domain_, partition_, ""});
+    services::DdsOptions o;
+    o.domain = domain_;
+    o.partition = partition_;
+    peer_ = std::make_unique<IngestPeer>(o);
     ASSERT_TRUE(peer_->wait_matched()) << "ingestd never matched the samples topic";
   }
   void TearDown() override {

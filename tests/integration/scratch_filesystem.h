@@ -32,8 +32,8 @@ class ScratchFilesystem {
   // A tmpfs of `megabytes` at `dir` (created).
   static ScratchFilesystem tmpfs(const std::filesystem::path& dir, int megabytes) {
     std::filesystem::create_directories(dir);
+    ScratchFilesystem fs(dir, {});  // first: a mount that fails is undone by its destructor
     share_mount_point(dir);
-    ScratchFilesystem fs(dir, {});
     sh("mount -t tmpfs -o size=" + std::to_string(megabytes) + "m modalab-test " + quote(dir));
     return fs;
   }
@@ -47,8 +47,8 @@ class ScratchFilesystem {
     const std::string device = output("losetup -f --show " + quote(image));
     if (device.rfind("/dev/loop", 0) != 0)
       throw std::runtime_error("failed: losetup -f --show " + image.string() + ": " + device);
-    share_mount_point(dir);
-    ScratchFilesystem fs(dir, device);
+    ScratchFilesystem fs(dir, device);  // first: the loop device and the bind mount are
+    share_mount_point(dir);             // undone by its destructor if what follows fails
     fs.mount();
     return fs;
   }
