@@ -1337,4 +1337,11 @@ std::unique_ptr<Store> open_sqlite_store(const std::filesystem::path& file,
   return std::make_unique<SqliteStore>(file, options);
 }
 
+std::unique_ptr<Store> open_sqlite_store_read_only(const std::filesystem::path& file) {
+  SqliteStoreOptions o;
+  o.read_only = true;
+  o.create = false;
+  return open_sqlite_store(file, o);
+}
+
 }  // namespace modalab::storage

@@ -47,6 +47,9 @@ struct SqliteStoreOptions {
 //   kIo       the file cannot be opened for another reason
 std::unique_ptr<Store> open_sqlite_store(const std::filesystem::path& file,
                                          const SqliteStoreOptions& options = {});
+// An existing store, read-only (a reader beside the process that writes it): the options
+// read_only and not create. Throws StoreError as above (kNotFound when the file is absent).
+std::unique_ptr<Store> open_sqlite_store_read_only(const std::filesystem::path& file);
 
 // With checkpoint_on_commit false: the WAL size (64 KiB pages, 256 MiB) at which a commit
 // checkpoints after all.

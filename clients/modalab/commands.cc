@@ -57,13 +57,8 @@ std::string call_service(services::Participant& p, const services::CommonFlags& 
   // Until the service is matched, --timeout counts from the start: a secured join's
   // handshake wait is silence from the service too (it stops at the deadline).
   const auto ms = std::chrono::milliseconds(int64_t(timeout_s * 1000));
-  const DdsOptions& options = p.options();
   RequestClient client(p, topic, instance_id("modalab"));
-  const auto left = options.deadline == std::chrono::steady_clock::time_point::max()
-                        ? ms
-                        : std::max(std::chrono::milliseconds(0),
-                                   std::chrono::duration_cast<std::chrono::milliseconds>(
-                                       options.deadline - std::chrono::steady_clock::now()));
+  const auto left = p.options().left(ms);
   // Discovery takes a second or two; a long analysis may take the whole timeout.
   if (!client.wait_for_service(std::min(left, std::chrono::milliseconds(30000))))
     throw TimeoutError("no " + service + " answered on domain " + std::to_string(f.domain) +

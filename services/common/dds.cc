@@ -652,6 +652,19 @@ std::vector<std::vector<std::string>> Participant::lab_scopes() const {
   return {{"*"}, {""}};
 }
 
+std::chrono::milliseconds DdsOptions::left(std::chrono::milliseconds full) const {
+  if (deadline == std::chrono::steady_clock::time_point::max()) return full;
+  const auto rest = std::chrono::duration_cast<std::chrono::milliseconds>(
+      deadline - std::chrono::steady_clock::now());
+  return std::clamp(rest, std::chrono::milliseconds(0), full);
+}
+
+size_t Participant::announced_in_lab(const std::string& service) const {
+  const auto partitions = discovered_service_partitions(service);
+  return size_t(std::count_if(partitions.begin(), partitions.end(),
+                              [&](const std::string& p) { return lab_reaches(p); }));
+}
+
 bool Participant::lab_reaches(const std::string& partition) const {
   for (const auto& scope : lab_scopes())
     for (const auto& q :

@@ -48,6 +48,9 @@ struct DdsOptions {
   // one stalls, docs/dds.md): never past this instant. A command sets it from its
   // --timeout, so that the whole command keeps to it; a service leaves it open.
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
+  // What is left of `full` before the deadline: `full` when there is none, else
+  // min(full, deadline − now), never below zero.
+  std::chrono::milliseconds left(std::chrono::milliseconds full) const;
 };
 
 // --domain / --partition defaults: MODALAB_DOMAIN (else 0), MODALAB_PARTITION (else none).
@@ -115,6 +118,9 @@ class Participant {
   std::vector<std::vector<std::string>> lab_scopes() const;
   // Whether an endpoint in `partition` is reached by the lab_scopes() endpoints.
   bool lab_reaches(const std::string& partition) const;
+  // How many discovered participants announce `service` in a partition the lab_scopes()
+  // endpoints reach: the instances a lab-wide call waits for.
+  size_t announced_in_lab(const std::string& service) const;
   bool secured() const { return !options_.keystore.empty(); }
   // The certificate subject ("CN=stand1,O=lab") of the authenticated participant that
   // wrote a sample (SampleInfo::publication_handle); "" unsecured or not yet discovered.

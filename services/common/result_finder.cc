@@ -26,12 +26,7 @@ std::string read_result_reply(const std::string& store, const std::string& body_
   const std::string id = body["result_id"].get<std::string>();
   // Read-only and never created: a lookup must not make an empty store where none was.
   std::unique_ptr<storage::Store> s;
-  if (std::filesystem::exists(store)) {
-    storage::SqliteStoreOptions o;
-    o.read_only = true;
-    o.create = false;
-    s = storage::open_sqlite_store(store, o);
-  }
+  if (std::filesystem::exists(store)) s = storage::open_sqlite_store_read_only(store);
   const auto r = s ? s->find_result(id) : std::nullopt;
   if (!r) throw std::invalid_argument("no result '" + id + "' in the store " + store);
   return json{{"result_id", r->result_id}, {"kind", r->kind},
@@ -59,23 +54,14 @@ std::vector<FoundResult> find_result_lab(Participant& p, const std::string& serv
                                          const std::string& result_id, double timeout_s,
                                          size_t* answered) {
   if (answered) *answered = 0;
-  auto announced = [&] {
-    const auto partitions = p.discovered_service_partitions(service);
-    return size_t(std::count_if(partitions.begin(), partitions.end(),
-                                [&](const std::string& q) { return p.lab_reaches(q); }));
-  };
+  auto announced = [&] { return p.announced_in_lab(service); };
   // Nobody to ask is known only once every participant alive has announced itself.
   while (std::chrono::steady_clock::now() < p.discovery_horizon() && !stop_requested())
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   if (announced() == 0) return {};
-  std::vector<std::unique_ptr<RequestClient>> owned;
+  const auto owned = RequestClient::for_lab(p, service, instance_id("modalab"));
   std::vector<RequestClient*> clients;
-  const std::string client_id = instance_id("modalab");
-  for (const auto& scope : p.lab_scopes()) {
-    owned.push_back(std::make_unique<RequestClient>(
-        p, service, client_id + "/lab" + std::to_string(owned.size()), scope));
-    clients.push_back(owned.back().get());
-  }
+  for (const auto& c : owned) clients.push_back(c.get());
   const auto ms = std::chrono::milliseconds(int64_t(timeout_s * 1000));
   const std::vector<msg::Reply> replies = RequestClient::call_each(
       clients, kReadResultKind, json{{"result_id", result_id}}.dump(), ms,

@@ -435,11 +435,6 @@ void RequestServer::refuse(const msg::Request& r, msg::ReplyStatus status, const
 }
 
 void RequestServer::answer(const msg::Request& r) {
-  // A lookup is not an analysis: the served/failed figures and the fault hold leave it out.
-  const bool lookup = lookup_kinds_.count(r.kind()) > 0;
-  std::atomic<uint64_t> uncounted{0};
-  std::atomic<uint64_t>& served = lookup ? uncounted : served_;
-  std::atomic<uint64_t>& failed = lookup ? uncounted : failed_;
   msg::Reply reply;
   reply.request_id(r.request_id());
   reply.client_id(r.client_id());
@@ -451,21 +446,20 @@ void RequestServer::answer(const msg::Request& r) {
     reply.status(msg::REPLY_OK);
     reply.message(result.message);
     reply.result_json(result.result_json);
-    ++served;
   } catch (const RequestError& e) {
     reply.status(e.status());
     reply.message(e.what());
-    ++failed;
   } catch (const std::invalid_argument& e) {
     reply.status(msg::REPLY_BAD_REQUEST);
     reply.message(e.what());
-    ++failed;
   } catch (const std::exception& e) {
     reply.status(msg::REPLY_FAILED);
     reply.message(e.what());
-    ++failed;
   }
   if (reply.result_json().empty()) reply.result_json("{}");
+  // A lookup is not an analysis: the served/failed figures and the fault hold leave it out.
+  const bool lookup = lookup_kinds_.count(r.kind()) > 0;
+  if (!lookup) ++(reply.status() == msg::REPLY_OK ? served_ : failed_);
   if (!lookup && reply_hold_.count() && reply.status() == msg::REPLY_OK) {
     std::unique_lock lock(mutex_);  // released while waiting; a stop ends the hold
     cv_.wait_for(lock, reply_hold_, [&] { return stop_.load(); });
@@ -515,6 +509,16 @@ RequestClient::RequestClient(Participant& p, const std::string& service,
                               client_id, partitions);
   requests_ = p.writer(p.topic<msg::RequestPubSubType>(request_topic(service)), "request_writer",
                        nullptr, partitions);
+}
+
+std::vector<std::unique_ptr<RequestClient>> RequestClient::for_lab(Participant& p,
+                                                                   const std::string& service,
+                                                                   const std::string& client_id) {
+  std::vector<std::unique_ptr<RequestClient>> out;
+  for (const auto& scope : p.lab_scopes())
+    out.push_back(std::make_unique<RequestClient>(
+        p, service, client_id + "/lab" + std::to_string(out.size()), scope));
+  return out;
 }
 
 RequestClient::~RequestClient() {

@@ -200,6 +200,11 @@ class RequestClient {
   // given (Participant::lab_scopes() for every shard of the lab).
   RequestClient(Participant& participant, const std::string& service, const std::string& client_id,
                 const std::vector<std::string>& partitions = {});
+  // One client per Participant::lab_scopes() set ("<client_id>/lab<k>"): together they
+  // reach every instance of `service` in the lab, for call_each.
+  static std::vector<std::unique_ptr<RequestClient>> for_lab(Participant& participant,
+                                                             const std::string& service,
+                                                             const std::string& client_id);
   ~RequestClient();
 
   // Waits until the service's request reader and reply writer are matched.

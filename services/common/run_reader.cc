@@ -53,12 +53,10 @@ std::string quoted(const std::string& partition) {
 
 std::chrono::milliseconds IngestClient::left() const {
   const auto full = ms(timeout_s_);
-  const auto deadline = participant_.options().deadline;
-  if (answered_ || deadline == std::chrono::steady_clock::time_point::max()) return full;
-  const auto rest = std::chrono::duration_cast<std::chrono::milliseconds>(
-      deadline - std::chrono::steady_clock::now());
+  if (answered_) return full;
   // A reply already on its way gets a moment even at the deadline.
-  return std::clamp(rest, std::min(full, std::chrono::milliseconds(250)), full);
+  return std::max(participant_.options().left(full),
+                  std::min(full, std::chrono::milliseconds(250)));
 }
 
 RequestClient& IngestClient::client_in(const std::string& partition) {
@@ -80,10 +78,7 @@ RequestClient& IngestClient::client_in(const std::string& partition) {
 }
 
 std::vector<RequestClient*> IngestClient::lab_clients() {
-  if (lab_.empty())
-    for (const auto& scope : participant_.lab_scopes())
-      lab_.push_back(std::make_unique<RequestClient>(
-          participant_, "ingest", client_id_ + "/lab" + std::to_string(lab_.size()), scope));
+  if (lab_.empty()) lab_ = RequestClient::for_lab(participant_, "ingest", client_id_);
   std::vector<RequestClient*> out;
   for (auto& c : lab_) out.push_back(c.get());
   return out;
@@ -114,11 +109,7 @@ std::vector<RunListing> IngestClient::list_runs() {
 std::vector<RunListing> IngestClient::list_runs_lab(std::vector<Shard>* shards,
                                                     size_t* unanswered) {
   // The ingest services announced in a partition the lab clients' endpoints reach.
-  auto expected = [&] {
-    const auto announced = participant_.discovered_service_partitions("ingest");
-    return size_t(std::count_if(announced.begin(), announced.end(),
-                                [&](const std::string& p) { return participant_.lab_reaches(p); }));
-  };
+  auto expected = [&] { return participant_.announced_in_lab("ingest"); };
   std::vector<msg::Reply> replies;
   const auto wait = left();
   try {
@@ -333,10 +324,7 @@ std::unique_ptr<core::io::SampleSource> open_run_store(storage::Store& store,
 }
 
 std::vector<RunListing> list_runs_store(const std::string& store) {
-  storage::SqliteStoreOptions o;
-  o.read_only = true;
-  o.create = false;
-  auto s = storage::open_sqlite_store(store, o);
+  auto s = storage::open_sqlite_store_read_only(store);
   std::vector<RunListing> out;
   for (auto& r : s->list_runs())
     out.push_back({r.spec, r.samples, r.blocks, r.described_by, r.written_by, {}});
@@ -366,10 +354,7 @@ core::io::TimeHistory AnalysisRunSource::read(const std::string& run_id,
 
 core::io::TimeHistory read_run_store(const std::string& store, const std::string& run_id,
                                      const ProgressFn& progress) {
-  storage::SqliteStoreOptions o;
-  o.read_only = true;
-  o.create = false;
-  auto s = storage::open_sqlite_store(store, o);
+  auto s = storage::open_sqlite_store_read_only(store);
   auto run = s->find_run(run_id);
   if (!run) throw std::invalid_argument("no run '" + run_id + "' in " + store);
   core::io::TimeHistory th;
@@ -385,10 +370,7 @@ core::io::TimeHistory read_run_store(const std::string& store, const std::string
 }
 
 std::string read_result_store(const std::string& store, const std::string& result_id) {
-  storage::SqliteStoreOptions o;
-  o.read_only = true;
-  o.create = false;
-  auto s = storage::open_sqlite_store(store, o);
+  auto s = storage::open_sqlite_store_read_only(store);
   const auto r = s->find_result(result_id);
   if (!r) throw std::invalid_argument("no result '" + result_id + "' in " + store);
   return r->json;

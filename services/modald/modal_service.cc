@@ -18,9 +18,12 @@ using json = nlohmann::json;
 namespace modal = core::modal;
 
 struct ModalService::State {
-  State(Participant& p, const ModalServiceOptions& o) : runs(p, o), store(o.store) {}
+  State(Participant& p, const ModalServiceOptions& o)
+      : runs(p, o), store(std::filesystem::absolute(o.store).string()) {}
   AnalysisRunSource runs;  // runs read from its store or the ingest service; results stored
-  std::string store;       // the store file, for the lookups
+  // The store file for the lookups, as an absolute path: the name a user picks it by
+  // (fit:N@STORE).
+  std::string store;
 };
 
 ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
@@ -30,9 +33,7 @@ ModalService::ModalService(Participant& p, const ModalServiceOptions& o)
       [this, &p](RequestContext& ctx) {
         const auto& req = ctx.request();
         if (req.kind() == kReadResultKind) {
-          // The store as an absolute path: the name a user picks it by (fit:N@STORE).
-          const Shard here{p.options().partition, ctx.instance(), host_name(),
-                           std::filesystem::absolute(state_->store).string()};
+          const Shard here{p.options().partition, ctx.instance(), host_name(), state_->store};
           return HandlerResult{read_result_reply(state_->store, req.body_json(), here), "ok"};
         }
         if (req.kind() != "fit")

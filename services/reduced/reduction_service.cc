@@ -21,10 +21,7 @@ std::string stored_fit(const std::string& store_file, const std::string& id) {
     throw std::invalid_argument(id + ": modalab-reduced was started without --store");
   std::unique_ptr<storage::Store> st;
   try {
-    storage::SqliteStoreOptions o;
-    o.read_only = true;
-    o.create = false;
-    st = storage::open_sqlite_store(store_file, o);
+    st = storage::open_sqlite_store_read_only(store_file);
   } catch (const storage::StoreError& e) {
     throw std::invalid_argument(id +
                                 ": cannot read modalab-reduced's store: " + std::string(e.what()));

@@ -58,8 +58,9 @@ class IngestPipeline : public ::testing::Test {
     std::filesystem::remove_all(dir_);
     std::filesystem::create_directories(dir_);
     // Integration tests use domains 60..159; these use 160..219, each its own partition.
-    dds_ = {160 + int(unsigned(getpid()) % 60),
-            "ut-" + std::to_string(getpid()) + "-" + info->name(), ""};
+    dds_ = {};
+    dds_.domain = 160 + int(unsigned(getpid()) % 60);
+    dds_.partition = "ut-" + std::to_string(getpid()) + "-" + info->name();
     peer_ = std::make_unique<IngestPeer>(dds_);
   }
   void TearDown() override {
